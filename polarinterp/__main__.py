@@ -1,0 +1,3 @@
+from polarinterp.cli import main
+
+raise SystemExit(main())

@@ -1,0 +1,42 @@
+"""Typed errors of polarinterp.
+
+Every error a user can cause (a bad file, a bad config key, a missing optional
+module) is a :class:`PolarInterpError`. The command line prints ``str(err)`` on
+one line and exits with status 2; anything else is a bug and keeps its traceback.
+"""
+
+from __future__ import annotations
+
+
+class PolarInterpError(Exception):
+    """Base class of every error polarinterp raises on purpose."""
+
+    exit_code: int = 2
+
+
+class InputError(PolarInterpError, ValueError):
+    """A mesh, field or singularity file (or array) is malformed.
+
+    The message names the file (when there is one) and the first offending
+    element: a line number, a face, an edge or a vertex index.
+    """
+
+
+class ConfigError(PolarInterpError, ValueError):
+    """A YAML config is invalid: the message names file, dotted key path and cause."""
+
+
+class PluginError(PolarInterpError):
+    """A plugin failed to load, is registered twice, or is unknown."""
+
+
+class BackendUnavailableError(PluginError):
+    """A backend needs a module that is not installed (the message names the extra)."""
+
+
+class SolverError(PolarInterpError, RuntimeError):
+    """A numerical solver returned a status other than optimal, or failed."""
+
+
+class TopologyError(InputError):
+    """Indices that violate the index theorem or do not match the mesh topology."""
