@@ -1,0 +1,1 @@
+"""File formats: meshes (OBJ/OFF/PLY), Directional .rawfield / .sings, and .npz."""
