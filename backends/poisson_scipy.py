@@ -1,0 +1,115 @@
+r"""Direct sparse LU of :math:`A` with scipy's SuperLU (``scipy.sparse.linalg.splu``).
+
+Solves :math:`(A_{FF}+\varepsilon I)X_F = B_F` (see :mod:`polarinterp.solvers.poisson`)
+by one LU factorisation in :meth:`~polarinterp.solvers.poisson.PoissonSolver.prepare`
+and back-substitution per solve; real and complex Hermitian systems alike.
+
+For symmetric matrices the default ordering ``permc_spec="MMD_AT_PLUS_A"`` (minimum
+degree on :math:`A^\top + A`) with ``diag_pivot_thresh=0`` (keep the symmetric
+pivot order, no partial pivoting) is faster to factor than SuperLU's default
+``COLAMD`` with threshold pivoting — see ``docs/backends.md`` for the measurement.
+"""
+
+from __future__ import annotations
+
+import time
+from typing import ClassVar, Literal
+
+import numpy as np
+import scipy.sparse as sp
+from numpy.typing import NDArray
+from pydantic import BaseModel, ConfigDict, Field
+
+from polarinterp.errors import SolverError
+from polarinterp.solvers.poisson import (
+    PoissonInfo,
+    PoissonSolver,
+    probe_singular,
+    relative_residuals,
+)
+from polarinterp.solvers.status import SolveStatus
+
+__all__ = ["ScipyDirect"]
+
+
+class ScipyDirectOptions(BaseModel):
+    """Options of :class:`ScipyDirect`.
+
+    Attributes
+    ----------
+    permc_spec : {"MMD_AT_PLUS_A", "COLAMD", "MMD_ATA", "NATURAL"}
+        SuperLU column ordering.
+    diag_pivot_thresh : float in [0, 1]
+        Threshold for partial pivoting; ``0`` keeps the diagonal pivots (safe for SPD).
+    symmetric_mode : bool
+        SuperLU's ``SymmetricMode`` option. Needed with ``diag_pivot_thresh=0``:
+        without it that combination measured ~70x *slower* to factor here
+        (scipy 1.17), with it ~1.5x faster than the default (docs/backends.md).
+    """
+
+    model_config = ConfigDict(extra="forbid", frozen=True)
+
+    permc_spec: Literal["MMD_AT_PLUS_A", "COLAMD", "MMD_ATA", "NATURAL"] = "MMD_AT_PLUS_A"
+    diag_pivot_thresh: float = Field(0.0, ge=0.0, le=1.0)
+    symmetric_mode: bool = True
+
+
+class _LUFactor:
+    def __init__(self, A: sp.csr_matrix, lu: object, name: str) -> None:
+        self._A = A
+        self._lu = lu
+        self._name = name
+
+    def solve(self, B: NDArray) -> tuple[NDArray, PoissonInfo]:
+        t0 = time.perf_counter()
+        X = self._lu.solve(B)  # type: ignore[attr-defined]
+        res = relative_residuals(self._A, X, B)
+        ok = bool(np.all(np.isfinite(res)))
+        return X, PoissonInfo(
+            status=SolveStatus.OPTIMAL if ok else SolveStatus.ERROR,
+            raw_status="superlu" if ok else "superlu: non-finite solution",
+            solver=self._name,
+            residuals=res,
+            iterations=np.zeros(B.shape[1], dtype=np.int64),
+            time=time.perf_counter() - t0,
+        )
+
+
+class ScipyDirect(PoissonSolver):
+    """Sparse LU (SuperLU via ``scipy.sparse.linalg.splu``); default Poisson backend.
+
+    Capabilities: ``spd``, ``complex``, ``multi_rhs``, ``direct``. No optional module.
+    """
+
+    name: ClassVar[str] = "scipy-direct"
+    capabilities: ClassVar[frozenset[str]] = frozenset({"spd", "complex", "multi_rhs", "direct"})
+    requires: ClassVar[tuple[str, ...]] = ("scipy",)
+    extra: ClassVar[str | None] = "scipy"
+    Options: ClassVar[type[BaseModel]] = ScipyDirectOptions
+    options: ScipyDirectOptions
+
+    def _factor(self, A: sp.csr_matrix, *, check_singular: bool) -> _LUFactor:
+        from scipy.sparse.linalg import splu
+
+        try:
+            lu = splu(
+                sp.csc_matrix(A),
+                permc_spec=self.options.permc_spec,
+                diag_pivot_thresh=self.options.diag_pivot_thresh,
+                options={"SymmetricMode": self.options.symmetric_mode},
+            )
+        except RuntimeError as err:  # "Factor is exactly singular"
+            raise SolverError(
+                f"poisson ({self.name}): LU factorisation failed: {err}; if A is an "
+                "unpinned Laplacian pass pin=<index> or regularization=<eps>"
+            ) from err
+        if check_singular and A.shape[0]:
+            d = np.abs(lu.U.diagonal())
+            if d.min() <= 1e-13 * d.max():
+                raise SolverError(
+                    f"poisson ({self.name}): A is singular (smallest LU pivot "
+                    f"{d.min():.2g} vs largest {d.max():.2g}); pass pin=<index> or "
+                    "regularization=<eps>"
+                )
+            probe_singular(A, lu.solve, self.name)
+        return _LUFactor(A, lu, self.name)
