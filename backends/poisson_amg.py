@@ -16,9 +16,9 @@ from typing import ClassVar, Literal
 import numpy as np
 import scipy.sparse as sp
 from numpy.typing import NDArray
+from polarinterp.backends.poisson_cg import build_amg
 from pydantic import BaseModel, ConfigDict, Field
 
-from polarinterp.backends.poisson_cg import build_amg
 from polarinterp.solvers.poisson import IterativeFactor, PoissonSolver, real_embedding
 
 __all__ = ["AMGRugeStuben", "AMGSmoothedAggregation"]

@@ -67,7 +67,7 @@ class CGAMGOptions(BaseModel):
     cycle: Literal["V", "W", "F"] = "V"
 
 
-def _cg_one(A: sp.csr_matrix, M: object, tol: float, maxiter: int):  # noqa: ANN202
+def _cg_one(A: sp.csr_matrix, M: object, tol: float, maxiter: int):
     from scipy.sparse.linalg import cg
 
     def solve_one(b: NDArray) -> tuple[NDArray, int, int]:

@@ -60,7 +60,7 @@ CONSTANT_NULL_TOL = 1e-10
 
 @dataclass
 class PoissonInfo:
-    """Outcome of one :meth:`PreparedPoisson.solve` call.
+    r"""Outcome of one :meth:`PreparedPoisson.solve` call.
 
     Attributes
     ----------
