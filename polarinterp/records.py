@@ -1,0 +1,622 @@
+"""Frozen records that plugins yield from the registration hooks.
+
+A plugin never hands polarinterp a live solver or stage: it yields small, frozen
+descriptions (in the style of conda's solver plugins) holding a *lazy* factory, the
+options model, capability flags and the modules it needs. The registry reads
+metadata (names, availability, options schemas) without importing any optional
+module; the factory runs only when a resolved config instantiates the implementation.
+
+Records are validated on construction (:class:`~polarinterp.errors.PluginError` on a
+bad name, kind or options model). ``provider`` is filled in by the registry (which
+plugin, distribution and version registered the record); plugins leave it ``None``.
+"""
+
+from __future__ import annotations
+
+import importlib
+import importlib.metadata
+import importlib.util
+import re
+from collections.abc import Callable, Iterable, Mapping
+from dataclasses import dataclass, field, replace
+from typing import Any
+
+from pydantic import BaseModel, ConfigDict, ValidationError
+
+from polarinterp.errors import BackendUnavailableError, ConfigError, PluginError
+
+__all__ = [
+    "BACKEND_KINDS",
+    "STAGE_KINDS",
+    "BackendRecord",
+    "FailedPlugin",
+    "MeshRecord",
+    "NoOptions",
+    "Provider",
+    "StageContext",
+    "StageRecord",
+    "lazy",
+    "missing_modules",
+]
+
+#: Backend kinds (the four backend interfaces in :mod:`polarinterp.solvers`).
+BACKEND_KINDS: tuple[str, ...] = ("poisson", "lp", "sdp", "geodesic")
+
+#: Pipeline stages, in pipeline order; the keys of ``stages:`` in a run config and of
+#: :data:`polarinterp.stages.STAGE_INTERFACES`.
+STAGE_KINDS: tuple[str, ...] = (
+    "preprocessor",
+    "matcher",
+    "splatter",
+    "boundary_optimizer",
+    "generator_solver",
+    "detail_interpolator",
+    "reconstructor",
+    "synchronizer",
+    "magnitude_interpolator",
+)
+
+_NAME_RE = re.compile(r"^[a-z0-9][a-z0-9._+-]*$")
+
+
+class NoOptions(BaseModel):
+    """Options model of an implementation that takes none (unknown keys forbidden)."""
+
+    model_config = ConfigDict(extra="forbid", frozen=True)
+
+
+def missing_modules(modules: Iterable[str]) -> tuple[str, ...]:
+    """Modules among ``modules`` that cannot be imported, checked without importing them.
+
+    Uses :func:`importlib.util.find_spec`. For a dotted name the parent packages are
+    imported by Python's import machinery (never the module itself); if a parent is
+    missing the module counts as missing.
+
+    Parameters
+    ----------
+    modules : iterable of str
+        Module names, e.g. ``("pyamg", "igl")``.
+
+    Returns
+    -------
+    tuple of str
+        The missing ones, in input order.
+    """
+    missing: list[str] = []
+    for module in modules:
+        try:
+            found = importlib.util.find_spec(module) is not None
+        except (ImportError, ValueError):
+            # ImportError: a parent package is missing; ValueError: a module in
+            # sys.modules whose __spec__ is None. Neither is usable.
+            found = False
+        if not found:
+            missing.append(module)
+    return tuple(missing)
+
+
+def lazy(target: str) -> Callable[..., Any]:
+    """A factory that imports ``"package.module:attr"`` only when it is called.
+
+    Parameters
+    ----------
+    target : str
+        ``"module:attribute"`` (the attribute may be dotted, ``"mod:Class.method"``).
+
+    Returns
+    -------
+    callable
+        ``f(*args, **kwargs)`` imports the module, looks up the attribute and calls it
+        with the same arguments. ``f.target`` holds ``target``.
+
+    Raises
+    ------
+    PluginError
+        When called, if the module cannot be imported or lacks the attribute.
+    """
+    module_name, sep, attr = target.partition(":")
+    if not sep or not module_name or not attr:
+        raise PluginError(f"lazy factory target {target!r} must look like 'package.module:attr'")
+
+    def factory(*args: Any, **kwargs: Any) -> Any:
+        try:
+            obj: Any = importlib.import_module(module_name)
+            for part in attr.split("."):
+                obj = getattr(obj, part)
+        except (ImportError, AttributeError) as err:
+            raise PluginError(f"cannot load factory {target!r}: {err}") from err
+        return obj(*args, **kwargs)
+
+    factory.target = target  # type: ignore[attr-defined]
+    factory.__name__ = f"lazy({target})"
+    return factory
+
+
+@dataclass(frozen=True)
+class Provider:
+    """Who registered a record: a pluggy plugin, and the distribution that ships it.
+
+    Attributes
+    ----------
+    plugin : str
+        The pluggy registration name (for an entry point: its name).
+    distribution : str or None
+        Distribution (pip package) name, when known.
+    version : str or None
+        Its version, when known.
+    entry_point : str or None
+        ``"name = value"`` of the entry point it was loaded from, if any.
+    builtin : bool
+        Whether it is one of polarinterp's built-in plugins.
+    """
+
+    plugin: str
+    distribution: str | None = None
+    version: str | None = None
+    entry_point: str | None = None
+    builtin: bool = False
+
+    def __str__(self) -> str:
+        dist = self.distribution or "unknown distribution"
+        ver = f" {self.version}" if self.version else ""
+        how = "built-in" if self.builtin else (
+            f"entry point '{self.plugin}'" if self.entry_point else f"plugin '{self.plugin}'"
+        )
+        return f"{dist}{ver} ({how})"
+
+    def as_dict(self) -> dict[str, Any]:
+        """Plain-data form (for JSON output and resolved configs)."""
+        return {
+            "plugin": self.plugin,
+            "distribution": self.distribution,
+            "version": self.version,
+            "entry_point": self.entry_point,
+            "builtin": self.builtin,
+        }
+
+
+@dataclass(frozen=True)
+class FailedPlugin:
+    """A plugin that could not be loaded; an error only if a config needs it.
+
+    Attributes
+    ----------
+    name : str
+        Entry-point (or plugin) name.
+    distribution, version : str or None
+        Who ships it.
+    error : str
+        ``"ExceptionType: message"`` of the failure.
+    """
+
+    name: str
+    distribution: str | None
+    version: str | None
+    error: str
+
+    def __str__(self) -> str:
+        dist = ""
+        if self.distribution:
+            dist = f" from {self.distribution} {self.version or ''}".rstrip()
+        return f"plugin '{self.name}'{dist} failed to load ({self.error})"
+
+
+def _declared_extras(distribution: str) -> frozenset[str]:
+    """Extras a distribution declares (empty if it is not installed)."""
+    try:
+        return frozenset(importlib.metadata.metadata(distribution).get_all("Provides-Extra") or ())
+    except importlib.metadata.PackageNotFoundError:
+        return frozenset()
+
+
+def _check_options_model(what: str, model: Any) -> None:
+    if not (isinstance(model, type) and issubclass(model, BaseModel)):
+        raise PluginError(
+            f"{what}: options_model must be a pydantic BaseModel subclass, got {model!r}"
+        )
+    if model.model_config.get("extra") != "forbid":
+        raise PluginError(
+            f"{what}: options model {model.__name__} must forbid unknown keys "
+            "(model_config = ConfigDict(extra='forbid'))"
+        )
+    try:
+        model()
+    except ValidationError as err:
+        raise PluginError(
+            f"{what}: options model {model.__name__} must give every field a default "
+            f"({err.error_count()} field(s) without one)"
+        ) from err
+
+
+def _check_name(what: str, name: Any) -> None:
+    if not isinstance(name, str) or not _NAME_RE.match(name):
+        raise PluginError(
+            f"{what}: name {name!r} must be lower-case letters, digits and '.', '_', '+', '-'"
+        )
+
+
+def _freeze(obj: Any, attr: str, kind: type) -> None:
+    value = getattr(obj, attr)
+    if isinstance(value, str):
+        value = (value,)
+    object.__setattr__(obj, attr, kind(value))
+
+
+def _validate_options(what: str, model: type[BaseModel], options: Any) -> BaseModel:
+    if options is None:
+        return model()
+    if isinstance(options, model):
+        return options
+    if isinstance(options, BaseModel):
+        options = options.model_dump()
+    if not isinstance(options, Mapping):
+        raise ConfigError(f"{what}: options must be a mapping, not {type(options).__name__}")
+    try:
+        return model.model_validate(dict(options))
+    except ValidationError as err:
+        raise ConfigError(f"{what}: bad options: {err}") from err
+
+
+class _Available:
+    """Availability helpers shared by the records (mixin; needs ``requires``/``extra``)."""
+
+    requires: tuple[str, ...]
+    extra: str | None
+
+    def missing_modules(self) -> tuple[str, ...]:
+        """Required modules that are not installed (checked without importing them)."""
+        return missing_modules(self.requires)
+
+    def available(self) -> bool:
+        """Whether every required module is installed."""
+        return not self.missing_modules()
+
+    def install_hint(self) -> str:
+        """How to install what is missing, e.g. ``pip install 'polarinterp[fast]'``.
+
+        ``extra`` is read as an extra of the provider's distribution when that
+        distribution declares it (``Provides-Extra``), else as a package name.
+        """
+        missing = self.missing_modules()
+        provider = getattr(self, "provider", None)
+        dist = provider.distribution if provider and provider.distribution else "polarinterp"
+        if self.extra:
+            if self.extra in _declared_extras(dist):
+                return f"pip install '{dist}[{self.extra}]'"
+            return f"pip install {self.extra}"
+        return f"pip install {missing[0]}" if missing else ""
+
+    def unavailable_reason(self) -> str:
+        """``"missing module 'x' (install with: …)"``, or ``""`` when available."""
+        missing = self.missing_modules()
+        if not missing:
+            return ""
+        mods = ", ".join(repr(m) for m in missing)
+        plural = "s" if len(missing) > 1 else ""
+        return f"missing module{plural} {mods} (install with: {self.install_hint()})"
+
+
+@dataclass(frozen=True)
+class BackendRecord(_Available):
+    """A numerical backend: one implementation of a backend interface.
+
+    Attributes
+    ----------
+    name : str
+        Unique within ``kind`` (e.g. ``"highs-milp"``).
+    kind : str
+        One of :data:`BACKEND_KINDS`.
+    factory : callable
+        ``factory(options) -> backend`` where ``options`` is an ``options_model``
+        instance. Called only when the backend is instantiated.
+    options_model : type of pydantic.BaseModel
+        Unknown keys forbidden; every field has a default.
+    capabilities : frozenset of str
+        Flags a stage may require (``"milp"``, ``"complex"``, ``"paths"`` …).
+    requires : tuple of str
+        Modules it imports; availability is checked with ``find_spec``.
+    extra : str or None
+        The pip extra (of the provider's distribution) or package that installs them.
+    description : str
+        One line for ``polarinterp plugins``.
+    priority : int
+        Defaults pick the available backend with the highest priority, then the
+        earliest registered (built-ins first, in catalog order).
+    provider : Provider or None
+        Filled in by the registry.
+    """
+
+    name: str
+    kind: str
+    factory: Callable[[BaseModel], Any]
+    options_model: type[BaseModel] = NoOptions
+    capabilities: frozenset[str] = frozenset()
+    requires: tuple[str, ...] = ()
+    extra: str | None = None
+    description: str = ""
+    priority: int = 0
+    provider: Provider | None = field(default=None, compare=False)
+
+    def __post_init__(self) -> None:
+        _check_name("backend record", self.name)
+        what = f"backend '{self.name}'"
+        if self.kind not in BACKEND_KINDS:
+            raise PluginError(
+                f"{what}: kind {self.kind!r} is not one of {', '.join(BACKEND_KINDS)}"
+            )
+        if not callable(self.factory):
+            raise PluginError(f"{what}: factory must be callable")
+        _check_options_model(what, self.options_model)
+        _freeze(self, "capabilities", frozenset)
+        _freeze(self, "requires", tuple)
+
+    @property
+    def key(self) -> tuple[str, str]:
+        """``(kind, name)``: names are unique within a kind."""
+        return (self.kind, self.name)
+
+    @classmethod
+    def from_class(
+        cls, backend_cls: type, *, name: str | None = None, description: str | None = None,
+        priority: int = 0,
+    ) -> BackendRecord:
+        """Record for a backend class following the catalog contract.
+
+        The class must have ``name``, ``kind``, ``capabilities``, ``requires``,
+        ``extra`` and ``Options`` class attributes and take ``__init__(options)``.
+        Nothing optional is imported.
+
+        Parameters
+        ----------
+        backend_cls : type
+            The backend class (it is its own lazy factory).
+        name, description : str, optional
+            Override ``backend_cls.name`` / the first docstring line.
+        priority : int, default 0
+            See :attr:`priority`.
+        """
+        for attr in ("name", "kind", "Options"):
+            if not hasattr(backend_cls, attr):
+                raise PluginError(f"backend class {backend_cls!r} has no {attr!r} attribute")
+        doc = (backend_cls.__doc__ or "").strip().splitlines()
+        return cls(
+            name=name or backend_cls.name,
+            kind=backend_cls.kind,
+            factory=backend_cls,
+            options_model=backend_cls.Options,
+            capabilities=frozenset(getattr(backend_cls, "capabilities", frozenset())),
+            requires=tuple(getattr(backend_cls, "requires", ())),
+            extra=getattr(backend_cls, "extra", None),
+            description=description if description is not None else (doc[0] if doc else ""),
+            priority=priority,
+        )
+
+    def validate_options(self, options: BaseModel | Mapping[str, Any] | None) -> BaseModel:
+        """Validate ``options`` against :attr:`options_model` (``None``: all defaults).
+
+        Raises
+        ------
+        ConfigError
+            On unknown keys or bad values.
+        """
+        return _validate_options(f"{self.kind} backend '{self.name}'", self.options_model, options)
+
+    def create(self, options: BaseModel | Mapping[str, Any] | None = None) -> Any:
+        """Instantiate the backend (imports its modules now).
+
+        Raises
+        ------
+        BackendUnavailableError
+            If a required module is missing (names it and the extra that installs it).
+        ConfigError
+            If ``options`` does not validate.
+        """
+        if not self.available():
+            raise BackendUnavailableError(
+                f"{self.kind} backend '{self.name}' is unavailable: {self.unavailable_reason()}"
+            )
+        return self.factory(self.validate_options(options))
+
+    def with_provider(self, provider: Provider) -> BackendRecord:
+        """A copy with :attr:`provider` set (used by the registry)."""
+        return replace(self, provider=provider)
+
+
+@dataclass(frozen=True)
+class StageRecord(_Available):
+    """A pipeline-stage implementation.
+
+    Attributes
+    ----------
+    name : str
+        Unique within ``stage`` (e.g. ``"greedy"`` for ``generator_solver``).
+    stage : str
+        One of :data:`STAGE_KINDS`.
+    factory : callable
+        ``factory(options, backends) -> stage object`` where ``options`` is an
+        ``options_model`` instance and ``backends`` maps a backend kind to a backend
+        instance: ``backend_kind`` (chosen per stage) and every kind in ``uses``
+        (chosen run-wide in ``backends:``). The object implements the interface in
+        :data:`polarinterp.stages.STAGE_INTERFACES` ``[stage]``.
+    options_model : type of pydantic.BaseModel
+        Unknown keys forbidden; every field has a default.
+    backend_kind : str or None
+        The backend kind a config selects with ``stages.<stage>.backend``.
+    required_capabilities : frozenset of str
+        Capabilities the ``backend_kind`` backend must have (e.g. ``{"milp"}``).
+    capabilities_for : callable or None
+        ``capabilities_for(options) -> frozenset`` of further required capabilities
+        that depend on the options (e.g. ``integer=True`` needs ``"milp"``).
+    uses : tuple of str
+        Other backend kinds it needs, taken from the run-wide ``backends:`` section.
+    capabilities : frozenset of str
+        Flags describing the implementation itself (e.g. ``"exact"``, ``"paper"``).
+    requires, extra, description, priority, provider
+        As for :class:`BackendRecord`. The default implementation of a stage is the
+        available one with the highest priority, then the earliest registered.
+    """
+
+    name: str
+    stage: str
+    factory: Callable[[BaseModel, Mapping[str, Any]], Any]
+    options_model: type[BaseModel] = NoOptions
+    backend_kind: str | None = None
+    required_capabilities: frozenset[str] = frozenset()
+    capabilities_for: Callable[[BaseModel], frozenset[str]] | None = None
+    uses: tuple[str, ...] = ()
+    capabilities: frozenset[str] = frozenset()
+    requires: tuple[str, ...] = ()
+    extra: str | None = None
+    description: str = ""
+    priority: int = 0
+    provider: Provider | None = field(default=None, compare=False)
+
+    def __post_init__(self) -> None:
+        _check_name("stage record", self.name)
+        what = f"stage '{self.stage}' implementation '{self.name}'"
+        if self.stage not in STAGE_KINDS:
+            raise PluginError(f"{what}: stage must be one of {', '.join(STAGE_KINDS)}")
+        if not callable(self.factory):
+            raise PluginError(f"{what}: factory must be callable")
+        _check_options_model(what, self.options_model)
+        _freeze(self, "required_capabilities", frozenset)
+        _freeze(self, "capabilities", frozenset)
+        _freeze(self, "requires", tuple)
+        _freeze(self, "uses", tuple)
+        if self.backend_kind is not None and self.backend_kind not in BACKEND_KINDS:
+            raise PluginError(f"{what}: backend_kind {self.backend_kind!r} is not a backend kind")
+        if self.required_capabilities and self.backend_kind is None:
+            raise PluginError(f"{what}: required_capabilities given but no backend_kind")
+        for kind in self.uses:
+            if kind not in BACKEND_KINDS:
+                raise PluginError(f"{what}: uses {kind!r}, which is not a backend kind")
+
+    @property
+    def key(self) -> tuple[str, str]:
+        """``(stage, name)``: names are unique within a stage."""
+        return (self.stage, self.name)
+
+    @property
+    def backend_kinds(self) -> tuple[str, ...]:
+        """Every backend kind the implementation receives (primary first)."""
+        primary = (self.backend_kind,) if self.backend_kind else ()
+        return primary + tuple(k for k in self.uses if k not in primary)
+
+    def required_backend_capabilities(self, options: BaseModel | None = None) -> frozenset[str]:
+        """Capabilities the ``backend_kind`` backend must have, given ``options``."""
+        extra = frozenset()
+        if self.capabilities_for is not None:
+            extra = frozenset(self.capabilities_for(options or self.options_model()))
+        return self.required_capabilities | extra
+
+    def validate_options(self, options: BaseModel | Mapping[str, Any] | None) -> BaseModel:
+        """Validate ``options`` against :attr:`options_model` (``None``: all defaults)."""
+        return _validate_options(
+            f"stage '{self.stage}' implementation '{self.name}'", self.options_model, options
+        )
+
+    def create(
+        self,
+        options: BaseModel | Mapping[str, Any] | None = None,
+        backends: Mapping[str, Any] | None = None,
+    ) -> Any:
+        """Instantiate the stage with validated options and backend instances.
+
+        Raises
+        ------
+        BackendUnavailableError
+            If a module it requires is missing.
+        PluginError
+            If a backend kind it needs is absent from ``backends``.
+        """
+        if not self.available():
+            raise BackendUnavailableError(
+                f"stage '{self.stage}' implementation '{self.name}' is unavailable: "
+                f"{self.unavailable_reason()}"
+            )
+        backends = dict(backends or {})
+        absent = [k for k in self.backend_kinds if k not in backends]
+        if absent:
+            raise PluginError(
+                f"stage '{self.stage}' implementation '{self.name}' needs backend kind(s) "
+                f"{', '.join(absent)}"
+            )
+        return self.factory(self.validate_options(options), backends)
+
+    def with_provider(self, provider: Provider) -> StageRecord:
+        """A copy with :attr:`provider` set (used by the registry)."""
+        return replace(self, provider=provider)
+
+
+@dataclass(frozen=True)
+class MeshRecord(_Available):
+    """A built-in (generated or packaged) mesh selectable by name in a config.
+
+    Attributes
+    ----------
+    name : str
+        E.g. ``"sphere"``.
+    factory : callable
+        ``factory(options) -> polarinterp.mesh.TriMesh``.
+    options_model : type of pydantic.BaseModel
+        E.g. resolution; unknown keys forbidden, every field defaulted.
+    description, requires, extra, provider
+        As for :class:`BackendRecord`.
+    """
+
+    name: str
+    factory: Callable[[BaseModel], Any]
+    options_model: type[BaseModel] = NoOptions
+    description: str = ""
+    requires: tuple[str, ...] = ()
+    extra: str | None = None
+    provider: Provider | None = field(default=None, compare=False)
+
+    def __post_init__(self) -> None:
+        _check_name("mesh record", self.name)
+        if not callable(self.factory):
+            raise PluginError(f"mesh '{self.name}': factory must be callable")
+        _check_options_model(f"mesh '{self.name}'", self.options_model)
+        _freeze(self, "requires", tuple)
+
+    @property
+    def key(self) -> tuple[str, str]:
+        """``("mesh", name)``."""
+        return ("mesh", self.name)
+
+    def validate_options(self, options: BaseModel | Mapping[str, Any] | None) -> BaseModel:
+        """Validate ``options`` against :attr:`options_model`."""
+        return _validate_options(f"mesh '{self.name}'", self.options_model, options)
+
+    def create(self, options: BaseModel | Mapping[str, Any] | None = None) -> Any:
+        """Build the mesh."""
+        return self.factory(self.validate_options(options))
+
+    def with_provider(self, provider: Provider) -> MeshRecord:
+        """A copy with :attr:`provider` set (used by the registry)."""
+        return replace(self, provider=provider)
+
+
+@dataclass(frozen=True)
+class StageContext:
+    """What the observer hooks receive about the run a stage belongs to.
+
+    Attributes
+    ----------
+    run_id : str
+        Identifies the run (unique per run; studies group by it).
+    config : mapping
+        The resolved config as plain data (``ResolvedConfig.model_dump(mode="json")``).
+    segment : int
+        Index of the keyframe interval (0 for two keyframes).
+    frame : int or None
+        Frame index for per-frame stage calls, ``None`` for whole-sequence calls.
+    metadata : mapping
+        Free-form extra data from the pipeline (e.g. mesh name, sizes).
+    """
+
+    run_id: str
+    config: Mapping[str, Any] = field(default_factory=dict)
+    segment: int = 0
+    frame: int | None = None
+    metadata: Mapping[str, Any] = field(default_factory=dict)

@@ -1,0 +1,583 @@
+"""The plugin registry: a pluggy ``PluginManager`` built per run.
+
+There is no import-time global: :func:`get_plugin_manager` builds a fresh
+:class:`PolarInterpPluginManager` each time (a run, a CLI command, a test). It
+
+1. registers the built-in plugins listed in
+   :data:`polarinterp.plugins_builtin.BUILTIN_PLUGINS` as ordinary plugins,
+2. loads third-party plugins from the ``polarinterp`` entry-point group, unless
+   ``POLARINTERP_DISABLE_PLUGIN_AUTOLOAD=1`` is set (or ``autoload=False``),
+   skipping the names in ``POLARINTERP_DISABLE_PLUGINS`` (comma separated),
+3. registers extra plugin objects passed by the caller (tests, embedding apps),
+4. calls ``check_pending()``: a ``polarinterp_*`` hook implementation that matches
+   no specification (a typo) is an error.
+
+A third-party plugin that fails to import only warns (:class:`PluginLoadWarning`)
+and is listed in :attr:`PolarInterpPluginManager.failed`; it becomes an error when a
+config needs it (``plugins: [name]``, or an unknown implementation name while a
+plugin is broken). Two providers of the same name are a :class:`PluginError`
+naming both.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import difflib
+import importlib
+import importlib.metadata
+import os
+import time
+import warnings
+from collections.abc import Callable, Iterable, Iterator, Mapping, Sequence
+from dataclasses import dataclass
+from typing import Any, TypeVar
+
+import pluggy
+
+from polarinterp import __version__, hookspecs
+from polarinterp.errors import PluginError
+from polarinterp.records import (
+    BACKEND_KINDS,
+    STAGE_KINDS,
+    BackendRecord,
+    FailedPlugin,
+    MeshRecord,
+    Provider,
+    StageContext,
+    StageRecord,
+)
+
+__all__ = [
+    "AUTOLOAD_ENV",
+    "DISABLE_ENV",
+    "ENTRY_POINT_GROUP",
+    "PluginLoadWarning",
+    "PolarInterpPluginManager",
+    "StageTiming",
+    "choose_one_of",
+    "get_plugin_manager",
+]
+
+#: Entry-point group third-party plugins register under.
+ENTRY_POINT_GROUP = "polarinterp"
+#: Set to ``1`` (or ``true``/``yes``) to skip loading entry-point plugins.
+AUTOLOAD_ENV = "POLARINTERP_DISABLE_PLUGIN_AUTOLOAD"
+#: Comma-separated plugin (entry-point) names never to load.
+DISABLE_ENV = "POLARINTERP_DISABLE_PLUGINS"
+
+R = TypeVar("R", BackendRecord, StageRecord, MeshRecord)
+
+
+class PluginLoadWarning(UserWarning):
+    """A plugin failed to load; it is ignored unless a config needs it."""
+
+
+def _truthy(value: str | None) -> bool:
+    return (value or "").strip().lower() in {"1", "true", "yes", "on"}
+
+
+def choose_one_of(name: str, choices: Iterable[str]) -> str:
+    """``"choose one of: a, b, c (did you mean 'b'?)"`` for an unknown ``name``.
+
+    Parameters
+    ----------
+    name : str
+        What the user wrote.
+    choices : iterable of str
+        The valid names.
+
+    Returns
+    -------
+    str
+        The suggestion text (``"no choices are registered"`` when empty).
+    """
+    options = sorted(set(choices))
+    if not options:
+        return "none is registered"
+    text = f"choose one of: {', '.join(options)}"
+    close = difflib.get_close_matches(str(name), options, n=1, cutoff=0.6)
+    if close:
+        text += f" (did you mean '{close[0]}'?)"
+    return text
+
+
+@dataclass
+class StageTiming:
+    """Filled in by :meth:`PolarInterpPluginManager.observe_stage`.
+
+    Attributes
+    ----------
+    result : object
+        Set it to the stage's result inside the ``with`` block; it is passed to
+        ``polarinterp_after_stage``.
+    seconds : float
+        Wall time of the block (set on exit).
+    """
+
+    result: object = None
+    seconds: float = 0.0
+
+
+class PolarInterpPluginManager(pluggy.PluginManager):
+    """pluggy ``PluginManager`` with typed access to the registered records.
+
+    Build it with :func:`get_plugin_manager`. Records are collected lazily (on first
+    access) and cached until another plugin is registered or unregistered.
+
+    Attributes
+    ----------
+    failed : dict of str to FailedPlugin
+        Plugins that failed to import or whose registration hook raised.
+    """
+
+    def __init__(self) -> None:
+        super().__init__(hookspecs.PROJECT)
+        self.add_hookspecs(hookspecs)
+        self.failed: dict[str, FailedPlugin] = {}
+        self._providers: dict[str, Provider] = {}
+        self._order: dict[str, int] = {}
+        self._cache: dict[str, dict[tuple[str, str], Any]] = {}
+
+    # -- registration -------------------------------------------------------------------
+    def register(self, plugin: object, name: str | None = None) -> str | None:
+        """Register ``plugin`` (pluggy semantics), as a :class:`PluginError` on conflicts."""
+        return self.register_plugin(plugin, name=name)
+
+    def register_plugin(
+        self, plugin: object, name: str | None = None, provider: Provider | None = None
+    ) -> str | None:
+        """Register a plugin object and remember who provides it.
+
+        Parameters
+        ----------
+        plugin : module or object
+            Holds ``@hookimpl`` functions.
+        name : str, optional
+            Registration name (default: pluggy's canonical name).
+        provider : Provider, optional
+            Distribution metadata; default ``Provider(plugin=name)``.
+
+        Returns
+        -------
+        str or None
+            The registration name, or ``None`` if the name is blocked.
+
+        Raises
+        ------
+        PluginError
+            If the name or the object is already registered (naming both providers).
+        """
+        reg_name = name or self.get_canonical_name(plugin)
+        if self.has_plugin(reg_name) or self.is_registered(plugin):
+            other_name = reg_name if self.has_plugin(reg_name) else self.get_name(plugin)
+            other = self._providers.get(str(other_name), Provider(plugin=str(other_name)))
+            new = provider or Provider(plugin=reg_name)
+            raise PluginError(
+                f"plugin '{reg_name}' is registered twice: by {other} and by {new}; "
+                f"uninstall one, or disable one with {DISABLE_ENV}={reg_name}"
+            )
+        try:
+            result = super().register(plugin, name=reg_name)
+        except ValueError as err:  # pluggy's own duplicate / bad-name checks
+            raise PluginError(f"cannot register plugin '{reg_name}': {err}") from err
+        if result is not None:
+            self._providers[reg_name] = provider or Provider(plugin=reg_name)
+            self._order[reg_name] = len(self._order)
+        self._cache.clear()
+        return result
+
+    def unregister(self, plugin: object | None = None, name: str | None = None) -> Any:
+        """Unregister a plugin (pluggy semantics) and drop cached records."""
+        self._cache.clear()
+        return super().unregister(plugin=plugin, name=name)
+
+    def load_builtins(self, modules: Sequence[str] | None = None) -> None:
+        """Import and register the built-in plugin modules.
+
+        Parameters
+        ----------
+        modules : sequence of str, optional
+            Module names; default :data:`polarinterp.plugins_builtin.BUILTIN_PLUGINS`.
+        """
+        if modules is None:
+            from polarinterp.plugins_builtin import BUILTIN_PLUGINS
+
+            modules = BUILTIN_PLUGINS
+        for module_name in modules:
+            module = importlib.import_module(module_name)
+            self.register_plugin(
+                module,
+                name=module_name,
+                provider=Provider(
+                    plugin=module_name,
+                    distribution="polarinterp",
+                    version=__version__,
+                    builtin=True,
+                ),
+            )
+
+    def load_entrypoints(
+        self, group: str = ENTRY_POINT_GROUP, disabled: Iterable[str] = ()
+    ) -> int:
+        """Load third-party plugins from an entry-point group.
+
+        Import failures warn (:class:`PluginLoadWarning`) and are recorded in
+        :attr:`failed`.
+
+        Parameters
+        ----------
+        group : str, default "polarinterp"
+        disabled : iterable of str
+            Entry-point names to skip (blocked in pluggy too).
+
+        Returns
+        -------
+        int
+            Number of plugins registered.
+
+        Raises
+        ------
+        PluginError
+            Two distributions declare an entry point with the same name.
+        """
+        for name in disabled:
+            self.set_blocked(name)
+        count = 0
+        seen: dict[str, Provider] = {}
+        for ep in importlib.metadata.entry_points(group=group):
+            dist = getattr(ep, "dist", None)
+            dist_name = dist.metadata["Name"] if dist is not None else None
+            provider = Provider(
+                plugin=ep.name,
+                distribution=dist_name,
+                version=dist.version if dist is not None else None,
+                entry_point=f"{ep.name} = {ep.value}",
+            )
+            if ep.name in seen:
+                raise PluginError(
+                    f"plugin '{ep.name}' is provided twice: by {seen[ep.name]} and by {provider}; "
+                    f"uninstall one, or disable it with {DISABLE_ENV}={ep.name}"
+                )
+            seen[ep.name] = provider
+            if self.is_blocked(ep.name):
+                continue
+            try:
+                plugin = ep.load()
+            except Exception as err:  # a broken third-party plugin must not stop the run
+                self._fail(ep.name, provider, err)
+                continue
+            if self.register_plugin(plugin, name=ep.name, provider=provider) is not None:
+                count += 1
+        return count
+
+    def _fail(self, name: str, provider: Provider, err: BaseException) -> None:
+        failure = FailedPlugin(
+            name=name,
+            distribution=provider.distribution,
+            version=provider.version,
+            error=f"{type(err).__name__}: {err}",
+        )
+        self.failed[name] = failure
+        warnings.warn(
+            PluginLoadWarning(f"{failure}; it is ignored unless a config needs it"),
+            stacklevel=3,
+        )
+
+    def provider_of(self, plugin_name: str) -> Provider:
+        """The :class:`Provider` of a registered plugin."""
+        return self._providers.get(plugin_name, Provider(plugin=plugin_name))
+
+    def providers(self) -> list[Provider]:
+        """Providers of every registered plugin, in registration order."""
+        names = sorted(self._providers, key=lambda n: self._order.get(n, 0))
+        return [self._providers[n] for n in names if self.has_plugin(n)]
+
+    # -- records --------------------------------------------------------------------------
+    def _collect(self, hook_name: str, kind: type[R], what: str) -> dict[tuple[str, str], R]:
+        if hook_name in self._cache:
+            return self._cache[hook_name]
+        caller = getattr(self.hook, hook_name)
+        impls = sorted(caller.get_hookimpls(), key=lambda i: self._order.get(i.plugin_name, 0))
+        records: dict[tuple[str, str], R] = {}
+        for impl in impls:
+            provider = self.provider_of(impl.plugin_name)
+            try:
+                produced = list(impl.function() or ())
+                for rec in produced:
+                    if not isinstance(rec, kind):
+                        raise PluginError(
+                            f"{hook_name} returned {type(rec).__name__}, expected {kind.__name__}"
+                        )
+            except PluginError as err:
+                if provider.builtin:
+                    raise
+                self._fail(impl.plugin_name, provider, err)
+                continue
+            except Exception as err:  # a third-party hook that raises is a failed plugin
+                if provider.builtin:
+                    raise PluginError(
+                        f"built-in plugin '{impl.plugin_name}' failed in {hook_name}: "
+                        f"{type(err).__name__}: {err}"
+                    ) from err
+                self._fail(impl.plugin_name, provider, err)
+                continue
+            for rec in produced:
+                rec = rec.with_provider(provider)
+                if rec.key in records:
+                    first = records[rec.key]
+                    label = what if what == "mesh" else f"{what} '{rec.key[0]}' implementation"
+                    raise PluginError(
+                        f"{label} '{rec.name}' is provided twice: by {first.provider} and by "
+                        f"{provider}; uninstall one, or disable one with "
+                        f"{DISABLE_ENV}={provider.plugin}"
+                    )
+                records[rec.key] = rec
+        self._cache[hook_name] = records
+        return records
+
+    def _backend_map(self) -> dict[tuple[str, str], BackendRecord]:
+        return self._collect("polarinterp_register_backends", BackendRecord, "backend")
+
+    def _stage_map(self) -> dict[tuple[str, str], StageRecord]:
+        return self._collect("polarinterp_register_stages", StageRecord, "stage")
+
+    def _mesh_map(self) -> dict[tuple[str, str], MeshRecord]:
+        return self._collect("polarinterp_register_meshes", MeshRecord, "mesh")
+
+    def backends(self, kind: str | None = None) -> tuple[BackendRecord, ...]:
+        """Registered backends (of one kind), in registration order."""
+        return tuple(r for r in self._backend_map().values() if kind in (None, r.kind))
+
+    def stages(self, stage: str | None = None) -> tuple[StageRecord, ...]:
+        """Registered stage implementations (of one stage), in registration order."""
+        return tuple(r for r in self._stage_map().values() if stage in (None, r.stage))
+
+    def meshes(self) -> tuple[MeshRecord, ...]:
+        """Registered built-in meshes."""
+        return tuple(self._mesh_map().values())
+
+    def _unknown(self, what: str, name: str, choices: Iterable[str]) -> PluginError:
+        msg = f"unknown {what} '{name}' — {choose_one_of(name, choices)}"
+        if self.failed:
+            msg += "; note: " + "; ".join(str(f) for f in self.failed.values())
+        return PluginError(msg)
+
+    def backend(self, kind: str, name: str) -> BackendRecord:
+        """The backend record ``name`` of ``kind``.
+
+        Raises
+        ------
+        PluginError
+            ``"unknown lp backend 'higs' — choose one of: … (did you mean …?)"``.
+        """
+        if kind not in BACKEND_KINDS:
+            raise self._unknown("backend kind", kind, BACKEND_KINDS)
+        rec = self._backend_map().get((kind, name))
+        if rec is None:
+            raise self._unknown(f"{kind} backend", name, (r.name for r in self.backends(kind)))
+        return rec
+
+    def stage(self, stage: str, name: str) -> StageRecord:
+        """The implementation ``name`` of ``stage``.
+
+        Raises
+        ------
+        PluginError
+            Unknown stage or implementation ("choose one of: …").
+        """
+        if stage not in STAGE_KINDS:
+            raise self._unknown("stage", stage, STAGE_KINDS)
+        rec = self._stage_map().get((stage, name))
+        if rec is None:
+            raise self._unknown(
+                f"{stage} implementation", name, (r.name for r in self.stages(stage))
+            )
+        return rec
+
+    def mesh(self, name: str) -> MeshRecord:
+        """The built-in mesh ``name`` (PluginError with choices when unknown)."""
+        rec = self._mesh_map().get(("mesh", name))
+        if rec is None:
+            raise self._unknown("built-in mesh", name, (r.name for r in self.meshes()))
+        return rec
+
+    def default_backend(
+        self, kind: str, required: Iterable[str] = ()
+    ) -> BackendRecord | None:
+        """The default backend of ``kind`` having every ``required`` capability.
+
+        The available candidate with the highest ``priority``, then the earliest
+        registered (built-ins first, in catalog order). ``None`` if there is none.
+        """
+        need = frozenset(required)
+        candidates = [
+            r for r in self.backends(kind) if need <= r.capabilities and r.available()
+        ]
+        return _best(candidates)
+
+    def default_stage(self, stage: str) -> StageRecord | None:
+        """The default implementation of ``stage`` (same rule), or ``None``."""
+        return _best([r for r in self.stages(stage) if r.available()])
+
+    # -- instantiation ------------------------------------------------------------------
+    def create_backend(
+        self, kind: str, name: str, options: Mapping[str, Any] | None = None
+    ) -> Any:
+        """Instantiate backend ``name`` of ``kind`` with validated ``options``."""
+        return self.backend(kind, name).create(options)
+
+    def create_stage(
+        self,
+        stage: str,
+        name: str,
+        options: Mapping[str, Any] | None = None,
+        backends: Mapping[str, Any] | None = None,
+    ) -> Any:
+        """Instantiate implementation ``name`` of ``stage``."""
+        return self.stage(stage, name).create(options, backends)
+
+    # -- observers ------------------------------------------------------------------------
+    @contextlib.contextmanager
+    def observe_stage(
+        self, stage: str, name: str, context: StageContext
+    ) -> Iterator[StageTiming]:
+        """Call the before/after observer hooks around a stage call, timing it.
+
+        Examples
+        --------
+        >>> with pm.observe_stage("matcher", "lp", ctx) as obs:   # doctest: +SKIP
+        ...     obs.result = matcher.match(problem)
+        >>> obs.seconds                                            # doctest: +SKIP
+
+        The after hook runs only if the block completes without an exception.
+        """
+        timing = StageTiming()
+        self.hook.polarinterp_before_stage(stage=stage, name=name, context=context)
+        t0 = time.perf_counter()
+        yield timing
+        timing.seconds = time.perf_counter() - t0
+        self.hook.polarinterp_after_stage(
+            stage=stage, name=name, context=context, result=timing.result,
+            seconds=timing.seconds,
+        )
+
+    def call_stage(
+        self,
+        stage: str,
+        name: str,
+        context: StageContext,
+        fn: Callable[..., Any],
+        *args: Any,
+        **kwargs: Any,
+    ) -> tuple[Any, float]:
+        """``fn(*args, **kwargs)`` between the observer hooks; returns ``(result, seconds)``."""
+        with self.observe_stage(stage, name, context) as obs:
+            obs.result = fn(*args, **kwargs)
+        return obs.result, obs.seconds
+
+    # -- description ----------------------------------------------------------------------
+    def describe(self) -> list[dict[str, Any]]:
+        """Every backend, stage implementation and mesh as plain data.
+
+        Each entry has ``type`` (``"backend"``/``"stage"``/``"mesh"``), ``name``,
+        ``kind`` (backend kind, stage kind or ``"mesh"``), ``provider`` (plugin,
+        distribution, version), ``available``, ``missing``, ``install``,
+        ``capabilities``, ``description``; stages add ``backend_kind``, ``uses`` and
+        ``required_capabilities``. Failed plugins are listed with ``type="failed"``.
+        """
+        rows: list[dict[str, Any]] = []
+
+        def common(rec: BackendRecord | StageRecord | MeshRecord) -> dict[str, Any]:
+            missing = rec.missing_modules()
+            return {
+                "name": rec.name,
+                "provider": rec.provider.as_dict() if rec.provider else None,
+                "available": not missing,
+                "missing": list(missing),
+                "install": rec.install_hint() if missing else None,
+                "description": rec.description,
+                "options_schema": rec.options_model.model_json_schema(),
+            }
+
+        for b in self.backends():
+            rows.append(
+                {"type": "backend", "kind": b.kind, **common(b),
+                 "capabilities": sorted(b.capabilities)}
+            )
+        for s in self.stages():
+            rows.append(
+                {"type": "stage", "kind": s.stage, **common(s),
+                 "capabilities": sorted(s.capabilities), "backend_kind": s.backend_kind,
+                 "uses": list(s.uses),
+                 "required_capabilities": sorted(s.required_capabilities)}
+            )
+        for m in self.meshes():
+            rows.append({"type": "mesh", "kind": "mesh", **common(m), "capabilities": []})
+        for f in self.failed.values():
+            rows.append(
+                {"type": "failed", "kind": None, "name": f.name,
+                 "provider": {"plugin": f.name, "distribution": f.distribution,
+                              "version": f.version, "entry_point": None, "builtin": False},
+                 "available": False, "missing": [], "install": None,
+                 "description": f.error, "capabilities": []}
+            )
+        return rows
+
+
+def _best(candidates: list[R]) -> R | None:
+    if not candidates:
+        return None
+    # max() keeps the first of equal keys: stable in registration order.
+    return max(candidates, key=lambda r: r.priority)
+
+
+def get_plugin_manager(
+    *,
+    builtins: bool | Sequence[str] = True,
+    autoload: bool | None = None,
+    plugins: Iterable[object | tuple[str, object]] = (),
+    disabled: Iterable[str] | None = None,
+) -> PolarInterpPluginManager:
+    """Build a fresh plugin manager (one per run; there is no global).
+
+    Parameters
+    ----------
+    builtins : bool or sequence of str, default True
+        Register the built-in plugins (or exactly these modules).
+    autoload : bool, optional
+        Load entry-point plugins. Default: yes, unless
+        ``POLARINTERP_DISABLE_PLUGIN_AUTOLOAD`` is truthy.
+    plugins : iterable
+        Extra plugin objects (or ``(name, object)`` pairs) to register after the
+        others, e.g. test doubles.
+    disabled : iterable of str, optional
+        Entry-point names to skip; default from ``POLARINTERP_DISABLE_PLUGINS``.
+
+    Returns
+    -------
+    PolarInterpPluginManager
+
+    Raises
+    ------
+    PluginError
+        Duplicate plugin names, or a hook implementation that matches no spec.
+    """
+    pm = PolarInterpPluginManager()
+    if builtins:
+        pm.load_builtins(None if builtins is True else list(builtins))
+    if autoload is None:
+        autoload = not _truthy(os.environ.get(AUTOLOAD_ENV))
+    if disabled is None:
+        disabled = [n.strip() for n in os.environ.get(DISABLE_ENV, "").split(",") if n.strip()]
+    if autoload:
+        pm.load_entrypoints(disabled=disabled)
+    for item in plugins:
+        if isinstance(item, tuple):
+            pm.register_plugin(item[1], name=item[0])
+        else:
+            pm.register_plugin(item)
+    try:
+        pm.check_pending()
+    except pluggy.PluginValidationError as err:
+        raise PluginError(f"plugin '{err.plugin}' implements an unknown hook: {err}") from err
+    return pm

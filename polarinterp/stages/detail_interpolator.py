@@ -1,0 +1,92 @@
+r"""DetailInterpolator (§8, eq. 8): the detail function over time.
+
+.. math::
+
+    \min_{\psi_f}\ \tfrac12\sum_k \|\theta^{t_k} - \theta^{t_{k-1}}\|^2
+    \quad\text{s.t.}\quad
+    \theta^{t_k} = \star_1 d_0\psi_v^{t_k} + H\alpha^{t_k} + d_1^\top\psi_f^{t_k},
+    \ \psi_f^{t_0}, \psi_f^{t_n} \text{ prescribed}, \tag{8}
+
+with :math:`\psi_f` constant along each boundary loop's faces and fixed to 0 in one
+face per frame (its constant is irrelevant). The paper uses CG; writing
+:math:`g_k = \theta_{exact}^k + H\alpha^k = d_1^\top\beta_k + r_k` gives the closed
+form :math:`\psi_f^k = \operatorname{lerp}(\beta_0+\psi_f^0, \beta_n+\psi_f^n; t_k) - \beta_k`
+(DESIGN.md §4).
+"""
+
+from __future__ import annotations
+
+from abc import abstractmethod
+from dataclasses import dataclass
+from typing import TYPE_CHECKING, ClassVar
+
+import numpy as np
+from numpy.typing import NDArray
+
+from polarinterp.stages.base import Stage
+
+if TYPE_CHECKING:
+    from polarinterp.mesh import TriMesh
+
+__all__ = ["DetailInterpolator", "DetailProblem", "DetailSequence"]
+
+
+@dataclass(frozen=True)
+class DetailProblem:
+    r"""Input of :meth:`DetailInterpolator.interpolate`.
+
+    Attributes
+    ----------
+    times : ndarray, shape (n+1,)
+    psi_f_start, psi_f_end : ndarray, shape (|F|,)
+        The keyframes' detail functions.
+    connection : ndarray, shape (n+1, |E|)
+        :math:`\theta_{exact}^{t_k} + H\alpha^{t_k}` (no detail part).
+    """
+
+    times: NDArray[np.float64]
+    psi_f_start: NDArray[np.float64]
+    psi_f_end: NDArray[np.float64]
+    connection: NDArray[np.float64]
+
+
+@dataclass(frozen=True)
+class DetailSequence:
+    """Output of :meth:`DetailInterpolator.interpolate`.
+
+    Attributes
+    ----------
+    psi_f : ndarray, shape (n+1, |F|)
+        Rows 0 and n equal the keyframes' (up to the per-frame constant).
+    objective : float
+        The objective of (8).
+    status : str
+        A :class:`~polarinterp.solvers.status.SolveStatus` value.
+    iterations : int
+        CG iterations (0 for the closed form).
+    """
+
+    psi_f: NDArray[np.float64]
+    objective: float
+    status: str
+    iterations: int = 0
+
+
+class DetailInterpolator(Stage):
+    """Interface: solve (8). Implementations typically set ``backend_kind = "poisson"``."""
+
+    stage: ClassVar[str] = "detail_interpolator"
+
+    @abstractmethod
+    def interpolate(self, mesh: TriMesh, problem: DetailProblem) -> DetailSequence:
+        """Smoothest-in-time detail function.
+
+        Parameters
+        ----------
+        mesh : polarinterp.mesh.TriMesh
+        problem : DetailProblem
+
+        Returns
+        -------
+        DetailSequence
+        """

@@ -1,0 +1,95 @@
+r"""GeneratorSolver (§7, eq. 7): generator indices and harmonic part over time.
+
+With :math:`\theta_{exact}^{t_k} = \star_1 d_0 \psi_v^{t_k}`, period matrix
+:math:`P = GH` and generator holonomy :math:`\bar K_c`,
+
+.. math::
+
+    \min_{\alpha, I_c}\ \tfrac12\sum_k \|\theta^{t_k} - \theta^{t_{k-1}}\|^2
+    \quad\text{s.t.}\quad
+    P\alpha^{t_k} = \tfrac{2\pi I_c^{t_k}}{N} - \bar K_c - G\theta_{exact}^{t_k},\
+    \theta^{t_k} = H\alpha^{t_k} + \theta_{exact}^{t_k},\
+    I_c^{t_0}, I_c^{t_n} \text{ prescribed}, \tag{7}
+
+an integer program in :math:`I_c \in \mathbb Z^{2g\times(n+1)}`. The paper rounds
+greedily (relax, round one variable, fix, repeat); the chain structure in time admits
+an exact dynamic program over candidate roundings (DESIGN.md §4).
+"""
+
+from __future__ import annotations
+
+from abc import abstractmethod
+from dataclasses import dataclass
+from typing import TYPE_CHECKING, ClassVar
+
+import numpy as np
+from numpy.typing import NDArray
+
+from polarinterp.stages.base import Stage
+
+if TYPE_CHECKING:
+    from polarinterp.mesh import TriMesh
+
+__all__ = ["GeneratorProblem", "GeneratorSequence", "GeneratorSolver"]
+
+
+@dataclass(frozen=True)
+class GeneratorProblem:
+    r"""Input of :meth:`GeneratorSolver.solve`.
+
+    Attributes
+    ----------
+    N : int
+        Symmetry order.
+    times : ndarray, shape (n+1,)
+    theta_exact : ndarray, shape (n+1, |E|)
+        :math:`\star_1 d_0 \psi_v^{t_k}`.
+    indices_start, indices_end : ndarray of int64, shape (2g,)
+        :math:`I_c^{t_0}`, :math:`I_c^{t_n}`.
+    """
+
+    N: int
+    times: NDArray[np.float64]
+    theta_exact: NDArray[np.float64]
+    indices_start: NDArray[np.int64]
+    indices_end: NDArray[np.int64]
+
+
+@dataclass(frozen=True)
+class GeneratorSequence:
+    r"""Output of :meth:`GeneratorSolver.solve`.
+
+    Attributes
+    ----------
+    alpha : ndarray, shape (n+1, 2g)
+        Harmonic coefficients :math:`\alpha^{t_k}`.
+    indices : ndarray of int64, shape (n+1, 2g)
+        :math:`I_c^{t_k}`; rows 0 and n equal the prescribed ends.
+    objective : float
+        The objective of (7) at the returned integers.
+    """
+
+    alpha: NDArray[np.float64]
+    indices: NDArray[np.int64]
+    objective: float
+
+
+class GeneratorSolver(Stage):
+    """Interface: solve (7) (genus 0: return empty ``(n+1, 0)`` arrays)."""
+
+    stage: ClassVar[str] = "generator_solver"
+
+    @abstractmethod
+    def solve(self, mesh: TriMesh, problem: GeneratorProblem) -> GeneratorSequence:
+        """Integer generator indices and harmonic coefficients per frame.
+
+        Parameters
+        ----------
+        mesh : polarinterp.mesh.TriMesh
+            Provides :math:`H`, :math:`G`, :math:`P` and :math:`\\bar K_c`.
+        problem : GeneratorProblem
+
+        Returns
+        -------
+        GeneratorSequence
+        """

@@ -1,0 +1,122 @@
+r"""Synchronizer (§9, eq. 9): one global rotation per frame.
+
+With :math:`z_k = e^{i\theta_0^{t_k}}` and frames :math:`v^k` from the Reconstructor,
+minimise :math:`\sum_k \|z_k v^k - z_{k-1}v^{k-1}\|^2 = z^* M z` with
+:math:`M_{kk} = \|v^k\|^2 (\text{neighbours counted})`,
+:math:`M_{k-1,k} = -\langle v^{k-1}, v^k\rangle`, subject to :math:`|z_k| = 1` and
+:math:`z_0, z_n` prescribed by the keyframes. Singer's relaxation (2011):
+
+.. math::
+
+    \min_{z, Z}\ \langle Z, M\rangle
+    \quad\text{s.t.}\quad z_0, z_n \text{ prescribed},\ \operatorname{diag}(Z) = 1,\
+    \begin{pmatrix} 1 & z^* \\ z & Z \end{pmatrix} \succeq 0, \tag{9}
+
+then :math:`z_k \leftarrow z_k/|z_k|`. Alternatives: the eigenvector method (Singer
+2011) and an exact solve for a chain with both ends fixed (DESIGN.md §4). For an
+N-RoSy the pipeline builds :math:`M` from the N-th powers, so :math:`z_k` are
+rotations of the power form; it takes the continuous N-th root.
+"""
+
+from __future__ import annotations
+
+from abc import abstractmethod
+from dataclasses import dataclass
+from typing import ClassVar
+
+import numpy as np
+from numpy.typing import NDArray
+
+from polarinterp.errors import InputError
+from polarinterp.stages.base import Stage
+
+__all__ = ["SyncProblem", "Synchronization", "Synchronizer"]
+
+
+@dataclass(frozen=True)
+class SyncProblem:
+    """Input of :meth:`Synchronizer.synchronize`.
+
+    Attributes
+    ----------
+    M : ndarray of complex128, shape (m, m)
+        Hermitian PSD objective matrix (tridiagonal for a chain of frames).
+    fixed_indices : ndarray of int64, shape (p,)
+        Frames whose rotation is prescribed (``[0, m-1]`` for two keyframes).
+    fixed_values : ndarray of complex128, shape (p,)
+        Their unit rotations.
+    """
+
+    M: NDArray[np.complex128]
+    fixed_indices: NDArray[np.int64]
+    fixed_values: NDArray[np.complex128]
+
+    def validate(self) -> None:
+        """Check shapes, hermiticity and unit fixed values.
+
+        Raises
+        ------
+        InputError
+        """
+        M = np.asarray(self.M)
+        if M.ndim != 2 or M.shape[0] != M.shape[1]:
+            raise InputError(f"synchronization: M must be square, got {M.shape}")
+        scale = max(float(np.abs(M).max()) if M.size else 0.0, 1e-300)
+        if np.abs(M - M.conj().T).max(initial=0.0) > 1e-9 * scale:
+            raise InputError("synchronization: M must be Hermitian")
+        idx = np.asarray(self.fixed_indices)
+        val = np.asarray(self.fixed_values)
+        if idx.shape != val.shape or idx.ndim != 1:
+            raise InputError("synchronization: fixed_indices and fixed_values differ in shape")
+        if idx.size and (idx.min() < 0 or idx.max() >= M.shape[0]):
+            raise InputError("synchronization: fixed index out of range")
+        if val.size and np.abs(np.abs(val) - 1).max() > 1e-9:
+            raise InputError("synchronization: fixed values must have modulus 1")
+
+
+@dataclass(frozen=True)
+class Synchronization:
+    """Output of :meth:`Synchronizer.synchronize`.
+
+    Attributes
+    ----------
+    z : ndarray of complex128, shape (m,)
+        Unit rotations, equal to the fixed values at the fixed indices.
+    objective : float
+        :math:`z^* M z` at the returned (normalised) ``z``.
+    status : str
+        A :class:`~polarinterp.solvers.status.SolveStatus` value.
+    solver : str
+        Backend or algorithm.
+    relaxation_gap : float
+        For relaxations, the relaxed objective's gap to ``objective`` (``nan`` else).
+    """
+
+    z: NDArray[np.complex128]
+    objective: float
+    status: str
+    solver: str
+    relaxation_gap: float = float("nan")
+
+
+class Synchronizer(Stage):
+    """Interface: solve (9) or an exact/spectral alternative.
+
+    SDP implementations set ``backend_kind = "sdp"``.
+    """
+
+    stage: ClassVar[str] = "synchronizer"
+
+    @abstractmethod
+    def synchronize(self, problem: SyncProblem) -> Synchronization:
+        """Global rotation per frame.
+
+        Parameters
+        ----------
+        problem : SyncProblem
+            Implementations call ``problem.validate()`` first.
+
+        Returns
+        -------
+        Synchronization
+        """
