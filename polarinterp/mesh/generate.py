@@ -200,7 +200,7 @@ def _strip(
     while i < n0 or j < n1:
         next_in = a_in[(i + 1) % n0] + 2.0 * np.pi * ((i + 1) // n0)
         next_out = a_out[(j + 1) % n1] + 2.0 * np.pi * ((j + 1) // n1)
-        if j < n1 and (i >= n0 or next_out <= next_in):
+        if j < n1 and (i >= n0 or next_out < next_in - 1e-9):
             tris.append((int(inner[i % n0]), int(outer[j % n1]), int(outer[(j + 1) % n1])))
             j += 1
         else:
