@@ -1,0 +1,356 @@
+"""The :class:`TriMesh`: a validated triangle mesh and its operators, built once, cached."""
+
+from __future__ import annotations
+
+from functools import cached_property
+from pathlib import Path
+
+import numpy as np
+import scipy.sparse as sp
+
+from polarinterp.mesh import geometry as geo
+from polarinterp.mesh.factor import PinnedFactor
+from polarinterp.mesh.harmonic import harmonic_basis
+from polarinterp.mesh.operators import build_d0, build_d1, build_laplacian, build_star1
+from polarinterp.mesh.topology import Topology, build_topology
+from polarinterp.mesh.treecotree import DualTree, build_dual_tree, generator_cycles
+
+
+class TriMesh:
+    """An oriented, manifold, connected triangle mesh with cached DEC operators.
+
+    Every operator is computed on first access and cached, so one ``TriMesh`` serves
+    any number of fields and frames ("prepare once, solve many").
+
+    Parameters
+    ----------
+    V : (|V|, 3) float
+        Vertex positions.
+    F : (|F|, 3) int
+        Faces, counter-clockwise.
+    source : str, optional
+        File name used in error messages.
+    validate : bool
+        Run :func:`polarinterp.mesh.validate.validate_mesh` first (default). Only skip
+        it for arrays known to be valid (e.g. generated meshes).
+    """
+
+    def __init__(
+        self, V: np.ndarray, F: np.ndarray, *, source: str | None = None, validate: bool = True
+    ) -> None:
+        if validate:
+            from polarinterp.mesh.validate import validate_mesh
+
+            vm = validate_mesh(V, F, source=source)
+            V, F = vm.V, vm.F
+        self.V = np.ascontiguousarray(V, dtype=np.float64)
+        self.F = np.ascontiguousarray(F, dtype=np.int64)
+        self.source = source
+
+    # ------------------------------------------------------------------ constructors
+    @classmethod
+    def from_file(cls, path: str | Path) -> TriMesh:
+        """Load and validate an OBJ/OFF/PLY file."""
+        from polarinterp.io.mesh_io import load_mesh
+
+        V, F = load_mesh(path)
+        return cls(V, F, source=str(path))
+
+    @classmethod
+    def builtin(cls, spec: str) -> TriMesh:
+        """A generated mesh by name (``"icosphere:3"``, ``"torus"``, ``"disk"`` …)."""
+        from polarinterp.mesh.generate import builtin_mesh
+
+        V, F = builtin_mesh(spec)
+        return cls(V, F, source=f"builtin:{spec}")
+
+    @classmethod
+    def load(cls, spec: str | Path) -> TriMesh:
+        """A file path, or ``builtin:NAME`` / a bare built-in name when no such file exists."""
+        s = str(spec)
+        if s.startswith("builtin:"):
+            return cls.builtin(s[len("builtin:") :])
+        if Path(s).exists() or Path(s).suffix:
+            return cls.from_file(s)
+        return cls.builtin(s)
+
+    # ------------------------------------------------------------------ sizes
+    @property
+    def n_vertices(self) -> int:
+        return int(self.V.shape[0])
+
+    @property
+    def n_faces(self) -> int:
+        return int(self.F.shape[0])
+
+    @property
+    def n_edges(self) -> int:
+        return self.topology.n_edges
+
+    @property
+    def chi(self) -> int:
+        """Euler characteristic ``χ``."""
+        return self.topology.euler_characteristic
+
+    @property
+    def genus(self) -> int:
+        return self.topology.genus
+
+    @property
+    def boundary_loops(self) -> tuple[np.ndarray, ...]:
+        return self.topology.boundary_loops
+
+    @property
+    def n_boundary_loops(self) -> int:
+        return self.topology.n_boundary_loops
+
+    @property
+    def interior_edges(self) -> np.ndarray:
+        """(|E|,) bool."""
+        return self.topology.interior
+
+    @property
+    def interior_vertices(self) -> np.ndarray:
+        """(|V|,) bool: vertices not on the boundary."""
+        return ~self.topology.boundary_vertex_mask
+
+    # ------------------------------------------------------------------ topology
+    @cached_property
+    def topology(self) -> Topology:
+        return build_topology(self.F, self.n_vertices)
+
+    @cached_property
+    def generators(self) -> sp.csr_matrix:
+        """Dual generator cycles ``G`` ``(2g, |E|)`` (tree–cotree)."""
+        return generator_cycles(self.topology)
+
+    @cached_property
+    def dual_tree(self) -> DualTree:
+        """BFS spanning tree of the dual graph rooted at face 0 (for integration)."""
+        return build_dual_tree(self.topology, 0)
+
+    @cached_property
+    def ears(self) -> np.ndarray:
+        """(|V|,) bool: vertices with no interior edge; they drop out of Poisson systems."""
+        t = self.topology
+        cnt = np.bincount(t.edges[t.interior].reshape(-1), minlength=self.n_vertices)
+        return cnt == 0
+
+    @cached_property
+    def boundary_cycles(self) -> sp.csr_matrix:
+        """``B`` ``(|B|, |E|)``: row ``b`` is the sum of the ``d0ᵀ`` rows of loop ``b``'s vertices,
+        restricted to interior edges."""
+        t = self.topology
+        nb = t.n_boundary_loops
+        S = sp.csr_matrix(
+            (
+                np.ones(int(t.boundary_vertex_mask.sum())),
+                (t.vertex_loop[t.boundary_vertex_mask], np.flatnonzero(t.boundary_vertex_mask)),
+            ),
+            shape=(nb, self.n_vertices),
+        )
+        return sp.csr_matrix(S @ self.d0.T @ sp.diags(t.interior.astype(float)))
+
+    # ------------------------------------------------------------------ geometry
+    @cached_property
+    def _normals_areas(self) -> tuple[np.ndarray, np.ndarray]:
+        return geo.face_normals_areas(self.V, self.F)
+
+    @property
+    def face_normals(self) -> np.ndarray:
+        """(|F|, 3) unit normals."""
+        return self._normals_areas[0]
+
+    @property
+    def face_areas(self) -> np.ndarray:
+        """(|F|,) areas."""
+        return self._normals_areas[1]
+
+    @cached_property
+    def face_bases(self) -> tuple[np.ndarray, np.ndarray]:
+        """``(B1, B2)``, each ``(|F|, 3)``."""
+        return geo.face_bases(self.V, self.F, self.face_normals)
+
+    @cached_property
+    def corner_angles(self) -> np.ndarray:
+        """(|F|, 3) interior angles."""
+        return geo.corner_angles(self.V, self.F)
+
+    @cached_property
+    def cotan(self) -> np.ndarray:
+        """Unclamped cotan weights ``(|E|,)``."""
+        return geo.cotan_weights(self.topology, self.corner_angles)
+
+    @cached_property
+    def angle_defect(self) -> np.ndarray:
+        """``K̄_v`` ``(|V|,)``."""
+        return geo.angle_defects(self.topology, self.F, self.corner_angles)
+
+    @cached_property
+    def loop_defect(self) -> np.ndarray:
+        """``K̄_b = Σ_{v∈b} K̄_v`` ``(|B|,)`` (geodesic curvature of each loop)."""
+        return np.array([self.angle_defect[lp].sum() for lp in self.boundary_loops])
+
+    @cached_property
+    def transport(self) -> np.ndarray:
+        """Levi-Civita transport ``ρ`` ``(|E|,)`` (0 on boundary edges)."""
+        b1, b2 = self.face_bases
+        return geo.levi_civita_transport(self.V, self.topology, b1, b2)
+
+    @cached_property
+    def generator_defect(self) -> np.ndarray:
+        """Generator holonomies ``K̄_c = G ρ`` ``(2g,)``."""
+        return np.asarray(self.generators @ self.transport)
+
+    @cached_property
+    def mean_edge_length(self) -> float:
+        e = self.topology.edges
+        return float(np.linalg.norm(self.V[e[:, 1]] - self.V[e[:, 0]], axis=1).mean())
+
+    # ------------------------------------------------------------------ operators
+    @cached_property
+    def d0(self) -> sp.csr_matrix:
+        """``d0`` ``(|E|, |V|)``."""
+        return build_d0(self.topology)
+
+    @cached_property
+    def d1(self) -> sp.csr_matrix:
+        """``d1`` ``(|F|, |E|)``."""
+        return build_d1(self.topology)
+
+    @cached_property
+    def star1(self) -> np.ndarray:
+        """Diagonal of ``⋆1`` ``(|E|,)``."""
+        return build_star1(self.topology, self.cotan)
+
+    @cached_property
+    def laplacian(self) -> sp.csc_matrix:
+        """``Δ0 = d0ᵀ ⋆1 d0`` ``(|V|, |V|)``."""
+        return build_laplacian(self.d0, self.star1)
+
+    @cached_property
+    def laplacian_factor(self) -> PinnedFactor:
+        """Factorisation of ``Δ0`` with the ears and one vertex pinned."""
+        first = int(np.flatnonzero(~self.ears)[0])
+        return PinnedFactor(self.laplacian, np.append(np.flatnonzero(self.ears), first))
+
+    def solve_laplacian(self, rhs: np.ndarray) -> np.ndarray:
+        """``ψ`` with ``Δ0 ψ = rhs`` and mean zero over non-ear vertices (ears get 0).
+
+        ``rhs`` ``(|V|,)`` or ``(|V|, k)`` must sum to zero (per column).
+        """
+        psi = self.laplacian_factor.solve(rhs)
+        keep = ~self.ears
+        psi[keep] -= psi[keep].mean(axis=0)
+        return psi
+
+    @cached_property
+    def face_group(self) -> np.ndarray:
+        """(|F|,) reduced face index: faces along one boundary loop share an index."""
+        t = self.topology
+        nF = self.n_faces
+        bnd_edges = np.flatnonzero(~t.interior)
+        if bnd_edges.size == 0:
+            return np.arange(nF, dtype=np.int64)
+        face = np.where(
+            t.edge_faces[bnd_edges, 0] >= 0, t.edge_faces[bnd_edges, 0], t.edge_faces[bnd_edges, 1]
+        )
+        loop = t.vertex_loop[t.edges[bnd_edges, 0]]
+        # union loops that share a face (a face with boundary edges on two loops)
+        parent = np.arange(t.n_boundary_loops)
+
+        def find(i: int) -> int:
+            while parent[i] != i:
+                parent[i] = parent[parent[i]]
+                i = int(parent[i])
+            return i
+
+        first_loop = {}
+        for f, lp in zip(face.tolist(), loop.tolist(), strict=False):
+            if f in first_loop:
+                ra, rb = find(first_loop[f]), find(lp)
+                if ra != rb:
+                    parent[rb] = ra
+            else:
+                first_loop[f] = lp
+        roots = np.array([find(i) for i in range(t.n_boundary_loops)])
+        on_loop = np.full(nF, -1, dtype=np.int64)
+        on_loop[face] = roots[loop]
+        free = on_loop < 0
+        group = np.empty(nF, dtype=np.int64)
+        group[free] = np.arange(int(free.sum()))
+        _, root_ids = np.unique(roots, return_inverse=True)
+        group[~free] = int(free.sum()) + root_ids[on_loop[~free]]
+        return group
+
+    @cached_property
+    def n_face_groups(self) -> int:
+        return int(self.face_group.max()) + 1
+
+    @cached_property
+    def face_lift(self) -> sp.csr_matrix:
+        """``M`` ``(|F|, |F_r|)``: lifts reduced face values to faces."""
+        nF = self.n_faces
+        return sp.csr_matrix(
+            (np.ones(nF), (np.arange(nF), self.face_group)), shape=(nF, self.n_face_groups)
+        )
+
+    @cached_property
+    def d1_reduced(self) -> sp.csr_matrix:
+        """``d1_r = Mᵀ d1`` restricted to interior edges ``(|F_r|, |E|)``."""
+        return sp.csr_matrix(
+            self.face_lift.T @ self.d1 @ sp.diags(self.interior_edges.astype(float))
+        )
+
+    @cached_property
+    def face_laplacian_factor(self) -> PinnedFactor:
+        """Factorisation of ``d1_r d1_rᵀ`` (reduced face 0 pinned)."""
+        A = (self.d1_reduced @ self.d1_reduced.T).tocsc()
+        return PinnedFactor(A, np.array([0]))
+
+    @cached_property
+    def _face_laplacian_weighted_factor(self) -> PinnedFactor:
+        inv = np.zeros(self.n_edges)
+        it = self.interior_edges
+        inv[it] = 1.0 / self.star1[it]
+        A = (self.d1_reduced @ sp.diags(inv) @ self.d1_reduced.T).tocsc()
+        return PinnedFactor(A, np.array([0]))
+
+    @cached_property
+    def harmonic(self) -> np.ndarray:
+        """Harmonic basis ``H`` ``(|E|, 2g)`` (see :mod:`polarinterp.mesh.harmonic`)."""
+        if self.generators.shape[0] == 0:
+            return np.zeros((self.n_edges, 0))
+        return harmonic_basis(
+            self.generators,
+            self.star1,
+            self.interior_edges,
+            self.d0,
+            self.laplacian_factor,
+            self.d1_reduced,
+            self._face_laplacian_weighted_factor,
+        )
+
+    @cached_property
+    def period_matrix(self) -> np.ndarray:
+        """``P = G H`` ``(2g, 2g)``, symmetric positive definite."""
+        return np.asarray(self.generators @ self.harmonic)
+
+    def summary(self) -> dict:
+        """Plain-data summary: sizes, χ, genus, loops."""
+        return {
+            "vertices": self.n_vertices,
+            "faces": self.n_faces,
+            "edges": self.n_edges,
+            "chi": self.chi,
+            "genus": self.genus,
+            "boundary_loops": self.n_boundary_loops,
+            "boundary_vertices": int(self.topology.boundary_vertex_mask.sum()),
+        }
+
+    def __repr__(self) -> str:
+        s = self.summary()
+        return (
+            f"TriMesh(|V|={s['vertices']}, |F|={s['faces']}, chi={s['chi']}, "
+            f"genus={s['genus']}, loops={s['boundary_loops']})"
+        )
