@@ -250,7 +250,7 @@ def _scan_ply(name: str, data: bytes) -> tuple[int, int]:
     n_v, n_f = vert[1], face[1]
     body = data[end.end() :]
     if fmt == "ascii":
-        _scan_ply_ascii(name, body, len(header) + 1, elements)
+        _scan_ply_ascii(name, body, len(header) + 2, elements)  # + the end_header line
     else:
         _scan_ply_binary(name, body, fmt, elements)
     return n_v, n_f

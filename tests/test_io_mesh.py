@@ -1,0 +1,234 @@
+"""Mesh files: real meshes load, broken files are refused with file and line."""
+
+from __future__ import annotations
+
+import struct
+from pathlib import Path
+
+import numpy as np
+import pytest
+from conftest import shared_file
+
+from polarinterp.errors import InputError
+from polarinterp.io.mesh_io import load_mesh, save_mesh
+from polarinterp.mesh.generate import icosphere, torus
+from polarinterp.mesh.validate import validate_mesh
+
+# (file, V, F) from ../shared/meshes/SOURCES.md
+SHARED_MESHES = [
+    ("beetle.off", 19887, 38656),
+    ("lion.off", 8356, 16674),
+    ("bumpy.off", 1250, 2496),
+    ("flatmesh.off", 1936, 3646),
+    ("torus.obj", 5485, 10970),
+    ("igea.obj", 15002, 30000),
+    ("duck.obj", 900, 1682),
+    ("moomoo.off", 1045, 2086),
+    ("chinese_lion.obj", 29980, 59956),
+    ("annulus.obj", 4985, 9724),
+    ("lilium.obj", 3389, 6590),
+    ("hole3.off", 6652, 13312),
+    ("sphere.obj", 642, 1280),
+    ("rockerarm.obj", 2500, 5000),
+]
+
+
+@pytest.mark.parametrize(("name", "nv", "nf"), SHARED_MESHES, ids=[m[0] for m in SHARED_MESHES])
+def test_shared_meshes_load_and_validate(name: str, nv: int, nf: int) -> None:
+    V, F = load_mesh(shared_file(name))
+    assert V.shape == (nv, 3) and F.shape == (nf, 3)
+    assert V.dtype == np.float64 and F.dtype == np.int64
+    validate_mesh(V, F, source=name)
+
+
+def test_igea_extra_lines_ignored_silently(capfd: pytest.CaptureFixture[str]) -> None:
+    path = shared_file("igea.obj")
+    text = path.read_text()
+    assert "\nc " in text and "\nsm " in text and "\nvt " in text  # the file really has them
+    V, F = load_mesh(path)
+    assert V.shape == (15002, 3) and F.shape == (30000, 3)
+    out, err = capfd.readouterr()
+    assert out == "" and err == ""  # libigl's per-line warnings are captured
+
+
+def _w(tmp_path: Path, name: str, text: str | bytes) -> Path:
+    p = tmp_path / name
+    if isinstance(text, bytes):
+        p.write_bytes(text)
+    else:
+        p.write_text(text)
+    return p
+
+
+TRI_OBJ = "v 0 0 0\nv 1 0 0\nv 0 1 0\nv 1 1 0\n"
+
+
+def test_obj_with_texture_and_normal_refs(tmp_path: Path) -> None:
+    p = _w(tmp_path, "t.obj", TRI_OBJ + "vt 0 0\nvn 0 0 1\nf 1/1/1 2/1/1 3/1/1\nf 2//1 4//1 3//1\n")
+    _, F = load_mesh(p)
+    np.testing.assert_array_equal(F, [[0, 1, 2], [1, 3, 2]])
+    p = _w(tmp_path, "n.obj", TRI_OBJ + "f -4 -3 -2\n")
+    np.testing.assert_array_equal(load_mesh(p)[1], [[0, 1, 2]])
+
+
+@pytest.mark.parametrize(
+    ("name", "text", "pattern"),
+    [
+        (
+            "q.obj",
+            TRI_OBJ + "f 1 2 3\nf 1 2 4 3\n",
+            r"q\.obj: line 6: face has 4 vertices; only triangles",
+        ),
+        ("e.obj", TRI_OBJ + "f 1 2\nf 1 2 3\n", r"line 5: face has 2 vertices"),
+        ("z.obj", TRI_OBJ + "f 0 1 2\n", r"line 5: face vertex index 0 is out of range"),
+        (
+            "r.obj",
+            TRI_OBJ + "f 1 2 9\n",
+            r"line 5: face vertex index 9 is out of range \(the file has 4",
+        ),
+        ("m.obj", TRI_OBJ + "f -5 1 2\n", r"line 5: face vertex index -5 is out of range"),
+        ("x.obj", TRI_OBJ + "f 1 b 3\n", r"line 5: bad face vertex reference 'b'"),
+        (
+            "b.obj",
+            "v 0 0 0\nv 1 zero 0\nv 0 1 0\nf 1 2 3\n",
+            r"line 2: vertex coordinates are not numbers",
+        ),
+        ("s.obj", "v 0 0 0\nv 1 0\nv 0 1 0\nf 1 2 3\n", r"line 2: vertex needs 3 coordinates"),
+        ("i.obj", "v 0 0 0\nv 1 0 0\nv 0 nan 0\nf 1 2 3\n", r"line 3: vertex has a non-finite"),
+        ("nf.obj", TRI_OBJ, r"nf\.obj: no faces"),
+        ("nv.obj", "# only a comment\ng group\n", r"no vertices"),
+        ("blank.obj", "\n \n", r"blank\.obj: empty file"),
+        (
+            "q.off",
+            "OFF\n4 2 0\n0 0 0\n1 0 0\n0 1 0\n1 1 0\n3 0 1 2\n4 0 1 3 2\n",
+            r"q\.off: line 8: face has 4 vertices",
+        ),
+        (
+            "r.off",
+            "OFF\n3 1 0\n0 0 0\n1 0 0\n0 1 0\n3 0 1 5\n",
+            r"line 6: face vertex index 5 is out of range \[0, 2\]",
+        ),
+        (
+            "t.off",
+            "OFF\n4 2 0\n0 0 0\n1 0 0\n0 1 0\n1 1 0\n3 0 1 2\n",
+            r"file ends after 1 of 2 faces",
+        ),
+        ("v.off", "OFF\n4 1 0\n0 0 0\n1 0 0\n", r"file ends after 2 of 4 vertices"),
+        ("h.off", "XOFF\n3 1 0\n0 0 0\n1 0 0\n0 1 0\n3 0 1 2\n", r"line 1: expected 'OFF' header"),
+        (
+            "c.off",
+            "OFF 3 1 0\n0 0 0\n1 0 0\n0 1 0\n3 0 1 2\n",
+            r"line 1: put the counts on the line after",
+        ),
+        ("n.off", "OFF\n3 x 0\n", r"line 2: expected counts"),
+        ("d.off", "OFF\n3 1 0\n0 0 0\n1 0 0\n0 1 0\n2 0 1\n", r"line 6: face has 2 vertices"),
+    ],
+)
+def test_malformed_text_meshes(tmp_path: Path, name: str, text: str, pattern: str) -> None:
+    with pytest.raises(InputError, match=pattern):
+        load_mesh(_w(tmp_path, name, text))
+
+
+def test_off_comments_and_blank_lines(tmp_path: Path) -> None:
+    p = _w(tmp_path, "c.off", "OFF\n# made by hand\n3 1 0\n\n0 0 0\n1 0 0 # x\n0 1 0\n3 0 1 2\n")
+    V, F = load_mesh(p)
+    assert V.shape == (3, 3)
+    np.testing.assert_array_equal(F, [[0, 1, 2]])
+
+
+PLY_HEAD = (
+    "ply\nformat ascii 1.0\nelement vertex 4\nproperty float x\nproperty float y\n"
+    "property float z\nelement face {nf}\nproperty list uchar int vertex_indices\nend_header\n"
+)
+PLY_VERTS = "0 0 0\n1 0 0\n0 1 0\n1 1 0\n"
+
+
+def test_ascii_ply_reads(tmp_path: Path) -> None:
+    V, F = load_mesh(
+        _w(tmp_path, "a.PLY", PLY_HEAD.format(nf=2) + PLY_VERTS + "3 0 1 2\n3 1 3 2\n")
+    )
+    assert V.shape == (4, 3)
+    np.testing.assert_array_equal(F, [[0, 1, 2], [1, 3, 2]])
+
+
+@pytest.mark.parametrize(
+    ("body", "pattern"),
+    [
+        (PLY_VERTS + "3 0 1 2\n4 0 1 3 2\n", r"line 15: face has 4 vertices"),
+        (PLY_VERTS + "3 0 1 2\n", r"file ends inside the face data \(1 of 2"),
+        ("0 0 0\n1 0 0\n", r"file ends inside the vertex data"),
+        (PLY_VERTS + "3 0 1 2\n3 0 1 7\n", r"line 15: face vertex index out of range"),
+    ],
+)
+def test_malformed_ascii_ply(tmp_path: Path, body: str, pattern: str) -> None:
+    # a truncated PLY aborts the process inside libigl: the scan must stop it first
+    with pytest.raises(InputError, match=pattern):
+        load_mesh(_w(tmp_path, "a.ply", PLY_HEAD.format(nf=2) + body))
+
+
+def _binary_ply(faces: list[list[int]], nf: int | None = None) -> bytes:
+    V = np.array([[0, 0, 0], [1, 0, 0], [0, 1, 0], [1, 1, 0]], dtype="<f8")
+    head = (
+        "ply\nformat binary_little_endian 1.0\nelement vertex 4\nproperty double x\n"
+        "property double y\nproperty double z\n"
+        f"element face {nf if nf is not None else len(faces)}\n"
+        "property list uchar int vertex_indices\nend_header\n"
+    ).encode()
+    body = V.tobytes() + b"".join(struct.pack(f"<B{len(f)}i", len(f), *f) for f in faces)
+    return head + body
+
+
+def test_binary_ply(tmp_path: Path) -> None:
+    _, F = load_mesh(_w(tmp_path, "b.ply", _binary_ply([[0, 1, 2], [1, 3, 2]])))
+    np.testing.assert_array_equal(F, [[0, 1, 2], [1, 3, 2]])
+    with pytest.raises(InputError, match=r"face 1 has 4 vertices"):
+        load_mesh(_w(tmp_path, "q.ply", _binary_ply([[0, 1, 2], [0, 1, 3, 2]])))
+    with pytest.raises(InputError, match=r"file ends inside the face data"):
+        load_mesh(_w(tmp_path, "t.ply", _binary_ply([[0, 1, 2]], nf=2)))
+    with pytest.raises(InputError, match=r"face 0 has a vertex index out of range"):
+        load_mesh(_w(tmp_path, "o.ply", _binary_ply([[0, 1, 9]])))
+    with pytest.raises(InputError, match=r"not a PLY file"):
+        load_mesh(_w(tmp_path, "n.ply", b"hello\n"))
+
+
+def test_file_level_errors(tmp_path: Path) -> None:
+    with pytest.raises(InputError, match=r"nope\.obj: file not found"):
+        load_mesh(tmp_path / "nope.obj")
+    with pytest.raises(
+        InputError, match=r"unsupported mesh format '\.stl'; supported: \.obj, \.off, \.ply"
+    ):
+        load_mesh(_w(tmp_path, "m.stl", "solid x\n"))
+    with pytest.raises(InputError, match=r"unsupported mesh format '\(no extension\)'"):
+        load_mesh(_w(tmp_path, "mesh", "v 0 0 0\n"))
+    with pytest.raises(InputError, match=r"empty\.off: empty file"):
+        load_mesh(_w(tmp_path, "empty.off", ""))
+    (tmp_path / "dir.obj").mkdir()
+    with pytest.raises(InputError, match=r"not a regular file"):
+        load_mesh(tmp_path / "dir.obj")
+
+
+@pytest.mark.parametrize("ext", [".obj", ".off", ".ply", ".OBJ"])
+def test_save_load_round_trip_exact(tmp_path: Path, ext: str) -> None:
+    V, F = torus(nu=10, nv=6)
+    V = V + 1e-9 * np.random.default_rng(0).normal(size=V.shape)  # full-precision digits
+    p = tmp_path / f"m{ext}"
+    save_mesh(p, V, F)
+    V2, F2 = load_mesh(p)
+    np.testing.assert_array_equal(V2, V)
+    np.testing.assert_array_equal(F2, F)
+    assert [q.name for q in tmp_path.iterdir()] == [p.name]
+
+
+def test_save_refuses_bad_input_and_writes_nothing(tmp_path: Path) -> None:
+    V, F = icosphere(0)
+    with pytest.raises(InputError, match=r"unsupported mesh format '\.stl'"):
+        save_mesh(tmp_path / "m.stl", V, F)
+    bad = V.copy()
+    bad[3, 0] = np.nan
+    with pytest.raises(InputError, match=r"vertex 3 is not finite"):
+        save_mesh(tmp_path / "m.obj", bad, F)
+    with pytest.raises(InputError, match=r"out of range"):
+        save_mesh(tmp_path / "m.off", V, F + 1)
+    with pytest.raises(InputError, match=r"need V \(nV, 3\) and F \(nF, 3\)"):
+        save_mesh(tmp_path / "m.ply", V[:, :2], F)
+    assert list(tmp_path.iterdir()) == []
