@@ -98,8 +98,8 @@ class Cholespy(PoissonSolver):
             )
         except (RuntimeError, ValueError) as err:
             raise SolverError(
-                f"poisson ({self.name}): Cholesky factorisation failed ({err}); A must be "
-                "positive definite after pinning / regularisation"
+                f"poisson ({self.name}): Cholesky factorisation failed ({err}): A is "
+                "singular or indefinite; pass pin=<index> or regularization=<eps>"
             ) from err
         factor = _CholFactor(A, chol, is_complex, self.name)
         if check_singular:
