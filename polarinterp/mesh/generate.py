@@ -358,9 +358,11 @@ def genus_surface(g: int, resolution: int = 4) -> tuple[np.ndarray, np.ndarray]:
 
     The solid is the box ``[0, 2g+1] x [0, 3] x [0, 1]`` minus the unit squares
     ``[2k+1, 2k+2] x [1, 2]`` (``k < g``) extruded through it, voxelised at
-    ``resolution`` cells per unit; its boundary is triangulated and Taubin-smoothed
-    (10 rounds) so that curvature is not concentrated at the box's edges. The result is
-    scaled to fit in ``[-1, 1]`` along ``x`` and centred at the origin.
+    ``resolution`` cells per unit; its boundary is triangulated and lightly Taubin-smoothed
+    (10 rounds, uniform weights). Smoothing moves vertices off the lattice and softens
+    the corners, but the slab's edges stay fairly sharp creases (dihedral angles up to
+    about 90 degrees), so curvature concentrates there. The result is scaled to fit in
+    ``[-1, 1]`` along ``x`` and centred at the origin.
 
     Parameters
     ----------
