@@ -139,6 +139,14 @@ class PolarInterpPluginManager(pluggy.PluginManager):
         self._cache: dict[str, dict[tuple[str, str], Any]] = {}
 
     # -- registration -------------------------------------------------------------------
+    def get_canonical_name(self, plugin: object) -> str:
+        """Module name for modules, ``module.Class`` for other objects (not an id)."""
+        name = getattr(plugin, "__name__", None)
+        if isinstance(name, str):
+            return name
+        cls = type(plugin)
+        return f"{cls.__module__}.{cls.__qualname__}"
+
     def register(self, plugin: object, name: str | None = None) -> str | None:
         """Register ``plugin`` (pluggy semantics), as a :class:`PluginError` on conflicts."""
         return self.register_plugin(plugin, name=name)

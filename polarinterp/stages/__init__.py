@@ -33,7 +33,11 @@ from polarinterp.stages.matcher import Matcher, Matching, MatchingProblem, Sites
 from polarinterp.stages.preprocessor import KeyframeField, PolarKeyframe, Preprocessor
 from polarinterp.stages.reconstructor import FrameVectors, ReconstructionProblem, Reconstructor
 from polarinterp.stages.splatter import CurvatureSchedule, SplatProblem, Splatter
-from polarinterp.stages.synchronizer import Synchronization, Synchronizer, SyncProblem
+from polarinterp.stages.synchronizer import (
+    Synchronization,
+    SynchronizationProblem,
+    Synchronizer,
+)
 
 __all__ = [
     "STAGE_INTERFACES",
@@ -63,8 +67,8 @@ __all__ = [
     "SplatProblem",
     "Splatter",
     "Stage",
-    "SyncProblem",
     "Synchronization",
+    "SynchronizationProblem",
     "Synchronizer",
     "to_arrays",
 ]

@@ -1,10 +1,12 @@
 r"""Synchronizer (§9, eq. 9): one global rotation per frame.
 
 With :math:`z_k = e^{i\theta_0^{t_k}}` and frames :math:`v^k` from the Reconstructor,
-minimise :math:`\sum_k \|z_k v^k - z_{k-1}v^{k-1}\|^2 = z^* M z` with
-:math:`M_{kk} = \|v^k\|^2 (\text{neighbours counted})`,
-:math:`M_{k-1,k} = -\langle v^{k-1}, v^k\rangle`, subject to :math:`|z_k| = 1` and
-:math:`z_0, z_n` prescribed by the keyframes. Singer's relaxation (2011):
+minimise :math:`\sum_k \|z_k v^k - z_{k-1}v^{k-1}\|^2 = \text{const} - z^* C z`, i.e.
+maximise :math:`z^* C z` with :math:`C_{k,k-1} = \langle v^k, v^{k-1}\rangle =
+\sum_f \overline{v^k_f} v^{k-1}_f` (Hermitian, tridiagonal;
+:func:`polarinterp.solvers.sdp.chain_synchronization_matrix`, :math:`C = -M` in the
+paper's notation), subject to :math:`|z_k| = 1` and :math:`z_0, z_n` prescribed by
+the keyframes. Singer's relaxation (2011), the paper's form:
 
 .. math::
 
@@ -14,7 +16,7 @@ minimise :math:`\sum_k \|z_k v^k - z_{k-1}v^{k-1}\|^2 = z^* M z` with
 
 then :math:`z_k \leftarrow z_k/|z_k|`. Alternatives: the eigenvector method (Singer
 2011) and an exact solve for a chain with both ends fixed (DESIGN.md §4). For an
-N-RoSy the pipeline builds :math:`M` from the N-th powers, so :math:`z_k` are
+N-RoSy the pipeline builds :math:`C` from the N-th powers, so :math:`z_k` are
 rotations of the power form; it takes the continuous N-th root.
 """
 
@@ -30,26 +32,26 @@ from numpy.typing import NDArray
 from polarinterp.errors import InputError
 from polarinterp.stages.base import Stage
 
-__all__ = ["SyncProblem", "Synchronization", "Synchronizer"]
+__all__ = ["Synchronization", "SynchronizationProblem", "Synchronizer"]
 
 
 @dataclass(frozen=True)
-class SyncProblem:
-    """Input of :meth:`Synchronizer.synchronize`.
+class SynchronizationProblem:
+    """Input of :meth:`Synchronizer.synchronize` (same convention as the sdp backends).
 
     Attributes
     ----------
-    M : ndarray of complex128, shape (m, m)
-        Hermitian PSD objective matrix (tridiagonal for a chain of frames).
-    fixed_indices : ndarray of int64, shape (p,)
+    C : ndarray of complex128, shape (m, m)
+        Hermitian objective matrix, maximised (tridiagonal for a chain of frames).
+    fixed_index : ndarray of int64, shape (p,)
         Frames whose rotation is prescribed (``[0, m-1]`` for two keyframes).
-    fixed_values : ndarray of complex128, shape (p,)
+    fixed_value : ndarray of complex128, shape (p,)
         Their unit rotations.
     """
 
-    M: NDArray[np.complex128]
-    fixed_indices: NDArray[np.int64]
-    fixed_values: NDArray[np.complex128]
+    C: NDArray[np.complex128]
+    fixed_index: NDArray[np.int64]
+    fixed_value: NDArray[np.complex128]
 
     def validate(self) -> None:
         """Check shapes, hermiticity and unit fixed values.
@@ -58,17 +60,17 @@ class SyncProblem:
         ------
         InputError
         """
-        M = np.asarray(self.M)
-        if M.ndim != 2 or M.shape[0] != M.shape[1]:
-            raise InputError(f"synchronization: M must be square, got {M.shape}")
-        scale = max(float(np.abs(M).max()) if M.size else 0.0, 1e-300)
-        if np.abs(M - M.conj().T).max(initial=0.0) > 1e-9 * scale:
-            raise InputError("synchronization: M must be Hermitian")
-        idx = np.asarray(self.fixed_indices)
-        val = np.asarray(self.fixed_values)
+        C = np.asarray(self.C)
+        if C.ndim != 2 or C.shape[0] != C.shape[1]:
+            raise InputError(f"synchronization: C must be square, got {C.shape}")
+        scale = max(float(np.abs(C).max()) if C.size else 0.0, 1e-300)
+        if np.abs(C - C.conj().T).max(initial=0.0) > 1e-9 * scale:
+            raise InputError("synchronization: C must be Hermitian")
+        idx = np.asarray(self.fixed_index)
+        val = np.asarray(self.fixed_value)
         if idx.shape != val.shape or idx.ndim != 1:
-            raise InputError("synchronization: fixed_indices and fixed_values differ in shape")
-        if idx.size and (idx.min() < 0 or idx.max() >= M.shape[0]):
+            raise InputError("synchronization: fixed_index and fixed_value differ in shape")
+        if idx.size and (idx.min() < 0 or idx.max() >= C.shape[0]):
             raise InputError("synchronization: fixed index out of range")
         if val.size and np.abs(np.abs(val) - 1).max() > 1e-9:
             raise InputError("synchronization: fixed values must have modulus 1")
@@ -83,13 +85,13 @@ class Synchronization:
     z : ndarray of complex128, shape (m,)
         Unit rotations, equal to the fixed values at the fixed indices.
     objective : float
-        :math:`z^* M z` at the returned (normalised) ``z``.
+        :math:`z^* C z` at the returned (normalised) ``z`` (maximised).
     status : str
         A :class:`~polarinterp.solvers.status.SolveStatus` value.
     solver : str
         Backend or algorithm.
     relaxation_gap : float
-        For relaxations, the relaxed objective's gap to ``objective`` (``nan`` else).
+        For relaxations, relaxed optimum minus ``objective`` (``nan`` otherwise).
     """
 
     z: NDArray[np.complex128]
@@ -108,12 +110,12 @@ class Synchronizer(Stage):
     stage: ClassVar[str] = "synchronizer"
 
     @abstractmethod
-    def synchronize(self, problem: SyncProblem) -> Synchronization:
+    def synchronize(self, problem: SynchronizationProblem) -> Synchronization:
         """Global rotation per frame.
 
         Parameters
         ----------
-        problem : SyncProblem
+        problem : SynchronizationProblem
             Implementations call ``problem.validate()`` first.
 
         Returns

@@ -1,0 +1,212 @@
+"""Config errors: collected, each with file, dotted key path, cause and suggestion.
+
+Every problem found while loading or resolving a config becomes a
+:class:`ConfigIssue`; they are reported together in one
+:class:`ConfigValidationError` whose message has one issue per line::
+
+    bad.yaml: stages.matcher.backend: unknown lp backend 'higs' — choose one of:
+    cvxpy, highs-ipm, highs-lp, highs-milp (did you mean 'highs-lp'?)
+"""
+
+from __future__ import annotations
+
+import types
+import typing
+from collections.abc import Iterable, Sequence
+from dataclasses import dataclass
+from typing import Any, Union, get_args, get_origin
+
+from pydantic import BaseModel, ValidationError
+
+from polarinterp.errors import ConfigError
+from polarinterp.registry import choose_one_of
+
+__all__ = [
+    "ConfigIssue",
+    "ConfigValidationError",
+    "dotted",
+    "issues_from_validation_error",
+]
+
+Loc = Sequence[str | int]
+
+
+def dotted(loc: Loc) -> str:
+    """``("keyframes", 1, "design")`` → ``"keyframes[1].design"``."""
+    out = ""
+    for part in loc:
+        if isinstance(part, int):
+            out += f"[{part}]"
+        else:
+            out += f".{part}" if out else str(part)
+    return out
+
+
+@dataclass(frozen=True)
+class ConfigIssue:
+    """One problem in a config.
+
+    Attributes
+    ----------
+    file : str or None
+        The config file (as given by the user).
+    path : str
+        Dotted key path (``""`` for the whole file).
+    message : str
+        The cause.
+    suggestion : str or None
+        What to do (e.g. ``"choose one of: … (did you mean …?)"``).
+    """
+
+    file: str | None
+    path: str
+    message: str
+    suggestion: str | None = None
+
+    def __str__(self) -> str:
+        head = self.file or "<config>"
+        where = f"{head}: {self.path}: " if self.path else f"{head}: "
+        tail = f" — {self.suggestion}" if self.suggestion else ""
+        return f"{where}{self.message}{tail}"
+
+
+class ConfigValidationError(ConfigError):
+    """Every issue of one or more configs; ``str()`` is one issue per line.
+
+    Attributes
+    ----------
+    issues : tuple of ConfigIssue
+    """
+
+    def __init__(self, issues: Iterable[ConfigIssue]) -> None:
+        self.issues: tuple[ConfigIssue, ...] = tuple(issues)
+        super().__init__("\n".join(str(i) for i in self.issues))
+
+
+# -- walking a model along a pydantic error location -------------------------------------
+def _unwrap(tp: Any) -> Any:
+    while get_origin(tp) is typing.Annotated:
+        tp = get_args(tp)[0]
+    return tp
+
+
+def _union_members(tp: Any) -> tuple[Any, ...]:
+    origin = get_origin(tp)
+    if origin is Union or origin is types.UnionType:
+        return tuple(_unwrap(a) for a in get_args(tp) if a is not type(None))
+    return ()
+
+
+def _tag_of(model: Any) -> set[str]:
+    """Literal values of a model's discriminator-like ``Literal`` fields."""
+    tags: set[str] = set()
+    if isinstance(model, type) and issubclass(model, BaseModel):
+        for f in model.model_fields.values():
+            ann = _unwrap(f.annotation)
+            if get_origin(ann) is typing.Literal:
+                tags.update(str(a) for a in get_args(ann))
+    return tags
+
+
+def _walk(root: Any, loc: Loc) -> tuple[list[str | int], Any]:
+    """Clean ``loc`` (drop union tags) and return the type of its parent."""
+    clean: list[str | int] = []
+    tp: Any = root
+    parent: Any = root
+    for part in loc:
+        tp = _unwrap(tp)
+        members = _union_members(tp)
+        if members:
+            if len(members) == 1:
+                tp = members[0]
+            else:
+                chosen = next((m for m in members if str(part) in _tag_of(m)), None)
+                if chosen is not None:  # a discriminated-union tag: not a key
+                    tp = chosen
+                    continue
+                tp = next((m for m in members if isinstance(m, type)
+                           and issubclass(m, BaseModel)), members[0])
+        parent = tp
+        clean.append(part)
+        if isinstance(tp, type) and issubclass(tp, BaseModel) and isinstance(part, str):
+            field = tp.model_fields.get(part)
+            tp = field.annotation if field is not None else Any
+        elif get_origin(tp) in (list, tuple, typing.Sequence) and isinstance(part, int):
+            args = get_args(tp)
+            tp = args[0] if args else Any
+        elif get_origin(tp) is dict:
+            args = get_args(tp)
+            tp = args[1] if len(args) == 2 else Any
+        else:
+            tp = Any
+    return clean, _unwrap(parent)
+
+
+def _fields_of(tp: Any) -> list[str]:
+    members = _union_members(tp) or (tp,)
+    names: list[str] = []
+    for m in members:
+        if isinstance(m, type) and issubclass(m, BaseModel):
+            names.extend(f.alias or n for n, f in m.model_fields.items())
+    return names
+
+
+def _short(value: Any, limit: int = 60) -> str:
+    text = repr(value)
+    return text if len(text) <= limit else text[: limit - 1] + "…"
+
+
+def issues_from_validation_error(
+    err: ValidationError,
+    *,
+    file: str | None,
+    model: type[BaseModel],
+    prefix: Loc = (),
+    unknown_key_label: str | None = None,
+) -> list[ConfigIssue]:
+    """Translate a pydantic :class:`ValidationError` into :class:`ConfigIssue` s.
+
+    Parameters
+    ----------
+    err : pydantic.ValidationError
+    file : str or None
+        For the messages.
+    model : type of BaseModel
+        The model that was validated (to list valid keys for suggestions).
+    prefix : sequence
+        Key path of ``model`` inside the config (e.g. ``("stages", "matcher", "options")``).
+    unknown_key_label : str, optional
+        Word for an unknown key at the top of ``model`` (default ``"key"``;
+        ``"option"`` for options models).
+
+    Returns
+    -------
+    list of ConfigIssue
+    """
+    issues: list[ConfigIssue] = []
+    for e in err.errors(include_url=False):
+        loc, parent = _walk(model, e["loc"])
+        path = dotted([*prefix, *loc])
+        etype = e["type"]
+        if etype == "extra_forbidden":
+            key = str(loc[-1]) if loc else "?"
+            container = dotted([*prefix, *loc[:-1]])
+            label = unknown_key_label if len(loc) == 1 and unknown_key_label else "key"
+            if container == "stages":
+                label = "stage"
+            elif container == "backends":
+                label = "backend kind"
+            issues.append(ConfigIssue(
+                file, path, f"unknown {label} '{key}'", choose_one_of(key, _fields_of(parent))
+            ))
+        elif etype == "missing":
+            issues.append(ConfigIssue(file, path, "required key is missing"))
+        else:
+            msg = str(e["msg"])
+            for head in ("Value error, ", "Assertion failed, "):
+                if msg.startswith(head):
+                    msg = msg[len(head):]
+            if etype not in ("value_error", "assertion_error") and "input" in e:
+                msg = f"{msg[:1].lower()}{msg[1:]} (got {_short(e['input'])})"
+            issues.append(ConfigIssue(file, path, msg))
+    return issues

@@ -1,0 +1,361 @@
+"""Run-config schema: YAML → pydantic models, unknown keys forbidden.
+
+Structure only: names of stages, backends and built-in meshes, and every
+``options`` mapping, are checked against the registry by
+:func:`polarinterp.config.load.resolve`, which validates each ``options`` against
+the chosen implementation's own options model. ``docs/configs.md`` documents the
+schema; ``polarinterp schema`` prints it as JSON Schema.
+
+Relative paths are resolved against the config file's directory (pass
+``context={"base_dir": …}`` to ``model_validate``; :func:`load_config` does).
+"""
+
+from __future__ import annotations
+
+from itertools import pairwise
+from pathlib import Path
+from typing import Annotated, Any, Literal
+
+from pydantic import (
+    BaseModel,
+    ConfigDict,
+    Field,
+    PrivateAttr,
+    ValidationInfo,
+    field_validator,
+    model_validator,
+)
+
+__all__ = [
+    "SCHEMA_VERSION",
+    "BackendChoice",
+    "BackendsConfig",
+    "ConstraintSpec",
+    "DesignSpec",
+    "KeyframeSpec",
+    "MeshSpec",
+    "OutputConfig",
+    "PrescribedDesign",
+    "RunConfig",
+    "SingularitySpec",
+    "SmoothestDesign",
+    "StageChoice",
+    "StagesConfig",
+]
+
+#: Version of this schema (the ``version:`` key).
+SCHEMA_VERSION = 1
+
+#: File suffixes that make a bare ``mesh: <string>`` a path rather than a name.
+MESH_SUFFIXES = (".obj", ".off", ".ply", ".stl", ".npz")
+
+
+class _Strict(BaseModel):
+    model_config = ConfigDict(extra="forbid")
+
+
+def _resolve_path(value: Any, info: ValidationInfo) -> Any:
+    if value is None:
+        return None
+    path = Path(str(value)).expanduser()
+    base = (info.context or {}).get("base_dir") if info.context else None
+    if not path.is_absolute() and base is not None:
+        path = Path(base) / path
+    return path
+
+
+class BackendChoice(_Strict):
+    """A backend choice: ``lp: highs-milp`` or ``lp: {name: highs-milp, options: {...}}``.
+
+    Attributes
+    ----------
+    name : str or None
+        Backend name; ``None`` picks the default of the kind.
+    options : dict
+        Validated against the chosen backend's options model.
+    """
+
+    name: str | None = None
+    options: dict[str, Any] = Field(default_factory=dict)
+
+    @model_validator(mode="before")
+    @classmethod
+    def _shorthand(cls, data: Any) -> Any:
+        return {"name": data} if isinstance(data, str) else data
+
+
+class BackendsConfig(_Strict):
+    """Run-wide backend per kind (stages may override their own ``backend``)."""
+
+    poisson: BackendChoice | None = None
+    lp: BackendChoice | None = None
+    sdp: BackendChoice | None = None
+    geodesic: BackendChoice | None = None
+
+    def choice(self, kind: str) -> BackendChoice | None:
+        """The choice for ``kind`` (``None`` when not given)."""
+        return getattr(self, kind)
+
+
+class StageChoice(_Strict):
+    """A stage choice: ``matcher: lp`` or a mapping.
+
+    Attributes
+    ----------
+    name : str or None
+        Implementation name; ``None`` picks the default.
+    backend : str or None
+        Backend (of the implementation's ``backend_kind``); ``None``: the run-wide
+        ``backends.<kind>``, else the default having the required capabilities.
+    backend_options : dict
+        Options of that backend.
+    options : dict
+        Validated against the implementation's options model.
+    """
+
+    name: str | None = None
+    backend: str | None = None
+    backend_options: dict[str, Any] = Field(default_factory=dict)
+    options: dict[str, Any] = Field(default_factory=dict)
+
+    @model_validator(mode="before")
+    @classmethod
+    def _shorthand(cls, data: Any) -> Any:
+        return {"name": data} if isinstance(data, str) else data
+
+
+class StagesConfig(_Strict):
+    """One optional :class:`StageChoice` per stage kind (keys = ``STAGE_KINDS``)."""
+
+    preprocessor: StageChoice | None = None
+    matcher: StageChoice | None = None
+    splatter: StageChoice | None = None
+    boundary_optimizer: StageChoice | None = None
+    generator_solver: StageChoice | None = None
+    detail_interpolator: StageChoice | None = None
+    reconstructor: StageChoice | None = None
+    synchronizer: StageChoice | None = None
+    magnitude_interpolator: StageChoice | None = None
+
+    def choice(self, stage: str) -> StageChoice | None:
+        """The choice for ``stage`` (``None`` when not given)."""
+        return getattr(self, stage)
+
+
+class MeshSpec(_Strict):
+    """The mesh: a file (``path``) or a built-in mesh (``name`` + ``options``).
+
+    A bare string is a path when it contains ``/`` or ends in a mesh suffix
+    (``.obj .off .ply .stl .npz``), else a built-in name.
+    """
+
+    path: Path | None = None
+    name: str | None = None
+    options: dict[str, Any] = Field(default_factory=dict)
+
+    @model_validator(mode="before")
+    @classmethod
+    def _shorthand(cls, data: Any) -> Any:
+        if isinstance(data, str):
+            if "/" in data or "\\" in data or data.lower().endswith(MESH_SUFFIXES):
+                return {"path": data}
+            return {"name": data}
+        return data
+
+    _abs = field_validator("path", mode="after")(_resolve_path)
+
+    @model_validator(mode="after")
+    def _one(self) -> MeshSpec:
+        if (self.path is None) == (self.name is None):
+            raise ValueError("give exactly one of 'path' (a mesh file) or 'name' (built-in)")
+        if self.path is not None and self.options:
+            raise ValueError("'options' applies to built-in meshes only, not to 'path'")
+        return self
+
+
+class SingularitySpec(_Strict):
+    """A prescribed singular vertex: index ``index / N`` at ``vertex``."""
+
+    vertex: Annotated[int, Field(ge=0)]
+    index: int
+
+    @field_validator("index")
+    @classmethod
+    def _nonzero(cls, v: int) -> int:
+        if v == 0:
+            raise ValueError("a singularity's index numerator must be nonzero")
+        return v
+
+
+class ConstraintSpec(_Strict):
+    """A hard direction constraint: face ``face`` has representative ``vector``."""
+
+    face: Annotated[int, Field(ge=0)]
+    vector: tuple[float, float, float]
+
+
+class PrescribedDesign(_Strict):
+    """Design by prescribed singularities (index numerators; index = numerator / N).
+
+    Attributes
+    ----------
+    boundary_indices, generator_indices : list of int or None
+        Per loop / generator; ``None`` lets the designer choose (smoothest).
+    anchor_face, angle : int, float
+        Global rotation: the representative's angle (radians) in ``anchor_face``.
+    """
+
+    method: Literal["prescribed"]
+    singularities: list[SingularitySpec] = Field(default_factory=list)
+    boundary_indices: list[int] | None = None
+    generator_indices: list[int] | None = None
+    anchor_face: Annotated[int, Field(ge=0)] = 0
+    angle: float = 0.0
+
+
+class SmoothestDesign(_Strict):
+    """The smoothest field (Knöppel-style) with optional hard constraints.
+
+    Without constraints the global rotation is fixed by ``anchor_face``/``angle``.
+    """
+
+    method: Literal["smoothest"]
+    constraints: list[ConstraintSpec] = Field(default_factory=list)
+    anchor_face: Annotated[int, Field(ge=0)] = 0
+    angle: float = 0.0
+
+
+DesignSpec = Annotated[PrescribedDesign | SmoothestDesign, Field(discriminator="method")]
+
+
+class KeyframeSpec(_Strict):
+    """One keyframe: exactly one of ``rawfield``, ``npz`` or ``design``.
+
+    Attributes
+    ----------
+    t : float or None
+        Time in [0, 1] (first 0, last 1); must fall on a frame (``t * frames`` an
+        integer). ``None`` everywhere: evenly spaced, rounded to frames.
+    rawfield : Path or None
+        A Directional ``.rawfield`` file.
+    npz : Path or None
+        An ``.npz`` with ``vectors`` of shape (|F|, 3) or (frames, |F|, 3)
+        (e.g. a previous run's ``field.npz``); ``frame`` picks one (default: last).
+    frame : int or None
+        Only with ``npz``.
+    design : PrescribedDesign or SmoothestDesign or None
+    """
+
+    t: Annotated[float, Field(ge=0.0, le=1.0)] | None = None
+    rawfield: Path | None = None
+    npz: Path | None = None
+    frame: int | None = None
+    design: DesignSpec | None = None
+
+    _abs = field_validator("rawfield", "npz", mode="after")(_resolve_path)
+
+    @model_validator(mode="after")
+    def _one_source(self) -> KeyframeSpec:
+        given = [k for k in ("rawfield", "npz", "design") if getattr(self, k) is not None]
+        if len(given) != 1:
+            raise ValueError(
+                "give exactly one of 'rawfield', 'npz' or 'design'"
+                + (f" (got {', '.join(given)})" if given else "")
+            )
+        if self.frame is not None and self.npz is None:
+            raise ValueError("'frame' applies to 'npz' keyframes only")
+        return self
+
+    @property
+    def source(self) -> str:
+        """``"rawfield"``, ``"npz"`` or ``"design"``."""
+        return "rawfield" if self.rawfield else "npz" if self.npz else "design"
+
+
+class OutputConfig(_Strict):
+    """Output options of ``polarinterp run``.
+
+    Attributes
+    ----------
+    rawfield : bool
+        Also write ``frames/frame_XXXX.rawfield``.
+    baseline : bool
+        Compute the linear baseline's metrics for the report.
+    """
+
+    rawfield: bool = False
+    baseline: bool = True
+
+
+class RunConfig(_Strict):
+    """A run: mesh, N, frames, keyframes, stage and backend choices.
+
+    Attributes
+    ----------
+    version : int
+        Schema version (1).
+    pipeline : {"polar", "linear"}
+        ``linear`` is the baseline :math:`(1-t)w^0 + t w^1` on the power form.
+    mesh : MeshSpec
+    N : int
+        Symmetry order, >= 1.
+    frames : int
+        ``n``: the output has ``n + 1`` frames.
+    keyframes : list of KeyframeSpec
+        At least two.
+    stages : StagesConfig
+    backends : BackendsConfig
+    plugins : list of str
+        Third-party plugins (entry-point or distribution names) this config needs;
+        a missing or broken one is an error.
+    seed : int
+        Seed of every random choice (reproducibility).
+    output : OutputConfig
+    """
+
+    version: Literal[1] = SCHEMA_VERSION
+    pipeline: Literal["polar", "linear"] = "polar"
+    mesh: MeshSpec
+    N: Annotated[int, Field(ge=1, le=64)]
+    frames: Annotated[int, Field(ge=1)]
+    keyframes: Annotated[list[KeyframeSpec], Field(min_length=2)]
+    stages: StagesConfig = Field(default_factory=StagesConfig)
+    backends: BackendsConfig = Field(default_factory=BackendsConfig)
+    plugins: list[str] = Field(default_factory=list)
+    seed: int = 0
+    output: OutputConfig = Field(default_factory=OutputConfig)
+
+    #: The file it was loaded from, for error messages (not part of the schema).
+    _source: str | None = PrivateAttr(default=None)
+
+    @model_validator(mode="after")
+    def _times(self) -> RunConfig:
+        ts = [k.t for k in self.keyframes]
+        given = [t is not None for t in ts]
+        if any(given) and not all(given):
+            raise ValueError("give 't' for every keyframe or for none")
+        if all(given):
+            times = [float(t) for t in ts if t is not None]
+            if times[0] != 0.0 or times[-1] != 1.0:
+                raise ValueError("keyframe times must start at 0 and end at 1")
+            if any(b <= a for a, b in pairwise(times)):
+                raise ValueError("keyframe times must be strictly increasing")
+            for t in times:
+                if abs(t * self.frames - round(t * self.frames)) > 1e-9:
+                    raise ValueError(
+                        f"keyframe time {t} does not fall on a frame (t * frames must be an "
+                        f"integer; frames = {self.frames})"
+                    )
+        elif len(self.keyframes) - 1 > self.frames:
+            raise ValueError(
+                f"{len(self.keyframes)} keyframes need at least {len(self.keyframes) - 1} frames"
+            )
+        return self
+
+    def keyframe_times(self) -> list[float]:
+        """Keyframe times, filled in (evenly spaced, rounded to frames, when not given)."""
+        if self.keyframes[0].t is not None:
+            return [float(k.t) for k in self.keyframes if k.t is not None]
+        m = len(self.keyframes) - 1
+        return [round(i * self.frames / m) / self.frames for i in range(m + 1)]
+
