@@ -58,9 +58,11 @@ class ValidMesh:
     Attributes
     ----------
     V : numpy.ndarray
-        ``(nV, 3)`` float64 vertex positions (C-contiguous copy).
+        ``(nV, 3)`` float64 vertex positions, C-contiguous (shares memory with the input
+        when that already was float64 and contiguous; so does ``F``).
     F : numpy.ndarray
-        ``(nF, 3)`` int64 faces, CCW, consistently oriented.
+        ``(nF, 3)`` int64 faces, consistently oriented (whether that orientation is the
+        "outward" one is not checked).
     vertex_map : numpy.ndarray or None
         ``(nV_input,)`` int64 map from input vertex index to index in ``V`` (``-1`` for
         dropped vertices), or ``None`` when no vertex was dropped.
