@@ -57,11 +57,18 @@ def _capture_c_output() -> Iterator[list[str]]:
     """Redirect the process-level stdout/stderr (fds 1, 2) into a buffer.
 
     Yields a list that receives the captured text (one string) when the block exits.
+    If the file descriptors cannot be duplicated (closed in a daemon, say), the block
+    runs without capturing.
     """
     out: list[str] = []
-    sys.stdout.flush()
-    sys.stderr.flush()
-    saved = [os.dup(1), os.dup(2)]
+    for stream in (sys.stdout, sys.stderr):
+        if stream is not None:
+            stream.flush()
+    try:
+        saved = [os.dup(1), os.dup(2)]
+    except OSError:
+        yield out
+        return
     with tempfile.TemporaryFile(mode="w+b") as sink:
         try:
             os.dup2(sink.fileno(), 1)
