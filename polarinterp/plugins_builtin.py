@@ -1,4 +1,4 @@
-"""polarinterp's built-in plugin: the solver backends of the catalog.
+"""polarinterp's built-in plugin: the catalog's solver backends and the generated meshes.
 
 Built-ins are ordinary pluggy plugins: :func:`polarinterp.registry.get_plugin_manager`
 imports every module in :data:`BUILTIN_PLUGINS` and registers it. The pipeline's
@@ -9,12 +9,15 @@ yields :class:`~polarinterp.records.StageRecord` s.
 
 from __future__ import annotations
 
-from collections.abc import Iterator
+from collections.abc import Callable, Iterator
+from typing import Any
+
+from pydantic import BaseModel, ConfigDict, Field
 
 from polarinterp.hookspecs import hookimpl
-from polarinterp.records import BackendRecord
+from polarinterp.records import BackendRecord, MeshRecord
 
-__all__ = ["BUILTIN_PLUGINS", "polarinterp_register_backends"]
+__all__ = ["BUILTIN_PLUGINS", "polarinterp_register_backends", "polarinterp_register_meshes"]
 
 #: Modules registered as built-in plugins, in this order (their order is the
 #: tie-break for defaults: earlier wins).
@@ -32,3 +35,68 @@ def polarinterp_register_backends() -> Iterator[BackendRecord]:
 
     for cls in BACKENDS:
         yield BackendRecord.from_class(cls)
+
+
+class _Subdivisions(BaseModel):
+    """Options of ``icosphere``."""
+
+    model_config = ConfigDict(extra="forbid")
+    subdivisions: int = Field(default=2, ge=0, le=8)
+
+
+class _TorusOptions(BaseModel):
+    """Options of ``torus`` (``nv = nu // 2``)."""
+
+    model_config = ConfigDict(extra="forbid")
+    nu: int = Field(default=48, ge=6)
+
+
+class _Rings(BaseModel):
+    """Options of ``disk`` and ``annulus``."""
+
+    model_config = ConfigDict(extra="forbid")
+    rings: int = Field(default=8, ge=1)
+
+
+class _DiskRings(_Rings):
+    rings: int = Field(default=10, ge=1)
+
+
+class _Resolution(BaseModel):
+    """Options of ``genus2`` / ``genus3``."""
+
+    model_config = ConfigDict(extra="forbid")
+    resolution: int = Field(default=4, ge=2)
+
+
+def _mesh_factory(name: str, param: str) -> Callable[[BaseModel], Any]:
+    def build(options: BaseModel) -> Any:
+        from polarinterp.mesh import TriMesh
+
+        return TriMesh.builtin(f"{name}:{getattr(options, param)}")
+
+    return build
+
+
+#: Built-in generated meshes: (name, options model, parameter field, description).
+_MESHES: tuple[tuple[str, type[BaseModel], str, str], ...] = (
+    ("icosphere", _Subdivisions, "subdivisions", "subdivided icosahedron (genus 0)"),
+    ("torus", _TorusOptions, "nu", "torus of revolution (genus 1)"),
+    ("disk", _DiskRings, "rings", "flat disk (one boundary loop)"),
+    ("annulus", _Rings, "rings", "flat annulus (two boundary loops)"),
+    ("genus2", _Resolution, "resolution", "smoothed slab with two holes (genus 2)"),
+    ("genus3", _Resolution, "resolution", "smoothed slab with three holes (genus 3)"),
+)
+
+
+@hookimpl
+def polarinterp_register_meshes() -> Iterator[MeshRecord]:
+    """Yield the generated meshes of :mod:`polarinterp.mesh.generate` (built lazily).
+
+    In a config, ``mesh: icosphere`` uses the defaults; ``mesh: "icosphere:3"`` or
+    ``mesh: {name: icosphere, options: {subdivisions: 3}}`` sets the parameter.
+    """
+    for name, model, param, text in _MESHES:
+        yield MeshRecord(
+            name=name, factory=_mesh_factory(name, param), options_model=model, description=text
+        )

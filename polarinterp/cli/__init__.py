@@ -20,6 +20,9 @@ from polarinterp.errors import PolarInterpError
 COMMANDS: tuple[str, ...] = (
     "analyze",
     "design",
+    "plugins",
+    "validate",
+    "schema",
 )
 
 

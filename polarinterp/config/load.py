@@ -515,6 +515,15 @@ def resolve(
         mesh_out = ResolvedMesh(path=str(p))
     else:
         name = str(config.mesh.name)
+        mesh_options = dict(config.mesh.options)
+        if ":" in name:  # "icosphere:3" sets the mesh's first option
+            name, _, param = name.partition(":")
+            try:
+                first = next(iter(pm.mesh(name).options_model.model_fields))
+            except (PluginError, StopIteration):
+                first = None
+            if first is not None and first not in mesh_options:
+                mesh_options[first] = param
         try:
             mrec = pm.mesh(name)
         except PluginError:
@@ -523,7 +532,7 @@ def resolve(
                        (choose_one_of(name, choices) if choices else
                         "no built-in meshes are registered; give a file path") + _failed_note(pm))
         else:
-            opts = issues.options(("mesh", "options"), mrec.options_model, config.mesh.options)
+            opts = issues.options(("mesh", "options"), mrec.options_model, mesh_options)
             if opts is not None:
                 mesh_out = ResolvedMesh(name=name, options=opts,
                                         provider=ProviderInfo.of(mrec.provider))
