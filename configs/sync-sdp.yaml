@@ -3,7 +3,7 @@ mesh: annulus:8
 N: 1
 frames: 16
 keyframes:
-  - design: {method: prescribed, singularities: [{vertex: 40, index: 1}], boundary_indices: [-1, 0]}
+  - design: {method: prescribed, singularities: [{vertex: 300, index: 1}], boundary_indices: [-1, 0]}
   - design: {method: prescribed, singularities: [], boundary_indices: [0, 0]}
 backends:
   sdp:
