@@ -230,9 +230,12 @@ class TriMesh:
 
     @cached_property
     def laplacian_factor(self) -> PinnedFactor:
-        """Factorisation of ``Δ0`` with the ears and one vertex pinned."""
-        first = int(np.flatnonzero(~self.ears)[0])
-        return PinnedFactor(self.laplacian, np.append(np.flatnonzero(self.ears), first))
+        """Factorisation of ``Δ0`` with the ears and the vertex of largest degree pinned."""
+        # pin the most strongly connected vertex: pinning a vertex whose edges all carry
+        # clamped weights leaves a near-constant mode with a tiny eigenvalue
+        diag = np.where(self.ears, -np.inf, self.laplacian.diagonal())
+        pin = int(np.argmax(diag))
+        return PinnedFactor(self.laplacian, np.append(np.flatnonzero(self.ears), pin))
 
     def solve_laplacian(self, rhs: np.ndarray) -> np.ndarray:
         """``ψ`` with ``Δ0 ψ = rhs`` and mean zero over non-ear vertices (ears get 0).

@@ -1,0 +1,144 @@
+"""``polarinterp design MESH --N N (--singularity V:I … | --smoothest) -o OUT``."""
+
+from __future__ import annotations
+
+import argparse
+import math
+import sys
+
+from polarinterp.errors import InputError
+
+
+def _pair(kind: str, value_type: type = int):
+    def parse(text: str) -> tuple[int, float]:
+        key, sep, val = text.partition(":")
+        try:
+            if not sep:
+                raise ValueError
+            return int(key), value_type(val)
+        except ValueError:
+            raise argparse.ArgumentTypeError(
+                f"{kind} must look like ID:{'ANGLE' if value_type is float else 'INDEX'}, "
+                f"got {text!r}"
+            ) from None
+
+    return parse
+
+
+def register(sub: argparse._SubParsersAction) -> None:
+    """Add the ``design`` subcommand."""
+    p = sub.add_parser(
+        "design",
+        help="design a keyframe field: prescribed singularities, or the smoothest field",
+        description="Design an N-RoSy keyframe. With --singularity (and optionally "
+        "--boundary/--generator) the smoothest field with exactly those indices "
+        "(index = I/N) is built; loop and generator indices not given are chosen by the "
+        "tool and reported. With --smoothest, the Knöppel et al. 2013 smoothest field, "
+        "optionally with --align FACE:ANGLE constraints (radians in the face basis).",
+    )
+    p.add_argument("mesh", metavar="MESH", help="OBJ/OFF/PLY file or built-in mesh name")
+    p.add_argument("--N", type=int, required=True, help="symmetry order (1, 2, 4, …)")
+    p.add_argument(
+        "--singularity",
+        action="append",
+        default=[],
+        type=_pair("--singularity"),
+        metavar="VERTEX:INDEX",
+        help="interior vertex and integer index numerator",
+    )
+    p.add_argument(
+        "--boundary",
+        action="append",
+        default=[],
+        type=_pair("--boundary"),
+        metavar="LOOP:INDEX",
+        help="boundary-loop index numerator (loop order)",
+    )
+    p.add_argument(
+        "--generator",
+        action="append",
+        default=[],
+        type=_pair("--generator"),
+        metavar="CYCLE:INDEX",
+        help="generator-cycle index numerator",
+    )
+    p.add_argument("--smoothest", action="store_true", help="smoothest field (Knöppel 2013)")
+    p.add_argument(
+        "--align",
+        action="append",
+        default=[],
+        type=_pair("--align", float),
+        metavar="FACE:ANGLE",
+        help="with --smoothest: fix a face's direction",
+    )
+    p.add_argument("--seed", type=int, default=0, help="random start of --smoothest")
+    p.add_argument(
+        "--theta0",
+        type=float,
+        default=0.0,
+        help="angle of the field in face 0 (prescribed-singularity mode)",
+    )
+    p.add_argument(
+        "-o",
+        "--output",
+        required=True,
+        metavar="OUT",
+        help="output .rawfield or .npz (written atomically)",
+    )
+    p.add_argument("--quiet", action="store_true")
+    p.set_defaults(func=run)
+
+
+def _mapping(pairs: list[tuple[int, int]], what: str) -> dict[int, int]:
+    out: dict[int, int] = {}
+    for k, v in pairs:
+        if k in out:
+            raise InputError(f"{what} {k} is given twice")
+        out[k] = v
+    return out
+
+
+def run(args: argparse.Namespace) -> int:
+    """Run ``design``."""
+    from polarinterp.field import field_indices
+    from polarinterp.field.design import design_from_indices, design_smoothest
+    from polarinterp.io.fields import save_field
+    from polarinterp.mesh import TriMesh
+
+    if args.smoothest and (args.singularity or args.boundary or args.generator):
+        raise InputError("--smoothest cannot be combined with --singularity/--boundary/--generator")
+    if args.align and not args.smoothest:
+        raise InputError("--align needs --smoothest")
+    if not all(math.isfinite(a) for _, a in args.align):
+        raise InputError("--align angles must be finite")
+    mesh = TriMesh.load(args.mesh)
+    say = (lambda s: None) if args.quiet else (lambda s: sys.stderr.write(s + "\n"))
+    if args.smoothest:
+        field = design_smoothest(mesh, args.N, _mapping(args.align, "--align face"), seed=args.seed)
+        _, idx = field_indices(mesh, field)
+    else:
+        res = design_from_indices(
+            mesh,
+            args.N,
+            _mapping(args.singularity, "--singularity vertex"),
+            boundary=_mapping(args.boundary, "--boundary loop"),
+            generators=_mapping(args.generator, "--generator"),
+            theta0=args.theta0,
+        )
+        field, idx = res.field, res.indices
+        if res.chosen_boundary:
+            say(
+                "chosen boundary-loop indices: "
+                + ", ".join(f"loop {b}: {int(idx.boundary[b]):+d}" for b in res.chosen_boundary)
+            )
+        if res.chosen_generators:
+            say(
+                "chosen generator indices: "
+                + ", ".join(f"cycle {c}: {int(idx.generator[c]):+d}" for c in res.chosen_generators)
+            )
+    save_field(mesh, field, args.output)
+    say(
+        f"wrote {args.output}: N={args.N}, {len(idx.singularities())} singularities, "
+        f"index sum {idx.index_sum} = N·χ = {args.N * mesh.chi}"
+    )
+    return 0

@@ -1,0 +1,71 @@
+"""Load and save :class:`~polarinterp.field.NRoSyField` objects by file suffix.
+
+``.rawfield`` (Directional: all N vectors per face, checked against the mesh) and
+``.npz`` (``N``, representative ``vectors`` and optional ``magnitudes``). The
+representative of a ``.rawfield`` row is its first vector.
+"""
+
+from __future__ import annotations
+
+import os
+from pathlib import Path
+
+import numpy as np
+
+from polarinterp.errors import InputError
+from polarinterp.field.nrosy import NRoSyField
+from polarinterp.io.field_npz import read_field_npz, write_field_npz
+from polarinterp.io.rawfield import read_rawfield, write_rawfield
+from polarinterp.mesh import TriMesh
+
+FIELD_SUFFIXES = (".rawfield", ".npz")
+
+
+def _suffix(path: Path) -> str:
+    s = path.suffix.lower()
+    if s not in FIELD_SUFFIXES:
+        raise InputError(
+            f"{path}: unsupported field format {s or '(none)'!r}; use one of "
+            + ", ".join(FIELD_SUFFIXES)
+        )
+    return s
+
+
+def load_field(mesh: TriMesh, path: str | os.PathLike[str], N: int | None = None) -> NRoSyField:
+    """Read a face field for ``mesh``.
+
+    Parameters
+    ----------
+    N : int, optional
+        Expected symmetry order; a file with another ``N`` is an :class:`InputError`.
+    """
+    p = Path(path)
+    if _suffix(p) == ".rawfield":
+        raw = read_rawfield(p, normals=mesh.face_normals, n_faces=mesh.n_faces)
+        fN, vec, mag = raw.N, raw.representative, None
+    else:
+        rec = read_field_npz(p)
+        if rec.vectors.shape[0] != mesh.n_faces:
+            raise InputError(
+                f"{p}: key 'vectors' has {rec.vectors.shape[0]} rows but the mesh has "
+                f"{mesh.n_faces} faces"
+            )
+        fN, vec, mag = rec.N, rec.vectors, rec.magnitudes
+    if N is not None and fN != N:
+        raise InputError(f"{p}: field has N={fN}, expected N={N}")
+    field = NRoSyField.from_vectors(mesh, fN, vec, source=str(p))
+    if mag is not None:
+        field = NRoSyField(fN, field.angles, np.asarray(mag, dtype=float))
+    return field
+
+
+def save_field(mesh: TriMesh, field: NRoSyField, path: str | os.PathLike[str]) -> None:
+    """Write ``field`` atomically as ``.rawfield`` (all N vectors) or ``.npz``."""
+    p = Path(path)
+    if _suffix(p) == ".rawfield":
+        write_rawfield(p, field.all_vectors(mesh))
+    else:
+        unit = NRoSyField(field.N, field.angles, np.ones_like(field.magnitudes))
+        write_field_npz(
+            p, field.N, unit.vectors(mesh), magnitudes=field.magnitudes, V=mesh.V, F=mesh.F
+        )
