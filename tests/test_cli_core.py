@@ -1,0 +1,168 @@
+"""``polarinterp analyze`` and ``polarinterp design``: the command-line contract."""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+
+import pytest
+from conftest import shared_file
+
+from polarinterp.cli import main
+
+ANALYZE_KEYS = {
+    "N", "chi", "genus", "singularities", "boundary_indices", "generator_indices",
+    "index_sum", "theorem_holds",
+}  # fmt: skip
+
+
+def run_json(capsys, *argv) -> dict:
+    assert main(list(argv)) == 0
+    return json.loads(capsys.readouterr().out)
+
+
+def test_design_then_analyze_round_trip(tmp_path, capsys):
+    out = tmp_path / "k.rawfield"
+    argv = ["design", "icosphere:3", "--N", "4", "-o", str(out), "--quiet"]
+    for v in (0, 50, 100, 150, 200, 300, 400, 500):
+        argv += ["--singularity", f"{v}:1"]
+    assert main(argv) == 0
+    res = run_json(capsys, "analyze", "icosphere:3", str(out), "--json")
+    assert ANALYZE_KEYS <= set(res)
+    assert res["N"] == 4 and res["chi"] == 2 and res["genus"] == 0
+    assert sorted(s["vertex"] for s in res["singularities"]) == [
+        0,
+        50,
+        100,
+        150,
+        200,
+        300,
+        400,
+        500,
+    ]
+    assert all(s["index"] == 1 for s in res["singularities"])
+    assert res["index_sum"] == 8 and res["theorem_holds"] is True
+
+
+def test_design_torus_generators_and_npz(tmp_path, capsys):
+    out = tmp_path / "t.npz"
+    assert (
+        main(
+            [
+                "design",
+                "torus",
+                "--N",
+                "2",
+                "--singularity",
+                "10:1",
+                "--singularity",
+                "600:-1",
+                "--generator",
+                "0:3",
+                "--generator",
+                "1:-1",
+                "-o",
+                str(out),
+            ]
+        )
+        == 0
+    )
+    err = capsys.readouterr().err
+    assert "wrote" in err
+    res = run_json(capsys, "analyze", "torus", str(out), "--json")
+    assert res["generator_indices"] == [3, -1]
+    assert {(s["vertex"], s["index"]) for s in res["singularities"]} == {(10, 1), (600, -1)}
+
+
+def test_design_annulus_reports_chosen_loop_indices(tmp_path, capsys):
+    out = tmp_path / "a.rawfield"
+    assert main(["design", "annulus", "--N", "4", "--singularity", "300:1", "-o", str(out)]) == 0
+    err = capsys.readouterr().err
+    assert "chosen boundary-loop indices" in err
+    res = run_json(capsys, "analyze", "annulus", str(out), "--json")
+    assert sum(res["boundary_indices"]) == -1 and res["theorem_holds"]
+
+
+def test_design_smoothest_with_alignment(tmp_path, capsys):
+    out = tmp_path / "s.rawfield"
+    assert (
+        main(
+            [
+                "design",
+                "icosphere:3",
+                "--N",
+                "4",
+                "--smoothest",
+                "--align",
+                "0:0.5",
+                "--seed",
+                "2",
+                "-o",
+                str(out),
+                "--quiet",
+            ]
+        )
+        == 0
+    )
+    res = run_json(capsys, "analyze", "icosphere:3", str(out), "--json")
+    assert res["theorem_holds"] and res["index_sum"] == 8
+
+
+def test_analyze_real_field_text(capsys):
+    assert main(["analyze", str(shared_file("bumpy.off")), str(shared_file("bumpy.rawfield"))]) == 0
+    out = capsys.readouterr().out
+    assert "8 singular interior vertices" in out and "index theorem holds" in out
+
+
+@pytest.mark.parametrize(
+    "argv, message",
+    [
+        (
+            ["design", "icosphere:3", "--N", "4", "--singularity", "0:1", "-o", "x.rawfield"],
+            "must sum to N·χ = 4·2 = 8",
+        ),
+        (
+            ["design", "icosphere:3", "--N", "4", "--singularity", "zero:1", "-o", "x.rawfield"],
+            "--singularity must look like ID:INDEX",
+        ),
+        (["design", "nosuchmesh", "--N", "4", "-o", "x.rawfield"], "unknown built-in mesh"),
+        (["design", "missing.obj", "--N", "4", "-o", "x.rawfield"], "missing.obj"),
+        (
+            ["design", "icosphere:3", "--N", "0", "--smoothest", "-o", "x.rawfield"],
+            "N must be an integer",
+        ),
+        (
+            ["design", "icosphere:3", "--N", "4", "--smoothest", "-o", "x.txt"],
+            "unsupported field format",
+        ),
+        (["analyze", "icosphere:3", "nothere.rawfield"], "nothere.rawfield"),
+    ],
+)
+def test_bad_input_exits_2_with_one_line(tmp_path, monkeypatch, capsys, argv, message):
+    monkeypatch.chdir(tmp_path)
+    assert main(argv) == 2
+    err = capsys.readouterr().err
+    assert message in err
+    assert err.count("\n") == 1 and "Traceback" not in err
+    assert not list(tmp_path.iterdir())  # no partial output
+
+
+def test_wrong_mesh_for_field(tmp_path, capsys):
+    out = tmp_path / "k.rawfield"
+    assert (
+        main(["design", "icosphere:2", "--N", "1", "--smoothest", "-o", str(out), "--quiet"]) == 0
+    )
+    assert main(["analyze", "icosphere:3", str(out)]) == 2
+    assert "faces" in capsys.readouterr().err
+
+
+def test_console_script_no_traceback(tmp_path):
+    proc = subprocess.run(
+        [sys.executable, "-m", "polarinterp", "analyze", "icosphere:3", str(tmp_path / "x.npz")],
+        capture_output=True,
+        text=True,
+        check=False,
+    )
+    assert proc.returncode == 2
+    assert proc.stderr.startswith("polarinterp: error:") and "Traceback" not in proc.stderr
