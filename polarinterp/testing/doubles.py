@@ -22,7 +22,9 @@ double (sync)      synchronizer  no backend; option ``iterations: int``
 
 from __future__ import annotations
 
+import importlib
 from collections.abc import Iterator, Mapping
+from pathlib import Path
 from typing import Any
 
 from pydantic import BaseModel, ConfigDict, Field
@@ -131,3 +133,51 @@ class DoublesPlugin:
 def backends_of(stage: Any) -> Mapping[str, Any]:
     """The backends a built double stage holds (for assertions)."""
     return dict(stage.backends)
+
+
+def write_fake_distribution(
+    root: str | Path,
+    name: str,
+    version: str,
+    entry_points: Mapping[str, str],
+    files: Mapping[str, str] | None = None,
+    group: str = "polarinterp",
+) -> Path:
+    """Write an installed-looking distribution (``*.dist-info``) under ``root``.
+
+    Put ``root`` on ``sys.path`` (and call :func:`importlib.invalidate_caches`) and
+    :mod:`importlib.metadata` discovers its entry points, exactly as for a
+    pip-installed package — without pip, network or a build.
+
+    Parameters
+    ----------
+    root : path
+        Directory to write into (created if needed).
+    name, version : str
+        Distribution name and version (``METADATA``).
+    entry_points : mapping of str to str
+        ``{entry point name: "module" or "module:attr"}`` in ``group``.
+    files : mapping of str to str, optional
+        Extra files relative to ``root`` (e.g. ``{"myplugin.py": "..."}``).
+    group : str, default "polarinterp"
+
+    Returns
+    -------
+    Path
+        The ``.dist-info`` directory.
+    """
+    root = Path(root)
+    root.mkdir(parents=True, exist_ok=True)
+    for rel, text in (files or {}).items():
+        target = root / rel
+        target.parent.mkdir(parents=True, exist_ok=True)
+        target.write_text(text, encoding="utf-8")
+    info = root / f"{name.replace('-', '_')}-{version}.dist-info"
+    info.mkdir(exist_ok=True)
+    (info / "METADATA").write_text(
+        f"Metadata-Version: 2.1\nName: {name}\nVersion: {version}\n", encoding="utf-8"
+    )
+    lines = [f"[{group}]"] + [f"{k} = {v}" for k, v in entry_points.items()]
+    (info / "entry_points.txt").write_text("\n".join(lines) + "\n", encoding="utf-8")
+    importlib.invalidate_caches()
+    return info

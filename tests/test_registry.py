@@ -1,0 +1,344 @@
+"""The plugin registry: per-run managers, built-ins, entry points, failures, duplicates."""
+
+from __future__ import annotations
+
+import subprocess
+import sys
+import warnings
+
+import pytest
+from pydantic import BaseModel
+
+from polarinterp import __version__
+from polarinterp.errors import BackendUnavailableError, PluginError
+from polarinterp.hookspecs import hookimpl
+from polarinterp.records import (
+    BACKEND_KINDS,
+    BackendRecord,
+    NoOptions,
+    StageContext,
+    StageRecord,
+    lazy,
+)
+from polarinterp.registry import (
+    AUTOLOAD_ENV,
+    DISABLE_ENV,
+    PluginLoadWarning,
+    choose_one_of,
+    get_plugin_manager,
+)
+from polarinterp.testing.doubles import (
+    MISSING_MODULE,
+    DoubleBackend,
+    DoublesPlugin,
+    write_fake_distribution,
+)
+
+catalog = pytest.importorskip("polarinterp.backends.catalog")
+
+
+def _rec(name: str, kind: str = "lp", **kw: object) -> BackendRecord:
+    return BackendRecord(name=name, kind=kind, factory=lambda o: DoubleBackend(name, kind, o),
+                         **kw)
+
+
+class _Plugin:
+    """A plugin object registering the given backend records."""
+
+    def __init__(self, *records: BackendRecord) -> None:
+        self.records = records
+
+    @hookimpl
+    def polarinterp_register_backends(self) -> tuple[BackendRecord, ...]:
+        return self.records
+
+
+def test_managers_are_per_run() -> None:
+    a = get_plugin_manager(autoload=False)
+    b = get_plugin_manager(autoload=False)
+    assert a is not b
+    a.register_plugin(_Plugin(_rec("only-in-a")), name="extra")
+    assert any(r.name == "only-in-a" for r in a.backends("lp"))
+    assert not any(r.name == "only-in-a" for r in b.backends("lp"))
+
+
+def test_builtins_register_exactly_the_catalog() -> None:
+    pm = get_plugin_manager(autoload=False)
+    assert pm.failed == {}
+    for kind in BACKEND_KINDS:
+        expected = [cls.name for cls in catalog.BACKENDS if cls.kind == kind]
+        assert [r.name for r in pm.backends(kind)] == expected
+    rec = pm.backends()[0]
+    assert rec.provider is not None and rec.provider.builtin
+    assert (rec.provider.distribution, rec.provider.version) == ("polarinterp", __version__)
+    milp = pm.backend("lp", "highs-milp")
+    assert "milp" in milp.capabilities
+
+
+def test_same_name_in_different_kinds_is_allowed() -> None:
+    pm = get_plugin_manager(autoload=False)
+    assert pm.backend("lp", "cvxpy").kind == "lp"
+    assert pm.backend("sdp", "cvxpy").kind == "sdp"
+
+
+def test_hookimpl_exported_lazily() -> None:
+    import polarinterp
+    from polarinterp import hookimpl as exported
+
+    assert exported is hookimpl
+    code = "import sys, polarinterp; print('pluggy' in sys.modules)"
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+    assert out.stdout.strip() == "False"
+    with pytest.raises(AttributeError):
+        polarinterp.no_such_thing  # noqa: B018
+
+
+def test_unknown_names_suggest() -> None:
+    pm = get_plugin_manager(autoload=False)
+    with pytest.raises(PluginError) as err:
+        pm.backend("lp", "higs")
+    msg = str(err.value)
+    assert "unknown lp backend 'higs'" in msg
+    assert "choose one of: cvxpy, highs-ipm, highs-lp, highs-milp" in msg
+    assert "(did you mean 'highs-lp'?)" in msg
+    with pytest.raises(PluginError, match=r"unknown stage 'matchr'.*did you mean 'matcher'"):
+        pm.stage("matchr", "x")
+    assert choose_one_of("zzz", []) == "none is registered"
+
+
+def test_duplicate_record_names_both_providers() -> None:
+    with pytest.raises(PluginError) as err:
+        pm = get_plugin_manager(
+            autoload=False, plugins=[("first", _Plugin(_rec("dup"))),
+                                     ("second", _Plugin(_rec("dup")))]
+        )
+        pm.backends()
+    msg = str(err.value)
+    assert "'dup'" in msg and "plugin 'first'" in msg and "plugin 'second'" in msg
+
+
+def test_duplicate_of_a_builtin_is_an_error() -> None:
+    pm = get_plugin_manager(autoload=False, plugins=[("mine", _Plugin(_rec("highs-lp")))])
+    with pytest.raises(PluginError, match=r"polarinterp 0\.1\.0 \(built-in\).*plugin 'mine'"):
+        pm.backends()
+
+
+def test_entry_point_plugins_load_with_provider(tmp_path, monkeypatch) -> None:
+    plugin_src = (
+        "from polarinterp import hookimpl\n"
+        "from polarinterp.records import BackendRecord\n"
+        "@hookimpl\n"
+        "def polarinterp_register_backends():\n"
+        "    return [BackendRecord(name='ep-lp', kind='lp', factory=dict)]\n"
+    )
+    write_fake_distribution(tmp_path, "ep-dist", "1.2.3", {"eplugin": "ep_mod"},
+                            {"ep_mod.py": plugin_src})
+    monkeypatch.syspath_prepend(str(tmp_path))
+    monkeypatch.delenv(AUTOLOAD_ENV, raising=False)
+    pm = get_plugin_manager()
+    rec = pm.backend("lp", "ep-lp")
+    assert rec.provider is not None
+    assert (rec.provider.distribution, rec.provider.version) == ("ep-dist", "1.2.3")
+    assert rec.provider.entry_point == "eplugin = ep_mod"
+    assert "ep-dist 1.2.3" in str(rec.provider)
+    # the switch turns autoloading off; the disable list skips one plugin
+    monkeypatch.setenv(AUTOLOAD_ENV, "1")
+    assert not any(r.name == "ep-lp" for r in get_plugin_manager().backends())
+    monkeypatch.delenv(AUTOLOAD_ENV)
+    monkeypatch.setenv(DISABLE_ENV, "other, eplugin")
+    assert not any(r.name == "ep-lp" for r in get_plugin_manager().backends())
+
+
+def test_duplicate_entry_point_names_name_both_distributions(tmp_path, monkeypatch) -> None:
+    write_fake_distribution(tmp_path / "a", "dist-a", "1.0", {"same": "mod_a"},
+                            {"mod_a.py": ""})
+    write_fake_distribution(tmp_path / "b", "dist-b", "2.0", {"same": "mod_b"},
+                            {"mod_b.py": ""})
+    monkeypatch.syspath_prepend(str(tmp_path / "a"))
+    monkeypatch.syspath_prepend(str(tmp_path / "b"))
+    with pytest.raises(PluginError) as err:
+        get_plugin_manager(autoload=True)
+    msg = str(err.value)
+    assert "dist-a 1.0" in msg and "dist-b 2.0" in msg and "'same'" in msg
+
+
+def test_broken_plugin_warns_and_is_recorded(tmp_path, monkeypatch) -> None:
+    write_fake_distribution(tmp_path, "broken-dist", "0.9", {"broken": "broken_mod"},
+                            {"broken_mod.py": "import polarinterp_no_such_dependency\n"})
+    monkeypatch.syspath_prepend(str(tmp_path))
+    with pytest.warns(PluginLoadWarning, match="broken.*broken-dist 0.9.*ModuleNotFoundError"):
+        pm = get_plugin_manager(autoload=True)
+    assert "broken" in pm.failed
+    assert pm.failed["broken"].distribution == "broken-dist"
+    # the rest still works, and unknown names mention the failure
+    assert pm.backend("lp", "highs-lp").name == "highs-lp"
+    with pytest.raises(PluginError, match=r"note: plugin 'broken' from broken-dist 0\.9 failed"):
+        pm.stage("matcher", "from-broken")
+
+
+def test_third_party_hook_that_raises_is_a_failed_plugin() -> None:
+    class Raising:
+        @hookimpl
+        def polarinterp_register_backends(self) -> list[BackendRecord]:
+            raise RuntimeError("boom")
+
+    pm = get_plugin_manager(autoload=False, plugins=[("raising", Raising())])
+    with pytest.warns(PluginLoadWarning, match="boom"):
+        names = [r.name for r in pm.backends("lp")]
+    assert "highs-lp" in names
+    assert pm.failed["raising"].error == "RuntimeError: boom"
+
+
+def test_wrong_record_type_is_a_failure() -> None:
+    class Wrong:
+        @hookimpl
+        def polarinterp_register_backends(self) -> list[str]:
+            return ["not a record"]
+
+    pm = get_plugin_manager(builtins=False, autoload=False, plugins=[("wrong", Wrong())])
+    with pytest.warns(PluginLoadWarning, match="expected BackendRecord"):
+        assert pm.backends() == ()
+
+
+def test_misspelt_hook_is_rejected() -> None:
+    class Typo:
+        @hookimpl
+        def polarinterp_register_backend(self) -> list[BackendRecord]:
+            return []
+
+    with pytest.raises(PluginError, match="unknown hook"):
+        get_plugin_manager(autoload=False, plugins=[Typo()])
+
+
+def test_same_plugin_twice_is_an_error() -> None:
+    plugin = _Plugin()
+    with pytest.raises(PluginError, match="registered twice"):
+        get_plugin_manager(autoload=False, plugins=[("x", plugin), ("y", plugin)])
+
+
+def test_record_validation() -> None:
+    class Loose(BaseModel):
+        tol: float = 1.0
+
+    with pytest.raises(PluginError, match="must forbid unknown keys"):
+        _rec("loose", options_model=Loose)
+    with pytest.raises(PluginError, match="kind 'qp'"):
+        _rec("x", kind="qp")
+    with pytest.raises(PluginError, match="name 'Bad Name'"):
+        _rec("Bad Name")
+    with pytest.raises(PluginError, match="stage must be one of"):
+        StageRecord(name="x", stage="matchr", factory=dict)
+    with pytest.raises(PluginError, match="required_capabilities given but no backend_kind"):
+        StageRecord(name="x", stage="matcher", factory=dict, required_capabilities={"milp"})
+    rec = _rec("caps", capabilities=["a", "b"], requires="numpy")
+    assert rec.capabilities == frozenset({"a", "b"}) and rec.requires == ("numpy",)
+
+
+def test_availability_is_checked_without_importing(tmp_path, monkeypatch) -> None:
+    (tmp_path / "polarinterp_probe_module.py").write_text("raise RuntimeError('imported!')\n")
+    monkeypatch.syspath_prepend(str(tmp_path))
+    rec = _rec("probe", requires=("polarinterp_probe_module",))
+    assert rec.available()
+    assert "polarinterp_probe_module" not in sys.modules
+    missing = _rec("gone", requires=(MISSING_MODULE, "numpy"), extra="fast")
+    assert missing.missing_modules() == (MISSING_MODULE,)
+    assert not missing.available()
+    assert missing.install_hint() == "pip install 'polarinterp[fast]'"
+    assert MISSING_MODULE in missing.unavailable_reason()
+    with pytest.raises(BackendUnavailableError, match=f"{MISSING_MODULE}.*polarinterp\\[fast\\]"):
+        missing.create()
+    assert _rec("pkg", requires=(MISSING_MODULE,), extra="somepkg").install_hint() == (
+        "pip install somepkg"
+    )
+
+
+def test_catalog_availability_agrees_with_classes() -> None:
+    pm = get_plugin_manager(autoload=False)
+    for cls in catalog.BACKENDS:
+        rec = pm.backend(cls.kind, cls.name)
+        assert rec.available() == cls.available()
+        assert rec.missing_modules() == cls.missing_modules()
+
+
+def test_defaults_priority_capabilities_availability() -> None:
+    pm = get_plugin_manager(builtins=False, autoload=False, plugins=[
+        _Plugin(
+            _rec("first", capabilities={"lp"}),
+            _rec("second", capabilities={"lp", "milp"}),
+            _rec("preferred", capabilities={"lp"}, priority=5),
+            _rec("best-but-missing", capabilities={"lp", "milp"}, priority=9,
+                 requires=(MISSING_MODULE,)),
+        )
+    ])
+    assert pm.default_backend("lp").name == "preferred"
+    assert pm.default_backend("lp", {"milp"}).name == "second"
+    assert pm.default_backend("lp", {"exact"}) is None
+    assert pm.default_backend("sdp") is None
+    builtin = get_plugin_manager(autoload=False)
+    first_lp = next(c.name for c in catalog.BACKENDS if c.kind == "lp" and c.available())
+    assert builtin.default_backend("lp").name == first_lp
+
+
+def test_lazy_factory_imports_on_call() -> None:
+    f = lazy("polarinterp.testing.doubles:DoubleBackend")
+    b = f("n", "lp", NoOptions())
+    assert isinstance(b, DoubleBackend) and b.name == "n"
+    with pytest.raises(PluginError, match="cannot load factory"):
+        lazy("polarinterp.testing.doubles:Nope")()
+    with pytest.raises(PluginError, match="must look like"):
+        lazy("no_colon")
+
+
+def test_create_validates_options_and_builds_stage_with_backends() -> None:
+    pm = get_plugin_manager(builtins=False, autoload=False, plugins=[DoublesPlugin()])
+    backend = pm.create_backend("poisson", "double-direct", {"tolerance": 1e-3})
+    assert backend.options.tolerance == 1e-3
+    with pytest.raises(Exception, match="tolerance"):
+        pm.create_backend("poisson", "double-direct", {"tolerance": -1})
+    lp = pm.create_backend("lp", "double-lp")
+    geo = pm.create_backend("geodesic", "double-geodesic")
+    matcher = pm.create_stage("matcher", "double", {"integer": True}, {"lp": lp, "geodesic": geo})
+    assert matcher.options.integer is True
+    assert matcher.backend("lp") is lp and matcher.backend("geodesic") is geo
+    with pytest.raises(PluginError, match="needs backend kind"):
+        pm.create_stage("matcher", "double", None, {"lp": lp})
+    rec = pm.stage("matcher", "double")
+    assert rec.required_backend_capabilities(rec.options_model(integer=True)) == {"milp"}
+    assert rec.required_backend_capabilities() == frozenset()
+    assert rec.backend_kinds == ("lp", "geodesic")
+
+
+def test_observer_hooks_time_stage_calls() -> None:
+    seen: list[tuple] = []
+
+    class Observer:
+        @hookimpl
+        def polarinterp_before_stage(self, stage: str, name: str, context: StageContext) -> None:
+            seen.append(("before", stage, name, context.run_id))
+
+        @hookimpl
+        def polarinterp_after_stage(self, stage: str, name: str, context: StageContext,
+                                    result: object, seconds: float) -> None:
+            seen.append(("after", stage, name, result, seconds))
+
+    pm = get_plugin_manager(builtins=False, autoload=False, plugins=[Observer()])
+    ctx = StageContext(run_id="r1")
+    result, seconds = pm.call_stage("matcher", "lp", ctx, lambda x: x * 2, 21)
+    assert result == 42 and seconds >= 0
+    assert seen[0] == ("before", "matcher", "lp", "r1")
+    assert seen[1][:4] == ("after", "matcher", "lp", 42) and seen[1][4] == seconds
+    with pytest.raises(ZeroDivisionError), pm.observe_stage("splatter", "x", ctx) as obs:
+        obs.result = 1 / 0
+    assert seen[-1][0] == "before"  # no after-hook for a failed stage
+
+
+def test_describe_rows() -> None:
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        pm = get_plugin_manager(autoload=False, plugins=[DoublesPlugin()])
+    rows = {(r["type"], r["kind"], r["name"]): r for r in pm.describe()}
+    missing = rows[("backend", "lp", "double-missing")]
+    assert missing["available"] is False and missing["missing"] == [MISSING_MODULE]
+    assert rows[("backend", "lp", "highs-milp")]["capabilities"] == ["lp", "milp"]
+    assert rows[("stage", "matcher", "double")]["backend_kind"] == "lp"
+    assert ("mesh", "mesh", "icosphere") in rows
