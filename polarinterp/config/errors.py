@@ -116,16 +116,16 @@ def _walk(root: Any, loc: Loc) -> tuple[list[str | int], Any]:
     for part in loc:
         tp = _unwrap(tp)
         members = _union_members(tp)
+        while len(members) == 1:  # Optional[X], or Optional[Annotated[Union]]
+            tp = members[0]
+            members = _union_members(tp)
         if members:
-            if len(members) == 1:
-                tp = members[0]
-            else:
-                chosen = next((m for m in members if str(part) in _tag_of(m)), None)
-                if chosen is not None:  # a discriminated-union tag: not a key
-                    tp = chosen
-                    continue
-                tp = next((m for m in members if isinstance(m, type)
-                           and issubclass(m, BaseModel)), members[0])
+            chosen = next((m for m in members if str(part) in _tag_of(m)), None)
+            if chosen is not None:  # a discriminated-union tag: not a key
+                tp = chosen
+                continue
+            tp = next((m for m in members if isinstance(m, type)
+                       and issubclass(m, BaseModel)), members[0])
         parent = tp
         clean.append(part)
         if isinstance(tp, type) and issubclass(tp, BaseModel) and isinstance(part, str):

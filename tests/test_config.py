@@ -1,0 +1,328 @@
+"""Run configs: schema, loading, resolution against the registry, error reporting."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import pytest
+import yaml
+
+from polarinterp.config import (
+    BackendsConfig,
+    ConfigValidationError,
+    ResolvedConfig,
+    RunConfig,
+    StagesConfig,
+    build_stages,
+    load_config,
+    parse_config,
+    resolve,
+)
+from polarinterp.records import BACKEND_KINDS, STAGE_KINDS
+from polarinterp.registry import get_plugin_manager
+from polarinterp.stages import STAGE_INTERFACES
+from polarinterp.testing.doubles import MISSING_MODULE, DoublesPlugin
+
+pytest.importorskip("polarinterp.backends.catalog")
+
+REPO = Path(__file__).resolve().parents[1]
+CONFIGS = sorted((REPO / "configs").glob("*.yaml"))
+
+BASE = {
+    "mesh": "icosphere",
+    "N": 4,
+    "frames": 6,
+    "keyframes": [
+        {"design": {"method": "smoothest"}},
+        {"design": {"method": "prescribed", "singularities": [{"vertex": 3, "index": 1}]}},
+    ],
+}
+
+
+@pytest.fixture(scope="module")
+def pm():
+    """Built-ins plus the test doubles (stages exist only as doubles until issue 4)."""
+    return get_plugin_manager(autoload=False, plugins=[DoublesPlugin()])
+
+
+def write(tmp_path: Path, data: object, name: str = "run.yaml") -> Path:
+    path = tmp_path / name
+    path.write_text(yaml.safe_dump(data) if not isinstance(data, str) else data)
+    return path
+
+
+def issues_of(tmp_path: Path, data: object, pm, name: str = "bad.yaml") -> list[str]:
+    path = write(tmp_path, data, name)
+    with pytest.raises(ConfigValidationError) as err:
+        resolve(load_config(path), pm)
+    lines = str(err.value).splitlines()
+    assert len(lines) == len(err.value.issues)
+    assert all(line.startswith(f"{path}: ") for line in lines)
+    return [line[len(f"{path}: "):] for line in lines]
+
+
+# -- shipped configs ---------------------------------------------------------------------
+def test_configs_dir_is_not_empty() -> None:
+    assert len(CONFIGS) >= 3
+
+
+@pytest.mark.parametrize("path", CONFIGS, ids=[p.name for p in CONFIGS])
+def test_every_shipped_config_validates(path: Path) -> None:
+    resolved = resolve(load_config(path), get_plugin_manager(autoload=False))
+    assert resolved.source == str(path)
+    json.dumps(resolved.model_dump(mode="json"))
+
+
+def test_schema_lists_every_stage_and_backend_kind() -> None:
+    assert tuple(StagesConfig.model_fields) == STAGE_KINDS
+    assert tuple(STAGE_INTERFACES) == STAGE_KINDS
+    assert tuple(BackendsConfig.model_fields) == BACKEND_KINDS
+    schema = RunConfig.model_json_schema()
+    assert schema["additionalProperties"] is False
+    assert set(schema["required"]) == {"mesh", "N", "frames", "keyframes"}
+
+
+# -- resolution ----------------------------------------------------------------------------
+def test_resolved_config_is_explicit_and_reproducible(tmp_path, pm) -> None:
+    data = dict(BASE, stages={"matcher": {"name": "double", "options": {"integer": True}}},
+                backends={"lp": "highs-milp", "poisson": {"name": "amg-sa",
+                                                        "options": {"tol": 1e-9}}})
+    resolved = resolve(load_config(write(tmp_path, data)), pm)
+    # every default filled in
+    assert resolved.mesh.name == "icosphere" and resolved.mesh.options == {"subdivisions": 2}
+    assert resolved.backends["poisson"].options["tol"] == 1e-9
+    assert resolved.backends["poisson"].options["maxiter"] == 500
+    assert set(resolved.backends) == set(BACKEND_KINDS)
+    assert [k.t for k in resolved.keyframes] == [0.0, 1.0]
+    assert resolved.keyframes[1].frame_index == 6
+    assert resolved.keyframes[0].design == {"method": "smoothest", "constraints": [],
+                                            "anchor_face": 0, "angle": 0.0}
+    m = resolved.stages["matcher"]
+    assert m.options == {"integer": True, "tolerance": 1e-9}
+    assert m.backend == resolved.backends["lp"]  # integer=True needs milp: highs-milp has it
+    assert m.backend.options["mip_rel_gap"] == 1e-9
+    assert resolved.missing_stages == [s for s in STAGE_KINDS
+                                       if s not in ("matcher", "synchronizer")]
+    assert resolved.plugins[0].distribution == "polarinterp"
+    # serialisable, and reproducible from its own dump
+    dumped = json.loads(json.dumps(resolved.model_dump(mode="json")))
+    assert ResolvedConfig.model_validate(dumped) == resolved
+    again = resolve(resolved.to_run_config(), pm)
+    assert again.model_dump(exclude={"source"}) == resolved.model_dump(exclude={"source"})
+
+
+def test_default_backend_honours_required_capability(tmp_path, pm) -> None:
+    data = dict(BASE, stages={"matcher": {"name": "double-milp"}})
+    resolved = resolve(load_config(write(tmp_path, data)), pm)
+    assert resolved.backends["lp"].name == "highs-lp"          # run-wide default
+    assert resolved.stages["matcher"].backend.name == "highs-milp"  # first with milp
+    plain = resolve(load_config(write(tmp_path, dict(BASE, stages={"matcher": "double"}))), pm)
+    assert plain.stages["matcher"].backend.name == "highs-lp"
+
+
+def test_stage_backend_override_and_shared_instances(tmp_path, pm) -> None:
+    data = dict(BASE, stages={"matcher": {"name": "double", "backend": "double-milp",
+                                          "backend_options": {}}},
+                backends={"lp": "double-lp", "geodesic": "double-geodesic"})
+    resolved = resolve(load_config(write(tmp_path, data)), pm)
+    assert resolved.backends["lp"].name == "double-lp"
+    assert resolved.stages["matcher"].backend.name == "double-milp"
+    stages = build_stages(resolved, pm)
+    matcher = stages["matcher"]
+    assert matcher.backend("lp").name == "double-milp"
+    assert matcher.backend("geodesic").name == "double-geodesic"
+    same = resolve(load_config(write(tmp_path, dict(data, stages={"matcher": "double"}),
+                                     "b.yaml")), pm)
+    built = build_stages(same, pm)
+    assert built["matcher"].backend("lp").name == "double-lp"
+
+
+def test_relative_paths_resolve_against_the_config_dir(tmp_path, pm, monkeypatch) -> None:
+    sub = tmp_path / "cfgs"
+    (sub / "data").mkdir(parents=True)
+    for name in ("mesh.obj", "data/a.rawfield", "b.npz"):
+        (sub / name).write_text("")
+    data = dict(BASE, mesh="mesh.obj",
+                keyframes=[{"rawfield": "data/a.rawfield"}, {"npz": "b.npz", "frame": 2}])
+    path = write(sub, data)
+    monkeypatch.chdir(tmp_path)
+    resolved = resolve(load_config(Path("cfgs") / "run.yaml"), pm)
+    assert resolved.mesh.path == str((sub / "mesh.obj").resolve())
+    assert resolved.keyframes[0].rawfield == str((sub / "data" / "a.rawfield").resolve())
+    assert resolved.keyframes[1].npz == str((sub / "b.npz").resolve())
+    assert resolved.keyframes[1].frame == 2
+    (sub / "b.npz").unlink()
+    with pytest.raises(ConfigValidationError, match=r"keyframes\[1\]\.npz: file not found"):
+        resolve(load_config(path), pm)
+
+
+def test_mesh_spec_forms(tmp_path, pm) -> None:
+    r = resolve(parse_config(dict(BASE, mesh="icosphere:3")), pm)
+    assert r.mesh.options == {"subdivisions": 3}
+    r = resolve(parse_config(dict(BASE, mesh={"name": "torus", "options": {"nu": 24}})), pm)
+    assert (r.mesh.name, r.mesh.options) == ("torus", {"nu": 24})
+    cfg = parse_config(dict(BASE, mesh="meshes/thing.off"))
+    assert cfg.mesh.path == Path("meshes/thing.off") and cfg.mesh.name is None
+
+
+def test_three_keyframes_default_times() -> None:
+    kf = BASE["keyframes"]
+    cfg = parse_config(dict(BASE, frames=7, keyframes=[kf[0], kf[1], kf[0]]))
+    assert cfg.keyframe_times() == [0.0, 4 / 7, 1.0]
+
+
+# -- bad configs ---------------------------------------------------------------------------
+def test_unknown_stage(tmp_path, pm) -> None:
+    lines = issues_of(tmp_path, dict(BASE, stages={"matchr": "double"}), pm)
+    assert lines == [
+        "stages.matchr: unknown stage 'matchr' — choose one of: " + ", ".join(sorted(STAGE_KINDS))
+        + " (did you mean 'matcher'?)"
+    ]
+
+
+def test_unknown_stage_implementation(tmp_path, pm) -> None:
+    lines = issues_of(tmp_path, dict(BASE, stages={"matcher": "doubel"}), pm)
+    assert lines == ["stages.matcher.name: unknown matcher implementation 'doubel' — "
+                     "choose one of: double, double-milp (did you mean 'double'?)"]
+    none = get_plugin_manager(autoload=False)
+    lines = issues_of(tmp_path, dict(BASE, stages={"splatter": "x"}), none)
+    assert lines == ["stages.splatter.name: unknown splatter implementation 'x' — "
+                     "no implementation of stage 'splatter' is registered"]
+
+
+def test_unknown_backend(tmp_path, pm) -> None:
+    lines = issues_of(tmp_path, dict(BASE, stages={"matcher": {"name": "double",
+                                                               "backend": "higs"}}), pm)
+    assert len(lines) == 1
+    assert lines[0].startswith("stages.matcher.backend: unknown lp backend 'higs' — choose one "
+                               "of: cvxpy, double-lp, double-milp, double-missing, highs-ipm, ")
+    assert lines[0].endswith("(did you mean 'highs-lp'?)")
+    lines = issues_of(tmp_path, dict(BASE, backends={"poisson": "scipy-drect"}), pm)
+    assert lines[0].startswith("backends.poisson.name: unknown poisson backend 'scipy-drect'")
+    assert "did you mean 'scipy-direct'" in lines[0]
+    lines = issues_of(tmp_path, dict(BASE, backends={"qp": "x"}), pm)
+    assert lines[0].startswith("backends.qp: unknown backend kind 'qp' — choose one of: ")
+
+
+def test_misspelt_options(tmp_path, pm) -> None:
+    data = dict(BASE, stages={"matcher": {"name": "double", "options": {"integr": True}}},
+                backends={"lp": {"name": "highs-lp", "options": {"presolv": False}}})
+    lines = issues_of(tmp_path, data, pm)
+    assert ("backends.lp.options.presolv: unknown option 'presolv' — choose one of: "
+            "dual_feasibility_tolerance, presolve, primal_feasibility_tolerance, threads, "
+            "time_limit (did you mean 'presolve'?)") in lines
+    assert ("stages.matcher.options.integr: unknown option 'integr' — choose one of: "
+            "integer, tolerance (did you mean 'integer'?)") in lines
+    lines = issues_of(tmp_path, dict(BASE, outptu={}), pm)
+    assert lines[0].startswith("outptu: unknown key 'outptu'") and "output" in lines[0]
+
+
+def test_wrong_types(tmp_path, pm) -> None:
+    data = dict(BASE, N="four", keyframes=[{"design": {"method": "prescribed",
+                                                       "singularities": [{"vertex": -1,
+                                                                          "index": 1}]}},
+                                           BASE["keyframes"][1]])
+    lines = issues_of(tmp_path, data, pm)
+    assert any(line.startswith("N: input should be a valid integer") and "'four'" in line
+               for line in lines)
+    assert any(line.startswith("keyframes[0].design.singularities[0].vertex: input should be "
+                               "greater than or equal to 0") for line in lines)
+    lines = issues_of(tmp_path, dict(BASE, stages={"synchronizer": {
+        "name": "double", "options": {"iterations": "many"}}}), pm)
+    assert lines[0].startswith("stages.synchronizer.options.iterations: input should be a "
+                               "valid integer")
+    lines = issues_of(tmp_path, dict(BASE, backends={"lp": {"name": "highs-lp",
+                                                            "options": {"threads": -2}}}), pm)
+    assert lines[0].startswith("backends.lp.options.threads: input should be greater than")
+
+
+def test_missing_required_keys(tmp_path, pm) -> None:
+    data = {k: v for k, v in BASE.items() if k not in ("N", "keyframes")}
+    lines = issues_of(tmp_path, data, pm)
+    assert lines == ["N: required key is missing", "keyframes: required key is missing"]
+    lines = issues_of(tmp_path, dict(BASE, keyframes=[{"t": 0.0}, {"t": 1.0}]), pm)
+    assert lines[0] == "keyframes[0]: give exactly one of 'rawfield', 'npz' or 'design'"
+
+
+def test_backend_lacking_required_capability(tmp_path, pm) -> None:
+    data = dict(BASE, stages={"matcher": {"name": "double-milp", "backend": "highs-lp"}})
+    lines = issues_of(tmp_path, data, pm)
+    assert lines == ["stages.matcher.backend: lp backend 'highs-lp' lacks capability 'milp' "
+                     "required by matcher 'double-milp' — choose one of: cvxpy, double-milp, "
+                     "double-missing (unavailable), highs-milp"]
+    # capability required by an option value
+    data = dict(BASE, stages={"matcher": {"name": "double", "backend": "double-lp",
+                                          "options": {"integer": True}}})
+    assert "lacks capability 'milp'" in issues_of(tmp_path, data, pm)[0]
+    # a named run-wide backend that cannot serve the stage is reported, not overridden
+    data = dict(BASE, backends={"lp": "highs-lp"}, stages={"matcher": "double-milp"})
+    line = issues_of(tmp_path, data, pm)[0]
+    assert line.startswith("stages.matcher.backend: run-wide lp backend 'highs-lp' "
+                           "(backends.lp) lacks 'milp'")
+    assert "set stages.matcher.backend to one of:" in line
+
+
+def test_unavailable_backend_names_module_and_extra(tmp_path, pm) -> None:
+    data = dict(BASE, backends={"lp": "double-missing"})
+    lines = issues_of(tmp_path, data, pm)
+    assert lines == [f"backends.lp.name: lp backend 'double-missing' is unavailable: missing "
+                     f"module '{MISSING_MODULE}' (install with: pip install 'polarinterp[fast]')"]
+
+
+def test_stage_without_backend_kind_rejects_backend(tmp_path, pm) -> None:
+    data = dict(BASE, stages={"synchronizer": {"name": "double", "backend": "scs"}})
+    assert issues_of(tmp_path, data, pm) == [
+        "stages.synchronizer.backend: synchronizer 'double' uses no backend — remove this key"
+    ]
+
+
+def test_unknown_mesh_and_plugins(tmp_path, pm) -> None:
+    lines = issues_of(tmp_path, dict(BASE, mesh="icosphre", plugins=["nope"]), pm)
+    assert lines[0].startswith("plugins[0]: plugin 'nope' is not installed — choose one of: ")
+    assert lines[1].startswith("mesh: unknown built-in mesh 'icosphre' — choose one of: ")
+    assert lines[1].endswith("(did you mean 'icosphere'?)")
+    lines = issues_of(tmp_path, dict(BASE, mesh="nothere.obj"), pm)
+    assert lines[0].startswith("mesh: mesh file not found: ")
+
+
+def test_errors_are_collected_together(tmp_path, pm) -> None:
+    data = dict(BASE, mesh="icosphre",
+                stages={"matcher": {"name": "double", "backend": "higs",
+                                    "options": {"tolerance": "x"}},
+                        "synchronizer": "nope"},
+                backends={"sdp": "scss"})
+    lines = issues_of(tmp_path, data, pm)
+    assert [line.split(":")[0] for line in lines] == [
+        "mesh", "backends.sdp.name", "stages.matcher.options.tolerance",
+        "stages.matcher.backend", "stages.synchronizer.name",
+    ]
+
+
+def test_keyframe_time_rules(tmp_path, pm) -> None:
+    kf = BASE["keyframes"]
+    cases = {
+        "give 't' for every keyframe or for none": [dict(kf[0], t=0.0), kf[1]],
+        "keyframe times must start at 0 and end at 1": [dict(kf[0], t=0.1), dict(kf[1], t=1.0)],
+        "does not fall on a frame": [dict(kf[0], t=0.0), dict(kf[1], t=0.25),
+                                     dict(kf[0], t=1.0)],
+        "strictly increasing": [dict(kf[0], t=0.0), dict(kf[1], t=0.5), dict(kf[0], t=0.5),
+                                dict(kf[1], t=1.0)],
+    }
+    for expected, keyframes in cases.items():
+        lines = issues_of(tmp_path, dict(BASE, keyframes=keyframes), pm)
+        assert expected in lines[0], (expected, lines)
+    lines = issues_of(tmp_path, dict(BASE, keyframes=[kf[0]]), pm)
+    assert lines[0].startswith("keyframes: list should have at least 2 items")
+
+
+def test_file_level_errors(tmp_path, pm) -> None:
+    path = write(tmp_path, "mesh: [unclosed\n", "syntax.yaml")
+    with pytest.raises(ConfigValidationError, match=r"syntax\.yaml: invalid YAML: .*line 2"):
+        load_config(path)
+    with pytest.raises(ConfigValidationError, match="config is empty"):
+        load_config(write(tmp_path, "", "empty.yaml"))
+    with pytest.raises(ConfigValidationError, match="top level must be a mapping, not list"):
+        load_config(write(tmp_path, "- 1\n", "list.yaml"))
+    with pytest.raises(ConfigValidationError, match="config file not found"):
+        load_config(tmp_path / "absent.yaml")
