@@ -62,7 +62,11 @@ class _LUFactor:
 
     def solve(self, B: NDArray) -> tuple[NDArray, PoissonInfo]:
         t0 = time.perf_counter()
-        X = self._lu.solve(B)  # type: ignore[attr-defined]
+        # Column by column: SuperLU's own multi-RHS solve measured 2-4x slower
+        # here (25k-vertex Laplacian, 50 columns: 1.48 s vs 0.34 s).
+        X = np.empty_like(B)
+        for j in range(B.shape[1]):
+            X[:, j] = self._lu.solve(np.ascontiguousarray(B[:, j]))  # type: ignore[attr-defined]
         res = relative_residuals(self._A, X, B)
         ok = bool(np.all(np.isfinite(res)))
         return X, PoissonInfo(
