@@ -326,3 +326,16 @@ def test_file_level_errors(tmp_path, pm) -> None:
         load_config(write(tmp_path, "- 1\n", "list.yaml"))
     with pytest.raises(ConfigValidationError, match="config file not found"):
         load_config(tmp_path / "absent.yaml")
+
+
+def test_build_mesh_from_builtin_and_file(tmp_path, pm) -> None:
+    from polarinterp.config import build_mesh
+
+    r = resolve(parse_config(dict(BASE, mesh="builtin:icosphere:1")), pm)
+    assert r.mesh.options == {"subdivisions": 1}
+    mesh = build_mesh(r, pm)
+    assert mesh.V.shape == (42, 3)
+    obj = tmp_path / "tet.obj"
+    obj.write_text("v 0 0 0\nv 1 0 0\nv 0 1 0\nv 0 0 1\nf 1 3 2\nf 1 2 4\nf 1 4 3\nf 2 3 4\n")
+    r = resolve(parse_config(dict(BASE, mesh=str(obj))), pm)
+    assert build_mesh(r, pm).F.shape == (4, 3)

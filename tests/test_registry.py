@@ -342,3 +342,12 @@ def test_describe_rows() -> None:
     assert rows[("backend", "lp", "highs-milp")]["capabilities"] == ["lp", "milp"]
     assert rows[("stage", "matcher", "double")]["backend_kind"] == "lp"
     assert ("mesh", "mesh", "icosphere") in rows
+
+
+def test_stage_options_errors_are_typed() -> None:
+    from polarinterp.errors import ConfigError
+    from polarinterp.testing.doubles import DoubleSync
+
+    with pytest.raises(ConfigError, match="iterations"):
+        DoubleSync({"iterations": 0})
+    assert DoubleSync({"iterations": 3}).options.iterations == 3

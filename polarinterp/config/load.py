@@ -56,6 +56,7 @@ __all__ = [
     "ResolvedMesh",
     "ResolvedStage",
     "build_backends",
+    "build_mesh",
     "build_stages",
     "load_config",
     "load_resolved",
@@ -516,6 +517,8 @@ def resolve(
     else:
         name = str(config.mesh.name)
         mesh_options = dict(config.mesh.options)
+        if name.startswith("builtin:"):  # the spelling polarinterp.mesh.TriMesh.load accepts
+            name = name[len("builtin:"):]
         if ":" in name:  # "icosphere:3" sets the mesh's first option
             name, _, param = name.partition(":")
             try:
@@ -762,3 +765,18 @@ def build_stages(resolved: ResolvedConfig, pm: PolarInterpPluginManager) -> dict
         }
         stages[stage] = pm.create_stage(stage, s.name, s.options, backends)
     return stages
+
+
+def build_mesh(resolved: ResolvedConfig, pm: PolarInterpPluginManager) -> Any:
+    """Load (a file) or build (a built-in record) the resolved config's mesh.
+
+    Returns
+    -------
+    polarinterp.mesh.TriMesh
+    """
+    if resolved.mesh.path is not None:
+        from polarinterp.mesh import TriMesh
+
+        return TriMesh.load(resolved.mesh.path)
+    assert resolved.mesh.name is not None
+    return pm.mesh(resolved.mesh.name).create(resolved.mesh.options)

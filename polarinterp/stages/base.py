@@ -15,9 +15,9 @@ from collections.abc import Mapping
 from typing import Any, ClassVar
 
 import numpy as np
-from pydantic import BaseModel
+from pydantic import BaseModel, ValidationError
 
-from polarinterp.errors import InputError
+from polarinterp.errors import ConfigError, InputError
 from polarinterp.records import NoOptions, StageRecord
 
 __all__ = ["Stage", "to_arrays"]
@@ -82,7 +82,10 @@ class Stage(ABC):
         elif isinstance(options, self.Options):
             self.options = options
         elif isinstance(options, Mapping):
-            self.options = self.Options.model_validate(dict(options))
+            try:
+                self.options = self.Options.model_validate(dict(options))
+            except ValidationError as err:
+                raise ConfigError(f"{self.stage} '{self.name}': bad options: {err}") from err
         else:
             raise InputError(
                 f"{self.stage} '{self.name}': options must be {self.Options.__name__}, "
