@@ -130,3 +130,20 @@ def test_main_dispatches_validate(tmp_path, capsys) -> None:
         pytest.skip(f"CLI dispatcher cannot import every subcommand: {err}")
     assert code == 2
     assert "mesh: required key is missing" in capsys.readouterr().err
+
+
+def test_plugins_lists_a_broken_plugin_as_failed(tmp_path, monkeypatch, capsys) -> None:
+    from polarinterp.testing.doubles import write_fake_distribution
+
+    write_fake_distribution(tmp_path, "broken-dist", "0.3", {"broken": "broken_cli_mod"},
+                            {"broken_cli_mod.py": "raise ImportError('needs libfoo')\n"})
+    monkeypatch.syspath_prepend(str(tmp_path))
+    monkeypatch.delenv(AUTOLOAD_ENV)
+    assert run(["plugins", "--type", "failed"]) == 0
+    out = capsys.readouterr().out.splitlines()
+    assert len(out) == 2
+    assert out[1].split()[:4] == ["failed", "-", "broken", "failed"]
+    assert "broken-dist 0.3" in out[1]
+    assert run(["plugins", "--json", "--type", "failed"]) == 0
+    row = json.loads(capsys.readouterr().out)[0]
+    assert row["description"] == "ImportError: needs libfoo"
