@@ -4,7 +4,7 @@ N: 2
 frames: 12
 keyframes:
   - design: {method: smoothest}
-  - design: {method: smoothest, angle: 0.7853981633974483}
+  - design: {method: smoothest, constraints: [{face: 0, angle: 0.7853981633974483}]}
 backends:
   poisson:
     name: amg-sa

@@ -21,7 +21,7 @@ keyframes:
   - design:
       method: smoothest    # Knöppel et al. 2013 on the power form
       constraints:
-        - {face: 0, vector: [1.0, 0.0, 0.0]}
+        - {face: 0, angle: 0.0}   # radians in face 0's basis
 backends:
   poisson: scipy-direct
   lp: highs-lp

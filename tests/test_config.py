@@ -96,8 +96,11 @@ def test_resolved_config_is_explicit_and_reproducible(tmp_path, pm) -> None:
     assert set(resolved.backends) == set(BACKEND_KINDS)
     assert [k.t for k in resolved.keyframes] == [0.0, 1.0]
     assert resolved.keyframes[1].frame_index == 6
-    assert resolved.keyframes[0].design == {"method": "smoothest", "constraints": [],
-                                            "anchor_face": 0, "angle": 0.0}
+    assert resolved.keyframes[0].design == {"method": "smoothest", "constraints": []}
+    assert resolved.keyframes[1].design == {
+        "method": "prescribed", "singularities": [{"vertex": 3, "index": 1}],
+        "boundary_indices": None, "generator_indices": None, "theta0": 0.0, "verify": True,
+    }
     m = resolved.stages["matcher"]
     assert m.options == {"integer": True, "tolerance": 1e-9}
     assert m.backend == resolved.backends["lp"]  # integer=True needs milp: highs-milp has it
@@ -297,6 +300,28 @@ def test_errors_are_collected_together(tmp_path, pm) -> None:
         "mesh", "backends.sdp.name", "stages.matcher.options.tolerance",
         "stages.matcher.backend", "stages.synchronizer.name",
     ]
+
+
+def test_design_spec_rules(tmp_path, pm) -> None:
+    kf1 = BASE["keyframes"][1]
+    data = dict(BASE, keyframes=[
+        {"design": {"method": "smoothest", "constraints": [{"face": 0}]}},
+        {"design": {"method": "prescribed", "singularities": [{"vertex": 3, "index": 1},
+                                                              {"vertex": 3, "index": 2}]}},
+        {"design": {"method": "prescribed", "singularities": [{"vertex": 4, "index": 0}]}},
+        kf1,
+    ])
+    assert issues_of(tmp_path, data, pm) == [
+        "keyframes[0].design.constraints[0]: give exactly one of 'angle' or 'vector'",
+        "keyframes[1].design.singularities: vertex 3 is given twice",
+        "keyframes[2].design.singularities[0].index: a singularity's index numerator must be "
+        "nonzero",
+    ]
+    ok = parse_config(dict(BASE, keyframes=[
+        {"design": {"method": "prescribed", "boundary_indices": {0: -1}}},
+        {"design": {"method": "smoothest", "constraints": [{"face": 2, "vector": [1, 0, 0]}]}},
+    ]))
+    assert ok.keyframes[0].design.boundary_indices == {0: -1}
 
 
 def test_keyframe_time_rules(tmp_path, pm) -> None:

@@ -188,41 +188,70 @@ class SingularitySpec(_Strict):
 
 
 class ConstraintSpec(_Strict):
-    """A hard direction constraint: face ``face`` has representative ``vector``."""
-
-    face: Annotated[int, Field(ge=0)]
-    vector: tuple[float, float, float]
-
-
-class PrescribedDesign(_Strict):
-    """Design by prescribed singularities (index numerators; index = numerator / N).
+    """A hard direction constraint on one face: ``angle`` or ``vector``, not both.
 
     Attributes
     ----------
-    boundary_indices, generator_indices : list of int or None
-        Per loop / generator; ``None`` lets the designer choose (smoothest).
-    anchor_face, angle : int, float
-        Global rotation: the representative's angle (radians) in ``anchor_face``.
+    face : int
+    angle : float or None
+        Radians in the face basis (``B1 = normalize(x1 - x0)``, ``B2 = n × B1``), as
+        :func:`polarinterp.field.design.design_smoothest` takes it.
+    vector : (float, float, float) or None
+        A 3-D direction; the pipeline projects it into the face's tangent plane.
+    """
+
+    face: Annotated[int, Field(ge=0)]
+    angle: float | None = None
+    vector: tuple[float, float, float] | None = None
+
+    @model_validator(mode="after")
+    def _one(self) -> ConstraintSpec:
+        if (self.angle is None) == (self.vector is None):
+            raise ValueError("give exactly one of 'angle' or 'vector'")
+        return self
+
+
+class PrescribedDesign(_Strict):
+    """Design by prescribed indices (:func:`polarinterp.field.design.design_from_indices`).
+
+    Attributes
+    ----------
+    singularities : list of SingularitySpec
+        Interior vertices and index numerators (index = numerator / N).
+    boundary_indices, generator_indices : dict of int to int, list of int, or None
+        Per loop / generator cycle; entries not given are chosen by the designer
+        (smoothest admissible integers).
+    theta0 : float
+        Angle of the field in the mesh's reference face (radians).
+    verify : bool
+        Recompute the indices from the designed field and fail if they differ.
     """
 
     method: Literal["prescribed"]
     singularities: list[SingularitySpec] = Field(default_factory=list)
-    boundary_indices: list[int] | None = None
-    generator_indices: list[int] | None = None
-    anchor_face: Annotated[int, Field(ge=0)] = 0
-    angle: float = 0.0
+    boundary_indices: dict[int, int] | list[int] | None = None
+    generator_indices: dict[int, int] | list[int] | None = None
+    theta0: float = 0.0
+    verify: bool = True
+
+    @field_validator("singularities")
+    @classmethod
+    def _distinct(cls, v: list[SingularitySpec]) -> list[SingularitySpec]:
+        seen: set[int] = set()
+        for s in v:
+            if s.vertex in seen:
+                raise ValueError(f"vertex {s.vertex} is given twice")
+            seen.add(s.vertex)
+        return v
 
 
 class SmoothestDesign(_Strict):
-    """The smoothest field (Knöppel-style) with optional hard constraints.
-
-    Without constraints the global rotation is fixed by ``anchor_face``/``angle``.
-    """
+    """The smoothest field (Knöppel et al. 2013) with optional hard constraints
+    (:func:`polarinterp.field.design.design_smoothest`; its random start uses the run's
+    ``seed``)."""
 
     method: Literal["smoothest"]
     constraints: list[ConstraintSpec] = Field(default_factory=list)
-    anchor_face: Annotated[int, Field(ge=0)] = 0
-    angle: float = 0.0
 
 
 DesignSpec = Annotated[PrescribedDesign | SmoothestDesign, Field(discriminator="method")]
