@@ -217,6 +217,13 @@ def test_misspelt_options(tmp_path, pm) -> None:
             "time_limit (did you mean 'presolve'?)") in lines
     assert ("stages.matcher.options.integr: unknown option 'integr' — choose one of: "
             "integer, tolerance (did you mean 'integer'?)") in lines
+    for stage in ({"name": "double-milp", "backend_options": {"mip_gap": 1}},   # default
+                  {"name": "double", "backend_options": {"mip_gap": 1}},        # run-wide
+                  {"name": "double", "backend": "highs-milp",
+                   "backend_options": {"mip_gap": 1}}):                          # named
+        lines = issues_of(tmp_path, dict(BASE, stages={"matcher": stage}), pm)
+        assert len(lines) == 1
+        assert lines[0].startswith("stages.matcher.backend_options.mip_gap: unknown option")
     lines = issues_of(tmp_path, dict(BASE, outptu={}), pm)
     assert lines[0].startswith("outptu: unknown key 'outptu'") and "output" in lines[0]
 

@@ -440,6 +440,7 @@ def _default_backend(
     options: Mapping[str, Any],
     need: frozenset[str] = frozenset(),
     needed_by: str = "",
+    options_key: str = "options",
 ) -> ResolvedBackend | None:
     rec = pm.default_backend(kind, need)
     if rec is None:
@@ -454,7 +455,7 @@ def _default_backend(
             issues.add(loc, f"no registered {what} (needed by {needed_by})",
                        "install a plugin that provides one" + _failed_note(pm))
         return None
-    opts = issues.options((*loc, "options"), rec.options_model, options)
+    opts = issues.options((*loc, options_key), rec.options_model, options)
     return None if opts is None else _backend_out(rec, opts)
 
 
@@ -649,7 +650,8 @@ def resolve(
                 )
             else:
                 backend_out = _default_backend(issues, pm, loc, kind, choice.backend_options,
-                                               need, needed_by)
+                                               options_key="backend_options",
+                                               need=need, needed_by=needed_by)
             ok = ok and backend_out is not None
         for kind in srec.uses:
             if kind not in backends and not (backend_out and backend_out.kind == kind):
