@@ -245,3 +245,34 @@ def test_stage_record_factory_must_implement_the_interface() -> None:
     with pytest.raises(ConformanceError, match="must subclass Matcher"):
         check_stage_record(rec)
     check_stage_record(_FractionalMatcher.record())
+
+
+def test_check_pure_result_catches_impurity_and_mutation() -> None:
+    from dataclasses import dataclass
+
+    from polarinterp.testing import check_pure_result
+
+    @dataclass(frozen=True)
+    class Out:
+        x: np.ndarray
+
+    calls = []
+
+    def impure(a: np.ndarray) -> Out:
+        calls.append(1)
+        return Out(x=a + len(calls))
+
+    def mutating(a: np.ndarray) -> Out:
+        a += 1
+        return Out(x=np.zeros(1))
+
+    def pure(a: np.ndarray) -> Out:
+        return Out(x=2 * a)
+
+    with pytest.raises(ConformanceError, match="not pure"):
+        check_pure_result(impure, np.zeros(3))
+    with pytest.raises(ConformanceError, match="modified an input array"):
+        check_pure_result(mutating, np.zeros(3))
+    with pytest.raises(ConformanceError, match="must return a dataclass"):
+        check_pure_result(lambda a: a, np.zeros(3))
+    assert np.array_equal(check_pure_result(pure, np.ones(2)).x, [2.0, 2.0])

@@ -43,6 +43,7 @@ __all__ = [
     "check_matcher",
     "check_plugin",
     "check_poisson_backend",
+    "check_pure_result",
     "check_sdp_backend",
     "check_stage",
     "check_stage_record",
@@ -279,7 +280,7 @@ def check_matcher(matcher: Any, *, seeds: tuple[int, ...] = (0, 1, 2)) -> None:
     what = f"matcher '{getattr(matcher, 'name', matcher)}'"
     for seed in seeds:
         case = transport_case(seed=seed)
-        res = matcher.match(matching_problem(case))
+        res = check_pure_result(matcher.match, matching_problem(case))
         plan = np.asarray(res.plan)
         _require(plan.shape == case.D2.shape, f"{what}: plan shape {plan.shape}")
         _require(np.issubdtype(plan.dtype, np.integer), f"{what}: plan must be integer-typed")
@@ -307,7 +308,7 @@ def check_synchronizer(sync: Any, *, tol: float = 1e-4) -> None:
     what = f"synchronizer '{getattr(sync, 'name', sync)}'"
     for seed in (0, 1):
         case = sync_case(seed=seed)
-        res = sync.synchronize(case.problem())
+        res = check_pure_result(sync.synchronize, case.problem())
         z = np.asarray(res.z)
         _require(np.allclose(np.abs(z), 1, atol=1e-9), f"{what}: z must be unit")
         for i, a in case.fixed.items():
@@ -324,13 +325,79 @@ def check_magnitude_interpolator(interp: Any, mesh: Any = None) -> None:
     rng = np.random.default_rng(0)
     times = np.linspace(0, 1, 6)
     a, b = rng.uniform(0.5, 2, 20), rng.uniform(0.5, 2, 20)
-    out = np.asarray(interp.interpolate(mesh, MagnitudeProblem(times, a, b)).magnitudes)
+    res = check_pure_result(interp.interpolate, mesh, MagnitudeProblem(times, a, b))
+    out = np.asarray(res.magnitudes)
     _require(out.shape == (6, 20), f"{what}: shape {out.shape}")
     _require(np.allclose(out[0], a) and np.allclose(out[-1], b), f"{what}: ends not reproduced")
     _require(bool(np.all(out > 0)), f"{what}: magnitudes must stay positive")
     ones = np.ones(20)
     unit = np.asarray(interp.interpolate(mesh, MagnitudeProblem(times, ones, ones)).magnitudes)
     _require(np.allclose(unit, 1), f"{what}: unit inputs must stay unit")
+
+
+def check_pure_result(fn: Any, *args: Any, **kwargs: Any) -> Any:
+    """Call a stage method twice: results must be equal plain data, inputs untouched.
+
+    Checks that the result is a dataclass whose fields flatten with
+    :func:`polarinterp.stages.to_arrays` into numpy arrays / scalars / strings (so it
+    serialises with ``np.savez``), that a second call gives identical arrays (a stage is
+    a pure function of its inputs and options), and that no numpy input array was
+    modified in place.
+
+    Parameters
+    ----------
+    fn : callable
+        A bound stage method, e.g. ``matcher.match``.
+    *args, **kwargs
+        Its inputs.
+
+    Returns
+    -------
+    object
+        The first result.
+    """
+    import copy
+    import dataclasses
+
+    from polarinterp.stages import to_arrays
+
+    what = getattr(fn, "__qualname__", repr(fn))
+    before = copy.deepcopy((args, kwargs))
+    first = fn(*args, **kwargs)
+    second = fn(*args, **kwargs)
+    _require(dataclasses.is_dataclass(first) and not isinstance(first, type),
+             f"{what}: must return a dataclass instance, got {type(first).__name__}")
+    a, b = to_arrays(first), to_arrays(second)
+    _require(a.keys() == b.keys(), f"{what}: two calls returned different fields")
+    for key, value in a.items():
+        _require(isinstance(value, (np.ndarray, str)), f"{what}: field {key} is not plain data")
+        if isinstance(value, np.ndarray):
+            _require(value.dtype != object, f"{what}: field {key} has dtype object")
+            _require(np.array_equal(value, b[key], equal_nan=value.dtype.kind in "fc"),
+                     f"{what}: field {key} differs between two identical calls (not pure)")
+    for old, new in zip(_arrays(before), _arrays((args, kwargs)), strict=True):
+        _require(np.array_equal(old, new, equal_nan=old.dtype.kind in "fc"),
+                 f"{what}: modified an input array in place")
+    return first
+
+
+def _arrays(obj: Any) -> list[np.ndarray]:
+    """Every numpy array reachable through tuples, lists, dicts and dataclasses."""
+    import dataclasses
+
+    out: list[np.ndarray] = []
+    if isinstance(obj, np.ndarray):
+        out.append(obj)
+    elif isinstance(obj, (list, tuple)):
+        for v in obj:
+            out.extend(_arrays(v))
+    elif isinstance(obj, dict):
+        for v in obj.values():
+            out.extend(_arrays(v))
+    elif dataclasses.is_dataclass(obj) and not isinstance(obj, type):
+        for f in dataclasses.fields(obj):
+            out.extend(_arrays(getattr(obj, f.name)))
+    return out
 
 
 _STAGE_CHECKS = {
