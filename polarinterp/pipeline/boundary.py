@@ -1,0 +1,271 @@
+r"""Curvature potential per frame, with the boundary distribution of eq. (6).
+
+Given the splatted interior indices :math:`I^k_v` and loop budgets :math:`r^k_b`,
+find the boundary curvatures :math:`K^k_v` (:math:`v` on a loop) of the frames
+``k = 1..n-1`` that make the potentials smoothest in time:
+
+.. math::
+
+    \min_{K}\ \tfrac12 \sum_{k=1}^{n} \|ψ^k - ψ^{k-1}\|^2 \quad\text{s.t.}\quad
+    Δ_0 ψ^k = K^k - \bar K,\quad K^k_v = 2π I^k_v/N \ (v \text{ interior}),\quad
+    \sum_{v∈b} K^k_v = 2π r^k_b / N,                                        \tag{6}
+
+with :math:`ψ^0, ψ^n` the keyframes' potentials. Writing the unknowns as
+:math:`x^k = (K^k - \bar K)|_{∂}` (``n_b`` non-ear boundary vertices),
+:math:`ψ^k = y^k + M x^k` with :math:`M = Δ_0^+ S` (``S`` lifts boundary values,
+Appendix A's ``H``) and :math:`y^k = Δ_0^+ (K^k - \bar K)|_{\mathrm{int}}`, the
+optimality conditions are
+
+.. math::
+
+    G\, X L_t + C^⊤ Λ = R, \qquad C X = c, \qquad G = M^⊤ M,
+
+where :math:`X = [x^1 … x^{n-1}]`, :math:`L_t` is the ``(n-1)×(n-1)`` second
+difference ``tridiag(-1, 2, -1)``, ``C`` sums over loops and
+:math:`R = -M^⊤ [2ỹ^k - ỹ^{k-1} - ỹ^{k+1}]_k` (:math:`ỹ^0 = ψ^0`, :math:`ỹ^n = ψ^n`).
+
+Solvers
+-------
+``"exact"`` (DESIGN.md §4)
+    :math:`L_t = Q Λ_t Q` with the orthogonal sine transform
+    :math:`Q_{kj} = \sqrt{2/n}\,\sin(πkj/n)`, :math:`λ_j = 4\sin^2(πj/2n)`. In the
+    transformed columns every mode solves the same KKT system
+    :math:`[G, C^⊤; C, 0]` with right-hand side :math:`(\hat R_j/λ_j, \hat c_j)`:
+    one Cholesky of the ``n_b×n_b`` Gram matrix (``n_b`` Laplacian solves to form it)
+    and a ``|B|×|B|`` Schur complement serve all frames.
+``"cg"`` (Appendix A, Shariff 1995)
+    Constrained conjugate gradients on :math:`X`, matrix-free: every product with
+    ``G`` is two multi-right-hand-side Laplacian solves (no ``|V|×|V|`` or
+    ``n_b×n_b`` matrix is formed). Stops when
+    :math:`\langle Z, Z\rangle \le ε \langle Z_0, Z_0\rangle` for the projected gradient
+    ``Z`` (the paper used ``ε = 1e-5``; the default here is ``1e-20`` so that the two
+    solvers agree to ~1e-8).
+
+Without boundary the splatting determines ``K`` and each frame is one Poisson solve.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Literal
+
+import numpy as np
+import scipy.linalg as sla
+
+from polarinterp.errors import InputError, SolverError
+from polarinterp.mesh import TriMesh
+from polarinterp.pipeline._linalg import pinned_solve
+from polarinterp.pipeline.splatting import Splat
+
+__all__ = ["BoundaryResult", "interpolate_potential", "lap_pinv"]
+
+TWO_PI = 2.0 * np.pi
+
+
+@dataclass
+class BoundaryResult:
+    """Curvature potentials of every frame.
+
+    Attributes
+    ----------
+    psi_v : (n+1, |V|) float
+        ``Δ0 ψ^k = K^k − K̄``; rows 0 and n are the keyframes' potentials.
+    K : (n+1, |V|) float
+        Field curvature ``K^k`` (interior: ``2π I/N``; boundary: the optimised values).
+    method : str
+    iterations : int
+        CG iterations (0 for the exact solver).
+    objective : float
+        ``½ Σ_k ‖ψ^k − ψ^{k−1}‖²``.
+    residual : float
+        ``max |Δ0 ψ^k − (K^k − K̄)|`` over frames and non-ear vertices.
+    """
+
+    psi_v: np.ndarray
+    K: np.ndarray
+    method: str
+    iterations: int
+    objective: float
+    residual: float
+
+
+def lap_pinv(mesh: TriMesh, rhs: np.ndarray) -> np.ndarray:
+    """``Δ0⁺ rhs`` for ``(|V|,)`` or ``(|V|, k)``: mean-zero projection, ears ignored.
+
+    The result is the mean-zero (over non-ear vertices) potential whose Laplacian is
+    ``rhs`` minus its mean over the non-ear vertices (0 at ears). This is the
+    symmetric pseudo-inverse used throughout eq. (6).
+    """
+    keep = ~mesh.ears
+    b = np.array(rhs, dtype=float, copy=True)
+    b[~keep] = 0.0
+    b[keep] -= b[keep].mean(axis=0)
+    psi = pinned_solve(mesh.laplacian_factor, b)
+    psi[keep] -= psi[keep].mean(axis=0)
+    return psi
+
+
+def _second_difference_rhs(M_T_apply, psi0, psi1, Y):  # type: ignore[no-untyped-def]
+    """``R = −Mᵀ [2ỹ^k − ỹ^{k−1} − ỹ^{k+1}]`` for the interior frames, ``(n_b, n−1)``."""
+    full = np.column_stack([psi0, Y, psi1])
+    L = 2.0 * full[:, 1:-1] - full[:, :-2] - full[:, 2:]
+    return -M_T_apply(L)
+
+
+def interpolate_potential(
+    mesh: TriMesh,
+    N: int,
+    splat: Splat,
+    psi0: np.ndarray,
+    psi1: np.ndarray,
+    *,
+    method: Literal["exact", "cg"] = "exact",
+    tol: float = 1e-20,
+    max_iter: int | None = None,
+) -> BoundaryResult:
+    """Potentials ``ψ_v`` of every frame (§6.2, eq. 6).
+
+    Parameters
+    ----------
+    mesh : TriMesh
+    N : int
+    splat : Splat
+        Interior index numerators ``(n+1, |V|)`` and loop budgets ``(n+1, |B|)``.
+    psi0, psi1 : (|V|,) float
+        Keyframe potentials (``PolarField.psi_v``).
+    method : {"exact", "cg"}
+    tol : float
+        CG stopping ratio ε on the squared projected gradient.
+    max_iter : int, optional
+        CG iteration cap (default ``10 · n_b (n−1)``).
+
+    Returns
+    -------
+    BoundaryResult
+
+    Raises
+    ------
+    SolverError
+        CG did not converge within ``max_iter``.
+    """
+    if method not in ("exact", "cg"):
+        raise InputError(f"unknown boundary optimizer {method!r} (choose exact, cg)")
+    n = splat.n
+    nV = mesh.n_vertices
+    Kbar = mesh.angle_defect
+    inner = mesh.interior_vertices
+    Kint = TWO_PI * splat.vertex / N  # (n+1, |V|), 0 on the boundary
+    psi = np.empty((n + 1, nV))
+    psi[0], psi[n] = psi0, psi1
+    x_int = np.where(inner[None, :], Kint - Kbar[None, :], 0.0)  # (n+1, |V|)
+    iters = 0
+    bmask = mesh.topology.boundary_vertex_mask & ~mesh.ears
+    bverts = np.flatnonzero(bmask)
+    if n >= 2:
+        Y = lap_pinv(mesh, x_int[1:n].T)  # (|V|, n−1)
+        if mesh.n_boundary_loops == 0 or bverts.size == 0:
+            psi[1:n] = Y.T
+        else:
+            loop_of = mesh.topology.vertex_loop[bverts]
+            nb, nl = bverts.size, mesh.n_boundary_loops
+            C = np.zeros((nl, nb))
+            C[loop_of, np.arange(nb)] = 1.0
+            c = (TWO_PI * splat.budget[1:n] / N - mesh.loop_defect[None, :]).T  # (|B|, n−1)
+
+            def M_apply(X: np.ndarray) -> np.ndarray:  # (n_b, k) -> (|V|, k)
+                b = np.zeros((nV, X.shape[1]))
+                b[bverts] = X
+                return lap_pinv(mesh, b)
+
+            def MT_apply(W: np.ndarray) -> np.ndarray:  # (|V|, k) -> (n_b, k)
+                return lap_pinv(mesh, W)[bverts]
+
+            R = _second_difference_rhs(MT_apply, psi0, psi1, Y)
+            if method == "exact":
+                X = _solve_exact(M_apply, C, c, R, nb, n)
+            else:
+                X, iters = _solve_cg(M_apply, MT_apply, C, c, R, n, tol, max_iter)
+            psi[1:n] = (Y + M_apply(X)).T
+    # curvature of every frame: interior prescribed, boundary from the potential
+    lap = (mesh.laplacian @ psi.T).T
+    K = np.where(inner[None, :], Kint, lap + Kbar[None, :])
+    keep = ~mesh.ears & inner
+    resid = float(np.abs(lap[:, keep] - (K - Kbar[None, :])[:, keep]).max(initial=0.0))
+    if mesh.n_boundary_loops:
+        sums = np.stack([K[:, lp].sum(axis=1) for lp in mesh.boundary_loops], axis=1)
+        resid = max(resid, float(np.abs(sums - TWO_PI * splat.budget / N).max(initial=0.0)))
+    obj = 0.5 * float((np.diff(psi, axis=0) ** 2).sum())
+    return BoundaryResult(psi, K, method, iters, obj, resid)
+
+
+def _solve_exact(M_apply, C, c, R, nb, n):  # type: ignore[no-untyped-def]
+    """Sine transform in time + one KKT factorisation (see module notes)."""
+    Mfull = M_apply(np.eye(nb))  # (|V|, n_b)
+    G = Mfull.T @ Mfull
+    cho = sla.cho_factor(G)
+    k = np.arange(1, n)
+    Q = np.sqrt(2.0 / n) * np.sin(np.pi * np.outer(k, k) / n)  # symmetric, orthogonal
+    lam = 4.0 * np.sin(np.pi * k / (2.0 * n)) ** 2
+    Rh = (R @ Q) / lam[None, :]
+    ch = c @ Q
+    GinvCT = sla.cho_solve(cho, C.T)  # (n_b, |B|)
+    S = C @ GinvCT  # Schur complement (|B|, |B|)
+    GinvR = sla.cho_solve(cho, Rh)
+    mu = np.linalg.solve(S, C @ GinvR - ch)
+    Xh = GinvR - GinvCT @ mu
+    return Xh @ Q
+
+
+def _solve_cg(M_apply, MT_apply, C, c, R, n, tol, max_iter, restart=50):  # type: ignore[no-untyped-def]
+    """Constrained CG of Shariff (1995) as in the paper's Algorithm 1.
+
+    Two safeguards beyond Algorithm 1 keep it convergent to tight tolerances: the
+    time part of the operator is preconditioned (``Y ↦ Y L_t⁻¹``; it commutes with the
+    loop-sum projection, so the iterates stay feasible) and the gradient is recomputed
+    from ``X`` every ``restart`` iterations (rounding otherwise stalls CG at ~1e-7).
+    """
+    nb = C.shape[1]
+    k = n - 1
+    CCt = C @ C.T
+    CCt_inv_C = np.linalg.solve(CCt, C)
+    Lt = 2.0 * np.eye(k) - np.eye(k, k=1) - np.eye(k, k=-1)
+    Lt_inv = np.linalg.inv(Lt)
+
+    def proj(Y: np.ndarray) -> np.ndarray:
+        return Y - C.T @ (CCt_inv_C @ Y)
+
+    def f(Y: np.ndarray) -> np.ndarray:  # G Y L_t
+        return MT_apply(M_apply(Y @ Lt))
+
+    X = C.T @ np.linalg.solve(CCt, c)  # feasible start
+    Gr = f(X) - R
+    Z = proj(Gr @ Lt_inv)
+    E = -Z
+    rz = float((Gr * Z).sum())
+    rz0 = rz
+    if max_iter is None:
+        max_iter = 10 * nb * k + 10
+    it = 0
+    while rz > tol * rz0 and rz > 0.0:
+        if it >= max_iter:
+            raise SolverError(
+                f"boundary CG (eq. 6) did not converge in {max_iter} iterations "
+                f"(gradient ratio {rz / rz0:.2e} > {tol:.1e})"
+            )
+        O = f(E)
+        alpha = -float((Gr * E).sum()) / float((O * E).sum())
+        X = X + alpha * E
+        X -= C.T @ np.linalg.solve(CCt, C @ X - c)  # stay on the constraint set
+        it += 1
+        if it % restart == 0:
+            Gr = f(X) - R
+            Z = proj(Gr @ Lt_inv)
+            E = -Z
+            rz = float((Gr * Z).sum())
+            continue
+        Gr = Gr + alpha * O
+        Z = proj(Gr @ Lt_inv)
+        rz_new = float((Gr * Z).sum())
+        E = -Z + (rz_new / rz) * E
+        rz = rz_new
+    return X, it

@@ -1,0 +1,240 @@
+r"""Generator indices and harmonic coefficients per frame (§7, eq. 7).
+
+With :math:`θ^k_{ex} = ⋆_1 d_0 ψ^k_v` from §6 and generator index numerators
+:math:`I^k ∈ \mathbb{Z}^{2g}` (ends prescribed by the keyframes),
+
+.. math::
+
+    \min_{I^1..I^{n-1}} \tfrac12 \sum_{k=1}^{n} \|θ^k - θ^{k-1}\|^2,\qquad
+    θ^k = θ^k_{ex} + H α^k,\quad
+    P α^k = \frac{2π I^k}{N} - \bar K_c - G θ^k_{ex}.                       \tag{7}
+
+Eliminating :math:`α`: :math:`θ^k = u^k + A I^k` with :math:`A = \frac{2π}{N} H P^{-1}`
+(``|E|×2g``) and :math:`u^k = θ^k_{ex} - H P^{-1}(\bar K_c + Gθ^k_{ex})`; the objective
+is, up to a constant, the chain
+:math:`\tfrac12 \sum_k (δ^k - m^k)^⊤ Q (δ^k - m^k)` in the jumps
+:math:`δ^k = I^k - I^{k-1}`, with :math:`Q = A^⊤A` and
+:math:`m^k = -Q^{-1}A^⊤(u^k - u^{k-1})`.
+
+Methods
+-------
+``"greedy"`` (the paper)
+    Solve the continuous relaxation, fix the free variable nearest to an integer to
+    its rounding, re-solve, repeat.
+``"dp"`` (DESIGN.md §4)
+    Dynamic programming over the time chain: per frame the candidates are the integer
+    points of the box ``[floor(x) − r, ceil(x) + r]`` around the relaxed solution
+    ``x`` (``r = radius``), plus the greedy solution and the two end values; the DP
+    is exact within the candidates, so it is never worse than greedy.
+``"fixed"``
+    ``I^k = I^0`` for ``t_k < 1/2``, else ``I^n`` (ablation).
+"""
+
+from __future__ import annotations
+
+import itertools
+from dataclasses import dataclass
+from typing import Literal
+
+import numpy as np
+
+from polarinterp.errors import InputError
+from polarinterp.mesh import TriMesh
+
+__all__ = ["GeneratorResult", "interpolate_generators"]
+
+TWO_PI = 2.0 * np.pi
+
+
+@dataclass
+class GeneratorResult:
+    """Generator indices and harmonic coefficients per frame.
+
+    Attributes
+    ----------
+    indices : (n+1, 2g) int64
+        Generator index numerators ``I^k``.
+    alpha : (n+1, 2g) float
+        Harmonic coefficients ``α^k``.
+    objective : float
+        ``½ Σ_k ‖θ^k − θ^{k−1}‖²`` of the chosen integers.
+    relaxed_objective : float
+        The same for the continuous relaxation (a lower bound).
+    method : str
+    """
+
+    indices: np.ndarray
+    alpha: np.ndarray
+    objective: float
+    relaxed_objective: float
+    method: str
+
+
+def _chain_solve(
+    Q: np.ndarray,
+    m: np.ndarray,
+    x0: np.ndarray,
+    xn: np.ndarray,
+    fixed: np.ndarray,
+    vals: np.ndarray,
+) -> np.ndarray:
+    """Minimise ``Σ_k (x_k − x_{k−1} − m_k)ᵀ Q (…)`` over the free entries.
+
+    ``m`` is ``(n, d)`` (jump k = 1..n), ``fixed``/``vals`` are ``(n−1, d)``; returns
+    ``(n−1, d)``.
+    """
+    n, d = m.shape
+    k = n - 1
+    Lt = 2.0 * np.eye(k) - np.eye(k, k=1) - np.eye(k, k=-1)
+    H = np.kron(Lt, Q)
+    rhs = ((m[:-1] - m[1:]) @ Q.T).copy()  # Q (m_k − m_{k+1})
+    rhs[0] += Q @ x0
+    rhs[-1] += Q @ xn
+    rhs = rhs.ravel()
+    fx = fixed.ravel()
+    x = vals.ravel().astype(float).copy()
+    free = ~fx
+    if free.any():
+        A = H[np.ix_(free, free)]
+        b = rhs[free] - H[np.ix_(free, fx)] @ x[fx]
+        x[free] = np.linalg.solve(A, b)
+    return x.reshape(k, d)
+
+
+def _chain_cost(Q: np.ndarray, m: np.ndarray, seq: np.ndarray) -> float:
+    """``½ Σ_k (δ_k − m_k)ᵀ Q (δ_k − m_k)`` for a full sequence ``(n+1, d)``."""
+    r = np.diff(seq, axis=0) - m
+    return 0.5 * float(np.einsum("kd,de,ke->", r, Q, r))
+
+
+def interpolate_generators(
+    mesh: TriMesh,
+    N: int,
+    psi_v: np.ndarray,
+    I0: np.ndarray,
+    I1: np.ndarray,
+    *,
+    method: Literal["greedy", "dp", "fixed"] = "greedy",
+    radius: int = 0,
+    max_candidates: int = 4096,
+) -> GeneratorResult:
+    """Generator indices ``I^k`` and coefficients ``α^k`` of every frame (§7).
+
+    Parameters
+    ----------
+    mesh : TriMesh
+    N : int
+    psi_v : (n+1, |V|) float
+        Potentials from §6.
+    I0, I1 : (2g,) int
+        Keyframe generator index numerators.
+    method : {"greedy", "dp", "fixed"}
+    radius : int
+        Extra integers on each side of the relaxed solution's floor/ceil (``"dp"``).
+    max_candidates : int
+        Cap on the box candidates per frame (``"dp"``; beyond it only the roundings
+        of each component to its nearest integer, greedy and the ends are used).
+
+    Returns
+    -------
+    GeneratorResult
+    """
+    if method not in ("greedy", "dp", "fixed"):
+        raise InputError(f"unknown generator solver {method!r} (choose greedy, dp, fixed)")
+    n = psi_v.shape[0] - 1
+    ng = 2 * mesh.genus
+    I0 = np.asarray(I0, dtype=np.int64).reshape(ng)
+    I1 = np.asarray(I1, dtype=np.int64).reshape(ng)
+    if ng == 0:
+        z = np.zeros((n + 1, 0))
+        return GeneratorResult(z.astype(np.int64), z, 0.0, 0.0, method)
+    Hm = mesh.harmonic
+    P = mesh.period_matrix
+    Pinv = np.linalg.inv(P)
+    theta_ex = (mesh.star1[:, None] * (mesh.d0 @ psi_v.T)).T  # (n+1, |E|)
+    g = mesh.generator_defect[None, :] + (mesh.generators @ theta_ex.T).T  # (n+1, 2g)
+    u = theta_ex - (Hm @ (Pinv @ g.T)).T
+    A = (TWO_PI / N) * (Hm @ Pinv)
+    Q = A.T @ A
+    du = np.diff(u, axis=0)  # (n, |E|)
+    m = -np.linalg.solve(Q, A.T @ du.T).T  # (n, 2g)
+    const = 0.5 * float(((du + m @ A.T) ** 2).sum())
+
+    seq = np.empty((n + 1, ng))
+    seq[0], seq[n] = I0, I1
+    relaxed = seq.copy()
+    if n >= 2:
+        nofix = np.zeros((n - 1, ng), dtype=bool)
+        relaxed[1:n] = _chain_solve(Q, m, I0, I1, nofix, np.zeros((n - 1, ng)))
+    relaxed_obj = const + _chain_cost(Q, m, relaxed)
+
+    if n < 2:
+        pass
+    elif method == "fixed":
+        for k in range(1, n):
+            seq[k] = I0 if k / n < 0.5 else I1
+    else:
+        greedy = _greedy(Q, m, I0, I1)
+        seq[1:n] = greedy
+        if method == "dp":
+            seq[1:n] = _dp(Q, m, I0, I1, relaxed[1:n], greedy, radius, max_candidates)
+    seq = np.rint(seq).astype(np.int64)
+    alpha = (Pinv @ (TWO_PI * seq.T / N - g.T)).T
+    obj = const + _chain_cost(Q, m, seq.astype(float))
+    return GeneratorResult(seq, alpha, obj, relaxed_obj, method)
+
+
+def _greedy(Q: np.ndarray, m: np.ndarray, I0: np.ndarray, I1: np.ndarray) -> np.ndarray:
+    n, d = m.shape
+    fixed = np.zeros((n - 1, d), dtype=bool)
+    vals = np.zeros((n - 1, d))
+    while not fixed.all():
+        x = _chain_solve(Q, m, I0, I1, fixed, vals)
+        dist = np.where(fixed, np.inf, np.abs(x - np.rint(x)))
+        k, c = np.unravel_index(int(np.argmin(dist)), dist.shape)
+        fixed[k, c] = True
+        vals[k, c] = np.rint(x[k, c])
+    return vals
+
+
+def _dp(
+    Q: np.ndarray,
+    m: np.ndarray,
+    I0: np.ndarray,
+    I1: np.ndarray,
+    relaxed: np.ndarray,
+    greedy: np.ndarray,
+    radius: int,
+    max_candidates: int,
+) -> np.ndarray:
+    n, d = m.shape
+    cands: list[np.ndarray] = [I0[None, :].astype(float)]
+    for k in range(n - 1):
+        x = relaxed[k]
+        ranges = [np.arange(np.floor(xi) - radius, np.ceil(xi) + radius + 1) for xi in x]
+        size = int(np.prod([r.size for r in ranges]))
+        extra = [greedy[k], I0, I1, np.rint(x)]
+        if size <= max_candidates:
+            box = np.array(list(itertools.product(*ranges)), dtype=float).reshape(-1, d)
+        else:
+            box = np.zeros((0, d))
+        c = np.unique(np.vstack([box, np.array(extra, dtype=float)]), axis=0)
+        cands.append(c)
+    cands.append(I1[None, :].astype(float))
+    # forward pass: cost[j] of reaching candidate j of frame k
+    cost = np.zeros(1)
+    back: list[np.ndarray] = []
+    for k in range(1, n + 1):
+        prev, cur = cands[k - 1], cands[k]
+        r = cur[None, :, :] - prev[:, None, :] - m[k - 1][None, None, :]  # (p, c, d)
+        step = 0.5 * np.einsum("pcd,de,pce->pc", r, Q, r)
+        tot = cost[:, None] + step
+        arg = np.argmin(tot, axis=0)
+        back.append(arg)
+        cost = tot[arg, np.arange(cur.shape[0])]
+    j = 0
+    out = np.empty((n + 1, d))
+    for k in range(n, 0, -1):
+        out[k] = cands[k][j]
+        j = int(back[k - 1][j])
+    return out[1:n]
