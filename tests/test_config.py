@@ -371,3 +371,12 @@ def test_build_mesh_from_builtin_and_file(tmp_path, pm) -> None:
     obj.write_text("v 0 0 0\nv 1 0 0\nv 0 1 0\nv 0 0 1\nf 1 3 2\nf 1 2 4\nf 1 4 3\nf 2 3 4\n")
     r = resolve(parse_config(dict(BASE, mesh=str(obj))), pm)
     assert build_mesh(r, pm).F.shape == (4, 3)
+
+
+def test_issue_order_follows_the_file(tmp_path, pm) -> None:
+    data = dict(BASE, mesh="absent.obj", keyframes=[{"rawfield": "a.rawfield"},
+                                                    BASE["keyframes"][1]],
+                stages={"matcher": "nope"})
+    lines = issues_of(tmp_path, data, pm)
+    assert [line.split(":")[0] for line in lines] == [
+        "mesh", "keyframes[0].rawfield", "stages.matcher.name"]

@@ -491,65 +491,108 @@ def resolve(
     """
     pm = pm or get_plugin_manager()
     issues = _Issues(config_source(config))
-    used: list[Provider | None] = []
+    _check_plugins(issues, pm, config.plugins)
+    mesh = _resolve_mesh(issues, pm, config, check_files)
+    keyframes = _resolve_keyframes(issues, config, check_files)
+    backends = _resolve_run_backends(issues, pm, config)
+    stages: dict[str, ResolvedStage] = {}
+    missing: list[str] = []
+    for stage in STAGE_KINDS:
+        srec = _pick_stage(issues, pm, config, stage)
+        if srec is None:
+            if config.stages.choice(stage) is None and not pm.stages(stage):
+                missing.append(stage)
+            continue
+        out = _resolve_stage(issues, pm, config, backends, stage, srec)
+        if out is not None:
+            stages[stage] = out
+    if issues.items:
+        raise ConfigValidationError(issues.items)
+    assert mesh is not None  # no issues: the mesh resolved
 
-    # plugins the config needs
-    known = {p.plugin for p in pm.providers()} | {
-        p.distribution for p in pm.providers() if p.distribution
-    }
-    for i, name in enumerate(config.plugins):
+    providers: dict[str, ProviderInfo] = {}
+    chosen = [mesh.provider] if mesh.provider else []
+    chosen += [s.provider for s in stages.values()]
+    chosen += [b.provider for b in backends.values()]
+    chosen += [s.backend.provider for s in stages.values() if s.backend]
+    for info in chosen:
+        providers.setdefault(info.plugin, info)
+    return ResolvedConfig(
+        source=config_source(config),
+        pipeline=config.pipeline,
+        mesh=mesh,
+        N=config.N,
+        frames=config.frames,
+        seed=config.seed,
+        keyframes=keyframes,
+        stages=stages,
+        missing_stages=missing,
+        backends=backends,
+        plugins=list(providers.values()),
+        output=config.output,
+    )
+
+
+def _check_plugins(issues: _Issues, pm: PolarInterpPluginManager, names: list[str]) -> None:
+    """``plugins:`` — each must be registered (by plugin or distribution name) and loaded."""
+    providers = pm.providers()
+    known = {p.plugin for p in providers} | {p.distribution for p in providers if p.distribution}
+    third = sorted({p.plugin for p in providers if not p.builtin}
+                   | {p.distribution for p in providers if not p.builtin and p.distribution})
+    for i, name in enumerate(names):
         if name in pm.failed:
             issues.add(("plugins", i), str(pm.failed[name]), "fix or reinstall it")
         elif name not in known:
-            third = sorted(
-                {p.plugin for p in pm.providers() if not p.builtin}
-                | {p.distribution for p in pm.providers() if not p.builtin and p.distribution}
-            )
             issues.add(("plugins", i), f"plugin '{name}' is not installed",
                        choose_one_of(name, third) if third else "install it (pip install …)")
 
-    # mesh
-    mesh_out: ResolvedMesh | None = None
-    if config.mesh.path is not None:
-        p = config.mesh.path
-        if check_files and not p.is_file():
-            issues.add(("mesh",), f"mesh file not found: {p}")
-        mesh_out = ResolvedMesh(path=str(p))
-    else:
-        name = str(config.mesh.name)
-        mesh_options = dict(config.mesh.options)
-        if name.startswith("builtin:"):  # the spelling polarinterp.mesh.TriMesh.load accepts
-            name = name[len("builtin:"):]
-        if ":" in name:  # "icosphere:3" sets the mesh's first option
-            name, _, param = name.partition(":")
-            try:
-                first = next(iter(pm.mesh(name).options_model.model_fields))
-            except (PluginError, StopIteration):
-                first = None
-            if first is not None and first not in mesh_options:
-                mesh_options[first] = param
-        try:
-            mrec = pm.mesh(name)
-        except PluginError:
-            choices = [m.name for m in pm.meshes()]
-            issues.add(("mesh",), f"unknown built-in mesh '{name}'",
-                       (choose_one_of(name, choices) if choices else
-                        "no built-in meshes are registered; give a file path") + _failed_note(pm))
-        else:
-            opts = issues.options(("mesh", "options"), mrec.options_model, mesh_options)
-            if opts is not None:
-                mesh_out = ResolvedMesh(name=name, options=opts,
-                                        provider=ProviderInfo.of(mrec.provider))
-                used.append(mrec.provider)
 
-    # keyframes
-    keyframes: list[ResolvedKeyframe] = []
+def _resolve_mesh(
+    issues: _Issues, pm: PolarInterpPluginManager, config: RunConfig, check_files: bool
+) -> ResolvedMesh | None:
+    """A file path (checked to exist), or a built-in mesh record with validated options."""
+    if config.mesh.path is not None:
+        if check_files and not config.mesh.path.is_file():
+            issues.add(("mesh",), f"mesh file not found: {config.mesh.path}")
+        return ResolvedMesh(path=str(config.mesh.path))
+    name = str(config.mesh.name)
+    options = dict(config.mesh.options)
+    if name.startswith("builtin:"):  # the spelling polarinterp.mesh.TriMesh.load accepts
+        name = name[len("builtin:"):]
+    if ":" in name:  # "icosphere:3" sets the mesh's first option
+        name, _, param = name.partition(":")
+        try:
+            first: str | None = next(iter(pm.mesh(name).options_model.model_fields))
+        except (PluginError, StopIteration):
+            first = None
+        if first is not None and first not in options:
+            options[first] = param
+    try:
+        rec = pm.mesh(name)
+    except PluginError:
+        choices = [m.name for m in pm.meshes()]
+        issues.add(("mesh",), f"unknown built-in mesh '{name}'",
+                   (choose_one_of(name, choices) if choices
+                    else "no built-in meshes are registered; give a file path")
+                   + _failed_note(pm))
+        return None
+    opts = issues.options(("mesh", "options"), rec.options_model, options)
+    if opts is None:
+        return None
+    return ResolvedMesh(name=name, options=opts, provider=ProviderInfo.of(rec.provider))
+
+
+def _resolve_keyframes(
+    issues: _Issues, config: RunConfig, check_files: bool
+) -> list[ResolvedKeyframe]:
+    """Times filled in, files checked, design specs with every default."""
+    out: list[ResolvedKeyframe] = []
     for i, (k, t) in enumerate(zip(config.keyframes, config.keyframe_times(), strict=True)):
         for attr in ("rawfield", "npz"):
             path = getattr(k, attr)
             if path is not None and check_files and not path.is_file():
                 issues.add(("keyframes", i, attr), f"file not found: {path}")
-        keyframes.append(ResolvedKeyframe(
+        out.append(ResolvedKeyframe(
             t=t,
             frame_index=round(t * config.frames),
             source=k.source,  # type: ignore[arg-type]
@@ -558,8 +601,13 @@ def resolve(
             frame=(-1 if k.frame is None else k.frame) if k.npz else None,
             design=k.design.model_dump(mode="json") if k.design else None,
         ))
+    return out
 
-    # run-wide backends
+
+def _resolve_run_backends(
+    issues: _Issues, pm: PolarInterpPluginManager, config: RunConfig
+) -> dict[str, ResolvedBackend]:
+    """``backends:`` — every kind named, or its default when one is available."""
     backends: dict[str, ResolvedBackend] = {}
     for kind in BACKEND_KINDS:
         choice = config.backends.choice(kind)
@@ -574,125 +622,123 @@ def resolve(
             out = _backend_out(rec, rec.options_model().model_dump(mode="json")) if rec else None
         if out is not None:
             backends[kind] = out
+    return backends
 
-    # stages
-    stages: dict[str, ResolvedStage] = {}
-    missing: list[str] = []
-    for stage in STAGE_KINDS:
-        choice = config.stages.choice(stage)
-        loc = ("stages", stage)
-        srec: StageRecord | None
-        if choice is not None and choice.name is not None:
-            try:
-                srec = pm.stage(stage, choice.name)
-            except PluginError:
-                names = [r.name for r in pm.stages(stage)]
-                issues.add((*loc, "name"), f"unknown {stage} implementation '{choice.name}'",
-                           (choose_one_of(choice.name, names) if names
-                            else f"no implementation of stage '{stage}' is registered")
-                           + _failed_note(pm))
-                continue
-            if not srec.available():
-                issues.add((*loc, "name"), f"{stage} implementation '{srec.name}' is "
-                           f"unavailable: {srec.unavailable_reason()}")
-                continue
+
+def _pick_stage(
+    issues: _Issues, pm: PolarInterpPluginManager, config: RunConfig, stage: str
+) -> StageRecord | None:
+    """The named implementation, or the default; ``None`` (with an issue if it matters)."""
+    choice = config.stages.choice(stage)
+    loc = ("stages", stage)
+    if choice is not None and choice.name is not None:
+        try:
+            rec = pm.stage(stage, choice.name)
+        except PluginError:
+            names = [r.name for r in pm.stages(stage)]
+            issues.add((*loc, "name"), f"unknown {stage} implementation '{choice.name}'",
+                       (choose_one_of(choice.name, names) if names
+                        else f"no implementation of stage '{stage}' is registered")
+                       + _failed_note(pm))
+            return None
+        if not rec.available():
+            issues.add((*loc, "name"), f"{stage} implementation '{rec.name}' is "
+                       f"unavailable: {rec.unavailable_reason()}")
+            return None
+        return rec
+    default = pm.default_stage(stage)
+    recs = pm.stages(stage)
+    if default is None and (choice is not None or recs):
+        if recs:
+            hint = "unavailable: " + "; ".join(f"{r.name}: {r.unavailable_reason()}"
+                                               for r in recs)
         else:
-            srec = pm.default_stage(stage)
-            if srec is None:
-                if choice is not None or pm.stages(stage):
-                    recs = pm.stages(stage)
-                    if recs:
-                        hint = "unavailable: " + "; ".join(
-                            f"{r.name}: {r.unavailable_reason()}" for r in recs
-                        )
-                    else:
-                        hint = "install a plugin that provides one" + _failed_note(pm)
-                    issues.add(loc, f"no available implementation of stage '{stage}'", hint)
-                else:
-                    missing.append(stage)
-                continue
-        choice = choice or StageChoice()
-        opts = issues.options((*loc, "options"), srec.options_model, choice.options)
-        needed_by = f"{stage} '{srec.name}'"
-        backend_out: ResolvedBackend | None = None
-        ok = opts is not None
-        if srec.backend_kind is None:
-            if choice.backend is not None or choice.backend_options:
-                key = "backend" if choice.backend is not None else "backend_options"
-                issues.add((*loc, key), f"{needed_by} uses no backend", "remove this key")
-                ok = False
-        else:
-            kind = srec.backend_kind
-            need = srec.required_backend_capabilities(
-                srec.options_model.model_validate(opts) if opts is not None else None
-            )
-            run_wide = config.backends.choice(kind)
-            if choice.backend is not None:
-                backend_out = _resolve_backend(issues, pm, (*loc, "backend"), kind,
-                                               choice.backend, choice.backend_options, need,
-                                               needed_by)
-            elif (kind in backends and need <= set(backends[kind].capabilities)
-                  and not choice.backend_options):
-                backend_out = backends[kind]
-            elif kind in backends and need <= set(backends[kind].capabilities):
-                backend_out = _resolve_backend(issues, pm, (*loc, "backend"), kind,
-                                               backends[kind].name, choice.backend_options,
-                                               need, needed_by)
-            elif run_wide is not None and run_wide.name is not None and kind in backends:
-                capable = [r.name for r in pm.backends(kind) if need <= r.capabilities]
-                issues.add(
-                    (*loc, "backend"),
-                    f"run-wide {kind} backend '{run_wide.name}' (backends.{kind}) lacks "
-                    f"{', '.join(repr(c) for c in sorted(need - set(backends[kind].capabilities)))}"
-                    f" required by {needed_by}",
-                    f"set stages.{stage}.backend to one of: {', '.join(sorted(capable))}"
-                    if capable else None,
-                )
-            else:
-                backend_out = _default_backend(issues, pm, loc, kind, choice.backend_options,
-                                               options_key="backend_options",
-                                               need=need, needed_by=needed_by)
-            ok = ok and backend_out is not None
-        for kind in srec.uses:
-            if kind not in backends and not (backend_out and backend_out.kind == kind):
-                recs = pm.backends(kind)
-                hint = ("install one — " + "; ".join(
-                    f"{r.name}: {r.unavailable_reason()}" for r in recs)) if recs else (
-                    "install a plugin that provides one")
-                issues.add(loc, f"{needed_by} needs a {kind} backend but none is available", hint)
-                ok = False
-        if not ok or opts is None:
-            continue
-        stages[stage] = ResolvedStage(
-            stage=stage, name=srec.name, options=opts, backend=backend_out,
-            uses=list(srec.uses), provider=ProviderInfo.of(srec.provider),
+            hint = "install a plugin that provides one" + _failed_note(pm)
+        issues.add(loc, f"no available implementation of stage '{stage}'", hint)
+    return default
+
+
+def _resolve_stage(
+    issues: _Issues,
+    pm: PolarInterpPluginManager,
+    config: RunConfig,
+    backends: Mapping[str, ResolvedBackend],
+    stage: str,
+    rec: StageRecord,
+) -> ResolvedStage | None:
+    """Options, the stage's own backend (with capabilities), and its ``uses`` kinds."""
+    choice = config.stages.choice(stage) or StageChoice()
+    loc = ("stages", stage)
+    opts = issues.options((*loc, "options"), rec.options_model, choice.options)
+    needed_by = f"{stage} '{rec.name}'"
+    ok = opts is not None
+    backend: ResolvedBackend | None = None
+    if rec.backend_kind is None:
+        if choice.backend is not None or choice.backend_options:
+            key = "backend" if choice.backend is not None else "backend_options"
+            issues.add((*loc, key), f"{needed_by} uses no backend", "remove this key")
+            ok = False
+    else:
+        need = rec.required_backend_capabilities(
+            rec.options_model.model_validate(opts) if opts is not None else None
         )
-        used.append(srec.provider)
+        backend = _stage_backend(issues, pm, config, backends, stage, rec.backend_kind,
+                                 choice, need, needed_by)
+        ok = ok and backend is not None
+    for kind in rec.uses:
+        if kind not in backends and not (backend and backend.kind == kind):
+            recs = pm.backends(kind)
+            hint = ("install one — " + "; ".join(
+                f"{r.name}: {r.unavailable_reason()}" for r in recs)) if recs else (
+                "install a plugin that provides one")
+            issues.add(loc, f"{needed_by} needs a {kind} backend but none is available", hint)
+            ok = False
+    if not ok or opts is None:
+        return None
+    return ResolvedStage(stage=stage, name=rec.name, options=opts, backend=backend,
+                         uses=list(rec.uses), provider=ProviderInfo.of(rec.provider))
 
-    if issues.items:
-        raise ConfigValidationError(issues.items)
-    assert mesh_out is not None  # no issues → the mesh resolved
 
-    chosen = [b.provider for b in backends.values()] + [
-        s.backend.provider for s in stages.values() if s.backend
-    ]
-    providers: dict[str, ProviderInfo] = {}
-    for info in [ProviderInfo.of(p) for p in used if p is not None] + chosen:
-        providers.setdefault(info.plugin, info)
-    return ResolvedConfig(
-        source=config_source(config),
-        pipeline=config.pipeline,
-        mesh=mesh_out,
-        N=config.N,
-        frames=config.frames,
-        seed=config.seed,
-        keyframes=keyframes,
-        stages=stages,
-        missing_stages=missing,
-        backends=backends,
-        plugins=list(providers.values()),
-        output=config.output,
-    )
+def _stage_backend(
+    issues: _Issues,
+    pm: PolarInterpPluginManager,
+    config: RunConfig,
+    backends: Mapping[str, ResolvedBackend],
+    stage: str,
+    kind: str,
+    choice: StageChoice,
+    need: frozenset[str],
+    needed_by: str,
+) -> ResolvedBackend | None:
+    """The stage's backend: named; else the run-wide one if capable; else a capable default.
+
+    A *named* run-wide backend lacking a required capability is an error, never
+    silently replaced.
+    """
+    loc = ("stages", stage, "backend")
+    if choice.backend is not None:
+        return _resolve_backend(issues, pm, loc, kind, choice.backend, choice.backend_options,
+                                need, needed_by)
+    run_wide = backends.get(kind)
+    if run_wide is not None and need <= set(run_wide.capabilities):
+        if not choice.backend_options:
+            return run_wide
+        return _resolve_backend(issues, pm, loc, kind, run_wide.name, choice.backend_options,
+                                need, needed_by)
+    named = config.backends.choice(kind)
+    if run_wide is not None and named is not None and named.name is not None:
+        lacking = sorted(need - set(run_wide.capabilities))
+        capable = [r.name for r in pm.backends(kind) if need <= r.capabilities]
+        issues.add(
+            loc,
+            f"run-wide {kind} backend '{run_wide.name}' (backends.{kind}) lacks "
+            f"{', '.join(repr(c) for c in lacking)} required by {needed_by}",
+            f"set stages.{stage}.backend to one of: {', '.join(sorted(capable))}"
+            if capable else None,
+        )
+        return None
+    return _default_backend(issues, pm, loc[:-1], kind, choice.backend_options,
+                            options_key="backend_options", need=need, needed_by=needed_by)
 
 
 def load_resolved(
