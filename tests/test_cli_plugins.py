@@ -147,3 +147,25 @@ def test_plugins_lists_a_broken_plugin_as_failed(tmp_path, monkeypatch, capsys) 
     assert run(["plugins", "--json", "--type", "failed"]) == 0
     row = json.loads(capsys.readouterr().out)[0]
     assert row["description"] == "ImportError: needs libfoo"
+
+
+def test_validate_reports_broken_plugins_as_one_warning_line(tmp_path, monkeypatch,
+                                                             capsys) -> None:
+    from polarinterp.testing.doubles import write_fake_distribution
+
+    write_fake_distribution(tmp_path / "site", "broken-dist", "0.3", {"broken": "broken_v_mod"},
+                            {"broken_v_mod.py": "raise ImportError('needs libfoo')\n"})
+    monkeypatch.syspath_prepend(str(tmp_path / "site"))
+    monkeypatch.delenv(AUTOLOAD_ENV)
+    good = tmp_path / "good.yaml"
+    good.write_text(yaml.safe_dump(GOOD))
+    needs = tmp_path / "needs.yaml"
+    needs.write_text(yaml.safe_dump(dict(GOOD, plugins=["broken"])))
+    assert run(["validate", str(good)]) == 0
+    err = capsys.readouterr().err.splitlines()
+    assert err == ["polarinterp: warning: plugin 'broken' from broken-dist 0.3 failed to load "
+                   "(ImportError: needs libfoo); it is ignored unless a config needs it"]
+    assert run(["validate", str(needs)]) == 2
+    err = capsys.readouterr().err.splitlines()
+    assert err[-1].startswith(f"{needs}: plugins[0]: plugin 'broken' from broken-dist 0.3 "
+                              "failed to load")

@@ -27,10 +27,20 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 def run(args: argparse.Namespace) -> int:
     """Validate; exit 0 if every config is valid, else 2."""
-    from polarinterp.config import ConfigValidationError, load_config, resolve
-    from polarinterp.registry import get_plugin_manager
+    import warnings
 
-    pm = get_plugin_manager()
+    from polarinterp.config import ConfigValidationError, load_config, resolve
+    from polarinterp.registry import PluginLoadWarning, get_plugin_manager
+
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always", PluginLoadWarning)
+        pm = get_plugin_manager()
+        pm.backends(), pm.stages(), pm.meshes()  # collect now, so failures warn here
+    for w in caught:
+        if issubclass(w.category, PluginLoadWarning):
+            sys.stderr.write(f"polarinterp: warning: {w.message}\n")
+        else:
+            warnings.warn_explicit(w.message, w.category, w.filename, w.lineno)
     report: dict[str, list[str]] = {}
     resolved: dict[str, object] = {}
     for path in args.configs:
