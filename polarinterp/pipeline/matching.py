@@ -32,6 +32,13 @@ Loops: by default *every* boundary loop is a site on both sides (a loop whose in
 0 at both keyframes can still absorb index and re-emit it, which is how a singularity
 crosses a hole, Fig. 12). ``loops="nonzero"`` keeps only loops with a nonzero index,
 as the paper's text literally says.
+
+Pair creation and annihilation: eq. (4) is infeasible when one side has no site at all
+but the other has (a torus keyframe without singularities against one with a ±1 pair).
+``zero_sites="auto"`` (default) then adds the other side's vertices as sites of index 0,
+so a pair is created at (or annihilates into) a singularity's location at the cost of
+moving one partner; ``"always"`` adds them in every case, ``"never"`` keeps eq. (4)
+literally (and raises :class:`~polarinterp.errors.TopologyError` when it is infeasible).
 """
 
 from __future__ import annotations
@@ -315,6 +322,7 @@ def match_indices(
     method: MatchMethod = "lp",
     geodesics: GeodesicOracle | SiteGeodesics | None = None,
     loops: Literal["all", "nonzero"] = "all",
+    zero_sites: Literal["auto", "always", "never"] = "auto",
     lp_backend: Any | None = None,
 ) -> Matching:
     """Match the singularities and loop indices of two keyframes (§5).
@@ -330,6 +338,8 @@ def match_indices(
         A prepared geodesic backend (default: Dijkstra on mesh edges).
     loops : {"all", "nonzero"}
         Which boundary loops are sites.
+    zero_sites : {"auto", "always", "never"}
+        Index-0 sites for pair creation / annihilation (see the module notes).
     lp_backend : LinearProgram, optional
         Explicit LP backend instance.
 
@@ -347,8 +357,21 @@ def match_indices(
     if loops not in ("all", "nonzero"):
         raise InputError(f"loops must be 'all' or 'nonzero', got {loops!r}")
     sg = geodesics if isinstance(geodesics, SiteGeodesics) else SiteGeodesics(mesh, geodesics)
+    if zero_sites not in ("auto", "always", "never"):
+        raise InputError(f"zero_sites must be 'auto', 'always' or 'never', got {zero_sites!r}")
     src, q0 = _sites(mesh, idx0, loops)
     tgt, q1 = _sites(mesh, idx1, loops)
+    if zero_sites == "always" or (zero_sites == "auto" and (not src) != (not tgt)):
+        src0, tgt0 = list(src), list(tgt)
+        src += [s for s in tgt0 if s[0] == "vertex" and s not in src0]
+        tgt += [s for s in src0 if s[0] == "vertex" and s not in tgt0]
+        q0 = np.concatenate([q0, np.zeros(len(src) - len(src0), dtype=np.int64)])
+        q1 = np.concatenate([q1, np.zeros(len(tgt) - len(tgt0), dtype=np.int64)])
+    if (not src) != (not tgt):
+        raise TopologyError(
+            "signed transport (eq. 4) is infeasible: one keyframe has no singularity or loop "
+            "to match (use zero_sites='auto' to allow pair creation)"
+        )
     D = sg.distance_matrix(src, tgt)
     C = D**2
     plan, status, solver, gap = solve_signed_transport(
