@@ -294,6 +294,8 @@ def test_unknown_mesh_and_plugins(tmp_path, pm) -> None:
     assert lines[1].endswith("(did you mean 'icosphere'?)")
     lines = issues_of(tmp_path, dict(BASE, mesh="nothere.obj"), pm)
     assert lines[0].startswith("mesh: mesh file not found: ")
+    lines = issues_of(tmp_path, dict(BASE, mesh="model.stl"), pm)
+    assert lines == ["mesh: unsupported mesh format '.stl' — choose one of: .obj, .off, .ply"]
 
 
 def test_errors_are_collected_together(tmp_path, pm) -> None:

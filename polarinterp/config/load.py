@@ -552,9 +552,15 @@ def _resolve_mesh(
 ) -> ResolvedMesh | None:
     """A file path (checked to exist), or a built-in mesh record with validated options."""
     if config.mesh.path is not None:
-        if check_files and not config.mesh.path.is_file():
-            issues.add(("mesh",), f"mesh file not found: {config.mesh.path}")
-        return ResolvedMesh(path=str(config.mesh.path))
+        from polarinterp.io.mesh_io import SUPPORTED_MESH_EXTENSIONS
+
+        path = config.mesh.path
+        if path.suffix.lower() not in SUPPORTED_MESH_EXTENSIONS:
+            issues.add(("mesh",), f"unsupported mesh format {path.suffix or '(none)'!r}",
+                       f"choose one of: {', '.join(SUPPORTED_MESH_EXTENSIONS)}")
+        elif check_files and not path.is_file():
+            issues.add(("mesh",), f"mesh file not found: {path}")
+        return ResolvedMesh(path=str(path))
     name = str(config.mesh.name)
     options = dict(config.mesh.options)
     if name.startswith("builtin:"):  # the spelling polarinterp.mesh.TriMesh.load accepts

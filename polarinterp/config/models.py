@@ -46,8 +46,6 @@ __all__ = [
 #: Version of this schema (the ``version:`` key).
 SCHEMA_VERSION = 1
 
-#: File suffixes that make a bare ``mesh: <string>`` a path rather than a name.
-MESH_SUFFIXES = (".obj", ".off", ".ply", ".stl", ".npz")
 
 
 class _Strict(BaseModel):
@@ -145,8 +143,9 @@ class StagesConfig(_Strict):
 class MeshSpec(_Strict):
     """The mesh: a file (``path``) or a built-in mesh (``name`` + ``options``).
 
-    A bare string is a path when it contains ``/`` or ends in a mesh suffix
-    (``.obj .off .ply .stl .npz``), else a built-in name.
+    A bare string is a path when it contains ``/`` or has a file suffix
+    (``mesh.obj``), else a built-in name (``icosphere``, ``icosphere:3``). Supported
+    file formats are checked when the config is resolved.
     """
 
     path: Path | None = None
@@ -157,7 +156,7 @@ class MeshSpec(_Strict):
     @classmethod
     def _shorthand(cls, data: Any) -> Any:
         if isinstance(data, str):
-            if "/" in data or "\\" in data or data.lower().endswith(MESH_SUFFIXES):
+            if "/" in data or "\\" in data or Path(data).suffix:
                 return {"path": data}
             return {"name": data}
         return data
