@@ -113,6 +113,9 @@ def test_resolved_config_is_explicit_and_reproducible(tmp_path, pm) -> None:
     assert ResolvedConfig.model_validate(dumped) == resolved
     again = resolve(resolved.to_run_config(), pm)
     assert again.model_dump(exclude={"source"}) == resolved.model_dump(exclude={"source"})
+    assert again.fingerprint() == resolved.fingerprint()
+    other = resolve(parse_config(dict(data, seed=1)), pm)
+    assert other.fingerprint() != resolved.fingerprint()
 
 
 def test_default_backend_honours_required_capability(tmp_path, pm) -> None:

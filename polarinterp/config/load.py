@@ -212,6 +212,19 @@ class ResolvedConfig(_Frozen):
                 out[kind] = self.backends[kind]
         return out
 
+    def fingerprint(self) -> str:
+        """SHA-256 of the canonical JSON of everything but ``source``.
+
+        Equal fingerprints mean the same run (same inputs, choices, options and
+        provider versions): a key for caches and studies.
+        """
+        import hashlib
+        import json
+
+        data = self.model_dump(mode="json", exclude={"source"})
+        text = json.dumps(data, sort_keys=True, separators=(",", ":"))
+        return hashlib.sha256(text.encode("utf-8")).hexdigest()
+
     def to_run_config(self) -> RunConfig:
         """The equivalent :class:`RunConfig` with everything explicit.
 
