@@ -56,11 +56,12 @@ def run(args: argparse.Namespace) -> int:
         json.dump({"valid": not bad, "files": report}, sys.stdout, indent=2)
         sys.stdout.write("\n")
     else:
-        for path, issues in report.items():
+        for path, issues in report.items():  # in argument order, stdout and stderr
             for line in issues:
                 sys.stderr.write(line + "\n")
             if not issues and not args.quiet:
                 sys.stdout.write(f"{path}: ok\n")
+                sys.stdout.flush()
     if args.resolved and resolved and not args.json:
         json.dump(resolved, sys.stdout, indent=2)
         sys.stdout.write("\n")
