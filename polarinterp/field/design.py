@@ -30,7 +30,6 @@ from polarinterp.field.matching import Indices, connection_indices, field_indice
 from polarinterp.field.nrosy import NRoSyField, check_N
 from polarinterp.field.polar import integrate_angles, smooth_connection
 from polarinterp.mesh import TriMesh
-from polarinterp.mesh.factor import PinnedFactor
 
 TWO_PI = 2 * np.pi
 
@@ -69,7 +68,7 @@ class _BoundaryHarmonics:
     def __init__(self, mesh: TriMesh) -> None:
         self.mesh = mesh
         bmask = mesh.topology.boundary_vertex_mask
-        self.factor = PinnedFactor(mesh.laplacian, np.flatnonzero(bmask))
+        self.factor = mesh.factor(mesh.laplacian, np.flatnonzero(bmask))
 
     @cached_property
     def lifts(self) -> np.ndarray:

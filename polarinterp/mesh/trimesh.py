@@ -9,7 +9,7 @@ import numpy as np
 import scipy.sparse as sp
 
 from polarinterp.mesh import geometry as geo
-from polarinterp.mesh.factor import PinnedFactor
+from polarinterp.mesh.factor import PinnedFactor, resolve_poisson
 from polarinterp.mesh.harmonic import harmonic_basis
 from polarinterp.mesh.operators import build_d0, build_d1, build_laplacian, build_star1
 from polarinterp.mesh.topology import Topology, build_topology
@@ -33,10 +33,19 @@ class TriMesh:
     validate : bool
         Run :func:`polarinterp.mesh.validate.validate_mesh` first (default). Only skip
         it for arrays known to be valid (e.g. generated meshes).
+    poisson : PoissonSolver or str, optional
+        Backend for the mesh's Poisson factorisations (default: ``cholespy`` when
+        installed, else ``scipy-direct``).
     """
 
     def __init__(
-        self, V: np.ndarray, F: np.ndarray, *, source: str | None = None, validate: bool = True
+        self,
+        V: np.ndarray,
+        F: np.ndarray,
+        *,
+        source: str | None = None,
+        validate: bool = True,
+        poisson: object | None = None,
     ) -> None:
         if validate:
             from polarinterp.mesh.validate import validate_mesh
@@ -46,6 +55,7 @@ class TriMesh:
         self.V = np.ascontiguousarray(V, dtype=np.float64)
         self.F = np.ascontiguousarray(F, dtype=np.int64)
         self.source = source
+        self._poisson = poisson
 
     # ------------------------------------------------------------------ constructors
     @classmethod
@@ -73,6 +83,15 @@ class TriMesh:
         if Path(s).exists() or Path(s).suffix:
             return cls.from_file(s)
         return cls.builtin(s)
+
+    @cached_property
+    def poisson(self):
+        """The Poisson backend used for this mesh's factorisations."""
+        return resolve_poisson(self._poisson)
+
+    def factor(self, A: sp.spmatrix, pinned: np.ndarray) -> PinnedFactor:
+        """Factorise ``A`` with ``pinned`` unknowns fixed to 0, using :attr:`poisson`."""
+        return PinnedFactor(A, pinned, self.poisson)
 
     # ------------------------------------------------------------------ sizes
     @property
@@ -235,7 +254,7 @@ class TriMesh:
         # clamped weights leaves a near-constant mode with a tiny eigenvalue
         diag = np.where(self.ears, -np.inf, self.laplacian.diagonal())
         pin = int(np.argmax(diag))
-        return PinnedFactor(self.laplacian, np.append(np.flatnonzero(self.ears), pin))
+        return self.factor(self.laplacian, np.append(np.flatnonzero(self.ears), pin))
 
     def solve_laplacian(self, rhs: np.ndarray) -> np.ndarray:
         """``ψ`` with ``Δ0 ψ = rhs`` and mean zero over non-ear vertices (ears get 0).
@@ -309,7 +328,7 @@ class TriMesh:
     def face_laplacian_factor(self) -> PinnedFactor:
         """Factorisation of ``d1_r d1_rᵀ`` (reduced face 0 pinned)."""
         A = (self.d1_reduced @ self.d1_reduced.T).tocsc()
-        return PinnedFactor(A, np.array([0]))
+        return self.factor(A, np.array([0]))
 
     @cached_property
     def _face_laplacian_weighted_factor(self) -> PinnedFactor:
@@ -317,7 +336,7 @@ class TriMesh:
         it = self.interior_edges
         inv[it] = 1.0 / self.star1[it]
         A = (self.d1_reduced @ sp.diags(inv) @ self.d1_reduced.T).tocsc()
-        return PinnedFactor(A, np.array([0]))
+        return self.factor(A, np.array([0]))
 
     @cached_property
     def harmonic(self) -> np.ndarray:
