@@ -293,3 +293,17 @@ def test_catalog_metadata_is_consistent():
         assert isinstance(b.requires, tuple)
         assert b.Options.model_config.get("extra") == "forbid"
         b.Options()  # every option has a default
+
+
+def test_catalog_import_does_not_import_optional_modules():
+    import subprocess
+    import sys
+
+    optional = ["cholespy", "pyamg", "highspy", "cvxpy", "scs", "clarabel", "potpourri3d", "igl"]
+    code = (
+        "import sys, polarinterp.backends.catalog as c\n"
+        "[b.available() for b in c.BACKENDS]\n"
+        f"print([m for m in {optional!r} if m in sys.modules])\n"
+    )
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+    assert out.stdout.strip() == "[]"
