@@ -2,7 +2,7 @@
 
 For each case, in a fresh subprocess (so peak memory is its own): load/generate the
 mesh, validate it, build every operator the decomposition needs (topology, ``Δ0`` and
-its factorisation, face bases, transport, generators, harmonic basis, face Laplacian),
+its factorisation, face bases, transport, generators, harmonic basis, dual tree),
 then decompose a smooth-ish random field and reconstruct it. Reports wall time per
 phase and peak resident memory; writes ``benchmarks/results/foundation.md``.
 
@@ -55,9 +55,6 @@ def run_case(spec: str) -> dict:
     t0 = time.perf_counter()
     _ = m.laplacian_factor
     t["factor Δ0"] = time.perf_counter() - t0
-    t0 = time.perf_counter()
-    _ = m.face_laplacian_factor
-    t["factor face Laplacian"] = time.perf_counter() - t0
     t0 = time.perf_counter()
     _ = m.generators, m.harmonic, m.dual_tree
     t["generators+harmonic+tree"] = time.perf_counter() - t0

@@ -6,8 +6,9 @@ On interior edges the principal-matching connection splits as
 
 with :math:`Δ_0 ψ_v = d_0^⊤ θ` (every vertex, boundary included; ``ψ_v`` mean zero),
 :math:`α = P^{-1} G (θ − ⋆_1 d_0 ψ_v)` (generator periods; ``G d_1^⊤ = 0``) and
-``ψ_f`` the least-squares solution of :math:`d_1^⊤ ψ_f = θ − ⋆_1 d_0 ψ_v − H α`,
-constant on the faces along each boundary loop and mean zero. The field is fixed up to
+``ψ_f`` the solution of :math:`d_1^⊤ ψ_f = θ − ⋆_1 d_0 ψ_v − H α` (the right-hand side
+is in the range, so it is integrated along the dual spanning tree), constant on the faces
+along each boundary loop and mean zero. The field is fixed up to
 the global rotation ``θ0``: the representative's angle in the reference face
 (``mesh.dual_tree.root``, face 0).
 
@@ -85,9 +86,10 @@ def decompose_connection(
         r = r - mesh.harmonic @ alpha
     else:
         alpha = np.zeros(0)
-    d1r = mesh.d1_reduced
-    psi_r = mesh.face_laplacian_factor.solve(d1r @ r)
-    psi_f = psi_r[mesh.face_group]
+    # r is in the range of d1_rᵀ, so ψ_f follows exactly from integrating
+    # ψ(R) = ψ(L) − r_e along the dual spanning tree: O(|F|), no face factorisation.
+    # It is constant along each boundary loop because r is; `resid` certifies both.
+    psi_f = mesh.dual_tree.integrate(-r, 0.0)
     psi_f -= psi_f.mean()
     resid = detail_connection(mesh, psi_f) - r
     return psi_v, alpha, psi_f, float(np.abs(resid).max(initial=0.0))
