@@ -8,8 +8,14 @@ components ``⋆1 d0 ψ_v``, ``d1ᵀ ψ_f`` (``ψ_f`` constant along each bounda
 restricted to interior edges with the rows of faces along each boundary loop summed.
 
 Basis: ``H = Π_harm(⋆1 Gᵀ)``, the harmonic projections of the Riesz representers of the
-generator period functionals. Then ``P = G H = Hᵀ ⋆1⁻¹ H`` is symmetric positive
-definite (a Gram matrix), hence invertible.
+generator period functionals. A generator row ``c`` is itself a closed primal 1-form
+(``d1 cᵀ = 0``: a dual cycle enters and leaves every face it visits), so ``⋆1 cᵀ`` has no
+co-exact part and the projection only removes the exact part:
+
+.. math::  H = ⋆_1 (G^⊤ + d_0 U), \\qquad Δ_0 U = −d_0^⊤ ⋆_1 G^⊤,
+
+one multi-right-hand-side solve with the (already factorised) ``Δ0``. Then
+``P = G H = Hᵀ ⋆1⁻¹ H`` is symmetric positive definite (a Gram matrix), hence invertible.
 """
 
 from __future__ import annotations
@@ -26,36 +32,24 @@ def harmonic_basis(
     interior: np.ndarray,
     d0: sp.csr_matrix,
     laplacian_factor: PinnedFactor,
-    d1r: sp.csr_matrix,
-    face_factor_weighted: PinnedFactor | None,
 ) -> np.ndarray:
     """Harmonic basis ``H`` of shape ``(|E|, 2g)`` (zero on boundary edges).
 
     Parameters
     ----------
     G : (2g, |E|) sparse
-        Generator cycles.
+        Generator cycles (closed dual cycles through interior edges).
     star1 : (|E|,)
         Diagonal of ``⋆1`` (0 on boundary edges).
     interior : (|E|,) bool
     d0 : (|E|, |V|) sparse
     laplacian_factor : PinnedFactor
         Factorisation of ``Δ0``.
-    d1r : (|F_r|, |E|) sparse
-        Reduced ``d1`` (boundary-loop rows summed; boundary-edge columns zero).
-    face_factor_weighted : PinnedFactor
-        Factorisation of ``d1_r ⋆1⁻¹ d1_rᵀ``.
     """
-    n_gen = G.shape[0]
-    if n_gen == 0:
+    if G.shape[0] == 0:
         return np.zeros((star1.shape[0], 0))
-    inv_star = np.zeros_like(star1)
-    inv_star[interior] = 1.0 / star1[interior]
-    omega = (G.T.toarray()) * star1[:, None]
-    psi = laplacian_factor.solve(d0.T @ omega)
-    omega = omega - star1[:, None] * (d0 @ psi)
-    assert face_factor_weighted is not None
-    beta = face_factor_weighted.solve(d1r @ (inv_star[:, None] * omega))
-    H = omega - d1r.T @ beta
+    gamma = G.T.toarray()
+    U = laplacian_factor.solve(-(d0.T @ (star1[:, None] * gamma)))
+    H = star1[:, None] * (gamma + d0 @ U)
     H[~interior] = 0.0
     return np.asarray(H)

@@ -331,26 +331,12 @@ class TriMesh:
         return self.factor(A, np.array([0]))
 
     @cached_property
-    def _face_laplacian_weighted_factor(self) -> PinnedFactor:
-        inv = np.zeros(self.n_edges)
-        it = self.interior_edges
-        inv[it] = 1.0 / self.star1[it]
-        A = (self.d1_reduced @ sp.diags(inv) @ self.d1_reduced.T).tocsc()
-        return self.factor(A, np.array([0]))
-
-    @cached_property
     def harmonic(self) -> np.ndarray:
         """Harmonic basis ``H`` ``(|E|, 2g)`` (see :mod:`polarinterp.mesh.harmonic`)."""
         if self.generators.shape[0] == 0:
             return np.zeros((self.n_edges, 0))
         return harmonic_basis(
-            self.generators,
-            self.star1,
-            self.interior_edges,
-            self.d0,
-            self.laplacian_factor,
-            self.d1_reduced,
-            self._face_laplacian_weighted_factor,
+            self.generators, self.star1, self.interior_edges, self.d0, self.laplacian_factor
         )
 
     @cached_property
