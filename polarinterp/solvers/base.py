@@ -23,6 +23,7 @@ from __future__ import annotations
 
 import importlib
 import importlib.util
+from abc import ABC
 from collections.abc import Mapping
 from types import ModuleType
 from typing import Any, ClassVar
@@ -56,7 +57,7 @@ def module_available(module: str) -> bool:
         return False
 
 
-class Backend:
+class Backend(ABC):
     """Common base of every solver backend.
 
     Parameters

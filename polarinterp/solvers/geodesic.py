@@ -32,7 +32,7 @@ edges), typically a few percent above it.
 
 from __future__ import annotations
 
-from abc import abstractmethod
+from abc import ABC, abstractmethod
 from collections.abc import Sequence
 from typing import TYPE_CHECKING, ClassVar
 
@@ -147,7 +147,7 @@ def _as_index_array(idx: int | Sequence[int] | NDArray, n: int, what: str) -> ND
     return a
 
 
-class PreparedGeodesic:
+class PreparedGeodesic(ABC):
     """Per-mesh state of a geodesic backend (see module notes).
 
     Attributes
