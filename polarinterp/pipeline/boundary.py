@@ -38,8 +38,7 @@ Solvers
     ``G`` is two multi-right-hand-side Laplacian solves (no ``|V|×|V|`` or
     ``n_b×n_b`` matrix is formed). Stops when
     :math:`\langle Z, Z\rangle \le ε \langle Z_0, Z_0\rangle` for the projected gradient
-    ``Z`` (the paper used ``ε = 1e-5``; the default here is ``1e-20`` so that the two
-    solvers agree to ~1e-8).
+    ``Z`` (the paper used ``ε = 1e-5``; the default here is ``1e-16``).
 
 Without boundary the splatting determines ``K`` and each frame is one Poisson solve.
 """
@@ -120,8 +119,9 @@ def interpolate_potential(
     psi1: np.ndarray,
     *,
     method: Literal["exact", "cg"] = "exact",
-    tol: float = 1e-20,
+    tol: float = 1e-16,
     max_iter: int | None = None,
+    precondition: bool = True,
 ) -> BoundaryResult:
     """Potentials ``ψ_v`` of every frame (§6.2, eq. 6).
 
@@ -138,6 +138,9 @@ def interpolate_potential(
         CG stopping ratio ε on the squared projected gradient.
     max_iter : int, optional
         CG iteration cap (default ``10 · n_b (n−1)``).
+    precondition : bool
+        Precondition CG spatially with the bi-Laplacian Schur complement (``False``:
+        only the time preconditioner, closest to the paper's Algorithm 1).
 
     Returns
     -------
@@ -184,7 +187,8 @@ def interpolate_potential(
             if method == "exact":
                 X = _solve_exact(M_apply, C, c, R, nb, n)
             else:
-                X, iters = _solve_cg(M_apply, MT_apply, C, c, R, n, tol, max_iter)
+                pc = _schur_preconditioner(mesh, bverts) if precondition else None
+                X, iters = _solve_cg(M_apply, MT_apply, C, c, R, n, tol, max_iter, precond=pc)
             psi[1:n] = (Y + M_apply(X)).T
     # curvature of every frame: interior prescribed, boundary from the potential
     lap = (mesh.laplacian @ psi.T).T
@@ -216,36 +220,86 @@ def _solve_exact(M_apply, C, c, R, nb, n):  # type: ignore[no-untyped-def]
     return Xh @ Q
 
 
-def _solve_cg(M_apply, MT_apply, C, c, R, n, tol, max_iter, restart=50):  # type: ignore[no-untyped-def]
+def _schur_preconditioner(mesh: TriMesh, bverts: np.ndarray):  # type: ignore[no-untyped-def]
+    """Approximate ``G⁻¹`` by the boundary Schur complement of the bi-Laplacian.
+
+    ``G = Sᵀ (Δ0⁺)² S = Sᵀ (Δ0²)⁺ S``; were ``Δ0²`` invertible, its inverse's boundary
+    block would be inverted exactly by the Schur complement
+    ``B_bb − B_bI B_II⁻¹ B_Ib`` (``B = Δ0²`` on the non-ear vertices). The kernel of
+    ``Δ0`` (constants) makes this exact up to a rank-two term, so preconditioned CG
+    needs only a few iterations. Returns ``Y ↦ (Schur + σ 11ᵀ/n_b) Y`` (positive
+    definite; the ``11ᵀ`` direction is fixed by the constraints anyway).
+    """
+    import scipy.sparse as sp
+    import scipy.sparse.linalg as spla
+
+    keep = np.flatnonzero(~mesh.ears)
+    L = sp.csr_matrix(mesh.laplacian)[keep][:, keep]
+    B = (L @ L).tocsr()
+    pos = np.full(mesh.n_vertices, -1)
+    pos[keep] = np.arange(keep.size)
+    bpos = pos[bverts]
+    ipos = np.setdiff1d(np.arange(keep.size), bpos)
+    Bbb = B[bpos][:, bpos]
+    BbI = B[bpos][:, ipos]
+    BII = B[ipos][:, ipos].tocsc()
+    lu = spla.splu(BII)
+    nb = bverts.size
+    sigma = float(Bbb.diagonal().mean())
+
+    def apply(Y: np.ndarray) -> np.ndarray:
+        out = Bbb @ Y - BbI @ lu.solve(np.asfortranarray(BbI.T @ Y))
+        return out + (sigma / nb) * Y.sum(axis=0, keepdims=True)
+
+    return apply
+
+
+def _solve_cg(  # type: ignore[no-untyped-def]
+    M_apply, MT_apply, C, c, R, n, tol, max_iter, restart=50, precond=None
+):
     """Constrained CG of Shariff (1995) as in the paper's Algorithm 1.
 
-    Two safeguards beyond Algorithm 1 keep it convergent to tight tolerances: the
-    time part of the operator is preconditioned (``Y ↦ Y L_t⁻¹``; it commutes with the
-    loop-sum projection, so the iterates stay feasible) and the gradient is recomputed
-    from ``X`` every ``restart`` iterations (rounding otherwise stalls CG at ~1e-7).
+    Safeguards beyond Algorithm 1: the time part of the operator is preconditioned
+    (``Y ↦ Y L_t⁻¹``; it commutes with the loop-sum constraint), optionally the spatial
+    part too (``precond``, an approximation of ``G⁻¹``; the projection then uses the
+    preconditioned metric), the iterate is re-projected onto the constraints after every
+    step and the gradient recomputed from ``X`` every ``restart`` iterations (rounding
+    otherwise stalls CG); below ``sqrt(tol)`` every step restarts from the true gradient.
+    Stops at ``⟨r, z⟩ ≤ tol ⟨r₀, z₀⟩``, or — returning the iterate with the smallest true
+    ``⟨r, z⟩`` — after three restarts without improvement (rounding level).
     """
     nb = C.shape[1]
     k = n - 1
     CCt = C @ C.T
-    CCt_inv_C = np.linalg.solve(CCt, C)
     Lt = 2.0 * np.eye(k) - np.eye(k, k=1) - np.eye(k, k=-1)
     Lt_inv = np.linalg.inv(Lt)
+    if precond is None:
+        CCt_inv_C = np.linalg.solve(CCt, C)
 
-    def proj(Y: np.ndarray) -> np.ndarray:
-        return Y - C.T @ (CCt_inv_C @ Y)
+        def zeta(Y: np.ndarray) -> np.ndarray:
+            return (Y - C.T @ (CCt_inv_C @ Y)) @ Lt_inv
+
+    else:
+        W = precond(C.T.copy())  # (n_b, |B|)
+        K = C @ W
+
+        def zeta(Y: np.ndarray) -> np.ndarray:
+            PY = precond(Y)
+            return (PY - W @ np.linalg.solve(K, W.T @ Y)) @ Lt_inv
 
     def f(Y: np.ndarray) -> np.ndarray:  # G Y L_t
         return MT_apply(M_apply(Y @ Lt))
 
     X = C.T @ np.linalg.solve(CCt, c)  # feasible start
     Gr = f(X) - R
-    Z = proj(Gr @ Lt_inv)
+    Z = zeta(Gr)
     E = -Z
     rz = float((Gr * Z).sum())
     rz0 = rz
     if max_iter is None:
         max_iter = 10 * nb * k + 10
     it = 0
+    best, X_best, fails = rz, X.copy(), 0
     while rz > tol * rz0 and rz > 0.0:
         if it >= max_iter:
             raise SolverError(
@@ -257,15 +311,22 @@ def _solve_cg(M_apply, MT_apply, C, c, R, n, tol, max_iter, restart=50):  # type
         X = X + alpha * E
         X -= C.T @ np.linalg.solve(CCt, C @ X - c)  # stay on the constraint set
         it += 1
-        if it % restart == 0:
+        Gr = Gr + alpha * O
+        Z = zeta(Gr)
+        rz_new = float((Gr * Z).sum())
+        if it % restart == 0 or rz_new <= np.sqrt(tol) * rz0:
+            # restart from the true gradient; keep the iterate with the smallest one
             Gr = f(X) - R
-            Z = proj(Gr @ Lt_inv)
+            Z = zeta(Gr)
             E = -Z
             rz = float((Gr * Z).sum())
-            continue
-        Gr = Gr + alpha * O
-        Z = proj(Gr @ Lt_inv)
-        rz_new = float((Gr * Z).sum())
-        E = -Z + (rz_new / rz) * E
-        rz = rz_new
+            if rz < best:
+                best, X_best, fails = rz, X.copy(), 0
+            else:
+                fails += 1
+                if fails >= 3:
+                    return X_best, it  # rounding level reached
+        else:
+            E = -Z + (rz_new / rz) * E
+            rz = rz_new
     return X, it

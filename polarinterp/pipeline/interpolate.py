@@ -75,7 +75,7 @@ class PipelineOptions:
     loops: str = "all"
     loop_times: tuple[float, float] | None = (0.25, 0.75)
     boundary: str = "exact"
-    boundary_tol: float = 1e-20
+    boundary_tol: float = 1e-16
     generators: str = "dp"
     generator_radius: int = 0
     detail: str = "closed"
