@@ -324,7 +324,7 @@ def _solve_cg(  # type: ignore[no-untyped-def]
                 best, X_best, fails = rz, X.copy(), 0
             else:
                 fails += 1
-                if fails >= 3:
+                if fails >= 3 and best <= np.sqrt(tol) * rz0:
                     return X_best, it  # rounding level reached
         else:
             E = -Z + (rz_new / rz) * E
