@@ -244,3 +244,18 @@ def test_corrupted_indices_are_a_topology_error(sphere) -> None:
     with pytest.raises(TopologyError):
         bad = type(idx)(1, idx.vertex * 2, idx.boundary, idx.generator, idx.chi)
         match_indices(sphere, idx, bad)
+
+
+@pytest.mark.parametrize("name", ["heat", "heat-igl", "exact", "dijkstra", "edge-flip"])
+def test_geodesic_backends_plug_in(annulus, name: str) -> None:
+    from polarinterp.backends.catalog import get_backend
+
+    cls = get_backend("geodesic", name)
+    if not cls.available():
+        pytest.skip(cls.unavailable_message())
+    m, f0, f1 = annulus
+    g = cls().prepare(m.V, m.F)
+    has_distances = "distances" in cls.capabilities
+    opt = PipelineOptions(geodesics=g if has_distances else None, geodesic_paths=g)
+    r = interpolate(m, f0, f1, 6, options=opt)
+    check(m, [f0, f1], r)

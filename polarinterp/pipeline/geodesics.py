@@ -98,12 +98,21 @@ class SiteGeodesics:
     ----------
     mesh : TriMesh
     oracle : GeodesicOracle, optional
-        A prepared geodesic backend; default :func:`default_geodesics`.
+        A prepared geodesic backend for distances; default :func:`default_geodesics`.
+    paths : GeodesicOracle, optional
+        A prepared backend for the vertex paths (default: ``oracle``), e.g. an
+        edge-flip backend that traces paths but has no distance fields.
     """
 
-    def __init__(self, mesh: TriMesh, oracle: GeodesicOracle | None = None) -> None:
+    def __init__(
+        self,
+        mesh: TriMesh,
+        oracle: GeodesicOracle | None = None,
+        paths: GeodesicOracle | None = None,
+    ) -> None:
         self.mesh = mesh
         self.oracle = oracle if oracle is not None else default_geodesics(mesh)
+        self.paths = paths if paths is not None else self.oracle
         self._fields: dict[Site, np.ndarray] = {}
 
     def _vertices(self, site: Site) -> np.ndarray:
@@ -146,4 +155,4 @@ class SiteGeodesics:
         else:
             d_end = self.field(("vertex", end))
             start = int(va[np.argmin(d_end[va])])
-        return np.asarray(self.oracle.path(start, end), dtype=np.int64)
+        return np.asarray(self.paths.path(start, end), dtype=np.int64)

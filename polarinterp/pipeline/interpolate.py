@@ -68,6 +68,8 @@ class PipelineOptions:
     magnitudes : {"log", "linear"}
     geodesics : GeodesicOracle, optional
         A prepared geodesic backend (default: Dijkstra on the edge graph).
+    geodesic_paths : GeodesicOracle, optional
+        A prepared backend for the paths only (default: ``geodesics``).
     lp_backend, sdp_backend : backend instances, optional
     """
 
@@ -85,6 +87,7 @@ class PipelineOptions:
     sync_weights: str = "uniform"
     magnitudes: str = "log"
     geodesics: GeodesicOracle | None = None
+    geodesic_paths: GeodesicOracle | None = None
     lp_backend: Any | None = None
     sdp_backend: Any | None = None
 
@@ -425,7 +428,7 @@ def interpolate_keyframes(
     t = time.perf_counter()
     polars = [decompose(mesh, f) for f in fields]
     timings["preprocess"] = time.perf_counter() - t
-    sg = SiteGeodesics(mesh, opt.geodesics)
+    sg = SiteGeodesics(mesh, opt.geodesics, opt.geodesic_paths)
     parts = []
     for s in range(nseg):
         parts.append(
