@@ -156,15 +156,20 @@ def test_annulus_paper_choices_agree_with_exact_ones(annulus) -> None:
 def test_disk_cross_field_through_the_boundary() -> None:
     """Fig. 13: four +1/4 turn into four −1/4 by exchanging index with the boundary.
 
-    A ±2/4 unit right next to the loop (frames where it splits off or merges) cannot
-    be resolved by principal matching, so only those vertices may disagree.
+    With plain snapping (the paper, ``spread=False``) the two units of a ±2/4 transfer
+    leave or reach the loop on one vertex, right next to the boundary, where principal
+    matching cannot resolve them; only those vertices may disagree. Spreading overlapping
+    units (the default) resolves every frame.
     """
     m = TriMesh.builtin("disk:12")
     pts = [(0.5 * np.cos(a), 0.5 * np.sin(a), 0) for a in np.arange(4) * np.pi / 2 + np.pi / 4]
     f0 = design(m, 4, [(p, 1) for p in pts])
     f1 = design(m, 4, [(p, -1) for p in pts])
     r = interpolate(m, f0, f1, 6)
-    ev = evaluate(m, r, [f0, f1])
+    check(m, [f0, f1], r)
+    assert r.boundary_indices[0, 0] == 0 and r.boundary_indices[-1, 0] == 8
+    snap = interpolate(m, f0, f1, 6, options=PipelineOptions(spread=False))
+    ev = evaluate(m, snap, [f0, f1])
     assert ev["index_theorem"] and ev["keyframe_error"] < 1e-6
     bnd = m.topology.boundary_vertex_mask
     near = np.zeros(m.n_vertices, bool)
@@ -173,7 +178,6 @@ def test_disk_cross_field_through_the_boundary() -> None:
     near[e[bnd[e[:, 1]], 0]] = True
     for fr in ev["frames"]:
         assert all(near[v] for v in fr["extra_singular_vertices"])
-    assert r.boundary_indices[0, 0] == 0 and r.boundary_indices[-1, 0] == 8
 
 
 def test_identical_keyframes_give_a_constant_sequence(sphere) -> None:

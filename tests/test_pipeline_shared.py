@@ -9,7 +9,7 @@ from polarinterp.field import NRoSyField, decompose
 from polarinterp.field.design import design_from_indices
 from polarinterp.io.rawfield import read_rawfield
 from polarinterp.mesh import TriMesh
-from polarinterp.pipeline import evaluate, interpolate
+from polarinterp.pipeline import PipelineOptions, evaluate, interpolate
 from polarinterp.pipeline.boundary import interpolate_potential
 from polarinterp.pipeline.geodesics import EdgeDijkstra
 from polarinterp.pipeline.matching import match_indices
@@ -69,23 +69,26 @@ def lilium():
 def test_lilium_real_cross_field_to_a_designed_one(lilium) -> None:
     """Directional's lilium 4-RoSy (15 singularities) to a designed regular cross field.
 
-    Singularity paths toward the boundary overlap, so same-sign units can be snapped
-    onto one vertex (e.g. index −3/4) or next to each other, which principal matching
-    cannot resolve; frames where the metric disagrees must show such a crowded
-    prescription.
+    Singularity paths toward the boundary overlap. With plain snapping
+    (``spread=False``) same-sign units land on one vertex (e.g. index −3/4), which
+    principal matching cannot resolve, so mismatched frames must show such a crowded
+    prescription. With spreading (the default) every frame matches.
     """
     mesh, f0 = lilium
     f1 = design_from_indices(mesh, 4, {}).field  # no singularity: the loop takes +4
     r = interpolate(mesh, f0, f1, 6)
     ev = evaluate(mesh, r, [f0, f1])
+    assert ev["singularities_match"], ev["mismatched_frames"]
     assert ev["index_theorem"]
     assert ev["keyframe_error"] < 1e-6 and ev["reproduction_error"] < 1e-6
-    assert 0 not in ev["mismatched_frames"] and 6 not in ev["mismatched_frames"]
+    snap = interpolate(mesh, f0, f1, 6, options=PipelineOptions(spread=False))
+    ev = evaluate(mesh, snap, [f0, f1])
     adj = mesh.laplacian != 0
     for k in ev["mismatched_frames"]:
         bad = ev["frames"][k]["extra_singular_vertices"]
-        crowded = np.flatnonzero(np.abs(r.vertex_indices[k]) >= 2)
-        near = np.flatnonzero(np.asarray(adj[crowded].sum(axis=0)).ravel()) if crowded.size else []
+        crowded = np.flatnonzero(np.abs(snap.vertex_indices[k]) >= 2)
+        assert crowded.size
+        near = np.flatnonzero(np.asarray(adj[crowded].sum(axis=0)).ravel())
         assert set(bad) <= set(near) | set(crowded)
     _boundary_agreement(mesh, f0, f1)
 

@@ -360,3 +360,18 @@ def test_linear_baseline_ends(torus) -> None:
     ang, mag = linear_baseline(f0, f1, np.array([0.0, 0.5, 1.0]))
     assert f0.angle_error(type(f0)(1, ang[0], mag[0])).max() < 1e-12
     assert f1.angle_error(type(f1)(1, ang[2], mag[2])).max() < 1e-12
+
+
+def test_spread_splits_crowded_vertices(annulus) -> None:
+    m, _, _, p0, p1, _ = annulus
+    I = np.zeros(m.n_vertices, dtype=np.int64)
+    v = int(np.flatnonzero(m.interior_vertices)[len(m.interior_vertices) // 3])
+    I[v] = -3
+    from polarinterp.pipeline.splatting import _spread_frame
+
+    _spread_frame(m, I)
+    assert I.sum() == -3 and np.abs(I).max() == 1 and I[v] == -1
+    mt = match_indices(m, p0.indices, p1.indices)
+    a, b = splat(m, mt, 6), splat(m, mt, 6, spread=True)
+    np.testing.assert_array_equal(a.vertex[[0, -1]], b.vertex[[0, -1]])
+    np.testing.assert_array_equal(a.index_sums(), b.index_sums())

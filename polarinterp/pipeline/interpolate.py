@@ -55,6 +55,10 @@ class PipelineOptions:
         Which boundary loops are matching sites.
     loop_times : (float, float) or None
         Loop split/merge timing (§6.2); ``None`` for no waiting.
+    spread : bool
+        Split overlapping same-sign units onto free nearby vertices (see
+        :func:`~polarinterp.pipeline.splatting.splat`); on by default, off in
+        :meth:`paper`.
     boundary : {"exact", "cg"}
     boundary_tol : float
         CG ratio on the squared projected gradient.
@@ -76,6 +80,7 @@ class PipelineOptions:
     matcher: str = "lp"
     loops: str = "all"
     loop_times: tuple[float, float] | None = (0.25, 0.75)
+    spread: bool = True
     boundary: str = "exact"
     boundary_tol: float = 1e-16
     generators: str = "dp"
@@ -97,6 +102,7 @@ class PipelineOptions:
         squares reconstruction, SDP synchronisation."""
         base: dict[str, Any] = dict(
             matcher="milp",
+            spread=False,
             boundary="cg",
             generators="greedy",
             detail="cg",
@@ -244,7 +250,7 @@ def _segment(
             "integrality_gap": mt.integrality_gap,
         }
     )
-    sp_ = splat(mesh, mt, n, loop_times=opt.loop_times, geodesics=sg)
+    sp_ = splat(mesh, mt, n, loop_times=opt.loop_times, geodesics=sg, spread=opt.spread)
     t = tick("splatting", t)
     br = interpolate_potential(
         mesh,

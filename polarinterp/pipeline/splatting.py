@@ -77,6 +77,7 @@ def splat(
     *,
     loop_times: tuple[float, float] | None = (0.25, 0.75),
     geodesics: SiteGeodesics | None = None,
+    spread: bool = False,
 ) -> Splat:
     """Place the matched indices at every frame (§6.1–6.2).
 
@@ -90,6 +91,11 @@ def splat(
         When a loop's index starts to leave / finishes arriving (see module notes).
     geodesics : SiteGeodesics, optional
         Default: the one the matching used, else edge Dijkstra.
+    spread : bool
+        In the frames ``1..n−1``, move the excess of a vertex holding more than one unit
+        of one sign (paths that overlap) to the nearest interior vertices whose closed
+        one-ring is free of singularities, one unit each, so that principal matching can
+        resolve every singularity (off by default: the paper snaps only).
 
     Returns
     -------
@@ -136,4 +142,36 @@ def splat(
                 budget[k, vloop[where]] += amount
             else:
                 vertex[k, where] += amount
+    if spread:
+        for k in range(1, n):
+            _spread_frame(mesh, vertex[k])
     return Splat(times, vertex, budget, paths)
+
+
+def _spread_frame(mesh: TriMesh, I: np.ndarray) -> None:
+    """Split every ``|I_v| > 1`` into unit singularities on nearby free vertices (in place)."""
+    import scipy.sparse as sp
+    from scipy.sparse.csgraph import breadth_first_order
+
+    crowded = np.flatnonzero(np.abs(I) > 1)
+    if crowded.size == 0:
+        return
+    e = mesh.topology.edges
+    nV = mesh.n_vertices
+    A = sp.coo_matrix((np.ones(e.shape[0]), (e[:, 0], e[:, 1])), shape=(nV, nV))
+    A = (A + A.T).tocsr()
+    inner = mesh.interior_vertices
+    for v in crowded:
+        excess = int(abs(I[v])) - 1
+        sign = int(np.sign(I[v]))
+        I[v] = sign
+        order = breadth_first_order(A, int(v), directed=False, return_predecessors=False)
+        for u in order[1:]:
+            if excess == 0:
+                break
+            ring = A.indices[A.indptr[u] : A.indptr[u + 1]]
+            if inner[u] and I[u] == 0 and not np.any(I[ring]) and inner[ring].all():
+                I[u] = sign
+                excess -= 1
+        if excess:  # no free vertex left: keep the rest where it was
+            I[v] += sign * excess
