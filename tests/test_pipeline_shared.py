@@ -9,7 +9,7 @@ from polarinterp.field import NRoSyField, decompose
 from polarinterp.field.design import design_from_indices
 from polarinterp.io.rawfield import read_rawfield
 from polarinterp.mesh import TriMesh
-from polarinterp.pipeline import PipelineOptions, evaluate, interpolate
+from polarinterp.pipeline import PipelineOptions, baseline_metrics, evaluate, interpolate
 from polarinterp.pipeline.boundary import interpolate_potential
 from polarinterp.pipeline.geodesics import EdgeDijkstra
 from polarinterp.pipeline.matching import match_indices
@@ -93,12 +93,32 @@ def test_lilium_real_cross_field_to_a_designed_one(lilium) -> None:
     _boundary_agreement(mesh, f0, f1)
 
 
-@pytest.mark.parametrize("name", ["hole3.off", "torus.obj", "annulus.obj"])
+@pytest.mark.parametrize(
+    "name",
+    ["hole3.off", "torus.obj", "annulus.obj", "flatmesh.off", "beetle.off", "rockerarm.obj"],
+)
 def test_end_to_end_on_real_meshes(name: str) -> None:
     mesh = TriMesh.from_file(shared_file(name))
     f0, f1 = _pair(mesh)
-    r = interpolate(mesh, f0, f1, 5)
+    r = interpolate(mesh, f0, f1, 5, options=PipelineOptions(boundary="cg"))
     ev = evaluate(mesh, r, [f0, f1])
     assert ev["singularities_match"], ev["mismatched_frames"]
     assert ev["index_theorem"] and ev["keyframe_error"] < 1e-6
     assert ev["reproduction_error"] < 1e-6
+
+
+def test_bumpy_real_cross_field_beats_the_linear_baseline() -> None:
+    """Directional's bumpy 4-RoSy (8 singularities) to a designed one: our frames carry
+    exactly 8 singularities, the linear baseline's middle frame many spurious ones."""
+    mesh = TriMesh.from_file(shared_file("bumpy.off"))
+    rf = read_rawfield(shared_file("bumpy.rawfield"), normals=mesh.face_normals)
+    f0 = NRoSyField.from_vectors(mesh, rf.N, rf.vectors[:, 0, :])
+    inner = np.flatnonzero(mesh.interior_vertices)
+    picks = np.random.default_rng(0).choice(inner, size=8, replace=False)
+    f1 = design_from_indices(mesh, 4, {int(v): 1 for v in picks}).field
+    r = interpolate(mesh, f0, f1, 8)
+    ev = evaluate(mesh, r, [f0, f1])
+    assert ev["singularities_match"] and ev["index_theorem"] and ev["keyframe_error"] < 1e-6
+    assert all(f["n_singularities"] == 8 for f in ev["frames"])
+    base = baseline_metrics(mesh, f0, f1, 8)
+    assert max(base["n_singularities"]) > 8
