@@ -263,3 +263,20 @@ def test_geodesic_backends_plug_in(annulus, name: str) -> None:
     opt = PipelineOptions(geodesics=g if has_distances else None, geodesic_paths=g)
     r = interpolate(m, f0, f1, 6, options=opt)
     check(m, [f0, f1], r)
+
+
+@pytest.mark.parametrize("N", [1, 4])
+def test_singularity_next_to_the_boundary(annulus, N: int) -> None:
+    m = annulus[0]
+    r = np.linalg.norm(m.V[:, :2], axis=1)
+    bnd = m.topology.boundary_vertex_mask
+    e = m.topology.edges
+    near = np.zeros(m.n_vertices, bool)
+    near[e[bnd[e[:, 0]], 1]] = True
+    near[e[bnd[e[:, 1]], 0]] = True
+    v = int(np.flatnonzero(near & m.interior_vertices & (r > 0.9))[0])
+    f0 = design_from_indices(m, N, {v: 1}).field
+    f1 = design(m, N, [((-0.7, 0, 0), 1)])
+    res = interpolate(m, f0, f1, 8)
+    check(m, [f0, f1], res)
+    assert ("vertex", v) in res.matching.sources
