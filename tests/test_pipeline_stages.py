@@ -375,3 +375,17 @@ def test_spread_splits_crowded_vertices(annulus) -> None:
     a, b = splat(m, mt, 6), splat(m, mt, 6, spread=True)
     np.testing.assert_array_equal(a.vertex[[0, -1]], b.vertex[[0, -1]])
     np.testing.assert_array_equal(a.index_sums(), b.index_sums())
+
+
+def test_generators_accept_theta_exact(torus) -> None:
+    m, _, _, p0, p1, sp = torus
+    psi = interpolate_potential(m, 1, sp, p0.psi_v, p1.psi_v).psi_v
+    th = (m.star1[:, None] * (m.d0 @ psi.T)).T
+    a = interpolate_generators(m, 1, psi, p0.indices.generator, p1.indices.generator)
+    b = interpolate_generators(
+        m, 1, None, p0.indices.generator, p1.indices.generator, theta_exact=th
+    )
+    np.testing.assert_array_equal(a.indices, b.indices)
+    np.testing.assert_allclose(a.alpha, b.alpha)
+    with pytest.raises(InputError):
+        interpolate_generators(m, 1, None, p0.indices.generator, p1.indices.generator)

@@ -110,11 +110,12 @@ def _chain_cost(Q: np.ndarray, m: np.ndarray, seq: np.ndarray) -> float:
 def interpolate_generators(
     mesh: TriMesh,
     N: int,
-    psi_v: np.ndarray,
+    psi_v: np.ndarray | None,
     I0: np.ndarray,
     I1: np.ndarray,
     *,
     method: Literal["greedy", "dp", "fixed"] = "greedy",
+    theta_exact: np.ndarray | None = None,
     radius: int = 0,
     max_candidates: int = 4096,
 ) -> GeneratorResult:
@@ -124,8 +125,8 @@ def interpolate_generators(
     ----------
     mesh : TriMesh
     N : int
-    psi_v : (n+1, |V|) float
-        Potentials from §6.
+    psi_v : (n+1, |V|) float or None
+        Potentials from §6 (ignored when ``theta_exact`` is given).
     I0, I1 : (2g,) int
         Keyframe generator index numerators.
     method : {"greedy", "dp", "fixed"}
@@ -134,6 +135,8 @@ def interpolate_generators(
     max_candidates : int
         Cap on the box candidates per frame (``"dp"``; beyond it only the roundings
         of each component to its nearest integer, greedy and the ends are used).
+    theta_exact : (n+1, |E|) float, optional
+        ``⋆1 d0 ψ^k_v`` per frame, instead of ``psi_v``.
 
     Returns
     -------
@@ -141,7 +144,13 @@ def interpolate_generators(
     """
     if method not in ("greedy", "dp", "fixed"):
         raise InputError(f"unknown generator solver {method!r} (choose greedy, dp, fixed)")
-    n = psi_v.shape[0] - 1
+    if theta_exact is None:
+        if psi_v is None:
+            raise InputError("interpolate_generators needs psi_v or theta_exact")
+        theta_ex = (mesh.star1[:, None] * (mesh.d0 @ np.asarray(psi_v).T)).T  # (n+1, |E|)
+    else:
+        theta_ex = np.asarray(theta_exact, dtype=float)
+    n = theta_ex.shape[0] - 1
     ng = 2 * mesh.genus
     I0 = np.asarray(I0, dtype=np.int64).reshape(ng)
     I1 = np.asarray(I1, dtype=np.int64).reshape(ng)
@@ -151,7 +160,8 @@ def interpolate_generators(
     Hm = mesh.harmonic
     P = mesh.period_matrix
     Pinv = np.linalg.inv(P)
-    theta_ex = (mesh.star1[:, None] * (mesh.d0 @ psi_v.T)).T  # (n+1, |E|)
+    theta_ex = theta_ex.copy()
+    theta_ex[:, ~mesh.interior_edges] = 0.0
     g = mesh.generator_defect[None, :] + (mesh.generators @ theta_ex.T).T  # (n+1, 2g)
     u = theta_ex - (Hm @ (Pinv @ g.T)).T
     A = (TWO_PI / N) * (Hm @ Pinv)
