@@ -43,17 +43,21 @@ def test_index_theorem_random_and_smooth_fields(spec, N):
         assert np.all(idx.vertex[~m.interior_vertices] == 0)
 
 
-@pytest.mark.parametrize("N", (1, 4, 6))
 @pytest.mark.parametrize("name", SHARED_MESHES)
-def test_index_theorem_and_round_trip_shared(name, N):
-    """Round trip field → polar → field: max angle error < 1e-10 on every shared mesh."""
+def test_index_theorem_and_round_trip_shared(name):
+    """Index theorem for random and smooth fields, N = 1…6, and the round trip
+    field → polar → field with max angle error < 1e-10, on every shared mesh."""
     m = any_mesh(name)
-    f = random_field(m, N, seed=3)
-    p = decompose(m, f)
-    assert p.indices.theorem_holds
-    back = reconstruct(m, p)
-    assert f.angle_error(back).max() < 1e-10
-    assert p.residual < 1e-9
+    for N in NS:
+        fields = [random_field(m, N, seed=3 + N)]
+        if m.n_faces <= 20000 and N in (1, 4):  # smooth fields: the smaller meshes
+            fields.append(design_smoothest(m, N, seed=N))
+        for f in fields:
+            p = decompose(m, f)
+            assert p.indices.theorem_holds, (N, p.indices.index_sum, N * m.chi)
+            back = reconstruct(m, p)
+            assert f.angle_error(back).max() < 1e-10
+            assert p.residual < 1e-9
 
 
 @pytest.mark.parametrize("N", NS)

@@ -25,7 +25,7 @@ import numpy as np
 import scipy.sparse as sp
 import scipy.sparse.linalg as spla
 
-from polarinterp.errors import InputError, TopologyError
+from polarinterp.errors import InputError, SolverError, TopologyError
 from polarinterp.field.matching import Indices, connection_indices, field_indices
 from polarinterp.field.nrosy import NRoSyField, check_N
 from polarinterp.field.polar import integrate_angles, smooth_connection
@@ -358,7 +358,8 @@ def design_smoothest(
     """Smoothest unit N-RoSy field (Knöppel et al. 2013, power form).
 
     Without constraints: the eigenvector of ``A w = λ M w`` (``M`` = face areas) with the
-    smallest eigenvalue, by inverse iteration from a random start drawn with ``seed``.
+    smallest eigenvalue, by shift-invert Lanczos from a random start drawn with ``seed``
+    (one factorisation of ``A + εM`` through the mesh's Poisson backend).
     With ``align = {face: angle}`` (radians, in the face basis ``B1 = x1 − x0``):
     ``w_f = e^{iN·angle}`` on those faces and ``A w = 0`` on the others.
 
@@ -387,21 +388,25 @@ def design_smoothest(
         if fi.size:
             Aff = A[fi][:, fi].tocsc()
             rhs = -(A[fi][:, fixed] @ wc)
-            w[fi] = spla.splu(Aff, permc_spec="MMD_AT_PLUS_A").solve(rhs)
+            w[fi] = mesh.poisson.prepare(Aff).solve(rhs)
     else:
         M = sp.diags(mesh.face_areas / mesh.face_areas.mean())
         shift = 1e-8 * max(abs(A.diagonal()).max(), 1.0)
-        lu = spla.splu((A + shift * M).tocsc(), permc_spec="MMD_AT_PLUS_A")
+        lu = mesh.poisson.prepare((A + shift * M).tocsc())
         rng = np.random.default_rng(seed)
-        w = rng.standard_normal(nF) + 1j * rng.standard_normal(nF)
-        lam_old = np.inf
-        for _ in range(max_iter):
-            w = lu.solve(M @ w)
-            w /= np.sqrt(np.real(np.vdot(w, M @ w)))
-            lam = float(np.real(np.vdot(w, A @ w)))
-            if abs(lam - lam_old) <= tol * max(abs(lam), 1e-30) + 1e-300:
-                break
-            lam_old = lam
+        v0 = rng.standard_normal(nF) + 1j * rng.standard_normal(nF)
+        # shift-invert Lanczos: converges in a few factor solves even when the lowest
+        # eigenvalues cluster (plain inverse iteration can need hundreds)
+        op = spla.LinearOperator(A.shape, matvec=lu.solve, dtype=complex)
+        try:
+            _, vec = spla.eigsh(
+                A, k=1, M=M, sigma=-shift, which="LM", OPinv=op, v0=v0, tol=tol, maxiter=max_iter
+            )
+        except spla.ArpackNoConvergence as exc:
+            raise SolverError(
+                f"smoothest field: eigen-solver did not converge in {max_iter} iterations"
+            ) from exc
+        w = vec[:, 0]
     mag = np.abs(w)
     zero = mag < 1e-300
     u = np.where(zero, 1.0 + 0j, w / np.where(zero, 1.0, mag))
