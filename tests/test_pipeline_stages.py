@@ -140,11 +140,19 @@ def test_boundary_exact_and_cg_agree(case, request) -> None:
     m, f0, _, p0, p1, sp = request.getfixturevalue(case)
     N = f0.N
     ex = interpolate_potential(m, N, sp, p0.psi_v, p1.psi_v, method="exact")
+    dense = interpolate_potential(m, N, sp, p0.psi_v, p1.psi_v, method="exact", gram="dense")
     cg = interpolate_potential(m, N, sp, p0.psi_v, p1.psi_v, method="cg")
+    plain = interpolate_potential(
+        m, N, sp, p0.psi_v, p1.psi_v, method="cg", precondition=False, tol=1e-20
+    )
     assert cg.iterations > 0
     assert np.abs(ex.psi_v - cg.psi_v).max() < 1e-6
+    assert np.abs(ex.psi_v - dense.psi_v).max() < 1e-8
     assert ex.objective == pytest.approx(cg.objective, rel=1e-9)
-    for r in (ex, cg):
+    # Algorithm 1 without the spatial preconditioner: same problem, looser answer
+    assert plain.objective >= ex.objective - 1e-9
+    assert plain.objective == pytest.approx(ex.objective, rel=1e-3)
+    for r in (ex, dense, cg):
         assert r.residual < 1e-9
         np.testing.assert_allclose(r.psi_v[0], p0.psi_v)
         np.testing.assert_allclose(r.psi_v[-1], p1.psi_v)

@@ -30,9 +30,16 @@ Solvers
     :math:`L_t = Q Λ_t Q` with the orthogonal sine transform
     :math:`Q_{kj} = \sqrt{2/n}\,\sin(πkj/n)`, :math:`λ_j = 4\sin^2(πj/2n)`. In the
     transformed columns every mode solves the same KKT system
-    :math:`[G, C^⊤; C, 0]` with right-hand side :math:`(\hat R_j/λ_j, \hat c_j)`:
-    one Cholesky of the ``n_b×n_b`` Gram matrix (``n_b`` Laplacian solves to form it)
-    and a ``|B|×|B|`` Schur complement serve all frames.
+    :math:`[G, C^⊤; C, 0]` with right-hand side :math:`(\hat R_j/λ_j, \hat c_j)`,
+    eliminated with one ``|B|×|B|`` Schur complement for all frames. ``G⁻¹`` is applied
+    either from a Cholesky of the dense Gram matrix (``gram="dense"``, ``n_b`` Laplacian
+    solves to form it) or — the default, ``gram="schur"`` — without forming ``G``:
+    since :math:`G = S^⊤ (Δ_0^2)^+ S`, :math:`G^{-1} = Σ + h h^⊤/(1^⊤h)` with
+    :math:`Σ` the boundary Schur complement of the bi-Laplacian
+    :math:`B_{bb} - B_{bI} B_{II}^{-1} B_{Ib}` (one sparse factorisation) and
+    :math:`h = G^{-1}1` (a few preconditioned CG steps). On beetle (1136 boundary
+    vertices) this takes ~1.5 s instead of ~20 s, and it is more accurate (the dense
+    Gram matrix is ill-conditioned).
 ``"cg"`` (Appendix A, Shariff 1995)
     Constrained conjugate gradients on :math:`X`, matrix-free: every product with
     ``G`` is two multi-right-hand-side Laplacian solves (no ``|V|×|V|`` or
@@ -122,6 +129,7 @@ def interpolate_potential(
     tol: float = 1e-16,
     max_iter: int | None = None,
     precondition: bool = True,
+    gram: Literal["dense", "schur"] = "schur",
 ) -> BoundaryResult:
     """Potentials ``ψ_v`` of every frame (§6.2, eq. 6).
 
@@ -138,6 +146,9 @@ def interpolate_potential(
         CG stopping ratio ε on the squared projected gradient.
     max_iter : int, optional
         CG iteration cap (default ``10 · n_b (n−1)``).
+    gram : {"dense", "schur"}
+        How ``"exact"`` applies ``G⁻¹``: Cholesky of the dense Gram matrix, or the
+        bi-Laplacian Schur complement plus a rank-one term (no dense matrix).
     precondition : bool
         Precondition CG spatially with the bi-Laplacian Schur complement (``False``:
         only the time preconditioner, closest to the paper's Algorithm 1).
@@ -153,6 +164,8 @@ def interpolate_potential(
     """
     if method not in ("exact", "cg"):
         raise InputError(f"unknown boundary optimizer {method!r} (choose exact, cg)")
+    if gram not in ("dense", "schur"):
+        raise InputError(f"unknown Gram treatment {gram!r} (choose schur, dense)")
     n = splat.n
     nV = mesh.n_vertices
     Kbar = mesh.angle_defect
@@ -185,7 +198,7 @@ def interpolate_potential(
 
             R = _second_difference_rhs(MT_apply, psi0, psi1, Y)
             if method == "exact":
-                X = _solve_exact(M_apply, C, c, R, nb, n)
+                X = _solve_exact(M_apply, MT_apply, C, c, R, nb, n, gram, mesh, bverts)
             else:
                 pc = _schur_preconditioner(mesh, bverts) if precondition else None
                 X, iters = _solve_cg(M_apply, MT_apply, C, c, R, n, tol, max_iter, precond=pc)
@@ -202,25 +215,70 @@ def interpolate_potential(
     return BoundaryResult(psi, K, method, iters, obj, resid)
 
 
-def _solve_exact(M_apply, C, c, R, nb, n):  # type: ignore[no-untyped-def]
-    """Sine transform in time + one KKT factorisation (see module notes)."""
-    Mfull = M_apply(np.eye(nb))  # (|V|, n_b)
-    G = Mfull.T @ Mfull
-    cho = sla.cho_factor(G)
+def _solve_exact(M_apply, MT_apply, C, c, R, nb, n, gram, mesh, bverts):  # type: ignore[no-untyped-def]
+    """Sine transform in time + one KKT factorisation (see module notes).
+
+    ``gram="dense"`` forms ``G`` (``n_b`` Laplacian solves) and factorises it;
+    ``gram="schur"`` applies ``G⁻¹ = Σ + h hᵀ / (1ᵀh)`` with the bi-Laplacian Schur
+    complement ``Σ`` (:func:`_schur_preconditioner`) and ``h = G⁻¹ 1`` (a few CG steps),
+    so no dense matrix is formed.
+    """
+    if gram == "dense":
+        Mfull = M_apply(np.eye(nb))  # (|V|, n_b)
+        cho = sla.cho_factor(Mfull.T @ Mfull)
+
+        def Ginv(Y: np.ndarray) -> np.ndarray:
+            return sla.cho_solve(cho, Y)
+
+    else:
+        Ginv = _schur_inverse(M_apply, MT_apply, mesh, bverts)
     k = np.arange(1, n)
     Q = np.sqrt(2.0 / n) * np.sin(np.pi * np.outer(k, k) / n)  # symmetric, orthogonal
     lam = 4.0 * np.sin(np.pi * k / (2.0 * n)) ** 2
     Rh = (R @ Q) / lam[None, :]
     ch = c @ Q
-    GinvCT = sla.cho_solve(cho, C.T)  # (n_b, |B|)
+    GinvCT = Ginv(C.T.copy())  # (n_b, |B|)
     S = C @ GinvCT  # Schur complement (|B|, |B|)
-    GinvR = sla.cho_solve(cho, Rh)
+    GinvR = Ginv(Rh)
     mu = np.linalg.solve(S, C @ GinvR - ch)
     Xh = GinvR - GinvCT @ mu
     return Xh @ Q
 
 
-def _schur_preconditioner(mesh: TriMesh, bverts: np.ndarray):  # type: ignore[no-untyped-def]
+def _schur_inverse(M_apply, MT_apply, mesh: TriMesh, bverts: np.ndarray):  # type: ignore[no-untyped-def]
+    """``Y ↦ G⁻¹ Y`` without forming ``G``.
+
+    With ``Σ`` the boundary Schur complement of ``B = Δ0²`` (kernel: constants),
+    ``Σ = lim_{c→∞} (G + c 11ᵀ)⁻¹ = G⁻¹ − h hᵀ/(1ᵀh)`` with ``h = G⁻¹ 1`` (Sherman–
+    Morrison), hence ``G⁻¹ = Σ + h hᵀ/(1ᵀh)``. ``h`` solves ``G h = 1`` by CG
+    preconditioned with ``Σ + σ11ᵀ`` (exact up to rank one: two or three iterations).
+    """
+    import scipy.sparse.linalg as spla
+
+    nb = bverts.size
+    sigma_pc = _schur_preconditioner(mesh, bverts)
+    schur = _schur_preconditioner(mesh, bverts, shift=False)
+
+    def G(y: np.ndarray) -> np.ndarray:
+        return MT_apply(M_apply(y.reshape(nb, 1))).ravel()
+
+    op = spla.LinearOperator((nb, nb), matvec=G, dtype=float)
+    pc = spla.LinearOperator(
+        (nb, nb), matvec=lambda y: sigma_pc(y.reshape(nb, 1)).ravel(), dtype=float
+    )
+    one = np.ones(nb)
+    h, info = spla.cg(op, one, rtol=1e-14, atol=0.0, maxiter=200, M=pc)
+    if info != 0:
+        raise SolverError(f"eq. 6 (schur): CG for G⁻¹1 did not converge (info={info})")
+    den = float(one @ h)
+
+    def Ginv(Y: np.ndarray) -> np.ndarray:
+        return schur(Y) + np.outer(h, h @ Y) / den
+
+    return Ginv
+
+
+def _schur_preconditioner(mesh: TriMesh, bverts: np.ndarray, shift: bool = True):  # type: ignore[no-untyped-def]
     """Approximate ``G⁻¹`` by the boundary Schur complement of the bi-Laplacian.
 
     ``G = Sᵀ (Δ0⁺)² S = Sᵀ (Δ0²)⁺ S``; were ``Δ0²`` invertible, its inverse's boundary
@@ -249,6 +307,8 @@ def _schur_preconditioner(mesh: TriMesh, bverts: np.ndarray):  # type: ignore[no
 
     def apply(Y: np.ndarray) -> np.ndarray:
         out = Bbb @ Y - BbI @ lu.solve(np.asfortranarray(BbI.T @ Y))
+        if not shift:
+            return out
         return out + (sigma / nb) * Y.sum(axis=0, keepdims=True)
 
     return apply

@@ -62,6 +62,10 @@ class PipelineOptions:
     boundary : {"exact", "cg"}
     boundary_tol : float
         CG ratio on the squared projected gradient.
+    boundary_gram : {"schur", "dense"}
+        How the exact eq. 6 solver applies ``G⁻¹``.
+    boundary_precondition : bool
+        Spatial (Schur complement) preconditioner of the eq. 6 CG.
     generators : {"greedy", "dp", "fixed"}
     generator_radius : int
     detail : {"closed", "cg"}
@@ -83,6 +87,8 @@ class PipelineOptions:
     spread: bool = True
     boundary: str = "exact"
     boundary_tol: float = 1e-16
+    boundary_gram: str = "schur"
+    boundary_precondition: bool = True
     generators: str = "dp"
     generator_radius: int = 0
     detail: str = "closed"
@@ -260,6 +266,8 @@ def _segment(
         p1.psi_v,
         method=opt.boundary,  # type: ignore[arg-type]
         tol=opt.boundary_tol,
+        gram=opt.boundary_gram,  # type: ignore[arg-type]
+        precondition=opt.boundary_precondition,
     )
     t = tick("boundary", t)
     statuses.setdefault("boundary", []).append(
