@@ -5,9 +5,10 @@ that backend's alone), it measures
 
 * setup: ``backend.prepare(L, pin=0)`` (factorisation / AMG hierarchy),
 * the time of one solve with 1 right-hand side and with 50 right-hand sides,
-* the peak resident memory added by setup + solves (the kernel's RSS high-water
-  mark ``VmHWM``, reset just before setup, minus the RSS then; covers C/C++
-  allocations, which tracemalloc would miss),
+* the peak resident memory added by setup + one solve, and by setup + all solves
+  (the kernel's RSS high-water mark ``VmHWM``, reset just before setup, minus the
+  RSS then; covers C/C++ allocations, which tracemalloc would miss; the second
+  includes the ``n x k`` right-hand-side and solution copies),
 * the worst relative residual (iterative backends: ``tol = 1e-8``).
 
 Times are the minimum over ``--repeat`` repetitions in the same process.
@@ -138,12 +139,16 @@ def worker(args: argparse.Namespace) -> None:
         print(json.dumps({"backend": args.backend, "error": cls.unavailable_message()}))
         return
     solver = cls(opts)
+    # warm-up on a tiny system: lazy imports of the solver modules must not count
+    # as memory or setup time
+    small = build_laplacian(200, None)
+    solver.prepare(small, pin=0).solve(np.ones((small.shape[0], 2)) - 1.0 / small.shape[0])
     k_many = args.rhs
     if "iterative" in cls.capabilities and args.iterative_rhs and args.iterative_rhs < args.rhs:
         k_many = args.iterative_rhs  # columns are independent: time scales linearly
     Bm = B[:, :k_many]
     times: dict[str, list[float]] = {"setup": [], "one": [], "many": []}
-    peak = base = 0
+    peak = peak_setup = base = 0
     res = 0.0
     for rep in range(args.repeat):
         prep = None
@@ -157,6 +162,8 @@ def worker(args: argparse.Namespace) -> None:
         prep.solve(B[:, 0])
         times["one"].append(time.perf_counter() - t0)
         res = max(res, float(prep.info.residuals.max()))
+        if rep == 0:
+            peak_setup = peak_bytes()
         t0 = time.perf_counter()
         prep.solve(Bm)
         times["many"].append((time.perf_counter() - t0) * args.rhs / k_many)
@@ -176,6 +183,7 @@ def worker(args: argparse.Namespace) -> None:
                 "solve1_s": t_one,
                 f"solve{args.rhs}_s": t_many,
                 "peak_mb": max(peak - base, 0) / 2**20,
+                "setup_peak_mb": max(peak_setup - base, 0) / 2**20,
                 "residual": res,
                 "repeats": len(times["setup"]),
                 "many_measured_with": k_many,
@@ -212,9 +220,10 @@ def main() -> None:
     for size in args.sizes:
         print(f"\n## ~{size} vertices ({args.rhs} right-hand sides)\n", flush=True)
         print(
-            f"| backend | n | setup s | 1 rhs s | {args.rhs} rhs s | peak MB | residual | iters |"
+            f"| backend | n | setup s | 1 rhs s | {args.rhs} rhs s | peak MB (setup + 1 rhs) "
+            f"| peak MB (all) | residual | iters |"
         )
-        print("|---|---|---|---|---|---|---|---|", flush=True)
+        print("|---|---|---|---|---|---|---|---|---|", flush=True)
         for spec in args.backends:
             cmd = [
                 sys.executable, str(Path(__file__).resolve()), "--worker",
@@ -229,27 +238,28 @@ def main() -> None:
                     cmd, capture_output=True, text=True, timeout=args.timeout, check=False
                 )
             except subprocess.TimeoutExpired:
-                print(f"| {spec} | | timeout > {args.timeout:.0f} s | | | | | |", flush=True)
+                print(f"| {spec} | | timeout > {args.timeout:.0f} s | | | | | | |", flush=True)
                 rows.append({"backend": spec, "size": size, "error": "timeout"})
                 continue
             lines = [ln for ln in out.stdout.splitlines() if ln.startswith("{")]
             if out.returncode != 0 or not lines:
                 err = (out.stderr.strip().splitlines() or ["failed"])[-1]
-                print(f"| {spec} | | error: {err} | | | | | |", flush=True)
+                print(f"| {spec} | | error: {err} | | | | | | |", flush=True)
                 rows.append({"backend": spec, "size": size, "error": err})
                 continue
             r = json.loads(lines[-1])
             r["size"] = size
             rows.append(r)
             if "error" in r:
-                print(f"| {spec} | | {r['error']} | | | | | |", flush=True)
+                print(f"| {spec} | | {r['error']} | | | | | | |", flush=True)
                 continue
             many = f"{r[f'solve{args.rhs}_s']:.3f}"
             if r["many_measured_with"] < args.rhs:
                 many += f" (extrapolated from {r['many_measured_with']})"
             print(
                 f"| {spec} | {r['n']} | {r['setup_s']:.3f} | {r['solve1_s']:.3f} | "
-                f"{many} | {r['peak_mb']:.0f} | {r['residual']:.1e} | "
+                f"{many} | {r.get('setup_peak_mb', float('nan')):.0f} | {r['peak_mb']:.0f} | "
+                f"{r['residual']:.1e} | "
                 f"{r['iterations']} |",
                 flush=True,
             )
