@@ -280,3 +280,12 @@ def test_singularity_next_to_the_boundary(annulus, N: int) -> None:
     res = interpolate(m, f0, f1, 8)
     check(m, [f0, f1], res)
     assert ("vertex", v) in res.matching.sources
+
+
+def test_torus_with_the_paper_choices(torus) -> None:
+    f0 = design(torus, 1, [((1.5, 0, 0.4), 1), ((1.5, 0, -0.4), -1)])
+    f1 = design(torus, 1, [((-1.5, 0, 0.4), 1), ((-1.5, 0, -0.4), -1)])
+    r = interpolate(torus, f0, f1, 6, options=PipelineOptions.paper())
+    check(torus, [f0, f1], r)
+    assert r.statuses["sync"][0]["method"] == "sdp"
+    assert r.statuses["reconstruct"][0]["residual"] < 1e-8

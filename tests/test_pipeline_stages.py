@@ -281,7 +281,10 @@ def test_detail_closed_form_and_cg_agree(spec: str) -> None:
     alpha = (1 - t)[:, None] * p0.alpha[None] + t[:, None] * p1.alpha[None]
     cf = interpolate_detail(m, psi, alpha, p0.psi_f, p1.psi_f, method="closed")
     cg = interpolate_detail(m, psi, alpha, p0.psi_f, p1.psi_f, method="cg")
+    plain = interpolate_detail(m, psi, alpha, p0.psi_f, p1.psi_f, method="cg", preconditioner=False)
+    assert plain.iterations > cg.iterations
     assert np.abs(cf.psi_f - cg.psi_f).max() < 1e-8
+    assert np.abs(cf.psi_f - plain.psi_f).max() < 1e-8
     assert cf.objective == pytest.approx(cg.objective, rel=1e-10)
     np.testing.assert_allclose(cf.psi_f[0], p0.psi_f)
     np.testing.assert_allclose(cf.psi_f[-1], p1.psi_f)
