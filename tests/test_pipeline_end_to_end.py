@@ -289,3 +289,16 @@ def test_torus_with_the_paper_choices(torus) -> None:
     check(torus, [f0, f1], r)
     assert r.statuses["sync"][0]["method"] == "sdp"
     assert r.statuses["reconstruct"][0]["residual"] < 1e-8
+
+
+def test_summary_is_plain_data(sphere) -> None:
+    import json
+
+    f0 = design(sphere, 1, [((0, 0, 1), 1), ((0, 0, -1), 1)])
+    f1 = design(sphere, 1, [((1, 0, 0), 1), ((-1, 0, 0), 1)])
+    r = interpolate(sphere, f0, f1, 3)
+    s = json.loads(json.dumps(r.summary()))
+    assert s["frames"] == 4 and s["key_frames"] == [0, 3]
+    assert sum(abs(t["amount"]) for t in s["matching"][0]) == 2
+    assert json.loads(json.dumps(r.frames_dict()))[0]["t"] == 0.0
+    assert json.dumps(evaluate(sphere, r, [f0, f1]))

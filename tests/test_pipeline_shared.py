@@ -122,3 +122,14 @@ def test_bumpy_real_cross_field_beats_the_linear_baseline() -> None:
     assert all(f["n_singularities"] == 8 for f in ev["frames"])
     base = baseline_metrics(mesh, f0, f1, 8)
     assert max(base["n_singularities"]) > 8
+
+
+def test_hole3_generator_dp_not_worse_than_greedy() -> None:
+    mesh = TriMesh.from_file(shared_file("hole3.off"))
+    f0, f1 = _pair(mesh)
+    obj = {}
+    for gen in ("dp", "greedy"):
+        r = interpolate(mesh, f0, f1, 5, options=PipelineOptions(generators=gen))
+        assert evaluate(mesh, r, [f0, f1])["singularities_match"]
+        obj[gen] = r.statuses["generators"][0]["objective"]
+    assert obj["dp"] <= obj["greedy"] + 1e-9

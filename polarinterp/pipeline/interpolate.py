@@ -185,6 +185,17 @@ class Interpolation:
         vi = self.vertex_indices[k]
         return [{"vertex": int(v), "index": int(vi[v])} for v in np.flatnonzero(vi)]
 
+    def summary(self) -> dict[str, Any]:
+        """Plain data for a run report: sizes, key frames, matching, timings, statuses."""
+        return {
+            "N": self.N,
+            "frames": self.n_frames,
+            "key_frames": list(self.key_frames),
+            "matching": [m.to_dict() for m in self.matchings],
+            "timings": dict(self.timings),
+            "statuses": self.statuses,
+        }
+
     def frames_dict(self) -> list[dict[str, Any]]:
         """Per frame ``{"t", "singularities", "boundary_indices", "generator_indices"}``."""
         return [
