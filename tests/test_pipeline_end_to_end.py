@@ -302,3 +302,23 @@ def test_summary_is_plain_data(sphere) -> None:
     assert sum(abs(t["amount"]) for t in s["matching"][0]) == 2
     assert json.loads(json.dumps(r.frames_dict()))[0]["t"] == 0.0
     assert json.dumps(evaluate(sphere, r, [f0, f1]))
+
+
+def test_few_to_many_singularities_stress() -> None:
+    """Fig. 11: eight +1/4 split into twenty +1/4 and twelve −1/4 (pairs are created)."""
+    from polarinterp.pipeline.geodesics import EdgeDijkstra
+
+    m = TriMesh.builtin("icosphere:4")
+    geo = EdgeDijkstra(m)
+    d = geo.distances([0])
+    picks = []
+    for _ in range(40):
+        v = int(np.argmax(d))
+        picks.append(v)
+        d = np.minimum(d, geo.distances([v]))
+    f0 = design_from_indices(m, 4, dict.fromkeys(picks[:8], 1)).field
+    s1 = {**dict.fromkeys(picks[8:28], 1), **dict.fromkeys(picks[28:40], -1)}
+    f1 = design_from_indices(m, 4, s1).field
+    r = interpolate(m, f0, f1, 10)
+    check(m, [f0, f1], r)
+    assert np.count_nonzero(r.vertex_indices[-1]) == 32
