@@ -88,11 +88,7 @@ class _BoundaryHarmonics:
 
 
 def _boundary_harmonics(mesh: TriMesh) -> _BoundaryHarmonics:
-    bh = mesh.__dict__.get("_design_boundary_harmonics")
-    if bh is None:
-        bh = _BoundaryHarmonics(mesh)
-        mesh.__dict__["_design_boundary_harmonics"] = bh
-    return bh
+    return mesh.cached("design.boundary_harmonics", lambda: _BoundaryHarmonics(mesh))
 
 
 def _check_vertex_indices(mesh: TriMesh, singularities: Mapping[int, int]) -> np.ndarray:

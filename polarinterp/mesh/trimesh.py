@@ -2,8 +2,10 @@
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from functools import cached_property
 from pathlib import Path
+from typing import TypeVar
 
 import numpy as np
 import scipy.sparse as sp
@@ -14,6 +16,8 @@ from polarinterp.mesh.harmonic import harmonic_basis
 from polarinterp.mesh.operators import build_d0, build_d1, build_laplacian, build_star1
 from polarinterp.mesh.topology import Topology, build_topology
 from polarinterp.mesh.treecotree import DualTree, build_dual_tree, generator_cycles
+
+T = TypeVar("T")
 
 
 class TriMesh:
@@ -88,6 +92,17 @@ class TriMesh:
     def poisson(self):
         """The Poisson backend used for this mesh's factorisations."""
         return resolve_poisson(self._poisson)
+
+    def cached(self, key: str, build: Callable[[], T]) -> T:
+        """Per-mesh cache for objects other modules build once per mesh.
+
+        ``build()`` runs on the first call with ``key``; later calls return its result
+        (e.g. a geodesic solver or a design-specific factorisation).
+        """
+        store = self.__dict__.setdefault("_extra_cache", {})
+        if key not in store:
+            store[key] = build()
+        return store[key]
 
     def factor(self, A: sp.spmatrix, pinned: np.ndarray) -> PinnedFactor:
         """Factorise ``A`` with ``pinned`` unknowns fixed to 0, using :attr:`poisson`."""
