@@ -5,5 +5,5 @@ frames: 16
 keyframes:
   - design: {method: prescribed, singularities: [{vertex: 300, index: 1}], boundary_indices: [-1, 0]}
   - design: {method: prescribed, singularities: [], boundary_indices: [0, 0]}
-backends:
-  sdp: eigen
+stages:
+  synchronizer: eigen

@@ -5,6 +5,8 @@ frames: 16
 keyframes:
   - design: {method: prescribed, singularities: [{vertex: 300, index: 1}], boundary_indices: [-1, 0]}
   - design: {method: prescribed, singularities: [], boundary_indices: [0, 0]}
+stages:
+  synchronizer: sdp
 backends:
   sdp:
     name: scs

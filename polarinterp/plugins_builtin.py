@@ -21,7 +21,10 @@ __all__ = ["BUILTIN_PLUGINS", "polarinterp_register_backends", "polarinterp_regi
 
 #: Modules registered as built-in plugins, in this order (their order is the
 #: tie-break for defaults: earlier wins).
-BUILTIN_PLUGINS: tuple[str, ...] = ("polarinterp.plugins_builtin",)
+BUILTIN_PLUGINS: tuple[str, ...] = (
+    "polarinterp.plugins_builtin",
+    "polarinterp.plugins.builtin_stages",
+)
 
 
 @hookimpl

@@ -105,8 +105,7 @@ def test_resolved_config_is_explicit_and_reproducible(tmp_path, pm) -> None:
     assert m.options == {"integer": True, "tolerance": 1e-9}
     assert m.backend == resolved.backends["lp"]  # integer=True needs milp: highs-milp has it
     assert m.backend.options["mip_rel_gap"] == 1e-9
-    assert resolved.missing_stages == [s for s in STAGE_KINDS
-                                       if s not in ("matcher", "synchronizer")]
+    assert resolved.missing_stages == []  # issue 4: every stage kind has a built-in
     assert resolved.plugins[0].distribution == "polarinterp"
     # serialisable, and reproducible from its own dump
     dumped = json.loads(json.dumps(resolved.model_dump(mode="json")))
@@ -190,8 +189,9 @@ def test_unknown_stage(tmp_path, pm) -> None:
 def test_unknown_stage_implementation(tmp_path, pm) -> None:
     lines = issues_of(tmp_path, dict(BASE, stages={"matcher": "doubel"}), pm)
     assert lines == ["stages.matcher.name: unknown matcher implementation 'doubel' — "
-                     "choose one of: double, double-milp (did you mean 'double'?)"]
-    none = get_plugin_manager(autoload=False)
+                     "choose one of: cvxpy, double, double-milp, flow, lp, milp "
+                     "(did you mean 'double'?)"]
+    none = get_plugin_manager(autoload=False, builtins=["polarinterp.plugins_builtin"])
     lines = issues_of(tmp_path, dict(BASE, stages={"splatter": "x"}), none)
     assert lines == ["stages.splatter.name: unknown splatter implementation 'x' — "
                      "no implementation of stage 'splatter' is registered"]

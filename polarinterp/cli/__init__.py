@@ -23,6 +23,7 @@ COMMANDS: tuple[str, ...] = (
     "plugins",
     "validate",
     "schema",
+    "run",
 )
 
 

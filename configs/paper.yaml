@@ -1,0 +1,22 @@
+# The paper's choices (Solomon & Vaxman 2019): MILP matching (§5, integer flag), plain
+# snapping (no spreading), constrained CG for eq. 6 (Appendix A) and eq. 8, greedy
+# rounding of eq. 7, per-frame least-squares reconstruction and the SDP relaxation (9).
+# An annulus: a +1 singularity merges into the outer boundary (eq. 6 is active).
+mesh: annulus:8
+N: 1
+frames: 12
+keyframes:
+  - design: {method: prescribed, singularities: [{vertex: 300, index: 1}], boundary_indices: [-1, 0]}
+  - design: {method: prescribed, singularities: [], boundary_indices: [0, 0]}
+stages:
+  matcher: milp                    # lp backend with the "milp" capability (highs-milp)
+  splatter: {name: geodesic, options: {spread: false, loop_times: [0.25, 0.75]}}
+  boundary_optimizer: {name: cg, options: {tol: 1.0e-16, precondition: true}}
+  generator_solver: greedy
+  detail_interpolator: cg
+  reconstructor: lsq
+  synchronizer: sdp                # the run-wide sdp backend (scs)
+  magnitude_interpolator: log
+backends:
+  lp: highs-milp
+  sdp: scs

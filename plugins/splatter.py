@@ -1,0 +1,119 @@
+"""Splatter ``geodesic`` (§6.1-6.2): matched indices dragged along geodesic paths.
+
+A thin adapter over :func:`polarinterp.pipeline.splatting.splat`. The vertex paths come
+from the stage's ``geodesic`` backend, prepared once per mesh and shared with the
+runner's matching costs (:func:`polarinterp.plugins._common.site_geodesics`); a
+backend without distance fields (``edge-flip``) gets its loop end points from shortest
+edge paths.
+"""
+
+from __future__ import annotations
+
+from typing import TYPE_CHECKING, ClassVar
+
+import numpy as np
+from polarinterp.plugins._common import site_geodesics
+from pydantic import BaseModel, ConfigDict, model_validator
+
+from polarinterp.errors import InputError
+from polarinterp.stages.matcher import Sites
+from polarinterp.stages.splatter import CurvatureSchedule, SplatProblem, Splatter
+
+if TYPE_CHECKING:
+    from polarinterp.mesh import TriMesh
+
+__all__ = ["GeodesicSplatter", "GeodesicSplatterOptions", "sites_to_list"]
+
+
+class GeodesicSplatterOptions(BaseModel):
+    """Options of ``geodesic``.
+
+    Attributes
+    ----------
+    loop_times : (float, float) or None, default (0.25, 0.75)
+        The paper's timing rule: loop → point transfers leave the loop's budget at
+        ``τ1``, point → loop ones are absorbed at ``τ2`` (loop → loop travel during
+        ``[τ1, τ2]``); ``None`` means ``(0, 1)`` (no waiting).
+    spread : bool, default True
+        In the frames ``1..n-1``, split vertices holding more than one same-sign unit
+        (overlapping paths) onto the nearest free interior vertices, so principal
+        matching recovers every singularity; ``False`` snaps only (the paper).
+    """
+
+    model_config = ConfigDict(extra="forbid")
+
+    loop_times: tuple[float, float] | None = (0.25, 0.75)
+    spread: bool = True
+
+    @model_validator(mode="after")
+    def _order(self) -> GeodesicSplatterOptions:
+        if self.loop_times is not None:
+            t1, t2 = self.loop_times
+            if not 0.0 <= t1 < t2 <= 1.0:
+                raise ValueError(f"loop_times must satisfy 0 <= t1 < t2 <= 1, got {t1}, {t2}")
+        return self
+
+
+def sites_to_list(sites: Sites) -> list[tuple[str, int]]:
+    """Stage :class:`Sites` as the pipeline's ``[("vertex", v) | ("loop", b)]``."""
+    out: list[tuple[str, int]] = []
+    for v, b in zip(np.asarray(sites.vertex), np.asarray(sites.loop), strict=True):
+        out.append(("loop", int(b)) if b >= 0 else ("vertex", int(v)))
+    return out
+
+
+class GeodesicSplatter(Splatter):
+    """Indices move at constant speed along geodesic vertex paths, snapped to vertices."""
+
+    name: ClassVar[str] = "geodesic"
+    Options: ClassVar[type[BaseModel]] = GeodesicSplatterOptions
+    backend_kind: ClassVar[str | None] = "geodesic"
+    required_capabilities: ClassVar[frozenset[str]] = frozenset({"paths"})
+    capabilities: ClassVar[frozenset[str]] = frozenset({"paper"})
+
+    def splat(self, mesh: TriMesh, problem: SplatProblem) -> CurvatureSchedule:
+        """Per-frame indices and loop budgets (see :class:`Splatter`).
+
+        Raises
+        ------
+        InputError
+            ``times`` not uniform on ``[0, 1]`` (the paths are traversed at constant
+            speed in frame numbers).
+        """
+        from polarinterp.pipeline.matching import Matching as PipelineMatching
+        from polarinterp.pipeline.splatting import splat
+
+        times = np.asarray(problem.times, dtype=float)
+        n = times.shape[0] - 1
+        if n < 1 or not np.allclose(times, np.arange(n + 1) / n, atol=1e-12):
+            raise InputError("splatter 'geodesic': times must be uniform k/n on [0, 1]")
+        src, tgt = sites_to_list(problem.sources), sites_to_list(problem.targets)
+        plan = np.asarray(problem.plan, dtype=np.int64)
+        matching = PipelineMatching(
+            sources=src,
+            targets=tgt,
+            q0=np.asarray(problem.sources.index, dtype=np.int64),
+            q1=np.asarray(problem.targets.index, dtype=np.int64),
+            plan=plan,
+            cost=np.zeros(plan.shape),
+            objective=0.0,
+            status="optimal",
+            solver="",
+            integrality_gap=0.0,
+            integral=True,
+        )
+        sg = site_geodesics(mesh, self.backends.get("geodesic"))
+        sp_ = splat(
+            mesh,
+            matching,
+            n,
+            loop_times=self.options.loop_times,  # type: ignore[attr-defined]
+            geodesics=sg,
+            spread=self.options.spread,  # type: ignore[attr-defined]
+        )
+        return CurvatureSchedule(
+            times=times.copy(),
+            vertex_indices=np.asarray(sp_.vertex, dtype=np.int64),
+            boundary_budget=np.asarray(sp_.budget, dtype=np.int64),
+            paths=tuple(np.asarray(p[3], dtype=np.int64) for p in sp_.paths),
+        )

@@ -1,0 +1,151 @@
+"""``polarinterp run CONFIG -o OUTDIR [--rawfield] [--quiet] [--overwrite]`` (or ``--example``)."""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from typing import Any
+
+from polarinterp.errors import InputError
+
+
+def register(sub: argparse._SubParsersAction) -> None:
+    """Add the ``run`` subcommand."""
+    p = sub.add_parser(
+        "run",
+        help="interpolate keyframes as a YAML config says; write field.npz, "
+        "singularities.json, report.json",
+        description="Run the interpolation pipeline of CONFIG (or the built-in example "
+        "with --example) and write OUTDIR/field.npz, OUTDIR/singularities.json and "
+        "OUTDIR/report.json (and OUTDIR/frames/*.rawfield with --rawfield). The output is "
+        "written to a temporary directory and renamed at the end, so a failed run leaves "
+        "no OUTDIR. Bad input prints one line and exits with status 2.",
+    )
+    p.add_argument("config", metavar="CONFIG", nargs="?", help="YAML run config")
+    p.add_argument(
+        "--example",
+        action="store_true",
+        help="run the built-in example (no files needed) instead of CONFIG",
+    )
+    p.add_argument("-o", "--output", metavar="OUTDIR", required=True, help="output directory")
+    p.add_argument(
+        "--rawfield",
+        action="store_true",
+        help="also write OUTDIR/frames/frame_XXXX.rawfield (Directional)",
+    )
+    p.add_argument("-q", "--quiet", action="store_true", help="no progress display")
+    p.add_argument(
+        "--overwrite",
+        action="store_true",
+        help="replace an existing non-empty OUTDIR (only once the run succeeded)",
+    )
+    p.set_defaults(func=run)
+
+
+class RichProgress:
+    """Progress per stage and per frame on stderr with ``rich``."""
+
+    def __init__(self) -> None:
+        from rich.console import Console
+        from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn
+
+        self.console = Console(stderr=True)
+        self.bar = Progress(
+            TextColumn("{task.description:<36}"),
+            BarColumn(),
+            MofNCompleteColumn(),
+            console=self.console,
+            transient=False,
+        )
+        self.stages_task: Any = None
+        self.frames_task: Any = None
+        self.frames_total = 1
+
+    def __enter__(self) -> RichProgress:
+        self.bar.start()
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.bar.stop()
+
+    def start(self, total_stage_calls: int, n_frames: int) -> None:
+        """Create the stage and frame bars."""
+        self.frames_total = n_frames
+        self.stages_task = self.bar.add_task("stages", total=max(total_stage_calls, 1))
+        self.frames_task = self.bar.add_task("frames", total=n_frames)
+
+    def stage(self, stage: str, name: str, segment: int) -> None:
+        """Show the running stage."""
+        if self.stages_task is not None:
+            self.bar.update(self.stages_task, description=f"{stage} '{name}' (segment {segment})")
+
+    def stage_done(self, stage: str, name: str, segment: int, seconds: float) -> None:
+        """Advance the stage bar."""
+        if self.stages_task is not None:
+            self.bar.advance(self.stages_task)
+            self.console.print(
+                f"{stage:<22} {name:<10} segment {segment}  {seconds:8.3f} s", highlight=False
+            )
+
+    def frame(self, what: str, k: int, total: int) -> None:
+        """Advance the frame bar."""
+        if self.frames_task is not None:
+            self.bar.update(
+                self.frames_task, description=f"frames: {what}", completed=k, total=total
+            )
+
+    def message(self, text: str) -> None:
+        """A setup step."""
+        self.console.print(f"setting up: {text}", highlight=False)
+
+
+def _one_line(err: Exception) -> str:
+    from polarinterp.config import ConfigValidationError
+
+    if isinstance(err, ConfigValidationError):
+        issues = [str(i) for i in err.issues]
+        more = f" (and {len(issues) - 1} more; see polarinterp validate)" if len(issues) > 1 else ""
+        return (issues[0] if issues else str(err)).replace("\n", " ") + more
+    return str(err).replace("\n", " ")
+
+
+def run(args: argparse.Namespace) -> int:
+    """Run; exit 0 on success, 2 on bad input (one line on stderr)."""
+    from contextlib import nullcontext
+
+    from polarinterp.config import ConfigValidationError, load_config
+    from polarinterp.errors import PolarInterpError
+    from polarinterp.io.atomic import atomic_output_dir
+    from polarinterp.run import run_config, write_outputs
+    from polarinterp.run.example import example_config
+
+    if args.example == (args.config is not None):
+        raise InputError("give either CONFIG or --example")
+    try:
+        cfg = example_config() if args.example else load_config(args.config)
+        show = not args.quiet and sys.stderr.isatty()
+        progress = RichProgress() if show else None
+        with (
+            atomic_output_dir(args.output, overwrite=args.overwrite) as tmp,
+            progress or nullcontext(),
+        ):
+            res = run_config(cfg, progress=progress)
+            write_outputs(
+                res,
+                tmp,
+                rawfield=args.rawfield or bool(res.resolved.output.rawfield),
+                progress=progress,
+            )
+    except ConfigValidationError as err:
+        raise InputError(_one_line(err)) from None
+    except PolarInterpError as err:
+        if "\n" in str(err):
+            raise type(err)(_one_line(err)) from None
+        raise
+    if not args.quiet:
+        m = res.metrics
+        sys.stderr.write(
+            f"polarinterp: wrote {args.output} ({res.n_frames} frames, "
+            f"{res.wall_time:.2f} s; singularities match: {m.get('singularities_match')})\n"
+        )
+    return 0
