@@ -1,7 +1,7 @@
 """Helpers shared by the built-in stage adapters and the runner.
 
 * :func:`prepared_geodesic` / :func:`site_geodesics` — a geodesic backend prepared
-  **once per mesh** (cached on the mesh, keyed by the backend instance), wrapped in the
+  **once per mesh** (cached on the mesh, keyed by backend class and options), wrapped in the
   pipeline's :class:`~polarinterp.pipeline.geodesics.SiteGeodesics` (distance fields per
   site cached too), so the runner's matching costs and the splatter's paths share one
   preparation.
@@ -28,8 +28,19 @@ def has_capability(backend: Any, capability: str) -> bool:
     return capability in frozenset(getattr(backend, "capabilities", ()) or ())
 
 
+def _backend_key(backend: Any) -> str:
+    """Class and options of a backend: equal choices share one per-mesh preparation."""
+    cls = type(backend)
+    opts = getattr(backend, "options", None)
+    try:
+        text = opts.model_dump_json() if opts is not None else ""
+    except AttributeError:  # options that are not a pydantic model: this instance only
+        text = f"id={id(backend)}"
+    return f"{cls.__module__}.{cls.__qualname__}:{getattr(backend, 'name', '')}:{text}"
+
+
 def prepared_geodesic(mesh: TriMesh, backend: Any) -> Any:
-    """``backend.prepare(V, F)`` once per (mesh, backend instance).
+    """``backend.prepare(V, F)`` once per mesh and backend choice (class and options).
 
     Parameters
     ----------
@@ -42,7 +53,8 @@ def prepared_geodesic(mesh: TriMesh, backend: Any) -> Any:
     PreparedGeodesic
     """
     return mesh.cached(
-        f"polarinterp.geodesic.prepared:{id(backend)}", lambda: backend.prepare(mesh.V, mesh.F)
+        f"polarinterp.geodesic.prepared:{_backend_key(backend)}",
+        lambda: backend.prepare(mesh.V, mesh.F),
     )
 
 
@@ -72,7 +84,8 @@ def site_geodesics(mesh: TriMesh, backend: Any | None) -> SiteGeodesics:
         oracle = prepared if has_capability(backend, "distances") else default_geodesics(mesh)
         return SiteGeodesics(mesh, oracle, prepared)
 
-    return mesh.cached(f"polarinterp.geodesic.sites:{id(backend)}", build)
+    key = "none" if backend is None else _backend_key(backend)
+    return mesh.cached(f"polarinterp.geodesic.sites:{key}", build)
 
 
 def split_connection(mesh: TriMesh, connection: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
