@@ -319,3 +319,24 @@ def test_resolution_reports_missing_milp_capability(pm) -> None:
     )
     with pytest.raises(ConfigValidationError, match="milp"):
         resolve(cfg, pm)
+
+
+def test_plugin_template_matcher_runs_from_yaml(monkeypatch) -> None:
+    """The examples/plugin-template matcher (and its scipy backend) selected by name."""
+    import importlib
+    import sys
+    from pathlib import Path
+
+    src = Path(__file__).resolve().parents[1] / "examples" / "plugin-template" / "src"
+    monkeypatch.syspath_prepend(str(src))
+    for name in [m for m in sys.modules if m.startswith("polarinterp_template")]:
+        monkeypatch.delitem(sys.modules, name)
+    plugin = importlib.import_module("polarinterp_template.plugin")
+    watcher = ThirdParty()
+    pm = get_plugin_manager(autoload=False, plugins=[("template", plugin), watcher])
+    res = run(TORUS, pm, matcher={"name": "template-transport", "backend": "scipy-linprog"})
+    assert ("matcher", "template-transport") in {(s, n) for s, n, _ in watcher.after}
+    ref = run(TORUS, get_plugin_manager(autoload=False))
+    a, b = (r.segments[0].statuses["matcher"]["objective"] for r in (res, ref))
+    assert a == pytest.approx(b, rel=1e-9)
+    assert res.metrics["singularities_match"]
