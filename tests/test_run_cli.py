@@ -257,3 +257,18 @@ def test_existing_outdir_needs_overwrite(capsys, tmp_path: Path) -> None:
         "report.json",
         "singularities.json",
     ]
+
+
+def test_output_rawfield_from_the_config(tmp_path: Path) -> None:
+    data = yaml.safe_load(EXAMPLE_YAML)
+    data.update(frames=2, output={"rawfield": True, "baseline": False})
+    cfg = _write(tmp_path, data)
+    out = tmp_path / "out"
+    assert main(["run", cfg, "-o", str(out), "--quiet"]) == 0
+    assert sorted(p.name for p in (out / "frames").iterdir()) == [
+        "frame_0000.rawfield",
+        "frame_0001.rawfield",
+        "frame_0002.rawfield",
+    ]
+    rep = json.loads((out / "report.json").read_text())
+    assert rep["baseline"] is None and rep["frames"] == 2

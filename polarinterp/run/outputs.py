@@ -34,12 +34,15 @@ from polarinterp.run.runner import NullProgress, Progress, RunResult
 __all__ = ["field_arrays", "singularities_dict", "write_outputs"]
 
 
-def field_arrays(res: RunResult) -> dict[str, np.ndarray]:
-    """The arrays of ``field.npz``."""
+def field_arrays(res: RunResult, progress: Progress | None = None) -> dict[str, np.ndarray]:
+    """The arrays of ``field.npz`` (``progress`` sees every frame)."""
+    progress = progress or NullProgress()
     mesh = res.mesh
     vectors = np.empty((res.n_frames, mesh.n_faces, 3))
     for k in range(res.n_frames):
+        progress.frame("field.npz", k, res.n_frames)
         vectors[k] = NRoSyField.unit(res.N, res.angles[k]).vectors(mesh)
+    progress.frame("field.npz", res.n_frames, res.n_frames)
     return {
         "V": np.asarray(mesh.V, dtype=np.float64),
         "F": np.asarray(mesh.F, dtype=np.int64),
@@ -88,7 +91,7 @@ def write_outputs(
     progress = progress or NullProgress()
     out = Path(directory)
     written = [out / "field.npz", out / "singularities.json", out / "report.json"]
-    np.savez_compressed(written[0], **field_arrays(res))  # type: ignore[arg-type]
+    np.savez_compressed(written[0], **field_arrays(res, progress))  # type: ignore[arg-type]
     _dump(written[1], singularities_dict(res))
     _dump(written[2], build_report(res))
     if rawfield:
