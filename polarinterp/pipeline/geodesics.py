@@ -6,24 +6,34 @@ The pipeline only needs two operations, which every
 * ``distances(sources) -> (|V|,)`` — distance from the nearest source vertex;
 * ``path(source, target) -> (k,)`` — a vertex path, consecutive vertices adjacent.
 
-:class:`EdgeDijkstra` is the dependency-free fallback used when no geodesic backend
-is passed: shortest paths along mesh edges (``scipy.sparse.csgraph.dijkstra``), an
-upper bound on the geodesic distance (typically 5–15 % long). Loops are handled here:
-the distance to a loop is the distance to its nearest vertex (§5).
+:func:`default_geodesics` is the fallback used when no geodesic backend is passed: the
+``dijkstra`` backend (:mod:`polarinterp.backends.geodesic_dijkstra`, shortest paths
+along mesh edges, an upper bound on the geodesic distance, typically 5–15 % long),
+prepared once per mesh (:meth:`TriMesh.cached`). :func:`site_geodesics` wraps any
+geodesic backend, prepared once per mesh and backend choice, in a
+:class:`SiteGeodesics`. Loops are handled here: the distance to a loop is the distance
+to its nearest vertex (§5).
 """
 
 from __future__ import annotations
 
-from typing import Protocol
+from typing import Any, Protocol
 
 import numpy as np
-import scipy.sparse as sp
-from scipy.sparse.csgraph import dijkstra
 
 from polarinterp.errors import InputError
 from polarinterp.mesh import TriMesh
 
-__all__ = ["EdgeDijkstra", "GeodesicOracle", "Site", "SiteGeodesics", "default_geodesics"]
+__all__ = [
+    "EdgeDijkstra",
+    "GeodesicOracle",
+    "Site",
+    "SiteGeodesics",
+    "default_geodesics",
+    "has_capability",
+    "prepared_geodesic",
+    "site_geodesics",
+]
 
 #: A matching site: ``("vertex", v)`` or ``("loop", b)``.
 Site = tuple[str, int]
@@ -41,52 +51,80 @@ class GeodesicOracle(Protocol):
         ...
 
 
-class EdgeDijkstra:
-    """Shortest edge paths on the mesh graph (the pipeline's fallback oracle).
+def _backend_key(backend: Any) -> str:
+    """Class and options of a backend: equal choices share one per-mesh preparation."""
+    cls = type(backend)
+    opts = getattr(backend, "options", None)
+    try:
+        text = opts.model_dump_json() if opts is not None else ""
+    except AttributeError:  # options that are not a pydantic model: this instance only
+        text = f"id={id(backend)}"
+    return f"{cls.__module__}.{cls.__qualname__}:{getattr(backend, 'name', '')}:{text}"
+
+
+def prepared_geodesic(mesh: TriMesh, backend: Any) -> Any:
+    """``backend.prepare(V, F)`` once per mesh and backend choice (class and options).
 
     Parameters
     ----------
     mesh : TriMesh
+    backend : GeodesicSolver
+        An unprepared geodesic backend instance.
+
+    Returns
+    -------
+    PreparedGeodesic
+    """
+    return mesh.cached(
+        f"polarinterp.geodesic.prepared:{_backend_key(backend)}",
+        lambda: backend.prepare(mesh.V, mesh.F),
+    )
+
+
+def default_geodesics(mesh: TriMesh) -> Any:
+    """The fallback oracle: the ``dijkstra`` backend prepared once per mesh."""
+    from polarinterp.backends.geodesic_dijkstra import DijkstraGeodesic
+
+    return prepared_geodesic(mesh, DijkstraGeodesic())
+
+
+def EdgeDijkstra(mesh: TriMesh) -> Any:
+    """Shortest edge paths on the mesh graph: :func:`default_geodesics` (former class name)."""
+    return default_geodesics(mesh)
+
+
+def has_capability(backend: Any, capability: str) -> bool:
+    """Whether a backend instance's class declares ``capability``."""
+    return capability in frozenset(getattr(backend, "capabilities", ()) or ())
+
+
+def site_geodesics(mesh: TriMesh, backend: Any | None) -> SiteGeodesics:
+    """Site distances and paths through ``backend`` (cached on the mesh).
+
+    Distances come from ``backend`` when it has the ``"distances"`` capability, else
+    from shortest edge paths (:func:`default_geodesics`); paths always come from
+    ``backend`` when given (e.g. ``edge-flip``).
+
+    Parameters
+    ----------
+    mesh : TriMesh
+    backend : GeodesicSolver or None
+        ``None``: edge Dijkstra for both.
+
+    Returns
+    -------
+    SiteGeodesics
     """
 
-    solver = "edge-dijkstra"
+    def build() -> SiteGeodesics:
+        if backend is None:
+            return SiteGeodesics(mesh)
+        prepared = prepared_geodesic(mesh, backend)
+        oracle = prepared if has_capability(backend, "distances") else default_geodesics(mesh)
+        return SiteGeodesics(mesh, oracle, prepared)
 
-    def __init__(self, mesh: TriMesh) -> None:
-        e = mesh.topology.edges
-        w = np.maximum(np.linalg.norm(mesh.V[e[:, 1]] - mesh.V[e[:, 0]], axis=1), 1e-300)
-        nV = mesh.n_vertices
-        G = sp.coo_matrix((w, (e[:, 0], e[:, 1])), shape=(nV, nV))
-        self.graph = (G + G.T).tocsr()
-
-    def distances(self, sources: int | list[int] | np.ndarray) -> np.ndarray:
-        """``(|V|,)`` edge-path distance from the nearest source."""
-        src = np.atleast_1d(np.asarray(sources, dtype=np.int64))
-        return np.asarray(dijkstra(self.graph, directed=False, indices=src, min_only=True))
-
-    def path(self, source: int, target: int) -> np.ndarray:
-        """Shortest edge path ``source → target`` ``(k,)`` (``path[0] == source``)."""
-        if source == target:
-            return np.array([source], dtype=np.int64)
-        _, pred = dijkstra(
-            self.graph, directed=False, indices=int(target), return_predecessors=True
-        )
-        out = [int(source)]
-        v = int(source)
-        while v != target:
-            v = int(pred[v])
-            if v < 0:
-                raise InputError(f"geodesic path: vertices {source} and {target} are not connected")
-            out.append(v)
-        return np.asarray(out, dtype=np.int64)
-
-
-def default_geodesics(mesh: TriMesh) -> EdgeDijkstra:
-    """The fallback oracle (:class:`EdgeDijkstra`), cached on the mesh."""
-    g = mesh.__dict__.get("_pipeline_edge_dijkstra")
-    if g is None:
-        g = EdgeDijkstra(mesh)
-        mesh.__dict__["_pipeline_edge_dijkstra"] = g
-    return g
+    key = "none" if backend is None else _backend_key(backend)
+    return mesh.cached(f"polarinterp.geodesic.sites:{key}", build)
 
 
 class SiteGeodesics:
