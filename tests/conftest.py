@@ -34,3 +34,26 @@ def shared_file(name: str) -> Path:
     if SHARED is None or not (SHARED / name).exists():
         pytest.skip(f"{name}: {SKIP_NO_SHARED}")
     return SHARED / name
+
+
+def config_missing_shared(path: Path) -> Path | None:
+    """The first ``../shared`` file a config refers to that is absent, else ``None``.
+
+    Configs on the shared meshes (``../../shared/meshes`` relative to ``configs/``)
+    can only be validated or run where that folder exists.
+    """
+    from polarinterp.config import load_config
+
+    cfg = load_config(path)
+    files = [cfg.mesh.path] + [getattr(k, a) for k in cfg.keyframes for a in ("rawfield", "npz")]
+    for f in files:
+        if f is not None and not Path(f).is_file() and "shared" in str(f):
+            return Path(f)
+    return None
+
+
+def skip_if_config_needs_shared(path: Path) -> None:
+    """Skip the calling test when the config needs an absent shared file."""
+    missing = config_missing_shared(path)
+    if missing is not None:
+        pytest.skip(f"{path.name}: {missing} is absent ({SKIP_NO_SHARED})")

@@ -8,6 +8,7 @@ from pathlib import Path
 
 import pytest
 import yaml
+from conftest import config_missing_shared
 
 from polarinterp.cli import COMMANDS
 from polarinterp.cli import plugins as cli_plugins
@@ -100,7 +101,10 @@ def test_validate_json_and_resolved(tmp_path, capsys) -> None:
 
 
 def test_validate_every_shipped_config(capsys) -> None:
-    configs = sorted(str(p) for p in (REPO / "configs").glob("*.yaml"))
+    configs = sorted(
+        str(p) for p in (REPO / "configs").glob("*.yaml") if config_missing_shared(p) is None
+    )
+    assert len(configs) >= 3
     assert run(["validate", *configs]) == 0
     assert capsys.readouterr().err == ""
 

@@ -7,6 +7,7 @@ from pathlib import Path
 
 import pytest
 import yaml
+from conftest import skip_if_config_needs_shared
 
 from polarinterp.config import (
     BackendsConfig,
@@ -69,6 +70,7 @@ def test_configs_dir_is_not_empty() -> None:
 
 @pytest.mark.parametrize("path", CONFIGS, ids=[p.name for p in CONFIGS])
 def test_every_shipped_config_validates(path: Path) -> None:
+    skip_if_config_needs_shared(path)
     resolved = resolve(load_config(path), get_plugin_manager(autoload=False))
     assert resolved.source == str(path)
     json.dumps(resolved.model_dump(mode="json"))

@@ -9,6 +9,7 @@ from __future__ import annotations
 from pathlib import Path
 
 import pytest
+from conftest import skip_if_config_needs_shared
 
 from polarinterp.config import load_config, resolve
 from polarinterp.registry import get_plugin_manager
@@ -42,11 +43,8 @@ def test_configs_are_shipped() -> None:
 
 @pytest.mark.parametrize("path", CONFIGS, ids=lambda p: p.name)
 def test_config_validates_and_runs(path: Path, pm) -> None:
+    skip_if_config_needs_shared(path)
     cfg = load_config(path)
-    files = [cfg.mesh.path] + [getattr(k, a) for k in cfg.keyframes for a in ("rawfield", "npz")]
-    missing = [f for f in files if f is not None and not Path(f).is_file()]
-    if missing and "shared" in str(missing[0]):
-        pytest.skip(f"{missing[0]} is absent (../shared/meshes not available)")
     resolved = resolve(cfg, pm)
     assert resolved.missing_stages == []
     if path.name in SMALLER:
