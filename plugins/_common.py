@@ -6,14 +6,16 @@
   pipeline's :class:`~polarinterp.pipeline.geodesics.SiteGeodesics` (distance fields per
   site cached too), so the runner's matching costs and the splatter's paths share one
   preparation.
-* :func:`split_connection` — recover ``(ψ_v, α)`` from a smooth connection
-  ``g = ⋆1 d0 ψ_v + Hα`` (what the stage interfaces pass), so the adapters can call the
-  :mod:`polarinterp.pipeline` functions, which take ``(ψ_v, α)``.
+* :func:`connection_parts` — ``(ψ_v, α)`` of a detail/reconstruction problem: the
+  problem's own (the runner passes them) or, for a problem that carries only the smooth
+  connection ``g = ⋆1 d0 ψ_v + Hα``, :func:`split_connection` recovers them, so the
+  adapters can call the :mod:`polarinterp.pipeline` functions, which take ``(ψ_v, α)``.
+* :func:`sites_to_list` — stage sites as the pipeline's site list.
 """
 
 from __future__ import annotations
 
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
@@ -22,7 +24,29 @@ from polarinterp.pipeline.geodesics import has_capability, prepared_geodesic, si
 if TYPE_CHECKING:
     from polarinterp.mesh import TriMesh
 
-__all__ = ["has_capability", "prepared_geodesic", "site_geodesics", "split_connection"]
+__all__ = [
+    "connection_parts",
+    "has_capability",
+    "prepared_geodesic",
+    "site_geodesics",
+    "sites_to_list",
+    "split_connection",
+]
+
+
+def sites_to_list(sites: Any) -> list[tuple[str, int]]:
+    """Stage :class:`~polarinterp.stages.matcher.Sites` as ``[("vertex", v) | ("loop", b)]``."""
+    return [
+        ("loop", int(b)) if b >= 0 else ("vertex", int(v))
+        for v, b in zip(np.asarray(sites.vertex), np.asarray(sites.loop), strict=True)
+    ]
+
+
+def connection_parts(mesh: TriMesh, problem: Any) -> tuple[np.ndarray, np.ndarray]:
+    """``(ψ_v, α)`` of a detail/reconstruction problem: its own, else :func:`split_connection`."""
+    if problem.psi_v is not None and problem.alpha is not None:
+        return np.asarray(problem.psi_v, dtype=float), np.asarray(problem.alpha, dtype=float)
+    return split_connection(mesh, np.asarray(problem.connection, dtype=float))
 
 
 def split_connection(mesh: TriMesh, connection: np.ndarray) -> tuple[np.ndarray, np.ndarray]:

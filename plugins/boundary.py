@@ -1,10 +1,11 @@
 """Boundary optimizers (eq. 6): ``exact`` (sine transform + one KKT) and ``cg`` (Appendix A).
 
 Thin adapters over :func:`polarinterp.pipeline.boundary.interpolate_potential`. The
-keyframe potentials are recovered from the keyframe curvatures,
-``ψ = Δ0⁺(K − K̄)`` (:func:`polarinterp.pipeline.boundary.lap_pinv`), which is the
-preprocessor's ``ψ_v`` up to rounding. Both solve the same problem; they agree to
-1e-6 on the shared meshes (tested in the pipeline suite).
+keyframe potentials are the problem's (the preprocessor's ``ψ_v``, passed by the
+runner) or recovered from the keyframe curvatures, ``ψ = Δ0⁺(K − K̄)``
+(:func:`polarinterp.pipeline.boundary.lap_pinv`), equal up to rounding. Both solve
+the same problem; they agree to 1e-6 on the shared meshes (tested in the pipeline
+suite).
 """
 
 from __future__ import annotations
@@ -76,8 +77,13 @@ def _optimize(
         paths=[],
     )
     Kbar = mesh.angle_defect
-    psi0 = lap_pinv(mesh, np.asarray(problem.curvature_start, dtype=float) - Kbar)
-    psi1 = lap_pinv(mesh, np.asarray(problem.curvature_end, dtype=float) - Kbar)
+    psi0, psi1 = (
+        lap_pinv(mesh, np.asarray(K, dtype=float) - Kbar) if psi is None else np.asarray(psi)
+        for psi, K in (
+            (problem.psi_start, problem.curvature_start),
+            (problem.psi_end, problem.curvature_end),
+        )
+    )
     br = interpolate_potential(mesh, problem.N, splat, psi0, psi1, method=method, **kw)  # type: ignore[arg-type]
     return PotentialSequence(
         psi_v=br.psi_v,
@@ -85,6 +91,7 @@ def _optimize(
         objective=float(br.objective),
         status="optimal",
         iterations=int(br.iterations),
+        residual=float(br.residual),
     )
 
 

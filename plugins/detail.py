@@ -1,8 +1,8 @@
 """Detail interpolators (eq. 8): ``closed`` (closed form, DESIGN §4) and ``cg`` (the paper).
 
-Thin adapters over :func:`polarinterp.pipeline.detail.interpolate_detail`; the smooth
-connection of the problem is split back into ``(ψ_v, α)``
-(:func:`polarinterp.plugins._common.split_connection`). They agree to 1e-8.
+Thin adapters over :func:`polarinterp.pipeline.detail.interpolate_detail`; ``(ψ_v, α)``
+come with the problem (or are split back out of its smooth connection,
+:func:`polarinterp.plugins._common.connection_parts`). They agree to 1e-8.
 """
 
 from __future__ import annotations
@@ -10,7 +10,7 @@ from __future__ import annotations
 from typing import TYPE_CHECKING, ClassVar
 
 import numpy as np
-from polarinterp.plugins._common import split_connection
+from polarinterp.plugins._common import connection_parts
 from pydantic import BaseModel, ConfigDict, Field
 
 from polarinterp.stages.detail_interpolator import (
@@ -54,7 +54,7 @@ class CGDetailOptions(BaseModel):
 def _interp(mesh: TriMesh, problem: DetailProblem, method: str, **kw: object) -> DetailSequence:
     from polarinterp.pipeline.detail import interpolate_detail
 
-    psi_v, alpha = split_connection(mesh, np.asarray(problem.connection, dtype=float))
+    psi_v, alpha = connection_parts(mesh, problem)
     dr = interpolate_detail(
         mesh,
         psi_v,

@@ -63,6 +63,7 @@ def _solve(mesh: TriMesh, problem: GeneratorProblem, method: str, **kw: int) -> 
         alpha=np.asarray(gr.alpha, dtype=float),
         indices=np.asarray(gr.indices, dtype=np.int64),
         objective=float(gr.objective),
+        relaxed_objective=float(gr.relaxed_objective),
     )
 
 

@@ -10,7 +10,7 @@ from __future__ import annotations
 from typing import TYPE_CHECKING, ClassVar
 
 import numpy as np
-from polarinterp.plugins._common import split_connection
+from polarinterp.plugins._common import connection_parts
 from pydantic import BaseModel, ConfigDict
 
 from polarinterp.errors import InputError
@@ -41,7 +41,7 @@ def _reconstruct(mesh: TriMesh, problem: ReconstructionProblem, method: str) -> 
     a = int(problem.anchor_face)
     if not 0 <= a < mesh.n_faces:
         raise InputError(f"reconstructor: anchor face {a} out of range")
-    psi_v, alpha = split_connection(mesh, conn)
+    psi_v, alpha = connection_parts(mesh, problem)
     rr = reconstruct_frames(mesh, problem.N, psi_v, alpha, psi_f, method=method)  # type: ignore[arg-type]
     phi = rr.angles - rr.angles[:, a : a + 1]
     return FrameVectors(

@@ -12,11 +12,10 @@ from __future__ import annotations
 from typing import TYPE_CHECKING, ClassVar
 
 import numpy as np
-from polarinterp.plugins._common import site_geodesics
+from polarinterp.plugins._common import site_geodesics, sites_to_list
 from pydantic import BaseModel, ConfigDict, model_validator
 
 from polarinterp.errors import InputError
-from polarinterp.stages.matcher import Sites
 from polarinterp.stages.splatter import CurvatureSchedule, SplatProblem, Splatter
 
 if TYPE_CHECKING:
@@ -52,14 +51,6 @@ class GeodesicSplatterOptions(BaseModel):
             if not 0.0 <= t1 < t2 <= 1.0:
                 raise ValueError(f"loop_times must satisfy 0 <= t1 < t2 <= 1, got {t1}, {t2}")
         return self
-
-
-def sites_to_list(sites: Sites) -> list[tuple[str, int]]:
-    """Stage :class:`Sites` as the pipeline's ``[("vertex", v) | ("loop", b)]``."""
-    out: list[tuple[str, int]] = []
-    for v, b in zip(np.asarray(sites.vertex), np.asarray(sites.loop), strict=True):
-        out.append(("loop", int(b)) if b >= 0 else ("vertex", int(v)))
-    return out
 
 
 class GeodesicSplatter(Splatter):

@@ -63,10 +63,12 @@ class DetailResult:
 
 def smooth_connections(mesh: TriMesh, psi_v: np.ndarray, alpha: np.ndarray) -> np.ndarray:
     """``g^k = ⋆1 d0 ψ^k_v + H α^k`` on interior edges, ``(n+1, |E|)``."""
-    g = (mesh.star1[:, None] * (mesh.d0 @ psi_v.T)).T
+    from polarinterp.pipeline.generators import exact_connections
+
+    g = exact_connections(mesh, psi_v)
     if alpha.shape[1]:
         g = g + (mesh.harmonic @ alpha.T).T
-    g[:, ~mesh.interior_edges] = 0.0
+        g[:, ~mesh.interior_edges] = 0.0
     return g
 
 

@@ -41,7 +41,7 @@ import numpy as np
 from polarinterp.errors import InputError
 from polarinterp.mesh import TriMesh
 
-__all__ = ["GeneratorResult", "interpolate_generators"]
+__all__ = ["GeneratorResult", "exact_connections", "interpolate_generators"]
 
 TWO_PI = 2.0 * np.pi
 
@@ -107,6 +107,13 @@ def _chain_cost(Q: np.ndarray, m: np.ndarray, seq: np.ndarray) -> float:
     return 0.5 * float(np.einsum("kd,de,ke->", r, Q, r))
 
 
+def exact_connections(mesh: TriMesh, psi_v: np.ndarray) -> np.ndarray:
+    r"""``θ_exact^k = ⋆1 d0 ψ^k_v`` on interior edges (0 on boundary edges), ``(n+1, |E|)``."""
+    theta = (mesh.star1[:, None] * (mesh.d0 @ np.asarray(psi_v, dtype=float).T)).T
+    theta[:, ~mesh.interior_edges] = 0.0
+    return theta
+
+
 def interpolate_generators(
     mesh: TriMesh,
     N: int,
@@ -147,7 +154,7 @@ def interpolate_generators(
     if theta_exact is None:
         if psi_v is None:
             raise InputError("interpolate_generators needs psi_v or theta_exact")
-        theta_ex = (mesh.star1[:, None] * (mesh.d0 @ np.asarray(psi_v).T)).T  # (n+1, |E|)
+        theta_ex = exact_connections(mesh, psi_v)
     else:
         theta_ex = np.asarray(theta_exact, dtype=float)
     n = theta_ex.shape[0] - 1

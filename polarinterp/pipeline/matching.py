@@ -55,7 +55,13 @@ from polarinterp.field.matching import Indices
 from polarinterp.mesh import TriMesh
 from polarinterp.pipeline.geodesics import GeodesicOracle, Site, SiteGeodesics
 
-__all__ = ["Matching", "match_indices", "min_cost_flow_transport", "solve_signed_transport"]
+__all__ = [
+    "Matching",
+    "match_indices",
+    "matching_sites",
+    "min_cost_flow_transport",
+    "solve_signed_transport",
+]
 
 MatchMethod = Literal["lp", "milp", "cvxpy", "flow"]
 
@@ -314,6 +320,48 @@ def solve_signed_transport(
     return plan, str(res.status), str(res.solver), gap
 
 
+def matching_sites(
+    mesh: TriMesh,
+    idx0: Indices,
+    idx1: Indices,
+    *,
+    loops: str = "all",
+    zero_sites: str = "auto",
+) -> tuple[list[Site], np.ndarray, list[Site], np.ndarray]:
+    """The sites of §5 and their indices: ``(sources, q0, targets, q1)``.
+
+    Singular interior vertices and boundary loops (every loop for ``loops="all"``, only
+    nonzero ones for ``"nonzero"``); with ``zero_sites`` the other side's singular
+    vertices are added as index-0 sites (pair creation): when one keyframe has no site
+    (``"auto"``), ``"always"`` or ``"never"``.
+
+    Raises
+    ------
+    InputError, TopologyError
+        Incompatible keyframes (:func:`check_indices_compatible`), bad options, or no
+        site on one side only.
+    """
+    check_indices_compatible(mesh, idx0, idx1)
+    if loops not in ("all", "nonzero"):
+        raise InputError(f"loops must be 'all' or 'nonzero', got {loops!r}")
+    if zero_sites not in ("auto", "always", "never"):
+        raise InputError(f"zero_sites must be 'auto', 'always' or 'never', got {zero_sites!r}")
+    src, q0 = _sites(mesh, idx0, loops)
+    tgt, q1 = _sites(mesh, idx1, loops)
+    if zero_sites == "always" or (zero_sites == "auto" and (not src) != (not tgt)):
+        src0, tgt0 = list(src), list(tgt)
+        src += [s for s in tgt0 if s[0] == "vertex" and s not in src0]
+        tgt += [s for s in src0 if s[0] == "vertex" and s not in tgt0]
+        q0 = np.concatenate([q0, np.zeros(len(src) - len(src0), dtype=np.int64)])
+        q1 = np.concatenate([q1, np.zeros(len(tgt) - len(tgt0), dtype=np.int64)])
+    if (not src) != (not tgt):
+        raise TopologyError(
+            "signed transport (eq. 4) is infeasible: one keyframe has no singularity or loop "
+            "to match (set zero_sites to 'auto' to allow pair creation)"
+        )
+    return src, q0, tgt, q1
+
+
 def match_indices(
     mesh: TriMesh,
     idx0: Indices,
@@ -353,25 +401,8 @@ def match_indices(
         Incompatible keyframes (see :func:`check_indices_compatible`).
     """
     t0 = time.perf_counter()
-    check_indices_compatible(mesh, idx0, idx1)
-    if loops not in ("all", "nonzero"):
-        raise InputError(f"loops must be 'all' or 'nonzero', got {loops!r}")
     sg = geodesics if isinstance(geodesics, SiteGeodesics) else SiteGeodesics(mesh, geodesics)
-    if zero_sites not in ("auto", "always", "never"):
-        raise InputError(f"zero_sites must be 'auto', 'always' or 'never', got {zero_sites!r}")
-    src, q0 = _sites(mesh, idx0, loops)
-    tgt, q1 = _sites(mesh, idx1, loops)
-    if zero_sites == "always" or (zero_sites == "auto" and (not src) != (not tgt)):
-        src0, tgt0 = list(src), list(tgt)
-        src += [s for s in tgt0 if s[0] == "vertex" and s not in src0]
-        tgt += [s for s in src0 if s[0] == "vertex" and s not in tgt0]
-        q0 = np.concatenate([q0, np.zeros(len(src) - len(src0), dtype=np.int64)])
-        q1 = np.concatenate([q1, np.zeros(len(tgt) - len(tgt0), dtype=np.int64)])
-    if (not src) != (not tgt):
-        raise TopologyError(
-            "signed transport (eq. 4) is infeasible: one keyframe has no singularity or loop "
-            "to match (use zero_sites='auto' to allow pair creation)"
-        )
+    src, q0, tgt, q1 = matching_sites(mesh, idx0, idx1, loops=loops, zero_sites=zero_sites)
     D = sg.distance_matrix(src, tgt)
     C = D**2
     plan, status, solver, gap = solve_signed_transport(

@@ -38,7 +38,7 @@ from scipy.optimize import brentq
 from polarinterp.errors import InputError
 from polarinterp.mesh import TriMesh
 
-__all__ = ["SyncResult", "chain_sync_angles", "synchronize"]
+__all__ = ["SyncResult", "chain_objective", "chain_sync_angles", "power_forms", "synchronize"]
 
 
 @dataclass
@@ -69,6 +69,49 @@ class SyncResult:
 def _align(w: np.ndarray, target: np.ndarray) -> complex:
     s = complex(np.vdot(w, target))
     return s / abs(s) if abs(s) > 0 else 1.0 + 0j
+
+
+def power_forms(
+    mesh: TriMesh,
+    N: int,
+    angles: np.ndarray,
+    key0: np.ndarray,
+    key1: np.ndarray,
+    *,
+    weights: str = "uniform",
+) -> tuple[np.ndarray, complex, complex]:
+    """The (weighted) unit power forms of eq. 9 and the rotations fixing the end frames.
+
+    Parameters
+    ----------
+    mesh : TriMesh
+    N : int
+    angles : (n+1, |F|) float
+        Reconstructed angles (any per-frame rotation).
+    key0, key1 : (|F|,) float
+        Keyframe angles.
+    weights : {"uniform", "area"}
+
+    Returns
+    -------
+    W : (n+1, |F|) complex
+        ``w_f e^{iNφ^k_f}`` (``w_f = 1`` or ``√area``).
+    z0, zn : complex
+        Unit rotations of frames 0 and n onto the keyframes.
+    """
+    if weights not in ("uniform", "area"):
+        raise InputError(f"sync weights must be 'uniform' or 'area', got {weights!r}")
+    wf = np.ones(mesh.n_faces) if weights == "uniform" else np.sqrt(mesh.face_areas)
+    W = wf[None, :] * np.exp(1j * N * np.asarray(angles, dtype=float))
+    z0 = _align(W[0], wf * np.exp(1j * N * np.asarray(key0, dtype=float)))
+    zn = _align(W[-1], wf * np.exp(1j * N * np.asarray(key1, dtype=float)))
+    return W, z0, zn
+
+
+def chain_objective(W: np.ndarray, gamma: np.ndarray) -> float:
+    """``Σ_k ‖e^{iγ_k} W^k − e^{iγ_{k-1}} W^{k-1}‖²`` (the objective of eq. 9)."""
+    Z = np.exp(1j * np.asarray(gamma, dtype=float))[:, None] * W
+    return float((np.abs(np.diff(Z, axis=0)) ** 2).sum())
 
 
 def chain_sync_angles(c: np.ndarray, gamma0: float, gamma_n: float) -> np.ndarray:
@@ -173,12 +216,7 @@ def synchronize(
     SyncResult
     """
     n = angles.shape[0] - 1
-    wf = np.ones(mesh.n_faces) if weights == "uniform" else np.sqrt(mesh.face_areas)
-    if weights not in ("uniform", "area"):
-        raise InputError(f"sync weights must be 'uniform' or 'area', got {weights!r}")
-    W = wf[None, :] * np.exp(1j * N * angles)
-    z0 = _align(W[0], wf * np.exp(1j * N * key0))
-    zn = _align(W[n], wf * np.exp(1j * N * key1))
+    W, z0, zn = power_forms(mesh, N, angles, key0, key1, weights=weights)
     status, solver = "optimal", method
     if method == "chain":
         c = np.einsum("kf,kf->k", W[1:].conj(), W[:-1])
@@ -206,7 +244,5 @@ def synchronize(
         status, solver = str(res.status), str(res.solver)
     else:
         raise InputError(f"unknown synchronizer {method!r} (choose chain, eigen, sdp)")
-    z = np.exp(1j * gamma)
-    Z = z[:, None] * W
-    obj = float((np.abs(np.diff(Z, axis=0)) ** 2).sum())
+    obj = chain_objective(W, gamma)
     return SyncResult(angles + gamma[:, None] / N, gamma, obj, method, status, solver)

@@ -19,9 +19,10 @@ r"""The stage-driven runner: config → resolved config → mesh → keyframes �
 ``pipeline: linear`` replaces step 4 by the Fig. 18 baseline
 :math:`(1-t)w^0 + t w^1` on the power form.
 
-The glue between stages mirrors :func:`polarinterp.pipeline.interpolate.interpolate_keyframes`
-(sites and costs of §5, :math:`θ_{exact} = ⋆_1 d_0ψ_v`, the smooth connection, the
-power-form chain of §9) but goes through the stage interfaces only.
+:func:`run_stages` is the one implementation of the glue between stages (sites and
+costs of §5, :math:`θ_{exact} = ⋆_1 d_0ψ_v`, the smooth connection, the power-form
+chain of §9); :func:`polarinterp.pipeline.interpolate.interpolate_keyframes` is a thin
+wrapper over it.
 """
 
 from __future__ import annotations
@@ -37,7 +38,7 @@ from typing import Any, Protocol
 
 import numpy as np
 
-from polarinterp.errors import InputError, SolverError, TopologyError
+from polarinterp.errors import InputError, SolverError
 from polarinterp.field import NRoSyField
 from polarinterp.mesh import TriMesh
 from polarinterp.records import StageContext
@@ -110,6 +111,10 @@ class SegmentResult:
         Per stage kind: solver, status, objective, iterations …
     reproduction_error : float
         Largest angle error (rad, mod 2π/N) of the pipeline's own end frames.
+    results : dict
+        The raw stage results of the segment (keyed by stage kind) and the matching's
+        ``sources``, ``targets``, ``cost``, ``site_geodesics`` and the synchroniser's
+        ``power_forms``; not part of the written outputs.
     """
 
     first: int
@@ -126,6 +131,7 @@ class SegmentResult:
     matching: list[dict[str, Any]]
     statuses: dict[str, Any]
     reproduction_error: float = 0.0
+    results: dict[str, Any] = field(default_factory=dict, repr=False)
 
 
 @dataclass
@@ -342,7 +348,7 @@ def matching_sites(
         Incompatible keyframes (:func:`polarinterp.pipeline.matching.check_indices_compatible`).
     """
     from polarinterp.field.matching import Indices
-    from polarinterp.pipeline.matching import check_indices_compatible
+    from polarinterp.pipeline.matching import matching_sites as site_lists
     from polarinterp.stages.matcher import Sites
 
     idx = [
@@ -355,50 +361,23 @@ def matching_sites(
         )
         for p in (p0, p1)
     ]
-    check_indices_compatible(mesh, idx[0], idx[1])
+    src, q0, tgt, q1 = site_lists(mesh, idx[0], idx[1], loops=loops, zero_sites=zero_sites)
 
-    def sites(i: Any) -> list[tuple[str, int, int]]:
-        out = [("vertex", int(v), int(i.vertex[v])) for v in np.flatnonzero(i.vertex)]
-        out += [
-            ("loop", b, int(i.boundary[b]))
-            for b in range(mesh.n_boundary_loops)
-            if loops == "all" or i.boundary[b] != 0
-        ]
-        return out
-
-    src, tgt = sites(idx[0]), sites(idx[1])
-    if zero_sites == "always" or (zero_sites == "auto" and (not src) != (not tgt)):
-        s_keys = {(k, v) for k, v, _ in src}
-        t_keys = {(k, v) for k, v, _ in tgt}
-        src0, tgt0 = list(src), list(tgt)
-        src += [("vertex", v, 0) for k, v, _ in tgt0 if k == "vertex" and (k, v) not in s_keys]
-        tgt += [("vertex", v, 0) for k, v, _ in src0 if k == "vertex" and (k, v) not in t_keys]
-    if (not src) != (not tgt):
-        raise TopologyError(
-            "signed transport (eq. 4) is infeasible: one keyframe has no singularity or loop "
-            "to match (set the matcher's zero_sites to 'auto' to allow pair creation)"
-        )
-
-    def as_sites(lst: list[tuple[str, int, int]]) -> Sites:
+    def as_sites(lst: list[tuple[str, int]], q: np.ndarray) -> Sites:
         return Sites(
-            vertex=np.array([v if k == "vertex" else -1 for k, v, _ in lst], dtype=np.int64),
-            loop=np.array([v if k == "loop" else -1 for k, v, _ in lst], dtype=np.int64),
-            index=np.array([q for _, _, q in lst], dtype=np.int64),
+            vertex=np.array([v if k == "vertex" else -1 for k, v in lst], dtype=np.int64),
+            loop=np.array([v if k == "loop" else -1 for k, v in lst], dtype=np.int64),
+            index=np.asarray(q, dtype=np.int64),
         )
 
-    return as_sites(src), as_sites(tgt)
-
-
-def _site_list(sites: Any) -> list[tuple[str, int]]:
-    return [
-        ("loop", int(b)) if b >= 0 else ("vertex", int(v))
-        for v, b in zip(np.asarray(sites.vertex), np.asarray(sites.loop), strict=True)
-    ]
+    return as_sites(src, q0), as_sites(tgt, q1)
 
 
 def _transfers(sources: Any, targets: Any, plan: np.ndarray) -> list[dict[str, Any]]:
     """Nonzero plan entries as ``{"from": {"vertex"|"loop": i}, "to": …, "amount": T}``."""
-    a, b = _site_list(sources), _site_list(targets)
+    from polarinterp.plugins._common import sites_to_list
+
+    a, b = sites_to_list(sources), sites_to_list(targets)
     return [
         {"from": {a[i][0]: a[i][1]}, "to": {b[j][0]: b[j][1]}, "amount": int(plan[i, j])}
         for i, j in zip(*np.nonzero(plan), strict=True)
@@ -445,11 +424,6 @@ class _Caller:
         return result
 
 
-def _align(w: np.ndarray, target: np.ndarray) -> complex:
-    s = complex(np.vdot(w, target))
-    return s / abs(s) if abs(s) > 0 else 1.0 + 0j
-
-
 def _keyframe_field(mesh: TriMesh, f: NRoSyField) -> Any:
     from polarinterp.stages.preprocessor import KeyframeField
 
@@ -468,9 +442,13 @@ def _segment(
     n: int,
     first: int,
     geodesic_backend: Any,
+    sync_weights: str = "uniform",
 ) -> SegmentResult:
     from polarinterp.pipeline.detail import smooth_connections
-    from polarinterp.plugins._common import site_geodesics
+    from polarinterp.pipeline.generators import exact_connections
+    from polarinterp.pipeline.geodesics import site_geodesics
+    from polarinterp.pipeline.sync import power_forms
+    from polarinterp.plugins._common import sites_to_list
     from polarinterp.solvers.sdp import chain_synchronization_matrix
     from polarinterp.stages import (
         BoundaryProblem,
@@ -496,8 +474,9 @@ def _segment(
         zero_sites=getattr(matcher.options, "zero_sites", "auto"),
     )
     sg = site_geodesics(mesh, geodesic_backend)
-    D = sg.distance_matrix(_site_list(src), _site_list(tgt))
-    mt = call("matcher", "match", MatchingProblem(N, src, tgt, D**2), segment=s)
+    D = sg.distance_matrix(sites_to_list(src), sites_to_list(tgt))
+    cost = D**2
+    mt = call("matcher", "match", MatchingProblem(N, src, tgt, cost), segment=s)
     plan = np.asarray(mt.plan)
     if (
         not np.issubdtype(plan.dtype, np.integer)
@@ -534,7 +513,7 @@ def _segment(
         "boundary_optimizer",
         "optimize",
         mesh,
-        BoundaryProblem(N, sched, p0.curvature, p1.curvature),
+        BoundaryProblem(N, sched, p0.curvature, p1.curvature, p0.psi_v, p1.psi_v),
         segment=s,
     )
     statuses["boundary_optimizer"] = {
@@ -544,8 +523,7 @@ def _segment(
     }
     psi_v = np.asarray(pot.psi_v, dtype=float)
     # §7 eq. 7
-    theta_ex = (mesh.star1[:, None] * (mesh.d0 @ psi_v.T)).T
-    theta_ex[:, ~mesh.interior_edges] = 0.0
+    theta_ex = exact_connections(mesh, psi_v)
     gen = call(
         "generator_solver",
         "solve",
@@ -555,13 +533,13 @@ def _segment(
     )
     alpha = np.asarray(gen.alpha, dtype=float).reshape(n + 1, 2 * mesh.genus)
     statuses["generator_solver"] = {"objective": float(gen.objective)}
-    # §8 eq. 8
+    # §8 eq. 8 (ψ_v and α travel with the connection: no split back)
     conn = smooth_connections(mesh, psi_v, alpha)
     det = call(
         "detail_interpolator",
         "interpolate",
         mesh,
-        DetailProblem(times, p0.psi_f, p1.psi_f, conn),
+        DetailProblem(times, p0.psi_f, p1.psi_f, conn, psi_v, alpha),
         segment=s,
     )
     statuses["detail_interpolator"] = {
@@ -575,15 +553,13 @@ def _segment(
         "reconstructor",
         "reconstruct",
         mesh,
-        ReconstructionProblem(N, conn, psi_f, int(p0.anchor_face)),
+        ReconstructionProblem(N, conn, psi_f, int(p0.anchor_face), psi_v, alpha),
         segment=s,
     )
     statuses["reconstructor"] = {"residual": float(np.max(rec.residual, initial=0.0))}
     phi = np.angle(np.asarray(rec.vectors))
-    # §9 eq. 9 on the unit power forms
-    W = np.exp(1j * N * phi)
-    z0 = _align(W[0], np.exp(1j * N * f0.angles))
-    zn = _align(W[n], np.exp(1j * N * f1.angles))
+    # §9 eq. 9 on the (weighted) unit power forms
+    W, z0, zn = power_forms(mesh, N, phi, f0.angles, f1.angles, weights=sync_weights)
     C = chain_synchronization_matrix(W)
     sync = call(
         "synchronizer",
@@ -629,6 +605,20 @@ def _segment(
         matching=_transfers(src, tgt, plan),
         statuses=statuses,
         reproduction_error=err,
+        results={
+            "sources": src,
+            "targets": tgt,
+            "cost": cost,
+            "site_geodesics": sg,
+            "power_forms": W,
+            "matcher": mt,
+            "splatter": sched,
+            "boundary_optimizer": pot,
+            "generator_solver": gen,
+            "detail_interpolator": det,
+            "reconstructor": rec,
+            "synchronizer": sync,
+        },
     )
 
 
@@ -678,13 +668,14 @@ def run_stages(
     run_id: str = "",
     config: dict[str, Any] | None = None,
     progress: Progress | None = None,
+    sync_weights: str = "uniform",
 ) -> tuple[list[SegmentResult], dict[str, dict[str, Any]]]:
     """Interpolate piecewise through ``keyframes`` placed at frames ``key_frames``.
 
-    This is the stage-driven core (no config, no files): every stage is called through
-    its interface with ``pm.call_stage``. ``interpolate_keyframes`` of
-    :mod:`polarinterp.pipeline` can delegate to it with stages built from
-    ``PipelineOptions``.
+    This is the stage-driven core (no config, no files) and the only implementation of
+    the glue between stages: every stage is called through its interface with
+    ``pm.call_stage``. :func:`polarinterp.pipeline.interpolate_keyframes` delegates to it
+    with stages built from ``PipelineOptions``.
 
     Parameters
     ----------
@@ -704,6 +695,8 @@ def run_stages(
     config : dict, optional
         The resolved config as plain data, for the observer hooks' context.
     progress : Progress, optional
+    sync_weights : {"uniform", "area"}
+        Face weights of the synchronisation's power forms (eq. 9).
 
     Returns
     -------
@@ -781,6 +774,7 @@ def run_stages(
                 kf[s + 1] - kf[s],
                 kf[s],
                 geo,
+                sync_weights,
             )
         )
     return segments, call.times

@@ -47,12 +47,17 @@ class BoundaryProblem:
         Interior indices and loop budgets per frame (from the Splatter).
     curvature_start, curvature_end : ndarray, shape (|V|,)
         :math:`K^{t_0}`, :math:`K^{t_n}` of the keyframes at every vertex.
+    psi_start, psi_end : ndarray, shape (|V|,), optional
+        The keyframes' ``ψ_v`` (the preprocessor's), when known; otherwise an
+        implementation recovers them as ``Δ0⁺(K − K̄)``.
     """
 
     N: int
     schedule: CurvatureSchedule
     curvature_start: NDArray[np.float64]
     curvature_end: NDArray[np.float64]
+    psi_start: NDArray[np.float64] | None = None
+    psi_end: NDArray[np.float64] | None = None
 
 
 @dataclass(frozen=True)
@@ -71,6 +76,8 @@ class PotentialSequence:
         A :class:`~polarinterp.solvers.status.SolveStatus` value.
     iterations : int
         Iterations (0 for direct methods).
+    residual : float
+        Largest violation of the constraints of (6) (0 when not reported).
     """
 
     psi_v: NDArray[np.float64]
@@ -78,6 +85,7 @@ class PotentialSequence:
     objective: float
     status: str
     iterations: int = 0
+    residual: float = 0.0
 
 
 class BoundaryOptimizer(Stage):

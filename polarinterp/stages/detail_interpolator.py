@@ -42,12 +42,20 @@ class DetailProblem:
         The keyframes' detail functions.
     connection : ndarray, shape (n+1, |E|)
         :math:`\theta_{exact}^{t_k} + H\alpha^{t_k}` (no detail part).
+    psi_v : ndarray, shape (n+1, |V|), optional
+    alpha : ndarray, shape (n+1, 2g), optional
+        The potentials and harmonic coefficients the connection was built from
+        (``connection = ⋆1 d0 ψ_v + Hα``), when known; otherwise an implementation
+        that needs them recovers them from ``connection``
+        (:func:`polarinterp.plugins._common.split_connection`).
     """
 
     times: NDArray[np.float64]
     psi_f_start: NDArray[np.float64]
     psi_f_end: NDArray[np.float64]
     connection: NDArray[np.float64]
+    psi_v: NDArray[np.float64] | None = None
+    alpha: NDArray[np.float64] | None = None
 
 
 @dataclass(frozen=True)

@@ -67,11 +67,14 @@ class GeneratorSequence:
         :math:`I_c^{t_k}`; rows 0 and n equal the prescribed ends.
     objective : float
         The objective of (7) at the returned integers.
+    relaxed_objective : float
+        The objective of the continuous relaxation (NaN when not reported).
     """
 
     alpha: NDArray[np.float64]
     indices: NDArray[np.int64]
     objective: float
+    relaxed_objective: float = float("nan")
 
 
 class GeneratorSolver(Stage):

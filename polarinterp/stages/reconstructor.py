@@ -45,12 +45,20 @@ class ReconstructionProblem:
         Detail function per frame.
     anchor_face : int
         The face whose representative has angle 0 in every frame.
+    psi_v : ndarray, shape (n+1, |V|), optional
+    alpha : ndarray, shape (n+1, 2g), optional
+        The potentials and harmonic coefficients the connection was built from
+        (``connection = ⋆1 d0 ψ_v + Hα``), when known; otherwise an implementation
+        that needs them recovers them from ``connection``
+        (:func:`polarinterp.plugins._common.split_connection`).
     """
 
     N: int
     connection: NDArray[np.float64]
     psi_f: NDArray[np.float64]
     anchor_face: int = 0
+    psi_v: NDArray[np.float64] | None = None
+    alpha: NDArray[np.float64] | None = None
 
 
 @dataclass(frozen=True)
