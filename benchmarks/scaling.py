@@ -1,0 +1,283 @@
+"""Benchmark: scaling of the whole pipeline in faces and frames (issue 5).
+
+A sphere (``icosphere:S``) and a torus (``torus:NU``) at about 10k, 100k and 1M faces,
+``n`` = 10, 50, 200 frames, the stage choices of ``configs/fast.yaml``, N = 1 (sphere:
+two +1 singularities move to two other places; torus: a ±1 pair moves). Each case runs
+in its own process (:func:`fig16.run_once`: fresh mesh, operators, geodesics, every
+stage; keyframe design is done beforehand by a separate process and loaded from
+``/tmp``, so it counts neither in the time nor in the peak memory). The parent polls
+the child's resident set and kills it above ``--rss-limit``; each case is bounded by
+``--timeout``; with ``--stop-at HH:MM`` the remaining cases are skipped and listed.
+
+Writes ``benchmarks/results/scaling.md`` and ``benchmarks/results/scaling.png``
+(log-log time vs faces and vs frames with fitted slopes; needs matplotlib, the
+``bench`` extra).
+
+Usage::
+
+    python benchmarks/scaling.py
+    python benchmarks/scaling.py --sizes small,medium --frames 10,50
+"""
+
+from __future__ import annotations
+
+import argparse
+import datetime as dt
+import json
+import platform
+import resource
+import subprocess
+import sys
+import time
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+import fig16
+
+ROOT = Path(__file__).resolve().parents[1]
+MESHES = {  # size → (sphere spec, torus spec)
+    "small": ("icosphere:5", "torus:100"),  # 20,480 / 10,000 faces
+    "medium": ("icosphere:6", "torus:316"),  # 81,920 / 99,856 faces
+    "large": ("icosphere:8", "torus:1000"),  # 1,310,720 / 1,000,000 faces
+}
+KEYDIR = Path("/tmp/polarinterp-scaling-keys")
+
+
+def spec_for(mesh: str) -> fig16.CaseSpec:
+    """Keyframes: sphere 2 × +1 → 2 × +1 elsewhere; torus (+1, −1) → (+1, −1) elsewhere."""
+    if mesh.startswith("icosphere"):
+        return fig16.CaseSpec(mesh, mesh, 1, {"auto": [(2, 1)]}, {"auto": [(2, 1)]})
+    return fig16.CaseSpec(mesh, mesh, 1, {"auto": [(1, 1), (1, -1)]}, {"auto": [(1, 1), (1, -1)]})
+
+
+def key_path(mesh: str) -> Path:
+    return KEYDIR / (mesh.replace(":", "_") + ".npz")
+
+
+def prepare(mesh: str) -> None:
+    """Design the two keyframes of ``mesh`` and save their angles (own process)."""
+    from polarinterp.mesh import TriMesh
+
+    V, F = fig16.load_mesh_arrays(mesh)
+    m = TriMesh(V, F, source=mesh)
+    keys = fig16.make_keyframes(m, spec_for(mesh))
+    KEYDIR.mkdir(parents=True, exist_ok=True)
+    np.savez(key_path(mesh), a0=keys[0].angles, a1=keys[1].angles)
+
+
+def run_case(mesh: str, n: int) -> dict[str, Any]:
+    """One timed run (after a warm-up on a tiny mesh) of ``mesh`` with ``n`` frames."""
+    from polarinterp.field import NRoSyField
+
+    warm = fig16.make_case(spec_for("icosphere:3"), "fast", 4)
+    fig16.run_once(warm)
+    del warm
+    spec = spec_for(mesh)
+    V, F = fig16.load_mesh_arrays(mesh)
+    with np.load(key_path(mesh)) as z:
+        keys = [NRoSyField(1, z["a0"]), NRoSyField(1, z["a1"])]
+    case = fig16.make_case(spec, "fast", n, keyframes=keys, arrays=(V, F))
+    rss0 = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0
+    r = fig16.run_once(case)
+    rss1 = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0
+    return {
+        "mesh": mesh, "n": n, "F": int(F.shape[0]), "V": int(V.shape[0]),
+        "total": r["total"], "cols": r["cols"], "rss_before_mib": rss0, "peak_rss_mib": rss1,
+    }  # fmt: skip
+
+
+def _rss_mib(pid: int) -> float:
+    try:
+        for line in Path(f"/proc/{pid}/status").read_text().splitlines():
+            if line.startswith("VmRSS:"):
+                return int(line.split()[1]) / 1024.0
+    except (OSError, ValueError):
+        pass
+    return 0.0
+
+
+def child(args: list[str], timeout: float, rss_limit_mib: float) -> dict[str, Any]:
+    """Run ``scaling.py ARGS`` bounded in time and resident memory."""
+    cmd = [sys.executable, __file__, *args]
+    t0 = time.perf_counter()
+    proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    peak = 0.0
+    why = None
+    while proc.poll() is None:
+        peak = max(peak, _rss_mib(proc.pid))
+        if peak > rss_limit_mib:
+            why = f"killed: resident set above {rss_limit_mib:.0f} MiB"
+        elif time.perf_counter() - t0 > timeout:
+            why = f"killed: timeout after {timeout:.0f} s"
+        if why:
+            proc.kill()
+            proc.wait()
+            return {"why": why, "wall": time.perf_counter() - t0, "polled_peak_mib": peak}
+        time.sleep(0.2)
+    out, err = proc.communicate()
+    if proc.returncode != 0:
+        tail = (err.strip().splitlines() or ["?"])[-1]
+        return {"why": f"exit {proc.returncode}: {tail}", "wall": time.perf_counter() - t0}
+    r = json.loads(out.strip().splitlines()[-1]) if out.strip() else {}
+    r["wall"] = time.perf_counter() - t0
+    r["polled_peak_mib"] = peak
+    return r
+
+
+def fit_slope(x: list[float], y: list[float]) -> float | None:
+    """Least-squares slope of log y vs log x (None for fewer than two points)."""
+    if len(x) < 2:
+        return None
+    return float(np.polyfit(np.log(x), np.log(y), 1)[0])
+
+
+def plot(rows: list[dict], out: Path) -> list[str]:
+    """Log-log time vs faces (per n) and vs frames (per mesh), fitted slopes in legends."""
+    try:
+        import matplotlib
+
+        matplotlib.use("Agg")
+        import matplotlib.pyplot as plt
+    except ImportError:
+        return ["(matplotlib is not installed: `pip install -e '.[bench]'` for the plot)"]
+    fig, axes = plt.subplots(1, 2, figsize=(11, 4.5))
+    notes = []
+    for family, marker in (("icosphere", "o"), ("torus", "s")):
+        fam = [r for r in rows if r["mesh"].startswith(family)]
+        for n in sorted({r["n"] for r in fam}):
+            pts = sorted((r["F"], r["total"]) for r in fam if r["n"] == n)
+            s = fit_slope([p[0] for p in pts], [p[1] for p in pts])
+            if pts:
+                lab = f"{family}, n={n}" + (f": slope {s:.2f}" if s is not None else "")
+                axes[0].loglog(*zip(*pts, strict=True), marker=marker, ls="-", label=lab)
+            if s is not None:
+                notes.append(f"time vs faces, {family}, n = {n}: slope {s:.2f}")
+        sizes = {r["mesh"]: r["F"] for r in fam}
+        for mesh in sorted(sizes, key=sizes.get):
+            pts = sorted((r["n"], r["total"]) for r in fam if r["mesh"] == mesh)
+            s = fit_slope([p[0] for p in pts], [p[1] for p in pts])
+            F = sizes[mesh]
+            if pts:
+                lab = f"{mesh} ({F} F)" + (f": slope {s:.2f}" if s is not None else "")
+                axes[1].loglog(*zip(*pts, strict=True), marker=marker, ls="-", label=lab)
+            if s is not None:
+                notes.append(f"time vs frames, {mesh} ({F} faces): slope {s:.2f}")
+    axes[0].set(xlabel="faces |F|", ylabel="total time (s)", title="time vs faces")
+    axes[1].set(xlabel="frames n", ylabel="total time (s)", title="time vs frames")
+    for ax in axes:
+        ax.grid(True, which="both", alpha=0.3)
+        ax.legend(fontsize=7)
+    fig.tight_layout()
+    fig.savefig(out, dpi=110)
+    return notes
+
+
+def write_report(rows: list[dict], failed: list[dict], out: Path, png: Path, notes: list[str],
+                 extra: str | None) -> None:  # fmt: skip
+    lines = [
+        "# Scaling benchmark: time and peak memory vs faces and frames",
+        "",
+        f"Machine: {platform.machine()}, Python {platform.python_version()}, 2 cores "
+        "(shared with other work). Command: `python benchmarks/scaling.py`. Stages: "
+        "`configs/fast.yaml`; N = 1; one process per case, one timed run after a warm-up on "
+        "a tiny mesh; total = fresh mesh + operators + geodesics + every stage (keyframe "
+        "design excluded). Peak RSS = the process's high-water mark (including the loaded "
+        "mesh arrays, keyframes and imports, ≈ `RSS before`).",
+        "",
+        "| mesh | F | n | total (s) | largest column | RSS before (MiB) | peak RSS (MiB) | "
+        "(peak − before) / ((n+1)·F) (B) |",
+        "|---|---|---|---|---|---|---|---|",
+    ]
+    for r in sorted(rows, key=lambda r: (r["mesh"].split(":")[0], r["F"], r["n"])):
+        c = r["cols"]
+        big = max(c, key=lambda k: c[k])
+        per = (r["peak_rss_mib"] - r["rss_before_mib"]) * 2**20 / ((r["n"] + 1) * r["F"])
+        lines.append(
+            f"| {r['mesh']} | {r['F']} | {r['n']} | {r['total']:.2f} | {big} "
+            f"({100 * c[big] / r['total']:.0f} %) | {r['rss_before_mib']:.0f} | "
+            f"{r['peak_rss_mib']:.0f} | {per:.0f} |"
+        )
+    if failed:
+        lines += ["", "Did not finish:", ""]
+        lines += [f"- {f['mesh']}, n = {f['n']}: {f['why']}" for f in failed]
+    lines += ["", f"![time vs faces and frames]({png.name})", ""]
+    lines += [f"- {s}" for s in notes]
+    if extra and Path(extra).exists():
+        lines += ["", Path(extra).read_text().rstrip()]
+    out.write_text("\n".join(lines) + "\n")
+
+
+def main() -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--sizes", default="small,medium,large")
+    ap.add_argument("--frames", default="10,50,200")
+    ap.add_argument("--timeout", type=float, default=420.0)
+    ap.add_argument("--rss-limit", type=float, default=14000.0, help="MiB")
+    ap.add_argument("--stop-at", default=None, help="HH:MM (UTC): skip cases after it")
+    ap.add_argument("--json", default="/tmp/scaling.jsonl")
+    ap.add_argument("--resume", action="store_true")
+    ap.add_argument("--notes", default=None, help="markdown appended to the report")
+    ap.add_argument("--out", default=str(ROOT / "benchmarks/results/scaling.md"))
+    ap.add_argument("--prepare", help=argparse.SUPPRESS)
+    ap.add_argument("--case", help=argparse.SUPPRESS)
+    ap.add_argument("--n", type=int, help=argparse.SUPPRESS)
+    args = ap.parse_args()
+    if args.prepare:
+        prepare(args.prepare)
+        return 0
+    if args.case:
+        print(json.dumps(run_case(args.case, args.n)))
+        return 0
+    stop = None
+    if args.stop_at:
+        h, m = map(int, args.stop_at.split(":"))
+        stop = dt.datetime.now(dt.timezone.utc).replace(hour=h, minute=m, second=0)
+    sizes = args.sizes.split(",")
+    frames = [int(x) for x in args.frames.split(",")]
+    # cheap cases first, the largest (1M × 200) last
+    plan = [(MESHES[s][i], n) for s in sizes for n in frames for i in (0, 1)]
+    jpath = Path(args.json)
+    done: dict[tuple[str, int], dict] = {}
+    if args.resume and jpath.exists():
+        for line in jpath.read_text().splitlines():
+            r = json.loads(line)
+            done[(r["mesh"], r["n"])] = r
+    rows, failed = [], []
+    prepared: set[str] = set()
+    out, png = Path(args.out), Path(args.out).with_suffix(".png")
+    for mesh, n in plan:
+        r = done.get((mesh, n))
+        if r is None:
+            if stop is not None and dt.datetime.now(dt.timezone.utc) >= stop:
+                why = f"not run (time budget, --stop-at {args.stop_at})"
+                r = {"mesh": mesh, "n": n, "why": why}
+            else:
+                if mesh not in prepared and not key_path(mesh).exists():
+                    p = child(["--prepare", mesh], args.timeout, args.rss_limit)
+                    if "why" in p:
+                        r = {"mesh": mesh, "n": n, "why": f"keyframe design failed: {p['why']}"}
+                prepared.add(mesh)
+                if r is None:
+                    r = child(["--case", mesh, "--n", str(n)], args.timeout, args.rss_limit)
+                    r.setdefault("mesh", mesh)
+                    r.setdefault("n", n)
+            with jpath.open("a") as fh:
+                fh.write(json.dumps(r) + "\n")
+        if "why" in r:
+            failed.append(r)
+            print(f"{mesh} n={n}: {r['why']}", flush=True)
+        else:
+            rows.append(r)
+            print(f"{mesh} n={n}: |F|={r['F']} total={r['total']:.2f}s "
+                  f"peak={r['peak_rss_mib']:.0f} MiB", flush=True)  # fmt: skip
+        notes = plot(rows, png) if rows else []
+        write_report(rows, failed, out, png, notes, args.notes)
+    print(f"wrote {out}")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
