@@ -1,27 +1,22 @@
-r"""The interpolation pipeline end to end (§4–§9).
+r"""The interpolation pipeline end to end (§4–§9), as a functional API.
 
-:func:`interpolate` runs, for two keyframes on one mesh:
+:func:`interpolate` runs, for two keyframes on one mesh, the stages of §4–§9
+(preprocessing, matching §5, splatting §6.1, potentials with boundary distribution
+§6.2 eq. 6, generator indices §7 eq. 7, detail function §8 eq. 8, reconstruction and
+synchronisation §9 eq. 9, magnitudes), each one the built-in stage plugin named by
+:class:`PipelineOptions` (``polarinterp.plugins``, adapters over the
+:mod:`polarinterp.pipeline` functions).
 
-1. preprocessing — principal matching and polar decomposition of both keyframes;
-2. matching (§5) — :func:`polarinterp.pipeline.matching.match_indices`;
-3. splatting (§6.1) — :func:`polarinterp.pipeline.splatting.splat`;
-4. potentials with boundary distribution (§6.2, eq. 6) —
-   :func:`polarinterp.pipeline.boundary.interpolate_potential`;
-5. generator indices (§7, eq. 7) —
-   :func:`polarinterp.pipeline.generators.interpolate_generators`;
-6. detail function (§8, eq. 8) — :func:`polarinterp.pipeline.detail.interpolate_detail`;
-7. reconstruction (§9) — :func:`polarinterp.pipeline.reconstruct.reconstruct_frames`;
-8. synchronisation (§9, eq. 9) — :func:`polarinterp.pipeline.sync.synchronize`;
-9. magnitudes — :func:`polarinterp.pipeline.magnitudes.interpolate_magnitudes`.
-
-:func:`interpolate_keyframes` chains :func:`interpolate` over a sequence of keyframes
-at given times; consecutive segments share their keyframe, so the result is
-continuous at the keys.
+There is one orchestration: :func:`interpolate_keyframes` maps the options to stage
+names, options and backends, builds the stages through a plugin manager
+(:func:`polarinterp.registry.get_plugin_manager`) and calls
+:func:`polarinterp.run.runner.run_stages` — the stage-driven runner behind
+``polarinterp run`` — then wraps its segments in an :class:`Interpolation`.
+Consecutive segments share their keyframe, so the result is continuous at the keys.
 """
 
 from __future__ import annotations
 
-import time
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 from typing import Any
@@ -29,19 +24,18 @@ from typing import Any
 import numpy as np
 
 from polarinterp.errors import InputError
-from polarinterp.field import NRoSyField, PolarField, decompose
+from polarinterp.field import NRoSyField
 from polarinterp.mesh import TriMesh
-from polarinterp.pipeline.boundary import interpolate_potential
-from polarinterp.pipeline.detail import interpolate_detail
-from polarinterp.pipeline.generators import interpolate_generators
-from polarinterp.pipeline.geodesics import GeodesicOracle, SiteGeodesics
-from polarinterp.pipeline.magnitudes import interpolate_magnitudes
-from polarinterp.pipeline.matching import Matching, match_indices
-from polarinterp.pipeline.reconstruct import reconstruct_frames
-from polarinterp.pipeline.splatting import splat
-from polarinterp.pipeline.sync import synchronize
+from polarinterp.pipeline.geodesics import GeodesicOracle
+from polarinterp.pipeline.matching import Matching
 
-__all__ = ["Interpolation", "PipelineOptions", "interpolate", "interpolate_keyframes"]
+__all__ = [
+    "Interpolation",
+    "PipelineOptions",
+    "build_stages",
+    "interpolate",
+    "interpolate_keyframes",
+]
 
 
 @dataclass
@@ -209,168 +203,251 @@ class Interpolation:
         ]
 
 
-def _check_fields(mesh: TriMesh, fields: Sequence[NRoSyField]) -> int:
-    N = fields[0].N
-    for i, f in enumerate(fields):
-        if not isinstance(f, NRoSyField):
-            raise InputError(f"keyframe {i} is a {type(f).__name__}, not an NRoSyField")
-        if f.N != N:
-            raise InputError(
-                f"keyframes have different symmetry orders: keyframe 0 has N={N}, "
-                f"keyframe {i} has N={f.N}"
-            )
-        if f.n_faces != mesh.n_faces:
-            raise InputError(
-                f"keyframe {i} has {f.n_faces} faces but the mesh has {mesh.n_faces} "
-                "(a field of a different mesh?)"
-            )
-    return N
+#: Allowed values of the string selectors of :class:`PipelineOptions`.
+_CHOICES: dict[str, tuple[str, ...]] = {
+    "matcher": ("lp", "milp", "cvxpy", "flow"),
+    "boundary": ("exact", "cg"),
+    "generators": ("greedy", "dp", "fixed"),
+    "detail": ("closed", "cg"),
+    "reconstruct": ("tree", "lsq"),
+    "sync": ("chain", "eigen", "sdp"),
+    "magnitudes": ("log", "linear"),
+}
+
+#: Stage kind of the runner → key of :attr:`Interpolation.timings` / ``statuses``.
+_TIMING_KEYS = {
+    "preprocessor": "preprocess",
+    "matcher": "matching",
+    "splatter": "splatting",
+    "boundary_optimizer": "boundary",
+    "generator_solver": "generators",
+    "detail_interpolator": "detail",
+    "reconstructor": "reconstruct",
+    "synchronizer": "sync",
+    "magnitude_interpolator": "magnitudes",
+}
 
 
-def _segment(
-    mesh: TriMesh,
-    f0: NRoSyField,
-    f1: NRoSyField,
-    p0: PolarField,
-    p1: PolarField,
-    n: int,
-    opt: PipelineOptions,
-    sg: SiteGeodesics,
-    timings: dict[str, float],
-    statuses: dict[str, Any],
-) -> dict[str, Any]:
-    N = f0.N
+class _OracleKey:
+    """Options stand-in: the per-mesh geodesic cache key of already prepared oracles."""
 
-    def tick(name: str, t0: float) -> float:
-        t1 = time.perf_counter()
-        timings[name] = timings.get(name, 0.0) + (t1 - t0)
-        return t1
+    def __init__(self, text: str) -> None:
+        self.text = text
 
-    t = time.perf_counter()
-    mt = match_indices(
-        mesh,
-        p0.indices,
-        p1.indices,
-        method=opt.matcher,  # type: ignore[arg-type]
-        geodesics=sg,
-        loops=opt.loops,  # type: ignore[arg-type]
-        lp_backend=opt.lp_backend,
+    def model_dump_json(self) -> str:
+        return self.text
+
+
+class _Oracles:
+    """Distances from one prepared oracle, paths from another."""
+
+    def __init__(self, distances: GeodesicOracle, paths: GeodesicOracle) -> None:
+        self.distances = distances.distances
+        self.path = paths.path
+
+
+class _PreparedGeodesic:
+    """``PipelineOptions.geodesics`` / ``geodesic_paths`` (prepared) as a geodesic backend.
+
+    The cache key is the oracles' ids; the per-mesh cache holds the oracles, so the ids
+    are not reused while the entry lives.
+    """
+
+    name = "prepared"
+
+    def __init__(self, distances: GeodesicOracle | None, paths: GeodesicOracle) -> None:
+        self._distances, self._paths = distances, paths
+        self.capabilities = frozenset({"paths"} | ({"distances"} if distances else set()))
+        self.options = _OracleKey(f"{id(distances)}:{id(paths)}")
+
+    def prepare(self, V: Any, F: Any) -> _Oracles:
+        return _Oracles(self._distances or self._paths, self._paths)
+
+
+def _stage_choices(opt: PipelineOptions) -> dict[str, tuple[str, dict[str, Any], dict[str, Any]]]:
+    """Stage kind → ``(implementation name, options, backends)`` for ``opt``."""
+    for what, choices in _CHOICES.items():
+        v = getattr(opt, what)
+        if v not in choices:
+            raise InputError(f"unknown {what} {v!r} (choose {', '.join(choices)})")
+    from polarinterp.backends.geodesic_dijkstra import DijkstraGeodesic
+
+    if opt.geodesics is None and opt.geodesic_paths is None:
+        geo: Any = DijkstraGeodesic()
+    else:
+        geo = _PreparedGeodesic(opt.geodesics, opt.geodesic_paths or opt.geodesics)
+    matcher: tuple[str, dict[str, Any], dict[str, Any]]
+    if opt.matcher == "flow":
+        matcher = ("flow", {}, {})
+    elif opt.matcher == "cvxpy" and opt.lp_backend is None:
+        matcher = ("cvxpy", {}, {})
+    else:
+        from polarinterp.backends.lp_highs import HighsMILP, HighsSimplex
+
+        lp = opt.lp_backend
+        if lp is None:
+            lp = HighsMILP() if opt.matcher == "milp" else HighsSimplex()
+        matcher = ("milp" if opt.matcher == "milp" else "lp", {}, {"lp": lp})
+    matcher[1]["loops"] = opt.loops
+    if opt.sync == "chain":
+        sync: tuple[str, dict[str, Any], dict[str, Any]] = ("chain", {}, {})
+    elif opt.sync == "eigen" and opt.sdp_backend is None:
+        sync = ("eigen", {}, {})
+    else:
+        sdp = opt.sdp_backend
+        if sdp is None:
+            from polarinterp.backends.sdp_cvxpy import CvxpySDP
+
+            sdp = CvxpySDP()
+        sync = ("sdp", {}, {"sdp": sdp})
+    boundary = (
+        {"gram": opt.boundary_gram}
+        if opt.boundary == "exact"
+        else {"tol": opt.boundary_tol, "precondition": opt.boundary_precondition}
     )
-    t = tick("matching", t)
-    statuses.setdefault("matching", []).append(
-        {
-            "method": opt.matcher,
-            "solver": mt.solver,
-            "status": mt.status,
-            "objective": mt.objective,
-            "integral": mt.integral,
-            "integrality_gap": mt.integrality_gap,
-        }
-    )
-    sp_ = splat(mesh, mt, n, loop_times=opt.loop_times, geodesics=sg, spread=opt.spread)
-    t = tick("splatting", t)
-    br = interpolate_potential(
-        mesh,
-        N,
-        sp_,
-        p0.psi_v,
-        p1.psi_v,
-        method=opt.boundary,  # type: ignore[arg-type]
-        tol=opt.boundary_tol,
-        gram=opt.boundary_gram,  # type: ignore[arg-type]
-        precondition=opt.boundary_precondition,
-    )
-    t = tick("boundary", t)
-    statuses.setdefault("boundary", []).append(
-        {
-            "method": br.method,
-            "iterations": br.iterations,
-            "objective": br.objective,
-            "residual": br.residual,
-        }
-    )
-    gr = interpolate_generators(
-        mesh,
-        N,
-        br.psi_v,
-        p0.indices.generator,
-        p1.indices.generator,
-        method=opt.generators,  # type: ignore[arg-type]
-        radius=opt.generator_radius,
-    )
-    t = tick("generators", t)
-    statuses.setdefault("generators", []).append(
-        {"method": gr.method, "objective": gr.objective, "relaxed_objective": gr.relaxed_objective}
-    )
-    dr = interpolate_detail(
-        mesh,
-        br.psi_v,
-        gr.alpha,
-        p0.psi_f,
-        p1.psi_f,
-        method=opt.detail,  # type: ignore[arg-type]
-        tol=opt.detail_tol,
-    )
-    t = tick("detail", t)
-    statuses.setdefault("detail", []).append(
-        {"method": dr.method, "iterations": dr.iterations, "objective": dr.objective}
-    )
-    rr = reconstruct_frames(
-        mesh,
-        N,
-        br.psi_v,
-        gr.alpha,
-        dr.psi_f,
-        method=opt.reconstruct,  # type: ignore[arg-type]
-    )
-    t = tick("reconstruct", t)
-    statuses.setdefault("reconstruct", []).append({"method": rr.method, "residual": rr.residual})
-    sr = synchronize(
-        mesh,
-        N,
-        rr.angles,
-        f0.angles,
-        f1.angles,
-        method=opt.sync,  # type: ignore[arg-type]
-        weights=opt.sync_weights,  # type: ignore[arg-type]
-        sdp_backend=opt.sdp_backend,
-    )
-    t = tick("sync", t)
-    statuses.setdefault("sync", []).append(
-        {"method": sr.method, "solver": sr.solver, "status": sr.status, "objective": sr.objective}
-    )
-    times = np.arange(n + 1) / n
-    mags = interpolate_magnitudes(
-        f0.magnitudes,
-        f1.magnitudes,
-        times,
-        method=opt.magnitudes,  # type: ignore[arg-type]
-    )
-    angles = sr.angles
-    # the keyframes themselves, exactly (the pipeline reproduces them to ~1e-12)
-    angles[0], angles[n] = f0.angles, f1.angles
-    tick("magnitudes", t)
     return {
-        "angles": angles,
-        "magnitudes": mags,
-        "vertex": sp_.vertex,
-        "boundary": sp_.budget,
-        "generator": gr.indices,
-        "psi_v": br.psi_v,
-        "alpha": gr.alpha,
-        "psi_f": dr.psi_f,
-        "gamma": sr.gamma,
-        "matching": mt,
-        "reproduction_error": _endpoint_error(N, sr.angles, f0, f1),
+        "preprocessor": ("polar", {}, {}),
+        "matcher": matcher,
+        "splatter": (
+            "geodesic",
+            {"loop_times": opt.loop_times, "spread": opt.spread},
+            {"geodesic": geo},
+        ),
+        "boundary_optimizer": (opt.boundary, boundary, {}),
+        "generator_solver": (
+            opt.generators,
+            {"radius": opt.generator_radius} if opt.generators == "dp" else {},
+            {},
+        ),
+        "detail_interpolator": (
+            opt.detail,
+            {"tol": opt.detail_tol} if opt.detail == "cg" else {},
+            {},
+        ),
+        "reconstructor": (opt.reconstruct, {}, {}),
+        "synchronizer": sync,
+        "magnitude_interpolator": (opt.magnitudes, {}, {}),
     }
 
 
-def _endpoint_error(N: int, angles: np.ndarray, f0: NRoSyField, f1: NRoSyField) -> float:
-    e = [
-        np.abs(np.angle(np.exp(1j * N * (angles[k] - f.angles)))).max() / N
-        for k, f in ((0, f0), (-1, f1))
-    ]
-    return float(max(e))
+def build_stages(opt: PipelineOptions, pm: Any | None = None) -> dict[str, Any]:
+    """The stage instances :func:`interpolate_keyframes` runs for ``opt``.
+
+    Parameters
+    ----------
+    opt : PipelineOptions
+    pm : PolarInterpPluginManager, optional
+        Default: ``get_plugin_manager(autoload=False)`` (the built-in stages).
+
+    Returns
+    -------
+    dict of str to stage object
+        Keyed by stage kind, in pipeline order.
+
+    Raises
+    ------
+    InputError
+        An unknown selector value.
+    """
+    if pm is None:
+        from polarinterp.registry import get_plugin_manager
+
+        pm = get_plugin_manager(autoload=False)
+    return {
+        kind: pm.create_stage(kind, name, options, backends)
+        for kind, (name, options, backends) in _stage_choices(opt).items()
+    }
+
+
+def _matching(seg: Any) -> Matching:
+    """The pipeline :class:`Matching` of one runner segment."""
+    from polarinterp.pipeline.matching import INTEGRAL_TOL
+    from polarinterp.plugins._common import sites_to_list
+
+    r = seg.results
+    mt, src, tgt = r["matcher"], r["sources"], r["targets"]
+    gap = float(mt.max_fractionality)
+    return Matching(
+        sources=sites_to_list(src),
+        targets=sites_to_list(tgt),
+        q0=np.asarray(src.index, dtype=np.int64),
+        q1=np.asarray(tgt.index, dtype=np.int64),
+        plan=np.asarray(mt.plan, dtype=np.int64),
+        cost=r["cost"],
+        objective=float(mt.objective),
+        status=str(mt.status),
+        solver=str(mt.solver),
+        integrality_gap=gap,
+        integral=gap <= INTEGRAL_TOL,
+        extra={"site_geodesics": r["site_geodesics"]},
+    )
+
+
+def _statuses(opt: PipelineOptions, segments: Sequence[Any]) -> dict[str, Any]:
+    """Per stage, one entry per segment: method, solver, status, objective, iterations."""
+    from polarinterp.pipeline.sync import chain_objective
+
+    out: dict[str, Any] = {}
+
+    def add(key: str, entry: dict[str, Any]) -> None:
+        out.setdefault(key, []).append(entry)
+
+    for seg in segments:
+        r = seg.results
+        mt, pot, gen = r["matcher"], r["boundary_optimizer"], r["generator_solver"]
+        det, syn = r["detail_interpolator"], r["synchronizer"]
+        gap = float(mt.max_fractionality)
+        add(
+            "matching",
+            {
+                "method": opt.matcher,
+                "solver": str(mt.solver),
+                "status": str(mt.status),
+                "objective": float(mt.objective),
+                "integral": seg.statuses["matcher"]["integral"],
+                "integrality_gap": gap,
+            },
+        )
+        add(
+            "boundary",
+            {
+                "method": opt.boundary,
+                "iterations": int(pot.iterations),
+                "objective": float(pot.objective),
+                "residual": float(pot.residual),
+            },
+        )
+        add(
+            "generators",
+            {
+                "method": opt.generators,
+                "objective": float(gen.objective),
+                "relaxed_objective": float(gen.relaxed_objective),
+            },
+        )
+        add(
+            "detail",
+            {
+                "method": opt.detail,
+                "iterations": int(det.iterations),
+                "objective": float(det.objective),
+            },
+        )
+        add(
+            "reconstruct",
+            {"method": opt.reconstruct, "residual": seg.statuses["reconstructor"]["residual"]},
+        )
+        add(
+            "sync",
+            {
+                "method": opt.sync,
+                "solver": str(syn.solver),
+                "status": str(syn.status),
+                "objective": chain_objective(r["power_forms"], seg.gamma),
+            },
+        )
+    out["reproduction_error"] = max(seg.reproduction_error for seg in segments)
+    return out
 
 
 def interpolate(
@@ -434,10 +511,15 @@ def interpolate_keyframes(
         Frames of all segments, each shared keyframe once; ``key_frames`` lists their
         frame numbers.
     """
+    from polarinterp.registry import get_plugin_manager
+    from polarinterp.run.runner import run_stages
+
     opt = options or PipelineOptions()
     if len(fields) < 2:
         raise InputError(f"need at least two keyframes, got {len(fields)}")
-    N = _check_fields(mesh, fields)
+    for i, f in enumerate(fields):
+        if not isinstance(f, NRoSyField):
+            raise InputError(f"keyframe {i} is a {type(f).__name__}, not an NRoSyField")
     nseg = len(fields) - 1
     ns = [n] * nseg if np.ndim(n) == 0 else list(n)  # type: ignore[arg-type]
     if len(ns) != nseg:
@@ -445,34 +527,25 @@ def interpolate_keyframes(
     for v in ns:
         if isinstance(v, bool) or int(v) != v or v < 1:
             raise InputError(f"the number of frame intervals n must be an integer >= 1, got {v!r}")
+    ns = [int(v) for v in ns]
     kt = np.arange(nseg + 1, dtype=float) if times is None else np.asarray(times, dtype=float)
     if kt.shape != (nseg + 1,) or np.any(np.diff(kt) <= 0):
         raise InputError(f"key times must be {nseg + 1} strictly increasing numbers, got {times!r}")
-    timings: dict[str, float] = {}
-    statuses: dict[str, Any] = {}
-    t = time.perf_counter()
-    polars = [decompose(mesh, f) for f in fields]
-    timings["preprocess"] = time.perf_counter() - t
-    sg = SiteGeodesics(mesh, opt.geodesics, opt.geodesic_paths)
-    parts = []
-    for s in range(nseg):
-        parts.append(
-            _segment(
-                mesh,
-                fields[s],
-                fields[s + 1],
-                polars[s],
-                polars[s + 1],
-                int(ns[s]),
-                opt,
-                sg,
-                timings,
-                statuses,
-            )
-        )
+    pm = get_plugin_manager(autoload=False)
+    key_frames = [0, *(int(x) for x in np.cumsum(ns))]
+    segments, stage_times = run_stages(
+        mesh,
+        fields,
+        key_frames,
+        build_stages(opt, pm),
+        pm,
+        sync_weights=opt.sync_weights,
+    )
 
-    def cat(key: str) -> np.ndarray:
-        return np.concatenate([p[key] if i == 0 else p[key][1:] for i, p in enumerate(parts)])
+    def cat(attr: str) -> np.ndarray:
+        return np.concatenate(
+            [getattr(p, attr) if i == 0 else getattr(p, attr)[1:] for i, p in enumerate(segments)]
+        )
 
     frame_times = np.concatenate(
         [
@@ -480,21 +553,20 @@ def interpolate_keyframes(
             for s in range(nseg)
         ]
     )
-    statuses["reproduction_error"] = max(p["reproduction_error"] for p in parts)
     return Interpolation(
-        N=N,
+        N=fields[0].N,
         times=frame_times,
         angles=cat("angles"),
         magnitudes=cat("magnitudes"),
-        vertex_indices=cat("vertex"),
-        boundary_indices=cat("boundary"),
-        generator_indices=cat("generator"),
+        vertex_indices=cat("vertex_indices"),
+        boundary_indices=cat("boundary_indices"),
+        generator_indices=cat("generator_indices"),
         psi_v=cat("psi_v"),
         alpha=cat("alpha"),
         psi_f=cat("psi_f"),
         gamma=cat("gamma"),
-        matchings=[p["matching"] for p in parts],
-        key_frames=[0, *(int(x) for x in np.cumsum(ns))],
-        timings=timings,
-        statuses=statuses,
+        matchings=[_matching(seg) for seg in segments],
+        key_frames=key_frames,
+        timings={_TIMING_KEYS.get(k, k): float(v["seconds"]) for k, v in stage_times.items()},
+        statuses=_statuses(opt, segments),
     )
