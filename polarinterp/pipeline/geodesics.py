@@ -27,6 +27,7 @@ from polarinterp.mesh import TriMesh
 __all__ = [
     "EdgeDijkstra",
     "GeodesicOracle",
+    "PreparedBackend",
     "Site",
     "SiteGeodesics",
     "default_geodesics",
@@ -91,6 +92,45 @@ def default_geodesics(mesh: TriMesh) -> Any:
 def EdgeDijkstra(mesh: TriMesh) -> Any:
     """Shortest edge paths on the mesh graph: :func:`default_geodesics` (former class name)."""
     return default_geodesics(mesh)
+
+
+class _OracleKey:
+    """Options stand-in: the per-mesh geodesic cache key of already prepared oracles."""
+
+    def __init__(self, text: str) -> None:
+        self.text = text
+
+    def model_dump_json(self) -> str:
+        return self.text
+
+
+class _Oracles:
+    """Distances from one prepared oracle, paths from another."""
+
+    def __init__(self, distances: GeodesicOracle, paths: GeodesicOracle) -> None:
+        self.distances = distances.distances
+        self.path = paths.path
+
+
+class PreparedBackend:
+    """Already prepared oracles as a ``geodesic`` backend (for :func:`site_geodesics`).
+
+    Distances from ``distances`` (``None``: no ``"distances"`` capability, so
+    :func:`site_geodesics` uses :func:`default_geodesics`), paths from ``paths``; this
+    is how ``PipelineOptions.geodesics`` / ``geodesic_paths`` reach the stages. The
+    per-mesh cache key is the oracles' ids; the cache holds the oracles, so the ids are
+    not reused while the entry lives.
+    """
+
+    name = "prepared"
+
+    def __init__(self, distances: GeodesicOracle | None, paths: GeodesicOracle) -> None:
+        self._distances, self._paths = distances, paths
+        self.capabilities = frozenset({"paths"} | ({"distances"} if distances else set()))
+        self.options = _OracleKey(f"{id(distances)}:{id(paths)}")
+
+    def prepare(self, V: Any, F: Any) -> _Oracles:
+        return _Oracles(self._distances or self._paths, self._paths)
 
 
 def has_capability(backend: Any, capability: str) -> bool:

@@ -26,7 +26,7 @@ import numpy as np
 from polarinterp.errors import InputError
 from polarinterp.field import NRoSyField
 from polarinterp.mesh import TriMesh
-from polarinterp.pipeline.geodesics import GeodesicOracle
+from polarinterp.pipeline.geodesics import GeodesicOracle, PreparedBackend
 from polarinterp.pipeline.matching import Matching
 
 __all__ = [
@@ -161,6 +161,57 @@ class Interpolation:
     timings: dict[str, float] = field(default_factory=dict)
     statuses: dict[str, Any] = field(default_factory=dict)
 
+    @classmethod
+    def from_segments(
+        cls,
+        N: int,
+        times: np.ndarray,
+        segments: Sequence[Any],
+        key_frames: Sequence[int],
+        **kw: Any,
+    ) -> Interpolation:
+        """Concatenate the runner's segments (each shared keyframe once).
+
+        Parameters
+        ----------
+        N : int
+        times : (n+1,) float
+        segments : sequence of :class:`polarinterp.run.runner.SegmentResult`
+        key_frames : sequence of int
+        **kw
+            ``matchings``, ``timings``, ``statuses``.
+        """
+
+        def cat(attr: str) -> np.ndarray:
+            return np.concatenate(
+                [
+                    getattr(p, attr) if i == 0 else getattr(p, attr)[1:]
+                    for i, p in enumerate(segments)
+                ]
+            )
+
+        kw.setdefault("matchings", [])
+        return cls(
+            N=N,
+            times=np.asarray(times, dtype=float),
+            **{
+                f: cat(f)
+                for f in (
+                    "angles",
+                    "magnitudes",
+                    "vertex_indices",
+                    "boundary_indices",
+                    "generator_indices",
+                    "psi_v",
+                    "alpha",
+                    "psi_f",
+                    "gamma",
+                )
+            },
+            key_frames=list(key_frames),
+            **kw,
+        )
+
     @property
     def n_frames(self) -> int:
         return int(self.times.shape[0])
@@ -192,15 +243,33 @@ class Interpolation:
 
     def frames_dict(self) -> list[dict[str, Any]]:
         """Per frame ``{"t", "singularities", "boundary_indices", "generator_indices"}``."""
-        return [
-            {
-                "t": float(self.times[k]),
-                "singularities": self.singularities(k),
-                "boundary_indices": [int(x) for x in self.boundary_indices[k]],
-                "generator_indices": [int(x) for x in self.generator_indices[k]],
-            }
-            for k in range(self.n_frames)
-        ]
+        return frames_dict(
+            self.times, self.vertex_indices, self.boundary_indices, self.generator_indices
+        )
+
+
+def frames_dict(
+    times: np.ndarray,
+    vertex_indices: np.ndarray,
+    boundary_indices: np.ndarray,
+    generator_indices: np.ndarray,
+) -> list[dict[str, Any]]:
+    """Per frame ``{"t", "singularities", "boundary_indices", "generator_indices"}``.
+
+    ``singularities`` is ``[{"vertex": v, "index": I}]`` of the nonzero prescribed indices.
+    """
+    return [
+        {
+            "t": float(times[k]),
+            "singularities": [
+                {"vertex": int(v), "index": int(vertex_indices[k][v])}
+                for v in np.flatnonzero(vertex_indices[k])
+            ],
+            "boundary_indices": [int(x) for x in boundary_indices[k]],
+            "generator_indices": [int(x) for x in generator_indices[k]],
+        }
+        for k in range(times.shape[0])
+    ]
 
 
 #: Allowed values of the string selectors of :class:`PipelineOptions`.
@@ -228,42 +297,6 @@ _TIMING_KEYS = {
 }
 
 
-class _OracleKey:
-    """Options stand-in: the per-mesh geodesic cache key of already prepared oracles."""
-
-    def __init__(self, text: str) -> None:
-        self.text = text
-
-    def model_dump_json(self) -> str:
-        return self.text
-
-
-class _Oracles:
-    """Distances from one prepared oracle, paths from another."""
-
-    def __init__(self, distances: GeodesicOracle, paths: GeodesicOracle) -> None:
-        self.distances = distances.distances
-        self.path = paths.path
-
-
-class _PreparedGeodesic:
-    """``PipelineOptions.geodesics`` / ``geodesic_paths`` (prepared) as a geodesic backend.
-
-    The cache key is the oracles' ids; the per-mesh cache holds the oracles, so the ids
-    are not reused while the entry lives.
-    """
-
-    name = "prepared"
-
-    def __init__(self, distances: GeodesicOracle | None, paths: GeodesicOracle) -> None:
-        self._distances, self._paths = distances, paths
-        self.capabilities = frozenset({"paths"} | ({"distances"} if distances else set()))
-        self.options = _OracleKey(f"{id(distances)}:{id(paths)}")
-
-    def prepare(self, V: Any, F: Any) -> _Oracles:
-        return _Oracles(self._distances or self._paths, self._paths)
-
-
 def _stage_choices(opt: PipelineOptions) -> dict[str, tuple[str, dict[str, Any], dict[str, Any]]]:
     """Stage kind → ``(implementation name, options, backends)`` for ``opt``."""
     for what, choices in _CHOICES.items():
@@ -275,7 +308,7 @@ def _stage_choices(opt: PipelineOptions) -> dict[str, tuple[str, dict[str, Any],
     if opt.geodesics is None and opt.geodesic_paths is None:
         geo: Any = DijkstraGeodesic()
     else:
-        geo = _PreparedGeodesic(opt.geodesics, opt.geodesic_paths or opt.geodesics)
+        geo = PreparedBackend(opt.geodesics, opt.geodesic_paths or opt.geodesics)
     matcher: tuple[str, dict[str, Any], dict[str, Any]]
     if opt.matcher == "flow":
         matcher = ("flow", {}, {})
@@ -542,31 +575,18 @@ def interpolate_keyframes(
         sync_weights=opt.sync_weights,
     )
 
-    def cat(attr: str) -> np.ndarray:
-        return np.concatenate(
-            [getattr(p, attr) if i == 0 else getattr(p, attr)[1:] for i, p in enumerate(segments)]
-        )
-
     frame_times = np.concatenate(
         [
             (kt[s] + (kt[s + 1] - kt[s]) * np.arange(ns[s] + 1) / ns[s])[(0 if s == 0 else 1) :]
             for s in range(nseg)
         ]
     )
-    return Interpolation(
-        N=fields[0].N,
-        times=frame_times,
-        angles=cat("angles"),
-        magnitudes=cat("magnitudes"),
-        vertex_indices=cat("vertex_indices"),
-        boundary_indices=cat("boundary_indices"),
-        generator_indices=cat("generator_indices"),
-        psi_v=cat("psi_v"),
-        alpha=cat("alpha"),
-        psi_f=cat("psi_f"),
-        gamma=cat("gamma"),
+    return Interpolation.from_segments(
+        fields[0].N,
+        frame_times,
+        segments,
+        key_frames,
         matchings=[_matching(seg) for seg in segments],
-        key_frames=key_frames,
         timings={_TIMING_KEYS.get(k, k): float(v["seconds"]) for k, v in stage_times.items()},
         statuses=_statuses(opt, segments),
     )

@@ -192,20 +192,11 @@ class RunResult:
 
     def frames_dict(self) -> list[dict[str, Any]]:
         """Per frame ``{"t", "singularities", "boundary_indices", "generator_indices"}``."""
-        out = []
-        for k in range(self.n_frames):
-            vi = self.vertex_indices[k]
-            out.append(
-                {
-                    "t": float(self.times[k]),
-                    "singularities": [
-                        {"vertex": int(v), "index": int(vi[v])} for v in np.flatnonzero(vi)
-                    ],
-                    "boundary_indices": [int(x) for x in self.boundary_indices[k]],
-                    "generator_indices": [int(x) for x in self.generator_indices[k]],
-                }
-            )
-        return out
+        from polarinterp.pipeline.interpolate import frames_dict
+
+        return frames_dict(
+            self.times, self.vertex_indices, self.boundary_indices, self.generator_indices
+        )
 
     def matching(self) -> list[dict[str, Any]]:
         """Every segment's transfers, with ``"segment"`` added when there are several."""
@@ -875,23 +866,25 @@ def run_config(
         progress=progress,
     )
 
-    def cat(attr: str) -> np.ndarray:
-        return np.concatenate(
-            [getattr(p, attr) if i == 0 else getattr(p, attr)[1:] for i, p in enumerate(segments)]
-        )
-
     n = key_frames[-1]
     times = np.arange(n + 1) / n
+    interp = Interpolation.from_segments(
+        resolved.N,
+        times,
+        segments,
+        key_frames,
+        statuses={"reproduction_error": max(s.reproduction_error for s in segments)},
+    )
     res = RunResult(
         resolved=resolved,
         mesh=mesh,
         N=resolved.N,
         times=times,
-        angles=cat("angles"),
-        magnitudes=cat("magnitudes"),
-        vertex_indices=cat("vertex_indices"),
-        boundary_indices=cat("boundary_indices"),
-        generator_indices=cat("generator_indices"),
+        angles=interp.angles,
+        magnitudes=interp.magnitudes,
+        vertex_indices=interp.vertex_indices,
+        boundary_indices=interp.boundary_indices,
+        generator_indices=interp.generator_indices,
         key_frames=key_frames,
         keyframes=keyframes,
         segments=segments,
@@ -902,22 +895,6 @@ def run_config(
     # quality metrics of the output (recomputed singularities vs prescribed, …)
     t = time.perf_counter()
     progress.frame("metrics", 0, res.n_frames)
-    interp = Interpolation(
-        N=res.N,
-        times=times,
-        angles=res.angles,
-        magnitudes=res.magnitudes,
-        vertex_indices=res.vertex_indices,
-        boundary_indices=res.boundary_indices,
-        generator_indices=res.generator_indices,
-        psi_v=np.zeros((n + 1, 0)),
-        alpha=np.zeros((n + 1, 0)),
-        psi_f=np.zeros((n + 1, 0)),
-        gamma=np.zeros(n + 1),
-        matchings=[],
-        key_frames=key_frames,
-        statuses={"reproduction_error": max(s.reproduction_error for s in segments)},
-    )
     res.metrics = evaluate(mesh, interp, keyframes)
     progress.frame("metrics", res.n_frames, res.n_frames)
     setup["metrics"] = time.perf_counter() - t
