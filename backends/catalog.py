@@ -18,7 +18,7 @@ from polarinterp.backends.lp_highs import HighsIPM, HighsMILP, HighsSimplex
 from polarinterp.backends.poisson_amg import AMGRugeStuben, AMGSmoothedAggregation
 from polarinterp.backends.poisson_cg import ConjugateGradient, ConjugateGradientAMG
 from polarinterp.backends.poisson_cholespy import Cholespy
-from polarinterp.backends.poisson_scipy import ScipyDirect
+from polarinterp.backends.poisson_scipy import ScipyDirect, ScipyMetis
 from polarinterp.backends.sdp_cvxpy import SCSSDP, ClarabelSDP, CvxpySDP
 from polarinterp.backends.sdp_eig import EigenSync
 
@@ -29,7 +29,8 @@ __all__ = ["BACKENDS", "DEFAULTS", "backends_of_kind", "get_backend"]
 
 #: Every built-in backend class, grouped by kind, defaults first.
 BACKENDS: tuple[type[Backend], ...] = (
-    # poisson
+    # poisson (scipy-metis first: the default wherever pymetis is installed)
+    ScipyMetis,
     ScipyDirect,
     Cholespy,
     AMGSmoothedAggregation,

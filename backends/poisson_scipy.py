@@ -29,7 +29,7 @@ from polarinterp.solvers.poisson import (
 )
 from polarinterp.solvers.status import SolveStatus
 
-__all__ = ["ScipyDirect"]
+__all__ = ["ScipyDirect", "ScipyMetis"]
 
 
 class ScipyDirectOptions(BaseModel):
@@ -117,3 +117,71 @@ class ScipyDirect(PoissonSolver):
                 )
             probe_singular(A, lu.solve, self.name)
         return _LUFactor(A, lu, self.name)
+
+
+class _PermutedLU:
+    """``A = P_ᵀ (LU) P``: SuperLU of the symmetrically permuted matrix, natural order."""
+
+    def __init__(self, lu: object, perm: NDArray[np.int64]) -> None:
+        self._lu = lu
+        self.perm = perm
+        self.U = lu.U  # type: ignore[attr-defined]
+
+    def solve(self, b: NDArray) -> NDArray:
+        x = np.empty_like(b)
+        x[self.perm] = self._lu.solve(np.ascontiguousarray(b[self.perm]))  # type: ignore[attr-defined]
+        return x
+
+
+class ScipyMetis(ScipyDirect):
+    """SuperLU after a METIS nested-dissection ordering (pymetis); fastest direct here.
+
+    The symmetric permutation comes from ``pymetis.nested_dissection`` on the matrix
+    graph; SuperLU then factors the permuted matrix in natural order with
+    ``SymmetricMode`` and no pivoting. Measured on a 655k-vertex sphere Laplacian:
+    ordering 5.1 s + factor 5.8 s, against 34 s for cholespy (AMD) and more for
+    ``MMD_AT_PLUS_A`` (``docs/backends.md``). Options as :class:`ScipyDirect`
+    (``permc_spec`` is ignored: the ordering is METIS's).
+    """
+
+    name: ClassVar[str] = "scipy-metis"
+    requires: ClassVar[tuple[str, ...]] = ("scipy", "pymetis")
+    extra: ClassVar[str | None] = "fast"
+
+    def _factor(self, A: sp.csr_matrix, *, check_singular: bool) -> _LUFactor:
+        import pymetis
+        from scipy.sparse.linalg import splu
+
+        n = A.shape[0]
+        if n < 64:  # METIS needs a graph; tiny systems gain nothing from it
+            return super()._factor(A, check_singular=check_singular)
+        G = sp.csr_matrix(A, copy=True)
+        G.setdiag(0)
+        G.eliminate_zeros()
+        G = (abs(G) + abs(G).T).tocsr()
+        perm, _ = pymetis.nested_dissection(pymetis.CSRAdjacency(G.indptr, G.indices))
+        perm = np.asarray(perm, dtype=np.int64)
+        Ap = sp.csc_matrix(A[perm][:, perm])
+        try:
+            lu = splu(
+                Ap,
+                permc_spec="NATURAL",
+                diag_pivot_thresh=self.options.diag_pivot_thresh,
+                options={"SymmetricMode": True},
+            )
+        except RuntimeError as err:  # "Factor is exactly singular"
+            raise SolverError(
+                f"poisson ({self.name}): LU factorisation failed: {err}; if A is an "
+                "unpinned Laplacian pass pin=<index> or regularization=<eps>"
+            ) from err
+        plu = _PermutedLU(lu, perm)
+        if check_singular:
+            d = np.abs(lu.U.diagonal())
+            if d.min() <= 1e-13 * d.max():
+                raise SolverError(
+                    f"poisson ({self.name}): A is singular (smallest LU pivot "
+                    f"{d.min():.2g} vs largest {d.max():.2g}); pass pin=<index> or "
+                    "regularization=<eps>"
+                )
+            probe_singular(A, plu.solve, self.name)
+        return _LUFactor(A, plu, self.name)

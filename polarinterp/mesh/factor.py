@@ -3,10 +3,10 @@
 The mesh core needs a handful of Poisson solves (``Δ0`` and the face Laplacians) that
 are factorised once per mesh and reused for every field and frame. They go through the
 swappable :class:`polarinterp.solvers.poisson.PoissonSolver` backends; the default is
-:data:`DEFAULT_DIRECT` (``cholespy`` when installed, else ``scipy-direct``; see
-``docs/backends.md`` for the measurements). Each solve adds iterative refinement:
-clamped cotan weights can make ``Δ0`` ill-conditioned, and the polar round trip needs
-residuals near machine precision.
+:func:`default_poisson` (``scipy-metis`` when pymetis is installed, else ``cholespy``,
+else ``scipy-direct``; see ``docs/backends.md`` for the measurements). Each solve adds
+iterative refinement: clamped cotan weights can make ``Δ0`` ill-conditioned, and the
+polar round trip needs residuals near machine precision.
 """
 
 from __future__ import annotations
@@ -18,10 +18,10 @@ from polarinterp.solvers.poisson import PoissonSolver
 
 
 def default_poisson() -> PoissonSolver:
-    """A direct Poisson backend: ``cholespy`` if installed, else ``scipy-direct``."""
+    """The fastest installed direct backend: ``scipy-metis``, ``cholespy``, ``scipy-direct``."""
     from polarinterp.backends.catalog import get_backend
 
-    for name in ("cholespy", "scipy-direct"):
+    for name in ("scipy-metis", "cholespy", "scipy-direct"):
         cls = get_backend("poisson", name)
         if cls.available():
             return cls()

@@ -38,8 +38,8 @@ class TriMesh:
         Run :func:`polarinterp.mesh.validate.validate_mesh` first (default). Only skip
         it for arrays known to be valid (e.g. generated meshes).
     poisson : PoissonSolver or str, optional
-        Backend for the mesh's Poisson factorisations (default: ``cholespy`` when
-        installed, else ``scipy-direct``).
+        Backend for the mesh's Poisson factorisations (default:
+        :func:`polarinterp.mesh.factor.default_poisson`).
     """
 
     def __init__(
