@@ -93,21 +93,28 @@ class ScipyDirect(PoissonSolver):
     options: ScipyDirectOptions
 
     def _factor(self, A: sp.csr_matrix, *, check_singular: bool) -> _LUFactor:
+        lu = self._splu(A, self.options.permc_spec, self.options.symmetric_mode, check_singular)
+        if check_singular and A.shape[0]:
+            probe_singular(A, lu.solve, self.name)
+        return _LUFactor(A, lu, self.name)
+
+    def _splu(self, A: sp.spmatrix, permc_spec: str, symmetric: bool, check: bool) -> object:
+        """SuperLU of ``A``; :class:`SolverError` when it fails or (``check``) a pivot is ~0."""
         from scipy.sparse.linalg import splu
 
         try:
             lu = splu(
                 sp.csc_matrix(A),
-                permc_spec=self.options.permc_spec,
+                permc_spec=permc_spec,
                 diag_pivot_thresh=self.options.diag_pivot_thresh,
-                options={"SymmetricMode": self.options.symmetric_mode},
+                options={"SymmetricMode": symmetric},
             )
         except RuntimeError as err:  # "Factor is exactly singular"
             raise SolverError(
                 f"poisson ({self.name}): LU factorisation failed: {err}; if A is an "
                 "unpinned Laplacian pass pin=<index> or regularization=<eps>"
             ) from err
-        if check_singular and A.shape[0]:
+        if check and A.shape[0]:
             d = np.abs(lu.U.diagonal())
             if d.min() <= 1e-13 * d.max():
                 raise SolverError(
@@ -115,8 +122,7 @@ class ScipyDirect(PoissonSolver):
                     f"{d.min():.2g} vs largest {d.max():.2g}); pass pin=<index> or "
                     "regularization=<eps>"
                 )
-            probe_singular(A, lu.solve, self.name)
-        return _LUFactor(A, lu, self.name)
+        return lu
 
 
 class _PermutedLU:
@@ -150,7 +156,6 @@ class ScipyMetis(ScipyDirect):
 
     def _factor(self, A: sp.csr_matrix, *, check_singular: bool) -> _LUFactor:
         import pymetis
-        from scipy.sparse.linalg import splu
 
         n = A.shape[0]
         if n < 64:  # METIS needs a graph; tiny systems gain nothing from it
@@ -161,27 +166,8 @@ class ScipyMetis(ScipyDirect):
         G = (abs(G) + abs(G).T).tocsr()
         perm, _ = pymetis.nested_dissection(pymetis.CSRAdjacency(G.indptr, G.indices))
         perm = np.asarray(perm, dtype=np.int64)
-        Ap = sp.csc_matrix(A[perm][:, perm])
-        try:
-            lu = splu(
-                Ap,
-                permc_spec="NATURAL",
-                diag_pivot_thresh=self.options.diag_pivot_thresh,
-                options={"SymmetricMode": True},
-            )
-        except RuntimeError as err:  # "Factor is exactly singular"
-            raise SolverError(
-                f"poisson ({self.name}): LU factorisation failed: {err}; if A is an "
-                "unpinned Laplacian pass pin=<index> or regularization=<eps>"
-            ) from err
+        lu = self._splu(A[perm][:, perm], "NATURAL", True, check_singular)
         plu = _PermutedLU(lu, perm)
         if check_singular:
-            d = np.abs(lu.U.diagonal())
-            if d.min() <= 1e-13 * d.max():
-                raise SolverError(
-                    f"poisson ({self.name}): A is singular (smallest LU pivot "
-                    f"{d.min():.2g} vs largest {d.max():.2g}); pass pin=<index> or "
-                    "regularization=<eps>"
-                )
             probe_singular(A, plu.solve, self.name)
         return _LUFactor(A, plu, self.name)

@@ -57,3 +57,19 @@ def skip_if_config_needs_shared(path: Path) -> None:
     missing = config_missing_shared(path)
     if missing is not None:
         pytest.skip(f"{path.name}: {missing} is absent ({SKIP_NO_SHARED})")
+
+
+def backend_params(classes) -> list:
+    """``pytest.param`` per backend class, skipped with its reason when unavailable.
+
+    Used to parametrise fixtures over every backend of a kind (POT style), so each test
+    runs on all of them.
+    """
+    return [
+        pytest.param(
+            b,
+            id=b.name,
+            marks=pytest.mark.skipif(not b.available(), reason=b.unavailable_message()),
+        )
+        for b in classes
+    ]

@@ -17,7 +17,7 @@ from polarinterp.backends.catalog import backends_of_kind
 
 from polarinterp.errors import InputError, PluginError
 from polarinterp.solvers.geodesic import GeodesicSolver, PreparedGeodesic, path_length
-from tests.conftest import shared_file
+from tests.conftest import backend_params, shared_file
 
 GEO = backends_of_kind("geodesic")
 #: name -> (mean relative error bound, may be shorter than exact)
@@ -29,18 +29,7 @@ DOCUMENTED = {
 }
 
 
-def _params(classes):
-    return [
-        pytest.param(
-            b,
-            id=b.name,
-            marks=pytest.mark.skipif(not b.available(), reason=b.unavailable_message()),
-        )
-        for b in classes
-    ]
-
-
-@pytest.fixture(params=_params(GEO))
+@pytest.fixture(params=backend_params(GEO))
 def geodesic_backend(request) -> type[GeodesicSolver]:
     """Every available geodesic backend class."""
     return request.param

@@ -8,6 +8,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 import scipy.sparse as sp
+from conftest import backend_params
 from polarinterp.backends.catalog import backends_of_kind
 
 from polarinterp.errors import InputError, PluginError, SolverError
@@ -23,24 +24,13 @@ from polarinterp.solvers.status import (
 LP = backends_of_kind("lp")
 
 
-def _params(classes):
-    return [
-        pytest.param(
-            b,
-            id=b.name,
-            marks=pytest.mark.skipif(not b.available(), reason=b.unavailable_message()),
-        )
-        for b in classes
-    ]
-
-
-@pytest.fixture(params=_params(LP))
+@pytest.fixture(params=backend_params(LP))
 def lp_backend(request) -> type[LinearProgram]:
     """Every available LP backend class."""
     return request.param
 
 
-@pytest.fixture(params=_params([b for b in LP if "milp" in b.capabilities]))
+@pytest.fixture(params=backend_params([b for b in LP if "milp" in b.capabilities]))
 def milp_backend(request) -> type[LinearProgram]:
     """Every available MILP-capable backend class."""
     return request.param

@@ -17,23 +17,12 @@ from polarinterp.backends.catalog import BACKENDS, backends_of_kind
 from polarinterp.errors import BackendUnavailableError, InputError, SolverError
 from polarinterp.solvers.poisson import PoissonSolver, real_embedding, solve_poisson
 from polarinterp.solvers.status import SolveStatus
-from tests.conftest import shared_file
+from tests.conftest import backend_params, shared_file
 
 POISSON = backends_of_kind("poisson")
 
 
-def _params(classes):
-    return [
-        pytest.param(
-            b,
-            id=b.name,
-            marks=pytest.mark.skipif(not b.available(), reason=b.unavailable_message()),
-        )
-        for b in classes
-    ]
-
-
-@pytest.fixture(params=_params(POISSON))
+@pytest.fixture(params=backend_params(POISSON))
 def poisson_backend(request) -> type[PoissonSolver]:
     """Every available Poisson backend class."""
     return request.param

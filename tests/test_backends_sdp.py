@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from conftest import backend_params
 from polarinterp.backends.catalog import backends_of_kind
 from scipy.optimize import minimize
 
@@ -22,18 +23,7 @@ from polarinterp.solvers.status import SolveStatus, require_optimal
 SDP = backends_of_kind("sdp")
 
 
-def _params(classes):
-    return [
-        pytest.param(
-            b,
-            id=b.name,
-            marks=pytest.mark.skipif(not b.available(), reason=b.unavailable_message()),
-        )
-        for b in classes
-    ]
-
-
-@pytest.fixture(params=_params(SDP))
+@pytest.fixture(params=backend_params(SDP))
 def sdp_backend(request) -> type[SemidefiniteProgram]:
     """Every available synchronisation backend class."""
     return request.param
