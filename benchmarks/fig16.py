@@ -523,8 +523,8 @@ def _f(x: float | None) -> str:
 
 
 def _ratio(p: float | None, o: float | None) -> str:
-    if p is None or o is None or o <= 0:
-        return "—"
+    if p is None or o is None or o <= 0 or p <= 0:
+        return "—"  # no paper value (or the paper's rounds to 0.00)
     r = p / o
     return f"{r:.0f}×" if r >= 10 else f"{r:.1f}×"
 
@@ -620,8 +620,9 @@ def targets_section(rows: list[dict]) -> list[str]:
         "1. total ≥ 20× faster than the paper's Fig. 16 total; 2. no column more than half "
         "of the total; 3. geodesics not an outlier (here: Geodesic ≤ 25 % of the total).",
         "",
-        "| mesh | config | speed-up | ≥ 20× | largest column | ≤ 50 % | Geodesic share | ok |",
-        "|---|---|---|---|---|---|---|---|",
+        "| mesh | config | paper total | ours | speed-up | ≥ 20× (short by) | speed-up w/o sync "
+        "| largest column | ≤ 50 % | Geodesic share | ≤ 25 % |",
+        "|---|---|---|---|---|---|---|---|---|---|---|",
     ]
     for r in rows:
         p = PAPER.get(r["name"])
@@ -630,10 +631,13 @@ def targets_section(rows: list[dict]) -> list[str]:
         big = max(OUR_COLUMNS, key=lambda k: c[k])
         share = c[big] / tot
         gshare = c["Geodesic"] / tot
-        sp_ = sum(p["t"]) / tot if p else None
+        ptot = sum(p["t"]) if p else None
+        sp_ = ptot / tot if p else None
+        short = "" if sp_ is None or sp_ >= 20 else f" ({20 / sp_:.1f}× short)"
         lines.append(
-            f"| {r['name']} | {r['config']} | {_ratio(sum(p['t']) if p else None, tot)} | "
-            f"{'—' if sp_ is None else ('yes' if sp_ >= 20 else '**no**')} | {big} | "
+            f"| {r['name']} | {r['config']} | {_f(ptot)} | {_f(tot)} | {_ratio(ptot, tot)} | "
+            f"{'—' if sp_ is None else ('yes' if sp_ >= 20 else '**no**' + short)} | "
+            f"{_ratio(ptot, tot - c['Sync'])} | {big} | "
             f"{'yes' if share <= 0.5 else f'**no** ({100 * share:.0f} %)'} | "
             f"{100 * gshare:.0f} % | {'yes' if gshare <= 0.25 else '**no**'} |"
         )
