@@ -31,7 +31,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument(
         "--rawfield",
         action="store_true",
-        help="also write OUTDIR/frames/frame_XXXX.rawfield (Directional)",
+        help="also write OUTDIR/frames/frame_NNNN.rawfield (Directional)",
     )
     p.add_argument("-q", "--quiet", action="store_true", help="no progress display")
     p.add_argument(

@@ -306,7 +306,7 @@ class OutputConfig(_Strict):
     Attributes
     ----------
     rawfield : bool
-        Also write ``frames/frame_XXXX.rawfield``.
+        Also write ``frames/frame_NNNN.rawfield``.
     baseline : bool
         Compute the linear baseline's metrics for the report.
     """

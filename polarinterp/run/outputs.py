@@ -78,7 +78,7 @@ def write_outputs(
     res : RunResult
     directory : str or Path
     rawfield : bool
-        Also write ``frames/frame_XXXX.rawfield``.
+        Also write ``frames/frame_NNNN.rawfield``.
     progress : Progress, optional
 
     Returns
