@@ -78,7 +78,8 @@ def run_case(mesh: str, n: int) -> dict[str, Any]:
     spec = spec_for(mesh)
     V, F = fig16.load_mesh_arrays(mesh)
     with np.load(key_path(mesh)) as z:
-        keys = [NRoSyField(1, z["a0"]), NRoSyField(1, z["a1"])]
+        ones = np.ones(F.shape[0])
+        keys = [NRoSyField(1, z["a0"], ones), NRoSyField(1, z["a1"], ones)]
     case = fig16.make_case(spec, "fast", n, keyframes=keys, arrays=(V, F))
     rss0 = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0
     r = fig16.run_once(case)
@@ -200,6 +201,15 @@ def write_report(rows: list[dict], failed: list[dict], out: Path, png: Path, not
             f"({100 * c[big] / r['total']:.0f} %) | {r['rss_before_mib']:.0f} | "
             f"{r['peak_rss_mib']:.0f} | {per:.0f} |"
         )
+    lines += ["", "Marginal memory per frame (slope of peak RSS between the smallest and largest n "
+              "that finished on a mesh, per face and frame):", ""]  # fmt: skip
+    for mesh in sorted({r["mesh"] for r in rows}):
+        rs = sorted((r for r in rows if r["mesh"] == mesh), key=lambda r: r["n"])
+        if len(rs) >= 2:
+            a, b = rs[0], rs[-1]
+            per = (b["peak_rss_mib"] - a["peak_rss_mib"]) * 2**20 / ((b["n"] - a["n"]) * b["F"])
+            lines.append(f"- {mesh} ({b['F']} faces), n = {a['n']} → {b['n']}: "
+                         f"{per:.0f} B per face per frame ({per / 8:.1f} float64)")  # fmt: skip
     if failed:
         lines += ["", "Did not finish:", ""]
         lines += [f"- {f['mesh']}, n = {f['n']}: {f['why']}" for f in failed]
@@ -217,6 +227,8 @@ def main() -> int:
     ap.add_argument("--timeout", type=float, default=420.0)
     ap.add_argument("--rss-limit", type=float, default=14000.0, help="MiB")
     ap.add_argument("--stop-at", default=None, help="HH:MM (UTC): skip cases after it")
+    ap.add_argument("--skip", default="", help="MESH[,MESH]: record as not run (with --why)")
+    ap.add_argument("--why", default="skipped", help="reason recorded for --skip")
     ap.add_argument("--json", default="/tmp/scaling.jsonl")
     ap.add_argument("--resume", action="store_true")
     ap.add_argument("--notes", default=None, help="markdown appended to the report")
@@ -251,7 +263,9 @@ def main() -> int:
     for mesh, n in plan:
         r = done.get((mesh, n))
         if r is None:
-            if stop is not None and dt.datetime.now(dt.timezone.utc) >= stop:
+            if mesh in args.skip.split(","):
+                r = {"mesh": mesh, "n": n, "why": f"not run ({args.why})"}
+            elif stop is not None and dt.datetime.now(dt.timezone.utc) >= stop:
                 why = f"not run (time budget, --stop-at {args.stop_at})"
                 r = {"mesh": mesh, "n": n, "why": why}
             else:
@@ -264,8 +278,9 @@ def main() -> int:
                     r = child(["--case", mesh, "--n", str(n)], args.timeout, args.rss_limit)
                     r.setdefault("mesh", mesh)
                     r.setdefault("n", n)
-            with jpath.open("a") as fh:
-                fh.write(json.dumps(r) + "\n")
+            if not r["why"].startswith("not run") if "why" in r else True:
+                with jpath.open("a") as fh:
+                    fh.write(json.dumps(r) + "\n")
         if "why" in r:
             failed.append(r)
             print(f"{mesh} n={n}: {r['why']}", flush=True)
