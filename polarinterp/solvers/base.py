@@ -28,9 +28,10 @@ from collections.abc import Mapping
 from types import ModuleType
 from typing import Any, ClassVar
 
-from pydantic import BaseModel, ConfigDict, ValidationError
+from pydantic import BaseModel, ConfigDict
 
-from polarinterp.errors import BackendUnavailableError, InputError
+from polarinterp.errors import BackendUnavailableError
+from polarinterp.options import coerce_options
 
 __all__ = ["KINDS", "Backend", "NoOptions", "module_available"]
 
@@ -85,20 +86,7 @@ class Backend(ABC):
 
     def __init__(self, options: BaseModel | Mapping[str, Any] | None = None) -> None:
         self.ensure_available()
-        if options is None:
-            self.options = self.Options()
-        elif isinstance(options, self.Options):
-            self.options = options
-        elif isinstance(options, Mapping):
-            try:
-                self.options = self.Options.model_validate(dict(options))
-            except ValidationError as err:
-                raise InputError(f"{self.kind} backend '{self.name}': bad options: {err}") from err
-        else:
-            raise InputError(
-                f"{self.kind} backend '{self.name}': options must be "
-                f"{self.Options.__name__}, a mapping or None, not {type(options).__name__}"
-            )
+        self.options = coerce_options(self.Options, options, f"{self.kind} backend '{self.name}'")
 
     # -- availability -----------------------------------------------------------------
     @classmethod

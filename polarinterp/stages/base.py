@@ -15,9 +15,10 @@ from collections.abc import Mapping
 from typing import Any, ClassVar
 
 import numpy as np
-from pydantic import BaseModel, ValidationError
+from pydantic import BaseModel
 
 from polarinterp.errors import ConfigError, InputError
+from polarinterp.options import coerce_options
 from polarinterp.records import NoOptions, StageRecord
 
 __all__ = ["Stage", "to_arrays"]
@@ -77,20 +78,9 @@ class Stage(ABC):
         options: BaseModel | Mapping[str, Any] | None = None,
         backends: Mapping[str, Any] | None = None,
     ) -> None:
-        if options is None:
-            self.options = self.Options()
-        elif isinstance(options, self.Options):
-            self.options = options
-        elif isinstance(options, Mapping):
-            try:
-                self.options = self.Options.model_validate(dict(options))
-            except ValidationError as err:
-                raise ConfigError(f"{self.stage} '{self.name}': bad options: {err}") from err
-        else:
-            raise InputError(
-                f"{self.stage} '{self.name}': options must be {self.Options.__name__}, "
-                f"a mapping or None, not {type(options).__name__}"
-            )
+        self.options = coerce_options(
+            self.Options, options, f"{self.stage} '{self.name}'", ConfigError
+        )
         self.backends = dict(backends or {})
 
     def backend(self, kind: str) -> Any:
