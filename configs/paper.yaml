@@ -1,6 +1,7 @@
 # The paper's choices (Solomon & Vaxman 2019): MILP matching (§5, integer flag), plain
 # snapping (no spreading), constrained CG for eq. 6 (Appendix A) and eq. 8, greedy
-# rounding of eq. 7, per-frame least-squares reconstruction and the SDP relaxation (9).
+# rounding of eq. 7, per-frame least-squares reconstruction and the SDP relaxation (9);
+# no legalisation of the detail part (our addition: docs/pipeline.md).
 # An annulus: a +1 singularity merges into the outer boundary (eq. 6 is active).
 mesh: annulus:8
 N: 1
@@ -13,7 +14,7 @@ stages:
   splatter: {name: geodesic, options: {spread: false, loop_times: [0.25, 0.75]}}
   boundary_optimizer: {name: cg, options: {tol: 1.0e-16, precondition: true}}
   generator_solver: greedy
-  detail_interpolator: cg
+  detail_interpolator: {name: cg, options: {legalize: false}}
   reconstructor: lsq
   synchronizer: sdp                # the run-wide sdp backend (scs)
   magnitude_interpolator: log

@@ -3,6 +3,12 @@
 Thin adapters over :func:`polarinterp.pipeline.detail.interpolate_detail`; ``(ψ_v, α)``
 come with the problem (or are split back out of its smooth connection,
 :func:`polarinterp.plugins._common.connection_parts`). They agree to 1e-8.
+
+Both then keep every frame's connection legal (option ``legalize``, on by default; off in
+``configs/paper.yaml``): where an interior edge's rotation reaches ``π/N`` the detail
+function gets the smallest local correction that brings it under ``(1 − margin) π/N``
+(:mod:`polarinterp.pipeline.legalize`), so that the field shows principal matching
+exactly the prescribed singularities.
 """
 
 from __future__ import annotations
@@ -22,17 +28,33 @@ from polarinterp.stages.detail_interpolator import (
 if TYPE_CHECKING:
     from polarinterp.mesh import TriMesh
 
-__all__ = ["CGDetail", "CGDetailOptions", "ClosedDetail", "ClosedDetailOptions"]
+__all__ = ["CGDetail", "CGDetailOptions", "ClosedDetail", "ClosedDetailOptions", "LegalizeOptions"]
 
 
-class ClosedDetailOptions(BaseModel):
-    """Options of ``closed`` (none: one factorisation, n solves)."""
+class LegalizeOptions(BaseModel):
+    """Options shared by both detail interpolators.
+
+    Attributes
+    ----------
+    legalize : bool, default True
+        Correct the detail function where an edge's rotation reaches ``π/N``
+        (:func:`polarinterp.pipeline.legalize.legalize_detail`); the paper does not.
+    margin : float, default 0.05
+        Corrected edges end at ``(1 − margin) π/N``.
+    """
 
     model_config = ConfigDict(extra="forbid")
 
+    legalize: bool = True
+    margin: float = Field(default=0.05, ge=0.0, lt=1.0)
 
-class CGDetailOptions(BaseModel):
-    """Options of ``cg``.
+
+class ClosedDetailOptions(LegalizeOptions):
+    """Options of ``closed`` (one factorisation, n solves; plus :class:`LegalizeOptions`)."""
+
+
+class CGDetailOptions(LegalizeOptions):
+    """Options of ``cg`` (plus :class:`LegalizeOptions`).
 
     Attributes
     ----------
@@ -44,15 +66,21 @@ class CGDetailOptions(BaseModel):
         Block preconditioner.
     """
 
-    model_config = ConfigDict(extra="forbid")
-
     tol: float = Field(default=1e-13, gt=0)
     max_iter: int | None = Field(default=None, ge=1)
     preconditioner: bool = True
 
 
-def _interp(mesh: TriMesh, problem: DetailProblem, method: str, **kw: object) -> DetailSequence:
+def _interp(
+    mesh: TriMesh,
+    problem: DetailProblem,
+    method: str,
+    options: LegalizeOptions,
+    **kw: object,
+) -> DetailSequence:
+    from polarinterp.errors import InputError
     from polarinterp.pipeline.detail import interpolate_detail
+    from polarinterp.pipeline.legalize import legalize_detail
 
     psi_v, alpha = connection_parts(mesh, problem)
     dr = interpolate_detail(
@@ -64,11 +92,24 @@ def _interp(mesh: TriMesh, problem: DetailProblem, method: str, **kw: object) ->
         method=method,
         **kw,  # type: ignore[arg-type]
     )
+    psi_f = np.asarray(dr.psi_f, dtype=float)
+    legal = None
+    if options.legalize:
+        if problem.N is None:
+            raise InputError(
+                f"detail_interpolator ({method}): legalize needs the symmetry order "
+                "(DetailProblem.N); pass it or set legalize: false"
+            )
+        lr = legalize_detail(
+            mesh, int(problem.N), np.asarray(problem.connection), psi_f, margin=options.margin
+        )
+        psi_f, legal = lr.psi_f, lr.to_dict()
     return DetailSequence(
-        psi_f=np.asarray(dr.psi_f, dtype=float),
+        psi_f=psi_f,
         objective=float(dr.objective),
         status="optimal",
         iterations=int(dr.iterations),
+        legalization=legal,
     )
 
 
@@ -81,7 +122,7 @@ class ClosedDetail(DetailInterpolator):
 
     def interpolate(self, mesh: TriMesh, problem: DetailProblem) -> DetailSequence:
         """Smoothest-in-time detail function (see :class:`DetailInterpolator`)."""
-        return _interp(mesh, problem, "closed")
+        return _interp(mesh, problem, "closed", self.options)  # type: ignore[arg-type]
 
 
 class CGDetail(DetailInterpolator):
@@ -98,6 +139,7 @@ class CGDetail(DetailInterpolator):
             mesh,
             problem,
             "cg",
+            o,  # type: ignore[arg-type]
             tol=o.tol,
             max_iter=o.max_iter,  # type: ignore[attr-defined]
             preconditioner=o.preconditioner,

@@ -64,6 +64,9 @@ class PipelineOptions:
     generator_radius : int
     detail : {"closed", "cg"}
     detail_tol : float
+    legalize : bool
+        Keep every edge's rotation under ``π/N`` by a local correction of the detail
+        part (:mod:`~polarinterp.pipeline.legalize`); on by default, off in :meth:`paper`.
     reconstruct : {"tree", "lsq"}
     sync : {"chain", "eigen", "sdp"}
     sync_weights : {"uniform", "area"}
@@ -87,6 +90,7 @@ class PipelineOptions:
     generator_radius: int = 0
     detail: str = "closed"
     detail_tol: float = 1e-13
+    legalize: bool = True
     reconstruct: str = "tree"
     sync: str = "chain"
     sync_weights: str = "uniform"
@@ -106,6 +110,7 @@ class PipelineOptions:
             boundary="cg",
             generators="greedy",
             detail="cg",
+            legalize=False,
             reconstruct="lsq",
             sync="sdp",
         )
@@ -354,7 +359,7 @@ def _stage_choices(opt: PipelineOptions) -> dict[str, tuple[str, dict[str, Any],
         ),
         "detail_interpolator": (
             opt.detail,
-            {"tol": opt.detail_tol} if opt.detail == "cg" else {},
+            {"legalize": opt.legalize, **({"tol": opt.detail_tol} if opt.detail == "cg" else {})},
             {},
         ),
         "reconstructor": (opt.reconstruct, {}, {}),
@@ -464,6 +469,7 @@ def _statuses(opt: PipelineOptions, segments: Sequence[Any]) -> dict[str, Any]:
                 "method": opt.detail,
                 "iterations": int(det.iterations),
                 "objective": float(det.objective),
+                "legalization": seg.statuses["detail_interpolator"].get("legalization"),
             },
         )
         add(

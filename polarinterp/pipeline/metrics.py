@@ -17,9 +17,9 @@ which has no prescription: it reports how many singularities each frame has and 
 many frames differ from the topology of both keyframes.
 
 Principal matching can only recover prescribed indices when the interpolated
-connection satisfies :math:`|θ_e| < π/N` on every edge; on coarse meshes (or high N)
-a prescribed singularity next to another one can violate this, so tests use meshes
-fine enough for their indices.
+connection satisfies :math:`|θ_e| < π/N` on every edge; the detail interpolators'
+legalisation (:mod:`polarinterp.pipeline.legalize`) restores it where eq. 6 and 8
+break it, and frames where it cannot are reported here as mismatched.
 """
 
 from __future__ import annotations

@@ -530,7 +530,7 @@ def _segment(
         "detail_interpolator",
         "interpolate",
         mesh,
-        DetailProblem(times, p0.psi_f, p1.psi_f, conn, psi_v, alpha),
+        DetailProblem(times, p0.psi_f, p1.psi_f, conn, psi_v, alpha, N),
         segment=s,
     )
     statuses["detail_interpolator"] = {
@@ -538,6 +538,13 @@ def _segment(
         "objective": float(det.objective),
         "iterations": int(det.iterations),
     }
+    legal = getattr(det, "legalization", None)
+    if legal is not None:
+        statuses["detail_interpolator"]["legalization"] = {
+            **legal,
+            "corrected_frames": [first + int(k) for k in legal.get("corrected_frames", [])],
+            "failed_frames": [first + int(k) for k in legal.get("failed_frames", [])],
+        }
     psi_f = np.asarray(det.psi_f, dtype=float)
     # §9 reconstruction
     rec = call(

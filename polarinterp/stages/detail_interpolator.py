@@ -48,6 +48,9 @@ class DetailProblem:
         (``connection = ⋆1 d0 ψ_v + Hα``), when known; otherwise an implementation
         that needs them recovers them from ``connection``
         (:func:`polarinterp.plugins._common.split_connection`).
+    N : int, optional
+        Symmetry order; implementations that keep the connection legal
+        (:mod:`polarinterp.pipeline.legalize`) need it.
     """
 
     times: NDArray[np.float64]
@@ -56,6 +59,7 @@ class DetailProblem:
     connection: NDArray[np.float64]
     psi_v: NDArray[np.float64] | None = None
     alpha: NDArray[np.float64] | None = None
+    N: int | None = None
 
 
 @dataclass(frozen=True)
@@ -72,12 +76,16 @@ class DetailSequence:
         A :class:`~polarinterp.solvers.status.SolveStatus` value.
     iterations : int
         CG iterations (0 for the closed form).
+    legalization : dict, optional
+        What :func:`polarinterp.pipeline.legalize.legalize_detail` changed
+        (``LegalizeResult.to_dict()``), when the implementation ran it.
     """
 
     psi_f: NDArray[np.float64]
     objective: float
     status: str
     iterations: int = 0
+    legalization: dict | None = None
 
 
 class DetailInterpolator(Stage):
