@@ -29,3 +29,35 @@ def test_fig16_tiny_case_runs():
     assert seg.angles.shape == (3, case.F.shape[0])
     q = fig16.check_result(case, res)
     assert q["singular_vertices_0"] == 2 and q["singular_vertices_n"] == 2
+
+
+def _fig16_case(fig16, name):
+    import pytest
+
+    cases = {c.name: c for c in fig16.shared_cases()}
+    if name not in cases:
+        pytest.skip(f"{name} of Fig. 16 needs ../shared/meshes (absent)")
+    return cases[name]
+
+
+def test_fig16_moomoo_needs_legalization_and_gets_every_frame(tmp_path):
+    """Fig. 16's moomoo case (fast choices, n = 50): a singular vertex whose one-ring puts
+    more than π/4 on one edge. Without legalisation principal matching sees other
+    singularities in some frames; with it (the default) every frame matches."""
+    import yaml
+
+    fig16 = _load_fig16()
+    spec = _fig16_case(fig16, "moomoo")
+    fast = fig16.CONFIGS["fast"]
+    data = yaml.safe_load(fast.read_text())
+    data["stages"]["detail_interpolator"] = {"name": "closed", "options": {"legalize": False}}
+    off = tmp_path / "fast-no-legalize.yaml"
+    off.write_text(yaml.safe_dump(data))
+    case = fig16.make_case(spec, "fast", 50)
+    q_on = fig16.check_result(case, res := fig16.run_once(case))
+    legal = res["segments"][0].statuses["detail_interpolator"]["legalization"]
+    case_off = fig16.make_case(spec, off, 50, keyframes=case.keyframes, arrays=(case.V, case.F))
+    q_off = fig16.check_result(case_off, fig16.run_once(case_off))
+    assert q_off["mismatched_frames"] > 0
+    assert q_on["singularities_match"], q_on
+    assert legal["corrected_frames"] and not legal["failed_frames"]
