@@ -255,6 +255,37 @@ def _gen_objective(m: TriMesh, psi: np.ndarray, seq: np.ndarray) -> float:
     return 0.5 * float((np.diff(theta, axis=0) ** 2).sum())
 
 
+@pytest.mark.parametrize(("n", "d"), [(2, 2), (3, 4), (40, 6), (120, 2)])
+def test_chain_solve_banded_equals_dense_kkt(n: int, d: int) -> None:
+    """The banded eq. 7 chain solve equals the dense solve of ``L_t ⊗ Q`` (free block)."""
+    from polarinterp.pipeline.generators import _chain_solve
+
+    rng = np.random.default_rng(n * d)
+    B = rng.standard_normal((d, d))
+    Q = B @ B.T + 0.1 * np.eye(d)
+    m = rng.standard_normal((n, d))
+    x0, xn = rng.integers(-3, 4, d), rng.integers(-3, 4, d)
+    fixed = rng.random((n - 1, d)) < 0.4
+    vals = np.where(fixed, np.rint(3 * rng.standard_normal((n - 1, d))), 0.0)
+    got = _chain_solve(Q, m, x0, xn, fixed, vals)
+    # dense reference: minimise Σ_k ½ (x_k − x_{k−1} − m_k)ᵀ Q (…) over the free entries
+    seq = lambda z: np.vstack([x0, z.reshape(n - 1, d), xn])  # noqa: E731
+    free = ~fixed.ravel()
+    M = np.zeros((n * d, (n - 1) * d))  # jumps as a linear map of the interior entries
+    for k in range(n):
+        if k < n - 1:
+            M[k * d : (k + 1) * d, k * d : (k + 1) * d] += np.eye(d)
+        if k > 0:
+            M[k * d : (k + 1) * d, (k - 1) * d : k * d] -= np.eye(d)
+    c = np.diff(seq(np.where(fixed, vals, 0.0).ravel()), axis=0).ravel() - m.ravel()
+    W = np.kron(np.eye(n), Q)
+    Mf = M[:, free]
+    ref = np.where(fixed, vals, 0.0).ravel()
+    ref[free] = np.linalg.solve(Mf.T @ W @ Mf, -Mf.T @ W @ c)
+    np.testing.assert_allclose(got.ravel(), ref, atol=1e-9)
+    np.testing.assert_array_equal(got[fixed], vals[fixed])
+
+
 def test_generators_genus0_is_empty(annulus) -> None:
     m, _, _, _p0, _p1, sp = annulus
     r = interpolate_generators(m, 1, np.zeros((sp.n + 1, m.n_vertices)), [], [])

@@ -38,7 +38,7 @@ from typing import Literal
 
 import numpy as np
 
-from polarinterp.errors import InputError
+from polarinterp.errors import InputError, SolverError
 from polarinterp.mesh import TriMesh
 
 __all__ = ["GeneratorResult", "exact_connections", "interpolate_generators"]
@@ -81,12 +81,18 @@ def _chain_solve(
     """Minimise ``Σ_k (x_k − x_{k−1} − m_k)ᵀ Q (…)`` over the free entries.
 
     ``m`` is ``(n, d)`` (jump k = 1..n), ``fixed``/``vals`` are ``(n−1, d)``; returns
-    ``(n−1, d)``.
+    ``(n−1, d)``. The Hessian ``L_t ⊗ Q`` (``L_t`` the second difference with fixed
+    ends) is block tridiagonal and positive definite; so is its free–free block, whose
+    bandwidth is at most ``2d − 1`` in time-major order: one banded Cholesky solve,
+    ``O(n d³)`` instead of a dense ``O((n d)³)``.
     """
+    import scipy.linalg as sla
+    import scipy.sparse as sp
+
     n, d = m.shape
     k = n - 1
-    Lt = 2.0 * np.eye(k) - np.eye(k, k=1) - np.eye(k, k=-1)
-    H = np.kron(Lt, Q)
+    Lt = sp.diags([-np.ones(k - 1), 2.0 * np.ones(k), -np.ones(k - 1)], [-1, 0, 1])
+    H = sp.kron(Lt, sp.csr_matrix(Q), format="csr")
     rhs = ((m[:-1] - m[1:]) @ Q.T).copy()  # Q (m_k − m_{k+1})
     rhs[0] += Q @ x0
     rhs[-1] += Q @ xn
@@ -95,9 +101,21 @@ def _chain_solve(
     x = vals.ravel().astype(float).copy()
     free = ~fx
     if free.any():
-        A = H[np.ix_(free, free)]
-        b = rhs[free] - H[np.ix_(free, fx)] @ x[fx]
-        x[free] = np.linalg.solve(A, b)
+        fi = np.flatnonzero(free)
+        A = H[fi][:, fi].tocoo()
+        b = rhs[fi] - H[fi][:, np.flatnonzero(fx)] @ x[fx]
+        low = A.row >= A.col
+        r, c, v = A.row[low], A.col[low], A.data[low]
+        bw = int((r - c).max(initial=0))
+        ab = np.zeros((bw + 1, fi.size))
+        ab[r - c, c] = v
+        try:
+            x[fi] = sla.solveh_banded(ab, b, lower=True)
+        except np.linalg.LinAlgError as exc:
+            raise SolverError(
+                "generator_solver: the eq. 7 chain Hessian is not positive definite "
+                "(degenerate harmonic basis?)"
+            ) from exc
     return x.reshape(k, d)
 
 
