@@ -4,9 +4,11 @@ The mesh core needs a handful of Poisson solves (``Δ0`` and the face Laplacians
 are factorised once per mesh and reused for every field and frame. They go through the
 swappable :class:`polarinterp.solvers.poisson.PoissonSolver` backends; the default is
 :func:`default_poisson` (``scipy-metis`` when pymetis is installed, else ``cholespy``,
-else ``scipy-direct``; see ``docs/backends.md`` for the measurements). Each solve adds
-iterative refinement: clamped cotan weights can make ``Δ0`` ill-conditioned, and the
-polar round trip needs residuals near machine precision.
+else ``scipy-direct``; see ``docs/backends.md`` for the measurements). Clamped cotan
+weights can make ``Δ0`` ill-conditioned and the polar round trip needs residuals near
+machine precision, so each solve checks its componentwise backward error and adds
+iterative refinement only where that is above the rounding level
+(:meth:`PinnedFactor.solve`); a well-conditioned direct solve is one back-substitution.
 """
 
 from __future__ import annotations
@@ -42,6 +44,9 @@ def resolve_poisson(poisson: PoissonSolver | str | None) -> PoissonSolver:
 class PinnedFactor:
     """``A x = b`` with the unknowns in ``pinned`` fixed to zero, factorised once.
 
+    Each :meth:`solve` is one back-substitution plus, only where the residual asks for
+    it, iterative refinement (see :meth:`solve` for the criterion).
+
     Parameters
     ----------
     A : (n, n) sparse, symmetric positive semi-definite
@@ -52,9 +57,21 @@ class PinnedFactor:
     poisson : PoissonSolver, optional
         Backend (default :func:`default_poisson`).
     refine : int
-        Maximum steps of iterative refinement per solve (stops when the residual stops
-        decreasing or reaches ``1e-15 · max|b|``).
+        Maximum steps of iterative refinement per solve (``0``: none).
+
+    Attributes
+    ----------
+    omega_tol : float
+        Refinement target for the componentwise backward error,
+        ``OMEGA_TOL_EPS · eps`` (``eps`` the float64 machine epsilon).
+    backward_error : ndarray of float or None
+        Componentwise backward error per column of the last :meth:`solve`.
+    refinements : int
+        Refinement steps (back-substitutions beyond the first) of the last :meth:`solve`.
     """
+
+    #: Refine while the componentwise backward error exceeds this multiple of ``eps``.
+    OMEGA_TOL_EPS: float = 8.0
 
     def __init__(
         self,
@@ -69,27 +86,78 @@ class PinnedFactor:
         keep[pins] = False
         self.keep = np.flatnonzero(keep)
         self._A = sp.csr_matrix(A)
+        # x[pinned] = 0, so only the kept block enters the residual of the kept rows
+        self._Akk = sp.csr_matrix(self._A[self.keep][:, self.keep])
+        self._absAkk = abs(self._Akk)
         self._prepared = (poisson or default_poisson()).prepare(self._A, pin=pins)
         self.refine = refine
         self.solver = self._prepared.solver
+        self.omega_tol = self.OMEGA_TOL_EPS * float(np.finfo(np.float64).eps)
+        self.backward_error: np.ndarray | None = None
+        self.refinements = 0
+
+    def _residual(self, xk: np.ndarray, bk: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Residual ``r = b − A x`` on the kept rows and the backward error ω per column.
+
+        ``ω_j = max_i |r_ij| / (|A| |x| + |b|)_ij`` (Oettli–Prager), with ``0/0 = 0``
+        (a row with a zero denominator has an exactly zero residual).
+        """
+        r = bk - self._Akk @ xk
+        den = self._absAkk @ np.abs(xk) + np.abs(bk)
+        num = np.abs(r)
+        ratio = np.divide(num, den, out=np.zeros(num.shape), where=den > 0)
+        # a nonzero residual over a zero denominator cannot happen in exact arithmetic;
+        # treat it as not converged rather than dividing by zero
+        ratio[(den <= 0) & (num > 0)] = np.inf
+        return r, ratio.max(axis=0, initial=0.0)
 
     def solve(self, b: np.ndarray) -> np.ndarray:
-        """Solve for one ``(n,)`` or many ``(n, k)`` right-hand sides."""
+        """Solve for one ``(n,)`` or many ``(n, k)`` right-hand sides.
+
+        After the first back-substitution, the componentwise (Oettli–Prager) backward
+        error of each column,
+
+        ``ω = max_i |b − A x|_i / (|A| |x| + |b|)_i``  (kept rows and columns only;
+        ``|A|`` elementwise, formed once at construction),
+
+        decides whether to refine: while ``ω > omega_tol`` (``8 · eps``) and ``ω``
+        keeps decreasing, up to ``refine`` times, the columns still above the target
+        are corrected with one more back-substitution of their residual ``x += A⁻¹ r``
+        (all such columns in one multi-right-hand-side solve). A correction that does
+        not decrease ``ω`` is discarded and that column stops. ``8 · eps`` is about
+        twice the rounding error of computing ``r`` itself for a Laplacian row (~7
+        nonzeros), i.e. the attainable precision: below it a correction is noise.
+        A direct backend reaches it in one back-substitution even for clamped
+        (ill-conditioned) ``Δ0``; an inexact factor or an iterative backend gets
+        refined. Complex ``b`` (``|·|`` is the modulus) and zero columns (``ω = 0``)
+        are handled alike.
+        """
         b = np.asarray(b)
         x = self._prepared.solve(b)
-        bk = b[self.keep]
-        scale = max(float(np.abs(bk).max(initial=0.0)), 1e-300)
-        res = np.zeros_like(x)
-        res[self.keep] = bk - (self._A @ x)[self.keep]
-        err = float(np.abs(res).max(initial=0.0))
+        self.refinements = 0
+        vector = x.ndim == 1
+        X = x.reshape(self.n, -1)
+        Bk = b.reshape(self.n, -1)[self.keep]
+        R, omega = self._residual(X[self.keep], Bk)
+        active = np.flatnonzero(omega > self.omega_tol)
         for _ in range(self.refine):
-            if err <= 1e-15 * scale:
+            if active.size == 0:
                 break
-            x_new = x + self._prepared.solve(res)
-            res_new = np.zeros_like(x)
-            res_new[self.keep] = bk - (self._A @ x_new)[self.keep]
-            err_new = float(np.abs(res_new).max(initial=0.0))
-            if err_new >= err:
-                break
-            x, res, err = x_new, res_new, err_new
-        return x
+            rhs = np.zeros((self.n, active.size), dtype=R.dtype)
+            rhs[self.keep] = R[:, active]
+            d = self._prepared.solve(rhs)
+            self.refinements += 1
+            X_new = X[:, active] + d
+            R_new, omega_new = self._residual(X_new[self.keep], Bk[:, active])
+            better = omega_new < omega[active]
+            cols = active[better]
+            if X.dtype != X_new.dtype:
+                X = X.astype(X_new.dtype)
+            X[:, cols] = X_new[:, better]
+            if R.dtype != R_new.dtype:
+                R = R.astype(R_new.dtype)
+            R[:, cols] = R_new[:, better]
+            omega[cols] = omega_new[better]
+            active = cols[omega[cols] > self.omega_tol]
+        self.backward_error = omega
+        return X[:, 0] if vector else X

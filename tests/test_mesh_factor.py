@@ -1,0 +1,154 @@
+"""``PinnedFactor``: one back-substitution per solve, refinement only where it is needed."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+import scipy.sparse as sp
+from meshes import generated
+from polarinterp.backends.catalog import get_backend
+
+from polarinterp.mesh.factor import PinnedFactor
+
+EPS = float(np.finfo(np.float64).eps)
+DIRECT = ("scipy-direct", "scipy-metis", "cholespy")
+
+
+def backend(name: str, **options: float):
+    cls = get_backend("poisson", name)
+    if not cls.available():
+        pytest.skip(f"poisson backend {name} not installed")
+    return cls(options) if options else cls()
+
+
+def counted(f: PinnedFactor) -> list[int]:
+    """Count the calls of the backend's prepared ``solve`` (one per back-substitution)."""
+    calls = [0]
+    inner = f._prepared.solve
+
+    def solve(B):
+        calls[0] += 1
+        return inner(B)
+
+    f._prepared.solve = solve
+    return calls
+
+
+def backward_error(A: sp.spmatrix, pinned: np.ndarray, x: np.ndarray, b: np.ndarray) -> float:
+    """Componentwise (Oettli–Prager) backward error over the unpinned rows, computed densely."""
+    keep = np.setdiff1d(np.arange(A.shape[0]), pinned)
+    Ad = A.toarray()[np.ix_(keep, keep)]
+    X = x.reshape(A.shape[0], -1)
+    B = b.reshape(A.shape[0], -1)
+    assert np.all(X[pinned] == 0)
+    r = np.abs(B[keep] - Ad @ X[keep])
+    den = np.abs(Ad) @ np.abs(X[keep]) + np.abs(B[keep])
+    assert np.all(r[den == 0] == 0)
+    return float(np.max(r[den > 0] / den[den > 0], initial=0.0))
+
+
+def mean_zero_rhs(n: int, k: int, seed: int) -> np.ndarray:
+    b = np.random.default_rng(seed).standard_normal((n, k))
+    return b - b.mean(axis=0)
+
+
+@pytest.fixture(scope="module")
+def sphere_laplacian() -> sp.csc_matrix:
+    return generated("icosphere:3").laplacian
+
+
+@pytest.fixture(scope="module")
+def clamped_laplacian() -> tuple[sp.csc_matrix, int]:
+    """Annulus ``Δ0`` whose edges crossing ``x = 0`` carry the clamped 1e-5 cotan weight.
+
+    The two halves are joined only by floor-weight edges: a near-constant mode per half
+    with a tiny eigenvalue (condition number > 1e6).
+    """
+    m = generated("annulus")
+    xs = m.V[m.topology.edges, 0]
+    w = np.abs(m.star1).copy()
+    w[(xs[:, 0] > 0) != (xs[:, 1] > 0)] = 1e-5
+    L = (m.d0.T @ sp.diags(w) @ m.d0).tocsc()
+    return L, int(np.argmax(L.diagonal()))
+
+
+@pytest.mark.parametrize("name", DIRECT)
+def test_well_conditioned_solve_is_one_back_substitution(name, sphere_laplacian) -> None:
+    L = sphere_laplacian
+    pinned = np.array([0])
+    f = PinnedFactor(L, pinned, backend(name))
+    calls = counted(f)
+    n = L.shape[0]
+    b1 = mean_zero_rhs(n, 1, 0)[:, 0]
+    bk = mean_zero_rhs(n, 4, 1)
+    bk[:, 2] = 0.0  # a zero column
+    bc = mean_zero_rhs(n, 2, 2) @ np.array([1.0, 1j])  # complex right-hand side
+    for b in (b1, bk, bc):
+        before = calls[0]
+        x = f.solve(b)
+        assert calls[0] - before == 1
+        assert f.refinements == 0
+        assert x.shape == b.shape
+        assert np.iscomplexobj(x) == np.iscomplexobj(b)
+        omega = backward_error(L, pinned, x, b)
+        assert omega <= f.omega_tol
+        assert f.backward_error.max() <= f.omega_tol  # its own estimate agrees
+    np.testing.assert_array_equal(f.solve(bk)[:, 2], 0.0)
+    assert f.backward_error[2] == 0.0
+
+
+@pytest.mark.parametrize("name", DIRECT)
+def test_clamped_laplacian_reaches_rounding_level(name, clamped_laplacian) -> None:
+    L, pin = clamped_laplacian
+    pinned = np.array([pin])
+    keep = np.setdiff1d(np.arange(L.shape[0]), pinned)
+    ev = np.linalg.eigvalsh(L.toarray()[np.ix_(keep, keep)])
+    assert ev[-1] / ev[0] > 1e6  # really ill-conditioned
+    f = PinnedFactor(L, pinned, backend(name))
+    calls = counted(f)
+    b = mean_zero_rhs(L.shape[0], 4, 3)
+    x = f.solve(b)
+    assert calls[0] == 1 + f.refinements <= 1 + f.refine
+    assert backward_error(L, pinned, x, b) <= 10 * EPS
+    # the normwise residual the refinement loop would reach is attained too
+    r = np.abs((b - L @ x)[keep])
+    assert r.max() <= 10 * EPS * (abs(L)[keep][:, keep] @ np.abs(x[keep]) + np.abs(b[keep])).max()
+
+
+@pytest.mark.parametrize("name", ["cg", "cg-amg"])
+@pytest.mark.parametrize("laplacian", ["sphere_laplacian", "clamped_laplacian"])
+def test_inexact_solve_is_refined_to_rounding_level(name, laplacian, request) -> None:
+    """An iterative backend at ``tol = 1e-8`` leaves ω ≫ eps: refinement must remove it."""
+    L = request.getfixturevalue(laplacian)
+    if isinstance(L, tuple):
+        L, pin = L
+    else:
+        pin = 0
+    pinned = np.array([pin])
+    b = mean_zero_rhs(L.shape[0], 3, 4)
+    raw = PinnedFactor(L, pinned, backend(name, tol=1e-8), refine=0)
+    raw_calls = counted(raw)
+    assert backward_error(L, pinned, raw.solve(b), b) > 1e3 * EPS
+    assert raw_calls[0] == 1
+    f = PinnedFactor(L, pinned, backend(name, tol=1e-8))
+    calls = counted(f)
+    x = f.solve(b)
+    assert 2 <= calls[0] <= 1 + f.refine
+    assert calls[0] == 1 + f.refinements
+    assert backward_error(L, pinned, x, b) <= 10 * EPS
+    assert f.backward_error.max() <= f.omega_tol
+
+
+def test_refinement_stops_when_backward_error_stops_decreasing(sphere_laplacian) -> None:
+    """With an unattainable target, refinement stops at the rounding level, not at ``refine``."""
+    L = sphere_laplacian
+    pinned = np.array([0])
+    f = PinnedFactor(L, pinned, backend("scipy-direct"), refine=20)
+    f.omega_tol = 0.0
+    calls = counted(f)
+    b = mean_zero_rhs(L.shape[0], 1, 5)[:, 0]
+    first = backward_error(L, pinned, f._prepared.solve(b), b)
+    calls[0] = 0
+    x = f.solve(b)
+    assert 2 <= calls[0] <= 8
+    assert backward_error(L, pinned, x, b) <= first
