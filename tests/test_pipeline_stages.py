@@ -135,6 +135,25 @@ def test_splat_rejects_bad_n_and_times(annulus) -> None:
 
 
 # ---------------------------------------------------------------- eq. 6
+def test_boundary_schur_factor_is_built_once_per_mesh(annulus, monkeypatch) -> None:
+    """eq. 6's bi-Laplacian factorisation depends on the mesh only: cached across runs."""
+    m, f0, _, p0, p1, sp = annulus
+    first = interpolate_potential(m, f0.N, sp, p0.psi_v, p1.psi_v, method="exact")
+    built = []
+    orig = type(m).factor
+
+    def counting(self, A, pins):  # type: ignore[no-untyped-def]
+        built.append(A.shape)
+        return orig(self, A, pins)
+
+    monkeypatch.setattr(type(m), "factor", counting)
+    again = interpolate_potential(m, f0.N, sp, p0.psi_v, p1.psi_v, method="exact")
+    cg = interpolate_potential(m, f0.N, sp, p0.psi_v, p1.psi_v, method="cg")
+    assert built == []
+    np.testing.assert_array_equal(first.psi_v, again.psi_v)
+    assert np.abs(cg.psi_v - first.psi_v).max() < 1e-6
+
+
 @pytest.mark.parametrize("case", ["annulus", "disk4"])
 def test_boundary_exact_and_cg_agree(case, request) -> None:
     m, f0, _, p0, p1, sp = request.getfixturevalue(case)

@@ -278,6 +278,35 @@ def _schur_inverse(M_apply, MT_apply, mesh: TriMesh, bverts: np.ndarray):  # typ
     return Ginv
 
 
+def _bilaplacian_schur(mesh: TriMesh, bverts: np.ndarray):  # type: ignore[no-untyped-def]
+    """The pieces of the bi-Laplacian's boundary Schur complement, built once per mesh.
+
+    ``B = Δ0²`` on the non-ear vertices, split into boundary (``bverts``) and interior
+    blocks; ``B_II`` (positive definite: the interior block of a PSD matrix whose kernel,
+    the constants, is not supported on the interior) is factorised through the mesh's
+    Poisson backend (:meth:`TriMesh.factor`, with its ordering and refinement) and cached
+    on the mesh: it depends on the mesh only. Returns ``(B_bb, B_bI, factor, σ)``.
+    """
+    import scipy.sparse as sp
+
+    def build():  # type: ignore[no-untyped-def]
+        keep = np.flatnonzero(~mesh.ears)
+        L = sp.csr_matrix(mesh.laplacian)[keep][:, keep]
+        B = (L @ L).tocsr()
+        pos = np.full(mesh.n_vertices, -1)
+        pos[keep] = np.arange(keep.size)
+        bpos = pos[bverts]
+        ipos = np.setdiff1d(np.arange(keep.size), bpos)
+        Bbb = B[bpos][:, bpos]
+        BbI = B[bpos][:, ipos].tocsr()
+        BII = B[ipos][:, ipos].tocsc()
+        fac = mesh.factor(BII, np.zeros(0, dtype=np.int64))
+        return Bbb, BbI, fac, float(Bbb.diagonal().mean())
+
+    key = "eq6.bilaplacian_schur:" + str(hash(np.asarray(bverts).tobytes()))
+    return mesh.cached(key, build)
+
+
 def _schur_preconditioner(mesh: TriMesh, bverts: np.ndarray, shift: bool = True):  # type: ignore[no-untyped-def]
     """Approximate ``G⁻¹`` by the boundary Schur complement of the bi-Laplacian.
 
@@ -286,27 +315,15 @@ def _schur_preconditioner(mesh: TriMesh, bverts: np.ndarray, shift: bool = True)
     ``B_bb − B_bI B_II⁻¹ B_Ib`` (``B = Δ0²`` on the non-ear vertices). The kernel of
     ``Δ0`` (constants) makes this exact up to a rank-two term, so preconditioned CG
     needs only a few iterations. Returns ``Y ↦ (Schur + σ 11ᵀ/n_b) Y`` (positive
-    definite; the ``11ᵀ`` direction is fixed by the constraints anyway).
+    definite; the ``11ᵀ`` direction is fixed by the constraints anyway), or the plain
+    Schur complement with ``shift=False``. Both share one cached factorisation
+    (:func:`_bilaplacian_schur`).
     """
-    import scipy.sparse as sp
-    import scipy.sparse.linalg as spla
-
-    keep = np.flatnonzero(~mesh.ears)
-    L = sp.csr_matrix(mesh.laplacian)[keep][:, keep]
-    B = (L @ L).tocsr()
-    pos = np.full(mesh.n_vertices, -1)
-    pos[keep] = np.arange(keep.size)
-    bpos = pos[bverts]
-    ipos = np.setdiff1d(np.arange(keep.size), bpos)
-    Bbb = B[bpos][:, bpos]
-    BbI = B[bpos][:, ipos]
-    BII = B[ipos][:, ipos].tocsc()
-    lu = spla.splu(BII)
+    Bbb, BbI, fac, sigma = _bilaplacian_schur(mesh, bverts)
     nb = bverts.size
-    sigma = float(Bbb.diagonal().mean())
 
     def apply(Y: np.ndarray) -> np.ndarray:
-        out = Bbb @ Y - BbI @ lu.solve(np.asfortranarray(BbI.T @ Y))
+        out = Bbb @ Y - BbI @ fac.solve(np.asarray(BbI.T @ Y))
         if not shift:
             return out
         return out + (sigma / nb) * Y.sum(axis=0, keepdims=True)
