@@ -13,6 +13,7 @@ from polarinterp.backends.geodesic_dijkstra import DijkstraGeodesic
 from polarinterp.backends.geodesic_edgeflip import EdgeFlipGeodesic
 from polarinterp.backends.geodesic_exact import ExactGeodesic
 from polarinterp.backends.geodesic_heat import HeatGeodesic, HeatGeodesicIGL
+from polarinterp.backends.geodesic_heat_native import HeatNativeGeodesic
 from polarinterp.backends.lp_cvxpy import CvxpyLP
 from polarinterp.backends.lp_highs import HighsIPM, HighsMILP, HighsSimplex
 from polarinterp.backends.poisson_amg import AMGRugeStuben, AMGSmoothedAggregation
@@ -50,6 +51,7 @@ BACKENDS: tuple[type[Backend], ...] = (
     # geodesic
     HeatGeodesic,
     HeatGeodesicIGL,
+    HeatNativeGeodesic,
     ExactGeodesic,
     EdgeFlipGeodesic,
     DijkstraGeodesic,

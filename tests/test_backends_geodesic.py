@@ -2,8 +2,8 @@
 
 Every test runs on every *available* geodesic backend (the ``geodesic_backend``
 fixture). Documented errors (mean relative distance error against exact):
-heat ≤ 4%, heat-igl ≤ 4.5% (small meshes with boundary; ~2% on bumpy.off), Dijkstra
-never shorter and ≤ 15% longer.
+heat ≤ 4%, heat-igl ≤ 4.5%, heat-native ≤ 4% (small meshes with boundary; ~2% on
+bumpy.off), Dijkstra never shorter and ≤ 15% longer.
 """
 
 from __future__ import annotations
@@ -25,6 +25,7 @@ DOCUMENTED = {
     "exact": (1e-9, False),
     "heat": (0.04, True),
     "heat-igl": (0.045, True),
+    "heat-native": (0.04, True),
     "dijkstra": (0.15, False),
 }
 

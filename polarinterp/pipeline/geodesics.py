@@ -110,6 +110,12 @@ class _Oracles:
     def __init__(self, distances: GeodesicOracle, paths: GeodesicOracle) -> None:
         self.distances = distances.distances
         self.path = paths.path
+        fields = getattr(distances, "distance_fields", None)
+        if fields is not None:  # batched fast path (SiteGeodesics.prefetch)
+            self.distance_fields = fields
+        from_field = getattr(paths, "path_from_field", None)
+        if from_field is not None and distances is paths:  # paths from cached fields
+            self.path_from_field = from_field
 
 
 class PreparedBackend:
@@ -170,7 +176,12 @@ def site_geodesics(mesh: TriMesh, backend: Any | None) -> SiteGeodesics:
 class SiteGeodesics:
     """Distances and paths between matching sites (singular vertices and boundary loops).
 
-    Distance fields are computed once per site and cached.
+    Distance fields are computed once per site and cached. When the oracle has a
+    batched ``distance_fields(source_sets) -> (k, |V|)`` (e.g. ``heat-native``),
+    :meth:`distance_matrix` computes the missing fields of its sources in one call
+    (:meth:`prefetch`); other oracles get one ``distances`` call per site. When the
+    path oracle is the distance oracle and has ``path_from_field(d, source, target)``,
+    :meth:`path` traces on the cached field of its start instead of recomputing it.
 
     Parameters
     ----------
@@ -209,6 +220,22 @@ class SiteGeodesics:
             self._fields[site] = f
         return f
 
+    def prefetch(self, sites: list[Site]) -> None:
+        """Compute and cache the fields of ``sites`` not cached yet, batched if possible.
+
+        Uses the oracle's ``distance_fields`` (one batched call) when it has one; a
+        no-op for oracles without it (their fields are computed on first use).
+        """
+        batched = getattr(self.oracle, "distance_fields", None)
+        if batched is None:
+            return
+        missing = list(dict.fromkeys(s for s in sites if s not in self._fields))
+        if len(missing) < 2:
+            return
+        D = np.asarray(batched([self._vertices(s) for s in missing]), dtype=float)
+        for s, row in zip(missing, D, strict=True):
+            self._fields[s] = row
+
     def distance(self, a: Site, b: Site) -> float:
         """Distance between two sites (a loop to itself: 0)."""
         if a == b:
@@ -217,6 +244,7 @@ class SiteGeodesics:
 
     def distance_matrix(self, sources: list[Site], targets: list[Site]) -> np.ndarray:
         """``(len(sources), len(targets))`` site distances."""
+        self.prefetch([a for a in sources if any(b != a for b in targets)])
         return np.array([[self.distance(a, b) for b in targets] for a in sources]).reshape(
             len(sources), len(targets)
         )
@@ -233,4 +261,8 @@ class SiteGeodesics:
         else:
             d_end = self.field(("vertex", end))
             start = int(va[np.argmin(d_end[va])])
+        from_field = getattr(self.paths, "path_from_field", None)
+        if from_field is not None and self.paths is self.oracle:
+            d_start = self.field(a if va.size == 1 else ("vertex", start))
+            return np.asarray(from_field(d_start, start, end), dtype=np.int64)
         return np.asarray(self.paths.path(start, end), dtype=np.int64)

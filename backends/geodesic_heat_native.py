@@ -1,0 +1,356 @@
+r"""Heat-method geodesic distances on the project's own operators and Poisson backends.
+
+The heat method (Crane, Weischedel, Wardetzky 2013) in three steps, for a source set
+:math:`S` and heat time :math:`t = t_{coef}\,h^2` (:math:`h` the mean edge length):
+
+1. one backward-Euler heat step :math:`(M + t\,\Delta)\,u = \delta_S`;
+2. the normalised gradient per face, :math:`X = -\nabla u / |\nabla u|`;
+3. the Poisson problem :math:`\Delta\,\phi = G^\top A\,X` (the least-squares fit
+   :math:`\min_\phi \int |\nabla\phi - X|^2`), then :math:`d = \phi - \min_S \phi`.
+
+Operators (:func:`heat_operators`, built here from face normals and areas, nothing
+clamped — :mod:`polarinterp.mesh.operators` clamps ``⋆1`` and drops boundary edges):
+:math:`G` of shape :math:`(3n_F, n_V)` maps vertex values to per-face gradients
+(piecewise linear), :math:`A` is the diagonal of face
+areas (each repeated three times), :math:`\Delta = G^\top A G` the positive
+semidefinite cotan Laplacian (unclamped; boundary edges carry their single cotan,
+i.e. natural Neumann conditions) and :math:`M` the lumped (barycentric) mass matrix,
+:math:`M_{ii} = \sum_{f\ni i} A_f/3`. The divergence is :math:`-G^\top A`, the exact
+adjoint of the gradient, so step 3 is consistent with :math:`\Delta`.
+
+Boundary
+--------
+``boundary="average"`` (default) averages the Neumann heat solution and the Dirichlet
+one (:math:`u = 0` on boundary vertices), Crane et al. §3.3: Neumann alone bends the
+isolines to meet the boundary at right angles, Dirichlet alone makes them parallel to
+it; the average is closer to the true distance near the boundary. At a source on the
+boundary (e.g. a boundary loop as the source set) the Dirichlet solution keeps the
+Neumann value instead of 0 (lifted into the right-hand side, same factorisation), so
+every column is an average. ``boundary="neumann"``: Neumann only. Measured against
+``exact`` (mean relative error): disk 1.43 % (Neumann 2.30 %), annulus 3.43 % (5.09 %);
+a two-source set on a bumpy square, one on the boundary, 5.5 % (Neumann 9.2 %).
+
+Factorisations
+--------------
+``prepare`` factorises :math:`M + t\Delta` (and its boundary-pinned Dirichlet block)
+and :math:`\Delta` pinned at one vertex per connected component through one Poisson
+backend (option ``poisson``; default :func:`polarinterp.mesh.factor.default_poisson`,
+``scipy-metis`` → ``cholespy`` → ``scipy-direct``). No iterative refinement: the
+heat method's discretisation error (~1 %) dwarfs a direct solve's residual.
+
+Many sources at once
+--------------------
+:meth:`_PreparedHeatNative.distance_fields` takes ``k`` source sets and solves all
+``k`` heat flows as multi-column right-hand sides and all ``k`` Poisson problems as
+another, ``columns`` at a time (one backend call each per batch: 16 columns for
+``cholespy``, whose solve is natively multi-column, 1 for the SuperLU backends, where
+wider blocks measured slower; ``batch_mb`` caps the memory).
+:class:`polarinterp.pipeline.geodesics.SiteGeodesics` uses it when present, and
+:meth:`_PreparedHeatNative.path_from_field` to trace paths on its cached fields;
+:meth:`PreparedGeodesic.distance_matrix` uses the batch too.
+
+Paths: steepest descent of the source's distance field snapped to vertices and
+edges (:func:`~polarinterp.solvers.geodesic.descent_path`), with a Dijkstra fallback,
+as for ``heat``. Vertices in a connected component without a source get ``inf``.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from typing import ClassVar, Literal
+
+import numpy as np
+import scipy.sparse as sp
+from numpy.typing import NDArray
+from pydantic import BaseModel, ConfigDict, Field, field_validator
+
+from polarinterp.solvers.geodesic import (
+    GeodesicSolver,
+    PreparedGeodesic,
+    _as_index_array,
+    descent_path,
+)
+from polarinterp.solvers.poisson import PreparedPoisson
+
+__all__ = ["HeatNativeGeodesic", "HeatNativeOptions"]
+
+#: Memory (bytes) of the per-face gradient block of one chunk of columns in step 2.
+_GRADIENT_CHUNK_BYTES = 256 * 2**20
+
+
+class HeatNativeOptions(BaseModel):
+    """Options of :class:`HeatNativeGeodesic`.
+
+    Attributes
+    ----------
+    t_coef : float
+        Heat time as a multiple of the squared mean edge length (dimensionless, > 0).
+    boundary : {"average", "neumann"}
+        Heat boundary condition on meshes with boundary: the mean of the Neumann and
+        Dirichlet solutions (Crane et al. §3.3), or Neumann only.
+    poisson : str or None
+        Name of the Poisson backend for the three factorisations; ``None``: the
+        project default (:func:`polarinterp.mesh.factor.default_poisson`).
+    columns : int or None
+        Right-hand sides per backend call in :meth:`distance_fields`. ``None``: 16
+        for ``cholespy`` (CHOLMOD solves many columns at once: 64 fields in 2.4 s at
+        16 columns vs 4.2 s one at a time, 164k vertices), 1 for the other backends
+        (the SuperLU backends solve column by column; wider blocks measured 10–45 %
+        slower there).
+    batch_mb : float
+        Memory cap in MiB of one batch of :meth:`distance_fields` (five ``(nV, k)``
+        float64 blocks); it can only lower ``columns``.
+    """
+
+    model_config = ConfigDict(extra="forbid", frozen=True)
+
+    t_coef: float = Field(1.0, gt=0)
+    boundary: Literal["average", "neumann"] = "average"
+    poisson: str | None = None
+    columns: int | None = Field(None, ge=1)
+    batch_mb: float = Field(1024.0, gt=0)
+
+    @field_validator("poisson")
+    @classmethod
+    def _known_poisson(cls, v: str | None) -> str | None:
+        if v is None:
+            return v
+        from polarinterp.backends.catalog import backends_of_kind
+
+        names = [b.name for b in backends_of_kind("poisson")]
+        if v not in names:
+            raise ValueError(f"unknown poisson backend {v!r}; choose one of: {', '.join(names)}")
+        return v
+
+
+def heat_operators(
+    V: NDArray[np.float64], F: NDArray[np.int64]
+) -> tuple[sp.csr_matrix, NDArray[np.float64], sp.csr_matrix, NDArray[np.float64]]:
+    r"""Gradient, face areas, cotan Laplacian and lumped mass of a triangle mesh.
+
+    Parameters
+    ----------
+    V : ndarray, shape (nV, 3)
+        Vertex positions (mesh units).
+    F : ndarray of int, shape (nF, 3)
+        Triangles.
+
+    Returns
+    -------
+    G : csr_matrix, shape (3 nF, nV)
+        Row ``3f + c`` is the ``c``-th coordinate of the gradient on face ``f`` of the
+        piecewise-linear interpolant (1 / mesh units). Degenerate faces (zero area)
+        get zero rows.
+    area3 : ndarray, shape (3 nF,)
+        Face areas repeated three times (mesh units²).
+    L : csr_matrix, shape (nV, nV)
+        :math:`G^\top \mathrm{diag}(area3)\, G`, the PSD cotan Laplacian (dimensionless).
+    mass : ndarray, shape (nV,)
+        Lumped mass :math:`\sum_{f\ni i} A_f / 3` (mesh units²).
+    """
+    nV, nF = V.shape[0], F.shape[0]
+    x = V[F]  # (nF, 3 corners, 3)
+    cr = np.cross(x[:, 1] - x[:, 0], x[:, 2] - x[:, 0])
+    dbl = np.linalg.norm(cr, axis=1)  # twice the area
+    ok = dbl > 1e-300
+    N = np.zeros_like(cr)
+    N[ok] = cr[ok] / dbl[ok, None]
+    inv = np.where(ok, 1.0 / np.where(ok, dbl, 1.0), 0.0)
+    # gradient of the hat function of corner i: N × e_i / (2A), e_i the opposite edge
+    vals = np.empty((nF, 3, 3))  # (face, coordinate, corner)
+    for i in range(3):
+        e = x[:, (i + 2) % 3] - x[:, (i + 1) % 3]
+        vals[:, :, i] = np.cross(N, e) * inv[:, None]
+    rows = np.repeat(np.arange(3 * nF), 3)
+    cols = np.repeat(F[:, None, :], 3, axis=1).reshape(-1)
+    G = sp.csr_matrix((vals.reshape(-1), (rows, cols)), shape=(3 * nF, nV))
+    area = 0.5 * dbl
+    area3 = np.repeat(area, 3)
+    L = (G.T @ sp.diags(area3) @ G).tocsr()
+    L = ((L + L.T) * 0.5).tocsr()
+    mass = np.bincount(F.reshape(-1), weights=np.repeat(area / 3.0, 3), minlength=nV)
+    return G, area3, L, mass
+
+
+def _boundary_vertices(F: NDArray[np.int64], n_vertices: int) -> NDArray[np.int64]:
+    """Vertices on an edge used by exactly one face, shape (b,)."""
+    e = np.sort(np.concatenate([F[:, [0, 1]], F[:, [1, 2]], F[:, [2, 0]]]), axis=1)
+    key, cnt = np.unique(e[:, 0] * n_vertices + e[:, 1], return_counts=True)
+    once = key[cnt == 1]
+    return np.unique(np.concatenate([once // n_vertices, once % n_vertices]))
+
+
+class _PreparedHeatNative(PreparedGeodesic):
+    """Factorised heat method on one mesh (see module notes)."""
+
+    #: default right-hand sides per call for backends with a native multi-column solve
+    _NATIVE_COLUMNS: ClassVar[dict[str, int]] = {"cholespy": 16}
+
+    def __init__(
+        self,
+        V: NDArray[np.float64],
+        F: NDArray[np.int64],
+        solver: str,
+        options: HeatNativeOptions,
+    ) -> None:
+        from scipy.sparse.csgraph import connected_components
+
+        from polarinterp.mesh.factor import resolve_poisson
+
+        super().__init__(V, F, solver)
+        self.options = options
+        self.G, self.area3, self.L, self.mass = heat_operators(V, F)
+        #: mean edge length (mesh units) and heat time (mesh units²)
+        self.h = float(self.graph.data.mean())
+        self.t = options.t_coef * self.h**2
+        n_comp, self.labels = connected_components(self.graph, directed=False)
+        self.n_components = int(n_comp)
+        _, first = np.unique(self.labels, return_index=True)  # one pin per component
+        poisson = resolve_poisson(options.poisson)
+        self.poisson = poisson.name
+        #: right-hand sides per backend call (option ``columns``)
+        self.columns = options.columns or self._NATIVE_COLUMNS.get(poisson.name, 1)
+        A = (sp.diags(self.mass) + self.t * self.L).tocsr()
+        self._A = A
+        self._heat: PreparedPoisson = poisson.prepare(A)
+        self.boundary = _boundary_vertices(F, self.n_vertices)
+        self._on_boundary = np.zeros(self.n_vertices, dtype=bool)
+        self._on_boundary[self.boundary] = True
+        self._heat_dirichlet: PreparedPoisson | None = None
+        if (
+            options.boundary == "average"
+            and self.boundary.size
+            and self.boundary.size < self.n_vertices
+        ):
+            self._heat_dirichlet = poisson.prepare(A, pin=self.boundary)
+        self._poisson: PreparedPoisson = poisson.prepare(self.L, pin=first)
+
+    # -- batched entry point ----------------------------------------------------------
+    def distance_fields(
+        self, source_sets: Sequence[int | Sequence[int] | NDArray]
+    ) -> NDArray[np.float64]:
+        """Distance fields of many source sets, all solves batched.
+
+        Parameters
+        ----------
+        source_sets : sequence of (int or sequence of int), length k
+            One source set per field (multi-source: the distance to the nearest).
+
+        Returns
+        -------
+        D : ndarray, shape (k, nV)
+            ``D[j]`` equals ``distances(source_sets[j])`` (mesh units); ``inf`` on
+            components without a source of set ``j``.
+        """
+        sets = [_as_index_array(s, self.n_vertices, "sources") for s in source_sets]
+        k = len(sets)
+        out = np.empty((k, self.n_vertices))
+        per = max(1, int(self.options.batch_mb * 2**20 / (8.0 * 5 * self.n_vertices)))
+        per = min(per, self.columns)
+        for j0 in range(0, k, per):
+            out[j0 : j0 + per] = self._batch(sets[j0 : j0 + per])
+        return out
+
+    def _batch(self, sets: list[NDArray[np.int64]]) -> NDArray[np.float64]:
+        nV, k = self.n_vertices, len(sets)
+        B = np.zeros((nV, k))
+        for j, s in enumerate(sets):
+            B[s, j] = 1.0
+        U = self._heat.solve(B)  # one backend call for all k heat flows
+        if self._heat_dirichlet is not None:
+            # Dirichlet: u = 0 on the boundary, except at boundary sources, where u
+            # keeps its Neumann value (lifted into the right-hand side)
+            lift = np.zeros((nV, k))
+            for j, s in enumerate(sets):
+                sb = s[self._on_boundary[s]]
+                lift[sb, j] = U[sb, j]
+            Ud = self._heat_dirichlet.solve(B - self._A @ lift) + lift
+            U += Ud
+            U *= 0.5
+        R = self._divergence_rhs(U)
+        del U
+        Phi = self._poisson.solve(R)  # one backend call for all k Poisson problems
+        del R
+        D = np.ascontiguousarray(Phi.T)
+        for j, s in enumerate(sets):
+            self._shift(D[j], s)
+        return D
+
+    def _divergence_rhs(self, U: NDArray[np.float64]) -> NDArray[np.float64]:
+        r""":math:`G^\top A X` of the normalised gradients, shape (nV, k)."""
+        nF3 = self.G.shape[0]
+        nV, k = U.shape
+        R = np.empty((nV, k))
+        step = max(1, int(_GRADIENT_CHUNK_BYTES / (8.0 * 2 * nF3)))
+        for c0 in range(0, k, step):
+            Gu = np.asarray(self.G @ U[:, c0 : c0 + step])  # (3nF, c)
+            g = Gu.reshape(nF3 // 3, 3, -1)
+            norm = np.sqrt(np.einsum("fic,fic->fc", g, g))
+            scale = np.divide(-1.0, norm, out=np.zeros_like(norm), where=norm > 0)
+            g *= scale[:, None, :]
+            Gu *= self.area3[:, None]
+            R[:, c0 : c0 + step] = self.G.T @ Gu
+        return R
+
+    def _shift(self, d: NDArray[np.float64], sources: NDArray[np.int64]) -> None:
+        """In place: ``d -= min over sources`` per component; ``inf`` where no source."""
+        if self.n_components == 1:
+            d -= d[sources].min()
+            return
+        lab = self.labels[sources]
+        shift = np.full(self.n_components, np.inf)
+        np.minimum.at(shift, lab, d[sources])
+        d -= shift[self.labels]  # inf - finite -> -inf: fixed next
+        d[~np.isfinite(shift[self.labels])] = np.inf
+
+    def path_from_field(
+        self, d: NDArray[np.float64], source: int, target: int
+    ) -> NDArray[np.int64]:
+        """The vertex path ``source → target`` given the distance field of ``source``.
+
+        Same path as :meth:`path` (steepest descent of ``d``, Dijkstra fallback), for a
+        caller that already holds the field (e.g. :class:`SiteGeodesics`' cache).
+
+        Parameters
+        ----------
+        d : ndarray, shape (nV,)
+            ``distances(source)`` (mesh units).
+        source, target : int
+
+        Returns
+        -------
+        path : ndarray of int, shape (m,)
+            ``path[0] == source``, ``path[-1] == target``, consecutive entries adjacent.
+        """
+        s = int(_as_index_array(source, self.n_vertices, "source")[0])
+        t = int(_as_index_array(target, self.n_vertices, "target")[0])
+        if s == t:
+            return np.array([s], dtype=np.int64)
+        return descent_path(self.graph, np.asarray(d, dtype=np.float64), s, t)
+
+    # -- PreparedGeodesic hooks -------------------------------------------------------
+    def _distances(self, sources: NDArray[np.int64]) -> NDArray[np.float64]:
+        return self._batch([sources])[0]
+
+    def _distance_matrix(
+        self, sources: NDArray[np.int64], targets: NDArray[np.int64]
+    ) -> NDArray[np.float64]:
+        return self.distance_fields([np.array([s]) for s in sources])[:, targets]
+
+
+class HeatNativeGeodesic(GeodesicSolver):
+    """Heat method on the project's cotan operators and Poisson backends (module notes).
+
+    Capabilities: ``distances``, ``paths``. The prepared object also has
+    ``distance_fields(source_sets) -> (k, nV)`` (batched solves).
+    """
+
+    name: ClassVar[str] = "heat-native"
+    capabilities: ClassVar[frozenset[str]] = frozenset({"distances", "paths"})
+    requires: ClassVar[tuple[str, ...]] = ("scipy",)
+    extra: ClassVar[str | None] = "scipy"
+    Options: ClassVar[type[BaseModel]] = HeatNativeOptions
+    options: HeatNativeOptions
+
+    def _prepare(self, V: NDArray[np.float64], F: NDArray[np.int64]) -> _PreparedHeatNative:
+        return _PreparedHeatNative(V, F, self.name, self.options)
