@@ -46,7 +46,7 @@ another, ``columns`` at a time (one backend call each per batch: 16 columns for
 ``cholespy``, whose solve is natively multi-column, 1 for the SuperLU backends, where
 wider blocks measured slower; ``batch_mb`` caps the memory).
 :class:`polarinterp.pipeline.geodesics.SiteGeodesics` uses it when present, and
-:meth:`_PreparedHeatNative.path_from_field` to trace paths on its cached fields;
+:meth:`PreparedGeodesic.path_from_field` to trace paths on its cached fields;
 :meth:`PreparedGeodesic.distance_matrix` uses the batch too.
 
 Paths: steepest descent of the source's distance field snapped to vertices and
@@ -68,7 +68,6 @@ from polarinterp.solvers.geodesic import (
     GeodesicSolver,
     PreparedGeodesic,
     _as_index_array,
-    descent_path,
 )
 from polarinterp.solvers.poisson import PreparedPoisson
 
@@ -302,31 +301,6 @@ class _PreparedHeatNative(PreparedGeodesic):
         np.minimum.at(shift, lab, d[sources])
         d -= shift[self.labels]  # inf - finite -> -inf: fixed next
         d[~np.isfinite(shift[self.labels])] = np.inf
-
-    def path_from_field(
-        self, d: NDArray[np.float64], source: int, target: int
-    ) -> NDArray[np.int64]:
-        """The vertex path ``source → target`` given the distance field of ``source``.
-
-        Same path as :meth:`path` (steepest descent of ``d``, Dijkstra fallback), for a
-        caller that already holds the field (e.g. :class:`SiteGeodesics`' cache).
-
-        Parameters
-        ----------
-        d : ndarray, shape (nV,)
-            ``distances(source)`` (mesh units).
-        source, target : int
-
-        Returns
-        -------
-        path : ndarray of int, shape (m,)
-            ``path[0] == source``, ``path[-1] == target``, consecutive entries adjacent.
-        """
-        s = int(_as_index_array(source, self.n_vertices, "source")[0])
-        t = int(_as_index_array(target, self.n_vertices, "target")[0])
-        if s == t:
-            return np.array([s], dtype=np.int64)
-        return descent_path(self.graph, np.asarray(d, dtype=np.float64), s, t)
 
     # -- PreparedGeodesic hooks -------------------------------------------------------
     def _distances(self, sources: NDArray[np.int64]) -> NDArray[np.float64]:

@@ -326,7 +326,18 @@ class _TimedGeodesic:
             self._book(t)
 
     def __getattr__(self, name: str) -> Any:
-        return getattr(self._inner, name)
+        attr = getattr(self._inner, name)
+        if name not in ("path_from_field", "distance_fields") or not callable(attr):
+            return attr
+
+        def timed(*args: Any, **kw: Any) -> Any:  # paths on cached fields, batched fields
+            t = time.perf_counter()
+            try:
+                return attr(*args, **kw)
+            finally:
+                self._book(t)
+
+        return timed
 
 
 def make_case(

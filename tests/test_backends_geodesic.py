@@ -147,6 +147,18 @@ def test_paths_are_edge_connected_and_reasonably_short(geodesic_backend, grid):
             assert L <= 1.25 * d0
 
 
+def test_path_from_a_cached_field_is_the_path(geodesic_backend, grid):
+    """``path_from_field`` (the splatter reuses the matching's fields) equals ``path``."""
+    V, F, _ = grid
+    prep = geodesic_backend().prepare(V, F)
+    for s, t in [(10, 200), (0, len(V) - 1), (57, 57)]:
+        d = prep.distances(s) if "distances" in geodesic_backend.capabilities else None
+        via = prep.path_from_field(d, s, t)
+        np.testing.assert_array_equal(via, prep.path(s, t))
+    if not prep.paths_from_fields:  # own path tracing: the field is not used
+        np.testing.assert_array_equal(prep.path_from_field(None, 10, 200), prep.path(10, 200))
+
+
 def test_paths_on_shared_mesh(geodesic_backend):
     V, F = igl.read_triangle_mesh(str(shared_file("moomoo.off")))
     prep = geodesic_backend().prepare(V, F)

@@ -116,6 +116,7 @@ class _Oracles:
         from_field = getattr(paths, "path_from_field", None)
         if from_field is not None and distances is paths:  # paths from cached fields
             self.path_from_field = from_field
+            self.paths_from_fields = bool(getattr(paths, "paths_from_fields", False))
 
 
 class PreparedBackend:
@@ -180,8 +181,10 @@ class SiteGeodesics:
     batched ``distance_fields(source_sets) -> (k, |V|)`` (e.g. ``heat-native``),
     :meth:`distance_matrix` computes the missing fields of its sources in one call
     (:meth:`prefetch`); other oracles get one ``distances`` call per site. When the
-    path oracle is the distance oracle and has ``path_from_field(d, source, target)``,
-    :meth:`path` traces on the cached field of its start instead of recomputing it.
+    path oracle is the distance oracle and its paths descend distance fields
+    (``paths_from_fields``: ``heat``, ``heat-igl``, ``heat-native``), :meth:`path`
+    traces on the cached field of its start (``path_from_field``) instead of
+    recomputing it.
 
     Parameters
     ----------
@@ -262,7 +265,11 @@ class SiteGeodesics:
             d_end = self.field(("vertex", end))
             start = int(va[np.argmin(d_end[va])])
         from_field = getattr(self.paths, "path_from_field", None)
-        if from_field is not None and self.paths is self.oracle:
+        if (
+            from_field is not None
+            and self.paths is self.oracle
+            and getattr(self.paths, "paths_from_fields", False)
+        ):
             d_start = self.field(a if va.size == 1 else ("vertex", start))
             return np.asarray(from_field(d_start, start, end), dtype=np.int64)
         return np.asarray(self.paths.path(start, end), dtype=np.int64)

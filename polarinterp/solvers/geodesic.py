@@ -209,6 +209,42 @@ class PreparedGeodesic(ABC):
             return np.array([s], dtype=np.int64)
         return self._path(s, t)
 
+    @property
+    def paths_from_fields(self) -> bool:
+        """Whether :meth:`path` descends the source's distance field (see
+        :meth:`path_from_field`)."""
+        return type(self)._path is PreparedGeodesic._path
+
+    def path_from_field(
+        self, d: NDArray[np.float64], source: int, target: int
+    ) -> NDArray[np.int64]:
+        """The vertex path ``source → target`` given the distance field of ``source``.
+
+        For backends whose paths descend the source's distance field (the default
+        ``_path``: ``heat``, ``heat-igl``, ``heat-native``) this is :meth:`path` without
+        recomputing the field, for a caller that already holds it (e.g.
+        :class:`~polarinterp.pipeline.geodesics.SiteGeodesics`' cache). Backends that
+        trace their own paths (``exact``, ``edge-flip``, ``dijkstra``) ignore ``d``.
+
+        Parameters
+        ----------
+        d : ndarray, shape (nV,)
+            ``distances(source)`` (mesh units).
+        source, target : int
+
+        Returns
+        -------
+        path : ndarray of int, shape (m,)
+            As :meth:`path`.
+        """
+        if not self.paths_from_fields:
+            return self.path(source, target)
+        s = int(_as_index_array(source, self.n_vertices, "source")[0])
+        t = int(_as_index_array(target, self.n_vertices, "target")[0])
+        if s == t:
+            return np.array([s], dtype=np.int64)
+        return descent_path(self.graph, np.asarray(d, dtype=np.float64), s, t)
+
     # -- backend hooks ---------------------------------------------------------------
     @abstractmethod
     def _distances(self, sources: NDArray[np.int64]) -> NDArray[np.float64]:
