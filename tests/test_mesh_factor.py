@@ -152,3 +152,22 @@ def test_refinement_stops_when_backward_error_stops_decreasing(sphere_laplacian)
     x = f.solve(b)
     assert 2 <= calls[0] <= 8
     assert backward_error(L, pinned, x, b) <= first
+
+
+@pytest.mark.parametrize("name", ["cg", "scipy-direct"])
+def test_refine_zero_is_one_back_substitution_without_residual(name, sphere_laplacian) -> None:
+    """``solve(b, refine=0)`` (a preconditioner application): one backend solve, no ω."""
+    L = sphere_laplacian
+    pinned = np.array([0])
+    f = PinnedFactor(L, pinned, backend(name, tol=1e-8) if name == "cg" else backend(name))
+    calls = counted(f)
+    b = mean_zero_rhs(L.shape[0], 2, 6)
+    x0 = f.solve(b, refine=0)
+    assert calls[0] == 1 and f.refinements == 0 and f.backward_error is None
+    x = f.solve(b)  # the default still refines the inexact backend
+    assert f.backward_error is not None
+    if name == "cg":
+        assert calls[0] >= 3 and f.refinements >= 1
+        assert backward_error(L, pinned, x, b) < backward_error(L, pinned, x0, b)
+    else:
+        np.testing.assert_array_equal(x, x0)

@@ -111,8 +111,12 @@ class PinnedFactor:
         ratio[(den <= 0) & (num > 0)] = np.inf
         return r, ratio.max(axis=0, initial=0.0)
 
-    def solve(self, b: np.ndarray) -> np.ndarray:
+    def solve(self, b: np.ndarray, refine: int | None = None) -> np.ndarray:
         """Solve for one ``(n,)`` or many ``(n, k)`` right-hand sides.
+
+        ``refine`` overrides the instance's maximum number of refinement steps for this
+        call (``0`` for a preconditioner application, where accuracy buys nothing: then
+        neither the residual nor ``backward_error`` is computed).
 
         After the first back-substitution, the componentwise (Oettli–Prager) backward
         error of each column,
@@ -135,12 +139,16 @@ class PinnedFactor:
         b = np.asarray(b)
         x = self._prepared.solve(b)
         self.refinements = 0
+        steps = self.refine if refine is None else int(refine)
+        if steps == 0:  # no refinement asked: skip the residual too
+            self.backward_error = None
+            return x
         vector = x.ndim == 1
         X = x.reshape(self.n, -1)
         Bk = b.reshape(self.n, -1)[self.keep]
         R, omega = self._residual(X[self.keep], Bk)
         active = np.flatnonzero(omega > self.omega_tol)
-        for _ in range(self.refine):
+        for _ in range(steps):
             if active.size == 0:
                 break
             rhs = np.zeros((self.n, active.size), dtype=R.dtype)

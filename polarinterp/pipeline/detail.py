@@ -167,7 +167,7 @@ def _cg(mesh, g, e0, e1, n, nr, tol, max_iter, preconditioner):  # type: ignore[
 
         def pc(x: np.ndarray) -> np.ndarray:
             X = x.reshape(nr, k, order="F")
-            return (0.5 * pinned_solve(fac, X)).ravel(order="F")
+            return (0.5 * pinned_solve(fac, X, refine=0)).ravel(order="F")  # CG preconditioner
 
         M = spla.LinearOperator((nr * k, nr * k), matvec=pc, dtype=float)
     count = [0]
