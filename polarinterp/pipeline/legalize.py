@@ -47,7 +47,8 @@ class LegalizeResult:
     Attributes
     ----------
     psi_f : (n+1, |F|) float
-        Corrected detail functions (rows of unchanged frames are the input's).
+        Corrected detail functions (rows of unchanged frames are the input's; the input
+        array itself when no frame needed a correction).
     corrected : list of int
         Frames that were corrected (frame numbers within the sequence).
     failed : list of int
@@ -234,7 +235,8 @@ def legalize_detail(
     if not 0.0 <= margin < 1.0:
         raise InputError(f"legalize margin must be in [0, 1), got {margin!r}")
     g = np.atleast_2d(np.asarray(connection, dtype=float))
-    psi = np.array(psi_f, dtype=float, copy=True)
+    psi = np.asarray(psi_f, dtype=float)
+    copied = False  # copy on the first correction only (frames × faces can be GBs)
     n1 = g.shape[0]
     keys = sorted({int(k) % n1 for k in fixed})
     inner = mesh.interior_edges
@@ -261,6 +263,9 @@ def legalize_detail(
             out.failed.append(k)
             out.max_excess_after = max(out.max_excess_after, ex)
             continue
+        if not copied:
+            psi, copied = psi.copy(), True
+            out.psi_f = psi
         psi[k] += beta
         th2 = th + mesh.d1.T @ beta
         th2[~inner] = 0.0
