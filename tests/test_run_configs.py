@@ -17,7 +17,7 @@ from polarinterp.run import run_config
 
 CONFIGS = sorted((Path(__file__).resolve().parents[1] / "configs").glob("*.yaml"))
 #: Shipped configs whose (built-in) mesh is made smaller for the suite: {file: mesh options}.
-SMALLER = {"amg.yaml": {"resolution": 3}}
+SMALLER = {"amg.yaml": {"resolution": 3}, "large.yaml": {"nu": 48}}
 
 
 @pytest.fixture(scope="module")
