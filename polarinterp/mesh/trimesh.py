@@ -159,6 +159,14 @@ class TriMesh:
         return generator_cycles(self.topology)
 
     @cached_property
+    def vertex_adjacency(self) -> sp.csr_matrix:
+        """``(|V|, |V|)`` 0/1 vertex adjacency along mesh edges (symmetric CSR)."""
+        e = self.topology.edges
+        nV = self.n_vertices
+        A = sp.coo_matrix((np.ones(e.shape[0]), (e[:, 0], e[:, 1])), shape=(nV, nV))
+        return (A + A.T).tocsr()
+
+    @cached_property
     def dual_tree(self) -> DualTree:
         """BFS spanning tree of the dual graph rooted at face 0 (for integration)."""
         return build_dual_tree(self.topology, 0)

@@ -88,16 +88,6 @@ def rotation_excess(mesh: TriMesh, N: int, theta: np.ndarray) -> np.ndarray:
     return np.abs(th).max(axis=1) * N / np.pi
 
 
-def _adjacency(mesh: TriMesh) -> sp.csr_matrix:
-    def build() -> sp.csr_matrix:
-        e = mesh.topology.edges
-        nV = mesh.n_vertices
-        A = sp.coo_matrix((np.ones(e.shape[0]), (e[:, 0], e[:, 1])), shape=(nV, nV))
-        return (A + A.T).tocsr()
-
-    return mesh.cached("legalize.adjacency", build)
-
-
 def _vertex_faces(mesh: TriMesh) -> sp.csr_matrix:
     def build() -> sp.csr_matrix:
         F = mesh.F
@@ -159,7 +149,7 @@ def _correct_frame(
     t = mesh.topology
     inner = mesh.interior_edges
     bad = np.flatnonzero(inner & (np.abs(theta) > bound))
-    Adj = _adjacency(mesh)
+    Adj = mesh.vertex_adjacency
     VF = _vertex_faces(mesh)
     d1T = mesh.d1.T.tocsr()
     areas = mesh.face_areas / mesh.face_areas.mean()

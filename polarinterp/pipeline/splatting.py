@@ -150,16 +150,12 @@ def splat(
 
 def _spread_frame(mesh: TriMesh, I: np.ndarray) -> None:
     """Split every ``|I_v| > 1`` into unit singularities on nearby free vertices (in place)."""
-    import scipy.sparse as sp
     from scipy.sparse.csgraph import breadth_first_order
 
     crowded = np.flatnonzero(np.abs(I) > 1)
     if crowded.size == 0:
         return
-    e = mesh.topology.edges
-    nV = mesh.n_vertices
-    A = sp.coo_matrix((np.ones(e.shape[0]), (e[:, 0], e[:, 1])), shape=(nV, nV))
-    A = (A + A.T).tocsr()
+    A = mesh.vertex_adjacency
     inner = mesh.interior_vertices
     for v in crowded:
         excess = int(abs(I[v])) - 1
