@@ -151,7 +151,7 @@ def _correct_frame(
     bad = np.flatnonzero(inner & (np.abs(theta) > bound))
     Adj = mesh.vertex_adjacency
     VF = _vertex_faces(mesh)
-    d1T = mesh.d1.T.tocsr()
+    d1T = mesh.cached("legalize.d1T", lambda: sp.csr_matrix(mesh.d1.T))
     areas = mesh.face_areas / mesh.face_areas.mean()
     G = mesh.generators
     nV = mesh.n_vertices
@@ -186,7 +186,7 @@ def _correct_frame(
         beta = np.zeros(mesh.n_faces)
         beta[P] = beta_p
         new = theta + d1T @ beta
-        if np.all(np.abs(new[inner]) < np.pi):  # sanity; exact check by the caller
+        if np.all(np.abs(new[inner]) <= bound[inner] + 1e-6):  # QP feasibility tolerance
             return beta
     return None
 
