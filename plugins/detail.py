@@ -71,6 +71,19 @@ class CGDetailOptions(LegalizeOptions):
     preconditioner: bool = True
 
 
+def _objective(mesh: TriMesh, connection: np.ndarray, psi_f: np.ndarray) -> float:
+    """Eq. 8's ``½ Σ_k ‖θ^k − θ^{k−1}‖²`` on interior edges, two frames at a time."""
+    inner = mesh.interior_edges
+    d1T = mesh.d1.T
+    prev = (connection[0] + d1T @ psi_f[0])[inner]
+    total = 0.0
+    for k in range(1, psi_f.shape[0]):
+        cur = (connection[k] + d1T @ psi_f[k])[inner]
+        total += float(((cur - prev) ** 2).sum())
+        prev = cur
+    return 0.5 * total
+
+
 def _interp(
     mesh: TriMesh,
     problem: DetailProblem,
@@ -93,6 +106,7 @@ def _interp(
         **kw,  # type: ignore[arg-type]
     )
     psi_f = np.asarray(dr.psi_f, dtype=float)
+    objective = float(dr.objective)
     legal = None
     if options.legalize:
         if problem.N is None:
@@ -100,13 +114,15 @@ def _interp(
                 f"detail_interpolator ({method}): legalize needs the symmetry order "
                 "(DetailProblem.N); pass it or set legalize: false"
             )
-        lr = legalize_detail(
-            mesh, int(problem.N), np.asarray(problem.connection), psi_f, margin=options.margin
-        )
+        conn = np.asarray(problem.connection)
+        lr = legalize_detail(mesh, int(problem.N), conn, psi_f, margin=options.margin)
         psi_f, legal = lr.psi_f, lr.to_dict()
+        if lr.corrected:  # the objective of what is returned (eq. 8 at the corrected ψ_f)
+            legal["objective_before"] = float(dr.objective)
+            objective = _objective(mesh, conn, psi_f)
     return DetailSequence(
         psi_f=psi_f,
-        objective=float(dr.objective),
+        objective=objective,
         status="optimal",
         iterations=int(dr.iterations),
         legalization=legal,

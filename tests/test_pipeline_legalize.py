@@ -174,3 +174,19 @@ def test_detail_methods_agree_with_legalization(crowded_sphere):
     b, _ = _run(m, f0, f1, detail="cg")
     d = np.angle(np.exp(1j * 6 * (a.angles - b.angles))) / 6
     assert np.abs(d).max() < 1e-7
+
+
+def test_detail_objective_is_that_of_the_returned_detail(crowded_sphere):
+    """The stage's objective is eq. 8 at the legalised ψ_f (≥ the unconstrained optimum)."""
+    from polarinterp.pipeline.detail import smooth_connections
+
+    m, f0, f1 = crowded_sphere
+    it, _ = _run(m, f0, f1)
+    legal = it.statuses["detail"][0]["legalization"]
+    assert legal["corrected_frames"]
+    g = smooth_connections(m, it.psi_v, it.alpha)
+    th = g + (m.d1.T @ it.psi_f.T).T
+    th[:, ~m.interior_edges] = 0.0
+    obj = 0.5 * float((np.diff(th, axis=0) ** 2).sum())
+    assert it.statuses["detail"][0]["objective"] == pytest.approx(obj, rel=1e-9)
+    assert obj >= legal["objective_before"] - 1e-12
