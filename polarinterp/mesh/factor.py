@@ -63,7 +63,7 @@ class PinnedFactor:
     ----------
     omega_tol : float
         Refinement target for the componentwise backward error,
-        ``OMEGA_TOL_EPS · eps`` (``eps`` the float64 machine epsilon).
+        ``OMEGA_TOL_EPS · eps`` (``eps`` the float64 machine epsilon; 64).
     backward_error : ndarray of float or None
         Componentwise backward error per column of the last :meth:`solve`.
     refinements : int
@@ -71,7 +71,7 @@ class PinnedFactor:
     """
 
     #: Refine while the componentwise backward error exceeds this multiple of ``eps``.
-    OMEGA_TOL_EPS: float = 8.0
+    OMEGA_TOL_EPS: float = 64.0
 
     def __init__(
         self,
@@ -124,16 +124,19 @@ class PinnedFactor:
         ``ω = max_i |b − A x|_i / (|A| |x| + |b|)_i``  (kept rows and columns only;
         ``|A|`` elementwise, formed once at construction),
 
-        decides whether to refine: while ``ω > omega_tol`` (``8 · eps``) and ``ω``
-        keeps decreasing, up to ``refine`` times, the columns still above the target
-        are corrected with one more back-substitution of their residual ``x += A⁻¹ r``
-        (all such columns in one multi-right-hand-side solve). A correction that does
-        not decrease ``ω`` is discarded and that column stops. ``8 · eps`` is about
-        twice the rounding error of computing ``r`` itself for a Laplacian row (~7
-        nonzeros), i.e. the attainable precision: below it a correction is noise.
-        A direct backend reaches it in one back-substitution even for clamped
-        (ill-conditioned) ``Δ0``; an inexact factor or an iterative backend gets
-        refined. Complex ``b`` (``|·|`` is the modulus) and zero columns (``ω = 0``)
+        decides whether to refine: while ``ω > omega_tol`` (``64 · eps`` ≈ 1.4e-14) and
+        ``ω`` keeps decreasing, up to ``refine`` times, the columns still above the
+        target are corrected with one more back-substitution of their residual
+        ``x += A⁻¹ r`` (all such columns in one multi-right-hand-side solve). A correction
+        that does not decrease ``ω`` is discarded and that column stops. The rounding
+        error of ``r`` itself is a few ``eps`` per row, and a sparse direct solve leaves
+        ``ω`` at 4–50 ``eps`` on 10k–100k unknowns (measured): refining that to the
+        floor cannot improve the forward error much (it stays ``≈ cond · eps`` with the
+        same factorisation) but doubled the cost of every solve at 100k faces (eq. 8 on a
+        100k-face torus: 10 backend calls instead of 5). What refinement is for — a
+        clamped, ill-conditioned ``Δ0`` or an inexact (iterative) backend — leaves ``ω``
+        orders of magnitude above the target. Complex ``b`` (``|·|`` is the modulus) and
+        zero columns (``ω = 0``)
         are handled alike.
         """
         b = np.asarray(b)

@@ -66,6 +66,8 @@ from polarinterp.pipeline.splatting import Splat
 __all__ = ["BoundaryResult", "interpolate_potential", "lap_pinv"]
 
 TWO_PI = 2.0 * np.pi
+#: Restarts the constrained CG may spend below ``sqrt(tol)`` before it stops (rounding level).
+MAX_POLISH = 1000
 
 
 @dataclass
@@ -343,7 +345,9 @@ def _solve_cg(  # type: ignore[no-untyped-def]
     step and the gradient recomputed from ``X`` every ``restart`` iterations (rounding
     otherwise stalls CG); below ``sqrt(tol)`` every step restarts from the true gradient.
     Stops at ``⟨r, z⟩ ≤ tol ⟨r₀, z₀⟩``, or — returning the iterate with the smallest true
-    ``⟨r, z⟩`` — after three restarts without improvement (rounding level).
+    ``⟨r, z⟩`` — once below ``sqrt(tol)`` after three restarts without improvement or
+    :data:`MAX_POLISH` restarts in all (rounding level: with inner solves at their
+    backward-error floor the true gradient then fluctuates instead of decreasing).
     """
     nb = C.shape[1]
     k = n - 1
@@ -376,7 +380,7 @@ def _solve_cg(  # type: ignore[no-untyped-def]
     if max_iter is None:
         max_iter = 10 * nb * k + 10
     it = 0
-    best, X_best, fails = rz, X.copy(), 0
+    best, X_best, fails, polish = rz, X.copy(), 0, 0
     while rz > tol * rz0 and rz > 0.0:
         if it >= max_iter:
             raise SolverError(
@@ -401,7 +405,9 @@ def _solve_cg(  # type: ignore[no-untyped-def]
                 best, X_best, fails = rz, X.copy(), 0
             else:
                 fails += 1
-                if fails >= 3 and best <= np.sqrt(tol) * rz0:
+            if best <= np.sqrt(tol) * rz0:
+                polish += 1
+                if fails >= 3 or polish > MAX_POLISH:
                     return X_best, it  # rounding level reached
         else:
             E = -Z + (rz_new / rz) * E
