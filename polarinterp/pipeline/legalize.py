@@ -243,7 +243,7 @@ def legalize_detail(
     for k in free:
         th = g[k] + mesh.d1.T @ psi[k]
         th[~inner] = 0.0
-        ex = float(np.abs(th[inner]).max(initial=0.0) / lim)
+        ex = float(rotation_excess(mesh, N, th)[0])
         out.max_excess_before = max(out.max_excess_before, ex)
         if not np.any(np.abs(th[inner]) > bound[inner]):
             out.max_excess_after = max(out.max_excess_after, ex)
@@ -262,6 +262,6 @@ def legalize_detail(
         out.corrected.append(k)
         out.max_correction = max(out.max_correction, float(np.abs(beta).max()))
         out.max_excess_after = max(
-            out.max_excess_after, float(np.abs(th2[inner]).max(initial=0.0) / lim)
+            out.max_excess_after, float(rotation_excess(mesh, N, th2)[0])
         )
     return out
