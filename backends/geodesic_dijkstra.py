@@ -14,8 +14,8 @@ import numpy as np
 from numpy.typing import NDArray
 from pydantic import BaseModel
 
-from polarinterp.solvers.base import NoOptions
-from polarinterp.solvers.geodesic import GeodesicSolver, PreparedGeodesic, dijkstra_path
+from polarinterp.backend_kinds.geodesic import GeodesicSolver, PreparedGeodesic, dijkstra_path
+from polarinterp.options import NoOptions
 
 __all__ = ["DijkstraGeodesic"]
 

@@ -25,8 +25,8 @@ import scipy.sparse as sp
 from numpy.typing import NDArray
 from pydantic import BaseModel, ConfigDict, Field
 
+from polarinterp.backend_kinds.geodesic import GeodesicSolver, PreparedGeodesic, dijkstra_path
 from polarinterp.errors import InputError, PluginError, SolverError
-from polarinterp.solvers.geodesic import GeodesicSolver, PreparedGeodesic, dijkstra_path
 
 __all__ = ["EdgeFlipGeodesic"]
 

@@ -7,7 +7,7 @@ returns an *empty* array unless target vertices are given, so every call passes
 :meth:`distance_matrix`). Cost is seconds to minutes per source on large meshes:
 meant for small meshes, tests and reference values. Paths follow the steepest
 descent of the exact distance field snapped to edges
-(:func:`~polarinterp.solvers.geodesic.descent_path`), so the *path* is a vertex
+(:func:`~polarinterp.backend_kinds.geodesic.descent_path`), so the *path* is a vertex
 approximation of the exact geodesic.
 """
 
@@ -19,9 +19,9 @@ import numpy as np
 from numpy.typing import NDArray
 from pydantic import BaseModel
 
+from polarinterp.backend_kinds.geodesic import GeodesicSolver, PreparedGeodesic
 from polarinterp.errors import SolverError
-from polarinterp.solvers.base import NoOptions
-from polarinterp.solvers.geodesic import GeodesicSolver, PreparedGeodesic
+from polarinterp.options import NoOptions
 
 __all__ = ["ExactGeodesic"]
 

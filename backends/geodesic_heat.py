@@ -8,7 +8,7 @@ the shared meshes (potpourri3d's intrinsic-Delaunay "robust" variant); libigl's
 extrinsic variant is less accurate on poorly shaped triangles.
 
 Paths: steepest descent of the source's heat distance field snapped to vertices
-and edges (:func:`~polarinterp.solvers.geodesic.descent_path`), with a Dijkstra
+and edges (:func:`~polarinterp.backend_kinds.geodesic.descent_path`), with a Dijkstra
 fallback at spurious local minima.
 """
 
@@ -20,7 +20,7 @@ import numpy as np
 from numpy.typing import NDArray
 from pydantic import BaseModel, ConfigDict, Field
 
-from polarinterp.solvers.geodesic import GeodesicSolver, PreparedGeodesic
+from polarinterp.backend_kinds.geodesic import GeodesicSolver, PreparedGeodesic
 
 __all__ = ["HeatGeodesic", "HeatGeodesicIGL"]
 

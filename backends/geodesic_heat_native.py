@@ -45,12 +45,12 @@ Many sources at once
 another, ``columns`` at a time (one backend call each per batch: 16 columns for
 ``cholespy``, whose solve is natively multi-column, 1 for the SuperLU backends, where
 wider blocks measured slower; ``batch_mb`` caps the memory).
-:class:`polarinterp.pipeline.geodesics.SiteGeodesics` uses it when present, and
+:class:`polarinterp.numerics.geodesics.SiteGeodesics` uses it when present, and
 :meth:`PreparedGeodesic.path_from_field` to trace paths on its cached fields;
 :meth:`PreparedGeodesic.distance_matrix` uses the batch too.
 
 Paths: steepest descent of the source's distance field snapped to vertices and
-edges (:func:`~polarinterp.solvers.geodesic.descent_path`), with a Dijkstra fallback,
+edges (:func:`~polarinterp.backend_kinds.geodesic.descent_path`), with a Dijkstra fallback,
 as for ``heat``. Vertices in a connected component without a source get ``inf``.
 """
 
@@ -64,12 +64,12 @@ import scipy.sparse as sp
 from numpy.typing import NDArray
 from pydantic import BaseModel, ConfigDict, Field, field_validator
 
-from polarinterp.solvers.geodesic import (
+from polarinterp.backend_kinds.geodesic import (
     GeodesicSolver,
     PreparedGeodesic,
     _as_index_array,
 )
-from polarinterp.solvers.poisson import PreparedPoisson
+from polarinterp.backend_kinds.poisson import PreparedPoisson
 
 __all__ = ["HeatNativeGeodesic", "HeatNativeOptions"]
 
@@ -114,9 +114,9 @@ class HeatNativeOptions(BaseModel):
     def _known_poisson(cls, v: str | None) -> str | None:
         if v is None:
             return v
-        from polarinterp.backends.catalog import backends_of_kind
+        from polarinterp.mesh.factor import poisson_backends
 
-        names = [b.name for b in backends_of_kind("poisson")]
+        names = [b.name for b in poisson_backends()]
         if v not in names:
             raise ValueError(f"unknown poisson backend {v!r}; choose one of: {', '.join(names)}")
         return v

@@ -1,6 +1,6 @@
 r"""(MI)LP through cvxpy with any installed LP solver (``cvxpy.installed_solvers()``).
 
-Solves the problem of :mod:`polarinterp.solvers.lp`,
+Solves the problem of :mod:`polarinterp.backend_kinds.lp`,
 :math:`\min c^\top x` s.t. :math:`A_{eq}x=b_{eq}`, :math:`A_{ub}x\le b_{ub}`,
 :math:`\ell\le x\le u`, as a cvxpy ``Problem``. Integrality is supported when the
 chosen solver is MIP-capable (HIGHS, GLPK_MI, CBC, SCIP, GUROBI, …); with any
@@ -15,9 +15,9 @@ from typing import Any, ClassVar
 import numpy as np
 from pydantic import BaseModel, ConfigDict, Field
 
+from polarinterp.backend_kinds.lp import LinearProgram, LPProblem, LPResult
 from polarinterp.errors import BackendUnavailableError, PluginError, SolverError
-from polarinterp.solvers.lp import LinearProgram, LPProblem, LPResult
-from polarinterp.solvers.status import SolveStatus, from_cvxpy
+from polarinterp.status import SolveStatus, from_cvxpy
 
 __all__ = ["CvxpyLP"]
 

@@ -1,6 +1,6 @@
 r"""HiGHS through its own Python API (``highspy.Highs``): simplex, interior point, MIP.
 
-Solves the (MI)LP of :mod:`polarinterp.solvers.lp`,
+Solves the (MI)LP of :mod:`polarinterp.backend_kinds.lp`,
 :math:`\min c^\top x` s.t. :math:`A_{eq}x=b_{eq}`, :math:`A_{ub}x\le b_{ub}`,
 :math:`\ell\le x\le u` (and integrality for ``"highs-milp"``), by passing one
 column-wise ``HighsLp`` with ``Highs.passModel`` and running silently
@@ -20,9 +20,9 @@ import numpy as np
 import scipy.sparse as sp
 from pydantic import BaseModel, ConfigDict, Field
 
+from polarinterp.backend_kinds.lp import LinearProgram, LPProblem, LPResult
 from polarinterp.errors import SolverError
-from polarinterp.solvers.lp import LinearProgram, LPProblem, LPResult
-from polarinterp.solvers.status import SolveStatus, from_highs, highs_status_name
+from polarinterp.status import SolveStatus, from_highs, highs_status_name
 
 __all__ = ["HighsIPM", "HighsMILP", "HighsSimplex"]
 
@@ -104,15 +104,15 @@ class _HighsBase(LinearProgram):
         o = self.options
         s: dict[str, Any] = {
             "output_flag": False,
-            "presolve": "on" if o.presolve else "off",  # type: ignore[attr-defined]
+            "presolve": "on" if o.presolve else "off",
             "solver": self._solver_option,
-            "primal_feasibility_tolerance": o.primal_feasibility_tolerance,  # type: ignore[attr-defined]
-            "dual_feasibility_tolerance": o.dual_feasibility_tolerance,  # type: ignore[attr-defined]
+            "primal_feasibility_tolerance": o.primal_feasibility_tolerance,
+            "dual_feasibility_tolerance": o.dual_feasibility_tolerance,
         }
-        if o.time_limit is not None:  # type: ignore[attr-defined]
-            s["time_limit"] = float(o.time_limit)  # type: ignore[attr-defined]
-        if o.threads:  # type: ignore[attr-defined]
-            s["threads"] = int(o.threads)  # type: ignore[attr-defined]
+        if o.time_limit is not None:
+            s["time_limit"] = float(o.time_limit)
+        if o.threads:
+            s["threads"] = int(o.threads)
         return s
 
     def _model(self, highspy: Any, prob: LPProblem) -> Any:
@@ -187,6 +187,8 @@ class HighsSimplex(_HighsBase):
     Capabilities: ``lp``.
     """
 
+    options: HighsLPOptions
+
     name: ClassVar[str] = "highs-lp"
     capabilities: ClassVar[frozenset[str]] = frozenset({"lp"})
     Options: ClassVar[type[BaseModel]] = HighsLPOptions
@@ -202,11 +204,12 @@ class HighsIPM(_HighsBase):
     name: ClassVar[str] = "highs-ipm"
     capabilities: ClassVar[frozenset[str]] = frozenset({"lp"})
     Options: ClassVar[type[BaseModel]] = HighsIPMOptions
+    options: HighsIPMOptions
     _solver_option: ClassVar[Literal["simplex", "ipm", "choose"]] = "ipm"
 
     def _settings(self) -> dict[str, Any]:
         s = super()._settings()
-        s["run_crossover"] = "on" if self.options.crossover else "off"  # type: ignore[attr-defined]
+        s["run_crossover"] = "on" if self.options.crossover else "off"
         return s
 
 
@@ -219,10 +222,11 @@ class HighsMILP(_HighsBase):
     name: ClassVar[str] = "highs-milp"
     capabilities: ClassVar[frozenset[str]] = frozenset({"lp", "milp"})
     Options: ClassVar[type[BaseModel]] = HighsMILPOptions
+    options: HighsMILPOptions
     _solver_option: ClassVar[Literal["simplex", "ipm", "choose"]] = "choose"
 
     def _settings(self) -> dict[str, Any]:
         s = super()._settings()
-        s["mip_rel_gap"] = float(self.options.mip_rel_gap)  # type: ignore[attr-defined]
-        s["mip_feasibility_tolerance"] = float(self.options.mip_feasibility_tolerance)  # type: ignore[attr-defined]
+        s["mip_rel_gap"] = float(self.options.mip_rel_gap)
+        s["mip_feasibility_tolerance"] = float(self.options.mip_feasibility_tolerance)
         return s

@@ -1,6 +1,6 @@
 r"""Algebraic multigrid (pyamg): smoothed aggregation ("amg-sa") and Ruge–Stüben ("amg-rs").
 
-Solves :math:`(A_{FF}+\varepsilon I)x_F = b_F` (see :mod:`polarinterp.solvers.poisson`)
+Solves :math:`(A_{FF}+\varepsilon I)x_F = b_F` (see :mod:`polarinterp.backend_kinds.poisson`)
 column by column to :math:`\|b - Ax\| \le \mathrm{tol}\,\|b\|`. ``prepare`` builds the
 multigrid hierarchy once; each solve runs multigrid cycles, by default as the
 preconditioner of pyamg's own CG (``accel="cg"``), or stand-alone (``accel="none"``).
@@ -19,7 +19,7 @@ from numpy.typing import NDArray
 from polarinterp.backends.poisson_cg import build_amg
 from pydantic import BaseModel, ConfigDict, Field
 
-from polarinterp.solvers.poisson import IterativeFactor, PoissonSolver, real_embedding
+from polarinterp.backend_kinds.poisson import IterativeFactor, PoissonSolver, real_embedding
 
 __all__ = ["AMGRugeStuben", "AMGSmoothedAggregation"]
 

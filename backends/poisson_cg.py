@@ -1,6 +1,6 @@
 r"""Conjugate gradients (``scipy.sparse.linalg.cg``), plain or AMG-preconditioned.
 
-Solves :math:`(A_{FF}+\varepsilon I)x_F = b_F` (see :mod:`polarinterp.solvers.poisson`)
+Solves :math:`(A_{FF}+\varepsilon I)x_F = b_F` (see :mod:`polarinterp.backend_kinds.poisson`)
 column by column to the relative residual :math:`\|b - Ax\| \le \mathrm{tol}\,\|b\|`.
 Nothing is factored; ``prepare`` builds only the preconditioner (a Jacobi diagonal,
 or a pyamg hierarchy for ``"cg-amg"``). Non-convergence within ``maxiter`` raises
@@ -19,7 +19,7 @@ import scipy.sparse as sp
 from numpy.typing import NDArray
 from pydantic import BaseModel, ConfigDict, Field
 
-from polarinterp.solvers.poisson import IterativeFactor, PoissonSolver, real_embedding
+from polarinterp.backend_kinds.poisson import IterativeFactor, PoissonSolver, real_embedding
 
 __all__ = ["ConjugateGradient", "ConjugateGradientAMG"]
 
@@ -94,6 +94,7 @@ class ConjugateGradient(PoissonSolver):
     extra: ClassVar[str | None] = "scipy"
     Options: ClassVar[type[BaseModel]] = CGOptions
     options: CGOptions
+    options: CGOptions
 
     def _factor(self, A: sp.csr_matrix, *, check_singular: bool) -> IterativeFactor:
         M = None
@@ -129,12 +130,13 @@ class ConjugateGradientAMG(PoissonSolver):
     extra: ClassVar[str | None] = "pyamg"
     Options: ClassVar[type[BaseModel]] = CGAMGOptions
     options: CGAMGOptions
+    options: CGAMGOptions
 
     def _factor(self, A: sp.csr_matrix, *, check_singular: bool) -> IterativeFactor:
         embed = bool(np.iscomplexobj(A.data))
         R = real_embedding(A) if embed else A
         ml = build_amg(type(self), R, self.options.amg)
-        M = ml.aspreconditioner(cycle=self.options.cycle)  # type: ignore[attr-defined]
+        M = ml.aspreconditioner(cycle=self.options.cycle)
         return IterativeFactor(
             A,
             _cg_one(R, M, self.options.tol, self.options.maxiter),

@@ -1,10 +1,10 @@
 r"""Sparse Cholesky :math:`A = LL^\top` with cholespy (CHOLMOD-based, self-contained wheel).
 
-Solves :math:`(A_{FF}+\varepsilon I)X_F = B_F` (see :mod:`polarinterp.solvers.poisson`)
+Solves :math:`(A_{FF}+\varepsilon I)X_F = B_F` (see :mod:`polarinterp.backend_kinds.poisson`)
 with one factorisation in ``prepare`` and two triangular solves per call, all
 columns at once. Requires a positive *definite* reduced system (pin or regularise
 a Laplacian). Complex Hermitian systems are solved through the real symmetric
-:math:`2n\times 2n` embedding :func:`~polarinterp.solvers.poisson.real_embedding`.
+:math:`2n\times 2n` embedding :func:`~polarinterp.backend_kinds.poisson.real_embedding`.
 
 Install: ``pip install 'polarinterp[fast]'`` (the ``cholespy`` package).
 """
@@ -19,16 +19,16 @@ import scipy.sparse as sp
 from numpy.typing import NDArray
 from pydantic import BaseModel
 
-from polarinterp.errors import SolverError
-from polarinterp.solvers.base import NoOptions
-from polarinterp.solvers.poisson import (
+from polarinterp.backend_kinds.poisson import (
     PoissonInfo,
     PoissonSolver,
     probe_singular,
     real_embedding,
     relative_residuals,
 )
-from polarinterp.solvers.status import SolveStatus
+from polarinterp.errors import SolverError
+from polarinterp.options import NoOptions
+from polarinterp.status import SolveStatus
 
 __all__ = ["Cholespy"]
 

@@ -1,7 +1,7 @@
 r"""Direct sparse LU of :math:`A` with scipy's SuperLU (``scipy.sparse.linalg.splu``).
 
-Solves :math:`(A_{FF}+\varepsilon I)X_F = B_F` (see :mod:`polarinterp.solvers.poisson`)
-by one LU factorisation in :meth:`~polarinterp.solvers.poisson.PoissonSolver.prepare`
+Solves :math:`(A_{FF}+\varepsilon I)X_F = B_F` (see :mod:`polarinterp.backend_kinds.poisson`)
+by one LU factorisation in :meth:`~polarinterp.backend_kinds.poisson.PoissonSolver.prepare`
 and back-substitution per solve; real and complex Hermitian systems alike.
 
 For symmetric matrices the default ordering ``permc_spec="MMD_AT_PLUS_A"`` (minimum
@@ -20,14 +20,14 @@ import scipy.sparse as sp
 from numpy.typing import NDArray
 from pydantic import BaseModel, ConfigDict, Field
 
-from polarinterp.errors import SolverError
-from polarinterp.solvers.poisson import (
+from polarinterp.backend_kinds.poisson import (
     PoissonInfo,
     PoissonSolver,
     probe_singular,
     relative_residuals,
 )
-from polarinterp.solvers.status import SolveStatus
+from polarinterp.errors import SolverError
+from polarinterp.status import SolveStatus
 
 __all__ = ["ScipyDirect", "ScipyMetis"]
 
@@ -80,7 +80,7 @@ class _LUFactor:
 
 
 class ScipyDirect(PoissonSolver):
-    """Sparse LU (SuperLU via ``scipy.sparse.linalg.splu``); default Poisson backend.
+    """Sparse LU (SuperLU via ``scipy.sparse.linalg.splu``); always available.
 
     Capabilities: ``spd``, ``complex``, ``multi_rhs``, ``direct``. No optional module.
     """

@@ -1,6 +1,6 @@
 r"""The synchronisation SDP (eq. 9) solved by cvxpy with SCS (default) or Clarabel.
 
-Solves, over a complex Hermitian variable (see :mod:`polarinterp.solvers.sdp`),
+Solves, over a complex Hermitian variable (see :mod:`polarinterp.backend_kinds.sdp`),
 
 .. math::
 
@@ -23,9 +23,14 @@ from typing import Any, ClassVar
 import numpy as np
 from pydantic import BaseModel, ConfigDict, Field
 
+from polarinterp.backend_kinds.sdp import (
+    SDPResult,
+    SemidefiniteProgram,
+    SyncProblem,
+    round_solution,
+)
 from polarinterp.errors import BackendUnavailableError, SolverError
-from polarinterp.solvers.sdp import SDPResult, SemidefiniteProgram, SyncProblem, round_solution
-from polarinterp.solvers.status import SolveStatus, from_cvxpy
+from polarinterp.status import SolveStatus, from_cvxpy
 
 __all__ = ["SCSSDP", "ClarabelSDP", "CvxpySDP"]
 

@@ -1,7 +1,7 @@
 r"""Eigenvector synchronisation (Singer 2011): numpy only, no SDP solve.
 
 Maximises :math:`z^* C z` over :math:`\|z\|^2 = m` instead of :math:`|z_i| = 1`
-(the spectral relaxation of :mod:`polarinterp.solvers.sdp`), then rounds
+(the spectral relaxation of :mod:`polarinterp.backend_kinds.sdp`), then rounds
 entrywise: :math:`\hat z = v/|v|` for the top eigenvector :math:`v` of :math:`C`.
 
 With fixed nodes :math:`z_P = a` the free nodes :math:`F` are solved with an
@@ -26,14 +26,14 @@ from typing import ClassVar
 import numpy as np
 from pydantic import BaseModel, ConfigDict
 
-from polarinterp.solvers.sdp import (
+from polarinterp.backend_kinds.sdp import (
     SDPResult,
     SemidefiniteProgram,
     SyncProblem,
     round_to_unit,
     top_eigenvector,
 )
-from polarinterp.solvers.status import SolveStatus
+from polarinterp.status import SolveStatus
 
 __all__ = ["EigenSync"]
 

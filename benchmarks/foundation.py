@@ -1,4 +1,4 @@
-"""Benchmark: operator build + polar decomposition (issue: foundation).
+"""Benchmark: operator build + polar decomposition.
 
 For each case, in a fresh subprocess (so peak memory is its own): load/generate the
 mesh, validate it, build every operator the decomposition needs (topology, ``Δ0`` and

@@ -126,7 +126,7 @@ def peak_bytes() -> int:
 
 
 def worker(args: argparse.Namespace) -> None:
-    from polarinterp.backends.catalog import get_backend
+    from polarinterp.backends import get_backend
 
     L = build_laplacian(args.size, args.mesh)
     n = L.shape[0]

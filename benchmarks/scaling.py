@@ -1,9 +1,9 @@
-"""Benchmark: scaling of the whole pipeline in faces and frames (issue 5).
+"""Benchmark: scaling of the whole pipeline in faces and frames.
 
 A sphere (``icosphere:S``) and a torus (``torus:NU``) at about 10k, 100k and 1M faces,
 ``n`` = 10, 50, 200 frames, the stage choices of ``configs/fast.yaml``, N = 1 (sphere:
 two +1 singularities move to two other places; torus: a ±1 pair moves). Each case runs
-in its own process (:func:`fig16.run_once`: fresh mesh, operators, geodesics, every
+in its own process (:func:`harness.run_once`: fresh mesh, operators, geodesics, every
 stage; keyframe design is done beforehand by a separate process and loaded from
 ``/tmp``, so it counts neither in the time nor in the peak memory). The parent polls
 the child's resident set and kills it above ``--rss-limit``; each case is bounded by
@@ -35,7 +35,8 @@ from typing import Any
 import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-import fig16
+import cases
+import harness
 
 ROOT = Path(__file__).resolve().parents[1]
 MESHES = {  # size → (sphere spec, torus spec)
@@ -46,11 +47,11 @@ MESHES = {  # size → (sphere spec, torus spec)
 KEYDIR = Path("/tmp/polarinterp-scaling-keys")
 
 
-def spec_for(mesh: str) -> fig16.CaseSpec:
+def spec_for(mesh: str) -> cases.CaseSpec:
     """Keyframes: sphere 2 × +1 → 2 × +1 elsewhere; torus (+1, −1) → (+1, −1) elsewhere."""
     if mesh.startswith("icosphere"):
-        return fig16.CaseSpec(mesh, mesh, 1, {"auto": [(2, 1)]}, {"auto": [(2, 1)]})
-    return fig16.CaseSpec(mesh, mesh, 1, {"auto": [(1, 1), (1, -1)]}, {"auto": [(1, 1), (1, -1)]})
+        return cases.CaseSpec(mesh, mesh, 1, {"auto": [(2, 1)]}, {"auto": [(2, 1)]})
+    return cases.CaseSpec(mesh, mesh, 1, {"auto": [(1, 1), (1, -1)]}, {"auto": [(1, 1), (1, -1)]})
 
 
 def key_path(mesh: str) -> Path:
@@ -61,9 +62,9 @@ def prepare(mesh: str) -> None:
     """Design the two keyframes of ``mesh`` and save their angles (own process)."""
     from polarinterp.mesh import TriMesh
 
-    V, F = fig16.load_mesh_arrays(mesh)
+    V, F = cases.load_mesh_arrays(mesh)
     m = TriMesh(V, F, source=mesh)
-    keys = fig16.make_keyframes(m, spec_for(mesh))
+    keys = cases.make_keyframes(m, spec_for(mesh))
     KEYDIR.mkdir(parents=True, exist_ok=True)
     np.savez(key_path(mesh), a0=keys[0].angles, a1=keys[1].angles)
 
@@ -72,17 +73,17 @@ def run_case(mesh: str, n: int) -> dict[str, Any]:
     """One timed run (after a warm-up on a tiny mesh) of ``mesh`` with ``n`` frames."""
     from polarinterp.field import NRoSyField
 
-    warm = fig16.make_case(spec_for("icosphere:3"), "fast", 4)
-    fig16.run_once(warm)
+    warm = harness.make_case(spec_for("icosphere:3"), "fast", 4)
+    harness.run_once(warm)
     del warm
     spec = spec_for(mesh)
-    V, F = fig16.load_mesh_arrays(mesh)
+    V, F = cases.load_mesh_arrays(mesh)
     with np.load(key_path(mesh)) as z:
         ones = np.ones(F.shape[0])
         keys = [NRoSyField(1, z["a0"], ones), NRoSyField(1, z["a1"], ones)]
-    case = fig16.make_case(spec, "fast", n, keyframes=keys, arrays=(V, F))
+    case = harness.make_case(spec, "fast", n, keyframes=keys, arrays=(V, F))
     rss0 = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0
-    r = fig16.run_once(case)
+    r = harness.run_once(case)
     rss1 = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0
     return {
         "mesh": mesh, "n": n, "F": int(F.shape[0]), "V": int(V.shape[0]),

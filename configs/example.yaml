@@ -1,5 +1,5 @@
 # A run that needs no files: built-in mesh, designed keyframes.
-# Stage choices are left to the defaults (the pipeline stages of issue 4 register
+# Stage choices are left to the defaults (the built-in stages register
 # them); the backends are written out so the file documents the run-wide choices.
 version: 1
 mesh: icosphere:2          # built-in; same as {name: icosphere, options: {subdivisions: 2}}

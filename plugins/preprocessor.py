@@ -12,7 +12,6 @@ from __future__ import annotations
 from typing import TYPE_CHECKING, ClassVar
 
 import numpy as np
-from pydantic import BaseModel, ConfigDict
 
 from polarinterp.errors import InputError
 from polarinterp.stages.preprocessor import KeyframeField, PolarKeyframe, Preprocessor
@@ -20,20 +19,13 @@ from polarinterp.stages.preprocessor import KeyframeField, PolarKeyframe, Prepro
 if TYPE_CHECKING:
     from polarinterp.mesh import TriMesh
 
-__all__ = ["PolarPreprocessor", "PolarPreprocessorOptions"]
-
-
-class PolarPreprocessorOptions(BaseModel):
-    """Options of ``polar`` (none: the decomposition is exact)."""
-
-    model_config = ConfigDict(extra="forbid")
+__all__ = ["PolarPreprocessor"]
 
 
 class PolarPreprocessor(Preprocessor):
-    """Principal matching and polar Hodge decomposition (DESIGN.md §1-2)."""
+    """Principal matching and polar Hodge decomposition (``docs/conventions.md``)."""
 
     name: ClassVar[str] = "polar"
-    Options: ClassVar[type[BaseModel]] = PolarPreprocessorOptions
     capabilities: ClassVar[frozenset[str]] = frozenset({"paper", "exact"})
 
     def decompose(self, mesh: TriMesh, field: KeyframeField) -> PolarKeyframe:

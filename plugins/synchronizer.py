@@ -1,17 +1,38 @@
-"""Synchronizers (eq. 9): ``chain`` (exact), ``eigen`` (Singer 2011), ``sdp`` (the paper).
+r"""Synchronizers (§9, eq. 9): ``chain`` (exact), ``eigen`` (Singer 2011), ``sdp`` (the paper).
 
-``chain`` solves the chain problem with both ends fixed exactly
-(:func:`polarinterp.pipeline.sync.chain_sync_angles`); ``eigen`` uses
-:class:`polarinterp.backends.sdp_eig.EigenSync`; ``sdp`` solves the relaxation (9)
-with the stage's ``sdp`` backend (default ``scs``). Fixed values are returned exactly.
+With per-frame unit power forms :math:`w^k` and rotations :math:`z_k = e^{iγ_k}`
+(the representative turns by :math:`γ_k/N`), maximise :math:`z^* C z` over
+:math:`|z_k| = 1` with :math:`z_0, z_n` fixed (:mod:`polarinterp.numerics.power_forms`
+builds ``C``, tridiagonal for a chain of frames). With
+:math:`c_k = \langle w^k, w^{k-1}\rangle = |c_k| e^{iφ_k}` and
+:math:`δ_k = γ_{k-1} - γ_k + φ_k`, this is
+:math:`\max \sum_k |c_k|\cos δ_k` s.t. :math:`\sum_k δ_k = Φ + 2πm`
+(:math:`Φ = γ_0 - γ_n + \sum φ_k`, any winding ``m``).
+
+Implementations
+---------------
+``chain`` (an improvement over the paper, exact)
+    Stationarity equalises :math:`|c_k| \sin δ_k = λ`; at most one link (the weakest)
+    may have :math:`\cos δ_k < 0`. For every winding and both branch patterns the
+    multiplier is found by bracketing and Brent's method; the best candidate wins.
+``eigen``
+    Singer's spectral relaxation (:class:`polarinterp.backends.sdp_eig.EigenSync`).
+``sdp``
+    The semidefinite relaxation (9) through the stage's ``sdp`` backend (default
+    ``scs``; the paper).
+
+Fixed values are returned exactly. Option ``weights`` (every synchroniser): the face
+weights of the power forms the runner builds the problem from, ``"uniform"`` (the paper)
+or ``"area"`` (each face weighted by its area).
 """
 
 from __future__ import annotations
 
-from typing import Any, ClassVar
+from typing import Any, ClassVar, Literal
 
 import numpy as np
 from pydantic import BaseModel, ConfigDict
+from scipy.optimize import brentq
 
 from polarinterp.errors import InputError
 from polarinterp.stages.synchronizer import (
@@ -20,13 +41,29 @@ from polarinterp.stages.synchronizer import (
     Synchronizer,
 )
 
-__all__ = ["ChainSync", "EigenSynchronizer", "SDPSynchronizer", "SyncOptions"]
+__all__ = [
+    "ChainSynchronizer",
+    "EigenSynchronizer",
+    "SDPSynchronizer",
+    "SynchronizerOptions",
+    "chain_sync_angles",
+]
 
 
-class SyncOptions(BaseModel):
-    """Options of ``chain``, ``eigen`` and ``sdp`` (none)."""
+class SynchronizerOptions(BaseModel):
+    """Options of every built-in synchroniser.
+
+    Attributes
+    ----------
+    weights : {"uniform", "area"}, default "uniform"
+        Face weights of the power forms of eq. 9 (read by the runner when it builds the
+        :class:`~polarinterp.stages.SynchronizationProblem`): 1 per face (the paper) or
+        ``√area``, so that the objective is an area integral.
+    """
 
     model_config = ConfigDict(extra="forbid")
+
+    weights: Literal["uniform", "area"] = "uniform"
 
 
 def _objective(C: np.ndarray, z: np.ndarray) -> float:
@@ -42,7 +79,7 @@ def _pin(z: np.ndarray, problem: SynchronizationProblem) -> np.ndarray:
 
 
 def _relaxed(problem: SynchronizationProblem, backend: Any) -> Synchronization:
-    from polarinterp.solvers.status import require_optimal
+    from polarinterp.status import require_optimal
 
     problem.validate()
     C = np.asarray(problem.C, dtype=np.complex128)
@@ -65,11 +102,12 @@ def _relaxed(problem: SynchronizationProblem, backend: Any) -> Synchronization:
     )
 
 
-class ChainSync(Synchronizer):
-    """Exact solve of the time chain with both ends fixed (DESIGN §4; no SDP)."""
+class ChainSynchronizer(Synchronizer):
+    """Exact solve of the time chain with both ends fixed (no SDP)."""
 
     name: ClassVar[str] = "chain"
-    Options: ClassVar[type[BaseModel]] = SyncOptions
+    Options: ClassVar[type[BaseModel]] = SynchronizerOptions
+    options: SynchronizerOptions
     capabilities: ClassVar[frozenset[str]] = frozenset({"exact"})
 
     def synchronize(self, problem: SynchronizationProblem) -> Synchronization:
@@ -81,8 +119,6 @@ class ChainSync(Synchronizer):
             ``C`` is not a chain (tridiagonal) or the fixed frames are not exactly the
             first and the last.
         """
-        from polarinterp.pipeline.sync import chain_sync_angles
-
         problem.validate()
         C = np.asarray(problem.C, dtype=np.complex128)
         m = C.shape[0]
@@ -106,7 +142,8 @@ class EigenSynchronizer(Synchronizer):
     """Top-eigenvector relaxation (Singer 2011), numpy only."""
 
     name: ClassVar[str] = "eigen"
-    Options: ClassVar[type[BaseModel]] = SyncOptions
+    Options: ClassVar[type[BaseModel]] = SynchronizerOptions
+    options: SynchronizerOptions
 
     def synchronize(self, problem: SynchronizationProblem) -> Synchronization:
         """Global rotation per frame by the spectral relaxation."""
@@ -119,7 +156,8 @@ class SDPSynchronizer(Synchronizer):
     """The semidefinite relaxation (9) through an ``sdp`` backend (the paper)."""
 
     name: ClassVar[str] = "sdp"
-    Options: ClassVar[type[BaseModel]] = SyncOptions
+    Options: ClassVar[type[BaseModel]] = SynchronizerOptions
+    options: SynchronizerOptions
     backend_kind: ClassVar[str | None] = "sdp"
     required_capabilities: ClassVar[frozenset[str]] = frozenset({"complex_hermitian", "fixed"})
     capabilities: ClassVar[frozenset[str]] = frozenset({"paper"})
@@ -127,3 +165,74 @@ class SDPSynchronizer(Synchronizer):
     def synchronize(self, problem: SynchronizationProblem) -> Synchronization:
         """Global rotation per frame by the SDP relaxation."""
         return _relaxed(problem, self.backend("sdp"))
+
+
+def chain_sync_angles(c: np.ndarray, gamma0: float, gamma_n: float) -> np.ndarray:
+    r"""Exact maximiser of :math:`\sum_k \mathrm{Re}(e^{i(γ_{k-1}-γ_k)} c_k)` with ends fixed.
+
+    Parameters
+    ----------
+    c : (n,) complex
+        Link coefficients :math:`c_k = \langle w^k, w^{k-1}\rangle`.
+    gamma0, gamma_n : float
+        Fixed end rotations.
+
+    Returns
+    -------
+    (n+1,) float
+        :math:`γ_0 … γ_n` (:math:`γ_n` equal to ``gamma_n`` modulo :math:`2π`).
+    """
+    n = c.shape[0]
+    a = np.abs(c)
+    ph = np.angle(c)
+    Phi = gamma0 - gamma_n + ph.sum()
+    kstar = int(np.argmin(a))
+    amin = float(a[kstar])
+    best: tuple[float, np.ndarray] | None = None
+    if amin <= 1e-14 * max(float(a.max(initial=0.0)), 1e-300):
+        delta = np.zeros(n)
+        delta[kstar] = Phi
+        best = (0.0, delta)
+    else:
+
+        def deltas(lam: float, flip: bool) -> np.ndarray:
+            d = np.arcsin(np.clip(lam / a, -1.0, 1.0))
+            if flip:
+                d[kstar] = np.pi - d[kstar]
+            return d
+
+        grid = np.linspace(-amin, amin, 2001)
+        for flip in (False, True):
+            D = np.arcsin(np.clip(grid[:, None] / a[None, :], -1.0, 1.0))
+            if flip:
+                D[:, kstar] = np.pi - D[:, kstar]
+            vals = D.sum(axis=1)
+            lo_m = int(np.floor((vals.min() - Phi) / (2 * np.pi))) - 1
+            hi_m = int(np.ceil((vals.max() - Phi) / (2 * np.pi))) + 1
+            for mwind in range(lo_m, hi_m + 1):
+                S = Phi + 2 * np.pi * mwind
+                r = vals - S
+                for i in np.flatnonzero(np.sign(r[:-1]) * np.sign(r[1:]) <= 0):
+                    if r[i] == 0.0:
+                        lam = float(grid[i])
+                    elif r[i + 1] == 0.0:
+                        lam = float(grid[i + 1])
+                    else:
+                        lam = brentq(
+                            lambda x, f=flip, s=S: deltas(x, f).sum() - s,
+                            grid[i],
+                            grid[i + 1],
+                            xtol=1e-15,
+                        )
+                    d = deltas(lam, flip)
+                    val = float((a * np.cos(d)).sum())
+                    if best is None or val > best[0] + 1e-13:
+                        best = (val, d)
+        if best is None:  # unreachable in exact arithmetic; keep the principal guess
+            best = (0.0, np.full(n, Phi / n))
+    delta = best[1]
+    gamma = np.empty(n + 1)
+    gamma[0] = gamma0
+    for k in range(1, n + 1):
+        gamma[k] = gamma[k - 1] + ph[k - 1] - delta[k - 1]
+    return gamma

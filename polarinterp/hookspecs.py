@@ -2,7 +2,7 @@
 
 A plugin is any module or object with functions decorated by :data:`hookimpl`
 whose names are among the ``polarinterp_*`` specifications below. Built-in plugins
-are registered from :data:`polarinterp.plugins_builtin.BUILTIN_PLUGINS`; third-party
+are registered from :data:`polarinterp.registry.BUILTIN_PLUGINS`; third-party
 plugins from the ``polarinterp`` entry-point group. ``docs/plugins.md`` documents
 every hook with its exact signature (a test keeps the two in sync).
 

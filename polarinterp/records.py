@@ -1,5 +1,8 @@
 """Frozen records that plugins yield from the registration hooks.
 
+One concept — what a plugin hands the registry — hence one module: the three record
+types (backends, stages, meshes), their providers, failures and the observer context.
+
 A plugin never hands polarinterp a live solver or stage: it yields small, frozen
 descriptions (in the style of conda's solver plugins) holding a *lazy* factory, the
 options model, capability flags and the modules it needs. The registry reads
@@ -14,16 +17,15 @@ plugin, distribution and version registered the record); plugins leave it ``None
 from __future__ import annotations
 
 import importlib
-import importlib.metadata
-import importlib.util
 import re
-from collections.abc import Callable, Iterable, Mapping
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field, replace
 from typing import Any
 
-from pydantic import BaseModel, ConfigDict, ValidationError
+from pydantic import BaseModel, ValidationError
 
 from polarinterp.errors import BackendUnavailableError, ConfigError, PluginError
+from polarinterp.options import NoOptions, coerce_options, install_hint, missing_modules
 
 __all__ = [
     "BACKEND_KINDS",
@@ -39,7 +41,7 @@ __all__ = [
     "missing_modules",
 ]
 
-#: Backend kinds (the four backend interfaces in :mod:`polarinterp.solvers`).
+#: Backend kinds (the four backend interfaces in :mod:`polarinterp.backend_kinds`).
 BACKEND_KINDS: tuple[str, ...] = ("poisson", "lp", "sdp", "geodesic")
 
 #: Pipeline stages, in pipeline order; the keys of ``stages:`` in a run config and of
@@ -57,42 +59,6 @@ STAGE_KINDS: tuple[str, ...] = (
 )
 
 _NAME_RE = re.compile(r"^[a-z0-9][a-z0-9._+-]*$")
-
-
-class NoOptions(BaseModel):
-    """Options model of an implementation that takes none (unknown keys forbidden)."""
-
-    model_config = ConfigDict(extra="forbid", frozen=True)
-
-
-def missing_modules(modules: Iterable[str]) -> tuple[str, ...]:
-    """Modules among ``modules`` that cannot be imported, checked without importing them.
-
-    Uses :func:`importlib.util.find_spec`. For a dotted name the parent packages are
-    imported by Python's import machinery (never the module itself); if a parent is
-    missing the module counts as missing.
-
-    Parameters
-    ----------
-    modules : iterable of str
-        Module names, e.g. ``("pyamg", "igl")``.
-
-    Returns
-    -------
-    tuple of str
-        The missing ones, in input order.
-    """
-    missing: list[str] = []
-    for module in modules:
-        try:
-            found = importlib.util.find_spec(module) is not None
-        except (ImportError, ValueError):
-            # ImportError: a parent package is missing; ValueError: a module in
-            # sys.modules whose __spec__ is None. Neither is usable.
-            found = False
-        if not found:
-            missing.append(module)
-    return tuple(missing)
 
 
 def lazy(target: str) -> Callable[..., Any]:
@@ -201,14 +167,6 @@ class FailedPlugin:
         return f"plugin '{self.name}'{dist} failed to load ({self.error})"
 
 
-def _declared_extras(distribution: str) -> frozenset[str]:
-    """Extras a distribution declares (empty if it is not installed)."""
-    try:
-        return frozenset(importlib.metadata.metadata(distribution).get_all("Provides-Extra") or ())
-    except importlib.metadata.PackageNotFoundError:
-        return frozenset()
-
-
 def _check_options_model(what: str, model: Any) -> None:
     if not (isinstance(model, type) and issubclass(model, BaseModel)):
         raise PluginError(
@@ -243,18 +201,7 @@ def _freeze(obj: Any, attr: str, kind: type) -> None:
 
 
 def _validate_options(what: str, model: type[BaseModel], options: Any) -> BaseModel:
-    if options is None:
-        return model()
-    if isinstance(options, model):
-        return options
-    if isinstance(options, BaseModel):
-        options = options.model_dump()
-    if not isinstance(options, Mapping):
-        raise ConfigError(f"{what}: options must be a mapping, not {type(options).__name__}")
-    try:
-        return model.model_validate(dict(options))
-    except ValidationError as err:
-        raise ConfigError(f"{what}: bad options: {err}") from err
+    return coerce_options(model, options, what, ConfigError)
 
 
 class _Available:
@@ -277,14 +224,9 @@ class _Available:
         ``extra`` is read as an extra of the provider's distribution when that
         distribution declares it (``Provides-Extra``), else as a package name.
         """
-        missing = self.missing_modules()
         provider = getattr(self, "provider", None)
         dist = provider.distribution if provider and provider.distribution else "polarinterp"
-        if self.extra:
-            if self.extra in _declared_extras(dist):
-                return f"pip install '{dist}[{self.extra}]'"
-            return f"pip install {self.extra}"
-        return f"pip install {missing[0]}" if missing else ""
+        return install_hint(self.extra, self.missing_modules(), dist)
 
     def unavailable_reason(self) -> str:
         """``"missing module 'x' (install with: …)"``, or ``""`` when available."""

@@ -1,10 +1,12 @@
 """The plugin registry: a pluggy ``PluginManager`` built per run.
 
+One concept — registering plugins and answering for their records — hence one module.
+
 There is no import-time global: :func:`get_plugin_manager` builds a fresh
 :class:`PolarInterpPluginManager` each time (a run, a CLI command, a test). It
 
-1. registers the built-in plugins listed in
-   :data:`polarinterp.plugins_builtin.BUILTIN_PLUGINS` as ordinary plugins,
+1. registers the built-in plugins listed in :data:`BUILTIN_PLUGINS` as ordinary
+   plugins (the solver backends, the pipeline stages, the generated meshes),
 2. loads third-party plugins from the ``polarinterp`` entry-point group, unless
    ``POLARINTERP_DISABLE_PLUGIN_AUTOLOAD=1`` is set (or ``autoload=False``),
    skipping the names in ``POLARINTERP_DISABLE_PLUGINS`` (comma separated),
@@ -49,12 +51,14 @@ from polarinterp.records import (
 
 __all__ = [
     "AUTOLOAD_ENV",
+    "BUILTIN_PLUGINS",
     "DISABLE_ENV",
     "ENTRY_POINT_GROUP",
     "PluginLoadWarning",
     "PolarInterpPluginManager",
     "StageTiming",
     "choose_one_of",
+    "code_of",
     "get_plugin_manager",
 ]
 
@@ -66,6 +70,14 @@ AUTOLOAD_ENV = "POLARINTERP_DISABLE_PLUGIN_AUTOLOAD"
 DISABLE_ENV = "POLARINTERP_DISABLE_PLUGINS"
 
 R = TypeVar("R", BackendRecord, StageRecord, MeshRecord)
+
+#: polarinterp's own plugins, registered in this order before any third-party one (their
+#: order is the tie-break for defaults: earlier wins). Each is an ordinary plugin module.
+BUILTIN_PLUGINS: tuple[str, ...] = (
+    "polarinterp.backends",  # every solver backend (BUILTIN_BACKENDS)
+    "polarinterp.plugins",  # every pipeline-stage implementation (BUILTIN_STAGES)
+    "polarinterp.mesh.builtins",  # the generated meshes
+)
 
 
 class PluginLoadWarning(UserWarning):
@@ -205,11 +217,9 @@ class PolarInterpPluginManager(pluggy.PluginManager):
         Parameters
         ----------
         modules : sequence of str, optional
-            Module names; default :data:`polarinterp.plugins_builtin.BUILTIN_PLUGINS`.
+            Module names; default :data:`BUILTIN_PLUGINS`.
         """
         if modules is None:
-            from polarinterp.plugins_builtin import BUILTIN_PLUGINS
-
             modules = BUILTIN_PLUGINS
         for module_name in modules:
             module = importlib.import_module(module_name)
@@ -488,8 +498,9 @@ class PolarInterpPluginManager(pluggy.PluginManager):
         """Every backend, stage implementation and mesh as plain data.
 
         Each entry has ``type`` (``"backend"``/``"stage"``/``"mesh"``), ``name``,
-        ``kind`` (backend kind, stage kind or ``"mesh"``), ``provider`` (plugin,
-        distribution, version), ``available``, ``missing``, ``install``,
+        ``kind`` (backend kind, stage kind or ``"mesh"``), ``code`` (where the
+        implementation is: ``"module:Class"``), ``provider`` (plugin, distribution,
+        version), ``available``, ``missing``, ``install``,
         ``capabilities``, ``description``; stages add ``backend_kind``, ``uses`` and
         ``required_capabilities``. Failed plugins are listed with ``type="failed"``.
         """
@@ -499,6 +510,7 @@ class PolarInterpPluginManager(pluggy.PluginManager):
             missing = rec.missing_modules()
             return {
                 "name": rec.name,
+                "code": code_of(rec.factory),
                 "provider": rec.provider.as_dict() if rec.provider else None,
                 "available": not missing,
                 "missing": list(missing),
@@ -530,6 +542,16 @@ class PolarInterpPluginManager(pluggy.PluginManager):
                  "description": f.error, "capabilities": []}
             )
         return rows
+
+
+def code_of(factory: Any) -> str:
+    """``"package.module:Name"`` of a record's factory (a class, a function, or :func:`lazy`)."""
+    target = getattr(factory, "target", None)
+    if isinstance(target, str):
+        return target
+    module = getattr(factory, "__module__", None) or "?"
+    name = getattr(factory, "__qualname__", None) or getattr(factory, "__name__", "?")
+    return f"{module}:{name}"
 
 
 def _best(candidates: list[R]) -> R | None:

@@ -13,10 +13,10 @@ import itertools
 import igl
 import numpy as np
 import pytest
-from polarinterp.backends.catalog import backends_of_kind
+from polarinterp.backends import backends_of_kind
 
+from polarinterp.backend_kinds.geodesic import GeodesicSolver, PreparedGeodesic, path_length
 from polarinterp.errors import InputError, PluginError
-from polarinterp.solvers.geodesic import GeodesicSolver, PreparedGeodesic, path_length
 from tests.conftest import backend_params, shared_file
 
 GEO = backends_of_kind("geodesic")

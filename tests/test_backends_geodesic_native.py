@@ -10,13 +10,13 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from polarinterp.backends.catalog import get_backend
+from polarinterp.backends import get_backend
 from polarinterp.backends.geodesic_heat_native import HeatNativeGeodesic, heat_operators
 
 from polarinterp.errors import InputError
 from polarinterp.mesh import TriMesh
 from polarinterp.mesh.generate import builtin_mesh
-from polarinterp.pipeline.geodesics import SiteGeodesics
+from polarinterp.numerics.geodesics import SiteGeodesics
 
 EXACT = get_backend("geodesic", "exact")
 

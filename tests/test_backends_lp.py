@@ -9,11 +9,11 @@ import numpy as np
 import pytest
 import scipy.sparse as sp
 from conftest import backend_params
-from polarinterp.backends.catalog import backends_of_kind
+from polarinterp.backends import backends_of_kind
 
+from polarinterp.backend_kinds.lp import LinearProgram, LPResult, signed_transport_lp
 from polarinterp.errors import InputError, PluginError, SolverError
-from polarinterp.solvers.lp import LinearProgram, LPResult, signed_transport_lp
-from polarinterp.solvers.status import (
+from polarinterp.status import (
     SolveStatus,
     from_cvxpy,
     from_highs,

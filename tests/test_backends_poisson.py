@@ -12,11 +12,12 @@ import igl
 import numpy as np
 import pytest
 import scipy.sparse as sp
-from polarinterp.backends.catalog import BACKENDS, backends_of_kind
+from polarinterp.backends import BUILTIN_BACKENDS, backends_of_kind
 
+from polarinterp.backend_kinds.poisson import PoissonSolver, real_embedding
 from polarinterp.errors import BackendUnavailableError, InputError, SolverError
-from polarinterp.solvers.poisson import PoissonSolver, real_embedding, solve_poisson
-from polarinterp.solvers.status import SolveStatus
+from polarinterp.mesh.factor import solve_poisson
+from polarinterp.status import SolveStatus
 from tests.conftest import backend_params, shared_file
 
 POISSON = backends_of_kind("poisson")
@@ -251,7 +252,7 @@ def test_solve_poisson_unknown_backend():
 
 # -- availability ---------------------------------------------------------------------------
 @pytest.mark.parametrize(
-    "cls", [pytest.param(b, id=f"{b.kind}:{b.name}") for b in BACKENDS if b.requires]
+    "cls", [pytest.param(b, id=f"{b.kind}:{b.name}") for b in BUILTIN_BACKENDS if b.requires]
 )
 def test_unavailable_backend_names_module_and_extra(monkeypatch, cls):
     missing = cls.requires[-1]
@@ -274,7 +275,7 @@ def test_unavailable_backend_names_module_and_extra(monkeypatch, cls):
 
 def test_catalog_metadata_is_consistent():
     seen = set()
-    for b in BACKENDS:
+    for b in BUILTIN_BACKENDS:
         assert b.kind in {"poisson", "lp", "sdp", "geodesic"}
         assert (b.kind, b.name) not in seen
         seen.add((b.kind, b.name))
@@ -290,8 +291,8 @@ def test_catalog_import_does_not_import_optional_modules():
 
     optional = ["cholespy", "pyamg", "highspy", "cvxpy", "scs", "clarabel", "potpourri3d", "igl"]
     code = (
-        "import sys, polarinterp.backends.catalog as c\n"
-        "[b.available() for b in c.BACKENDS]\n"
+        "import sys, polarinterp.backends as c\n"
+        "[b.available() for b in c.BUILTIN_BACKENDS]\n"
         f"print([m for m in {optional!r} if m in sys.modules])\n"
     )
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)

@@ -9,16 +9,13 @@ from __future__ import annotations
 import numpy as np
 import pytest
 from conftest import backend_params
-from polarinterp.backends.catalog import backends_of_kind
+from polarinterp.backends import backends_of_kind
 from scipy.optimize import minimize
 
+from polarinterp.backend_kinds.sdp import SDPResult, SemidefiniteProgram
 from polarinterp.errors import InputError
-from polarinterp.solvers.sdp import (
-    SDPResult,
-    SemidefiniteProgram,
-    chain_synchronization_matrix,
-)
-from polarinterp.solvers.status import SolveStatus, require_optimal
+from polarinterp.numerics.power_forms import chain_synchronization_matrix
+from polarinterp.status import SolveStatus, require_optimal
 
 SDP = backends_of_kind("sdp")
 

@@ -6,15 +6,26 @@ import importlib.util
 import sys
 from pathlib import Path
 
-BENCH = Path(__file__).resolve().parents[1] / "benchmarks" / "fig16.py"
+BENCH = Path(__file__).resolve().parents[1] / "benchmarks"
 
 
 def _load_fig16():
-    spec = importlib.util.spec_from_file_location("fig16_bench", BENCH)
-    mod = importlib.util.module_from_spec(spec)
-    sys.modules[spec.name] = mod  # dataclasses look their module up
-    spec.loader.exec_module(mod)
-    return mod
+    """The benchmark modules (``cases``, ``harness``, ``fig16``) as one namespace."""
+    import types
+
+    if str(BENCH) not in sys.path:
+        sys.path.insert(0, str(BENCH))  # the scripts import their siblings
+    mods = {}
+    for name in ("cases", "harness", "fig16"):
+        spec = importlib.util.spec_from_file_location(name, BENCH / f"{name}.py")
+        mod = importlib.util.module_from_spec(spec)
+        sys.modules[name] = mod  # dataclasses look their module up
+        spec.loader.exec_module(mod)
+        mods[name] = mod
+    ns = types.SimpleNamespace()
+    for mod in mods.values():
+        ns.__dict__.update({k: v for k, v in vars(mod).items() if not k.startswith("__")})
+    return ns
 
 
 def test_fig16_tiny_case_runs():

@@ -16,7 +16,7 @@ from polarinterp.cli import schema as cli_schema
 from polarinterp.cli import validate as cli_validate
 from polarinterp.registry import AUTOLOAD_ENV
 
-catalog = pytest.importorskip("polarinterp.backends.catalog")
+catalog = pytest.importorskip("polarinterp.backends")
 
 REPO = Path(__file__).resolve().parents[1]
 GOOD = {
@@ -50,8 +50,8 @@ def test_plugins_json_lists_every_catalog_backend(capsys) -> None:
     assert run(["plugins", "--json"]) == 0
     rows = json.loads(capsys.readouterr().out)
     backends = {(r["kind"], r["name"]): r for r in rows if r["type"] == "backend"}
-    assert set(backends) == {(c.kind, c.name) for c in catalog.BACKENDS}
-    for cls in catalog.BACKENDS:
+    assert set(backends) == {(c.kind, c.name) for c in catalog.BUILTIN_BACKENDS}
+    for cls in catalog.BUILTIN_BACKENDS:
         row = backends[(cls.kind, cls.name)]
         assert row["available"] == cls.available()
         assert row["capabilities"] == sorted(cls.capabilities)
@@ -63,7 +63,9 @@ def test_plugins_json_lists_every_catalog_backend(capsys) -> None:
 def test_plugins_table_and_filter(capsys) -> None:
     assert run(["plugins", "--type", "backend"]) == 0
     out = capsys.readouterr().out.splitlines()
-    assert out[0].split() == ["TYPE", "KIND", "NAME", "AVAILABLE", "PROVIDER", "CAPABILITIES"]
+    assert out[0].split() == [
+        "TYPE", "KIND", "NAME", "AVAILABLE", "PROVIDER", "CAPABILITIES", "CODE"
+    ]
     milp = next(line for line in out if " highs-milp " in line)
     assert milp.split()[:4] == ["backend", "lp", "highs-milp", "yes"]
     assert "lp,milp" in milp and "polarinterp 0.1.0" in milp

@@ -15,17 +15,17 @@ from polarinterp.config import (
     ResolvedConfig,
     RunConfig,
     StagesConfig,
-    build_stages,
     load_config,
     parse_config,
     resolve,
 )
 from polarinterp.records import BACKEND_KINDS, STAGE_KINDS
 from polarinterp.registry import get_plugin_manager
+from polarinterp.run import assemble
 from polarinterp.stages import STAGE_INTERFACES
 from polarinterp.testing.doubles import MISSING_MODULE, DoublesPlugin
 
-pytest.importorskip("polarinterp.backends.catalog")
+pytest.importorskip("polarinterp.backends")
 
 REPO = Path(__file__).resolve().parents[1]
 CONFIGS = sorted((REPO / "configs").glob("*.yaml"))
@@ -43,7 +43,7 @@ BASE = {
 
 @pytest.fixture(scope="module")
 def pm():
-    """Built-ins plus the test doubles (stages exist only as doubles until issue 4)."""
+    """Built-ins plus the test doubles."""
     return get_plugin_manager(autoload=False, plugins=[DoublesPlugin()])
 
 
@@ -107,7 +107,7 @@ def test_resolved_config_is_explicit_and_reproducible(tmp_path, pm) -> None:
     assert m.options == {"integer": True, "tolerance": 1e-9}
     assert m.backend == resolved.backends["lp"]  # integer=True needs milp: highs-milp has it
     assert m.backend.options["mip_rel_gap"] == 1e-9
-    assert resolved.missing_stages == []  # issue 4: every stage kind has a built-in
+    assert resolved.missing_stages == []  # every stage kind has a built-in
     assert resolved.plugins[0].distribution == "polarinterp"
     # serialisable, and reproducible from its own dump
     dumped = json.loads(json.dumps(resolved.model_dump(mode="json")))
@@ -135,13 +135,13 @@ def test_stage_backend_override_and_shared_instances(tmp_path, pm) -> None:
     resolved = resolve(load_config(write(tmp_path, data)), pm)
     assert resolved.backends["lp"].name == "double-lp"
     assert resolved.stages["matcher"].backend.name == "double-milp"
-    stages = build_stages(resolved, pm)
+    stages = assemble(resolved.choices, pm).stages
     matcher = stages["matcher"]
     assert matcher.backend("lp").name == "double-milp"
     assert matcher.backend("geodesic").name == "double-geodesic"
     same = resolve(load_config(write(tmp_path, dict(data, stages={"matcher": "double"}),
                                      "b.yaml")), pm)
-    built = build_stages(same, pm)
+    built = assemble(same.choices, pm).stages
     assert built["matcher"].backend("lp").name == "double-lp"
 
 
@@ -193,7 +193,9 @@ def test_unknown_stage_implementation(tmp_path, pm) -> None:
     assert lines == ["stages.matcher.name: unknown matcher implementation 'doubel' — "
                      "choose one of: cvxpy, double, double-milp, flow, lp, milp "
                      "(did you mean 'double'?)"]
-    none = get_plugin_manager(autoload=False, builtins=["polarinterp.plugins_builtin"])
+    none = get_plugin_manager(
+        autoload=False, builtins=["polarinterp.backends", "polarinterp.mesh.builtins"]
+    )
     lines = issues_of(tmp_path, dict(BASE, stages={"splatter": "x"}), none)
     assert lines == ["stages.splatter.name: unknown splatter implementation 'x' — "
                      "no implementation of stage 'splatter' is registered"]
@@ -368,16 +370,16 @@ def test_file_level_errors(tmp_path, pm) -> None:
 
 
 def test_build_mesh_from_builtin_and_file(tmp_path, pm) -> None:
-    from polarinterp.config import build_mesh
+    from polarinterp.run import build_mesh
 
     r = resolve(parse_config(dict(BASE, mesh="builtin:icosphere:1")), pm)
     assert r.mesh.options == {"subdivisions": 1}
-    mesh = build_mesh(r, pm)
+    mesh = build_mesh(r.mesh, pm)
     assert mesh.V.shape == (42, 3)
     obj = tmp_path / "tet.obj"
     obj.write_text("v 0 0 0\nv 1 0 0\nv 0 1 0\nv 0 0 1\nf 1 3 2\nf 1 2 4\nf 1 4 3\nf 2 3 4\n")
     r = resolve(parse_config(dict(BASE, mesh=str(obj))), pm)
-    assert build_mesh(r, pm).F.shape == (4, 3)
+    assert build_mesh(r.mesh, pm).F.shape == (4, 3)
 
 
 def test_issue_order_follows_the_file(tmp_path, pm) -> None:

@@ -18,9 +18,10 @@ from polarinterp.field import (
     reconstruct,
 )
 from polarinterp.field.design import design_smoothest
-from polarinterp.field.polar import detail_connection, integrate_angles, smooth_connection
+from polarinterp.field.polar import integrate_angles
 from polarinterp.io.rawfield import read_rawfield
 from polarinterp.mesh import TriMesh
+from polarinterp.numerics.connection import detail_connection, smooth_connection
 
 NS = (1, 2, 3, 4, 5, 6)
 
@@ -81,7 +82,7 @@ def test_round_trip_generated(spec, N):
 
 
 def test_detail_is_a_phase():
-    """Adding d1ᵀψ_f to θ multiplies face f's vector by e^{−iψ_f(f)} (DESIGN.md §4)."""
+    """Adding d1ᵀψ_f to θ multiplies face f's vector by e^{−iψ_f(f)} (docs/conventions.md)."""
     m = generated("icosphere:3")
     f = design_smoothest(m, 4, seed=0)
     p = decompose(m, f)

@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 import scipy.sparse as sp
 from meshes import generated
-from polarinterp.backends.catalog import get_backend
+from polarinterp.backends import get_backend
 
 from polarinterp.mesh.factor import PinnedFactor
 

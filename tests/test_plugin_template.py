@@ -18,12 +18,13 @@ import pytest
 import tomllib
 import yaml
 
-from polarinterp.config import ConfigValidationError, build_stages, load_config, resolve
+from polarinterp.config import ConfigValidationError, load_config, resolve
 from polarinterp.registry import AUTOLOAD_ENV, ENTRY_POINT_GROUP, get_plugin_manager
+from polarinterp.run import assemble
 from polarinterp.testing import matching_problem, transport_case
 from polarinterp.testing.doubles import write_fake_distribution
 
-pytest.importorskip("polarinterp.backends.catalog")
+pytest.importorskip("polarinterp.backends")
 
 REPO = Path(__file__).resolve().parents[1]
 TEMPLATE = REPO / "examples" / "plugin-template"
@@ -95,7 +96,7 @@ def test_yaml_selects_the_template_and_it_runs(installed, tmp_path) -> None:
     assert matcher.provider.distribution == "polarinterp-template"
     assert any(p.distribution == "polarinterp-template" for p in resolved.plugins)
     assert resolved.to_run_config().plugins == ["polarinterp-template"]
-    stage = build_stages(resolved, pm)["matcher"]
+    stage = assemble(resolved.choices, pm).stages["matcher"]
     case = transport_case(seed=5)
     result = stage.match(matching_problem(case))
     assert np.array_equal(result.plan.sum(1), case.q0)

@@ -34,7 +34,7 @@ from polarinterp.testing.doubles import (
     write_fake_distribution,
 )
 
-catalog = pytest.importorskip("polarinterp.backends.catalog")
+catalog = pytest.importorskip("polarinterp.backends")
 
 
 def _rec(name: str, kind: str = "lp", **kw: object) -> BackendRecord:
@@ -66,7 +66,7 @@ def test_builtins_register_exactly_the_catalog() -> None:
     pm = get_plugin_manager(autoload=False)
     assert pm.failed == {}
     for kind in BACKEND_KINDS:
-        expected = [cls.name for cls in catalog.BACKENDS if cls.kind == kind]
+        expected = [cls.name for cls in catalog.BUILTIN_BACKENDS if cls.kind == kind]
         assert [r.name for r in pm.backends(kind)] == expected
     rec = pm.backends()[0]
     assert rec.provider is not None and rec.provider.builtin
@@ -254,7 +254,7 @@ def test_availability_is_checked_without_importing(tmp_path, monkeypatch) -> Non
 
 def test_catalog_availability_agrees_with_classes() -> None:
     pm = get_plugin_manager(autoload=False)
-    for cls in catalog.BACKENDS:
+    for cls in catalog.BUILTIN_BACKENDS:
         rec = pm.backend(cls.kind, cls.name)
         assert rec.available() == cls.available()
         assert rec.missing_modules() == cls.missing_modules()
@@ -275,7 +275,7 @@ def test_defaults_priority_capabilities_availability() -> None:
     assert pm.default_backend("lp", {"exact"}) is None
     assert pm.default_backend("sdp") is None
     builtin = get_plugin_manager(autoload=False)
-    first_lp = next(c.name for c in catalog.BACKENDS if c.kind == "lp" and c.available())
+    first_lp = next(c.name for c in catalog.BUILTIN_BACKENDS if c.kind == "lp" and c.available())
     assert builtin.default_backend("lp").name == first_lp
 
 

@@ -1,4 +1,4 @@
-"""``polarinterp run``: the output contract of issue 4, errors, ``--rawfield``."""
+"""``polarinterp run``: the output contract (docs/run.md), errors, ``--rawfield``."""
 
 from __future__ import annotations
 
@@ -17,7 +17,7 @@ from polarinterp.io.rawfield import read_rawfield
 from polarinterp.mesh import TriMesh
 from polarinterp.registry import get_plugin_manager
 from polarinterp.run.example import EXAMPLE_YAML, example_config
-from polarinterp.run.runner import load_keyframe
+from polarinterp.run.keyframes import load_keyframe
 from polarinterp.stages import STAGE_INTERFACES
 
 REPO = Path(__file__).resolve().parents[1]

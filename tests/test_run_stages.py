@@ -6,7 +6,7 @@ import dataclasses
 from typing import Any, ClassVar
 
 import numpy as np
-import polarinterp.plugins.builtin_stages as builtin_stages
+import polarinterp.plugins as builtin_plugins
 import pytest
 from pydantic import BaseModel, ConfigDict
 
@@ -15,11 +15,11 @@ from polarinterp.config import resolve
 from polarinterp.config.load import parse_config
 from polarinterp.errors import InputError, TopologyError
 from polarinterp.field import NRoSyField
-from polarinterp.pipeline import PipelineOptions, interpolate
+from polarinterp.numerics.sites import keyframe_sites
 from polarinterp.records import STAGE_KINDS
 from polarinterp.registry import get_plugin_manager
-from polarinterp.run import run_config
-from polarinterp.run.runner import _keyframe_field, matching_sites
+from polarinterp.run import assemble, interpolate, run_config, run_stages
+from polarinterp.run.keyframes import keyframe_field
 from polarinterp.stages import (
     MagnitudeInterpolator,
     MagnitudeProblem,
@@ -27,6 +27,7 @@ from polarinterp.stages import (
     SynchronizationProblem,
 )
 from polarinterp.testing import check_plugin, check_stage
+from tests.pipeline_helpers import keyframe_indices
 
 ANNULUS = {  # a +1 singularity merges into the outer loop: eq. 6 is active
     "mesh": "annulus:8",
@@ -93,8 +94,8 @@ def test_every_stage_kind_has_a_default_builtin(pm) -> None:
 
 
 def test_builtin_stages_pass_the_conformance_kit() -> None:
-    counts = check_plugin(builtin_stages)
-    assert counts["stages"] == len(builtin_stages.STAGE_CLASSES)
+    counts = check_plugin(builtin_plugins)
+    assert counts["stages"] == len(builtin_plugins.BUILTIN_STAGES)
 
 
 def test_matchers_and_synchronizers_directly(pm) -> None:
@@ -112,14 +113,11 @@ def test_matchers_and_synchronizers_directly(pm) -> None:
 
 
 def test_stage_driven_run_equals_the_pipeline_function(pm) -> None:
-    from polarinterp.backends.geodesic_dijkstra import DijkstraGeodesic
-
     data = dict(TORUS, backends={"geodesic": "dijkstra"})
     res = run(data, pm)
     mesh = res.mesh
-    geo = DijkstraGeodesic().prepare(mesh.V, mesh.F)
     ref = interpolate(
-        mesh, res.keyframes[0], res.keyframes[1], 8, options=PipelineOptions(geodesics=geo)
+        mesh, res.keyframes[0], res.keyframes[1], 8, backends={"geodesic": "dijkstra"}, pm=pm
     )
     assert np.array_equal(res.vertex_indices, ref.vertex_indices)
     assert np.array_equal(res.generator_indices, ref.generator_indices)
@@ -192,7 +190,7 @@ def test_splatter_options_and_linear_magnitudes(pm) -> None:
 
 def test_linear_pipeline(pm) -> None:
     res = run(dict(ANNULUS, pipeline="linear"), pm)
-    assert res.stage_times == {} and res.segments[0].matching == []
+    assert res.stage_times == {} and res.segments[0].transfers() == []
     assert res.angles.shape == (9, res.mesh.n_faces)
     assert res.keyframes[0].angle_error(res.field(0)).max() < 1e-12
 
@@ -208,8 +206,8 @@ def test_three_keyframes_are_continuous(pm) -> None:
         ],
     )
     res = run(data, pm)
-    assert res.key_frames == [0, 4, 8] and len(res.segments) == 2
-    for kf, key in zip(res.key_frames, res.keyframes, strict=True):
+    assert res.keyframe_frames == [0, 4, 8] and len(res.segments) == 2
+    for kf, key in zip(res.keyframe_frames, res.keyframes, strict=True):
         assert res.field(kf).angle_error(key).max() < 1e-6
     assert res.stage_times["preprocessor"]["calls"] == 3
     assert res.stage_times["matcher"]["calls"] == 2
@@ -228,30 +226,29 @@ def test_single_step(pm) -> None:
 
 
 def test_run_stages_rejects_bad_keyframes(pm) -> None:
-    from polarinterp.config import build_stages
-    from polarinterp.run.runner import run_stages
-
     res = run(TORUS, pm)
-    stages = build_stages(res.resolved, pm)
+    assembly = assemble(res.resolved.choices, pm)
     bad = NRoSyField.unit(2, res.keyframes[1].angles)
     with pytest.raises(InputError, match="symmetry orders"):
-        run_stages(res.mesh, [res.keyframes[0], bad], [0, 8], stages, pm)
+        run_stages(res.mesh, [res.keyframes[0], bad], [0, 8], assembly, pm)
     with pytest.raises(InputError, match="strictly increasing"):
-        run_stages(res.mesh, res.keyframes, [0, 0], stages, pm)
+        run_stages(res.mesh, res.keyframes, [0, 0], assembly, pm)
     other = NRoSyField.unit(1, np.zeros(res.mesh.n_faces + 2))
     with pytest.raises(InputError, match="another mesh"):
-        run_stages(res.mesh, [res.keyframes[0], other], [0, 8], stages, pm)
+        run_stages(res.mesh, [res.keyframes[0], other], [0, 8], assembly, pm)
 
 
 def test_unbalanced_indices_are_a_topology_error(pm) -> None:
     res = run(TORUS, pm)
     pre = pm.create_stage("preprocessor", "polar")
-    p0 = pre.decompose(res.mesh, _keyframe_field(res.mesh, res.keyframes[0]))
+    p0 = pre.decompose(res.mesh, keyframe_field(res.mesh, res.keyframes[0]))
     vi = p0.vertex_indices.copy()
     vi[np.flatnonzero(vi)[0]] += 1  # corrupted: breaks the index theorem
     bad = dataclasses.replace(p0, vertex_indices=vi)
     with pytest.raises(TopologyError, match="index theorem"):
-        matching_sites(res.mesh, p0, bad)
+        keyframe_sites(
+            res.mesh, keyframe_indices(res.mesh, p0), keyframe_indices(res.mesh, bad)
+        )
 
 
 # -- a third-party stage selected from YAML is called, and the observers see it -----------

@@ -32,11 +32,11 @@ from polarinterp.testing import (
     transport_case,
 )
 
-catalog = pytest.importorskip("polarinterp.backends.catalog")
+catalog = pytest.importorskip("polarinterp.backends")
 
 
 @pytest.mark.parametrize(
-    "cls", catalog.BACKENDS, ids=[f"{c.kind}:{c.name}" for c in catalog.BACKENDS]
+    "cls", catalog.BUILTIN_BACKENDS, ids=[f"{c.kind}:{c.name}" for c in catalog.BUILTIN_BACKENDS]
 )
 def test_every_builtin_backend_passes(cls: type) -> None:
     if not cls.available():
@@ -45,12 +45,12 @@ def test_every_builtin_backend_passes(cls: type) -> None:
 
 
 def test_builtin_plugin_passes_check_plugin() -> None:
-    from polarinterp import plugins_builtin
+    from polarinterp.mesh import builtins
 
-    counts = check_plugin(plugins_builtin)
-    assert counts["backends"] == len(catalog.BACKENDS)
-    assert counts["numerical"] == sum(c.available() for c in catalog.BACKENDS)
-    assert counts["meshes"] == 6
+    counts = check_plugin(catalog)
+    assert counts["backends"] == len(catalog.BUILTIN_BACKENDS)
+    assert counts["numerical"] == sum(c.available() for c in catalog.BUILTIN_BACKENDS)
+    assert check_plugin(builtins)["meshes"] == 6
 
 
 # -- factories ------------------------------------------------------------------------------
@@ -183,7 +183,7 @@ class _LooseMatcher(Matcher):
 
     def match(self, problem: MatchingProblem) -> Matching:
         lp = catalog.get_backend("lp", "highs-lp")()
-        from polarinterp.solvers.lp import signed_transport_lp
+        from polarinterp.backend_kinds.lp import signed_transport_lp
 
         prob, m, n = signed_transport_lp(problem.cost, problem.sources.index,
                                          problem.targets.index)

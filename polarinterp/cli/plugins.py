@@ -15,8 +15,8 @@ def register(sub: argparse._SubParsersAction) -> None:
         help="list backends, stage implementations and meshes with their providers",
         description="Every backend, stage implementation and built-in mesh the plugin "
         "registry knows: name, kind, provider distribution and version, availability "
-        "(checked without importing) and capabilities. Plugins that failed to load are "
-        "listed as 'failed'.",
+        "(checked without importing), capabilities and where the code is (module:Class). "
+        "Plugins that failed to load are listed as 'failed'.",
     )
     p.add_argument("--json", action="store_true", help="print a JSON list")
     p.add_argument(
@@ -34,7 +34,7 @@ def _provider(row: dict[str, Any]) -> str:
 
 def table(rows: list[dict[str, Any]]) -> str:
     """Plain-text table of :meth:`PolarInterpPluginManager.describe` rows."""
-    header = ("TYPE", "KIND", "NAME", "AVAILABLE", "PROVIDER", "CAPABILITIES")
+    header = ("TYPE", "KIND", "NAME", "AVAILABLE", "PROVIDER", "CAPABILITIES", "CODE")
     lines = [header]
     for r in rows:
         if r["type"] == "failed":
@@ -45,7 +45,7 @@ def table(rows: list[dict[str, Any]]) -> str:
             avail = f"no ({r['install']})" if r.get("install") else "no"
         lines.append((
             r["type"], r["kind"] or "-", r["name"], avail, _provider(r),
-            ",".join(r.get("capabilities") or []) or "-",
+            ",".join(r.get("capabilities") or []) or "-", r.get("code") or "-",
         ))
     widths = [max(len(str(line[i])) for line in lines) for i in range(len(header))]
     out = ["  ".join(str(c).ljust(w) for c, w in zip(line, widths, strict=True)).rstrip()

@@ -2,7 +2,7 @@
 
 Structure only: names of stages, backends and built-in meshes, and every
 ``options`` mapping, are checked against the registry by
-:func:`polarinterp.config.load.resolve`, which validates each ``options`` against
+:func:`polarinterp.config.resolve`, which validates each ``options`` against
 the chosen implementation's own options model. ``docs/configs.md`` documents the
 schema; ``polarinterp schema`` prints it as JSON Schema.
 

@@ -28,8 +28,9 @@ import scipy.sparse.linalg as spla
 from polarinterp.errors import InputError, SolverError, TopologyError
 from polarinterp.field.matching import Indices, connection_indices, field_indices
 from polarinterp.field.nrosy import NRoSyField, check_N
-from polarinterp.field.polar import integrate_angles, smooth_connection
+from polarinterp.field.polar import integrate_angles
 from polarinterp.mesh import TriMesh
+from polarinterp.numerics.connection import smooth_connection
 
 TWO_PI = 2 * np.pi
 

@@ -1,4 +1,4 @@
-"""Principal matching and the integer indices of an N-RoSy field (DESIGN.md §1).
+"""Principal matching and the integer indices of an N-RoSy field (``docs/conventions.md``).
 
 ``θ_e = wrap(φ_R − φ_L − ρ_e)`` into ``(−π/N, π/N]`` on interior edges (0 on
 boundary edges). Indices are integers ``I`` (the index is ``I/N``):

@@ -1,4 +1,4 @@
-"""Polar Hodge decomposition of an N-RoSy field and its inverse (paper §3.1, DESIGN.md §2).
+"""Polar Hodge decomposition of an N-RoSy field and its inverse (paper §3.1).
 
 On interior edges the principal-matching connection splits as
 
@@ -12,10 +12,11 @@ along each boundary loop and mean zero. The field is fixed up to
 the global rotation ``θ0``: the representative's angle in the reference face
 (``mesh.dual_tree.root``, face 0).
 
-The inverse needs no linear solve: the smooth connection ``⋆1 d0 ψ_v + H α`` is
-integrated with ``ρ`` along the mesh's dual spanning tree, and the detail is applied as a
-phase, since adding ``d1ᵀψ_f`` (``(d1ᵀψ)_e = ψ(L) − ψ(R)``) to ``θ`` multiplies face
-``f``'s vector by ``e^{−iψ_f(f)}``.
+Conventions: ``docs/conventions.md``. The connection's parts are built by
+:mod:`polarinterp.numerics.connection`. The inverse needs no linear solve: the smooth
+connection ``⋆1 d0 ψ_v + H α`` is integrated with ``ρ`` along the mesh's dual spanning
+tree, and the detail is applied as a phase, since adding ``d1ᵀψ_f``
+(``(d1ᵀψ)_e = ψ(L) − ψ(R)``) to ``θ`` multiplies face ``f``'s vector by ``e^{−iψ_f(f)}``.
 """
 
 from __future__ import annotations
@@ -27,6 +28,7 @@ import numpy as np
 from polarinterp.field.matching import Indices, connection_indices, principal_matching
 from polarinterp.field.nrosy import NRoSyField
 from polarinterp.mesh import TriMesh
+from polarinterp.numerics.connection import detail_connection, exact_connection, smooth_connection
 
 
 @dataclass(frozen=True, eq=False)
@@ -61,25 +63,12 @@ class PolarField:
     residual: float = 0.0
 
 
-def smooth_connection(mesh: TriMesh, psi_v: np.ndarray, alpha: np.ndarray) -> np.ndarray:
-    """``⋆1 d0 ψ_v + H α`` ``(|E|,)`` (or ``(|E|, k)`` for ``(|V|, k)`` / ``(2g, k)`` inputs)."""
-    s = mesh.star1 if np.ndim(psi_v) == 1 else mesh.star1[:, None]
-    return s * (mesh.d0 @ psi_v) + mesh.harmonic @ alpha
-
-
-def detail_connection(mesh: TriMesh, psi_f: np.ndarray) -> np.ndarray:
-    """``d1ᵀ ψ_f`` restricted to interior edges ``(|E|,)``."""
-    out = mesh.d1.T @ psi_f
-    out[~mesh.interior_edges] = 0.0
-    return out
-
-
 def decompose_connection(
     mesh: TriMesh, theta: np.ndarray
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray, float]:
     """Split a dual 1-form ``θ`` ``(|E|,)`` into ``(ψ_v, α, ψ_f, residual)``."""
     psi_v = mesh.solve_laplacian(mesh.d0.T @ theta)
-    r = theta - mesh.star1 * (mesh.d0 @ psi_v)
+    r = theta - exact_connection(mesh, psi_v)
     r[~mesh.interior_edges] = 0.0
     if mesh.genus:
         alpha = np.linalg.solve(mesh.period_matrix, mesh.generators @ r)

@@ -1,4 +1,4 @@
-"""Reading and writing triangle meshes (OBJ, OFF, PLY).
+"""Reading and writing triangle meshes (OBJ, OFF, PLY): one concept, one module.
 
 :func:`load_mesh` reads with libigl's ``read_triangle_mesh`` but first scans the file
 itself, because libigl silently misreads several kinds of broken input (checked with the

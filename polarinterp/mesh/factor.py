@@ -2,9 +2,12 @@
 
 The mesh core needs a handful of Poisson solves (``Δ0`` and the face Laplacians) that
 are factorised once per mesh and reused for every field and frame. They go through the
-swappable :class:`polarinterp.solvers.poisson.PoissonSolver` backends; the default is
-:func:`default_poisson` (``scipy-metis`` when pymetis is installed, else ``cholespy``,
-else ``scipy-direct``; see ``docs/backends.md`` for the measurements). Clamped cotan
+swappable :class:`polarinterp.backend_kinds.poisson.PoissonSolver` backends
+(:func:`poisson_backends`, the built-in ones in preference order); the default is
+:func:`default_poisson`, the first available: ``scipy-metis`` when pymetis is installed,
+else ``cholespy``, else ``scipy-direct`` — the same rule a run config's default follows
+(see ``docs/backends.md`` for the measurements). :func:`solve_poisson` is the one-shot
+form of the stateful :class:`PinnedFactor`. Clamped cotan
 weights can make ``Δ0`` ill-conditioned and the polar round trip needs residuals near
 machine precision, so each solve checks its componentwise backward error and adds
 iterative refinement only where that is above the rounding level
@@ -13,19 +16,64 @@ iterative refinement only where that is above the rounding level
 
 from __future__ import annotations
 
+from typing import TYPE_CHECKING
+
 import numpy as np
 import scipy.sparse as sp
 
-from polarinterp.solvers.poisson import PoissonSolver
+from polarinterp.backend_kinds.poisson import PoissonSolver
+from polarinterp.errors import PluginError
+
+if TYPE_CHECKING:
+    from collections.abc import Sequence
+
+    from numpy.typing import ArrayLike, NDArray
+
+__all__ = [
+    "PinnedFactor",
+    "default_poisson",
+    "poisson_backend",
+    "poisson_backends",
+    "resolve_poisson",
+    "solve_poisson",
+]
+
+
+def poisson_backends() -> tuple[type[PoissonSolver], ...]:
+    """The built-in Poisson backend classes, in preference order (direct ones first).
+
+    The order is the default rule everywhere: :func:`default_poisson` takes the first
+    available, and :data:`polarinterp.backends.BUILTIN_BACKENDS` lists them so.
+    """
+    from polarinterp.backends.poisson_amg import AMGRugeStuben, AMGSmoothedAggregation
+    from polarinterp.backends.poisson_cg import ConjugateGradient, ConjugateGradientAMG
+    from polarinterp.backends.poisson_cholespy import Cholespy
+    from polarinterp.backends.poisson_scipy import ScipyDirect, ScipyMetis
+
+    return (
+        ScipyMetis,
+        Cholespy,
+        ScipyDirect,
+        AMGSmoothedAggregation,
+        AMGRugeStuben,
+        ConjugateGradient,
+        ConjugateGradientAMG,
+    )
+
+
+def poisson_backend(name: str) -> type[PoissonSolver]:
+    """The built-in Poisson backend class ``name`` (a :class:`PluginError` if unknown)."""
+    for cls in poisson_backends():
+        if cls.name == name:
+            return cls
+    names = ", ".join(c.name for c in poisson_backends())
+    raise PluginError(f"unknown poisson backend {name!r} — choose one of: {names}")
 
 
 def default_poisson() -> PoissonSolver:
-    """The fastest installed direct backend: ``scipy-metis``, ``cholespy``, ``scipy-direct``."""
-    from polarinterp.backends.catalog import get_backend
-
-    for name in ("scipy-metis", "cholespy", "scipy-direct"):
-        cls = get_backend("poisson", name)
-        if cls.available():
+    """The first available direct backend of :func:`poisson_backends`."""
+    for cls in poisson_backends():
+        if "direct" in cls.capabilities and cls.available():
             return cls()
     raise AssertionError("scipy-direct is always available")  # pragma: no cover
 
@@ -35,10 +83,45 @@ def resolve_poisson(poisson: PoissonSolver | str | None) -> PoissonSolver:
     if poisson is None:
         return default_poisson()
     if isinstance(poisson, str):
-        from polarinterp.backends.catalog import get_backend
-
-        return get_backend("poisson", poisson)()
+        return poisson_backend(poisson)()
     return poisson
+
+
+def solve_poisson(
+    A: sp.spmatrix | sp.sparray,
+    B: ArrayLike,
+    backend: str | PoissonSolver | None = None,
+    *,
+    pin: int | Sequence[int] | None = None,
+    regularization: float = 0.0,
+    options: dict | None = None,
+) -> NDArray:
+    r"""One-shot :math:`(A_{FF}+\varepsilon I)X_F = B_F`, :math:`X_P=0`.
+
+    Parameters
+    ----------
+    A : scipy.sparse matrix, shape (n, n)
+        Symmetric / Hermitian PSD.
+    B : array_like, shape (n,) or (n, k)
+    backend : str or PoissonSolver, optional
+        A built-in Poisson backend's name (:func:`poisson_backends`) or an instance;
+        default :func:`default_poisson`.
+    pin, regularization
+        See :meth:`PoissonSolver.prepare`.
+    options : dict, optional
+        The backend's options.
+
+    Returns
+    -------
+    X : ndarray, shape like ``B``
+    """
+    if isinstance(backend, str):
+        solver = poisson_backend(backend)(options)
+    elif backend is None:
+        solver = type(default_poisson())(options)
+    else:
+        solver = backend
+    return solver.prepare(A, pin=pin, regularization=regularization).solve(B)
 
 
 class PinnedFactor:

@@ -1,4 +1,4 @@
-"""Deterministic built-in meshes.
+"""Deterministic built-in meshes (one concept: the generated test surfaces).
 
 Every generator returns ``(V, F)`` with ``V`` ``(nV, 3)`` float64 and ``F`` ``(nF, 3)``
 int64; the result passes :func:`polarinterp.mesh.validate.validate_mesh` (manifold,

@@ -2,7 +2,7 @@
 
 Units: lengths in mesh units, areas in mesh units², angles in radians.
 Tangent vectors of face ``f`` are complex numbers in the basis
-``B1 = normalize(x1 − x0)``, ``B2 = n × B1`` (DESIGN.md §1).
+``B1 = normalize(x1 − x0)``, ``B2 = n × B1`` (``docs/conventions.md``).
 """
 
 from __future__ import annotations

@@ -1,4 +1,4 @@
-"""Discrete exterior calculus operators (DESIGN.md §1).
+"""Discrete exterior calculus operators (``docs/conventions.md``).
 
 ``d0`` (|E|×|V|): ``d0[e, a] = −1``, ``d0[e, b] = +1``.
 ``d1`` (|F|×|E|): ``+1`` where the face traverses the edge ``a → b`` (it is ``L(e)``),

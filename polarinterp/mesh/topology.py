@@ -1,6 +1,6 @@
 """Combinatorial topology of an oriented manifold triangle mesh.
 
-Conventions (DESIGN.md §1): edges are stored once with canonical orientation
+Conventions (``docs/conventions.md``): edges are stored once with canonical orientation
 ``a < b``. The *left* face ``L(e)`` holds the half-edge ``a → b``, the *right*
 face ``R(e)`` holds ``b → a``. Interior edges have both, boundary edges only one
 (``-1`` marks the missing face). Boundary loops are ordered along the half-edges

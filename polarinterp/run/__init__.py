@@ -1,15 +1,44 @@
-"""``polarinterp run``: the stage-driven runner, its output files and its report.
+"""Running the pipeline: YAML config or Python API → stages → :class:`Result` → files.
 
-* :mod:`polarinterp.run.runner` — :func:`run_config` (config → frames, every stage
-  called through its interface) and :func:`run_stages` (the core, no config);
-* :mod:`polarinterp.run.outputs` — ``field.npz``, ``singularities.json``,
-  ``report.json`` and ``frames/*.rawfield`` (the output contract of issue 4);
-* :mod:`polarinterp.run.report` — the report's plain data;
-* :mod:`polarinterp.run.example` — the built-in example config (no files needed).
+==================  ==============================================================
+module              what it holds
+==================  ==============================================================
+``runner``          :func:`run_config` (what ``polarinterp run`` does) and
+                    :func:`run_stages` (the glue between stages)
+``api``             :func:`interpolate` / :func:`interpolate_keyframes` (Python)
+``assemble``        the one stage assembly (backends once, stages, the mesh)
+``keyframes``       reading and designing keyframes
+``result``          :class:`Result` and :class:`Segment`
+``metrics``         quality metrics of a run and of the linear baseline
+``baseline``        the Fig. 18 linear baseline
+``outputs``         ``field.npz``, ``singularities.json``, ``report.json``
+``report``          the plain data of ``report.json``
+==================  ==============================================================
 """
 
+from __future__ import annotations
+
+from polarinterp.run.api import PAPER, interpolate, interpolate_keyframes
+from polarinterp.run.assemble import Assembly, assemble, build_mesh
+from polarinterp.run.metrics import baseline_metrics, evaluate
 from polarinterp.run.outputs import write_outputs
 from polarinterp.run.report import build_report
-from polarinterp.run.runner import RunResult, run_config, run_stages
+from polarinterp.run.result import Result, Segment
+from polarinterp.run.runner import run_config, run_stages
 
-__all__ = ["RunResult", "build_report", "run_config", "run_stages", "write_outputs"]
+__all__ = [
+    "PAPER",
+    "Assembly",
+    "Result",
+    "Segment",
+    "assemble",
+    "baseline_metrics",
+    "build_mesh",
+    "build_report",
+    "evaluate",
+    "interpolate",
+    "interpolate_keyframes",
+    "run_config",
+    "run_stages",
+    "write_outputs",
+]

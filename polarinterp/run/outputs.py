@@ -1,4 +1,4 @@
-"""The files of ``polarinterp run`` (the output contract of issue 4).
+"""The files of ``polarinterp run`` (the output contract, ``docs/run.md``).
 
 ``write_outputs(res, directory)`` writes into an existing (temporary) directory:
 
@@ -28,13 +28,14 @@ from typing import Any
 import numpy as np
 
 from polarinterp.field import NRoSyField
+from polarinterp.run.progress import NullProgress, Progress
 from polarinterp.run.report import build_report, jsonable
-from polarinterp.run.runner import NullProgress, Progress, RunResult
+from polarinterp.run.result import Result
 
 __all__ = ["field_arrays", "singularities_dict", "write_outputs"]
 
 
-def field_arrays(res: RunResult, progress: Progress | None = None) -> dict[str, np.ndarray]:
+def field_arrays(res: Result, progress: Progress | None = None) -> dict[str, np.ndarray]:
     """The arrays of ``field.npz`` (``progress`` sees every frame)."""
     progress = progress or NullProgress()
     mesh = res.mesh
@@ -53,7 +54,7 @@ def field_arrays(res: RunResult, progress: Progress | None = None) -> dict[str, 
     }
 
 
-def singularities_dict(res: RunResult) -> dict[str, Any]:
+def singularities_dict(res: Result) -> dict[str, Any]:
     """The content of ``singularities.json``."""
     return {"N": int(res.N), "frames": res.frames_dict(), "matching": res.matching()}
 
@@ -65,7 +66,7 @@ def _dump(path: Path, data: Any) -> None:
 
 
 def write_outputs(
-    res: RunResult,
+    res: Result,
     directory: str | Path,
     *,
     rawfield: bool = False,
@@ -75,7 +76,7 @@ def write_outputs(
 
     Parameters
     ----------
-    res : RunResult
+    res : Result
     directory : str or Path
     rawfield : bool
         Also write ``frames/frame_NNNN.rawfield``.

@@ -1,15 +1,17 @@
 """The plain data of ``report.json``.
 
 Keys (see ``docs/run.md``): ``polarinterp_version``, ``run_id``, ``fingerprint``,
-``config`` (the resolved config), ``mesh`` (sizes and topology), ``N``, ``frames``,
-``key_frames``, ``plugins`` (every stage implementation and backend chosen, with
-provider distribution and version, options and the stage's backend), ``timings``
-(``total``, ``setup`` steps, and per stage kind ``{name, seconds, calls}``),
-``statuses`` (per segment, per stage: solver, status, objective, iterations …),
-``metrics`` (:func:`polarinterp.pipeline.metrics.evaluate` of the output),
-``baseline`` (:func:`polarinterp.pipeline.metrics.baseline_metrics` per segment, or
-``null``) and ``comparison`` (the headline numbers of both side by side).
-Non-finite floats are written as ``null`` (strict JSON).
+``config`` (the resolved config; ``null``, with the fingerprint, for a result of the
+Python API, which has no config: its choices are still under ``plugins``), ``mesh``
+(sizes and topology), ``N``, ``frames``, ``keyframe_frames``, ``plugins`` (every stage
+implementation and backend chosen, with provider distribution and version, options and
+the stage's backend), ``timings`` (``total``, ``setup`` steps, and per stage kind
+``{name, seconds, calls}``), ``statuses`` (per segment, per stage kind: solver, status,
+objective, iterations …; :func:`stage_statuses`), ``metrics``
+(:func:`polarinterp.run.metrics.evaluate` of the output), ``baseline``
+(:func:`polarinterp.run.metrics.baseline_metrics` per segment, or ``null``) and
+``comparison`` (the headline numbers of both side by side). Non-finite floats are
+written as ``null`` (strict JSON).
 """
 
 from __future__ import annotations
@@ -20,9 +22,9 @@ from typing import Any
 import numpy as np
 
 from polarinterp import __version__
-from polarinterp.run.runner import RunResult
+from polarinterp.run.result import Result
 
-__all__ = ["build_report", "jsonable"]
+__all__ = ["build_report", "jsonable", "stage_statuses"]
 
 
 def jsonable(obj: Any) -> Any:
@@ -47,21 +49,22 @@ def _provider(p: Any) -> dict[str, Any]:
     return p.model_dump(mode="json") if p is not None else None  # type: ignore[return-value]
 
 
-def build_report(res: RunResult) -> dict[str, Any]:
+def build_report(res: Result) -> dict[str, Any]:
     """Everything ``report.json`` holds, as plain (strict-JSON) data.
 
     Parameters
     ----------
-    res : RunResult
+    res : Result
 
     Returns
     -------
     dict
     """
     r = res.resolved
+    choices = res.choices if res.choices is not None else r.choices
     mesh = res.mesh
     stages = {}
-    for kind, s in r.stages.items():
+    for kind, s in choices.stages.items():
         stages[kind] = {
             "name": s.name,
             "provider": _provider(s.provider),
@@ -83,7 +86,7 @@ def build_report(res: RunResult) -> dict[str, Any]:
             "capabilities": b.capabilities,
             "provider": _provider(b.provider),
         }
-        for k, b in r.backends.items()
+        for k, b in choices.backends.items()
     }
     metrics = dict(res.metrics)
     comparison: dict[str, Any] = {
@@ -106,9 +109,9 @@ def build_report(res: RunResult) -> dict[str, Any]:
     report = {
         "polarinterp_version": __version__,
         "run_id": res.run_id,
-        "fingerprint": r.fingerprint(),
-        "pipeline": r.pipeline,
-        "config": r.model_dump(mode="json"),
+        "fingerprint": r.fingerprint() if r is not None else None,
+        "pipeline": r.pipeline if r is not None else "polar",
+        "config": r.model_dump(mode="json") if r is not None else None,
         "mesh": {
             "source": mesh.source,
             "n_vertices": mesh.n_vertices,
@@ -120,11 +123,11 @@ def build_report(res: RunResult) -> dict[str, Any]:
         },
         "N": res.N,
         "frames": res.n_frames - 1,
-        "key_frames": res.key_frames,
+        "keyframe_frames": res.keyframe_frames,
         "plugins": {
             "stages": stages,
             "backends": backends,
-            "providers": [p.model_dump(mode="json") for p in r.plugins],
+            "providers": [p.model_dump(mode="json") for p in choices.plugins],
         },
         "timings": {
             "total": res.wall_time,
@@ -145,3 +148,54 @@ def build_report(res: RunResult) -> dict[str, Any]:
         "comparison": comparison,
     }
     return jsonable(report)
+
+
+def stage_statuses(
+    mt: Any, sched: Any, pot: Any, gen: Any, det: Any, rec: Any, sync: Any, first: int
+) -> dict[str, Any]:
+    """Per stage: solver, status, objective, iterations … (``report.json`` ``statuses``)."""
+    from polarinterp.stages.matcher import INTEGRAL_TOL
+
+    out: dict[str, Any] = {
+        "matcher": {
+            "solver": mt.solver,
+            "status": str(mt.status),
+            "objective": float(mt.objective),
+            "max_fractionality": float(mt.max_fractionality),
+            "integral": bool(mt.max_fractionality <= INTEGRAL_TOL),
+        },
+        "splatter": {
+            "paths": len(sched.paths),
+            "path_vertices": int(sum(len(p) for p in sched.paths)),
+        },
+        "boundary_optimizer": {
+            "status": str(pot.status),
+            "objective": float(pot.objective),
+            "iterations": int(pot.iterations),
+            "residual": float(pot.residual),
+        },
+        "generator_solver": {
+            "objective": float(gen.objective),
+            "relaxed_objective": float(gen.relaxed_objective),
+        },
+        "detail_interpolator": {
+            "status": str(det.status),
+            "objective": float(det.objective),
+            "iterations": int(det.iterations),
+        },
+        "reconstructor": {"residual": float(np.max(rec.residual, initial=0.0))},
+        "synchronizer": {
+            "solver": sync.solver,
+            "status": str(sync.status),
+            "objective": float(sync.objective),
+            "relaxation_gap": float(sync.relaxation_gap),
+        },
+    }
+    legal = getattr(det, "legalization", None)
+    if legal is not None:  # frame numbers of the whole run
+        out["detail_interpolator"]["legalization"] = {
+            **legal,
+            "corrected_frames": [first + int(k) for k in legal.get("corrected_frames", [])],
+            "failed_frames": [first + int(k) for k in legal.get("failed_frames", [])],
+        }
+    return out

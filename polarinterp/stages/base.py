@@ -18,8 +18,8 @@ import numpy as np
 from pydantic import BaseModel
 
 from polarinterp.errors import ConfigError, InputError
-from polarinterp.options import coerce_options
-from polarinterp.records import NoOptions, StageRecord
+from polarinterp.options import NoOptions, coerce_options
+from polarinterp.records import StageRecord
 
 __all__ = ["Stage", "to_arrays"]
 

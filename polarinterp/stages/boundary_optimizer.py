@@ -13,7 +13,7 @@ r"""BoundaryOptimizer (§6.2, eq. 6): distribute loop budgets over boundary vert
 
 Eliminating :math:`\psi_v = \Delta_0^+(K - \bar K)` leaves one unknown per boundary
 vertex and frame. The paper solves it by linearly-constrained CG (Appendix A); it
-also decouples in time by a discrete sine transform (DESIGN.md §4). Without boundary
+also decouples in time by a discrete sine transform. Without boundary
 :math:`K` is fully prescribed and each frame is one Poisson solve.
 """
 
@@ -73,7 +73,7 @@ class PotentialSequence:
     objective : float
         :math:`\tfrac12\sum_k\|\psi_v^{t_k}-\psi_v^{t_{k-1}}\|^2`.
     status : str
-        A :class:`~polarinterp.solvers.status.SolveStatus` value.
+        A :class:`~polarinterp.status.SolveStatus` value.
     iterations : int
         Iterations (0 for direct methods).
     residual : float

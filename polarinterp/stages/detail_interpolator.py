@@ -11,7 +11,7 @@ with :math:`\psi_f` constant along each boundary loop's faces and fixed to 0 in 
 face per frame (its constant is irrelevant). The paper uses CG; writing
 :math:`g_k = \theta_{exact}^k + H\alpha^k = d_1^\top\beta_k + r_k` gives the closed
 form :math:`\psi_f^k = \operatorname{lerp}(\beta_0+\psi_f^0, \beta_n+\psi_f^n; t_k) - \beta_k`
-(DESIGN.md §4).
+(``polarinterp/plugins/detail_interpolator.py``).
 """
 
 from __future__ import annotations
@@ -42,23 +42,15 @@ class DetailProblem:
         The keyframes' detail functions.
     connection : ndarray, shape (n+1, |E|)
         :math:`\theta_{exact}^{t_k} + H\alpha^{t_k}` (no detail part).
-    psi_v : ndarray, shape (n+1, |V|), optional
-    alpha : ndarray, shape (n+1, 2g), optional
-        The potentials and harmonic coefficients the connection was built from
-        (``connection = ⋆1 d0 ψ_v + Hα``), when known; otherwise an implementation
-        that needs them recovers them from ``connection``
-        (:func:`polarinterp.plugins._common.split_connection`).
     N : int, optional
         Symmetry order; implementations that keep the connection legal
-        (:mod:`polarinterp.pipeline.legalize`) need it.
+        (:mod:`polarinterp.numerics.legalize`) need it.
     """
 
     times: NDArray[np.float64]
     psi_f_start: NDArray[np.float64]
     psi_f_end: NDArray[np.float64]
     connection: NDArray[np.float64]
-    psi_v: NDArray[np.float64] | None = None
-    alpha: NDArray[np.float64] | None = None
     N: int | None = None
 
 
@@ -73,11 +65,11 @@ class DetailSequence:
     objective : float
         The objective of (8).
     status : str
-        A :class:`~polarinterp.solvers.status.SolveStatus` value.
+        A :class:`~polarinterp.status.SolveStatus` value.
     iterations : int
         CG iterations (0 for the closed form).
     legalization : dict, optional
-        What :func:`polarinterp.pipeline.legalize.legalize_detail` changed
+        What :func:`polarinterp.numerics.legalize.legalize_detail` changed
         (``LegalizeResult.to_dict()``), when the implementation ran it.
     """
 

@@ -13,7 +13,7 @@ With :math:`\theta_{exact}^{t_k} = \star_1 d_0 \psi_v^{t_k}`, period matrix
 
 an integer program in :math:`I_c \in \mathbb Z^{2g\times(n+1)}`. The paper rounds
 greedily (relax, round one variable, fix, repeat); the chain structure in time admits
-an exact dynamic program over candidate roundings (DESIGN.md §4).
+an exact dynamic program over candidate roundings.
 """
 
 from __future__ import annotations
@@ -25,6 +25,7 @@ from typing import TYPE_CHECKING, ClassVar
 import numpy as np
 from numpy.typing import NDArray
 
+from polarinterp.errors import InputError
 from polarinterp.stages.base import Stage
 
 if TYPE_CHECKING:
@@ -53,6 +54,35 @@ class GeneratorProblem:
     theta_exact: NDArray[np.float64]
     indices_start: NDArray[np.int64]
     indices_end: NDArray[np.int64]
+
+    def validate(self, mesh: TriMesh) -> None:
+        """Check shapes against ``mesh``.
+
+        Raises
+        ------
+        InputError
+            ``theta_exact`` is not ``(n+1, |E|)`` with ``n ≥ 1`` and ``len(times)`` rows,
+            or an index vector is not ``(2g,)`` integers.
+        """
+        th = None if self.theta_exact is None else np.asarray(self.theta_exact)
+        if th is None or th.ndim != 2 or th.shape[1] != mesh.n_edges or th.shape[0] < 2:
+            got = None if th is None else th.shape
+            raise InputError(
+                f"generator_solver: theta_exact must be (n+1, {mesh.n_edges}) with n >= 1, "
+                f"got {got}"
+            )
+        if np.asarray(self.times).shape != (th.shape[0],):
+            raise InputError(
+                f"generator_solver: times has shape {np.asarray(self.times).shape}, "
+                f"expected ({th.shape[0]},)"
+            )
+        ng = 2 * mesh.genus
+        for what, I in (("indices_start", self.indices_start), ("indices_end", self.indices_end)):
+            a = np.asarray(I)
+            if a.shape != (ng,) or (a.size and not np.issubdtype(a.dtype, np.integer)):
+                raise InputError(
+                    f"generator_solver: {what} must be {ng} integers (2g), got shape {a.shape}"
+                )
 
 
 @dataclass(frozen=True)

@@ -34,7 +34,10 @@ from numpy.typing import NDArray
 from polarinterp.errors import InputError, TopologyError
 from polarinterp.stages.base import Stage
 
-__all__ = ["Matcher", "Matching", "MatchingProblem", "Sites"]
+__all__ = ["INTEGRAL_TOL", "Matcher", "Matching", "MatchingProblem", "Sites"]
+
+#: Largest distance of a plan entry from an integer that still counts as integral.
+INTEGRAL_TOL = 1e-6
 
 
 @dataclass(frozen=True)
@@ -73,6 +76,27 @@ class Sites:
     def is_loop(self) -> NDArray[np.bool_]:
         """Whether each entry is a boundary loop."""
         return np.asarray(self.loop) >= 0
+
+    def as_list(self) -> list[tuple[str, int]]:
+        """The sites as ``[("vertex", v) | ("loop", b)]`` (the geodesic helpers' keys)."""
+        return [
+            ("loop", int(b)) if b >= 0 else ("vertex", int(v))
+            for v, b in zip(np.asarray(self.vertex), np.asarray(self.loop), strict=True)
+        ]
+
+    @classmethod
+    def from_list(cls, sites: list[tuple[str, int]], index: NDArray[np.int64]) -> Sites:
+        """Sites from ``[("vertex", v) | ("loop", b)]`` and their index numerators."""
+        return cls(
+            vertex=np.array([i if k == "vertex" else -1 for k, i in sites], dtype=np.int64),
+            loop=np.array([i if k == "loop" else -1 for k, i in sites], dtype=np.int64),
+            index=np.asarray(index, dtype=np.int64).reshape(len(sites)),
+        )
+
+    def to_json(self, i: int) -> dict[str, int]:
+        """Entry ``i`` as ``{"vertex": v}`` or ``{"loop": b}`` (``singularities.json``)."""
+        b = int(np.asarray(self.loop)[i])
+        return {"loop": b} if b >= 0 else {"vertex": int(np.asarray(self.vertex)[i])}
 
     def __len__(self) -> int:
         return int(np.asarray(self.index).shape[0])
@@ -138,7 +162,7 @@ class Matching:
     objective : float
         :math:`\\sum_{ij} D_{ij}^2 |T_{ij}|`.
     status : str
-        A :class:`polarinterp.solvers.status.SolveStatus` value.
+        A :class:`polarinterp.status.SolveStatus` value.
     solver : str
         The backend (or algorithm) that solved it.
     max_fractionality : float

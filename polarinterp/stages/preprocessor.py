@@ -14,7 +14,7 @@ with the field curvature :math:`K_v = \bar K_v + (d_0^\top\theta)_v` and integer
 numerators :math:`(d_0^\top\theta)_v + \bar K_v = 2\pi I_v/N` (interior vertices),
 :math:`\sum_{v\in b}(d_0^\top\theta)_v + \bar K_b = 2\pi I_b/N` (boundary loops),
 :math:`(G\theta)_c + \bar K_c = 2\pi I_c/N` (generators). The global rotation
-:math:`\theta_0` is the field's angle in one fixed face. Conventions: DESIGN.md §1–2.
+:math:`\theta_0` is the field's angle in one fixed face. Conventions: ``docs/conventions.md``.
 """
 
 from __future__ import annotations

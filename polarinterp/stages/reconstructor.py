@@ -9,7 +9,7 @@ Per frame, with one face fixed, minimise
 over unit complex :math:`v` (face bases; the power form for N > 1), whose minimum is 0
 because the interpolant is a polar Hodge decomposition (the paper's per-frame least
 squares). Equivalently integrate :math:`\theta + \rho` along a fixed dual spanning
-tree in O(|F|) (DESIGN.md §4). The detail part is applied as a phase:
+tree in O(|F|). The detail part is applied as a phase:
 adding :math:`d_1^\top\psi_f` multiplies face :math:`f`'s vector by
 :math:`e^{-i\psi_f(f)}`. The global rotation is left to the Synchronizer.
 """
@@ -45,20 +45,12 @@ class ReconstructionProblem:
         Detail function per frame.
     anchor_face : int
         The face whose representative has angle 0 in every frame.
-    psi_v : ndarray, shape (n+1, |V|), optional
-    alpha : ndarray, shape (n+1, 2g), optional
-        The potentials and harmonic coefficients the connection was built from
-        (``connection = ⋆1 d0 ψ_v + Hα``), when known; otherwise an implementation
-        that needs them recovers them from ``connection``
-        (:func:`polarinterp.plugins._common.split_connection`).
     """
 
     N: int
     connection: NDArray[np.float64]
     psi_f: NDArray[np.float64]
     anchor_face: int = 0
-    psi_v: NDArray[np.float64] | None = None
-    alpha: NDArray[np.float64] | None = None
 
 
 @dataclass(frozen=True)

@@ -4,7 +4,7 @@ With :math:`z_k = e^{i\theta_0^{t_k}}` and frames :math:`v^k` from the Reconstru
 minimise :math:`\sum_k \|z_k v^k - z_{k-1}v^{k-1}\|^2 = \text{const} - z^* C z`, i.e.
 maximise :math:`z^* C z` with :math:`C_{k,k-1} = \langle v^k, v^{k-1}\rangle =
 \sum_f \overline{v^k_f} v^{k-1}_f` (Hermitian, tridiagonal;
-:func:`polarinterp.solvers.sdp.chain_synchronization_matrix`, :math:`C = -M` in the
+:func:`polarinterp.numerics.power_forms.chain_synchronization_matrix`, :math:`C = -M` in the
 paper's notation), subject to :math:`|z_k| = 1` and :math:`z_0, z_n` prescribed by
 the keyframes. Singer's relaxation (2011), the paper's form:
 
@@ -15,7 +15,7 @@ the keyframes. Singer's relaxation (2011), the paper's form:
     \begin{pmatrix} 1 & z^* \\ z & Z \end{pmatrix} \succeq 0, \tag{9}
 
 then :math:`z_k \leftarrow z_k/|z_k|`. Alternatives: the eigenvector method (Singer
-2011) and an exact solve for a chain with both ends fixed (DESIGN.md §4). For an
+2011) and an exact solve for a chain with both ends fixed. For an
 N-RoSy the pipeline builds :math:`C` from the N-th powers, so :math:`z_k` are
 rotations of the power form; it takes the continuous N-th root.
 """
@@ -87,7 +87,7 @@ class Synchronization:
     objective : float
         :math:`z^* C z` at the returned (normalised) ``z`` (maximised).
     status : str
-        A :class:`~polarinterp.solvers.status.SolveStatus` value.
+        A :class:`~polarinterp.status.SolveStatus` value.
     solver : str
         Backend or algorithm.
     relaxation_gap : float

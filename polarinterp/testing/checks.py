@@ -1,4 +1,4 @@
-"""Conformance checks for backends and stage implementations.
+"""Conformance checks for backends and stage implementations (one concept: the kit).
 
 Each ``check_*`` function raises :class:`ConformanceError` (an ``AssertionError``,
 so pytest shows it as a failure) naming what is wrong, and returns ``None`` when
@@ -155,8 +155,8 @@ def check_lp_backend(backend: Any, *, seeds: tuple[int, ...] = (0, 1, 2)) -> Non
     Without ``"milp"``, asking for integrality must be a
     :class:`~polarinterp.errors.PluginError`.
     """
-    from polarinterp.solvers.lp import signed_transport_lp
-    from polarinterp.solvers.status import SolveStatus
+    from polarinterp.backend_kinds.lp import signed_transport_lp
+    from polarinterp.status import SolveStatus
 
     what = f"lp backend '{backend.name}'"
     milp = "milp" in backend.capabilities
@@ -189,7 +189,7 @@ def check_lp_backend(backend: Any, *, seeds: tuple[int, ...] = (0, 1, 2)) -> Non
 
 def check_sdp_backend(backend: Any, *, tol: float = 1e-4, allow_inaccurate: bool = True) -> None:
     """Chain synchronisation with a known answer (eq. 9): the rounded ``z`` recovers it."""
-    from polarinterp.solvers.status import SolveStatus
+    from polarinterp.status import SolveStatus
 
     what = f"sdp backend '{backend.name}'"
     ok = {SolveStatus.OPTIMAL} | ({SolveStatus.OPTIMAL_INACCURATE} if allow_inaccurate else set())

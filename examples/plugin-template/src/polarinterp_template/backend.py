@@ -12,8 +12,8 @@ from typing import ClassVar, Literal
 import numpy as np
 from pydantic import BaseModel, ConfigDict, Field
 
-from polarinterp.solvers.lp import LinearProgram, LPProblem, LPResult
-from polarinterp.solvers.status import SolveStatus
+from polarinterp.backend_kinds.lp import LinearProgram, LPProblem, LPResult
+from polarinterp.status import SolveStatus
 
 __all__ = ["ScipyLinprog"]
 

@@ -1,6 +1,6 @@
 r"""``template-transport``: a Matcher (§5) on any lp backend.
 
-Builds the LP (5) with :func:`polarinterp.solvers.lp.signed_transport_lp`, solves it
+Builds the LP (5) with :func:`polarinterp.backend_kinds.lp.signed_transport_lp`, solves it
 with the configured backend, requires an optimal status, and rounds the plan — which
 is integral at a vertex solution by Proposition 5.1 (total unimodularity); a plan
 further than ``integrality_tolerance`` from integers is an error, never used.
@@ -13,10 +13,10 @@ from typing import ClassVar
 import numpy as np
 from pydantic import BaseModel, ConfigDict, Field
 
+from polarinterp.backend_kinds.lp import signed_transport_lp
 from polarinterp.errors import SolverError
-from polarinterp.solvers.lp import signed_transport_lp
-from polarinterp.solvers.status import require_optimal
 from polarinterp.stages import Matcher, Matching, MatchingProblem
+from polarinterp.status import require_optimal
 
 __all__ = ["TransportMatcher"]
 

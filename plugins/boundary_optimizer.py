@@ -1,0 +1,518 @@
+r"""Boundary optimizers (§6.2, eq. 6): ``exact`` (sine transform + one KKT) and ``cg``
+(Appendix A, the paper).
+
+One concept — eq. (6) and its two solvers — hence one module longer than most: the frame
+assembly (:func:`potentials`) is shared, and each solver is one function of the
+optimality conditions below (with the bi-Laplacian Schur complement that both use).
+The keyframe potentials are the problem's (the preprocessor's ``ψ_v``, passed by the
+runner) or recovered from the keyframe curvatures, ``ψ = Δ0⁺(K − K̄)`` (:func:`lap_pinv`).
+Both solve the same problem; they agree to 1e-6 on the shared meshes.
+
+Curvature potential per frame, with the boundary distribution of eq. (6).
+
+Given the splatted interior indices :math:`I^k_v` and loop budgets :math:`r^k_b`,
+find the boundary curvatures :math:`K^k_v` (:math:`v` on a loop) of the frames
+``k = 1..n-1`` that make the potentials smoothest in time:
+
+.. math::
+
+    \min_{K}\ \tfrac12 \sum_{k=1}^{n} \|ψ^k - ψ^{k-1}\|^2 \quad\text{s.t.}\quad
+    Δ_0 ψ^k = K^k - \bar K,\quad K^k_v = 2π I^k_v/N \ (v \text{ interior}),\quad
+    \sum_{v∈b} K^k_v = 2π r^k_b / N,                                        \tag{6}
+
+with :math:`ψ^0, ψ^n` the keyframes' potentials. Writing the unknowns as
+:math:`x^k = (K^k - \bar K)|_{∂}` (``n_b`` non-ear boundary vertices),
+:math:`ψ^k = y^k + M x^k` with :math:`M = Δ_0^+ S` (``S`` lifts boundary values,
+Appendix A's ``H``) and :math:`y^k = Δ_0^+ (K^k - \bar K)|_{\mathrm{int}}`, the
+optimality conditions are
+
+.. math::
+
+    G\, X L_t + C^⊤ Λ = R, \qquad C X = c, \qquad G = M^⊤ M,
+
+where :math:`X = [x^1 … x^{n-1}]`, :math:`L_t` is the ``(n-1)×(n-1)`` second
+difference ``tridiag(-1, 2, -1)``, ``C`` sums over loops and
+:math:`R = -M^⊤ [2ỹ^k - ỹ^{k-1} - ỹ^{k+1}]_k` (:math:`ỹ^0 = ψ^0`, :math:`ỹ^n = ψ^n`).
+
+Solvers
+-------
+``"exact"`` (an improvement over the paper)
+    :math:`L_t = Q Λ_t Q` with the orthogonal sine transform
+    :math:`Q_{kj} = \sqrt{2/n}\,\sin(πkj/n)`, :math:`λ_j = 4\sin^2(πj/2n)`. In the
+    transformed columns every mode solves the same KKT system
+    :math:`[G, C^⊤; C, 0]` with right-hand side :math:`(\hat R_j/λ_j, \hat c_j)`,
+    eliminated with one ``|B|×|B|`` Schur complement for all frames. ``G⁻¹`` is applied
+    either from a Cholesky of the dense Gram matrix (``gram="dense"``, ``n_b`` Laplacian
+    solves to form it) or — the default, ``gram="schur"`` — without forming ``G``:
+    since :math:`G = S^⊤ (Δ_0^2)^+ S`, :math:`G^{-1} = Σ + h h^⊤/(1^⊤h)` with
+    :math:`Σ` the boundary Schur complement of the bi-Laplacian
+    :math:`B_{bb} - B_{bI} B_{II}^{-1} B_{Ib}` (one sparse factorisation) and
+    :math:`h = G^{-1}1` (a few preconditioned CG steps). On beetle (1136 boundary
+    vertices) this takes ~1.5 s instead of ~20 s, and it is more accurate (the dense
+    Gram matrix is ill-conditioned). Option ``gram``.
+``"cg"`` (Appendix A, Shariff 1995)
+    Constrained conjugate gradients on :math:`X`, matrix-free: every product with
+    ``G`` is two multi-right-hand-side Laplacian solves (no ``|V|×|V|`` or
+    ``n_b×n_b`` matrix is formed). Stops when
+    :math:`\langle Z, Z\rangle \le ε \langle Z_0, Z_0\rangle` for the projected gradient
+    ``Z`` (the paper used ``ε = 1e-5``; the default here is ``1e-16``).
+
+Without boundary the splatting determines ``K`` and each frame is one Poisson solve.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from typing import Any, ClassVar, Literal
+
+import numpy as np
+import scipy.linalg as sla
+from pydantic import BaseModel, ConfigDict, Field
+
+from polarinterp.errors import SolverError
+from polarinterp.mesh import TriMesh
+from polarinterp.stages.boundary_optimizer import (
+    BoundaryOptimizer,
+    BoundaryProblem,
+    PotentialSequence,
+)
+
+__all__ = [
+    "CGBoundaryOptimizer",
+    "CGBoundaryOptions",
+    "ExactBoundaryOptimizer",
+    "ExactBoundaryOptions",
+    "lap_pinv",
+    "potentials",
+]
+
+TWO_PI = 2.0 * np.pi
+#: Restarts the constrained CG may spend below ``sqrt(tol)`` before it stops (rounding level).
+MAX_POLISH = 1000
+
+#: ``Y ↦ M Y`` / ``W ↦ Mᵀ W`` and the like: linear maps applied to column blocks.
+Apply = Callable[[np.ndarray], np.ndarray]
+#: ``solve_boundary(M_apply, MT_apply, C, c, R, n, bverts) -> (X, iterations)``.
+BoundarySolve = Callable[
+    [Apply, Apply, np.ndarray, np.ndarray, np.ndarray, int, np.ndarray], tuple[np.ndarray, int]
+]
+
+
+class ExactBoundaryOptions(BaseModel):
+    """Options of ``exact``.
+
+    Attributes
+    ----------
+    gram : {"schur", "dense"}, default "schur"
+        How ``G⁻¹`` is applied: the bi-Laplacian Schur complement plus a rank-one term
+        (no dense matrix), or a Cholesky of the dense Gram matrix.
+    """
+
+    model_config = ConfigDict(extra="forbid")
+
+    gram: Literal["schur", "dense"] = "schur"
+
+
+class CGBoundaryOptions(BaseModel):
+    """Options of ``cg`` (constrained CG, Shariff 1995).
+
+    Attributes
+    ----------
+    tol : float, default 1e-16
+        Stopping ratio on the squared preconditioned gradient (the paper used 1e-5).
+    max_iter : int or None, default None
+        Iteration cap (``None``: ``10 · n_b · (n − 1)``).
+    precondition : bool, default True
+        Spatial (bi-Laplacian Schur complement) preconditioner; ``False`` is closest
+        to the paper's Algorithm 1 (ablations only: it stalls on real meshes).
+    """
+
+    model_config = ConfigDict(extra="forbid")
+
+    tol: float = Field(default=1e-16, gt=0)
+    max_iter: int | None = Field(default=None, ge=1)
+    precondition: bool = True
+
+
+class ExactBoundaryOptimizer(BoundaryOptimizer):
+    """Eq. 6 exactly: discrete sine transform in time, one KKT factorisation."""
+
+    name: ClassVar[str] = "exact"
+    Options: ClassVar[type[BaseModel]] = ExactBoundaryOptions
+    options: ExactBoundaryOptions
+    capabilities: ClassVar[frozenset[str]] = frozenset({"exact"})
+
+    def optimize(self, mesh: TriMesh, problem: BoundaryProblem) -> PotentialSequence:
+        """Smoothest-in-time ``ψ_v`` (see :class:`~polarinterp.stages.BoundaryOptimizer`)."""
+        gram = self.options.gram
+
+        def solve(
+            M_apply: Apply, MT_apply: Apply, C: np.ndarray, c: np.ndarray, R: np.ndarray,
+            n: int, bverts: np.ndarray,
+        ) -> tuple[np.ndarray, int]:  # fmt: skip
+            return _solve_exact(M_apply, MT_apply, C, c, R, n, gram, mesh, bverts), 0
+
+        return potentials(mesh, problem, solve)
+
+
+class CGBoundaryOptimizer(BoundaryOptimizer):
+    """Eq. 6 by linearly constrained conjugate gradients (the paper's Appendix A)."""
+
+    name: ClassVar[str] = "cg"
+    Options: ClassVar[type[BaseModel]] = CGBoundaryOptions
+    options: CGBoundaryOptions
+    capabilities: ClassVar[frozenset[str]] = frozenset({"paper", "iterative"})
+
+    def optimize(self, mesh: TriMesh, problem: BoundaryProblem) -> PotentialSequence:
+        """Smoothest-in-time ``ψ_v`` by constrained CG.
+
+        Raises
+        ------
+        SolverError
+            CG did not converge within ``max_iter``.
+        """
+        o = self.options
+
+        def solve(
+            M_apply: Apply, MT_apply: Apply, C: np.ndarray, c: np.ndarray, R: np.ndarray,
+            n: int, bverts: np.ndarray,
+        ) -> tuple[np.ndarray, int]:  # fmt: skip
+            pc = _schur_preconditioner(mesh, bverts) if o.precondition else None
+            return _solve_cg(M_apply, MT_apply, C, c, R, n, o.tol, o.max_iter, precond=pc)
+
+        return potentials(mesh, problem, solve)
+
+
+def lap_pinv(mesh: TriMesh, rhs: np.ndarray) -> np.ndarray:
+    """``Δ0⁺ rhs`` for ``(|V|,)`` or ``(|V|, k)``: mean-zero projection, ears ignored.
+
+    The result is the mean-zero (over non-ear vertices) potential whose Laplacian is
+    ``rhs`` minus its mean over the non-ear vertices (0 at ears). This is the
+    symmetric pseudo-inverse used throughout eq. (6).
+    """
+    keep = ~mesh.ears
+    b = np.array(rhs, dtype=float, copy=True)
+    b[~keep] = 0.0
+    b[keep] -= b[keep].mean(axis=0)
+    psi = mesh.laplacian_factor.solve(b)
+    psi[keep] -= psi[keep].mean(axis=0)
+    return psi
+
+
+def _keyframe_potentials(mesh: TriMesh, problem: BoundaryProblem) -> tuple[np.ndarray, np.ndarray]:
+    """The keyframes' ``ψ_v``: the problem's, else ``Δ0⁺(K − K̄)`` of their curvatures."""
+    Kbar = mesh.angle_defect
+    psi0, psi1 = (
+        lap_pinv(mesh, np.asarray(K, dtype=float) - Kbar) if psi is None else np.asarray(psi)
+        for psi, K in (
+            (problem.psi_start, problem.curvature_start),
+            (problem.psi_end, problem.curvature_end),
+        )
+    )
+    return psi0, psi1
+
+
+def _second_difference_rhs(
+    M_T_apply: Apply, psi0: np.ndarray, psi1: np.ndarray, Y: np.ndarray
+) -> np.ndarray:
+    """``R = −Mᵀ [2ỹ^k − ỹ^{k−1} − ỹ^{k+1}]`` for the interior frames, ``(n_b, n−1)``."""
+    full = np.column_stack([psi0, Y, psi1])
+    L = 2.0 * full[:, 1:-1] - full[:, :-2] - full[:, 2:]
+    return -M_T_apply(L)
+
+
+def potentials(
+    mesh: TriMesh,
+    problem: BoundaryProblem,
+    solve_boundary: BoundarySolve,
+) -> PotentialSequence:
+    """Potentials ``ψ_v`` of every frame (§6.2, eq. 6), the boundary block by ``solve_boundary``.
+
+    Parameters
+    ----------
+    mesh : TriMesh
+    problem : BoundaryProblem
+        Interior index numerators ``(n+1, |V|)`` and loop budgets ``(n+1, |B|)`` (the
+        splatter's schedule), and the keyframes' potentials or curvatures.
+    solve_boundary : callable
+        ``solve_boundary(M_apply, MT_apply, C, c, R, n, bverts) -> (X, iterations)``:
+        the optimality conditions ``G X L_t + Cᵀ Λ = R``, ``C X = c`` of the module notes
+        for ``X`` ``(n_b, n−1)``.
+
+    Returns
+    -------
+    PotentialSequence
+    """
+    N = problem.N
+    sched = problem.schedule
+    vertex_idx = np.asarray(sched.vertex_indices, dtype=np.int64)
+    budget = np.asarray(sched.boundary_budget, dtype=np.int64)
+    psi0, psi1 = _keyframe_potentials(mesh, problem)
+    n = vertex_idx.shape[0] - 1
+    nV = mesh.n_vertices
+    Kbar = mesh.angle_defect
+    inner = mesh.interior_vertices
+    Kint = TWO_PI * vertex_idx / N  # (n+1, |V|), 0 on the boundary
+    psi = np.empty((n + 1, nV))
+    psi[0], psi[n] = psi0, psi1
+    x_int = np.where(inner[None, :], Kint - Kbar[None, :], 0.0)  # (n+1, |V|)
+    iters = 0
+    bmask = mesh.topology.boundary_vertex_mask & ~mesh.ears
+    bverts = np.flatnonzero(bmask)
+    if n >= 2:
+        Y = lap_pinv(mesh, x_int[1:n].T)  # (|V|, n−1)
+        if mesh.n_boundary_loops == 0 or bverts.size == 0:
+            psi[1:n] = Y.T
+        else:
+            loop_of = mesh.topology.vertex_loop[bverts]
+            nb, nl = bverts.size, mesh.n_boundary_loops
+            C = np.zeros((nl, nb))
+            C[loop_of, np.arange(nb)] = 1.0
+            c = (TWO_PI * budget[1:n] / N - mesh.loop_defect[None, :]).T  # (|B|, n−1)
+
+            def M_apply(X: np.ndarray) -> np.ndarray:  # (n_b, k) -> (|V|, k)
+                b = np.zeros((nV, X.shape[1]))
+                b[bverts] = X
+                return lap_pinv(mesh, b)
+
+            def MT_apply(W: np.ndarray) -> np.ndarray:  # (|V|, k) -> (n_b, k)
+                return lap_pinv(mesh, W)[bverts]
+
+            R = _second_difference_rhs(MT_apply, psi0, psi1, Y)
+            X, iters = solve_boundary(M_apply, MT_apply, C, c, R, n, bverts)
+            psi[1:n] = (Y + M_apply(X)).T
+    # curvature of every frame: interior prescribed, boundary from the potential
+    lap = (mesh.laplacian @ psi.T).T
+    K = np.where(inner[None, :], Kint, lap + Kbar[None, :])
+    keep = ~mesh.ears & inner
+    resid = float(np.abs(lap[:, keep] - (K - Kbar[None, :])[:, keep]).max(initial=0.0))
+    if mesh.n_boundary_loops:
+        sums = np.stack([K[:, lp].sum(axis=1) for lp in mesh.boundary_loops], axis=1)
+        resid = max(resid, float(np.abs(sums - TWO_PI * budget / N).max(initial=0.0)))
+    obj = 0.5 * float((np.diff(psi, axis=0) ** 2).sum())
+    return PotentialSequence(
+        psi_v=psi,
+        curvature=K,
+        objective=obj,
+        status="optimal",
+        iterations=int(iters),
+        residual=resid,
+    )
+
+
+def _solve_exact(
+    M_apply: Apply,
+    MT_apply: Apply,
+    C: np.ndarray,
+    c: np.ndarray,
+    R: np.ndarray,
+    n: int,
+    gram: str,
+    mesh: TriMesh,
+    bverts: np.ndarray,
+) -> np.ndarray:
+    """Sine transform in time + one KKT factorisation (see module notes).
+
+    ``gram="dense"`` forms ``G`` (``n_b`` Laplacian solves) and factorises it;
+    ``gram="schur"`` applies ``G⁻¹ = Σ + h hᵀ / (1ᵀh)`` with the bi-Laplacian Schur
+    complement ``Σ`` (:func:`_schur_preconditioner`) and ``h = G⁻¹ 1`` (a few CG steps),
+    so no dense matrix is formed.
+    """
+    nb = bverts.size
+    if gram == "dense":
+        Mfull = M_apply(np.eye(nb))  # (|V|, n_b)
+        cho = sla.cho_factor(Mfull.T @ Mfull)
+
+        def Ginv(Y: np.ndarray) -> np.ndarray:
+            return sla.cho_solve(cho, Y)
+
+    else:
+        Ginv = _schur_inverse(M_apply, MT_apply, mesh, bverts)
+    k = np.arange(1, n)
+    Q = np.sqrt(2.0 / n) * np.sin(np.pi * np.outer(k, k) / n)  # symmetric, orthogonal
+    lam = 4.0 * np.sin(np.pi * k / (2.0 * n)) ** 2
+    Rh = (R @ Q) / lam[None, :]
+    ch = c @ Q
+    GinvCT = Ginv(C.T.copy())  # (n_b, |B|)
+    S = C @ GinvCT  # Schur complement (|B|, |B|)
+    GinvR = Ginv(Rh)
+    mu = np.linalg.solve(S, C @ GinvR - ch)
+    Xh = GinvR - GinvCT @ mu
+    return Xh @ Q
+
+
+def _schur_inverse(M_apply: Apply, MT_apply: Apply, mesh: TriMesh, bverts: np.ndarray) -> Apply:
+    """``Y ↦ G⁻¹ Y`` without forming ``G``.
+
+    With ``Σ`` the boundary Schur complement of ``B = Δ0²`` (kernel: constants),
+    ``Σ = lim_{c→∞} (G + c 11ᵀ)⁻¹ = G⁻¹ − h hᵀ/(1ᵀh)`` with ``h = G⁻¹ 1`` (Sherman–
+    Morrison), hence ``G⁻¹ = Σ + h hᵀ/(1ᵀh)``. ``h`` solves ``G h = 1`` by CG
+    preconditioned with ``Σ + σ11ᵀ`` (exact up to rank one: two or three iterations).
+    """
+    import scipy.sparse.linalg as spla
+
+    nb = bverts.size
+    sigma_pc = _schur_preconditioner(mesh, bverts)
+    schur = _schur_preconditioner(mesh, bverts, shift=False)
+
+    def G(y: np.ndarray) -> np.ndarray:
+        return MT_apply(M_apply(y.reshape(nb, 1))).ravel()
+
+    op = spla.LinearOperator((nb, nb), matvec=G, dtype=float)
+    pc = spla.LinearOperator(
+        (nb, nb), matvec=lambda y: sigma_pc(y.reshape(nb, 1)).ravel(), dtype=float
+    )
+    one = np.ones(nb)
+    h, info = spla.cg(op, one, rtol=1e-14, atol=0.0, maxiter=200, M=pc)
+    if info != 0:
+        raise SolverError(f"eq. 6 (schur): CG for G⁻¹1 did not converge (info={info})")
+    den = float(one @ h)
+
+    def Ginv(Y: np.ndarray) -> np.ndarray:
+        return schur(Y) + np.outer(h, h @ Y) / den
+
+    return Ginv
+
+
+def _bilaplacian_schur(mesh: TriMesh, bverts: np.ndarray) -> tuple[Any, Any, Any, float]:
+    """The pieces of the bi-Laplacian's boundary Schur complement, built once per mesh.
+
+    ``B = Δ0²`` on the non-ear vertices, split into boundary (``bverts``) and interior
+    blocks; ``B_II`` (positive definite: the interior block of a PSD matrix whose kernel,
+    the constants, is not supported on the interior) is factorised through the mesh's
+    Poisson backend (:meth:`TriMesh.factor`, with its ordering and refinement) and cached
+    on the mesh: it depends on the mesh only. Returns ``(B_bb, B_bI, factor, σ)``.
+    """
+    import scipy.sparse as sp
+
+    def build() -> tuple[Any, Any, Any, float]:
+        keep = np.flatnonzero(~mesh.ears)
+        L = sp.csr_matrix(mesh.laplacian)[keep][:, keep]
+        B = (L @ L).tocsr()
+        pos = np.full(mesh.n_vertices, -1)
+        pos[keep] = np.arange(keep.size)
+        bpos = pos[bverts]
+        ipos = np.setdiff1d(np.arange(keep.size), bpos)
+        Bbb = B[bpos][:, bpos]
+        BbI = B[bpos][:, ipos].tocsr()
+        BII = B[ipos][:, ipos].tocsc()
+        fac = mesh.factor(BII, np.zeros(0, dtype=np.int64))
+        return Bbb, BbI, fac, float(Bbb.diagonal().mean())
+
+    key = "eq6.bilaplacian_schur:" + str(hash(np.asarray(bverts).tobytes()))
+    return mesh.cached(key, build)
+
+
+def _schur_preconditioner(mesh: TriMesh, bverts: np.ndarray, shift: bool = True) -> Apply:
+    """Approximate ``G⁻¹`` by the boundary Schur complement of the bi-Laplacian.
+
+    ``G = Sᵀ (Δ0⁺)² S = Sᵀ (Δ0²)⁺ S``; were ``Δ0²`` invertible, its inverse's boundary
+    block would be inverted exactly by the Schur complement
+    ``B_bb − B_bI B_II⁻¹ B_Ib`` (``B = Δ0²`` on the non-ear vertices). The kernel of
+    ``Δ0`` (constants) makes this exact up to a rank-two term, so preconditioned CG
+    needs only a few iterations. Returns ``Y ↦ (Schur + σ 11ᵀ/n_b) Y`` (positive
+    definite; the ``11ᵀ`` direction is fixed by the constraints anyway), or the plain
+    Schur complement with ``shift=False``. Both share one cached factorisation
+    (:func:`_bilaplacian_schur`).
+    """
+    Bbb, BbI, fac, sigma = _bilaplacian_schur(mesh, bverts)
+    nb = bverts.size
+
+    def apply(Y: np.ndarray) -> np.ndarray:
+        out = Bbb @ Y - BbI @ fac.solve(np.asarray(BbI.T @ Y))
+        if not shift:
+            return out
+        return out + (sigma / nb) * Y.sum(axis=0, keepdims=True)
+
+    return apply
+
+
+def _solve_cg(
+    M_apply: Apply,
+    MT_apply: Apply,
+    C: np.ndarray,
+    c: np.ndarray,
+    R: np.ndarray,
+    n: int,
+    tol: float,
+    max_iter: int | None,
+    restart: int = 50,
+    precond: Apply | None = None,
+) -> tuple[np.ndarray, int]:
+    """Constrained CG of Shariff (1995) as in the paper's Algorithm 1.
+
+    Safeguards beyond Algorithm 1: the time part of the operator is preconditioned
+    (``Y ↦ Y L_t⁻¹``; it commutes with the loop-sum constraint), optionally the spatial
+    part too (``precond``, an approximation of ``G⁻¹``; the projection then uses the
+    preconditioned metric), the iterate is re-projected onto the constraints after every
+    step and the gradient recomputed from ``X`` every ``restart`` iterations (rounding
+    otherwise stalls CG); below ``sqrt(tol)`` every step restarts from the true gradient.
+    Stops at ``⟨r, z⟩ ≤ tol ⟨r₀, z₀⟩``, or — returning the iterate with the smallest true
+    ``⟨r, z⟩`` — once below ``sqrt(tol)`` after three restarts without improvement or
+    :data:`MAX_POLISH` restarts in all (rounding level: with inner solves at their
+    backward-error floor the true gradient then fluctuates instead of decreasing).
+    """
+    nb = C.shape[1]
+    k = n - 1
+    CCt = C @ C.T
+    Lt = 2.0 * np.eye(k) - np.eye(k, k=1) - np.eye(k, k=-1)
+    Lt_inv = np.linalg.inv(Lt)
+    if precond is None:
+        CCt_inv_C = np.linalg.solve(CCt, C)
+
+        def zeta(Y: np.ndarray) -> np.ndarray:
+            return (Y - C.T @ (CCt_inv_C @ Y)) @ Lt_inv
+
+    else:
+        W = precond(C.T.copy())  # (n_b, |B|)
+        K = C @ W
+
+        def zeta(Y: np.ndarray) -> np.ndarray:
+            PY = precond(Y)
+            return (PY - W @ np.linalg.solve(K, W.T @ Y)) @ Lt_inv
+
+    def f(Y: np.ndarray) -> np.ndarray:  # G Y L_t
+        return MT_apply(M_apply(Y @ Lt))
+
+    X = C.T @ np.linalg.solve(CCt, c)  # feasible start
+    Gr = f(X) - R
+    Z = zeta(Gr)
+    E = -Z
+    rz = float((Gr * Z).sum())
+    rz0 = rz
+    if max_iter is None:
+        max_iter = 10 * nb * k + 10
+    it = 0
+    best, X_best, fails, polish = rz, X.copy(), 0, 0
+    while rz > tol * rz0 and rz > 0.0:
+        if it >= max_iter:
+            raise SolverError(
+                f"boundary CG (eq. 6) did not converge in {max_iter} iterations "
+                f"(gradient ratio {rz / rz0:.2e} > {tol:.1e})"
+            )
+        O = f(E)
+        alpha = -float((Gr * E).sum()) / float((O * E).sum())
+        X = X + alpha * E
+        X -= C.T @ np.linalg.solve(CCt, C @ X - c)  # stay on the constraint set
+        it += 1
+        Gr = Gr + alpha * O
+        Z = zeta(Gr)
+        rz_new = float((Gr * Z).sum())
+        if it % restart == 0 or rz_new <= np.sqrt(tol) * rz0:
+            # restart from the true gradient; keep the iterate with the smallest one
+            Gr = f(X) - R
+            Z = zeta(Gr)
+            E = -Z
+            rz = float((Gr * Z).sum())
+            if rz < best:
+                best, X_best, fails = rz, X.copy(), 0
+            else:
+                fails += 1
+            if best <= np.sqrt(tol) * rz0:
+                polish += 1
+                if fails >= 3 or polish > MAX_POLISH:
+                    return X_best, it  # rounding level reached
+        else:
+            E = -Z + (rz_new / rz) * E
+            rz = rz_new
+    return X, it

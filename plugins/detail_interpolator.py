@@ -1,0 +1,286 @@
+r"""Detail interpolators (§8, eq. 8): ``closed`` (closed form) and ``cg`` (the paper).
+
+.. math::
+
+    \min_{ψ_f^1..ψ_f^{n-1}} \tfrac12 \sum_{k=1}^{n} \|θ^k - θ^{k-1}\|^2,\qquad
+    θ^k = g^k + d_1^⊤ ψ^k_f,\quad g^k = ⋆_1 d_0 ψ^k_v + H α^k,            \tag{8}
+
+on interior edges, with :math:`ψ_f^0, ψ_f^n` the keyframes' and ``ψ_f`` constant along
+each boundary loop (reduced face unknowns, ``d1_r = mesh.d1_reduced``). Each frame's
+``ψ_f`` is returned with mean zero (the constant only rotates the frame globally, which
+§9's synchronisation fixes).
+
+Implementations
+---------------
+``closed`` (an improvement over the paper)
+    Split :math:`g^k = d_1^⊤ β^k + r^k` (least squares, one factorisation of
+    :math:`d_{1r} d_{1r}^⊤` for all frames). The objective separates into
+    :math:`\|d_1^⊤(φ^k - φ^{k-1})\|^2 + \|r^k - r^{k-1}\|^2` with
+    :math:`φ^k = β^k + ψ^k_f`, minimised by the linear path
+    :math:`φ^k = (1 - k/n) φ^0 + (k/n) φ^n`:
+    :math:`ψ_f^k = \mathrm{lerp}(β^0 + ψ_f^0, β^n + ψ_f^n; k/n) - β^k`.
+``cg`` (the paper)
+    Conjugate gradients on the stacked normal equations
+    :math:`(L_t ⊗ d_{1r}d_{1r}^⊤)\,Ψ = -[d_{1r}(2g^k - g^{k-1} - g^{k+1})]_k` (ends
+    moved to the right-hand side), optionally preconditioned by the per-frame
+    block :math:`(2 d_{1r}d_{1r}^⊤)^{-1}`.
+
+Both then keep every frame's connection legal (option ``legalize``, on by default; off
+in ``configs/paper.yaml``): where an interior edge's rotation reaches ``π/N`` the detail
+function gets the smallest local correction that brings it under ``(1 − margin) π/N``
+(:mod:`polarinterp.numerics.legalize`), so that the field shows principal matching
+exactly the prescribed singularities. The stage's objective is eq. 8 at the returned
+(corrected) detail; ``legalization.objective_before`` keeps the unconstrained optimum.
+The two agree to 1e-8.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from typing import ClassVar
+
+import numpy as np
+import scipy.sparse.linalg as spla
+from pydantic import BaseModel, ConfigDict, Field
+
+from polarinterp.errors import InputError, SolverError
+from polarinterp.mesh import TriMesh
+from polarinterp.numerics.legalize import legalize_detail
+from polarinterp.stages.detail_interpolator import (
+    DetailInterpolator,
+    DetailProblem,
+    DetailSequence,
+)
+
+__all__ = [
+    "CGDetailInterpolator",
+    "CGDetailOptions",
+    "ClosedDetailInterpolator",
+    "ClosedDetailOptions",
+    "LegalizeOptions",
+    "detail_sequence",
+]
+
+#: ``inner(g, e0, e1) -> (reduced ψ_f (|F_r|, n−1), iterations)``.
+InnerSolve = Callable[[np.ndarray, np.ndarray, np.ndarray], tuple[np.ndarray, int]]
+
+
+class LegalizeOptions(BaseModel):
+    """Options shared by both detail interpolators.
+
+    Attributes
+    ----------
+    legalize : bool, default True
+        Correct the detail function where an edge's rotation reaches ``π/N``
+        (:func:`polarinterp.numerics.legalize.legalize_detail`); the paper does not.
+    margin : float, default 0.05
+        Corrected edges end at ``(1 − margin) π/N``.
+    """
+
+    model_config = ConfigDict(extra="forbid")
+
+    legalize: bool = True
+    margin: float = Field(default=0.05, ge=0.0, lt=1.0)
+
+
+class ClosedDetailOptions(LegalizeOptions):
+    """Options of ``closed`` (one factorisation, n solves; plus :class:`LegalizeOptions`)."""
+
+
+class CGDetailOptions(LegalizeOptions):
+    """Options of ``cg`` (plus :class:`LegalizeOptions`).
+
+    Attributes
+    ----------
+    tol : float, default 1e-13
+        Relative residual of the stacked normal equations.
+    max_iter : int or None, default None
+        Iteration cap.
+    preconditioner : bool, default True
+        Block preconditioner.
+    """
+
+    tol: float = Field(default=1e-13, gt=0)
+    max_iter: int | None = Field(default=None, ge=1)
+    preconditioner: bool = True
+
+
+def detail_sequence(
+    mesh: TriMesh,
+    problem: DetailProblem,
+    inner: InnerSolve,
+    options: LegalizeOptions,
+    name: str,
+) -> DetailSequence:
+    """Eq. 8 for ``problem``: frames ``1..n−1`` by ``inner``, then legalisation.
+
+    Parameters
+    ----------
+    mesh : TriMesh
+    problem : DetailProblem
+    inner : callable
+        ``inner(g, e0, e1) -> (reduced ψ_f (|F_r|, n−1), iterations)`` with ``g`` the
+        smooth connection ``(n+1, |E|)`` and ``e0, e1`` the keyframes' reduced detail.
+    options : LegalizeOptions
+    name : str
+        The implementation, for messages.
+
+    Returns
+    -------
+    DetailSequence
+        ``psi_f`` mean zero per frame; rows 0 and n are the keyframes'.
+    """
+    g = np.asarray(problem.connection, dtype=float)
+    psi_f0 = np.asarray(problem.psi_f_start, dtype=float)
+    psi_f1 = np.asarray(problem.psi_f_end, dtype=float)
+    n = g.shape[0] - 1
+    out = np.empty((n + 1, mesh.n_faces))
+    out[0], out[n] = psi_f0, psi_f1
+    iters = 0
+    if n >= 2:
+        red, iters = inner(g, _reduced(mesh, psi_f0), _reduced(mesh, psi_f1))
+        full = red[mesh.face_group].T
+        out[1:n] = full - full.mean(axis=1, keepdims=True)
+    objective = _objective(mesh, g, out)
+    legal = None
+    if options.legalize:
+        if problem.N is None:
+            raise InputError(
+                f"detail_interpolator '{name}': legalize needs the symmetry order "
+                "(DetailProblem.N); pass it or set legalize: false"
+            )
+        lr = legalize_detail(mesh, int(problem.N), g, out, margin=options.margin)
+        legal = lr.to_dict()
+        if lr.corrected:  # the objective of what is returned (eq. 8 at the corrected ψ_f)
+            legal["objective_before"] = objective
+            out = lr.psi_f
+            objective = _objective(mesh, g, out)
+    return DetailSequence(
+        psi_f=out,
+        objective=objective,
+        status="optimal",
+        iterations=int(iters),
+        legalization=legal,
+    )
+
+
+class ClosedDetailInterpolator(DetailInterpolator):
+    """Eq. 8 in closed form: lerp of the least-squares face potentials (one factorisation)."""
+
+    name: ClassVar[str] = "closed"
+    Options: ClassVar[type[BaseModel]] = ClosedDetailOptions
+    options: ClosedDetailOptions
+    capabilities: ClassVar[frozenset[str]] = frozenset({"exact"})
+
+    def interpolate(self, mesh: TriMesh, problem: DetailProblem) -> DetailSequence:
+        """Smoothest-in-time detail function (:class:`~polarinterp.stages.DetailInterpolator`)."""
+
+        def inner(g: np.ndarray, e0: np.ndarray, e1: np.ndarray) -> tuple[np.ndarray, int]:
+            n = g.shape[0] - 1
+            beta = mesh.face_laplacian_factor.solve(mesh.d1_reduced @ g.T)  # (|F_r|, n+1)
+            k = np.arange(n + 1) / n
+            phi = np.outer(beta[:, 0] + e0, 1 - k) + np.outer(beta[:, n] + e1, k)
+            return (phi - beta)[:, 1:n], 0
+
+        return detail_sequence(mesh, problem, inner, self.options, self.name)
+
+
+class CGDetailInterpolator(DetailInterpolator):
+    """Eq. 8 by conjugate gradients on the stacked normal equations (the paper)."""
+
+    name: ClassVar[str] = "cg"
+    Options: ClassVar[type[BaseModel]] = CGDetailOptions
+    options: CGDetailOptions
+    capabilities: ClassVar[frozenset[str]] = frozenset({"paper", "iterative"})
+
+    def interpolate(self, mesh: TriMesh, problem: DetailProblem) -> DetailSequence:
+        """Smoothest-in-time detail function by CG.
+
+        Raises
+        ------
+        SolverError
+            CG did not reach ``tol``.
+        """
+        o = self.options
+
+        def inner(g: np.ndarray, e0: np.ndarray, e1: np.ndarray) -> tuple[np.ndarray, int]:
+            n = g.shape[0] - 1
+            return _cg(mesh, g, e0, e1, n, mesh.n_face_groups, o.tol, o.max_iter, o.preconditioner)
+
+        return detail_sequence(mesh, problem, inner, self.options, self.name)
+
+
+def _objective(mesh: TriMesh, connection: np.ndarray, psi_f: np.ndarray) -> float:
+    """Eq. 8's ``½ Σ_k ‖θ^k − θ^{k−1}‖²`` on interior edges, two frames at a time."""
+    inner = mesh.interior_edges
+    d1T = mesh.d1.T
+    prev = (connection[0] + d1T @ psi_f[0])[inner]
+    total = 0.0
+    for k in range(1, psi_f.shape[0]):
+        cur = (connection[k] + d1T @ psi_f[k])[inner]
+        total += float(((cur - prev) ** 2).sum())
+        prev = cur
+    return 0.5 * total
+
+
+def _reduced(mesh: TriMesh, psi_f: np.ndarray) -> np.ndarray:
+    """Reduced face values (mean over each face group) ``(|F_r|,)``."""
+    cnt = np.bincount(mesh.face_group, minlength=mesh.n_face_groups)
+    return np.bincount(mesh.face_group, weights=psi_f, minlength=mesh.n_face_groups) / cnt
+
+
+def _cg(
+    mesh: TriMesh,
+    g: np.ndarray,
+    e0: np.ndarray,
+    e1: np.ndarray,
+    n: int,
+    nr: int,
+    tol: float,
+    max_iter: int | None,
+    preconditioner: bool,
+) -> tuple[np.ndarray, int]:
+    """The paper's CG on the stacked normal equations; reduced ``ψ_f`` ``(|F_r|, n−1)``."""
+    d1r = mesh.d1_reduced
+    A1 = (d1r @ d1r.T).tocsr()
+    k = n - 1
+    gg = g.T.copy()  # (|E|, n+1); the fixed ends carry their detail part
+    gg[:, 0] += d1r.T @ e0
+    gg[:, n] += d1r.T @ e1
+    Lg = 2.0 * gg[:, 1:n] - gg[:, :-2] - gg[:, 2:]
+    b = -(d1r @ Lg)  # (|F_r|, n−1)
+
+    def mv(x: np.ndarray) -> np.ndarray:
+        X = x.reshape(nr, k, order="F")
+        Y = 2.0 * X
+        Y[:, 1:] -= X[:, :-1]
+        Y[:, :-1] -= X[:, 1:]
+        return (A1 @ Y).ravel(order="F")
+
+    op = spla.LinearOperator((nr * k, nr * k), matvec=mv, dtype=float)
+    M = None
+    if preconditioner:
+        fac = mesh.face_laplacian_factor
+
+        def pc(x: np.ndarray) -> np.ndarray:
+            X = x.reshape(nr, k, order="F")
+            return (0.5 * fac.solve(X, refine=0)).ravel(order="F")  # CG preconditioner
+
+        M = spla.LinearOperator((nr * k, nr * k), matvec=pc, dtype=float)
+    count = [0]
+
+    def cb(_x: np.ndarray) -> None:
+        count[0] += 1
+
+    x, info = spla.cg(
+        op,
+        b.ravel(order="F"),
+        rtol=tol,
+        atol=0.0,
+        maxiter=max_iter or 20 * nr * k,
+        M=M,
+        callback=cb,
+    )
+    if info != 0:
+        raise SolverError(f"detail CG (eq. 8) did not converge (info={info}, tol={tol:.1e})")
+    return x.reshape(nr, k, order="F"), count[0]

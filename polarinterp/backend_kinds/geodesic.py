@@ -1,0 +1,304 @@
+r"""Geodesic distances and vertex paths on a triangle mesh ("build once per mesh").
+
+The problem
+-----------
+For a triangle mesh :math:`(V, F)` with :math:`V \in \mathbb{R}^{n_V\times 3}`,
+:math:`F \in \mathbb{N}^{n_F\times 3}` and source set :math:`S`, compute
+
+.. math::
+
+    d_S(v) = \min_{s\in S} d_{\mathcal M}(s, v), \qquad v = 0, \dots, n_V - 1,
+
+the (approximate) geodesic distance along the surface in mesh units, and vertex
+paths :math:`s = p_0, p_1, \dots, p_k = t` where consecutive vertices share a mesh
+edge. Backends differ in accuracy (exact MMP, heat method ~1%, Dijkstra on edges
+several percent longer) and in what they provide (capabilities ``"distances"``,
+``"paths"``, ``"exact"``, ``"polyline"``).
+
+Usage: ``prepared = backend.prepare(V, F)`` once (precomputation, factorisations),
+then any number of :meth:`PreparedGeodesic.distances`,
+:meth:`PreparedGeodesic.distance_matrix` and :meth:`PreparedGeodesic.path` calls.
+
+Paths from a distance field
+---------------------------
+Backends without their own path tracer use :func:`descent_path`: starting at the
+target, step to the neighbour with the steepest descent of the source's distance
+field, :math:`\arg\max_u (d(v)-d(u))/\ell_{vu}` over neighbours with
+:math:`d(u) < d(v)`; if no neighbour descends (a spurious local minimum of an
+approximate field) the rest is a Dijkstra edge path to the source. The result is
+a vertex path whose length is at least the geodesic distance (it is snapped to
+edges), typically a few percent above it.
+"""
+
+from __future__ import annotations
+
+from abc import ABC, abstractmethod
+from collections.abc import Sequence
+from typing import TYPE_CHECKING, ClassVar
+
+import numpy as np
+import scipy.sparse as sp
+
+from polarinterp.backend_kinds.base import Backend
+from polarinterp.errors import InputError
+
+if TYPE_CHECKING:
+    from numpy.typing import ArrayLike, NDArray
+
+__all__ = [
+    "GeodesicSolver",
+    "PreparedGeodesic",
+    "descent_path",
+    "dijkstra_path",
+    "edge_graph",
+    "path_length",
+]
+
+
+def edge_graph(V: NDArray[np.float64], F: NDArray[np.int64]) -> sp.csr_matrix:
+    """Symmetric sparse (nV, nV) matrix of edge lengths of the mesh."""
+    nV = V.shape[0]
+    e = np.concatenate([F[:, [0, 1]], F[:, [1, 2]], F[:, [2, 0]]])
+    e = np.unique(np.sort(e, axis=1), axis=0)
+    w = np.linalg.norm(V[e[:, 0]] - V[e[:, 1]], axis=1)
+    # a zero-length edge would vanish from the sparse graph: keep it tiny but present
+    w = np.maximum(w, 1e-300)
+    G = sp.coo_matrix((w, (e[:, 0], e[:, 1])), shape=(nV, nV))
+    return (G + G.T).tocsr()
+
+
+def path_length(V: NDArray[np.float64], path: NDArray[np.int64]) -> float:
+    """Length of a vertex path (sum of its edge lengths)."""
+    if len(path) < 2:
+        return 0.0
+    return float(np.linalg.norm(np.diff(V[path], axis=0), axis=1).sum())
+
+
+def dijkstra_path(G: sp.csr_matrix, source: int, target: int) -> NDArray[np.int64]:
+    """Shortest edge path ``source -> target`` in the graph ``G`` (vertex indices)."""
+    from scipy.sparse.csgraph import dijkstra
+
+    if source == target:
+        return np.array([source], dtype=np.int64)
+    _, pred = dijkstra(G, directed=False, indices=target, return_predecessors=True)
+    out = [source]
+    v = source
+    while v != target:
+        v = int(pred[v])
+        if v < 0:
+            raise InputError(f"geodesic path: vertices {source} and {target} are not connected")
+        out.append(v)
+    return np.asarray(out, dtype=np.int64)
+
+
+def descent_path(
+    G: sp.csr_matrix, d: NDArray[np.float64], source: int, target: int
+) -> NDArray[np.int64]:
+    """Vertex path ``source -> target`` by steepest descent of ``d`` (see module notes).
+
+    Parameters
+    ----------
+    G : csr_matrix, shape (nV, nV)
+        Edge lengths (:func:`edge_graph`).
+    d : ndarray, shape (nV,)
+        Distance field of ``source``.
+    source, target : int
+
+    Returns
+    -------
+    path : ndarray of int, shape (k,)
+        ``path[0] == source``, ``path[-1] == target``, consecutive entries adjacent.
+    """
+    if not np.isfinite(d[target]):
+        raise InputError(f"geodesic path: vertex {target} is not reachable from {source}")
+    rev = [int(target)]
+    seen = {int(target)}
+    v = int(target)
+    indptr, indices, data = G.indptr, G.indices, G.data
+    while v != source:
+        nb = indices[indptr[v] : indptr[v + 1]]
+        ln = data[indptr[v] : indptr[v + 1]]
+        if source in nb:
+            v = int(source)
+            rev.append(v)
+            break
+        drop = (d[v] - d[nb]) / ln
+        ok = (d[nb] < d[v]) & np.fromiter((int(u) not in seen for u in nb), bool, nb.size)
+        if not ok.any():
+            tail = dijkstra_path(G, v, source)  # local minimum: finish on edges
+            rev.extend(int(u) for u in tail[1:])
+            break
+        v = int(nb[np.flatnonzero(ok)[np.argmax(drop[ok])]])
+        rev.append(v)
+        seen.add(v)
+    return np.asarray(rev[::-1], dtype=np.int64)
+
+
+def _as_index_array(idx: int | Sequence[int] | NDArray, n: int, what: str) -> NDArray[np.int64]:
+    a = np.atleast_1d(np.asarray(idx))
+    if a.size == 0:
+        raise InputError(f"geodesic: no {what} given")
+    if not np.issubdtype(a.dtype, np.integer):
+        raise InputError(f"geodesic: {what} must be integer vertex indices")
+    a = a.astype(np.int64).ravel()
+    if a.min() < 0 or a.max() >= n:
+        bad = int(a[(a < 0) | (a >= n)][0])
+        raise InputError(f"geodesic: {what} vertex {bad} out of range [0, {n})")
+    return a
+
+
+class PreparedGeodesic(ABC):
+    """Per-mesh state of a geodesic backend (see module notes).
+
+    Attributes
+    ----------
+    V : ndarray, shape (nV, 3)
+    F : ndarray of int, shape (nF, 3)
+    graph : csr_matrix, shape (nV, nV)
+        Edge lengths.
+    solver : str
+        Backend name.
+    """
+
+    def __init__(self, V: NDArray[np.float64], F: NDArray[np.int64], solver: str) -> None:
+        self.V = V
+        self.F = F
+        self.solver = solver
+        self.graph = edge_graph(V, F)
+
+    @property
+    def n_vertices(self) -> int:
+        """Number of vertices."""
+        return int(self.V.shape[0])
+
+    def distances(self, sources: int | Sequence[int]) -> NDArray[np.float64]:
+        """Distance from the nearest of ``sources`` to every vertex.
+
+        Parameters
+        ----------
+        sources : int or sequence of int
+            Source vertices (multi-source: the minimum over them).
+
+        Returns
+        -------
+        d : ndarray, shape (nV,)
+            In mesh units; 0 at the sources (approximately, for the heat method).
+        """
+        return self._distances(_as_index_array(sources, self.n_vertices, "sources"))
+
+    def distance_matrix(
+        self, sources: Sequence[int] | NDArray, targets: Sequence[int] | NDArray
+    ) -> NDArray[np.float64]:
+        """Pairwise distances, shape ``(len(sources), len(targets))``."""
+        s = _as_index_array(sources, self.n_vertices, "sources")
+        t = _as_index_array(targets, self.n_vertices, "targets")
+        return self._distance_matrix(s, t)
+
+    def path(self, source: int, target: int) -> NDArray[np.int64]:
+        """Vertex path from ``source`` to ``target``.
+
+        Returns
+        -------
+        path : ndarray of int, shape (k,)
+            ``path[0] == source``, ``path[-1] == target``; consecutive vertices share
+            a mesh edge; no vertex repeats.
+        """
+        s = int(_as_index_array(source, self.n_vertices, "source")[0])
+        t = int(_as_index_array(target, self.n_vertices, "target")[0])
+        if s == t:
+            return np.array([s], dtype=np.int64)
+        return self._path(s, t)
+
+    @property
+    def paths_from_fields(self) -> bool:
+        """Whether :meth:`path` descends the source's distance field (see
+        :meth:`path_from_field`)."""
+        return type(self)._path is PreparedGeodesic._path
+
+    def path_from_field(
+        self, d: NDArray[np.float64], source: int, target: int
+    ) -> NDArray[np.int64]:
+        """The vertex path ``source → target`` given the distance field of ``source``.
+
+        For backends whose paths descend the source's distance field (the default
+        ``_path``: ``heat``, ``heat-igl``, ``heat-native``) this is :meth:`path` without
+        recomputing the field, for a caller that already holds it (e.g.
+        :class:`~polarinterp.numerics.geodesics.SiteGeodesics`' cache). Backends that
+        trace their own paths (``exact``, ``edge-flip``, ``dijkstra``) ignore ``d``.
+
+        Parameters
+        ----------
+        d : ndarray, shape (nV,)
+            ``distances(source)`` (mesh units).
+        source, target : int
+
+        Returns
+        -------
+        path : ndarray of int, shape (m,)
+            As :meth:`path`.
+        """
+        if not self.paths_from_fields:
+            return self.path(source, target)
+        s = int(_as_index_array(source, self.n_vertices, "source")[0])
+        t = int(_as_index_array(target, self.n_vertices, "target")[0])
+        if s == t:
+            return np.array([s], dtype=np.int64)
+        return descent_path(self.graph, np.asarray(d, dtype=np.float64), s, t)
+
+    # -- backend hooks ---------------------------------------------------------------
+    @abstractmethod
+    def _distances(self, sources: NDArray[np.int64]) -> NDArray[np.float64]:
+        """Multi-source distance field, shape (nV,)."""
+
+    def _distance_matrix(
+        self, sources: NDArray[np.int64], targets: NDArray[np.int64]
+    ) -> NDArray[np.float64]:
+        return np.stack([self._distances(np.array([s]))[targets] for s in sources])
+
+    def _path(self, source: int, target: int) -> NDArray[np.int64]:
+        return descent_path(self.graph, self._distances(np.array([source])), source, target)
+
+
+class GeodesicSolver(Backend):
+    """Abstract geodesic backend (``kind = "geodesic"``)."""
+
+    kind: ClassVar[str] = "geodesic"
+
+    def prepare(self, V: ArrayLike, F: ArrayLike) -> PreparedGeodesic:
+        """Precompute everything for one mesh.
+
+        Parameters
+        ----------
+        V : array_like, shape (nV, 3)
+            Vertex positions.
+        F : array_like of int, shape (nF, 3)
+            Triangles (indices into ``V``).
+
+        Returns
+        -------
+        PreparedGeodesic
+
+        Raises
+        ------
+        InputError
+            Wrong shapes, non-finite positions or out-of-range face indices.
+        """
+        Vn = np.ascontiguousarray(V, dtype=np.float64)
+        Fa = np.asarray(F)
+        if Vn.ndim != 2 or Vn.shape[1] != 3 or Vn.shape[0] == 0:
+            raise InputError(f"geodesic ({self.name}): V must be (nV, 3), got {Vn.shape}")
+        if not np.all(np.isfinite(Vn)):
+            raise InputError(f"geodesic ({self.name}): V has non-finite coordinates")
+        if Fa.ndim != 2 or Fa.shape[1] != 3 or Fa.shape[0] == 0:
+            raise InputError(f"geodesic ({self.name}): F must be (nF, 3), got {Fa.shape}")
+        if not np.issubdtype(Fa.dtype, np.integer):
+            raise InputError(f"geodesic ({self.name}): F must hold integer indices")
+        Fn = np.ascontiguousarray(Fa, dtype=np.int64)
+        if Fn.min() < 0 or Fn.max() >= Vn.shape[0]:
+            bad = int(np.flatnonzero((Fn < 0).any(1) | (Fn >= Vn.shape[0]).any(1))[0])
+            raise InputError(f"geodesic ({self.name}): face {bad} has an index out of range")
+        return self._prepare(Vn, Fn)
+
+    @abstractmethod
+    def _prepare(self, V: NDArray[np.float64], F: NDArray[np.int64]) -> PreparedGeodesic:
+        """Backend-specific per-mesh precomputation of validated arrays."""

@@ -1,0 +1,420 @@
+r"""Sparse symmetric positive (semi)definite solves: "prepare once, solve many".
+
+The problem
+-----------
+Given a sparse :math:`A \in \mathbb{K}^{n\times n}` (:math:`\mathbb{K}=\mathbb{R}`
+symmetric, or :math:`\mathbb{C}` Hermitian) that is positive semidefinite, and
+right-hand sides :math:`B \in \mathbb{K}^{n\times k}`, find :math:`X` with
+
+.. math::
+
+    (A_{FF} + \varepsilon I)\, X_F = B_F, \qquad X_P = 0,
+
+where :math:`P` is the set of pinned indices (``pin``), :math:`F` the others and
+:math:`\varepsilon \ge 0` the ``regularization``. Pinning fixes rows/columns of
+:math:`X` to zero and ignores :math:`B_P`; for a connected cotan Laplacian, pinning
+one vertex removes the constant null space (the solution then differs from the
+mean-zero one by a constant, and is exact when :math:`\sum_i B_i = 0`).
+
+An unpinned, unregularised singular :math:`A` is an error
+(:class:`~polarinterp.errors.SolverError`): several solvers silently return one
+arbitrary member of the affine solution space. :meth:`PoissonSolver.prepare`
+detects a constant null vector (:math:`\|A\mathbf{1}\| \le 10^{-10}\|A\|\sqrt n`,
+every Laplacian); direct backends also check their pivots / a probe solve, which
+catches any other null space (e.g. a flat connection Laplacian).
+
+A backend implements :meth:`PoissonSolver._factor` only; shapes, dtypes, pinning,
+regularisation and singularity checks are done here once for all.
+"""
+
+from __future__ import annotations
+
+import time
+from abc import abstractmethod
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+from typing import TYPE_CHECKING, ClassVar, Protocol
+
+import numpy as np
+import scipy.sparse as sp
+
+from polarinterp.backend_kinds.base import Backend
+from polarinterp.errors import InputError, PluginError, SolverError
+from polarinterp.status import SolveStatus
+
+if TYPE_CHECKING:
+    from numpy.typing import ArrayLike, NDArray
+
+__all__ = [
+    "Factor",
+    "PoissonInfo",
+    "PoissonSolver",
+    "PreparedPoisson",
+    "real_embedding",
+]
+
+#: Relative size of :math:`\|A\mathbf 1\|` below which ``A`` has the constant null vector.
+CONSTANT_NULL_TOL = 1e-10
+
+
+@dataclass
+class PoissonInfo:
+    r"""Outcome of one :meth:`PreparedPoisson.solve` call.
+
+    Attributes
+    ----------
+    status : SolveStatus
+        ``optimal`` when every column met the tolerance.
+    raw_status : str
+        The solver's own code(s), e.g. ``"info=0"`` per column.
+    solver : str
+        Backend name.
+    residuals : ndarray, shape (k,)
+        Relative residuals :math:`\|B_F - (A_{FF}+\varepsilon I)X_F\| / \|B_F\|` per column.
+    iterations : ndarray of int, shape (k,)
+        Iterations per column (``0`` for direct solvers).
+    time : float
+        Wall time of the solve in seconds.
+    """
+
+    status: SolveStatus
+    raw_status: str
+    solver: str
+    residuals: NDArray[np.float64] = field(default_factory=lambda: np.zeros(0))
+    iterations: NDArray[np.int64] = field(default_factory=lambda: np.zeros(0, dtype=np.int64))
+    time: float = 0.0
+
+
+class Factor(Protocol):
+    """What a backend's :meth:`PoissonSolver._factor` returns.
+
+    ``solve(B)`` takes ``B`` of shape ``(m, k)`` (``m`` free unknowns) and the
+    dtype the factor was built for, and returns ``(X, info)``.
+    """
+
+    def solve(self, B: NDArray) -> tuple[NDArray, PoissonInfo]:  # pragma: no cover - protocol
+        ...
+
+
+def real_embedding(A: sp.spmatrix | sp.sparray) -> sp.csr_matrix:
+    r"""Real symmetric :math:`2n\times 2n` embedding of a Hermitian matrix.
+
+    .. math::
+
+        A = A_r + i A_i \mapsto \begin{pmatrix} A_r & -A_i \\ A_i & A_r \end{pmatrix},
+
+    so :math:`A x = b` with :math:`x = x_r + i x_i` becomes a real system in
+    :math:`(x_r, x_i)`. The embedding is symmetric (:math:`A_i^\top = -A_i`) and
+    PSD with every eigenvalue of :math:`A` doubled.
+    """
+    Ar = sp.csr_matrix(A.real)
+    Ai = sp.csr_matrix(A.imag)
+    return sp.bmat([[Ar, -Ai], [Ai, Ar]], format="csr")
+
+
+class PreparedPoisson:
+    """A system prepared by :meth:`PoissonSolver.prepare`; call :meth:`solve` many times.
+
+    Attributes
+    ----------
+    n : int
+        Size of the full system.
+    dtype : numpy dtype
+        ``float64`` or ``complex128`` (of ``A``).
+    free : ndarray of int, shape (m,)
+        Unpinned indices.
+    solver : str
+        Backend name.
+    setup_time : float
+        Seconds spent in :meth:`PoissonSolver.prepare`.
+    info : PoissonInfo or None
+        Outcome of the last :meth:`solve`.
+    """
+
+    def __init__(
+        self,
+        factor: Factor,
+        *,
+        n: int,
+        dtype: np.dtype,
+        free: NDArray[np.int64],
+        solver: str,
+        setup_time: float,
+    ) -> None:
+        self._factor = factor
+        self.n = n
+        self.dtype = dtype
+        self.free = free
+        self.solver = solver
+        self.setup_time = setup_time
+        self.info: PoissonInfo | None = None
+
+    def solve(self, B: ArrayLike) -> NDArray:
+        """Solve for one or many right-hand sides.
+
+        Parameters
+        ----------
+        B : array_like, shape (n,) or (n, k)
+            Real or complex right-hand side(s). A complex ``B`` with a real ``A``
+            is solved as real and imaginary parts.
+
+        Returns
+        -------
+        X : ndarray, shape like ``B``
+            Solutions; pinned entries are exactly 0. Complex if ``A`` or ``B`` is.
+
+        Raises
+        ------
+        InputError
+            Wrong shape or non-finite entries.
+        SolverError
+            An iterative backend did not converge (status ``iteration_limit``)
+            or broke down; the message gives the worst residual.
+        """
+        Bn = np.asarray(B)
+        if Bn.ndim not in (1, 2) or Bn.shape[0] != self.n:
+            raise InputError(
+                f"poisson solve ({self.solver}): right-hand side has shape {Bn.shape}, "
+                f"expected ({self.n},) or ({self.n}, k)"
+            )
+        if not np.all(np.isfinite(Bn)):
+            raise InputError(f"poisson solve ({self.solver}): right-hand side is not finite")
+        vector = Bn.ndim == 1
+        B2 = Bn.reshape(self.n, -1)
+        Bf = B2[self.free]
+        out_complex = np.iscomplexobj(Bn) or np.issubdtype(self.dtype, np.complexfloating)
+        if np.iscomplexobj(Bf) and not np.issubdtype(self.dtype, np.complexfloating):
+            k = Bf.shape[1]
+            Xr, info = self._factor.solve(
+                np.ascontiguousarray(np.hstack([Bf.real, Bf.imag]), dtype=np.float64)
+            )
+            Xf = Xr[:, :k] + 1j * Xr[:, k:]
+            info.residuals = np.maximum(info.residuals[:k], info.residuals[k:])
+            info.iterations = np.maximum(info.iterations[:k], info.iterations[k:])
+        else:
+            Xf, info = self._factor.solve(np.ascontiguousarray(Bf, dtype=self.dtype))
+        self.info = info
+        if info.status is not SolveStatus.OPTIMAL:
+            worst = float(np.max(info.residuals)) if info.residuals.size else float("nan")
+            raise SolverError(
+                f"poisson solve: backend '{self.solver}' returned status "
+                f"'{info.status.value}' (raw: {info.raw_status}); worst relative "
+                f"residual {worst:.3g}"
+            )
+        X = np.zeros((self.n, B2.shape[1]), dtype=np.complex128 if out_complex else np.float64)
+        X[self.free] = Xf
+        return X[:, 0] if vector else X
+
+
+class PoissonSolver(Backend):
+    """Abstract Poisson backend (``kind = "poisson"``).
+
+    Capabilities used by this kind: ``"spd"`` (symmetric positive definite
+    systems), ``"complex"`` (Hermitian systems), ``"multi_rhs"`` (many columns at
+    once, natively), ``"direct"`` (a factorisation), ``"iterative"``.
+    """
+
+    kind: ClassVar[str] = "poisson"
+
+    def prepare(
+        self,
+        A: sp.spmatrix | sp.sparray,
+        *,
+        pin: int | Sequence[int] | None = None,
+        regularization: float = 0.0,
+    ) -> PreparedPoisson:
+        r"""Factor (or build the hierarchy of) ``A`` once.
+
+        Parameters
+        ----------
+        A : scipy.sparse matrix, shape (n, n)
+            Symmetric PSD real, or Hermitian PSD complex.
+        pin : int or sequence of int, optional
+            Indices whose unknowns are fixed to 0 (their rows and columns removed).
+        regularization : float, default 0.0
+            :math:`\varepsilon \ge 0` added to the diagonal: solves
+            :math:`(A + \varepsilon I)X = B`.
+
+        Returns
+        -------
+        PreparedPoisson
+
+        Raises
+        ------
+        InputError
+            ``A`` not square, not sparse, not finite, not symmetric/Hermitian, a
+            bad pin index or a negative regularization.
+        SolverError
+            ``A`` is singular and neither ``pin`` nor ``regularization`` is given,
+            or the factorisation failed.
+        PluginError
+            ``A`` is complex and the backend lacks the ``"complex"`` capability.
+        """
+        t0 = time.perf_counter()
+        if not sp.issparse(A):
+            raise InputError(f"poisson ({self.name}): A must be a scipy.sparse matrix")
+        if A.ndim != 2 or A.shape[0] != A.shape[1]:
+            raise InputError(f"poisson ({self.name}): A must be square, got shape {A.shape}")
+        n = int(A.shape[0])
+        is_complex = np.iscomplexobj(A.data) if hasattr(A, "data") else False
+        A = sp.csr_matrix(A, dtype=np.complex128 if is_complex else np.float64)
+        if is_complex and "complex" not in self.capabilities:
+            raise PluginError(f"poisson backend '{self.name}' does not solve complex systems")
+        if not np.all(np.isfinite(A.data)):
+            raise InputError(f"poisson ({self.name}): A has non-finite entries")
+        scale = float(abs(A).max()) if A.nnz else 0.0
+        if A.nnz and abs(A - A.conj().T).max() > 1e-10 * scale:
+            raise InputError(
+                f"poisson ({self.name}): A is not {'Hermitian' if is_complex else 'symmetric'}"
+            )
+        if regularization < 0 or not np.isfinite(regularization):
+            raise InputError(f"poisson ({self.name}): regularization must be >= 0")
+        pins = np.unique(np.atleast_1d(np.asarray([] if pin is None else pin, dtype=np.int64)))
+        if pins.size and (pins.min() < 0 or pins.max() >= n):
+            raise InputError(f"poisson ({self.name}): pin index out of range [0, {n})")
+        free = np.setdiff1d(np.arange(n, dtype=np.int64), pins)
+        Aff = A[free][:, free] if pins.size else A
+        if regularization > 0:
+            Aff = Aff + regularization * sp.identity(free.size, format="csr")
+        Aff = sp.csr_matrix(Aff)
+        guarded = pins.size == 0 and regularization == 0
+        if guarded and n > 0:
+            r = np.linalg.norm(A @ np.ones(n))
+            if r <= CONSTANT_NULL_TOL * max(scale, 1e-300) * np.sqrt(n):
+                raise SolverError(
+                    f"poisson ({self.name}): A is singular (the constant vector is in its "
+                    "null space, e.g. an unpinned Laplacian); pass pin=<vertex> or "
+                    "regularization=<eps>"
+                )
+        factor = self._factor(Aff, check_singular=guarded)
+        return PreparedPoisson(
+            factor,
+            n=n,
+            dtype=np.dtype(np.complex128 if is_complex else np.float64),
+            free=free,
+            solver=self.name,
+            setup_time=time.perf_counter() - t0,
+        )
+
+    @abstractmethod
+    def _factor(self, A: sp.csr_matrix, *, check_singular: bool) -> Factor:
+        """Build the factorisation / hierarchy of the reduced matrix ``A`` (m, m).
+
+        ``check_singular`` asks the backend to raise :class:`SolverError` when it
+        can tell ``A`` is singular (a zero pivot, an exploding probe solve).
+        """
+
+
+def relative_residuals(A: sp.csr_matrix, X: NDArray, B: NDArray) -> NDArray[np.float64]:
+    """Column-wise :math:`\\|B - AX\\| / \\|B\\|` (``0`` for zero columns), shape (k,)."""
+    R = B - A @ X
+    nb = np.linalg.norm(B, axis=0)
+    nr = np.linalg.norm(R, axis=0)
+    return np.where(nb > 0, nr / np.where(nb > 0, nb, 1.0), nr)
+
+
+def probe_singular(A: sp.csr_matrix, solve: object, name: str) -> None:
+    """Raise :class:`SolverError` if a probe solve shows ``A`` is (numerically) singular.
+
+    Solves :math:`Ax=b` for a fixed random ``b`` and flags singularity when the
+    residual is large or the lower bound :math:`\\kappa \\ge \\|A\\|\\|x\\|/\\|b\\|`
+    on the condition number exceeds :math:`10^{12}`.
+    """
+    m = A.shape[0]
+    if m == 0:
+        return
+    rng = np.random.default_rng(12345)
+    b = rng.standard_normal((m, 1))
+    if np.iscomplexobj(A.data):
+        b = b + 1j * rng.standard_normal((m, 1))
+    x = solve(b)  # type: ignore[operator]
+    normA = float(abs(A).sum(axis=1).max())
+    nb = float(np.linalg.norm(b))
+    nx = float(np.linalg.norm(x))
+    res = float(np.linalg.norm(b - A @ x)) / nb
+    if not np.isfinite(nx) or res > 1e-6 or normA * nx / nb > 1e12:
+        raise SolverError(
+            f"poisson ({name}): A is singular or numerically singular (probe solve: "
+            f"relative residual {res:.2g}, condition estimate {normA * nx / nb:.2g}); "
+            "pass pin=<index> or regularization=<eps>"
+        )
+
+
+class IterativeFactor:
+    """Column-by-column iterative solve shared by the CG and AMG backends.
+
+    Parameters
+    ----------
+    A : csr_matrix, shape (m, m)
+        The reduced system, used for true residuals.
+    solve_one : callable ``(b, x0) -> (x, info, iterations)``
+        One right-hand side (1-D, real or complex as the backend needs).
+    name : str
+        Backend name.
+    tol : float
+        Requested relative residual :math:`\\|b - Ax\\|/\\|b\\|`.
+    embed : bool
+        Solve complex ``A`` through :func:`real_embedding` (``solve_one`` sees
+        real vectors of length ``2m``).
+
+    Notes
+    -----
+    A column counts as converged when the solver's ``info`` is 0 *and* its true
+    relative residual is at most ``10 * tol`` (recursive residuals drift).
+    """
+
+    def __init__(
+        self,
+        A: sp.csr_matrix,
+        solve_one: object,
+        *,
+        name: str,
+        tol: float,
+        embed: bool = False,
+    ) -> None:
+        self._A = A
+        self._solve_one = solve_one
+        self._name = name
+        self._tol = tol
+        self._embed = embed
+
+    def solve(self, B: NDArray) -> tuple[NDArray, PoissonInfo]:
+        from polarinterp.status import from_iterative_info
+
+        t0 = time.perf_counter()
+        m, k = B.shape
+        X = np.zeros_like(B)
+        infos: list[int] = []
+        iters = np.zeros(k, dtype=np.int64)
+        for j in range(k):
+            b = B[:, j]
+            if not np.any(b):
+                infos.append(0)
+                continue
+            if self._embed:
+                br = np.concatenate([b.real, b.imag])
+                xr, info, it = self._solve_one(br)  # type: ignore[operator]
+                X[:, j] = xr[:m] + 1j * xr[m:]
+            else:
+                X[:, j], info, it = self._solve_one(b)  # type: ignore[operator]
+            infos.append(int(info))
+            iters[j] = it
+        res = relative_residuals(self._A, X, B)
+        status = SolveStatus.OPTIMAL
+        for info, r in zip(infos, res, strict=True):
+            st = from_iterative_info(info)
+            if st is SolveStatus.OPTIMAL and not (r <= 10 * self._tol):
+                st = SolveStatus.ITERATION_LIMIT if np.isfinite(r) else SolveStatus.ERROR
+            if st is not SolveStatus.OPTIMAL:
+                status = st
+                if st is SolveStatus.ERROR:
+                    break
+        raw = ",".join(f"info={i}" for i in sorted(set(infos)))
+        return X, PoissonInfo(
+            status=status,
+            raw_status=raw,
+            solver=self._name,
+            residuals=res,
+            iterations=iters,
+            time=time.perf_counter() - t0,
+        )

@@ -1,0 +1,265 @@
+r"""Legal connections: every edge's rotation under :math:`π/N` (an improvement over the paper).
+
+Principal matching (``docs/conventions.md``) sees the rotation across an edge only modulo
+:math:`2π/N`. The interpolated connection :math:`θ^k = g^k + d_1^⊤ψ_f^k` has exactly the
+prescribed holonomies, but the field reconstructed from it shows the prescribed
+singularities to principal matching only if :math:`|θ^k_e| < π/N` on every interior
+edge. Tight configurations break this on real meshes: a singularity on a vertex next to
+a boundary whose curvature eq. 6 gathered beside it (a dipole across one edge), or a
+singular vertex whose cotangent weights put most of the flux on one edge.
+
+The detail part is free to fix it: adding :math:`d_1^⊤β` changes no holonomy around a
+vertex or a boundary loop, and the generators' are held by explicit constraints. In a
+frame with violations, the smallest area-weighted correction on a patch of faces around
+the offending edges is
+
+.. math::
+
+    \min_β \tfrac12 \sum_{f∈P} \frac{A_f}{\bar A} β_f^2 \quad\text{s.t.}\quad
+    |θ_e + (d_1^⊤β)_e| \le b_e \ \ ∀e \text{ touching } P,\qquad
+    G\,d_1^⊤β = 0,
+
+a small convex QP (HiGHS), with ``b_e = (1 − margin) π/N``, raised on edges where a
+keyframe of the segment itself is closer to :math:`π/N` (it is never stricter than the
+keyframes). The patch is the faces within ``rings`` vertex rings of the offending edges,
+grown until the QP is feasible. The correction is continuous in time: it starts from
+zero when an edge crosses ``b_e``. Keyframes are never changed.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+
+import numpy as np
+import scipy.sparse as sp
+
+from polarinterp.errors import InputError
+from polarinterp.mesh import TriMesh
+
+__all__ = ["LegalizeResult", "legalize_detail", "rotation_excess"]
+
+
+@dataclass
+class LegalizeResult:
+    """Output of :func:`legalize_detail`.
+
+    Attributes
+    ----------
+    psi_f : (n+1, |F|) float
+        Corrected detail functions (rows of unchanged frames are the input's; the input
+        array itself when no frame needed a correction).
+    corrected : list of int
+        Frames that were corrected (frame numbers within the sequence).
+    failed : list of int
+        Frames where no feasible patch was found (left as they were).
+    max_excess_before, max_excess_after : float
+        Largest ``max_e |θ_e| / (π/N)`` over the non-key frames, before and after.
+    max_correction : float
+        Largest ``|β_f|`` (rad).
+    """
+
+    psi_f: np.ndarray
+    corrected: list[int] = field(default_factory=list)
+    failed: list[int] = field(default_factory=list)
+    max_excess_before: float = 0.0
+    max_excess_after: float = 0.0
+    max_correction: float = 0.0
+
+    def to_dict(self) -> dict:
+        """Plain data (``report.json``)."""
+        return {
+            "corrected_frames": [int(k) for k in self.corrected],
+            "failed_frames": [int(k) for k in self.failed],
+            "max_rotation_before": float(self.max_excess_before),
+            "max_rotation_after": float(self.max_excess_after),
+            "max_correction": float(self.max_correction),
+        }
+
+
+def rotation_excess(mesh: TriMesh, N: int, theta: np.ndarray) -> np.ndarray:
+    """``max_e |θ_e| / (π/N)`` over interior edges, per frame ``(n+1,)`` for ``θ`` ``(n+1, |E|)``.
+
+    A frame's singularities are visible to principal matching iff its value is ``< 1``.
+    """
+    th = np.atleast_2d(theta)[:, mesh.interior_edges]
+    if th.shape[1] == 0:
+        return np.zeros(th.shape[0])
+    return np.abs(th).max(axis=1) * N / np.pi
+
+
+def _vertex_faces(mesh: TriMesh) -> sp.csr_matrix:
+    def build() -> sp.csr_matrix:
+        F = mesh.F
+        nF = F.shape[0]
+        rows = F.reshape(-1)
+        cols = np.repeat(np.arange(nF), 3)
+        return sp.csr_matrix((np.ones(rows.size), (rows, cols)), shape=(mesh.n_vertices, nF))
+
+    return mesh.cached("legalize.vertex_faces", build)
+
+
+def _qp(weights: np.ndarray, A: sp.csc_matrix, lo: np.ndarray, hi: np.ndarray) -> np.ndarray | None:
+    """``argmin ½ Σ w_i x_i²`` s.t. ``lo ≤ A x ≤ hi`` (HiGHS QP); ``None`` if infeasible."""
+    import highspy
+
+    n = A.shape[1]
+    h = highspy.Highs()
+    h.silent()
+    inf = highspy.kHighsInf
+    lp = highspy.HighsLp()
+    lp.num_col_ = n
+    lp.num_row_ = A.shape[0]
+    lp.col_cost_ = np.zeros(n)
+    lp.col_lower_ = np.full(n, -inf)
+    lp.col_upper_ = np.full(n, inf)
+    lp.row_lower_ = lo
+    lp.row_upper_ = hi
+    A = sp.csc_matrix(A)
+    A.sort_indices()
+    lp.a_matrix_.format_ = highspy.MatrixFormat.kColwise
+    lp.a_matrix_.num_col_ = n
+    lp.a_matrix_.num_row_ = A.shape[0]
+    lp.a_matrix_.start_ = A.indptr.astype(np.int32)
+    lp.a_matrix_.index_ = A.indices.astype(np.int32)
+    lp.a_matrix_.value_ = A.data
+    model = highspy.HighsModel()
+    model.lp_ = lp
+    hess = highspy.HighsHessian()
+    hess.dim_ = n
+    hess.format_ = highspy.HessianFormat.kTriangular
+    hess.start_ = np.arange(n + 1, dtype=np.int32)
+    hess.index_ = np.arange(n, dtype=np.int32)
+    hess.value_ = np.asarray(weights, dtype=float)
+    model.hessian_ = hess
+    h.passModel(model)
+    h.run()
+    if h.getModelStatus() != highspy.HighsModelStatus.kOptimal:
+        return None
+    return np.asarray(h.getSolution().col_value, dtype=float)
+
+
+def _correct_frame(
+    mesh: TriMesh,
+    theta: np.ndarray,
+    bound: np.ndarray,
+    rings: Sequence[int],
+) -> np.ndarray | None:
+    """``β`` ``(|F|,)`` making ``|θ + d1ᵀβ| ≤ bound`` on interior edges, or ``None``."""
+    t = mesh.topology
+    inner = mesh.interior_edges
+    bad = np.flatnonzero(inner & (np.abs(theta) > bound))
+    Adj = mesh.vertex_adjacency
+    VF = _vertex_faces(mesh)
+    d1T = mesh.cached("legalize.d1T", lambda: sp.csr_matrix(mesh.d1.T))
+    areas = mesh.face_areas / mesh.face_areas.mean()
+    G = mesh.generators
+    nV = mesh.n_vertices
+    for r in rings:
+        mark = np.zeros(nV, dtype=bool)
+        mark[t.edges[bad].reshape(-1)] = True
+        for _ in range(int(r)):
+            mark |= (Adj @ mark.astype(float)) > 0
+        P = np.flatnonzero((VF[mark].sum(axis=0).A1) > 0)
+        inP = np.zeros(mesh.n_faces, dtype=bool)
+        inP[P] = True
+        ef = t.edge_faces
+        touch = inner & ((inP[np.maximum(ef[:, 0], 0)] & (ef[:, 0] >= 0))
+                         | (inP[np.maximum(ef[:, 1], 0)] & (ef[:, 1] >= 0)))  # fmt: skip
+        C = np.flatnonzero(touch)
+        D = d1T[C][:, P]
+        rows = [D]
+        lo = [-bound[C] - theta[C]]
+        hi = [bound[C] - theta[C]]
+        if G.shape[0]:
+            GD = (G[:, C] @ D).tocsr()
+            GD.eliminate_zeros()
+            keep = np.flatnonzero(np.diff(GD.indptr) > 0)
+            if keep.size:
+                rows.append(GD[keep])
+                lo.append(np.zeros(keep.size))
+                hi.append(np.zeros(keep.size))
+        A = sp.vstack(rows).tocsc()
+        beta_p = _qp(areas[P], A, np.concatenate(lo), np.concatenate(hi))
+        if beta_p is None:
+            continue
+        beta = np.zeros(mesh.n_faces)
+        beta[P] = beta_p
+        new = theta + d1T @ beta
+        if np.all(np.abs(new[inner]) <= bound[inner] + 1e-6):  # QP feasibility tolerance
+            return beta
+    return None
+
+
+def legalize_detail(
+    mesh: TriMesh,
+    N: int,
+    connection: np.ndarray,
+    psi_f: np.ndarray,
+    *,
+    fixed: Sequence[int] = (0, -1),
+    margin: float = 0.05,
+    rings: Sequence[int] = (2, 4, 8, 16),
+) -> LegalizeResult:
+    """Correct ``ψ_f`` so that every frame's connection is legal (see module notes).
+
+    Parameters
+    ----------
+    mesh : TriMesh
+    N : int
+    connection : (n+1, |E|) float
+        ``g^k = ⋆1 d0 ψ_v^k + Hα^k`` (no detail part), radians.
+    psi_f : (n+1, |F|) float
+        Detail functions (eq. 8), radians.
+    fixed : sequence of int
+        Frames never changed (the keyframes).
+    margin : float
+        Target bound ``(1 − margin) π/N``; ``0 ≤ margin < 1``.
+    rings : sequence of int
+        Patch radii tried in turn.
+
+    Returns
+    -------
+    LegalizeResult
+    """
+    if not 0.0 <= margin < 1.0:
+        raise InputError(f"legalize margin must be in [0, 1), got {margin!r}")
+    g = np.atleast_2d(np.asarray(connection, dtype=float))
+    psi = np.asarray(psi_f, dtype=float)
+    copied = False  # copy on the first correction only (frames × faces can be GBs)
+    n1 = g.shape[0]
+    keys = sorted({int(k) % n1 for k in fixed})
+    inner = mesh.interior_edges
+    lim = np.pi / N
+    bound = np.full(mesh.n_edges, (1.0 - margin) * lim)
+    theta_key = {}
+    for k in keys:
+        th = g[k] + mesh.d1.T @ psi[k]
+        th[~inner] = 0.0
+        theta_key[k] = th
+        bound = np.maximum(bound, np.minimum(np.abs(th), lim * (1.0 - 1e-9)))
+    out = LegalizeResult(psi_f=psi)
+    free = [k for k in range(n1) if k not in theta_key]
+    for k in free:
+        th = g[k] + mesh.d1.T @ psi[k]
+        th[~inner] = 0.0
+        ex = float(rotation_excess(mesh, N, th)[0])
+        out.max_excess_before = max(out.max_excess_before, ex)
+        if not np.any(np.abs(th[inner]) > bound[inner]):
+            out.max_excess_after = max(out.max_excess_after, ex)
+            continue
+        beta = _correct_frame(mesh, th, bound, rings)
+        if beta is None:
+            out.failed.append(k)
+            out.max_excess_after = max(out.max_excess_after, ex)
+            continue
+        if not copied:
+            psi, copied = psi.copy(), True
+            out.psi_f = psi
+        psi[k] += beta
+        th2 = th + mesh.d1.T @ beta
+        th2[~inner] = 0.0
+        out.corrected.append(k)
+        out.max_correction = max(out.max_correction, float(np.abs(beta).max()))
+        out.max_excess_after = max(out.max_excess_after, float(rotation_excess(mesh, N, th2)[0]))
+    return out

@@ -1,0 +1,111 @@
+r"""The power forms of §9 and the time chain of the synchronisation (eq. 9).
+
+A frame's unit power form is :math:`w^k_f = s_f e^{iNφ^k_f}` (face weights
+:math:`s_f = 1`, or :math:`\sqrt{A_f}` with area weights). The synchroniser picks one
+rotation :math:`z_k = e^{iγ_k}` per frame minimising
+
+.. math::
+
+    \sum_{k=1}^{n} \|z_k w^k - z_{k-1} w^{k-1}\|^2 = \text{const} - z^* C z,
+
+with :math:`C` Hermitian and tridiagonal (:func:`chain_synchronization_matrix`) and
+:math:`z_0, z_n` aligning the end frames with the keyframes (:func:`power_forms`). The
+runner builds :class:`~polarinterp.stages.SynchronizationProblem` from these; the
+synchronisers solve it (``polarinterp/plugins/synchronizer.py``).
+"""
+
+from __future__ import annotations
+
+from typing import TYPE_CHECKING
+
+import numpy as np
+
+from polarinterp.errors import InputError
+from polarinterp.mesh import TriMesh
+
+if TYPE_CHECKING:
+    from numpy.typing import ArrayLike, NDArray
+
+__all__ = ["chain_objective", "chain_synchronization_matrix", "power_forms"]
+
+
+def _align(w: np.ndarray, target: np.ndarray) -> complex:
+    s = complex(np.vdot(w, target))
+    return s / abs(s) if abs(s) > 0 else 1.0 + 0j
+
+
+def power_forms(
+    mesh: TriMesh,
+    N: int,
+    angles: np.ndarray,
+    key0: np.ndarray,
+    key1: np.ndarray,
+    *,
+    weights: str = "uniform",
+) -> tuple[np.ndarray, complex, complex]:
+    """The (weighted) unit power forms of eq. 9 and the rotations fixing the end frames.
+
+    Parameters
+    ----------
+    mesh : TriMesh
+    N : int
+    angles : (n+1, |F|) float
+        Reconstructed angles (any per-frame rotation).
+    key0, key1 : (|F|,) float
+        Keyframe angles.
+    weights : {"uniform", "area"}
+
+    Returns
+    -------
+    W : (n+1, |F|) complex
+        ``w_f e^{iNφ^k_f}`` (``w_f = 1`` or ``√area``).
+    z0, zn : complex
+        Unit rotations of frames 0 and n onto the keyframes.
+    """
+    if weights not in ("uniform", "area"):
+        raise InputError(f"sync weights must be 'uniform' or 'area', got {weights!r}")
+    wf = np.ones(mesh.n_faces) if weights == "uniform" else np.sqrt(mesh.face_areas)
+    W = wf[None, :] * np.exp(1j * N * np.asarray(angles, dtype=float))
+    z0 = _align(W[0], wf * np.exp(1j * N * np.asarray(key0, dtype=float)))
+    zn = _align(W[-1], wf * np.exp(1j * N * np.asarray(key1, dtype=float)))
+    return W, z0, zn
+
+
+def chain_objective(W: np.ndarray, gamma: np.ndarray) -> float:
+    """``Σ_k ‖e^{iγ_k} W^k − e^{iγ_{k-1}} W^{k-1}‖²`` (the objective of eq. 9)."""
+    Z = np.exp(1j * np.asarray(gamma, dtype=float))[:, None] * W
+    return float((np.abs(np.diff(Z, axis=0)) ** 2).sum())
+
+
+def chain_synchronization_matrix(fields: ArrayLike) -> NDArray[np.complex128]:
+    r"""``C`` of the time-chain synchronisation of §9.
+
+    For per-frame face fields :math:`v^k \in \mathbb{C}^{|F|}` (``k = 0..n-1``; use
+    the power form :math:`u^N` for N-RoSy fields),
+
+    .. math::
+
+        \sum_k \|z_k v^k - z_{k-1} v^{k-1}\|^2 = \text{const} - z^* C z,\qquad
+        C_{k,k-1} = \langle v^k, v^{k-1}\rangle = \sum_f \overline{v^k_f}\, v^{k-1}_f,
+
+    :math:`C_{k-1,k} = \overline{C_{k,k-1}}`, zero elsewhere.
+
+    Parameters
+    ----------
+    fields : array_like of complex, shape (n, nF)
+
+    Returns
+    -------
+    C : ndarray of complex, shape (n, n)
+        Hermitian, tridiagonal with zero diagonal.
+    """
+    Vk = np.asarray(fields, dtype=np.complex128)
+    if Vk.ndim != 2:
+        raise InputError(f"chain synchronisation: fields must be (n, nF), got {Vk.shape}")
+    n = Vk.shape[0]
+    c = np.einsum("kf,kf->k", Vk[1:].conj(), Vk[:-1])
+    C = np.zeros((n, n), dtype=np.complex128)
+    k = np.arange(1, n)
+    C[k, k - 1] = c
+    C[k - 1, k] = c.conj()
+    return C

@@ -1,0 +1,231 @@
+"""The result of a run: one :class:`Result` made of :class:`Segment` s (plain data).
+
+A run through keyframes at frames ``keyframe_frames`` has one segment per keyframe interval;
+consecutive segments share their keyframe. A :class:`Segment` holds its frames' arrays and
+the raw result of every stage call of that interval (the stage contracts' dataclasses);
+:class:`Result` holds the segments and exposes the whole sequence (each shared keyframe
+once). Both the YAML path (:func:`polarinterp.run.run_config`) and the Python API
+(:func:`polarinterp.run.interpolate`) return a :class:`Result`.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from functools import cached_property
+from typing import Any
+
+import numpy as np
+
+from polarinterp.field import NRoSyField
+from polarinterp.mesh import TriMesh
+
+__all__ = ["Result", "Segment"]
+
+
+@dataclass
+class Segment:
+    """One keyframe interval, frames ``first..last`` (global frame numbers).
+
+    Attributes
+    ----------
+    first, last : int
+    angles, magnitudes : ndarray, shape (n_s+1, |F|)
+        Representative angle per face (face bases, radians) and magnitude.
+    vertex_indices : ndarray of int64, shape (n_s+1, |V|)
+    boundary_indices : ndarray of int64, shape (n_s+1, |B|)
+    generator_indices : ndarray of int64, shape (n_s+1, 2g)
+        Prescribed index numerators per frame (for the linear baseline: recomputed).
+    statuses : dict
+        Per stage kind: solver, status, objective, iterations … (``report.json``).
+    reproduction_error : float
+        Largest angle error (rad, mod 2π/N) of the pipeline's own end frames.
+    stages : dict
+        The raw result of every stage call, keyed by stage kind (``"matcher"`` →
+        :class:`~polarinterp.stages.Matching`, ``"splatter"`` →
+        :class:`~polarinterp.stages.CurvatureSchedule`, …), plus ``"matching_problem"``
+        (:class:`~polarinterp.stages.MatchingProblem`: sites and costs). Empty for the
+        linear baseline.
+    """
+
+    first: int
+    last: int
+    angles: np.ndarray
+    magnitudes: np.ndarray
+    vertex_indices: np.ndarray
+    boundary_indices: np.ndarray
+    generator_indices: np.ndarray
+    statuses: dict[str, Any] = field(default_factory=dict)
+    reproduction_error: float = 0.0
+    stages: dict[str, Any] = field(default_factory=dict, repr=False)
+
+    def _part(self, stage: str, attr: str, width: int) -> np.ndarray:
+        res = self.stages.get(stage)
+        if res is None:
+            return np.zeros((self.last - self.first + 1, width))
+        return np.asarray(getattr(res, attr))
+
+    @property
+    def psi_v(self) -> np.ndarray:
+        """``(n_s+1, |V|)`` curvature potentials (eq. 6); zeros without stages."""
+        return self._part("boundary_optimizer", "psi_v", 0)
+
+    @property
+    def alpha(self) -> np.ndarray:
+        """``(n_s+1, 2g)`` harmonic coefficients (eq. 7); zeros without stages."""
+        return self._part("generator_solver", "alpha", 0)
+
+    @property
+    def psi_f(self) -> np.ndarray:
+        """``(n_s+1, |F|)`` detail functions (eq. 8); zeros without stages."""
+        return self._part("detail_interpolator", "psi_f", 0)
+
+    @property
+    def gamma(self) -> np.ndarray:
+        """``(n_s+1,)`` power-form rotation of every frame chosen by the synchroniser."""
+        sync = self.stages.get("synchronizer")
+        if sync is None:
+            return np.zeros(self.last - self.first + 1)
+        return np.angle(np.asarray(sync.z))
+
+    def transfers(self) -> list[dict[str, Any]]:
+        """Nonzero plan entries as ``{"from": {"vertex"|"loop": i}, "to": …, "amount": T}``."""
+        problem, matching = self.stages.get("matching_problem"), self.stages.get("matcher")
+        if problem is None or matching is None:
+            return []
+        plan = np.asarray(matching.plan)
+        return [
+            {
+                "from": problem.sources.to_json(int(i)),
+                "to": problem.targets.to_json(int(j)),
+                "amount": int(plan[i, j]),
+            }
+            for i, j in zip(*np.nonzero(plan), strict=True)
+        ]
+
+
+@dataclass
+class Result:
+    """A whole run: the segments, and the sequence they make.
+
+    Attributes
+    ----------
+    mesh : TriMesh
+    N : int
+    times : ndarray, shape (n+1,)
+        Frame times (for a config run ``k/n``; the API's key times otherwise).
+    keyframe_frames : list of int
+        Frame numbers of the keyframes.
+    keyframes : list of NRoSyField
+    segments : list of Segment
+    resolved : ResolvedConfig or None
+        The config of a :func:`~polarinterp.run.run_config` run (``None`` for the API).
+    choices : ResolvedChoices or None
+        Every stage and backend choice, explicit (both paths).
+    stage_times : dict
+        Per stage kind: ``{"name", "seconds", "calls"}`` (summed over segments).
+    setup_times : dict
+        Seconds of the setup steps (``backends``, ``mesh``, ``keyframes``, ``metrics``,
+        ``baseline``).
+    metrics : dict
+        :func:`polarinterp.run.metrics.evaluate` of the output (config runs).
+    baseline : list of dict or None
+        :func:`polarinterp.run.metrics.baseline_metrics` per segment.
+    run_id : str
+    wall_time : float
+    """
+
+    mesh: TriMesh
+    N: int
+    times: np.ndarray
+    keyframe_frames: list[int]
+    keyframes: list[NRoSyField]
+    segments: list[Segment]
+    resolved: Any = None
+    choices: Any = None
+    stage_times: dict[str, dict[str, Any]] = field(default_factory=dict)
+    setup_times: dict[str, float] = field(default_factory=dict)
+    metrics: dict[str, Any] = field(default_factory=dict)
+    baseline: list[dict[str, Any]] | None = None
+    run_id: str = ""
+    wall_time: float = 0.0
+
+    def _cat(self, attr: str) -> np.ndarray:
+        parts = [getattr(s, attr) for s in self.segments]
+        return np.concatenate([p if i == 0 else p[1:] for i, p in enumerate(parts)])
+
+    @cached_property
+    def angles(self) -> np.ndarray:
+        """``(n+1, |F|)`` representative angle per face and frame (radians)."""
+        return self._cat("angles")
+
+    @cached_property
+    def magnitudes(self) -> np.ndarray:
+        """``(n+1, |F|)`` magnitudes."""
+        return self._cat("magnitudes")
+
+    @cached_property
+    def vertex_indices(self) -> np.ndarray:
+        """``(n+1, |V|)`` prescribed interior-vertex index numerators."""
+        return self._cat("vertex_indices")
+
+    @cached_property
+    def boundary_indices(self) -> np.ndarray:
+        """``(n+1, |B|)`` prescribed loop index numerators."""
+        return self._cat("boundary_indices")
+
+    @cached_property
+    def generator_indices(self) -> np.ndarray:
+        """``(n+1, 2g)`` prescribed generator index numerators."""
+        return self._cat("generator_indices")
+
+    @property
+    def psi_v(self) -> np.ndarray:
+        """``(n+1, |V|)`` curvature potentials."""
+        return self._cat("psi_v")
+
+    @property
+    def alpha(self) -> np.ndarray:
+        """``(n+1, 2g)`` harmonic coefficients."""
+        return self._cat("alpha")
+
+    @property
+    def psi_f(self) -> np.ndarray:
+        """``(n+1, |F|)`` detail functions."""
+        return self._cat("psi_f")
+
+    @property
+    def gamma(self) -> np.ndarray:
+        """``(n+1,)`` power-form rotations chosen by the synchroniser."""
+        return self._cat("gamma")
+
+    @property
+    def n_frames(self) -> int:
+        """``n + 1``."""
+        return int(self.times.shape[0])
+
+    def field(self, k: int) -> NRoSyField:
+        """Frame ``k`` as an :class:`NRoSyField`."""
+        return NRoSyField(self.N, self.angles[k].copy(), self.magnitudes[k].copy())
+
+    def singularities(self, k: int) -> list[dict[str, int]]:
+        """Prescribed ``[{"vertex": v, "index": I}]`` of frame ``k``."""
+        vi = self.vertex_indices[k]
+        return [{"vertex": int(v), "index": int(vi[v])} for v in np.flatnonzero(vi)]
+
+    def frames_dict(self) -> list[dict[str, Any]]:
+        """Per frame ``{"t", "singularities", "boundary_indices", "generator_indices"}``."""
+        return [
+            {
+                "t": float(self.times[k]),
+                "singularities": self.singularities(k),
+                "boundary_indices": [int(x) for x in self.boundary_indices[k]],
+                "generator_indices": [int(x) for x in self.generator_indices[k]],
+            }
+            for k in range(self.n_frames)
+        ]
+
+    def matching(self) -> list[dict[str, Any]]:
+        """Every segment's transfers, with ``"segment"`` added when there are several."""
+        if len(self.segments) == 1:
+            return self.segments[0].transfers()
+        return [dict(m, segment=s) for s, seg in enumerate(self.segments) for m in seg.transfers()]

@@ -1,0 +1,152 @@
+"""One status vocabulary for every numerical solver result.
+
+Every backend maps its solver's raw status (a HiGHS ``HighsModelStatus``, a cvxpy
+status string, a scipy / pyamg ``info`` code) to a :class:`SolveStatus` with one of
+the mapping functions below, and keeps the raw status as a string beside it. A
+caller that needs a solution calls :func:`require_optimal`, so a non-optimal status
+is never used silently.
+"""
+
+from __future__ import annotations
+
+from enum import Enum
+from typing import Any, Protocol
+
+from polarinterp.errors import SolverError
+
+__all__ = [
+    "SolveStatus",
+    "from_cvxpy",
+    "from_highs",
+    "from_iterative_info",
+    "require_optimal",
+]
+
+
+class SolveStatus(str, Enum):
+    """Outcome of a numerical solve, shared by every backend kind."""
+
+    OPTIMAL = "optimal"
+    OPTIMAL_INACCURATE = "optimal_inaccurate"
+    INFEASIBLE = "infeasible"
+    UNBOUNDED = "unbounded"
+    ITERATION_LIMIT = "iteration_limit"
+    TIME_LIMIT = "time_limit"
+    ERROR = "error"
+
+    def __str__(self) -> str:  # "optimal", not "SolveStatus.OPTIMAL"
+        return self.value
+
+
+class _HasStatus(Protocol):
+    status: SolveStatus
+    raw_status: str
+    solver: str
+
+
+# HiGHS ``HighsModelStatus`` member names (``str(status)`` is "HighsModelStatus.kOptimal").
+_HIGHS: dict[str, SolveStatus] = {
+    "kOptimal": SolveStatus.OPTIMAL,
+    "kInfeasible": SolveStatus.INFEASIBLE,
+    "kUnbounded": SolveStatus.UNBOUNDED,
+    # Backends re-run without presolve to tell these two apart; if it persists it
+    # is reported as an error, never guessed.
+    "kUnboundedOrInfeasible": SolveStatus.ERROR,
+    "kIterationLimit": SolveStatus.ITERATION_LIMIT,
+    "kTimeLimit": SolveStatus.TIME_LIMIT,
+    "kSolutionLimit": SolveStatus.ITERATION_LIMIT,
+    "kInterrupt": SolveStatus.TIME_LIMIT,
+    "kHighsInterrupt": SolveStatus.TIME_LIMIT,
+    "kObjectiveBound": SolveStatus.ERROR,
+    "kObjectiveTarget": SolveStatus.ERROR,
+    "kMemoryLimit": SolveStatus.ERROR,
+    "kModelEmpty": SolveStatus.OPTIMAL,
+}
+
+
+def highs_status_name(raw: Any) -> str:
+    """Name of a HiGHS model status, e.g. ``"kOptimal"``."""
+    name = getattr(raw, "name", None)
+    if isinstance(name, str):
+        return name
+    return str(raw).rsplit(".", 1)[-1]
+
+
+def from_highs(raw: Any) -> SolveStatus:
+    """Map a ``highspy.HighsModelStatus`` (or its name) to a :class:`SolveStatus`.
+
+    Unknown, not-set and error statuses (load, presolve, solve, postsolve errors)
+    map to :attr:`SolveStatus.ERROR`.
+    """
+    return _HIGHS.get(highs_status_name(raw), SolveStatus.ERROR)
+
+
+_CVXPY: dict[str, SolveStatus] = {
+    "optimal": SolveStatus.OPTIMAL,
+    "optimal_inaccurate": SolveStatus.OPTIMAL_INACCURATE,
+    "infeasible": SolveStatus.INFEASIBLE,
+    "infeasible_inaccurate": SolveStatus.INFEASIBLE,
+    "unbounded": SolveStatus.UNBOUNDED,
+    "unbounded_inaccurate": SolveStatus.UNBOUNDED,
+    "user_limit": SolveStatus.ITERATION_LIMIT,
+    # "infeasible_or_unbounded" is deliberately an error: we do not guess which.
+    "infeasible_or_unbounded": SolveStatus.ERROR,
+    "solver_error": SolveStatus.ERROR,
+}
+
+
+def from_cvxpy(raw: str | None) -> SolveStatus:
+    """Map a cvxpy ``problem.status`` string to a :class:`SolveStatus`.
+
+    ``infeasible_inaccurate`` / ``unbounded_inaccurate`` map to infeasible /
+    unbounded (the raw string is kept by the caller); ``user_limit`` to
+    iteration_limit; anything unknown (including ``None``) to error.
+    """
+    if raw is None:
+        return SolveStatus.ERROR
+    return _CVXPY.get(str(raw).lower(), SolveStatus.ERROR)
+
+
+def from_iterative_info(info: int) -> SolveStatus:
+    """Map a scipy / pyamg iterative ``info`` code to a :class:`SolveStatus`.
+
+    ``0`` is convergence to the requested tolerance, ``> 0`` the iteration count
+    reached without convergence, ``< 0`` a breakdown or illegal input.
+    """
+    if info == 0:
+        return SolveStatus.OPTIMAL
+    if info > 0:
+        return SolveStatus.ITERATION_LIMIT
+    return SolveStatus.ERROR
+
+
+def require_optimal(
+    result: _HasStatus, what: str, *, allow_inaccurate: bool = False
+) -> _HasStatus:
+    """Return ``result`` if it is optimal, else raise :class:`SolverError`.
+
+    Parameters
+    ----------
+    result : object with ``status``, ``raw_status`` and ``solver`` attributes
+        An :class:`~polarinterp.backend_kinds.lp.LPResult`,
+        :class:`~polarinterp.backend_kinds.sdp.SDPResult` or
+        :class:`~polarinterp.backend_kinds.poisson.PoissonInfo`.
+    what : str
+        What was being solved, for the message (e.g. ``"signed OT matching, frame 3"``).
+    allow_inaccurate : bool, default False
+        Also accept :attr:`SolveStatus.OPTIMAL_INACCURATE`.
+
+    Raises
+    ------
+    SolverError
+        Naming the solver, the mapped and raw status, and ``what``.
+    """
+    ok = {SolveStatus.OPTIMAL}
+    if allow_inaccurate:
+        ok.add(SolveStatus.OPTIMAL_INACCURATE)
+    if result.status not in ok:
+        raise SolverError(
+            f"{what}: solver '{result.solver}' returned status '{result.status.value}' "
+            f"(raw status: {result.raw_status}); a non-optimal result is not used"
+        )
+    return result

@@ -1,0 +1,106 @@
+"""BoundaryOptimizer (§6.2, eq. 6, ``polarinterp/plugins/boundary_optimizer.py``).
+
+The two implementations solve the same problem: ``exact`` (sine transform + one KKT, with
+the Schur or the dense Gram treatment) and ``cg`` (Appendix A) agree to 1e-6.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from polarinterp.plugins.boundary_optimizer import lap_pinv
+
+from tests.pipeline_helpers import case, match, potentials, splat_matching
+
+TWO_PI = 2 * np.pi
+
+
+def test_boundary_schur_factor_is_built_once_per_mesh(monkeypatch) -> None:
+    """eq. 6's bi-Laplacian factorisation depends on the mesh only: cached across runs."""
+    c = case("annulus")
+    m, N, p0, p1, sp = c.mesh, c.f0.N, c.p0, c.p1, c.schedule
+    first = potentials(m, N, sp, p0.psi_v, p1.psi_v, "exact")
+    built = []
+    orig = type(m).factor
+
+    def counting(self, A, pins):  # type: ignore[no-untyped-def]
+        built.append(A.shape)
+        return orig(self, A, pins)
+
+    monkeypatch.setattr(type(m), "factor", counting)
+    again = potentials(m, N, sp, p0.psi_v, p1.psi_v, "exact")
+    cg = potentials(m, N, sp, p0.psi_v, p1.psi_v, "cg")
+    assert built == []
+    np.testing.assert_array_equal(first.psi_v, again.psi_v)
+    assert np.abs(cg.psi_v - first.psi_v).max() < 1e-6
+
+
+@pytest.mark.parametrize("name", ["annulus", "disk4"])
+def test_boundary_exact_and_cg_agree(name: str) -> None:
+    c = case(name)
+    m, p0, p1, sp = c.mesh, c.p0, c.p1, c.schedule
+    N = c.f0.N
+    ex = potentials(m, N, sp, p0.psi_v, p1.psi_v, "exact")
+    dense = potentials(m, N, sp, p0.psi_v, p1.psi_v, "exact", gram="dense")
+    cg = potentials(m, N, sp, p0.psi_v, p1.psi_v, "cg")
+    plain = potentials(m, N, sp, p0.psi_v, p1.psi_v, "cg", precondition=False, tol=1e-20)
+    assert cg.iterations > 0
+    assert np.abs(ex.psi_v - cg.psi_v).max() < 1e-6
+    assert np.abs(ex.psi_v - dense.psi_v).max() < 1e-8
+    assert ex.objective == pytest.approx(cg.objective, rel=1e-9)
+    # Algorithm 1 without the spatial preconditioner: same problem, looser answer
+    assert plain.objective >= ex.objective - 1e-9
+    assert plain.objective == pytest.approx(ex.objective, rel=1e-3)
+    for r in (ex, dense, cg):
+        assert r.residual < 1e-9
+        np.testing.assert_allclose(r.psi_v[0], p0.psi_v)
+        np.testing.assert_allclose(r.psi_v[-1], p1.psi_v)
+        # Δ0 ψ = K − K̄ and the prescribed loop sums
+        lap = (m.laplacian @ r.psi_v.T).T
+        inner = m.interior_vertices
+        np.testing.assert_allclose(
+            lap[:, inner],
+            TWO_PI * sp.vertex_indices[:, inner] / N - m.angle_defect[inner],
+            atol=1e-9,
+        )
+        for b, lp in enumerate(m.boundary_loops):
+            np.testing.assert_allclose(
+                (lap[:, lp] + m.angle_defect[lp]).sum(axis=1),
+                TWO_PI * sp.boundary_budget[:, b] / N,
+                atol=1e-9,
+            )
+
+
+def test_boundary_exact_is_optimal() -> None:
+    """Perturbing the boundary curvature within the constraints only increases eq. 6."""
+    c = case("annulus")
+    m, p0, p1, sp = c.mesh, c.p0, c.p1, c.schedule
+    ex = potentials(m, 1, sp, p0.psi_v, p1.psi_v)
+    rng = np.random.default_rng(0)
+    lp = m.boundary_loops[0]
+    for _ in range(3):
+        d = np.zeros(m.n_vertices)
+        d[lp] = rng.normal(size=lp.size)
+        d[lp] -= d[lp].mean()
+        psi = ex.psi_v.copy()
+        psi[3] += 1e-3 * lap_pinv(m, d)
+        assert 0.5 * (np.diff(psi, axis=0) ** 2).sum() > ex.objective
+
+
+def test_boundary_without_loops_is_plain_poisson() -> None:
+    c = case("torus")
+    m, p0, p1, sp = c.mesh, c.p0, c.p1, c.schedule
+    r = potentials(m, 1, sp, p0.psi_v, p1.psi_v)
+    assert r.residual < 1e-9
+    k = 4
+    np.testing.assert_allclose(
+        r.psi_v[k], lap_pinv(m, TWO_PI * sp.vertex_indices[k] - m.angle_defect), atol=1e-10
+    )
+
+
+def test_boundary_n1_has_nothing_to_solve() -> None:
+    c = case("annulus")
+    m, p0, p1 = c.mesh, c.p0, c.p1
+    sp = splat_matching(m, *match(m, p0.indices, p1.indices), 1)
+    r = potentials(m, 1, sp, p0.psi_v, p1.psi_v, "cg")
+    assert r.psi_v.shape == (2, m.n_vertices) and r.iterations == 0
