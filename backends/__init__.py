@@ -19,16 +19,13 @@ from polarinterp.backends.geodesic_heat import HeatGeodesic, HeatGeodesicIGL
 from polarinterp.backends.geodesic_heat_native import HeatNativeGeodesic
 from polarinterp.backends.lp_cvxpy import CvxpyLP
 from polarinterp.backends.lp_highs import HighsIPM, HighsMILP, HighsSimplex
-from polarinterp.backends.poisson_amg import AMGRugeStuben, AMGSmoothedAggregation
-from polarinterp.backends.poisson_cg import ConjugateGradient, ConjugateGradientAMG
-from polarinterp.backends.poisson_cholespy import Cholespy
-from polarinterp.backends.poisson_scipy import ScipyDirect, ScipyMetis
 from polarinterp.backends.sdp_cvxpy import SCSSDP, ClarabelSDP, CvxpySDP
 from polarinterp.backends.sdp_eig import EigenSync
 
 from polarinterp.backend_kinds.base import Backend
 from polarinterp.errors import PluginError
 from polarinterp.hookspecs import hookimpl
+from polarinterp.mesh.factor import poisson_backends
 from polarinterp.records import BackendRecord
 
 __all__ = [
@@ -40,15 +37,9 @@ __all__ = [
 
 #: Every built-in backend class, grouped by kind, defaults first.
 BUILTIN_BACKENDS: tuple[type[Backend], ...] = (
-    # poisson, in the preference order of polarinterp.mesh.factor.poisson_backends
-    # (scipy-metis first: the default wherever pymetis is installed)
-    ScipyMetis,
-    Cholespy,
-    ScipyDirect,
-    AMGSmoothedAggregation,
-    AMGRugeStuben,
-    ConjugateGradient,
-    ConjugateGradientAMG,
+    # poisson, in the one preference order (scipy-metis first: the default wherever
+    # pymetis is installed); TriMesh's default follows the same rule
+    *poisson_backends(),
     # lp
     HighsSimplex,
     HighsIPM,
