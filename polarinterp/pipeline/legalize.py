@@ -37,7 +37,7 @@ import scipy.sparse as sp
 from polarinterp.errors import InputError
 from polarinterp.mesh import TriMesh
 
-__all__ = ["LegalizeResult", "legalize_detail", "rotation_excess"]
+__all__ = ["LegalizeResult", "legal_correction", "legalize_detail", "rotation_excess"]
 
 
 @dataclass
@@ -103,8 +103,10 @@ def _qp(weights: np.ndarray, A: sp.csc_matrix, lo: np.ndarray, hi: np.ndarray) -
     """``argmin ½ Σ w_i x_i²`` s.t. ``lo ≤ A x ≤ hi`` (HiGHS QP); ``None`` if infeasible."""
     import highspy
 
+    from polarinterp.backends.lp_highs import _new_highs
+
     n = A.shape[1]
-    h = highspy.Highs()
+    h = _new_highs(highspy)  # HiGHS's one-time banner must not reach stdout
     h.silent()
     inf = highspy.kHighsInf
     lp = highspy.HighsLp()
@@ -139,34 +141,68 @@ def _qp(weights: np.ndarray, A: sp.csc_matrix, lo: np.ndarray, hi: np.ndarray) -
     return np.asarray(h.getSolution().col_value, dtype=float)
 
 
-def _correct_frame(
+def legal_correction(
     mesh: TriMesh,
     theta: np.ndarray,
-    bound: np.ndarray,
-    rings: Sequence[int],
+    bound: float | np.ndarray,
+    rings: Sequence[int] = (2, 4, 8, 16),
+    *,
+    whole_mesh: bool = False,
 ) -> np.ndarray | None:
-    """``β`` ``(|F|,)`` making ``|θ + d1ᵀβ| ≤ bound`` on interior edges, or ``None``."""
+    """The smallest ``β`` ``(|F|,)`` with ``|θ + d1ᵀβ| ≤ bound`` on every interior edge.
+
+    The QP of the module notes on a patch: the faces within ``r`` vertex rings of the
+    edges where ``|θ_e| > bound_e``, for each ``r`` of ``rings`` in turn, then (with
+    ``whole_mesh``) every face. Vertex and boundary-loop holonomies cannot change;
+    generator holonomies are held by constraints.
+
+    Parameters
+    ----------
+    mesh : TriMesh
+    theta : (|E|,) float
+        A connection (radians), zero on boundary edges.
+    bound : float or (|E|,) float
+        Largest admissible ``|θ_e|`` (radians).
+    rings : sequence of int
+        Patch radii tried in turn.
+    whole_mesh : bool
+        Try the whole mesh when no patch is feasible.
+
+    Returns
+    -------
+    (|F|,) float or None
+        ``β`` (radians; zero outside the patch; all zero when no edge exceeds its bound),
+        or ``None`` when no patch is feasible.
+    """
     t = mesh.topology
     inner = mesh.interior_edges
+    bound = np.broadcast_to(np.asarray(bound, dtype=float), (mesh.n_edges,))
     bad = np.flatnonzero(inner & (np.abs(theta) > bound))
+    if bad.size == 0:
+        return np.zeros(mesh.n_faces)
     Adj = mesh.vertex_adjacency
     VF = _vertex_faces(mesh)
     d1T = mesh.cached("legalize.d1T", lambda: sp.csr_matrix(mesh.d1.T))
     areas = mesh.face_areas / mesh.face_areas.mean()
     G = mesh.generators
     nV = mesh.n_vertices
-    for r in rings:
-        mark = np.zeros(nV, dtype=bool)
-        mark[t.edges[bad].reshape(-1)] = True
-        for _ in range(int(r)):
-            mark |= (Adj @ mark.astype(float)) > 0
-        P = np.flatnonzero((VF[mark].sum(axis=0).A1) > 0)
-        inP = np.zeros(mesh.n_faces, dtype=bool)
-        inP[P] = True
-        ef = t.edge_faces
-        touch = inner & ((inP[np.maximum(ef[:, 0], 0)] & (ef[:, 0] >= 0))
-                         | (inP[np.maximum(ef[:, 1], 0)] & (ef[:, 1] >= 0)))  # fmt: skip
-        C = np.flatnonzero(touch)
+    ef = t.edge_faces
+    patches: list[int | None] = [int(r) for r in rings] + ([None] if whole_mesh else [])
+    for r in patches:
+        if r is None:
+            P = np.arange(mesh.n_faces)
+            C = np.flatnonzero(inner)
+        else:
+            mark = np.zeros(nV, dtype=bool)
+            mark[t.edges[bad].reshape(-1)] = True
+            for _ in range(r):
+                mark |= (Adj @ mark.astype(float)) > 0
+            P = np.flatnonzero((VF[mark].sum(axis=0).A1) > 0)
+            inP = np.zeros(mesh.n_faces, dtype=bool)
+            inP[P] = True
+            touch = inner & ((inP[np.maximum(ef[:, 0], 0)] & (ef[:, 0] >= 0))
+                             | (inP[np.maximum(ef[:, 1], 0)] & (ef[:, 1] >= 0)))  # fmt: skip
+            C = np.flatnonzero(touch)
         D = d1T[C][:, P]
         rows = [D]
         lo = [-bound[C] - theta[C]]
@@ -248,7 +284,7 @@ def legalize_detail(
         if not np.any(np.abs(th[inner]) > bound[inner]):
             out.max_excess_after = max(out.max_excess_after, ex)
             continue
-        beta = _correct_frame(mesh, th, bound, rings)
+        beta = legal_correction(mesh, th, bound, rings)
         if beta is None:
             out.failed.append(k)
             out.max_excess_after = max(out.max_excess_after, ex)
