@@ -40,3 +40,18 @@ class SolverError(PolarInterpError, RuntimeError):
 
 class TopologyError(InputError):
     """Indices that violate the index theorem or do not match the mesh topology."""
+
+
+class UnrealisableError(TopologyError):
+    """Indices no legal field on this mesh can carry (principal matching would see others).
+
+    Attributes
+    ----------
+    vertices : tuple of int
+        The vertices where the mesh is too coarse for the indices (may be empty when the
+        obstruction is global, e.g. generator indices).
+    """
+
+    def __init__(self, message: str, *, vertices: tuple[int, ...] = ()) -> None:
+        super().__init__(message)
+        self.vertices = tuple(int(v) for v in vertices)

@@ -166,3 +166,82 @@ def test_console_script_no_traceback(tmp_path):
     )
     assert proc.returncode == 2
     assert proc.stderr.startswith("polarinterp: error:") and "Traceback" not in proc.stderr
+
+
+def _next_to_boundary(spec: str) -> int:
+    from polarinterp.mesh import TriMesh
+
+    m = TriMesh.load(spec)
+    t = m.topology
+    bnd = t.boundary_vertex_mask
+    touch = t.edges[bnd[t.edges].any(axis=1)].reshape(-1)
+    return int(min(v for v in touch if not bnd[v]))
+
+
+def test_design_json_reports_the_correction(tmp_path, capsys):
+    v = _next_to_boundary("disk:4")
+    out = tmp_path / "d.rawfield"
+    argv = ["design", "disk:4", "--N", "4", "--singularity", f"{v}:2", "-o", str(out), "--json"]
+    assert main(argv) == 0
+    cap = capsys.readouterr()
+    res = json.loads(cap.out)
+    assert ANALYZE_KEYS <= set(res)
+    assert res["singularities"] == [{"vertex": v, "index": 2}] and res["theorem_holds"]
+    assert res["output"] == str(out) and res["method"] == "prescribed"
+    assert res["chosen_boundary"] == [0]
+    c = res["correction"]
+    assert c["applied"] is True and c["faces"] > 0 and c["illegal_edges"] > 0
+    assert 0 < c["max_angle"] < 1 and 0 < c["rms_angle"] <= c["max_angle"]
+    assert c["max_rotation_before"] >= 1.0 > c["max_rotation_after"]
+    assert c["margin"] == 0.05 and v in c["vertices"]
+    assert f"correction: corrected {c['illegal_edges']} edge(s)" in cap.err
+    # the written field carries what the JSON says
+    again = run_json(capsys, "analyze", "disk:4", str(out), "--json")
+    assert again["singularities"] == res["singularities"]
+    assert again["boundary_indices"] == res["boundary_indices"]
+    # without the correction the same design is refused, and nothing is written
+    out2 = tmp_path / "e.rawfield"
+    argv2 = ["design", "disk:4", "--N", "4", "--singularity", f"{v}:2", "-o", str(out2),
+             "--no-legalize"]  # fmt: skip
+    assert main(argv2) == 2
+    err = capsys.readouterr().err
+    assert err.startswith("polarinterp: error:") and "too coarse" in err
+    assert err.count("\n") == 1 and not out2.exists()
+
+
+def test_design_reports_when_no_correction_was_needed(tmp_path, capsys):
+    out = tmp_path / "k.rawfield"
+    argv = ["design", "icosphere:3", "--N", "4", "-o", str(out), "--json"]
+    for v in (0, 50, 100, 150, 200, 300, 400, 500):
+        argv += ["--singularity", f"{v}:1"]
+    assert main(argv) == 0
+    cap = capsys.readouterr()
+    c = json.loads(cap.out)["correction"]
+    assert c["applied"] is False and c["faces"] == 0 and c["max_angle"] == 0.0
+    assert "correction: no correction needed" in cap.err
+
+
+def test_unrealisable_design_names_the_vertex(tmp_path, monkeypatch, capsys):
+    monkeypatch.chdir(tmp_path)
+    argv = ["design", "icosphere:3", "--N", "4", "--singularity", "100:6",
+            "--singularity", "400:2", "-o", "x.rawfield"]  # fmt: skip
+    assert main(argv) == 2
+    err = capsys.readouterr().err
+    assert err.startswith("polarinterp: error: vertex 100 (index +6/4, 6 edges)")
+    assert "too coarse" in err and err.count("\n") == 1
+    assert not list(tmp_path.iterdir())
+
+
+@pytest.mark.parametrize(
+    "extra, message",
+    [
+        (["--singularity", "0:8", "--margin", "1.5"], "--margin must be in (0, 1)"),
+        (["--smoothest", "--margin", "0.1"], "--margin need --singularity mode"),
+        (["--smoothest", "--no-legalize"], "--no-legalize and --margin need"),
+    ],
+)
+def test_design_correction_options_are_checked(tmp_path, monkeypatch, capsys, extra, message):
+    monkeypatch.chdir(tmp_path)
+    assert main(["design", "icosphere:3", "--N", "4", *extra, "-o", "x.rawfield"]) == 2
+    err = capsys.readouterr().err
+    assert message in err and err.count("\n") == 1

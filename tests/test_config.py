@@ -102,6 +102,7 @@ def test_resolved_config_is_explicit_and_reproducible(tmp_path, pm) -> None:
     assert resolved.keyframes[1].design == {
         "method": "prescribed", "singularities": [{"vertex": 3, "index": 1}],
         "boundary_indices": None, "generator_indices": None, "theta0": 0.0, "verify": True,
+        "legalize": True, "margin": 0.05,
     }
     m = resolved.stages["matcher"]
     assert m.options == {"integer": True, "tolerance": 1e-9}

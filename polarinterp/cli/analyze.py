@@ -5,6 +5,7 @@ from __future__ import annotations
 import argparse
 import json
 import sys
+from typing import Any
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -30,6 +31,11 @@ def analyze(mesh_spec: str, field_path: str) -> dict:
     mesh = TriMesh.load(mesh_spec)
     field = load_field(mesh, field_path)
     _, idx = field_indices(mesh, field)
+    return analyze_indices(mesh, idx)
+
+
+def analyze_indices(mesh: Any, idx: Any) -> dict:
+    """The ``analyze --json`` object for a mesh and the :class:`Indices` of a field."""
     out = idx.to_dict()
     out = {
         "N": out["N"],

@@ -1,8 +1,9 @@
-"""``polarinterp design MESH --N N (--singularity V:I … | --smoothest) -o OUT``."""
+"""``polarinterp design MESH --N N (--singularity V:I … | --smoothest) -o OUT [--json]``."""
 
 from __future__ import annotations
 
 import argparse
+import json
 import math
 import sys
 
@@ -33,8 +34,12 @@ def register(sub: argparse._SubParsersAction) -> None:
         description="Design an N-RoSy keyframe. With --singularity (and optionally "
         "--boundary/--generator) the smoothest field with exactly those indices "
         "(index = I/N) is built; loop and generator indices not given are chosen by the "
-        "tool and reported. With --smoothest, the Knöppel et al. 2013 smoothest field, "
-        "optionally with --align FACE:ANGLE constraints (radians in the face basis).",
+        "tool and reported. Where the smooth design would rotate by π/N or more across "
+        "an edge (principal matching would see other indices), the smallest correction "
+        "is applied and its size reported; indices no field on the mesh can carry are "
+        "refused, naming the vertex and why. With --smoothest, the Knöppel et al. 2013 "
+        "smoothest field, optionally with --align FACE:ANGLE constraints (radians in the "
+        "face basis).",
     )
     p.add_argument("mesh", metavar="MESH", help="OBJ/OFF/PLY file or built-in mesh name")
     p.add_argument("--N", type=int, required=True, help="symmetry order (1, 2, 4, …)")
@@ -79,6 +84,25 @@ def register(sub: argparse._SubParsersAction) -> None:
         help="angle of the field in face 0 (prescribed-singularity mode)",
     )
     p.add_argument(
+        "--no-legalize",
+        dest="legalize",
+        action="store_false",
+        help="prescribed-singularity mode: no correction (refused if principal matching "
+        "would see other indices)",
+    )
+    p.add_argument(
+        "--margin",
+        type=float,
+        default=None,
+        help="corrected edges end at ≤ (1 − MARGIN)·π/N (0 < MARGIN < 1; default 0.05)",
+    )
+    p.add_argument(
+        "--json",
+        action="store_true",
+        help="print one JSON object: the analyze --json keys of the written field, the "
+        "output path, chosen indices and the correction",
+    )
+    p.add_argument(
         "-o",
         "--output",
         required=True,
@@ -111,8 +135,15 @@ def run(args: argparse.Namespace) -> int:
         raise InputError("--align needs --smoothest")
     if not all(math.isfinite(a) for _, a in args.align):
         raise InputError("--align angles must be finite")
+    if args.smoothest and (not args.legalize or args.margin is not None):
+        raise InputError("--no-legalize and --margin need --singularity mode, not --smoothest")
+    margin = 0.05 if args.margin is None else args.margin
+    if not 0.0 < margin < 1.0:
+        raise InputError(f"--margin must be in (0, 1), got {margin}")
     mesh = TriMesh.load(args.mesh)
     say = (lambda s: None) if args.quiet else (lambda s: sys.stderr.write(s + "\n"))
+    extra: dict = {"output": str(args.output), "method": "smoothest" if args.smoothest else
+                   "prescribed"}  # fmt: skip
     if args.smoothest:
         field = design_smoothest(mesh, args.N, _mapping(args.align, "--align face"), seed=args.seed)
         _, idx = field_indices(mesh, field)
@@ -124,8 +155,14 @@ def run(args: argparse.Namespace) -> int:
             boundary=_mapping(args.boundary, "--boundary loop"),
             generators=_mapping(args.generator, "--generator"),
             theta0=args.theta0,
+            legalize=args.legalize,
+            margin=margin,
         )
         field, idx = res.field, res.indices
+        extra["chosen_boundary"] = list(res.chosen_boundary)
+        extra["chosen_generators"] = list(res.chosen_generators)
+        extra["correction"] = res.correction.to_dict()
+        say("correction: " + res.correction.summary())
         if res.chosen_boundary:
             say(
                 "chosen boundary-loop indices: "
@@ -137,6 +174,10 @@ def run(args: argparse.Namespace) -> int:
                 + ", ".join(f"cycle {c}: {int(idx.generator[c]):+d}" for c in res.chosen_generators)
             )
     save_field(mesh, field, args.output)
+    if args.json:
+        from polarinterp.cli.analyze import analyze_indices
+
+        sys.stdout.write(json.dumps({**analyze_indices(mesh, idx), **extra}) + "\n")
     say(
         f"wrote {args.output}: N={args.N}, {len(idx.singularities())} singularities, "
         f"index sum {idx.index_sum} = N·χ = {args.N * mesh.chi}"

@@ -224,6 +224,12 @@ class PrescribedDesign(_Strict):
         Angle of the field in the mesh's reference face (radians).
     verify : bool
         Recompute the indices from the designed field and fail if they differ.
+    legalize : bool
+        Correct the design where an edge would rotate by ``≥ π/N`` (the smallest
+        change; :mod:`polarinterp.field.realisable`). ``false``: the plain trivial
+        connection, refused where principal matching would see other indices.
+    margin : float
+        Corrected edges end at ``≤ (1 − margin) π/N``; ``0 < margin < 1``.
     """
 
     method: Literal["prescribed"]
@@ -232,6 +238,8 @@ class PrescribedDesign(_Strict):
     generator_indices: dict[int, int] | list[int] | None = None
     theta0: float = 0.0
     verify: bool = True
+    legalize: bool = True
+    margin: Annotated[float, Field(gt=0.0, lt=1.0)] = 0.05
 
     @field_validator("singularities")
     @classmethod

@@ -1,9 +1,11 @@
 """Keyframe design: fields with prescribed indices, and smoothest fields.
 
-Two designers:
+Two designers (``design_smoothest`` lives in :mod:`polarinterp.field.smoothest` and is
+re-exported here):
 
 * :func:`design_from_indices` — the smoothest field with exactly the prescribed
-  integer indices (trivial connection, ``ψ_f = 0``; Crane et al. 2010). The energy
+  integer indices (trivial connection, ``ψ_f = 0``; Crane et al. 2010), corrected where
+  an edge would rotate by π/N or more (:mod:`polarinterp.field.correction`). The energy
   minimised is ``‖θ‖²_{⋆1⁻¹} = ψ_vᵀ Δ0 ψ_v + αᵀ P α`` (the metric of
   :mod:`polarinterp.mesh.harmonic`, in which the two parts are orthogonal). Its
   minimiser over the boundary curvature distribution makes ``ψ_v`` constant along every
@@ -22,16 +24,24 @@ from dataclasses import dataclass
 from functools import cached_property
 
 import numpy as np
-import scipy.sparse as sp
-import scipy.sparse.linalg as spla
 
-from polarinterp.errors import InputError, SolverError, TopologyError
-from polarinterp.field.matching import Indices, connection_indices, field_indices
+from polarinterp.errors import InputError, TopologyError
+from polarinterp.field.correction import DesignCorrection, legalize_design, verify_indices
+from polarinterp.field.matching import Indices, connection_indices
 from polarinterp.field.nrosy import NRoSyField, check_N
-from polarinterp.field.polar import integrate_angles, smooth_connection
+from polarinterp.field.polar import detail_connection, integrate_angles, smooth_connection
+from polarinterp.field.smoothest import connection_laplacian, design_smoothest
 from polarinterp.mesh import TriMesh
 
 TWO_PI = 2 * np.pi
+
+__all__ = [
+    "DesignCorrection",
+    "DesignResult",
+    "connection_laplacian",
+    "design_from_indices",
+    "design_smoothest",
+]
 
 
 @dataclass(frozen=True, eq=False)
@@ -42,15 +52,25 @@ class DesignResult:
     ----------
     field : NRoSyField
     theta : (|E|,) float
-        Its connection ``⋆1 d0 ψ_v + H α``.
+        Its connection: ``⋆1 d0 ψ_v + H α + d1ᵀψ_f`` on interior edges, 0 on boundary
+        edges; ``|θ_e| < π/N`` everywhere when the design is verified.
     psi_v : (|V|,) float
+        Curvature potential of the smooth design (radians).
     alpha : (2g,) float
+        Its harmonic coefficients.
     indices : Indices
         The prescribed (and chosen) indices.
     chosen_boundary : tuple of int
         Loops whose index the tool chose (not given by the user).
     chosen_generators : tuple of int
         Generators whose index the tool chose.
+    psi_f : (|F|,) float
+        The legalising correction ``β`` (radians; zero where and when none was needed):
+        face ``f``'s angle is that of the smooth design minus ``ψ_f[f]`` (up to the
+        global rotation). Not normalised like :func:`~polarinterp.field.decompose`'s.
+    correction : DesignCorrection
+        Its size: faces changed, largest and RMS angle change, edge rotations before and
+        after.
     """
 
     field: NRoSyField
@@ -60,6 +80,8 @@ class DesignResult:
     indices: Indices
     chosen_boundary: tuple[int, ...]
     chosen_generators: tuple[int, ...]
+    psi_f: np.ndarray
+    correction: DesignCorrection
 
 
 class _BoundaryHarmonics:
@@ -199,6 +221,8 @@ def design_from_indices(
     generators: Mapping[int, int] | Sequence[int] | None = None,
     theta0: float = 0.0,
     verify: bool = True,
+    legalize: bool = True,
+    margin: float = 0.05,
 ) -> DesignResult:
     """Smoothest unit N-RoSy field with prescribed integer indices.
 
@@ -217,17 +241,31 @@ def design_from_indices(
         Angle of the field in the reference face (radians).
     verify : bool
         Recompute the indices from the field by principal matching and raise
-        :class:`TopologyError` if they differ (the mesh is too coarse for the indices).
+        :class:`TopologyError` if they differ.
+    legalize : bool
+        Where the smooth design rotates by ``≥ π/N`` across an edge (principal matching
+        would see other indices), apply the smallest area-weighted correction
+        ``d1ᵀψ_f`` that brings those edges under ``(1 − margin) π/N`` and no other edge
+        over its rotation or that bound (:mod:`polarinterp.field.correction`); its size is
+        ``result.correction``. ``False``: the plain trivial connection (``ψ_f = 0``).
+    margin : float
+        ``0 < margin < 1``; reduced (down to a hundredth) only if no correction meets it.
 
     Raises
     ------
     TopologyError
         If the indices break the index theorem ``Σ I_v + Σ I_b = N χ`` (the message gives
         the sum they must have), or ``verify`` fails.
+    UnrealisableError
+        (a :class:`TopologyError`) When no legal field has these indices on this mesh:
+        the message names the vertex (or vertex set) and why (``.vertices``).
     InputError
-        For vertices out of range or on the boundary, unknown loops or generators.
+        For vertices out of range or on the boundary, unknown loops or generators, or a
+        margin outside ``(0, 1)``.
     """
     N = check_N(N)
+    if not 0.0 < margin < 1.0:
+        raise InputError(f"design margin must be in (0, 1), got {margin!r}")
     Iv = _check_vertex_indices(mesh, singularities)
     nb = mesh.n_boundary_loops
     ng = 2 * mesh.genus
@@ -285,7 +323,27 @@ def design_from_indices(
     theta = smooth_connection(mesh, psi, alpha)
     theta[~mesh.interior_edges] = 0.0
     prescribed = Indices(N, np.where(inner, Iv, 0), np.asarray(Ib), np.asarray(Ic), mesh.chi)
-    got = connection_indices(mesh, theta, N)
+    _check_carries(mesh, theta, prescribed)
+    if legalize:
+        beta, correction = legalize_design(mesh, theta, prescribed, margin=margin)
+        if correction.applied:
+            theta = theta + detail_connection(mesh, beta)
+            _check_carries(mesh, theta, prescribed)
+    else:
+        beta = np.zeros(mesh.n_faces)
+        ex = float(np.abs(theta[mesh.interior_edges]).max(initial=0.0)) * N / np.pi
+        correction = DesignCorrection(max_rotation_before=ex, max_rotation_after=ex)
+    phi = integrate_angles(mesh, theta, theta0)
+    field = NRoSyField.unit(N, phi)
+    if verify:
+        verify_indices(mesh, field, prescribed, legalized=legalize)
+    return DesignResult(
+        field, theta, psi, alpha, prescribed, chosen_b, chosen_g, beta, correction
+    )
+
+
+def _check_carries(mesh: TriMesh, theta: np.ndarray, prescribed: Indices) -> None:
+    got = connection_indices(mesh, theta, prescribed.N)
     if not (
         np.array_equal(got.vertex, prescribed.vertex)
         and np.array_equal(got.boundary, prescribed.boundary)
@@ -294,116 +352,3 @@ def design_from_indices(
         raise TopologyError(
             "internal error: designed connection does not carry the prescribed indices"
         )
-    phi = integrate_angles(mesh, theta, theta0)
-    field = NRoSyField.unit(N, phi)
-    if verify:
-        _verify(mesh, field, prescribed)
-    return DesignResult(field, theta, psi, alpha, prescribed, chosen_b, chosen_g)
-
-
-def _verify(mesh: TriMesh, field: NRoSyField, prescribed: Indices) -> None:
-    _, got = field_indices(mesh, field)
-    diff = np.flatnonzero(got.vertex != prescribed.vertex)
-    if diff.size:
-        v = int(diff[0])
-        raise TopologyError(
-            f"the mesh is too coarse for these indices at N={prescribed.N}: principal matching "
-            f"finds index {int(got.vertex[v])} at vertex {v} instead of "
-            f"{int(prescribed.vertex[v])} "
-            f"(the connection rotates by ≥ π/N across an edge there); subdivide the mesh or "
-            "spread the singularity"
-        )
-    if not np.array_equal(got.boundary, prescribed.boundary) or not np.array_equal(
-        got.generator, prescribed.generator
-    ):
-        raise TopologyError(
-            "the mesh is too coarse for these indices: principal matching finds boundary "
-            f"indices {got.boundary.tolist()} / generator indices {got.generator.tolist()} instead "
-            f"of {prescribed.boundary.tolist()} / {prescribed.generator.tolist()}"
-        )
-
-
-def connection_laplacian(mesh: TriMesh, N: int) -> sp.csc_matrix:
-    """Face connection Laplacian of the power form ``w = u^N`` ``(|F|, |F|)``, Hermitian PSD.
-
-    ``wᴴ A w = Σ_e c_e |w_R − e^{iNρ_e} w_L|²`` over interior edges, with dimensionless
-    weights ``c_e = ℓ_e² / (A_L + A_R)`` (primal over dual edge length, up to a constant).
-    """
-    t = mesh.topology
-    it = np.flatnonzero(t.interior)
-    L, R = t.edge_faces[it, 0], t.edge_faces[it, 1]
-    ev = mesh.V[t.edges[it, 1]] - mesh.V[t.edges[it, 0]]
-    c = np.einsum("ij,ij->i", ev, ev) / (mesh.face_areas[L] + mesh.face_areas[R])
-    r = np.exp(1j * N * mesh.transport[it])
-    nF = mesh.n_faces
-    rows = np.concatenate([R, L, R, L])
-    cols = np.concatenate([R, L, L, R])
-    vals = np.concatenate([c, c, -c * r, -c * np.conj(r)])
-    return sp.csc_matrix((vals.astype(complex), (rows, cols)), shape=(nF, nF))
-
-
-def design_smoothest(
-    mesh: TriMesh,
-    N: int,
-    align: Mapping[int, float] | None = None,
-    *,
-    seed: int = 0,
-    tol: float = 1e-10,
-    max_iter: int = 500,
-) -> NRoSyField:
-    """Smoothest unit N-RoSy field (Knöppel et al. 2013, power form).
-
-    Without constraints: the eigenvector of ``A w = λ M w`` (``M`` = face areas) with the
-    smallest eigenvalue, by shift-invert Lanczos from a random start drawn with ``seed``
-    (one factorisation of ``A + εM`` through the mesh's Poisson backend).
-    With ``align = {face: angle}`` (radians, in the face basis ``B1 = x1 − x0``):
-    ``w_f = e^{iN·angle}`` on those faces and ``A w = 0`` on the others.
-
-    Returns
-    -------
-    NRoSyField
-        Unit field; singularities are wherever the result puts them.
-    """
-    N = check_N(N)
-    A = connection_laplacian(mesh, N)
-    nF = mesh.n_faces
-    if align:
-        fixed = np.array(sorted(int(f) for f in align), dtype=np.int64)
-        bad = fixed[(fixed < 0) | (fixed >= nF)]
-        if bad.size:
-            raise InputError(f"--align face {int(bad[0])} is out of range (mesh has {nF} faces)")
-        vals = np.array([float(align[int(f)]) for f in fixed])
-        if not np.all(np.isfinite(vals)):
-            raise InputError("--align angles must be finite numbers (radians)")
-        wc = np.exp(1j * N * vals)
-        free = np.ones(nF, dtype=bool)
-        free[fixed] = False
-        fi = np.flatnonzero(free)
-        w = np.zeros(nF, dtype=complex)
-        w[fixed] = wc
-        if fi.size:
-            Aff = A[fi][:, fi].tocsc()
-            rhs = -(A[fi][:, fixed] @ wc)
-            w[fi] = mesh.poisson.prepare(Aff).solve(rhs)
-    else:
-        M = sp.diags(mesh.face_areas / mesh.face_areas.mean())
-        shift = 1e-8 * max(abs(A.diagonal()).max(), 1.0)
-        lu = mesh.poisson.prepare((A + shift * M).tocsc())
-        rng = np.random.default_rng(seed)
-        v0 = rng.standard_normal(nF) + 1j * rng.standard_normal(nF)
-        # shift-invert Lanczos: converges in a few factor solves even when the lowest
-        # eigenvalues cluster (plain inverse iteration can need hundreds)
-        op = spla.LinearOperator(A.shape, matvec=lu.solve, dtype=complex)
-        try:
-            _, vec = spla.eigsh(
-                A, k=1, M=M, sigma=-shift, which="LM", OPinv=op, v0=v0, tol=tol, maxiter=max_iter
-            )
-        except spla.ArpackNoConvergence as exc:
-            raise SolverError(
-                f"smoothest field: eigen-solver did not converge in {max_iter} iterations"
-            ) from exc
-        w = vec[:, 0]
-    mag = np.abs(w)
-    zero = mag < 1e-300
-    u = np.where(zero, 1.0 + 0j, w / np.where(zero, 1.0, mag))
-    return NRoSyField.from_power(N, u)

@@ -299,6 +299,8 @@ def _design_keyframe(
             generators=d.generator_indices,
             theta0=d.theta0,
             verify=d.verify,
+            legalize=d.legalize,
+            margin=d.margin,
         ).field
     sd = SmoothestDesign.model_validate(design)
     align: dict[int, float] = {}

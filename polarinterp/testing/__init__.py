@@ -27,6 +27,7 @@ from polarinterp.testing.checks import (
     check_stage_record,
     check_synchronizer,
 )
+from polarinterp.testing.indices import separated_indices, separated_vertices
 from polarinterp.testing.problems import (
     GeodesicCase,
     PoissonCase,
@@ -68,6 +69,8 @@ __all__ = [
     "matching_problem",
     "poisson_case",
     "reference_transport_objective",
+    "separated_indices",
+    "separated_vertices",
     "sync_case",
     "transport_case",
 ]
