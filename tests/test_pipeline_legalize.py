@@ -190,3 +190,23 @@ def test_detail_objective_is_that_of_the_returned_detail(crowded_sphere):
     obj = 0.5 * float((np.diff(th, axis=0) ** 2).sum())
     assert it.statuses["detail"][0]["objective"] == pytest.approx(obj, rel=1e-9)
     assert obj >= legal["objective_before"] - 1e-12
+
+
+def test_holonomy_beyond_the_edges_fails_without_a_qp(monkeypatch):
+    """A vertex whose holonomy its edges cannot carry under the bound: no patch can help
+    (d1ᵀβ keeps every vertex holonomy), so no QP is solved."""
+    import polarinterp.pipeline.legalize as lg
+
+    m = generated("torus")
+    inner = np.flatnonzero(m.interior_vertices)
+    mid = design_from_indices(m, N, {int(inner[0]): 1, int(inner[-1]): -1})
+
+    def no_qp(*a, **k):
+        raise AssertionError("QP solved although no patch can be feasible")
+
+    monkeypatch.setattr(lg, "_qp", no_qp)
+    # (1 − 0.99) π/N per edge cannot carry a ±1/4 singularity's 2π/N around its vertex
+    assert lg.legal_correction(m, mid.theta, 0.01 * LIM, whole_mesh=True) is None
+    # a feasible bound still reaches the QP
+    with pytest.raises(AssertionError, match="QP solved"):
+        lg.legal_correction(m, mid.theta, 0.9 * np.abs(mid.theta).max(), whole_mesh=True)

@@ -24,6 +24,9 @@ keyframe of the segment itself is closer to :math:`π/N` (it is never stricter t
 keyframes). The patch is the faces within ``rings`` vertex rings of the offending edges,
 grown until the QP is feasible. The correction is continuous in time: it starts from
 zero when an edge crosses ``b_e``. Keyframes are never changed.
+
+:func:`legal_correction` is that QP for one connection and any bound; keyframe design
+(:mod:`polarinterp.field.correction`) uses it too.
 """
 
 from __future__ import annotations
@@ -141,6 +144,30 @@ def _qp(weights: np.ndarray, A: sp.csc_matrix, lo: np.ndarray, hi: np.ndarray) -
     return np.asarray(h.getSolution().col_value, dtype=float)
 
 
+def _holonomies_fit(mesh: TriMesh, theta: np.ndarray, bound: np.ndarray) -> bool:
+    """Whether every interior vertex's and boundary loop's holonomy fits under ``bound``.
+
+    ``d1ᵀβ`` changes neither, so where ``|(d0ᵀθ)_v|`` exceeds the sum of the bounds of
+    ``v``'s edges (or a loop's holonomy that of the edges leaving it) no patch is
+    feasible: the QPs are not tried.
+    """
+    t = mesh.topology
+    inner = mesh.interior_edges
+    ie = t.edges[inner]
+    b = bound[inner]
+    circ = mesh.d0.T @ np.where(inner, theta, 0.0)
+    cap = np.bincount(ie.reshape(-1), weights=np.repeat(b, 2), minlength=mesh.n_vertices)
+    iv = mesh.interior_vertices
+    if np.any(np.abs(circ[iv]) > cap[iv] * (1.0 + 1e-9)):
+        return False
+    for loop_id, lp in enumerate(mesh.boundary_loops):
+        on = t.vertex_loop[ie] == loop_id
+        leaving = on[:, 0] != on[:, 1]
+        if abs(circ[lp].sum()) > b[leaving].sum() * (1.0 + 1e-9):
+            return False
+    return True
+
+
 def legal_correction(
     mesh: TriMesh,
     theta: np.ndarray,
@@ -154,7 +181,8 @@ def legal_correction(
     The QP of the module notes on a patch: the faces within ``r`` vertex rings of the
     edges where ``|θ_e| > bound_e``, for each ``r`` of ``rings`` in turn, then (with
     ``whole_mesh``) every face. Vertex and boundary-loop holonomies cannot change;
-    generator holonomies are held by constraints.
+    generator holonomies are held by constraints. When a vertex's or loop's holonomy
+    exceeds what the bounds of its edges carry, no QP is tried (``None``).
 
     Parameters
     ----------
@@ -180,6 +208,8 @@ def legal_correction(
     bad = np.flatnonzero(inner & (np.abs(theta) > bound))
     if bad.size == 0:
         return np.zeros(mesh.n_faces)
+    if not _holonomies_fit(mesh, theta, bound):
+        return None
     Adj = mesh.vertex_adjacency
     VF = _vertex_faces(mesh)
     d1T = mesh.cached("legalize.d1T", lambda: sp.csr_matrix(mesh.d1.T))
