@@ -29,6 +29,7 @@ Usage::
     python benchmarks/fig16.py                 # all shared meshes × {paper, fast}, n = 50
     python benchmarks/fig16.py --quick         # two small meshes, n = 10 (< 1 minute)
     python benchmarks/fig16.py --meshes lion,beetle --configs fast --repeats 5
+    python benchmarks/fig16.py --keyframes-only   # only build + verify the keyframes
 
 Writes ``benchmarks/results/fig16.md`` (``--quick``: ``/tmp/fig16-quick.md`` unless
 ``--out``). Raw per-case JSON lines go to ``--json`` (default ``/tmp/fig16.jsonl``).
@@ -219,23 +220,35 @@ def farthest_points(mesh: Any, k: int, seed: int = 0) -> list[int]:
 
 
 def make_keyframes(mesh: Any, spec: CaseSpec, tries: int = 6) -> list[Any]:
-    """The two keyframe fields of ``spec`` (not timed).
+    """The two keyframe fields of ``spec`` (not timed), every designed one verified.
 
-    Auto-placed singularities are re-sampled (another seed) when the design reports the
-    mesh too coarse for them; after ``tries`` seeds the last design is kept unverified
-    (its indices are then what principal matching finds, which the preprocessor uses
-    anyway) and ``spec.note`` says so.
+    Designs are legalised (``design_from_indices``: the smallest correction that keeps
+    every edge rotation under π/N) and verified by principal matching. Vertices that
+    cannot be regular at this N (sharp cones of a coarse mesh,
+    :func:`~polarinterp.field.realisable.forced_indices`) get the admissible index nearest
+    0, in place of one auto-placed singularity of that index when the recipe has one.
+    Auto-placed singularities are re-sampled (another seed) only when the design
+    refuses them (:class:`~polarinterp.errors.UnrealisableError`); after ``tries`` seeds
+    the error propagates. ``spec.note`` records forced cones, re-sampling and the
+    corrections' size.
     """
-    from polarinterp.errors import TopologyError
+    from polarinterp.errors import UnrealisableError
     from polarinterp.field.design import design_from_indices, design_smoothest
+    from polarinterp.field.realisable import forced_indices
     from polarinterp.io.fields import load_field
 
     recipes = [spec.key0, spec.key1]
+    forced = forced_indices(mesh, spec.N)
     counts = [sum(c for c, _ in r.get("auto", [])) for r in recipes]
-    for seed in range(1, tries + 2):
-        verify = seed <= tries
-        pts = farthest_points(mesh, 2 * max(counts), seed=seed) if max(counts) else []
-        out = []
+    notes: list[str] = []
+    if forced and any("auto" in r for r in recipes):
+        cones = ", ".join(f"vertex {v} takes {i:+d}/{spec.N}" for v, i in forced.items())
+        notes.append(f"cones that cannot be regular at N={spec.N}: {cones}")
+    last: Exception | None = None
+    for seed in range(1, tries + 1):
+        pts = farthest_points(mesh, 2 * max(counts) + len(forced), seed=seed) if max(counts) else []
+        pts = [v for v in pts if v not in forced]
+        out, fixes = [], []
         try:
             for i, r in enumerate(recipes):
                 if "rawfield" in r:
@@ -244,20 +257,32 @@ def make_keyframes(mesh: Any, spec: CaseSpec, tries: int = 6) -> list[Any]:
                     f = design_smoothest(mesh, spec.N, seed=i)
                 else:
                     mine = iter(pts[i::2])
-                    sing = {next(mine): index for count, index in r.get("auto", [])
-                            for _ in range(count)}  # fmt: skip
-                    f = design_from_indices(
-                        mesh, spec.N, sing, boundary=r.get("boundary"), verify=verify
-                    ).field
+                    todo = [index for count, index in r.get("auto", []) for _ in range(count)]
+                    for idx in forced.values():
+                        if idx in todo:
+                            todo.remove(idx)
+                    sing = {next(mine): index for index in todo}
+                    sing.update(forced)
+                    res = design_from_indices(mesh, spec.N, sing, boundary=r.get("boundary"))
+                    f = res.field
+                    c = res.correction
+                    fixes.append(
+                        f"key {i}: corrected, {c.faces} faces by ≤ {c.max_angle:.3f} rad "
+                        f"(edges {c.max_rotation_before:.2f} → {c.max_rotation_after:.2f} π/N)"
+                        if c.applied else f"key {i}: no correction"
+                    )
                 if f.N != spec.N:
                     raise ValueError(f"{spec.name}: keyframe {i} has N={f.N}, expected {spec.N}")
                 out.append(f)
-        except TopologyError:
+        except UnrealisableError as exc:
+            last = exc
+            notes.append(f"seed {seed} refused ({exc}); re-sampled")
             continue
-        if not verify:
-            spec.note += " (designed indices not all realisable on this mesh: unverified design)"
+        notes += fixes
+        if notes:
+            spec.note += " (" + "; ".join(notes) + ")"
         return out
-    raise AssertionError("unreachable")
+    raise RuntimeError(f"{spec.name}: no realisable keyframes in {tries} seeds") from last
 
 
 @dataclass
@@ -671,6 +696,52 @@ def run_subprocess(spec: CaseSpec, config: str, args: Any) -> dict:
     return json.loads(proc.stdout.strip().splitlines()[-1])
 
 
+def keyframes_report(cases: list[CaseSpec], out: Path) -> int:
+    """``--keyframes-only``: build every case's keyframes, check them, write a table.
+
+    Each designed keyframe is checked once more here by principal matching against the
+    indices it was designed with (the design verifies itself too); the check is
+    independent of the interpolation, which is not run.
+    """
+    from polarinterp.field import field_indices
+    from polarinterp.mesh import TriMesh
+
+    lines = [
+        "# Figure 16 keyframes: construction and verification",
+        "",
+        "Command: `python benchmarks/fig16.py --keyframes-only`. Per mesh: seconds to build "
+        "both keyframes (designs include their legal correction), singular vertices of each "
+        "keyframe as principal matching finds them, and the notes of the construction.",
+        "",
+        "| mesh | N | V | build (s) | singular vertices (key 0 / key 1) | index theorem | notes |",
+        "|---|---|---|---|---|---|---|",
+    ]
+    bad = 0
+    for spec in cases:
+        mesh = TriMesh.load(spec.mesh)
+        t = time.perf_counter()
+        try:
+            keys = make_keyframes(mesh, spec)
+        except Exception as exc:  # reported per mesh, and the exit status says so
+            bad += 1
+            lines.append(f"| {spec.name} | {spec.N} | {mesh.n_vertices} | — | — | — | "
+                         f"**failed**: {type(exc).__name__}: {exc} |")  # fmt: skip
+            print(f"{spec.name}: FAILED {exc}", flush=True)
+            continue
+        el = time.perf_counter() - t
+        idx = [field_indices(mesh, f)[1] for f in keys]
+        sv = " / ".join(str(len(i.singularities())) for i in idx)
+        ok = all(i.theorem_holds for i in idx)
+        bad += not ok
+        lines.append(f"| {spec.name} | {spec.N} | {mesh.n_vertices} | {el:.2f} | {sv} | "
+                     f"{'holds' if ok else '**fails**'} | {spec.note} |")  # fmt: skip
+        print(f"{spec.name}: {el:.2f} s, singular {sv}; {spec.note}", flush=True)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    out.write_text("\n".join(lines) + "\n")
+    print(f"wrote {out}")
+    return 1 if bad else 0
+
+
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--quick", action="store_true", help="two small meshes, n = 10")
@@ -685,6 +756,8 @@ def main() -> int:
     ap.add_argument("--notes", default=None, help="markdown appended to the report")
     ap.add_argument("--partial-note", default=None, help=argparse.SUPPRESS)
     ap.add_argument("--no-check", action="store_true", help="skip the quality check")
+    ap.add_argument("--keyframes-only", action="store_true",
+                    help="only build and verify the keyframes (no interpolation)")  # fmt: skip
     ap.add_argument("--case", help=argparse.SUPPRESS)
     ap.add_argument("--config", help=argparse.SUPPRESS)
     args = ap.parse_args()
@@ -705,6 +778,8 @@ def main() -> int:
     if args.meshes:
         want = args.meshes.split(",")
         cases = [c for c in cases if c.name in want]
+    if args.keyframes_only:
+        return keyframes_report(cases, Path(args.out or "/tmp/fig16-keyframes.md"))
     out = Path(args.out) if args.out else (
         Path("/tmp/fig16-quick.md") if args.quick else ROOT / "benchmarks/results/fig16.md"
     )  # fmt: skip

@@ -6,6 +6,8 @@ import importlib.util
 import sys
 from pathlib import Path
 
+import pytest
+
 BENCH = Path(__file__).resolve().parents[1] / "benchmarks" / "fig16.py"
 
 
@@ -32,8 +34,6 @@ def test_fig16_tiny_case_runs():
 
 
 def _fig16_case(fig16, name):
-    import pytest
-
     cases = {c.name: c for c in fig16.shared_cases()}
     if name not in cases:
         pytest.skip(f"{name} of Fig. 16 needs ../shared/meshes (absent)")
@@ -61,3 +61,32 @@ def test_fig16_moomoo_needs_legalization_and_gets_every_frame(tmp_path):
     assert q_off["mismatched_frames"] > 0
     assert q_on["singularities_match"], q_on
     assert legal["corrected_frames"] and not legal["failed_frames"]
+
+
+@pytest.mark.parametrize("name", ["beetle", "duck", "moomoo", "chinese_lion"])
+def test_fig16_designed_keyframes_verify(name):
+    """The Fig. 16 keyframes the plain design could not realise (kept unverified before)
+    are designed with a legal correction and carry exactly their recipe's singularities."""
+    from polarinterp.field import field_indices
+    from polarinterp.field.realisable import forced_indices
+    from polarinterp.mesh import TriMesh
+
+    fig16 = _load_fig16()
+    spec = _fig16_case(fig16, name)
+    mesh = TriMesh.load(spec.mesh)
+    keys = fig16.make_keyframes(mesh, spec)
+    forced = forced_indices(mesh, spec.N)
+    assert "refused" not in spec.note and "unverified" not in spec.note
+    assert "corrected," in spec.note or forced  # what the plain design lacked
+    for recipe, key in zip([spec.key0, spec.key1], keys, strict=True):
+        if "auto" not in recipe:
+            continue
+        _, idx = field_indices(mesh, key)
+        want = sorted([i for c, i in recipe["auto"] for _ in range(c)])
+        for i in forced.values():  # a forced cone takes the place of one auto singularity
+            if i in want:
+                want.remove(i)
+        got = sorted(s["index"] for s in idx.singularities() if s["vertex"] not in forced)
+        assert got == want
+        assert all(idx.vertex[v] == i for v, i in forced.items())
+        assert idx.theorem_holds
