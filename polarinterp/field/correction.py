@@ -44,7 +44,8 @@ class DesignCorrection:
     Attributes
     ----------
     illegal_edges : int
-        Interior edges where the uncorrected connection rotates by ``≥ π/N``.
+        Interior edges where the uncorrected connection rotates by ``≥ π/N`` (within
+        :data:`LEGAL_TOL`).
     vertices : tuple of int
         End points of those edges (where the mesh is too coarse for the smooth design).
     faces : int
