@@ -165,23 +165,35 @@ def farthest_points(mesh: Any, k: int, seed: int = 0) -> list[int]:
 
 
 def make_keyframes(mesh: Any, spec: CaseSpec, tries: int = 6) -> list[Any]:
-    """The two keyframe fields of ``spec`` (not timed).
+    """The two keyframe fields of ``spec`` (not timed), every designed one verified.
 
-    Auto-placed singularities are re-sampled (another seed) when the design reports the
-    mesh too coarse for them; after ``tries`` seeds the last design is kept unverified
-    (its indices are then what principal matching finds, which the preprocessor uses
-    anyway) and ``spec.note`` says so.
+    Designs are legalised (``design_from_indices``: the smallest correction that keeps
+    every edge rotation under π/N) and verified by principal matching. Vertices that
+    cannot be regular at this N (sharp cones of a coarse mesh,
+    :func:`~polarinterp.field.realisable.forced_indices`) get the admissible index nearest
+    0, in place of one auto-placed singularity of that index when the recipe has one.
+    Auto-placed singularities are re-sampled (another seed) only when the design
+    refuses them (:class:`~polarinterp.errors.UnrealisableError`); after ``tries`` seeds
+    the error propagates. ``spec.note`` records forced cones, re-sampling and the
+    corrections' size.
     """
-    from polarinterp.errors import TopologyError
+    from polarinterp.errors import UnrealisableError
     from polarinterp.field.design import design_from_indices, design_smoothest
+    from polarinterp.field.realisable import forced_indices
     from polarinterp.io.fields import load_field
 
     recipes = [spec.key0, spec.key1]
+    forced = forced_indices(mesh, spec.N)
     counts = [sum(c for c, _ in r.get("auto", [])) for r in recipes]
-    for seed in range(1, tries + 2):
-        verify = seed <= tries
-        pts = farthest_points(mesh, 2 * max(counts), seed=seed) if max(counts) else []
-        out = []
+    notes: list[str] = []
+    if forced and any("auto" in r for r in recipes):
+        cones = ", ".join(f"vertex {v} takes {i:+d}/{spec.N}" for v, i in forced.items())
+        notes.append(f"cones that cannot be regular at N={spec.N}: {cones}")
+    last: Exception | None = None
+    for seed in range(1, tries + 1):
+        pts = farthest_points(mesh, 2 * max(counts) + len(forced), seed=seed) if max(counts) else []
+        pts = [v for v in pts if v not in forced]
+        out, fixes = [], []
         try:
             for i, r in enumerate(recipes):
                 if "rawfield" in r:
@@ -190,20 +202,32 @@ def make_keyframes(mesh: Any, spec: CaseSpec, tries: int = 6) -> list[Any]:
                     f = design_smoothest(mesh, spec.N, seed=i)
                 else:
                     mine = iter(pts[i::2])
-                    sing = {next(mine): index for count, index in r.get("auto", [])
-                            for _ in range(count)}  # fmt: skip
-                    f = design_from_indices(
-                        mesh, spec.N, sing, boundary=r.get("boundary"), verify=verify
-                    ).field
+                    todo = [index for count, index in r.get("auto", []) for _ in range(count)]
+                    for idx in forced.values():
+                        if idx in todo:
+                            todo.remove(idx)
+                    sing = {next(mine): index for index in todo}
+                    sing.update(forced)
+                    res = design_from_indices(mesh, spec.N, sing, boundary=r.get("boundary"))
+                    f = res.field
+                    c = res.correction
+                    fixes.append(
+                        f"key {i}: corrected, {c.faces} faces by ≤ {c.max_angle:.3f} rad "
+                        f"(edges {c.max_rotation_before:.2f} → {c.max_rotation_after:.2f} π/N)"
+                        if c.applied else f"key {i}: no correction"
+                    )
                 if f.N != spec.N:
                     raise ValueError(f"{spec.name}: keyframe {i} has N={f.N}, expected {spec.N}")
                 out.append(f)
-        except TopologyError:
+        except UnrealisableError as exc:
+            last = exc
+            notes.append(f"seed {seed} refused ({exc}); re-sampled")
             continue
-        if not verify:
-            spec.note += " (designed indices not all realisable on this mesh: unverified design)"
+        notes += fixes
+        if notes:
+            spec.note += " (" + "; ".join(notes) + ")"
         return out
-    raise AssertionError("unreachable")
+    raise RuntimeError(f"{spec.name}: no realisable keyframes in {tries} seeds") from last
 
 
 def case_by_name(name: str) -> CaseSpec:

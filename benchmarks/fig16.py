@@ -30,6 +30,7 @@ Usage::
     python benchmarks/fig16.py                 # all shared meshes × {paper, fast}, n = 50
     python benchmarks/fig16.py --quick         # two small meshes, n = 10 (< 1 minute)
     python benchmarks/fig16.py --meshes lion,beetle --configs fast --repeats 5
+    python benchmarks/fig16.py --keyframes-only   # only build + verify the keyframes
 
 Writes ``benchmarks/results/fig16.md`` (``--quick``: ``/tmp/fig16-quick.md`` unless
 ``--out``). Raw per-case JSON lines go to ``--json`` (default ``/tmp/fig16.jsonl``).
@@ -47,7 +48,7 @@ import time
 from pathlib import Path
 from typing import Any
 
-from cases import ROOT, SHARED, CaseSpec, case_by_name, quick_cases, shared_cases
+from cases import ROOT, SHARED, CaseSpec, case_by_name, make_keyframes, quick_cases, shared_cases
 from harness import OUR_COLUMNS, PAPER_COLUMNS, bench_case
 
 # The paper's Fig. 16 (seconds; MATLAB + MOSEK, 4 GHz i7, 2015 iMac): |V|, |F|, g, |V_B|,
@@ -214,6 +215,52 @@ def run_subprocess(spec: CaseSpec, config: str, args: Any) -> dict:
     return json.loads(proc.stdout.strip().splitlines()[-1])
 
 
+def keyframes_report(cases: list[CaseSpec], out: Path) -> int:
+    """``--keyframes-only``: build every case's keyframes, check them, write a table.
+
+    Each designed keyframe is checked once more here by principal matching against the
+    indices it was designed with (the design verifies itself too); the check is
+    independent of the interpolation, which is not run.
+    """
+    from polarinterp.field import field_indices
+    from polarinterp.mesh import TriMesh
+
+    lines = [
+        "# Figure 16 keyframes: construction and verification",
+        "",
+        "Command: `python benchmarks/fig16.py --keyframes-only`. Per mesh: seconds to build "
+        "both keyframes (designs include their legal correction), singular vertices of each "
+        "keyframe as principal matching finds them, and the notes of the construction.",
+        "",
+        "| mesh | N | V | build (s) | singular vertices (key 0 / key 1) | index theorem | notes |",
+        "|---|---|---|---|---|---|---|",
+    ]
+    bad = 0
+    for spec in cases:
+        mesh = TriMesh.load(spec.mesh)
+        t = time.perf_counter()
+        try:
+            keys = make_keyframes(mesh, spec)
+        except Exception as exc:  # reported per mesh, and the exit status says so
+            bad += 1
+            lines.append(f"| {spec.name} | {spec.N} | {mesh.n_vertices} | — | — | — | "
+                         f"**failed**: {type(exc).__name__}: {exc} |")  # fmt: skip
+            print(f"{spec.name}: FAILED {exc}", flush=True)
+            continue
+        el = time.perf_counter() - t
+        idx = [field_indices(mesh, f)[1] for f in keys]
+        sv = " / ".join(str(len(i.singularities())) for i in idx)
+        ok = all(i.theorem_holds for i in idx)
+        bad += not ok
+        lines.append(f"| {spec.name} | {spec.N} | {mesh.n_vertices} | {el:.2f} | {sv} | "
+                     f"{'holds' if ok else '**fails**'} | {spec.note} |")  # fmt: skip
+        print(f"{spec.name}: {el:.2f} s, singular {sv}; {spec.note}", flush=True)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    out.write_text("\n".join(lines) + "\n")
+    print(f"wrote {out}")
+    return 1 if bad else 0
+
+
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--quick", action="store_true", help="two small meshes, n = 10")
@@ -228,6 +275,8 @@ def main() -> int:
     ap.add_argument("--notes", default=None, help="markdown appended to the report")
     ap.add_argument("--partial-note", default=None, help=argparse.SUPPRESS)
     ap.add_argument("--no-check", action="store_true", help="skip the quality check")
+    ap.add_argument("--keyframes-only", action="store_true",
+                    help="only build and verify the keyframes (no interpolation)")  # fmt: skip
     ap.add_argument("--case", help=argparse.SUPPRESS)
     ap.add_argument("--config", help=argparse.SUPPRESS)
     args = ap.parse_args()
@@ -248,6 +297,8 @@ def main() -> int:
     if args.meshes:
         want = args.meshes.split(",")
         cases = [c for c in cases if c.name in want]
+    if args.keyframes_only:
+        return keyframes_report(cases, Path(args.out or "/tmp/fig16-keyframes.md"))
     out = Path(args.out) if args.out else (
         Path("/tmp/fig16-quick.md") if args.quick else ROOT / "benchmarks/results/fig16.md"
     )  # fmt: skip
