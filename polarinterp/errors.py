@@ -40,3 +40,39 @@ class SolverError(PolarInterpError, RuntimeError):
 
 class TopologyError(InputError):
     """Indices that violate the index theorem or do not match the mesh topology."""
+
+
+class OutputError(PolarInterpError):
+    """An output cannot be written where the user asked (bad location, permissions,
+    an existing file without ``--overwrite``); the message names the path and the cause."""
+
+
+class ResourceError(PolarInterpError):
+    """The machine cannot meet a request: memory (with the estimate and what is
+    available), disk space, a file-size limit, file descriptors."""
+
+
+class NumericalError(PolarInterpError, ArithmeticError):
+    """A floating-point overflow / invalid operation in the numerics (turned from a numpy
+    warning into an error at the command line); usually input magnitudes out of range."""
+
+
+class Interrupted(BaseException):
+    """SIGTERM / SIGHUP received: raised in the main thread like ``KeyboardInterrupt`` so
+    every temporary output is removed on the way out.
+
+    Attributes
+    ----------
+    signum : int
+        The signal number; the command line exits with ``128 + signum``.
+    """
+
+    def __init__(self, signum: int) -> None:
+        super().__init__(signum)
+        self.signum = signum
+
+
+class PolarInterpWarning(UserWarning):
+    """A condition the user must hear about that does not stop the command (an inaccurate
+    solver status, stale temporary files removed); the command line prints each as one
+    line ``polarinterp: warning: …``."""

@@ -48,7 +48,7 @@ def test_igea_extra_lines_ignored_silently(capfd: pytest.CaptureFixture[str]) ->
     V, F = load_mesh(path)
     assert V.shape == (15002, 3) and F.shape == (30000, 3)
     out, err = capfd.readouterr()
-    assert out == "" and err == ""  # libigl's per-line warnings are captured
+    assert out == "" and err == ""  # ignored lines are ignored silently
 
 
 def _w(tmp_path: Path, name: str, text: str | bytes) -> Path:
@@ -115,18 +115,19 @@ def test_obj_with_texture_and_normal_refs(tmp_path: Path) -> None:
         ),
         ("v.off", "OFF\n4 1 0\n0 0 0\n1 0 0\n", r"file ends after 2 of 4 vertices"),
         ("h.off", "XOFF\n3 1 0\n0 0 0\n1 0 0\n0 1 0\n3 0 1 2\n", r"line 1: expected 'OFF' header"),
-        (
-            "c.off",
-            "OFF 3 1 0\n0 0 0\n1 0 0\n0 1 0\n3 0 1 2\n",
-            r"line 1: put the counts on the line after",
-        ),
-        ("n.off", "OFF\n3 x 0\n", r"line 2: expected counts"),
+        ("n.off", "OFF\n3 x 0\n", r"line 2: bad face count"),
         ("d.off", "OFF\n3 1 0\n0 0 0\n1 0 0\n0 1 0\n2 0 1\n", r"line 6: face has 2 vertices"),
     ],
 )
 def test_malformed_text_meshes(tmp_path: Path, name: str, text: str, pattern: str) -> None:
     with pytest.raises(InputError, match=pattern):
         load_mesh(_w(tmp_path, name, text))
+
+
+def test_off_counts_on_the_header_line(tmp_path: Path) -> None:
+    V, F = load_mesh(_w(tmp_path, "c.off", "OFF 3 1 0\n0 0 0\n1 0 0\n0 1 0\n3 0 1 2\n"))
+    assert V.shape == (3, 3)
+    np.testing.assert_array_equal(F, [[0, 1, 2]])
 
 
 def test_off_comments_and_blank_lines(tmp_path: Path) -> None:
@@ -154,14 +155,13 @@ def test_ascii_ply_reads(tmp_path: Path) -> None:
 @pytest.mark.parametrize(
     ("body", "pattern"),
     [
-        (PLY_VERTS + "3 0 1 2\n4 0 1 3 2\n", r"line 15: face has 4 vertices"),
+        (PLY_VERTS + "3 0 1 2\n4 0 1 3 2\n", r"line 15 \(face 1\) has 4 vertices"),
         (PLY_VERTS + "3 0 1 2\n", r"file ends inside the face data \(1 of 2"),
         ("0 0 0\n1 0 0\n", r"file ends inside the vertex data"),
-        (PLY_VERTS + "3 0 1 2\n3 0 1 7\n", r"line 15: face vertex index out of range"),
+        (PLY_VERTS + "3 0 1 2\n3 0 1 7\n", r"line 15 \(face 1\) has a vertex index out of range"),
     ],
 )
 def test_malformed_ascii_ply(tmp_path: Path, body: str, pattern: str) -> None:
-    # a truncated PLY aborts the process inside libigl: the scan must stop it first
     with pytest.raises(InputError, match=pattern):
         load_mesh(_w(tmp_path, "a.ply", PLY_HEAD.format(nf=2) + body))
 

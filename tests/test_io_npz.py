@@ -57,8 +57,11 @@ def _save(tmp_path: Path, **arrays: object) -> Path:
     [
         ({"vectors": np.ones((2, 3))}, r"x\.npz: key 'N' is missing"),
         ({"N": 4}, r"key 'vectors' is missing"),
-        ({"N": 0, "vectors": np.ones((2, 3))}, r"key 'N' must be an integer >= 1, got 0"),
-        ({"N": 2.5, "vectors": np.ones((2, 3))}, r"key 'N' must be an integer >= 1, got 2.5"),
+        ({"N": 0, "vectors": np.ones((2, 3))}, r"key 'N' must be an integer in \[1, 64\], got 0"),
+        (
+            {"N": 2.5, "vectors": np.ones((2, 3))},
+            r"key 'N' must be an integer in \[1, 64\], got 2.5",
+        ),
         ({"N": [4, 4], "vectors": np.ones((2, 3))}, r"key 'N' must be one integer"),
         ({"N": 4, "vectors": np.ones((2, 2))}, r"key 'vectors' must be a real \(nF, 3\)"),
         (

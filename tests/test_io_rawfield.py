@@ -111,7 +111,7 @@ def _write(tmp_path: Path, text: str) -> Path:
         ("\n\n", r"empty file"),
         ("4\n", r"line 1: expected the header 'N nF'"),
         ("4 two\n", r"line 1: expected the header"),
-        ("0 1\n1 0 0\n", r"line 1: header needs N >= 1"),
+        ("0 1\n1 0 0\n", r"line 1: header needs 1 <= N <= 64"),
         ("1 2\n1 0 0\n0 1 x\n", r"line 3: 'x' is not a number"),
         ("1 2\n1 0 0\n0 1 0 5\n", r"line 3 has 4 numbers, expected 3N = 3"),
         ("2 2\n1 0 0 -1 0 0\n1 0 0\n", r"line 3 has 3 numbers, expected 3N = 6"),

@@ -12,9 +12,11 @@ def register(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser(
         "validate",
         help="check YAML run configs (names, options, capabilities, files)",
-        description="Load and resolve each CONFIG against the installed plugins. Every "
-        "problem is printed on its own line as 'FILE: KEY.PATH: cause — suggestion'. "
-        "Exit status 0 if all configs are valid, 2 otherwise.",
+        description="Load and resolve each CONFIG against the installed plugins, then "
+        "build its mesh and check its keyframes and memory needs against it (everything "
+        "'run' checks before solving; --no-files skips this). Every problem is printed "
+        "on its own line as 'FILE: KEY.PATH: cause — suggestion'. Exit status 0 if all "
+        "configs are valid, 2 otherwise.",
     )
     p.add_argument("configs", metavar="CONFIG", nargs="+")
     p.add_argument("--json", action="store_true",
@@ -22,6 +24,11 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--resolved", action="store_true",
                    help="print each valid config fully resolved (JSON)")
     p.add_argument("-q", "--quiet", action="store_true", help="print errors only")
+    p.add_argument(
+        "--no-files",
+        action="store_true",
+        help="skip building the mesh and reading keyframe files (names and options only)",
+    )
     p.set_defaults(func=run)
 
 
@@ -31,6 +38,7 @@ def run(args: argparse.Namespace) -> int:
 
     from polarinterp.config import ConfigValidationError, load_config, resolve
     from polarinterp.registry import PluginLoadWarning, get_plugin_manager
+    from polarinterp.run.preflight import preflight_config
 
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always", PluginLoadWarning)
@@ -48,8 +56,9 @@ def run(args: argparse.Namespace) -> int:
             r = resolve(load_config(path), pm)
         except ConfigValidationError as err:
             report[path] = [str(i) for i in err.issues]
-        else:
-            report[path] = []
+            continue
+        report[path] = [str(i) for i in ([] if args.no_files else preflight_config(r, pm))]
+        if not report[path]:
             resolved[path] = r.model_dump(mode="json")
     bad = any(report.values())
     if args.json:

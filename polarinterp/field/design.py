@@ -25,13 +25,18 @@ import numpy as np
 import scipy.sparse as sp
 import scipy.sparse.linalg as spla
 
-from polarinterp.errors import InputError, SolverError, TopologyError
+from polarinterp.errors import SolverError, TopologyError
 from polarinterp.field.matching import Indices, connection_indices, field_indices
 from polarinterp.field.nrosy import NRoSyField, check_N
 from polarinterp.field.polar import integrate_angles, smooth_connection
+from polarinterp.field.prescribe import check_prescribed
 from polarinterp.mesh import TriMesh
 
 TWO_PI = 2 * np.pi
+
+DENSE_EIGEN_FACES = 64
+"""Meshes with at most this many faces get the smoothest field from a dense eigensolver
+(exact; ARPACK cannot take one eigenvector of a 1×1 or 2×2 problem)."""
 
 
 @dataclass(frozen=True, eq=False)
@@ -89,44 +94,6 @@ class _BoundaryHarmonics:
 
 def _boundary_harmonics(mesh: TriMesh) -> _BoundaryHarmonics:
     return mesh.cached("design.boundary_harmonics", lambda: _BoundaryHarmonics(mesh))
-
-
-def _check_vertex_indices(mesh: TriMesh, singularities: Mapping[int, int]) -> np.ndarray:
-    Iv = np.zeros(mesh.n_vertices, dtype=np.int64)
-    bmask = mesh.topology.boundary_vertex_mask
-    for v, idx in singularities.items():
-        v = int(v)
-        if not 0 <= v < mesh.n_vertices:
-            raise InputError(f"singularity vertex {v} is out of range (mesh has {mesh.n_vertices})")
-        if bmask[v]:
-            raise InputError(
-                f"singularity vertex {v} lies on boundary loop "
-                f"{int(mesh.topology.vertex_loop[v])}; "
-                "boundary curvature is set per loop (--boundary LOOP:INDEX)"
-            )
-        if int(idx) != idx:
-            raise InputError(
-                f"singularity at vertex {v}: index numerator {idx!r} is not an integer"
-            )
-        Iv[v] += int(idx)
-    return Iv
-
-
-def _as_mapping(
-    values: Mapping[int, int] | Sequence[int] | None, n: int, what: str
-) -> dict[int, int]:
-    if values is None:
-        return {}
-    items = values.items() if isinstance(values, Mapping) else enumerate(values)
-    out: dict[int, int] = {}
-    for k, v in items:
-        k = int(k)
-        if not 0 <= k < n:
-            raise InputError(f"{what} {k} does not exist (the mesh has {n})")
-        if int(v) != v:
-            raise InputError(f"{what} {k}: index numerator {v!r} is not an integer")
-        out[k] = int(v)
-    return out
 
 
 def _best_integers(
@@ -227,21 +194,14 @@ def design_from_indices(
     InputError
         For vertices out of range or on the boundary, unknown loops or generators.
     """
+    from polarinterp.limits import check_finite
+
     N = check_N(N)
-    Iv = _check_vertex_indices(mesh, singularities)
+    theta0 = check_finite(theta0, "theta0 (radians)")
+    Iv, given_b, given_g = check_prescribed(mesh, N, singularities, boundary, generators)
     nb = mesh.n_boundary_loops
     ng = 2 * mesh.genus
-    given_b = _as_mapping(boundary, nb, "boundary loop")
-    given_g = _as_mapping(generators, ng, "generator")
     required = N * mesh.chi
-    if nb == 0 or len(given_b) == nb:
-        total = int(Iv.sum()) + sum(given_b.values())
-        if total != required:
-            raise TopologyError(
-                f"indices violate the index theorem: they sum to {total}, but must sum to "
-                f"N·χ = {N}·{mesh.chi} = {required}"
-                + (" (vertices and boundary loops)" if nb else "")
-            )
     Kbar = mesh.angle_defect
     inner = mesh.interior_vertices
     K = np.zeros(mesh.n_vertices)
@@ -268,7 +228,8 @@ def design_from_indices(
         t = TWO_PI * Ib / N - mesh.loop_defect
         c = Ap @ (t - s0)
         psi = psi0 + bh.lifts @ c
-        psi -= psi[~mesh.ears].mean()
+        if not mesh.ears.all():  # a lone triangle: every vertex is an ear, ψ is 0
+            psi -= psi[~mesh.ears].mean()
     chosen_g: tuple[int, ...] = ()
     if ng:
         P = mesh.period_matrix
@@ -355,7 +316,8 @@ def design_smoothest(
 
     Without constraints: the eigenvector of ``A w = λ M w`` (``M`` = face areas) with the
     smallest eigenvalue, by shift-invert Lanczos from a random start drawn with ``seed``
-    (one factorisation of ``A + εM`` through the mesh's Poisson backend).
+    (one factorisation of ``A + εM`` through the mesh's Poisson backend); on meshes of at
+    most :data:`DENSE_EIGEN_FACES` faces by a dense eigensolver (``seed`` unused).
     With ``align = {face: angle}`` (radians, in the face basis ``B1 = x1 − x0``):
     ``w_f = e^{iN·angle}`` on those faces and ``A w = 0`` on the others.
 
@@ -364,17 +326,19 @@ def design_smoothest(
     NRoSyField
         Unit field; singularities are wherever the result puts them.
     """
+    from polarinterp.limits import check_element_id, check_finite, check_seed
+
     N = check_N(N)
-    A = connection_laplacian(mesh, N)
+    seed = check_seed(seed)
     nF = mesh.n_faces
     if align:
-        fixed = np.array(sorted(int(f) for f in align), dtype=np.int64)
-        bad = fixed[(fixed < 0) | (fixed >= nF)]
-        if bad.size:
-            raise InputError(f"--align face {int(bad[0])} is out of range (mesh has {nF} faces)")
-        vals = np.array([float(align[int(f)]) for f in fixed])
-        if not np.all(np.isfinite(vals)):
-            raise InputError("--align angles must be finite numbers (radians)")
+        fixed_ids = sorted(check_element_id(f, nF, "--align face", "faces") for f in align)
+        vals = np.array(
+            [check_finite(align[f], f"--align angle of face {f} (radians)") for f in fixed_ids]
+        )
+        fixed = np.array(fixed_ids, dtype=np.int64)
+    A = connection_laplacian(mesh, N)
+    if align:
         wc = np.exp(1j * N * vals)
         free = np.ones(nF, dtype=bool)
         free[fixed] = False
@@ -385,6 +349,13 @@ def design_smoothest(
             Aff = A[fi][:, fi].tocsc()
             rhs = -(A[fi][:, fixed] @ wc)
             w[fi] = mesh.poisson.prepare(Aff).solve(rhs)
+    elif nF <= DENSE_EIGEN_FACES:
+        # tiny meshes: ARPACK needs k < |F| - 1; the dense generalised problem is exact
+        import scipy.linalg as sla
+
+        area = mesh.face_areas / mesh.face_areas.mean()
+        _, vec = sla.eigh(A.toarray(), np.diag(area), subset_by_index=[0, 0])
+        w = vec[:, 0]
     else:
         M = sp.diags(mesh.face_areas / mesh.face_areas.mean())
         shift = 1e-8 * max(abs(A.diagonal()).max(), 1.0)

@@ -12,6 +12,14 @@ key            shape       meaning
 ``F``          ``(nF, 3)`` optional mesh faces (together with ``V``)
 ============== =========== ==================================================
 
+A ``polarinterp run`` output (``field.npz``: ``vectors`` ``(n+1, nF, 3)``, ``magnitudes``
+``(n+1, nF)`` and ``times``) is read too: ``frame`` picks one frame (default: the last).
+
+Before anything is decompressed, the file is checked to be a regular file within the size
+limit (:mod:`polarinterp.io.files`), and the archive members' declared sizes must fit in
+that limit too (a zip bomb is refused); every member must be a ``.npy`` array.
+Non-finite ``N`` (``inf``, ``nan``) is refused like any other non-integer ``N``.
+
 Representative vectors need not be unit length; ``magnitudes``, when present, is the
 field's magnitude (the reader does not renormalise anything). Zero vectors are refused
 (a face without a direction cannot be matched). Other keys are refused too, so that a typo
@@ -24,16 +32,28 @@ from __future__ import annotations
 import os
 import zipfile
 from dataclasses import dataclass
-from pathlib import Path
 
 import numpy as np
 
 from polarinterp.errors import InputError
 from polarinterp.io.atomic import atomic_write_path
 
-__all__ = ["NPZ_KEYS", "FieldNPZ", "read_field_npz", "write_field_npz"]
+__all__ = [
+    "NPZ_KEYS",
+    "RUN_KEYS",
+    "FieldNPZ",
+    "read_field_npz",
+    "read_npz_arrays",
+    "write_field_npz",
+]
 
 NPZ_KEYS: tuple[str, ...] = ("N", "vectors", "magnitudes", "V", "F")
+RUN_KEYS: tuple[str, ...] = (*NPZ_KEYS, "times")
+"""Keys of a ``polarinterp run`` ``field.npz`` (per-frame ``vectors`` and ``magnitudes``)."""
+
+MAX_VECTOR_COMPONENT: float = 1e100
+"""Largest accepted ``|component|`` of a field vector / magnitude; larger values would
+overflow squared norms and products downstream (see ``docs/errors.md``)."""
 
 
 @dataclass(frozen=True)
@@ -74,8 +94,8 @@ def _check(
     if n_arr.shape not in ((), (1,)) or n_arr.dtype.kind not in "iuf":
         raise InputError(f"{name}: key 'N' must be one integer, got shape {n_arr.shape}")
     n_val = n_arr.reshape(()).item()
-    if float(n_val) != int(n_val) or int(n_val) < 1:
-        raise InputError(f"{name}: key 'N' must be an integer >= 1, got {n_val}")
+    if not np.isfinite(n_val) or float(n_val) != int(n_val) or not 1 <= int(n_val) <= 64:
+        raise InputError(f"{name}: key 'N' must be an integer in [1, 64], got {n_val}")
     vec = np.asarray(vectors)
     if vec.ndim != 2 or vec.shape[1] != 3 or vec.dtype.kind not in "iuf":
         raise InputError(
@@ -87,11 +107,17 @@ def _check(
     finite = np.isfinite(vec).all(axis=1)
     if not finite.all():
         raise InputError(f"{name}: key 'vectors' row {int(np.argmin(finite))} is not finite")
-    zero = ~(np.linalg.norm(vec, axis=1) > 0)
+    big = (np.abs(vec) > MAX_VECTOR_COMPONENT).any(axis=1)
+    if big.any():
+        raise InputError(
+            f"{name}: key 'vectors' row {int(np.argmax(big))} has a component beyond "
+            f"{MAX_VECTOR_COMPONENT:g} in absolute value (rescale the field)"
+        )
+    zero = ~(np.abs(vec).max(axis=1, initial=0.0) > 1.0 / MAX_VECTOR_COMPONENT)
     if zero.any():
         raise InputError(
             f"{name}: key 'vectors' row {int(np.argmax(zero))} is the zero vector "
-            f"({int(zero.sum())} such rows)"
+            f"(or below {1.0 / MAX_VECTOR_COMPONENT:g}; {int(zero.sum())} such rows)"
         )
     mags = None
     if magnitudes is not None:
@@ -101,11 +127,12 @@ def _check(
                 f"{name}: key 'magnitudes' must be a real ({nF},) array, got shape {mags.shape}"
             )
         mags = mags.astype(np.float64)
-        bad = ~(np.isfinite(mags) & (mags >= 0))
+        bad = ~(np.isfinite(mags) & (mags >= 0) & (mags <= MAX_VECTOR_COMPONENT))
         if bad.any():
             r = int(np.argmax(bad))
             raise InputError(
-                f"{name}: key 'magnitudes' entry {r} is {mags[r]} (must be finite and >= 0)"
+                f"{name}: key 'magnitudes' entry {r} is {mags[r]} (must be finite, >= 0 "
+                f"and <= {MAX_VECTOR_COMPONENT:g})"
             )
     if (V is None) != (F is None):
         missing = "F" if F is None else "V"
@@ -133,13 +160,61 @@ def _check(
     return FieldNPZ(N=int(n_val), vectors=vec, magnitudes=mags, V=v_out, F=f_out)
 
 
-def read_field_npz(path: str | os.PathLike[str]) -> FieldNPZ:
-    """Read a field ``.npz`` file.
+def read_npz_arrays(path: str | os.PathLike[str]) -> dict[str, np.ndarray]:
+    """Every array of an ``.npz`` archive, read safely.
+
+    Raises
+    ------
+    InputError
+        Not a regular file or too large (:func:`~polarinterp.io.files.check_input_file`),
+        not a zip archive, a member that is not a ``.npy`` array, members whose declared
+        sizes add up beyond the size limit, object arrays (no pickles are loaded), or a
+        corrupt archive; names the file.
+    """
+    import io
+
+    from polarinterp.io.files import input_limit, read_input_bytes
+
+    name = str(path)
+    data = read_input_bytes(path)
+    if data[:6] == b"\x93NUMPY":
+        raise InputError(f"{name}: not an .npz archive (a single .npy array)")
+    try:
+        with zipfile.ZipFile(io.BytesIO(data)) as zf:
+            infos = zf.infolist()
+            limit = input_limit()
+            total = sum(i.file_size for i in infos)
+            if total > limit:
+                raise InputError(
+                    f"{name}: the archive declares {total} bytes of arrays, more than the "
+                    f"limit of {limit} (set POLARINTERP_MAX_INPUT_BYTES to raise it)"
+                )
+            for i in infos:
+                if not i.filename.endswith(".npy"):
+                    raise InputError(f"{name}: archive member {i.filename!r} is not a .npy array")
+            arrays: dict[str, np.ndarray] = {}
+            for i in infos:
+                with zf.open(i) as fh:
+                    arrays[i.filename[:-4]] = np.lib.format.read_array(fh, allow_pickle=False)
+    except InputError:
+        raise
+    except (OSError, ValueError, zipfile.BadZipFile, EOFError, RuntimeError) as exc:
+        msg = " ".join(str(exc).split())[:160]
+        raise InputError(f"{name}: cannot read as .npz ({msg})") from None
+    return arrays
+
+
+def read_field_npz(path: str | os.PathLike[str], *, frame: int | None = None) -> FieldNPZ:
+    """Read a field ``.npz`` file (or one frame of a ``polarinterp run`` ``field.npz``).
 
     Parameters
     ----------
     path : str or PathLike
         The file.
+    frame : int, optional
+        For a run output (``vectors`` of shape ``(n+1, nF, 3)``): which frame
+        (negative counts from the end; default: the last). A one-field file is one
+        frame (``0`` or ``-1``).
 
     Returns
     -------
@@ -150,38 +225,37 @@ def read_field_npz(path: str | os.PathLike[str]) -> FieldNPZ:
     ------
     InputError
         Missing/unreadable file, a missing or unknown key, a wrong shape or dtype,
-        non-finite values, a zero vector or a bad ``N``; names the file and the key.
+        non-finite or out-of-range values, a zero vector, a bad ``N`` or ``frame``;
+        names the file and the key.
     """
-    p = Path(path)
-    name = str(p)
-    if not p.is_file():
-        raise InputError(f"{name}: file not found")
-    try:
-        data = np.load(p, allow_pickle=False)
-        if not isinstance(data, np.lib.npyio.NpzFile):
-            kind = "a single .npy array"
-            arrays = None
-        else:
-            with data:
-                arrays = {k: data[k] for k in data.files}
-    except (OSError, ValueError, zipfile.BadZipFile, EOFError) as exc:
-        raise InputError(f"{name}: cannot read as .npz ({exc})") from None
-    if arrays is None:
-        raise InputError(f"{name}: not an .npz archive ({kind})")
-    unknown = sorted(set(arrays) - set(NPZ_KEYS))
+    name = str(path)
+    arrays = read_npz_arrays(path)
+    vec = arrays.get("vectors")
+    per_frame = vec is not None and vec.ndim == 3
+    allowed = RUN_KEYS if per_frame else NPZ_KEYS
+    unknown = sorted(set(arrays) - set(allowed))
     if unknown:
-        raise InputError(f"{name}: unknown key {unknown[0]!r}; allowed keys: {', '.join(NPZ_KEYS)}")
+        raise InputError(f"{name}: unknown key {unknown[0]!r}; allowed keys: {', '.join(allowed)}")
     for key in ("N", "vectors"):
         if key not in arrays:
             raise InputError(f"{name}: key {key!r} is missing")
-    return _check(
-        name,
-        arrays["N"],
-        arrays["vectors"],
-        arrays.get("magnitudes"),
-        arrays.get("V"),
-        arrays.get("F"),
-    )
+    mags = arrays.get("magnitudes")
+    if per_frame:
+        assert vec is not None
+        n = vec.shape[0]
+        k = -1 if frame is None else int(frame)
+        if not -n <= k < n:
+            raise InputError(f"{name}: frame {k} out of range ({n} frames)")
+        if mags is not None:
+            if mags.shape != vec.shape[:2]:
+                raise InputError(
+                    f"{name}: key 'magnitudes' has shape {mags.shape}, expected {vec.shape[:2]}"
+                )
+            mags = mags[k]
+        vec = vec[k]
+    elif frame not in (None, 0, -1):
+        raise InputError(f"{name}: frame {frame} out of range (the file holds one field)")
+    return _check(name, arrays["N"], vec, mags, arrays.get("V"), arrays.get("F"))
 
 
 def write_field_npz(

@@ -31,20 +31,30 @@ def _suffix(path: Path) -> str:
     return s
 
 
-def load_field(mesh: TriMesh, path: str | os.PathLike[str], N: int | None = None) -> NRoSyField:
+def load_field(
+    mesh: TriMesh,
+    path: str | os.PathLike[str],
+    N: int | None = None,
+    *,
+    frame: int | None = None,
+) -> NRoSyField:
     """Read a face field for ``mesh``.
 
     Parameters
     ----------
     N : int, optional
         Expected symmetry order; a file with another ``N`` is an :class:`InputError`.
+    frame : int, optional
+        For a ``polarinterp run`` ``field.npz``: which frame (default: the last).
     """
     p = Path(path)
     if _suffix(p) == ".rawfield":
+        if frame is not None:
+            raise InputError(f"{p}: 'frame' applies to .npz files only")
         raw = read_rawfield(p, normals=mesh.face_normals, n_faces=mesh.n_faces)
         fN, vec, mag = raw.N, raw.representative, None
     else:
-        rec = read_field_npz(p)
+        rec = read_field_npz(p, frame=frame)
         if rec.vectors.shape[0] != mesh.n_faces:
             raise InputError(
                 f"{p}: key 'vectors' has {rec.vectors.shape[0]} rows but the mesh has "

@@ -1,39 +1,33 @@
-"""Reading and writing triangle meshes (OBJ, OFF, PLY).
+"""Reading and writing triangle meshes (OBJ, OFF, PLY), entirely in Python.
 
-:func:`load_mesh` reads with libigl's ``read_triangle_mesh`` but first scans the file
-itself, because libigl silently misreads several kinds of broken input (checked with the
-libigl 2.6 python bindings):
+No native code ever sees a user's mesh file: OBJ and OFF are parsed here line by line,
+PLY by :mod:`polarinterp.io.ply` (``plyfile``, after a strict header check). The file is
+first checked to be a regular file of a sane size (:mod:`polarinterp.io.files`). Rules:
 
-- polygons (quads, ...) are fan-triangulated in OBJ and OFF files: the face numbering
-  then no longer matches per-face field files, so non-triangle faces are **refused**
-  (with the line), as are 1- and 2-vertex faces, which libigl drops silently;
-- OBJ face index ``0`` becomes ``-1``; OFF indices out of range are kept; both refused;
-- a truncated PLY file can abort the whole process inside libigl; the scan checks that
-  the declared vertices and faces are present before libigl sees the file;
-- libigl prints warnings (one line per ignored OBJ line) on the C-level stdout/stderr;
-  they are captured, and shown only in the message when libigl fails.
+- only triangles: polygons (quads, …) and 1- or 2-vertex faces are **refused** (with the
+  line), because triangulating would renumber faces and break per-face field files;
+- OBJ indices are 1-based (``0`` is refused), negative indices count back from the
+  vertices read so far, forward references are checked against the final count;
+  ``f 1/2/3 …`` texture/normal references are fine;
+- OFF counts may be on the header line (``OFF 8 12 0``) or the next line; vertex lines
+  may carry extra values (normals, colours) and face lines colours after the three
+  indices; indices must be in ``[0, nV)``; the declared numbers of vertices and faces
+  must be present;
+- coordinates must be finite numbers.
 
 OBJ lines other than ``v`` and ``f`` (``vt``, ``vn``, ``g``, ``o``, ``s``, ``usemtl``,
 ``mtllib``, ``l``, ``p`` and non-standard ones such as the ``c`` cone and ``sm`` seam lines
-of ``igea.obj``) are ignored, as libigl ignores them; texture/normal references in faces
-(``f 1/2/3 ...``) are fine. After reading, the vertex and face counts libigl returns are
-compared with the counts of the scan, so a file libigl misread cannot pass.
-:func:`load_mesh` does not check manifoldness etc.: use
+of ``igea.obj``) are ignored. :func:`load_mesh` does not check manifoldness etc.: use
 :func:`polarinterp.mesh.validate.validate_mesh` on the result.
 
 :func:`save_mesh` writes atomically: OBJ and OFF as text with ``%.17g`` (exact round
-trip), PLY as binary little-endian via libigl (its ASCII PLY writer keeps only 6 digits).
+trip), PLY as binary little-endian with float64 coordinates.
 """
 
 from __future__ import annotations
 
-import contextlib
-import ctypes
 import math
 import os
-import re
-import sys
-import tempfile
 from collections.abc import Iterator
 from pathlib import Path
 
@@ -41,48 +35,11 @@ import numpy as np
 
 from polarinterp.errors import InputError
 from polarinterp.io.atomic import atomic_write_path
+from polarinterp.io.files import read_input_bytes
 
 __all__ = ["SUPPORTED_MESH_EXTENSIONS", "load_mesh", "save_mesh"]
 
 SUPPORTED_MESH_EXTENSIONS: tuple[str, ...] = (".obj", ".off", ".ply")
-
-try:  # C runtime, to flush libigl's buffered printf output before restoring fds
-    _LIBC: ctypes.CDLL | None = ctypes.CDLL(None)
-except OSError:  # pragma: no cover - non-POSIX
-    _LIBC = None
-
-
-@contextlib.contextmanager
-def _capture_c_output() -> Iterator[list[str]]:
-    """Redirect the process-level stdout/stderr (fds 1, 2) into a buffer.
-
-    Yields a list that receives the captured text (one string) when the block exits.
-    If the file descriptors cannot be duplicated (closed in a daemon, say), the block
-    runs without capturing.
-    """
-    out: list[str] = []
-    for stream in (sys.stdout, sys.stderr):
-        if stream is not None:
-            stream.flush()
-    try:
-        saved = [os.dup(1), os.dup(2)]
-    except OSError:
-        yield out
-        return
-    with tempfile.TemporaryFile(mode="w+b") as sink:
-        try:
-            os.dup2(sink.fileno(), 1)
-            os.dup2(sink.fileno(), 2)
-            yield out
-        finally:
-            if _LIBC is not None:
-                _LIBC.fflush(None)
-            os.dup2(saved[0], 1)
-            os.dup2(saved[1], 2)
-            os.close(saved[0])
-            os.close(saved[1])
-            sink.seek(0)
-            out.append(sink.read().decode("utf-8", errors="replace"))
 
 
 def _line_iter(data: bytes) -> Iterator[tuple[int, list[bytes]]]:
@@ -94,16 +51,17 @@ def _line_iter(data: bytes) -> Iterator[tuple[int, list[bytes]]]:
             yield no, toks
 
 
-def _floats(name: str, no: int, toks: list[bytes], what: str) -> None:
+def _floats(name: str, no: int, toks: list[bytes], what: str) -> tuple[float, float, float]:
     try:
-        vals = [float(t) for t in toks]
+        x, y, z = (float(t) for t in toks)
     except ValueError:
         raise InputError(
             f"{name}: line {no}: {what} coordinates are not numbers: "
             f"{b' '.join(toks).decode(errors='replace')[:60]!r}"
         ) from None
-    if not all(math.isfinite(x) for x in vals):
+    if not (math.isfinite(x) and math.isfinite(y) and math.isfinite(z)):
         raise InputError(f"{name}: line {no}: {what} has a non-finite coordinate")
+    return x, y, z
 
 
 def _polygon_error(name: str, no: int, k: int) -> InputError:
@@ -113,49 +71,61 @@ def _polygon_error(name: str, no: int, k: int) -> InputError:
     )
 
 
-def _scan_obj(name: str, data: bytes) -> tuple[int, int]:
-    n_v = 0
-    n_f = 0
-    forward: list[tuple[int, int]] = []  # (line, index) referring past the vertices so far
+def _int(name: str, no: int, tok: bytes, what: str) -> int:
+    try:
+        return int(tok)
+    except ValueError:
+        raise InputError(
+            f"{name}: line {no}: bad {what} {tok.decode(errors='replace')[:30]!r}"
+        ) from None
+
+
+def _parse_obj(name: str, data: bytes) -> tuple[np.ndarray, np.ndarray]:
+    verts: list[tuple[float, float, float]] = []
+    faces: list[tuple[int, int, int]] = []
+    forward: tuple[int, int] | None = None  # (line, largest index past the vertices so far)
     for no, toks in _line_iter(data):
         kind = toks[0]
         if kind == b"v":
             if len(toks) < 4:
                 raise InputError(f"{name}: line {no}: vertex needs 3 coordinates")
-            _floats(name, no, toks[1:4], "vertex")
-            n_v += 1
+            verts.append(_floats(name, no, toks[1:4], "vertex"))
         elif kind == b"f":
             if len(toks) != 4:
                 raise _polygon_error(name, no, len(toks) - 1)
+            n_v = len(verts)
+            tri = []
             for t in toks[1:]:
-                try:
-                    i = int(t.split(b"/", 1)[0])
-                except ValueError:
-                    raise InputError(
-                        f"{name}: line {no}: bad face vertex reference "
-                        f"{t.decode(errors='replace')!r}"
-                    ) from None
+                i = _int(name, no, t.split(b"/", 1)[0], "face vertex reference")
                 if i == 0 or -i > n_v:
                     raise InputError(
                         f"{name}: line {no}: face vertex index {i} is out of range "
                         f"({n_v} vertices before this line; OBJ indices start at 1)"
                     )
-                if i > n_v:
-                    forward.append((no, i))
-            n_f += 1
-    for no, i in forward:
-        if i > n_v:
-            raise InputError(
-                f"{name}: line {no}: face vertex index {i} is out of range "
-                f"(the file has {n_v} vertices)"
-            )
-    return n_v, n_f
+                if i > n_v and (forward is None or i > forward[1]):
+                    forward = (no, i)
+                tri.append(i - 1 if i > 0 else n_v + i)
+            faces.append((tri[0], tri[1], tri[2]))
+    if forward is not None and forward[1] > len(verts):
+        raise InputError(
+            f"{name}: line {forward[0]}: face vertex index {forward[1]} is out of range "
+            f"(the file has {len(verts)} vertices)"
+        )
+    return _arrays(verts, faces)
+
+
+def _arrays(
+    verts: list[tuple[float, float, float]], faces: list[tuple[int, int, int]]
+) -> tuple[np.ndarray, np.ndarray]:
+    V = np.array(verts, dtype=np.float64).reshape(-1, 3)
+    F = np.array(faces, dtype=np.int64).reshape(-1, 3)
+    return V, F
 
 
 _OFF_HEADERS = (b"OFF", b"NOFF", b"COFF", b"CNOFF", b"NCOFF")
 
 
-def _scan_off(name: str, data: bytes) -> tuple[int, int]:
+def _parse_off(name: str, data: bytes) -> tuple[np.ndarray, np.ndarray]:
     it = _line_iter(data)
     first = next(it, None)
     if first is None:
@@ -164,20 +134,24 @@ def _scan_off(name: str, data: bytes) -> tuple[int, int]:
     if toks[0] not in _OFF_HEADERS:
         raise InputError(f"{name}: line {no}: expected 'OFF' header, got {toks[0][:20]!r}")
     if len(toks) > 1:
-        raise InputError(
-            f"{name}: line {no}: put the counts on the line after {toks[0].decode()!r} "
-            "(libigl cannot read them on the header line)"
-        )
-    counts = next(it, None)
+        counts: tuple[int, list[bytes]] | None = (no, toks[1:])
+    else:
+        counts = next(it, None)
     if counts is None:
         raise InputError(f"{name}: missing the 'nV nF nE' counts line after the OFF header")
     no, toks = counts
-    try:
-        n_v, n_f = int(toks[0]), int(toks[1])
-    except (ValueError, IndexError):
-        raise InputError(f"{name}: line {no}: expected counts 'nV nF nE'") from None
+    if len(toks) not in (2, 3):
+        raise InputError(f"{name}: line {no}: expected counts 'nV nF nE'")
+    n_v = _int(name, no, toks[0], "vertex count")
+    n_f = _int(name, no, toks[1], "face count")
     if n_v < 0 or n_f < 0:
         raise InputError(f"{name}: line {no}: negative counts")
+    if n_v + n_f > len(data) // 2:  # every vertex / face line takes at least 2 bytes
+        raise InputError(
+            f"{name}: line {no}: counts {n_v} {n_f} exceed what a {len(data)}-byte file "
+            "can hold (truncated file or wrong counts)"
+        )
+    verts: list[tuple[float, float, float]] = []
     for k in range(n_v):
         item = next(it, None)
         if item is None:
@@ -185,167 +159,26 @@ def _scan_off(name: str, data: bytes) -> tuple[int, int]:
         no, toks = item
         if len(toks) < 3:
             raise InputError(f"{name}: line {no}: vertex needs 3 coordinates")
-        _floats(name, no, toks[:3], "vertex")
+        verts.append(_floats(name, no, toks[:3], "vertex"))
+    faces: list[tuple[int, int, int]] = []
     for k in range(n_f):
         item = next(it, None)
         if item is None:
             raise InputError(f"{name}: file ends after {k} of {n_f} faces")
         no, toks = item
-        try:
-            vals = [int(t) for t in toks]
-        except ValueError:
-            raise InputError(f"{name}: line {no}: face entries must be integers") from None
-        if vals[0] != 3:
-            raise _polygon_error(name, no, vals[0])
-        if len(vals) < 4:
+        size = _int(name, no, toks[0], "face size")
+        if size != 3:
+            raise _polygon_error(name, no, size)
+        if len(toks) < 4:
             raise InputError(f"{name}: line {no}: face lists fewer than 3 vertices")
-        for i in vals[1:4]:
+        tri = [_int(name, no, t, "face vertex index") for t in toks[1:4]]
+        for i in tri:
             if not 0 <= i < n_v:
                 raise InputError(
                     f"{name}: line {no}: face vertex index {i} is out of range [0, {n_v - 1}]"
                 )
-    return n_v, n_f
-
-
-_PLY_TYPES = {
-    "char": "i1", "int8": "i1", "uchar": "u1", "uint8": "u1",
-    "short": "i2", "int16": "i2", "ushort": "u2", "uint16": "u2",
-    "int": "i4", "int32": "i4", "uint": "u4", "uint32": "u4",
-    "float": "f4", "float32": "f4", "double": "f8", "float64": "f8",
-}  # fmt: skip
-
-
-def _scan_ply(name: str, data: bytes) -> tuple[int, int]:
-    end = re.search(rb"end_header[ \t]*\r?\n", data)
-    if not data.startswith(b"ply") or end is None:
-        raise InputError(f"{name}: not a PLY file (missing 'ply' or 'end_header')")
-    header = data[: end.start()].decode("ascii", errors="replace").splitlines()
-    fmt = None
-    elements: list[tuple[str, int, list[tuple[str, str, str | None, str | None]]]] = []
-    for no, line in enumerate(header, start=1):
-        toks = line.split()
-        if not toks or toks[0] in ("ply", "comment", "obj_info"):
-            continue
-        if toks[0] == "format" and len(toks) >= 2:
-            fmt = toks[1]
-        elif toks[0] == "element" and len(toks) == 3:
-            try:
-                elements.append((toks[1], int(toks[2]), []))
-            except ValueError:
-                raise InputError(f"{name}: header line {no}: bad element count") from None
-        elif toks[0] == "property" and elements:
-            if len(toks) == 5 and toks[1] == "list":
-                elements[-1][2].append((toks[4], "list", toks[2], toks[3]))
-            elif len(toks) == 3:
-                elements[-1][2].append((toks[2], toks[1], None, None))
-            else:
-                raise InputError(f"{name}: header line {no}: bad property line")
-        else:
-            raise InputError(f"{name}: header line {no}: unexpected {line.strip()[:40]!r}")
-    if fmt not in ("ascii", "binary_little_endian", "binary_big_endian"):
-        raise InputError(f"{name}: unsupported PLY format {fmt!r}")
-    names = [e[0] for e in elements]
-    if "vertex" not in names or "face" not in names:
-        raise InputError(f"{name}: PLY header needs 'element vertex' and 'element face'")
-    vert = elements[names.index("vertex")]
-    face = elements[names.index("face")]
-    if not {"x", "y", "z"} <= {p[0] for p in vert[2]}:
-        raise InputError(f"{name}: PLY vertex element lacks x, y, z properties")
-    lists = [p for p in face[2] if p[1] == "list"]
-    if not lists or lists[0][0] not in ("vertex_indices", "vertex_index"):
-        raise InputError(f"{name}: PLY face element lacks a 'vertex_indices' list property")
-    n_v, n_f = vert[1], face[1]
-    body = data[end.end() :]
-    if fmt == "ascii":
-        _scan_ply_ascii(name, body, len(header) + 2, elements)  # + the end_header line
-    else:
-        _scan_ply_binary(name, body, fmt, elements)
-    return n_v, n_f
-
-
-def _scan_ply_ascii(
-    name: str,
-    body: bytes,
-    first_line: int,
-    elements: list[tuple[str, int, list[tuple[str, str, str | None, str | None]]]],
-) -> None:
-    lines = [(no, raw.split()) for no, raw in enumerate(body.splitlines(), start=first_line)]
-    lines = [(no, t) for no, t in lines if t]
-    pos = 0
-    n_v = next(e[1] for e in elements if e[0] == "vertex")
-    for ename, count, props in elements:
-        if ename not in ("vertex", "face"):
-            pos += count  # one line per element
-            continue
-        if pos + count > len(lines):
-            raise InputError(
-                f"{name}: file ends inside the {ename} data "
-                f"({max(0, len(lines) - pos)} of {count} {ename} lines present)"
-            )
-        if ename == "face":
-            li = next(i for i, p in enumerate(props) if p[1] == "list")
-            if any(p[1] == "list" for p in props[:li]):
-                continue  # cannot locate the list reliably; libigl's counts are checked later
-            for no, toks in lines[pos : pos + count]:
-                try:
-                    k = int(toks[li])
-                    idx = [int(t) for t in toks[li + 1 : li + 1 + k]]
-                except (ValueError, IndexError):
-                    raise InputError(f"{name}: line {no}: bad face line") from None
-                if k != 3:
-                    raise _polygon_error(name, no, k)
-                if len(idx) != 3 or not all(0 <= i < n_v for i in idx):
-                    raise InputError(f"{name}: line {no}: face vertex index out of range")
-        else:
-            for no, toks in lines[pos : pos + count]:
-                if len(toks) < len(props):
-                    raise InputError(f"{name}: line {no}: vertex line has too few values")
-        pos += count
-
-
-def _scan_ply_binary(
-    name: str,
-    body: bytes,
-    fmt: str,
-    elements: list[tuple[str, int, list[tuple[str, str, str | None, str | None]]]],
-) -> None:
-    bo = "<" if fmt == "binary_little_endian" else ">"
-    offset = 0
-    n_v = next(e[1] for e in elements if e[0] == "vertex")
-    for ename, count, props in elements:
-        if any(p[1] == "list" for p in props) and ename != "face":
-            return  # unknown variable-size element: rely on libigl's counts
-        if ename == "face":
-            if len(props) != 1 or props[0][1] != "list":
-                return
-            ctype, itype = props[0][2], props[0][3]
-            if ctype not in _PLY_TYPES or itype not in _PLY_TYPES:
-                raise InputError(f"{name}: unknown PLY list types {ctype!r}, {itype!r}")
-            dt = np.dtype([("k", bo + _PLY_TYPES[ctype]), ("i", bo + _PLY_TYPES[itype], (3,))])
-            need = offset + count * dt.itemsize
-            avail = (len(body) - offset) // dt.itemsize
-            rows = np.frombuffer(body, dtype=dt, count=min(count, max(avail, 0)), offset=offset)
-            bad_k = np.flatnonzero(rows["k"] != 3)
-            if bad_k.size:
-                raise InputError(
-                    f"{name}: face {int(bad_k[0])} has {int(rows['k'][bad_k[0]])} vertices; "
-                    "only triangles are supported"
-                )
-            if len(body) < need:
-                raise InputError(f"{name}: file ends inside the face data ({avail} of {count})")
-            idx = rows["i"]
-            bad = np.flatnonzero(((idx < 0) | (idx >= n_v)).any(axis=1))
-            if bad.size:
-                raise InputError(f"{name}: face {int(bad[0])} has a vertex index out of range")
-            offset = need
-        else:
-            for p in props:
-                if p[1] not in _PLY_TYPES:
-                    raise InputError(f"{name}: unknown PLY property type {p[1]!r}")
-            size = sum(np.dtype(_PLY_TYPES[p[1]]).itemsize for p in props)
-            offset += count * size
-            if len(body) < offset:
-                raise InputError(f"{name}: file ends inside the {ename} data")
+        faces.append((tri[0], tri[1], tri[2]))
+    return _arrays(verts, faces)
 
 
 def load_mesh(path: str | os.PathLike[str]) -> tuple[np.ndarray, np.ndarray]:
@@ -366,10 +199,11 @@ def load_mesh(path: str | os.PathLike[str]) -> tuple[np.ndarray, np.ndarray]:
     Raises
     ------
     InputError
-        Missing file, unsupported extension, empty or unreadable file, non-triangle
-        faces, bad numbers or indices (with the line), or a file libigl reads
-        differently from its declared content.
+        Missing file, not a regular file, too large, unsupported extension, empty or
+        unreadable file, non-triangle faces, bad numbers or indices (with the line).
     """
+    from polarinterp.io.ply import read_ply
+
     p = Path(path)
     name = str(p)
     ext = p.suffix.lower()
@@ -378,47 +212,19 @@ def load_mesh(path: str | os.PathLike[str]) -> tuple[np.ndarray, np.ndarray]:
             f"{name}: unsupported mesh format {p.suffix or '(no extension)'!r}; "
             f"supported: {', '.join(SUPPORTED_MESH_EXTENSIONS)}"
         )
-    if not p.exists():
-        raise InputError(f"{name}: file not found")
-    if not p.is_file():
-        raise InputError(f"{name}: not a regular file")
-    try:
-        data = p.read_bytes()
-    except OSError as exc:
-        raise InputError(f"{name}: cannot read ({exc.strerror})") from None
+    data = read_input_bytes(p)
     if not data.strip():
         raise InputError(f"{name}: empty file")
     if ext == ".obj":
-        n_v, n_f = _scan_obj(name, data)
+        V, F = _parse_obj(name, data)
     elif ext == ".off":
-        n_v, n_f = _scan_off(name, data)
+        V, F = _parse_off(name, data)
     else:
-        n_v, n_f = _scan_ply(name, data)
-    if n_v == 0:
+        V, F = read_ply(name, data)
+    if V.shape[0] == 0:
         raise InputError(f"{name}: no vertices")
-    if n_f == 0:
+    if F.shape[0] == 0:
         raise InputError(f"{name}: no faces")
-
-    import igl  # local: importing libigl is slow and not needed for writing OBJ/OFF
-
-    with _capture_c_output() as captured:
-        try:
-            V, F = igl.read_triangle_mesh(str(p))
-            err = None
-        except (RuntimeError, ValueError) as exc:
-            err = str(exc)
-    if err is not None:
-        detail = " ".join(captured[0].split())[:200] if captured else ""
-        raise InputError(f"{name}: libigl could not read the file ({detail or err})")
-    V = np.asarray(V)
-    F = np.asarray(F)
-    if F.ndim != 2 or (F.size and F.shape[1] != 3):
-        raise InputError(f"{name}: the file has non-triangle faces; only triangles are supported")
-    if V.shape[0] != n_v or F.shape[0] != n_f:
-        raise InputError(
-            f"{name}: libigl read {V.shape[0]} vertices and {F.shape[0]} faces but the file "
-            f"declares {n_v} and {n_f}; refusing a misread file"
-        )
     return np.ascontiguousarray(V, dtype=np.float64), np.ascontiguousarray(F, dtype=np.int64)
 
 
@@ -459,10 +265,10 @@ def save_mesh(path: str | os.PathLike[str], V: np.ndarray, F: np.ndarray) -> Non
         raise InputError(f"{p}: face indices out of range [0, {V.shape[0] - 1}]")
     with atomic_write_path(p) as tmp:
         if ext == ".ply":
-            import igl
+            from polarinterp.io.ply import write_ply
 
-            with _capture_c_output():
-                igl.write_triangle_mesh(str(tmp), V, F, igl.FileEncoding.Binary)
+            with open(tmp, "wb") as fh:
+                write_ply(fh, V, F)
         else:
             with open(tmp, "w", encoding="ascii", newline="\n") as fh:
                 if ext == ".obj":

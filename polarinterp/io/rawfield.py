@@ -164,14 +164,17 @@ def read_rawfield(
         the wrong number of rows, an ``nF`` that does not match the mesh, or a row that
         fails the checks; the message names the file and the 1-based line.
     """
+    from polarinterp.io.field_npz import MAX_VECTOR_COMPONENT
+    from polarinterp.io.files import read_input_bytes
+
     p = Path(path)
     name = str(p)
+    data = read_input_bytes(p)
     try:
-        text = p.read_text(encoding="utf-8", errors="strict")
-    except FileNotFoundError:
-        raise InputError(f"{name}: file not found") from None
-    except (OSError, UnicodeDecodeError) as exc:
-        raise InputError(f"{name}: cannot read as a text file ({exc})") from None
+        text = data.decode("utf-8", errors="strict")
+    except UnicodeDecodeError as exc:
+        line = data[: exc.start].count(b"\n") + 1
+        raise InputError(f"{name}: line {line}: not UTF-8 text (byte {exc.start})") from None
     lines = text.splitlines()
     numbered = [(i + 1, ln.split()) for i, ln in enumerate(lines) if ln.strip()]
     if not numbered:
@@ -185,8 +188,10 @@ def read_rawfield(
             f"got {' '.join(head)[:60]!r}"
         )
     N, nF = n_val, f_val
-    if N < 1 or nF < 0:
-        raise InputError(f"{name}: line {hline}: header needs N >= 1 and nF >= 0, got {N} {nF}")
+    if not 1 <= N <= 64 or nF < 0:
+        raise InputError(
+            f"{name}: line {hline}: header needs 1 <= N <= 64 and nF >= 0, got {N} {nF}"
+        )
     if normals is not None:
         normals = np.asarray(normals, dtype=np.float64)
         if normals.ndim != 2 or normals.shape[1] != 3:
@@ -224,6 +229,13 @@ def read_rawfield(
     if not finite.all():
         r = int(np.argmin(finite))
         raise InputError(f"{name}: line {rows[r][0]} has a non-finite number")
+    big = (np.abs(vectors) > MAX_VECTOR_COMPONENT).any(axis=(1, 2))
+    if big.any():
+        r = int(np.argmax(big))
+        raise InputError(
+            f"{name}: line {rows[r][0]} has a component beyond {MAX_VECTOR_COMPONENT:g} in "
+            "absolute value (rescale the field)"
+        )
     if normals is not None:
         bad = check_nrosy_rows(vectors, normals, tol)
         if bad is not None:

@@ -76,14 +76,16 @@ def read_sings(path: str | os.PathLike[str], *, n_vertices: int | None = None) -
         For a missing file, a bad header, an unparseable line, a count mismatch, a
         negative, repeated or out-of-range vertex; names the file and line.
     """
+    from polarinterp.io.files import read_input_bytes
+
     p = Path(path)
     name = str(p)
+    data = read_input_bytes(p)
     try:
-        text = p.read_text(encoding="utf-8")
-    except FileNotFoundError:
-        raise InputError(f"{name}: file not found") from None
-    except (OSError, UnicodeDecodeError) as exc:
-        raise InputError(f"{name}: cannot read as a text file ({exc})") from None
+        text = data.decode("utf-8")
+    except UnicodeDecodeError as exc:
+        line = data[: exc.start].count(b"\n") + 1
+        raise InputError(f"{name}: line {line}: not UTF-8 text (byte {exc.start})") from None
     numbered = [(i + 1, ln) for i, ln in enumerate(text.splitlines()) if ln.strip()]
     if not numbered:
         raise InputError(f"{name}: empty file, expected a header line 'N numSings'")

@@ -93,8 +93,11 @@ def _bfs_tree(n: int, a: np.ndarray, b: np.ndarray, ids: np.ndarray, root: int):
     order, pred = breadth_first_order(G, root, directed=False, return_predecessors=True)
     pred_edge = np.full(n, -1, dtype=np.int64)
     child = order[1:]
+    if child.size == 0:  # a single node (one face, or one contracted vertex): no tree edge
+        return order, pred.astype(np.int64), pred_edge
     # look up the edge joining child and its predecessor
-    val = np.asarray(G[pred[child], child]).ravel().astype(np.int64) - 1
+    hit = G[pred[child], child]
+    val = (hit.toarray() if sp.issparse(hit) else np.asarray(hit)).ravel().astype(np.int64) - 1
     pred_edge[child] = eid[val]
     return order, pred.astype(np.int64), pred_edge
 

@@ -286,7 +286,8 @@ class TriMesh:
         """
         psi = self.laplacian_factor.solve(rhs)
         keep = ~self.ears
-        psi[keep] -= psi[keep].mean(axis=0)
+        if keep.any():  # a lone triangle has only ears
+            psi[keep] -= psi[keep].mean(axis=0)
         return psi
 
     @cached_property

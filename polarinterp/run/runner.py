@@ -244,37 +244,9 @@ def load_keyframe(mesh: TriMesh, spec: Any, N: int, seed: int, where: str) -> NR
 
 def _load_npz_keyframe(mesh: TriMesh, path: Path, frame: int | None) -> NRoSyField:
     """An ``.npz`` field file, or one frame of a ``polarinterp run`` ``field.npz``."""
-    import zipfile
-
     from polarinterp.io.fields import load_field
 
-    try:
-        with np.load(path, allow_pickle=False) as data:
-            arrays = {k: data[k] for k in data.files}
-    except (OSError, ValueError, zipfile.BadZipFile, EOFError) as exc:
-        raise InputError(f"{path}: cannot read as .npz ({exc})") from None
-    vec = arrays.get("vectors")
-    if vec is None or vec.ndim != 3:
-        return load_field(mesh, path)
-    k = -1 if frame is None else int(frame)
-    if not -vec.shape[0] <= k < vec.shape[0]:
-        raise InputError(f"{path}: frame {k} out of range ({vec.shape[0]} frames)")
-    if "N" not in arrays:
-        raise InputError(f"{path}: key 'N' is missing")
-    N = int(np.asarray(arrays["N"]).reshape(()))
-    if vec.shape[1] != mesh.n_faces:
-        raise InputError(
-            f"{path}: key 'vectors' has {vec.shape[1]} faces but the mesh has {mesh.n_faces}"
-        )
-    f = NRoSyField.from_vectors(mesh, N, vec[k], source=str(path))
-    mags = arrays.get("magnitudes")
-    if mags is not None:
-        if mags.shape != vec.shape[:2]:
-            raise InputError(
-                f"{path}: key 'magnitudes' has shape {mags.shape}, expected {vec.shape[:2]}"
-            )
-        f = NRoSyField(N, f.angles, np.asarray(mags[k], dtype=float))
-    return f
+    return load_field(mesh, path, frame=frame)
 
 
 def _design_keyframe(
@@ -814,6 +786,7 @@ def run_config(
     from polarinterp.pipeline.interpolate import Interpolation
     from polarinterp.pipeline.metrics import baseline_metrics, evaluate
     from polarinterp.registry import get_plugin_manager
+    from polarinterp.run.preflight import preflight_run
 
     t_start = time.perf_counter()
     progress = progress or NullProgress()
@@ -848,6 +821,7 @@ def run_config(
     built = build_mesh(resolved, pm)
     poisson = instance(resolved.backends["poisson"]) if "poisson" in resolved.backends else None
     mesh = TriMesh(built.V, built.F, source=built.source, validate=False, poisson=poisson)
+    preflight_run(mesh, resolved)  # interior vertex (polar), memory estimate vs available
     setup["mesh"] = time.perf_counter() - t
     t = time.perf_counter()
     progress.message("keyframes")

@@ -1,0 +1,197 @@
+"""Opening user files safely, and turning OS errors into one-line typed errors.
+
+Every reader in polarinterp (meshes, ``.rawfield``, ``.npz``, ``.sings``, YAML configs)
+gets its bytes through :func:`read_input_bytes` (or checks the path with
+:func:`check_input_file` first when a library opens the file itself), so the same rules
+hold for every input:
+
+- the path must exist and be a **regular file** (after following symlinks): a
+  directory, a FIFO (which would block forever), a character device such as
+  ``/dev/zero`` (which would be read until memory runs out) or a socket is refused
+  *before it is opened*;
+- its size must not exceed a limit (:data:`MAX_INPUT_BYTES`, :data:`MAX_CONFIG_BYTES`;
+  both can be raised with the environment variables ``POLARINTERP_MAX_INPUT_BYTES`` and
+  ``POLARINTERP_MAX_CONFIG_BYTES``), and at most ``limit + 1`` bytes are ever read, so a
+  file that grows while it is read cannot exhaust memory either;
+- an :class:`OSError` (permission denied, I/O error, …) becomes an
+  :class:`~polarinterp.errors.InputError` naming the path and the cause.
+
+:func:`os_error` maps an :class:`OSError` raised while *writing* to an
+:class:`~polarinterp.errors.OutputError` (bad location, permissions, read-only file
+system) or a :class:`~polarinterp.errors.ResourceError` (disk full, quota, file-size
+limit), with the path and the cause on one line.
+"""
+
+from __future__ import annotations
+
+import errno
+import os
+import stat
+
+from polarinterp.errors import InputError, OutputError, PolarInterpError, ResourceError
+
+__all__ = [
+    "MAX_CONFIG_BYTES",
+    "MAX_INPUT_BYTES",
+    "check_input_file",
+    "input_limit",
+    "os_error",
+    "read_input_bytes",
+]
+
+MAX_INPUT_BYTES: int = 4 << 30
+"""Default size limit of a mesh or field file (4 GiB: a 10M-face OBJ is about 0.6 GiB)."""
+
+MAX_CONFIG_BYTES: int = 16 << 20
+"""Default size limit of a YAML run config (16 MiB)."""
+
+_ENV = {"input": "POLARINTERP_MAX_INPUT_BYTES", "config": "POLARINTERP_MAX_CONFIG_BYTES"}
+_DEFAULT = {"input": MAX_INPUT_BYTES, "config": MAX_CONFIG_BYTES}
+
+#: errno values that mean "the machine ran out of something", not "bad location".
+_RESOURCE_ERRNOS = frozenset(
+    e
+    for e in (
+        errno.ENOSPC,
+        errno.EFBIG,
+        getattr(errno, "EDQUOT", None),
+        errno.ENOMEM,
+        errno.EMFILE,
+        errno.ENFILE,
+    )
+    if e is not None
+)
+
+
+def input_limit(kind: str = "input") -> int:
+    """The size limit in bytes for ``kind`` (``"input"`` or ``"config"``).
+
+    The environment variable (``POLARINTERP_MAX_INPUT_BYTES`` /
+    ``POLARINTERP_MAX_CONFIG_BYTES``) overrides the default when it is a positive integer.
+
+    Raises
+    ------
+    InputError
+        If the environment variable is set but is not a positive integer.
+    """
+    var = _ENV[kind]
+    raw = os.environ.get(var)
+    if raw is None or raw.strip() == "":
+        return _DEFAULT[kind]
+    try:
+        value = int(raw)
+    except ValueError:
+        value = 0
+    if value < 1:
+        raise InputError(f"environment variable {var}={raw!r} must be a positive integer (bytes)")
+    return value
+
+
+def _human(n: int) -> str:
+    for unit, shift in (("GiB", 30), ("MiB", 20), ("KiB", 10)):
+        if n >= 1 << shift:
+            return f"{n / (1 << shift):.1f} {unit}"
+    return f"{n} bytes"
+
+
+def _kind_of(mode: int) -> str:
+    if stat.S_ISDIR(mode):
+        return "a directory"
+    if stat.S_ISFIFO(mode):
+        return "a FIFO (named pipe)"
+    if stat.S_ISCHR(mode):
+        return "a character device"
+    if stat.S_ISBLK(mode):
+        return "a block device"
+    if stat.S_ISSOCK(mode):
+        return "a socket"
+    return "not a regular file"
+
+
+def check_input_file(path: str | os.PathLike[str], *, kind: str = "input") -> int:
+    """Check that ``path`` is an existing regular file within the size limit.
+
+    Parameters
+    ----------
+    path : str or PathLike
+    kind : {"input", "config"}
+        Which size limit applies (:func:`input_limit`).
+
+    Returns
+    -------
+    int
+        The file's size in bytes.
+
+    Raises
+    ------
+    InputError
+        Missing path, not a regular file (directory, FIFO, device, socket), too large,
+        or the path cannot be examined (the message names the path and the cause).
+    """
+    name = str(path)
+    try:
+        st = os.stat(path)
+    except FileNotFoundError:
+        raise InputError(f"{name}: file not found") from None
+    except OSError as exc:
+        raise InputError(f"{name}: cannot read ({exc.strerror or exc})") from None
+    except ValueError as exc:  # embedded NUL byte in the path
+        raise InputError(f"{name!r}: invalid path ({exc})") from None
+    if not stat.S_ISREG(st.st_mode):
+        raise InputError(f"{name}: {_kind_of(st.st_mode)}, not a regular file; refusing to read it")
+    limit = input_limit(kind)
+    if st.st_size > limit:
+        raise InputError(
+            f"{name}: file is {_human(st.st_size)}, larger than the limit of {_human(limit)} "
+            f"(set {_ENV[kind]} to raise it)"
+        )
+    return int(st.st_size)
+
+
+def read_input_bytes(path: str | os.PathLike[str], *, kind: str = "input") -> bytes:
+    """All bytes of a user file, after :func:`check_input_file`.
+
+    Reads at most ``limit + 1`` bytes, so a file that grows while being read is refused
+    instead of filling memory.
+
+    Raises
+    ------
+    InputError
+        See :func:`check_input_file`; also read errors and a file that grew past the limit.
+    """
+    check_input_file(path, kind=kind)
+    limit = input_limit(kind)
+    name = str(path)
+    try:
+        with open(path, "rb") as fh:
+            data = fh.read(limit + 1)
+    except OSError as exc:
+        raise InputError(f"{name}: cannot read ({exc.strerror or exc})") from None
+    if len(data) > limit:
+        raise InputError(f"{name}: file grew beyond the limit of {_human(limit)} while reading")
+    return data
+
+
+def os_error(exc: OSError, path: str | os.PathLike[str] | None = None) -> PolarInterpError:
+    """The one-line typed error for an :class:`OSError` raised while writing output.
+
+    Parameters
+    ----------
+    exc : OSError
+    path : str or PathLike, optional
+        The destination the user gave (used when ``exc`` names no file, or names a
+        temporary file next to it).
+
+    Returns
+    -------
+    ResourceError or OutputError
+        :class:`~polarinterp.errors.ResourceError` for a full disk, an exceeded quota
+        or file-size limit, or exhausted memory / file descriptors; else
+        :class:`~polarinterp.errors.OutputError`.
+    """
+    where = str(path) if path is not None else (exc.filename or "output")
+    cause = exc.strerror or str(exc)
+    if exc.errno in _RESOURCE_ERRNOS:
+        return ResourceError(f"{where}: cannot write: {cause}")
+    return OutputError(f"{where}: cannot write: {cause}")
+

@@ -1,0 +1,200 @@
+"""Peak-memory estimate of a run, and the refusal when the machine cannot meet it.
+
+:func:`estimate_run_memory` is a pure function of the run's sizes; :func:`check_run_memory`
+compares it with the memory the machine has available (``MemAvailable`` of
+``/proc/meminfo``, else ``psutil``, else no check) and raises
+:class:`~polarinterp.errors.ResourceError` *before* anything large is allocated, so
+``frames: 10000000`` is one line naming the estimate instead of a 93 GiB allocation
+failure.
+
+Model (bytes), with :math:`n` frames (``n + 1`` output frames), :math:`|V|`, :math:`|F|`,
+:math:`2g` generators and symmetry order :math:`N`:
+
+.. math::
+
+    \\text{peak} \\approx B + c_F |F| + (n + 1)\\,(a_F |F| + a_V |V| + a_G\\, 2g)
+
+- :math:`B` — fixed overhead of the solvers and plugins once loaded (measured);
+- :math:`c_F |F|` — the mesh, its operators and factorisations, the keyframes and the
+  per-mesh caches (geodesic solver, design factorisations); per face because every
+  operator is :math:`O(|F|)` on a manifold triangle mesh (:math:`|V| \\approx |F|/2`);
+- :math:`a_0` per frame — per-frame Python objects (statuses, metrics rows, paths);
+- :math:`a_F |F|` per frame — the per-frame arrays of the pipeline and of the outputs:
+  angles, magnitudes, detail :math:`ψ_f`, the power forms of the synchroniser, the
+  reconstructed vectors, ``field.npz``'s ``vectors`` ``(n+1, |F|, 3)`` and the
+  compressed-writing buffers, metrics and the linear baseline (a few ``float64`` and
+  ``complex128`` arrays of ``(n+1, |F|)`` live at once);
+- :math:`a_V |V|` per frame — ``vertex_indices`` (int64), :math:`ψ_v` and the eq. 6
+  right-hand sides;
+- :math:`a_G\\, 2g` per frame — the generator chain of eq. 7 (negligible except on
+  high-genus meshes with many frames).
+
+The coefficients were fitted to the peak RSS above the import baseline of real runs
+(``benchmarks/memory_model.py``; results in ``benchmarks/results/memory_model.md``) and
+rounded up, so the estimate is an upper bound on every measured run, by a factor of
+1.1–1.6 (12 runs of 320–5120 faces and 10–1000 frames, and the 10k–1M-face runs of
+``benchmarks/results/scaling.md``); :data:`SAFETY` is a further factor (1: none). ``N`` enters
+only through the integer index arrays' sizes and is not a term of its own.
+"""
+
+from __future__ import annotations
+
+import os
+from dataclasses import dataclass
+
+from polarinterp.errors import ResourceError
+
+__all__ = [
+    "MemoryEstimate",
+    "available_memory",
+    "check_run_memory",
+    "estimate_run_memory",
+]
+
+B_FIXED = 48 << 20
+"""Bytes: solvers, plugins and Python objects once loaded (40 MiB measured)."""
+C_FACE = 8 << 10
+"""Bytes per face: mesh, operators, factorisations, caches (4.4–4.8 KiB measured with
+the default backends, ~6.5 KiB with ``cholespy``/``scipy-metis`` at 1M faces)."""
+A_FRAME = 48 << 10
+"""Bytes per frame independent of the mesh (per-frame Python objects; 35 KiB measured)."""
+A_FACE = 160
+A_VERTEX = 48
+"""Bytes per face / vertex and frame (together 123–175 B per face and frame measured)."""
+A_GEN = 64
+"""Bytes per generator and frame (eq. 7's chain)."""
+SAFETY = 1.0
+"""Factor applied to the estimate before comparing with the available memory."""
+
+ENV_SKIP = "POLARINTERP_NO_MEMORY_CHECK"
+"""Set to ``1`` to skip the check (the estimate is still computed and reported)."""
+
+
+@dataclass(frozen=True)
+class MemoryEstimate:
+    """Estimated peak memory of a run, in bytes, with its parts.
+
+    Attributes
+    ----------
+    fixed, mesh, frames : int
+        :math:`B`, :math:`c_F|F|`, and the per-frame part times ``n + 1``.
+    total : int
+    """
+
+    fixed: int
+    mesh: int
+    frames: int
+
+    @property
+    def total(self) -> int:
+        """The estimate (bytes)."""
+        return self.fixed + self.mesh + self.frames
+
+
+def estimate_run_memory(
+    n_vertices: int, n_faces: int, n_generators: int, frames: int, N: int
+) -> MemoryEstimate:
+    """Estimate the peak memory of ``polarinterp run`` (see the module docstring).
+
+    Parameters
+    ----------
+    n_vertices, n_faces : int
+        :math:`|V|`, :math:`|F|`.
+    n_generators : int
+        :math:`2g`.
+    frames : int
+        :math:`n` (the output has ``n + 1`` frames).
+    N : int
+        Symmetry order (not a term of the model; kept for the signature's stability).
+
+    Returns
+    -------
+    MemoryEstimate
+    """
+    del N
+    per_frame = A_FRAME + A_FACE * n_faces + A_VERTEX * n_vertices + A_GEN * n_generators
+    return MemoryEstimate(
+        fixed=B_FIXED, mesh=C_FACE * n_faces, frames=(int(frames) + 1) * per_frame
+    )
+
+
+def available_memory() -> int | None:
+    """Bytes of memory available to a new allocation, or ``None`` if unknown.
+
+    ``MemAvailable`` from ``/proc/meminfo`` (Linux), else ``psutil`` when installed; the
+    smaller of that and a cgroup v2 limit (``/sys/fs/cgroup/memory.max`` minus
+    ``memory.current``) when one is set.
+    """
+    avail: int | None = None
+    try:
+        with open("/proc/meminfo", encoding="ascii") as fh:
+            for line in fh:
+                if line.startswith("MemAvailable:"):
+                    avail = int(line.split()[1]) * 1024
+                    break
+    except (OSError, ValueError, IndexError):
+        avail = None
+    if avail is None:
+        try:
+            import psutil  # type: ignore[import-not-found]
+        except ImportError:
+            psutil = None
+        if psutil is not None:
+            avail = int(psutil.virtual_memory().available)
+    try:
+        with open("/sys/fs/cgroup/memory.max", encoding="ascii") as fh:
+            raw = fh.read().strip()
+        if raw != "max":
+            with open("/sys/fs/cgroup/memory.current", encoding="ascii") as fh:
+                cur = int(fh.read().strip())
+            room = max(int(raw) - cur, 0)
+            avail = room if avail is None else min(avail, room)
+    except (OSError, ValueError):
+        pass  # no cgroup v2 limit visible: MemAvailable stands
+    return avail
+
+
+def _gib(n: float) -> str:
+    return f"{n / 2**30:.1f} GiB" if n >= 2**30 else f"{n / 2**20:.0f} MiB"
+
+
+def check_run_memory(
+    n_vertices: int,
+    n_faces: int,
+    n_generators: int,
+    frames: int,
+    N: int,
+    *,
+    available: int | None = None,
+) -> MemoryEstimate:
+    """Refuse a run whose estimated peak memory exceeds what the machine has available.
+
+    Parameters
+    ----------
+    n_vertices, n_faces, n_generators, frames, N : int
+        As :func:`estimate_run_memory`.
+    available : int, optional
+        Bytes available (default: :func:`available_memory`); ``None`` there skips the check.
+
+    Returns
+    -------
+    MemoryEstimate
+
+    Raises
+    ------
+    ResourceError
+        With the estimate, its largest part and the available memory, unless the
+        environment variable ``POLARINTERP_NO_MEMORY_CHECK=1`` is set.
+    """
+    est = estimate_run_memory(n_vertices, n_faces, n_generators, frames, N)
+    if os.environ.get(ENV_SKIP) == "1":
+        return est
+    avail = available_memory() if available is None else available
+    if avail is not None and est.total * SAFETY > avail:
+        raise ResourceError(
+            f"this run needs about {_gib(est.total)} of memory ({frames} frames x "
+            f"{n_faces} faces: {_gib(est.frames)} for the frames) but the machine has "
+            f"{_gib(avail)} available; use fewer frames or a coarser mesh "
+            f"(set {ENV_SKIP}=1 to try anyway)"
+        )
+    return est

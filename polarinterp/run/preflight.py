@@ -1,0 +1,110 @@
+"""Checks a run must pass once its mesh is built, before anything large is allocated.
+
+:func:`preflight_run` is called by :func:`polarinterp.run.runner.run_config` right
+after the mesh is built and by ``polarinterp validate`` (which builds the mesh too), so
+``validate`` refuses what ``run`` would refuse before solving:
+
+- the **polar** pipeline needs at least one interior vertex: its vertex potential
+  :math:`ψ_v` (eq. 6) and the singularities it moves live on interior vertices; a mesh
+  whose every vertex is on the boundary (one triangle, a strip) has no such unknowns and
+  is refused with that reason (``pipeline: linear`` works on any mesh);
+- the estimated peak memory (:mod:`polarinterp.run.memory`) must fit in the memory the
+  machine has available.
+
+:func:`preflight_config` is what ``validate`` runs after resolving: it builds the mesh
+(which validates it), calls :func:`preflight_run`, reads every file keyframe against the
+mesh (N, face count, values) and checks every design keyframe's ids and indices with the
+same functions the designers use (:func:`polarinterp.field.prescribe.check_prescribed`);
+it solves nothing.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+from polarinterp.errors import InputError
+from polarinterp.run.memory import MemoryEstimate, check_run_memory
+
+__all__ = ["preflight_config", "preflight_run"]
+
+
+def preflight_run(mesh: Any, resolved: Any) -> MemoryEstimate:
+    """Refuse a run this mesh cannot support; return the memory estimate.
+
+    Parameters
+    ----------
+    mesh : TriMesh
+    resolved : ResolvedConfig
+        Its ``pipeline``, ``frames`` and ``N`` are used.
+
+    Raises
+    ------
+    InputError
+        The polar pipeline on a mesh without interior vertices.
+    ResourceError
+        The estimated peak memory exceeds the available memory.
+    """
+    if resolved.pipeline == "polar" and not bool(mesh.interior_vertices.any()):
+        raise InputError(
+            f"{mesh.source or 'mesh'}: every one of its {mesh.n_vertices} vertices is on the "
+            "boundary; the polar pipeline needs at least one interior vertex (its vertex "
+            "potential and singularities live there) — use a finer mesh, or pipeline: linear"
+        )
+    return check_run_memory(
+        mesh.n_vertices, mesh.n_faces, 2 * mesh.genus, resolved.frames, resolved.N
+    )
+
+
+def _check_design(mesh: Any, design: dict[str, Any], N: int, where: str) -> None:
+    from polarinterp.field.prescribe import check_prescribed
+    from polarinterp.limits import check_element_id
+
+    if design["method"] == "prescribed":
+        check_prescribed(
+            mesh,
+            N,
+            {s["vertex"]: s["index"] for s in design.get("singularities", [])},
+            design.get("boundary_indices"),
+            design.get("generator_indices"),
+        )
+        return
+    for c in design.get("constraints", []):
+        check_element_id(c["face"], mesh.n_faces, f"{where}.design.constraints: face", "faces")
+
+
+def preflight_config(resolved: Any, pm: Any) -> list[Any]:
+    """Everything ``run`` checks before solving, for ``validate``; returns the issues.
+
+    Parameters
+    ----------
+    resolved : ResolvedConfig
+    pm : PolarInterpPluginManager
+
+    Returns
+    -------
+    list of ConfigIssue
+        Empty when the run can start. Each names the config file and ``mesh`` or
+        ``keyframes[i]``.
+    """
+    from polarinterp.config import build_mesh
+    from polarinterp.config.errors import ConfigIssue
+    from polarinterp.errors import PolarInterpError
+    from polarinterp.run.runner import load_keyframe
+
+    src = resolved.source
+    try:
+        mesh = build_mesh(resolved, pm)
+        preflight_run(mesh, resolved)
+    except PolarInterpError as err:
+        return [ConfigIssue(src, "mesh", str(err))]
+    issues = []
+    for i, k in enumerate(resolved.keyframes):
+        where = f"keyframes[{i}]"
+        try:
+            if k.source == "design":
+                _check_design(mesh, k.design, resolved.N, where)
+            else:
+                load_keyframe(mesh, k, resolved.N, resolved.seed, where)
+        except PolarInterpError as err:
+            issues.append(ConfigIssue(src, where, str(err)))
+    return issues
