@@ -328,8 +328,8 @@ def test_design_spec_rules(tmp_path, pm) -> None:
     assert issues_of(tmp_path, data, pm) == [
         "keyframes[0].design.constraints[0]: give exactly one of 'angle' or 'vector'",
         "keyframes[1].design.singularities: vertex 3 is given twice",
-        "keyframes[2].design.singularities[0].index: a singularity's index numerator must be "
-        "nonzero",
+        "keyframes[2].design.singularities[0].index: index numerator 0 is not a singularity "
+        "(leave the vertex out)",
     ]
     ok = parse_config(dict(BASE, keyframes=[
         {"design": {"method": "prescribed", "boundary_indices": {0: -1}}},

@@ -17,7 +17,6 @@ from collections.abc import Mapping
 from pathlib import Path
 from typing import Any, Literal
 
-import yaml
 from pydantic import BaseModel, ConfigDict, Field, ValidationError
 
 from polarinterp import __version__
@@ -301,25 +300,11 @@ def load_config(path: str | Path) -> RunConfig:
     ConfigValidationError
         File missing, invalid YAML, or every schema problem (one issue each).
     """
+    from polarinterp.config.yaml_io import load_yaml_file
+
     path = Path(path)
     label = _label(path)
-    try:
-        text = path.read_text(encoding="utf-8")
-    except FileNotFoundError:
-        raise ConfigValidationError([ConfigIssue(label, "", "config file not found")]) from None
-    except OSError as err:
-        raise ConfigValidationError(
-            [ConfigIssue(label, "", f"cannot read config: {err.strerror or err}")]
-        ) from err
-    try:
-        data = yaml.safe_load(text)
-    except yaml.YAMLError as err:
-        mark = getattr(err, "problem_mark", None)
-        where = f" (line {mark.line + 1}, column {mark.column + 1})" if mark else ""
-        problem = getattr(err, "problem", None) or str(err)
-        raise ConfigValidationError(
-            [ConfigIssue(label, "", f"invalid YAML: {problem}{where}")]
-        ) from err
+    data = load_yaml_file(path)  # regular file, size, UTF-8, strict YAML (duplicate keys)
     return parse_config(data, source=label, base_dir=path.resolve().parent)
 
 

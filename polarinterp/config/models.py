@@ -8,6 +8,13 @@ schema; ``polarinterp schema`` prints it as JSON Schema.
 
 Relative paths are resolved against the config file's directory (pass
 ``context={"base_dir": …}`` to ``model_validate``; :func:`load_config` does).
+
+Types are **strict** (pydantic strict mode): YAML ``true`` is not the integer 1, ``'4'``
+is not the integer 4 and ``4.0`` is not an integer; an integer is accepted where a float
+is expected. Paths are strings. Numbers have ranges: ``N`` in [1, 64], ``frames >= 1``,
+``seed`` in [0, 2**63 - 1], index numerators within ``|I| <= 2**31 - 1`` (a singularity's
+nonzero), angles finite with ``|angle| <= 1e6`` rad, constraint vectors finite
+(:mod:`polarinterp.limits` holds the shared rules).
 """
 
 from __future__ import annotations
@@ -17,6 +24,7 @@ from pathlib import Path
 from typing import Annotated, Any, Literal
 
 from pydantic import (
+    AfterValidator,
     BaseModel,
     ConfigDict,
     Field,
@@ -24,6 +32,13 @@ from pydantic import (
     ValidationInfo,
     field_validator,
     model_validator,
+)
+
+from polarinterp.limits import (
+    MAX_ANGLE,
+    MAX_INDEX,
+    MAX_SEED,
+    singularity_index_problem,
 )
 
 __all__ = [
@@ -49,7 +64,23 @@ SCHEMA_VERSION = 1
 
 
 class _Strict(BaseModel):
-    model_config = ConfigDict(extra="forbid")
+    model_config = ConfigDict(extra="forbid", strict=True)
+
+
+#: A path given as a YAML string (strict mode would refuse ``str`` for ``Path``).
+PathStr = Annotated[Path, Field(strict=False)]
+#: An index numerator (boundary loop, generator); a singularity's uses ``_nonzero`` too.
+Numerator = Annotated[int, Field(ge=-MAX_INDEX, le=MAX_INDEX)]
+#: An angle in radians.
+Angle = Annotated[float, Field(allow_inf_nan=False, ge=-MAX_ANGLE, le=MAX_ANGLE)]
+
+
+def _finite_vector(v: list[float]) -> list[float]:
+    import math
+
+    if not all(math.isfinite(x) and abs(x) <= 1e100 for x in v):
+        raise ValueError("vector components must be finite numbers with |x| <= 1e100")
+    return v
 
 
 def _resolve_path(value: Any, info: ValidationInfo) -> Any:
@@ -148,7 +179,7 @@ class MeshSpec(_Strict):
     file formats are checked when the config is resolved.
     """
 
-    path: Path | None = None
+    path: PathStr | None = None
     name: str | None = None
     options: dict[str, Any] = Field(default_factory=dict)
 
@@ -181,8 +212,9 @@ class SingularitySpec(_Strict):
     @field_validator("index")
     @classmethod
     def _nonzero(cls, v: int) -> int:
-        if v == 0:
-            raise ValueError("a singularity's index numerator must be nonzero")
+        why = singularity_index_problem(v)  # the rule design --singularity follows too
+        if why is not None:
+            raise ValueError(why)
         return v
 
 
@@ -195,13 +227,16 @@ class ConstraintSpec(_Strict):
     angle : float or None
         Radians in the face basis (``B1 = normalize(x1 - x0)``, ``B2 = n × B1``), as
         :func:`polarinterp.field.design.design_smoothest` takes it.
-    vector : (float, float, float) or None
+    vector : list of 3 floats or None
         A 3-D direction; the pipeline projects it into the face's tangent plane.
     """
 
     face: Annotated[int, Field(ge=0)]
-    angle: float | None = None
-    vector: tuple[float, float, float] | None = None
+    angle: Angle | None = None
+    vector: (
+        Annotated[list[float], Field(min_length=3, max_length=3), AfterValidator(_finite_vector)]
+        | None
+    ) = None
 
     @model_validator(mode="after")
     def _one(self) -> ConstraintSpec:
@@ -228,9 +263,9 @@ class PrescribedDesign(_Strict):
 
     method: Literal["prescribed"]
     singularities: list[SingularitySpec] = Field(default_factory=list)
-    boundary_indices: dict[int, int] | list[int] | None = None
-    generator_indices: dict[int, int] | list[int] | None = None
-    theta0: float = 0.0
+    boundary_indices: dict[int, Numerator] | list[Numerator] | None = None
+    generator_indices: dict[int, Numerator] | list[Numerator] | None = None
+    theta0: Angle = 0.0
     verify: bool = True
 
     @field_validator("singularities")
@@ -275,8 +310,8 @@ class KeyframeSpec(_Strict):
     """
 
     t: Annotated[float, Field(ge=0.0, le=1.0)] | None = None
-    rawfield: Path | None = None
-    npz: Path | None = None
+    rawfield: PathStr | None = None
+    npz: PathStr | None = None
     frame: int | None = None
     design: DesignSpec | None = None
 
@@ -337,7 +372,7 @@ class RunConfig(_Strict):
         Third-party plugins (entry-point or distribution names) this config needs;
         a missing or broken one is an error.
     seed : int
-        Seed of every random choice (reproducibility).
+        Seed of every random choice (reproducibility), in ``[0, 2**63 - 1]``.
     output : OutputConfig
     """
 
@@ -350,7 +385,7 @@ class RunConfig(_Strict):
     stages: StagesConfig = Field(default_factory=StagesConfig)
     backends: BackendsConfig = Field(default_factory=BackendsConfig)
     plugins: list[str] = Field(default_factory=list)
-    seed: int = 0
+    seed: Annotated[int, Field(ge=0, le=MAX_SEED)] = 0
     output: OutputConfig = Field(default_factory=OutputConfig)
 
     #: The file it was loaded from, for error messages (not part of the schema).

@@ -1,0 +1,172 @@
+"""The one strict YAML reader of run configs.
+
+:func:`load_yaml_file` is the only way a config file becomes Python data; every problem is
+a :class:`~polarinterp.config.errors.ConfigValidationError` with one issue naming the
+file (and the line where there is one):
+
+- the path must be a regular file within :data:`~polarinterp.io.files.MAX_CONFIG_BYTES`
+  (FIFOs, devices, directories refused before opening; :mod:`polarinterp.io.files`);
+- a NUL byte means a binary file (refused with its line); the text must be UTF-8 (a
+  UTF-8 byte-order mark is allowed), a bad byte is reported with its line and column;
+- the YAML is parsed with PyYAML's safe loader (no Python objects) plus: **duplicate
+  keys** in one mapping are refused with both lines (YAML says keys are unique; PyYAML
+  silently keeps the last); nesting deeper than :data:`MAX_DEPTH` is refused (instead of
+  a ``RecursionError``), and so is a document that expands to more than
+  :data:`MAX_NODES` values through aliases (a "billion laughs" file would otherwise make
+  validation run for hours);
+- YAML merge keys (``<<: *base``) work as usual: keys written in the mapping override
+  merged ones without counting as duplicates.
+"""
+
+from __future__ import annotations
+
+import os
+from typing import Any
+
+import yaml
+
+from polarinterp.config.errors import ConfigIssue, ConfigValidationError
+from polarinterp.errors import InputError
+
+__all__ = ["MAX_DEPTH", "MAX_NODES", "load_yaml_file", "load_yaml_text"]
+
+MAX_DEPTH = 64
+"""Deepest accepted nesting of mappings / sequences."""
+
+MAX_NODES = 1_000_000
+"""Most values a document may expand to (aliases counted every time they are used)."""
+
+
+class _RefusedError(Exception):
+    """Raised inside the loader; carries the message (and line) to report."""
+
+
+class _StrictLoader(yaml.SafeLoader):
+    """Safe loader that refuses duplicate keys and over-deep nesting."""
+
+    def __init__(self, stream: str) -> None:
+        super().__init__(stream)
+        self._depth = 0
+
+    def compose_node(self, parent: Any, index: Any) -> Any:
+        self._depth += 1
+        try:
+            if self._depth > MAX_DEPTH:
+                mark = self.peek_event().start_mark
+                raise _RefusedError(
+                    f"nesting deeper than {MAX_DEPTH} levels (line {mark.line + 1})"
+                )
+            return super().compose_node(parent, index)
+        finally:
+            self._depth -= 1
+
+    def construct_mapping(self, node: Any, deep: bool = False) -> Any:
+        if isinstance(node, yaml.MappingNode):
+            seen: dict[Any, int] = {}
+            for key_node, _ in node.value:
+                if key_node.tag == "tag:yaml.org,2002:merge":
+                    continue
+                key = self.construct_object(key_node, deep=True)
+                try:
+                    hash(key)
+                except TypeError:
+                    raise _RefusedError(
+                        f"a mapping key must be a scalar (line {key_node.start_mark.line + 1})"
+                    ) from None
+                line = key_node.start_mark.line + 1
+                if key in seen:
+                    raise _RefusedError(
+                        f"duplicate key {key!r} (line {line}; first given on line {seen[key]})"
+                    )
+                seen[key] = line
+        return super().construct_mapping(node, deep=deep)
+
+
+def _count(data: Any, limit: int) -> None:
+    """Raise :class:`_RefusedError` if ``data`` expands to more than ``limit`` values."""
+    stack = [data]
+    n = 0
+    while stack:
+        x = stack.pop()
+        n += 1
+        if n > limit:
+            raise _RefusedError(
+                f"the document expands to more than {limit} values (through YAML aliases?)"
+            )
+        if isinstance(x, dict):
+            stack.extend(x.keys())
+            stack.extend(x.values())
+        elif isinstance(x, list):
+            stack.extend(x)
+
+
+def _issue(label: str, message: str) -> ConfigValidationError:
+    return ConfigValidationError([ConfigIssue(label, "", message)])
+
+
+def load_yaml_text(text: str, label: str) -> Any:
+    """Parse YAML text strictly (see the module docstring).
+
+    Parameters
+    ----------
+    text : str
+    label : str
+        Names the source in messages.
+
+    Raises
+    ------
+    ConfigValidationError
+    """
+    try:
+        data = yaml.load(text, Loader=_StrictLoader)  # a SafeLoader subclass
+        _count(data, MAX_NODES)
+    except _RefusedError as err:
+        raise _issue(label, f"invalid YAML: {err}") from None
+    except yaml.YAMLError as err:
+        mark = getattr(err, "problem_mark", None)
+        where = f" (line {mark.line + 1}, column {mark.column + 1})" if mark else ""
+        problem = getattr(err, "problem", None) or str(err).splitlines()[0]
+        raise _issue(label, f"invalid YAML: {problem}{where}") from None
+    except RecursionError:
+        raise _issue(label, "invalid YAML: nested too deeply") from None
+    return data
+
+
+def load_yaml_file(path: str | os.PathLike[str]) -> Any:
+    """Read and parse a YAML config file strictly (see the module docstring).
+
+    Returns
+    -------
+    object
+        The parsed document (``None`` for an empty one).
+
+    Raises
+    ------
+    ConfigValidationError
+        One issue naming the file: not found, not a regular file, too large, binary,
+        not UTF-8, invalid YAML, duplicate keys, too deep, too large an expansion.
+    """
+    from polarinterp.io.files import read_input_bytes
+
+    label = str(path)
+    try:
+        raw = read_input_bytes(path, kind="config")
+    except InputError as err:
+        msg = str(err)
+        if msg.endswith(": file not found"):
+            raise _issue(label, "config file not found") from None
+        prefix = f"{label}: "
+        raise _issue(label, msg[len(prefix):] if msg.startswith(prefix) else msg) from None
+    nul = raw.find(b"\0")
+    if nul >= 0:
+        line = raw[:nul].count(b"\n") + 1
+        raise _issue(label, f"binary file, not YAML text (NUL byte on line {line})")
+    try:
+        text = raw.decode("utf-8-sig")
+    except UnicodeDecodeError as exc:
+        line = raw[: exc.start].count(b"\n") + 1
+        col = exc.start - (raw.rfind(b"\n", 0, exc.start) + 1) + 1
+        raise _issue(
+            label, f"not UTF-8 text: byte 0x{raw[exc.start]:02x} on line {line}, column {col}"
+        ) from None
+    return load_yaml_text(text, label)

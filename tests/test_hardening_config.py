@@ -1,0 +1,160 @@
+"""Hostile configs and command-line values: one line, exit 2, nothing written.
+
+``validate`` must refuse everything ``run`` refuses before solving, so most cases are
+checked through both commands.
+"""
+
+from __future__ import annotations
+
+import os
+from pathlib import Path
+
+import pytest
+
+from polarinterp.cli import main
+from polarinterp.config import ConfigValidationError, load_config
+
+GOOD = (
+    "mesh: icosphere:1\nN: 4\nframes: 4\nseed: 0\nkeyframes:\n"
+    "  - design: {method: smoothest}\n"
+    "  - design: {method: smoothest, constraints: [{face: 0, angle: 0.5}]}\n"
+)
+
+
+def _cfg(tmp_path: Path, text: str | bytes, name: str = "c.yaml") -> Path:
+    p = tmp_path / name
+    p.write_bytes(text.encode() if isinstance(text, str) else text)
+    return p
+
+
+def _one_line(capsys, rc: int, pattern: str) -> str:
+    import re
+
+    err = capsys.readouterr().err
+    assert rc == 2, err
+    lines = [ln for ln in err.splitlines() if ln]
+    assert len(lines) == 1, err
+    assert re.search(pattern, lines[0], flags=re.IGNORECASE), err
+    return lines[0]
+
+
+def _both(tmp_path: Path, cfg: Path, capsys, pattern: str) -> None:
+    """validate and run both refuse, in one line each; run writes nothing."""
+    _one_line(capsys, main(["validate", str(cfg)]), pattern)
+    out = tmp_path / "out"
+    line = _one_line(capsys, main(["run", str(cfg), "-o", str(out), "-q"]), pattern)
+    assert line.startswith("polarinterp: error: ")
+    assert not out.exists()
+    assert not [p for p in tmp_path.iterdir() if p.name.startswith(".")]
+
+
+@pytest.mark.parametrize(
+    ("text", "pattern"),
+    [
+        (GOOD.replace("frames: 4", "frames: true"), r"frames: Input should be a valid integer"),
+        (GOOD.replace("N: 4", "N: '4'"), r"N: Input should be a valid integer"),
+        (GOOD.replace("N: 4", "N: 4.0"), r"N: Input should be a valid integer"),
+        (GOOD.replace("seed: 0", "seed: -1"), r"seed: Input should be greater than or equal to 0"),
+        (GOOD.replace("seed: 0", f"seed: {2**64}"), r"seed: Input should be less than or equal"),
+        (GOOD.replace("angle: 0.5", "angle: .inf"), r"angle: Input should be a finite number"),
+        (GOOD.replace("angle: 0.5", "angle: 1.0e+300"), r"angle: Input should be less than"),
+        (GOOD.replace("angle: 0.5", "vector: [1, 0, .nan]"), r"vector: vector components"),
+        (GOOD.replace("angle: 0.5", "angle: '0.5'"), r"angle: Input should be a valid number"),
+        (GOOD + "output: {rawfield: 1}\n", r"output.rawfield: Input should be a valid boolean"),
+        (GOOD.replace("seed: 0", "seed: 0\nseed: 1"), r"duplicate key 'seed' \(line 5; first"),
+        (GOOD.replace("frames: 4", "frames: 10000000"), r"needs about .* of memory .* available"),
+        (
+            GOOD.replace(
+                "{method: smoothest}",
+                "{method: prescribed, singularities: [{vertex: 0, index: 99999999999999999999}]}",
+            ),
+            r"index numerator 99999999999999999999 is out of range",
+        ),
+        (
+            GOOD.replace("{method: smoothest}", "{method: prescribed, singularities: "
+                         "[{vertex: 999999999999999999999, index: 1}]}"),
+            r"vertex 999999999999999999999 (is )?out of range \(the mesh has 42",
+        ),
+        (
+            GOOD.replace("face: 0,", "face: 99999999999999999999999,"),
+            r"face 99999999999999999999999 (is )?out of range \(the mesh has 80 faces\)",
+        ),
+    ],
+)
+def test_bad_values_are_refused_by_validate_and_run(
+    tmp_path: Path, capsys, text: str, pattern: str
+) -> None:
+    _both(tmp_path, _cfg(tmp_path, text), capsys, pattern)
+
+
+@pytest.mark.parametrize(
+    ("data", "pattern"),
+    [
+        (b"mesh: icosphere\n\x00\x01\x02", r"binary file, not YAML text \(NUL byte on line 2\)"),
+        (b"mesh: ico\xffsphere\n", r"not UTF-8 text: byte 0xff on line 1, column 10"),
+        (b"a: [" * 200 + b"1" + b"]" * 200, r"nesting deeper than 64 levels"),
+        (
+            b'a: &a ["x","x","x","x","x","x","x","x","x","x"]\n'
+            + b"".join(
+                f"{c}: &{c} [{','.join(['*' + p] * 10)}]\n".encode()
+                for p, c in zip("abcdefgh", "bcdefghi", strict=True)
+            ),
+            r"expands to more than 1000000 values",
+        ),
+        (b"a: !!python/object:os.system {}\n", r"invalid YAML: could not determine a constructor"),
+        (b"? [1, 2]\n: x\n", r"mapping key must be a scalar|invalid YAML"),
+    ],
+)
+def test_hostile_yaml_is_one_line(tmp_path: Path, capsys, data: bytes, pattern: str) -> None:
+    _both(tmp_path, _cfg(tmp_path, data), capsys, pattern)
+
+
+def test_yaml_merge_keys_are_not_duplicates(tmp_path: Path) -> None:
+    text = GOOD.replace(
+        "  - design: {method: smoothest}\n",
+        "  - design: &d {method: smoothest}\n",
+    ).replace(
+        "  - design: {method: smoothest, constraints: [{face: 0, angle: 0.5}]}\n",
+        "  - design: {<<: *d, constraints: [{face: 0, angle: 0.5}]}\n",
+    )
+    cfg = load_config(_cfg(tmp_path, text))
+    assert cfg.keyframes[1].design.constraints[0].angle == 0.5
+
+
+def test_config_fifo_and_device_are_refused(tmp_path: Path, capsys) -> None:
+    fifo = tmp_path / "p.yaml"
+    os.mkfifo(fifo)
+    _one_line(capsys, main(["validate", str(fifo)]), r"a FIFO \(named pipe\), not a regular file")
+    link = tmp_path / "z.yaml"
+    link.symlink_to("/dev/zero")
+    _one_line(capsys, main(["run", str(link), "-o", str(tmp_path / "o")]), r"character device")
+    with pytest.raises(ConfigValidationError, match=r"a directory, not a regular file"):
+        load_config(tmp_path)
+
+
+def test_config_size_limit(tmp_path: Path, monkeypatch) -> None:
+    monkeypatch.setenv("POLARINTERP_MAX_CONFIG_BYTES", "64")
+    with pytest.raises(ConfigValidationError, match=r"larger than the limit of 64 bytes"):
+        load_config(_cfg(tmp_path, GOOD))
+
+
+@pytest.mark.parametrize(
+    ("args", "pattern"),
+    [
+        (["--smoothest", "--seed=-1"], r"seed must be an integer in \[0, 2\*\*63 - 1\], got -1"),
+        (["--smoothest", f"--seed={2**64}"], r"seed must be an integer in \[0, 2\*\*63 - 1\]"),
+        (["--singularity", "20:99999999999999999999999"], r"index numerator .* out of range"),
+        (["--singularity", "99999999999999999999999:1"], r"singularity vertex .* out of range"),
+        (["--singularity", "20:0"], r"index numerator 0 is not a singularity"),
+        (["--smoothest", "--align", "99999999999999999999999:0.1"], r"--align face .* range"),
+        (["--smoothest", "--align", "0:1e308"], r"--align angle of face 0 .* must be a finite"),
+        (["--smoothest", "--align", "0:nan"], r"--align angles must be finite"),
+        (["--theta0", "inf"], r"theta0 \(radians\) must be a finite number"),
+        (["--boundary", "0:1"], r"boundary loop 0 does not exist \(the mesh has 0\)"),
+    ],
+)
+def test_design_values(tmp_path: Path, capsys, args: list[str], pattern: str) -> None:
+    out = tmp_path / "f.npz"
+    rc = main(["design", "icosphere:2", "--N", "4", *args, "-o", str(out)])
+    _one_line(capsys, rc, pattern)
+    assert not out.exists() and list(tmp_path.iterdir()) == []
