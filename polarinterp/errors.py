@@ -42,9 +42,10 @@ class TopologyError(InputError):
     """Indices that violate the index theorem or do not match the mesh topology."""
 
 
-class OutputError(PolarInterpError):
-    """An output cannot be written where the user asked (bad location, permissions,
-    an existing file without ``--overwrite``); the message names the path and the cause."""
+class OutputError(InputError):
+    """An output cannot be written where the user asked (bad location, permissions, a
+    read-only file system, an existing output without ``--overwrite``); the message names
+    the path and the cause. A subclass of :class:`InputError`: the path is user input."""
 
 
 class ResourceError(PolarInterpError):

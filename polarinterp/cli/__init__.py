@@ -76,10 +76,16 @@ _SIGNALS = tuple(
 )
 
 
+#: The signal received during this command (a C extension can wrap the exception the
+#: handler raises, e.g. an ImportError "initialization failed"; the flag still tells).
+_received: list[int] = []
+
+
 def _raise_interrupted(signum: int, frame: object) -> None:
     # a second signal while cleaning up must not interrupt the cleanup
     for sig in _SIGNALS:
         signal.signal(sig, signal.SIG_IGN)
+    _received.append(signum)
     raise Interrupted(signum)
 
 
@@ -132,6 +138,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         return 2
     import numpy as np
 
+    _received.clear()
     try:
         with (
             _signals_as_exceptions(),
@@ -142,26 +149,33 @@ def main(argv: Sequence[str] | None = None) -> int:
             warnings.simplefilter("always", PolarInterpWarning)
             warnings.filterwarnings("error", category=RuntimeWarning)
             return int(args.func(args) or 0)
-    except PolarInterpError as err:
-        sys.stderr.write(f"polarinterp: error: {' '.join(str(err).splitlines())}\n")
-        return err.exit_code
-    except (FloatingPointError, RuntimeWarning) as err:
-        sys.stderr.write(f"polarinterp: error: {_numerical(err)}\n")
-        return NumericalError.exit_code
-    except MemoryError as err:
-        msg = ResourceError(f"out of memory ({' '.join(str(err).split()) or 'allocation failed'})")
-        sys.stderr.write(f"polarinterp: error: {msg}\n")
-        return ResourceError.exit_code
-    except OSError as err:
-        sys.stderr.write(f"polarinterp: error: {_os_line(err)}\n")
-        return 2
-    except KeyboardInterrupt:
+    except BaseException as exc:  # the CLI boundary: classify or re-raise
+        return _report(exc)
+
+
+def _report(exc: BaseException) -> int:
+    """Print the one line for ``exc`` and return the exit status (re-raise bugs)."""
+    if _received or isinstance(exc, Interrupted):
+        signum = _received[0] if _received else exc.signum  # type: ignore[attr-defined]
+        sys.stderr.write(f"polarinterp: terminated by {signal.Signals(signum).name}\n")
+        return 128 + signum
+    if isinstance(exc, KeyboardInterrupt):
         sys.stderr.write("polarinterp: interrupted\n")
         return 130
-    except Interrupted as err:
-        name = signal.Signals(err.signum).name
-        sys.stderr.write(f"polarinterp: terminated by {name}\n")
-        return 128 + err.signum
+    if isinstance(exc, PolarInterpError):
+        sys.stderr.write(f"polarinterp: error: {' '.join(str(exc).splitlines())}\n")
+        return exc.exit_code
+    if isinstance(exc, (FloatingPointError, RuntimeWarning)):
+        sys.stderr.write(f"polarinterp: error: {_numerical(exc)}\n")
+        return NumericalError.exit_code
+    if isinstance(exc, MemoryError):
+        msg = ResourceError(f"out of memory ({' '.join(str(exc).split()) or 'allocation failed'})")
+        sys.stderr.write(f"polarinterp: error: {msg}\n")
+        return ResourceError.exit_code
+    if isinstance(exc, OSError):
+        sys.stderr.write(f"polarinterp: error: {_os_line(exc)}\n")
+        return 2
+    raise exc
 
 
 if __name__ == "__main__":  # pragma: no cover

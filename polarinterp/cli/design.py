@@ -1,4 +1,8 @@
-"""``polarinterp design MESH --N N (--singularity V:I … | --smoothest) -o OUT``."""
+"""``polarinterp design MESH --N N (--singularity V:I … | --smoothest) -o OUT [--overwrite]``.
+
+An existing OUT is refused unless ``--overwrite`` (the rule ``run -o`` follows), checked
+before designing and again before the atomic rename.
+"""
 
 from __future__ import annotations
 
@@ -83,7 +87,10 @@ def register(sub: argparse._SubParsersAction) -> None:
         "--output",
         required=True,
         metavar="OUT",
-        help="output .rawfield or .npz (written atomically)",
+        help="output .rawfield or .npz (written atomically; an existing file needs --overwrite)",
+    )
+    p.add_argument(
+        "--overwrite", action="store_true", help="replace an existing OUT (refused otherwise)"
     )
     p.add_argument("--quiet", action="store_true")
     p.set_defaults(func=run)
@@ -102,7 +109,8 @@ def run(args: argparse.Namespace) -> int:
     """Run ``design``."""
     from polarinterp.field import field_indices
     from polarinterp.field.design import design_from_indices, design_smoothest
-    from polarinterp.io.fields import save_field
+    from polarinterp.io.atomic import check_destination
+    from polarinterp.io.fields import check_field_path, save_field
     from polarinterp.mesh import TriMesh
 
     if args.smoothest and (args.singularity or args.boundary or args.generator):
@@ -111,6 +119,8 @@ def run(args: argparse.Namespace) -> int:
         raise InputError("--align needs --smoothest")
     if not all(math.isfinite(a) for _, a in args.align):
         raise InputError("--align angles must be finite")
+    check_field_path(args.output)  # before any work: format, and the overwrite rule
+    check_destination(args.output, overwrite=args.overwrite)
     mesh = TriMesh.load(args.mesh)
     say = (lambda s: None) if args.quiet else (lambda s: sys.stderr.write(s + "\n"))
     if args.smoothest:
@@ -136,7 +146,7 @@ def run(args: argparse.Namespace) -> int:
                 "chosen generator indices: "
                 + ", ".join(f"cycle {c}: {int(idx.generator[c]):+d}" for c in res.chosen_generators)
             )
-    save_field(mesh, field, args.output)
+    save_field(mesh, field, args.output, overwrite=args.overwrite)
     say(
         f"wrote {args.output}: N={args.N}, {len(idx.singularities())} singularities, "
         f"index sum {idx.index_sum} = N·χ = {args.N * mesh.chi}"

@@ -9,6 +9,19 @@ partial file or directory behind:
   ``igl.write_triangle_mesh`` or ``numpy.savez`` behave); on success it is renamed over
   the destination with :func:`os.replace`, on any exception it is removed.
 - :func:`atomic_output_dir` does the same for a whole output directory.
+
+Both also:
+
+- refuse an existing destination unless ``overwrite`` (:func:`check_destination`, the
+  one rule ``run -o`` and ``design -o`` share), checked before the work starts and again
+  just before the rename;
+- turn an :class:`OSError` while creating, writing or renaming into one typed line
+  naming the destination (:func:`polarinterp.io.files.os_error`): ``OutputError`` for a
+  location the OS refuses (``/proc/x``, read-only, permissions), ``ResourceError`` for a
+  full disk or an exceeded file-size limit;
+- name their temporary outputs after the owning process and first remove those of dead
+  runs in the same directory (:mod:`polarinterp.io.stale`), so a SIGKILL or native
+  abort leaves nothing behind for longer than the next run.
 """
 
 from __future__ import annotations
@@ -20,9 +33,11 @@ import tempfile
 from collections.abc import Iterator
 from pathlib import Path
 
-from polarinterp.errors import InputError
+from polarinterp.errors import InputError, OutputError
+from polarinterp.io.files import os_error
+from polarinterp.io.stale import clean_stale, owner_prefix
 
-__all__ = ["atomic_output_dir", "atomic_write_path"]
+__all__ = ["atomic_output_dir", "atomic_write_path", "check_destination"]
 
 
 def _umask_mode(base: int) -> int:
@@ -35,17 +50,71 @@ def _umask_mode(base: int) -> int:
 def _check_parent(path: Path) -> None:
     parent = path.parent
     if not parent.is_dir():
-        raise InputError(f"{path}: cannot write, directory {parent} does not exist")
+        raise OutputError(f"{path}: cannot write, directory {parent} does not exist")
+
+
+def _is_nonempty_dir(path: Path) -> bool:
+    try:
+        return path.is_dir() and any(path.iterdir())
+    except OSError as exc:
+        raise os_error(exc, path) from None
+
+
+def check_destination(
+    path: str | os.PathLike[str], *, overwrite: bool, directory: bool = False
+) -> None:
+    """The one rule for existing outputs: refused unless ``overwrite``.
+
+    Parameters
+    ----------
+    path : path
+        The destination.
+    overwrite : bool
+        Allow replacing an existing file (or non-empty directory).
+    directory : bool
+        ``path`` is an output directory (an empty existing directory is fine; a file at
+        ``path`` is always refused), else an output file (a directory is always refused).
+
+    Raises
+    ------
+    OutputError
+    """
+    dest = Path(path)
+    if directory:
+        if dest.exists() and not dest.is_dir():
+            raise OutputError(f"{dest}: output directory path exists and is not a directory")
+        if not overwrite and _is_nonempty_dir(dest):
+            raise OutputError(
+                f"{dest}: output directory exists and is not empty "
+                "(use --overwrite to replace it)"
+            )
+        return
+    if dest.is_dir():
+        raise OutputError(f"{dest}: cannot write a file, this path is a directory")
+    if not overwrite and (dest.exists() or dest.is_symlink()):
+        raise OutputError(f"{dest}: file exists (use --overwrite to replace it)")
+
+
+def _fail(exc: BaseException, dest: Path, tmp: Path) -> BaseException:
+    """The exception to propagate: an OSError becomes one typed line naming ``dest``."""
+    if isinstance(exc, OSError):
+        return os_error(exc, dest, tmp)
+    return exc
 
 
 @contextlib.contextmanager
-def atomic_write_path(path: str | os.PathLike[str]) -> Iterator[Path]:
+def atomic_write_path(
+    path: str | os.PathLike[str], *, overwrite: bool = True
+) -> Iterator[Path]:
     """Yield a temporary path that replaces ``path`` only if the block succeeds.
 
     Parameters
     ----------
     path : str or PathLike
         Destination file. Its directory must exist; it must not be a directory.
+    overwrite : bool, default True
+        Replace an existing ``path``; with ``False`` an existing file is refused before
+        the block runs and again before the rename (:func:`check_destination`).
 
     Yields
     ------
@@ -55,8 +124,11 @@ def atomic_write_path(path: str | os.PathLike[str]) -> Iterator[Path]:
 
     Raises
     ------
-    InputError
-        If the destination directory does not exist or ``path`` is a directory.
+    OutputError
+        If the destination directory does not exist, ``path`` is a directory, exists
+        without ``overwrite``, or the OS refuses the location (the message names it).
+    ResourceError
+        The disk is full or a file-size limit was exceeded.
 
     Notes
     -----
@@ -67,12 +139,14 @@ def atomic_write_path(path: str | os.PathLike[str]) -> Iterator[Path]:
     """
     dest = Path(path)
     _check_parent(dest)
-    if dest.is_dir():
-        raise InputError(f"{dest}: cannot write a file, this path is a directory")
-    fd, tmp_name = tempfile.mkstemp(
-        prefix=f".{dest.stem}.", suffix=f".tmp{dest.suffix}", dir=dest.parent
-    )
-    os.close(fd)
+    check_destination(dest, overwrite=overwrite)
+    clean_stale(dest.parent, dest.stem)
+    try:
+        prefix = owner_prefix(dest.stem)
+        fd, tmp_name = tempfile.mkstemp(prefix=prefix, suffix=f".tmp{dest.suffix}", dir=dest.parent)
+        os.close(fd)
+    except OSError as exc:
+        raise os_error(exc, dest, dest.parent / prefix) from None
     tmp = Path(tmp_name)
     try:
         yield tmp
@@ -81,15 +155,15 @@ def atomic_write_path(path: str | os.PathLike[str]) -> Iterator[Path]:
         os.chmod(tmp, _umask_mode(0o666))
         with open(tmp, "rb+") as fh:
             os.fsync(fh.fileno())
+        check_destination(dest, overwrite=overwrite)
         os.replace(tmp, dest)
-    except BaseException:
+    except BaseException as exc:
         with contextlib.suppress(FileNotFoundError):
             tmp.unlink()
-        raise
-
-
-def _is_nonempty_dir(path: Path) -> bool:
-    return path.is_dir() and any(path.iterdir())
+        err = _fail(exc, dest, tmp)
+        if err is exc:
+            raise
+        raise err from None
 
 
 @contextlib.contextmanager
@@ -111,35 +185,36 @@ def atomic_output_dir(path: str | os.PathLike[str], *, overwrite: bool = False) 
 
     Raises
     ------
-    InputError
+    OutputError
         If ``path`` is an existing file, or a non-empty directory and ``overwrite`` is
-        false, or its parent directory does not exist.
+        false, or its parent directory does not exist, or the OS refuses the location.
+    ResourceError
+        The disk is full or a file-size limit was exceeded while writing into it.
 
     Notes
     -----
     On exception the temporary directory is removed and an existing ``path`` is left
     untouched. On success an existing ``path`` is first moved aside, the temporary
-    directory renamed into place, and the old one deleted.
+    directory renamed into place, and the old one deleted. Temporary directories of dead
+    runs next to ``path`` are removed first (:func:`polarinterp.io.stale.clean_stale`).
     """
     dest = Path(path)
     _check_parent(dest)
-
-    def refuse() -> None:
-        if dest.exists() and not dest.is_dir():
-            raise InputError(f"{dest}: output directory path exists and is not a directory")
-        if not overwrite and _is_nonempty_dir(dest):
-            raise InputError(
-                f"{dest}: output directory exists and is not empty (use overwrite to replace it)"
-            )
-
-    refuse()
-    tmp = Path(tempfile.mkdtemp(prefix=f".{dest.name}.", suffix=".tmp", dir=dest.parent))
+    check_destination(dest, overwrite=overwrite, directory=True)
+    clean_stale(dest.parent, dest.name)
+    prefix = owner_prefix(dest.name)
+    try:
+        tmp = Path(tempfile.mkdtemp(prefix=prefix, suffix=".tmp", dir=dest.parent))
+    except OSError as exc:
+        raise os_error(exc, dest, dest.parent / prefix) from None
     try:
         yield tmp
-        refuse()
+        check_destination(dest, overwrite=overwrite, directory=True)
         os.chmod(tmp, _umask_mode(0o777))
         if dest.exists():
-            backup = Path(tempfile.mkdtemp(prefix=f".{dest.name}.", suffix=".old", dir=dest.parent))
+            backup = Path(
+                tempfile.mkdtemp(prefix=owner_prefix(dest.name), suffix=".old", dir=dest.parent)
+            )
             os.rmdir(backup)
             os.replace(dest, backup)
             try:
@@ -150,6 +225,9 @@ def atomic_output_dir(path: str | os.PathLike[str], *, overwrite: bool = False) 
             shutil.rmtree(backup)
         else:
             os.replace(tmp, dest)
-    except BaseException:
+    except BaseException as exc:
         shutil.rmtree(tmp, ignore_errors=True)
-        raise
+        err = _fail(exc, dest, tmp)
+        if err is exc:
+            raise
+        raise err from None

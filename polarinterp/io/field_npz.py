@@ -267,6 +267,7 @@ def write_field_npz(
     V: np.ndarray | None = None,
     F: np.ndarray | None = None,
     compress: bool = True,
+    overwrite: bool = True,
 ) -> None:
     """Write a field ``.npz`` file atomically (same checks as :func:`read_field_npz`).
 
@@ -284,6 +285,8 @@ def write_field_npz(
         ``(nV, 3)`` and ``(nF, 3)`` mesh, both or neither.
     compress : bool, default True
         Use ``numpy.savez_compressed``.
+    overwrite : bool, default True
+        Replace an existing file (else :class:`~polarinterp.errors.OutputError`).
 
     Raises
     ------
@@ -298,5 +301,5 @@ def write_field_npz(
         arrays["V"] = rec.V
         arrays["F"] = rec.F
     save = np.savez_compressed if compress else np.savez
-    with atomic_write_path(path) as tmp, open(tmp, "wb") as fh:
+    with atomic_write_path(path, overwrite=overwrite) as tmp, open(tmp, "wb") as fh:
         save(fh, **arrays)

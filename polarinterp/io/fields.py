@@ -69,13 +69,29 @@ def load_field(
     return field
 
 
-def save_field(mesh: TriMesh, field: NRoSyField, path: str | os.PathLike[str]) -> None:
-    """Write ``field`` atomically as ``.rawfield`` (all N vectors) or ``.npz``."""
+def check_field_path(path: str | os.PathLike[str]) -> str:
+    """The field format (``".rawfield"`` / ``".npz"``) of ``path``, or :class:`InputError`."""
+    return _suffix(Path(path))
+
+
+def save_field(
+    mesh: TriMesh, field: NRoSyField, path: str | os.PathLike[str], *, overwrite: bool = True
+) -> None:
+    """Write ``field`` atomically as ``.rawfield`` (all N vectors) or ``.npz``.
+
+    ``overwrite=False`` refuses an existing file (:func:`polarinterp.io.atomic.check_destination`).
+    """
     p = Path(path)
     if _suffix(p) == ".rawfield":
-        write_rawfield(p, field.all_vectors(mesh))
+        write_rawfield(p, field.all_vectors(mesh), overwrite=overwrite)
     else:
         unit = NRoSyField(field.N, field.angles, np.ones_like(field.magnitudes))
         write_field_npz(
-            p, field.N, unit.vectors(mesh), magnitudes=field.magnitudes, V=mesh.V, F=mesh.F
+            p,
+            field.N,
+            unit.vectors(mesh),
+            magnitudes=field.magnitudes,
+            V=mesh.V,
+            F=mesh.F,
+            overwrite=overwrite,
         )

@@ -172,15 +172,21 @@ def read_input_bytes(path: str | os.PathLike[str], *, kind: str = "input") -> by
     return data
 
 
-def os_error(exc: OSError, path: str | os.PathLike[str] | None = None) -> PolarInterpError:
+def os_error(
+    exc: OSError,
+    path: str | os.PathLike[str] | None = None,
+    temp: str | os.PathLike[str] | None = None,
+) -> PolarInterpError:
     """The one-line typed error for an :class:`OSError` raised while writing output.
 
     Parameters
     ----------
     exc : OSError
     path : str or PathLike, optional
-        The destination the user gave (used when ``exc`` names no file, or names a
-        temporary file next to it).
+        The destination the user gave. The message names it when ``exc`` names no file,
+        or names ``path``'s temporary stand-in ``temp`` (or a file inside it).
+    temp : str or PathLike, optional
+        The temporary file or directory standing in for ``path``.
 
     Returns
     -------
@@ -189,9 +195,16 @@ def os_error(exc: OSError, path: str | os.PathLike[str] | None = None) -> PolarI
         or file-size limit, or exhausted memory / file descriptors; else
         :class:`~polarinterp.errors.OutputError`.
     """
-    where = str(path) if path is not None else (exc.filename or "output")
     cause = exc.strerror or str(exc)
+    fname = os.fsdecode(exc.filename) if exc.filename is not None else None
+    ours = fname is None or (
+        temp is not None and os.path.abspath(fname).startswith(os.path.abspath(temp))
+    ) or (path is not None and os.path.abspath(fname) == os.path.abspath(path))
+    if ours:
+        where = str(path) if path is not None else "output"
+        msg = f"{where}: cannot write: {cause}"
+    else:
+        msg = f"{fname}: {cause}"
     if exc.errno in _RESOURCE_ERRNOS:
-        return ResourceError(f"{where}: cannot write: {cause}")
-    return OutputError(f"{where}: cannot write: {cause}")
-
+        return ResourceError(msg)
+    return OutputError(msg)

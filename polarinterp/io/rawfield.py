@@ -244,7 +244,9 @@ def read_rawfield(
     return RawField(N=N, vectors=vectors)
 
 
-def write_rawfield(path: str | os.PathLike[str], vectors: np.ndarray) -> None:
+def write_rawfield(
+    path: str | os.PathLike[str], vectors: np.ndarray, *, overwrite: bool = True
+) -> None:
     """Write a face field in Directional's ``.rawfield`` format, atomically.
 
     Parameters
@@ -253,6 +255,8 @@ def write_rawfield(path: str | os.PathLike[str], vectors: np.ndarray) -> None:
         Destination file.
     vectors : numpy.ndarray
         ``(nF, N, 3)`` vectors per face (``(nF, 3)`` is taken as ``N = 1``).
+    overwrite : bool, default True
+        Replace an existing file (else :class:`~polarinterp.errors.OutputError`).
 
     Raises
     ------
@@ -273,7 +277,10 @@ def write_rawfield(path: str | os.PathLike[str], vectors: np.ndarray) -> None:
         f = int(np.argmin(np.isfinite(X).all(axis=(1, 2))))
         raise InputError(f"{path}: face {f} has a non-finite vector component")
     nF, N, _ = X.shape
-    with atomic_write_path(path) as tmp, open(tmp, "w", encoding="utf-8", newline="\n") as fh:
+    with (
+        atomic_write_path(path, overwrite=overwrite) as tmp,
+        open(tmp, "w", encoding="utf-8", newline="\n") as fh,
+    ):
         fh.write(f"{N} {nF}\n")
         if nF:
             np.savetxt(fh, X.reshape(nF, 3 * N), fmt="%.17g", delimiter=" ")

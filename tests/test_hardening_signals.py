@@ -1,0 +1,119 @@
+"""SIGTERM and SIGKILL at a random point of ``polarinterp run``: nothing is left behind.
+
+SIGTERM is handled like SIGINT (exit 143 = 128 + 15, one line, temporary output
+removed). SIGKILL cannot be handled: the next run into the same directory removes the
+dead run's temporary directory and says so in one line. An existing output directory is
+never touched by an interrupted run. The kill time is drawn from a seeded generator after
+the run's temporary directory has appeared, so the signal lands mid-work.
+"""
+
+from __future__ import annotations
+
+import os
+import random
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+
+pytestmark = pytest.mark.skipif(not hasattr(signal, "SIGKILL"), reason="POSIX signals")
+
+CONFIG = (
+    "mesh: icosphere:4\nN: 4\nframes: 60\nkeyframes:\n"
+    "  - design: {method: smoothest}\n"
+    "  - design: {method: smoothest, constraints: [{face: 0, angle: 0.5}]}\n"
+)
+
+
+def _hidden(d: Path) -> list[str]:
+    return sorted(p.name for p in d.iterdir() if p.name.startswith("."))
+
+
+def _start(cfg: Path, out: Path, *extra: str) -> subprocess.Popen[str]:
+    return subprocess.Popen(
+        [sys.executable, "-m", "polarinterp", "run", str(cfg), "-o", str(out), "-q", *extra],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+    )
+
+
+def _kill_mid_run(proc: subprocess.Popen[str], parent: Path, sig: int, rng: random.Random) -> str:
+    """Wait for the temporary output to appear, then a random delay, then signal."""
+    deadline = time.monotonic() + 120
+    while not _hidden(parent):
+        if proc.poll() is not None or time.monotonic() > deadline:
+            _, err = proc.communicate()
+            pytest.fail(f"run ended before its temporary output appeared: {err}")
+        time.sleep(0.01)
+    time.sleep(rng.uniform(0.0, 1.0))
+    if proc.poll() is None:
+        proc.send_signal(sig)
+    _, err = proc.communicate(timeout=120)
+    if proc.returncode in (0, -signal.SIGTERM) and not _hidden(parent):
+        # finished (or exiting after main returned) before the signal could be handled
+        pytest.skip("the run finished before the signal landed (machine faster than expected)")
+    return err
+
+
+@pytest.fixture
+def setup(tmp_path: Path) -> tuple[Path, Path]:
+    cfg_dir = tmp_path / "cfg"
+    cfg_dir.mkdir()
+    cfg = cfg_dir / "c.yaml"
+    cfg.write_text(CONFIG)
+    parent = tmp_path / "runs"
+    parent.mkdir()
+    return cfg, parent
+
+
+@pytest.mark.parametrize("seed", [1])
+def test_sigterm_mid_run_leaves_nothing(setup, seed: int) -> None:
+    cfg, parent = setup
+    proc = _start(cfg, parent / "out")
+    err = _kill_mid_run(proc, parent, signal.SIGTERM, random.Random(seed))
+    assert proc.returncode == 128 + signal.SIGTERM, err
+    assert err.strip().splitlines() == ["polarinterp: terminated by SIGTERM"], err
+    assert list(parent.iterdir()) == []
+
+
+@pytest.mark.parametrize("seed", [2])
+def test_sigterm_keeps_existing_output(setup, seed: int) -> None:
+    cfg, parent = setup
+    out = parent / "out"
+    out.mkdir()
+    (out / "keep.txt").write_text("precious")
+    proc = _start(cfg, out, "--overwrite")
+    err = _kill_mid_run(proc, parent, signal.SIGTERM, random.Random(seed))
+    assert proc.returncode == 143, err
+    assert sorted(p.name for p in parent.iterdir()) == ["out"]
+    assert [p.name for p in out.iterdir()] == ["keep.txt"]
+    assert (out / "keep.txt").read_text() == "precious"
+
+
+@pytest.mark.parametrize("seed", [3])
+def test_sigkill_debris_is_removed_by_the_next_run(setup, seed: int) -> None:
+    cfg, parent = setup
+    out = parent / "out"
+    out.mkdir()
+    (out / "keep.txt").write_text("precious")
+    proc = _start(cfg, out, "--overwrite")
+    _kill_mid_run(proc, parent, signal.SIGKILL, random.Random(seed))
+    assert proc.returncode == -signal.SIGKILL
+    debris = _hidden(parent)
+    assert debris, "SIGKILL mid-run leaves the temporary directory (nothing can remove it)"
+    assert (out / "keep.txt").read_text() == "precious"  # existing output untouched
+    nxt = subprocess.run(
+        [sys.executable, "-m", "polarinterp", "run", str(cfg), "-o", str(parent / "other"), "-q"],
+        capture_output=True, text=True, timeout=300, check=False,
+    )
+    assert nxt.returncode == 0, nxt.stderr
+    lines = [ln for ln in nxt.stderr.splitlines() if ln]
+    assert len(lines) == 1 and lines[0].startswith("polarinterp: warning: "), nxt.stderr
+    assert "cleaned up after interrupted runs" in lines[0] and debris[0] in lines[0]
+    assert sorted(p.name for p in parent.iterdir()) == ["other", "out"]
+    assert [p.name for p in out.iterdir()] == ["keep.txt"]
+    assert os.path.isfile(parent / "other" / "report.json")
