@@ -13,6 +13,12 @@ with the border only when nodes are fixed (else :math:`X \succeq 0`,
 ``optimal`` for moderate ``eps``; Clarabel was measured to stall at
 ``optimal_inaccurate`` on 51×51 complex problems — that status is kept, never
 upgraded.
+
+A solver stopped by a limit is reported as that limit, not as cvxpy's summary: SCS
+returns ``optimal_inaccurate`` when it reaches ``max_iters`` or ``time_limit`` (its own
+status says which: ``solved (inaccurate - reached max_iters)``), Clarabel ``user_limit``
+for both; they map to ``iteration_limit`` / ``time_limit`` (:func:`_limit_status`), with
+the solver's own words in ``raw_status``.
 """
 
 from __future__ import annotations
@@ -69,6 +75,31 @@ class ClarabelOptions(CvxpySDPOptions):
     solver: str = Field("CLARABEL", pattern="^CLARABEL$")
     eps: float = Field(1e-8, gt=0)
     max_iters: int = Field(200, ge=1)
+
+
+def _limit_status(
+    solver: str, problem: Any, o: CvxpySDPOptions, status: SolveStatus
+) -> tuple[SolveStatus, str]:
+    """Refine cvxpy's status with the solver's own report; returns (status, raw_status)."""
+    raw = str(problem.status)
+    stats = problem.solver_stats
+    if solver == "SCS":
+        extra = getattr(stats, "extra_stats", None)
+        info = extra.get("info", {}) if isinstance(extra, dict) else {}
+        own = str(info.get("status", "")) if isinstance(info, dict) else ""
+        if own:
+            raw = f"{raw} ({own})"
+        if "max_iters" in own:
+            return SolveStatus.ITERATION_LIMIT, raw
+        if "time_limit" in own:
+            return SolveStatus.TIME_LIMIT, raw
+    elif solver == "CLARABEL" and raw == "user_limit":
+        iters = getattr(stats, "num_iters", None)
+        if iters is not None and iters >= o.max_iters:
+            return SolveStatus.ITERATION_LIMIT, f"{raw} (max_iter {o.max_iters} reached)"
+        if o.time_limit is not None:
+            return SolveStatus.TIME_LIMIT, f"{raw} (time_limit {o.time_limit:g} s reached)"
+    return status, raw
 
 
 def _solver_kwargs(solver: str, o: CvxpySDPOptions) -> dict[str, Any]:
@@ -141,13 +172,15 @@ class CvxpySDP(SemidefiniteProgram):
             )
         except (TypeError, ValueError) as err:
             raise SolverError(f"sdp backend '{self.name}' ({solver}): {err}") from err
-        status = from_cvxpy(problem.status)
+        status, raw = _limit_status(
+            solver, problem, self.options, from_cvxpy(problem.status)
+        )
         if Y.value is None:
             return SDPResult(
                 status=status if status is not SolveStatus.OPTIMAL else SolveStatus.ERROR,
                 X=None,
                 objective=float("nan"),
-                raw_status=str(problem.status),
+                raw_status=raw,
                 rounded=None,
                 solver=f"{self.name}:{solver}",
             )
@@ -157,7 +190,7 @@ class CvxpySDP(SemidefiniteProgram):
             status=status,
             X=X,
             objective=float(np.real(np.trace(prob.C @ X))),
-            raw_status=str(problem.status),
+            raw_status=raw,
             rounded=round_solution(prob, Yv, bordered),
             solver=f"{self.name}:{solver}",
         )

@@ -11,22 +11,37 @@ from __future__ import annotations
 from typing import Any, ClassVar
 
 import numpy as np
-from pydantic import BaseModel, ConfigDict
+from pydantic import BaseModel, ConfigDict, Field
 
-from polarinterp.errors import InputError
+from polarinterp.errors import InputError, SolverError
 from polarinterp.stages.synchronizer import (
     Synchronization,
     SynchronizationProblem,
     Synchronizer,
 )
 
-__all__ = ["ChainSync", "EigenSynchronizer", "SDPSynchronizer", "SyncOptions"]
+__all__ = ["ChainSync", "EigenSynchronizer", "SDPSyncOptions", "SDPSynchronizer", "SyncOptions"]
 
 
 class SyncOptions(BaseModel):
-    """Options of ``chain``, ``eigen`` and ``sdp`` (none)."""
+    """Options of ``chain`` and ``eigen`` (none)."""
 
     model_config = ConfigDict(extra="forbid")
+
+
+class SDPSyncOptions(SyncOptions):
+    """Options of ``sdp``.
+
+    Attributes
+    ----------
+    accept_inaccurate : bool
+        Use the rounded answer even when the solver stopped inaccurate or at a limit and
+        its relaxation bound certifies nothing
+        (:func:`polarinterp.solvers.status.check_relaxation`); default ``False``: such a
+        result fails the stage. A limited status is reported either way.
+    """
+
+    accept_inaccurate: bool = Field(False, strict=True)
 
 
 def _objective(C: np.ndarray, z: np.ndarray) -> float:
@@ -41,8 +56,10 @@ def _pin(z: np.ndarray, problem: SynchronizationProblem) -> np.ndarray:
     return z
 
 
-def _relaxed(problem: SynchronizationProblem, backend: Any) -> Synchronization:
-    from polarinterp.solvers.status import require_optimal
+def _relaxed(
+    problem: SynchronizationProblem, backend: Any, accept_inaccurate: bool = False
+) -> Synchronization:
+    from polarinterp.solvers.status import check_relaxation
 
     problem.validate()
     C = np.asarray(problem.C, dtype=np.complex128)
@@ -53,9 +70,14 @@ def _relaxed(problem: SynchronizationProblem, backend: Any) -> Synchronization:
         )
     }
     res = backend.solve(C, fixed=fixed)
-    require_optimal(res, "frame synchronisation (eq. 9)", allow_inaccurate=True)
+    what = "frame synchronisation (eq. 9)"
+    if res.rounded is None:
+        raise SolverError(f"{what}: solver '{res.solver}' returned status '{res.status}' "
+                          f"(raw status: {res.raw_status}) and no solution")
     z = _pin(np.asarray(res.rounded), problem)
     obj = _objective(C, z)
+    check_relaxation(res, bound=float(res.objective), value=obj, what=what,
+                     accept_inaccurate=accept_inaccurate)
     return Synchronization(
         z=z,
         objective=obj,
@@ -119,11 +141,11 @@ class SDPSynchronizer(Synchronizer):
     """The semidefinite relaxation (9) through an ``sdp`` backend (the paper)."""
 
     name: ClassVar[str] = "sdp"
-    Options: ClassVar[type[BaseModel]] = SyncOptions
+    Options: ClassVar[type[BaseModel]] = SDPSyncOptions
     backend_kind: ClassVar[str | None] = "sdp"
     required_capabilities: ClassVar[frozenset[str]] = frozenset({"complex_hermitian", "fixed"})
     capabilities: ClassVar[frozenset[str]] = frozenset({"paper"})
 
     def synchronize(self, problem: SynchronizationProblem) -> Synchronization:
         """Global rotation per frame by the SDP relaxation."""
-        return _relaxed(problem, self.backend("sdp"))
+        return _relaxed(problem, self.backend("sdp"), self.options.accept_inaccurate)

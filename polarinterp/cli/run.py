@@ -142,6 +142,10 @@ def run(args: argparse.Namespace) -> int:
         if "\n" in str(err):
             raise type(err)(_one_line(err)) from None
         raise
+    from polarinterp.run.report import run_warnings
+
+    for line in run_warnings(res):  # also in report.json; printed even with --quiet
+        sys.stderr.write(f"polarinterp: warning: {line}\n")
     if not args.quiet:
         m = res.metrics
         sys.stderr.write(

@@ -8,7 +8,9 @@ provider distribution and version, options and the stage's backend), ``timings``
 ``statuses`` (per segment, per stage: solver, status, objective, iterations …),
 ``metrics`` (:func:`polarinterp.pipeline.metrics.evaluate` of the output),
 ``baseline`` (:func:`polarinterp.pipeline.metrics.baseline_metrics` per segment, or
-``null``) and ``comparison`` (the headline numbers of both side by side).
+``null``), ``comparison`` (the headline numbers of both side by side) and ``warnings``
+(:func:`run_warnings`: every stage whose solver ended inaccurate or at a limit, one
+sentence each; ``polarinterp run`` prints the same lines).
 Non-finite floats are written as ``null`` (strict JSON).
 """
 
@@ -22,7 +24,7 @@ import numpy as np
 from polarinterp import __version__
 from polarinterp.run.runner import RunResult
 
-__all__ = ["build_report", "jsonable"]
+__all__ = ["build_report", "jsonable", "run_warnings"]
 
 
 def jsonable(obj: Any) -> Any:
@@ -45,6 +47,37 @@ def jsonable(obj: Any) -> Any:
 
 def _provider(p: Any) -> dict[str, Any]:
     return p.model_dump(mode="json") if p is not None else None  # type: ignore[return-value]
+
+
+def run_warnings(res: RunResult) -> list[str]:
+    """One sentence per stage call whose solver status is not ``optimal``.
+
+    A stage that returns at all accepted its solver's answer (a meaningless one fails the
+    stage, :func:`polarinterp.solvers.status.check_relaxation`); an inaccurate or
+    limited one is still reported here, so it never passes silently.
+    """
+    out: list[str] = []
+    for i, seg in enumerate(res.segments):
+        for kind, st in seg.statuses.items():
+            if not isinstance(st, dict) or "status" not in st:
+                continue
+            status = str(st["status"])
+            if status == "optimal":
+                continue
+            stage = res.resolved.stages.get(kind)
+            name = f" '{stage.name}'" if stage is not None else ""
+            solver = f", solver {st['solver']}" if st.get("solver") else ""
+            gap = st.get("relaxation_gap")
+            extra = (
+                f"; relaxation gap {gap:.3g}"
+                if isinstance(gap, float) and math.isfinite(gap)
+                else ""
+            )
+            out.append(
+                f"segment {i} (frames {seg.first}-{seg.last}): {kind}{name} ended with solver "
+                f"status '{status}'{solver}{extra}; its result is used but not proven optimal"
+            )
+    return out
 
 
 def build_report(res: RunResult) -> dict[str, Any]:
@@ -143,5 +176,6 @@ def build_report(res: RunResult) -> dict[str, Any]:
         "metrics": metrics,
         "baseline": res.baseline,
         "comparison": comparison,
+        "warnings": run_warnings(res),
     }
     return jsonable(report)

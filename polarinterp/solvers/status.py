@@ -15,7 +15,10 @@ from typing import Any, Protocol
 from polarinterp.errors import SolverError
 
 __all__ = [
+    "CERTIFICATE_RTOL",
+    "LIMITED",
     "SolveStatus",
+    "check_relaxation",
     "from_cvxpy",
     "from_highs",
     "from_iterative_info",
@@ -88,6 +91,8 @@ _CVXPY: dict[str, SolveStatus] = {
     "infeasible_inaccurate": SolveStatus.INFEASIBLE,
     "unbounded": SolveStatus.UNBOUNDED,
     "unbounded_inaccurate": SolveStatus.UNBOUNDED,
+    # cvxpy folds iteration and time limits into "user_limit"; the cvxpy backends read
+    # the solver's own report to tell them apart
     "user_limit": SolveStatus.ITERATION_LIMIT,
     # "infeasible_or_unbounded" is deliberately an error: we do not guess which.
     "infeasible_or_unbounded": SolveStatus.ERROR,
@@ -105,6 +110,64 @@ def from_cvxpy(raw: str | None) -> SolveStatus:
     if raw is None:
         return SolveStatus.ERROR
     return _CVXPY.get(str(raw).lower(), SolveStatus.ERROR)
+
+
+LIMITED = frozenset(
+    {SolveStatus.OPTIMAL_INACCURATE, SolveStatus.ITERATION_LIMIT, SolveStatus.TIME_LIMIT}
+)
+"""Statuses that may carry a usable (but unproven) answer: inaccurate or stopped at a limit."""
+
+CERTIFICATE_RTOL: float = 1e-4
+"""A limited relaxation is still a certificate when its bound is within this relative
+distance of the value of the rounded answer (measured: Clarabel's ``optimal_inaccurate``
+on 30×30 chains is within 1.1e-7; SCS stopped by ``max_iters: 1`` is 5.6e2 off)."""
+
+
+def check_relaxation(
+    result: _HasStatus,
+    *,
+    bound: float,
+    value: float,
+    what: str,
+    accept_inaccurate: bool = False,
+) -> None:
+    """Accept an optimal relaxation, or a limited one whose certificate still means something.
+
+    A relaxation of a maximisation gives an upper ``bound`` on the value of any feasible
+    answer; the rounded answer has ``value``. With an optimal status the pair is
+    accepted as is (a gap means the relaxation is not tight, which is information).
+    With a limited status (:data:`LIMITED`) the bound is not proven; it is accepted
+    only when ``|bound − value| <= CERTIFICATE_RTOL · max(1, |value|)`` (the bound is
+    then, up to that tolerance, attained by the rounded answer), or when
+    ``accept_inaccurate`` says to use the rounded answer anyway. The caller reports the
+    status (it reaches the user as a warning line and ``report.json``).
+
+    Raises
+    ------
+    SolverError
+        Any other status, a non-finite bound or value, or a limited status whose
+        certificate is meaningless (the message gives the gap and the option to set).
+    """
+    status = result.status
+    head = f"{what}: solver '{result.solver}' returned status '{status.value}' " \
+        f"(raw status: {result.raw_status})"
+    if status is SolveStatus.OPTIMAL:
+        return
+    if status not in LIMITED:
+        raise SolverError(f"{head}; a non-optimal result is not used")
+    if accept_inaccurate:
+        return
+    import math
+
+    if not (math.isfinite(bound) and math.isfinite(value)):
+        raise SolverError(f"{head} without a finite bound; the result is not used")
+    gap = abs(bound - value)
+    if gap > CERTIFICATE_RTOL * max(1.0, abs(value)):
+        raise SolverError(
+            f"{head} and its relaxation bound {bound:.6g} is {gap:.3g} away from the rounded "
+            f"answer's value {value:.6g}: no certificate; raise the solver's limits, or set "
+            "the stage option accept_inaccurate: true to use the rounded answer anyway"
+        )
 
 
 def from_iterative_info(info: int) -> SolveStatus:
