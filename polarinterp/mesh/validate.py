@@ -5,7 +5,11 @@ at the first failing check, naming the source (file name, when given) and the fi
 offending element plus how many there are:
 
 1. shapes and dtypes: ``V`` is ``(nV, 3)`` real, ``F`` is ``(nF, 3)`` integer, ``nF >= 1``;
-2. non-finite coordinates (vertex ``i``);
+2. non-finite coordinates (vertex ``i``), and coordinates out of the numerics' range:
+   ``|x| <= MAX_COORDINATE = 1e50`` and a bounding-box diagonal ``>= MIN_EXTENT = 1e-50``
+   (products of up to four lengths and their inverses must stay finite and normal; runs
+   were checked to work from 1e-70 to 1e70 on the torus and fail beyond 1e150 (overflow)
+   and below 1e-80 (underflow); the pipeline is otherwise scale invariant);
 3. face indices out of range (face ``f``, value);
 4. a vertex repeated inside a face (face ``f``);
 5. zero-area faces (face ``f``): twice the area ``|(x1-x0) x (x2-x0)|`` is at most
@@ -45,10 +49,16 @@ from scipy.sparse.csgraph import connected_components
 
 from polarinterp.errors import InputError
 
-__all__ = ["ZERO_AREA_RTOL", "ValidMesh", "validate_mesh"]
+__all__ = ["MAX_COORDINATE", "MIN_EXTENT", "ZERO_AREA_RTOL", "ValidMesh", "validate_mesh"]
 
 ZERO_AREA_RTOL: float = 1e-10
 """Faces with ``2*area <= ZERO_AREA_RTOL * mean squared edge length`` are degenerate."""
+
+MAX_COORDINATE: float = 1e50
+"""Largest accepted ``|coordinate|`` (see check 2 of the module docstring)."""
+
+MIN_EXTENT: float = 1e-50
+"""Smallest accepted bounding-box diagonal."""
 
 
 @dataclass(frozen=True)
@@ -147,6 +157,14 @@ def validate_mesh(
             f"{name}: vertex {i} has a non-finite coordinate {V[i].tolist()}"
             + _more(int(bad.sum()), "vertices")
         )
+    big = (np.abs(V) > MAX_COORDINATE).any(axis=1)
+    if big.any():
+        i = int(np.argmax(big))
+        raise InputError(
+            f"{name}: vertex {i} has a coordinate of magnitude "
+            f"{float(np.abs(V[i]).max()):.3g}, beyond {MAX_COORDINATE:g} (rescale the mesh: "
+            "the numerics multiply lengths and would overflow)" + _more(int(big.sum()), "vertices")
+        )
 
     # 3. indices out of range (check before casting: uint64 may not fit int64)
     bad = ((F < 0) | (F >= nV)).any(axis=1)
@@ -159,6 +177,17 @@ def validate_mesh(
             + _more(int(bad.sum()), "faces")
         )
     F = np.ascontiguousarray(F, dtype=np.int64)
+
+    used = np.unique(F)
+    lo, hi = V[used].min(axis=0), V[used].max(axis=0)
+    d = hi - lo
+    dmax = float(np.abs(d).max())
+    extent = dmax * float(np.sqrt(((d / dmax) ** 2).sum())) if dmax > 0 else 0.0
+    if extent < MIN_EXTENT:
+        raise InputError(
+            f"{name}: the mesh's bounding-box diagonal is {extent:.3g}, below {MIN_EXTENT:g} "
+            "(rescale the mesh: squared lengths would underflow)"
+        )
 
     # 4. repeated vertex in a face
     bad = (F[:, 0] == F[:, 1]) | (F[:, 1] == F[:, 2]) | (F[:, 2] == F[:, 0])

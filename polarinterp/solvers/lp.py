@@ -22,6 +22,7 @@ capability; any other backend raises :class:`~polarinterp.errors.PluginError`.
 
 from __future__ import annotations
 
+import dataclasses
 import time
 from abc import abstractmethod
 from dataclasses import dataclass
@@ -210,7 +211,17 @@ class LinearProgram(Backend):
                 "the 'milp' capability); choose a MILP backend such as 'highs-milp'"
             )
         t0 = time.perf_counter()
+        # The minimiser does not change when c is scaled by a positive constant; solvers
+        # do, though: HiGHS treats costs >= 1e20 as infinite and costs below its
+        # tolerances (1e-7) as zero, so a mesh in other units (D² ~ 1e24 or 1e-60) would
+        # fail or match arbitrarily. Solve with max|c| = 1 and report c·x unscaled.
+        cmax = float(np.abs(prob.c).max(initial=0.0))
+        scaled = cmax > 0.0 and cmax != 1.0
+        if scaled:
+            prob = dataclasses.replace(prob, c=prob.c / cmax)
         result = self._solve(prob)
+        if scaled:
+            result.objective = float(result.objective) * cmax
         result.time = time.perf_counter() - t0
         return result
 
