@@ -30,7 +30,9 @@ field's magnitude (the reader does not renormalise anything). Zero vectors are r
 from __future__ import annotations
 
 import os
+import struct
 import zipfile
+import zlib
 from dataclasses import dataclass
 
 import numpy as np
@@ -198,7 +200,16 @@ def read_npz_arrays(path: str | os.PathLike[str]) -> dict[str, np.ndarray]:
                     arrays[i.filename[:-4]] = np.lib.format.read_array(fh, allow_pickle=False)
     except InputError:
         raise
-    except (OSError, ValueError, zipfile.BadZipFile, EOFError, RuntimeError) as exc:
+    except (
+        OSError,
+        ValueError,
+        zipfile.BadZipFile,
+        EOFError,
+        RuntimeError,
+        NotImplementedError,  # an unsupported compression method
+        zlib.error,  # a corrupt deflate stream
+        struct.error,
+    ) as exc:
         msg = " ".join(str(exc).split())[:160]
         raise InputError(f"{name}: cannot read as .npz ({msg})") from None
     return arrays

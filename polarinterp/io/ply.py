@@ -182,7 +182,9 @@ def read_ply(name: str, data: bytes) -> tuple[np.ndarray, np.ndarray]:
 
     fmt, elements, _start = parse_ply_header(name, data)
     try:
-        ply = plyfile.PlyData.read(io.BytesIO(data))
+        # out-of-range numbers become inf (refused below as non-finite), not a numpy error
+        with np.errstate(over="ignore", invalid="ignore"):
+            ply = plyfile.PlyData.read(io.BytesIO(data))
     except (
         plyfile.PlyParseError,
         ValueError,

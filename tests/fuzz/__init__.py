@@ -1,0 +1,1 @@
+"""Seeded mutation fuzzer of every input polarinterp reads (see :mod:`fuzz.harness`)."""
