@@ -1,0 +1,41 @@
+"""The peak-memory estimate and the refusal when the machine cannot meet it."""
+
+from __future__ import annotations
+
+import pytest
+
+from polarinterp.errors import ResourceError
+from polarinterp.run.memory import available_memory, check_run_memory, estimate_run_memory
+
+
+def test_estimate_grows_with_frames_and_faces() -> None:
+    a = estimate_run_memory(162, 320, 0, 10, 4)
+    b = estimate_run_memory(162, 320, 0, 1000, 4)
+    c = estimate_run_memory(2562, 5120, 0, 10, 4)
+    assert a.total < b.total and a.total < c.total
+    assert b.frames == pytest.approx(a.frames * 1001 / 11)
+    # 10M frames on 80 faces (the hostile config): hundreds of GiB, refused anywhere
+    assert estimate_run_memory(42, 80, 0, 10_000_000, 4).total > 100 * 2**30
+
+
+def test_measured_runs_stay_below_the_estimate() -> None:
+    """Rows of benchmarks/results/memory_model.md: (V, F, 2g, n, measured MiB)."""
+    for V, F, g2, n, mib in [(162, 320, 0, 1000, 127.1), (2562, 5120, 0, 400, 405.4),
+                             (2048, 4096, 2, 300, 276.9), (2444, 4896, 6, 200, 234.3)]:
+        assert estimate_run_memory(V, F, g2, n, 2).total > mib * 2**20
+
+
+def test_refusal_names_estimate_and_available(monkeypatch) -> None:
+    monkeypatch.delenv("POLARINTERP_NO_MEMORY_CHECK", raising=False)
+    with pytest.raises(ResourceError, match=r"needs about .* GiB of memory .* but the machine "
+                       r"has 1 MiB available"):
+        check_run_memory(42, 80, 0, 10_000_000, 4, available=2**20)
+    est = check_run_memory(42, 80, 0, 10, 4, available=2**40)
+    assert est.total < 2**40
+    monkeypatch.setenv("POLARINTERP_NO_MEMORY_CHECK", "1")
+    check_run_memory(42, 80, 0, 10_000_000, 4, available=2**20)  # skipped on request
+
+
+def test_available_memory_is_read() -> None:
+    avail = available_memory()
+    assert avail is None or avail > 0
