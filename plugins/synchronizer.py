@@ -31,10 +31,10 @@ from __future__ import annotations
 from typing import Any, ClassVar, Literal
 
 import numpy as np
-from pydantic import BaseModel, ConfigDict
+from pydantic import BaseModel, ConfigDict, Field
 from scipy.optimize import brentq
 
-from polarinterp.errors import InputError
+from polarinterp.errors import InputError, SolverError
 from polarinterp.stages.synchronizer import (
     Synchronization,
     SynchronizationProblem,
@@ -45,6 +45,7 @@ __all__ = [
     "ChainSynchronizer",
     "EigenSynchronizer",
     "SDPSynchronizer",
+    "SDPSynchronizerOptions",
     "SynchronizerOptions",
     "chain_sync_angles",
 ]
@@ -66,6 +67,21 @@ class SynchronizerOptions(BaseModel):
     weights: Literal["uniform", "area"] = "uniform"
 
 
+class SDPSynchronizerOptions(SynchronizerOptions):
+    """Options of ``sdp``.
+
+    Attributes
+    ----------
+    accept_inaccurate : bool
+        Use the rounded answer even when the solver stopped inaccurate or at a limit and
+        its relaxation bound certifies nothing (:func:`polarinterp.status.check_relaxation`);
+        default ``False``: such a result fails the stage. A limited status is reported
+        either way (``report.json`` ``warnings``).
+    """
+
+    accept_inaccurate: bool = Field(False, strict=True)
+
+
 def _objective(C: np.ndarray, z: np.ndarray) -> float:
     return float(np.real(np.vdot(z, C @ z)))
 
@@ -78,8 +94,10 @@ def _pin(z: np.ndarray, problem: SynchronizationProblem) -> np.ndarray:
     return z
 
 
-def _relaxed(problem: SynchronizationProblem, backend: Any) -> Synchronization:
-    from polarinterp.status import require_optimal
+def _relaxed(
+    problem: SynchronizationProblem, backend: Any, accept_inaccurate: bool = False
+) -> Synchronization:
+    from polarinterp.status import check_relaxation
 
     problem.validate()
     C = np.asarray(problem.C, dtype=np.complex128)
@@ -90,9 +108,17 @@ def _relaxed(problem: SynchronizationProblem, backend: Any) -> Synchronization:
         )
     }
     res = backend.solve(C, fixed=fixed)
-    require_optimal(res, "frame synchronisation (eq. 9)", allow_inaccurate=True)
+    what = "frame synchronisation (eq. 9)"
+    if res.rounded is None:
+        raise SolverError(
+            f"{what}: solver '{res.solver}' returned status '{res.status}' "
+            f"(raw status: {res.raw_status}) and no solution"
+        )
     z = _pin(np.asarray(res.rounded), problem)
     obj = _objective(C, z)
+    check_relaxation(
+        res, bound=float(res.objective), value=obj, what=what, accept_inaccurate=accept_inaccurate
+    )
     return Synchronization(
         z=z,
         objective=obj,
@@ -156,15 +182,15 @@ class SDPSynchronizer(Synchronizer):
     """The semidefinite relaxation (9) through an ``sdp`` backend (the paper)."""
 
     name: ClassVar[str] = "sdp"
-    Options: ClassVar[type[BaseModel]] = SynchronizerOptions
-    options: SynchronizerOptions
+    Options: ClassVar[type[BaseModel]] = SDPSynchronizerOptions
+    options: SDPSynchronizerOptions
     backend_kind: ClassVar[str | None] = "sdp"
     required_capabilities: ClassVar[frozenset[str]] = frozenset({"complex_hermitian", "fixed"})
     capabilities: ClassVar[frozenset[str]] = frozenset({"paper"})
 
     def synchronize(self, problem: SynchronizationProblem) -> Synchronization:
         """Global rotation per frame by the SDP relaxation."""
-        return _relaxed(problem, self.backend("sdp"))
+        return _relaxed(problem, self.backend("sdp"), self.options.accept_inaccurate)
 
 
 def chain_sync_angles(c: np.ndarray, gamma0: float, gamma_n: float) -> np.ndarray:

@@ -1,4 +1,11 @@
-"""``polarinterp design MESH --N N (--singularity V:I … | --smoothest) -o OUT [--json]``."""
+"""``polarinterp design MESH --N N (--singularity V:I … | --smoothest) -o OUT``.
+
+Flags: ``--json`` (the ``analyze --json`` keys plus the output and the correction),
+``--overwrite``.
+
+An existing OUT is refused unless ``--overwrite`` (the rule ``run -o`` follows), checked
+before designing and again before the atomic rename.
+"""
 
 from __future__ import annotations
 
@@ -107,7 +114,10 @@ def register(sub: argparse._SubParsersAction) -> None:
         "--output",
         required=True,
         metavar="OUT",
-        help="output .rawfield or .npz (written atomically)",
+        help="output .rawfield or .npz (written atomically; an existing file needs --overwrite)",
+    )
+    p.add_argument(
+        "--overwrite", action="store_true", help="replace an existing OUT (refused otherwise)"
     )
     p.add_argument("--quiet", action="store_true")
     p.set_defaults(func=run)
@@ -126,7 +136,8 @@ def run(args: argparse.Namespace) -> int:
     """Run ``design``."""
     from polarinterp.field import field_indices
     from polarinterp.field.design import design_from_indices, design_smoothest
-    from polarinterp.io.fields import save_field
+    from polarinterp.io.atomic import check_destination
+    from polarinterp.io.fields import check_field_path, save_field
     from polarinterp.mesh import TriMesh
 
     if args.smoothest and (args.singularity or args.boundary or args.generator):
@@ -140,6 +151,8 @@ def run(args: argparse.Namespace) -> int:
     margin = 0.05 if args.margin is None else args.margin
     if not 0.0 < margin < 1.0:
         raise InputError(f"--margin must be in (0, 1), got {margin}")
+    check_field_path(args.output)  # before any work: format, and the overwrite rule
+    check_destination(args.output, overwrite=args.overwrite)
     mesh = TriMesh.load(args.mesh)
     say = (lambda s: None) if args.quiet else (lambda s: sys.stderr.write(s + "\n"))
     extra: dict = {"output": str(args.output), "method": "smoothest" if args.smoothest else
@@ -173,7 +186,7 @@ def run(args: argparse.Namespace) -> int:
                 "chosen generator indices: "
                 + ", ".join(f"cycle {c}: {int(idx.generator[c]):+d}" for c in res.chosen_generators)
             )
-    save_field(mesh, field, args.output)
+    save_field(mesh, field, args.output, overwrite=args.overwrite)
     if args.json:
         from polarinterp.cli.analyze import analyze_indices
 

@@ -30,6 +30,7 @@ from polarinterp.field.correction import DesignCorrection, legalize_design, veri
 from polarinterp.field.matching import Indices, connection_indices
 from polarinterp.field.nrosy import NRoSyField, check_N
 from polarinterp.field.polar import integrate_angles
+from polarinterp.field.prescribe import check_prescribed
 from polarinterp.field.smoothest import connection_laplacian, design_smoothest
 from polarinterp.mesh import TriMesh
 from polarinterp.numerics.connection import detail_connection, smooth_connection
@@ -112,44 +113,6 @@ class _BoundaryHarmonics:
 
 def _boundary_harmonics(mesh: TriMesh) -> _BoundaryHarmonics:
     return mesh.cached("design.boundary_harmonics", lambda: _BoundaryHarmonics(mesh))
-
-
-def _check_vertex_indices(mesh: TriMesh, singularities: Mapping[int, int]) -> np.ndarray:
-    Iv = np.zeros(mesh.n_vertices, dtype=np.int64)
-    bmask = mesh.topology.boundary_vertex_mask
-    for v, idx in singularities.items():
-        v = int(v)
-        if not 0 <= v < mesh.n_vertices:
-            raise InputError(f"singularity vertex {v} is out of range (mesh has {mesh.n_vertices})")
-        if bmask[v]:
-            raise InputError(
-                f"singularity vertex {v} lies on boundary loop "
-                f"{int(mesh.topology.vertex_loop[v])}; "
-                "boundary curvature is set per loop (--boundary LOOP:INDEX)"
-            )
-        if int(idx) != idx:
-            raise InputError(
-                f"singularity at vertex {v}: index numerator {idx!r} is not an integer"
-            )
-        Iv[v] += int(idx)
-    return Iv
-
-
-def _as_mapping(
-    values: Mapping[int, int] | Sequence[int] | None, n: int, what: str
-) -> dict[int, int]:
-    if values is None:
-        return {}
-    items = values.items() if isinstance(values, Mapping) else enumerate(values)
-    out: dict[int, int] = {}
-    for k, v in items:
-        k = int(k)
-        if not 0 <= k < n:
-            raise InputError(f"{what} {k} does not exist (the mesh has {n})")
-        if int(v) != v:
-            raise InputError(f"{what} {k}: index numerator {v!r} is not an integer")
-        out[k] = int(v)
-    return out
 
 
 def _best_integers(
@@ -264,23 +227,16 @@ def design_from_indices(
         For vertices out of range or on the boundary, unknown loops or generators, or a
         margin outside ``(0, 1)``.
     """
+    from polarinterp.limits import check_finite
+
     N = check_N(N)
     if not 0.0 < margin < 1.0:
         raise InputError(f"design margin must be in (0, 1), got {margin!r}")
-    Iv = _check_vertex_indices(mesh, singularities)
+    theta0 = check_finite(theta0, "theta0 (radians)")
+    Iv, given_b, given_g = check_prescribed(mesh, N, singularities, boundary, generators)
     nb = mesh.n_boundary_loops
     ng = 2 * mesh.genus
-    given_b = _as_mapping(boundary, nb, "boundary loop")
-    given_g = _as_mapping(generators, ng, "generator")
     required = N * mesh.chi
-    if nb == 0 or len(given_b) == nb:
-        total = int(Iv.sum()) + sum(given_b.values())
-        if total != required:
-            raise TopologyError(
-                f"indices violate the index theorem: they sum to {total}, but must sum to "
-                f"N·χ = {N}·{mesh.chi} = {required}"
-                + (" (vertices and boundary loops)" if nb else "")
-            )
     Kbar = mesh.angle_defect
     inner = mesh.interior_vertices
     K = np.zeros(mesh.n_vertices)
@@ -307,7 +263,8 @@ def design_from_indices(
         t = TWO_PI * Ib / N - mesh.loop_defect
         c = Ap @ (t - s0)
         psi = psi0 + bh.lifts @ c
-        psi -= psi[~mesh.ears].mean()
+        if not mesh.ears.all():  # a lone triangle: every vertex is an ear, ψ is 0
+            psi -= psi[~mesh.ears].mean()
     chosen_g: tuple[int, ...] = ()
     if ng:
         P = mesh.period_matrix

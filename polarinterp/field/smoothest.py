@@ -13,9 +13,13 @@ import numpy as np
 import scipy.sparse as sp
 import scipy.sparse.linalg as spla
 
-from polarinterp.errors import InputError, SolverError
+from polarinterp.errors import SolverError
 from polarinterp.field.nrosy import NRoSyField, check_N
 from polarinterp.mesh import TriMesh
+
+DENSE_EIGEN_FACES = 64
+"""Meshes with at most this many faces get the smoothest field from a dense eigensolver
+(exact; ARPACK cannot take one eigenvector of a 1×1 or 2×2 problem)."""
 
 
 def connection_laplacian(mesh: TriMesh, N: int) -> sp.csc_matrix:
@@ -50,7 +54,8 @@ def design_smoothest(
 
     Without constraints: the eigenvector of ``A w = λ M w`` (``M`` = face areas) with the
     smallest eigenvalue, by shift-invert Lanczos from a random start drawn with ``seed``
-    (one factorisation of ``A + εM`` through the mesh's Poisson backend).
+    (one factorisation of ``A + εM`` through the mesh's Poisson backend); on meshes of at
+    most :data:`DENSE_EIGEN_FACES` faces by a dense eigensolver (``seed`` unused).
     With ``align = {face: angle}`` (radians, in the face basis ``B1 = x1 − x0``):
     ``w_f = e^{iN·angle}`` on those faces and ``A w = 0`` on the others.
 
@@ -59,17 +64,19 @@ def design_smoothest(
     NRoSyField
         Unit field; singularities are wherever the result puts them.
     """
+    from polarinterp.limits import check_element_id, check_finite, check_seed
+
     N = check_N(N)
-    A = connection_laplacian(mesh, N)
+    seed = check_seed(seed)
     nF = mesh.n_faces
     if align:
-        fixed = np.array(sorted(int(f) for f in align), dtype=np.int64)
-        bad = fixed[(fixed < 0) | (fixed >= nF)]
-        if bad.size:
-            raise InputError(f"--align face {int(bad[0])} is out of range (mesh has {nF} faces)")
-        vals = np.array([float(align[int(f)]) for f in fixed])
-        if not np.all(np.isfinite(vals)):
-            raise InputError("--align angles must be finite numbers (radians)")
+        fixed_ids = sorted(check_element_id(f, nF, "--align face", "faces") for f in align)
+        vals = np.array(
+            [check_finite(align[f], f"--align angle of face {f} (radians)") for f in fixed_ids]
+        )
+        fixed = np.array(fixed_ids, dtype=np.int64)
+    A = connection_laplacian(mesh, N)
+    if align:
         wc = np.exp(1j * N * vals)
         free = np.ones(nF, dtype=bool)
         free[fixed] = False
@@ -80,6 +87,13 @@ def design_smoothest(
             Aff = A[fi][:, fi].tocsc()
             rhs = -(A[fi][:, fixed] @ wc)
             w[fi] = mesh.poisson.prepare(Aff).solve(rhs)
+    elif nF <= DENSE_EIGEN_FACES:
+        # tiny meshes: ARPACK needs k < |F| - 1; the dense generalised problem is exact
+        import scipy.linalg as sla
+
+        area = mesh.face_areas / mesh.face_areas.mean()
+        _, vec = sla.eigh(A.toarray(), np.diag(area), subset_by_index=[0, 0])
+        w = vec[:, 0]
     else:
         M = sp.diags(mesh.face_areas / mesh.face_areas.mean())
         shift = 1e-8 * max(abs(A.diagonal()).max(), 1.0)

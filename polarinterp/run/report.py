@@ -10,7 +10,9 @@ the stage's backend), ``timings`` (``total``, ``setup`` steps, and per stage kin
 objective, iterations …; :func:`stage_statuses`), ``metrics``
 (:func:`polarinterp.run.metrics.evaluate` of the output), ``baseline``
 (:func:`polarinterp.run.metrics.baseline_metrics` per segment, or ``null``) and
-``comparison`` (the headline numbers of both side by side). Non-finite floats are
+``comparison`` (the headline numbers of both side by side) and ``warnings``
+(:func:`run_warnings`: every stage whose solver ended inaccurate or at a limit, one
+sentence each; ``polarinterp run`` prints the same lines). Non-finite floats are
 written as ``null`` (strict JSON).
 """
 
@@ -24,7 +26,7 @@ import numpy as np
 from polarinterp import __version__
 from polarinterp.run.result import Result
 
-__all__ = ["build_report", "jsonable", "stage_statuses"]
+__all__ = ["build_report", "jsonable", "run_warnings", "stage_statuses"]
 
 
 def jsonable(obj: Any) -> Any:
@@ -47,6 +49,37 @@ def jsonable(obj: Any) -> Any:
 
 def _provider(p: Any) -> dict[str, Any]:
     return p.model_dump(mode="json") if p is not None else None  # type: ignore[return-value]
+
+
+def run_warnings(res: Result) -> list[str]:
+    """One sentence per stage call whose solver status is not ``optimal``.
+
+    A stage that returns at all accepted its solver's answer (a meaningless one fails the
+    stage, :func:`polarinterp.status.check_relaxation`); an inaccurate or
+    limited one is still reported here, so it never passes silently.
+    """
+    out: list[str] = []
+    for i, seg in enumerate(res.segments):
+        for kind, st in seg.statuses.items():
+            if not isinstance(st, dict) or "status" not in st:
+                continue
+            status = str(st["status"])
+            if status == "optimal":
+                continue
+            stage = res.choices.stages.get(kind) if res.choices is not None else None
+            name = f" '{stage.name}'" if stage is not None else ""
+            solver = f", solver {st['solver']}" if st.get("solver") else ""
+            gap = st.get("relaxation_gap")
+            extra = (
+                f"; relaxation gap {gap:.3g}"
+                if isinstance(gap, float) and math.isfinite(gap)
+                else ""
+            )
+            out.append(
+                f"segment {i} (frames {seg.first}-{seg.last}): {kind}{name} ended with solver "
+                f"status '{status}'{solver}{extra}; its result is used but not proven optimal"
+            )
+    return out
 
 
 def build_report(res: Result) -> dict[str, Any]:
@@ -146,6 +179,7 @@ def build_report(res: Result) -> dict[str, Any]:
         "metrics": metrics,
         "baseline": res.baseline,
         "comparison": comparison,
+        "warnings": run_warnings(res),
     }
     return jsonable(report)
 

@@ -345,6 +345,7 @@ def run_config(
     from polarinterp.run.assemble import assemble, build_mesh
     from polarinterp.run.keyframes import load_keyframe
     from polarinterp.run.metrics import baseline_metrics, evaluate
+    from polarinterp.run.preflight import preflight_run
 
     t_start = time.perf_counter()
     progress = progress or NullProgress()
@@ -364,6 +365,7 @@ def run_config(
     t = time.perf_counter()
     progress.message("mesh")
     mesh = build_mesh(resolved.mesh, pm, poisson=assembly.backend("poisson"))
+    preflight_run(mesh, resolved)  # interior vertex (polar), memory estimate vs available
     setup["mesh"] = time.perf_counter() - t
     t = time.perf_counter()
     progress.message("keyframes")
