@@ -153,7 +153,7 @@ class _PreparedEdgeFlip(PreparedGeodesic):
             )
         except (RuntimeError, ValueError) as err:
             raise SolverError(
-                f"geodesic ({self.solver}): edge-flip path {source}->{target} failed: {err}"
+                f"geodesic backend '{self.solver}': edge-flip path {source}->{target} failed: {err}"
             ) from err
         return np.asarray(pts, dtype=np.float64).reshape(-1, 3)
 

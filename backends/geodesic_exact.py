@@ -40,7 +40,7 @@ class _PreparedExact(PreparedGeodesic):
         d = np.asarray(d, dtype=np.float64).ravel()
         if d.shape != targets.shape:
             raise SolverError(
-                f"geodesic ({self.solver}): igl.exact_geodesic returned {d.size} values "
+                f"geodesic backend '{self.solver}': igl.exact_geodesic returned {d.size} values "
                 f"for {targets.size} targets"
             )
         return d

@@ -146,10 +146,12 @@ class _HighsBase(LinearProgram):
         for key, value in settings.items():
             st = h.setOptionValue(key, value)
             if st == highspy.HighsStatus.kError:
-                raise SolverError(f"lp ({self.name}): HiGHS rejected option {key}={value!r}")
+                raise SolverError(
+                    f"lp backend '{self.name}': HiGHS rejected option {key}={value!r}"
+                )
         st = h.passModel(self._model(highspy, prob))
         if st == highspy.HighsStatus.kError:
-            raise SolverError(f"lp ({self.name}): HiGHS rejected the model (passModel)")
+            raise SolverError(f"lp backend '{self.name}': HiGHS rejected the model (passModel)")
         h.run()
         return h
 

@@ -87,7 +87,7 @@ class Cholespy(PoissonSolver):
         M = sp.csr_matrix(M)
         M.sort_indices()
         if M.shape[0] == 0:
-            raise SolverError(f"poisson ({self.name}): empty system")
+            raise SolverError(f"poisson backend '{self.name}': empty system")
         try:
             chol = cholespy.CholeskySolverD(
                 M.shape[0],
@@ -98,7 +98,7 @@ class Cholespy(PoissonSolver):
             )
         except (RuntimeError, ValueError) as err:
             raise SolverError(
-                f"poisson ({self.name}): Cholesky factorisation failed ({err}): A is "
+                f"poisson backend '{self.name}': Cholesky factorisation failed ({err}): A is "
                 "singular or indefinite; pass pin=<index> or regularization=<eps>"
             ) from err
         factor = _CholFactor(A, chol, is_complex, self.name)

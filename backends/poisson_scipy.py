@@ -111,14 +111,14 @@ class ScipyDirect(PoissonSolver):
             )
         except RuntimeError as err:  # "Factor is exactly singular"
             raise SolverError(
-                f"poisson ({self.name}): LU factorisation failed: {err}; if A is an "
+                f"poisson backend '{self.name}': LU factorisation failed: {err}; if A is an "
                 "unpinned Laplacian pass pin=<index> or regularization=<eps>"
             ) from err
         if check and A.shape[0]:
             d = np.abs(lu.U.diagonal())
             if d.min() <= 1e-13 * d.max():
                 raise SolverError(
-                    f"poisson ({self.name}): A is singular (smallest LU pivot "
+                    f"poisson backend '{self.name}': A is singular (smallest LU pivot "
                     f"{d.min():.2g} vs largest {d.max():.2g}); pass pin=<index> or "
                     "regularization=<eps>"
                 )

@@ -6,13 +6,21 @@ availability.
   stage and backend constructors all call it);
 * :func:`missing_modules` — which optional modules are not installed, checked with
   :func:`importlib.util.find_spec` without importing them, and :func:`install_hint`,
-  the one way of saying how to install them.
+  the one way of saying how to install them;
+* :func:`option_descriptions`, :func:`options_schema`, :func:`options_summary` — what
+  ``polarinterp schema --plugins`` and ``polarinterp plugins --json`` say about an
+  implementation's options. A field's description is its pydantic
+  ``Field(description=…)``; without one, its entry in the numpydoc ``Attributes`` (or
+  ``Parameters``) section of the options model's docstring.
 """
 
 from __future__ import annotations
 
+import copy
 import importlib.metadata
 import importlib.util
+import inspect
+import re
 from collections.abc import Iterable, Mapping
 from typing import Any
 
@@ -20,7 +28,15 @@ from pydantic import BaseModel, ConfigDict, ValidationError
 
 from polarinterp.errors import InputError, PolarInterpError
 
-__all__ = ["NoOptions", "coerce_options", "install_hint", "missing_modules"]
+__all__ = [
+    "NoOptions",
+    "coerce_options",
+    "install_hint",
+    "missing_modules",
+    "option_descriptions",
+    "options_schema",
+    "options_summary",
+]
 
 
 class NoOptions(BaseModel):
@@ -133,3 +149,116 @@ def install_hint(
             return f"pip install '{distribution}[{extra}]'"
         return f"pip install {extra}"
     return f"pip install {missing[0]}" if missing else ""
+
+
+_SECTIONS = ("Attributes", "Parameters")
+_ENTRY_RE = re.compile(r"^(?P<names>[A-Za-z_][\w]*(?:\s*,\s*[A-Za-z_][\w]*)*)\s*(?::.*)?$")
+
+
+def _docstring_entries(doc: str) -> dict[str, str]:
+    """``{field: description}`` from the numpydoc Attributes/Parameters sections of ``doc``.
+
+    An entry is a ``name : type`` line (several names separated by commas share the
+    description) followed by its more indented description lines, joined into one line.
+    """
+    lines = inspect.cleandoc(doc or "").splitlines()
+    out: dict[str, str] = {}
+    i = 0
+    while i < len(lines) - 1:
+        head, rule = lines[i].strip(), lines[i + 1].strip()
+        if head in _SECTIONS and rule and set(rule) == {"-"}:
+            i += 2
+            names: list[str] = []
+            while i < len(lines):
+                line = lines[i]
+                if i + 1 < len(lines) and lines[i + 1].strip() and set(
+                    lines[i + 1].strip()
+                ) == {"-"} and line.strip():
+                    break  # the next section header
+                if line.strip() and not line.startswith((" ", "\t")):
+                    m = _ENTRY_RE.match(line.strip())
+                    names = [n.strip() for n in m.group("names").split(",")] if m else []
+                elif line.strip() and names:
+                    for n in names:
+                        out[n] = f"{out.get(n, '')} {line.strip()}".strip()
+                i += 1
+            continue
+        i += 1
+    return out
+
+
+def option_descriptions(model: type[BaseModel]) -> dict[str, str]:
+    """One line of description per option of ``model`` (empty string when undocumented).
+
+    ``Field(description=…)`` wins; otherwise the field's entry in the numpydoc
+    ``Attributes``/``Parameters`` section of the docstring of ``model`` or of a base
+    class (options models often extend a shared one).
+
+    Parameters
+    ----------
+    model : pydantic model class
+
+    Returns
+    -------
+    dict of str to str
+        Keyed by field name, in field order.
+    """
+    from_doc: dict[str, str] = {}
+    for cls in reversed(model.__mro__):
+        if isinstance(cls, type) and issubclass(cls, BaseModel) and cls is not BaseModel:
+            from_doc.update(_docstring_entries(cls.__doc__ or ""))
+    return {
+        name: " ".join((info.description or from_doc.get(name, "")).split())
+        for name, info in model.model_fields.items()
+    }
+
+
+def options_schema(model: type[BaseModel]) -> dict[str, Any]:
+    """``model.model_json_schema()`` with every property's ``description`` filled in.
+
+    Descriptions come from :func:`option_descriptions`; a property that already has one
+    (from ``Field(description=…)``) keeps it.
+    """
+    schema = copy.deepcopy(model.model_json_schema())
+    props = schema.get("properties", {})
+    for name, text in option_descriptions(model).items():
+        key = model.model_fields[name].alias or name
+        if text and key in props and not props[key].get("description"):
+            props[key]["description"] = text
+    return schema
+
+
+def _type_text(prop: Mapping[str, Any]) -> str:
+    if "enum" in prop:
+        return "one of " + ", ".join(repr(v) for v in prop["enum"])
+    if "type" in prop:
+        return str(prop["type"])
+    if "const" in prop:
+        return repr(prop["const"])
+    for key in ("anyOf", "oneOf"):
+        if key in prop:
+            return " or ".join(_type_text(p) for p in prop[key])
+    if "$ref" in prop:
+        return str(prop["$ref"]).rsplit("/", 1)[-1]
+    return "any"
+
+
+def options_summary(model: type[BaseModel]) -> list[dict[str, Any]]:
+    """Every option as ``{"name", "type", "default", "description"}`` (plain data).
+
+    ``type`` is a short text from the JSON schema (``"number"``, ``"boolean or null"``,
+    ``"one of 'uniform', 'area'"``), ``default`` the JSON form of the default.
+    """
+    schema = model.model_json_schema()
+    props = schema.get("properties", {})
+    defaults = model().model_dump(mode="json")
+    out = []
+    for name, text in option_descriptions(model).items():
+        key = model.model_fields[name].alias or name
+        out.append({
+            "name": key,
+            "type": _type_text(props.get(key, {})),
+            "default": defaults.get(name),
+            "description": text,
+        })
+    return out

@@ -12,6 +12,12 @@ module; the factory runs only when a resolved config instantiates the implementa
 Records are validated on construction (:class:`~polarinterp.errors.PluginError` on a
 bad name, kind or options model). ``provider`` is filled in by the registry (which
 plugin, distribution and version registered the record); plugins leave it ``None``.
+
+Naming rule of every message: a stage implementation is ``<stage kind> '<name>'``
+(``matcher 'lp'``, :func:`stage_label`), a backend ``<kind> backend '<name>'`` (``lp
+backend 'highs-lp'``, :func:`backend_label`), a built-in mesh ``mesh '<name>'``; a
+plugin is named by its distribution, with the entry point in parentheses
+(``polarinterp-template 0.1.0 (entry point 'template')``, :class:`Provider`).
 """
 
 from __future__ import annotations
@@ -29,6 +35,8 @@ from polarinterp.options import NoOptions, coerce_options, install_hint, missing
 
 __all__ = [
     "BACKEND_KINDS",
+    "FAILURE_PHASES",
+    "HEURISTIC",
     "STAGE_KINDS",
     "BackendRecord",
     "FailedPlugin",
@@ -37,8 +45,10 @@ __all__ = [
     "Provider",
     "StageContext",
     "StageRecord",
+    "backend_label",
     "lazy",
     "missing_modules",
+    "stage_label",
 ]
 
 #: Backend kinds (the four backend interfaces in :mod:`polarinterp.backend_kinds`).
@@ -59,6 +69,22 @@ STAGE_KINDS: tuple[str, ...] = (
 )
 
 _NAME_RE = re.compile(r"^[a-z0-9][a-z0-9._+-]*$")
+
+#: The capability a stage implementation declares when it does not guarantee the optimum
+#: of its stage's problem (e.g. greedy rounding): the conformance kit then checks its
+#: contracts and invariants but not optimality, and its results report ``feasible``
+#: (:attr:`polarinterp.status.SolveStatus.FEASIBLE`) unless they certify optimality.
+HEURISTIC = "heuristic"
+
+
+def stage_label(stage: str, name: str) -> str:
+    """``"matcher 'lp'"``: how every message names a stage implementation."""
+    return f"{stage} '{name}'"
+
+
+def backend_label(kind: str, name: str) -> str:
+    """``"lp backend 'highs-lp'"``: how every message names a backend."""
+    return f"{kind} backend '{name}'"
 
 
 def lazy(target: str) -> Callable[..., Any]:
@@ -123,12 +149,15 @@ class Provider:
     builtin: bool = False
 
     def __str__(self) -> str:
-        dist = self.distribution or "unknown distribution"
-        ver = f" {self.version}" if self.version else ""
+        """``"dist 1.2 (entry point 'ep')"``, ``"polarinterp 0.1.0 (built-in)"``, or
+        ``"plugin 'name'"`` for a plugin object registered in code (no distribution)."""
         how = "built-in" if self.builtin else (
             f"entry point '{self.plugin}'" if self.entry_point else f"plugin '{self.plugin}'"
         )
-        return f"{dist}{ver} ({how})"
+        if not self.distribution:
+            return how if not self.builtin else f"polarinterp ({how})"
+        ver = f" {self.version}" if self.version else ""
+        return f"{self.distribution}{ver} ({how})"
 
     def as_dict(self) -> dict[str, Any]:
         """Plain-data form (for JSON output and resolved configs)."""
@@ -139,6 +168,15 @@ class Provider:
             "entry_point": self.entry_point,
             "builtin": self.builtin,
         }
+
+
+#: What went wrong with a :class:`FailedPlugin`, and how its message says it.
+FAILURE_PHASES: dict[str, str] = {
+    "import": "failed to import",
+    "api": "was refused",
+    "hooks": "was refused",
+    "registration": "failed to register",
+}
 
 
 @dataclass(frozen=True)
@@ -152,19 +190,44 @@ class FailedPlugin:
     distribution, version : str or None
         Who ships it.
     error : str
-        ``"ExceptionType: message"`` of the failure.
+        One line: ``"ExceptionType: message"`` of an import or registration failure, or
+        what was refused (``"unknown hook 'polarinterp_register_backend' (did you mean
+        'polarinterp_register_backends'?)"``, an incompatible plugin API).
+    phase : {"import", "api", "hooks", "registration"}
+        When it failed: importing the entry point, checking its declared plugin API,
+        validating its hook implementations, or calling a registration hook.
+    entry_point : str or None
+        ``"name = value"`` of the entry point, when it came from one.
     """
 
     name: str
     distribution: str | None
     version: str | None
     error: str
+    phase: str = "import"
+    entry_point: str | None = None
+
+    @property
+    def provider(self) -> Provider:
+        """Who it is, as a :class:`Provider` (for the naming rule)."""
+        return Provider(plugin=self.name, distribution=self.distribution,
+                        version=self.version, entry_point=self.entry_point)
 
     def __str__(self) -> str:
-        dist = ""
-        if self.distribution:
-            dist = f" from {self.distribution} {self.version or ''}".rstrip()
-        return f"plugin '{self.name}'{dist} failed to load ({self.error})"
+        verb = FAILURE_PHASES.get(self.phase, "failed")
+        return f"{self.provider} {verb}: {self.error}"
+
+    def as_dict(self) -> dict[str, Any]:
+        """Plain-data form (``polarinterp plugins --json``)."""
+        return {
+            "name": self.name,
+            "distribution": self.distribution,
+            "version": self.version,
+            "entry_point": self.entry_point,
+            "phase": self.phase,
+            "error": self.error,
+            "reason": str(self),
+        }
 
 
 def _check_options_model(what: str, model: Any) -> None:
@@ -282,7 +345,9 @@ class BackendRecord(_Available):
     def __post_init__(self) -> None:
         _check_name("backend record", self.name)
         what = f"backend '{self.name}'"
-        if self.kind not in BACKEND_KINDS:
+        if self.kind in BACKEND_KINDS:
+            what = backend_label(self.kind, self.name)
+        else:
             raise PluginError(
                 f"{what}: kind {self.kind!r} is not one of {', '.join(BACKEND_KINDS)}"
             )
@@ -296,6 +361,11 @@ class BackendRecord(_Available):
     def key(self) -> tuple[str, str]:
         """``(kind, name)``: names are unique within a kind."""
         return (self.kind, self.name)
+
+    @property
+    def label(self) -> str:
+        """``"lp backend 'highs-lp'"`` (:func:`backend_label`)."""
+        return backend_label(self.kind, self.name)
 
     @classmethod
     def from_class(
@@ -341,7 +411,7 @@ class BackendRecord(_Available):
         ConfigError
             On unknown keys or bad values.
         """
-        return _validate_options(f"{self.kind} backend '{self.name}'", self.options_model, options)
+        return _validate_options(self.label, self.options_model, options)
 
     def create(self, options: BaseModel | Mapping[str, Any] | None = None) -> Any:
         """Instantiate the backend (imports its modules now).
@@ -355,7 +425,7 @@ class BackendRecord(_Available):
         """
         if not self.available():
             raise BackendUnavailableError(
-                f"{self.kind} backend '{self.name}' is unavailable: {self.unavailable_reason()}"
+                f"{self.label} is unavailable: {self.unavailable_reason()}"
             )
         return self.factory(self.validate_options(options))
 
@@ -393,6 +463,9 @@ class StageRecord(_Available):
         Other backend kinds it needs, taken from the run-wide ``backends:`` section.
     capabilities : frozenset of str
         Flags describing the implementation itself (e.g. ``"exact"``, ``"paper"``).
+        ``"heuristic"`` (:data:`HEURISTIC`) says it does not guarantee the optimum of
+        its stage's problem; the conformance kit then checks contracts and invariants,
+        not optimality.
     requires, extra, description, priority, provider
         As for :class:`BackendRecord`. The default implementation of a stage is the
         available one with the highest priority, then the earliest registered.
@@ -415,9 +488,12 @@ class StageRecord(_Available):
 
     def __post_init__(self) -> None:
         _check_name("stage record", self.name)
-        what = f"stage '{self.stage}' implementation '{self.name}'"
+        what = stage_label(self.stage, self.name)
         if self.stage not in STAGE_KINDS:
-            raise PluginError(f"{what}: stage must be one of {', '.join(STAGE_KINDS)}")
+            raise PluginError(
+                f"stage record {self.name!r}: stage {self.stage!r} must be one of "
+                f"{', '.join(STAGE_KINDS)}"
+            )
         if not callable(self.factory):
             raise PluginError(f"{what}: factory must be callable")
         _check_options_model(what, self.options_model)
@@ -439,6 +515,16 @@ class StageRecord(_Available):
         return (self.stage, self.name)
 
     @property
+    def label(self) -> str:
+        """``"matcher 'lp'"`` (:func:`stage_label`)."""
+        return stage_label(self.stage, self.name)
+
+    @property
+    def heuristic(self) -> bool:
+        """Whether it declares the ``"heuristic"`` capability (no optimality guarantee)."""
+        return HEURISTIC in self.capabilities
+
+    @property
     def backend_kinds(self) -> tuple[str, ...]:
         """Every backend kind the implementation receives (primary first)."""
         primary = (self.backend_kind,) if self.backend_kind else ()
@@ -453,9 +539,7 @@ class StageRecord(_Available):
 
     def validate_options(self, options: BaseModel | Mapping[str, Any] | None) -> BaseModel:
         """Validate ``options`` against :attr:`options_model` (``None``: all defaults)."""
-        return _validate_options(
-            f"stage '{self.stage}' implementation '{self.name}'", self.options_model, options
-        )
+        return _validate_options(self.label, self.options_model, options)
 
     def create(
         self,
@@ -473,15 +557,13 @@ class StageRecord(_Available):
         """
         if not self.available():
             raise BackendUnavailableError(
-                f"stage '{self.stage}' implementation '{self.name}' is unavailable: "
-                f"{self.unavailable_reason()}"
+                f"{self.label} is unavailable: {self.unavailable_reason()}"
             )
         backends = dict(backends or {})
         absent = [k for k in self.backend_kinds if k not in backends]
         if absent:
             raise PluginError(
-                f"stage '{self.stage}' implementation '{self.name}' needs backend kind(s) "
-                f"{', '.join(absent)}"
+                f"{self.label} needs {' and '.join(f'a {k} backend' for k in absent)}"
             )
         return self.factory(self.validate_options(options), backends)
 
@@ -525,6 +607,11 @@ class MeshRecord(_Available):
     def key(self) -> tuple[str, str]:
         """``("mesh", name)``."""
         return ("mesh", self.name)
+
+    @property
+    def label(self) -> str:
+        """``"mesh 'torus'"``."""
+        return f"mesh '{self.name}'"
 
     def validate_options(self, options: BaseModel | Mapping[str, Any] | None) -> BaseModel:
         """Validate ``options`` against :attr:`options_model`."""

@@ -9,15 +9,20 @@ There is no import-time global: :func:`get_plugin_manager` builds a fresh
    plugins (the solver backends, the pipeline stages, the generated meshes),
 2. loads third-party plugins from the ``polarinterp`` entry-point group, unless
    ``POLARINTERP_DISABLE_PLUGIN_AUTOLOAD=1`` is set (or ``autoload=False``),
-   skipping the names in ``POLARINTERP_DISABLE_PLUGINS`` (comma separated),
+   skipping the entry-point or distribution names in ``POLARINTERP_DISABLE_PLUGINS``
+   (comma separated),
 3. registers extra plugin objects passed by the caller (tests, embedding apps),
-4. calls ``check_pending()``: a ``polarinterp_*`` hook implementation that matches
-   no specification (a typo) is an error.
+4. calls ``check_pending()`` (nothing can be pending by then: every third-party plugin
+   was validated on registration, and a built-in one with a bad hook is a bug).
 
-A third-party plugin that fails to import only warns (:class:`PluginLoadWarning`)
-and is listed in :attr:`PolarInterpPluginManager.failed`; it becomes an error when a
-config needs it (``plugins: [name]``, or an unknown implementation name while a
-plugin is broken). Two providers of the same name are a :class:`PluginError`
+Every plugin that is not built in is isolated: one that fails to import, declares an
+incompatible plugin API, implements an unknown hook (a typo; the message suggests the
+closest hook) or raises in a registration hook only warns (:class:`PluginLoadWarning`),
+is never registered (or is unregistered) and is listed in
+:attr:`PolarInterpPluginManager.failed` with the phase and the reason
+(:mod:`polarinterp.plugin_validation`). It becomes an error only when a config needs it
+(``plugins: [name]``, or an unknown implementation name while a plugin is broken).
+Built-in plugins are strict. Two providers of the same name are a :class:`PluginError`
 naming both.
 """
 
@@ -38,6 +43,8 @@ import pluggy
 
 from polarinterp import __version__, hookspecs
 from polarinterp.errors import PluginError
+from polarinterp.options import options_schema, options_summary
+from polarinterp.plugin_validation import declared_api, refusal
 from polarinterp.records import (
     BACKEND_KINDS,
     STAGE_KINDS,
@@ -66,7 +73,7 @@ __all__ = [
 ENTRY_POINT_GROUP = "polarinterp"
 #: Set to ``1`` (or ``true``/``yes``) to skip loading entry-point plugins.
 AUTOLOAD_ENV = "POLARINTERP_DISABLE_PLUGIN_AUTOLOAD"
-#: Comma-separated plugin (entry-point) names never to load.
+#: Comma-separated entry-point or distribution names never to load.
 DISABLE_ENV = "POLARINTERP_DISABLE_PLUGINS"
 
 R = TypeVar("R", BackendRecord, StageRecord, MeshRecord)
@@ -139,7 +146,8 @@ class PolarInterpPluginManager(pluggy.PluginManager):
     Attributes
     ----------
     failed : dict of str to FailedPlugin
-        Plugins that failed to import or whose registration hook raised.
+        Third-party plugins that failed to import, were refused (plugin API, hooks) or
+        whose registration hook raised, by entry-point (or plugin) name.
     """
 
     def __init__(self) -> None:
@@ -148,6 +156,7 @@ class PolarInterpPluginManager(pluggy.PluginManager):
         self.failed: dict[str, FailedPlugin] = {}
         self._providers: dict[str, Provider] = {}
         self._order: dict[str, int] = {}
+        self._api: dict[str, str] = {}
         self._cache: dict[str, dict[tuple[str, str], Any]] = {}
 
     # -- registration -------------------------------------------------------------------
@@ -180,29 +189,46 @@ class PolarInterpPluginManager(pluggy.PluginManager):
         Returns
         -------
         str or None
-            The registration name, or ``None`` if the name is blocked.
+            The registration name, or ``None`` if the name is blocked or the plugin was
+            refused (a third-party plugin with an incompatible plugin API or a bad hook:
+            then it is in :attr:`failed`).
 
         Raises
         ------
         PluginError
-            If the name or the object is already registered (naming both providers).
+            If the name or the object is already registered (naming both providers), or
+            a built-in plugin fails hook validation.
         """
         reg_name = name or self.get_canonical_name(plugin)
+        new = provider or Provider(plugin=reg_name)
         if self.has_plugin(reg_name) or self.is_registered(plugin):
             other_name = reg_name if self.has_plugin(reg_name) else self.get_name(plugin)
             other = self._providers.get(str(other_name), Provider(plugin=str(other_name)))
-            new = provider or Provider(plugin=reg_name)
             raise PluginError(
                 f"plugin '{reg_name}' is registered twice: by {other} and by {new}; "
                 f"uninstall one, or disable one with {DISABLE_ENV}={reg_name}"
             )
+        if not new.builtin and not self.is_blocked(reg_name):
+            refused = refusal(self, plugin)
+            if refused is not None:
+                self._fail(reg_name, new, refused[1], phase=refused[0])
+                return None
         try:
             result = super().register(plugin, name=reg_name)
+        except pluggy.PluginValidationError as err:  # e.g. an argument the spec lacks
+            reason = str(err).replace("\n", "; ")
+            if new.builtin:
+                raise PluginError(f"built-in {new}: {reason}") from err
+            self._fail(reg_name, new, reason, phase="hooks")
+            return None
         except ValueError as err:  # pluggy's own duplicate / bad-name checks
             raise PluginError(f"cannot register plugin '{reg_name}': {err}") from err
         if result is not None:
-            self._providers[reg_name] = provider or Provider(plugin=reg_name)
+            self._providers[reg_name] = new
             self._order[reg_name] = len(self._order)
+            declared = declared_api(plugin)
+            if declared is not None:
+                self._api[reg_name] = str(declared)
         self._cache.clear()
         return result
 
@@ -239,14 +265,15 @@ class PolarInterpPluginManager(pluggy.PluginManager):
     ) -> int:
         """Load third-party plugins from an entry-point group.
 
-        Import failures warn (:class:`PluginLoadWarning`) and are recorded in
-        :attr:`failed`.
+        Import failures and refused plugins warn (:class:`PluginLoadWarning`) and are
+        recorded in :attr:`failed`.
 
         Parameters
         ----------
         group : str, default "polarinterp"
         disabled : iterable of str
-            Entry-point names to skip (blocked in pluggy too).
+            Entry-point or distribution names to skip (entry-point names are blocked in
+            pluggy too).
 
         Returns
         -------
@@ -258,9 +285,10 @@ class PolarInterpPluginManager(pluggy.PluginManager):
         PluginError
             Two distributions declare an entry point with the same name.
         """
+        disabled = set(disabled)
         for name in disabled:
             self.set_blocked(name)
-        count = 0
+        found: list[tuple[Any, Provider]] = []
         seen: dict[str, Provider] = {}
         for ep in importlib.metadata.entry_points(group=group):
             dist = getattr(ep, "dist", None)
@@ -271,35 +299,52 @@ class PolarInterpPluginManager(pluggy.PluginManager):
                 version=dist.version if dist is not None else None,
                 entry_point=f"{ep.name} = {ep.value}",
             )
-            if ep.name in seen:
+            if ep.name in seen:  # checked before anything is imported
                 raise PluginError(
-                    f"plugin '{ep.name}' is provided twice: by {seen[ep.name]} and by {provider}; "
-                    f"uninstall one, or disable it with {DISABLE_ENV}={ep.name}"
+                    f"entry point '{ep.name}' is declared twice: by {seen[ep.name]} and by "
+                    f"{provider}; uninstall one, or disable it with "
+                    f"{DISABLE_ENV}={provider.distribution or ep.name}"
                 )
             seen[ep.name] = provider
-            if self.is_blocked(ep.name):
+            if self.is_blocked(ep.name) or (dist_name is not None and dist_name in disabled):
                 continue
+            found.append((ep, provider))
+        count = 0
+        for ep, provider in found:
             try:
                 plugin = ep.load()
             except Exception as err:  # a broken third-party plugin must not stop the run
-                self._fail(ep.name, provider, err)
+                self._fail(ep.name, provider, f"{type(err).__name__}: {err}", phase="import")
                 continue
             if self.register_plugin(plugin, name=ep.name, provider=provider) is not None:
                 count += 1
         return count
 
-    def _fail(self, name: str, provider: Provider, err: BaseException) -> None:
+    def _fail(self, name: str, provider: Provider, reason: str, *, phase: str) -> None:
+        """Record (and warn about) a failed third-party plugin, one line."""
         failure = FailedPlugin(
             name=name,
             distribution=provider.distribution,
             version=provider.version,
-            error=f"{type(err).__name__}: {err}",
+            error=" ".join(str(reason).split()),
+            phase=phase,
+            entry_point=provider.entry_point,
         )
         self.failed[name] = failure
         warnings.warn(
             PluginLoadWarning(f"{failure}; it is ignored unless a config needs it"),
             stacklevel=3,
         )
+
+    def failure(self, name: str) -> FailedPlugin | None:
+        """The failed plugin whose entry-point (plugin) or distribution name is ``name``."""
+        if name in self.failed:
+            return self.failed[name]
+        return next((f for f in self.failed.values() if f.distribution == name), None)
+
+    def api_of(self, plugin_name: str) -> str | None:
+        """The plugin API a registered plugin declares (``POLARINTERP_API``), if any."""
+        return self._api.get(plugin_name)
 
     def provider_of(self, plugin_name: str) -> Provider:
         """The :class:`Provider` of a registered plugin."""
@@ -311,12 +356,19 @@ class PolarInterpPluginManager(pluggy.PluginManager):
         return [self._providers[n] for n in names if self.has_plugin(n)]
 
     # -- records --------------------------------------------------------------------------
-    def _collect(self, hook_name: str, kind: type[R], what: str) -> dict[tuple[str, str], R]:
+    def _collect(self, hook_name: str, kind: type[R]) -> dict[tuple[str, str], R]:
+        """Every record of one registration hook, cached.
+
+        A third-party plugin whose hook raises (or returns something else than ``kind``)
+        is recorded as failed and unregistered, so none of its records (of any hook)
+        is used.
+        """
         if hook_name in self._cache:
             return self._cache[hook_name]
         caller = getattr(self.hook, hook_name)
         impls = sorted(caller.get_hookimpls(), key=lambda i: self._order.get(i.plugin_name, 0))
         records: dict[tuple[str, str], R] = {}
+        dropped = False
         for impl in impls:
             provider = self.provider_of(impl.plugin_name)
             try:
@@ -326,41 +378,44 @@ class PolarInterpPluginManager(pluggy.PluginManager):
                         raise PluginError(
                             f"{hook_name} returned {type(rec).__name__}, expected {kind.__name__}"
                         )
-            except PluginError as err:
-                if provider.builtin:
-                    raise
-                self._fail(impl.plugin_name, provider, err)
-                continue
             except Exception as err:  # a third-party hook that raises is a failed plugin
                 if provider.builtin:
+                    if isinstance(err, PluginError):
+                        raise
                     raise PluginError(
                         f"built-in plugin '{impl.plugin_name}' failed in {hook_name}: "
                         f"{type(err).__name__}: {err}"
                     ) from err
-                self._fail(impl.plugin_name, provider, err)
+                reason = str(err) if isinstance(err, PluginError) else (
+                    f"{hook_name} raised {type(err).__name__}: {err}"
+                )
+                self._fail(impl.plugin_name, provider, reason, phase="registration")
+                super().unregister(name=impl.plugin_name)
+                dropped = True
                 continue
             for rec in produced:
                 rec = rec.with_provider(provider)
                 if rec.key in records:
                     first = records[rec.key]
-                    label = what if what == "mesh" else f"{what} '{rec.key[0]}' implementation"
                     raise PluginError(
-                        f"{label} '{rec.name}' is provided twice: by {first.provider} and by "
+                        f"{rec.label} is provided twice: by {first.provider} and by "
                         f"{provider}; uninstall one, or disable one with "
-                        f"{DISABLE_ENV}={provider.plugin}"
+                        f"{DISABLE_ENV}={provider.distribution or provider.plugin}"
                     )
                 records[rec.key] = rec
+        if dropped:  # records of other hooks may hold the dropped plugin's
+            self._cache.clear()
         self._cache[hook_name] = records
         return records
 
     def _backend_map(self) -> dict[tuple[str, str], BackendRecord]:
-        return self._collect("polarinterp_register_backends", BackendRecord, "backend")
+        return self._collect("polarinterp_register_backends", BackendRecord)
 
     def _stage_map(self) -> dict[tuple[str, str], StageRecord]:
-        return self._collect("polarinterp_register_stages", StageRecord, "stage")
+        return self._collect("polarinterp_register_stages", StageRecord)
 
     def _mesh_map(self) -> dict[tuple[str, str], MeshRecord]:
-        return self._collect("polarinterp_register_meshes", MeshRecord, "mesh")
+        return self._collect("polarinterp_register_meshes", MeshRecord)
 
     def backends(self, kind: str | None = None) -> tuple[BackendRecord, ...]:
         """Registered backends (of one kind), in registration order."""
@@ -407,9 +462,7 @@ class PolarInterpPluginManager(pluggy.PluginManager):
             raise self._unknown("stage", stage, STAGE_KINDS)
         rec = self._stage_map().get((stage, name))
         if rec is None:
-            raise self._unknown(
-                f"{stage} implementation", name, (r.name for r in self.stages(stage))
-            )
+            raise self._unknown(stage, name, (r.name for r in self.stages(stage)))
         return rec
 
     def mesh(self, name: str) -> MeshRecord:
@@ -501,8 +554,14 @@ class PolarInterpPluginManager(pluggy.PluginManager):
         ``kind`` (backend kind, stage kind or ``"mesh"``), ``code`` (where the
         implementation is: ``"module:Class"``), ``provider`` (plugin, distribution,
         version), ``available``, ``missing``, ``install``,
-        ``capabilities``, ``description``; stages add ``backend_kind``, ``uses`` and
-        ``required_capabilities``. Failed plugins are listed with ``type="failed"``.
+        ``capabilities``, ``description``, ``options`` (every option's name, type, default
+        and description, :func:`polarinterp.options.options_summary`), ``options_schema``
+        (its JSON schema with the descriptions, :func:`polarinterp.options.options_schema`),
+        ``api`` (the plugin API its plugin declares,
+        or ``None``); stages add ``backend_kind``, ``uses``, ``required_capabilities``
+        and ``heuristic``. Failed plugins are listed with ``type="failed"``, their
+        ``reason`` (one line naming the distribution, the entry point and what went
+        wrong), ``phase`` and ``error``.
         """
         rows: list[dict[str, Any]] = []
 
@@ -512,11 +571,13 @@ class PolarInterpPluginManager(pluggy.PluginManager):
                 "name": rec.name,
                 "code": code_of(rec.factory),
                 "provider": rec.provider.as_dict() if rec.provider else None,
+                "api": self.api_of(rec.provider.plugin) if rec.provider else None,
                 "available": not missing,
                 "missing": list(missing),
                 "install": rec.install_hint() if missing else None,
                 "description": rec.description,
-                "options_schema": rec.options_model.model_json_schema(),
+                "options": options_summary(rec.options_model),
+                "options_schema": options_schema(rec.options_model),
             }
 
         for b in self.backends():
@@ -529,17 +590,19 @@ class PolarInterpPluginManager(pluggy.PluginManager):
                 {"type": "stage", "kind": s.stage, **common(s),
                  "capabilities": sorted(s.capabilities), "backend_kind": s.backend_kind,
                  "uses": list(s.uses),
-                 "required_capabilities": sorted(s.required_capabilities)}
+                 "required_capabilities": sorted(s.required_capabilities),
+                 "heuristic": s.heuristic}
             )
         for m in self.meshes():
             rows.append({"type": "mesh", "kind": "mesh", **common(m), "capabilities": []})
         for f in self.failed.values():
             rows.append(
                 {"type": "failed", "kind": None, "name": f.name,
-                 "provider": {"plugin": f.name, "distribution": f.distribution,
-                              "version": f.version, "entry_point": None, "builtin": False},
+                 "code": f.entry_point.partition("=")[2].strip() if f.entry_point else None,
+                 "provider": f.provider.as_dict(), "api": None,
                  "available": False, "missing": [], "install": None,
-                 "description": f.error, "capabilities": []}
+                 "description": f.error, "capabilities": [],
+                 "phase": f.phase, "error": f.error, "reason": str(f)}
             )
         return rows
 
@@ -590,7 +653,9 @@ def get_plugin_manager(
     Raises
     ------
     PluginError
-        Duplicate plugin names, or a hook implementation that matches no spec.
+        Duplicate plugin or entry-point names, or a built-in plugin with a bad hook.
+        A third-party plugin with a bad hook or an incompatible plugin API is not an
+        error: it is in ``pm.failed``.
     """
     pm = PolarInterpPluginManager()
     if builtins:
@@ -607,7 +672,8 @@ def get_plugin_manager(
         else:
             pm.register_plugin(item)
     try:
-        pm.check_pending()
+        pm.check_pending()  # only built-ins can get here: third-party hooks were validated
     except pluggy.PluginValidationError as err:
-        raise PluginError(f"plugin '{err.plugin}' implements an unknown hook: {err}") from err
+        name = pm.get_name(err.plugin) or pm.get_canonical_name(err.plugin)
+        raise PluginError(f"{pm.provider_of(name)}: {err}") from err
     return pm

@@ -64,7 +64,7 @@ def test_plugins_table_and_filter(capsys) -> None:
     assert run(["plugins", "--type", "backend"]) == 0
     out = capsys.readouterr().out.splitlines()
     assert out[0].split() == [
-        "TYPE", "KIND", "NAME", "AVAILABLE", "PROVIDER", "CAPABILITIES", "CODE"
+        "TYPE", "KIND", "NAME", "AVAILABLE", "PROVIDER", "CAPABILITIES", "CODE", "REASON"
     ]
     milp = next(line for line in out if " highs-milp " in line)
     assert milp.split()[:4] == ["backend", "lp", "highs-milp", "yes"]
@@ -169,9 +169,9 @@ def test_validate_reports_broken_plugins_as_one_warning_line(tmp_path, monkeypat
     needs.write_text(yaml.safe_dump(dict(GOOD, plugins=["broken"])))
     assert run(["validate", str(good)]) == 0
     err = capsys.readouterr().err.splitlines()
-    assert err == ["polarinterp: warning: plugin 'broken' from broken-dist 0.3 failed to load "
-                   "(ImportError: needs libfoo); it is ignored unless a config needs it"]
+    assert err == ["polarinterp: warning: broken-dist 0.3 (entry point 'broken') failed to "
+                   "import: ImportError: needs libfoo; it is ignored unless a config needs it"]
     assert run(["validate", str(needs)]) == 2
     err = capsys.readouterr().err.splitlines()
-    assert err[-1].startswith(f"{needs}: plugins[0]: plugin 'broken' from broken-dist 0.3 "
-                              "failed to load")
+    assert err[-1].startswith(f"{needs}: plugins[0]: broken-dist 0.3 (entry point 'broken') "
+                              "failed to import")

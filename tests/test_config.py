@@ -190,14 +190,14 @@ def test_unknown_stage(tmp_path, pm) -> None:
 
 def test_unknown_stage_implementation(tmp_path, pm) -> None:
     lines = issues_of(tmp_path, dict(BASE, stages={"matcher": "doubel"}), pm)
-    assert lines == ["stages.matcher.name: unknown matcher implementation 'doubel' — "
+    assert lines == ["stages.matcher.name: unknown matcher 'doubel' — "
                      "choose one of: cvxpy, double, double-milp, flow, lp, milp "
                      "(did you mean 'double'?)"]
     none = get_plugin_manager(
         autoload=False, builtins=["polarinterp.backends", "polarinterp.mesh.builtins"]
     )
     lines = issues_of(tmp_path, dict(BASE, stages={"splatter": "x"}), none)
-    assert lines == ["stages.splatter.name: unknown splatter implementation 'x' — "
+    assert lines == ["stages.splatter.name: unknown splatter 'x' — "
                      "no implementation of stage 'splatter' is registered"]
 
 

@@ -111,7 +111,7 @@ def test_config_needing_the_template_fails_without_it(tmp_path, monkeypatch) -> 
         resolve(load_config(path), get_plugin_manager())
     text = str(err.value)
     assert "plugins[0]: plugin 'polarinterp-template' is not installed" in text
-    assert "stages.matcher.name: unknown matcher implementation 'template-transport'" in text
+    assert "stages.matcher.name: unknown matcher 'template-transport'" in text
 
 
 def test_template_own_tests_pass() -> None:

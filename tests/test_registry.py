@@ -166,13 +166,18 @@ def test_broken_plugin_warns_and_is_recorded(tmp_path, monkeypatch) -> None:
     write_fake_distribution(tmp_path, "broken-dist", "0.9", {"broken": "broken_mod"},
                             {"broken_mod.py": "import polarinterp_no_such_dependency\n"})
     monkeypatch.syspath_prepend(str(tmp_path))
-    with pytest.warns(PluginLoadWarning, match="broken.*broken-dist 0.9.*ModuleNotFoundError"):
+    with pytest.warns(PluginLoadWarning, match=r"broken-dist 0\.9 \(entry point 'broken'\) "
+                      r"failed to import: ModuleNotFoundError"):
         pm = get_plugin_manager(autoload=True)
     assert "broken" in pm.failed
-    assert pm.failed["broken"].distribution == "broken-dist"
+    failure = pm.failed["broken"]
+    assert (failure.distribution, failure.phase) == ("broken-dist", "import")
+    assert failure.entry_point == "broken = broken_mod"
+    assert pm.failure("broken-dist") is failure  # found by distribution name too
     # the rest still works, and unknown names mention the failure
     assert pm.backend("lp", "highs-lp").name == "highs-lp"
-    with pytest.raises(PluginError, match=r"note: plugin 'broken' from broken-dist 0\.9 failed"):
+    with pytest.raises(PluginError, match=r"note: broken-dist 0\.9 \(entry point 'broken'\) "
+                       r"failed to import"):
         pm.stage("matcher", "from-broken")
 
 
@@ -186,7 +191,29 @@ def test_third_party_hook_that_raises_is_a_failed_plugin() -> None:
     with pytest.warns(PluginLoadWarning, match="boom"):
         names = [r.name for r in pm.backends("lp")]
     assert "highs-lp" in names
-    assert pm.failed["raising"].error == "RuntimeError: boom"
+    failure = pm.failed["raising"]
+    assert failure.error == "polarinterp_register_backends raised RuntimeError: boom"
+    assert failure.phase == "registration"
+    assert str(failure) == ("plugin 'raising' failed to register: "
+                            "polarinterp_register_backends raised RuntimeError: boom")
+
+
+def test_a_plugin_failing_in_one_hook_contributes_nothing() -> None:
+    class Half:
+        @hookimpl
+        def polarinterp_register_backends(self) -> list[BackendRecord]:
+            return [_rec("half-backend")]
+
+        @hookimpl
+        def polarinterp_register_stages(self) -> list[StageRecord]:
+            raise RuntimeError("stages broken")
+
+    pm = get_plugin_manager(autoload=False, plugins=[("half", Half())])
+    assert "half-backend" in [r.name for r in pm.backends("lp")]  # collected first
+    with pytest.warns(PluginLoadWarning, match="stages broken"):
+        pm.stages()
+    assert "half" in pm.failed and not pm.has_plugin("half")
+    assert "half-backend" not in [r.name for r in pm.backends("lp")]
 
 
 def test_wrong_record_type_is_a_failure() -> None:
@@ -200,14 +227,65 @@ def test_wrong_record_type_is_a_failure() -> None:
         assert pm.backends() == ()
 
 
-def test_misspelt_hook_is_rejected() -> None:
+def test_misspelt_hook_is_a_failed_plugin_with_a_suggestion() -> None:
     class Typo:
         @hookimpl
         def polarinterp_register_backend(self) -> list[BackendRecord]:
-            return []
+            return [_rec("from-typo")]
 
-    with pytest.raises(PluginError, match="unknown hook"):
-        get_plugin_manager(autoload=False, plugins=[Typo()])
+    with pytest.warns(PluginLoadWarning, match=r"plugin 'typo' was refused: unknown hook "
+                      r"'polarinterp_register_backend' \(did you mean "
+                      r"'polarinterp_register_backends'\?\)"):
+        pm = get_plugin_manager(autoload=False, plugins=[("typo", Typo())])
+    assert pm.failed["typo"].phase == "hooks"
+    assert not pm.has_plugin("typo")
+    assert "highs-lp" in [r.name for r in pm.backends("lp")]
+
+
+def test_builtin_with_an_unknown_hook_is_an_error(monkeypatch) -> None:
+    import types
+
+    mod = types.ModuleType("polarinterp_fake_builtin")
+
+    @hookimpl
+    def polarinterp_register_stage() -> list:
+        return []
+
+    mod.polarinterp_register_stage = polarinterp_register_stage
+    monkeypatch.setitem(sys.modules, "polarinterp_fake_builtin", mod)
+    with pytest.raises(PluginError, match=r"polarinterp 0\.1\.0 \(built-in\): unknown hook "
+                       r"'polarinterp_register_stage'"):
+        get_plugin_manager(builtins=["polarinterp_fake_builtin"], autoload=False)
+
+
+def test_unmarked_hook_function_and_empty_plugins_are_refused() -> None:
+    class Unmarked:
+        def polarinterp_register_backends(self) -> list[BackendRecord]:
+            return [_rec("never")]
+
+    class Empty:
+        pass
+
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        pm = get_plugin_manager(autoload=False, plugins=[("unmarked", Unmarked()),
+                                                         ("empty", Empty())])
+    assert len(caught) == 2
+    assert "'polarinterp_register_backends' not marked @polarinterp.hookimpl" in (
+        pm.failed["unmarked"].error)
+    assert "implements no hook" in pm.failed["empty"].error
+    assert "never" not in [r.name for r in pm.backends("lp")]
+
+
+def test_hook_with_an_argument_the_spec_lacks_is_refused() -> None:
+    class BadArgs:
+        @hookimpl
+        def polarinterp_before_stage(self, stage: str, nmae: str) -> None:
+            pass
+
+    with pytest.warns(PluginLoadWarning, match="nmae"):
+        pm = get_plugin_manager(autoload=False, plugins=[("badargs", BadArgs())])
+    assert pm.failed["badargs"].phase == "hooks"
 
 
 def test_same_plugin_twice_is_an_error() -> None:
@@ -226,7 +304,7 @@ def test_record_validation() -> None:
         _rec("x", kind="qp")
     with pytest.raises(PluginError, match="name 'Bad Name'"):
         _rec("Bad Name")
-    with pytest.raises(PluginError, match="stage must be one of"):
+    with pytest.raises(PluginError, match=r"stage .matchr. must be one of"):
         StageRecord(name="x", stage="matchr", factory=dict)
     with pytest.raises(PluginError, match="required_capabilities given but no backend_kind"):
         StageRecord(name="x", stage="matcher", factory=dict, required_capabilities={"milp"})
@@ -300,7 +378,7 @@ def test_create_validates_options_and_builds_stage_with_backends() -> None:
     matcher = pm.create_stage("matcher", "double", {"integer": True}, {"lp": lp, "geodesic": geo})
     assert matcher.options.integer is True
     assert matcher.backend("lp") is lp and matcher.backend("geodesic") is geo
-    with pytest.raises(PluginError, match="needs backend kind"):
+    with pytest.raises(PluginError, match=r"matcher .double. needs a geodesic backend"):
         pm.create_stage("matcher", "double", None, {"lp": lp})
     rec = pm.stage("matcher", "double")
     assert rec.required_backend_capabilities(rec.options_model(integer=True)) == {"milp"}

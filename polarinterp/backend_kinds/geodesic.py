@@ -286,17 +286,19 @@ class GeodesicSolver(Backend):
         Vn = np.ascontiguousarray(V, dtype=np.float64)
         Fa = np.asarray(F)
         if Vn.ndim != 2 or Vn.shape[1] != 3 or Vn.shape[0] == 0:
-            raise InputError(f"geodesic ({self.name}): V must be (nV, 3), got {Vn.shape}")
+            raise InputError(f"geodesic backend '{self.name}': V must be (nV, 3), got {Vn.shape}")
         if not np.all(np.isfinite(Vn)):
-            raise InputError(f"geodesic ({self.name}): V has non-finite coordinates")
+            raise InputError(f"geodesic backend '{self.name}': V has non-finite coordinates")
         if Fa.ndim != 2 or Fa.shape[1] != 3 or Fa.shape[0] == 0:
-            raise InputError(f"geodesic ({self.name}): F must be (nF, 3), got {Fa.shape}")
+            raise InputError(f"geodesic backend '{self.name}': F must be (nF, 3), got {Fa.shape}")
         if not np.issubdtype(Fa.dtype, np.integer):
-            raise InputError(f"geodesic ({self.name}): F must hold integer indices")
+            raise InputError(f"geodesic backend '{self.name}': F must hold integer indices")
         Fn = np.ascontiguousarray(Fa, dtype=np.int64)
         if Fn.min() < 0 or Fn.max() >= Vn.shape[0]:
             bad = int(np.flatnonzero((Fn < 0).any(1) | (Fn >= Vn.shape[0]).any(1))[0])
-            raise InputError(f"geodesic ({self.name}): face {bad} has an index out of range")
+            raise InputError(
+                f"geodesic backend '{self.name}': face {bad} has an index out of range"
+            )
         return self._prepare(Vn, Fn)
 
     @abstractmethod

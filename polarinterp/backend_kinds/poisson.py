@@ -24,7 +24,9 @@ every Laplacian); direct backends also check their pivots / a probe solve, which
 catches any other null space (e.g. a flat connection Laplacian).
 
 A backend implements :meth:`PoissonSolver._factor` only; shapes, dtypes, pinning,
-regularisation and singularity checks are done here once for all.
+regularisation and singularity checks are done here once for all. One concept — the
+``poisson`` backend kind: its problem, the prepared system, the outcome type and the
+helpers every Poisson backend shares — hence one module.
 """
 
 from __future__ import annotations
@@ -174,11 +176,11 @@ class PreparedPoisson:
         Bn = np.asarray(B)
         if Bn.ndim not in (1, 2) or Bn.shape[0] != self.n:
             raise InputError(
-                f"poisson solve ({self.solver}): right-hand side has shape {Bn.shape}, "
+                f"poisson backend '{self.solver}': right-hand side has shape {Bn.shape}, "
                 f"expected ({self.n},) or ({self.n}, k)"
             )
         if not np.all(np.isfinite(Bn)):
-            raise InputError(f"poisson solve ({self.solver}): right-hand side is not finite")
+            raise InputError(f"poisson backend '{self.solver}': right-hand side is not finite")
         vector = Bn.ndim == 1
         B2 = Bn.reshape(self.n, -1)
         Bf = B2[self.free]
@@ -197,7 +199,7 @@ class PreparedPoisson:
         if info.status is not SolveStatus.OPTIMAL:
             worst = float(np.max(info.residuals)) if info.residuals.size else float("nan")
             raise SolverError(
-                f"poisson solve: backend '{self.solver}' returned status "
+                f"poisson backend '{self.solver}': solve returned status "
                 f"'{info.status.value}' (raw: {info.raw_status}); worst relative "
                 f"residual {worst:.3g}"
             )
@@ -252,26 +254,29 @@ class PoissonSolver(Backend):
         """
         t0 = time.perf_counter()
         if not sp.issparse(A):
-            raise InputError(f"poisson ({self.name}): A must be a scipy.sparse matrix")
+            raise InputError(f"poisson backend '{self.name}': A must be a scipy.sparse matrix")
         if A.ndim != 2 or A.shape[0] != A.shape[1]:
-            raise InputError(f"poisson ({self.name}): A must be square, got shape {A.shape}")
+            raise InputError(
+                f"poisson backend '{self.name}': A must be square, got shape {A.shape}"
+            )
         n = int(A.shape[0])
         is_complex = np.iscomplexobj(A.data) if hasattr(A, "data") else False
         A = sp.csr_matrix(A, dtype=np.complex128 if is_complex else np.float64)
         if is_complex and "complex" not in self.capabilities:
             raise PluginError(f"poisson backend '{self.name}' does not solve complex systems")
         if not np.all(np.isfinite(A.data)):
-            raise InputError(f"poisson ({self.name}): A has non-finite entries")
+            raise InputError(f"poisson backend '{self.name}': A has non-finite entries")
         scale = float(abs(A).max()) if A.nnz else 0.0
         if A.nnz and abs(A - A.conj().T).max() > 1e-10 * scale:
             raise InputError(
-                f"poisson ({self.name}): A is not {'Hermitian' if is_complex else 'symmetric'}"
+                f"poisson backend '{self.name}': A is not "
+                f"{'Hermitian' if is_complex else 'symmetric'}"
             )
         if regularization < 0 or not np.isfinite(regularization):
-            raise InputError(f"poisson ({self.name}): regularization must be >= 0")
+            raise InputError(f"poisson backend '{self.name}': regularization must be >= 0")
         pins = np.unique(np.atleast_1d(np.asarray([] if pin is None else pin, dtype=np.int64)))
         if pins.size and (pins.min() < 0 or pins.max() >= n):
-            raise InputError(f"poisson ({self.name}): pin index out of range [0, {n})")
+            raise InputError(f"poisson backend '{self.name}': pin index out of range [0, {n})")
         free = np.setdiff1d(np.arange(n, dtype=np.int64), pins)
         Aff = A[free][:, free] if pins.size else A
         if regularization > 0:
@@ -282,7 +287,7 @@ class PoissonSolver(Backend):
             r = np.linalg.norm(A @ np.ones(n))
             if r <= CONSTANT_NULL_TOL * max(scale, 1e-300) * np.sqrt(n):
                 raise SolverError(
-                    f"poisson ({self.name}): A is singular (the constant vector is in its "
+                    f"poisson backend '{self.name}': A is singular (the constant vector is in its "
                     "null space, e.g. an unpinned Laplacian); pass pin=<vertex> or "
                     "regularization=<eps>"
                 )
@@ -334,7 +339,7 @@ def probe_singular(A: sp.csr_matrix, solve: object, name: str) -> None:
     res = float(np.linalg.norm(b - A @ x)) / nb
     if not np.isfinite(nx) or res > 1e-6 or normA * nx / nb > 1e12:
         raise SolverError(
-            f"poisson ({name}): A is singular or numerically singular (probe solve: "
+            f"poisson backend '{name}': A is singular or numerically singular (probe solve: "
             f"relative residual {res:.2g}, condition estimate {normA * nx / nb:.2g}); "
             "pass pin=<index> or regularization=<eps>"
         )

@@ -1,4 +1,9 @@
-"""``polarinterp plugins [--json] [--type TYPE]``: every registered backend, stage and mesh."""
+"""``polarinterp plugins [--json] [--type TYPE] [--check]``: every backend, stage and mesh.
+
+Plugins that failed (import error, refused plugin API or hooks, a registration hook that
+raised) are rows of type ``failed`` with the reason in the ``REASON`` column (``reason``
+in ``--json``); ``--check`` makes their presence exit status 1.
+"""
 
 from __future__ import annotations
 
@@ -16,12 +21,15 @@ def register(sub: argparse._SubParsersAction) -> None:
         description="Every backend, stage implementation and built-in mesh the plugin "
         "registry knows: name, kind, provider distribution and version, availability "
         "(checked without importing), capabilities and where the code is (module:Class). "
-        "Plugins that failed to load are listed as 'failed'.",
+        "Plugins that failed to load or were refused are listed as 'failed', with the "
+        "reason.",
     )
     p.add_argument("--json", action="store_true", help="print a JSON list")
     p.add_argument(
         "--type", choices=("backend", "stage", "mesh", "failed"), help="only this type"
     )
+    p.add_argument("--check", action="store_true",
+                   help="exit with status 1 if any plugin failed (for CI)")
     p.set_defaults(func=run)
 
 
@@ -34,18 +42,21 @@ def _provider(row: dict[str, Any]) -> str:
 
 def table(rows: list[dict[str, Any]]) -> str:
     """Plain-text table of :meth:`PolarInterpPluginManager.describe` rows."""
-    header = ("TYPE", "KIND", "NAME", "AVAILABLE", "PROVIDER", "CAPABILITIES", "CODE")
+    header = ("TYPE", "KIND", "NAME", "AVAILABLE", "PROVIDER", "CAPABILITIES", "CODE",
+              "REASON")
     lines = [header]
     for r in rows:
+        reason = ""
         if r["type"] == "failed":
             avail = "failed"
+            reason = f"{r.get('phase', 'import')}: {r.get('error') or r.get('description')}"
         elif r["available"]:
             avail = "yes"
         else:
             avail = f"no ({r['install']})" if r.get("install") else "no"
         lines.append((
             r["type"], r["kind"] or "-", r["name"], avail, _provider(r),
-            ",".join(r.get("capabilities") or []) or "-", r.get("code") or "-",
+            ",".join(r.get("capabilities") or []) or "-", r.get("code") or "-", reason,
         ))
     widths = [max(len(str(line[i])) for line in lines) for i in range(len(header))]
     out = ["  ".join(str(c).ljust(w) for c, w in zip(line, widths, strict=True)).rstrip()
@@ -54,7 +65,7 @@ def table(rows: list[dict[str, Any]]) -> str:
 
 
 def run(args: argparse.Namespace) -> int:
-    """List the plugins; exit 0."""
+    """List the plugins; exit 0 (1 with ``--check`` when a plugin failed)."""
     import warnings
 
     from polarinterp.registry import PluginLoadWarning, get_plugin_manager
@@ -64,6 +75,7 @@ def run(args: argparse.Namespace) -> int:
         warnings.simplefilter("ignore", PluginLoadWarning)
         pm = get_plugin_manager()
         rows = pm.describe()
+    failed = [r for r in rows if r["type"] == "failed"]
     if args.type:
         rows = [r for r in rows if r["type"] == args.type]
     if args.json:
@@ -73,4 +85,8 @@ def run(args: argparse.Namespace) -> int:
         sys.stdout.write("\n")
     else:
         sys.stdout.write(table(rows) + "\n")
+    if args.check and failed:
+        for r in failed:
+            sys.stderr.write(f"polarinterp: error: {r['reason']}\n")
+        return 1
     return 0

@@ -15,7 +15,9 @@ def register(sub: argparse._SubParsersAction) -> None:
         help="print the JSON Schema of run configs",
         description="JSON Schema (draft 2020-12) of the YAML run config. With --plugins, "
         "the options schema of every installed stage implementation, backend and "
-        "built-in mesh is added under 'x-polarinterp-options'.",
+        "built-in mesh is added under 'x-polarinterp-options', each option with its "
+        "description (pydantic Field(description=...), else the options model's numpydoc "
+        "Attributes section).",
     )
     p.add_argument("--plugins", action="store_true",
                    help="add the installed implementations' options schemas")
@@ -34,18 +36,17 @@ def schema(*, plugins: bool = False, resolved: bool = False) -> dict[str, Any]:
         **model.model_json_schema(),
     }
     if plugins:
+        from polarinterp.options import options_schema
         from polarinterp.registry import get_plugin_manager
 
         pm = get_plugin_manager()
         extra: dict[str, Any] = {"stages": {}, "backends": {}, "meshes": {}}
         for s in pm.stages():
-            extra["stages"].setdefault(s.stage, {})[s.name] = s.options_model.model_json_schema()
+            extra["stages"].setdefault(s.stage, {})[s.name] = options_schema(s.options_model)
         for b in pm.backends():
-            extra["backends"].setdefault(b.kind, {})[b.name] = (
-                b.options_model.model_json_schema()
-            )
+            extra["backends"].setdefault(b.kind, {})[b.name] = options_schema(b.options_model)
         for m in pm.meshes():
-            extra["meshes"][m.name] = m.options_model.model_json_schema()
+            extra["meshes"][m.name] = options_schema(m.options_model)
         out["x-polarinterp-options"] = extra
     return out
 

@@ -42,7 +42,13 @@ from polarinterp.config.resolved import (
     ResolvedStage,
 )
 from polarinterp.errors import PluginError
-from polarinterp.records import BACKEND_KINDS, STAGE_KINDS, BackendRecord, StageRecord
+from polarinterp.records import (
+    BACKEND_KINDS,
+    STAGE_KINDS,
+    BackendRecord,
+    StageRecord,
+    backend_label,
+)
 from polarinterp.registry import PolarInterpPluginManager, choose_one_of, get_plugin_manager
 
 __all__ = ["load_resolved", "resolve", "resolve_choices", "validate_files"]
@@ -91,7 +97,7 @@ def _resolve_backend(
     try:
         rec = pm.backend(kind, name)
     except PluginError:
-        issues.add(loc, f"unknown {kind} backend '{name}'",
+        issues.add(loc, f"unknown {backend_label(kind, name)}",
                    choose_one_of(name, names) + _failed_note(pm))
         return None
     ok = True
@@ -103,14 +109,14 @@ def _resolve_backend(
         ]
         issues.add(
             loc,
-            f"{kind} backend '{name}' lacks capabilit{'ies' if len(lacking) > 1 else 'y'} "
+            f"{rec.label} lacks capabilit{'ies' if len(lacking) > 1 else 'y'} "
             f"{', '.join(repr(c) for c in lacking)} required by {needed_by}",
             (f"choose one of: {', '.join(sorted(capable))}" if capable
              else f"no registered {kind} backend has {', '.join(sorted(need))}"),
         )
         ok = False
     if not rec.available():
-        issues.add(loc, f"{kind} backend '{name}' is unavailable: {rec.unavailable_reason()}")
+        issues.add(loc, f"{rec.label} is unavailable: {rec.unavailable_reason()}")
         ok = False
     opts_loc = (*loc[:-1], "backend_options") if loc[-1] == "backend" else (*loc[:-1], "options")
     opts = issues.options(opts_loc, rec.options_model, options)
@@ -312,8 +318,9 @@ def _check_plugins(issues: _Issues, pm: PolarInterpPluginManager, names: list[st
     third = sorted({p.plugin for p in providers if not p.builtin}
                    | {p.distribution for p in providers if not p.builtin and p.distribution})
     for i, name in enumerate(names):
-        if name in pm.failed:
-            issues.add(("plugins", i), str(pm.failed[name]), "fix or reinstall it")
+        failed = pm.failure(name)
+        if failed is not None:
+            issues.add(("plugins", i), str(failed), "fix or reinstall it")
         elif name not in known:
             issues.add(("plugins", i), f"plugin '{name}' is not installed",
                        choose_one_of(name, third) if third else "install it (pip install …)")
@@ -414,14 +421,14 @@ def _pick_stage(
             rec = pm.stage(stage, choice.name)
         except PluginError:
             names = [r.name for r in pm.stages(stage)]
-            issues.add((*loc, "name"), f"unknown {stage} implementation '{choice.name}'",
+            issues.add((*loc, "name"), f"unknown {stage} '{choice.name}'",
                        (choose_one_of(choice.name, names) if names
                         else f"no implementation of stage '{stage}' is registered")
                        + _failed_note(pm))
             return None
         if not rec.available():
-            issues.add((*loc, "name"), f"{stage} implementation '{rec.name}' is "
-                       f"unavailable: {rec.unavailable_reason()}")
+            issues.add((*loc, "name"), f"{rec.label} is unavailable: "
+                       f"{rec.unavailable_reason()}")
             return None
         return rec
     default = pm.default_stage(stage)
@@ -449,7 +456,7 @@ def _resolve_stage(
     choice = stages_cfg.choice(stage) or StageChoice()
     loc = ("stages", stage)
     opts = issues.options((*loc, "options"), rec.options_model, choice.options)
-    needed_by = f"{stage} '{rec.name}'"
+    needed_by = rec.label
     ok = opts is not None
     backend: ResolvedBackend | None = None
     if rec.backend_kind is None:
@@ -510,7 +517,7 @@ def _stage_backend(
         capable = [r.name for r in pm.backends(kind) if need <= r.capabilities]
         issues.add(
             loc,
-            f"run-wide {kind} backend '{run_wide.name}' (backends.{kind}) lacks "
+            f"run-wide {backend_label(kind, run_wide.name)} (backends.{kind}) lacks "
             f"{', '.join(repr(c) for c in lacking)} required by {needed_by}",
             f"set stages.{stage}.backend to one of: {', '.join(sorted(capable))}"
             if capable else None,
