@@ -70,6 +70,7 @@ from polarinterp.backend_kinds.geodesic import (
     _as_index_array,
 )
 from polarinterp.backend_kinds.poisson import PreparedPoisson
+from polarinterp.usage import note
 
 __all__ = ["HeatNativeGeodesic", "HeatNativeOptions"]
 
@@ -242,6 +243,10 @@ class _PreparedHeatNative(PreparedGeodesic):
             components without a source of set ``j``.
         """
         sets = [_as_index_array(s, self.n_vertices, "sources") for s in source_sets]
+        note("geodesic", self.solver, "distances", len(sets))
+        return self._fields(sets)
+
+    def _fields(self, sets: list[NDArray[np.int64]]) -> NDArray[np.float64]:
         k = len(sets)
         out = np.empty((k, self.n_vertices))
         per = max(1, int(self.options.batch_mb * 2**20 / (8.0 * 5 * self.n_vertices)))
@@ -309,7 +314,7 @@ class _PreparedHeatNative(PreparedGeodesic):
     def _distance_matrix(
         self, sources: NDArray[np.int64], targets: NDArray[np.int64]
     ) -> NDArray[np.float64]:
-        return self.distance_fields([np.array([s]) for s in sources])[:, targets]
+        return self._fields([np.array([s], dtype=np.int64) for s in sources])[:, targets]
 
 
 class HeatNativeGeodesic(GeodesicSolver):

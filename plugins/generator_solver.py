@@ -19,7 +19,7 @@ is, up to a constant, the chain
 
 Implementations
 ---------------
-``"greedy"`` (the paper)
+``"greedy"`` (the paper; capability ``heuristic``)
     Solve the continuous relaxation, fix the free variable nearest to an integer to
     its rounding, re-solve, repeat.
 ``"dp"`` (an improvement over the paper)
@@ -28,7 +28,17 @@ Implementations
     ``x`` (``r = radius``), plus the greedy solution and the two end values; the DP
     is exact within the candidates, so it is never worse than greedy.
 ``"fixed"``
-    ``I^k = I^0`` for ``t_k < 1/2``, else ``I^n`` (ablation).
+    ``I^k = I^0`` for ``t_k < 1/2``, else ``I^n`` (ablation; capability ``heuristic``).
+
+Status. The relaxed objective :math:`f^*` is a lower bound. Every solver reports
+``optimal`` when its objective equals it (to ``1e-9`` relative). ``dp`` also proves
+optimality by a box argument: the objective is :math:`f^* + ½ (x-x^*)^⊤ H (x-x^*)` with
+the Hessian :math:`H = L_t ⊗ Q` (:math:`L_t` the fixed-end second difference in time,
+smallest eigenvalue :math:`2 - 2\cos(π/n)`), and an integer sequence outside the
+candidate box is at :math:`\|x - x^*\|_∞ ≥ r + 1` from the relaxed one, so it costs at
+least :math:`f^* + ½ λ_{min}(H) (r+1)^2`; when the DP's optimum over the box (whole, for
+every frame) is not above that, it is the global optimum. Otherwise the status is
+``feasible``.
 """
 
 from __future__ import annotations
@@ -95,7 +105,7 @@ class DPGeneratorSolver(GeneratorSolver):
         if ch.n < 2:
             return ch.result(problem.N, np.zeros((0, ch.m.shape[1])))
         greedy = _greedy(ch.Q, ch.m, ch.I0, ch.I1)
-        best = _dp(
+        best, whole_box = _dp(
             ch.Q,
             ch.m,
             ch.I0,
@@ -105,14 +115,15 @@ class DPGeneratorSolver(GeneratorSolver):
             self.options.radius,
             self.options.max_candidates,
         )
-        return ch.result(problem.N, best)
+        bound = ch.box_bound(self.options.radius) if whole_box else None
+        return ch.result(problem.N, best, proven_below=bound)
 
 
 class GreedyGeneratorSolver(GeneratorSolver):
     """Greedy rounding of the relaxation (the paper, §7)."""
 
     name: ClassVar[str] = "greedy"
-    capabilities: ClassVar[frozenset[str]] = frozenset({"paper"})
+    capabilities: ClassVar[frozenset[str]] = frozenset({"paper", "heuristic"})
 
     def solve(self, mesh: TriMesh, problem: GeneratorProblem) -> GeneratorSequence:
         """Integer generator indices by greedy rounding."""
@@ -129,6 +140,7 @@ class FixedGeneratorSolver(GeneratorSolver):
     """Keep the start indices before t = 1/2 and the end indices after (ablation)."""
 
     name: ClassVar[str] = "fixed"
+    capabilities: ClassVar[frozenset[str]] = frozenset({"heuristic"})
 
     def solve(self, mesh: TriMesh, problem: GeneratorProblem) -> GeneratorSequence:
         """End indices held (switch at t = 1/2)."""
@@ -168,19 +180,47 @@ class _Chain:
             seq[1:n] = _chain_solve(self.Q, self.m, self.I0, self.I1, nofix, np.zeros((n - 1, d)))
         return seq
 
-    def result(self, N: int, inner: np.ndarray) -> GeneratorSequence:
-        """The stage result for the integer frames ``inner`` ``(n−1, 2g)``."""
+    def box_bound(self, radius: int) -> float:
+        """Least objective of any integer sequence outside the DP's candidate box.
+
+        ``f* + ½ λ_min(L_t ⊗ Q) (radius + 1)²`` (module notes; ``f*`` the relaxed
+        objective), ``inf`` when there is no interior frame.
+        """
+        n = self.n
+        if n < 2:
+            return float("inf")
+        lam_t = 2.0 - 2.0 * np.cos(np.pi / n)
+        lam_q = float(np.linalg.eigvalsh(self.Q)[0])
+        relaxed = self.const + _chain_cost(self.Q, self.m, self.relaxed)
+        return relaxed + 0.5 * lam_t * max(lam_q, 0.0) * (radius + 1) ** 2
+
+    def result(
+        self, N: int, inner: np.ndarray, *, proven_below: float | None = None
+    ) -> GeneratorSequence:
+        """The stage result for the integer frames ``inner`` ``(n−1, 2g)``.
+
+        ``status`` is ``optimal`` when the objective equals the relaxed one, or is at
+        most ``proven_below`` (a bound no other integer sequence beats, from the caller's
+        own search), else ``feasible``.
+        """
         n = self.n
         seq = np.empty((n + 1, self.m.shape[1]))
         seq[0], seq[n] = self.I0, self.I1
         seq[1:n] = inner
         seq = np.rint(seq).astype(np.int64)
         alpha = (self.Pinv @ (TWO_PI * seq.T / N - self.g.T)).T
+        objective = self.const + _chain_cost(self.Q, self.m, seq.astype(float))
+        relaxed = self.const + _chain_cost(self.Q, self.m, self.relaxed)
+        slack = 1e-9 * max(1.0, abs(relaxed))
+        proven = objective <= relaxed + slack or (
+            proven_below is not None and objective <= proven_below + slack
+        )
         return GeneratorSequence(
             alpha=alpha,
             indices=seq,
-            objective=self.const + _chain_cost(self.Q, self.m, seq.astype(float)),
-            relaxed_objective=self.const + _chain_cost(self.Q, self.m, self.relaxed),
+            objective=objective,
+            relaxed_objective=relaxed,
+            status="optimal" if proven else "feasible",
         )
 
 
@@ -219,7 +259,8 @@ def _genus0(problem: GeneratorProblem) -> GeneratorSequence:
     n = np.asarray(problem.theta_exact).shape[0] - 1
     z = np.zeros((n + 1, 0))
     return GeneratorSequence(
-        alpha=z, indices=z.astype(np.int64), objective=0.0, relaxed_objective=0.0
+        alpha=z, indices=z.astype(np.int64), objective=0.0, relaxed_objective=0.0,
+        status="optimal",
     )
 
 
@@ -300,8 +341,11 @@ def _dp(
     greedy: np.ndarray,
     radius: int,
     max_candidates: int,
-) -> np.ndarray:
+) -> tuple[np.ndarray, bool]:
+    """The DP's best interior frames ``(n−1, d)`` and whether every frame's whole box was
+    among its candidates (the condition of the optimality proof)."""
     n, d = m.shape
+    whole_box = True
     cands: list[np.ndarray] = [I0[None, :].astype(float)]
     for k in range(n - 1):
         x = relaxed[k]
@@ -312,6 +356,7 @@ def _dp(
             box = np.array(list(itertools.product(*ranges)), dtype=float).reshape(-1, d)
         else:
             box = np.zeros((0, d))
+            whole_box = False
         c = np.unique(np.vstack([box, np.array(extra, dtype=float)]), axis=0)
         cands.append(c)
     cands.append(I1[None, :].astype(float))
@@ -331,4 +376,4 @@ def _dp(
     for k in range(n, 0, -1):
         out[k] = cands[k][j]
         j = int(back[k - 1][j])
-    return out[1:n]
+    return out[1:n], whole_box

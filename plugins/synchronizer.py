@@ -24,6 +24,12 @@ Implementations
 Fixed values are returned exactly. Option ``weights`` (every synchroniser): the face
 weights of the power forms the runner builds the problem from, ``"uniform"`` (the paper)
 or ``"area"`` (each face weighted by its area).
+
+Status. ``chain`` is exact (``optimal``). ``eigen`` and ``sdp`` round a relaxation, so
+they declare the ``heuristic`` capability: ``sdp`` reports ``optimal`` only when the
+relaxation is tight (its optimum, an upper bound, exceeds the rounded objective by at
+most ``1e-6`` relative: a certificate), ``eigen`` (whose relaxation value is no bound)
+always ``feasible``.
 """
 
 from __future__ import annotations
@@ -78,8 +84,12 @@ def _pin(z: np.ndarray, problem: SynchronizationProblem) -> np.ndarray:
     return z
 
 
+#: Relative relaxation gap below which a rounded SDP answer is certified optimal.
+TIGHT_GAP = 1e-6
+
+
 def _relaxed(problem: SynchronizationProblem, backend: Any) -> Synchronization:
-    from polarinterp.status import require_optimal
+    from polarinterp.status import SolveStatus, require_optimal
 
     problem.validate()
     C = np.asarray(problem.C, dtype=np.complex128)
@@ -93,12 +103,15 @@ def _relaxed(problem: SynchronizationProblem, backend: Any) -> Synchronization:
     require_optimal(res, "frame synchronisation (eq. 9)", allow_inaccurate=True)
     z = _pin(np.asarray(res.rounded), problem)
     obj = _objective(C, z)
+    gap = float(res.objective) - obj
+    bound = "relaxation" in getattr(backend, "capabilities", frozenset())
+    tight = bound and res.status == SolveStatus.OPTIMAL and gap <= TIGHT_GAP * max(1.0, abs(obj))
     return Synchronization(
         z=z,
         objective=obj,
-        status=str(res.status),
+        status=str(SolveStatus.OPTIMAL if tight else SolveStatus.FEASIBLE),
         solver=str(res.solver),
-        relaxation_gap=float(res.objective) - obj,
+        relaxation_gap=gap,
     )
 
 
@@ -144,6 +157,7 @@ class EigenSynchronizer(Synchronizer):
     name: ClassVar[str] = "eigen"
     Options: ClassVar[type[BaseModel]] = SynchronizerOptions
     options: SynchronizerOptions
+    capabilities: ClassVar[frozenset[str]] = frozenset({"heuristic"})
 
     def synchronize(self, problem: SynchronizationProblem) -> Synchronization:
         """Global rotation per frame by the spectral relaxation."""
@@ -160,7 +174,7 @@ class SDPSynchronizer(Synchronizer):
     options: SynchronizerOptions
     backend_kind: ClassVar[str | None] = "sdp"
     required_capabilities: ClassVar[frozenset[str]] = frozenset({"complex_hermitian", "fixed"})
-    capabilities: ClassVar[frozenset[str]] = frozenset({"paper"})
+    capabilities: ClassVar[frozenset[str]] = frozenset({"paper", "heuristic"})
 
     def synchronize(self, problem: SynchronizationProblem) -> Synchronization:
         """Global rotation per frame by the SDP relaxation."""

@@ -15,6 +15,7 @@ from typing import Any, Protocol
 from polarinterp.errors import SolverError
 
 __all__ = [
+    "RESULT_STATUSES",
     "SolveStatus",
     "from_cvxpy",
     "from_highs",
@@ -24,10 +25,29 @@ __all__ = [
 
 
 class SolveStatus(str, Enum):
-    """Outcome of a numerical solve, shared by every backend kind."""
+    """Outcome of a numerical solve, shared by every backend kind and stage result.
+
+    Attributes
+    ----------
+    OPTIMAL
+        A proven optimum (to the solver's tolerances).
+    OPTIMAL_INACCURATE
+        The solver believes it is optimal but could not reach its tolerances.
+    FEASIBLE
+        Every constraint holds, optimality is not proven: a heuristic's answer, a
+        relaxation's rounding without a certificate, or a solve stopped at a limit whose
+        point was checked feasible.
+    INFEASIBLE, UNBOUNDED
+        Proven.
+    ITERATION_LIMIT, TIME_LIMIT
+        Stopped at a limit without a usable (feasible) point.
+    ERROR
+        Anything else (never guessed).
+    """
 
     OPTIMAL = "optimal"
     OPTIMAL_INACCURATE = "optimal_inaccurate"
+    FEASIBLE = "feasible"
     INFEASIBLE = "infeasible"
     UNBOUNDED = "unbounded"
     ITERATION_LIMIT = "iteration_limit"
@@ -36,6 +56,13 @@ class SolveStatus(str, Enum):
 
     def __str__(self) -> str:  # "optimal", not "SolveStatus.OPTIMAL"
         return self.value
+
+
+#: The statuses a stage result may carry (a stage that cannot produce a usable answer
+#: raises :class:`~polarinterp.errors.SolverError` instead of returning one).
+RESULT_STATUSES: frozenset[str] = frozenset(
+    {SolveStatus.OPTIMAL.value, SolveStatus.OPTIMAL_INACCURATE.value, SolveStatus.FEASIBLE.value}
+)
 
 
 class _HasStatus(Protocol):
@@ -121,7 +148,11 @@ def from_iterative_info(info: int) -> SolveStatus:
 
 
 def require_optimal(
-    result: _HasStatus, what: str, *, allow_inaccurate: bool = False
+    result: _HasStatus,
+    what: str,
+    *,
+    allow_inaccurate: bool = False,
+    allow_feasible: bool = False,
 ) -> _HasStatus:
     """Return ``result`` if it is optimal, else raise :class:`SolverError`.
 
@@ -135,6 +166,9 @@ def require_optimal(
         What was being solved, for the message (e.g. ``"signed OT matching, frame 3"``).
     allow_inaccurate : bool, default False
         Also accept :attr:`SolveStatus.OPTIMAL_INACCURATE`.
+    allow_feasible : bool, default False
+        Also accept :attr:`SolveStatus.FEASIBLE` (a caller content with a feasible point,
+        e.g. a heuristic stage under a time limit).
 
     Raises
     ------
@@ -144,6 +178,8 @@ def require_optimal(
     ok = {SolveStatus.OPTIMAL}
     if allow_inaccurate:
         ok.add(SolveStatus.OPTIMAL_INACCURATE)
+    if allow_feasible:
+        ok.add(SolveStatus.FEASIBLE)
     if result.status not in ok:
         raise SolverError(
             f"{what}: solver '{result.solver}' returned status '{result.status.value}' "

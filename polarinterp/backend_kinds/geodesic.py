@@ -41,6 +41,7 @@ import scipy.sparse as sp
 
 from polarinterp.backend_kinds.base import Backend
 from polarinterp.errors import InputError
+from polarinterp.usage import note
 
 if TYPE_CHECKING:
     from numpy.typing import ArrayLike, NDArray
@@ -184,6 +185,7 @@ class PreparedGeodesic(ABC):
         d : ndarray, shape (nV,)
             In mesh units; 0 at the sources (approximately, for the heat method).
         """
+        note("geodesic", self.solver, "distances")
         return self._distances(_as_index_array(sources, self.n_vertices, "sources"))
 
     def distance_matrix(
@@ -192,6 +194,7 @@ class PreparedGeodesic(ABC):
         """Pairwise distances, shape ``(len(sources), len(targets))``."""
         s = _as_index_array(sources, self.n_vertices, "sources")
         t = _as_index_array(targets, self.n_vertices, "targets")
+        note("geodesic", self.solver, "distance_matrix")
         return self._distance_matrix(s, t)
 
     def path(self, source: int, target: int) -> NDArray[np.int64]:
@@ -205,6 +208,7 @@ class PreparedGeodesic(ABC):
         """
         s = int(_as_index_array(source, self.n_vertices, "source")[0])
         t = int(_as_index_array(target, self.n_vertices, "target")[0])
+        note("geodesic", self.solver, "path")
         if s == t:
             return np.array([s], dtype=np.int64)
         return self._path(s, t)
@@ -241,6 +245,7 @@ class PreparedGeodesic(ABC):
             return self.path(source, target)
         s = int(_as_index_array(source, self.n_vertices, "source")[0])
         t = int(_as_index_array(target, self.n_vertices, "target")[0])
+        note("geodesic", self.solver, "path")
         if s == t:
             return np.array([s], dtype=np.int64)
         return descent_path(self.graph, np.asarray(d, dtype=np.float64), s, t)
@@ -294,6 +299,7 @@ class GeodesicSolver(Backend):
         if not np.issubdtype(Fa.dtype, np.integer):
             raise InputError(f"geodesic backend '{self.name}': F must hold integer indices")
         Fn = np.ascontiguousarray(Fa, dtype=np.int64)
+        note("geodesic", self.name, "prepare")
         if Fn.min() < 0 or Fn.max() >= Vn.shape[0]:
             bad = int(np.flatnonzero((Fn < 0).any(1) | (Fn >= Vn.shape[0]).any(1))[0])
             raise InputError(

@@ -16,6 +16,15 @@ with :math:`c \in \mathbb{R}^n`, :math:`A_{eq} \in \mathbb{R}^{m_{eq}\times n}`,
 Integrality constraints are accepted only by backends with the ``"milp"``
 capability; any other backend raises :class:`~polarinterp.errors.PluginError`.
 
+A backend implements :meth:`LinearProgram._solve` only: it receives a validated
+:class:`LPProblem` (float64 arrays, CSR matrices, explicit bounds) and returns an
+:class:`LPResult` whose ``status`` is mapped to :class:`~polarinterp.status.SolveStatus`
+(``time`` is filled in by the caller). :meth:`LinearProgram.solve` and
+:meth:`LinearProgram.solve_problem` are the public entry points; the latter refuses
+integrality without ``"milp"`` and turns a limit status (``iteration_limit``,
+``time_limit``) whose point satisfies every constraint (:meth:`LPProblem.violation`
+``<=`` :data:`FEASIBILITY_TOL`, integrality included) into ``feasible``.
+
 :func:`signed_transport_lp` builds the paper's signed optimal-transport matching
 (§5, eq. 4/5), used by the Matcher stage.
 """
@@ -33,11 +42,16 @@ import scipy.sparse as sp
 from polarinterp.backend_kinds.base import Backend
 from polarinterp.errors import InputError, PluginError
 from polarinterp.status import SolveStatus
+from polarinterp.usage import note
 
 if TYPE_CHECKING:
     from numpy.typing import ArrayLike, NDArray
 
-__all__ = ["LPProblem", "LPResult", "LinearProgram", "signed_transport_lp"]
+__all__ = ["FEASIBILITY_TOL", "LPProblem", "LPResult", "LinearProgram", "signed_transport_lp"]
+
+#: Largest relative constraint violation (:meth:`LPProblem.violation`) of a point that
+#: counts as feasible.
+FEASIBILITY_TOL = 1e-6
 
 
 @dataclass(frozen=True)
@@ -75,6 +89,41 @@ class LPProblem:
     def is_mip(self) -> bool:
         """Whether any variable is integral."""
         return self.integrality is not None and bool(self.integrality.any())
+
+    def violation(self, x: ArrayLike) -> float:
+        """Largest relative violation of any constraint (bounds and integrality too) at ``x``.
+
+        Each row's violation is divided by ``1 + |b|`` (bounds by ``1 + |bound|``);
+        integrality counts the distance to the nearest integer.
+
+        Parameters
+        ----------
+        x : array_like, shape (n,)
+
+        Returns
+        -------
+        float
+            ``0`` for a feasible point; ``inf`` for a wrong shape or non-finite entries.
+        """
+        xv = np.asarray(x, dtype=np.float64).ravel()
+        if xv.shape != (self.n,) or not np.all(np.isfinite(xv)):
+            return float("inf")
+        parts = [0.0]
+        if self.b_eq.size:
+            eq = np.abs(self.A_eq @ xv - self.b_eq) / (1 + np.abs(self.b_eq))
+            parts.append(float(eq.max()))
+        if self.b_ub.size:
+            over = np.maximum(self.A_ub @ xv - self.b_ub, 0.0)
+            parts.append(float(np.max(over / (1 + np.abs(self.b_ub)))))
+        for bound, gap in ((self.lb, self.lb - xv), (self.ub, xv - self.ub)):
+            finite = np.isfinite(bound)
+            if finite.any():
+                rel = np.maximum(gap[finite], 0.0) / (1 + np.abs(bound[finite]))
+                parts.append(float(rel.max()))
+        if self.is_mip:
+            xi = xv[self.integrality]  # type: ignore[index]
+            parts.append(float(np.max(np.abs(xi - np.rint(xi)), initial=0.0)))
+        return max(parts)
 
     @classmethod
     def build(
@@ -130,6 +179,10 @@ class LPResult:
     Attributes
     ----------
     status : SolveStatus
+        ``optimal`` (or ``optimal_inaccurate``), ``feasible`` for a point that satisfies
+        every constraint but was not proven optimal (a solve stopped at a limit), or a
+        failure (``infeasible``, ``unbounded``, ``iteration_limit``, ``time_limit``,
+        ``error``).
     x : ndarray, shape (n,) or None
         The solution (``None`` unless the solver returned a primal point).
     objective : float
@@ -203,20 +256,47 @@ class LinearProgram(Backend):
         return self.solve_problem(prob)
 
     def solve_problem(self, prob: LPProblem) -> LPResult:
-        """Solve an already validated :class:`LPProblem` (see :meth:`solve`)."""
+        """Solve an already validated :class:`LPProblem` (see :meth:`solve`).
+
+        Calls :meth:`_solve`, times it, and reports a limit status whose point is
+        feasible (:meth:`LPProblem.violation` ``<=`` :data:`FEASIBILITY_TOL`) as
+        ``feasible`` (the solver's own status stays in ``raw_status``).
+        """
         if prob.is_mip and "milp" not in self.capabilities:
             raise PluginError(
                 f"lp backend '{self.name}' cannot solve mixed-integer problems (it lacks "
                 "the 'milp' capability); choose a MILP backend such as 'highs-milp'"
             )
+        note("lp", self.name, "solve")
         t0 = time.perf_counter()
         result = self._solve(prob)
         result.time = time.perf_counter() - t0
+        limits = (SolveStatus.ITERATION_LIMIT, SolveStatus.TIME_LIMIT)
+        if result.status in limits and result.x is not None:
+            if prob.violation(result.x) <= FEASIBILITY_TOL:
+                result.status = SolveStatus.FEASIBLE
+                result.objective = float(prob.c @ np.asarray(result.x, dtype=np.float64))
         return result
 
     @abstractmethod
     def _solve(self, prob: LPProblem) -> LPResult:
-        """Backend-specific solve of a validated problem."""
+        """Backend hook: solve a validated problem.
+
+        Parameters
+        ----------
+        prob : LPProblem
+            float64 ``c``, CSR ``A_ub`` / ``A_eq`` (possibly with 0 rows), ``b_ub``,
+            ``b_eq``, explicit bounds ``lb`` / ``ub`` (:math:`\\pm\\infty` allowed),
+            ``integrality`` (only when the backend has ``"milp"``).
+
+        Returns
+        -------
+        LPResult
+            ``status`` mapped to :class:`~polarinterp.status.SolveStatus`, ``x`` of shape
+            ``(n,)`` (or ``None`` without a primal point), ``objective`` :math:`c^\\top x`,
+            the solver's ``raw_status``, ``solver`` (the backend's name); ``time`` may
+            be 0 (the caller sets it).
+        """
 
 
 def signed_transport_lp(

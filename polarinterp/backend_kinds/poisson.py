@@ -43,6 +43,7 @@ import scipy.sparse as sp
 from polarinterp.backend_kinds.base import Backend
 from polarinterp.errors import InputError, PluginError, SolverError
 from polarinterp.status import SolveStatus
+from polarinterp.usage import note
 
 if TYPE_CHECKING:
     from numpy.typing import ArrayLike, NDArray
@@ -88,13 +89,27 @@ class PoissonInfo:
 
 
 class Factor(Protocol):
-    """What a backend's :meth:`PoissonSolver._factor` returns.
-
-    ``solve(B)`` takes ``B`` of shape ``(m, k)`` (``m`` free unknowns) and the
-    dtype the factor was built for, and returns ``(X, info)``.
-    """
+    """What a backend's :meth:`PoissonSolver._factor` returns: one ``solve`` method."""
 
     def solve(self, B: NDArray) -> tuple[NDArray, PoissonInfo]:  # pragma: no cover - protocol
+        """Solve the reduced system for a block of right-hand sides.
+
+        Parameters
+        ----------
+        B : ndarray, shape (m, k)
+            C-contiguous, in the dtype of the matrix the factor was built from (``m``
+            free unknowns). A complex right-hand side of a real system arrives as
+            ``2k`` real columns (real parts first).
+
+        Returns
+        -------
+        X : ndarray, shape (m, k)
+            The solutions.
+        info : PoissonInfo
+            ``status`` (``optimal`` only when every column met the backend's
+            tolerance), ``raw_status``, ``solver``, ``residuals`` and ``iterations``
+            of shape ``(k,)``, ``time``.
+        """
         ...
 
 
@@ -183,6 +198,8 @@ class PreparedPoisson:
             raise InputError(f"poisson backend '{self.solver}': right-hand side is not finite")
         vector = Bn.ndim == 1
         B2 = Bn.reshape(self.n, -1)
+        note("poisson", self.solver, "solve")
+        note("poisson", self.solver, "columns", B2.shape[1])
         Bf = B2[self.free]
         out_complex = np.iscomplexobj(Bn) or np.issubdtype(self.dtype, np.complexfloating)
         if np.iscomplexobj(Bf) and not np.issubdtype(self.dtype, np.complexfloating):
@@ -253,6 +270,7 @@ class PoissonSolver(Backend):
             ``A`` is complex and the backend lacks the ``"complex"`` capability.
         """
         t0 = time.perf_counter()
+        note("poisson", self.name, "prepare")
         if not sp.issparse(A):
             raise InputError(f"poisson backend '{self.name}': A must be a scipy.sparse matrix")
         if A.ndim != 2 or A.shape[0] != A.shape[1]:
@@ -303,10 +321,24 @@ class PoissonSolver(Backend):
 
     @abstractmethod
     def _factor(self, A: sp.csr_matrix, *, check_singular: bool) -> Factor:
-        """Build the factorisation / hierarchy of the reduced matrix ``A`` (m, m).
+        """Backend hook: factorise (or build the hierarchy of) the reduced matrix.
 
-        ``check_singular`` asks the backend to raise :class:`SolverError` when it
-        can tell ``A`` is singular (a zero pivot, an exploding probe solve).
+        Parameters
+        ----------
+        A : csr_matrix, shape (m, m)
+            The validated system with the pinned rows and columns removed and the
+            regularisation added: symmetric PSD float64, or Hermitian complex128 (only
+            for backends with ``"complex"``).
+        check_singular : bool
+            ``True`` when neither a pin nor a regularisation guards against a null
+            space: raise :class:`SolverError` when the backend can tell ``A`` is
+            singular (a zero pivot, an exploding probe solve: :func:`probe_singular`).
+
+        Returns
+        -------
+        Factor
+            An object whose ``solve(B) -> (X, PoissonInfo)`` solves for ``(m, k)``
+            blocks (:class:`Factor`); :class:`PreparedPoisson` wraps it.
         """
 
 

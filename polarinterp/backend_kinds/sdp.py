@@ -50,6 +50,7 @@ import numpy as np
 from polarinterp.backend_kinds.base import Backend
 from polarinterp.errors import InputError
 from polarinterp.status import SolveStatus
+from polarinterp.usage import note
 
 if TYPE_CHECKING:
     from numpy.typing import ArrayLike, NDArray
@@ -206,6 +207,7 @@ class SemidefiniteProgram(Backend):
             ``C`` not square / finite / Hermitian, or bad ``fixed``.
         """
         prob = SyncProblem.build(C, fixed)
+        note("sdp", self.name, "solve")
         t0 = time.perf_counter()
         res = self._solve(prob)
         res.time = time.perf_counter() - t0

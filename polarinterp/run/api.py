@@ -167,4 +167,5 @@ def interpolate_keyframes(
         segments=segments,
         choices=choices,
         stage_times=stage_times,
+        usage=assembly.usage,
     )

@@ -11,6 +11,10 @@ Both the YAML path (:func:`polarinterp.run.run_config`) and the Python API
    (its ``backend_kind`` and its ``uses`` kinds);
 3. the mesh is built (a file, or a built-in record) with the run-wide ``poisson``
    backend, so ``Δ0`` and the face Laplacian are factorised once per run.
+
+The assembly carries the run's :class:`~polarinterp.usage.UsageRecorder`: the runner
+records into it which backends every stage called (``report.json``
+``plugins.stages.<kind>.uses``).
 """
 
 from __future__ import annotations
@@ -22,6 +26,7 @@ from typing import Any
 from polarinterp.config.resolved import ResolvedBackend, ResolvedChoices, ResolvedMesh
 from polarinterp.mesh import TriMesh
 from polarinterp.registry import PolarInterpPluginManager
+from polarinterp.usage import UsageRecorder
 
 __all__ = ["Assembly", "assemble", "build_mesh"]
 
@@ -42,11 +47,14 @@ class Assembly:
         Stage kind → instance, in pipeline order.
     instances : dict
         Every distinct backend instance, keyed by ``(kind, name, json-of-options)``.
+    usage : UsageRecorder
+        The backend calls of the run, by stage (filled in while the runner runs).
     """
 
     choices: ResolvedChoices
     stages: dict[str, Any]
     instances: dict[tuple[str, str, str], Any] = field(default_factory=dict)
+    usage: UsageRecorder = field(default_factory=UsageRecorder)
 
     def backend(self, kind: str) -> Any | None:
         """The run-wide backend instance of ``kind`` (``None`` if there is none)."""

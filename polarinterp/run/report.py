@@ -4,8 +4,10 @@ Keys (see ``docs/run.md``): ``polarinterp_version``, ``run_id``, ``fingerprint``
 ``config`` (the resolved config; ``null``, with the fingerprint, for a result of the
 Python API, which has no config: its choices are still under ``plugins``), ``mesh``
 (sizes and topology), ``N``, ``frames``, ``keyframe_frames``, ``plugins`` (every stage
-implementation and backend chosen, with provider distribution and version, options and
-the stage's backend), ``timings`` (``total``, ``setup`` steps, and per stage kind
+implementation and backend chosen, with provider distribution and version, options, the
+stage's backend and ``uses``: the backends it actually called, with the count of each
+call, :mod:`polarinterp.usage`; calls outside any stage under ``other_uses``),
+``timings`` (``total``, ``setup`` steps, and per stage kind
 ``{name, seconds, calls}``), ``statuses`` (per segment, per stage kind: solver, status,
 objective, iterations …; :func:`stage_statuses`), ``metrics``
 (:func:`polarinterp.run.metrics.evaluate` of the output), ``baseline``
@@ -63,6 +65,7 @@ def build_report(res: Result) -> dict[str, Any]:
     r = res.resolved
     choices = res.choices if res.choices is not None else r.choices
     mesh = res.mesh
+    usage = res.usage.as_dict() if res.usage is not None else {}
     stages = {}
     for kind, s in choices.stages.items():
         stages[kind] = {
@@ -78,6 +81,7 @@ def build_report(res: Result) -> dict[str, Any]:
                 "provider": _provider(s.backend.provider),
             },
             "used": kind in res.stage_times,
+            "uses": usage.get(kind, []),
         }
     backends = {
         k: {
@@ -128,6 +132,7 @@ def build_report(res: Result) -> dict[str, Any]:
             "stages": stages,
             "backends": backends,
             "providers": [p.model_dump(mode="json") for p in choices.plugins],
+            "other_uses": {k: v for k, v in usage.items() if k not in choices.stages},
         },
         "timings": {
             "total": res.wall_time,
@@ -175,6 +180,7 @@ def stage_statuses(
             "residual": float(pot.residual),
         },
         "generator_solver": {
+            "status": str(getattr(gen, "status", "feasible")),
             "objective": float(gen.objective),
             "relaxed_objective": float(gen.relaxed_objective),
         },

@@ -123,6 +123,10 @@ class Result:
         Every stage and backend choice, explicit (both paths).
     stage_times : dict
         Per stage kind: ``{"name", "seconds", "calls"}`` (summed over segments).
+    usage : UsageRecorder or None
+        The backend calls of the run by scope (stage kind, ``"matching_problem"``,
+        ``"setup"``, ``"metrics"``): ``usage.uses("matcher")`` is
+        ``[{"kind", "name", "calls": {method: count}}]`` (:mod:`polarinterp.usage`).
     setup_times : dict
         Seconds of the setup steps (``backends``, ``mesh``, ``keyframes``, ``metrics``,
         ``baseline``).
@@ -143,6 +147,7 @@ class Result:
     resolved: Any = None
     choices: Any = None
     stage_times: dict[str, dict[str, Any]] = field(default_factory=dict)
+    usage: Any = None
     setup_times: dict[str, float] = field(default_factory=dict)
     metrics: dict[str, Any] = field(default_factory=dict)
     baseline: list[dict[str, Any]] | None = None

@@ -26,8 +26,10 @@ magnitude_interpolator    the keyframes' magnitudes
 ========================  =================================================================
 
 Every call goes through :meth:`~polarinterp.registry.PolarInterpPluginManager.call_stage`,
-so observer hooks see it with its wall time. ``pipeline: linear`` runs the Fig. 18
-baseline instead (:mod:`polarinterp.run.baseline`).
+so observer hooks see it with its wall time, in the stage's usage scope (the backend calls
+it makes are counted for it: :mod:`polarinterp.usage`). ``pipeline: linear`` runs the
+Fig. 18 baseline instead (:mod:`polarinterp.run.baseline`). One concept — the path of a
+run through the stages — hence one module.
 """
 
 from __future__ import annotations
@@ -49,6 +51,7 @@ from polarinterp.run.keyframes import check_keyframes
 from polarinterp.run.progress import NullProgress, Progress
 from polarinterp.run.report import stage_statuses
 from polarinterp.run.result import Result, Segment
+from polarinterp.usage import recording, scope
 
 __all__ = ["run_config", "run_stages"]
 
@@ -74,7 +77,8 @@ class _Caller:
             metadata=self.context.metadata,
         )
         self.progress.stage(kind, name, segment)
-        result, seconds = self.pm.call_stage(kind, name, ctx, getattr(stage, method), *args)
+        with scope(kind):
+            result, seconds = self.pm.call_stage(kind, name, ctx, getattr(stage, method), *args)
         rec = self.times.setdefault(kind, {"name": name, "seconds": 0.0, "calls": 0})
         rec["seconds"] += seconds
         rec["calls"] += 1
@@ -125,14 +129,15 @@ def _segment(
     # the splatter's geodesic backend gives the matching costs too (prepared once per mesh)
     geo = getattr(call.stages.get("splatter"), "backends", {}).get("geodesic")
     # §5 matching
-    mprob = matching_problem(
-        mesh,
-        _indices(mesh, p0),
-        _indices(mesh, p1),
-        site_geodesics(mesh, geo),
-        loops=getattr(matcher.options, "loops", "all"),
-        zero_sites=getattr(matcher.options, "zero_sites", "auto"),
-    )
+    with scope("matching_problem"):
+        mprob = matching_problem(
+            mesh,
+            _indices(mesh, p0),
+            _indices(mesh, p1),
+            site_geodesics(mesh, geo),
+            loops=getattr(matcher.options, "loops", "all"),
+            zero_sites=getattr(matcher.options, "zero_sites", "auto"),
+        )
     src, tgt = mprob.sources, mprob.targets
     mt = call("matcher", "match", mprob, segment=s)
     plan = np.asarray(mt.plan)
@@ -152,8 +157,8 @@ def _segment(
     bad = np.flatnonzero(sums != N * mesh.chi)
     if bad.size:
         raise SolverError(
-            f"splatter: frame {first + int(bad[0])} breaks the index theorem "
-            f"({int(sums[bad[0]])} != N·χ = {N * mesh.chi})"
+            f"splatter '{call.stages['splatter'].name}': frame {first + int(bad[0])} breaks "
+            f"the index theorem ({int(sums[bad[0]])} != N·χ = {N * mesh.chi})"
         )
     # §6.2 eq. 6
     bprob = BoundaryProblem(N, sched, p0.curvature, p1.curvature, p0.psi_v, p1.psi_v)
@@ -253,7 +258,7 @@ def run_stages(
     -------
     segments : list of Segment
     stage_times : dict
-        Per stage kind ``{"name", "seconds", "calls"}``.
+        Per stage kind ``{"name", "seconds", "calls"}`` (backend calls: ``assembly.usage``).
 
     Raises
     ------
@@ -283,30 +288,31 @@ def run_stages(
     )
     call = _Caller(pm, assembly.stages, context, progress)
     progress.start(0 if pipeline == "linear" else len(keyframes) + 8 * nseg, kf[-1] + 1)
-    if pipeline == "linear":
+    with recording(assembly.usage):  # every backend call, by the stage that made it
+        if pipeline == "linear":
+            segments = [
+                linear_segment(mesh, keyframes[s], keyframes[s + 1], kf[s + 1] - kf[s], kf[s])
+                for s in range(nseg)
+            ]
+            return segments, call.times
+        polars = [
+            call("preprocessor", "decompose", mesh, keyframe_field(mesh, f), segment=max(i - 1, 0))
+            for i, f in enumerate(keyframes)
+        ]
         segments = [
-            linear_segment(mesh, keyframes[s], keyframes[s + 1], kf[s + 1] - kf[s], kf[s])
+            _segment(
+                call,
+                mesh,
+                s,
+                keyframes[s],
+                keyframes[s + 1],
+                polars[s],
+                polars[s + 1],
+                kf[s + 1] - kf[s],
+                kf[s],
+            )
             for s in range(nseg)
         ]
-        return segments, call.times
-    polars = [
-        call("preprocessor", "decompose", mesh, keyframe_field(mesh, f), segment=max(i - 1, 0))
-        for i, f in enumerate(keyframes)
-    ]
-    segments = [
-        _segment(
-            call,
-            mesh,
-            s,
-            keyframes[s],
-            keyframes[s + 1],
-            polars[s],
-            polars[s + 1],
-            kf[s + 1] - kf[s],
-            kf[s],
-        )
-        for s in range(nseg)
-    ]
     return segments, call.times
 
 
@@ -363,14 +369,15 @@ def run_config(
     setup["backends"] = time.perf_counter() - t
     t = time.perf_counter()
     progress.message("mesh")
-    mesh = build_mesh(resolved.mesh, pm, poisson=assembly.backend("poisson"))
-    setup["mesh"] = time.perf_counter() - t
-    t = time.perf_counter()
-    progress.message("keyframes")
-    keyframes = [
-        load_keyframe(mesh, k, resolved.N, resolved.seed, f"keyframes[{i}]")
-        for i, k in enumerate(resolved.keyframes)
-    ]
+    with recording(assembly.usage, "setup"):
+        mesh = build_mesh(resolved.mesh, pm, poisson=assembly.backend("poisson"))
+        setup["mesh"] = time.perf_counter() - t
+        t = time.perf_counter()
+        progress.message("keyframes")
+        keyframes = [
+            load_keyframe(mesh, k, resolved.N, resolved.seed, f"keyframes[{i}]")
+            for i, k in enumerate(resolved.keyframes)
+        ]
     keyframe_frames = [k.frame_index for k in resolved.keyframes]
     setup["keyframes"] = time.perf_counter() - t
     run_id = uuid.uuid4().hex
@@ -397,20 +404,22 @@ def run_config(
         stage_times=stage_times,
         setup_times=setup,
         run_id=run_id,
+        usage=assembly.usage,
     )
     t = time.perf_counter()
     progress.frame("metrics", 0, res.n_frames)
-    res.metrics = evaluate(res)
-    progress.frame("metrics", res.n_frames, res.n_frames)
-    setup["metrics"] = time.perf_counter() - t
-    if resolved.output.baseline if baseline is None else baseline:
-        t = time.perf_counter()
-        res.baseline = []
-        for s, seg in enumerate(segments):
-            progress.frame("baseline", seg.first, res.n_frames)
-            b = baseline_metrics(mesh, keyframes[s], keyframes[s + 1], seg.last - seg.first)
-            res.baseline.append(dict(b, first_frame=seg.first, last_frame=seg.last))
-        progress.frame("baseline", res.n_frames, res.n_frames)
-        setup["baseline"] = time.perf_counter() - t
+    with recording(assembly.usage, "metrics"):
+        res.metrics = evaluate(res)
+        progress.frame("metrics", res.n_frames, res.n_frames)
+        setup["metrics"] = time.perf_counter() - t
+        if resolved.output.baseline if baseline is None else baseline:
+            t = time.perf_counter()
+            res.baseline = []
+            for s, seg in enumerate(segments):
+                progress.frame("baseline", seg.first, res.n_frames)
+                b = baseline_metrics(mesh, keyframes[s], keyframes[s + 1], seg.last - seg.first)
+                res.baseline.append(dict(b, first_frame=seg.first, last_frame=seg.last))
+            progress.frame("baseline", res.n_frames, res.n_frames)
+            setup["baseline"] = time.perf_counter() - t
     res.wall_time = time.perf_counter() - t_start
     return res

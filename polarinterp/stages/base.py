@@ -53,7 +53,10 @@ class Stage(ABC):
     uses : tuple of str
         Further backend kinds taken from the config's run-wide ``backends:``.
     capabilities : frozenset of str
-        Flags describing the implementation (``"paper"``, ``"exact"`` …).
+        Flags describing the implementation (``"paper"``, ``"exact"`` …);
+        ``"heuristic"`` when it does not guarantee the optimum of its stage's problem
+        (its results then say ``status="feasible"`` unless they prove optimality, and the
+        conformance kit does not check optimality).
     requires : tuple of str
         Optional modules it imports.
     extra : str or None

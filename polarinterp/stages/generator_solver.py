@@ -98,17 +98,29 @@ class GeneratorSequence:
     objective : float
         The objective of (7) at the returned integers.
     relaxed_objective : float
-        The objective of the continuous relaxation (NaN when not reported).
+        The objective of the continuous relaxation (NaN when not reported); a lower
+        bound of ``objective``.
+    status : str
+        ``"optimal"`` when the integers are a proven optimum of (7), else
+        ``"feasible"`` (the default: any integers with the prescribed ends are feasible,
+        so a result that does not prove optimality says so; see
+        :class:`~polarinterp.status.SolveStatus`).
     """
 
     alpha: NDArray[np.float64]
     indices: NDArray[np.int64]
     objective: float
     relaxed_objective: float = float("nan")
+    status: str = "feasible"
 
 
 class GeneratorSolver(Stage):
-    """Interface: solve (7) (genus 0: return empty ``(n+1, 0)`` arrays)."""
+    """Interface: solve (7) (genus 0: return empty ``(n+1, 0)`` arrays).
+
+    An implementation without an optimality guarantee (e.g. greedy rounding) declares the
+    ``"heuristic"`` capability and reports ``status="feasible"`` unless it proves a given
+    answer optimal (e.g. ``objective == relaxed_objective``).
+    """
 
     stage: ClassVar[str] = "generator_solver"
 

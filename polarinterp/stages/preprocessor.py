@@ -65,7 +65,8 @@ class PolarKeyframe:
     theta : ndarray, shape (|E|,)
         Principal-matching connection :math:`\theta_e`, 0 on boundary edges.
     psi_v : ndarray, shape (|V|,)
-        :math:`\Delta_0 \psi_v = d_0^\top \theta`, mean zero.
+        :math:`\Delta_0 \psi_v = d_0^\top \theta`, mean zero over the non-ear vertices
+        (``mesh.ears``, which get 0); its constant matters: it is eq. 6's end frame.
     psi_f : ndarray, shape (|F|,)
         Detail function (constant along each boundary loop's faces).
     alpha : ndarray, shape (2g,)

@@ -1,4 +1,4 @@
-"""Conformance checks for backends and stage implementations (one concept: the kit).
+"""Conformance checks for backends, records and whole plugins (one concept: the kit).
 
 Each ``check_*`` function raises :class:`ConformanceError` (an ``AssertionError``,
 so pytest shows it as a failure) naming what is wrong, and returns ``None`` when
@@ -8,7 +8,8 @@ the object conforms. Plugin authors call them from their own tests::
     def test_conformance():
         check_plugin(my_plugin_module)
 
-Every built-in backend passes these checks (polarinterp's own test suite runs them).
+The stage checks are in :mod:`polarinterp.testing.stage_checks`. Every built-in backend
+and stage passes these checks (polarinterp's own test suite runs them).
 """
 
 from __future__ import annotations
@@ -21,11 +22,12 @@ from typing import Any
 import numpy as np
 from pydantic import BaseModel
 
-from polarinterp.errors import PluginError, SolverError, TopologyError
+from polarinterp.errors import PluginError, SolverError
 from polarinterp.records import BACKEND_KINDS, STAGE_KINDS, BackendRecord, StageRecord
+from polarinterp.testing.base import ConformanceError, check_pure_result
+from polarinterp.testing.base import require as _require
 from polarinterp.testing.problems import (
     geodesic_case,
-    matching_problem,
     poisson_case,
     reference_transport_objective,
     sync_case,
@@ -39,25 +41,12 @@ __all__ = [
     "check_backend_record",
     "check_geodesic_backend",
     "check_lp_backend",
-    "check_magnitude_interpolator",
-    "check_matcher",
     "check_plugin",
     "check_poisson_backend",
     "check_pure_result",
     "check_sdp_backend",
-    "check_stage",
     "check_stage_record",
-    "check_synchronizer",
 ]
-
-
-class ConformanceError(AssertionError):
-    """An implementation does not follow the polarinterp plugin contract."""
-
-
-def _require(cond: bool, msg: str) -> None:
-    if not cond:
-        raise ConformanceError(msg)
 
 
 def _check_options_model(what: str, model: Any) -> None:
@@ -112,8 +101,8 @@ def check_backend_class(cls: type) -> None:
 
 def check_backend_record(rec: BackendRecord) -> None:
     """Check a :class:`BackendRecord` (metadata only; nothing is instantiated)."""
-    what = f"{rec.kind} backend record '{rec.name}'"
-    _require(isinstance(rec, BackendRecord), f"{what}: not a BackendRecord")
+    _require(isinstance(rec, BackendRecord), f"{rec!r}: not a BackendRecord")
+    what = f"{rec.label} (record)"
     _check_options_model(what, rec.options_model)
     _require(callable(rec.factory), f"{what}: factory must be callable")
     _require(rec.available() == (not rec.missing_modules()), f"{what}: inconsistent availability")
@@ -265,8 +254,8 @@ def check_stage_record(rec: StageRecord) -> None:
     """Check a :class:`StageRecord`; a class factory must subclass its stage interface."""
     from polarinterp.stages import STAGE_INTERFACES
 
-    what = f"{rec.stage} record '{rec.name}'"
-    _require(isinstance(rec, StageRecord), f"{what}: not a StageRecord")
+    _require(isinstance(rec, StageRecord), f"{rec!r}: not a StageRecord")
+    what = f"{rec.label} (record)"
     _require(rec.stage in STAGE_KINDS, f"{what}: unknown stage")
     _check_options_model(what, rec.options_model)
     if isinstance(rec.factory, type):
@@ -275,153 +264,18 @@ def check_stage_record(rec: StageRecord) -> None:
                  f"{what}: factory {rec.factory.__name__} must subclass {iface.__name__}")
 
 
-def check_matcher(matcher: Any, *, seeds: tuple[int, ...] = (0, 1, 2)) -> None:
-    """Signed transport (eq. 4): integral plan, marginals, optimal objective, errors."""
-    what = f"matcher '{getattr(matcher, 'name', matcher)}'"
-    for seed in seeds:
-        case = transport_case(seed=seed)
-        res = check_pure_result(matcher.match, matching_problem(case))
-        plan = np.asarray(res.plan)
-        _require(plan.shape == case.D2.shape, f"{what}: plan shape {plan.shape}")
-        _require(np.issubdtype(plan.dtype, np.integer), f"{what}: plan must be integer-typed")
-        _require(np.array_equal(plan.sum(1), case.q0) and np.array_equal(plan.sum(0), case.q1),
-                 f"{what}: plan does not meet the marginals (seed {seed})")
-        obj = float((case.D2 * np.abs(plan)).sum())
-        _require(abs(res.objective - obj) <= 1e-8 * max(1.0, obj),
-                 f"{what}: reported objective {res.objective} != sum D2 |T| = {obj}")
-        ref = reference_transport_objective(case)
-        _require(abs(obj - ref) <= 1e-6 * max(1.0, ref),
-                 f"{what}: objective {obj} is not optimal ({ref}) (seed {seed})")
-        _require(res.status == "optimal", f"{what}: status {res.status!r}")
-    case = transport_case(seed=0)
-    bad = type(case)(D2=case.D2, q0=case.q0, q1=case.q1 + np.eye(1, case.q1.size, 0, np.int64)[0])
-    try:
-        matcher.match(matching_problem(bad))
-    except TopologyError:
-        pass  # the contract: unbalanced indices are an input error, not an infeasible LP
-    else:
-        raise ConformanceError(f"{what}: unbalanced index sums must raise TopologyError")
-
-
-def check_synchronizer(sync: Any, *, tol: float = 1e-4) -> None:
-    """Eq. (9) on chains with a known answer: unit ``z``, fixed ends, the right rotations."""
-    what = f"synchronizer '{getattr(sync, 'name', sync)}'"
-    for seed in (0, 1):
-        case = sync_case(seed=seed)
-        res = check_pure_result(sync.synchronize, case.problem())
-        z = np.asarray(res.z)
-        _require(np.allclose(np.abs(z), 1, atol=1e-9), f"{what}: z must be unit")
-        for i, a in case.fixed.items():
-            _require(abs(z[i] - a) < 1e-9, f"{what}: fixed frame {i} not honoured")
-        err = float(np.abs(z - case.z).max())
-        _require(err < tol, f"{what}: rotations off by {err:.2e} (seed {seed})")
-
-
-def check_magnitude_interpolator(interp: Any, mesh: Any = None) -> None:
-    """Ends reproduced, positive magnitudes, unit inputs stay unit."""
-    from polarinterp.stages.magnitude_interpolator import MagnitudeProblem
-
-    what = f"magnitude interpolator '{getattr(interp, 'name', interp)}'"
-    rng = np.random.default_rng(0)
-    times = np.linspace(0, 1, 6)
-    a, b = rng.uniform(0.5, 2, 20), rng.uniform(0.5, 2, 20)
-    res = check_pure_result(interp.interpolate, mesh, MagnitudeProblem(times, a, b))
-    out = np.asarray(res.magnitudes)
-    _require(out.shape == (6, 20), f"{what}: shape {out.shape}")
-    _require(np.allclose(out[0], a) and np.allclose(out[-1], b), f"{what}: ends not reproduced")
-    _require(bool(np.all(out > 0)), f"{what}: magnitudes must stay positive")
-    ones = np.ones(20)
-    unit = np.asarray(interp.interpolate(mesh, MagnitudeProblem(times, ones, ones)).magnitudes)
-    _require(np.allclose(unit, 1), f"{what}: unit inputs must stay unit")
-
-
-def check_pure_result(fn: Any, *args: Any, **kwargs: Any) -> Any:
-    """Call a stage method twice: results must be equal plain data, inputs untouched.
-
-    Checks that the result is a dataclass whose fields flatten with
-    :func:`polarinterp.stages.to_arrays` into numpy arrays / scalars / strings (so it
-    serialises with ``np.savez``), that a second call gives identical arrays (a stage is
-    a pure function of its inputs and options), and that no numpy input array was
-    modified in place.
-
-    Parameters
-    ----------
-    fn : callable
-        A bound stage method, e.g. ``matcher.match``.
-    *args, **kwargs
-        Its inputs.
-
-    Returns
-    -------
-    object
-        The first result.
-    """
-    import copy
-    import dataclasses
-
-    from polarinterp.stages import to_arrays
-
-    what = getattr(fn, "__qualname__", repr(fn))
-    before = copy.deepcopy((args, kwargs))
-    first = fn(*args, **kwargs)
-    second = fn(*args, **kwargs)
-    _require(dataclasses.is_dataclass(first) and not isinstance(first, type),
-             f"{what}: must return a dataclass instance, got {type(first).__name__}")
-    a, b = to_arrays(first), to_arrays(second)
-    _require(a.keys() == b.keys(), f"{what}: two calls returned different fields")
-    for key, value in a.items():
-        _require(isinstance(value, (np.ndarray, str)), f"{what}: field {key} is not plain data")
-        if isinstance(value, np.ndarray):
-            _require(value.dtype != object, f"{what}: field {key} has dtype object")
-            _require(np.array_equal(value, b[key], equal_nan=value.dtype.kind in "fc"),
-                     f"{what}: field {key} differs between two identical calls (not pure)")
-    for old, new in zip(_arrays(before), _arrays((args, kwargs)), strict=True):
-        _require(np.array_equal(old, new, equal_nan=old.dtype.kind in "fc"),
-                 f"{what}: modified an input array in place")
-    return first
-
-
-def _arrays(obj: Any) -> list[np.ndarray]:
-    """Every numpy array reachable through tuples, lists, dicts and dataclasses."""
-    import dataclasses
-
-    out: list[np.ndarray] = []
-    if isinstance(obj, np.ndarray):
-        out.append(obj)
-    elif isinstance(obj, (list, tuple)):
-        for v in obj:
-            out.extend(_arrays(v))
-    elif isinstance(obj, dict):
-        for v in obj.values():
-            out.extend(_arrays(v))
-    elif dataclasses.is_dataclass(obj) and not isinstance(obj, type):
-        for f in dataclasses.fields(obj):
-            out.extend(_arrays(getattr(obj, f.name)))
-    return out
-
-
-_STAGE_CHECKS = {
-    "matcher": check_matcher,
-    "synchronizer": check_synchronizer,
-    "magnitude_interpolator": check_magnitude_interpolator,
-}
-
-
-def check_stage(stage: Any) -> None:
-    """Run the numerical checks of a stage instance's kind (where the kit has them)."""
-    fn = _STAGE_CHECKS.get(getattr(stage, "stage", ""))
-    if fn is not None:
-        fn(stage)
-
-
 # -- whole plugins ------------------------------------------------------------------------
 def check_plugin(plugin: object, *, backends: Mapping[str, Any] | None = None) -> dict[str, int]:
     """Check every record a plugin registers, and run the numerical checks.
 
-    Backends: metadata, and the kind's checks when available. Stages: record checks,
-    and (for kinds the kit covers) the numerical checks, built with the plugin's own
-    backend of the needed kind when it has a capable one, else ``backends[kind]``,
-    else polarinterp's default.
+    The plugin is registered the way the registry registers an installed one (hook names,
+    plugin API, registration hooks); any failure is a :class:`ConformanceError` with the
+    registry's reason. Backends: metadata, and the kind's checks when available. Stages:
+    record checks, and the stage checks of their kind
+    (:func:`polarinterp.testing.stage_checks.check_stage`; heuristic ones — capability
+    ``"heuristic"`` — without the optimality layer), built with their default options and
+    with the plugin's own backend of each needed kind when it has a capable one, else
+    ``backends[kind]``, else polarinterp's default.
 
     Parameters
     ----------
@@ -434,10 +288,16 @@ def check_plugin(plugin: object, *, backends: Mapping[str, Any] | None = None) -
     dict
         Counts: ``{"backends": …, "stages": …, "meshes": …, "numerical": …}``.
     """
-    from polarinterp.registry import get_plugin_manager
+    import warnings
 
-    own = get_plugin_manager(builtins=False, autoload=False, plugins=[plugin])
-    _require(not own.failed, f"plugin failed: {list(own.failed.values())}")
+    from polarinterp.registry import PluginLoadWarning, get_plugin_manager
+    from polarinterp.testing.stage_checks import STAGE_CHECKS
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", PluginLoadWarning)  # reported below, as the error
+        own = get_plugin_manager(builtins=False, autoload=False, plugins=[plugin])
+        own.backends(), own.stages(), own.meshes()  # run every registration hook
+    _require(not own.failed, "; ".join(str(f) for f in own.failed.values()))
     counts = {"backends": 0, "stages": 0, "meshes": 0, "numerical": 0}
     for rec in own.backends():
         check_backend_record(rec)
@@ -450,7 +310,7 @@ def check_plugin(plugin: object, *, backends: Mapping[str, Any] | None = None) -
     for srec in own.stages():
         check_stage_record(srec)
         counts["stages"] += 1
-        if srec.stage not in _STAGE_CHECKS or not srec.available():
+        if not srec.available():
             continue
         chosen: dict[str, Any] = {}
         opts = srec.options_model()
@@ -465,9 +325,9 @@ def check_plugin(plugin: object, *, backends: Mapping[str, Any] | None = None) -
             else:
                 full = full or get_plugin_manager(autoload=False)
                 rec = full.default_backend(kind, caps)
-                _require(rec is not None, f"no available {kind} backend to check {srec.name}")
+                _require(rec is not None, f"no available {kind} backend to check {srec.label}")
                 chosen[kind] = rec.create()
-        _STAGE_CHECKS[srec.stage](srec.create(opts, chosen))
+        STAGE_CHECKS[srec.stage](srec.create(opts, chosen), heuristic=srec.heuristic)
         counts["numerical"] += 1
     counts["meshes"] = len(own.meshes())
     return counts
