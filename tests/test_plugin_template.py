@@ -1,8 +1,11 @@
-"""The third-party template: discovered through its entry point, listed, selected by YAML.
+"""The third-party template: the scaffold's own output, discovered through its entry point,
+listed, selected by YAML, run end to end, and passing its own kit-based tests.
 
-The template is "installed" hermetically: its ``src/`` goes on ``sys.path`` and a
-``*.dist-info`` built from its own ``pyproject.toml`` declares the entry point, which
-is all :mod:`importlib.metadata` needs (no pip, no network, no build).
+``examples/plugin-template`` is what ``polarinterp new-plugin polarinterp-template --stage
+matcher --backend lp`` writes (compared file by file, so the two cannot drift). It is
+"installed" hermetically: its ``src/`` goes on ``sys.path`` and a ``*.dist-info`` built
+from its own ``pyproject.toml`` declares the entry point, which is all
+:mod:`importlib.metadata` needs (no pip, no network, no build).
 """
 
 from __future__ import annotations
@@ -20,7 +23,8 @@ import yaml
 
 from polarinterp.config import ConfigValidationError, load_config, resolve
 from polarinterp.registry import AUTOLOAD_ENV, ENTRY_POINT_GROUP, get_plugin_manager
-from polarinterp.run import assemble
+from polarinterp.run import assemble, run_config
+from polarinterp.scaffold import PluginSpec, plan_plugin
 from polarinterp.testing import matching_problem, transport_case
 from polarinterp.testing.doubles import write_fake_distribution
 
@@ -29,6 +33,7 @@ pytest.importorskip("polarinterp.backends")
 REPO = Path(__file__).resolve().parents[1]
 TEMPLATE = REPO / "examples" / "plugin-template"
 PROJECT = tomllib.loads((TEMPLATE / "pyproject.toml").read_text())["project"]
+SPEC = PluginSpec("polarinterp-template", stage="matcher", backend="lp")
 
 CONFIG = {
     "mesh": "icosphere",
@@ -36,37 +41,59 @@ CONFIG = {
     "frames": 4,
     "keyframes": [{"design": {"method": "smoothest"}}, {"design": {"method": "smoothest"}}],
     "plugins": ["polarinterp-template"],
-    "stages": {"matcher": {"name": "template-transport", "backend": "scipy-linprog",
+    "stages": {"matcher": {"name": "template", "backend": "template",
                            "options": {"integrality_tolerance": 1e-7}}},
 }
+
+
+def _install(site: Path) -> Path:
+    eps = PROJECT["entry-points"][ENTRY_POINT_GROUP]
+    return write_fake_distribution(site, PROJECT["name"], PROJECT["version"], eps)
 
 
 @pytest.fixture
 def installed(tmp_path, monkeypatch) -> Path:
     """The template visible to importlib.metadata, as if pip-installed."""
-    eps = PROJECT["entry-points"][ENTRY_POINT_GROUP]
-    info = write_fake_distribution(tmp_path / "site", PROJECT["name"], PROJECT["version"], eps)
+    info = _install(tmp_path / "site")
     monkeypatch.syspath_prepend(str(TEMPLATE / "src"))
     monkeypatch.syspath_prepend(str(tmp_path / "site"))
     monkeypatch.delenv(AUTOLOAD_ENV, raising=False)
     return info
 
 
-def test_template_declares_an_entry_point_in_our_group() -> None:
+def test_the_template_is_the_scaffolds_output() -> None:
+    planned = plan_plugin(SPEC)
+    on_disk = {
+        str(p.relative_to(TEMPLATE)): p.read_text(encoding="utf-8")
+        for p in TEMPLATE.rglob("*")
+        if p.is_file() and "__pycache__" not in p.parts and ".egg-info" not in str(p)
+        and not any(part.startswith(".") for part in p.relative_to(TEMPLATE).parts)
+    }
+    assert sorted(on_disk) == sorted(planned), "regenerate: polarinterp new-plugin " \
+        "polarinterp-template --stage matcher --backend lp --dir examples/plugin-template --force"
+    for rel, text in planned.items():
+        assert on_disk[rel] == text, f"examples/plugin-template/{rel} differs from the scaffold"
+
+
+def test_template_declares_an_entry_point_and_the_api() -> None:
     assert PROJECT["entry-points"][ENTRY_POINT_GROUP] == {"template": "polarinterp_template.plugin"}
     assert any(dep.startswith("polarinterp") for dep in PROJECT["dependencies"])
+    text = (TEMPLATE / "src" / "polarinterp_template" / "plugin.py").read_text()
+    assert 'POLARINTERP_API = "1.0"' in text
 
 
 def test_registry_discovers_the_template(installed) -> None:
     pm = get_plugin_manager()
     assert pm.failed == {}
-    backend = pm.backend("lp", "scipy-linprog")
-    stage = pm.stage("matcher", "template-transport")
+    backend = pm.backend("lp", "template")
+    stage = pm.stage("matcher", "template")
     for rec in (backend, stage):
         assert rec.provider is not None and not rec.provider.builtin
         assert (rec.provider.distribution, rec.provider.version) == ("polarinterp-template",
                                                                      "0.1.0")
     assert stage.backend_kind == "lp"
+    assert (stage.label, backend.label) == ("matcher 'template'", "lp backend 'template'")
+    assert pm.api_of("template") == "1.0"
 
 
 def test_plugins_command_lists_it(installed, capsys) -> None:
@@ -79,10 +106,13 @@ def test_plugins_command_lists_it(installed, capsys) -> None:
     args = parser.parse_args(["plugins", "--json"])
     assert args.func(args) == 0
     rows = json.loads(capsys.readouterr().out)
-    row = next(r for r in rows if r["name"] == "template-transport")
-    assert row["type"] == "stage" and row["kind"] == "matcher" and row["available"]
+    row = next(r for r in rows if r["name"] == "template" and r["kind"] == "matcher")
+    assert row["type"] == "stage" and row["available"] and row["api"] == "1.0"
     assert row["provider"]["distribution"] == "polarinterp-template"
-    assert any(r["name"] == "scipy-linprog" and r["kind"] == "lp" for r in rows)
+    assert row["code"] == "polarinterp_template.stage:TemplateMatcher"
+    opts = {o["name"]: o for o in row["options"]}
+    assert opts["integrality_tolerance"]["description"].startswith("Largest distance")
+    assert any(r["name"] == "template" and r["kind"] == "lp" for r in rows)
 
 
 def test_yaml_selects_the_template_and_it_runs(installed, tmp_path) -> None:
@@ -91,7 +121,7 @@ def test_yaml_selects_the_template_and_it_runs(installed, tmp_path) -> None:
     pm = get_plugin_manager()
     resolved = resolve(load_config(path), pm)
     matcher = resolved.stages["matcher"]
-    assert (matcher.name, matcher.backend.name) == ("template-transport", "scipy-linprog")
+    assert (matcher.name, matcher.backend.name) == ("template", "template")
     assert matcher.options == {"integral": False, "integrality_tolerance": 1e-7}
     assert matcher.provider.distribution == "polarinterp-template"
     assert any(p.distribution == "polarinterp-template" for p in resolved.plugins)
@@ -100,7 +130,11 @@ def test_yaml_selects_the_template_and_it_runs(installed, tmp_path) -> None:
     case = transport_case(seed=5)
     result = stage.match(matching_problem(case))
     assert np.array_equal(result.plan.sum(1), case.q0)
-    assert result.solver == "scipy-linprog"
+    assert result.solver == "template"
+    res = run_config(resolved, pm=pm)  # end to end
+    assert res.metrics["singularities_match"]
+    assert res.usage.uses("matcher") == [
+        {"kind": "lp", "name": "template", "calls": {"solve": 1}}]
 
 
 def test_config_needing_the_template_fails_without_it(tmp_path, monkeypatch) -> None:
@@ -111,14 +145,19 @@ def test_config_needing_the_template_fails_without_it(tmp_path, monkeypatch) -> 
         resolve(load_config(path), get_plugin_manager())
     text = str(err.value)
     assert "plugins[0]: plugin 'polarinterp-template' is not installed" in text
-    assert "stages.matcher.name: unknown matcher 'template-transport'" in text
+    assert "stages.matcher.name: unknown matcher 'template'" in text
 
 
-def test_template_own_tests_pass() -> None:
-    env = dict(os.environ, PYTHONPATH=str(TEMPLATE / "src"))
+def test_template_own_tests_pass(tmp_path) -> None:
+    """Its kit-based tests, and polarinterp's pytest plugin on its entry point."""
+    _install(tmp_path / "site")
+    path = os.pathsep.join([str(TEMPLATE / "src"), str(tmp_path / "site")])
+    env = dict(os.environ, PYTHONPATH=path)
+    env.pop(AUTOLOAD_ENV, None)
     proc = subprocess.run(
-        [sys.executable, "-m", "pytest", "-q", "-p", "no:cacheprovider", str(TEMPLATE / "tests")],
-        capture_output=True, text=True, env=env, cwd=TEMPLATE, timeout=120,
+        [sys.executable, "-m", "pytest", "-q", "-p", "no:cacheprovider", "-rA"],
+        capture_output=True, text=True, env=env, cwd=TEMPLATE, timeout=300,
     )
     assert proc.returncode == 0, proc.stdout + proc.stderr
     assert "4 passed" in proc.stdout
+    assert "polarinterp[polarinterp-template:template]" in proc.stdout

@@ -1,4 +1,4 @@
-"""Template polarinterp plugin: an lp backend and a matcher stage."""
+"""A polarinterp plugin: a matcher stage and an lp backend named 'template'."""
 
 from __future__ import annotations
 
