@@ -253,7 +253,18 @@ class PreparedGeodesic(ABC):
     # -- backend hooks ---------------------------------------------------------------
     @abstractmethod
     def _distances(self, sources: NDArray[np.int64]) -> NDArray[np.float64]:
-        """Multi-source distance field, shape (nV,)."""
+        """Backend hook: the multi-source distance field.
+
+        Parameters
+        ----------
+        sources : ndarray of int64, shape (s,)
+            Validated vertex indices (at least one).
+
+        Returns
+        -------
+        d : ndarray, shape (nV,)
+            Distance to the nearest source, mesh units (``inf`` where unreachable).
+        """
 
     def _distance_matrix(
         self, sources: NDArray[np.int64], targets: NDArray[np.int64]
@@ -309,4 +320,18 @@ class GeodesicSolver(Backend):
 
     @abstractmethod
     def _prepare(self, V: NDArray[np.float64], F: NDArray[np.int64]) -> PreparedGeodesic:
-        """Backend-specific per-mesh precomputation of validated arrays."""
+        """Backend hook: the per-mesh precomputation.
+
+        Parameters
+        ----------
+        V : ndarray, shape (nV, 3)
+            Validated, finite, C-contiguous float64 positions.
+        F : ndarray of int64, shape (nF, 3)
+            Validated triangles.
+
+        Returns
+        -------
+        PreparedGeodesic
+            A subclass implementing :meth:`PreparedGeodesic._distances` (and, to trace
+            paths otherwise than by descending the distance field, ``_path``).
+        """

@@ -218,4 +218,19 @@ class SemidefiniteProgram(Backend):
 
     @abstractmethod
     def _solve(self, prob: SyncProblem) -> SDPResult:
-        """Backend-specific solve of a validated problem."""
+        """Backend hook: solve a validated synchronisation problem.
+
+        Parameters
+        ----------
+        prob : SyncProblem
+            Hermitian complex ``C`` ``(m, m)`` (symmetrised), sorted ``fixed_index`` and
+            unit ``fixed_value`` (only given to backends with ``"fixed"``).
+
+        Returns
+        -------
+        SDPResult
+            ``status`` mapped to :class:`~polarinterp.status.SolveStatus`, the relaxed
+            ``X`` and its ``objective``, the unit ``rounded`` ``z`` ``(m,)`` (fixed nodes
+            exact: :func:`round_solution`), ``raw_status``; ``solver``, ``time`` and
+            ``rounded_objective`` may be left for :meth:`solve` to fill in.
+        """

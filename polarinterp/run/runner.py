@@ -10,20 +10,20 @@ same path from :func:`polarinterp.config.resolve_choices` on.
 :func:`run_stages` is the one implementation of the glue between stages. For every
 keyframe the preprocessor, then for every segment between consecutive keyframes:
 
-========================  =================================================================
-stage                     its input, built here from what came before
-========================  =================================================================
-matcher (§5)              sites and squared geodesic costs of the two keyframes
-                          (:func:`polarinterp.numerics.sites.matching_problem`)
-splatter (§6.1)           the integral plan
-boundary_optimizer (§6.2) the schedule, the keyframes' curvatures and potentials
-generator_solver (§7)     :math:`θ_{ex} = ⋆_1 d_0 ψ_v`
-detail_interpolator (§8)  the smooth connection :math:`⋆_1 d_0 ψ_v + Hα`
-reconstructor (§9)        the smooth connection and the detail functions
-synchronizer (§9)         the power-form chain with both ends fixed
-                          (:mod:`polarinterp.numerics.power_forms`)
-magnitude_interpolator    the keyframes' magnitudes
-========================  =================================================================
+=========================  ================================================================
+stage                      its input, built here from what came before
+=========================  ================================================================
+matcher (§5)               sites and squared geodesic costs of the two keyframes
+                           (:func:`polarinterp.numerics.sites.matching_problem`)
+splatter (§6.1)            the integral plan
+boundary_optimizer (§6.2)  the schedule, the keyframes' curvatures and potentials
+generator_solver (§7)      :math:`θ_{ex} = ⋆_1 d_0 ψ_v`
+detail_interpolator (§8)   the smooth connection :math:`⋆_1 d_0 ψ_v + Hα`
+reconstructor (§9)         the smooth connection and the detail functions
+synchronizer (§9)          the power-form chain with both ends fixed
+                           (:mod:`polarinterp.numerics.power_forms`)
+magnitude_interpolator     the keyframes' magnitudes
+=========================  ================================================================
 
 Every call goes through :meth:`~polarinterp.registry.PolarInterpPluginManager.call_stage`,
 so observer hooks see it with its wall time, in the stage's usage scope (the backend calls

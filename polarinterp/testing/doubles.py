@@ -4,20 +4,20 @@ config tests (yours and polarinterp's).
 The doubles follow the records contract but compute nothing useful: use them to
 test names, options, capabilities, availability and defaults without real solvers.
 
-=================  ==========  ====================================================
-record             kind/stage  what it exercises
-=================  ==========  ====================================================
-double-lp          lp          capabilities ``{"lp"}``
-double-milp        lp          capabilities ``{"lp", "milp"}``
-double-missing     lp          ``requires`` a module that does not exist (extra "fast")
-double-direct      poisson     options ``tolerance: float``
-double-geodesic    geodesic    capabilities ``{"distances", "paths"}``
+=================  ============  ====================================================
+record             kind/stage    what it exercises
+=================  ============  ====================================================
+double-lp          lp            capabilities ``{"lp"}``
+double-milp        lp            capabilities ``{"lp", "milp"}``
+double-missing     lp            ``requires`` a module that does not exist (extra "fast")
+double-direct      poisson       options ``tolerance: float``
+double-geodesic    geodesic      capabilities ``{"distances", "paths"}``
 double-sdp         sdp
-double (matcher)   matcher     ``backend_kind="lp"``; option ``integer: bool`` needs
-                               ``"milp"``; ``uses=("geodesic",)``
-double-milp        matcher     ``required_capabilities={"milp"}``
+double (matcher)   matcher       ``backend_kind="lp"``; option ``integer: bool`` needs
+                                 ``"milp"``; ``uses=("geodesic",)``
+double-milp        matcher       ``required_capabilities={"milp"}``
 double (sync)      synchronizer  no backend; option ``iterations: int``
-=================  ==========  ====================================================
+=================  ============  ====================================================
 """
 
 from __future__ import annotations
