@@ -331,8 +331,8 @@ def test_plugin_template_matcher_runs_from_yaml(monkeypatch) -> None:
     plugin = importlib.import_module("polarinterp_template.plugin")
     watcher = ThirdParty()
     pm = get_plugin_manager(autoload=False, plugins=[("template", plugin), watcher])
-    res = run(TORUS, pm, matcher={"name": "template-transport", "backend": "scipy-linprog"})
-    assert ("matcher", "template-transport") in {(s, n) for s, n, _ in watcher.after}
+    res = run(TORUS, pm, matcher={"name": "template", "backend": "template"})
+    assert ("matcher", "template") in {(s, n) for s, n, _ in watcher.after}
     ref = run(TORUS, get_plugin_manager(autoload=False))
     a, b = (r.segments[0].statuses["matcher"]["objective"] for r in (res, ref))
     assert a == pytest.approx(b, rel=1e-9)
