@@ -24,6 +24,12 @@ Implementations
 Fixed values are returned exactly. Option ``weights`` (every synchroniser): the face
 weights of the power forms the runner builds the problem from, ``"uniform"`` (the paper)
 or ``"area"`` (each face weighted by its area).
+
+Status. ``chain`` is exact (``optimal``). ``eigen`` and ``sdp`` round a relaxation, so
+they declare the ``heuristic`` capability: ``sdp`` reports ``optimal`` only when the
+relaxation is tight (its optimum, an upper bound, exceeds the rounded objective by at
+most ``1e-6`` relative: a certificate), ``eigen`` (whose relaxation value is no bound)
+always ``feasible``.
 """
 
 from __future__ import annotations
@@ -94,10 +100,14 @@ def _pin(z: np.ndarray, problem: SynchronizationProblem) -> np.ndarray:
     return z
 
 
+#: Relative relaxation gap below which a rounded SDP answer is certified optimal.
+TIGHT_GAP = 1e-6
+
+
 def _relaxed(
     problem: SynchronizationProblem, backend: Any, accept_inaccurate: bool = False
 ) -> Synchronization:
-    from polarinterp.status import check_relaxation
+    from polarinterp.status import LIMITED, SolveStatus, check_relaxation
 
     problem.validate()
     C = np.asarray(problem.C, dtype=np.complex128)
@@ -119,12 +129,21 @@ def _relaxed(
     check_relaxation(
         res, bound=float(res.objective), value=obj, what=what, accept_inaccurate=accept_inaccurate
     )
+    gap = float(res.objective) - obj
+    bound = "relaxation" in getattr(backend, "capabilities", frozenset())
+    tight = bound and res.status == SolveStatus.OPTIMAL and gap <= TIGHT_GAP * max(1.0, abs(obj))
+    if tight:
+        status = SolveStatus.OPTIMAL
+    elif res.status in LIMITED:  # the solver stopped early: say so (report warnings)
+        status = SolveStatus(res.status)
+    else:  # a feasible rounding the relaxation does not prove optimal
+        status = SolveStatus.FEASIBLE
     return Synchronization(
         z=z,
         objective=obj,
-        status=str(res.status),
+        status=str(status),
         solver=str(res.solver),
-        relaxation_gap=float(res.objective) - obj,
+        relaxation_gap=gap,
     )
 
 
@@ -170,6 +189,7 @@ class EigenSynchronizer(Synchronizer):
     name: ClassVar[str] = "eigen"
     Options: ClassVar[type[BaseModel]] = SynchronizerOptions
     options: SynchronizerOptions
+    capabilities: ClassVar[frozenset[str]] = frozenset({"heuristic"})
 
     def synchronize(self, problem: SynchronizationProblem) -> Synchronization:
         """Global rotation per frame by the spectral relaxation."""
@@ -186,7 +206,7 @@ class SDPSynchronizer(Synchronizer):
     options: SDPSynchronizerOptions
     backend_kind: ClassVar[str | None] = "sdp"
     required_capabilities: ClassVar[frozenset[str]] = frozenset({"complex_hermitian", "fixed"})
-    capabilities: ClassVar[frozenset[str]] = frozenset({"paper"})
+    capabilities: ClassVar[frozenset[str]] = frozenset({"paper", "heuristic"})
 
     def synchronize(self, problem: SynchronizationProblem) -> Synchronization:
         """Global rotation per frame by the SDP relaxation."""

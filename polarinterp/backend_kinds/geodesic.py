@@ -41,6 +41,7 @@ import scipy.sparse as sp
 
 from polarinterp.backend_kinds.base import Backend
 from polarinterp.errors import InputError
+from polarinterp.usage import note
 
 if TYPE_CHECKING:
     from numpy.typing import ArrayLike, NDArray
@@ -184,6 +185,7 @@ class PreparedGeodesic(ABC):
         d : ndarray, shape (nV,)
             In mesh units; 0 at the sources (approximately, for the heat method).
         """
+        note("geodesic", self.solver, "distances")
         return self._distances(_as_index_array(sources, self.n_vertices, "sources"))
 
     def distance_matrix(
@@ -192,6 +194,7 @@ class PreparedGeodesic(ABC):
         """Pairwise distances, shape ``(len(sources), len(targets))``."""
         s = _as_index_array(sources, self.n_vertices, "sources")
         t = _as_index_array(targets, self.n_vertices, "targets")
+        note("geodesic", self.solver, "distance_matrix")
         return self._distance_matrix(s, t)
 
     def path(self, source: int, target: int) -> NDArray[np.int64]:
@@ -205,6 +208,7 @@ class PreparedGeodesic(ABC):
         """
         s = int(_as_index_array(source, self.n_vertices, "source")[0])
         t = int(_as_index_array(target, self.n_vertices, "target")[0])
+        note("geodesic", self.solver, "path")
         if s == t:
             return np.array([s], dtype=np.int64)
         return self._path(s, t)
@@ -241,6 +245,7 @@ class PreparedGeodesic(ABC):
             return self.path(source, target)
         s = int(_as_index_array(source, self.n_vertices, "source")[0])
         t = int(_as_index_array(target, self.n_vertices, "target")[0])
+        note("geodesic", self.solver, "path")
         if s == t:
             return np.array([s], dtype=np.int64)
         return descent_path(self.graph, np.asarray(d, dtype=np.float64), s, t)
@@ -248,7 +253,18 @@ class PreparedGeodesic(ABC):
     # -- backend hooks ---------------------------------------------------------------
     @abstractmethod
     def _distances(self, sources: NDArray[np.int64]) -> NDArray[np.float64]:
-        """Multi-source distance field, shape (nV,)."""
+        """Backend hook: the multi-source distance field.
+
+        Parameters
+        ----------
+        sources : ndarray of int64, shape (s,)
+            Validated vertex indices (at least one).
+
+        Returns
+        -------
+        d : ndarray, shape (nV,)
+            Distance to the nearest source, mesh units (``inf`` where unreachable).
+        """
 
     def _distance_matrix(
         self, sources: NDArray[np.int64], targets: NDArray[np.int64]
@@ -286,19 +302,36 @@ class GeodesicSolver(Backend):
         Vn = np.ascontiguousarray(V, dtype=np.float64)
         Fa = np.asarray(F)
         if Vn.ndim != 2 or Vn.shape[1] != 3 or Vn.shape[0] == 0:
-            raise InputError(f"geodesic ({self.name}): V must be (nV, 3), got {Vn.shape}")
+            raise InputError(f"geodesic backend '{self.name}': V must be (nV, 3), got {Vn.shape}")
         if not np.all(np.isfinite(Vn)):
-            raise InputError(f"geodesic ({self.name}): V has non-finite coordinates")
+            raise InputError(f"geodesic backend '{self.name}': V has non-finite coordinates")
         if Fa.ndim != 2 or Fa.shape[1] != 3 or Fa.shape[0] == 0:
-            raise InputError(f"geodesic ({self.name}): F must be (nF, 3), got {Fa.shape}")
+            raise InputError(f"geodesic backend '{self.name}': F must be (nF, 3), got {Fa.shape}")
         if not np.issubdtype(Fa.dtype, np.integer):
-            raise InputError(f"geodesic ({self.name}): F must hold integer indices")
+            raise InputError(f"geodesic backend '{self.name}': F must hold integer indices")
         Fn = np.ascontiguousarray(Fa, dtype=np.int64)
+        note("geodesic", self.name, "prepare")
         if Fn.min() < 0 or Fn.max() >= Vn.shape[0]:
             bad = int(np.flatnonzero((Fn < 0).any(1) | (Fn >= Vn.shape[0]).any(1))[0])
-            raise InputError(f"geodesic ({self.name}): face {bad} has an index out of range")
+            raise InputError(
+                f"geodesic backend '{self.name}': face {bad} has an index out of range"
+            )
         return self._prepare(Vn, Fn)
 
     @abstractmethod
     def _prepare(self, V: NDArray[np.float64], F: NDArray[np.int64]) -> PreparedGeodesic:
-        """Backend-specific per-mesh precomputation of validated arrays."""
+        """Backend hook: the per-mesh precomputation.
+
+        Parameters
+        ----------
+        V : ndarray, shape (nV, 3)
+            Validated, finite, C-contiguous float64 positions.
+        F : ndarray of int64, shape (nF, 3)
+            Validated triangles.
+
+        Returns
+        -------
+        PreparedGeodesic
+            A subclass implementing :meth:`PreparedGeodesic._distances` (and, to trace
+            paths otherwise than by descending the distance field, ``_path``).
+        """

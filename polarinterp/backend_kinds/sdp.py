@@ -50,6 +50,7 @@ import numpy as np
 from polarinterp.backend_kinds.base import Backend
 from polarinterp.errors import InputError
 from polarinterp.status import SolveStatus
+from polarinterp.usage import note
 
 if TYPE_CHECKING:
     from numpy.typing import ArrayLike, NDArray
@@ -206,6 +207,7 @@ class SemidefiniteProgram(Backend):
             ``C`` not square / finite / Hermitian, or bad ``fixed``.
         """
         prob = SyncProblem.build(C, fixed)
+        note("sdp", self.name, "solve")
         t0 = time.perf_counter()
         res = self._solve(prob)
         res.time = time.perf_counter() - t0
@@ -216,4 +218,19 @@ class SemidefiniteProgram(Backend):
 
     @abstractmethod
     def _solve(self, prob: SyncProblem) -> SDPResult:
-        """Backend-specific solve of a validated problem."""
+        """Backend hook: solve a validated synchronisation problem.
+
+        Parameters
+        ----------
+        prob : SyncProblem
+            Hermitian complex ``C`` ``(m, m)`` (symmetrised), sorted ``fixed_index`` and
+            unit ``fixed_value`` (only given to backends with ``"fixed"``).
+
+        Returns
+        -------
+        SDPResult
+            ``status`` mapped to :class:`~polarinterp.status.SolveStatus`, the relaxed
+            ``X`` and its ``objective``, the unit ``rounded`` ``z`` ``(m,)`` (fixed nodes
+            exact: :func:`round_solution`), ``raw_status``; ``solver``, ``time`` and
+            ``rounded_objective`` may be left for :meth:`solve` to fill in.
+        """

@@ -50,6 +50,7 @@ COMMANDS: tuple[str, ...] = (
     "validate",
     "schema",
     "run",
+    "new_plugin",
 )
 
 

@@ -4,8 +4,10 @@ Keys (see ``docs/run.md``): ``polarinterp_version``, ``run_id``, ``fingerprint``
 ``config`` (the resolved config; ``null``, with the fingerprint, for a result of the
 Python API, which has no config: its choices are still under ``plugins``), ``mesh``
 (sizes and topology), ``N``, ``frames``, ``keyframe_frames``, ``plugins`` (every stage
-implementation and backend chosen, with provider distribution and version, options and
-the stage's backend), ``timings`` (``total``, ``setup`` steps, and per stage kind
+implementation and backend chosen, with provider distribution and version, options, the
+stage's backend and ``uses``: the backends it actually called, with the count of each
+call, :mod:`polarinterp.usage`; calls outside any stage under ``other_uses``),
+``timings`` (``total``, ``setup`` steps, and per stage kind
 ``{name, seconds, calls}``), ``statuses`` (per segment, per stage kind: solver, status,
 objective, iterations …; :func:`stage_statuses`), ``metrics``
 (:func:`polarinterp.run.metrics.evaluate` of the output), ``baseline``
@@ -51,8 +53,14 @@ def _provider(p: Any) -> dict[str, Any]:
     return p.model_dump(mode="json") if p is not None else None  # type: ignore[return-value]
 
 
+#: Statuses of a stage result that ``run`` reports as warnings: the solver stopped early
+#: (inaccurate, iteration or time limit) or failed. ``feasible`` (a heuristic's answer, or an
+#: exact method that could not certify its optimum) is recorded in ``statuses`` only.
+_WARN_STATUSES = frozenset({"optimal_inaccurate", "iteration_limit", "time_limit", "error"})
+
+
 def run_warnings(res: Result) -> list[str]:
-    """One sentence per stage call whose solver status is not ``optimal``.
+    """One sentence per stage call whose solver stopped early (:data:`_WARN_STATUSES`).
 
     A stage that returns at all accepted its solver's answer (a meaningless one fails the
     stage, :func:`polarinterp.status.check_relaxation`); an inaccurate or
@@ -64,7 +72,7 @@ def run_warnings(res: Result) -> list[str]:
             if not isinstance(st, dict) or "status" not in st:
                 continue
             status = str(st["status"])
-            if status == "optimal":
+            if status not in _WARN_STATUSES:  # optimal, or feasible by design (heuristics)
                 continue
             stage = res.choices.stages.get(kind) if res.choices is not None else None
             name = f" '{stage.name}'" if stage is not None else ""
@@ -96,6 +104,7 @@ def build_report(res: Result) -> dict[str, Any]:
     r = res.resolved
     choices = res.choices if res.choices is not None else r.choices
     mesh = res.mesh
+    usage = res.usage.as_dict() if res.usage is not None else {}
     stages = {}
     for kind, s in choices.stages.items():
         stages[kind] = {
@@ -111,6 +120,7 @@ def build_report(res: Result) -> dict[str, Any]:
                 "provider": _provider(s.backend.provider),
             },
             "used": kind in res.stage_times,
+            "uses": usage.get(kind, []),
         }
     backends = {
         k: {
@@ -161,6 +171,7 @@ def build_report(res: Result) -> dict[str, Any]:
             "stages": stages,
             "backends": backends,
             "providers": [p.model_dump(mode="json") for p in choices.plugins],
+            "other_uses": {k: v for k, v in usage.items() if k not in choices.stages},
         },
         "timings": {
             "total": res.wall_time,
@@ -209,6 +220,7 @@ def stage_statuses(
             "residual": float(pot.residual),
         },
         "generator_solver": {
+            "status": str(getattr(gen, "status", "feasible")),
             "objective": float(gen.objective),
             "relaxed_objective": float(gen.relaxed_objective),
         },
