@@ -263,12 +263,28 @@ def _freeze(obj: Any, attr: str, kind: type) -> None:
     object.__setattr__(obj, attr, kind(value))
 
 
-def _validate_options(what: str, model: type[BaseModel], options: Any) -> BaseModel:
-    return coerce_options(model, options, what, ConfigError)
-
-
 class _Available:
-    """Availability helpers shared by the records (mixin; needs ``requires``/``extra``)."""
+    """What every record shares (mixin): availability, options validation, the provider.
+
+    Needs ``requires``, ``extra``, ``options_model``, ``label`` and ``provider``.
+    """
+
+    options_model: type[BaseModel]
+    label: str
+
+    def validate_options(self, options: BaseModel | Mapping[str, Any] | None) -> BaseModel:
+        """Validate ``options`` against :attr:`options_model` (``None``: all defaults).
+
+        Raises
+        ------
+        ConfigError
+            On unknown keys or bad values (the message names the implementation).
+        """
+        return coerce_options(self.options_model, options, self.label, ConfigError)
+
+    def with_provider(self, provider: Provider) -> Any:
+        """A copy with :attr:`provider` set (used by the registry)."""
+        return replace(self, provider=provider)  # type: ignore[type-var]
 
     requires: tuple[str, ...]
     extra: str | None
@@ -403,15 +419,6 @@ class BackendRecord(_Available):
             priority=priority,
         )
 
-    def validate_options(self, options: BaseModel | Mapping[str, Any] | None) -> BaseModel:
-        """Validate ``options`` against :attr:`options_model` (``None``: all defaults).
-
-        Raises
-        ------
-        ConfigError
-            On unknown keys or bad values.
-        """
-        return _validate_options(self.label, self.options_model, options)
 
     def create(self, options: BaseModel | Mapping[str, Any] | None = None) -> Any:
         """Instantiate the backend (imports its modules now).
@@ -429,9 +436,6 @@ class BackendRecord(_Available):
             )
         return self.factory(self.validate_options(options))
 
-    def with_provider(self, provider: Provider) -> BackendRecord:
-        """A copy with :attr:`provider` set (used by the registry)."""
-        return replace(self, provider=provider)
 
 
 @dataclass(frozen=True)
@@ -537,9 +541,6 @@ class StageRecord(_Available):
             extra = frozenset(self.capabilities_for(options or self.options_model()))
         return self.required_capabilities | extra
 
-    def validate_options(self, options: BaseModel | Mapping[str, Any] | None) -> BaseModel:
-        """Validate ``options`` against :attr:`options_model` (``None``: all defaults)."""
-        return _validate_options(self.label, self.options_model, options)
 
     def create(
         self,
@@ -567,9 +568,6 @@ class StageRecord(_Available):
             )
         return self.factory(self.validate_options(options), backends)
 
-    def with_provider(self, provider: Provider) -> StageRecord:
-        """A copy with :attr:`provider` set (used by the registry)."""
-        return replace(self, provider=provider)
 
 
 @dataclass(frozen=True)
@@ -613,17 +611,11 @@ class MeshRecord(_Available):
         """``"mesh 'torus'"``."""
         return f"mesh '{self.name}'"
 
-    def validate_options(self, options: BaseModel | Mapping[str, Any] | None) -> BaseModel:
-        """Validate ``options`` against :attr:`options_model`."""
-        return _validate_options(f"mesh '{self.name}'", self.options_model, options)
 
     def create(self, options: BaseModel | Mapping[str, Any] | None = None) -> Any:
         """Build the mesh."""
         return self.factory(self.validate_options(options))
 
-    def with_provider(self, provider: Provider) -> MeshRecord:
-        """A copy with :attr:`provider` set (used by the registry)."""
-        return replace(self, provider=provider)
 
 
 @dataclass(frozen=True)
