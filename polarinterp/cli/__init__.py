@@ -24,6 +24,7 @@ COMMANDS: tuple[str, ...] = (
     "validate",
     "schema",
     "run",
+    "study",
 )
 
 

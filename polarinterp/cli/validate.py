@@ -1,4 +1,5 @@
-"""``polarinterp validate CONFIG…``: check run configs against the installed plugins."""
+"""``polarinterp validate CONFIG…``: check run configs and study files against the installed
+plugins (a file with ``axes:`` or ``base:`` at the top is a study: every cell is resolved)."""
 
 from __future__ import annotations
 
@@ -11,16 +12,18 @@ def register(sub: argparse._SubParsersAction) -> None:
     """Add the ``validate`` subcommand."""
     p = sub.add_parser(
         "validate",
-        help="check YAML run configs (names, options, capabilities, files)",
-        description="Load and resolve each CONFIG against the installed plugins. Every "
-        "problem is printed on its own line as 'FILE: KEY.PATH: cause — suggestion'. "
-        "Exit status 0 if all configs are valid, 2 otherwise.",
+        help="check YAML run configs and study files (names, options, capabilities, files)",
+        description="Load and resolve each CONFIG against the installed plugins; a study "
+        "file (top-level 'axes' or 'base') has every cell resolved. Every problem is "
+        "printed on its own line as 'FILE: KEY.PATH: cause — suggestion'. Exit status 0 if "
+        "all files are valid, 2 otherwise.",
     )
     p.add_argument("configs", metavar="CONFIG", nargs="+")
     p.add_argument("--json", action="store_true",
                    help="print {file: [issues]} as JSON instead of lines")
     p.add_argument("--resolved", action="store_true",
-                   help="print each valid config fully resolved (JSON)")
+                   help="print each valid config fully resolved (JSON; for a study: its "
+                   "cells with their values and fingerprints)")
     p.add_argument("-q", "--quiet", action="store_true", help="print errors only")
     p.set_defaults(func=run)
 
@@ -29,7 +32,7 @@ def run(args: argparse.Namespace) -> int:
     """Validate; exit 0 if every config is valid, else 2."""
     import warnings
 
-    from polarinterp.config import ConfigValidationError, load_config, resolve
+    from polarinterp.config import ConfigValidationError
     from polarinterp.registry import PluginLoadWarning, get_plugin_manager
 
     with warnings.catch_warnings(record=True) as caught:
@@ -45,12 +48,12 @@ def run(args: argparse.Namespace) -> int:
     resolved: dict[str, object] = {}
     for path in args.configs:
         try:
-            r = resolve(load_config(path), pm)
+            resolved[path] = _check(path, pm)
         except ConfigValidationError as err:
             report[path] = [str(i) for i in err.issues]
+            resolved.pop(path, None)
         else:
             report[path] = []
-            resolved[path] = r.model_dump(mode="json")
     bad = any(report.values())
     if args.json:
         json.dump({"valid": not bad, "files": report}, sys.stdout, indent=2)
@@ -66,3 +69,19 @@ def run(args: argparse.Namespace) -> int:
         json.dump(resolved, sys.stdout, indent=2)
         sys.stdout.write("\n")
     return 2 if bad else 0
+
+
+def _check(path: str, pm: object) -> object:
+    """The resolved config of a run config, or the resolved cells of a study file."""
+    from polarinterp.config import load_config, resolve
+    from polarinterp.study import is_study_file, load_study
+
+    if is_study_file(path):
+        study = load_study(path, pm)  # type: ignore[arg-type]
+        return {
+            "study": study.name,
+            "cells": [{"cell": c.index, "values": c.values, "fingerprint": c.fingerprint}
+                      for c in study.cells],
+            "skipped": [{"values": v, "why": why} for v, why in study.skipped],
+        }
+    return resolve(load_config(path), pm).model_dump(mode="json")  # type: ignore[arg-type]

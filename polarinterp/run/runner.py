@@ -34,7 +34,7 @@ from __future__ import annotations
 
 import time
 import uuid
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from pathlib import Path
 from typing import Any
 
@@ -316,6 +316,7 @@ def run_config(
     pm: Any | None = None,
     progress: Progress | None = None,
     baseline: bool | None = None,
+    mesh_factory: Callable[..., TriMesh] | None = None,
 ) -> Result:
     """Run a config end to end (no files written; see :mod:`polarinterp.run.outputs`).
 
@@ -328,6 +329,9 @@ def run_config(
     progress : Progress, optional
     baseline : bool, optional
         Compute the linear baseline's metrics (default: the config's ``output.baseline``).
+    mesh_factory : callable, optional
+        Replaces :func:`~polarinterp.run.assemble.build_mesh` (same arguments), e.g. a
+        study's per-worker cache of prepared meshes (:mod:`polarinterp.study.cache`).
 
     Returns
     -------
@@ -363,7 +367,7 @@ def run_config(
     setup["backends"] = time.perf_counter() - t
     t = time.perf_counter()
     progress.message("mesh")
-    mesh = build_mesh(resolved.mesh, pm, poisson=assembly.backend("poisson"))
+    mesh = (mesh_factory or build_mesh)(resolved.mesh, pm, assembly.backend("poisson"))
     setup["mesh"] = time.perf_counter() - t
     t = time.perf_counter()
     progress.message("keyframes")

@@ -1,0 +1,123 @@
+"""``run_study``: a study file (or model) → its results table, on Dask or in-process."""
+
+from __future__ import annotations
+
+import time
+from pathlib import Path
+from typing import Any
+
+from polarinterp.study.load import Study, load_study, parse_study
+from polarinterp.study.model import StudyModel
+from polarinterp.study.progress import StudyProgress
+from polarinterp.study.store import ResultStore
+
+__all__ = ["run_study"]
+
+
+def _study(path_or_model: Any, pm: Any) -> tuple[Study, str | None]:
+    if isinstance(path_or_model, Study):
+        return path_or_model, path_or_model.text
+    if isinstance(path_or_model, (str, Path)):
+        study = load_study(path_or_model, pm)
+        return study, study.text
+    if isinstance(path_or_model, StudyModel):
+        import yaml
+
+        study = parse_study(path_or_model, pm=pm)
+        text = yaml.safe_dump(path_or_model.model_dump(mode="json"), sort_keys=False)
+        return study, text
+    return parse_study(path_or_model, pm=pm), None
+
+
+def run_study(
+    path_or_model: Any,
+    client: Any = None,
+    *,
+    output: str | Path | None = None,
+    scheduler: str | None = None,
+    workers: int | None = None,
+    sync: bool = False,
+    rerun: bool = False,
+    retry_failed: bool = False,
+    progress: StudyProgress | None = None,
+    pm: Any = None,
+) -> Any:
+    """Run a study and return its results table.
+
+    Parameters
+    ----------
+    path_or_model : str, Path, StudyModel, Study or mapping
+        A study file, or a study in memory (relative paths then relative to the working
+        directory).
+    client : distributed.Client, optional
+        Run on this client's cluster (it is left running). Default: a
+        :class:`distributed.LocalCluster` of ``workers`` processes, or ``scheduler``.
+    output : str or Path, optional
+        The results directory (``docs/study.md``): cells whose fingerprint has its rows
+        there already are skipped. Default: nothing written, every cell runs.
+    scheduler : str, optional
+        Address of a running Dask scheduler (``tcp://host:8786``).
+    workers : int, optional
+        Worker processes of the local cluster (default: the cores).
+    sync : bool
+        Run in this process, one cell after another (no Dask; ``timeout_s`` is not
+        enforced).
+    rerun : bool
+        Run every cell again.
+    retry_failed : bool
+        Run failed cells again.
+    progress : StudyProgress, optional
+    pm : PolarInterpPluginManager, optional
+
+    Returns
+    -------
+    pandas.DataFrame
+        One row per run of a cell (``docs/study.md``); ``df.attrs["study"]`` holds the
+        run's statistics (cells run, skipped, failed, cache hits, wall time, workers).
+
+    Raises
+    ------
+    ConfigValidationError
+        The study or a cell does not validate (nothing is written then).
+    """
+    study, text = _study(path_or_model, pm)
+    progress = progress or StudyProgress()
+    store = ResultStore(study, output)
+    store.open(text)
+    todo = [c for c in study.cells if rerun or not store.done(c, retry_failed)]
+    from polarinterp.study.execute import execute
+
+    t0 = time.perf_counter()
+    try:
+        stats = execute(study, store, todo, client=client, scheduler=scheduler,
+                        workers=workers, sync=sync, progress=progress)
+    finally:
+        store.flush(force=True)
+    stats["total_s"] = time.perf_counter() - t0
+    df = store.frame()
+    if output is not None and not df.empty:
+        from polarinterp.study.summary import write_summary
+
+        write_summary(study, df, Path(output))
+    stats.update(_counts(study, store, df, todo))
+    df.attrs["study"] = stats
+    return df
+
+
+def _counts(study: Study, store: ResultStore, df: Any, todo: list[Any]) -> dict[str, Any]:
+    ran = {c.fingerprint for c in todo}
+    status: dict[str, int] = {}
+    for c in study.cells:
+        rows = store.rows.get(c.fingerprint, [])
+        s = rows[0].get("cell_status", "error") if rows else "missing"
+        status[s] = status.get(s, 0) + 1
+    mine = df[df["fingerprint"].isin(ran)] if not df.empty else df
+    cache = mine["mesh_cache"].value_counts().to_dict() if "mesh_cache" in mine else {}
+    return {
+        "name": study.name,
+        "cells": len(study.cells),
+        "skipped_done": len(study.cells) - len(todo),
+        "skipped_missing": len(study.skipped),
+        "status": status,
+        "cache": {str(k): int(v) for k, v in cache.items()},
+    }

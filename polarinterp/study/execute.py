@@ -1,0 +1,271 @@
+"""Running a study's cells: on Dask (a local cluster or any scheduler) or in-process.
+
+:func:`execute` takes the cells that are not done yet and
+
+* ``sync``: runs them one after another in this process (for debugging: no executor
+  child, so ``timeout_s`` is not enforced and BLAS threads are whatever this process
+  has);
+* otherwise submits one task per cell (:func:`polarinterp.study.worker.run_cell_task`)
+  to a :class:`distributed.Client` — the one given, one connected to ``scheduler``, or a
+  :class:`distributed.LocalCluster` of ``workers`` processes with one thread each —
+  and collects them with :func:`distributed.as_completed`, storing each cell's rows as
+  it finishes.
+
+Locality: the cells are grouped by mesh and Poisson backend, and the groups are dealt to
+the workers (largest first, to the least loaded; a group larger than a fair share is
+split) as *loose* restrictions (``workers=[address]``, ``allow_other_workers=True``), so a
+worker prepares each of its meshes once, and a cell whose worker died runs elsewhere.
+Dask reschedules a task whose worker died; after ``distributed.scheduler.allowed-failures``
+deaths the cell is recorded as ``KilledWorker``.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import logging
+import math
+import os
+import threading
+import time
+import uuid
+from collections import OrderedDict
+from typing import Any
+
+from polarinterp.errors import InputError
+from polarinterp.study.load import Cell, Study
+from polarinterp.study.progress import StudyProgress
+from polarinterp.study.rows import environment, failure_row
+from polarinterp.study.store import ResultStore
+
+__all__ = ["assign_workers", "default_workers", "execute", "open_client"]
+
+
+def default_workers() -> int:
+    """The number of cores this process may use."""
+    try:
+        return max(len(os.sched_getaffinity(0)), 1)
+    except AttributeError:  # not Linux
+        return max(os.cpu_count() or 1, 1)
+
+
+def assign_workers(cells: list[Cell], workers: list[str]) -> dict[int, str]:
+    """Cell index → preferred worker: mesh groups dealt largest first to the least loaded
+    worker, groups above a fair share split."""
+    if not workers:
+        return {}
+    groups: OrderedDict[str, list[Cell]] = OrderedDict()
+    for c in cells:
+        groups.setdefault(c.group, []).append(c)
+    share = max(math.ceil(len(cells) / len(workers)), 1)
+    chunks = [g[i : i + share] for g in groups.values() for i in range(0, len(g), share)]
+    chunks.sort(key=len, reverse=True)
+    load = dict.fromkeys(workers, 0)
+    out: dict[int, str] = {}
+    for chunk in chunks:
+        w = min(workers, key=lambda a: load[a])
+        load[w] += len(chunk)
+        for c in chunk:
+            out[c.index] = w
+    return out
+
+
+def open_client(scheduler: str | None, workers: int | None) -> tuple[Any, Any]:
+    """``(client, cluster)``: connected to ``scheduler``, else a new local cluster
+    (``cluster`` is ``None`` when connecting to a scheduler)."""
+    try:
+        from distributed import Client, LocalCluster
+    except ImportError:  # pragma: no cover - the study extra is missing
+        raise InputError(
+            "running a study needs dask.distributed: pip install 'polarinterp[study]' "
+            "(or use --sync)"
+        ) from None
+    from polarinterp.study.executor import PINNED_THREADS
+
+    if scheduler is not None:
+        try:
+            client = Client(scheduler, timeout=30)
+        except OSError as err:
+            raise InputError(f"cannot connect to the Dask scheduler {scheduler}: {err}") from None
+        try:
+            client.wait_for_workers(1, timeout=120)
+        except TimeoutError:
+            client.close()
+            raise InputError(f"no worker joined the Dask scheduler {scheduler} within "
+                             "120 s") from None
+        return client, None
+    n = workers or default_workers()
+    cluster = LocalCluster(
+        n_workers=n,
+        threads_per_worker=1,
+        processes=True,
+        host="127.0.0.1",
+        dashboard_address=None,
+        silence_logs=logging.ERROR,
+        env=dict(PINNED_THREADS),
+    )
+    return Client(cluster), cluster
+
+
+def _failure(study: Study, cell: Cell, err: BaseException, where: str) -> dict[str, Any]:
+    return {
+        "study": study.name, "cell": cell.index, "fingerprint": cell.fingerprint,
+        **cell.values, "worker": where, **environment(), "repeat": 0, "timed": True,
+        **failure_row(err),
+    }
+
+
+def _job(study: Study, cell: Cell) -> dict[str, Any]:
+    from polarinterp.study.cell import CellJob
+
+    m = study.model
+    return CellJob(
+        study=study.name, index=cell.index, fingerprint=cell.fingerprint,
+        config=cell.config, values=cell.values, group=cell.group, repeats=m.repeats,
+        warmup=m.warmup, cache_meshes=m.cache_meshes, keep_outputs=m.keep_outputs,
+    ).as_dict()
+
+
+def _status(rows: list[dict[str, Any]]) -> tuple[str, str | None]:
+    bad = next((r for r in rows if r.get("status") != "ok"), None)
+    if bad is None:
+        return "ok", None
+    return str(bad["status"]), f"{bad.get('error_type')}: {bad.get('error_message')}"
+
+
+def execute(
+    study: Study,
+    store: ResultStore,
+    cells: list[Cell],
+    *,
+    client: Any = None,
+    scheduler: str | None = None,
+    workers: int | None = None,
+    sync: bool = False,
+    progress: StudyProgress | None = None,
+) -> dict[str, Any]:
+    """Run ``cells`` and store their rows; returns run statistics.
+
+    Returns
+    -------
+    dict
+        ``workers``, ``wall_s`` (from the first submission), ``cluster_s`` (starting or
+        connecting to the cluster) and, per status, the number of cells.
+    """
+    progress = progress or StudyProgress()
+    stats: dict[str, Any] = {"workers": 1, "wall_s": 0.0, "cluster_s": 0.0, "ran": len(cells)}
+    if not cells:
+        return stats
+    if sync:
+        from polarinterp.study.cell import CellJob, CellRunner
+
+        if study.model.timeout_s is not None:
+            progress.message("note: --sync does not enforce timeout_s")
+        runner = CellRunner(study.model.cache_meshes, where="sync")
+        progress.start(len(cells), 1, len(study.cells) - len(cells))
+        t0 = time.perf_counter()
+        try:
+            for c in cells:
+                rows: list[dict[str, Any]] = []
+                files: dict[str, bytes] = {}
+
+                def emit(kind: str, payload: Any, rows=rows, files=files) -> None:
+                    (rows.append if kind == "row" else files.update)(payload)
+
+                progress.running(1)
+                runner.run(CellJob(**_job(study, c)), emit)
+                store.add(c, rows, files)
+                progress.finished(c, *_status(rows))
+        finally:
+            stats["wall_s"] = time.perf_counter() - t0
+            progress.stop()
+        return stats
+    t0 = time.perf_counter()
+    cluster = None
+    own = client is None
+    if own:
+        progress.message("starting the Dask cluster" if scheduler is None
+                         else f"connecting to {scheduler}")
+        client, cluster = open_client(scheduler, workers)
+    stats["cluster_s"] = time.perf_counter() - t0
+    try:
+        return _run_dask(study, store, cells, client, progress, stats)
+    finally:
+        if own:
+            from polarinterp.study.worker import shutdown_executor
+
+            with contextlib.suppress(Exception):  # free the executors (and their caches)
+                client.run(shutdown_executor)
+            with contextlib.suppress(Exception):  # closing a cluster that is going away
+                client.close()
+            if cluster is not None:
+                with contextlib.suppress(Exception):
+                    cluster.close()
+
+
+def _run_dask(
+    study: Study,
+    store: ResultStore,
+    cells: list[Cell],
+    client: Any,
+    progress: StudyProgress,
+    stats: dict[str, Any],
+) -> dict[str, Any]:
+    from distributed import as_completed
+
+    from polarinterp.study.worker import EVENT_TOPIC, run_cell_task
+
+    addresses = sorted(client.scheduler_info(n_workers=-1)["workers"])
+    stats["workers"] = len(addresses)
+    prefer = assign_workers(cells, addresses)
+    order = sorted(cells, key=lambda c: (prefer.get(c.index, ""), c.group, c.index))
+    nonce = uuid.uuid4().hex[:8]
+    lock = threading.Lock()
+    started: set[int] = set()
+    finished: set[int] = set()
+
+    def on_event(event: Any) -> None:
+        msg = event[1] if isinstance(event, tuple) else event
+        if isinstance(msg, dict) and msg.get("event") == "start":
+            with lock:
+                started.add(int(msg["cell"]))
+                n = len(started - finished)
+            progress.running(n)
+
+    with contextlib.suppress(Exception):  # progress only: a scheduler without events
+        client.subscribe_topic(EVENT_TOPIC, on_event)
+    progress.start(len(cells), len(addresses), len(study.cells) - len(cells))
+    t0 = time.perf_counter()
+    futures = {}
+    timeout = study.model.timeout_s
+    for pos, c in enumerate(order):
+        fut = client.submit(
+            run_cell_task, _job(study, c), timeout,
+            key=f"polarinterp-cell-{c.index}-{c.fingerprint[:12]}-{nonce}",
+            workers=[prefer[c.index]] if c.index in prefer else None,
+            allow_other_workers=True, pure=False, priority=-pos,
+        )
+        futures[fut] = c
+    try:
+        for fut in as_completed(list(futures)):
+            c = futures[fut]
+            try:
+                out = fut.result()
+                rows, files = out["rows"], out["files"]
+            except Exception as err:  # a dead worker (KilledWorker), a cancelled task …
+                rows, files = [_failure(study, c, err, "?")], {}
+            store.add(c, rows, files)
+            with lock:
+                finished.add(c.index)
+                n = len(started - finished)
+            progress.running(n)
+            progress.finished(c, *_status(rows))
+            fut.release()
+    except BaseException:
+        client.cancel(list(futures))
+        raise
+    finally:
+        stats["wall_s"] = time.perf_counter() - t0
+        progress.stop()
+        with contextlib.suppress(Exception):
+            client.unsubscribe_topic(EVENT_TOPIC)
+    return stats

@@ -1,0 +1,170 @@
+"""The results of a study on disk: one file per finished cell, consolidated into tables.
+
+Layout of the output directory ``DIR``:
+
+* ``study.yaml`` — the study as run; ``cells.json`` — every cell: index, values,
+  fingerprint and run config (``polarinterp run`` reproduces a cell from it);
+* ``rows/<fingerprint>.json`` — the rows of one finished cell, written by the driver
+  (temporary file, ``fsync``, rename) as soon as the cell finishes: a killed driver loses
+  no finished cell, and a cell's rows are written once however often it ran (its
+  fingerprint is the file name; a rerun replaces the file whole);
+* ``results.parquet`` and ``results.csv`` — every row of the study's current cells,
+  rewritten atomically on each flush (at most every :attr:`ResultStore.flush_every`
+  seconds while running, and at the end);
+* ``cells/<fingerprint>/`` — ``field.npz``, ``singularities.json``, ``report.json`` and
+  ``config.yaml`` of each cell with ``keep_outputs``.
+
+A cell counts as done when its file holds ``repeats`` timed rows or a failure (failures
+are run again with ``retry_failed``); rows of fingerprints that are not cells of the
+current study stay in ``rows/`` but not in the tables.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import time
+from pathlib import Path
+from typing import Any
+
+from polarinterp.io.atomic import atomic_output_dir, atomic_write_path
+from polarinterp.run.report import jsonable
+from polarinterp.study.load import Cell, Study
+
+__all__ = ["LEADING_COLUMNS", "ResultStore", "cell_complete", "finalize_rows"]
+
+#: Columns first in the tables (after the study's axes, which follow ``fingerprint``).
+LEADING_COLUMNS = ("study", "cell", "fingerprint")
+_AFTER_AXES = (
+    "seed", "repeat", "timed", "phase", "status", "cell_status", "error_type",
+    "error_message", "mesh_source", "n_vertices", "n_faces", "genus", "n_boundary_loops",
+    "N", "frames", "seconds.total", "seconds.pipeline", "seconds.glue",
+)  # fmt: skip
+
+
+def finalize_rows(rows: list[dict[str, Any]]) -> list[dict[str, Any]]:
+    """Stamp ``cell_status`` (``ok``, or the first failure's status) on every row."""
+    status = next((r["status"] for r in rows if r.get("status") != "ok"), "ok")
+    if not rows:
+        status = "error"
+    return [{**r, "cell_status": status} for r in rows]
+
+
+def cell_complete(rows: list[dict[str, Any]], repeats: int, retry_failed: bool) -> bool:
+    """Whether stored rows finish a cell (``repeats`` timed ok rows, or a failure)."""
+    if any(r.get("status") != "ok" for r in rows):
+        return not retry_failed
+    return sum(1 for r in rows if r.get("timed")) >= repeats
+
+
+def _write_json(path: Path, data: Any) -> None:
+    with atomic_write_path(path) as tmp:
+        with open(tmp, "w", encoding="utf-8") as fh:
+            json.dump(jsonable(data), fh, indent=1, allow_nan=False)
+            fh.write("\n")
+            fh.flush()
+            os.fsync(fh.fileno())
+
+
+class ResultStore:
+    """Rows of a study's cells, on disk when ``directory`` is given (else in memory).
+
+    Parameters
+    ----------
+    study : Study
+    directory : Path or None
+    """
+
+    flush_every = 2.0
+
+    def __init__(self, study: Study, directory: str | Path | None) -> None:
+        self.study = study
+        self.dir = Path(directory) if directory is not None else None
+        self.rows: dict[str, list[dict[str, Any]]] = {}
+        self._last_flush = 0.0
+        self._dirty = False
+
+    # -- set-up --------------------------------------------------------------------------
+    def open(self, study_text: str | None) -> None:
+        """Create ``DIR`` (and ``rows/``), write ``study.yaml`` and ``cells.json``, and
+        load the rows of earlier runs of the current cells."""
+        if self.dir is None:
+            return
+        self.dir.mkdir(parents=True, exist_ok=True)
+        (self.dir / "rows").mkdir(exist_ok=True)
+        if study_text is not None:
+            with atomic_write_path(self.dir / "study.yaml") as tmp:
+                tmp.write_text(study_text, encoding="utf-8")
+        _write_json(self.dir / "cells.json", [
+            {"cell": c.index, "values": c.values, "fingerprint": c.fingerprint,
+             "config": c.config}
+            for c in self.study.cells
+        ])
+        for c in self.study.cells:
+            path = self.dir / "rows" / f"{c.fingerprint}.json"
+            if path.is_file():
+                try:
+                    data = json.loads(path.read_text(encoding="utf-8"))
+                except (OSError, ValueError):
+                    continue  # unreadable: the cell runs again and replaces it
+                self.rows[c.fingerprint] = list(data.get("rows", []))
+
+    def done(self, cell: Cell, retry_failed: bool = False) -> bool:
+        """Whether ``cell`` has its rows already."""
+        rows = self.rows.get(cell.fingerprint)
+        return rows is not None and cell_complete(rows, self.study.model.repeats, retry_failed)
+
+    # -- results -------------------------------------------------------------------------
+    def add(self, cell: Cell, rows: list[dict[str, Any]], files: dict[str, bytes]) -> None:
+        """Record a finished cell (its file first, then the tables when a flush is due)."""
+        rows = finalize_rows(rows)
+        self.rows[cell.fingerprint] = rows
+        if self.dir is not None:
+            if files:
+                with atomic_output_dir(self.dir / "cells" / cell.fingerprint,
+                                       overwrite=True) as tmp:
+                    for name, data in files.items():
+                        (tmp / name).write_bytes(data)
+                    (tmp / "config.yaml").write_text(cell.yaml(), encoding="utf-8")
+            _write_json(self.dir / "rows" / f"{cell.fingerprint}.json", {
+                "fingerprint": cell.fingerprint, "cell": cell.index, "values": cell.values,
+                "finished": time.strftime("%Y-%m-%dT%H:%M:%S%z"), "rows": rows,
+            })
+        self._dirty = True
+        self.flush()
+
+    def frame(self) -> Any:
+        """Every row of the current cells as a :class:`pandas.DataFrame` (axes as columns)."""
+        import pandas as pd
+
+        records = []
+        axes = [a.key for a in self.study.axes]
+        for c in self.study.cells:
+            for r in self.rows.get(c.fingerprint, []):
+                records.append({**r, "study": self.study.name, "cell": c.index, **c.values})
+        df = pd.DataFrame.from_records(records)
+        if df.empty:
+            return pd.DataFrame(columns=[*LEADING_COLUMNS, *axes, *_AFTER_AXES])
+        lead = [c for c in (*LEADING_COLUMNS, *axes, *_AFTER_AXES) if c in df.columns]
+        df = df[lead + [c for c in df.columns if c not in lead]]
+        return df.sort_values(["cell", "repeat"], kind="stable").reset_index(drop=True)
+
+    def flush(self, force: bool = False) -> None:
+        """Rewrite ``results.parquet`` / ``results.csv`` (atomically) if due or ``force``."""
+        if self.dir is None or not (self._dirty or force):
+            return
+        now = time.monotonic()
+        if not force and now - self._last_flush < self.flush_every:
+            return
+        df = self.frame()
+        for col in df.columns:  # one type per column for parquet (e.g. a None/str column)
+            if df[col].dtype == object:
+                kinds = {type(v) for v in df[col] if v is not None and v == v}
+                if len(kinds) > 1:
+                    df[col] = df[col].map(lambda v: v if v is None or v != v else str(v))
+        with atomic_write_path(self.dir / "results.parquet") as tmp:
+            df.to_parquet(tmp, index=False)
+        with atomic_write_path(self.dir / "results.csv") as tmp:
+            df.to_csv(tmp, index=False)
+        self._last_flush = now
+        self._dirty = False
