@@ -107,13 +107,26 @@ def load_bases(
     return out, (base_file if len(specs) == 1 else None)
 
 
-def check_structure(model: StudyModel, axes: list[Axis], col: Collector) -> set[str]:
-    """Axis keys, ``zip``, ``exclude``, ``reference``, ``compare``; returns the bad axes."""
+def check_structure(
+    model: StudyModel, axes: list[Axis], col: Collector
+) -> tuple[set[str], list[dict[str, Any]] | None]:
+    """Axis keys, ``zip``, ``exclude``, ``reference``, ``compare``.
+
+    Returns
+    -------
+    bad : set of str
+        Axes whose key is not a run-config key (left out of the cells).
+    exclude : list of dict or None
+        The valid ``exclude`` rules; ``None`` when the cells are not well defined (a
+        ``zip`` or ``seeds`` problem).
+    """
     bad: set[str] = set()
+    fatal = False
     keys = [a.key for a in axes]
     by_key = {a.key: a for a in axes}
     if model.seeds is not None and "seed" in model.axes:
         col.add("seeds", "'seed' is an axis already", "give seeds either way, not both")
+        fatal = True
     for a in axes:
         if a.key == "base" or (a.key == "seed" and model.seeds is not None):
             continue
@@ -123,6 +136,7 @@ def check_structure(model: StudyModel, axes: list[Axis], col: Collector) -> set[
             col.add(f"axes.{a.key}", str(err), err.suggestion)
             bad.add(a.key)
     seen: dict[str, int] = {}
+    n_before = len(col.items)
     for g, group in enumerate(model.zip):
         for j, k in enumerate(group):
             if k not in by_key:
@@ -135,9 +149,14 @@ def check_structure(model: StudyModel, axes: list[Axis], col: Collector) -> set[
         if len(set(lengths.values())) > 1:
             col.add(f"zip[{g}]", "zipped axes must have equal lengths (got "
                     + ", ".join(f"{k}: {n}" for k, n in lengths.items()) + ")")
+    fatal = fatal or len(col.items) > n_before
+    rules = []
     for i, rule in enumerate(model.exclude):
         if not rule:
             col.add(f"exclude[{i}]", "an empty rule would drop every cell")
+            continue
+        if all(k in by_key for k in rule):
+            rules.append(rule)
         for k, wanted in rule.items():
             if k not in by_key:
                 col.add(f"exclude[{i}].{k}", f"'{k}' is not an axis", choose_one_of(k, keys))
@@ -155,7 +174,7 @@ def check_structure(model: StudyModel, axes: list[Axis], col: Collector) -> set[
     for i, k in enumerate(model.compare or []):
         if k not in by_key:
             col.add(f"compare[{i}]", f"'{k}' is not an axis", choose_one_of(k, keys))
-    return bad
+    return bad, (None if fatal else rules)
 
 
 def cell_files(data: dict[str, Any]) -> list[str]:

@@ -57,7 +57,7 @@ def label_of(key: str, value: Any) -> str:
         return str(value).lower()
     if isinstance(value, (int, float, str)):
         text = str(value)
-        if key in ("mesh", "base") and ("/" in text or "\\" in text):
+        if key in ("mesh", "base") and ("/" in text or "\\" in text or Path(text).suffix):
             return Path(text).stem
         return text
     if isinstance(value, dict):

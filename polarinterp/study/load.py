@@ -236,14 +236,14 @@ def parse_study(
             ) from None
     axes = axis_table(model)
     bases, base_file = load_bases(model, col, directory)
-    bad = check_structure(model, axes, col)
-    if col.items and any(not i.path.startswith("axes.") for i in col.items):
+    bad, rules = check_structure(model, axes, col)
+    if rules is None or any(i.path == "base" for i in col.items):
         raise ConfigValidationError(col.issues())  # no well-defined cells to resolve
     by_key = {a.key: a for a in axes}
     cells: list[Cell] = []
     skipped: list[tuple[dict[str, str], str]] = []
     first_of: dict[str, int] = {}
-    for combo in expand(axes, model.zip, model.exclude):
+    for combo in expand(axes, model.zip, rules):
         values = {k: by_key[k].column(i) for k, i in combo.items()}
         label = ", ".join(f"{k}={v}" for k, v in values.items()) or "(the base config)"
         base = bases[combo.get("base", 0)]

@@ -92,6 +92,8 @@ class ResultStore:
             return
         self.dir.mkdir(parents=True, exist_ok=True)
         (self.dir / "rows").mkdir(exist_ok=True)
+        for junk in (self.dir / "rows").glob(".*.tmp.json"):  # a killed driver's half-write
+            junk.unlink()
         if study_text is not None:
             with atomic_write_path(self.dir / "study.yaml") as tmp:
                 tmp.write_text(study_text, encoding="utf-8")
@@ -145,7 +147,7 @@ class ResultStore:
         df = pd.DataFrame.from_records(records)
         if df.empty:
             return pd.DataFrame(columns=[*LEADING_COLUMNS, *axes, *_AFTER_AXES])
-        lead = [c for c in (*LEADING_COLUMNS, *axes, *_AFTER_AXES) if c in df.columns]
+        lead = [c for c in dict.fromkeys((*LEADING_COLUMNS, *axes, *_AFTER_AXES)) if c in df]
         df = df[lead + [c for c in df.columns if c not in lead]]
         return df.sort_values(["cell", "repeat"], kind="stable").reset_index(drop=True)
 

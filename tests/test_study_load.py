@@ -1,0 +1,189 @@
+"""Study files: keys, expansion (product, zip, exclude, seeds), validation with key paths."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import pytest
+import yaml
+from study_helpers import TORUS_KEYS, base_config, write_study
+
+from polarinterp.cli import main
+from polarinterp.config import ConfigValidationError, load_config, resolve
+from polarinterp.study import is_study_file, load_study
+from polarinterp.study.keys import KeyPathError, check_key, parse_key, set_key
+
+
+def test_keys_parse_check_and_set():
+    assert parse_key("keyframes[1].design") == ("keyframes", 1, "design")
+    assert parse_key("keyframes.1.design") == ("keyframes", 1, "design")
+    assert check_key("stages.detail_interpolator.options.tol")[-1] == "tol"
+    with pytest.raises(KeyPathError) as err:
+        check_key("stages.matchr")
+    assert "did you mean 'matcher'" in err.value.suggestion
+    with pytest.raises(KeyPathError, match="is a value"):
+        check_key("N.x")
+    data = {"stages": {"matcher": "lp"}, "mesh": "icosphere:2"}
+    set_key(data, parse_key("stages.matcher.options.zero_sites"), "never")
+    set_key(data, parse_key("mesh.options"), {"subdivisions": 1})
+    assert data["stages"]["matcher"] == {"name": "lp", "options": {"zero_sites": "never"}}
+    assert data["mesh"] == {"name": "icosphere:2", "options": {"subdivisions": 1}}
+
+
+def test_product_zip_exclude_seeds(tmp_path):
+    path = write_study(
+        tmp_path,
+        axes={
+            "backends.poisson": ["scipy-direct", "cholespy"],
+            "mesh": ["icosphere:1", "torus:12"],
+            "keyframes": {"values": [base_config()["keyframes"], TORUS_KEYS],
+                          "labels": ["sphere", "torus"]},
+            "frames": [3, 4],
+        },
+        zip=[["mesh", "keyframes"]],
+        exclude=[{"backends.poisson": "cholespy", "frames": 4}],
+        seeds=2,
+    )
+    study = load_study(path)
+    # 2 poisson × 2 (mesh, keyframes) × 2 frames × 2 seeds, minus cholespy × frames 4 (4)
+    assert len(study.cells) == 12
+    assert [a.key for a in study.axes][-1] == "seed"
+    for c in study.cells:
+        assert (c.values["mesh"], c.values["keyframes"]) in {
+            ("icosphere:1", "sphere"), ("torus:12", "torus")}
+        assert not (c.values["backends.poisson"] == "cholespy" and c.values["frames"] == 4)
+        assert c.resolved.frames == c.values["frames"] and c.resolved.seed == c.values["seed"]
+        assert c.resolved.backends["poisson"].name == c.values["backends.poisson"]
+    assert len({c.fingerprint for c in study.cells}) == 12
+    assert study.compare == ["backends.poisson"]
+    assert study.reference["backends.poisson"] == "scipy-direct"
+    assert is_study_file(path) and not is_study_file(Path("configs/example.yaml"))
+
+
+def test_cell_reproduces_as_a_run_config(tmp_path):
+    """A cell's config, written as YAML, resolves to the cell's fingerprint."""
+    study = load_study(write_study(tmp_path, axes={"stages.matcher": ["lp", "flow"]}))
+    c = study.cells[1]
+    cfg = tmp_path / "cell.yaml"
+    cfg.write_text(c.yaml())
+    assert resolve(load_config(cfg)).fingerprint() == c.fingerprint
+    assert c.resolved.stages["matcher"].name == "flow"
+
+
+def test_paths_are_relative_to_their_own_file(tmp_path):
+    """The base config's paths are relative to the base; axis values to the study."""
+    from polarinterp.io.fields import save_field
+    from polarinterp.mesh import TriMesh
+    from polarinterp.run.keyframes import load_keyframe
+
+    mesh = TriMesh.builtin("icosphere:1")
+    spec = resolve(load_config_from(tmp_path, base_config())).keyframes[0]
+    field = load_keyframe(mesh, spec, 4, 0, "k")
+    (tmp_path / "configs" / "keys").mkdir(parents=True)
+    (tmp_path / "studies").mkdir()
+    save_field(mesh, field, tmp_path / "configs" / "keys" / "k0.npz")
+    save_field(mesh, field, tmp_path / "studies" / "k1.npz")
+    base = base_config(keyframes=[{"npz": "keys/k0.npz"}, base_config()["keyframes"][1]])
+    (tmp_path / "configs" / "base.yaml").write_text(yaml.safe_dump(base))
+    path = write_study(tmp_path / "studies", base="../configs/base.yaml",
+                       axes={"keyframes[1]": [{"npz": "k1.npz"}]})
+    study = load_study(path)
+    keys = study.cells[0].resolved.keyframes
+    assert keys[0].npz == str((tmp_path / "configs" / "keys" / "k0.npz").resolve())
+    assert keys[1].npz == str((tmp_path / "studies" / "k1.npz").resolve())
+
+
+def load_config_from(tmp_path: Path, data: dict):
+    p = tmp_path / "cfg.yaml"
+    p.write_text(yaml.safe_dump(data))
+    return load_config(p)
+
+
+def test_base_as_an_axis_and_labels(tmp_path):
+    (tmp_path / "a.yaml").write_text(yaml.safe_dump(base_config()))
+    (tmp_path / "b.yaml").write_text(yaml.safe_dump(base_config(stages={"matcher": "flow"})))
+    path = tmp_path / "s.yaml"
+    path.write_text(yaml.safe_dump({"axes": {"base": ["a.yaml", "b.yaml"]}, "repeats": 1}))
+    study = load_study(path)
+    assert [c.values["base"] for c in study.cells] == ["a", "b"]
+    assert study.cells[1].resolved.stages["matcher"].name == "flow"
+    assert study.compare == ["base"]
+
+
+def test_missing_files_skip(tmp_path):
+    path = write_study(tmp_path, missing_files="skip",
+                       axes={"mesh": ["icosphere:1", "absent/mesh.obj"]})
+    study = load_study(path)
+    assert len(study.cells) == 1 and len(study.skipped) == 1
+    assert "absent/mesh.obj is absent" in study.skipped[0][1]
+
+
+def _issues(path: Path) -> list:
+    with pytest.raises(ConfigValidationError) as err:
+        load_study(path)
+    return list(err.value.issues)
+
+
+def test_invalid_studies_report_every_issue_with_key_paths(tmp_path):
+    path = write_study(
+        tmp_path,
+        base=base_config(backends={"lp": "highs-lp"}),
+        axes={
+            "stages.matchr": ["lp"],  # unknown axis key
+            "frames": [3, "three"],  # wrong value type
+            "stages.matcher": ["lp", "milp"],  # milp needs an lp backend with 'milp'
+        },
+        exclude=[{"frames": 5}],
+    )
+    issues = {i.path: i for i in _issues(path)}
+    assert set(issues) == {"axes.stages.matchr", "axes.frames[1]", "axes.stages.matcher[1]",
+                           "exclude[0].frames"}
+    assert "did you mean 'matcher'" in issues["axes.stages.matchr"].suggestion
+    assert "valid integer" in issues["axes.frames[1]"].message
+    cap = issues["axes.stages.matcher[1]"]
+    assert "lacks 'milp' required by matcher 'milp'" in cap.message
+    assert "stages.matcher=milp" in cap.message  # the cell's values
+    assert "highs-milp" in cap.suggestion
+    assert all(i.file == str(path) for i in issues.values())
+
+
+def test_invalid_structure(tmp_path):
+    path = write_study(tmp_path, repeats=0, axes={"N": []}, zip=[["N"]], timeout_s=-1)
+    paths = {i.path for i in _issues(path)}
+    assert {"repeats", "timeout_s", "zip[0]"} <= paths
+    path = write_study(tmp_path, axes={"N": [4], "frames": [3, 4]}, zip=[["N", "frames"]],
+                       reference={"frames": 9})
+    issues = {i.path: i.message for i in _issues(path)}
+    assert "equal lengths" in issues["zip[0]"] and "not a value" in issues["reference.frames"]
+
+
+def test_duplicate_cells_and_missing_base_keys(tmp_path):
+    path = write_study(tmp_path, axes={"backends.poisson": ["scipy-direct", None]},
+                       base=base_config(backends={}))
+    study = load_study(path)  # the default poisson backend is not scipy-direct here
+    assert len(study.cells) == 2
+    default = study.cells[1].resolved.backends["poisson"].name
+    path = write_study(tmp_path, axes={"backends.poisson": [default, None]},
+                       base=base_config(backends={}))
+    assert "resolve to the same run" in _issues(path)[0].message
+    cfg = base_config()
+    del cfg["mesh"]
+    issues = _issues(write_study(tmp_path, base=cfg, axes={"N": [4]}))
+    assert issues[0].path == "base.mesh" and "as an axis" in issues[0].suggestion
+
+
+def test_cli_exits_2_and_writes_nothing(tmp_path, capsys):
+    path = write_study(tmp_path, axes={"stages.matcher": ["lp", "nope"]})
+    out = tmp_path / "out"
+    assert main(["study", str(path), "-o", str(out), "--sync"]) == 2
+    err = capsys.readouterr().err
+    assert err.startswith("polarinterp: error: ") and err.count("\n") == 1
+    assert "axes.stages.matcher[1]: unknown matcher implementation 'nope'" in err
+    assert not out.exists()
+    assert main(["validate", str(path)]) == 2
+    assert "axes.stages.matcher[1]" in capsys.readouterr().err
+    good = write_study(tmp_path, "good.yaml", axes={"stages.matcher": ["lp", "flow"]})
+    assert main(["validate", "--json", str(good), "configs/example.yaml"]) == 0
+    report = json.loads(capsys.readouterr().out)
+    assert report["valid"] and report["files"][str(good)] == []
