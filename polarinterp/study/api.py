@@ -84,22 +84,25 @@ def run_study(
     progress = progress or StudyProgress()
     store = ResultStore(study, output)
     store.open(text)
-    todo = [c for c in study.cells if rerun or not store.done(c, retry_failed)]
-    from polarinterp.study.execute import execute
-
-    t0 = time.perf_counter()
     try:
-        stats = execute(study, store, todo, client=client, scheduler=scheduler,
-                        workers=workers, sync=sync, progress=progress)
-    finally:
-        store.flush(force=True)
-    stats["total_s"] = time.perf_counter() - t0
-    df = store.frame()
-    if output is not None and not df.empty:
-        from polarinterp.study.summary import write_summary
+        todo = [c for c in study.cells if rerun or not store.done(c, retry_failed)]
+        from polarinterp.study.execute import execute
 
-        write_summary(study, df, Path(output))
-    stats.update(_counts(study, store, df, todo))
+        t0 = time.perf_counter()
+        try:
+            stats = execute(study, store, todo, client=client, scheduler=scheduler,
+                            workers=workers, sync=sync, progress=progress)
+        finally:
+            store.flush(force=True)
+        stats["total_s"] = time.perf_counter() - t0
+        df = store.frame()
+        if output is not None and not df.empty:
+            from polarinterp.study.summary import write_summary
+
+            write_summary(study, df, Path(output))
+        stats.update(_counts(study, store, df, todo))
+    finally:
+        store.close()
     df.attrs["study"] = stats
     return df
 

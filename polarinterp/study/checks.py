@@ -19,7 +19,7 @@ import yaml
 from polarinterp.config.errors import ConfigIssue
 from polarinterp.registry import choose_one_of
 from polarinterp.study.expand import Axis
-from polarinterp.study.keys import KeyPathError, absolute_paths, check_key
+from polarinterp.study.keys import KeyPathError, absolute_paths, check_key, expand_vars
 from polarinterp.study.model import StudyModel
 
 __all__ = ["Collector", "attribute", "cell_files", "check_structure", "load_bases", "read_yaml"]
@@ -84,7 +84,7 @@ def load_bases(
     base_file = None
     for where, spec in specs:
         if isinstance(spec, str):
-            p = Path(spec).expanduser()
+            p = Path(expand_vars(spec)).expanduser()
             p = p if p.is_absolute() else base_dir / p
             base_file = spec
             n_before = len(col.items)

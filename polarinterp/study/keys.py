@@ -9,12 +9,15 @@ and is checked when the cell is resolved); :func:`set_key` writes a value into a
 config mapping, expanding the shorthands on the way (``matcher: lp`` is
 ``matcher: {name: lp}``, ``mesh: icosphere:2`` is ``mesh: {name: icosphere:2}``).
 :func:`absolute_paths` makes a mapping's file paths (mesh, keyframe files) absolute, so
-that a base config's and a study's relative paths each keep their own directory.
+that a base config's and a study's relative paths each keep their own directory; in
+those paths ``${NAME}`` and ``${NAME:-default}`` are replaced by environment variables
+(:func:`expand_vars`: ``${POLARINTERP_SHARED:-../../shared}/meshes/lion.off``).
 """
 
 from __future__ import annotations
 
 import copy
+import os
 import re
 import types
 import typing
@@ -31,12 +34,27 @@ __all__ = [
     "KeyPathError",
     "absolute_paths",
     "check_key",
+    "expand_vars",
     "get_key",
     "parse_key",
     "set_key",
 ]
 
 _PART = re.compile(r"([^.\[\]]+)|\[(\d+)\]")
+_VAR = re.compile(r"\$\{(\w+)(?::-([^}]*))?\}")
+
+
+def expand_vars(text: str) -> str:
+    """``${NAME}`` → the environment variable (left as is when unset), ``${NAME:-default}``
+    → the variable when set and not empty, else ``default``."""
+
+    def sub(m: re.Match[str]) -> str:
+        value = os.environ.get(m.group(1))
+        if value:
+            return value
+        return m.group(2) if m.group(2) is not None else m.group(0)
+
+    return _VAR.sub(sub, text)
 
 
 class KeyPathError(ValueError):
@@ -202,7 +220,7 @@ def set_key(data: dict[str, Any], parts: tuple[str | int, ...], value: Any) -> N
 def _absolute(value: Any, base_dir: Path) -> Any:
     if not isinstance(value, str) or not value:
         return value
-    p = Path(value).expanduser()
+    p = Path(expand_vars(value)).expanduser()
     return str(p if p.is_absolute() else (base_dir / p).resolve())
 
 

@@ -45,7 +45,7 @@ from polarinterp.study.checks import (
 )
 from polarinterp.study.expand import Axis, axis_table, expand
 from polarinterp.study.keys import KeyPathError, absolute_paths, parse_key, set_key
-from polarinterp.study.model import STUDY_KEYS, StudyModel
+from polarinterp.study.model import StudyModel
 
 __all__ = ["Cell", "Study", "is_study_file", "load_study", "parse_study"]
 
@@ -139,19 +139,15 @@ class Study:
 
 
 def is_study_file(data_or_path: Any) -> bool:
-    """Whether a parsed mapping (or a YAML file) is a study: it has ``axes`` or ``base``
-    and only study keys."""
+    """Whether a parsed mapping (or a YAML file) is a study: it has ``axes`` or ``base`` at
+    the top (no run config has either; other keys are then checked as study keys)."""
     data = data_or_path
     if isinstance(data_or_path, (str, Path)):
         try:
             data = yaml.safe_load(Path(data_or_path).read_text(encoding="utf-8"))
         except (OSError, yaml.YAMLError):
             return False
-    return (
-        isinstance(data, Mapping)
-        and bool({"axes", "base"} & set(data))
-        and set(data) <= STUDY_KEYS
-    )
+    return isinstance(data, Mapping) and bool({"axes", "base"} & set(data))
 
 
 def load_study(

@@ -131,6 +131,35 @@ class StudyModel(_Strict):
             return list(v.values), list(v.labels) if v.labels is not None else None
         return list(v), None
 
+    def select(self, wanted: dict[str, list[Any]]) -> StudyModel:
+        """A copy keeping, per axis of ``wanted``, only the values (or labels) listed;
+        the axes zipped with it keep the same positions.
+
+        Raises
+        ------
+        ValueError
+            An unknown axis, or a value it does not have.
+        """
+        axes = dict(self.axes)
+        for key, keep in wanted.items():
+            if key not in axes:
+                raise ValueError(f"'{key}' is not an axis of this study")
+            values, labels = self.axis_values(key)
+            names = labels or [str(v) for v in values]
+            idx = []
+            for w in keep:
+                hits = [i for i, (v, n) in enumerate(zip(values, names, strict=True))
+                        if w == n or w == v]
+                if not hits:
+                    raise ValueError(f"{w!r} is not a value of axis '{key}'")
+                idx.append(hits[0])
+            group = next((g for g in self.zip if key in g), [key])
+            for k in group:
+                vals, labs = self.axis_values(k)
+                axes[k] = AxisValues(values=[vals[i] for i in idx],
+                                     labels=None if labs is None else [labs[i] for i in idx])
+        return self.model_copy(update={"axes": axes})
+
 
 #: The top-level keys of a study file (``polarinterp validate`` tells studies by them).
 STUDY_KEYS = frozenset(StudyModel.model_fields)

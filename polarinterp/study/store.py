@@ -12,7 +12,9 @@ Layout of the output directory ``DIR``:
   rewritten atomically on each flush (at most every :attr:`ResultStore.flush_every`
   seconds while running, and at the end);
 * ``cells/<fingerprint>/`` — ``field.npz``, ``singularities.json``, ``report.json`` and
-  ``config.yaml`` of each cell with ``keep_outputs``.
+  ``config.yaml`` of each cell with ``keep_outputs``;
+* ``.lock`` — held (``flock``) while a driver uses the directory: a second driver on it
+  is refused.
 
 A cell counts as done when its file holds ``repeats`` timed rows or a failure (failures
 are run again with ``retry_failed``); rows of fingerprints that are not cells of the
@@ -27,6 +29,7 @@ import time
 from pathlib import Path
 from typing import Any
 
+from polarinterp.errors import InputError
 from polarinterp.io.atomic import atomic_output_dir, atomic_write_path
 from polarinterp.run.report import jsonable
 from polarinterp.study.load import Cell, Study
@@ -83,6 +86,7 @@ class ResultStore:
         self.rows: dict[str, list[dict[str, Any]]] = {}
         self._last_flush = 0.0
         self._dirty = False
+        self._lock: Any = None
 
     # -- set-up --------------------------------------------------------------------------
     def open(self, study_text: str | None) -> None:
@@ -91,6 +95,7 @@ class ResultStore:
         if self.dir is None:
             return
         self.dir.mkdir(parents=True, exist_ok=True)
+        self._acquire()
         (self.dir / "rows").mkdir(exist_ok=True)
         for junk in (self.dir / "rows").glob(".*.tmp.json"):  # a killed driver's half-write
             junk.unlink()
@@ -110,6 +115,28 @@ class ResultStore:
                 except (OSError, ValueError):
                     continue  # unreadable: the cell runs again and replaces it
                 self.rows[c.fingerprint] = list(data.get("rows", []))
+
+    def _acquire(self) -> None:
+        """Hold ``DIR/.lock`` (POSIX ``flock``; elsewhere the directory is not locked)."""
+        assert self.dir is not None
+        fh = open(self.dir / ".lock", "a+", encoding="ascii")
+        if os.name == "posix":
+            import fcntl
+
+            try:
+                fcntl.flock(fh.fileno(), fcntl.LOCK_EX | fcntl.LOCK_NB)
+            except OSError:
+                fh.close()
+                raise InputError(
+                    f"{self.dir}: another study is running in this directory"
+                ) from None
+        self._lock = fh
+
+    def close(self) -> None:
+        """Release the directory."""
+        if self._lock is not None:
+            self._lock.close()
+            self._lock = None
 
     def done(self, cell: Cell, retry_failed: bool = False) -> bool:
         """Whether ``cell`` has its rows already."""

@@ -66,7 +66,7 @@ def cell_table(study: Study, df: Any) -> Any:
         rec["status"] = rows["cell_status"].iloc[0]
         ok = rows[rows["status"] == "ok"]
         timed = ok[ok["timed"].astype(bool)]
-        cold = ok[ok.get("phase", pd.Series(dtype=object)) == "cold"] if "phase" in ok else ok[:0]
+        cold = ok[ok["phase"] == "cold"] if "phase" in ok else ok.iloc[:0]
         rec["time"] = float(timed[TIME].median()) if not timed.empty else math.nan
         rec["total"] = (float(timed["seconds.total"].median()) if not timed.empty
                         else math.nan)
@@ -207,7 +207,9 @@ def _axis_section(study: Study, table: Any, key: str) -> list[str]:
 
 def _case_section(study: Study, table: Any, key: str) -> list[str]:
     axis = study.axis(key)
-    lines = [f"## `{key}` (cases)", "", "| value | cells ok | faces | median s (warm) "
+    group = next((g for g in study.model.zip if g[0] == key), [key])
+    title = " + ".join(f"`{k}`" for k in group)
+    lines = [f"## {title} (cases)", "", "| value | cells ok | faces | median s (warm) "
              "| median s (cold) | singularities match |", "|---|---|---|---|---|---|"]
     for i, label in enumerate(axis.labels):
         mine = table[table[key] == axis.column(i)]
@@ -253,7 +255,9 @@ def write_summary(study: Study, df: Any, directory: Path) -> Path:
         "over cells paired with the reference on every other axis.",
         "",
     ]
-    cases = [a.key for a in study.axes if a.key not in study.compare]
+    zipped_later = {k for g in m.zip for k in g[1:]}  # a zip group is shown once
+    cases = [a.key for a in study.axes
+             if a.key not in study.compare and a.key not in zipped_later]
     for key in study.compare:
         if len(study.axis(key).values) > 1:
             lines += _axis_section(study, table, key)
