@@ -26,8 +26,10 @@ magnitude_interpolator    the keyframes' magnitudes
 ========================  =================================================================
 
 Every call goes through :meth:`~polarinterp.registry.PolarInterpPluginManager.call_stage`,
-so observer hooks see it with its wall time. ``pipeline: linear`` runs the Fig. 18
-baseline instead (:mod:`polarinterp.run.baseline`).
+so observer hooks see it with its wall time; the matching costs, the one costly step of
+the glue, are timed in the segment's ``statuses["matching_problem"]``. One concept (the
+glue between the stages, and the run built around it), hence one module.
+``pipeline: linear`` runs the Fig. 18 baseline instead (:mod:`polarinterp.run.baseline`).
 """
 
 from __future__ import annotations
@@ -124,7 +126,8 @@ def _segment(
     matcher = call.stages["matcher"]
     # the splatter's geodesic backend gives the matching costs too (prepared once per mesh)
     geo = getattr(call.stages.get("splatter"), "backends", {}).get("geodesic")
-    # §5 matching
+    # §5 matching; its costs (geodesic preparation, site distance fields) are timed
+    t_costs = time.perf_counter()
     mprob = matching_problem(
         mesh,
         _indices(mesh, p0),
@@ -134,6 +137,8 @@ def _segment(
         zero_sites=getattr(matcher.options, "zero_sites", "auto"),
     )
     src, tgt = mprob.sources, mprob.targets
+    costs = {"sources": len(src.index), "targets": len(tgt.index),
+             "seconds": time.perf_counter() - t_costs}
     mt = call("matcher", "match", mprob, segment=s)
     plan = np.asarray(mt.plan)
     if (
@@ -204,7 +209,8 @@ def _segment(
         vertex_indices=np.asarray(sched.vertex_indices, dtype=np.int64),
         boundary_indices=np.asarray(sched.boundary_budget, dtype=np.int64),
         generator_indices=np.asarray(gen.indices, dtype=np.int64).reshape(n + 1, -1),
-        statuses=stage_statuses(mt, sched, pot, gen, det, rec, sync, first),
+        statuses={**stage_statuses(mt, sched, pot, gen, det, rec, sync, first),
+                  "matching_problem": costs},
         reproduction_error=err,
         stages={
             "matching_problem": mprob,

@@ -34,7 +34,10 @@ PACKAGES = (
 )  # fmt: skip
 
 #: Status keys summed over segments (the others are maximised, strings joined).
-_SUMMED = ("objective", "relaxed_objective", "iterations", "paths", "path_vertices")
+_SUMMED = (
+    "objective", "relaxed_objective", "iterations", "paths", "path_vertices", "seconds",
+    "sources", "targets",
+)
 
 
 def _cpu_model() -> str:
