@@ -1,54 +1,72 @@
-"""Benchmark: the paper's Figure 16 per-stage timings on the shared meshes.
+"""Benchmark: the paper's Figure 16 per-stage timings, run as the study ``studies/fig16.yaml``.
 
-For every mesh of ``../shared/meshes`` (skipped with a message when absent) and for the
-stage choices of ``configs/paper.yaml`` and ``configs/fast.yaml``: two keyframes with
-singular structures like the paper's, ``n = 50`` frames, one **subprocess per
-(mesh × config)**, a warm-up run and the median of ``--repeats`` (default 3) timed runs.
-Every run builds a fresh :class:`~polarinterp.mesh.TriMesh` (so operators, their
-factorisations and the geodesic preparation are paid each time) and calls the stages
-through the stage-driven runner :func:`polarinterp.run.run_stages`; per-stage wall times
-come from a ``polarinterp_after_stage`` observer plugin (``benchmarks/harness.py``; the
-cases are in ``benchmarks/cases.py``).
+The runs are the study's cells (every shared mesh × the stage choices of
+``configs/paper.yaml`` and ``configs/fast.yaml``, ``n = 50`` frames, a warm-up per worker
+and mesh, the median of 3 runs, each on a freshly built mesh: ``cache_meshes: 0``), run
+by :func:`polarinterp.study.run_study` — the same resolve → assemble → run path as
+``polarinterp run``. This script
 
-The runner computes the matching costs (site distance fields) in its glue, and the
-splatter traces its paths inside the ``splatter`` stage; to give the paper's
-*Geodesic* column its own number, the per-mesh :class:`SiteGeodesics` is wrapped in
-timers (``distances`` and ``path`` calls) and its preparation timed on its own, and that
-time is subtracted from the splatter's. Columns (paper → ours):
+1. designs each mesh's two keyframes once with the recipes of ``benchmarks/cases.py``
+   (singular structures like the paper's; not timed) and keeps them as ``.npz`` in
+   ``benchmarks/cache/fig16/`` (redesigned when the mesh file or the recipe changes);
+2. runs the study (restricted to ``--meshes`` / ``--configs``, with ``--n`` frames and
+   ``--repeats``) into ``--results`` (default ``benchmarks/cache/fig16/study``; cells
+   already there are not run again: ``--rerun`` forces);
+3. renders ``benchmarks/results/fig16.md`` from the results table.
 
-* Preprocess → mesh operators (topology, ``Δ0`` factorisation, generators, harmonic
-  basis, dual tree) + the ``preprocessor`` stage (decomposition of both keyframes);
-* Geodesic → backend preparation + distance fields + vertex paths;
-* Matching (§5) → ``matcher``; Splat (§6) → ``splatter`` minus its geodesic calls;
-* K_v optim (§6) → ``boundary_optimizer`` (on closed meshes: the Poisson solve of ψ_v);
-* Generator (§7) → ``generator_solver``; Detail (§8) → ``detail_interpolator``;
-* Recon (§9) → ``reconstructor``; plus Sync (eq. 9, ``synchronizer``), magnitudes and
-  the runner's glue between stages (``θ_exact``, smooth connections, power forms).
+Columns (paper → ours, medians of the timed runs, from the results table):
+
+* Preprocess → ``seconds.preprocessor`` (the decomposition of both keyframes, which
+  builds the mesh operators it needs: topology, ``Δ0`` factorisation, generators,
+  harmonic basis, dual tree — on a fresh mesh every run);
+* Geodesic → ``matching_problem.seconds`` (the runner's matching costs: geodesic backend
+  preparation and the sites' distance fields); the path queries the splatter makes are in
+  Splat;
+* Matching (§5) → ``matcher``; Splat (§6) → ``splatter``; K_v optim (§6) →
+  ``boundary_optimizer``; Generator (§7) → ``generator_solver``; Detail (§8) →
+  ``detail_interpolator``; Recon (§9) → ``reconstructor``; plus Sync (eq. 9,
+  ``synchronizer``), Mag (``magnitude_interpolator``) and Glue (the rest of the runner's
+  work between stages);
+* total → ``seconds.pipeline`` (stages + glue; reading the files, the quality metrics and
+  the baseline are not counted, as in the paper).
 
 Usage::
 
-    python benchmarks/fig16.py                 # all shared meshes × {paper, fast}, n = 50
-    python benchmarks/fig16.py --quick         # two small meshes, n = 10 (< 1 minute)
-    python benchmarks/fig16.py --meshes lion,beetle --configs fast --repeats 5
+    python benchmarks/fig16.py                      # all shared meshes × {paper, fast}
+    python benchmarks/fig16.py --quick              # sphere and lilium, n = 10, 1 run
+    python benchmarks/fig16.py --meshes lion,beetle --configs fast --repeats 5 --workers 2
 
-Writes ``benchmarks/results/fig16.md`` (``--quick``: ``/tmp/fig16-quick.md`` unless
-``--out``). Raw per-case JSON lines go to ``--json`` (default ``/tmp/fig16.jsonl``).
+``--quick`` writes ``/tmp/fig16-quick.md`` unless ``--out``. Without ``../shared`` there
+is nothing to run.
 """
 
 from __future__ import annotations
 
 import argparse
+import hashlib
 import json
+import math
 import os
-import platform
-import subprocess
 import sys
-import time
 from pathlib import Path
 from typing import Any
 
-from cases import ROOT, SHARED, CaseSpec, case_by_name, quick_cases, shared_cases
-from harness import OUR_COLUMNS, PAPER_COLUMNS, bench_case
+import yaml
+from cases import ROOT, SHARED, CaseSpec, make_keyframes, shared_cases
+
+STUDY = ROOT / "studies" / "fig16.yaml"
+KEYS = ROOT / "benchmarks" / "cache" / "fig16"
+PAPER_COLUMNS = [
+    "Preprocess", "Geodesic", "Matching", "Splat", "K_v optim", "Generator", "Detail", "Recon",
+]  # fmt: skip
+OUR_COLUMNS = [*PAPER_COLUMNS, "Sync", "Magnitudes", "Glue"]
+SOURCE = {  # our column → results-table column
+    "Preprocess": "seconds.preprocessor", "Geodesic": "matching_problem.seconds",
+    "Matching": "seconds.matcher", "Splat": "seconds.splatter",
+    "K_v optim": "seconds.boundary_optimizer", "Generator": "seconds.generator_solver",
+    "Detail": "seconds.detail_interpolator", "Recon": "seconds.reconstructor",
+    "Sync": "seconds.synchronizer", "Magnitudes": "seconds.magnitude_interpolator",
+}  # fmt: skip
 
 # The paper's Fig. 16 (seconds; MATLAB + MOSEK, 4 GHz i7, 2015 iMac): |V|, |F|, g, |V_B|,
 # |B| and the eight stage columns.
@@ -69,6 +87,64 @@ PAPER: dict[str, dict[str, Any]] = {
     "sphere": {"V": 642, "F": 1280, "t": [0.05, 1.44, 1.82, 0.09, 0.02, 0.00, 0.18, 1.14]},
 }  # fmt: skip
 
+
+# -- keyframes -------------------------------------------------------------------------------
+def _recipe_key(spec: CaseSpec) -> str:
+    mesh = Path(spec.mesh)
+    h = hashlib.sha256(mesh.read_bytes() if mesh.is_file() else spec.mesh.encode())
+    h.update(json.dumps([spec.N, spec.key0, spec.key1], sort_keys=True, default=str).encode())
+    return h.hexdigest()
+
+
+def prepare_keyframes(specs: list[CaseSpec], directory: Path = KEYS) -> dict[str, str]:
+    """Design (once) and save the two keyframes of every case; returns the notes by name.
+
+    ``directory/<name>-k0.npz``, ``-k1.npz`` and ``<name>.json`` (the mesh file's and the
+    recipe's hash, and the design's note); a case whose hash changed is designed again.
+    """
+    from polarinterp.io.fields import save_field
+    from polarinterp.mesh import TriMesh
+
+    directory.mkdir(parents=True, exist_ok=True)
+    notes = {}
+    for spec in specs:
+        meta = directory / f"{spec.name}.json"
+        key = _recipe_key(spec)
+        if meta.is_file():
+            data = json.loads(meta.read_text())
+            if data.get("key") == key and all(
+                (directory / f"{spec.name}-k{i}.npz").is_file() for i in (0, 1)
+            ):
+                notes[spec.name] = data["note"]
+                continue
+        print(f"fig16: designing the keyframes of {spec.name}", flush=True)
+        mesh = TriMesh.load(spec.mesh)
+        fields = make_keyframes(mesh, spec)
+        for i, f in enumerate(fields):
+            save_field(mesh, f, directory / f"{spec.name}-k{i}.npz")
+        meta.write_text(json.dumps({"key": key, "note": spec.note}, indent=1) + "\n")
+        notes[spec.name] = spec.note
+    return notes
+
+
+# -- the study -------------------------------------------------------------------------------
+def load_model(path: Path = STUDY) -> Any:
+    """The study file as a :class:`~polarinterp.study.StudyModel`."""
+    from polarinterp.study import StudyModel
+
+    return StudyModel.model_validate(yaml.safe_load(path.read_text()))
+
+
+def restrict(model: Any, meshes: list[str], configs: list[str], n: int, repeats: int) -> Any:
+    """The study with only these cases and configs, ``n`` frames and ``repeats`` runs."""
+    from polarinterp.study import AxisValues
+
+    model = model.select({"mesh": meshes, "base": configs})
+    axes = dict(model.axes)
+    axes["frames"] = AxisValues(values=[n])
+    return model.model_copy(update={"axes": axes, "repeats": repeats})
+
+
 # -- report ----------------------------------------------------------------------------------
 def _f(x: float | None) -> str:
     if x is None:
@@ -83,20 +159,65 @@ def _ratio(p: float | None, o: float | None) -> str:
     return f"{r:.0f}×" if r >= 10 else f"{r:.1f}×"
 
 
-def write_report(rows: list[dict], failed: list[dict], out: Path, args: Any) -> None:
+
+def _median(rows: Any, col: str) -> float:
+    if col not in rows:
+        return 0.0
+    v = rows[col].dropna()
+    return float(v.median()) if len(v) else 0.0
+
+
+def table_rows(df: Any) -> tuple[list[dict], list[dict]]:
+    """Per (config, mesh): median columns and the quality of every timed run; failures."""
+    rows, failed = [], []
+    timed = df[df["timed"].astype(bool)]
+    for (config, name), g in timed.groupby(["base", "mesh"], sort=False):
+        ok = g[g["status"] == "ok"]
+        if ok.empty:
+            bad = g.iloc[0]
+            failed.append({"name": name, "config": config,
+                           "why": f"{bad.get('error_type')}: {bad.get('error_message')}"})
+            continue
+        cols = {c: _median(ok, src) for c, src in SOURCE.items()}
+        total = _median(ok, "seconds.pipeline")
+        cols["Glue"] = _median(ok, "seconds.glue") - cols["Geodesic"]
+        first = ok.iloc[0]
+        stages = {c.removeprefix("choice."): first[c] for c in ok.columns
+                  if c.startswith("choice.")}
+        backends = {c.removeprefix("backend."): first[c] for c in ok.columns
+                    if c.startswith("backend.")}
+        mism = int(ok["n_mismatched_frames"].max())
+        rows.append({
+            "name": name, "config": config, "V": int(first["n_vertices"]),
+            "F": int(first["n_faces"]), "genus": int(first["genus"]),
+            "loops": int(first["n_boundary_loops"]), "N": int(first["N"]),
+            "cols": cols, "total": total, "runs": len(ok),
+            "read": _median(ok, "seconds.setup.mesh"),
+            "keys": _median(ok, "seconds.setup.keyframes"),
+            "sing": bool(ok["singularities_match"].astype(bool).all()), "mismatched": mism,
+            "peak": float(ok["peak_rss_mib"].max()), "stages": stages, "backends": backends,
+        })
+    return rows, failed
+
+
+def render(df: Any, notes: dict[str, str], args: Any) -> str:
     """``fig16.md``: paper vs ours per stage, ratios, targets."""
+    import platform
+
+    rows, failed = table_rows(df)
+    first = df.iloc[0] if len(df) else {}
     lines = [
         "# Figure 16 benchmark: per-stage timings, paper vs polarinterp",
         "",
-        f"Machine: {platform.machine()}, Python {platform.python_version()}, "
-        f"{os.cpu_count()} cores (shared with other work). Command: "
-        f"`python benchmarks/fig16.py{' --quick' if args.quick else ''}` "
-        f"(n = {args.n}, median of {args.repeats} runs after a warm-up, one process per "
-        "mesh × config). Paper: MATLAB + MOSEK on a 4 GHz i7 (2015 iMac), Fig. 16.",
+        f"Machine: {first.get('cpu_model', platform.processor())}, "
+        f"{first.get('cpus', os.cpu_count())} cores (shared with other work), BLAS threads "
+        f"{first.get('blas_threads', '?')}, Python {platform.python_version()}. Command: "
+        f"`python benchmarks/fig16.py{' --quick' if args.quick else ''}` — the study "
+        f"`studies/fig16.yaml` (n = {args.n}, median of {args.repeats} runs after a warm-up "
+        f"per worker and mesh, every run on a freshly built mesh, {args.workers} worker(s)). "
+        "Paper: MATLAB + MOSEK on a 4 GHz i7 (2015 iMac), Fig. 16.",
         "",
     ]
-    if args.partial_note:
-        lines += [f"**{args.partial_note}**", ""]
     for config in dict.fromkeys(r["config"] for r in rows):
         rs = [r for r in rows if r["config"] == config]
         st = rs[0]["stages"]
@@ -106,9 +227,10 @@ def write_report(rows: list[dict], failed: list[dict], out: Path, args: Any) -> 
             "Stages: " + ", ".join(f"{k} = `{v}`" for k, v in st.items())
             + "; backends: " + ", ".join(f"{k} = `{v}`" for k, v in rs[0]["backends"].items()),
             "",
-            "Seconds per paper column: **paper / ours / ratio paper÷ours**. "
-            "Total = sum of the paper's eight columns vs our whole run "
-            "(all columns + sync + magnitudes + glue).",
+            "Seconds per paper column: **paper / ours / ratio paper÷ours**. Geodesic = the "
+            "matching costs (geodesic preparation + site distance fields); Total = the sum of "
+            "the paper's eight columns vs our whole pipeline (all columns + sync + magnitudes "
+            "+ glue).",
             "",
             "| mesh | paper V | our V | our F | "
             + " | ".join(PAPER_COLUMNS) + " | Sync | Mag+glue | total paper | total ours | ratio |",
@@ -122,38 +244,33 @@ def write_report(rows: list[dict], failed: list[dict], out: Path, args: Any) -> 
                 pv = p["t"][i] if p else None
                 cells.append(f"{_f(pv)} / {_f(c[col])} / {_ratio(pv, c[col])}")
             ptot = sum(p["t"]) if p else None
-            tot = r["detail"]["total"]
             lines.append(
                 f"| {r['name']} | {p['V'] if p else '—'} | {r['V']} | {r['F']} | "
                 + " | ".join(cells)
                 + f" | {_f(c['Sync'])} | {_f(c['Magnitudes'] + c['Glue'])}"
-                + f" | {_f(ptot)} | {_f(tot)} | {_ratio(ptot, tot)} |"
+                + f" | {_f(ptot)} | {_f(r['total'])} | {_ratio(ptot, r['total'])} |"
             )
         lines += [
             "",
-            "Split of the merged columns (medians, s): Preprocess = operators + decomposition; "
-            "Geodesic = preparation + matching-cost distance fields (runner glue) + queries "
-            "inside the splatter (paths, loop end points); largest column share; quality "
-            "check of the warm-up run (prescribed indices recovered in every frame).",
+            "Per mesh: reading the mesh file and the keyframes (not in the totals), the "
+            "largest column's share, the quality of every timed run (prescribed indices "
+            "recovered in every frame) and the peak resident memory of a run.",
             "",
-            "| mesh | N | g | loops | operators | decompose | geo prep | geo costs | "
-            "geo in splat | largest column (share) | singularities match | peak RSS (MiB) |",
-            "|" + "---|" * 12,
+            "| mesh | N | g | loops | read mesh | read keyframes | largest column (share) "
+            "| singularities match | peak RSS (MiB) |",
+            "|" + "---|" * 9,
         ]
         for r in rs:
-            d, c = r["detail"], r["cols"]
+            c = r["cols"]
             big = max(OUR_COLUMNS, key=lambda k: c[k])
-            q = r["quality"]
-            qm = "—" if not q else ("yes" if q["singularities_match"] else
-                                    f"no ({q['mismatched_frames']} frames)")  # fmt: skip
+            qm = "yes" if r["sing"] else f"no ({r['mismatched']} frames)"
+            share = 100 * c[big] / r["total"] if r["total"] > 0 else math.nan
             lines.append(
-                f"| {r['name']} | {r['N']} | {r['genus']} | {r['loops']} | {_f(d['ops'])} | "
-                f"{_f(d['decompose'])} | {_f(d['geo_prep'])} | {_f(d['geo_glue'])} | "
-                f"{_f(d['geo_splat'])} | {big} ({100 * c[big] / d['total']:.0f} %) | {qm} | "
-                f"{r['peak_rss_mib']:.0f} |"
+                f"| {r['name']} | {r['N']} | {r['genus']} | {r['loops']} | {_f(r['read'])} "
+                f"| {_f(r['keys'])} | {big} ({share:.0f} %) | {qm} | {r['peak']:.0f} |"
             )
         lines += ["", "Keyframes:", ""]
-        lines += [f"- {r['name']}: {r['note']}" for r in rs]
+        lines += [f"- {r['name']}: {notes.get(r['name'], '')}" for r in rs]
         lines.append("")
     if failed:
         lines += ["## Cases that did not finish", ""]
@@ -162,8 +279,7 @@ def write_report(rows: list[dict], failed: list[dict], out: Path, args: Any) -> 
     lines += targets_section(rows)
     if args.notes and Path(args.notes).exists():
         lines += ["", Path(args.notes).read_text().rstrip(), ""]
-    out.parent.mkdir(parents=True, exist_ok=True)
-    out.write_text("\n".join(lines) + "\n")
+    return "\n".join(lines) + "\n"
 
 
 def targets_section(rows: list[dict]) -> list[str]:
@@ -180,7 +296,7 @@ def targets_section(rows: list[dict]) -> list[str]:
     ]
     for r in rows:
         p = PAPER.get(r["name"])
-        tot = r["detail"]["total"]
+        tot = r["total"]
         c = r["cols"]
         big = max(OUR_COLUMNS, key=lambda k: c[k])
         share = c[big] / tot
@@ -198,88 +314,46 @@ def targets_section(rows: list[dict]) -> list[str]:
     return lines
 
 
-def run_subprocess(spec: CaseSpec, config: str, args: Any) -> dict:
-    """One mesh × config in its own process, bounded by ``--timeout``."""
-    cmd = [sys.executable, __file__, "--case", spec.name, "--config", config,
-           "--n", str(args.n), "--repeats", str(args.repeats)]  # fmt: skip
-    if args.no_check:
-        cmd.append("--no-check")
-    try:
-        proc = subprocess.run(cmd, capture_output=True, text=True, timeout=args.timeout)
-    except subprocess.TimeoutExpired:
-        return {"name": spec.name, "config": config, "why": f"timeout after {args.timeout} s"}
-    if proc.returncode != 0:
-        tail = (proc.stderr.strip().splitlines() or ["?"])[-1]
-        return {"name": spec.name, "config": config, "why": f"exit {proc.returncode}: {tail}"}
-    return json.loads(proc.stdout.strip().splitlines()[-1])
-
-
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--quick", action="store_true", help="two small meshes, n = 10")
+    ap.add_argument("--quick", action="store_true", help="sphere and lilium, n = 10, 1 run")
     ap.add_argument("--n", type=int, default=None, help="frames (default 50; --quick: 10)")
     ap.add_argument("--repeats", type=int, default=None, help="timed runs (default 3)")
     ap.add_argument("--configs", default="paper,fast")
     ap.add_argument("--meshes", default=None, help="comma-separated case names")
-    ap.add_argument("--timeout", type=float, default=600.0, help="seconds per mesh × config")
+    ap.add_argument("--workers", type=int, default=1,
+                    help="worker processes (default 1: one run at a time, as the paper)")
+    ap.add_argument("--scheduler", default=None, help="a Dask scheduler to run on instead")
+    ap.add_argument("--results", default=str(KEYS / "study"), help="the study's results directory")
+    ap.add_argument("--rerun", action="store_true", help="run every cell again")
     ap.add_argument("--out", default=None)
-    ap.add_argument("--json", default="/tmp/fig16.jsonl", help="raw results, one per line")
-    ap.add_argument("--resume", action="store_true", help="reuse cases already in --json")
     ap.add_argument("--notes", default=None, help="markdown appended to the report")
-    ap.add_argument("--partial-note", default=None, help=argparse.SUPPRESS)
-    ap.add_argument("--no-check", action="store_true", help="skip the quality check")
-    ap.add_argument("--case", help=argparse.SUPPRESS)
-    ap.add_argument("--config", help=argparse.SUPPRESS)
     args = ap.parse_args()
     args.n = args.n or (10 if args.quick else 50)
-    args.repeats = args.repeats or 3
-    if args.case:
-        r = bench_case(case_by_name(args.case), args.config, args.n, args.repeats,
-                       not args.no_check)  # fmt: skip
-        print(json.dumps(r))
+    args.repeats = args.repeats or (1 if args.quick else 3)
+    if not SHARED.is_dir():
+        print(f"fig16: {SHARED} is absent; nothing to benchmark")
         return 0
-    if args.quick:
-        cases = quick_cases()
-    else:
-        if not SHARED.is_dir():
-            print(f"fig16: {SHARED} is absent; nothing to benchmark (try --quick)")
-            return 0
-        cases = shared_cases()
-    if args.meshes:
-        want = args.meshes.split(",")
-        cases = [c for c in cases if c.name in want]
+    specs = shared_cases()
+    want = (args.meshes.split(",") if args.meshes
+            else ["sphere", "lilium"] if args.quick else [c.name for c in specs])
+    specs = [c for c in specs if c.name in want]
+    notes = prepare_keyframes(specs)
+    from polarinterp.study import parse_study, run_study
+    from polarinterp.study.progress import RichStudyProgress, StudyProgress
+
+    model = restrict(load_model(), [c.name for c in specs], args.configs.split(","),
+                     args.n, args.repeats)
+    study = parse_study(model, source=str(STUDY), base_dir=STUDY.parent)
+    progress = RichStudyProgress() if sys.stderr.isatty() else StudyProgress()
+    df = run_study(study, output=args.results, workers=args.workers,
+                   scheduler=args.scheduler, rerun=args.rerun, progress=progress)
     out = Path(args.out) if args.out else (
         Path("/tmp/fig16-quick.md") if args.quick else ROOT / "benchmarks/results/fig16.md"
     )  # fmt: skip
-    done: dict[tuple[str, str], dict] = {}
-    jpath = Path(args.json)
-    if args.resume and jpath.exists():
-        for line in jpath.read_text().splitlines():
-            r = json.loads(line)
-            if r.get("n") == args.n:
-                done[(r["name"], r["config"])] = r
-    rows: list[dict] = []
-    failed: list[dict] = []
-    for config in args.configs.split(","):
-        for spec in cases:
-            r = done.get((spec.name, config))
-            if r is None:
-                t = time.perf_counter()
-                r = run_subprocess(spec, config, args)
-                with jpath.open("a") as fh:
-                    fh.write(json.dumps(r) + "\n")
-                el = time.perf_counter() - t
-            else:
-                el = 0.0
-            if "why" in r:
-                failed.append(r)
-                print(f"{spec.name} × {config}: FAILED {r['why']}", flush=True)
-            else:
-                rows.append(r)
-                print(f"{spec.name} × {config}: total {r['detail']['total']:.2f} s "
-                      f"(case {el:.0f} s) {r['quality']}", flush=True)  # fmt: skip
-            write_report(rows, failed, out, args)
-    print(f"wrote {out}")
+    out.parent.mkdir(parents=True, exist_ok=True)
+    out.write_text(render(df, notes, args))
+    print(f"wrote {out} (results table: {args.results}/results.parquet)")
     return 0
 
 

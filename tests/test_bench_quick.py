@@ -72,3 +72,38 @@ def test_fig16_moomoo_needs_legalization_and_gets_every_frame(tmp_path):
     assert q_off["mismatched_frames"] > 0
     assert q_on["singularities_match"], q_on
     assert legal["corrected_frames"] and not legal["failed_frames"]
+
+
+def test_fig16_study_renders_from_the_results_table(tmp_path):
+    """The Fig. 16 path on a built-in mesh: keyframes designed once into .npz, the cells
+    of ``studies/fig16.yaml``'s shape run as a study, fig16.md rendered from its table."""
+    import types
+
+    import yaml
+
+    from polarinterp.study import StudyModel, parse_study, run_study
+
+    fig16 = _load_fig16()
+    spec = fig16.CaseSpec("tiny", "icosphere:2", 4, {"auto": [(8, 1)]}, {"smoothest": True})
+    notes = fig16.prepare_keyframes([spec], tmp_path / "keys")
+    again = fig16.prepare_keyframes([spec], tmp_path / "keys")  # cached: not redesigned
+    assert notes == again and (tmp_path / "keys" / "tiny-k1.npz").is_file()
+    data = yaml.safe_load(fig16.STUDY.read_text())
+    axes = dict(data["axes"])
+    axes["mesh"] = {"values": ["icosphere:2"], "labels": ["sphere"]}
+    axes["N"] = {"values": [4]}
+    keys = [{"npz": str(tmp_path / "keys" / f"tiny-k{i}.npz")} for i in (0, 1)]
+    axes["keyframes"] = {"values": [keys], "labels": ["sphere"]}
+    model = StudyModel.model_validate({**data, "axes": axes})
+    model = fig16.restrict(model, ["sphere"], ["fast"], 3, 1)
+    study = parse_study(model, source=str(fig16.STUDY), base_dir=fig16.STUDY.parent)
+    assert len(study.cells) == 1 and study.model.cache_meshes == 0
+    df = run_study(study, output=tmp_path / "out", sync=True)
+    assert (df["phase"] == "cold").all()  # every run prepared its own mesh
+    args = types.SimpleNamespace(quick=True, n=3, repeats=1, workers=1, notes=None)
+    md = fig16.render(df, {"sphere": "8 × +1/4 → smoothest"}, args)
+    row = next(line for line in md.splitlines() if line.startswith("| sphere | 642 | 162 |"))
+    assert row.count("/") >= 16 and "## `configs/fast.yaml` stage choices" in md
+    assert "| sphere | fast | 4.740 |" in md
+    geo = df["matching_problem.seconds"].iloc[-1]
+    assert 0 < geo < df["seconds.pipeline"].iloc[-1]

@@ -133,7 +133,8 @@ class StudyModel(_Strict):
 
     def select(self, wanted: dict[str, list[Any]]) -> StudyModel:
         """A copy keeping, per axis of ``wanted``, only the values (or labels) listed;
-        the axes zipped with it keep the same positions.
+        the axes zipped with it keep the same positions (a ``reference`` left out falls
+        back to the first value kept).
 
         Raises
         ------
@@ -141,6 +142,7 @@ class StudyModel(_Strict):
             An unknown axis, or a value it does not have.
         """
         axes = dict(self.axes)
+        reference = dict(self.reference)
         for key, keep in wanted.items():
             if key not in axes:
                 raise ValueError(f"'{key}' is not an axis of this study")
@@ -153,12 +155,14 @@ class StudyModel(_Strict):
                 if not hits:
                     raise ValueError(f"{w!r} is not a value of axis '{key}'")
                 idx.append(hits[0])
+            if key in reference and reference[key] not in keep:
+                del reference[key]  # the reference is gone: the first kept value is it
             group = next((g for g in self.zip if key in g), [key])
             for k in group:
                 vals, labs = self.axis_values(k)
                 axes[k] = AxisValues(values=[vals[i] for i in idx],
                                      labels=None if labs is None else [labs[i] for i in idx])
-        return self.model_copy(update={"axes": axes})
+        return self.model_copy(update={"axes": axes, "reference": reference})
 
 
 #: The top-level keys of a study file (``polarinterp validate`` tells studies by them).
