@@ -172,9 +172,10 @@ class ResultStore:
             for r in self.rows.get(c.fingerprint, []):
                 records.append({**r, "study": self.study.name, "cell": c.index, **c.values})
         df = pd.DataFrame.from_records(records)
+        order = list(dict.fromkeys((*LEADING_COLUMNS, *axes, *_AFTER_AXES)))
         if df.empty:
-            return pd.DataFrame(columns=[*LEADING_COLUMNS, *axes, *_AFTER_AXES])
-        lead = [c for c in dict.fromkeys((*LEADING_COLUMNS, *axes, *_AFTER_AXES)) if c in df]
+            return pd.DataFrame(columns=order)
+        lead = [c for c in order if c in df]
         df = df[lead + [c for c in df.columns if c not in lead]]
         return df.sort_values(["cell", "repeat"], kind="stable").reset_index(drop=True)
 

@@ -80,4 +80,8 @@ def run_cell_task(job: dict[str, Any], timeout: float | None) -> dict[str, Any]:
             "timed": True,
             **failure_row(out["error"], "timeout" if out["status"] == "timeout" else "error"),
         })
-    return {"rows": rows, "files": out["files"], "worker": where, "executor": out["executor"]}
+    ex = out["executor"]
+    for r in rows:  # how often this worker's executor started, and how long the last took
+        r["executor_starts"] = ex["starts"]
+        r["executor_startup_s"] = ex["startup_s"]
+    return {"rows": rows, "files": out["files"], "worker": where, "executor": ex}
