@@ -103,6 +103,7 @@ def main() -> int:
     ap.add_argument("--out", default=str(ROOT / "benchmarks" / "results" / "study.md"))
     ap.add_argument("--frames", type=int, default=30)
     args = ap.parse_args()
+    load0 = os.getloadavg()[0]
     tmp = Path(tempfile.mkdtemp(prefix="polarinterp-bench-study-"))
     path = tmp / "bench12.yaml"
     path.write_text(yaml.safe_dump(twelve(args.frames), sort_keys=False))
@@ -147,7 +148,9 @@ def main() -> int:
         "# Study benchmark: 12 cells on Dask vs one `polarinterp run` after another",
         "",
         f"Machine: {platform.machine()}, {os.cpu_count()} cores (shared with other work), "
-        f"Python {platform.python_version()}. Command: `python benchmarks/study.py`.",
+        f"Python {platform.python_version()}; load average {load0:.1f} at the start, "
+        f"{os.getloadavg()[0]:.1f} at the end (other work on the machine). Command: "
+        "`python benchmarks/study.py`.",
         "",
         f"## 12 cells (2 meshes × 3 Poisson backends × 2 matchers, n = {args.frames})",
         "",
