@@ -94,6 +94,8 @@ class ResultStore:
         load the rows of earlier runs of the current cells."""
         if self.dir is None:
             return
+        if self.dir.exists() and not self.dir.is_dir():
+            raise InputError(f"{self.dir}: the results directory is a file")
         self.dir.mkdir(parents=True, exist_ok=True)
         self._acquire()
         (self.dir / "rows").mkdir(exist_ok=True)
@@ -150,6 +152,7 @@ class ResultStore:
         self.rows[cell.fingerprint] = rows
         if self.dir is not None:
             if files:
+                (self.dir / "cells").mkdir(exist_ok=True)
                 with atomic_output_dir(self.dir / "cells" / cell.fingerprint,
                                        overwrite=True) as tmp:
                     for name, data in files.items():

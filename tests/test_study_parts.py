@@ -1,0 +1,123 @@
+"""Parts of the study machinery, in-process: locality, the mesh cache, the store, the summary."""
+
+from __future__ import annotations
+
+import json
+import math
+
+import pandas as pd
+import pytest
+from study_helpers import base_config, write_study
+
+from polarinterp.errors import InputError
+from polarinterp.study import load_study, run_study
+from polarinterp.study.cache import MeshCache
+from polarinterp.study.execute import assign_workers
+from polarinterp.study.store import ResultStore, cell_complete, finalize_rows
+from polarinterp.study.summary import cell_table, compare_axis
+
+
+def test_assign_workers_keeps_mesh_groups_together(tmp_path):
+    study = load_study(write_study(tmp_path, axes={
+        "mesh": ["icosphere:1", "icosphere:2", "icosphere:3"],
+        "stages.matcher": ["lp", "flow", "milp"],
+    }, base=base_config(backends={"lp": "highs-milp"})))
+    cells = study.cells  # 3 groups (meshes) of 3 cells
+    out = assign_workers(cells, ["a", "b", "c"])
+    for mesh in ("icosphere:1", "icosphere:2", "icosphere:3"):
+        assert len({out[c.index] for c in cells if c.values["mesh"] == mesh}) == 1
+    assert sorted(out.values()).count("a") == 3
+    two = assign_workers(cells, ["a", "b"])  # fair share 5: no group is split
+    assert sorted(list(two.values()).count(w) for w in "ab") == [3, 6]
+    one_group = [c for c in cells if c.values["mesh"] == "icosphere:1"]
+    split = assign_workers(one_group, ["a", "b", "c"])  # one group, three workers: split
+    assert sorted(split.values()) == ["a", "b", "c"]
+
+
+def test_mesh_cache_keys_content_and_poisson_backend():
+    from polarinterp.config.resolved import ResolvedMesh
+    from polarinterp.registry import get_plugin_manager
+
+    pm = get_plugin_manager()
+    direct = pm.create_backend("poisson", "scipy-direct", {})
+    metis = pm.create_backend("poisson", "scipy-metis", {})
+    spec = ResolvedMesh(name="icosphere", options={"subdivisions": 1})
+    cache = MeshCache(2)
+    m1 = cache.get(spec, pm, direct)
+    assert not cache.last.hit
+    _ = m1.laplacian_factor
+    assert cache.get(spec, pm, direct) is m1 and cache.last.hit
+    assert cache.last.cached_objects > 0
+    m2 = cache.get(spec, pm, metis)  # another Poisson backend: another prepared mesh
+    assert m2 is not m1 and not cache.last.hit
+    m3 = cache.get(ResolvedMesh(name="icosphere", options={"subdivisions": 2}), pm, direct)
+    assert not cache.last.hit and len(cache) == 2  # least recently used (m1) dropped
+    assert cache.get(spec, pm, direct) is not m1 and m3 is not None
+    off = MeshCache(0)
+    a, b = off.get(spec, pm, direct), off.get(spec, pm, direct)
+    assert a is not b and off.misses == 2 and len(off) == 0
+
+
+def test_store_rules_and_lock(tmp_path):
+    rows = finalize_rows([{"status": "ok", "timed": False}, {"status": "ok", "timed": True},
+                          {"status": "timeout", "timed": True}])
+    assert {r["cell_status"] for r in rows} == {"timeout"}
+    assert cell_complete(rows, 3, retry_failed=False)
+    assert not cell_complete(rows, 3, retry_failed=True)
+    assert not cell_complete(finalize_rows([{"status": "ok", "timed": True}]), 2, False)
+    study = load_study(write_study(tmp_path, axes={"N": [4]}))
+    first = ResultStore(study, tmp_path / "out")
+    first.open(None)
+    with pytest.raises(InputError, match="another study is running"):
+        ResultStore(study, tmp_path / "out").open(None)
+    first.close()
+    ResultStore(study, tmp_path / "out").open(None)
+
+
+def test_sync_keep_outputs_failure_and_retry(tmp_path):
+    bad = [{"design": {"method": "prescribed", "singularities": [{"vertex": 999, "index": 1}]}},
+           base_config()["keyframes"][1]]
+    path = write_study(tmp_path, keep_outputs=True, repeats=2, axes={
+        "keyframes": {"values": [base_config()["keyframes"], bad], "labels": ["ok", "bad"]}})
+    out = tmp_path / "out"
+    df = run_study(path, output=out, sync=True)
+    study = load_study(path)
+    ok, failed = study.cells
+    assert (df[df["cell"] == 0]["status"] == "ok").all()
+    assert df[df["cell"] == 1].iloc[0]["error_type"] == "InputError"
+    kept = out / "cells" / ok.fingerprint
+    assert sorted(p.name for p in kept.iterdir()) == [
+        "config.yaml", "field.npz", "report.json", "singularities.json"]
+    assert json.loads((kept / "report.json").read_text())["fingerprint"] == ok.fingerprint
+    assert not (out / "cells" / failed.fingerprint).exists()
+    cells = json.loads((out / "cells.json").read_text())
+    assert [c["fingerprint"] for c in cells] == [ok.fingerprint, failed.fingerprint]
+    assert "`keyframes` (cases)" in (out / "summary.md").read_text()
+    again = run_study(path, output=out, sync=True, retry_failed=True)
+    assert again.attrs["study"]["ran"] == 1 and again.attrs["study"]["skipped_done"] == 1
+    assert len(again) == len(df)  # the failed cell's rows were replaced, not added
+
+
+def test_summary_pairs_cells_with_the_reference(tmp_path):
+    study = load_study(write_study(tmp_path, axes={
+        "stages.matcher": ["lp", "flow"], "mesh": ["icosphere:1", "icosphere:2"]}))
+    rows = []
+    times = {("lp", "icosphere:1"): 1.0, ("flow", "icosphere:1"): 0.5,
+             ("lp", "icosphere:2"): 4.0, ("flow", "icosphere:2"): 1.0}
+    for c in study.cells:
+        t = times[(c.values["stages.matcher"], c.values["mesh"])]
+        flow2 = c.values == {"stages.matcher": "flow", "mesh": "icosphere:2"}
+        rows.append({"fingerprint": c.fingerprint, "cell": c.index, **c.values, "repeat": 0,
+                     "timed": True, "status": "ok", "cell_status": "ok", "phase": "warm",
+                     "seconds.pipeline": t, "seconds.total": t + 1, "n_faces": 80,
+                     "peak_rss_mib": 1.0, "mesh_cache": "hit", "singularities_match": True,
+                     "index_theorem": True, "n_mismatched_frames": 0, "keyframe_error": 0.0,
+                     "mean_angle_change": 0.1 * (1.05 if flow2 else 1.0),
+                     "max_angle_change": 0.5})
+    table = cell_table(study, pd.DataFrame(rows))
+    out, ref = compare_axis(study, table, "stages.matcher")
+    assert ref == "lp"
+    flow = next(r for r in out if r["label"] == "flow")
+    assert flow["speedup"] == pytest.approx(math.sqrt(2.0 * 4.0))  # geometric mean
+    assert flow["pairs"] == 2 and not flow["keeps"]  # 5 % smoother-change loss on one mesh
+    assert next(r for r in out if r["label"] == "lp")["keeps"]
