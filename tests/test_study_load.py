@@ -187,3 +187,19 @@ def test_cli_exits_2_and_writes_nothing(tmp_path, capsys):
     assert main(["validate", "--json", str(good), "configs/example.yaml"]) == 0
     report = json.loads(capsys.readouterr().out)
     assert report["valid"] and report["files"][str(good)] == []
+
+
+@pytest.mark.parametrize("name", ["poisson", "matching", "sync", "fig16"])
+def test_shipped_studies_validate(name):
+    """Every shipped study resolves; cells on absent shared files are skipped, not errors."""
+    study = load_study(Path(__file__).resolve().parents[1] / "studies" / f"{name}.yaml")
+    assert study.name == name
+    if name == "fig16":
+        assert study.model.cache_meshes == 0 and study.compare == ["base"]
+        assert len(study.cells) + len(study.skipped) == 28  # 14 meshes × paper, fast
+        return
+    axis = study.compare[0]
+    assert len(study.axis(axis).values) >= 3
+    builtin = [c for c in study.cells if not str(c.resolved.mesh.path or "")]
+    assert len(builtin) == 4 * len(study.axis(axis).values)  # the four built-in meshes
+    assert len(study.cells) + len(study.skipped) == 7 * len(study.axis(axis).values)

@@ -20,6 +20,7 @@ from study_helpers import TORUS_KEYS, base_config, write_study
 
 from polarinterp.cli import main
 from polarinterp.study import load_study, run_study
+from polarinterp.study.progress import RichStudyProgress, StudyProgress
 
 distributed = pytest.importorskip("distributed")
 POLARINTERP = [sys.executable, "-c", "from polarinterp.cli import main; raise SystemExit(main())"]
@@ -65,10 +66,32 @@ def _two_meshes(tmp_path, **extra):
     )
 
 
+class Recording(StudyProgress):
+    """Records what the driver reports."""
+
+    def __init__(self) -> None:
+        self.running_counts: list[int] = []
+        self.finished_cells: list[tuple[int, str]] = []
+        self.total = None
+
+    def start(self, total, workers, done_before):
+        self.total = (total, workers, done_before)
+
+    def running(self, n):
+        self.running_counts.append(n)
+
+    def finished(self, cell, status, message=None):
+        self.finished_cells.append((cell.index, status))
+
+
 def test_local_cluster_rows_match_polarinterp_run(client, tmp_path):
     path = _two_meshes(tmp_path)
     out = tmp_path / "out"
-    df = run_study(path, client, output=out)
+    progress = Recording()
+    df = run_study(path, client, output=out, progress=progress)
+    assert progress.total == (8, 2, 0)
+    assert sorted(progress.finished_cells) == [(i, "ok") for i in range(8)]
+    assert max(progress.running_counts) >= 1  # the workers' start events arrived
     study = load_study(path)
     assert len(study.cells) == 8
     # every cell: 2 timed runs; one cold warm-up per worker, mesh and Poisson backend
@@ -176,7 +199,7 @@ def test_resume_after_killing_the_driver(tmp_path):
     assert 2 <= len(kept) < 6, "the driver finished before it could be interrupted"
     for text in kept.values():  # every finished cell is whole (written atomically)
         assert json.loads(text)["rows"][0]["status"] == "ok"
-    df = run_study(path, output=out, sync=True)
+    df = run_study(path, output=out, sync=True, progress=RichStudyProgress())
     st = df.attrs["study"]
     assert st["skipped_done"] == len(kept) and st["ran"] == 6 - len(kept)
     assert sorted(df["frames"]) == [20, 21, 22, 23, 24, 25]
