@@ -82,18 +82,30 @@ def run_study(
     """
     study, text = _study(path_or_model, pm)
     progress = progress or StudyProgress()
-    store = ResultStore(study, output)
-    store.open(text)
-    try:
-        todo = [c for c in study.cells if rerun or not store.done(c, retry_failed)]
-        from polarinterp.study.execute import execute
+    from polarinterp.study.execute import close_client, execute, open_client
 
+    store = ResultStore(study, output)
+    cluster = None
+    own = False
+    try:
+        store.load()
+        todo = [c for c in study.cells if rerun or not store.done(c, retry_failed)]
         t0 = time.perf_counter()
+        own = bool(todo) and not sync and client is None
+        if own:  # before anything is written: a scheduler that is not there writes nothing
+            progress.message("starting the Dask cluster" if scheduler is None
+                             else f"connecting to {scheduler}")
+            client, cluster = open_client(scheduler, workers)
+        cluster_s = time.perf_counter() - t0
+        store.open(text)
         try:
-            stats = execute(study, store, todo, client=client, scheduler=scheduler,
-                            workers=workers, sync=sync, progress=progress)
+            stats = execute(study, store, todo, client=client, sync=sync, progress=progress)
         finally:
             store.flush(force=True)
+            if own:
+                close_client(client, cluster)
+                own = False
+        stats["cluster_s"] = cluster_s
         stats["total_s"] = time.perf_counter() - t0
         df = store.frame()
         if output is not None and not df.empty:
@@ -102,6 +114,8 @@ def run_study(
             write_summary(study, df, Path(output))
         stats.update(_counts(study, store, df, todo))
     finally:
+        if own and client is not None:
+            close_client(client, cluster)
         store.close()
     df.attrs["study"] = stats
     return df

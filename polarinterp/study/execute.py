@@ -37,7 +37,7 @@ from polarinterp.study.progress import StudyProgress
 from polarinterp.study.rows import environment, failure_row
 from polarinterp.study.store import ResultStore
 
-__all__ = ["assign_workers", "default_workers", "execute", "open_client"]
+__all__ = ["assign_workers", "close_client", "default_workers", "execute", "open_client"]
 
 
 def default_workers() -> int:
@@ -138,21 +138,18 @@ def execute(
     cells: list[Cell],
     *,
     client: Any = None,
-    scheduler: str | None = None,
-    workers: int | None = None,
     sync: bool = False,
     progress: StudyProgress | None = None,
 ) -> dict[str, Any]:
-    """Run ``cells`` and store their rows; returns run statistics.
+    """Run ``cells`` on ``client`` (or in this process with ``sync``) and store their rows.
 
     Returns
     -------
     dict
-        ``workers``, ``wall_s`` (from the first submission), ``cluster_s`` (starting or
-        connecting to the cluster) and, per status, the number of cells.
+        ``workers``, ``wall_s`` (from the first submission) and ``ran``.
     """
     progress = progress or StudyProgress()
-    stats: dict[str, Any] = {"workers": 1, "wall_s": 0.0, "cluster_s": 0.0, "ran": len(cells)}
+    stats: dict[str, Any] = {"workers": 1, "wall_s": 0.0, "ran": len(cells)}
     if not cells:
         return stats
     if sync:
@@ -179,27 +176,23 @@ def execute(
             stats["wall_s"] = time.perf_counter() - t0
             progress.stop()
         return stats
-    t0 = time.perf_counter()
-    cluster = None
-    own = client is None
-    if own:
-        progress.message("starting the Dask cluster" if scheduler is None
-                         else f"connecting to {scheduler}")
-        client, cluster = open_client(scheduler, workers)
-    stats["cluster_s"] = time.perf_counter() - t0
-    try:
-        return _run_dask(study, store, cells, client, progress, stats)
-    finally:
-        if own:
-            from polarinterp.study.worker import shutdown_executor
+    if client is None:
+        raise ValueError("execute needs a Dask client (or sync=True)")
+    return _run_dask(study, store, cells, client, progress, stats)
 
-            with contextlib.suppress(Exception):  # free the executors (and their caches)
-                client.run(shutdown_executor)
-            with contextlib.suppress(Exception):  # closing a cluster that is going away
-                client.close()
-            if cluster is not None:
-                with contextlib.suppress(Exception):
-                    cluster.close()
+
+def close_client(client: Any, cluster: Any = None) -> None:
+    """Shut the workers' executors down (freeing their caches), close the client and the
+    cluster (those :func:`open_client` opened)."""
+    from polarinterp.study.worker import shutdown_executor
+
+    with contextlib.suppress(Exception):  # workers that are already gone
+        client.run(shutdown_executor)
+    with contextlib.suppress(Exception):  # closing a cluster that is going away
+        client.close()
+    if cluster is not None:
+        with contextlib.suppress(Exception):
+            cluster.close()
 
 
 def _run_dask(

@@ -89,15 +89,35 @@ class ResultStore:
         self._lock: Any = None
 
     # -- set-up --------------------------------------------------------------------------
+    def load(self) -> None:
+        """Load the rows of earlier runs of the current cells (nothing is created; an
+        existing ``DIR`` is locked)."""
+        if self.dir is None:
+            return
+        if self.dir.exists() and not self.dir.is_dir():
+            raise InputError(f"{self.dir}: the results directory is a file")
+        if not self.dir.is_dir():
+            return
+        self._acquire()
+        for c in self.study.cells:
+            path = self.dir / "rows" / f"{c.fingerprint}.json"
+            if path.is_file():
+                try:
+                    data = json.loads(path.read_text(encoding="utf-8"))
+                except (OSError, ValueError):
+                    continue  # unreadable: the cell runs again and replaces it
+                self.rows[c.fingerprint] = list(data.get("rows", []))
+
     def open(self, study_text: str | None) -> None:
-        """Create ``DIR`` (and ``rows/``), write ``study.yaml`` and ``cells.json``, and
-        load the rows of earlier runs of the current cells."""
+        """Create ``DIR`` (and ``rows/``) and write ``study.yaml`` and ``cells.json``
+        (:meth:`load` first to resume)."""
         if self.dir is None:
             return
         if self.dir.exists() and not self.dir.is_dir():
             raise InputError(f"{self.dir}: the results directory is a file")
         self.dir.mkdir(parents=True, exist_ok=True)
-        self._acquire()
+        if self._lock is None:
+            self._acquire()
         (self.dir / "rows").mkdir(exist_ok=True)
         for junk in (self.dir / "rows").glob(".*.tmp.json"):  # a killed driver's half-write
             junk.unlink()
@@ -109,14 +129,6 @@ class ResultStore:
              "config": c.config}
             for c in self.study.cells
         ])
-        for c in self.study.cells:
-            path = self.dir / "rows" / f"{c.fingerprint}.json"
-            if path.is_file():
-                try:
-                    data = json.loads(path.read_text(encoding="utf-8"))
-                except (OSError, ValueError):
-                    continue  # unreadable: the cell runs again and replaces it
-                self.rows[c.fingerprint] = list(data.get("rows", []))
 
     def _acquire(self) -> None:
         """Hold ``DIR/.lock`` (POSIX ``flock``; elsewhere the directory is not locked)."""
