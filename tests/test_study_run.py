@@ -206,3 +206,40 @@ def test_resume_after_killing_the_driver(tmp_path):
     for name, text in kept.items():  # the finished cells were not run again
         assert (out / "rows" / name).read_text() == text
     assert len(pd.read_parquet(out / "results.parquet")) == 6
+
+
+def test_a_killed_executor_costs_only_that_attempt(client, tmp_path):
+    """SIGKILL the executor process under a running cell (as the OOM killer would): Dask
+    runs the task again with a fresh executor and every cell completes."""
+    import threading
+
+    path = write_study(tmp_path, axes={"frames": [30, 31, 32, 33]},
+                       base=base_config(mesh="icosphere:4"), warmup="none")
+    pids = client.run(os.getpid)
+    killed: list[int] = []
+
+    def executing(dask_worker):
+        return [str(ts.key) for ts in dask_worker.state.executing]
+
+    def kill_one() -> None:
+        deadline = time.monotonic() + 60
+        while not killed and time.monotonic() < deadline:
+            for addr, keys in client.run(executing).items():
+                kids = [k for k in psutil.Process(pids[addr]).children()
+                        if "polarinterp.study.executor" in " ".join(k.cmdline())]
+                if keys and kids:
+                    time.sleep(0.2)  # inside the cell's run
+                    kids[0].kill()
+                    killed.extend([int(keys[0].split("-")[2]), kids[0].pid])
+                    return
+            time.sleep(0.05)
+
+    t = threading.Thread(target=kill_one)
+    t.start()
+    df = run_study(path, client, output=tmp_path / "out")
+    t.join()
+    assert killed, "no executor was seen running a cell"
+    assert (df["cell_status"] == "ok").all() and sorted(df["frames"]) == [30, 31, 32, 33]
+    cell, dead_pid = killed
+    assert not psutil.pid_exists(dead_pid) or psutil.Process(dead_pid).status() == "zombie"
+    assert dead_pid not in set(df.loc[df["cell"] == cell, "pid"])  # it ran in a new executor

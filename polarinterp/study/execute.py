@@ -16,7 +16,8 @@ the workers (largest first, to the least loaded; a group larger than a fair shar
 split) as *loose* restrictions (``workers=[address]``, ``allow_other_workers=True``), so a
 worker prepares each of its meshes once, and a cell whose worker died runs elsewhere.
 Dask reschedules a task whose worker died; after ``distributed.scheduler.allowed-failures``
-deaths the cell is recorded as ``KilledWorker``.
+deaths the cell is recorded as ``KilledWorker``. A task whose executor process died is run
+again up to :data:`EXECUTOR_RETRIES` times, then recorded as ``ExecutorDiedError``.
 """
 
 from __future__ import annotations
@@ -37,7 +38,17 @@ from polarinterp.study.progress import StudyProgress
 from polarinterp.study.rows import environment, failure_row
 from polarinterp.study.store import ResultStore
 
-__all__ = ["assign_workers", "close_client", "default_workers", "execute", "open_client"]
+__all__ = [
+    "EXECUTOR_RETRIES",
+    "assign_workers",
+    "close_client",
+    "default_workers",
+    "execute",
+    "open_client",
+]
+
+#: Attempts after the first when a cell's executor process dies under it.
+EXECUTOR_RETRIES = 2
 
 
 def default_workers() -> int:
@@ -235,7 +246,7 @@ def _run_dask(
             run_cell_task, _job(study, c), timeout,
             key=f"polarinterp-cell-{c.index}-{c.fingerprint[:12]}-{nonce}",
             workers=[prefer[c.index]] if c.index in prefer else None,
-            allow_other_workers=True, pure=False, priority=-pos,
+            allow_other_workers=True, pure=False, priority=-pos, retries=EXECUTOR_RETRIES,
         )
         futures[fut] = c
     try:

@@ -4,8 +4,10 @@
 polarinterp installed (a :class:`distributed.LocalCluster`, ``dask worker`` processes,
 dask-jobqueue or Kubernetes workers) and needs nothing registered beforehand. Each
 worker process keeps one :class:`~polarinterp.study.executor.Executor` (so one mesh
-cache) for its lifetime; the task never raises for a failing cell — timeouts and
-executor deaths become rows — so Dask retries a cell only when its worker dies.
+cache) for its lifetime. A failing cell or a timeout is a row, never an exception; an
+executor that dies under a cell (out of memory, a crash in native code) raises
+:class:`~polarinterp.study.executor.ExecutorDiedError`, so that attempt is lost like one on
+a dead worker and Dask runs the task again (``retries``) with a fresh executor.
 """
 
 from __future__ import annotations
@@ -50,10 +52,15 @@ atexit.register(shutdown_executor)
 def run_cell_task(job: dict[str, Any], timeout: float | None) -> dict[str, Any]:
     """Run one cell (a :class:`~polarinterp.study.cell.CellJob` as data) with its time limit.
 
+    Raises
+    ------
+    ExecutorDiedError
+        The executor died under the cell (the rows it sent are lost with the attempt).
+
     Returns
     -------
     dict
-        ``rows`` (every run's row; a timeout or a dead executor appends a failure row),
+        ``rows`` (every run's row; a timeout appends a failure row),
         ``files`` (``keep_outputs``), ``worker``, ``executor`` (pid, starts, startup s).
     """
     global _EXECUTOR
@@ -66,6 +73,8 @@ def run_cell_task(job: dict[str, Any], timeout: float | None) -> dict[str, Any]:
                                            "worker": where})
         out = _EXECUTOR.run(job, timeout)
     rows = out["rows"]
+    if out["status"] == "died":  # like a dead worker: this attempt is lost, Dask retries
+        raise out["error"]
     if out["status"] != "ok":
         last = rows[-1]["repeat"] if rows else None
         rows.append({
