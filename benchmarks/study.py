@@ -1,6 +1,7 @@
 """Benchmark: a 12-cell study on Dask against the same cells run one after another.
 
-Part 1. A 12-cell study (2 built-in meshes × 3 Poisson backends × 2 matchers, n = 30,
+Part 1. A 12-cell study (``icosphere:5`` and ``torus:140``, about 20k faces each, × 3
+Poisson backends × 2 matchers, n = 50,
 one timed run per cell and no warm-up, so the study does exactly the runs
 ``polarinterp run`` does) three ways:
 
@@ -15,7 +16,7 @@ n = 2: a few milliseconds of work each): ``(wall × workers − Σ run seconds) 
 from the first submission on (the cluster start and the executors' start-up are
 reported on their own).
 
-Writes ``benchmarks/results/study.md`` (``--out``). Takes about two minutes on 2 cores.
+Writes ``benchmarks/results/study.md`` (``--out``). Takes about three minutes on 2 cores.
 """
 
 from __future__ import annotations
@@ -37,19 +38,19 @@ SPHERE = [{"design": {"method": "prescribed",
                       "singularities": [{"vertex": v, "index": 1} for v in range(8)]}},
           {"design": {"method": "smoothest", "constraints": [{"face": 0, "angle": 1.0}]}}]
 TORUS = [{"design": {"method": "prescribed",
-                     "singularities": [{"vertex": 0, "index": 1}, {"vertex": 930, "index": -1}]}},
+                     "singularities": [{"vertex": 0, "index": 1}, {"vertex": 4935, "index": -1}]}},
          {"design": {"method": "smoothest"}}]
 
 
-def twelve(frames: int = 30) -> dict:
-    """The 12-cell study (2 meshes × 3 Poisson backends × 2 matchers)."""
+def twelve(frames: int = 50) -> dict:
+    """The 12-cell study (2 meshes of ~20k faces × 3 Poisson backends × 2 matchers)."""
     return {
         "name": "bench12",
         "base": str(ROOT / "configs" / "fast.yaml"),
         "axes": {
             "N": [4],
             "frames": [frames],
-            "mesh": {"values": ["icosphere:4", "torus:60"], "labels": ["sphere", "torus"]},
+            "mesh": {"values": ["icosphere:5", "torus:140"], "labels": ["sphere", "torus"]},
             "keyframes": {"values": [SPHERE, TORUS], "labels": ["sphere", "torus"]},
             "backends.poisson": ["cholespy", "scipy-metis", "scipy-direct"],
             "stages.matcher": {"values": [{"name": "lp", "backend": "highs-lp"}, "flow"],
@@ -101,7 +102,7 @@ def gaps(df) -> float:
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--out", default=str(ROOT / "benchmarks" / "results" / "study.md"))
-    ap.add_argument("--frames", type=int, default=30)
+    ap.add_argument("--frames", type=int, default=50)
     args = ap.parse_args()
     load0 = os.getloadavg()[0]
     tmp = Path(tempfile.mkdtemp(prefix="polarinterp-bench-study-"))
@@ -152,7 +153,8 @@ def main() -> int:
         f"{os.getloadavg()[0]:.1f} at the end (other work on the machine). Command: "
         "`python benchmarks/study.py`.",
         "",
-        f"## 12 cells (2 meshes × 3 Poisson backends × 2 matchers, n = {args.frames})",
+        f"## 12 cells (icosphere:5 and torus:140, ~20k faces, × 3 Poisson backends × 2 "
+        f"matchers, n = {args.frames})",
         "",
         "Each cell runs once (`repeats: 1`, `warmup: none`): the study does the same 12 runs "
         "as the 12 `polarinterp run` commands. Wall time of the whole command(s), seconds.",
@@ -174,7 +176,9 @@ def main() -> int:
         "once, runs the cells of one mesh and Poisson backend on the same worker (the "
         "second matcher finds the mesh prepared: the cache hits) and, with 2 workers, two "
         "cells at a time. The study's wall time includes writing the tables, summary.md "
-        "and the plots.",
+        "and the plots. `--sync` runs in the driver process, whose BLAS threads are not "
+        "pinned (its rows say `blas_threads` = unpinned): compare its Σ run seconds with "
+        "`--workers 1`.",
         "",
         "## Per-cell overhead of the study machinery (tiny cells)",
         "",
