@@ -6,6 +6,7 @@ import time
 from pathlib import Path
 from typing import Any
 
+from polarinterp.errors import InputError
 from polarinterp.study.load import Study, load_study, parse_study
 from polarinterp.study.model import StudyModel
 from polarinterp.study.progress import StudyProgress
@@ -27,6 +28,17 @@ def _study(path_or_model: Any, pm: Any) -> tuple[Study, str | None]:
         text = yaml.safe_dump(path_or_model.model_dump(mode="json"), sort_keys=False)
         return study, text
     return parse_study(path_or_model, pm=pm), None
+
+
+def _require(modules: list[str]) -> None:
+    """The study extra's modules, or one :class:`InputError` naming what to install."""
+    import importlib.util
+
+    missing = [m for m in modules if importlib.util.find_spec(m) is None]
+    if missing:
+        raise InputError(
+            f"running a study needs {', '.join(missing)}: pip install 'polarinterp[study]'"
+        )
 
 
 def run_study(
@@ -79,7 +91,11 @@ def run_study(
     ------
     ConfigValidationError
         The study or a cell does not validate (nothing is written then).
+    InputError
+        The ``study`` extra is not installed; the scheduler cannot be reached.
     """
+    _require(["pandas", "pyarrow"] + ([] if sync or client is not None else ["distributed"])
+             + (["matplotlib"] if output is not None else []))
     study, text = _study(path_or_model, pm)
     progress = progress or StudyProgress()
     from polarinterp.study.execute import close_client, execute, open_client
