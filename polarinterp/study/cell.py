@@ -151,6 +151,7 @@ class CellRunner:
         for r in runs:
             started = dt.datetime.now(dt.timezone.utc).isoformat(timespec="milliseconds")
             exact = _reset_peak()
+            self.cache.last = None
             t0 = time.perf_counter()
             try:
                 res = run_config(resolved, pm=self.pm, mesh_factory=self.cache.get)
