@@ -51,6 +51,7 @@ COMMANDS: tuple[str, ...] = (
     "schema",
     "run",
     "new_plugin",
+    "study",
 )
 
 

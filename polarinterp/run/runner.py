@@ -27,16 +27,17 @@ magnitude_interpolator     the keyframes' magnitudes
 
 Every call goes through :meth:`~polarinterp.registry.PolarInterpPluginManager.call_stage`,
 so observer hooks see it with its wall time, in the stage's usage scope (the backend calls
-it makes are counted for it: :mod:`polarinterp.usage`). ``pipeline: linear`` runs the
-Fig. 18 baseline instead (:mod:`polarinterp.run.baseline`). One concept — the path of a
-run through the stages — hence one module.
+it makes are counted for it: :mod:`polarinterp.usage`); the matching costs, the one costly
+step of the glue, are timed in the segment's ``statuses["matching_problem"]``.
+``pipeline: linear`` runs the Fig. 18 baseline instead (:mod:`polarinterp.run.baseline`).
+One concept — the path of a run through the stages — hence one module.
 """
 
 from __future__ import annotations
 
 import time
 import uuid
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from pathlib import Path
 from typing import Any
 
@@ -128,7 +129,8 @@ def _segment(
     matcher = call.stages["matcher"]
     # the splatter's geodesic backend gives the matching costs too (prepared once per mesh)
     geo = getattr(call.stages.get("splatter"), "backends", {}).get("geodesic")
-    # §5 matching
+    # §5 matching; its costs (geodesic preparation, site distance fields) are timed
+    t_costs = time.perf_counter()
     with scope("matching_problem"):
         mprob = matching_problem(
             mesh,
@@ -139,6 +141,8 @@ def _segment(
             zero_sites=getattr(matcher.options, "zero_sites", "auto"),
         )
     src, tgt = mprob.sources, mprob.targets
+    costs = {"sources": len(src.index), "targets": len(tgt.index),
+             "seconds": time.perf_counter() - t_costs}
     mt = call("matcher", "match", mprob, segment=s)
     plan = np.asarray(mt.plan)
     if (
@@ -209,7 +213,8 @@ def _segment(
         vertex_indices=np.asarray(sched.vertex_indices, dtype=np.int64),
         boundary_indices=np.asarray(sched.boundary_budget, dtype=np.int64),
         generator_indices=np.asarray(gen.indices, dtype=np.int64).reshape(n + 1, -1),
-        statuses=stage_statuses(mt, sched, pot, gen, det, rec, sync, first),
+        statuses={**stage_statuses(mt, sched, pot, gen, det, rec, sync, first),
+                  "matching_problem": costs},
         reproduction_error=err,
         stages={
             "matching_problem": mprob,
@@ -322,6 +327,7 @@ def run_config(
     pm: Any | None = None,
     progress: Progress | None = None,
     baseline: bool | None = None,
+    mesh_factory: Callable[..., TriMesh] | None = None,
 ) -> Result:
     """Run a config end to end (no files written; see :mod:`polarinterp.run.outputs`).
 
@@ -334,6 +340,9 @@ def run_config(
     progress : Progress, optional
     baseline : bool, optional
         Compute the linear baseline's metrics (default: the config's ``output.baseline``).
+    mesh_factory : callable, optional
+        Replaces :func:`~polarinterp.run.assemble.build_mesh` (same arguments), e.g. a
+        study's per-worker cache of prepared meshes (:mod:`polarinterp.study.cache`).
 
     Returns
     -------
@@ -371,7 +380,7 @@ def run_config(
     t = time.perf_counter()
     progress.message("mesh")
     with recording(assembly.usage, "setup"):
-        mesh = build_mesh(resolved.mesh, pm, poisson=assembly.backend("poisson"))
+        mesh = (mesh_factory or build_mesh)(resolved.mesh, pm, assembly.backend("poisson"))
         preflight_run(mesh, resolved)  # interior vertex (polar), memory estimate vs available
         setup["mesh"] = time.perf_counter() - t
         t = time.perf_counter()
