@@ -75,6 +75,7 @@ def _optimize(
         vertex=np.asarray(sched.vertex_indices, dtype=np.int64),
         budget=np.asarray(sched.boundary_budget, dtype=np.int64),
         paths=[],
+        sub_edge=getattr(sched, "sub_edge", None),
     )
     Kbar = mesh.angle_defect
     psi0, psi1 = (

@@ -103,6 +103,7 @@ def _interp(
         np.asarray(problem.psi_f_start, dtype=float),
         np.asarray(problem.psi_f_end, dtype=float),
         method=method,
+        offsets=getattr(problem, "offsets", None),
         **kw,  # type: ignore[arg-type]
     )
     psi_f = np.asarray(dr.psi_f, dtype=float)
@@ -118,7 +119,7 @@ def _interp(
         lr = legalize_detail(mesh, int(problem.N), conn, psi_f, margin=options.margin)
         psi_f, legal = lr.psi_f, lr.to_dict()
         if lr.corrected:  # the objective of what is returned (eq. 8 at the corrected ψ_f)
-            legal["objective_before"] = float(dr.objective)
+            legal["objective_before"] = float(getattr(dr, "optimum", dr.objective))
             objective = _objective(mesh, conn, psi_f)
     return DetailSequence(
         psi_f=psi_f,

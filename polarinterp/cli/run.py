@@ -116,6 +116,7 @@ def run(args: argparse.Namespace) -> int:
     from polarinterp.config import ConfigValidationError, load_config
     from polarinterp.errors import PolarInterpError
     from polarinterp.io.atomic import atomic_output_dir
+    from polarinterp.pipeline.metrics import forced_change_note, spike_warning
     from polarinterp.run import run_config, write_outputs
     from polarinterp.run.example import example_config
 
@@ -148,4 +149,8 @@ def run(args: argparse.Namespace) -> int:
             f"polarinterp: wrote {args.output} ({res.n_frames} frames, "
             f"{res.wall_time:.2f} s; singularities match: {m.get('singularities_match')})\n"
         )
+    notes = (spike_warning(res.metrics, res.resolved.pipeline), forced_change_note(res.metrics))
+    for line in notes:
+        if line is not None:
+            sys.stderr.write(line + "\n")
     return 0

@@ -84,7 +84,8 @@ class BoundaryResult:
     iterations : int
         CG iterations (0 for the exact solver).
     objective : float
-        ``½ Σ_k ‖ψ^k − ψ^{k−1}‖²``.
+        ``½ Σ_k ‖ψ^k − ψ^{k−1}‖²`` — of the potentials of the exact (unsnapped)
+        positions when the splat records them (the quantity minimised).
     residual : float
         ``max |Δ0 ψ^k − (K^k − K̄)|`` over frames and non-ear vertices.
     """
@@ -140,7 +141,9 @@ def interpolate_potential(
     mesh : TriMesh
     N : int
     splat : Splat
-        Interior index numerators ``(n+1, |V|)`` and loop budgets ``(n+1, |B|)``.
+        Interior index numerators ``(n+1, |V|)`` and loop budgets ``(n+1, |B|)``; with
+        ``splat.sub_edge`` the boundary curvature is chosen for the exact (unsnapped)
+        positions of travelling indices (the interior curvature stays the snapped one).
     psi0, psi1 : (|V|,) float
         Keyframe potentials (``PolarField.psi_v``).
     method : {"exact", "cg"}
@@ -175,6 +178,7 @@ def interpolate_potential(
     Kint = TWO_PI * splat.vertex / N  # (n+1, |V|), 0 on the boundary
     psi = np.empty((n + 1, nV))
     psi[0], psi[n] = psi0, psi1
+    minimised = psi  # the potentials whose temporal change eq. 6 minimises
     x_int = np.where(inner[None, :], Kint - Kbar[None, :], 0.0)  # (n+1, |V|)
     iters = 0
     bmask = mesh.topology.boundary_vertex_mask & ~mesh.ears
@@ -198,13 +202,19 @@ def interpolate_potential(
             def MT_apply(W: np.ndarray) -> np.ndarray:  # (|V|, k) -> (n_b, k)
                 return lap_pinv(mesh, W)[bverts]
 
-            R = _second_difference_rhs(MT_apply, psi0, psi1, Y)
+            # the boundary curvature follows the exact (unsnapped) positions when known
+            Ys = Y if splat.sub_edge is None else _smeared_potentials(mesh, N, splat, x_int, Y)
+            R = _second_difference_rhs(MT_apply, psi0, psi1, Ys)
             if method == "exact":
                 X = _solve_exact(M_apply, MT_apply, C, c, R, nb, n, gram, mesh, bverts)
             else:
                 pc = _schur_preconditioner(mesh, bverts) if precondition else None
                 X, iters = _solve_cg(M_apply, MT_apply, C, c, R, n, tol, max_iter, precond=pc)
-            psi[1:n] = (Y + M_apply(X)).T
+            MX = M_apply(X)
+            psi[1:n] = (Y + MX).T
+            if Ys is not Y:
+                minimised = psi.copy()
+                minimised[1:n] = (Ys + MX).T
     # curvature of every frame: interior prescribed, boundary from the potential
     lap = (mesh.laplacian @ psi.T).T
     K = np.where(inner[None, :], Kint, lap + Kbar[None, :])
@@ -213,8 +223,30 @@ def interpolate_potential(
     if mesh.n_boundary_loops:
         sums = np.stack([K[:, lp].sum(axis=1) for lp in mesh.boundary_loops], axis=1)
         resid = max(resid, float(np.abs(sums - TWO_PI * splat.budget / N).max(initial=0.0)))
-    obj = 0.5 * float((np.diff(psi, axis=0) ** 2).sum())
+    obj = 0.5 * float((np.diff(minimised, axis=0) ** 2).sum())
     return BoundaryResult(psi, K, method, iters, obj, resid)
+
+
+def _smeared_potentials(
+    mesh: TriMesh, N: int, splat: Splat, x_int: np.ndarray, Y: np.ndarray
+) -> np.ndarray:
+    r"""Interior potentials ``(|V|, n−1)`` of the exact (unsnapped) index positions.
+
+    ``splat.sub_edge`` moves index ``w`` along each edge from the snapped vertex: the
+    interior curvature becomes :math:`K + \tfrac{2π}{N} d_0^⊤ W`. Eq. 6 then chooses the
+    boundary curvature for these positions, which change continuously in time, while
+    the potentials returned keep the snapped (integer) interior curvature: the boundary
+    no longer jumps when a snap does (:mod:`polarinterp.pipeline.subedge`).
+    """
+    import scipy.sparse as sp
+
+    n = splat.n
+    W = sp.csr_matrix(splat.sub_edge)[1:n]
+    if W.nnz == 0:
+        return Y
+    inner = mesh.interior_vertices
+    shift = (TWO_PI / N) * np.asarray((W @ mesh.d0).todense())  # (n−1, |V|)
+    return lap_pinv(mesh, np.where(inner[None, :], x_int[1:n] + shift, 0.0).T)
 
 
 def _solve_exact(M_apply, MT_apply, C, c, R, nb, n, gram, mesh, bverts):  # type: ignore[no-untyped-def]

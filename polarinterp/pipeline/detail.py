@@ -50,15 +50,18 @@ class DetailResult:
     psi_f : (n+1, |F|) float
         Mean zero per frame; rows 0 and n are the keyframes'.
     objective : float
-        ``½ Σ_k ‖θ^k − θ^{k−1}‖²`` (interior edges).
+        ``½ Σ_k ‖θ^k − θ^{k−1}‖²`` (interior edges) of the returned functions.
     method : str
     iterations : int
+    optimum : float
+        The same at eq. 8's optimum (``objective`` unless ``offsets`` were added).
     """
 
     psi_f: np.ndarray
     objective: float
     method: str
     iterations: int
+    optimum: float = float("nan")
 
 
 def smooth_connections(mesh: TriMesh, psi_v: np.ndarray, alpha: np.ndarray) -> np.ndarray:
@@ -89,6 +92,7 @@ def interpolate_detail(
     tol: float = 1e-13,
     max_iter: int | None = None,
     preconditioner: bool = True,
+    offsets: np.ndarray | None = None,
 ) -> DetailResult:
     """Detail functions of every frame (§8).
 
@@ -106,6 +110,10 @@ def interpolate_detail(
         CG iteration cap.
     preconditioner : bool
         Block preconditioner for CG.
+    offsets : (n+1, |F|) float, optional
+        Added to the optimum in the frames ``1..n−1`` (the sub-edge positions of
+        travelling singularities, :func:`polarinterp.pipeline.subedge.detail_offsets`);
+        the objective is that of the returned functions.
 
     Returns
     -------
@@ -138,9 +146,18 @@ def interpolate_detail(
             red, iters = _cg(mesh, g, e0, e1, n, nr, tol, max_iter, preconditioner)
         full = red[lift].T
         out[1:n] = full - full.mean(axis=1, keepdims=True)
-    theta = g + (mesh.d1.T @ out.T).T * mesh.interior_edges[None, :]
-    obj = 0.5 * float((np.diff(theta, axis=0) ** 2).sum())
-    return DetailResult(out, obj, method, iters)
+    optimum = _objective(mesh, g, out)
+    if n >= 2 and offsets is not None:
+        full = out[1:n] + np.asarray(offsets, dtype=float)[1:n]
+        out[1:n] = full - full.mean(axis=1, keepdims=True)
+        return DetailResult(out, _objective(mesh, g, out), method, iters, optimum)
+    return DetailResult(out, optimum, method, iters, optimum)
+
+
+def _objective(mesh: TriMesh, g: np.ndarray, psi_f: np.ndarray) -> float:
+    """``½ Σ_k ‖θ^k − θ^{k−1}‖²`` on interior edges for ``θ = g + d1ᵀψ_f``."""
+    theta = g + (mesh.d1.T @ psi_f.T).T * mesh.interior_edges[None, :]
+    return 0.5 * float((np.diff(theta, axis=0) ** 2).sum())
 
 
 def _cg(mesh, g, e0, e1, n, nr, tol, max_iter, preconditioner):  # type: ignore[no-untyped-def]

@@ -16,24 +16,44 @@ is, up to a constant, the chain
 :math:`δ^k = I^k - I^{k-1}`, with :math:`Q = A^⊤A` and
 :math:`m^k = -Q^{-1}A^⊤(u^k - u^{k-1})`.
 
+Consistency with the singularities
+----------------------------------
+A singularity of index :math:`I` whose path crosses generator cycle ``c`` changes
+:math:`I_c` by :math:`\pm I` in the same frame in every field that changes
+continuously (:mod:`polarinterp.pipeline.crossings`). With the cumulative crossings
+:math:`C^k` the solve runs in :math:`J^k = I^k - C^k` (``J^0 = I^0``,
+``J^n = I^n - C^n``, jumps ``m^k - ΔC^k``) and returns :math:`I^k = J^k + C^k`.
+``changes="once"`` (default) keeps :math:`J` constant except on the cycles the keyframes
+force, :math:`F = J^n - J^0 \ne 0`, each of which changes exactly once, by
+:math:`F_c`: by default (``forced_at="middle"``) all in the first frame with
+:math:`t \ge 1/2`, or (``"objective"``) in the frame the method chooses for eq. 7
+(:mod:`polarinterp.pipeline.generator_switch`). The middle is the default because the
+choice by eq. 7's objective is not stable in ``n``: in the metric in which the polar
+parts are orthogonal every frame costs the same, and what remains of eq. 7's
+Euclidean objective is snapping noise.
+``changes="free"`` solves eq. 7's integer program over all integers (the paper's
+literal problem), which may split or toggle changes.
+
 Methods
 -------
 ``"greedy"`` (the paper)
     Solve the continuous relaxation, fix the free variable nearest to an integer to
-    its rounding, re-solve, repeat.
-``"dp"`` (DESIGN.md §4)
-    Dynamic programming over the time chain: per frame the candidates are the integer
-    points of the box ``[floor(x) − r, ceil(x) + r]`` around the relaxed solution
-    ``x`` (``r = radius``), plus the greedy solution and the two end values; the DP
-    is exact within the candidates, so it is never worse than greedy.
+    its rounding, re-solve, repeat (``"once"``: on the switch indicators).
+``"dp"``
+    ``"once"``: exact DP over the subsets of forced cycles already switched.
+    ``"free"``: dynamic programming over the time chain: per frame the candidates are
+    the integer points of the box ``[floor(x) − r, ceil(x) + r]`` around the relaxed
+    solution ``x`` (``r = radius``), plus the greedy solution and the two end values;
+    the DP is exact within the candidates, so it is never worse than greedy.
 ``"fixed"``
-    ``I^k = I^0`` for ``t_k < 1/2``, else ``I^n`` (ablation).
+    The forced changes at ``t = 1/2`` (``"free"``: ``J^k = J^0`` for ``t_k < 1/2``,
+    else ``J^n``) (ablation).
 """
 
 from __future__ import annotations
 
 import itertools
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Literal
 
 import numpy as np
@@ -61,6 +81,11 @@ class GeneratorResult:
     relaxed_objective : float
         The same for the continuous relaxation (a lower bound).
     method : str
+    crossings : (n+1, 2g) int64
+        The crossings ``C^k`` the indices follow (zeros when none were given).
+    forced : list of dict
+        ``{"frame", "cycle", "amount"}`` of every change of ``I^k − C^k``
+        (:func:`polarinterp.pipeline.crossings.forced_changes`, frames of the segment).
     """
 
     indices: np.ndarray
@@ -68,6 +93,8 @@ class GeneratorResult:
     objective: float
     relaxed_objective: float
     method: str
+    crossings: np.ndarray | None = None
+    forced: list[dict[str, int]] = field(default_factory=list)
 
 
 def _chain_solve(
@@ -143,6 +170,9 @@ def interpolate_generators(
     theta_exact: np.ndarray | None = None,
     radius: int = 0,
     max_candidates: int = 4096,
+    crossings: np.ndarray | None = None,
+    changes: Literal["once", "free"] = "once",
+    forced_at: Literal["middle", "objective"] = "middle",
 ) -> GeneratorResult:
     """Generator indices ``I^k`` and coefficients ``α^k`` of every frame (§7).
 
@@ -156,19 +186,44 @@ def interpolate_generators(
         Keyframe generator index numerators.
     method : {"greedy", "dp", "fixed"}
     radius : int
-        Extra integers on each side of the relaxed solution's floor/ceil (``"dp"``).
+        Extra integers on each side of the relaxed solution's floor/ceil (``"dp"``,
+        ``changes="free"``).
     max_candidates : int
-        Cap on the box candidates per frame (``"dp"``; beyond it only the roundings
-        of each component to its nearest integer, greedy and the ends are used).
+        Cap on the box candidates per frame (``"dp"``, ``changes="free"``; beyond it
+        only the roundings of each component to its nearest integer, greedy and the
+        ends are used).
     theta_exact : (n+1, |E|) float, optional
         ``⋆1 d0 ψ^k_v`` per frame, instead of ``psi_v``.
+    crossings : (n+1, 2g) int, optional
+        Cumulative generator crossings ``C^k`` of the singularities
+        (:func:`polarinterp.pipeline.crossings.generator_crossings`, ``C^0 = 0``);
+        default: none cross.
+    changes : {"once", "free"}
+        ``"once"``: ``I^k − C^k`` is constant except that every cycle the keyframes
+        force changes once (module notes); ``"free"``: any integers.
+    forced_at : {"middle", "objective"}
+        ``changes="once"``: the forced changes happen in the first frame with
+        ``t ≥ 1/2`` (stable in ``n``), or where eq. 7's objective puts them (``dp``:
+        exactly, ``greedy``: by rounding; ``fixed`` always uses the middle).
 
     Returns
     -------
     GeneratorResult
+
+    Raises
+    ------
+    InputError
+        Unknown method or ``changes``, ``crossings`` of the wrong shape or not 0 at
+        frame 0, neither ``psi_v`` nor ``theta_exact``.
     """
+    from polarinterp.pipeline.crossings import forced_changes
+
     if method not in ("greedy", "dp", "fixed"):
         raise InputError(f"unknown generator solver {method!r} (choose greedy, dp, fixed)")
+    if changes not in ("once", "free"):
+        raise InputError(f"unknown generator changes rule {changes!r} (choose once, free)")
+    if forced_at not in ("middle", "objective"):
+        raise InputError(f"unknown forced_at {forced_at!r} (choose middle, objective)")
     if theta_exact is None:
         if psi_v is None:
             raise InputError("interpolate_generators needs psi_v or theta_exact")
@@ -179,9 +234,10 @@ def interpolate_generators(
     ng = 2 * mesh.genus
     I0 = np.asarray(I0, dtype=np.int64).reshape(ng)
     I1 = np.asarray(I1, dtype=np.int64).reshape(ng)
+    C = _check_crossings(crossings, n, ng)
     if ng == 0:
         z = np.zeros((n + 1, 0))
-        return GeneratorResult(z.astype(np.int64), z, 0.0, 0.0, method)
+        return GeneratorResult(z.astype(np.int64), z, 0.0, 0.0, method, C)
     Hm = mesh.harmonic
     P = mesh.period_matrix
     Pinv = np.linalg.inv(P)
@@ -194,29 +250,66 @@ def interpolate_generators(
     du = np.diff(u, axis=0)  # (n, |E|)
     m = -np.linalg.solve(Q, A.T @ du.T).T  # (n, 2g)
     const = 0.5 * float(((du + m @ A.T) ** 2).sum())
+    # crossing-corrected variables J = I − C: the same chain with jumps m − ΔC
+    mJ = m - np.diff(C, axis=0)
+    J0, Jn = I0.astype(float), (I1 - C[n]).astype(float)
 
     seq = np.empty((n + 1, ng))
-    seq[0], seq[n] = I0, I1
+    seq[0], seq[n] = J0, Jn
     relaxed = seq.copy()
     if n >= 2:
         nofix = np.zeros((n - 1, ng), dtype=bool)
-        relaxed[1:n] = _chain_solve(Q, m, I0, I1, nofix, np.zeros((n - 1, ng)))
-    relaxed_obj = const + _chain_cost(Q, m, relaxed)
+        relaxed[1:n] = _chain_solve(Q, mJ, J0, Jn, nofix, np.zeros((n - 1, ng)))
+    relaxed_obj = const + _chain_cost(Q, mJ, relaxed)
 
     if n < 2:
         pass
+    elif changes == "once":
+        rule = "fixed" if forced_at == "middle" else method
+        seq = J0[None, :] + (Jn - J0)[None, :] * _switches(rule, Q, mJ, Jn - J0, n)
     elif method == "fixed":
         for k in range(1, n):
-            seq[k] = I0 if k / n < 0.5 else I1
+            seq[k] = J0 if k / n < 0.5 else Jn
     else:
-        greedy = _greedy(Q, m, I0, I1)
+        greedy = _greedy(Q, mJ, J0, Jn)
         seq[1:n] = greedy
         if method == "dp":
-            seq[1:n] = _dp(Q, m, I0, I1, relaxed[1:n], greedy, radius, max_candidates)
-    seq = np.rint(seq).astype(np.int64)
-    alpha = (Pinv @ (TWO_PI * seq.T / N - g.T)).T
-    obj = const + _chain_cost(Q, m, seq.astype(float))
-    return GeneratorResult(seq, alpha, obj, relaxed_obj, method)
+            seq[1:n] = _dp(Q, mJ, J0, Jn, relaxed[1:n], greedy, radius, max_candidates)
+    J = np.rint(seq).astype(np.int64)
+    obj = const + _chain_cost(Q, mJ, J.astype(float))
+    indices = J + C
+    alpha = (Pinv @ (TWO_PI * indices.T / N - g.T)).T
+    return GeneratorResult(
+        indices, alpha, obj, relaxed_obj, method, C, forced_changes(indices, C)
+    )
+
+
+def _check_crossings(crossings: np.ndarray | None, n: int, ng: int) -> np.ndarray:
+    """``crossings`` as ``(n+1, 2g)`` int64 (zeros when ``None``)."""
+    if crossings is None:
+        return np.zeros((n + 1, ng), dtype=np.int64)
+    C = np.asarray(crossings)
+    if C.shape != (n + 1, ng) or (C.size and not np.array_equal(C, np.rint(C))):
+        raise InputError(
+            f"generator crossings must be an integer array of shape {(n + 1, ng)}, "
+            f"got {C.shape}"
+        )
+    C = np.rint(C).astype(np.int64)
+    if C.size and np.any(C[0] != 0):
+        raise InputError("generator crossings must be 0 at frame 0 (they are cumulative)")
+    return C
+
+
+def _switches(method: str, Q: np.ndarray, mJ: np.ndarray, F: np.ndarray, n: int) -> np.ndarray:
+    """Switch indicators ``s^k`` (n+1, 2g) of the forced changes (``changes="once"``)."""
+    from polarinterp.pipeline.generator_switch import switch_dp, switch_fixed, switch_greedy
+
+    Fi = np.rint(F).astype(np.int64)
+    if method == "fixed":
+        return switch_fixed(np.arange(n + 1) / n, Fi)
+    if method == "dp":
+        return switch_dp(Q, mJ, Fi)
+    return switch_greedy(Q, mJ, Fi)
 
 
 def _greedy(Q: np.ndarray, m: np.ndarray, I0: np.ndarray, I1: np.ndarray) -> np.ndarray:

@@ -49,10 +49,16 @@ class PipelineOptions:
         Which boundary loops are matching sites.
     loop_times : (float, float) or None
         Loop split/merge timing (§6.2); ``None`` for no waiting.
-    spread : bool
+    spread : bool or "auto"
         Split overlapping same-sign units onto free nearby vertices (see
-        :func:`~polarinterp.pipeline.splatting.splat`); on by default, off in
-        :meth:`paper`.
+        :func:`~polarinterp.pipeline.splatting.splat`); ``"auto"`` (default): only where
+        the stacked index cannot be held; off in :meth:`paper`.
+    sub_edge : bool
+        Move the field continuously while a singularity is between two vertices
+        (:mod:`~polarinterp.pipeline.subedge`); on by default, off in :meth:`paper`.
+    generator_changes : {"jump", "pair"}
+        Forced generator changes made in one frame (default, reported), or continuous by
+        a pair travelling around the handle (:mod:`~polarinterp.pipeline.handle_pairs`).
     boundary : {"exact", "cg"}
     boundary_tol : float
         CG ratio on the squared projected gradient.
@@ -62,6 +68,11 @@ class PipelineOptions:
         Spatial (Schur complement) preconditioner of the eq. 6 CG.
     generators : {"greedy", "dp", "fixed"}
     generator_radius : int
+    generator_rule : {"once", "free"}
+        Generator integers follow the crossings and change once where forced, or eq. 7's
+        unconstrained integer program (:mod:`~polarinterp.pipeline.generators`).
+    generator_forced_at : {"middle", "objective"}
+        Where ``"once"`` puts the forced changes.
     detail : {"closed", "cg"}
     detail_tol : float
     legalize : bool
@@ -81,13 +92,17 @@ class PipelineOptions:
     matcher: str = "lp"
     loops: str = "all"
     loop_times: tuple[float, float] | None = (0.25, 0.75)
-    spread: bool = True
+    spread: bool | str = "auto"
+    sub_edge: bool = True
+    generator_changes: str = "jump"
     boundary: str = "exact"
     boundary_tol: float = 1e-16
     boundary_gram: str = "schur"
     boundary_precondition: bool = True
     generators: str = "dp"
     generator_radius: int = 0
+    generator_rule: str = "once"
+    generator_forced_at: str = "middle"
     detail: str = "closed"
     detail_tol: float = 1e-13
     legalize: bool = True
@@ -107,6 +122,7 @@ class PipelineOptions:
         base: dict[str, Any] = dict(
             matcher="milp",
             spread=False,
+            sub_edge=False,
             boundary="cg",
             generators="greedy",
             detail="cg",
@@ -148,6 +164,9 @@ class Interpolation:
         Seconds per stage (summed over segments).
     statuses : dict
         Per stage: method, solver, status, objective, iterations.
+    forced_generator_changes : list of dict
+        ``{"frame", "cycle", "amount"}``: generator index changes that no singularity
+        crossing explains (the keyframes force them; ``docs/continuity.md``).
     """
 
     N: int
@@ -165,6 +184,7 @@ class Interpolation:
     key_frames: list[int]
     timings: dict[str, float] = field(default_factory=dict)
     statuses: dict[str, Any] = field(default_factory=dict)
+    forced_generator_changes: list[dict[str, int]] = field(default_factory=list)
 
     @classmethod
     def from_segments(
@@ -184,7 +204,8 @@ class Interpolation:
         segments : sequence of :class:`polarinterp.run.runner.SegmentResult`
         key_frames : sequence of int
         **kw
-            ``matchings``, ``timings``, ``statuses``.
+            ``matchings``, ``timings``, ``statuses``, ``forced_generator_changes``
+            (default: collected from the segments' generator statuses).
         """
 
         def cat(attr: str) -> np.ndarray:
@@ -196,6 +217,16 @@ class Interpolation:
             )
 
         kw.setdefault("matchings", [])
+        kw.setdefault(
+            "forced_generator_changes",
+            [
+                dict(fc)
+                for p in segments
+                for fc in getattr(p, "statuses", {})
+                .get("generator_solver", {})
+                .get("forced_changes", [])
+            ],
+        )
         return cls(
             N=N,
             times=np.asarray(times, dtype=float),
@@ -348,13 +379,19 @@ def _stage_choices(opt: PipelineOptions) -> dict[str, tuple[str, dict[str, Any],
         "matcher": matcher,
         "splatter": (
             "geodesic",
-            {"loop_times": opt.loop_times, "spread": opt.spread},
+            {
+                "loop_times": opt.loop_times,
+                "spread": opt.spread,
+                "sub_edge": opt.sub_edge,
+                "generator_changes": opt.generator_changes,
+            },
             {"geodesic": geo},
         ),
         "boundary_optimizer": (opt.boundary, boundary, {}),
         "generator_solver": (
             opt.generators,
-            {"radius": opt.generator_radius} if opt.generators == "dp" else {},
+            {"changes": opt.generator_rule, "forced_at": opt.generator_forced_at}
+            | ({"radius": opt.generator_radius} if opt.generators == "dp" else {}),
             {},
         ),
         "detail_interpolator": (
@@ -461,6 +498,7 @@ def _statuses(opt: PipelineOptions, segments: Sequence[Any]) -> dict[str, Any]:
                 "method": opt.generators,
                 "objective": float(gen.objective),
                 "relaxed_objective": float(gen.relaxed_objective),
+                "forced_changes": seg.statuses["generator_solver"].get("forced_changes", []),
             },
         )
         add(

@@ -8,7 +8,10 @@ provider distribution and version, options and the stage's backend), ``timings``
 ``statuses`` (per segment, per stage: solver, status, objective, iterations …),
 ``metrics`` (:func:`polarinterp.pipeline.metrics.evaluate` of the output),
 ``baseline`` (:func:`polarinterp.pipeline.metrics.baseline_metrics` per segment, or
-``null``) and ``comparison`` (the headline numbers of both side by side).
+``null``), ``forced_generator_changes`` (``[{frame, cycle, amount}]``: generator index
+changes no singularity crossing explains) and ``comparison`` (the headline numbers of
+both side by side, with the continuity numbers ``spike_ratio``, ``total_variation``
+and ``total_variation_lower_bound``).
 Non-finite floats are written as ``null`` (strict JSON).
 """
 
@@ -45,6 +48,24 @@ def jsonable(obj: Any) -> Any:
 
 def _provider(p: Any) -> dict[str, Any]:
     return p.model_dump(mode="json") if p is not None else None  # type: ignore[return-value]
+
+
+def _continuity_comparison(
+    metrics: dict[str, Any], baseline: list[dict[str, Any]] | None
+) -> dict[str, dict[str, Any]]:
+    """Spike ratio, total variation and its lower bound, polar beside linear."""
+    from polarinterp.pipeline.metrics import spike_ratio
+
+    keys = ("spike_ratio", "total_variation", "total_variation_lower_bound")
+    out: dict[str, dict[str, Any]] = {k: {"polar": metrics.get(k)} for k in keys}
+    if baseline:
+        steps = [x for b in baseline for x in b.get("per_step_mean", [])]
+        out["spike_ratio"]["linear"] = spike_ratio(steps)[0]
+        out["total_variation"]["linear"] = float(sum(steps))
+        out["total_variation_lower_bound"]["linear"] = float(
+            sum(b.get("total_variation_lower_bound", 0.0) for b in baseline)
+        )
+    return out
 
 
 def build_report(res: RunResult) -> dict[str, Any]:
@@ -103,6 +124,7 @@ def build_report(res: RunResult) -> dict[str, Any]:
             )
         }
         comparison["zero_faces"] = {"linear": sum(b["zero_faces"] for b in res.baseline)}
+    comparison.update(_continuity_comparison(metrics, res.baseline))
     report = {
         "polarinterp_version": __version__,
         "run_id": res.run_id,
@@ -142,6 +164,7 @@ def build_report(res: RunResult) -> dict[str, Any]:
         ],
         "metrics": metrics,
         "baseline": res.baseline,
+        "forced_generator_changes": list(metrics.get("forced_generator_changes", [])),
         "comparison": comparison,
     }
     return jsonable(report)

@@ -435,9 +435,11 @@ def _segment(
     geodesic_backend: Any,
     sync_weights: str = "uniform",
 ) -> SegmentResult:
+    from polarinterp.pipeline.crossings import forced_changes, generator_crossings
     from polarinterp.pipeline.detail import smooth_connections
     from polarinterp.pipeline.generators import exact_connections
     from polarinterp.pipeline.geodesics import site_geodesics
+    from polarinterp.pipeline.subedge import detail_offsets
     from polarinterp.pipeline.sync import power_forms
     from polarinterp.plugins._common import sites_to_list
     from polarinterp.solvers.sdp import chain_synchronization_matrix
@@ -487,7 +489,15 @@ def _segment(
         "integral": bool(mt.max_fractionality <= 1e-6),
     }
     # §6.1 splatting
-    sched = call("splatter", "splat", mesh, SplatProblem(N, times, src, tgt, plan), segment=s)
+    sched = call(
+        "splatter",
+        "splat",
+        mesh,
+        SplatProblem(
+            N, times, src, tgt, plan, p0.generator_indices, p1.generator_indices
+        ),
+        segment=s,
+    )
     sums = sched.vertex_indices.sum(axis=1) + sched.boundary_budget.sum(axis=1)
     bad = np.flatnonzero(sums != N * mesh.chi)
     if bad.size:
@@ -498,6 +508,7 @@ def _segment(
     statuses["splatter"] = {
         "paths": len(sched.paths),
         "path_vertices": int(sum(len(p) for p in sched.paths)),
+        "pair_paths": max(len(sched.paths) - int(np.count_nonzero(plan)), 0),
     }
     # §6.2 eq. 6
     pot = call(
@@ -513,24 +524,35 @@ def _segment(
         "iterations": int(pot.iterations),
     }
     psi_v = np.asarray(pot.psi_v, dtype=float)
-    # §7 eq. 7
+    # §7 eq. 7, with the singularities' crossings of the generator cycles
     theta_ex = exact_connections(mesh, psi_v)
+    crossings = generator_crossings(mesh, sched.vertex_indices, sched.boundary_budget)
     gen = call(
         "generator_solver",
         "solve",
         mesh,
-        GeneratorProblem(N, times, theta_ex, p0.generator_indices, p1.generator_indices),
+        GeneratorProblem(
+            N, times, theta_ex, p0.generator_indices, p1.generator_indices, crossings
+        ),
         segment=s,
     )
     alpha = np.asarray(gen.alpha, dtype=float).reshape(n + 1, 2 * mesh.genus)
-    statuses["generator_solver"] = {"objective": float(gen.objective)}
+    gen_indices = np.asarray(gen.indices, dtype=np.int64).reshape(n + 1, -1)
+    forced = forced_changes(gen_indices, crossings, first_frame=first)
+    statuses["generator_solver"] = {
+        "objective": float(gen.objective),
+        "crossings": int(np.abs(np.diff(crossings, axis=0)).sum()),
+        "forced_changes": forced,
+    }
     # §8 eq. 8 (ψ_v and α travel with the connection: no split back)
     conn = smooth_connections(mesh, psi_v, alpha)
+    sub_edge = getattr(sched, "sub_edge", None)
+    offsets = None if sub_edge is None else detail_offsets(mesh, N, sub_edge)
     det = call(
         "detail_interpolator",
         "interpolate",
         mesh,
-        DetailProblem(times, p0.psi_f, p1.psi_f, conn, psi_v, alpha, N),
+        DetailProblem(times, p0.psi_f, p1.psi_f, conn, psi_v, alpha, N, offsets),
         segment=s,
     )
     statuses["detail_interpolator"] = {
@@ -595,7 +617,7 @@ def _segment(
         magnitudes=np.asarray(mag.magnitudes, dtype=float),
         vertex_indices=np.asarray(sched.vertex_indices, dtype=np.int64),
         boundary_indices=np.asarray(sched.boundary_budget, dtype=np.int64),
-        generator_indices=np.asarray(gen.indices, dtype=np.int64).reshape(n + 1, -1),
+        generator_indices=gen_indices,
         psi_v=psi_v,
         alpha=alpha,
         psi_f=psi_f,
@@ -611,6 +633,7 @@ def _segment(
             "power_forms": W,
             "matcher": mt,
             "splatter": sched,
+            "crossings": crossings,
             "boundary_optimizer": pot,
             "generator_solver": gen,
             "detail_interpolator": det,

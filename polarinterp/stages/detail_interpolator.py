@@ -51,6 +51,10 @@ class DetailProblem:
     N : int, optional
         Symmetry order; implementations that keep the connection legal
         (:mod:`polarinterp.pipeline.legalize`) need it.
+    offsets : ndarray, shape (n+1, |F|), optional
+        Added to the optimum of (8) in the frames ``1..n−1`` before legalisation: the
+        sub-edge positions of travelling singularities
+        (:func:`polarinterp.pipeline.subedge.detail_offsets`); ``None``: none.
     """
 
     times: NDArray[np.float64]
@@ -60,6 +64,7 @@ class DetailProblem:
     psi_v: NDArray[np.float64] | None = None
     alpha: NDArray[np.float64] | None = None
     N: int | None = None
+    offsets: NDArray[np.float64] | None = None
 
 
 @dataclass(frozen=True)

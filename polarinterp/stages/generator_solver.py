@@ -13,7 +13,10 @@ With :math:`\theta_{exact}^{t_k} = \star_1 d_0 \psi_v^{t_k}`, period matrix
 
 an integer program in :math:`I_c \in \mathbb Z^{2g\times(n+1)}`. The paper rounds
 greedily (relax, round one variable, fix, repeat); the chain structure in time admits
-an exact dynamic program over candidate roundings (DESIGN.md §4).
+an exact dynamic program over candidate roundings. Integers that keep the field
+continuous follow the singularities' crossings of the cycles
+(``GeneratorProblem.crossings``): :math:`I^k - C^k` changes only where the keyframes
+force it (``docs/continuity.md``).
 """
 
 from __future__ import annotations
@@ -46,6 +49,12 @@ class GeneratorProblem:
         :math:`\star_1 d_0 \psi_v^{t_k}`.
     indices_start, indices_end : ndarray of int64, shape (2g,)
         :math:`I_c^{t_0}`, :math:`I_c^{t_n}`.
+    crossings : ndarray of int64, shape (n+1, 2g), optional
+        Cumulative signed crossings :math:`C^k` of the generator cycles by the
+        prescribed singularities (``C^0 = 0``;
+        :func:`polarinterp.pipeline.crossings.generator_crossings`). A field that
+        changes continuously has :math:`I^k - C^k` constant; ``None``: unknown
+        (treated as no crossings).
     """
 
     N: int
@@ -53,6 +62,7 @@ class GeneratorProblem:
     theta_exact: NDArray[np.float64]
     indices_start: NDArray[np.int64]
     indices_end: NDArray[np.int64]
+    crossings: NDArray[np.int64] | None = None
 
 
 @dataclass(frozen=True)

@@ -20,7 +20,7 @@ from __future__ import annotations
 
 from abc import abstractmethod
 from dataclasses import dataclass
-from typing import TYPE_CHECKING, ClassVar
+from typing import TYPE_CHECKING, Any, ClassVar
 
 import numpy as np
 from numpy.typing import NDArray
@@ -48,6 +48,9 @@ class SplatProblem:
         The matched sites of the two keyframes.
     plan : ndarray of int64, shape (len(sources), len(targets))
         The integral matching :math:`T`.
+    generator_start, generator_end : ndarray of int64, shape (2g,), optional
+        The keyframes' generator index numerators, for splatters that add index to make
+        forced generator changes continuous (``docs/continuity.md``).
     """
 
     N: int
@@ -55,6 +58,8 @@ class SplatProblem:
     sources: Sites
     targets: Sites
     plan: NDArray[np.int64]
+    generator_start: NDArray[np.int64] | None = None
+    generator_end: NDArray[np.int64] | None = None
 
 
 @dataclass(frozen=True)
@@ -71,12 +76,19 @@ class CurvatureSchedule:
         :math:`I_b^{t_k}` with :math:`r_b^{t_k} = 2\pi I_b^{t_k}/N`.
     paths : tuple of ndarray of int64
         The vertex path of each nonzero plan entry (row-major order), for viewers.
+    sub_edge : sparse matrix, shape (n+1, |E|), optional
+        Where the travelling indices are between vertices: per frame and edge, index
+        numerators times the signed fraction of the edge (canonical direction) from a
+        unit's snapped vertex to its exact position (``|fraction| ≤ 1/2``). The runner
+        turns it into detail offsets that move the field continuously between snaps
+        (:func:`polarinterp.pipeline.subedge.detail_offsets`); ``None``: snapped only.
     """
 
     times: NDArray[np.float64]
     vertex_indices: NDArray[np.int64]
     boundary_budget: NDArray[np.int64]
     paths: tuple[NDArray[np.int64], ...] = ()
+    sub_edge: Any = None
 
 
 class Splatter(Stage):

@@ -1,0 +1,128 @@
+r"""Singularities between vertices: the sub-edge part of their motion (§6.1, §8).
+
+Splatting snaps a travelling index to the path vertex nearest to its exact position, so
+on its own the field would move in jumps, one per edge the singularity crosses, and
+stand still in between. The jump is not topological noise: with the singularity moved
+from ``p`` to ``q`` over edge ``e`` (and the generator integers following the
+crossings), the smooth connection changes by
+:math:`\tfrac{2π}{N} a σ χ_e + d_1^⊤ b` (``a`` the index numerator, ``σ = d_0[e, q]``,
+:math:`χ_e` the dual edge's indicator): the integer part only moves principal matching's
+branch, and after eq. 8's least-squares split (:mod:`polarinterp.pipeline.detail`) the
+field changes by the face rotation
+:math:`\tfrac{2π}{N} a σ\, β_e`, :math:`β_e = (d_{1r} d_{1r}^⊤)^{-1} d_{1r} χ_e`.
+
+That rotation is a detail function, so it can be spread over the frames the singularity
+takes to cross the edge: a unit at fraction ``μ ∈ [−½, ½]`` of edge ``e`` away from its
+snapped vertex (the *sub-edge flow* ``w = μ a σ`` on ``e``) adds
+:math:`ψ_f \mathrel{+}= -\tfrac{2π}{N} w\, β_e` (the reconstruction turns face ``f`` by
+:math:`-ψ_f(f)`). At ``μ = ±½`` the two snapped descriptions give the same field, so the
+sequence is continuous where the snap changes vertex; the detail interpolators then keep
+every frame legal (:mod:`polarinterp.pipeline.legalize`). Edges touching a boundary
+loop carry no flow (index there is in the loop's budget, spread by eq. 6).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import scipy.sparse as sp
+
+from polarinterp.mesh import TriMesh
+
+__all__ = ["detail_offsets", "sub_edge_position"]
+
+TWO_PI = 2.0 * np.pi
+
+
+def sub_edge_position(
+    mesh: TriMesh, path: np.ndarray, arc: np.ndarray, position: float
+) -> tuple[int, int, float]:
+    """Snapped vertex and sub-edge displacement of a point on a vertex path.
+
+    Parameters
+    ----------
+    mesh : TriMesh
+    path : (m,) int
+        Vertex path (``m ≥ 1``).
+    arc : (m,) float
+        Cumulative arc length at each path vertex (``arc[0] = 0``).
+    position : float
+        Arc length of the exact position, in ``[0, arc[-1]]``.
+
+    Returns
+    -------
+    vertex : int
+        The path vertex nearest in arc length (the splatter's snap).
+    edge : int
+        The mesh edge the exact position lies on (``-1`` at a vertex, on a one-vertex
+        path, or when the edge touches a boundary loop).
+    flow : float
+        ``μ σ``: the signed fraction of ``edge`` from ``vertex`` to the exact position,
+        in the edge's canonical direction (``|μ| ≤ ½``; multiply by the index numerator
+        for the sub-edge flow).
+    """
+    snap = int(np.argmin(np.abs(arc - position)))
+    vertex = int(path[snap])
+    if path.size < 2:
+        return vertex, -1, 0.0
+    j = int(np.clip(np.searchsorted(arc, position, side="right") - 1, 0, path.size - 2))
+    length = float(arc[j + 1] - arc[j])
+    if length <= 0.0:
+        return vertex, -1, 0.0
+    lam = float(np.clip((position - arc[j]) / length, 0.0, 1.0))
+    mu = lam if snap == j else lam - 1.0  # from the snapped vertex towards the exact point
+    p, q = int(path[j]), int(path[j + 1])
+    if mu == 0.0 or p == q:
+        return vertex, -1, 0.0
+    if mesh.topology.vertex_loop[p] >= 0 or mesh.topology.vertex_loop[q] >= 0:
+        return vertex, -1, 0.0
+    edge = _edge_of(mesh, p, q)
+    sigma = 1.0 if q > p else -1.0  # d0[edge, q] (canonical orientation a < b)
+    return vertex, edge, mu * sigma
+
+
+def _edge_of(mesh: TriMesh, a: int, b: int) -> int:
+    """The mesh edge joining vertices ``a`` and ``b`` (cached lookup)."""
+
+    def build() -> sp.csr_matrix:
+        E = mesh.topology.edges
+        nV = mesh.n_vertices
+        ids = np.arange(E.shape[0], dtype=np.float64) + 1.0
+        return sp.csr_matrix((ids, (E[:, 0], E[:, 1])), shape=(nV, nV))
+
+    lookup = mesh.cached("subedge.edge_lookup", build)
+    lo, hi = (a, b) if a < b else (b, a)
+    e = int(lookup[lo, hi]) - 1
+    if e < 0:
+        raise ValueError(f"vertices {a} and {b} are not joined by an edge")
+    return e
+
+
+def detail_offsets(mesh: TriMesh, N: int, flow: sp.spmatrix | np.ndarray) -> np.ndarray:
+    r"""Detail functions that place every travelling index at its exact position.
+
+    Parameters
+    ----------
+    mesh : TriMesh
+    N : int
+    flow : (n+1, |E|) sparse or dense float
+        Sub-edge flow per frame (index numerators × signed edge fraction, canonical
+        edge direction; :attr:`polarinterp.pipeline.splatting.Splat.sub_edge`).
+
+    Returns
+    -------
+    (n+1, |F|) float
+        :math:`-\tfrac{2π}{N} \sum_e w_e β_e` per frame, mean zero (``0`` in frames
+        without flow), constant along each boundary loop like every detail function.
+    """
+    from polarinterp.pipeline._linalg import pinned_solve
+
+    W = sp.csr_matrix(flow)
+    out = np.zeros((W.shape[0], mesh.n_faces))
+    rows = np.flatnonzero(np.diff(W.indptr))
+    if rows.size == 0:
+        return out
+    rhs = mesh.d1_reduced @ W[rows].T  # (|F_r|, k)
+    beta = pinned_solve(mesh.face_laplacian_factor, np.asarray(rhs.todense()))
+    full = -(TWO_PI / N) * beta[mesh.face_group].T
+    out[rows] = full - full.mean(axis=1, keepdims=True)
+    return out
