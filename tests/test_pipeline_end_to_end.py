@@ -102,7 +102,10 @@ def test_torus_singularity_crosses_a_generator(torus) -> None:
     assert len({tuple(g) for g in r.generator_indices}) > 1  # Fig. 6/7: the index changes
     g = {k: v[0].statuses["generators"][0]["objective"] for k, v in res.items()}
     assert g["dp"] <= g["greedy"] + 1e-9 <= g["fixed"] + 1e-9
-    assert ev["mean_angle_change"] < res["fixed"][1]["mean_angle_change"]
+    # the integers follow the crossings: every solver finds the same continuous sequence
+    for other in ("greedy", "fixed"):
+        np.testing.assert_array_equal(res[other][0].generator_indices, r.generator_indices)
+    assert ev["forced_generator_changes"] == [] and ev["spike_ratio"] <= 3.0
 
 
 def test_torus_pair_creation_from_a_regular_field(torus) -> None:
@@ -142,7 +145,8 @@ def test_annulus_merge_into_boundary_and_split_off(annulus) -> None:
 
 def test_annulus_paper_choices_agree_with_exact_ones(annulus) -> None:
     m, f0, f1 = annulus
-    fast = interpolate(m, f0, f1, 6)
+    # the same splatting (the paper snaps only); the solvers differ
+    fast = interpolate(m, f0, f1, 6, options=PipelineOptions(spread=False, sub_edge=False))
     paper = interpolate(m, f0, f1, 6, options=PipelineOptions.paper())
     check(m, [f0, f1], paper)
     np.testing.assert_array_equal(fast.vertex_indices, paper.vertex_indices)

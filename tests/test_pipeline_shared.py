@@ -72,7 +72,8 @@ def test_lilium_real_cross_field_to_a_designed_one(lilium) -> None:
     Singularity paths toward the boundary overlap. With plain snapping
     (``spread=False``) same-sign units land on one vertex (e.g. index −3/4), which
     principal matching cannot resolve, so mismatched frames must show such a crowded
-    prescription. With spreading (the default) every frame matches.
+    prescription. With spreading (the default: where a stack cannot be held) every frame
+    matches.
     """
     mesh, f0 = lilium
     f1 = design_from_indices(mesh, 4, {}).field  # no singularity: the loop takes +4
@@ -81,7 +82,7 @@ def test_lilium_real_cross_field_to_a_designed_one(lilium) -> None:
     assert ev["singularities_match"], ev["mismatched_frames"]
     assert ev["index_theorem"]
     assert ev["keyframe_error"] < 1e-6 and ev["reproduction_error"] < 1e-6
-    snap = interpolate(mesh, f0, f1, 6, options=PipelineOptions(spread=False))
+    snap = interpolate(mesh, f0, f1, 6, options=PipelineOptions(spread=False, sub_edge=False))
     ev = evaluate(mesh, snap, [f0, f1])
     adj = mesh.laplacian != 0
     for k in ev["mismatched_frames"]:

@@ -244,7 +244,7 @@ def test_generators_cross_and_dp_not_worse_than_greedy(torus) -> None:
 
 
 def test_generators_dp_matches_brute_force() -> None:
-    """On a tiny chain the DP equals exhaustive search over its candidate box."""
+    """On a tiny chain the DP (eq. 7's free integers) equals exhaustive search over its box."""
     m, _f0, _f1, p0, p1, sp = prepare(
         "torus:36",
         1,
@@ -254,7 +254,7 @@ def test_generators_dp_matches_brute_force() -> None:
     )
     psi = interpolate_potential(m, 1, sp, p0.psi_v, p1.psi_v).psi_v
     I0, I1 = p0.indices.generator, p1.indices.generator
-    dp = interpolate_generators(m, 1, psi, I0, I1, method="dp", radius=1)
+    dp = interpolate_generators(m, 1, psi, I0, I1, method="dp", radius=1, changes="free")
     best = np.inf
     box = range(-2, 3)
     for a in itertools.product(box, repeat=2):

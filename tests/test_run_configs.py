@@ -18,6 +18,10 @@ from polarinterp.run import run_config
 CONFIGS = sorted((Path(__file__).resolve().parents[1] / "configs").glob("*.yaml"))
 #: Shipped configs whose (built-in) mesh is made smaller for the suite: {file: mesh options}.
 SMALLER = {"amg.yaml": {"resolution": 3}, "large.yaml": {"nu": 48}}
+#: Configs that reproduce a method other than the defaults on purpose: the paper's literal
+#: splatting (snapping only: the field moves in jumps, docs/continuity.md) and the linear
+#: baseline. Their problems are checked with the default stages instead.
+NOT_DEFAULT_METHOD = {"paper.yaml", "linear.yaml"}
 
 
 @pytest.fixture(scope="module")
@@ -60,6 +64,8 @@ def test_config_validates_and_runs(path: Path, pm) -> None:
     assert m["singularities_match"], m["mismatched_frames"]
     assert m["index_theorem"]
     assert m["keyframe_error"] < 1e-6 and m["reproduction_error"] < 1e-6
+    if path.name not in NOT_DEFAULT_METHOD:  # continuity in time (docs/continuity.md)
+        assert m["spike_ratio"] <= 3.0, m["per_step_mean"]
     for kind, s in resolved.stages.items():
         if resolved.pipeline == "polar":
             assert res.stage_times[kind]["name"] == s.name
@@ -72,3 +78,16 @@ def test_paper_config_uses_the_papers_choices(pm) -> None:
     assert chosen["boundary_optimizer"] == "cg" and chosen["detail_interpolator"] == "cg"
     assert chosen["generator_solver"] == "greedy" and chosen["reconstructor"] == "lsq"
     assert chosen["synchronizer"] == "sdp" and r.stages["splatter"].options["spread"] is False
+
+
+@pytest.mark.parametrize("name", sorted(NOT_DEFAULT_METHOD))
+def test_config_problem_is_continuous_with_the_default_stages(name: str, pm) -> None:
+    from polarinterp.config.models import StagesConfig
+
+    cfg = load_config(next(p for p in CONFIGS if p.name == name))
+    res = run_config(
+        cfg.model_copy(update={"pipeline": "polar", "stages": StagesConfig()}),
+        pm=pm,
+        baseline=False,
+    )
+    assert res.metrics["singularities_match"] and res.metrics["spike_ratio"] <= 3.0

@@ -1,0 +1,367 @@
+"""Continuity in time (docs/continuity.md): crossings, forced generator changes, sub-edge
+motion, the temporal metrics, and the spike-ratio and stability properties.
+
+Small meshes and frame counts; the full sweep is ``benchmarks/continuity.py``.
+"""
+
+from __future__ import annotations
+
+import itertools
+import json
+from pathlib import Path
+
+import numpy as np
+import pytest
+from conftest import shared_file
+
+from polarinterp.config.load import parse_config
+from polarinterp.field.design import design_from_indices
+from polarinterp.field.matching import field_indices
+from polarinterp.mesh import TriMesh
+from polarinterp.pipeline.crossings import forced_changes, generator_crossings, step_chain
+from polarinterp.pipeline.generator_switch import switch_dp, switch_fixed, switch_greedy
+from polarinterp.pipeline.generators import interpolate_generators
+from polarinterp.pipeline.handle_pairs import conjugate_loop
+from polarinterp.pipeline.metrics import spike_ratio, temporal_metrics
+from polarinterp.pipeline.splatting import stack_infeasible
+from polarinterp.run.runner import run_config
+from polarinterp.testing.keyframes import random_keyframe
+
+ROOT = Path(__file__).resolve().parents[1]
+TWO_PI = 2.0 * np.pi
+#: The reported torus case: N = 4, smoothest keyframes with these constraints.
+ISSUE_TORUS = [
+    {"design": {"method": "smoothest", "constraints": [{"face": 0, "angle": 0.0}]}},
+    {
+        "design": {
+            "method": "smoothest",
+            "constraints": [{"face": 7, "angle": 1.0}, {"face": 300, "angle": 0.3}],
+        }
+    },
+]
+
+
+def run(data: dict, baseline: bool = False):
+    return run_config(parse_config(data), baseline=baseline)
+
+
+def splatter(**options) -> dict:
+    return {"splatter": {"name": "geodesic", "options": options}}
+
+
+def random_pair(spec: str, N: int, n: int, kind: str, seed: int, **extra) -> dict:
+    mesh = TriMesh.load(spec)
+    rng = np.random.default_rng(seed)
+    kfs = [random_keyframe(mesh, N, kind, rng) for _ in range(2)]
+    return {"mesh": spec, "N": N, "frames": n, "keyframes": kfs, "seed": seed, **extra}
+
+
+@pytest.fixture(scope="module")
+def torus() -> TriMesh:
+    return TriMesh.builtin("torus")
+
+
+def _chain_boundary(mesh: TriMesh, edges: np.ndarray, flow: np.ndarray) -> np.ndarray:
+    """Per-node boundary of a chain on the loop-contracted vertex graph."""
+    t = mesh.topology
+    node = np.arange(mesh.n_vertices)
+    b = t.vertex_loop >= 0
+    node[b] = mesh.n_vertices + t.vertex_loop[b]
+    out = np.zeros(mesh.n_vertices + t.n_boundary_loops, dtype=np.int64)
+    np.add.at(out, node[t.edges[edges, 1]], flow)
+    np.add.at(out, node[t.edges[edges, 0]], -flow)
+    return out
+
+
+# ---------------------------------------------------------------- crossings
+@pytest.mark.parametrize("spec", ["torus", "annulus"])
+def test_step_chain_moves_exactly_the_change(spec: str) -> None:
+    m = TriMesh.builtin(spec)
+    rng = np.random.default_rng(3)
+    inner = np.flatnonzero(m.interior_vertices)
+    dv = np.zeros(m.n_vertices, dtype=np.int64)
+    a, b, c = rng.choice(inner, 3, replace=False)
+    dv[a], dv[b], dv[c] = -2, 1, 1
+    db = np.zeros(m.n_boundary_loops, dtype=np.int64)
+    if m.n_boundary_loops:
+        dv[c], db[0] = 0, 1  # one unit goes into a loop
+    edges, flow = step_chain(m, dv, db)
+    want = np.concatenate([np.where(m.interior_vertices, dv, 0), db])
+    np.testing.assert_array_equal(_chain_boundary(m, edges, flow), want)
+
+
+def test_crossings_sign_keeps_the_field_continuous() -> None:
+    """A singularity moved across a generator cycle: the integers I^0 + C give a field
+    next to the one before, the unchanged integers one that has turned everywhere."""
+    m = TriMesh.builtin("torus:36")
+    G = m.generators.tocsc()
+    E = m.topology.edges
+    far = int(np.argmax(np.linalg.norm(m.V - m.V[0], axis=1)))
+    inner = m.interior_vertices
+    for e in np.flatnonzero(np.asarray(abs(G).sum(axis=0)).ravel() == 1):
+        p, q = (int(v) for v in E[e])
+        if inner[p] and inner[q] and min(np.linalg.norm(m.V[[p, q]] - m.V[far], axis=1)) > 1.0:
+            break
+    f0 = design_from_indices(m, 1, {p: 1, far: -1})
+    vi = np.zeros((2, m.n_vertices), dtype=np.int64)
+    vi[0, [p, far]], vi[1, [q, far]] = (1, -1), (1, -1)
+    C = generator_crossings(m, vi, np.zeros((2, 0), dtype=np.int64))
+    assert np.abs(C[1]).sum() == 1  # one crossing of one cycle
+    I0 = f0.indices.generator
+
+    def change(gen: np.ndarray) -> float:
+        f1 = design_from_indices(m, 1, {q: 1, far: -1}, generators=gen)
+        d = np.angle(np.exp(1j * (f1.field.angles - f0.field.angles)))
+        d = np.angle(np.exp(1j * (d - np.angle(np.exp(1j * d).mean()))))
+        return float(np.abs(d).mean())
+
+    assert change(I0 + C[1]) < 0.25 * change(I0)
+
+
+def test_forced_changes_are_the_unexplained_jumps() -> None:
+    C = np.array([[0, 0], [1, 0], [1, 0], [1, 0]])
+    I = np.array([[2, 0], [3, 0], [3, -1], [3, -1]])
+    assert forced_changes(I, C, first_frame=10) == [{"frame": 12, "cycle": 1, "amount": -1}]
+
+
+# ---------------------------------------------------------------- eq. 7 with crossings
+@pytest.fixture(scope="module")
+def chain_problem():
+    """A real eq. 7 chain: a ±1 pair on the torus moves across a generator cycle."""
+    from polarinterp.pipeline.generators import exact_connections
+
+    res = run({"mesh": "torus", "N": 1, "frames": 8, "keyframes": [
+        {"design": {"method": "prescribed", "singularities": [
+            {"vertex": 100, "index": 1}, {"vertex": 700, "index": -1}]}},
+        {"design": {"method": "prescribed", "singularities": [
+            {"vertex": 460, "index": 1}, {"vertex": 1000, "index": -1}]}}]})
+    seg = res.segments[0]
+    return res.mesh, exact_connections(res.mesh, seg.psi_v), seg.results["crossings"]
+
+
+@pytest.mark.parametrize("forced_at", ["middle", "objective"])
+@pytest.mark.parametrize("method", ["dp", "greedy", "fixed"])
+def test_every_solver_follows_crossings_and_changes_forced_cycles_once(
+    chain_problem, method: str, forced_at: str
+) -> None:
+    m, th, C = chain_problem
+    I0 = np.array([1, -2])
+    F = np.array([2, -1])
+    I1 = I0 + C[-1] + F
+    r = interpolate_generators(
+        m, 1, None, I0, I1, method=method, theta_exact=th, crossings=C, forced_at=forced_at
+    )
+    np.testing.assert_array_equal(r.indices[[0, -1]], [I0, I1])
+    J = r.indices - C
+    for c in range(2):
+        jumps = np.flatnonzero(np.diff(J[:, c]))
+        assert jumps.size == 1 and np.diff(J[:, c])[jumps[0]] == F[c]
+    assert sorted((f["cycle"], f["amount"]) for f in r.forced) == [(0, 2), (1, -1)]
+    if method == "fixed" or forced_at == "middle":
+        assert {f["frame"] for f in r.forced} == {4}  # t = 1/2
+    # without forced change the harmonic part only follows the crossings
+    q = interpolate_generators(m, 1, None, I0, I0 + C[-1], method=method, theta_exact=th,
+                               crossings=C)
+    np.testing.assert_array_equal(q.indices, I0 + C)
+    assert q.forced == []
+
+
+def test_dp_never_worse_than_greedy_and_fixed(chain_problem) -> None:
+    m, th, C = chain_problem
+    I0, F = np.array([0, 0]), np.array([1, 1])
+    obj = {
+        meth: interpolate_generators(m, 1, None, I0, I0 + C[-1] + F, method=meth,
+                                     theta_exact=th, crossings=C,
+                                     forced_at="objective").objective
+        for meth in ("dp", "greedy", "fixed")
+    }
+    assert obj["dp"] <= obj["greedy"] + 1e-9 and obj["dp"] <= obj["fixed"] + 1e-9
+
+
+def test_switch_dp_is_exact_over_all_switch_frames() -> None:
+    rng = np.random.default_rng(0)
+    n, d = 5, 3
+    B = rng.standard_normal((d, d))
+    Q = B @ B.T + 0.2 * np.eye(d)
+    m = 0.3 * rng.standard_normal((n, d))
+    F = np.array([1, -2, 0])
+    s = switch_dp(Q, m, F)
+
+    def cost(s: np.ndarray) -> float:
+        r = np.diff(s, axis=0) * F - m
+        return 0.5 * float(np.einsum("kd,de,ke->", r, Q, r))
+
+    best = np.inf
+    for a, b in itertools.product(range(1, n + 1), repeat=2):
+        t = np.zeros((n + 1, d))
+        t[a:, 0], t[b:, 1] = 1, 1
+        best = min(best, cost(t))
+    assert cost(s) <= best + 1e-9
+    for sw in (s, switch_greedy(Q, m, F), switch_fixed(np.arange(n + 1) / n, F)):
+        assert np.all(np.diff(sw, axis=0) >= 0) and np.all(sw[0] == 0)
+        np.testing.assert_array_equal(sw[-1], [1, 1, 0])
+
+
+# ---------------------------------------------------------------- pairs, spreading
+@pytest.mark.parametrize("spec", ["torus", "genus2"])
+def test_conjugate_loops_cross_only_their_cycle_once(spec: str) -> None:
+    m = TriMesh.builtin(spec)
+    G = m.generators
+    E = m.topology.edges
+    for c, sign in itertools.product(range(G.shape[0]), (1, -1)):
+        loop, length = conjugate_loop(m, c, sign)
+        assert loop[0] == loop[-1] and length > 0
+        x = np.zeros(m.n_edges)
+        for a, b in itertools.pairwise(loop):
+            e = int(np.flatnonzero((E[:, 0] == min(a, b)) & (E[:, 1] == max(a, b)))[0])
+            x[e] += 1.0 if b > a else -1.0
+        want = np.zeros(G.shape[0])
+        want[c] = sign
+        np.testing.assert_array_equal(G @ x, want)
+
+
+def test_stack_infeasible_only_where_no_legal_connection_exists(torus) -> None:
+    v = int(np.flatnonzero(torus.interior_vertices)[10])
+    I = np.zeros(torus.n_vertices, dtype=np.int64)
+    I[v] = 2
+    assert not stack_infeasible(torus, 4, I).any()  # index 2/4: π around ~6 edges
+    I[v] = 8
+    assert stack_infeasible(torus, 1, I)[v]  # 16π cannot be 6 rotations below π
+
+
+# ---------------------------------------------------------------- metrics
+def test_temporal_metrics_of_known_sequences() -> None:
+    n, nF = 10, 7
+    ang = np.outer(np.arange(n + 1) * 0.01, np.ones(nF))
+    t = temporal_metrics(2, ang)
+    assert t["spike_ratio"] == pytest.approx(1.0) and t["total_variation"] == pytest.approx(0.1)
+    assert t["total_variation_lower_bound"] == pytest.approx(0.1)
+    ang[6:] += 0.5  # one step turns everything by 0.5 rad
+    t = temporal_metrics(2, ang)
+    assert t["spike_step"] == 5 and t["spike_ratio"] == pytest.approx(51.0)
+    assert t["total_variation"] >= t["total_variation_lower_bound"] - 1e-12
+    e = temporal_metrics(2, ang, excluded_steps=[5])
+    assert e["spike_ratio"] == pytest.approx(1.0) and e["spike_ratio_all"] == t["spike_ratio"]
+    assert e["excluded_steps"] == [5]
+    # the bound is summed over keyframe intervals (here: there and back)
+    back = np.vstack([ang, ang[::-1][1:]])
+    assert temporal_metrics(2, back)["total_variation_lower_bound"] == pytest.approx(0.0)
+    assert temporal_metrics(2, back, key_frames=[0, n, 2 * n])[
+        "total_variation_lower_bound"
+    ] == pytest.approx(1.2)
+    assert spike_ratio([]) == (1.0, None) and spike_ratio([0.0, 0.0, 1.0])[0] == np.inf
+
+
+# ---------------------------------------------------------------- the reported cases
+def test_reported_torus_case_is_continuous_but_for_its_forced_change() -> None:
+    data = {"mesh": "torus", "N": 4, "frames": 40, "keyframes": ISSUE_TORUS}
+    m = run(data).metrics  # before: one step 27× the median
+    assert m["singularities_match"]
+    assert [(f["cycle"], f["amount"]) for f in m["forced_generator_changes"]] == [(0, -1)]
+    assert m["spike_ratio"] <= 3.0
+    assert m["spike_step"] != m["excluded_steps"][0] and m["spike_ratio_all"] > 10
+    p = run(dict(data, stages=splatter(generator_changes="pair"))).metrics
+    assert p["forced_generator_changes"] == [] and p["spike_ratio_all"] <= 3.0
+    assert p["singularities_match"]
+
+
+def test_reported_hole3_case_is_continuous_but_for_its_forced_changes() -> None:
+    import yaml
+
+    data = yaml.safe_load((ROOT / "configs" / "hole3.yaml").read_text())
+    data.update(mesh=str(shared_file("hole3.off")), frames=40)
+    m = run(data).metrics  # before: one step 22× the median
+    assert m["singularities_match"] and m["spike_ratio"] <= 3.0
+    forced = m["forced_generator_changes"]
+    assert len({f["cycle"] for f in forced}) == len(forced) > 0  # once per cycle
+    p = run(dict(data, stages=splatter(generator_changes="pair"))).metrics
+    assert p["forced_generator_changes"] == [] and p["spike_ratio_all"] <= 3.0
+
+
+def test_sub_edge_motion_removes_the_snapping_stutter() -> None:
+    """Genus 2, a vector field whose singularities hop over a few edges in 40 frames."""
+    data = random_pair("genus2", 1, 40, "prescribed", 1)
+    old = run(dict(data, stages=splatter(sub_edge=False, spread=True))).metrics
+    new = run(data).metrics
+    assert old["forced_generator_changes"] == new["forced_generator_changes"] == []
+    assert old["spike_ratio"] > 5.0 and new["spike_ratio"] <= 2.0
+    assert new["singularities_match"]
+
+
+# ---------------------------------------------------------------- random pairs
+#: (mesh, N, n, kind, seed). genus3 N = 4 prescribed: seed 2, the first whose two designs
+#: the built-in genus3 accepts (at seeds 0 and 1 design_from_indices refuses a keyframe as
+#: too coarse; designing keyframes is not what is tested here).
+RANDOM = [
+    (spec, N, 10, kind, 2 if (spec, N, kind) == ("genus3", 4, "prescribed") else 1)
+    for spec, N, kind in itertools.product(
+        ["torus", "genus2", "genus3"], [1, 2, 4], ["smoothest", "prescribed"]
+    )
+] + [(spec, 2, 40, "smoothest", 1) for spec in ["torus", "genus2", "genus3"]]
+
+
+@pytest.mark.parametrize(("spec", "N", "n", "kind", "seed"), RANDOM)
+def test_random_pairs_have_no_spike(spec: str, N: int, n: int, kind: str, seed: int) -> None:
+    m = run(random_pair(spec, N, n, kind, seed)).metrics
+    assert m["singularities_match"], m["mismatched_frames"]
+    assert m["spike_ratio"] <= 3.0, m["per_step_mean"]
+    assert m["total_variation"] >= m["total_variation_lower_bound"] - 1e-9
+
+
+@pytest.mark.parametrize("name", ["hole3.off", "torus.obj", "rockerarm.obj"])
+def test_random_pairs_on_shared_meshes_have_no_spike(name: str) -> None:
+    m = run(random_pair(str(shared_file(name)), 2, 10, "prescribed", 0)).metrics
+    assert m["singularities_match"] and m["spike_ratio"] <= 3.0
+
+
+# ---------------------------------------------------------------- stability (Fig. 10)
+def test_total_variation_converges_and_frames_agree_across_n() -> None:
+    base = random_pair("genus2", 2, 10, "smoothest", 1)
+    tv, frames = [], []
+    for n in (10, 20, 40, 80):
+        res = run(dict(base, frames=n))
+        tv.append(res.metrics["total_variation"])
+        frames.append({t: res.angles[round(t * n)] for t in (0.2, 0.4, 0.6, 0.8)})
+    assert all(abs(b / a - 1.0) < 0.10 for a, b in itertools.pairwise(tv)), tv
+    for a, b in itertools.pairwise(frames):
+        d = [np.mean(np.abs(np.angle(np.exp(2j * (a[t] - b[t]))))) / 2 for t in a]
+        assert np.mean(d) < 0.05, d
+
+
+# ---------------------------------------------------------------- report and CLI
+def test_report_and_cli_warn_once_about_a_spike(tmp_path: Path, capsys) -> None:
+    from polarinterp.cli import main
+
+    cfg = tmp_path / "pop.yaml"
+    cfg.write_text(json.dumps({"mesh": "torus", "N": 4, "frames": 12,
+                               "keyframes": ISSUE_TORUS}))
+    assert main(["run", str(cfg), "-o", str(tmp_path / "out")]) == 0
+    err = capsys.readouterr().err.splitlines()
+    assert not any("warning" in line for line in err)
+    notes = [line for line in err if line.startswith("polarinterp: note:")]
+    assert len(notes) == 1 and "forced generator change" in notes[0]
+    rep = json.loads((tmp_path / "out" / "report.json").read_text())
+    assert rep["forced_generator_changes"] == rep["metrics"]["forced_generator_changes"] != []
+    for key in ("spike_ratio", "total_variation", "total_variation_lower_bound"):
+        assert set(rep["comparison"][key]) == {"polar", "linear"}
+    assert rep["baseline"][0]["spike_ratio"] >= 1.0
+    assert rep["statuses"][0]["generator_solver"]["forced_changes"] == rep[
+        "forced_generator_changes"
+    ]
+    lin = tmp_path / "lin.yaml"
+    lin.write_text((ROOT / "configs" / "linear.yaml").read_text())
+    assert main(["run", str(lin), "-o", str(tmp_path / "lin")]) == 0
+    warn = [line for line in capsys.readouterr().err.splitlines() if "warning" in line]
+    assert len(warn) == 1 and warn[0].startswith("polarinterp: warning:")
+    assert "spike ratio > 3" in warn[0]
+
+
+def test_field_of_a_frame_has_the_prescribed_generator_indices(torus) -> None:
+    """Principal matching sees I^0 + C^k (the crossing-consistent integers) in every frame."""
+    res = run({"mesh": "torus", "N": 4, "frames": 20, "keyframes": ISSUE_TORUS})
+    seg = res.segments[0]
+    for k in range(res.n_frames):
+        _, got = field_indices(res.mesh, res.field(k))
+        np.testing.assert_array_equal(got.generator, res.generator_indices[k])
+    J = res.generator_indices - seg.results["crossings"]
+    assert np.count_nonzero(np.diff(J, axis=0)) == len(res.metrics["forced_generator_changes"])
