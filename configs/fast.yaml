@@ -1,4 +1,6 @@
-# Our fastest exact choices (the defaults, written out): LP matching by HiGHS simplex,
+# Our fastest exact choices (the defaults, written out): LP matching by HiGHS simplex;
+# splatting with sub-edge motion and spreading only where needed, forced generator
+# changes in one frame and reported (`pair` makes them continuous; docs/continuity.md);
 # eq. 6 by the sine transform + one KKT factorisation, eq. 7 by the exact chain DP, eq. 8
 # in closed form, tree reconstruction, exact chain synchronisation. Poisson solves by
 # CHOLMOD through cholespy (extra `fast`): its native multi-right-hand-side solves made
@@ -13,7 +15,7 @@ keyframes:
   - design: {method: prescribed, singularities: [{vertex: 40, index: 1}, {vertex: 41, index: 1}]}
 stages:
   matcher: {name: lp, backend: highs-lp}
-  splatter: {name: geodesic, options: {spread: true}}
+  splatter: {name: geodesic, options: {spread: auto, sub_edge: true, generator_changes: jump}}
   boundary_optimizer: {name: exact, options: {gram: schur}}
   generator_solver: dp
   detail_interpolator: closed

@@ -1,5 +1,5 @@
 # The paper's choices (Solomon & Vaxman 2019): MILP matching (§5, integer flag), plain
-# snapping (no spreading), constrained CG for eq. 6 (Appendix A) and eq. 8, greedy
+# snapping (no spreading, no sub-edge motion), constrained CG for eq. 6 (Appendix A) and eq. 8, greedy
 # rounding of eq. 7, per-frame least-squares reconstruction and the SDP relaxation (9);
 # no legalisation of the detail part (our addition: docs/pipeline.md).
 # An annulus: a +1 singularity merges into the outer boundary (eq. 6 is active).
@@ -11,7 +11,7 @@ keyframes:
   - design: {method: prescribed, singularities: [], boundary_indices: [0, 0]}
 stages:
   matcher: milp                    # lp backend with the "milp" capability (highs-milp)
-  splatter: {name: geodesic, options: {spread: false, loop_times: [0.25, 0.75]}}
+  splatter: {name: geodesic, options: {spread: false, sub_edge: false, loop_times: [0.25, 0.75]}}
   boundary_optimizer: {name: cg, options: {tol: 1.0e-16, precondition: true}}
   generator_solver: greedy
   detail_interpolator: {name: cg, options: {legalize: false}}
