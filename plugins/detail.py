@@ -93,7 +93,7 @@ def _interp(
 ) -> DetailSequence:
     from polarinterp.errors import InputError
     from polarinterp.pipeline.detail import interpolate_detail
-    from polarinterp.pipeline.legalize import legalize_detail
+    from polarinterp.pipeline.subedge import legalize_with_offsets
 
     psi_v, alpha = connection_parts(mesh, problem)
     dr = interpolate_detail(
@@ -116,8 +116,13 @@ def _interp(
                 "(DetailProblem.N); pass it or set legalize: false"
             )
         conn = np.asarray(problem.connection)
-        lr = legalize_detail(mesh, int(problem.N), conn, psi_f, margin=options.margin)
+        lr, dropped = legalize_with_offsets(
+            mesh, int(problem.N), conn, psi_f, getattr(problem, "offsets", None),
+            margin=options.margin,
+        )
         psi_f, legal = lr.psi_f, lr.to_dict()
+        if dropped:
+            legal["sub_edge_dropped"] = dropped
         if lr.corrected:  # the objective of what is returned (eq. 8 at the corrected ψ_f)
             legal["objective_before"] = float(getattr(dr, "optimum", dr.objective))
             objective = _objective(mesh, conn, psi_f)

@@ -17,8 +17,10 @@ snapped vertex (the *sub-edge flow* ``w = μ a σ`` on ``e``) adds
 :math:`ψ_f \mathrel{+}= -\tfrac{2π}{N} w\, β_e` (the reconstruction turns face ``f`` by
 :math:`-ψ_f(f)`). At ``μ = ±½`` the two snapped descriptions give the same field, so the
 sequence is continuous where the snap changes vertex; the detail interpolators then keep
-every frame legal (:mod:`polarinterp.pipeline.legalize`). Edges touching a boundary
-loop carry no flow (index there is in the loop's budget, spread by eq. 6).
+every frame legal (:mod:`polarinterp.pipeline.legalize`); a frame the legalisation
+cannot fix with its offsets is tried again without them (:func:`legalize_with_offsets`).
+Edges touching a boundary loop carry no flow (index there is in the loop's budget,
+spread by eq. 6).
 """
 
 from __future__ import annotations
@@ -28,7 +30,7 @@ import scipy.sparse as sp
 
 from polarinterp.mesh import TriMesh
 
-__all__ = ["detail_offsets", "sub_edge_position"]
+__all__ = ["detail_offsets", "legalize_with_offsets", "sub_edge_position"]
 
 TWO_PI = 2.0 * np.pi
 
@@ -126,3 +128,54 @@ def detail_offsets(mesh: TriMesh, N: int, flow: sp.spmatrix | np.ndarray) -> np.
     full = -(TWO_PI / N) * beta[mesh.face_group].T
     out[rows] = full - full.mean(axis=1, keepdims=True)
     return out
+
+
+def legalize_with_offsets(
+    mesh: TriMesh,
+    N: int,
+    connection: np.ndarray,
+    psi_f: np.ndarray,
+    offsets: np.ndarray | None,
+    *,
+    margin: float = 0.05,
+) -> tuple[object, list[int]]:
+    """:func:`~polarinterp.pipeline.legalize.legalize_detail`, falling back per frame.
+
+    A frame whose connection the legalisation cannot make legal with its sub-edge offset
+    (the field already half-way to the next vertex while principal matching must see the
+    singularity on the snapped one, on a mesh where ``π/N`` leaves little room) gets the
+    offset removed and is legalised again: that frame's field is then the snapped one.
+
+    Parameters
+    ----------
+    mesh : TriMesh
+    N : int
+    connection : (n+1, |E|) float
+        The smooth connection ``g^k``.
+    psi_f : (n+1, |F|) float
+        Detail functions including ``offsets``.
+    offsets : (n+1, |F|) float or None
+        What :func:`detail_offsets` added.
+    margin : float
+
+    Returns
+    -------
+    result : LegalizeResult
+        Of the sequence returned (``corrected`` over both passes, ``failed`` of the
+        second).
+    dropped : list of int
+        Frames whose offset was removed.
+    """
+    from polarinterp.pipeline.legalize import legalize_detail
+
+    first = legalize_detail(mesh, N, connection, psi_f, margin=margin)
+    if not first.failed or offsets is None:
+        return first, []
+    failed = sorted(first.failed)
+    retry = np.array(first.psi_f, dtype=float, copy=True)
+    retry[failed] -= np.asarray(offsets, dtype=float)[failed]
+    second = legalize_detail(mesh, N, connection, retry, margin=margin)
+    second.corrected = sorted(set(first.corrected) | set(second.corrected))
+    second.max_excess_before = max(first.max_excess_before, second.max_excess_before)
+    second.max_correction = max(first.max_correction, second.max_correction)
+    return second, [k for k in failed if k not in second.failed]
