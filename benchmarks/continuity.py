@@ -172,20 +172,26 @@ def plot(cases: list[tuple[str, dict[str, Any]]], path: Path) -> None:
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    fig, axes = plt.subplots(1, len(cases), figsize=(5 * len(cases), 3.6), squeeze=False)
+    fig, axes = plt.subplots(1, len(cases), figsize=(5.5 * len(cases), 4.0), squeeze=False)
     for ax, (name, data) in zip(axes[0], cases, strict=True):
         res = run(data, baseline=True)
+        pair = run(with_splatter(data, SPLATTING["pair"]))
         polar = np.asarray(res.metrics["per_step_mean"])
         linear = np.asarray(res.baseline[0]["per_step_mean"])
         k = np.arange(polar.size)
-        ax.plot(k, polar, "o-", ms=3, label=f"polar (spike {res.metrics['spike_ratio']:.1f})")
+        m = res.metrics
+        ax.plot(k, polar, "o-", ms=3, label=f"polar, default (spike {m['spike_ratio']:.1f}"
+                f" without the forced step, {m['spike_ratio_all']:.0f} with it)")
+        ax.plot(k, pair.metrics["per_step_mean"], "^-", ms=3,
+                label=f"polar, generator_changes: pair (spike {pair.metrics['spike_ratio']:.1f})")
         ax.plot(k, linear, "s-", ms=3, label=f"linear (spike {res.baseline[0]['spike_ratio']:.1f})")
         for fc in res.metrics["forced_generator_changes"]:
             ax.axvline(fc["frame"] - 1, color="0.7", lw=0.8, zorder=0)
         ax.set_title(name, fontsize=9)
         ax.set_xlabel("step k → k+1")
         ax.set_ylabel("mean angle change (rad)")
-        ax.legend(fontsize=8)
+        ax.set_yscale("log")
+        ax.legend(fontsize=7)
     fig.tight_layout()
     fig.savefig(path, dpi=110)
 
