@@ -77,7 +77,7 @@ def with_splatter(data: dict[str, Any], options: dict[str, Any]) -> dict[str, An
     return dict(data, stages=stages)
 
 
-def issue_cases() -> list[tuple[str, dict[str, Any]]]:
+def reported_cases() -> list[tuple[str, dict[str, Any]]]:
     """The reported cases as config mappings (hole3 only with ``../shared``)."""
     import yaml
 
@@ -225,7 +225,7 @@ def main(argv: list[str] | None = None) -> int:
         "| case | splatting | spike ratio | all steps | forced changes | TV | bound | match |",
         "|---|---|---|---|---|---|---|---|",
     ]
-    for name, data in issue_cases():
+    for name, data in reported_cases():
         for label, opts in SPLATTING.items():
             res = run(with_splatter(data, opts))
             m = res.metrics
@@ -282,7 +282,7 @@ def main(argv: list[str] | None = None) -> int:
                                 ("torus", 4, "smoothest", 0)):
         stab_cases.append((f"{spec}, N={N}, {kind}, seed {seed}",
                            random_case(TriMesh.load(spec), spec, N, 10, kind, seed)))
-    stab_cases += [(n, dict(d, frames=10)) for n, d in issue_cases()]
+    stab_cases += [(n, dict(d, frames=10)) for n, d in reported_cases()]
     srows = stability(stab_cases)
     lines += ["", "## Stability (Fig. 10)", "",
               "TV change: relative to the previous n; same t: mean over t = 0.2, 0.4, 0.6, "
@@ -296,11 +296,11 @@ def main(argv: list[str] | None = None) -> int:
                      f"{_fmt(r.get('same_t', '—'), 4)} | {_fmt(r.get('same_t_max', '—'), 4)} | "
                      f"{r['spike']:.2f} | {r['forced']} |")
     png = args.out.with_suffix(".png")
-    plot_cases = [("built-in torus, N=4 (reported case)", issue_cases()[-1][1]),
+    plot_cases = [("built-in torus, N=4 (reported case)", reported_cases()[-1][1]),
                   ("genus2, N=2, smoothest",
                    random_case(TriMesh.load("genus2"), "genus2", 2, 40, "smoothest", 1))]
     if have_shared:
-        plot_cases.append(("hole3 (reported case)", issue_cases()[0][1]))
+        plot_cases.append(("hole3 (reported case)", reported_cases()[0][1]))
     else:
         plot_cases.append(("genus3, N=1, prescribed",
                            random_case(TriMesh.load("genus3"), "genus3", 1, 40, "prescribed", 0)))

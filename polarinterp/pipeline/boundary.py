@@ -62,6 +62,7 @@ from polarinterp.errors import InputError, SolverError
 from polarinterp.mesh import TriMesh
 from polarinterp.pipeline._linalg import pinned_solve
 from polarinterp.pipeline.splatting import Splat
+from polarinterp.pipeline.subedge import smeared_potentials
 
 __all__ = ["BoundaryResult", "interpolate_potential", "lap_pinv"]
 
@@ -203,7 +204,7 @@ def interpolate_potential(
                 return lap_pinv(mesh, W)[bverts]
 
             # the boundary curvature follows the exact (unsnapped) positions when known
-            Ys = Y if splat.sub_edge is None else _smeared_potentials(mesh, N, splat, x_int, Y)
+            Ys = Y if splat.sub_edge is None else smeared_potentials(mesh, N, splat, x_int, Y)
             R = _second_difference_rhs(MT_apply, psi0, psi1, Ys)
             if method == "exact":
                 X = _solve_exact(M_apply, MT_apply, C, c, R, nb, n, gram, mesh, bverts)
@@ -225,28 +226,6 @@ def interpolate_potential(
         resid = max(resid, float(np.abs(sums - TWO_PI * splat.budget / N).max(initial=0.0)))
     obj = 0.5 * float((np.diff(minimised, axis=0) ** 2).sum())
     return BoundaryResult(psi, K, method, iters, obj, resid)
-
-
-def _smeared_potentials(
-    mesh: TriMesh, N: int, splat: Splat, x_int: np.ndarray, Y: np.ndarray
-) -> np.ndarray:
-    r"""Interior potentials ``(|V|, n−1)`` of the exact (unsnapped) index positions.
-
-    ``splat.sub_edge`` moves index ``w`` along each edge from the snapped vertex: the
-    interior curvature becomes :math:`K + \tfrac{2π}{N} d_0^⊤ W`. Eq. 6 then chooses the
-    boundary curvature for these positions, which change continuously in time, while
-    the potentials returned keep the snapped (integer) interior curvature: the boundary
-    no longer jumps when a snap does (:mod:`polarinterp.pipeline.subedge`).
-    """
-    import scipy.sparse as sp
-
-    n = splat.n
-    W = sp.csr_matrix(splat.sub_edge)[1:n]
-    if W.nnz == 0:
-        return Y
-    inner = mesh.interior_vertices
-    shift = (TWO_PI / N) * np.asarray((W @ mesh.d0).todense())  # (n−1, |V|)
-    return lap_pinv(mesh, np.where(inner[None, :], x_int[1:n] + shift, 0.0).T)
 
 
 def _solve_exact(M_apply, MT_apply, C, c, R, nb, n, gram, mesh, bverts):  # type: ignore[no-untyped-def]

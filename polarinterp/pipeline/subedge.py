@@ -30,7 +30,7 @@ import scipy.sparse as sp
 
 from polarinterp.mesh import TriMesh
 
-__all__ = ["detail_offsets", "legalize_with_offsets", "sub_edge_position"]
+__all__ = ["detail_offsets", "legalize_with_offsets", "smeared_potentials", "sub_edge_position"]
 
 TWO_PI = 2.0 * np.pi
 
@@ -179,3 +179,37 @@ def legalize_with_offsets(
     second.max_excess_before = max(first.max_excess_before, second.max_excess_before)
     second.max_correction = max(first.max_correction, second.max_correction)
     return second, [k for k in failed if k not in second.failed]
+
+
+def smeared_potentials(
+    mesh: TriMesh, N: int, splat: object, x_int: np.ndarray, Y: np.ndarray
+) -> np.ndarray:
+    r"""Interior potentials ``(|V|, n−1)`` of the exact (unsnapped) index positions.
+
+    ``splat.sub_edge`` moves index ``w`` along each edge from the snapped vertex: the
+    interior curvature becomes :math:`K + \tfrac{2π}{N} d_0^⊤ W`. Eq. 6
+    (:func:`polarinterp.pipeline.boundary.interpolate_potential`) chooses the boundary
+    curvature for these positions, which change continuously in time, while the
+    potentials it returns keep the snapped (integer) interior curvature: the boundary no
+    longer jumps when a snap does.
+
+    Parameters
+    ----------
+    mesh : TriMesh
+    N : int
+    splat : Splat
+        With ``sub_edge`` (``(n+1, |E|)``).
+    x_int : (n+1, |V|) float
+        Snapped interior curvature minus ``K̄`` (0 on the boundary).
+    Y : (|V|, n−1) float
+        Its potentials (returned unchanged when no frame has a flow).
+    """
+    from polarinterp.pipeline.boundary import lap_pinv
+
+    n = int(splat.n)  # type: ignore[attr-defined]
+    W = sp.csr_matrix(splat.sub_edge)[1:n]  # type: ignore[attr-defined]
+    if W.nnz == 0:
+        return Y
+    inner = mesh.interior_vertices
+    shift = (TWO_PI / N) * np.asarray((W @ mesh.d0).todense())  # (n−1, |V|)
+    return lap_pinv(mesh, np.where(inner[None, :], x_int[1:n] + shift, 0.0).T)
