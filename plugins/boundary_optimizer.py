@@ -2,7 +2,8 @@ r"""Boundary optimizers (§6.2, eq. 6): ``exact`` (sine transform + one KKT) and
 (Appendix A, the paper).
 
 One concept — eq. (6) and its two solvers — hence one module longer than most: the frame
-assembly (:func:`potentials`) is shared, and each solver is one function of the
+assembly (:func:`potentials`, with the exact positions of travelling indices when the
+schedule records them) is shared, and each solver is one function of the
 optimality conditions below (with the bi-Laplacian Schur complement that both use).
 The keyframe potentials are the problem's (the preprocessor's ``ψ_v``, passed by the
 runner) or recovered from the keyframe curvatures, ``ψ = Δ0⁺(K − K̄)`` (:func:`lap_pinv`).
@@ -233,7 +234,10 @@ def potentials(
     mesh : TriMesh
     problem : BoundaryProblem
         Interior index numerators ``(n+1, |V|)`` and loop budgets ``(n+1, |B|)`` (the
-        splatter's schedule), and the keyframes' potentials or curvatures.
+        splatter's schedule), and the keyframes' potentials or curvatures. With the
+        schedule's ``sub_edge`` flow the boundary curvature is chosen for the exact
+        (unsnapped) positions of travelling indices (:func:`_smeared_potentials`); the
+        interior curvature stays the snapped one.
     solve_boundary : callable
         ``solve_boundary(M_apply, MT_apply, C, c, R, n, bverts) -> (X, iterations)``:
         the optimality conditions ``G X L_t + Cᵀ Λ = R``, ``C X = c`` of the module notes
@@ -256,6 +260,7 @@ def potentials(
     psi = np.empty((n + 1, nV))
     psi[0], psi[n] = psi0, psi1
     x_int = np.where(inner[None, :], Kint - Kbar[None, :], 0.0)  # (n+1, |V|)
+    minimised = psi  # the potentials whose change in time eq. 6 minimises
     iters = 0
     bmask = mesh.topology.boundary_vertex_mask & ~mesh.ears
     bverts = np.flatnonzero(bmask)
@@ -278,9 +283,15 @@ def potentials(
             def MT_apply(W: np.ndarray) -> np.ndarray:  # (|V|, k) -> (n_b, k)
                 return lap_pinv(mesh, W)[bverts]
 
-            R = _second_difference_rhs(MT_apply, psi0, psi1, Y)
+            # the boundary curvature follows the exact (unsnapped) positions when known
+            Ys = Y if sched.sub_edge is None else _smeared_potentials(mesh, N, sched, x_int, Y)
+            R = _second_difference_rhs(MT_apply, psi0, psi1, Ys)
             X, iters = solve_boundary(M_apply, MT_apply, C, c, R, n, bverts)
-            psi[1:n] = (Y + M_apply(X)).T
+            MX = M_apply(X)
+            psi[1:n] = (Y + MX).T
+            if Ys is not Y:
+                minimised = psi.copy()
+                minimised[1:n] = (Ys + MX).T
     # curvature of every frame: interior prescribed, boundary from the potential
     lap = (mesh.laplacian @ psi.T).T
     K = np.where(inner[None, :], Kint, lap + Kbar[None, :])
@@ -289,7 +300,7 @@ def potentials(
     if mesh.n_boundary_loops:
         sums = np.stack([K[:, lp].sum(axis=1) for lp in mesh.boundary_loops], axis=1)
         resid = max(resid, float(np.abs(sums - TWO_PI * budget / N).max(initial=0.0)))
-    obj = 0.5 * float((np.diff(psi, axis=0) ** 2).sum())
+    obj = 0.5 * float((np.diff(minimised, axis=0) ** 2).sum())
     return PotentialSequence(
         psi_v=psi,
         curvature=K,
@@ -299,6 +310,40 @@ def potentials(
         residual=resid,
     )
 
+
+
+def _smeared_potentials(
+    mesh: TriMesh, N: int, sched: Any, x_int: np.ndarray, Y: np.ndarray
+) -> np.ndarray:
+    r"""Interior potentials ``(|V|, n−1)`` of the exact (unsnapped) index positions.
+
+    The schedule's ``sub_edge`` flow ``W`` moves index along each edge from the snapped
+    vertex: the interior curvature becomes :math:`K + \tfrac{2π}{N} d_0^⊤ W`
+    (:mod:`polarinterp.numerics.subedge`). Eq. 6 chooses the boundary curvature for
+    these positions, which change continuously in time, while the potentials it returns
+    keep the snapped (integer) interior curvature: the boundary no longer jumps when a
+    snap does.
+
+    Parameters
+    ----------
+    mesh : TriMesh
+    N : int
+    sched : CurvatureSchedule
+        With ``sub_edge`` ``(n+1, |E|)``.
+    x_int : (n+1, |V|) float
+        Snapped interior curvature minus ``K̄`` (0 on the boundary).
+    Y : (|V|, n−1) float
+        Its potentials (returned unchanged when no frame has a flow).
+    """
+    import scipy.sparse as sp
+
+    n = x_int.shape[0] - 1
+    W = sp.csr_matrix(sched.sub_edge)[1:n]
+    if W.nnz == 0:
+        return Y
+    inner = mesh.interior_vertices
+    shift = (TWO_PI / N) * np.asarray((W @ mesh.d0).todense())  # (n−1, |V|)
+    return lap_pinv(mesh, np.where(inner[None, :], x_int[1:n] + shift, 0.0).T)
 
 def _solve_exact(
     M_apply: Apply,

@@ -29,8 +29,11 @@ Both then keep every frame's connection legal (option ``legalize``, on by defaul
 in ``configs/paper.yaml``): where an interior edge's rotation reaches ``π/N`` the detail
 function gets the smallest local correction that brings it under ``(1 − margin) π/N``
 (:mod:`polarinterp.numerics.legalize`), so that the field shows principal matching
-exactly the prescribed singularities. The stage's objective is eq. 8 at the returned
-(corrected) detail; ``legalization.objective_before`` keeps the unconstrained optimum.
+exactly the prescribed singularities. Before that, ``DetailProblem.offsets`` (the
+sub-edge positions of travelling singularities, :mod:`polarinterp.numerics.subedge`) are
+added to the optimum; a frame that cannot be made legal with its offset is legalised
+without it. The stage's objective is eq. 8 at the returned (offset, corrected) detail;
+``legalization.objective_before`` keeps the unconstrained optimum.
 The two agree to 1e-8.
 """
 
@@ -45,7 +48,7 @@ from pydantic import BaseModel, ConfigDict, Field
 
 from polarinterp.errors import InputError, SolverError
 from polarinterp.mesh import TriMesh
-from polarinterp.numerics.legalize import legalize_detail
+from polarinterp.numerics.subedge import legalize_with_offsets
 from polarinterp.stages.detail_interpolator import (
     DetailInterpolator,
     DetailProblem,
@@ -128,7 +131,11 @@ def detail_sequence(
     Returns
     -------
     DetailSequence
-        ``psi_f`` mean zero per frame; rows 0 and n are the keyframes'.
+        ``psi_f`` mean zero per frame; rows 0 and n are the keyframes'. With
+        ``problem.offsets`` they are added to the optimum in the frames ``1..n−1`` before
+        legalisation; a frame the legalisation cannot make legal with its offset is
+        legalised again without it (``legalization.sub_edge_dropped``,
+        :func:`polarinterp.numerics.subedge.legalize_with_offsets`).
     """
     g = np.asarray(problem.connection, dtype=float)
     psi_f0 = np.asarray(problem.psi_f_start, dtype=float)
@@ -141,7 +148,16 @@ def detail_sequence(
         red, iters = inner(g, _reduced(mesh, psi_f0), _reduced(mesh, psi_f1))
         full = red[mesh.face_group].T
         out[1:n] = full - full.mean(axis=1, keepdims=True)
-    objective = _objective(mesh, g, out)
+    optimum = objective = _objective(mesh, g, out)
+    offsets = None if problem.offsets is None else np.asarray(problem.offsets, dtype=float)
+    if n >= 2 and offsets is not None:  # travelling singularities at their exact positions
+        if offsets.shape != out.shape:
+            raise InputError(
+                f"detail_interpolator '{name}': offsets must be {out.shape}, got {offsets.shape}"
+            )
+        full = out[1:n] + offsets[1:n]
+        out[1:n] = full - full.mean(axis=1, keepdims=True)
+        objective = _objective(mesh, g, out)
     legal = None
     if options.legalize:
         if problem.N is None:
@@ -149,10 +165,14 @@ def detail_sequence(
                 f"detail_interpolator '{name}': legalize needs the symmetry order "
                 "(DetailProblem.N); pass it or set legalize: false"
             )
-        lr = legalize_detail(mesh, int(problem.N), g, out, margin=options.margin)
+        lr, dropped = legalize_with_offsets(
+            mesh, int(problem.N), g, out, offsets, margin=options.margin
+        )
         legal = lr.to_dict()
-        if lr.corrected:  # the objective of what is returned (eq. 8 at the corrected ψ_f)
-            legal["objective_before"] = objective
+        if dropped:
+            legal["sub_edge_dropped"] = [int(k) for k in dropped]
+        if lr.corrected or dropped:  # the objective of what is returned
+            legal["objective_before"] = optimum  # eq. 8's unconstrained optimum
             out = lr.psi_f
             objective = _objective(mesh, g, out)
     return DetailSequence(

@@ -51,6 +51,7 @@ from polarinterp.numerics.power_forms import (
 )
 from polarinterp.numerics.sites import matching_problem
 from polarinterp.run import Result, interpolate, interpolate_keyframes
+from polarinterp.run.keyframes import keyframe_indices  # noqa: F401 (the runner's, for tests)
 from polarinterp.stages import (
     BoundaryProblem,
     CurvatureSchedule,
@@ -112,17 +113,6 @@ def smoothest_pair(spec: str, N: int, seed: int = 1) -> tuple[TriMesh, NRoSyFiel
 def times(n: int) -> np.ndarray:
     """Frame times ``k/n``, ``(n+1,)``."""
     return np.arange(n + 1) / n
-
-
-def keyframe_indices(mesh: TriMesh, p: Any) -> Indices:
-    """:class:`Indices` of a :class:`~polarinterp.stages.PolarKeyframe` (as the runner does)."""
-    return Indices(
-        p.N,
-        np.asarray(p.vertex_indices),
-        np.asarray(p.boundary_indices),
-        np.asarray(p.generator_indices),
-        mesh.chi,
-    )
 
 
 def curvature(mesh: TriMesh, psi_v: np.ndarray) -> np.ndarray:

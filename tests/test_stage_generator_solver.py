@@ -50,7 +50,7 @@ def test_generators_cross_and_dp_not_worse_than_greedy() -> None:
 
 
 def test_generators_dp_matches_brute_force() -> None:
-    """On a tiny chain the DP equals exhaustive search over its candidate box."""
+    """On a tiny chain the DP (eq. 7's free integers) equals exhaustive search over its box."""
     c = prepare(
         "torus:36",
         1,
@@ -61,7 +61,7 @@ def test_generators_dp_matches_brute_force() -> None:
     m, p0, p1, sp = c.mesh, c.p0, c.p1, c.schedule
     psi = potentials(m, 1, sp, p0.psi_v, p1.psi_v).psi_v
     I0, I1 = p0.indices.generator, p1.indices.generator
-    dp = generators(m, 1, psi, I0, I1, "dp", radius=1)
+    dp = generators(m, 1, psi, I0, I1, "dp", radius=1, changes="free")
     best = np.inf
     box = range(-2, 3)
     for a in itertools.product(box, repeat=2):

@@ -1,8 +1,9 @@
 """The keyframes of a run: read (``rawfield``, ``npz``) or designed (``design``).
 
 :func:`load_keyframe` turns one resolved keyframe spec into an :class:`NRoSyField`;
-:func:`keyframe_field` makes the preprocessor's input from it; :func:`check_keyframes`
-checks a run's keyframes against each other and the mesh.
+:func:`keyframe_field` makes the preprocessor's input from it and
+:func:`keyframe_indices` the prescribed indices from the preprocessor's output;
+:func:`check_keyframes` checks a run's keyframes against each other and the mesh.
 """
 
 from __future__ import annotations
@@ -19,7 +20,7 @@ from polarinterp.field import NRoSyField
 from polarinterp.mesh import TriMesh
 from polarinterp.stages.preprocessor import KeyframeField
 
-__all__ = ["check_keyframes", "keyframe_field", "load_keyframe"]
+__all__ = ["check_keyframes", "keyframe_field", "keyframe_indices", "load_keyframe"]
 
 
 def load_keyframe(mesh: TriMesh, spec: Any, N: int, seed: int, where: str) -> NRoSyField:
@@ -116,6 +117,27 @@ def keyframe_field(mesh: TriMesh, f: NRoSyField) -> KeyframeField:
     """The preprocessor's input for one keyframe: unit representatives and magnitudes."""
     unit = NRoSyField(f.N, f.angles, np.ones_like(f.magnitudes))
     return KeyframeField(N=f.N, vectors=unit.vectors(mesh), magnitudes=f.magnitudes.copy())
+
+
+def keyframe_indices(mesh: TriMesh, polar: Any) -> Any:
+    """The :class:`~polarinterp.field.matching.Indices` of a preprocessed keyframe.
+
+    Parameters
+    ----------
+    mesh : TriMesh
+    polar : PolarField
+        The preprocessor's output (``N``, ``vertex_indices``, ``boundary_indices``,
+        ``generator_indices``).
+    """
+    from polarinterp.field.matching import Indices
+
+    return Indices(
+        polar.N,
+        np.asarray(polar.vertex_indices),
+        np.asarray(polar.boundary_indices),
+        np.asarray(polar.generator_indices),
+        mesh.chi,
+    )
 
 
 def check_keyframes(

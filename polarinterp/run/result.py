@@ -43,7 +43,10 @@ class Segment:
         The raw result of every stage call, keyed by stage kind (``"matcher"`` →
         :class:`~polarinterp.stages.Matching`, ``"splatter"`` →
         :class:`~polarinterp.stages.CurvatureSchedule`, …), plus ``"matching_problem"``
-        (:class:`~polarinterp.stages.MatchingProblem`: sites and costs). Empty for the
+        (:class:`~polarinterp.stages.MatchingProblem`: sites and costs) and
+        ``"crossings"`` (``(n_s+1, 2g)`` int64: the cumulative crossings of the generator
+        cycles by the prescribed singularities,
+        :func:`polarinterp.numerics.crossings.generator_crossings`). Empty for the
         linear baseline.
     """
 
@@ -86,6 +89,16 @@ class Segment:
         if sync is None:
             return np.zeros(self.last - self.first + 1)
         return np.angle(np.asarray(sync.z))
+
+    @property
+    def forced_generator_changes(self) -> list[dict[str, int]]:
+        """``[{"frame", "cycle", "amount"}]``: generator index changes no crossing explains.
+
+        From ``statuses["generator_solver"]["forced_changes"]`` (global frame numbers;
+        empty for the linear baseline).
+        """
+        gen = self.statuses.get("generator_solver") or {}
+        return [dict(fc) for fc in gen.get("forced_changes", [])]
 
     def transfers(self) -> list[dict[str, Any]]:
         """Nonzero plan entries as ``{"from": {"vertex"|"loop": i}, "to": …, "amount": T}``."""
@@ -197,6 +210,15 @@ class Result:
     def gamma(self) -> np.ndarray:
         """``(n+1,)`` power-form rotations chosen by the synchroniser."""
         return self._cat("gamma")
+
+    @property
+    def forced_generator_changes(self) -> list[dict[str, int]]:
+        """``[{"frame", "cycle", "amount"}]`` of every segment (``docs/continuity.md``).
+
+        Generator index changes that no singularity crossing explains: the keyframes
+        force them, and each turns the whole field in one step.
+        """
+        return [fc for seg in self.segments for fc in seg.forced_generator_changes]
 
     @property
     def n_frames(self) -> int:

@@ -5,7 +5,9 @@ Plugin authors import it in their own tests (see ``examples/plugin-template``)::
     from polarinterp.testing import check_plugin, check_backend, check_matcher
 
 Every built-in backend passes these checks. :mod:`polarinterp.testing.doubles`
-holds minimal test-double plugins for registry/config tests.
+holds minimal test-double plugins for registry/config tests;
+:mod:`polarinterp.testing.indices` and :mod:`polarinterp.testing.keyframes` draw random,
+well-separated index sets and keyframes (tests and benchmarks).
 """
 
 from __future__ import annotations
@@ -28,6 +30,7 @@ from polarinterp.testing.checks import (
     check_synchronizer,
 )
 from polarinterp.testing.indices import separated_indices, separated_vertices
+from polarinterp.testing.keyframes import random_keyframe
 from polarinterp.testing.problems import (
     GeodesicCase,
     PoissonCase,
@@ -68,6 +71,7 @@ __all__ = [
     "grid_laplacian",
     "matching_problem",
     "poisson_case",
+    "random_keyframe",
     "reference_transport_objective",
     "separated_indices",
     "separated_vertices",
