@@ -18,24 +18,46 @@ Timing (option ``loop_times = (τ₁, τ₂)``, the paper's ``(1/4, 3/4)``):
 
 ``loop_times=None`` is ``(0, 1)`` (no waiting). Frames 0 and n carry exactly the
 keyframes' indices.
+
+Continuity in time (``docs/continuity.md``): every travelling unit also records how far
+its exact position lies from its snapped vertex along the current edge
+(``CurvatureSchedule.sub_edge``, :mod:`polarinterp.numerics.subedge`), so that eq. 6 and
+8 move the field continuously between snaps; stacked index is spread only where no legal
+connection can hold it (``spread: auto``, :func:`stack_infeasible`), each spread unit
+near where it was in the previous frame; and ``generator_changes: pair`` adds ``±1``
+pairs that make forced generator changes continuous
+(:mod:`polarinterp.numerics.handle_pairs`).
+
+One concept — where the matched index is in every frame (its snapped vertex, its exact
+position between vertices, spread stacks, added pairs) — hence one module longer than
+most: the four are decided together, frame by frame, for the same travelling units.
 """
 
 from __future__ import annotations
 
-from typing import TYPE_CHECKING, ClassVar
+from typing import TYPE_CHECKING, ClassVar, Literal
 
 import numpy as np
+import scipy.sparse as sp
 from pydantic import BaseModel, ConfigDict, model_validator
 
 from polarinterp.errors import InputError
 from polarinterp.numerics.geodesics import Site, SiteGeodesics, site_geodesics
+from polarinterp.numerics.handle_pairs import pair_transfers
+from polarinterp.numerics.subedge import sub_edge_position
 from polarinterp.stages.matcher import Sites
 from polarinterp.stages.splatter import CurvatureSchedule, SplatProblem, Splatter
 
 if TYPE_CHECKING:
     from polarinterp.mesh import TriMesh
 
-__all__ = ["GeodesicSplatter", "GeodesicSplatterOptions", "splat"]
+__all__ = ["GeodesicSplatter", "GeodesicSplatterOptions", "splat", "stack_infeasible"]
+
+TWO_PI = 2.0 * np.pi
+#: Admissible free vertices considered per excess unit when spreading (nearest first).
+SPREAD_CANDIDATES = 12
+#: Share of ``π/N`` a legal edge rotation may reach (the legalisation's default margin).
+STACK_MARGIN = 0.05
 
 
 class GeodesicSplatterOptions(BaseModel):
@@ -47,16 +69,34 @@ class GeodesicSplatterOptions(BaseModel):
         The paper's timing rule: loop → point transfers leave the loop's budget at
         ``τ1``, point → loop ones are absorbed at ``τ2`` (loop → loop travel during
         ``[τ1, τ2]``); ``None`` means ``(0, 1)`` (no waiting).
-    spread : bool, default True
+    spread : bool or "auto", default "auto"
         In the frames ``1..n-1``, split vertices holding more than one same-sign unit
         (overlapping paths) onto the nearest free interior vertices, so principal
-        matching recovers every singularity; ``False`` snaps only (the paper).
+        matching recovers every singularity: ``auto`` only where the stacked index
+        cannot be held legally at all (elsewhere the detail interpolators' legalisation
+        keeps it, and no unit jumps away and back); ``True`` everywhere; ``False`` snaps
+        only (the paper).
+    sub_edge : bool, default True
+        Record where each travelling index is between its snapped vertex and the next
+        (``CurvatureSchedule.sub_edge``), so the field moves continuously between snaps
+        (``docs/continuity.md``); ``False``: the field changes only when a snap does
+        (the paper).
+    generator_changes : {"jump", "pair"}, default "jump"
+        When the keyframes' generator indices differ by more than the singularities'
+        crossings of the cycles explain: ``jump`` leaves the change to the generator
+        solver, which makes it once per cycle, in one frame (reported as
+        ``forced_generator_changes`` and left out of the spike ratio); ``pair`` adds a
+        ``±1`` pair per unit that travels once around the handle and annihilates, so the
+        field stays continuous (more total variation, and on meshes crowded with
+        singularities the legalisation may need long or fail).
     """
 
     model_config = ConfigDict(extra="forbid")
 
     loop_times: tuple[float, float] | None = (0.25, 0.75)
-    spread: bool = True
+    spread: bool | Literal["auto"] = "auto"
+    sub_edge: bool = True
+    generator_changes: Literal["jump", "pair"] = "jump"
 
     @model_validator(mode="after")
     def _order(self) -> GeodesicSplatterOptions:
@@ -89,7 +129,10 @@ class GeodesicSplatter(Splatter):
         ------
         InputError
             ``times`` not uniform on ``[0, 1]`` (the paths are traversed at constant
-            speed in frame numbers).
+            speed in frame numbers); ``generator_changes: pair`` without the problem's
+            ``generator_start`` / ``generator_end``.
+        TopologyError
+            ``generator_changes: pair`` and a forced change no loop can realise.
         """
         times = np.asarray(problem.times, dtype=float)
         n = times.shape[0] - 1
@@ -104,19 +147,33 @@ class GeodesicSplatter(Splatter):
             loop_times=self.options.loop_times,
             geodesics=site_geodesics(mesh, self.backends.get("geodesic")),
             spread=self.options.spread,
+            sub_edge=self.options.sub_edge,
+            generator_indices=_generator_ends(problem),
+            generator_changes=self.options.generator_changes,
+            N=int(problem.N),
         )
         return CurvatureSchedule(
             times=times.copy(),
             vertex_indices=out.vertex_indices,
             boundary_budget=out.boundary_budget,
             paths=out.paths,
+            sub_edge=out.sub_edge,
         )
+
+
+def _generator_ends(problem: SplatProblem) -> tuple[np.ndarray, np.ndarray] | None:
+    """``(I^0, I^n)`` of the problem, or ``None`` when the runner gave none."""
+    g0, g1 = problem.generator_start, problem.generator_end
+    if g0 is None or g1 is None:
+        return None
+    return np.asarray(g0, dtype=np.int64), np.asarray(g1, dtype=np.int64)
 
 
 def _window(a: Site, b: Site, loop_times: tuple[float, float]) -> tuple[float, float]:
     t1, t2 = loop_times
     la, lb = a[0] == "loop", b[0] == "loop"
     return (t1 if la else 0.0, t2 if lb else 1.0)
+
 
 
 def splat(
@@ -128,7 +185,11 @@ def splat(
     *,
     loop_times: tuple[float, float] | None = (0.25, 0.75),
     geodesics: SiteGeodesics | None = None,
-    spread: bool = False,
+    spread: bool | str = False,
+    sub_edge: bool = False,
+    generator_indices: tuple[np.ndarray, np.ndarray] | None = None,
+    generator_changes: str = "jump",
+    N: int | None = None,
 ) -> CurvatureSchedule:
     """Place the matched indices at every frame (§6.1–6.2).
 
@@ -147,28 +208,60 @@ def splat(
     geodesics : SiteGeodesics, optional
         Default: shortest edge paths (:func:`~polarinterp.numerics.geodesics.site_geodesics`
         without a backend).
-    spread : bool
+    spread : bool or "auto"
         In the frames ``1..n−1``, move the excess of a vertex holding more than one unit
         of one sign (paths that overlap) to the nearest interior vertices whose closed
         one-ring is free of singularities, one unit each, so that principal matching can
-        resolve every singularity (off by default: the paper snaps only).
+        resolve every singularity. ``"auto"``: only where the stacked index cannot be
+        held at all (:func:`stack_infeasible`; elsewhere the detail interpolators'
+        legalisation keeps it, and the field stays continuous in time: a spread unit
+        jumps to its vertex and back; needs ``N``). Off by default: the paper snaps only.
+    sub_edge : bool
+        Record the sub-edge flow of the travelling units (``CurvatureSchedule.sub_edge``,
+        :mod:`polarinterp.numerics.subedge`; units moved by spreading carry none). Off
+        by default (the paper).
+    generator_indices : ((2g,), (2g,)) int, optional
+        The keyframes' generator index numerators ``I^0, I^n`` (needed by
+        ``generator_changes="pair"``).
+    generator_changes : {"jump", "pair"}
+        ``"jump"``: the transfers only (eq. 7 makes any change the keyframes force in one
+        frame); ``"pair"``: add the ``±1`` pairs of
+        :func:`polarinterp.numerics.handle_pairs.handle_pairs` that make every forced
+        generator change continuous (frames ``1..n−1``; their half-loops follow the
+        transfers in ``paths``).
+    N : int, optional
+        Symmetry order (``spread="auto"``).
 
     Returns
     -------
     CurvatureSchedule
+
+    Raises
+    ------
+    InputError
+        Bad ``n``, ``loop_times``, ``spread`` or ``generator_changes``; ``"pair"``
+        without ``generator_indices``; ``"auto"`` without ``N``.
+    TopologyError
+        ``"pair"`` and a forced change no loop can realise.
     """
     if int(n) != n or n < 1:
         raise InputError(f"the number of frame intervals n must be an integer >= 1, got {n!r}")
     lt = (0.0, 1.0) if loop_times is None else (float(loop_times[0]), float(loop_times[1]))
     if not 0.0 <= lt[0] < lt[1] <= 1.0:
         raise InputError(f"loop_times must satisfy 0 <= τ1 < τ2 <= 1, got {loop_times!r}")
+    if not any(spread is x for x in (True, False)) and spread != "auto":
+        raise InputError(f"spread must be true, false or 'auto', got {spread!r}")
+    if spread == "auto" and N is None:
+        raise InputError("spread='auto' needs the symmetry order N")
+    if generator_changes not in ("jump", "pair"):
+        raise InputError(f"unknown generator_changes {generator_changes!r} (choose jump, pair)")
     sg = geodesics or site_geodesics(mesh, None)
     times = np.arange(n + 1) / n
     nV, nB = mesh.n_vertices, mesh.n_boundary_loops
     vertex = np.zeros((n + 1, nV), dtype=np.int64)
     budget = np.zeros((n + 1, nB), dtype=np.int64)
-    vloop = mesh.topology.vertex_loop
     paths: list[np.ndarray] = []
+    flows: list[tuple[int, int, float, int]] = []  # (frame, edge, flow, snapped vertex)
     src, tgt = sources.as_list(), targets.as_list()
     plan = np.asarray(plan, dtype=np.int64)
     for i, j in zip(*np.nonzero(plan), strict=True):
@@ -179,56 +272,190 @@ def splat(
             continue
         path = np.asarray(sg.path(a, b), dtype=np.int64)
         paths.append(path)
-        seg = np.linalg.norm(np.diff(mesh.V[path], axis=0), axis=1) if path.size > 1 else []
-        s = np.concatenate([[0.0], np.cumsum(seg)])
-        length = float(s[-1])
-        ta, tb = _window(a, b, lt)
-        for k, t in enumerate(times):
-            if k == 0:
-                where: tuple[str, int] | int = a if a[0] == "loop" else int(path[0])
-            elif k == n:
-                where = b if b[0] == "loop" else int(path[-1])
-            elif t < ta and a[0] == "loop":
-                where = a
-            elif t > tb and b[0] == "loop":
-                where = b
-            else:
-                u = min(max((t - ta) / (tb - ta), 0.0), 1.0)
-                where = int(path[int(np.argmin(np.abs(s - u * length)))])
-            if isinstance(where, tuple):
-                budget[k, where[1]] += amount
-            elif vloop[where] >= 0:
-                budget[k, vloop[where]] += amount
-            else:
-                vertex[k, where] += amount
+        _place(mesh, times, a, b, amount, path, lt, vertex, budget, flows)
+    if generator_changes == "pair" and mesh.genus > 0 and n >= 2:
+        if generator_indices is None:
+            raise InputError("generator_changes 'pair' needs the keyframes' generator indices")
+        for a, b, amount, path in pair_transfers(mesh, vertex, budget, *generator_indices):
+            paths.append(path)
+            _place(mesh, times, a, b, amount, path, (0.0, 1.0), vertex, budget, flows)
+    moved: set[tuple[int, int]] = set()
     if spread:
+        previous: list[tuple[int, int]] = []
         for k in range(1, n):
-            _spread_frame(mesh, vertex[k])
+            before = vertex[k].copy()
+            previous = _spread_frame(
+                mesh, vertex[k], previous, only_infeasible=spread == "auto", N=N
+            )
+            moved.update((k, int(v)) for v in np.flatnonzero(before != vertex[k]))
+    flow = None
+    if sub_edge:
+        kept = [f for f in flows if (f[0], f[3]) not in moved]  # spread units sit elsewhere
+        flow = sp.csr_matrix(
+            (
+                np.array([f[2] for f in kept], dtype=float),
+                (
+                    np.array([f[0] for f in kept], dtype=np.int64),
+                    np.array([f[1] for f in kept], dtype=np.int64),
+                ),
+            ),
+            shape=(n + 1, mesh.n_edges),
+        )
     return CurvatureSchedule(
-        times=times, vertex_indices=vertex, boundary_budget=budget, paths=tuple(paths)
+        times=times,
+        vertex_indices=vertex,
+        boundary_budget=budget,
+        paths=tuple(paths),
+        sub_edge=flow,
     )
 
 
-def _spread_frame(mesh: TriMesh, I: np.ndarray) -> None:
-    """Split every ``|I_v| > 1`` into unit singularities on nearby free vertices (in place)."""
+def _place(
+    mesh: TriMesh,
+    times: np.ndarray,
+    a: Site,
+    b: Site,
+    amount: int,
+    path: np.ndarray,
+    lt: tuple[float, float],
+    vertex: np.ndarray,
+    budget: np.ndarray,
+    flows: list[tuple[int, int, float, int]],
+) -> None:
+    """Add one transfer's index to every frame (in place), recording its sub-edge flow."""
+    n = times.size - 1
+    vloop = mesh.topology.vertex_loop
+    seg = np.linalg.norm(np.diff(mesh.V[path], axis=0), axis=1) if path.size > 1 else []
+    s = np.concatenate([[0.0], np.cumsum(seg)])
+    length = float(s[-1])
+    ta, tb = _window(a, b, lt)
+    for k, t in enumerate(times):
+        if k == 0:
+            where: tuple[str, int] | int = a if a[0] == "loop" else int(path[0])
+        elif k == n:
+            where = b if b[0] == "loop" else int(path[-1])
+        elif t < ta and a[0] == "loop":
+            where = a
+        elif t > tb and b[0] == "loop":
+            where = b
+        else:
+            u = min(max((t - ta) / (tb - ta), 0.0), 1.0)
+            where, edge, f = sub_edge_position(mesh, path, s, u * length)
+            if edge >= 0 and vloop[where] < 0:
+                flows.append((k, edge, amount * f, where))
+        if isinstance(where, tuple):
+            budget[k, where[1]] += amount
+        elif vloop[where] >= 0:
+            budget[k, vloop[where]] += amount
+        else:
+            vertex[k, where] += amount
+
+
+def stack_infeasible(mesh: TriMesh, N: int, I: np.ndarray) -> np.ndarray:
+    r"""Vertices whose index no legal connection can hold.
+
+    Principal matching sees index :math:`I_v` at ``v`` only if the circulation
+    :math:`2π I_v/N - \bar K_v` is a sum of one rotation per interior edge at ``v``,
+    each below :math:`π/N`: a necessary condition is
+    :math:`|2π I_v/N - \bar K_v| < (1 - \text{margin})\, \deg_{int}(v)\, π/N`
+    (``margin`` = :data:`STACK_MARGIN`).
+
+    Parameters
+    ----------
+    mesh : TriMesh
+    N : int
+    I : (|V|,) int
+        Index numerators of one frame.
+
+    Returns
+    -------
+    (|V|,) bool
+        ``True`` at interior vertices with ``|I_v| > 1`` that fail the condition.
+    """
+    deg = mesh.cached(
+        "splatter.interior_degree",
+        lambda: np.bincount(
+            mesh.topology.edges[mesh.interior_edges].ravel(), minlength=mesh.n_vertices
+        ),
+    )
+    circ = np.abs(TWO_PI * np.asarray(I, dtype=float) / N - mesh.angle_defect)
+    bound = (1.0 - STACK_MARGIN) * deg * np.pi / N
+    return (np.abs(I) > 1) & mesh.interior_vertices & (circ >= bound)
+
+
+def _spread_frame(
+    mesh: TriMesh,
+    I: np.ndarray,
+    previous: list[tuple[int, int]] | None = None,
+    *,
+    only_infeasible: bool = False,
+    N: int | None = None,
+) -> list[tuple[int, int]]:
+    """Split every ``|I_v| > 1`` into unit singularities on nearby free vertices (in place).
+
+    A free vertex is interior with a closed one-ring free of singularities. Each excess
+    unit goes to the free vertex nearest (in space) to where a unit of the same sign
+    was spread in the previous frame, among the :data:`SPREAD_CANDIDATES` free vertices
+    nearest to the crowded one (breadth first), so that spread units stay put or move
+    by about an edge per frame instead of jumping to whichever vertex is free first;
+    without such a unit, the first free vertex is used.
+
+    Parameters
+    ----------
+    mesh : TriMesh
+    I : (|V|,) int64
+        Index numerators of one frame (modified).
+    previous : list of (vertex, sign), optional
+        The previous frame's spread units (this function's return value).
+    only_infeasible : bool
+        Split only the vertices of :func:`stack_infeasible` (needs ``N``).
+    N : int, optional
+
+    Returns
+    -------
+    list of (vertex, sign)
+        Where this frame's excess units went.
+    """
     from scipy.sparse.csgraph import breadth_first_order
 
-    crowded = np.flatnonzero(np.abs(I) > 1)
+    placed: list[tuple[int, int]] = []
+    if only_infeasible:
+        if N is None:
+            raise InputError("spreading only infeasible stacks needs the symmetry order N")
+        crowded = np.flatnonzero(stack_infeasible(mesh, N, I))
+    else:
+        crowded = np.flatnonzero(np.abs(I) > 1)
     if crowded.size == 0:
-        return
+        return placed
     A = mesh.vertex_adjacency
     inner = mesh.interior_vertices
+    pool = list(previous or [])
     for v in crowded:
         excess = int(abs(I[v])) - 1
         sign = int(np.sign(I[v]))
         I[v] = sign
         order = breadth_first_order(A, int(v), directed=False, return_predecessors=False)
-        for u in order[1:]:
-            if excess == 0:
+        while excess:
+            free: list[int] = []
+            for u in order[1:]:
+                ring = A.indices[A.indptr[u] : A.indptr[u + 1]]
+                if inner[u] and I[u] == 0 and not np.any(I[ring]) and inner[ring].all():
+                    free.append(int(u))
+                    if len(free) == SPREAD_CANDIDATES:
+                        break
+            if not free:  # no free vertex left: keep the rest where it was
+                I[v] += sign * excess
                 break
-            ring = A.indices[A.indptr[u] : A.indptr[u + 1]]
-            if inner[u] and I[u] == 0 and not np.any(I[ring]) and inner[ring].all():
-                I[u] = sign
-                excess -= 1
-        if excess:  # no free vertex left: keep the rest where it was
-            I[v] += sign * excess
+            same = [i for i, (_, s) in enumerate(pool) if s == sign]
+            pick = free[0]
+            if same:
+                X = mesh.V[np.array(free)]
+                P = mesh.V[np.array([pool[i][0] for i in same])]
+                d = np.linalg.norm(X[:, None, :] - P[None, :, :], axis=2)
+                fi, pi = np.unravel_index(int(np.argmin(d)), d.shape)
+                pick = free[fi]
+                pool.pop(same[pi])
+            I[pick] = sign
+            placed.append((pick, sign))
+            excess -= 1
+    return placed

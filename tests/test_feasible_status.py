@@ -109,9 +109,9 @@ def test_dp_proves_its_optimum_on_the_pipeline_torus() -> None:
     from polarinterp.plugins.generator_solver import DPGeneratorSolver, GreedyGeneratorSolver
 
     mesh, prob = pipeline_case("torus").args("generator_solver")
-    dp = DPGeneratorSolver().solve(mesh, prob)
+    dp = DPGeneratorSolver({"changes": "free"}).solve(mesh, prob)  # eq. 7 itself
     assert dp.status == "optimal" and dp.objective > dp.relaxed_objective  # not by the relaxation
-    greedy = GreedyGeneratorSolver().solve(mesh, prob)
+    greedy = GreedyGeneratorSolver({"changes": "free"}).solve(mesh, prob)
     assert greedy.status == ("optimal" if greedy.objective <= greedy.relaxed_objective + 1e-9
                              else "feasible")
 

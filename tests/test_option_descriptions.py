@@ -130,4 +130,6 @@ def test_plugins_json_lists_options_with_descriptions(with_plugin, capsys) -> No
     assert opts["damping"] == {"name": "damping", "type": "number", "default": 0.5,
                                "description": "Two names, one description."}
     assert "options_schema" not in rows[("synchronizer", "described")]  # that is `schema`'s
-    assert rows[("generator_solver", "dp")]["options"][0]["name"] == "radius"
+    dp_options = {o["name"]: o for o in rows[("generator_solver", "dp")]["options"]}
+    assert {"radius", "changes"} <= set(dp_options)
+    assert all(o["description"] for o in dp_options.values())

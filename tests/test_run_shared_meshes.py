@@ -12,7 +12,7 @@ from polarinterp.mesh import TriMesh
 from polarinterp.numerics.geodesics import default_geodesics
 from polarinterp.run import baseline_metrics, evaluate
 from tests.conftest import shared_file
-from tests.pipeline_helpers import interp, match, no_spread, potentials, splat_matching
+from tests.pipeline_helpers import interp, match, potentials, splat_matching
 
 
 def _pair(mesh: TriMesh, N: int = 1):
@@ -70,7 +70,8 @@ def test_lilium_real_cross_field_to_a_designed_one(lilium) -> None:
     Singularity paths toward the boundary overlap. With plain snapping
     (``spread=False``) same-sign units land on one vertex (e.g. index −3/4), which
     principal matching cannot resolve, so mismatched frames must show such a crowded
-    prescription. With spreading (the default) every frame matches.
+    prescription. With spreading (the default: where a stack cannot be held) every frame
+    matches.
     """
     mesh, f0 = lilium
     f1 = design_from_indices(mesh, 4, {}).field  # no singularity: the loop takes +4
@@ -79,7 +80,8 @@ def test_lilium_real_cross_field_to_a_designed_one(lilium) -> None:
     assert ev["singularities_match"], ev["mismatched_frames"]
     assert ev["index_theorem"]
     assert ev["keyframe_error"] < 1e-6 and ev["reproduction_error"] < 1e-6
-    snap = interp(mesh, f0, f1, 6, stages=no_spread())
+    plain = {"spread": False, "sub_edge": False}  # the paper's snapping
+    snap = interp(mesh, f0, f1, 6, stages={"splatter": {"name": "geodesic", "options": plain}})
     ev = evaluate(snap)
     adj = mesh.laplacian != 0
     for k in ev["mismatched_frames"]:

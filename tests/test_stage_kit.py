@@ -266,10 +266,10 @@ def test_generator_reference_is_the_brute_force_optimum() -> None:
 
     mesh, prob = pipeline_case("torus").args("generator_solver")
     obj, seq, proven = generator_reference(mesh, prob)
-    dp = DPGeneratorSolver().solve(mesh, prob)
+    dp = DPGeneratorSolver({"changes": "free"}).solve(mesh, prob)  # eq. 7 itself
     assert proven and abs(dp.objective - obj) <= 1e-9 * max(1.0, obj)
     assert np.array_equal(dp.indices, seq) and dp.status == "optimal"
-    greedy = GreedyGeneratorSolver().solve(mesh, prob)
+    greedy = GreedyGeneratorSolver({"changes": "free"}).solve(mesh, prob)
     assert greedy.objective >= obj - 1e-9
 
 

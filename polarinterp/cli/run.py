@@ -142,10 +142,14 @@ def run(args: argparse.Namespace) -> int:
         if "\n" in str(err):
             raise type(err)(_one_line(err)) from None
         raise
+    from polarinterp.run.metrics import forced_change_note
     from polarinterp.run.report import run_warnings
 
     for line in run_warnings(res):  # also in report.json; printed even with --quiet
         sys.stderr.write(f"polarinterp: warning: {line}\n")
+    note = forced_change_note(res.metrics)  # report.json: forced_generator_changes
+    if note is not None:
+        sys.stderr.write(f"polarinterp: note: {note}\n")
     if not args.quiet:
         m = res.metrics
         sys.stderr.write(

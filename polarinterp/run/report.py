@@ -11,11 +11,14 @@ call, :mod:`polarinterp.usage`; calls outside any stage under ``other_uses``),
 ``{name, seconds, calls}``), ``statuses`` (per segment, per stage kind: solver, status,
 objective, iterations …; :func:`stage_statuses`), ``metrics``
 (:func:`polarinterp.run.metrics.evaluate` of the output), ``baseline``
-(:func:`polarinterp.run.metrics.baseline_metrics` per segment, or ``null``) and
-``comparison`` (the headline numbers of both side by side) and ``warnings``
-(:func:`run_warnings`: every stage whose solver ended inaccurate or at a limit, one
-sentence each; ``polarinterp run`` prints the same lines). Non-finite floats are
-written as ``null`` (strict JSON).
+(:func:`polarinterp.run.metrics.baseline_metrics` per segment, or ``null``),
+``forced_generator_changes`` (``[{frame, cycle, amount}]``: generator index changes no
+singularity crossing explains, ``docs/continuity.md``), ``comparison`` (the headline
+numbers of both side by side, with the continuity numbers ``spike_ratio``,
+``total_variation`` and ``total_variation_lower_bound``) and ``warnings``
+(:func:`run_warnings`: every stage whose solver ended inaccurate or at a limit, and an
+interpolant that is not continuous in time, one sentence each; ``polarinterp run``
+prints the same lines). Non-finite floats are written as ``null`` (strict JSON).
 """
 
 from __future__ import annotations
@@ -60,12 +63,16 @@ _WARN_STATUSES = frozenset({"optimal_inaccurate", "iteration_limit", "time_limit
 
 
 def run_warnings(res: Result) -> list[str]:
-    """One sentence per stage call whose solver stopped early (:data:`_WARN_STATUSES`).
+    """One sentence per stage call whose solver stopped early (:data:`_WARN_STATUSES`), and
+    one when the interpolant's spike ratio exceeds :data:`polarinterp.run.metrics.SPIKE_WARNING`.
 
     A stage that returns at all accepted its solver's answer (a meaningless one fails the
     stage, :func:`polarinterp.status.check_relaxation`); an inaccurate or
-    limited one is still reported here, so it never passes silently.
+    limited one is still reported here, so it never passes silently. So is a sequence
+    that pops (:func:`polarinterp.run.metrics.spike_warning`, from ``res.metrics``).
     """
+    from polarinterp.run.metrics import spike_warning
+
     out: list[str] = []
     for i, seg in enumerate(res.segments):
         for kind, st in seg.statuses.items():
@@ -87,6 +94,28 @@ def run_warnings(res: Result) -> list[str]:
                 f"segment {i} (frames {seg.first}-{seg.last}): {kind}{name} ended with solver "
                 f"status '{status}'{solver}{extra}; its result is used but not proven optimal"
             )
+    pipeline = res.resolved.pipeline if res.resolved is not None else "polar"
+    spike = spike_warning(res.metrics, pipeline)
+    if spike is not None:
+        out.append(spike)
+    return out
+
+
+def _continuity_comparison(
+    metrics: dict[str, Any], baseline: list[dict[str, Any]] | None
+) -> dict[str, dict[str, Any]]:
+    """Spike ratio, total variation and its lower bound, polar beside linear."""
+    from polarinterp.run.metrics import spike_ratio
+
+    keys = ("spike_ratio", "total_variation", "total_variation_lower_bound")
+    out: dict[str, dict[str, Any]] = {k: {"polar": metrics.get(k)} for k in keys}
+    if baseline:
+        steps = [x for b in baseline for x in b.get("per_step_mean", [])]
+        out["spike_ratio"]["linear"] = spike_ratio(steps)[0]
+        out["total_variation"]["linear"] = float(sum(steps))
+        out["total_variation_lower_bound"]["linear"] = float(
+            sum(b.get("total_variation_lower_bound", 0.0) for b in baseline)
+        )
     return out
 
 
@@ -149,6 +178,7 @@ def build_report(res: Result) -> dict[str, Any]:
             )
         }
         comparison["zero_faces"] = {"linear": sum(b["zero_faces"] for b in res.baseline)}
+    comparison.update(_continuity_comparison(metrics, res.baseline))
     report = {
         "polarinterp_version": __version__,
         "run_id": res.run_id,
@@ -189,6 +219,7 @@ def build_report(res: Result) -> dict[str, Any]:
         ],
         "metrics": metrics,
         "baseline": res.baseline,
+        "forced_generator_changes": res.forced_generator_changes,
         "comparison": comparison,
         "warnings": run_warnings(res),
     }
@@ -196,10 +227,30 @@ def build_report(res: Result) -> dict[str, Any]:
 
 
 def stage_statuses(
-    mt: Any, sched: Any, pot: Any, gen: Any, det: Any, rec: Any, sync: Any, first: int
+    mt: Any,
+    sched: Any,
+    pot: Any,
+    gen: Any,
+    det: Any,
+    rec: Any,
+    sync: Any,
+    first: int,
+    crossings: np.ndarray | None = None,
 ) -> dict[str, Any]:
-    """Per stage: solver, status, objective, iterations … (``report.json`` ``statuses``)."""
+    """Per stage: solver, status, objective, iterations … (``report.json`` ``statuses``).
+
+    With the segment's cumulative generator ``crossings`` ``(n+1, 2g)``,
+    ``generator_solver`` also has ``crossings`` (how many unit crossings of generator
+    cycles) and ``forced_changes``: every change of ``gen.indices − crossings``
+    (:func:`polarinterp.numerics.crossings.forced_changes`, global frames), whatever
+    the solver.
+    """
+    from polarinterp.numerics.crossings import forced_changes
     from polarinterp.stages.matcher import INTEGRAL_TOL
+
+    I_gen = np.asarray(gen.indices, dtype=np.int64)
+    C = np.zeros_like(I_gen) if crossings is None else np.asarray(crossings, dtype=np.int64)
+    forced = [] if crossings is None else forced_changes(I_gen, C, first_frame=first)
 
     out: dict[str, Any] = {
         "matcher": {
@@ -212,6 +263,8 @@ def stage_statuses(
         "splatter": {
             "paths": len(sched.paths),
             "path_vertices": int(sum(len(p) for p in sched.paths)),
+            # paths beyond one per plan entry: the handle pairs' half-loops
+            "pair_paths": max(len(sched.paths) - int(np.count_nonzero(mt.plan)), 0),
         },
         "boundary_optimizer": {
             "status": str(pot.status),
@@ -223,6 +276,8 @@ def stage_statuses(
             "status": str(getattr(gen, "status", "feasible")),
             "objective": float(gen.objective),
             "relaxed_objective": float(gen.relaxed_objective),
+            "crossings": int(np.abs(np.diff(C, axis=0)).sum()),
+            "forced_changes": forced,
         },
         "detail_interpolator": {
             "status": str(det.status),
@@ -244,4 +299,8 @@ def stage_statuses(
             "corrected_frames": [first + int(k) for k in legal.get("corrected_frames", [])],
             "failed_frames": [first + int(k) for k in legal.get("failed_frames", [])],
         }
+        if "sub_edge_dropped" in legal:
+            out["detail_interpolator"]["legalization"]["sub_edge_dropped"] = [
+                first + int(k) for k in legal["sub_edge_dropped"]
+            ]
     return out

@@ -10,7 +10,6 @@ same path from :func:`polarinterp.config.resolve_choices` on.
 :func:`run_stages` is the one implementation of the glue between stages. For every
 keyframe the preprocessor, then for every segment between consecutive keyframes:
 
-=========================  ================================================================
 stage                      its input, built here from what came before
 =========================  ================================================================
 matcher (§5)               sites and squared geodesic costs of the two keyframes
@@ -24,6 +23,23 @@ synchronizer (§9)          the power-form chain with both ends fixed
                            (:mod:`polarinterp.numerics.power_forms`)
 magnitude_interpolator     the keyframes' magnitudes
 =========================  ================================================================
+=======
+========================  =================================================================
+stage                     its input, built here from what came before
+========================  =================================================================
+matcher (§5)              sites and squared geodesic costs of the two keyframes
+                          (:func:`polarinterp.numerics.sites.matching_problem`)
+splatter (§6.1)           the integral plan, the keyframes' generator indices
+boundary_optimizer (§6.2) the schedule, the keyframes' curvatures and potentials
+generator_solver (§7)     :math:`θ_{ex} = ⋆_1 d_0 ψ_v`, the generator crossings
+                          (:func:`polarinterp.numerics.crossings.generator_crossings`)
+detail_interpolator (§8)  the smooth connection :math:`⋆_1 d_0 ψ_v + Hα`, the sub-edge
+                          offsets (:func:`polarinterp.numerics.subedge.detail_offsets`)
+reconstructor (§9)        the smooth connection and the detail functions
+synchronizer (§9)         the power-form chain with both ends fixed
+                          (:mod:`polarinterp.numerics.power_forms`)
+magnitude_interpolator    the keyframes' magnitudes
+========================  =================================================================
 
 Every call goes through :meth:`~polarinterp.registry.PolarInterpPluginManager.call_stage`,
 so observer hooks see it with its wall time, in the stage's usage scope (the backend calls
@@ -48,7 +64,7 @@ from polarinterp.field import NRoSyField
 from polarinterp.mesh import TriMesh
 from polarinterp.records import StageContext
 from polarinterp.run.assemble import Assembly
-from polarinterp.run.keyframes import check_keyframes
+from polarinterp.run.keyframes import check_keyframes, keyframe_indices
 from polarinterp.run.progress import NullProgress, Progress
 from polarinterp.run.report import stage_statuses
 from polarinterp.run.result import Result, Segment
@@ -87,18 +103,6 @@ class _Caller:
         return result
 
 
-def _indices(mesh: TriMesh, p: Any) -> Any:
-    from polarinterp.field.matching import Indices
-
-    return Indices(
-        p.N,
-        np.asarray(p.vertex_indices),
-        np.asarray(p.boundary_indices),
-        np.asarray(p.generator_indices),
-        mesh.chi,
-    )
-
-
 def _segment(
     call: _Caller,
     mesh: TriMesh,
@@ -111,9 +115,11 @@ def _segment(
     first: int,
 ) -> Segment:
     from polarinterp.numerics.connection import exact_connection, smooth_connection
+    from polarinterp.numerics.crossings import generator_crossings
     from polarinterp.numerics.geodesics import site_geodesics
     from polarinterp.numerics.power_forms import chain_synchronization_matrix, power_forms
     from polarinterp.numerics.sites import matching_problem
+    from polarinterp.numerics.subedge import detail_offsets
     from polarinterp.stages import (
         BoundaryProblem,
         DetailProblem,
@@ -134,8 +140,8 @@ def _segment(
     with scope("matching_problem"):
         mprob = matching_problem(
             mesh,
-            _indices(mesh, p0),
-            _indices(mesh, p1),
+            keyframe_indices(mesh, p0),
+            keyframe_indices(mesh, p1),
             site_geodesics(mesh, geo),
             loops=getattr(matcher.options, "loops", "all"),
             zero_sites=getattr(matcher.options, "zero_sites", "auto"),
@@ -156,7 +162,8 @@ def _segment(
             "does not meet the marginals (Prop. 5.1)"
         )
     # §6.1 splatting
-    sched = call("splatter", "splat", mesh, SplatProblem(N, times, src, tgt, plan), segment=s)
+    sprob = SplatProblem(N, times, src, tgt, plan, p0.generator_indices, p1.generator_indices)
+    sched = call("splatter", "splat", mesh, sprob, segment=s)
     sums = sched.vertex_indices.sum(axis=1) + sched.boundary_budget.sum(axis=1)
     bad = np.flatnonzero(sums != N * mesh.chi)
     if bad.size:
@@ -168,15 +175,17 @@ def _segment(
     bprob = BoundaryProblem(N, sched, p0.curvature, p1.curvature, p0.psi_v, p1.psi_v)
     pot = call("boundary_optimizer", "optimize", mesh, bprob, segment=s)
     psi_v = np.asarray(pot.psi_v, dtype=float)
-    # §7 eq. 7
-    gprob = GeneratorProblem(
-        N, times, exact_connection(mesh, psi_v), p0.generator_indices, p1.generator_indices
-    )
+    # §7 eq. 7, with the singularities' crossings of the generator cycles
+    crossings = generator_crossings(mesh, sched.vertex_indices, sched.boundary_budget)
+    th_ex, g0, g1 = exact_connection(mesh, psi_v), p0.generator_indices, p1.generator_indices
+    gprob = GeneratorProblem(N, times, th_ex, g0, g1, crossings)
     gen = call("generator_solver", "solve", mesh, gprob, segment=s)
     alpha = np.asarray(gen.alpha, dtype=float).reshape(n + 1, 2 * mesh.genus)
-    # §8 eq. 8
+    gen_indices = np.asarray(gen.indices, dtype=np.int64).reshape(n + 1, -1)
+    # §8 eq. 8, the travelling singularities at their exact positions
     conn = smooth_connection(mesh, psi_v, alpha)
-    dprob = DetailProblem(times, p0.psi_f, p1.psi_f, conn, N)
+    offsets = None if sched.sub_edge is None else detail_offsets(mesh, N, sched.sub_edge)
+    dprob = DetailProblem(times, p0.psi_f, p1.psi_f, conn, N, offsets)
     det = call("detail_interpolator", "interpolate", mesh, dprob, segment=s)
     psi_f = np.asarray(det.psi_f, dtype=float)
     # §9 reconstruction
@@ -212,14 +221,18 @@ def _segment(
         magnitudes=np.asarray(mag.magnitudes, dtype=float),
         vertex_indices=np.asarray(sched.vertex_indices, dtype=np.int64),
         boundary_indices=np.asarray(sched.boundary_budget, dtype=np.int64),
-        generator_indices=np.asarray(gen.indices, dtype=np.int64).reshape(n + 1, -1),
-        statuses={**stage_statuses(mt, sched, pot, gen, det, rec, sync, first),
-                  "matching_problem": costs},
+        generator_indices=gen_indices,
+        # with the changes of I − C no crossing explains, whatever the solver
+        statuses={
+            **stage_statuses(mt, sched, pot, gen, det, rec, sync, first, crossings),
+            "matching_problem": costs,
+        },
         reproduction_error=err,
         stages={
             "matching_problem": mprob,
             "matcher": mt,
             "splatter": sched,
+            "crossings": crossings,
             "boundary_optimizer": pot,
             "generator_solver": gen,
             "detail_interpolator": det,

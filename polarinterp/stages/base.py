@@ -15,6 +15,7 @@ from collections.abc import Mapping
 from typing import Any, ClassVar
 
 import numpy as np
+import scipy.sparse as sp
 from pydantic import BaseModel
 
 from polarinterp.errors import ConfigError, InputError
@@ -137,7 +138,9 @@ def to_arrays(result: Any, prefix: str = "") -> dict[str, Any]:
     """Flatten a stage dataclass into ``{dotted_name: ndarray or scalar}`` for ``np.savez``.
 
     Nested dataclasses are flattened with dotted names; tuples of arrays become
-    ``name.0``, ``name.1`` …; ``None`` fields are omitted.
+    ``name.0``, ``name.1`` …; a scipy sparse matrix becomes its CSR parts
+    ``name.data``, ``name.indices``, ``name.indptr``, ``name.shape``; ``None`` fields are
+    omitted.
 
     Parameters
     ----------
@@ -163,6 +166,12 @@ def to_arrays(result: Any, prefix: str = "") -> dict[str, Any]:
         elif isinstance(value, tuple) and all(isinstance(v, np.ndarray) for v in value):
             for i, v in enumerate(value):
                 out[f"{key}.{i}"] = v
+        elif sp.issparse(value):
+            csr = sp.csr_matrix(value)
+            csr.sum_duplicates()
+            for part in ("data", "indices", "indptr"):
+                out[f"{key}.{part}"] = np.asarray(getattr(csr, part))
+            out[f"{key}.shape"] = np.asarray(csr.shape, dtype=np.int64)
         else:
             out[key] = np.asarray(value) if not isinstance(value, str) else value
     return out

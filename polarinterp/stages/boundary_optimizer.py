@@ -44,7 +44,9 @@ class BoundaryProblem:
     N : int
         Symmetry order.
     schedule : CurvatureSchedule
-        Interior indices and loop budgets per frame (from the Splatter).
+        Interior indices and loop budgets per frame (from the Splatter). With its
+        ``sub_edge`` flow the built-in optimizers choose the boundary curvature for the
+        exact (unsnapped) positions of travelling indices (``docs/continuity.md``).
     curvature_start, curvature_end : ndarray, shape (|V|,)
         :math:`K^{t_0}`, :math:`K^{t_n}` of the keyframes at every vertex.
     psi_start, psi_end : ndarray, shape (|V|,), optional
@@ -71,7 +73,8 @@ class PotentialSequence:
     curvature : ndarray, shape (n+1, |V|)
         :math:`K^{t_k}` with the boundary distribution found.
     objective : float
-        :math:`\tfrac12\sum_k\|\psi_v^{t_k}-\psi_v^{t_{k-1}}\|^2`.
+        :math:`\tfrac12\sum_k\|\psi_v^{t_k}-\psi_v^{t_{k-1}}\|^2` — of the potentials
+        of the exact positions when the schedule records them (the quantity minimised).
     status : str
         A :class:`~polarinterp.status.SolveStatus` value.
     iterations : int

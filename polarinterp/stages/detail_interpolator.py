@@ -45,6 +45,10 @@ class DetailProblem:
     N : int, optional
         Symmetry order; implementations that keep the connection legal
         (:mod:`polarinterp.numerics.legalize`) need it.
+    offsets : ndarray, shape (n+1, |F|), optional
+        Added to the optimum of (8) in the frames ``1..n−1`` before legalisation: the
+        sub-edge positions of travelling singularities
+        (:func:`polarinterp.numerics.subedge.detail_offsets`); ``None``: none.
     """
 
     times: NDArray[np.float64]
@@ -52,6 +56,7 @@ class DetailProblem:
     psi_f_end: NDArray[np.float64]
     connection: NDArray[np.float64]
     N: int | None = None
+    offsets: NDArray[np.float64] | None = None
 
 
 @dataclass(frozen=True)
@@ -63,14 +68,17 @@ class DetailSequence:
     psi_f : ndarray, shape (n+1, |F|)
         Rows 0 and n equal the keyframes' (up to the per-frame constant).
     objective : float
-        The objective of (8).
+        The objective of (8) at the returned detail functions (with the offsets and the
+        legalisation's correction, when there are any).
     status : str
         A :class:`~polarinterp.status.SolveStatus` value.
     iterations : int
         CG iterations (0 for the closed form).
     legalization : dict, optional
         What :func:`polarinterp.numerics.legalize.legalize_detail` changed
-        (``LegalizeResult.to_dict()``), when the implementation ran it.
+        (``LegalizeResult.to_dict()``), when the implementation ran it; with
+        ``sub_edge_dropped`` (frames legalised only once their offset was removed,
+        :func:`polarinterp.numerics.subedge.legalize_with_offsets`) when there are any.
     """
 
     psi_f: NDArray[np.float64]

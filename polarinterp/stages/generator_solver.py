@@ -13,7 +13,10 @@ With :math:`\theta_{exact}^{t_k} = \star_1 d_0 \psi_v^{t_k}`, period matrix
 
 an integer program in :math:`I_c \in \mathbb Z^{2g\times(n+1)}`. The paper rounds
 greedily (relax, round one variable, fix, repeat); the chain structure in time admits
-an exact dynamic program over candidate roundings.
+an exact dynamic program over candidate roundings. Integers that keep the field
+continuous follow the singularities' crossings of the cycles
+(``GeneratorProblem.crossings``): :math:`I^k - C^k` changes only where the keyframes
+force it (``docs/continuity.md``).
 """
 
 from __future__ import annotations
@@ -47,6 +50,12 @@ class GeneratorProblem:
         :math:`\star_1 d_0 \psi_v^{t_k}`.
     indices_start, indices_end : ndarray of int64, shape (2g,)
         :math:`I_c^{t_0}`, :math:`I_c^{t_n}`.
+    crossings : ndarray of int64, shape (n+1, 2g), optional
+        Cumulative signed crossings :math:`C^k` of the generator cycles by the
+        prescribed singularities (``C^0 = 0``;
+        :func:`polarinterp.numerics.crossings.generator_crossings`). A field that
+        changes continuously has :math:`I^k - C^k` constant; ``None``: unknown
+        (treated as no crossings).
     """
 
     N: int
@@ -54,6 +63,7 @@ class GeneratorProblem:
     theta_exact: NDArray[np.float64]
     indices_start: NDArray[np.int64]
     indices_end: NDArray[np.int64]
+    crossings: NDArray[np.int64] | None = None
 
     def validate(self, mesh: TriMesh) -> None:
         """Check shapes against ``mesh``.
@@ -62,7 +72,8 @@ class GeneratorProblem:
         ------
         InputError
             ``theta_exact`` is not ``(n+1, |E|)`` with ``n ≥ 1`` and ``len(times)`` rows,
-            or an index vector is not ``(2g,)`` integers.
+            an index vector is not ``(2g,)`` integers, or ``crossings`` is not
+            ``(n+1, 2g)`` integers with row 0 zero.
         """
         th = None if self.theta_exact is None else np.asarray(self.theta_exact)
         if th is None or th.ndim != 2 or th.shape[1] != mesh.n_edges or th.shape[0] < 2:
@@ -82,6 +93,18 @@ class GeneratorProblem:
             if a.shape != (ng,) or (a.size and not np.issubdtype(a.dtype, np.integer)):
                 raise InputError(
                     f"generator_solver: {what} must be {ng} integers (2g), got shape {a.shape}"
+                )
+        if self.crossings is not None:
+            C = np.asarray(self.crossings)
+            want = (th.shape[0], ng)
+            if C.shape != want or (C.size and not np.array_equal(C, np.rint(C))):
+                raise InputError(
+                    f"generator_solver: crossings must be integers of shape {want}, "
+                    f"got {C.shape}"
+                )
+            if C.size and np.any(C[0] != 0):
+                raise InputError(
+                    "generator_solver: crossings must be 0 at frame 0 (they are cumulative)"
                 )
 
 
@@ -123,6 +146,14 @@ class GeneratorSolver(Stage):
     """
 
     stage: ClassVar[str] = "generator_solver"
+
+    @property
+    def solves_eq7(self) -> bool:
+        """Whether :meth:`solve` answers eq. 7's integer program itself (the kit then checks
+        its optimum unless the implementation is ``heuristic``). ``False`` for a rule that
+        restricts the integers further (the built-ins' ``changes: once``, which keeps them
+        consistent with the singularities' crossings)."""
+        return getattr(self.options, "changes", "free") == "free"
 
     @abstractmethod
     def solve(self, mesh: TriMesh, problem: GeneratorProblem) -> GeneratorSequence:

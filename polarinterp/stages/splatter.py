@@ -29,6 +29,8 @@ from polarinterp.stages.base import Stage
 from polarinterp.stages.matcher import Sites
 
 if TYPE_CHECKING:
+    import scipy.sparse as sp
+
     from polarinterp.mesh import TriMesh
 
 __all__ = ["CurvatureSchedule", "SplatProblem", "Splatter"]
@@ -48,6 +50,9 @@ class SplatProblem:
         The matched sites of the two keyframes.
     plan : ndarray of int64, shape (len(sources), len(targets))
         The integral matching :math:`T`.
+    generator_start, generator_end : ndarray of int64, shape (2g,), optional
+        The keyframes' generator index numerators, for splatters that add index to make
+        forced generator changes continuous (``docs/continuity.md``).
     """
 
     N: int
@@ -55,6 +60,8 @@ class SplatProblem:
     sources: Sites
     targets: Sites
     plan: NDArray[np.int64]
+    generator_start: NDArray[np.int64] | None = None
+    generator_end: NDArray[np.int64] | None = None
 
 
 @dataclass(frozen=True)
@@ -70,13 +77,22 @@ class CurvatureSchedule:
     boundary_budget : ndarray of int64, shape (n+1, n_loops)
         :math:`I_b^{t_k}` with :math:`r_b^{t_k} = 2\pi I_b^{t_k}/N`.
     paths : tuple of ndarray of int64
-        The vertex path of each nonzero plan entry (row-major order), for viewers.
+        The vertex path of each nonzero plan entry (row-major order), for viewers; then
+        the half-loops of any index the splatter added itself (the ``±1`` handle pairs
+        of ``generator_changes: pair``, two paths per pair).
+    sub_edge : sparse matrix, shape (n+1, |E|), optional
+        Where the travelling indices are between vertices: per frame and edge, index
+        numerators times the signed fraction of the edge (canonical direction) from a
+        unit's snapped vertex to its exact position (``|fraction| ≤ 1/2``). The runner
+        turns it into detail offsets that move the field continuously between snaps
+        (:func:`polarinterp.numerics.subedge.detail_offsets`); ``None``: snapped only.
     """
 
     times: NDArray[np.float64]
     vertex_indices: NDArray[np.int64]
     boundary_budget: NDArray[np.int64]
     paths: tuple[NDArray[np.int64], ...] = ()
+    sub_edge: sp.csr_matrix | None = None
 
 
 class Splatter(Stage):

@@ -11,7 +11,9 @@ implementation, optimality unless it is ``heuristic``), on real stage inputs fro
 checks. :mod:`polarinterp.testing.doubles` holds minimal test-double plugins for
 registry/config tests; :mod:`polarinterp.testing.pytest_plugin` checks every entry point
 of an installed distribution (``pytest -p polarinterp.testing.pytest_plugin
---polarinterp-dist=NAME``).
+--polarinterp-dist=NAME``). :mod:`polarinterp.testing.indices` and
+:mod:`polarinterp.testing.keyframes` draw random, well-separated index sets and keyframes
+(tests and benchmarks).
 """
 
 from __future__ import annotations
@@ -30,6 +32,7 @@ from polarinterp.testing.checks import (
     check_stage_record,
 )
 from polarinterp.testing.indices import separated_indices, separated_vertices
+from polarinterp.testing.keyframes import random_keyframe
 from polarinterp.testing.pipeline import CASES, PipelineCase, pipeline_case
 from polarinterp.testing.problems import (
     GeodesicCase,
@@ -96,6 +99,7 @@ __all__ = [
     "matching_problem",
     "pipeline_case",
     "poisson_case",
+    "random_keyframe",
     "reference_transport_objective",
     "separated_indices",
     "separated_vertices",

@@ -1,4 +1,4 @@
-"""Random, well-separated index sets on a mesh (for tests and benchmarks of design).
+"""Random, well-separated index sets on a mesh (tests and benchmarks of design and continuity).
 
 :func:`separated_indices` draws interior vertices at least ``min_hops`` edges apart and
 gives them index numerators ``±magnitude`` that satisfy the index theorem on a closed

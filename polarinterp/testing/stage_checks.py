@@ -423,8 +423,25 @@ def _generator_problems() -> list[tuple[str, Any, Any]]:
     return out
 
 
+def _check_once_per_cycle(what: str, idx: np.ndarray, prob: Any, where: str) -> None:
+    """The continuity rule: ``J = I − C`` changes only on the cycles the keyframes force
+    (``J^n ≠ J^0``), each exactly once, by the whole amount (``docs/continuity.md``)."""
+    C = np.zeros_like(idx) if prob.crossings is None else np.asarray(prob.crossings)
+    J = idx - C
+    for c in range(J.shape[1]):
+        steps = np.flatnonzero(np.diff(J[:, c]))
+        forced = int(J[-1, c] - J[0, c])
+        _require(len(steps) == (1 if forced else 0),
+                 f"{what}: I − C of cycle {c} changes in {len(steps)} steps, expected "
+                 f"{1 if forced else 0} (the keyframes force {forced:+d}) ({where})")
+
+
 def check_generator_solver(stage: Any, *, heuristic: bool | None = None) -> None:
     """Eq. 7: integer generator indices, the harmonic part they imply, and the optimum.
+
+    An implementation with ``solves_eq7`` false (the built-ins' ``changes: once``) is
+    checked for the continuity rule (:func:`_check_once_per_cycle`) instead of eq. 7's
+    optimum.
 
     Shapes ``(n+1, 2g)`` (``(n+1, 0)`` at genus 0), integer indices with the prescribed
     ends; the holonomy constraint ``Pα^k = 2πI^k/N − K̄_c − Gθ_ex^k``; the objective
@@ -435,7 +452,7 @@ def check_generator_solver(stage: Any, *, heuristic: bool | None = None) -> None
     """
     from polarinterp.stages.generator_solver import GeneratorProblem
 
-    heur = _is_heuristic(stage, heuristic)
+    heur = _is_heuristic(stage, heuristic) or not getattr(stage, "solves_eq7", True)
     what = _what(stage, "generator_solver")
     for where, mesh, prob in _generator_problems():
         res = check_pure_result(stage.solve, mesh, prob)
@@ -464,6 +481,8 @@ def check_generator_solver(stage: Any, *, heuristic: bool | None = None) -> None
         relaxed = float(res.relaxed_objective)
         _require(np.isnan(relaxed) or relaxed <= obj + OBJECTIVE_RTOL * max(1.0, obj),
                  f"{what}: relaxed_objective {relaxed} is above the objective {obj} ({where})")
+        if not getattr(stage, "solves_eq7", True):
+            _check_once_per_cycle(what, idx, prob, where)
         if _must_be_optimal(heur, status):
             ref, _, _ = generator_reference(mesh, prob)
             _require(obj <= ref + OBJECTIVE_RTOL * max(1.0, ref),
