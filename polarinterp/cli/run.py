@@ -1,4 +1,7 @@
-"""``polarinterp run CONFIG -o OUTDIR [--rawfield] [--quiet] [--overwrite]`` (or ``--example``)."""
+"""``polarinterp run CONFIG -o OUTDIR [--rawfield] [--baseline-frames] [--quiet] [--overwrite]``.
+
+(or ``--example`` instead of ``CONFIG``).
+"""
 
 from __future__ import annotations
 
@@ -32,6 +35,11 @@ def register(sub: argparse._SubParsersAction) -> None:
         "--rawfield",
         action="store_true",
         help="also write OUTDIR/frames/frame_NNNN.rawfield (Directional)",
+    )
+    p.add_argument(
+        "--baseline-frames",
+        action="store_true",
+        help="also write OUTDIR/baseline.npz, the linear baseline's frames (render --baseline)",
     )
     p.add_argument("-q", "--quiet", action="store_true", help="no progress display")
     p.add_argument(
@@ -134,6 +142,7 @@ def run(args: argparse.Namespace) -> int:
                 res,
                 tmp,
                 rawfield=args.rawfield or bool(res.resolved.output.rawfield),
+                baseline_frames=args.baseline_frames or bool(res.resolved.output.baseline_frames),
                 progress=progress,
             )
     except ConfigValidationError as err:

@@ -309,10 +309,14 @@ class OutputConfig(_Strict):
         Also write ``frames/frame_NNNN.rawfield``.
     baseline : bool
         Compute the linear baseline's metrics for the report.
+    baseline_frames : bool
+        Also write ``baseline.npz``: the linear baseline's frames, laid out as
+        ``field.npz`` (what ``polarinterp render --baseline`` draws).
     """
 
     rawfield: bool = False
     baseline: bool = True
+    baseline_frames: bool = False
 
 
 class RunConfig(_Strict):

@@ -13,7 +13,12 @@
   mesh loop order); with several keyframe segments each transfer has a ``"segment"``;
 * ``report.json`` — :func:`polarinterp.run.report.build_report`;
 * ``frames/frame_0000.rawfield …`` (``rawfield=True``) — Directional's format, all N
-  vectors per face, scaled by the magnitudes (unit where a magnitude is 0).
+  vectors per face, scaled by the magnitudes (unit where a magnitude is 0);
+* ``baseline.npz`` (``baseline_frames=True``) — the linear baseline
+  :math:`(1-t)w^0 + t w^1` of every keyframe interval on the power form
+  (:func:`polarinterp.pipeline.magnitudes.linear_baseline`, the baseline the report's
+  metrics measure), with the keys and shapes of ``field.npz``; where the power form
+  vanishes the magnitude is 0 (and the vector that of angle 0).
 
 Use it inside :func:`polarinterp.io.atomic.atomic_output_dir` so a failed run leaves
 no half-written output directory.
@@ -31,7 +36,7 @@ from polarinterp.field import NRoSyField
 from polarinterp.run.report import build_report, jsonable
 from polarinterp.run.runner import NullProgress, Progress, RunResult
 
-__all__ = ["field_arrays", "singularities_dict", "write_outputs"]
+__all__ = ["baseline_arrays", "field_arrays", "singularities_dict", "write_outputs"]
 
 
 def field_arrays(res: RunResult, progress: Progress | None = None) -> dict[str, np.ndarray]:
@@ -53,6 +58,28 @@ def field_arrays(res: RunResult, progress: Progress | None = None) -> dict[str, 
     }
 
 
+def baseline_arrays(res: RunResult) -> dict[str, np.ndarray]:
+    """The arrays of ``baseline.npz``: the linear baseline, laid out as ``field.npz``."""
+    from polarinterp.pipeline.magnitudes import linear_baseline
+
+    mesh = res.mesh
+    angles = np.empty((res.n_frames, mesh.n_faces))
+    mags = np.empty((res.n_frames, mesh.n_faces))
+    for s, seg in enumerate(res.segments):
+        n = seg.last - seg.first
+        a, m = linear_baseline(res.keyframes[s], res.keyframes[s + 1], np.arange(n + 1) / n)
+        angles[seg.first : seg.last + 1], mags[seg.first : seg.last + 1] = a, m
+    vectors = np.stack([NRoSyField.unit(res.N, a).vectors(mesh) for a in angles])
+    return {
+        "V": np.asarray(mesh.V, dtype=np.float64),
+        "F": np.asarray(mesh.F, dtype=np.int64),
+        "N": np.asarray(res.N, dtype=np.int64),
+        "times": np.asarray(res.times, dtype=np.float64),
+        "vectors": vectors,
+        "magnitudes": mags,
+    }
+
+
 def singularities_dict(res: RunResult) -> dict[str, Any]:
     """The content of ``singularities.json``."""
     return {"N": int(res.N), "frames": res.frames_dict(), "matching": res.matching()}
@@ -69,6 +96,7 @@ def write_outputs(
     directory: str | Path,
     *,
     rawfield: bool = False,
+    baseline_frames: bool | None = None,
     progress: Progress | None = None,
 ) -> list[Path]:
     """Write every output file of a run into ``directory`` (which must exist).
@@ -79,6 +107,8 @@ def write_outputs(
     directory : str or Path
     rawfield : bool
         Also write ``frames/frame_NNNN.rawfield``.
+    baseline_frames : bool, optional
+        Also write ``baseline.npz`` (default: the config's ``output.baseline_frames``).
     progress : Progress, optional
 
     Returns
@@ -94,6 +124,11 @@ def write_outputs(
     np.savez_compressed(written[0], **field_arrays(res, progress))  # type: ignore[arg-type]
     _dump(written[1], singularities_dict(res))
     _dump(written[2], build_report(res))
+    if baseline_frames is None:
+        baseline_frames = bool(getattr(res.resolved.output, "baseline_frames", False))
+    if baseline_frames:
+        written.append(out / "baseline.npz")
+        np.savez_compressed(written[-1], **baseline_arrays(res))  # type: ignore[arg-type]
     if rawfield:
         frames = out / "frames"
         frames.mkdir()
