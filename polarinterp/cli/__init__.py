@@ -24,6 +24,8 @@ COMMANDS: tuple[str, ...] = (
     "validate",
     "schema",
     "run",
+    "render",
+    "view",
 )
 
 

@@ -1,0 +1,195 @@
+"""``polarinterp render`` / ``view`` error paths: one line, exit 2, nothing written."""
+
+from __future__ import annotations
+
+import json
+import os
+import shutil
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from polarinterp.cli import main
+
+
+@pytest.fixture(scope="module")
+def run_dir(tmp_path_factory) -> Path:
+    out = tmp_path_factory.mktemp("run") / "out"
+    assert main(["run", "--example", "-o", str(out), "-q"]) == 0
+    return out
+
+
+def fails(capsys, argv: list[str], *, match: str, nothing_in: Path | None = None) -> str:
+    """``argv`` exits 2 with one line naming ``match``; ``nothing_in`` gets no new file."""
+    before = sorted(p.name for p in nothing_in.iterdir()) if nothing_in else None
+    rc = main(argv)
+    err = capsys.readouterr().err
+    lines = err.strip().splitlines()
+    assert rc == 2, err
+    assert len(lines) == 1 and lines[0].startswith("polarinterp: error: "), err
+    assert match in lines[0], lines[0]
+    if nothing_in is not None:
+        assert sorted(p.name for p in nothing_in.iterdir()) == before
+    return lines[0]
+
+
+def copy_run(run_dir: Path, tmp_path: Path) -> Path:
+    d = tmp_path / "run"
+    shutil.copytree(run_dir, d)
+    return d
+
+
+def test_bad_outdir(capsys, tmp_path) -> None:
+    fails(capsys, ["render", str(tmp_path / "nope")], match="does not exist", nothing_in=tmp_path)
+    (tmp_path / "afile").write_text("x")
+    fails(capsys, ["render", str(tmp_path / "afile")], match="not a directory", nothing_in=tmp_path)
+    (tmp_path / "empty").mkdir()
+    fails(
+        capsys,
+        ["render", str(tmp_path / "empty")],
+        match="field.npz",
+        nothing_in=tmp_path / "empty",
+    )
+
+
+@pytest.mark.parametrize("missing", ["field.npz", "singularities.json"])
+def test_missing_files(capsys, run_dir, tmp_path, missing) -> None:
+    d = copy_run(run_dir, tmp_path)
+    (d / missing).unlink()
+    fails(capsys, ["render", str(d)], match=missing, nothing_in=d)
+
+
+def test_n_mismatch_and_inconsistent_files(capsys, run_dir, tmp_path) -> None:
+    d = copy_run(run_dir, tmp_path)
+    sj = json.loads((d / "singularities.json").read_text())
+    (d / "singularities.json").write_text(json.dumps(dict(sj, N=2)))
+    fails(capsys, ["render", str(d)], match="N mismatch", nothing_in=d)
+    (d / "singularities.json").write_text(json.dumps(dict(sj, frames=sj["frames"][:-1])))
+    fails(capsys, ["render", str(d)], match="frames", nothing_in=d)
+    bad = json.loads(json.dumps(sj))
+    bad["frames"][3]["singularities"][0]["vertex"] = 10**6
+    (d / "singularities.json").write_text(json.dumps(bad))
+    fails(capsys, ["render", str(d)], match="frames[3].singularities[0]", nothing_in=d)
+    (d / "singularities.json").write_text(json.dumps(sj))
+    rep = json.loads((d / "report.json").read_text())
+    (d / "report.json").write_text(json.dumps(dict(rep, N=3)))
+    fails(capsys, ["render", str(d)], match="N mismatch", nothing_in=d)
+    (d / "report.json").write_text(json.dumps(rep))
+    a = dict(np.load(d / "field.npz"))
+    np.savez(d / "field.npz", **dict(a, vectors=a["vectors"][:, :-1]))
+    fails(capsys, ["render", str(d)], match="'vectors'", nothing_in=d)
+    (d / "field.npz").write_text("not a zip")
+    fails(capsys, ["render", str(d)], match="cannot read", nothing_in=d)
+
+
+@pytest.mark.parametrize(
+    ("flag", "value", "match"),
+    [
+        ("--frames", "99", "--frames"),
+        ("--frames", "::0", "--frames"),
+        ("--frames", "x", "--frames"),
+        ("--size", "12x12", "--size"),
+        ("--size", "big", "--size"),
+        ("--glyphs", "lots", "--glyphs"),
+        ("--camera", "sideways", "--camera"),
+        ("--camera", "missing.json", "missing.json"),
+        ("--fps", "0", "--fps"),
+    ],
+)
+def test_bad_options(capsys, run_dir, flag, value, match) -> None:
+    fails(capsys, ["render", str(run_dir), flag, value], match=match, nothing_in=run_dir)
+
+
+def test_baseline_needs_baseline_npz(capsys, run_dir) -> None:
+    line = fails(
+        capsys, ["render", str(run_dir), "--baseline"], match="baseline.npz", nothing_in=run_dir
+    )
+    assert "baseline_frames" in line
+
+
+def test_nothing_to_render_and_flags_of_the_wrong_mode(capsys, run_dir, tmp_path) -> None:
+    fails(capsys, ["render", str(run_dir), "--frames", "none"], match="--plots", nothing_in=run_dir)
+    fails(
+        capsys,
+        ["render", str(run_dir), "--frames", "none", "--plots", "--gif"],
+        match="--gif",
+        nothing_in=run_dir,
+    )
+    fails(
+        capsys,
+        ["render", "icosphere:2", str(run_dir / "field.npz"), "--gif"],
+        match="run output directory",
+        nothing_in=run_dir,
+    )
+    fails(capsys, ["render", "a", "b", "c"], match="OUTDIR", nothing_in=run_dir)
+
+
+def test_existing_output_is_refused(capsys, run_dir, tmp_path) -> None:
+    out = tmp_path / "pics"
+    out.mkdir()
+    (out / "keep.txt").write_text("x")
+    fails(
+        capsys,
+        ["render", str(run_dir), "-o", str(out), "--frames", "none", "--plots"],
+        match="not empty",
+        nothing_in=out,
+    )
+
+
+def test_mp4_without_imageio_ffmpeg(capsys, run_dir, monkeypatch) -> None:
+    monkeypatch.setitem(sys.modules, "imageio_ffmpeg", None)
+    fails(capsys, ["render", str(run_dir), "--mp4"], match="polarinterp[mp4]", nothing_in=run_dir)
+
+
+def test_render_without_polyscope_names_the_extra(capsys, run_dir, monkeypatch) -> None:
+    monkeypatch.setitem(sys.modules, "polyscope", None)
+    fails(capsys, ["render", str(run_dir)], match="polarinterp[render]", nothing_in=run_dir)
+
+
+def test_view_without_display(capsys, run_dir, monkeypatch) -> None:
+    monkeypatch.delenv("DISPLAY", raising=False)
+    monkeypatch.delenv("WAYLAND_DISPLAY", raising=False)
+    line = fails(capsys, ["view", str(run_dir)], match="no display", nothing_in=run_dir)
+    assert line == "polarinterp: error: no display — use polarinterp render"
+
+
+def test_render_without_egl_says_what_to_install(run_dir, tmp_path) -> None:
+    """A machine whose EGL has no driver (glvnd finds no vendor library): one line, exit 2."""
+    pytest.importorskip("polyscope")
+    env = dict(os.environ, __EGL_VENDOR_LIBRARY_FILENAMES=str(tmp_path / "no-vendor.json"))
+    out = tmp_path / "pics"
+    proc = subprocess.run(
+        [sys.executable, "-m", "polarinterp", "render", str(run_dir), "-o", str(out)],
+        capture_output=True,
+        text=True,
+        env=env,
+        check=False,
+    )
+    lines = proc.stderr.strip().splitlines()
+    assert proc.returncode == 2, proc.stderr
+    assert len(lines) == 1 and lines[0].startswith("polarinterp: error: "), proc.stderr
+    assert "EGL" in lines[0] and "apt-get install libegl1" in lines[0]
+    assert proc.stdout == ""
+    assert not out.exists() and not list(tmp_path.glob(".pics*"))
+
+
+def test_baseline_frames_config_key(tmp_path) -> None:
+    """``output.baseline_frames: true`` writes baseline.npz; the default does not."""
+    import yaml
+
+    from polarinterp.run.example import EXAMPLE_YAML
+
+    data = yaml.safe_load(EXAMPLE_YAML)
+    data["frames"] = 2
+    for flag in (False, True):
+        data["output"] = {"baseline_frames": flag}
+        cfg = tmp_path / f"c{flag}.yaml"
+        cfg.write_text(yaml.safe_dump(data))
+        out = tmp_path / f"o{flag}"
+        assert main(["run", str(cfg), "-o", str(out), "-q"]) == 0
+        assert (out / "baseline.npz").is_file() == flag
+    b, f = np.load(out / "baseline.npz"), np.load(out / "field.npz")
+    assert b["vectors"].shape == f["vectors"].shape and b["N"] == f["N"]
