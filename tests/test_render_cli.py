@@ -97,6 +97,7 @@ def test_n_mismatch_and_inconsistent_files(capsys, run_dir, tmp_path) -> None:
         ("--camera", "sideways", "--camera"),
         ("--camera", "missing.json", "missing.json"),
         ("--fps", "0", "--fps"),
+        ("--ssaa", "5", "--ssaa"),
     ],
 )
 def test_bad_options(capsys, run_dir, flag, value, match) -> None:

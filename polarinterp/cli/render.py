@@ -1,7 +1,7 @@
 """``polarinterp render``: pictures, animations, contact sheets and plots of a run or a field.
 
 ``polarinterp render OUTDIR [-o DIR] [--frames all|0,10,20|::5|none] [--gif] [--mp4]
-[--fps F] [--size 1280x960] [--camera auto|front|back|left|right|top|CAMERA.json]
+[--fps F] [--size 1280x960] [--ssaa 2] [--camera auto|front|back|left|right|top|CAMERA.json]
 [--glyphs density|all|K] [--trajectories] [--baseline] [--sheet [K]] [--plots]
 [--overwrite] [--quiet]`` renders the frames of a ``polarinterp run`` output;
 ``polarinterp render MESH FIELD [-o FIELD.png]`` one field. See ``docs/render.md``.
@@ -66,6 +66,13 @@ def register(sub: argparse._SubParsersAction) -> None:
         default="1280x960",
         metavar="WxH",
         help="size of one picture (panel) in pixels (1280x960)",
+    )
+    p.add_argument(
+        "--ssaa",
+        type=int,
+        default=2,
+        metavar="S",
+        help="antialiasing: draw at S times the size, 1 … 4 (default 2; cost ~ S²)",
     )
     p.add_argument(
         "--camera",
@@ -148,6 +155,8 @@ def _options(args: argparse.Namespace) -> Any:
 
     size = parse_size(args.size)
     glyphs = parse_glyphs(args.glyphs)
+    if not 1 <= args.ssaa <= 4:
+        raise InputError(f"--ssaa must be 1, 2, 3 or 4, got {args.ssaa}")
     camera: Any = args.camera
     if camera not in PRESETS:
         if not Path(camera).exists() and not camera.lower().endswith(".json"):
@@ -160,6 +169,7 @@ def _options(args: argparse.Namespace) -> Any:
         camera=camera,
         glyphs=glyphs,
         trajectories=bool(getattr(args, "trajectories", False)),
+        ssaa=args.ssaa,
     )
 
 

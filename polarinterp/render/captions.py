@@ -76,13 +76,16 @@ def band_height(height: int) -> int:
     return round(3.3 * font_size(height))
 
 
-def index_summary(counts: Counter, what: str) -> str:
-    """``"4 singular vertices: 2 × +1/4, 2 × −1/4"`` (most negative first)."""
+def index_summary(counts: Counter, one: str, many: str) -> str:
+    """``"4 singular vertices: 2 × −1/4, 2 × +1/4"`` (most negative first; 0 as ``0``).
+
+    ``one`` / ``many`` name the sites (``"singular vertex"``, ``"singular vertices"``).
+    """
     total = sum(counts.values())
     if total == 0:
-        return f"no {what}"
-    parts = [f"{counts[i]} × {palette.format_index(i)}" for i in sorted(counts)]
-    return f"{total} {what}: " + ", ".join(parts)
+        return f"no {many}"
+    parts = [f"{counts[i]} × {palette.format_index(i) if i else '0'}" for i in sorted(counts)]
+    return f"{total} {one if total == 1 else many}: " + ", ".join(parts)
 
 
 def _fit(draw: Any, text: str, f: Any, width: float) -> str:

@@ -237,7 +237,7 @@ def glyph_mesh(
     tris: list[np.ndarray] = []
     count = 0
     if N == 1:
-        head = min(0.45 * L, max(4 * hw, 0.3 * L))
+        head = 0.7 * L  # of the arrow's length 2L
         tail, neck, tip = base - L * u, base + (L - head) * u, base + L * u
         v, t = _quads(tail, neck, hw * w, 0)
         verts += v
@@ -245,7 +245,7 @@ def glyph_mesh(
         count = 4 * len(base)
         k = len(base)
         i = count + np.arange(k)
-        verts += [tip, neck + 0.55 * head * w, neck - 0.55 * head * w]
+        verts += [tip, neck + 0.4 * head * w, neck - 0.4 * head * w]
         tris.append(np.c_[i, i + k, i + 2 * k])
     else:
         for j in range(N):

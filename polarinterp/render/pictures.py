@@ -22,6 +22,7 @@ from __future__ import annotations
 
 from collections import Counter
 from collections.abc import Callable, Sequence
+from concurrent.futures import Future, ThreadPoolExecutor
 from dataclasses import dataclass
 from fractions import Fraction
 from pathlib import Path
@@ -69,12 +70,15 @@ class RenderOptions:
         :func:`polarinterp.render.glyphs.parse_glyphs`.
     trajectories : bool
         Draw every singularity's trajectory over the run.
+    ssaa : int
+        Supersampling (antialiasing) factor, 1 … 4; drawing costs about ``ssaa²``.
     """
 
     size: tuple[int, int] = DEFAULT_SIZE
     camera: str | Camera = "auto"
     glyphs: str | int = "density"
     trajectories: bool = False
+    ssaa: int = 2
 
 
 class Renderer:
@@ -129,6 +133,7 @@ class Renderer:
             self.view_h,
             glyphs=options.glyphs,
             trajectories=nets or None,
+            ssaa=options.ssaa,
         )
 
     # -- one frame ----------------------------------------------------------------------
@@ -223,11 +228,10 @@ def frame_caption(inp: RenderInput, series: FrameSeries, k: int, *, label: bool)
     N = series.N
     sings, loops = series.singularities(inp.mesh, k)
     counts = Counter(Fraction(i, N) for i in sings.values())
-    line2 = index_summary(counts, "singular vertices")
+    line2 = index_summary(counts, "singular vertex", "singular vertices")
     if len(loops):
         lc = Counter(Fraction(int(i), N) for i in loops)
-        parts = [f"{lc[i]} × {palette.format_index(i) if i else '0'}" for i in sorted(lc)]
-        line2 += f"   {len(loops)} loop{'s' if len(loops) != 1 else ''}: " + ", ".join(parts)
+        line2 += "   " + index_summary(lc, "loop", "loops")
     if series.times is None:
         return [f"{series.label}   N = {N}   {inp.mesh.source or ''}".rstrip(), line2]
     line1 = f"t = {series.times[k]:.3f}   frame {k} / {series.n_frames - 1}   N = {N}"
@@ -299,19 +303,30 @@ def render_run(
             gifw = GifWriter(out / "animation.gif", fps, r.legend_colors()) if gif else None
             sheet_ks = set(sheet_frames(frames, sheet)) if sheet else set()
             sheet_views: dict[int, list[np.ndarray]] = {}
-            for j, k in enumerate(frames):
-                progress("frames", j, len(frames))
-                views = r.views(k)
-                img = r.picture(k, views)
-                path = out / f"frame_{k:04d}.png"
+
+            def emit(img: Any, path: Path) -> None:
                 _save_png(img, path)
-                written.append(path)
                 if gifw is not None:
                     gifw.add(img)
                 if mp4w is not None:
                     mp4w.add(img)
-                if k in sheet_ks:
-                    sheet_views[k] = views
+
+            # encoding (zlib, quantisation, ffmpeg) overlaps with the next frame's drawing;
+            # one worker keeps the animation frames in order
+            pending: list[Future[None]] = []
+            with ThreadPoolExecutor(max_workers=1) as pool:
+                for j, k in enumerate(frames):
+                    progress("frames", j, len(frames))
+                    views = r.views(k)
+                    path = out / f"frame_{k:04d}.png"
+                    pending.append(pool.submit(emit, r.picture(k, views), path))
+                    written.append(path)
+                    if k in sheet_ks:
+                        sheet_views[k] = views
+                    while len(pending) > 2:
+                        pending.pop(0).result()
+                for f in pending:
+                    f.result()
             progress("frames", len(frames), len(frames))
             if gifw is not None:
                 gifw.close()

@@ -36,7 +36,7 @@ __all__ = ["SPHERE_PIXELS", "SSAA", "Scene", "apply_camera", "settle_buffers", "
 
 #: Radius of a singularity's sphere in pixels (at the camera's target) per 1000 rows.
 SPHERE_PIXELS = 11.0
-#: Supersampling factor (antialiasing) of every picture.
+#: Default supersampling factor (antialiasing): the picture is drawn at twice the size.
 SSAA = 2
 
 Network = tuple[np.ndarray, np.ndarray, list[Fraction]]
@@ -57,8 +57,8 @@ def vertex_normals(V: np.ndarray, F: np.ndarray) -> np.ndarray:
     return vn / np.where(ln > 0, ln, 1.0)[:, None]
 
 
-def settle_buffers(ps: Any, width: int, height: int) -> None:
-    """Size polyscope's buffers to ``width × height`` with :data:`SSAA`, whatever came before.
+def settle_buffers(ps: Any, width: int, height: int, ssaa: int = SSAA) -> None:
+    """Size polyscope's buffers to ``width × height`` with ``ssaa``, whatever came before.
 
     Polyscope applies a new supersampling factor only when it reallocates its buffers,
     on a resize that follows a draw; a first scene in a fresh process would otherwise be
@@ -67,7 +67,7 @@ def settle_buffers(ps: Any, width: int, height: int) -> None:
     state from any history (tested: byte-identical pictures in a fresh process and after
     other renders of other sizes).
     """
-    ps.set_SSAA_factor(SSAA)
+    ps.set_SSAA_factor(int(ssaa))
     ps.screenshot_to_buffer(transparent_bg=False)
     ps.set_window_size(width + 2, height + 2)
     ps.screenshot_to_buffer(transparent_bg=False)
@@ -98,6 +98,8 @@ class Scene:
         :func:`polarinterp.render.trajectories.trajectory_network`.
     ps : module, optional
         An initialised polyscope (default: :func:`~polarinterp.render.backend.polyscope_offscreen`).
+    ssaa : int
+        Supersampling factor (antialiasing; the draw costs about ``ssaa²``).
     """
 
     def __init__(
@@ -111,6 +113,7 @@ class Scene:
         glyphs: str | int = "density",
         trajectories: dict[str, Network] | None = None,
         ps: Any = None,
+        ssaa: int = SSAA,
     ) -> None:
         if ps is None:
             from polarinterp.render.backend import polyscope_offscreen
@@ -127,7 +130,7 @@ class Scene:
         ps.set_ground_plane_mode("none")
         ps.set_transparency_mode("none")
         ps.set_background_color(_rgb(palette.BACKGROUND))
-        settle_buffers(ps, self.width, self.height)
+        settle_buffers(ps, self.width, self.height, ssaa)
         ps.set_automatically_compute_scene_extents(False)
         ps.set_length_scale(self.length_scale)
         ps.set_bounding_box(lo, hi)
