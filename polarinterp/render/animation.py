@@ -65,12 +65,14 @@ def palettize(image: Any, pal: list[int], keep: Sequence[tuple[int, int, int]]) 
     ref.putpalette(pal)
     p = image.quantize(palette=ref, dither=Image.Dither.NONE)
     idx = np.array(p)
-    rgb = np.asarray(image.convert("RGB"))
+    # one 32-bit word per pixel (RGBA bytes), compared with each kept colour's word
+    packed = np.asarray(image.convert("RGBA")).view(np.uint32)[..., 0]
     entries = np.asarray(pal, dtype=np.int64).reshape(-1, 3)
     for c in dict.fromkeys(keep):
         where = np.flatnonzero(np.all(entries == np.asarray(c), axis=1))
         if len(where):
-            idx[np.all(rgb == np.asarray(c, dtype=np.uint8), axis=2)] = where[-1]
+            word = np.array([[c[0], c[1], c[2], 255]], dtype=np.uint8).view(np.uint32)[0, 0]
+            idx[packed == word] = where[-1]
     out = Image.fromarray(idx.astype(np.uint8), mode="P")
     out.putpalette(pal)
     return out
