@@ -28,6 +28,8 @@ def register(sub: argparse._SubParsersAction) -> None:
     """Add the ``render`` subcommand."""
     p = sub.add_parser(
         "render",
+        usage="polarinterp render OUTDIR [options]\n       polarinterp render MESH FIELD "
+        "[-o FIELD.png] [--size WxH] [--ssaa S] [--camera C] [--glyphs G] [-q]",
         help="render a run's frames (PNG, GIF, MP4, contact sheet, plots) or one field",
         description="Render the frames of a polarinterp run output directory OUTDIR "
         "(polyscope, offscreen EGL) into DIR (default OUTDIR/render): frame_NNNN.png per "

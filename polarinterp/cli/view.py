@@ -18,6 +18,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     """Add the ``view`` subcommand."""
     p = sub.add_parser(
         "view",
+        usage="polarinterp view OUTDIR [options]\n       polarinterp view MESH FIELD [options]",
         help="open a run's frames (or one field) in an interactive polyscope window",
         description="Interactive viewer: time slider, play/pause, toggles for glyphs, "
         "singularities, trajectories and loops, and 'save camera' (a camera file for "

@@ -317,9 +317,8 @@ def fit_camera(
     # |x - cx| <= tx·(D + z0 - z) and |y - cy| <= ty·(D + z0 - z)
     z0 = float(z.max())
     need = np.maximum(np.abs(x - cx) / tx, np.abs(y - cy) / ty) + (z - z0)
-    D = max(float(need.max()), 1e-9) + 0.0
     span = float(np.ptp(V, axis=0).max()) or 1.0
-    D = max(D, 0.05 * span)
+    D = max(float(need.max()), 0.05 * span)  # at least 5 % of the mesh size in front of it
     zt = float((z.min() + z.max()) / 2)
     target = cx * right + cy * up + zt * back
     eye = cx * right + cy * up + (z0 + D) * back
