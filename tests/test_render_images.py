@@ -533,3 +533,28 @@ def test_viewer_panel_state_and_saved_camera(ps, disk_run, tmp_path, capsys) -> 
     )
     assert rc == 0, err
     assert np.allclose(ps.get_camera_view_matrix(), view, atol=1e-5)
+
+
+def test_view_command_wiring(ps, disk_run, tmp_path, monkeypatch) -> None:
+    """``polarinterp view`` end to end, with the window replaced by the offscreen backend."""
+    import polarinterp.render.backend as backend
+
+    ticks = []
+
+    def show(*_: object) -> None:  # what the window's event loop does, three frames
+        for _ in range(3):
+            ps.frame_tick()
+            ticks.append(1)
+
+    monkeypatch.setenv("DISPLAY", ":0")
+    monkeypatch.setattr(backend, "polyscope_window", lambda: ps)
+    monkeypatch.setattr(ps, "show", show)
+    (disk_run / "baseline.npz").stat()  # the viewer offers the baseline when it is there
+    assert main(["view", str(disk_run), "--save-camera", str(tmp_path / "c.json")]) == 0
+    assert len(ticks) == 3
+    field = tmp_path / "f.npz"
+    assert (
+        main(["design", "icosphere:2", "--N", "2", "--smoothest", "-o", str(field), "--quiet"]) == 0
+    )
+    assert main(["view", "icosphere:2", str(field)]) == 0  # one field: no slider
+    assert len(ticks) == 6
