@@ -129,6 +129,12 @@ def _init(backend: str) -> Any:
         raise BackendUnavailableError(msg) from None
     _state["backend"] = backend
     ps.set_verbosity(0)
+    if backend == "openGL3_egl":
+        # nothing to remember offscreen: no ImGui window layout in ./imgui.ini (an empty
+        # name is never opened; "" is an immortal str, so the pointer ImGui keeps is valid)
+        import polyscope.imgui as psim
+
+        psim.GetIO().IniFilename = ""
     return ps
 
 
