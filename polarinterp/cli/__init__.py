@@ -52,6 +52,8 @@ COMMANDS: tuple[str, ...] = (
     "run",
     "new_plugin",
     "study",
+    "render",
+    "view",
 )
 
 
