@@ -21,6 +21,8 @@ These are the options of every built-in matcher (``MatcherOptions``).
 
 from __future__ import annotations
 
+from dataclasses import replace
+
 import numpy as np
 
 from polarinterp.errors import InputError, TopologyError
@@ -29,7 +31,7 @@ from polarinterp.mesh import TriMesh
 from polarinterp.numerics.geodesics import Site, SiteGeodesics
 from polarinterp.stages.matcher import MatchingProblem, Sites
 
-__all__ = ["check_indices_compatible", "keyframe_sites", "matching_problem"]
+__all__ = ["check_indices_compatible", "held_indices", "keyframe_sites", "matching_problem"]
 
 
 def _sites(mesh: TriMesh, idx: Indices, loops: str) -> tuple[list[Site], np.ndarray]:
@@ -72,6 +74,26 @@ def check_indices_compatible(mesh: TriMesh, idx0: Indices, idx1: Indices) -> Non
             )
 
 
+def held_indices(mesh: TriMesh, idx0: Indices, idx1: Indices) -> np.ndarray:
+    """Index numerators held still at the sharp cones, ``(|V|,)`` int64.
+
+    A vertex whose angle defect no legal field can cancel at this ``N`` (a sharp cone of a
+    coarse mesh, :func:`polarinterp.field.realisable.forced_indices`) carries at least
+    its admissible index ``f`` nearest 0 in every legal field. Where both keyframes carry
+    at least ``f`` there (same sign), ``f`` stays at the cone through the whole segment:
+    only the rest of its index is matched and moved, so no frame leaves the cone with an
+    index (0) that no legal connection can carry. Zero elsewhere.
+    """
+    from polarinterp.field.realisable import forced_indices
+
+    held = np.zeros(mesh.n_vertices, dtype=np.int64)
+    for v, f in mesh.cached(f"sites.forced:{idx0.N}", lambda: forced_indices(mesh, idx0.N)).items():
+        a, b = int(idx0.vertex[v]), int(idx1.vertex[v])
+        if (f > 0 and min(a, b) >= f) or (f < 0 and max(a, b) <= f):
+            held[v] = f
+    return held
+
+
 def keyframe_sites(
     mesh: TriMesh,
     idx0: Indices,
@@ -79,13 +101,15 @@ def keyframe_sites(
     *,
     loops: str = "all",
     zero_sites: str = "auto",
+    held: np.ndarray | None = None,
 ) -> tuple[Sites, Sites]:
     """The sites of §5 and their index numerators: ``(sources, targets)``.
 
     Singular interior vertices and boundary loops (every loop for ``loops="all"``, only
     nonzero ones for ``"nonzero"``); with ``zero_sites`` the other side's singular
     vertices are added as index-0 sites (pair creation): when one keyframe has no site
-    (``"auto"``), ``"always"`` or ``"never"``.
+    (``"auto"``), ``"always"`` or ``"never"``. ``held`` ``(|V|,)`` (:func:`held_indices`)
+    is subtracted from both keyframes' vertex indices first: it does not travel.
 
     Raises
     ------
@@ -98,6 +122,8 @@ def keyframe_sites(
         raise InputError(f"loops must be 'all' or 'nonzero', got {loops!r}")
     if zero_sites not in ("auto", "always", "never"):
         raise InputError(f"zero_sites must be 'auto', 'always' or 'never', got {zero_sites!r}")
+    if held is not None and np.any(held):
+        idx0, idx1 = (replace(i, vertex=np.asarray(i.vertex) - held) for i in (idx0, idx1))
     src, q0 = _sites(mesh, idx0, loops)
     tgt, q1 = _sites(mesh, idx1, loops)
     if zero_sites == "always" or (zero_sites == "auto" and (not src) != (not tgt)):
@@ -122,6 +148,7 @@ def matching_problem(
     *,
     loops: str = "all",
     zero_sites: str = "auto",
+    held: np.ndarray | None = None,
 ) -> MatchingProblem:
     """The matcher's input for two keyframes: sites and squared geodesic costs.
 
@@ -134,12 +161,14 @@ def matching_problem(
         Site distances (prepared once per mesh and backend, shared with the splatter).
     loops, zero_sites : str
         See the module notes.
+    held : ndarray of int64, shape (|V|,), optional
+        Indices that stay where they are (:func:`held_indices`), left out of the sites.
 
     Returns
     -------
     MatchingProblem
         ``cost`` of shape ``(len(sources), len(targets))``, squared distances.
     """
-    src, tgt = keyframe_sites(mesh, idx0, idx1, loops=loops, zero_sites=zero_sites)
+    src, tgt = keyframe_sites(mesh, idx0, idx1, loops=loops, zero_sites=zero_sites, held=held)
     D = geodesics.distance_matrix(src.as_list(), tgt.as_list())
     return MatchingProblem(N=idx0.N, sources=src, targets=tgt, cost=D**2)

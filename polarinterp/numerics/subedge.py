@@ -36,11 +36,15 @@ import numpy as np
 import scipy.sparse as sp
 
 from polarinterp.mesh import TriMesh
-from polarinterp.numerics.legalize import LegalizeResult, legalize_detail
+from polarinterp.numerics.legalize import LegalizeResult, legalize_detail, rotation_excess
 
 __all__ = ["detail_offsets", "legalize_with_offsets", "sub_edge_position"]
 
 TWO_PI = 2.0 * np.pi
+#: A frame whose offset puts an edge's rotation above this many times ``π/N`` (and above
+#: its snapped field's) starts legalisation from the snapped field. A single unit half-way
+#: across an edge stays near 1; crowded pairs being created reach 3 and more.
+UPFRONT_EXCESS = 1.5
 
 
 def sub_edge_position(
@@ -151,7 +155,10 @@ def legalize_with_offsets(
     A frame whose connection the legalisation cannot make legal with its sub-edge offset
     (the field already half-way to the next vertex while principal matching must see the
     singularity on the snapped one, on a mesh where ``π/N`` leaves little room) gets the
-    offset removed and is legalised again: that frame's field is then the snapped one.
+    offset removed and is legalised again: that frame's field is then the snapped one. A
+    frame whose offset makes it far less legal than its snapped field (an edge over
+    :data:`UPFRONT_EXCESS` ``· π/N``, and more than without the offset) is given the
+    snapped field before legalisation.
 
     Parameters
     ----------
@@ -175,9 +182,29 @@ def legalize_with_offsets(
     dropped : list of int
         Frames whose offset was removed.
     """
+    upfront: list[int] = []
+    if offsets is not None:
+        # a frame the offset leaves further from legal than the snapped field (crowded
+        # pairs being created or annihilated: their offsets add up on shared edges) starts
+        # from the snapped field: legalising it from the offset would need a far larger
+        # patch (measured: whole-mesh QPs, minutes per frame) for a field that principal
+        # matching must anyway see at the snapped vertices
+        off = np.asarray(offsets, dtype=float)
+        moved = np.flatnonzero(np.abs(off).max(axis=1) > 0)
+        if moved.size:
+            d1T = mesh.d1.T
+            g = np.asarray(connection, dtype=float)[moved]
+            with_off = rotation_excess(mesh, N, g + (d1T @ np.asarray(psi_f)[moved].T).T)
+            without = rotation_excess(
+                mesh, N, g + (d1T @ (np.asarray(psi_f)[moved] - off[moved]).T).T
+            )
+            upfront = [int(k) for k in moved[(with_off > UPFRONT_EXCESS) & (with_off > without)]]
+        if upfront:
+            psi_f = np.array(psi_f, dtype=float, copy=True)
+            psi_f[upfront] -= off[upfront]
     first = legalize_detail(mesh, N, connection, psi_f, margin=margin, rings=rings)
     if not first.failed or offsets is None:
-        return first, []
+        return first, upfront
     failed = sorted(first.failed)
     retry = np.array(first.psi_f, dtype=float, copy=True)
     retry[failed] -= np.asarray(offsets, dtype=float)[failed]
@@ -185,5 +212,5 @@ def legalize_with_offsets(
     second.corrected = sorted(set(first.corrected) | set(second.corrected))
     second.max_excess_before = max(first.max_excess_before, second.max_excess_before)
     second.max_correction = max(first.max_correction, second.max_correction)
-    return second, [k for k in failed if k not in second.failed]
+    return second, sorted(set(upfront) | {k for k in failed if k not in second.failed})
 

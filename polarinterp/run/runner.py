@@ -40,6 +40,7 @@ from __future__ import annotations
 import time
 import uuid
 from collections.abc import Callable, Sequence
+from dataclasses import replace
 from pathlib import Path
 from typing import Any
 
@@ -104,7 +105,7 @@ def _segment(
     from polarinterp.numerics.crossings import generator_crossings
     from polarinterp.numerics.geodesics import site_geodesics
     from polarinterp.numerics.power_forms import chain_synchronization_matrix, power_forms
-    from polarinterp.numerics.sites import matching_problem
+    from polarinterp.numerics.sites import held_indices, matching_problem
     from polarinterp.numerics.subedge import detail_offsets
     from polarinterp.stages import (
         BoundaryProblem,
@@ -124,13 +125,16 @@ def _segment(
     # §5 matching; its costs (geodesic preparation, site distance fields) are timed
     t_costs = time.perf_counter()
     with scope("matching_problem"):
+        i0, i1 = keyframe_indices(mesh, p0), keyframe_indices(mesh, p1)
+        held = held_indices(mesh, i0, i1)  # sharp cones keep their least index
         mprob = matching_problem(
             mesh,
-            keyframe_indices(mesh, p0),
-            keyframe_indices(mesh, p1),
+            i0,
+            i1,
             site_geodesics(mesh, geo),
             loops=getattr(matcher.options, "loops", "all"),
             zero_sites=getattr(matcher.options, "zero_sites", "auto"),
+            held=held,
         )
     src, tgt = mprob.sources, mprob.targets
     costs = {"sources": len(src.index), "targets": len(tgt.index),
@@ -150,6 +154,8 @@ def _segment(
     # §6.1 splatting
     sprob = SplatProblem(N, times, src, tgt, plan, p0.generator_indices, p1.generator_indices)
     sched = call("splatter", "splat", mesh, sprob, segment=s)
+    if held.any():  # what stays at the sharp cones, in every frame
+        sched = replace(sched, vertex_indices=np.asarray(sched.vertex_indices) + held[None, :])
     sums = sched.vertex_indices.sum(axis=1) + sched.boundary_budget.sum(axis=1)
     bad = np.flatnonzero(sums != N * mesh.chi)
     if bad.size:
