@@ -24,8 +24,8 @@ import scipy.sparse as sp
 __all__ = ["floor_seconds"]
 
 
-def _cholesky(A: sp.csr_matrix, pin: int) -> Any:
-    """CHOLMOD factor of ``A`` with unknown ``pin`` removed (SPD)."""
+def _cholesky(A: sp.csr_matrix, pin: int | np.ndarray) -> Any:
+    """CHOLMOD factor of ``A`` with the unknowns ``pin`` removed (SPD)."""
     from cholespy import CholeskySolverD, MatrixType
 
     keep = np.ones(A.shape[0], dtype=bool)
@@ -65,7 +65,9 @@ def floor_seconds(V: np.ndarray, F: np.ndarray, n: int, repeats: int = 3) -> dic
         D = sp.csr_matrix(mesh.d1_reduced)
         Lf = sp.csr_matrix(D @ D.T)
         t1 = time.perf_counter()
-        pin = int(np.argmax(L.diagonal()))
+        # the vertex of largest degree, and the ears (no interior edge: zero rows of Δ0)
+        diag = L.diagonal()
+        pin = np.append(np.flatnonzero(diag == 0), int(np.argmax(diag)))
         fv, mv = _cholesky(L, pin)
         t2 = time.perf_counter()
         X = np.zeros((mv, 2 * n))

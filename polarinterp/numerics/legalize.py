@@ -19,7 +19,7 @@ the offending edges is
     |θ_e + (d_1^⊤β)_e| \le b_e \ \ ∀e \text{ touching } P,\qquad
     G\,d_1^⊤β = 0,
 
-a small convex QP (HiGHS), with ``b_e = (1 − margin) π/N``, raised on edges where a
+a small convex QP (Clarabel, interior point), with ``b_e = (1 − margin) π/N``, raised on edges where a
 keyframe of the segment itself is closer to :math:`π/N` (it is never stricter than the
 keyframes). The patch is the faces within ``rings`` vertex rings of the offending edges,
 grown until the QP is feasible. The correction is continuous in time: it starts from
@@ -102,46 +102,43 @@ def _vertex_faces(mesh: TriMesh) -> sp.csr_matrix:
     return mesh.cached("legalize.vertex_faces", build)
 
 
-def _qp(weights: np.ndarray, A: sp.csc_matrix, lo: np.ndarray, hi: np.ndarray) -> np.ndarray | None:
-    """``argmin ½ Σ w_i x_i²`` s.t. ``lo ≤ A x ≤ hi`` (HiGHS QP); ``None`` if infeasible."""
-    import highspy
+#: Clarabel's gap and feasibility tolerances for the legalisation QP (the result is then
+#: checked against the bounds to 1e-6 rad, :func:`legal_correction`).
+QP_TOL = 1e-9
 
-    from polarinterp.backends.lp_highs import _new_highs
+
+def _qp(weights: np.ndarray, A: sp.csc_matrix, lo: np.ndarray, hi: np.ndarray) -> np.ndarray | None:
+    """``argmin ½ Σ w_i x_i²`` s.t. ``lo ≤ A x ≤ hi``; ``None`` if infeasible.
+
+    Solved by Clarabel (an interior-point method): rows with ``lo = hi`` are equalities
+    (a zero cone), the others two inequalities each. An active-set QP (HiGHS's, used
+    before) took 20–50 s on the 3000-face patches a 60k-face scan needs, where
+    Clarabel's ten to fifteen Newton steps take 0.03 s, to the same optimum (1e-8).
+    """
+    import clarabel
 
     n = A.shape[1]
-    h = _new_highs(highspy)  # HiGHS's one-time banner must not reach stdout
-    h.silent()
-    inf = highspy.kHighsInf
-    lp = highspy.HighsLp()
-    lp.num_col_ = n
-    lp.num_row_ = A.shape[0]
-    lp.col_cost_ = np.zeros(n)
-    lp.col_lower_ = np.full(n, -inf)
-    lp.col_upper_ = np.full(n, inf)
-    lp.row_lower_ = lo
-    lp.row_upper_ = hi
-    A = sp.csc_matrix(A)
-    A.sort_indices()
-    lp.a_matrix_.format_ = highspy.MatrixFormat.kColwise
-    lp.a_matrix_.num_col_ = n
-    lp.a_matrix_.num_row_ = A.shape[0]
-    lp.a_matrix_.start_ = A.indptr.astype(np.int32)
-    lp.a_matrix_.index_ = A.indices.astype(np.int32)
-    lp.a_matrix_.value_ = A.data
-    model = highspy.HighsModel()
-    model.lp_ = lp
-    hess = highspy.HighsHessian()
-    hess.dim_ = n
-    hess.format_ = highspy.HessianFormat.kTriangular
-    hess.start_ = np.arange(n + 1, dtype=np.int32)
-    hess.index_ = np.arange(n, dtype=np.int32)
-    hess.value_ = np.asarray(weights, dtype=float)
-    model.hessian_ = hess
-    h.passModel(model)
-    h.run()
-    if h.getModelStatus() != highspy.HighsModelStatus.kOptimal:
+    A = sp.csr_matrix(A)
+    eq = lo == hi
+    ineq = ~eq
+    n_eq, n_in = int(eq.sum()), int(ineq.sum())
+    Ain = A[ineq]
+    Acl = sp.vstack([A[eq], Ain, -Ain]).tocsc()
+    Acl.sort_indices()
+    b = np.concatenate([hi[eq], hi[ineq], -lo[ineq]])
+    cones = ([clarabel.ZeroConeT(n_eq)] if n_eq else []) + (
+        [clarabel.NonnegativeConeT(2 * n_in)] if n_in else []
+    )
+    P = sp.diags(np.asarray(weights, dtype=float)).tocsc()
+    settings = clarabel.DefaultSettings()
+    settings.verbose = False
+    settings.tol_gap_abs = settings.tol_gap_rel = settings.tol_feas = QP_TOL
+    solver = clarabel.DefaultSolver(P, np.zeros(n), Acl, b, cones, settings)
+    sol = solver.solve()
+    if str(sol.status) not in ("Solved", "AlmostSolved"):
         return None
-    return np.asarray(h.getSolution().col_value, dtype=float)
+    x = np.asarray(sol.x, dtype=float)
+    return x if np.all(np.isfinite(x)) else None
 
 
 def _holonomies_fit(mesh: TriMesh, theta: np.ndarray, bound: np.ndarray) -> bool:
