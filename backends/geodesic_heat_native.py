@@ -260,7 +260,7 @@ class _PreparedHeatNative(PreparedGeodesic):
         B = np.zeros((nV, k))
         for j, s in enumerate(sets):
             B[s, j] = 1.0
-        U = self._heat.solve(B)  # one backend call for all k heat flows
+        U = self._heat.solve(B, checked=False)  # one backend call for all k heat flows
         if self._heat_dirichlet is not None:
             # Dirichlet: u = 0 on the boundary, except at boundary sources, where u
             # keeps its Neumann value (lifted into the right-hand side)
@@ -268,12 +268,12 @@ class _PreparedHeatNative(PreparedGeodesic):
             for j, s in enumerate(sets):
                 sb = s[self._on_boundary[s]]
                 lift[sb, j] = U[sb, j]
-            Ud = self._heat_dirichlet.solve(B - self._A @ lift) + lift
+            Ud = self._heat_dirichlet.solve(B - self._A @ lift, checked=False) + lift
             U += Ud
             U *= 0.5
         R = self._divergence_rhs(U)
         del U
-        Phi = self._poisson.solve(R)  # one backend call for all k Poisson problems
+        Phi = self._poisson.solve(R, checked=False)  # one backend call for all k Poisson problems
         del R
         D = np.ascontiguousarray(Phi.T)
         for j, s in enumerate(sets):

@@ -52,6 +52,10 @@ class _CholFactor:
         self._chol.solve(Bc, X)  # type: ignore[attr-defined]
         return X
 
+    def solve_unchecked(self, B: NDArray) -> NDArray:
+        """The solutions without residuals (:meth:`PreparedPoisson.solve`, ``checked=False``)."""
+        return self._raw_solve(B)
+
     def solve(self, B: NDArray) -> tuple[NDArray, PoissonInfo]:
         t0 = time.perf_counter()
         X = self._raw_solve(B)

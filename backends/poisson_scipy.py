@@ -60,13 +60,18 @@ class _LUFactor:
         self._lu = lu
         self._name = name
 
-    def solve(self, B: NDArray) -> tuple[NDArray, PoissonInfo]:
-        t0 = time.perf_counter()
+    def solve_unchecked(self, B: NDArray) -> NDArray:
+        """The solutions without residuals (:meth:`PreparedPoisson.solve`, ``checked=False``)."""
         # Column by column: SuperLU's own multi-RHS solve measured 2-4x slower
         # here (25k-vertex Laplacian, 50 columns: 1.48 s vs 0.34 s).
         X = np.empty_like(B)
         for j in range(B.shape[1]):
             X[:, j] = self._lu.solve(np.ascontiguousarray(B[:, j]))  # type: ignore[attr-defined]
+        return X
+
+    def solve(self, B: NDArray) -> tuple[NDArray, PoissonInfo]:
+        t0 = time.perf_counter()
+        X = self.solve_unchecked(B)
         res = relative_residuals(self._A, X, B)
         ok = bool(np.all(np.isfinite(res)))
         return X, PoissonInfo(

@@ -230,16 +230,18 @@ class CGDetailInterpolator(DetailInterpolator):
         return detail_sequence(mesh, problem, inner, self.options, self.name)
 
 
-def _objective(mesh: TriMesh, connection: np.ndarray, psi_f: np.ndarray) -> float:
-    """Eq. 8's ``½ Σ_k ‖θ^k − θ^{k−1}‖²`` on interior edges, two frames at a time."""
-    inner = mesh.interior_edges
-    d1T = mesh.d1.T
-    prev = (connection[0] + d1T @ psi_f[0])[inner]
-    total = 0.0
-    for k in range(1, psi_f.shape[0]):
-        cur = (connection[k] + d1T @ psi_f[k])[inner]
-        total += float(((cur - prev) ** 2).sum())
-        prev = cur
+def _objective(mesh: TriMesh, connection: np.ndarray, psi_f: np.ndarray, chunk: int = 64) -> float:
+    """Eq. 8's ``½ Σ_k ‖θ^k − θ^{k−1}‖²`` on interior edges, ``chunk`` frames per product."""
+    ii = np.flatnonzero(mesh.interior_edges)
+    d1T = mesh.cached("detail.d1T_interior", lambda: mesh.d1.T.tocsr()[ii])
+    total, prev = 0.0, None
+    for k0 in range(0, psi_f.shape[0], chunk):
+        k1 = min(k0 + chunk, psi_f.shape[0])
+        th = np.asarray(d1T @ psi_f[k0:k1].T) + connection[k0:k1, ii].T  # (|E_int|, c)
+        if prev is not None:
+            total += float(((th[:, 0] - prev) ** 2).sum())
+        total += float((np.diff(th, axis=1) ** 2).sum())
+        prev = th[:, -1].copy()
     return 0.5 * total
 
 

@@ -38,15 +38,18 @@ class LogMagnitudeInterpolator(MagnitudeInterpolator):
     def interpolate(self, mesh: TriMesh | None, problem: MagnitudeProblem) -> MagnitudeSequence:
         """Magnitudes per frame (``mesh`` is not used)."""
         t, m0, m1 = _inputs(problem)
-        lin = (1.0 - t) * m0 + t * m1
-        pos = (m0 > 0) & (m1 > 0)
-        with np.errstate(divide="ignore"):
-            lg = np.exp(
-                (1.0 - t) * np.log(np.where(pos, m0, 1.0)) + t * np.log(np.where(pos, m1, 1.0))
-            )
-        out = np.where(pos, lg, lin)
-        out = np.where(m0 == m1, np.broadcast_to(m0, out.shape), out)
-        return MagnitudeSequence(magnitudes=np.asarray(out, dtype=float))
+        out = np.repeat(m0, t.shape[0], axis=0)  # faces whose magnitude does not change
+        moving = np.flatnonzero(m0[0] != m1[0])  # (unit fields: none)
+        if moving.size:
+            a, b = m0[:, moving], m1[:, moving]
+            lin = (1.0 - t) * a + t * b
+            pos = (a > 0) & (b > 0)
+            with np.errstate(divide="ignore"):
+                lg = np.exp(
+                    (1.0 - t) * np.log(np.where(pos, a, 1.0)) + t * np.log(np.where(pos, b, 1.0))
+                )
+            out[:, moving] = np.where(pos, lg, lin)
+        return MagnitudeSequence(magnitudes=out)
 
 
 class LinearMagnitudeInterpolator(MagnitudeInterpolator):

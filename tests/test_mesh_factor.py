@@ -26,9 +26,9 @@ def counted(f: PinnedFactor) -> list[int]:
     calls = [0]
     inner = f._prepared.solve
 
-    def solve(B):
+    def solve(B, **kw):
         calls[0] += 1
-        return inner(B)
+        return inner(B, **kw)
 
     f._prepared.solve = solve
     return calls
@@ -76,7 +76,7 @@ def clamped_laplacian() -> tuple[sp.csc_matrix, int]:
 def test_well_conditioned_solve_is_one_back_substitution(name, sphere_laplacian) -> None:
     L = sphere_laplacian
     pinned = np.array([0])
-    f = PinnedFactor(L, pinned, backend(name))
+    f = PinnedFactor(L, pinned, backend(name), check="always")
     calls = counted(f)
     n = L.shape[0]
     b1 = mean_zero_rhs(n, 1, 0)[:, 0]
@@ -171,3 +171,31 @@ def test_refine_zero_is_one_back_substitution_without_residual(name, sphere_lapl
         assert backward_error(L, pinned, x, b) < backward_error(L, pinned, x0, b)
     else:
         np.testing.assert_array_equal(x, x0)
+
+
+@pytest.mark.parametrize("name", DIRECT)
+def test_direct_factor_is_verified_once(name, sphere_laplacian, clamped_laplacian) -> None:
+    """``check="first"``: a direct factor at the target skips the residual afterwards;
+    one that needed refinement (the clamped ``Δ0``) keeps checking and refining."""
+    L = sphere_laplacian
+    f = PinnedFactor(L, np.array([0]), backend(name))
+    calls = counted(f)
+    b = mean_zero_rhs(L.shape[0], 3, 7)
+    x = f.solve(b)
+    assert f.verified and f.backward_error.max() <= f.omega_tol
+    assert f._prepared.info.residuals.shape == (3,) and np.isfinite(f._prepared.info.residuals).all()
+    calls[0] = 0
+    y = f.solve(b)
+    assert calls[0] == 1 and f.backward_error is None and f.refinements == 0
+    assert np.isnan(f._prepared.info.residuals).all()  # no residual computed
+    np.testing.assert_array_equal(x, y)
+    assert backward_error(L, np.array([0]), y, b) <= f.omega_tol
+    Lc, pin = clamped_laplacian
+    g = PinnedFactor(Lc, np.array([pin]), backend(name))
+    xc = g.solve(mean_zero_rhs(Lc.shape[0], 4, 3))
+    assert g.verified == (g.refinements == 0)
+    for seed in (8, 9):  # other right-hand sides, checked or not, are as accurate
+        bc = mean_zero_rhs(Lc.shape[0], 4, seed)
+        xc = g.solve(bc)
+        assert (g.backward_error is None) == g.verified
+        assert backward_error(Lc, np.array([pin]), xc, bc) <= 10 * EPS

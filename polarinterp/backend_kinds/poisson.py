@@ -89,7 +89,11 @@ class PoissonInfo:
 
 
 class Factor(Protocol):
-    """What a backend's :meth:`PoissonSolver._factor` returns: one ``solve`` method."""
+    """What a backend's :meth:`PoissonSolver._factor` returns: one ``solve`` method.
+
+    A direct factor may also have ``solve_unchecked(B) -> X`` (the same solutions without
+    the residuals): :meth:`PreparedPoisson.solve` uses it for ``checked=False``.
+    """
 
     def solve(self, B: NDArray) -> tuple[NDArray, PoissonInfo]:  # pragma: no cover - protocol
         """Solve the reduced system for a block of right-hand sides.
@@ -166,7 +170,7 @@ class PreparedPoisson:
         self.setup_time = setup_time
         self.info: PoissonInfo | None = None
 
-    def solve(self, B: ArrayLike) -> NDArray:
+    def solve(self, B: ArrayLike, *, checked: bool = True) -> NDArray:
         """Solve for one or many right-hand sides.
 
         Parameters
@@ -174,6 +178,13 @@ class PreparedPoisson:
         B : array_like, shape (n,) or (n, k)
             Real or complex right-hand side(s). A complex ``B`` with a real ``A``
             is solved as real and imaginary parts.
+        checked : bool, default True
+            ``False`` skips the residuals of a direct backend (its factor's
+            ``solve_unchecked``; ``info.residuals`` are then NaN and only a non-finite
+            solution is an error). The residual costs a quarter to a half of a
+            back-substitution; callers that verify the factor once
+            (:class:`polarinterp.mesh.factor.PinnedFactor`) or cannot use it (the heat
+            method) skip it. Iterative backends always check.
 
         Returns
         -------
@@ -200,9 +211,27 @@ class PreparedPoisson:
         B2 = Bn.reshape(self.n, -1)
         note("poisson", self.solver, "solve")
         note("poisson", self.solver, "columns", B2.shape[1])
-        Bf = B2[self.free]
+        Bf = B2[self.free] if self.free.size < self.n else B2
         out_complex = np.iscomplexobj(Bn) or np.issubdtype(self.dtype, np.complexfloating)
-        if np.iscomplexobj(Bf) and not np.issubdtype(self.dtype, np.complexfloating):
+        unchecked = None if checked else getattr(self._factor, "solve_unchecked", None)
+        if unchecked is not None:
+            t0 = time.perf_counter()
+            if np.iscomplexobj(Bf) and not np.issubdtype(self.dtype, np.complexfloating):
+                k = Bf.shape[1]
+                Xr = unchecked(np.ascontiguousarray(np.hstack([Bf.real, Bf.imag]), dtype=np.float64))
+                Xf = Xr[:, :k] + 1j * Xr[:, k:]
+            else:
+                Xf = unchecked(np.ascontiguousarray(Bf, dtype=self.dtype))
+            ok = bool(np.isfinite(Xf).all())
+            info = PoissonInfo(
+                status=SolveStatus.OPTIMAL if ok else SolveStatus.ERROR,
+                raw_status="unchecked" if ok else "unchecked: non-finite solution",
+                solver=self.solver,
+                residuals=np.full(B2.shape[1], np.nan),
+                iterations=np.zeros(B2.shape[1], dtype=np.int64),
+                time=time.perf_counter() - t0,
+            )
+        elif np.iscomplexobj(Bf) and not np.issubdtype(self.dtype, np.complexfloating):
             k = Bf.shape[1]
             Xr, info = self._factor.solve(
                 np.ascontiguousarray(np.hstack([Bf.real, Bf.imag]), dtype=np.float64)
@@ -220,8 +249,12 @@ class PreparedPoisson:
                 f"'{info.status.value}' (raw: {info.raw_status}); worst relative "
                 f"residual {worst:.3g}"
             )
-        X = np.zeros((self.n, B2.shape[1]), dtype=np.complex128 if out_complex else np.float64)
-        X[self.free] = Xf
+        dtype = np.complex128 if out_complex else np.float64
+        if self.free.size == self.n and Xf.dtype == dtype:
+            X = Xf
+        else:
+            X = np.zeros((self.n, B2.shape[1]), dtype=dtype)
+            X[self.free] = Xf
         return X[:, 0] if vector else X
 
 

@@ -128,7 +128,9 @@ class PinnedFactor:
     """``A x = b`` with the unknowns in ``pinned`` fixed to zero, factorised once.
 
     Each :meth:`solve` is one back-substitution plus, only where the residual asks for
-    it, iterative refinement (see :meth:`solve` for the criterion).
+    it, iterative refinement (see :meth:`solve` for the criterion); on a direct backend
+    the residual is computed until one solve has shown the factorisation at the target
+    (``check``).
 
     Parameters
     ----------
@@ -141,6 +143,18 @@ class PinnedFactor:
         Backend (default :func:`default_poisson`).
     refine : int
         Maximum steps of iterative refinement per solve (``0``: none).
+    check : {"first", "always"}
+        When to compute the backward error (and refine): on every solve, or — the
+        default — on every solve until one has met :attr:`omega_tol` in every column
+        without refinement, for a direct backend only. The componentwise backward error
+        of a direct solve is a property of the factorisation (4–50 ``eps`` on 10k–100k
+        unknowns, measured), not of the right-hand side; where it is above the target
+        (a clamped, ill-conditioned ``Δ0``) every solve keeps checking and refining. An
+        iterative backend is always checked. After verification a solve is one
+        back-substitution without residuals (``checked=False``,
+        :meth:`~polarinterp.backend_kinds.poisson.PreparedPoisson.solve`): the check cost
+        as much as the solve itself (two sparse products with ``A`` and ``|A|`` and six
+        passes over the right-hand sides).
 
     Attributes
     ----------
@@ -151,6 +165,9 @@ class PinnedFactor:
         Componentwise backward error per column of the last :meth:`solve`.
     refinements : int
         Refinement steps (back-substitutions beyond the first) of the last :meth:`solve`.
+    verified : bool
+        A solve met :attr:`omega_tol` without refinement on a direct backend (with
+        ``check="first"``, later solves skip the check).
     """
 
     #: Refine while the componentwise backward error exceeds this multiple of ``eps``.
@@ -162,7 +179,10 @@ class PinnedFactor:
         pinned: np.ndarray,
         poisson: PoissonSolver | None = None,
         refine: int = 3,
+        check: str = "first",
     ) -> None:
+        if check not in ("first", "always"):
+            raise ValueError(f"PinnedFactor check must be 'first' or 'always', got {check!r}")
         self.n = A.shape[0]
         pins = np.unique(np.asarray(pinned, dtype=np.int64))
         keep = np.ones(self.n, dtype=bool)
@@ -172,8 +192,12 @@ class PinnedFactor:
         # x[pinned] = 0, so only the kept block enters the residual of the kept rows
         self._Akk = sp.csr_matrix(self._A[self.keep][:, self.keep])
         self._absAkk = abs(self._Akk)
-        self._prepared = (poisson or default_poisson()).prepare(self._A, pin=pins)
+        backend = poisson or default_poisson()
+        self._prepared = backend.prepare(self._A, pin=pins)
         self.refine = refine
+        self.check = check
+        self._direct = "direct" in getattr(backend, "capabilities", ())
+        self.verified = False
         self.solver = self._prepared.solver
         self.omega_tol = self.OMEGA_TOL_EPS * float(np.finfo(np.float64).eps)
         self.backward_error: np.ndarray | None = None
@@ -223,10 +247,11 @@ class PinnedFactor:
         are handled alike.
         """
         b = np.asarray(b)
-        x = self._prepared.solve(b)
-        self.refinements = 0
         steps = self.refine if refine is None else int(refine)
-        if steps == 0:  # no refinement asked: skip the residual too
+        trusted = self.verified and self.check == "first"
+        x = self._prepared.solve(b, checked=not (trusted or steps == 0))
+        self.refinements = 0
+        if steps == 0 or trusted:  # no refinement asked, or a verified factor: no residual
             self.backward_error = None
             return x
         vector = x.ndim == 1
@@ -234,6 +259,8 @@ class PinnedFactor:
         Bk = b.reshape(self.n, -1)[self.keep]
         R, omega = self._residual(X[self.keep], Bk)
         active = np.flatnonzero(omega > self.omega_tol)
+        if active.size == 0 and self._direct and np.any(omega > 0):
+            self.verified = True  # a non-trivial solve at the target: trust the factor
         for _ in range(steps):
             if active.size == 0:
                 break

@@ -141,26 +141,65 @@ def _qp(weights: np.ndarray, A: sp.csc_matrix, lo: np.ndarray, hi: np.ndarray) -
     return x if np.all(np.isfinite(x)) else None
 
 
-def _holonomies_fit(mesh: TriMesh, theta: np.ndarray, bound: np.ndarray) -> bool:
+class _Structure:
+    """Per-mesh arrays the legalisation reuses for every frame (:meth:`TriMesh.cached`)."""
+
+    def __init__(self, mesh: TriMesh) -> None:
+        t = mesh.topology
+        self.inner = mesh.interior_edges
+        self.inner_idx = np.flatnonzero(self.inner)
+        self.ie = t.edges[self.inner]
+        self.iv = mesh.interior_vertices
+        self.d0T = sp.csr_matrix(mesh.d0.T)
+        self.d1T = sp.csr_matrix(mesh.d1.T)
+        self.adj = mesh.vertex_adjacency
+        self.F = mesh.F
+        ef = t.edge_faces
+        self.ef0 = np.maximum(ef[:, 0], 0)
+        self.ef1 = np.maximum(ef[:, 1], 0)
+        self.has0, self.has1 = ef[:, 0] >= 0, ef[:, 1] >= 0
+        # per loop: its vertices and the interior edges leaving it (one end on the loop)
+        loops = t.vertex_loop[self.ie]
+        self.loops = [
+            (np.asarray(lp), np.flatnonzero((loops[:, 0] == i) != (loops[:, 1] == i)))
+            for i, lp in enumerate(mesh.boundary_loops)
+        ]
+        self.areas = mesh.face_areas / mesh.face_areas.mean()
+        self.G = sp.csr_matrix(mesh.generators)
+
+    def caps(self, bound: np.ndarray) -> tuple[np.ndarray, list[float]]:
+        """Holonomy capacity of every vertex and loop under ``bound`` (see
+        :func:`_holonomies_fit`)."""
+        b = bound[self.inner]
+        cap = np.bincount(self.ie.reshape(-1), weights=np.repeat(b, 2), minlength=self.iv.size)
+        return cap, [float(b[leaving].sum()) for _, leaving in self.loops]
+
+
+def _structure(mesh: TriMesh) -> _Structure:
+    return mesh.cached("legalize.structure", lambda: _Structure(mesh))
+
+
+def _holonomies_fit(
+    mesh: TriMesh,
+    theta: np.ndarray,
+    bound: np.ndarray,
+    caps: tuple[np.ndarray, list[float]] | None = None,
+) -> bool:
     """Whether every interior vertex's and boundary loop's holonomy fits under ``bound``.
 
     ``d1ᵀβ`` changes neither, so where ``|(d0ᵀθ)_v|`` exceeds the sum of the bounds of
     ``v``'s edges (or a loop's holonomy that of the edges leaving it) no patch is
-    feasible: the QPs are not tried.
+    feasible: the QPs are not tried. ``caps`` are those sums when already known
+    (:meth:`_Structure.caps` of the same ``bound``).
     """
-    t = mesh.topology
-    inner = mesh.interior_edges
-    ie = t.edges[inner]
-    b = bound[inner]
-    circ = mesh.d0.T @ np.where(inner, theta, 0.0)
-    cap = np.bincount(ie.reshape(-1), weights=np.repeat(b, 2), minlength=mesh.n_vertices)
-    iv = mesh.interior_vertices
+    st = _structure(mesh)
+    cap, loop_cap = caps if caps is not None else st.caps(bound)
+    circ = st.d0T @ np.where(st.inner, theta, 0.0)
+    iv = st.iv
     if np.any(np.abs(circ[iv]) > cap[iv] * (1.0 + 1e-9)):
         return False
-    for loop_id, lp in enumerate(mesh.boundary_loops):
-        on = t.vertex_loop[ie] == loop_id
-        leaving = on[:, 0] != on[:, 1]
-        if abs(circ[lp].sum()) > b[leaving].sum() * (1.0 + 1e-9):
+    for (lp, _), c in zip(st.loops, loop_cap, strict=True):
+        if abs(circ[lp].sum()) > c * (1.0 + 1e-9):
             return False
     return True
 
@@ -199,36 +238,44 @@ def legal_correction(
         ``β`` (radians; zero outside the patch; all zero when no edge exceeds its bound),
         or ``None`` when no patch is feasible.
     """
-    t = mesh.topology
-    inner = mesh.interior_edges
+    return _legal_correction(mesh, theta, bound, rings, whole_mesh=whole_mesh)
+
+
+def _legal_correction(
+    mesh: TriMesh,
+    theta: np.ndarray,
+    bound: float | np.ndarray,
+    rings: Sequence[int],
+    *,
+    whole_mesh: bool = False,
+    caps: tuple[np.ndarray, list[float]] | None = None,
+) -> np.ndarray | None:
+    """:func:`legal_correction`, with the holonomy capacities of ``bound`` when known."""
+    st = _structure(mesh)
+    inner = st.inner
     bound = np.broadcast_to(np.asarray(bound, dtype=float), (mesh.n_edges,))
     bad = np.flatnonzero(inner & (np.abs(theta) > bound))
     if bad.size == 0:
         return np.zeros(mesh.n_faces)
-    if not _holonomies_fit(mesh, theta, bound):
+    if not _holonomies_fit(mesh, theta, bound, caps):
         return None
-    Adj = mesh.vertex_adjacency
-    VF = _vertex_faces(mesh)
-    d1T = mesh.cached("legalize.d1T", lambda: sp.csr_matrix(mesh.d1.T))
-    areas = mesh.face_areas / mesh.face_areas.mean()
-    G = mesh.generators
-    nV = mesh.n_vertices
-    ef = t.edge_faces
+    d1T = st.d1T
+    G = st.G
     patches: list[int | None] = [int(r) for r in rings] + ([None] if whole_mesh else [])
+    mark = np.zeros(mesh.n_vertices, dtype=bool)
+    mark[mesh.topology.edges[bad].reshape(-1)] = True
+    grown = 0
     for r in patches:
         if r is None:
             P = np.arange(mesh.n_faces)
-            C = np.flatnonzero(inner)
+            C = st.inner_idx
         else:
-            mark = np.zeros(nV, dtype=bool)
-            mark[t.edges[bad].reshape(-1)] = True
-            for _ in range(r):
-                mark |= (Adj @ mark.astype(float)) > 0
-            P = np.flatnonzero((VF[mark].sum(axis=0).A1) > 0)
-            inP = np.zeros(mesh.n_faces, dtype=bool)
-            inP[P] = True
-            touch = inner & ((inP[np.maximum(ef[:, 0], 0)] & (ef[:, 0] >= 0))
-                             | (inP[np.maximum(ef[:, 1], 0)] & (ef[:, 1] >= 0)))  # fmt: skip
+            for _ in range(r - grown):  # rings grow on the previous patch's
+                mark |= (st.adj @ mark.astype(np.float64)) > 0
+            grown = r
+            inP = mark[st.F].any(axis=1)
+            P = np.flatnonzero(inP)
+            touch = inner & ((inP[st.ef0] & st.has0) | (inP[st.ef1] & st.has1))
             C = np.flatnonzero(touch)
         D = d1T[C][:, P]
         rows = [D]
@@ -243,7 +290,7 @@ def legal_correction(
                 lo.append(np.zeros(keep.size))
                 hi.append(np.zeros(keep.size))
         A = sp.vstack(rows).tocsc()
-        beta_p = _qp(areas[P], A, np.concatenate(lo), np.concatenate(hi))
+        beta_p = _qp(st.areas[P], A, np.concatenate(lo), np.concatenate(hi))
         if beta_p is None:
             continue
         beta = np.zeros(mesh.n_faces)
@@ -302,25 +349,34 @@ def legalize_detail(
         theta_key[k] = th
         bound = np.maximum(bound, np.minimum(np.abs(th), lim * (1.0 - 1e-9)))
     out = LegalizeResult(psi_f=psi)
-    free = [k for k in range(n1) if k not in theta_key]
-    for k in free:
-        th = g[k] + mesh.d1.T @ psi[k]
-        th[~inner] = 0.0
-        ex = float(rotation_excess(mesh, N, th)[0])
-        out.max_excess_before = max(out.max_excess_before, ex)
-        if not np.any(np.abs(th[inner]) > bound[inner]):
-            out.max_excess_after = max(out.max_excess_after, ex)
-            continue
-        beta = legal_correction(mesh, th, bound, rings)
+    free = np.array([k for k in range(n1) if k not in theta_key], dtype=np.int64)
+    if free.size == 0:
+        return out
+    st = _structure(mesh)
+    d1T = st.d1T
+    ii = st.inner_idx
+    b_in = bound[ii]
+    # every free frame's rotation on the interior edges at once (|E_int|, frames)
+    th_in = np.asarray(d1T[ii] @ psi[free].T) + g[free][:, ii].T
+    excess = np.abs(th_in).max(axis=0, initial=0.0) * N / np.pi
+    needs = (np.abs(th_in) > b_in[:, None]).any(axis=0)
+    out.max_excess_before = float(excess.max(initial=0.0))
+    out.max_excess_after = float(excess[~needs].max(initial=0.0))
+    caps = st.caps(bound) if needs.any() else None
+    for j in np.flatnonzero(needs):
+        k = int(free[j])
+        th = np.zeros(mesh.n_edges)
+        th[ii] = th_in[:, j]
+        beta = _legal_correction(mesh, th, bound, rings, caps=caps)
         if beta is None:
             out.failed.append(k)
-            out.max_excess_after = max(out.max_excess_after, ex)
+            out.max_excess_after = max(out.max_excess_after, float(excess[j]))
             continue
         if not copied:
             psi, copied = psi.copy(), True
             out.psi_f = psi
         psi[k] += beta
-        th2 = th + mesh.d1.T @ beta
+        th2 = th + d1T @ beta
         th2[~inner] = 0.0
         out.corrected.append(k)
         out.max_correction = max(out.max_correction, float(np.abs(beta).max()))
