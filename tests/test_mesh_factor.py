@@ -199,3 +199,15 @@ def test_direct_factor_is_verified_once(name, sphere_laplacian, clamped_laplacia
         xc = g.solve(bc)
         assert (g.backward_error is None) == g.verified
         assert backward_error(Lc, np.array([pin]), xc, bc) <= 10 * EPS
+
+
+def test_wide_first_solve_is_verified_on_probe_columns(sphere_laplacian) -> None:
+    L = sphere_laplacian
+    f = PinnedFactor(L, np.array([0]), backend("cholespy"))
+    b = mean_zero_rhs(L.shape[0], 12, 11)
+    x = f.solve(b)
+    assert f.verified
+    be = f.backward_error
+    assert np.isfinite(be[: f.PROBE_COLUMNS]).all() and np.isnan(be[f.PROBE_COLUMNS :]).all()
+    for j in range(12):  # every column as accurate as the probed ones
+        assert backward_error(L, np.array([0]), x[:, j], b[:, j]) <= f.omega_tol

@@ -172,6 +172,10 @@ class PinnedFactor:
 
     #: Refine while the componentwise backward error exceeds this multiple of ``eps``.
     OMEGA_TOL_EPS: float = 64.0
+    #: Columns whose backward error verifies a direct factor on its first wide solve
+    #: (``check="first"``; the others of that solve are then not checked: NaN in
+    #: :attr:`backward_error`).
+    PROBE_COLUMNS: int = 4
 
     def __init__(
         self,
@@ -256,7 +260,17 @@ class PinnedFactor:
             return x
         vector = x.ndim == 1
         X = x.reshape(self.n, -1)
-        Bk = b.reshape(self.n, -1)[self.keep]
+        B2 = b.reshape(self.n, -1)
+        if self.check == "first" and self._direct and X.shape[1] > self.PROBE_COLUMNS:
+            # verification: the backward error of a few non-zero columns first
+            nz = np.flatnonzero(np.any(B2 != 0, axis=0))[: self.PROBE_COLUMNS]
+            _, om = self._residual(X[self.keep][:, nz], B2[self.keep][:, nz])
+            if nz.size and np.all(om <= self.omega_tol):
+                self.verified = True
+                self.backward_error = np.full(X.shape[1], np.nan)
+                self.backward_error[nz] = om
+                return X[:, 0] if vector else X
+        Bk = B2[self.keep]
         R, omega = self._residual(X[self.keep], Bk)
         active = np.flatnonzero(omega > self.omega_tol)
         if active.size == 0 and self._direct and np.any(omega > 0):
