@@ -40,7 +40,7 @@ The two agree to 1e-8.
 from __future__ import annotations
 
 from collections.abc import Callable
-from typing import ClassVar
+from typing import ClassVar, Literal
 
 import numpy as np
 import scipy.sparse.linalg as spla
@@ -99,13 +99,18 @@ class CGDetailOptions(LegalizeOptions):
         Relative residual of the stacked normal equations.
     max_iter : int or None, default None
         Iteration cap.
-    preconditioner : bool, default True
-        Block preconditioner.
+    preconditioner : {"kronecker", "block", "none"} or bool, default "kronecker"
+        ``"kronecker"``: :math:`L_t^{-1} ⊗ (d_{1r} d_{1r}^⊤)^{-1}`, the inverse of the
+        stacked operator itself (one multi-right-hand-side solve and an
+        ``(n−1)×(n−1)`` product per iteration; CG then stops after one or two
+        iterations); ``"block"`` (``true``): the per-frame block
+        :math:`(2 d_{1r}d_{1r}^⊤)^{-1}` (κ of :math:`L_t`, ~n²/π²: hundreds of
+        iterations at n = 50); ``"none"`` (``false``): the paper's plain CG.
     """
 
     tol: float = Field(default=1e-13, gt=0)
     max_iter: int | None = Field(default=None, ge=1)
-    preconditioner: bool = True
+    preconditioner: Literal["kronecker", "block", "none"] | bool = "kronecker"
 
 
 def detail_sequence(
@@ -281,12 +286,22 @@ def _cg(
 
     op = spla.LinearOperator((nr * k, nr * k), matvec=mv, dtype=float)
     M = None
-    if preconditioner:
+    kind = {True: "block", False: "none"}.get(preconditioner, preconditioner)  # type: ignore[call-overload]
+    if kind != "none":
         fac = mesh.face_laplacian_factor
+        if kind == "kronecker":  # (L_t ⊗ A1)⁻¹ = L_t⁻¹ ⊗ A1⁻¹ (L_t = tridiag(−1, 2, −1))
+            Lt = 2.0 * np.eye(k) - np.eye(k, k=1) - np.eye(k, k=-1)
+            Lt_inv = np.linalg.inv(Lt) if k else Lt
 
-        def pc(x: np.ndarray) -> np.ndarray:
-            X = x.reshape(nr, k, order="F")
-            return (0.5 * fac.solve(X, refine=0)).ravel(order="F")  # CG preconditioner
+            def pc(x: np.ndarray) -> np.ndarray:
+                X = x.reshape(nr, k, order="F")
+                return (fac.solve(X, refine=0) @ Lt_inv).ravel(order="F")
+
+        else:
+
+            def pc(x: np.ndarray) -> np.ndarray:
+                X = x.reshape(nr, k, order="F")
+                return (0.5 * fac.solve(X, refine=0)).ravel(order="F")  # CG preconditioner
 
         M = spla.LinearOperator((nr * k, nr * k), matvec=pc, dtype=float)
     count = [0]

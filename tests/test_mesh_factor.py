@@ -183,7 +183,8 @@ def test_direct_factor_is_verified_once(name, sphere_laplacian, clamped_laplacia
     b = mean_zero_rhs(L.shape[0], 3, 7)
     x = f.solve(b)
     assert f.verified and f.backward_error.max() <= f.omega_tol
-    assert f._prepared.info.residuals.shape == (3,) and np.isfinite(f._prepared.info.residuals).all()
+    info = f._prepared.info
+    assert info.residuals.shape == (3,) and np.isfinite(info.residuals).all()
     calls[0] = 0
     y = f.solve(b)
     assert calls[0] == 1 and f.backward_error is None and f.refinements == 0

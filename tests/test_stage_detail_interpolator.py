@@ -24,7 +24,10 @@ def test_detail_closed_form_and_cg_agree(spec: str) -> None:
     cf = detail(m, psi, alpha, p0.psi_f, p1.psi_f, "closed")
     cg = detail(m, psi, alpha, p0.psi_f, p1.psi_f, "cg")
     plain = detail(m, psi, alpha, p0.psi_f, p1.psi_f, "cg", preconditioner=False)
-    assert plain.iterations > cg.iterations
+    block = detail(m, psi, alpha, p0.psi_f, p1.psi_f, "cg", preconditioner="block")
+    assert plain.iterations > block.iterations > cg.iterations
+    assert cg.iterations <= 2  # the Kronecker preconditioner is the operator's inverse
+    assert np.abs(cf.psi_f - block.psi_f).max() < 1e-8
     assert np.abs(cf.psi_f - cg.psi_f).max() < 1e-8
     assert np.abs(cf.psi_f - plain.psi_f).max() < 1e-8
     assert cf.objective == pytest.approx(cg.objective, rel=1e-10)

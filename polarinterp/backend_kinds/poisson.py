@@ -218,7 +218,8 @@ class PreparedPoisson:
             t0 = time.perf_counter()
             if np.iscomplexobj(Bf) and not np.issubdtype(self.dtype, np.complexfloating):
                 k = Bf.shape[1]
-                Xr = unchecked(np.ascontiguousarray(np.hstack([Bf.real, Bf.imag]), dtype=np.float64))
+                Br = np.ascontiguousarray(np.hstack([Bf.real, Bf.imag]), dtype=np.float64)
+                Xr = unchecked(Br)
                 Xf = Xr[:, :k] + 1j * Xr[:, k:]
             else:
                 Xf = unchecked(np.ascontiguousarray(Bf, dtype=self.dtype))

@@ -19,8 +19,8 @@ the offending edges is
     |θ_e + (d_1^⊤β)_e| \le b_e \ \ ∀e \text{ touching } P,\qquad
     G\,d_1^⊤β = 0,
 
-a small convex QP (Clarabel, interior point), with ``b_e = (1 − margin) π/N``, raised on edges where a
-keyframe of the segment itself is closer to :math:`π/N` (it is never stricter than the
+a small convex QP (Clarabel, interior point), with ``b_e = (1 − margin) π/N``, raised on
+edges where a keyframe of the segment itself is closer to :math:`π/N` (it is never stricter than the
 keyframes). The patch is the faces within ``rings`` vertex rings of the offending edges,
 grown until the QP is feasible. The correction is continuous in time: it starts from
 zero when an edge crosses ``b_e``. Keyframes are never changed.
