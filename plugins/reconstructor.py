@@ -22,17 +22,18 @@ Implementations
 
 from __future__ import annotations
 
-from typing import ClassVar
+from typing import Any, ClassVar
 
 import numpy as np
 import scipy.sparse as sp
 import scipy.sparse.linalg as spla
+from pydantic import BaseModel, ConfigDict, Field
 
-from polarinterp.errors import InputError
+from polarinterp.errors import InputError, SolverError
 from polarinterp.mesh import TriMesh
 from polarinterp.stages.reconstructor import FrameVectors, ReconstructionProblem, Reconstructor
 
-__all__ = ["LSQReconstructor", "TreeReconstructor"]
+__all__ = ["LSQOptions", "LSQReconstructor", "TreeReconstructor"]
 
 
 def _checked(mesh: TriMesh, problem: ReconstructionProblem) -> tuple[np.ndarray, np.ndarray, int]:
@@ -68,17 +69,58 @@ class TreeReconstructor(Reconstructor):
         return _frames(phi, anchor, np.zeros(g.shape[0]))
 
 
+class LSQOptions(BaseModel):
+    """Options of ``lsq``.
+
+    Attributes
+    ----------
+    tol : float, default 1e-13
+        Relative residual of CG in the frames after the first (the first is direct).
+    max_iter : int, default 500
+        CG iteration cap per frame.
+    direct : bool, default False
+        Factorise every frame's normal equations (SuperLU) instead.
+    """
+
+    model_config = ConfigDict(extra="forbid")
+
+    tol: float = Field(default=1e-13, gt=0)
+    max_iter: int = Field(default=500, ge=1)
+    direct: bool = False
+
+
 class LSQReconstructor(Reconstructor):
-    """Per-frame least squares on the power form (the paper, §9)."""
+    r"""Per-frame least squares on the power form (the paper, §9).
+
+    Frame ``k``'s normal equations :math:`A_k^H A_k w = b_k` are the connection
+    Laplacian :math:`D - S_k` of the dual graph (:math:`S_k` carries the edge rotations
+    :math:`e^{iN(ρ+θ)}`). They are solved by conjugate gradients started from the
+    power form integrated along the dual tree, :math:`u = e^{iNφ_{tree}}`, and
+    preconditioned by the *gauged scalar Laplacian* :math:`U L_0^{-1} U^H`,
+    :math:`U = \mathrm{diag}(u)`, :math:`L_0 = D - |S|` (the dual graph Laplacian,
+    factorised once per mesh through the mesh's Poisson backend). For a trivial
+    connection :math:`A^H A = U L_0 U^H` exactly and ``u`` is the minimiser, so CG
+    stops at once (the stopping test is the true residual of the normal equations);
+    otherwise the preconditioner is exact up to the non-trivial part. One factorisation
+    per mesh instead of one per frame. Options ``tol`` (CG's relative residual) and
+    ``max_iter``; ``direct: true`` factorises every frame (SuperLU), as before.
+    """
 
     name: ClassVar[str] = "lsq"
     capabilities: ClassVar[frozenset[str]] = frozenset({"paper"})
+    Options: ClassVar[type[BaseModel]] = LSQOptions
+    options: LSQOptions
 
     def reconstruct(self, mesh: TriMesh, problem: ReconstructionProblem) -> FrameVectors:
         """Unit representatives per face and frame by a sparse solve per frame.
 
         ``residual`` is, per frame, ``max_e |w_R − e^{iN(ρ+θ)} w_L|`` (0 for an exact
         interpolant).
+
+        Raises
+        ------
+        SolverError
+            CG did not reach ``tol`` in ``max_iter`` iterations.
         """
         g, psi_f, anchor = _checked(mesh, problem)
         N = int(problem.N)
@@ -86,26 +128,116 @@ class LSQReconstructor(Reconstructor):
         t = mesh.topology
         it = np.flatnonzero(t.interior)
         L, R = t.edge_faces[it, 0], t.edge_faces[it, 1]
-        nF, m = mesh.n_faces, it.size
+        nF = mesh.n_faces
         free = np.ones(nF, dtype=bool)
         free[root] = False
-        detail = (mesh.d1.T @ psi_f.T).T
+        fidx = np.flatnonzero(free)
+        deg = np.bincount(np.concatenate([L, R]), minlength=nF).astype(float)
+        # the normal equations on the free faces, one fixed pattern for every frame:
+        # (A^H A)_RL = −rot, (A^H A)_LR = −conj(rot); entries in the root's column go
+        # to the right-hand side (w_root = 1)
+        pos = np.cumsum(free) - 1
+        both = free[L] & free[R]
+        rows = np.concatenate([pos[fidx], pos[R[both]], pos[L[both]]])
+        cols = np.concatenate([pos[fidx], pos[L[both]], pos[R[both]]])
+        r_root, l_root = R == root, L == root  # edges from / to the root face
+        m = fidx.size
+        pattern = sp.csr_matrix(
+            (np.arange(1, rows.size + 1, dtype=np.float64), (rows, cols)), shape=(m, m)
+        )
+        perm = (pattern.data - 1).astype(np.int64) if pattern.nnz == rows.size else None
+        detail = np.asarray(mesh.d1.T.tocsr()[it] @ psi_f.T).T  # (n+1, |E_int|)
+        direct = self.options.direct
+        if not direct:
+            L0 = mesh.cached("lsq.dual_laplacian_factor", lambda: _dual_laplacian_factor(mesh))
+            tree = mesh.dual_tree
         phi = np.empty((g.shape[0], nF))
         residual = np.zeros(g.shape[0])
-        rows = np.concatenate([np.arange(m), np.arange(m)])
+        iterations = np.zeros(g.shape[0], dtype=np.int64)
+        if not direct:  # the tree-integrated power forms: CG's start and gauge
+            ang = tree.integrate(mesh.transport[None, :] + g, 0.0) - psi_f
+            ang -= ang[:, root : root + 1]
         for k in range(g.shape[0]):
-            theta = g[k, it] + detail[k, it]
-            rot = np.exp(1j * N * (mesh.transport[it] + theta))
-            A = sp.csr_matrix(
-                (np.concatenate([np.ones(m), -rot]), (rows, np.concatenate([R, L]))),
-                shape=(m, nF),
-            ).astype(complex)
-            Af = A[:, free]
-            rhs = -A[:, root].toarray().ravel()  # w_root = 1
-            AhA = (Af.conj().T @ Af).tocsc()
+            rot = np.exp(1j * N * (mesh.transport[it] + g[k, it] + detail[k]))
+            vals = np.concatenate([deg[fidx] + 0j, -rot[both], -rot[both].conj()])
+            if perm is None:  # two faces sharing two edges: let scipy sum the duplicates
+                Aff = sp.csr_matrix((vals, (rows, cols)), shape=(m, m))
+            else:
+                Aff = sp.csr_matrix(
+                    (vals[perm], pattern.indices, pattern.indptr), shape=(m, m), copy=False
+                )
+            rhs = np.zeros(m, dtype=complex)
+            np.add.at(rhs, pos[R[l_root]], rot[l_root])  # −(A^H A)_{R,root} = rot
+            np.add.at(rhs, pos[L[r_root]], rot[r_root].conj())  # −(A^H A)_{L,root}
             w = np.empty(nF, dtype=complex)
             w[root] = 1.0
-            w[free] = spla.splu(AhA).solve(Af.conj().T @ rhs)
-            residual[k] = float(np.abs(A @ w).max(initial=0.0))
+            if direct:
+                w[free] = spla.splu(Aff.tocsc()).solve(rhs)
+            else:
+                u = np.exp(1j * N * ang[k, free])
+                w[free], iterations[k] = _gauged_cg(Aff, rhs, u, L0, self.options)
+            # max_e |w_R − rot w_L|
+            residual[k] = float(np.abs(w[R] - rot * w[L]).max(initial=0.0))
             phi[k] = np.angle(w) / N
         return _frames(phi, anchor, residual)
+
+
+def _dual_laplacian_factor(mesh: TriMesh) -> Any:
+    """The dual graph Laplacian on interior edges, root face pinned, factorised once."""
+    t = mesh.topology
+    it = np.flatnonzero(t.interior)
+    L, R = t.edge_faces[it, 0], t.edge_faces[it, 1]
+    nF = mesh.n_faces
+    ones = np.ones(it.size)
+    W = sp.csr_matrix((ones, (L, R)), shape=(nF, nF))
+    W = W + W.T
+    Lap = sp.diags(np.asarray(W.sum(axis=1)).ravel()) - W
+    return mesh.factor(sp.csc_matrix(Lap), np.array([mesh.dual_tree.root]))
+
+
+def _norm(x: np.ndarray) -> float:
+    """2-norm of a complex vector without BLAS (``np.linalg.norm`` of a complex array goes
+    through strided BLAS dots: milliseconds per call on a loaded machine)."""
+    return float(np.sqrt(np.square(x.real).sum() + np.square(x.imag).sum()))
+
+
+def _gauged_cg(
+    A: sp.csr_matrix, b: np.ndarray, u: np.ndarray, L0: Any, o: LSQOptions
+) -> tuple[np.ndarray, int]:
+    """CG on ``A x = b`` from ``u``, preconditioned by ``diag(u) L0⁻¹ diag(u)ᴴ`` (class notes).
+
+    Stops when the true residual ``‖b − A x‖ ≤ tol ‖b‖`` (checked at the start: a trivial
+    connection's ``u`` is the solution).
+    """
+    keep = L0.keep
+    full = np.zeros(L0.n, dtype=complex)
+
+    def pc(y: np.ndarray) -> np.ndarray:
+        full[keep] = u.conj() * y
+        return u * L0.solve(full, refine=0)[keep]
+
+    x = u.copy()
+    r = b - A @ x
+    target = o.tol * _norm(b)
+    if _norm(r) <= target:
+        return x, 0
+    z = pc(r)
+    p = z.copy()
+    rz = complex(np.vdot(r, z))
+    for it in range(1, o.max_iter + 1):
+        Ap = A @ p
+        alpha = rz / complex(np.vdot(p, Ap))
+        x += alpha * p
+        r -= alpha * Ap
+        if _norm(r) <= target:
+            r_true = b - A @ x  # the recursive residual drifts: stop on the true one
+            if _norm(r_true) <= 10 * target:
+                return x, it
+            r = r_true
+        z = pc(r)
+        rz_new = complex(np.vdot(r, z))
+        p = z + (rz_new / rz) * p
+        rz = rz_new
+    raise SolverError(
+        f"reconstructor 'lsq': CG did not reach tol {o.tol:.1e} in {o.max_iter} iterations"
+    )
