@@ -21,6 +21,7 @@ from polarinterp.backends.lp_cvxpy import CvxpyLP
 from polarinterp.backends.lp_highs import HighsIPM, HighsMILP, HighsSimplex
 from polarinterp.backends.sdp_cvxpy import SCSSDP, ClarabelSDP, CvxpySDP
 from polarinterp.backends.sdp_eig import EigenSync
+from polarinterp.backends.sdp_ipm import IPMSDP
 
 from polarinterp.backend_kinds.base import Backend
 from polarinterp.errors import PluginError
@@ -48,6 +49,7 @@ BUILTIN_BACKENDS: tuple[type[Backend], ...] = (
     # sdp
     SCSSDP,
     ClarabelSDP,
+    IPMSDP,
     CvxpySDP,
     EigenSync,
     # geodesic

@@ -16,8 +16,8 @@ stages:
   generator_solver: greedy
   detail_interpolator: {name: cg, options: {legalize: false}}
   reconstructor: lsq
-  synchronizer: sdp                # the run-wide sdp backend (scs)
+  synchronizer: sdp                # the run-wide sdp backend (ipm)
   magnitude_interpolator: log
 backends:
   lp: highs-milp
-  sdp: scs
+  sdp: ipm                         # an interior point like the paper's MOSEK (SCS: 1-22 s)

@@ -164,3 +164,22 @@ def test_eigen_is_rank_one_and_optimal():
     res = cls().solve(hermitian_noise(4, 1.0, 0))
     assert res.status is SolveStatus.OPTIMAL
     np.testing.assert_allclose(res.X, np.outer(res.rounded, res.rounded.conj()))
+
+
+def test_ipm_matches_scs_on_a_long_chain():
+    """The interior point (``configs/paper.yaml``'s) on a 51-frame chain: optimal in a few
+    iterations, the relaxation's value as SCS's to its tolerance, rounding as good."""
+    from polarinterp.backends.sdp_cvxpy import SCSSDP
+    from polarinterp.backends.sdp_ipm import IPMSDP
+
+    C, zs, _ = chain_problem(51, seed=3, noise=0.05)
+    fixed = {0: zs[0], 50: zs[-1]}
+    ipm = IPMSDP().solve(C, fixed=fixed)
+    assert ipm.status is SolveStatus.OPTIMAL
+    assert int(ipm.raw_status.split()[2]) <= 30
+    np.testing.assert_allclose(np.diag(ipm.X).real, 1.0, atol=1e-8)
+    assert ipm.rounded[0] == pytest.approx(zs[0]) and ipm.rounded[50] == pytest.approx(zs[-1])
+    if SCSSDP.available():
+        scs = SCSSDP().solve(C, fixed=fixed)
+        assert ipm.objective == pytest.approx(scs.objective, rel=1e-4)
+        assert ipm.rounded_objective >= scs.rounded_objective - 1e-6 * abs(scs.rounded_objective)
