@@ -30,6 +30,10 @@ Columns (paper → ours, medians of the timed runs, from the results table):
 * total → ``seconds.pipeline`` (stages + glue; reading the files, the quality metrics and
   the baseline are not counted, as in the paper).
 
+4. then (unless ``--no-floor``) measures, in this process and per mesh, the floor of the
+   method (:func:`floor.floor_seconds`) right before each of ``--repeats`` runs of the
+   fast choices (:func:`floor_runs`): the "Fast choices against the floor" table.
+
 Usage::
 
     python benchmarks/fig16.py                      # all shared meshes × {paper, fast}
@@ -53,6 +57,7 @@ import time
 from pathlib import Path
 from typing import Any
 
+import numpy as np
 import yaml
 from cases import ROOT, SHARED, CaseSpec, make_keyframes, shared_cases
 
@@ -145,6 +150,81 @@ def restrict(model: Any, meshes: list[str], configs: list[str], n: int, repeats:
     axes = dict(model.axes)
     axes["frames"] = AxisValues(values=[n])
     return model.model_copy(update={"axes": axes, "repeats": repeats})
+
+
+# -- the floor -------------------------------------------------------------------------------
+def floor_runs(specs: list[CaseSpec], n: int, repeats: int, config: str = "fast") -> list[dict]:
+    """Per mesh, in this process: the floor, then a run of ``configs/<config>.yaml``, alternately.
+
+    After one warm-up run, each of ``repeats`` rounds measures
+    :func:`floor.floor_seconds` (one repetition) and right after it one run on a freshly
+    built mesh (``run_config``, as the study's cells: ``seconds.pipeline`` = total minus
+    the setup entries); the ratio is taken per round, so machine load hits both alike.
+    Returns one row per mesh: medians of the floor, the run and the ratio, the largest
+    stage and its share, and the load average before and after.
+    """
+    import statistics
+
+    from floor import floor_seconds
+
+    from polarinterp.config.models import RunConfig
+    from polarinterp.run import run_config
+
+    base = yaml.safe_load((ROOT / "configs" / f"{config}.yaml").read_text())
+    rows = []
+    for spec in specs:
+        cfg = dict(base, mesh=spec.mesh, N=spec.N, frames=n)
+        cfg["keyframes"] = [{"npz": str(KEYS / f"{spec.name}-k{i}.npz")} for i in (0, 1)]
+        cfg["output"] = dict(cfg.get("output") or {}, baseline=False)
+        rc = RunConfig.model_validate(cfg)
+        load0 = os.getloadavg()[0]
+        res = run_config(rc)  # warm-up (imports, caches of the process)
+        V, F = res.mesh.V, res.mesh.F
+        fl, run, ratio, stages = [], [], [], []
+        for _ in range(repeats):
+            f = floor_seconds(V, F, n, repeats=1)["total"]
+            res = run_config(rc)
+            r = res.wall_time - sum(res.setup_times.values())
+            fl.append(f)
+            run.append(r)
+            ratio.append(r / f)
+            stages.append({k: v["seconds"] for k, v in res.stage_times.items()})
+        k = int(np.argsort(ratio)[len(ratio) // 2])  # the median round
+        big = max(stages[k], key=stages[k].get)
+        rows.append({
+            "name": spec.name, "V": int(V.shape[0]), "floor": statistics.median(fl),
+            "run": statistics.median(run), "ratio": statistics.median(ratio),
+            "largest": big, "share": stages[k][big] / run[k],
+            "load": (load0, os.getloadavg()[0]),
+        })  # fmt: skip
+        print(f"floor: {spec.name}: floor {rows[-1]['floor']:.3f} s, run {rows[-1]['run']:.3f} s, "
+              f"ratio {rows[-1]['ratio']:.2f}", flush=True)  # fmt: skip
+    return rows
+
+
+def floor_section(rows: list[dict], n: int, repeats: int) -> list[str]:
+    """The run/floor table of ``fig16.md``."""
+    lines = [
+        "## Fast choices against the floor",
+        "",
+        f"The floor (`benchmarks/floor.py`): CHOLMOD of `Δ0` and of the face Laplacian, "
+        f"2n + n back-substitutions (n = {n}), operators assembled from scratch: what no "
+        "implementation of the method avoids. Measured in this process right before each of "
+        f"{repeats} runs of `configs/fast.yaml` on a freshly built mesh (one warm-up run "
+        "first); medians; the ratio is taken per round. Target: run ≤ 2× floor; the largest "
+        "stage ≤ 35 % of the run unless it is the floor's own work. Load = the 1-minute "
+        "load average before / after the mesh's rounds (2 cores, shared machine).",
+        "",
+        "| mesh | V | floor (s) | run (s) | run / floor | ≤ 2× | largest stage (share) | load |",
+        "|---|---|---|---|---|---|---|---|",
+    ]
+    for r in rows:
+        lines.append(
+            f"| {r['name']} | {r['V']} | {r['floor']:.3f} | {r['run']:.3f} | "
+            f"{r['ratio']:.2f}× | {'yes' if r['ratio'] <= 2 else '**no**'} | "
+            f"{r['largest']} ({100 * r['share']:.0f} %) | {r['load'][0]:.1f} / {r['load'][1]:.1f} |"
+        )
+    return [*lines, ""]
 
 
 # -- report ----------------------------------------------------------------------------------
@@ -279,6 +359,8 @@ def render(df: Any, notes: dict[str, str], args: Any) -> str:
         lines += [f"- {f['name']} × {f['config']}: {f['why']}" for f in failed]
         lines.append("")
     lines += targets_section(rows)
+    if getattr(args, "floor_rows", None):
+        lines += ["", *floor_section(args.floor_rows, args.n, args.repeats)]
     if args.notes and Path(args.notes).exists():
         lines += ["", Path(args.notes).read_text().rstrip(), ""]
     return "\n".join(lines) + "\n"
@@ -376,6 +458,8 @@ def main() -> int:
     ap.add_argument("--rerun", action="store_true", help="run every cell again")
     ap.add_argument("--out", default=None)
     ap.add_argument("--notes", default=None, help="markdown appended to the report")
+    ap.add_argument("--no-floor", action="store_true",
+                    help="skip the floor measurement (run/floor of the fast choices)")
     ap.add_argument("--keyframes-only", action="store_true",
                     help="only build and verify the keyframes (no interpolation)")  # fmt: skip
     args = ap.parse_args()
@@ -400,6 +484,8 @@ def main() -> int:
     progress = RichStudyProgress() if sys.stderr.isatty() else StudyProgress()
     df = run_study(study, output=args.results, workers=args.workers,
                    scheduler=args.scheduler, rerun=args.rerun, progress=progress)
+    args.floor_rows = (None if args.no_floor or "fast" not in args.configs.split(",")
+                       else floor_runs(specs, args.n, args.repeats))
     out = Path(args.out) if args.out else (
         Path("/tmp/fig16-quick.md") if args.quick else ROOT / "benchmarks/results/fig16.md"
     )  # fmt: skip
