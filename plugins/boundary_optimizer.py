@@ -44,7 +44,8 @@ Solvers
     :math:`[G, C^⊤; C, 0]` with right-hand side :math:`(\hat R_j/λ_j, \hat c_j)`,
     eliminated with one ``|B|×|B|`` Schur complement for all frames. ``G⁻¹`` is applied
     either from a Cholesky of the dense Gram matrix (``gram="dense"``, ``n_b`` Laplacian
-    solves to form it) or — the default, ``gram="schur"`` — without forming ``G``:
+    solves to form it; the default ``auto`` takes it up to :data:`DENSE_GRAM_MAX`
+    boundary vertices) or — ``gram="schur"`` — without forming ``G``:
     since :math:`G = S^⊤ (Δ_0^2)^+ S`, :math:`G^{-1} = Σ + h h^⊤/(1^⊤h)` with
     :math:`Σ` the boundary Schur complement of the bi-Laplacian
     :math:`B_{bb} - B_{bI} B_{II}^{-1} B_{Ib}` (one sparse factorisation) and
@@ -90,6 +91,12 @@ __all__ = [
 TWO_PI = 2.0 * np.pi
 #: Restarts the constrained CG may spend below ``sqrt(tol)`` before it stops (rounding level).
 MAX_POLISH = 1000
+#: ``gram="auto"`` forms the dense Gram matrix up to this many boundary vertices: its
+#: ``n_b`` multi-column Laplacian solves cost less than the bi-Laplacian's factorisation
+#: (lion, 36 boundary vertices: eq. 6 0.23 s → 0.08 s; duck, 114: 0.024 → 0.010 s, and a
+#: lower objective than the Schur route there), while the Gram matrix's condition
+#: (≈ n_b³) stays harmless; beyond, the Schur complement (beetle: 1126).
+DENSE_GRAM_MAX = 128
 
 #: ``Y ↦ M Y`` / ``W ↦ Mᵀ W`` and the like: linear maps applied to column blocks.
 Apply = Callable[[np.ndarray], np.ndarray]
@@ -104,14 +111,15 @@ class ExactBoundaryOptions(BaseModel):
 
     Attributes
     ----------
-    gram : {"schur", "dense"}, default "schur"
+    gram : {"auto", "schur", "dense"}, default "auto"
         How ``G⁻¹`` is applied: the bi-Laplacian Schur complement plus a rank-one term
-        (no dense matrix), or a Cholesky of the dense Gram matrix.
+        (no dense matrix), or a Cholesky of the dense Gram matrix (``n_b`` Laplacian
+        solves); ``auto``: dense up to :data:`DENSE_GRAM_MAX` boundary vertices.
     """
 
     model_config = ConfigDict(extra="forbid")
 
-    gram: Literal["schur", "dense"] = "schur"
+    gram: Literal["auto", "schur", "dense"] = "auto"
 
 
 class CGBoundaryOptions(BaseModel):
@@ -151,7 +159,10 @@ class ExactBoundaryOptimizer(BoundaryOptimizer):
             M_apply: Apply, MT_apply: Apply, C: np.ndarray, c: np.ndarray, R: np.ndarray,
             n: int, bverts: np.ndarray,
         ) -> tuple[np.ndarray, int]:  # fmt: skip
-            return _solve_exact(M_apply, MT_apply, C, c, R, n, gram, mesh, bverts), 0
+            how = gram
+            if how == "auto":
+                how = "dense" if bverts.size <= DENSE_GRAM_MAX else "schur"
+            return _solve_exact(M_apply, MT_apply, C, c, R, n, how, mesh, bverts), 0
 
         return potentials(mesh, problem, solve)
 

@@ -19,7 +19,7 @@ def test_boundary_schur_factor_is_built_once_per_mesh(monkeypatch) -> None:
     """eq. 6's bi-Laplacian factorisation depends on the mesh only: cached across runs."""
     c = case("annulus")
     m, N, p0, p1, sp = c.mesh, c.f0.N, c.p0, c.p1, c.schedule
-    first = potentials(m, N, sp, p0.psi_v, p1.psi_v, "exact")
+    first = potentials(m, N, sp, p0.psi_v, p1.psi_v, "exact", gram="schur")
     built = []
     orig = type(m).factor
 
@@ -28,9 +28,11 @@ def test_boundary_schur_factor_is_built_once_per_mesh(monkeypatch) -> None:
         return orig(self, A, pins)
 
     monkeypatch.setattr(type(m), "factor", counting)
-    again = potentials(m, N, sp, p0.psi_v, p1.psi_v, "exact")
+    again = potentials(m, N, sp, p0.psi_v, p1.psi_v, "exact", gram="schur")
     cg = potentials(m, N, sp, p0.psi_v, p1.psi_v, "cg")
     assert built == []
+    auto = potentials(m, N, sp, p0.psi_v, p1.psi_v, "exact")  # dense here (few vertices)
+    assert np.abs(auto.psi_v - first.psi_v).max() < 1e-6
     np.testing.assert_array_equal(first.psi_v, again.psi_v)
     assert np.abs(cg.psi_v - first.psi_v).max() < 1e-6
 
