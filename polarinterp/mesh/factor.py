@@ -253,7 +253,11 @@ class PinnedFactor:
         b = np.asarray(b)
         steps = self.refine if refine is None else int(refine)
         trusted = self.verified and self.check == "first"
-        x = self._prepared.solve(b, checked=not (trusted or steps == 0))
+        probe = (
+            not trusted and steps > 0 and self.check == "first" and self._direct
+            and b.ndim == 2 and b.shape[1] > self.PROBE_COLUMNS
+        )  # fmt: skip
+        x = self._prepared.solve(b, checked=not (trusted or probe or steps == 0))
         self.refinements = 0
         if steps == 0 or trusted:  # no refinement asked, or a verified factor: no residual
             self.backward_error = None
@@ -261,7 +265,7 @@ class PinnedFactor:
         vector = x.ndim == 1
         X = x.reshape(self.n, -1)
         B2 = b.reshape(self.n, -1)
-        if self.check == "first" and self._direct and X.shape[1] > self.PROBE_COLUMNS:
+        if probe:
             # verification: the backward error of a few non-zero columns first
             nz = np.flatnonzero(np.any(B2 != 0, axis=0))[: self.PROBE_COLUMNS]
             _, om = self._residual(X[self.keep][:, nz], B2[self.keep][:, nz])

@@ -64,10 +64,16 @@ def power_forms(
     """
     if weights not in ("uniform", "area"):
         raise InputError(f"sync weights must be 'uniform' or 'area', got {weights!r}")
-    wf = np.ones(mesh.n_faces) if weights == "uniform" else np.sqrt(mesh.face_areas)
-    W = wf[None, :] * np.exp(1j * N * np.asarray(angles, dtype=float))
-    z0 = _align(W[0], wf * np.exp(1j * N * np.asarray(key0, dtype=float)))
-    zn = _align(W[-1], wf * np.exp(1j * N * np.asarray(key1, dtype=float)))
+    W = np.exp(1j * N * np.asarray(angles, dtype=float))
+    if weights == "uniform":
+        wf = None
+    else:
+        wf = np.sqrt(mesh.face_areas)
+        W *= wf[None, :]
+    t0 = np.exp(1j * N * np.asarray(key0, dtype=float))
+    t1 = np.exp(1j * N * np.asarray(key1, dtype=float))
+    z0 = _align(W[0], t0 if wf is None else wf * t0)
+    zn = _align(W[-1], t1 if wf is None else wf * t1)
     return W, z0, zn
 
 

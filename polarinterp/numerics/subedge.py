@@ -93,18 +93,19 @@ def sub_edge_position(
 def _edge_of(mesh: TriMesh, a: int, b: int) -> int:
     """The mesh edge joining vertices ``a`` and ``b`` (cached lookup)."""
 
-    def build() -> sp.csr_matrix:
+    def build() -> tuple[np.ndarray, np.ndarray]:
         E = mesh.topology.edges
-        nV = mesh.n_vertices
-        ids = np.arange(E.shape[0], dtype=np.float64) + 1.0
-        return sp.csr_matrix((ids, (E[:, 0], E[:, 1])), shape=(nV, nV))
+        key = E[:, 0].astype(np.int64) * mesh.n_vertices + E[:, 1]
+        order = np.argsort(key, kind="stable")
+        return key[order], order
 
-    lookup = mesh.cached("subedge.edge_lookup", build)
+    keys, order = mesh.cached("subedge.edge_keys", build)
     lo, hi = (a, b) if a < b else (b, a)
-    e = int(lookup[lo, hi]) - 1
-    if e < 0:
+    k = lo * mesh.n_vertices + hi
+    i = int(np.searchsorted(keys, k))
+    if i >= keys.size or keys[i] != k:
         raise ValueError(f"vertices {a} and {b} are not joined by an edge")
-    return e
+    return int(order[i])
 
 
 def detail_offsets(mesh: TriMesh, N: int, flow: sp.spmatrix | np.ndarray) -> np.ndarray:
