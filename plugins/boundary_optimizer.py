@@ -132,8 +132,10 @@ class CGBoundaryOptions(BaseModel):
     max_iter : int or None, default None
         Iteration cap (``None``: ``10 · n_b · (n − 1)``).
     precondition : bool, default True
-        Spatial (bi-Laplacian Schur complement) preconditioner; ``False`` is closest
-        to the paper's Algorithm 1 (ablations only: it stalls on real meshes).
+        Spatial preconditioner: ``G⁻¹`` from the dense Gram matrix up to
+        :data:`DENSE_GRAM_MAX` boundary vertices (CG then converges in one or two
+        iterations), else the bi-Laplacian Schur complement; ``False`` is closest to the
+        paper's Algorithm 1 (ablations only: it stalls on real meshes).
     """
 
     model_config = ConfigDict(extra="forbid")
@@ -189,7 +191,13 @@ class CGBoundaryOptimizer(BoundaryOptimizer):
             M_apply: Apply, MT_apply: Apply, C: np.ndarray, c: np.ndarray, R: np.ndarray,
             n: int, bverts: np.ndarray,
         ) -> tuple[np.ndarray, int]:  # fmt: skip
-            pc = _schur_preconditioner(mesh, bverts) if o.precondition else None
+            pc = None
+            if o.precondition:
+                pc = (
+                    _dense_gram_inverse(M_apply, bverts.size)
+                    if bverts.size <= DENSE_GRAM_MAX
+                    else _schur_preconditioner(mesh, bverts)
+                )
             return _solve_cg(M_apply, MT_apply, C, c, R, n, o.tol, o.max_iter, precond=pc)
 
         return potentials(mesh, problem, solve)
@@ -372,14 +380,8 @@ def _solve_exact(
     complement ``Σ`` (:func:`_schur_preconditioner`) and ``h = G⁻¹ 1`` (a few CG steps),
     so no dense matrix is formed.
     """
-    nb = bverts.size
     if gram == "dense":
-        Mfull = M_apply(np.eye(nb))  # (|V|, n_b)
-        cho = sla.cho_factor(Mfull.T @ Mfull)
-
-        def Ginv(Y: np.ndarray) -> np.ndarray:
-            return sla.cho_solve(cho, Y)
-
+        Ginv = _dense_gram_inverse(M_apply, bverts.size)
     else:
         Ginv = _schur_inverse(M_apply, MT_apply, mesh, bverts)
     k = np.arange(1, n)
@@ -393,6 +395,17 @@ def _solve_exact(
     mu = np.linalg.solve(S, C @ GinvR - ch)
     Xh = GinvR - GinvCT @ mu
     return Xh @ Q
+
+
+def _dense_gram_inverse(M_apply: Apply, nb: int) -> Apply:
+    """``Y ↦ G⁻¹ Y`` from a Cholesky of the dense Gram matrix ``G = MᵀM`` (``n_b`` solves)."""
+    Mfull = M_apply(np.eye(nb))  # (|V|, n_b)
+    cho = sla.cho_factor(Mfull.T @ Mfull)
+
+    def Ginv(Y: np.ndarray) -> np.ndarray:
+        return sla.cho_solve(cho, Y)
+
+    return Ginv
 
 
 def _schur_inverse(M_apply: Apply, MT_apply: Apply, mesh: TriMesh, bverts: np.ndarray) -> Apply:
