@@ -40,7 +40,7 @@ The two agree to 1e-8.
 from __future__ import annotations
 
 from collections.abc import Callable
-from typing import ClassVar
+from typing import ClassVar, Literal
 
 import numpy as np
 import scipy.sparse.linalg as spla
@@ -99,13 +99,18 @@ class CGDetailOptions(LegalizeOptions):
         Relative residual of the stacked normal equations.
     max_iter : int or None, default None
         Iteration cap.
-    preconditioner : bool, default True
-        Block preconditioner.
+    preconditioner : {"kronecker", "block", "none"} or bool, default "kronecker"
+        ``"kronecker"``: :math:`L_t^{-1} ⊗ (d_{1r} d_{1r}^⊤)^{-1}`, the inverse of the
+        stacked operator itself (one multi-right-hand-side solve and an
+        ``(n−1)×(n−1)`` product per iteration; CG then stops after one or two
+        iterations); ``"block"`` (``true``): the per-frame block
+        :math:`(2 d_{1r}d_{1r}^⊤)^{-1}` (κ of :math:`L_t`, ~n²/π²: hundreds of
+        iterations at n = 50); ``"none"`` (``false``): the paper's plain CG.
     """
 
     tol: float = Field(default=1e-13, gt=0)
     max_iter: int | None = Field(default=None, ge=1)
-    preconditioner: bool = True
+    preconditioner: Literal["kronecker", "block", "none"] | bool = "kronecker"
 
 
 def detail_sequence(
@@ -230,16 +235,18 @@ class CGDetailInterpolator(DetailInterpolator):
         return detail_sequence(mesh, problem, inner, self.options, self.name)
 
 
-def _objective(mesh: TriMesh, connection: np.ndarray, psi_f: np.ndarray) -> float:
-    """Eq. 8's ``½ Σ_k ‖θ^k − θ^{k−1}‖²`` on interior edges, two frames at a time."""
-    inner = mesh.interior_edges
-    d1T = mesh.d1.T
-    prev = (connection[0] + d1T @ psi_f[0])[inner]
-    total = 0.0
-    for k in range(1, psi_f.shape[0]):
-        cur = (connection[k] + d1T @ psi_f[k])[inner]
-        total += float(((cur - prev) ** 2).sum())
-        prev = cur
+def _objective(mesh: TriMesh, connection: np.ndarray, psi_f: np.ndarray, chunk: int = 64) -> float:
+    """Eq. 8's ``½ Σ_k ‖θ^k − θ^{k−1}‖²`` on interior edges, ``chunk`` frames per product."""
+    ii = np.flatnonzero(mesh.interior_edges)
+    d1T = mesh.cached("detail.d1T_interior", lambda: mesh.d1.T.tocsr()[ii])
+    total, prev = 0.0, None
+    for k0 in range(0, psi_f.shape[0], chunk):
+        k1 = min(k0 + chunk, psi_f.shape[0])
+        th = np.asarray(d1T @ psi_f[k0:k1].T) + connection[k0:k1, ii].T  # (|E_int|, c)
+        if prev is not None:
+            total += float(((th[:, 0] - prev) ** 2).sum())
+        total += float((np.diff(th, axis=1) ** 2).sum())
+        prev = th[:, -1].copy()
     return 0.5 * total
 
 
@@ -279,12 +286,22 @@ def _cg(
 
     op = spla.LinearOperator((nr * k, nr * k), matvec=mv, dtype=float)
     M = None
-    if preconditioner:
+    kind = {True: "block", False: "none"}.get(preconditioner, preconditioner)  # type: ignore[call-overload]
+    if kind != "none":
         fac = mesh.face_laplacian_factor
+        if kind == "kronecker":  # (L_t ⊗ A1)⁻¹ = L_t⁻¹ ⊗ A1⁻¹ (L_t = tridiag(−1, 2, −1))
+            Lt = 2.0 * np.eye(k) - np.eye(k, k=1) - np.eye(k, k=-1)
+            Lt_inv = np.linalg.inv(Lt) if k else Lt
 
-        def pc(x: np.ndarray) -> np.ndarray:
-            X = x.reshape(nr, k, order="F")
-            return (0.5 * fac.solve(X, refine=0)).ravel(order="F")  # CG preconditioner
+            def pc(x: np.ndarray) -> np.ndarray:
+                X = x.reshape(nr, k, order="F")
+                return (fac.solve(X, refine=0) @ Lt_inv).ravel(order="F")
+
+        else:
+
+            def pc(x: np.ndarray) -> np.ndarray:
+                X = x.reshape(nr, k, order="F")
+                return (0.5 * fac.solve(X, refine=0)).ravel(order="F")  # CG preconditioner
 
         M = spla.LinearOperator((nr * k, nr * k), matvec=pc, dtype=float)
     count = [0]
