@@ -35,6 +35,16 @@ added to the optimum; a frame that cannot be made legal with its offset is legal
 without it. The stage's objective is eq. 8 at the returned (offset, corrected) detail;
 ``legalization.objective_before`` keeps the unconstrained optimum.
 The two agree to 1e-8.
+
+Streaming (:meth:`~polarinterp.stages.DetailInterpolator.stream`): ``closed`` computes a
+block of frames from that block and the two end frames alone (:class:`ClosedDetailStream`:
+the ends' potentials once, then one solve per frame, the legalisation per frame against
+the keyframes' bounds, eq. 8's objective accumulated step by step), so a long run never
+holds ``(n+1, |F|)``. ``cg`` couples every frame in one system and keeps the default
+(whole solve, rows handed out).
+
+Both solvers, their legalisation and the streamed closed form solve one equation:
+one concept, hence one module.
 """
 
 from __future__ import annotations
@@ -53,6 +63,7 @@ from polarinterp.stages.detail_interpolator import (
     DetailInterpolator,
     DetailProblem,
     DetailSequence,
+    DetailStream,
 )
 
 __all__ = [
@@ -60,6 +71,7 @@ __all__ = [
     "CGDetailOptions",
     "ClosedDetailInterpolator",
     "ClosedDetailOptions",
+    "ClosedDetailStream",
     "LegalizeOptions",
     "detail_sequence",
 ]
@@ -203,6 +215,161 @@ class ClosedDetailInterpolator(DetailInterpolator):
             return (phi - beta)[:, 1:n], 0
 
         return detail_sequence(mesh, problem, inner, self.options, self.name)
+
+    def stream(self, mesh: TriMesh, problem: DetailProblem) -> DetailStream:
+        """Eq. 8 block by block (:class:`ClosedDetailStream`; the same solution)."""
+        return ClosedDetailStream(mesh, problem, self.options, self.name)
+
+
+class ClosedDetailStream(DetailStream):
+    """The closed form of eq. 8 computed a block of frames at a time.
+
+    ``ψ_f^k = lerp(β^0 + ψ_f^0, β^n + ψ_f^n; k/n) − β^k`` needs frame ``k`` and the two
+    ends only: the ends' ``β`` are solved once here, each block's frames with one solve of
+    the face Laplacian per frame. Offsets, the legalisation (each block together with the
+    two keyframes, whose rotations bound the others', as in the whole solve) and eq. 8's
+    objective (the step from the previous block's last frame carried over) follow frame
+    by frame. Equal to :meth:`ClosedDetailInterpolator.interpolate` to rounding.
+
+    Parameters
+    ----------
+    mesh : TriMesh
+    problem : DetailProblem
+        Its ``connection`` and ``offsets`` may be lazy ``FrameArray`` s.
+    options : LegalizeOptions
+    name : str
+    """
+
+    def __init__(
+        self, mesh: TriMesh, problem: DetailProblem, options: LegalizeOptions, name: str
+    ) -> None:
+        self.mesh, self.problem, self.options, self.name = mesh, problem, options, name
+        self.n = len(problem.connection) - 1
+        if self.n < 1:
+            raise InputError(f"detail_interpolator '{name}': needs at least two frames")
+        if options.legalize and problem.N is None:
+            raise InputError(
+                f"detail_interpolator '{name}': legalize needs the symmetry order "
+                "(DetailProblem.N); pass it or set legalize: false"
+            )
+        n = self.n
+        self.psi0 = np.asarray(problem.psi_f_start, dtype=float)
+        self.psi1 = np.asarray(problem.psi_f_end, dtype=float)
+        self.g0 = np.asarray(problem.connection[0], dtype=float)
+        self.gn = np.asarray(problem.connection[n], dtype=float)
+        beta = mesh.face_laplacian_factor.solve(mesh.d1_reduced @ np.stack([self.g0, self.gn]).T)
+        self.a0 = beta[:, 0] + _reduced(mesh, self.psi0)
+        self.a1 = beta[:, 1] + _reduced(mesh, self.psi1)
+        self.next = 0
+        self.prev: tuple[np.ndarray, np.ndarray] | None = None  # θ of the last frame
+        self.optimum = 0.0  # eq. 8 at the unconstrained optimum (offsets and corrections off)
+        self.objective = 0.0  # eq. 8 at what is handed out
+        self.legal: dict | None = None
+        self.dropped: list[int] = []
+        self.changed = False
+
+    def _theta(self, g: np.ndarray, psi: np.ndarray) -> np.ndarray:
+        return (g + (self.mesh.d1.T @ psi.T).T)[:, self.mesh.interior_edges]
+
+    def _accumulate(self, g: np.ndarray, opt: np.ndarray, out: np.ndarray) -> None:
+        th_opt, th_out = self._theta(g, opt), self._theta(g, out)
+        for k in range(out.shape[0]):
+            if self.prev is not None:
+                self.optimum += 0.5 * float(((th_opt[k] - self.prev[0]) ** 2).sum())
+                self.objective += 0.5 * float(((th_out[k] - self.prev[1]) ** 2).sum())
+            self.prev = (th_opt[k], th_out[k])
+
+    def frames(self, start: int, stop: int) -> np.ndarray:
+        """Detail functions of frames ``start..stop−1`` (consecutive blocks, in order)."""
+        if start != self.next or not start < stop <= self.n + 1:
+            raise InputError(
+                f"detail_interpolator '{self.name}': frames {start}..{stop - 1} requested, "
+                f"expected the block starting at frame {self.next}"
+            )
+        self.next = stop
+        mesh, n = self.mesh, self.n
+        g = np.asarray(self.problem.connection[start:stop], dtype=float)
+        out = np.empty((stop - start, mesh.n_faces))
+        ks = np.arange(max(start, 1), min(stop, n))  # the interior frames of the block
+        rows = ks - start
+        if start == 0:
+            out[0] = self.psi0
+        if stop == n + 1:
+            out[-1] = self.psi1
+        if ks.size:
+            beta = mesh.face_laplacian_factor.solve(mesh.d1_reduced @ g[rows].T)
+            t = ks / n
+            phi = np.outer(self.a0, 1 - t) + np.outer(self.a1, t)
+            full = (phi - beta)[mesh.face_group].T
+            out[rows] = full - full.mean(axis=1, keepdims=True)
+        opt = out.copy() if ks.size else out
+        off = None
+        if ks.size and self.problem.offsets is not None:
+            off = np.asarray(self.problem.offsets[start:stop], dtype=float)
+            if off.shape != out.shape:
+                raise InputError(
+                    f"detail_interpolator '{self.name}': offsets must be "
+                    f"({n + 1}, {mesh.n_faces}), got rows of shape {off.shape[1:]}"
+                )
+            full = out[rows] + off[rows]
+            out[rows] = full - full.mean(axis=1, keepdims=True)
+        if self.options.legalize and ks.size:
+            self._legalize(g, out, off, ks, rows)
+        self._accumulate(g, opt, out)
+        return out
+
+    def _legalize(
+        self, g: np.ndarray, out: np.ndarray, off: np.ndarray | None, ks: np.ndarray,
+        rows: np.ndarray,
+    ) -> None:
+        """Legalise the block's interior frames, stacked between the two keyframes."""
+        assert self.problem.N is not None
+        gs = np.vstack([self.g0[None], g[rows], self.gn[None]])
+        ps = np.vstack([self.psi0[None], out[rows], self.psi1[None]])
+        os_ = None
+        if off is not None:
+            os_ = np.zeros_like(ps)
+            os_[1:-1] = off[rows]
+        lr, dropped = legalize_with_offsets(
+            self.mesh, int(self.problem.N), gs, ps, os_, margin=self.options.margin
+        )
+        frame = {j + 1: int(k) for j, k in enumerate(ks)}
+        part = lr.to_dict()
+        if self.legal is None:
+            self.legal = {
+                "corrected_frames": [], "failed_frames": [], "max_rotation_before": 0.0,
+                "max_rotation_after": 0.0, "max_correction": 0.0,
+            }  # fmt: skip
+        for key in ("corrected_frames", "failed_frames"):
+            self.legal[key] += [frame[j] for j in part[key]]
+        for key in ("max_rotation_before", "max_rotation_after", "max_correction"):
+            self.legal[key] = max(self.legal[key], part[key])
+        self.dropped += [frame[j] for j in dropped]
+        if lr.corrected or dropped:
+            self.changed = True
+            out[rows] = lr.psi_f[1:-1]
+
+    def result(self) -> DetailSequence:
+        """Objective, status and legalisation of the whole solution (``psi_f`` ``None``)."""
+        if self.next != self.n + 1:
+            raise InputError(
+                f"detail_interpolator '{self.name}': result() before every frame was handed "
+                f"out (frames {self.next}..{self.n} missing)"
+            )
+        legal = None
+        if self.options.legalize:
+            legal = dict(self.legal) if self.legal is not None else {
+                "corrected_frames": [], "failed_frames": [], "max_rotation_before": 0.0,
+                "max_rotation_after": 0.0, "max_correction": 0.0,
+            }  # fmt: skip
+            if self.dropped:
+                legal["sub_edge_dropped"] = sorted(self.dropped)
+            if self.changed:
+                legal["objective_before"] = self.optimum
+        return DetailSequence(
+            psi_f=None, objective=self.objective, status="optimal", iterations=0,
+            legalization=legal,
+        )  # fmt: skip
 
 
 class CGDetailInterpolator(DetailInterpolator):

@@ -347,9 +347,10 @@ def chain_terms(mesh: TriMesh, problem: GeneratorProblem) -> _Chain:
     -------
     _Chain
     """
+    from polarinterp.stages.frames import frame_blocks
+
     N = problem.N
-    theta_ex = np.array(problem.theta_exact, dtype=float, copy=True)
-    n = theta_ex.shape[0] - 1
+    n = len(problem.theta_exact) - 1
     ng = 2 * mesh.genus
     I0 = np.asarray(problem.indices_start, dtype=np.int64).reshape(ng)
     I1 = np.asarray(problem.indices_end, dtype=np.int64).reshape(ng)
@@ -360,14 +361,25 @@ def chain_terms(mesh: TriMesh, problem: GeneratorProblem) -> _Chain:
     )
     Hm = mesh.harmonic
     Pinv = np.linalg.inv(mesh.period_matrix)
-    theta_ex[:, ~mesh.interior_edges] = 0.0
-    g = mesh.generator_defect[None, :] + (mesh.generators @ theta_ex.T).T  # (n+1, 2g)
-    u = theta_ex - (Hm @ (Pinv @ g.T)).T
     A = (TWO_PI / N) * (Hm @ Pinv)
     Q = A.T @ A
-    du = np.diff(u, axis=0)  # (n, |E|)
-    m = -np.linalg.solve(Q, A.T @ du.T).T  # (n, 2g)
-    const = 0.5 * float(((du + m @ A.T) ** 2).sum())
+    # frame blocks of θ_ex (one block, all frames, unless the runner streams them): only
+    # (n+1, 2g) and (n, 2g) arrays outlive a block; u's last row links to the next block
+    g = np.empty((n + 1, ng))
+    m = np.empty((n, ng))
+    const = 0.0
+    u_prev = None
+    for k0, k1 in frame_blocks(problem.theta_exact):
+        theta_ex = np.array(problem.theta_exact[k0:k1], dtype=float, copy=True)
+        theta_ex[:, ~mesh.interior_edges] = 0.0
+        gb = mesh.generator_defect[None, :] + (mesh.generators @ theta_ex.T).T  # (b, 2g)
+        u = theta_ex - (Hm @ (Pinv @ gb.T)).T
+        du = np.diff(u if u_prev is None else np.vstack([u_prev, u]), axis=0)
+        mb = -np.linalg.solve(Q, A.T @ du.T).T
+        const += 0.5 * float(((du + mb @ A.T) ** 2).sum())
+        g[k0:k1] = gb
+        m[k0 - (u_prev is not None) : k1 - 1] = mb
+        u_prev = u[-1:]
     # crossing-corrected variables J = I − C: the same chain with jumps m − ΔC
     return _Chain(
         Q=Q,
@@ -382,7 +394,7 @@ def chain_terms(mesh: TriMesh, problem: GeneratorProblem) -> _Chain:
 
 
 def _genus0(problem: GeneratorProblem) -> GeneratorSequence:
-    n = np.asarray(problem.theta_exact).shape[0] - 1
+    n = len(problem.theta_exact) - 1
     z = np.zeros((n + 1, 0))
     return GeneratorSequence(
         alpha=z,

@@ -47,7 +47,7 @@ PROJECT = "polarinterp"
 #: the API only grows (new optional hooks, new optional record/result fields with
 #: defaults, new status values a plugin need not produce); a major version removes or
 #: changes something.
-API_VERSION: tuple[int, int] = (1, 0)
+API_VERSION: tuple[int, int] = (1, 1)
 
 #: The attribute a plugin module (or plugin object) sets to the API version it targets.
 API_ATTRIBUTE = "POLARINTERP_API"

@@ -22,6 +22,7 @@ import tomllib
 import yaml
 
 from polarinterp.config import ConfigValidationError, load_config, resolve
+from polarinterp.hookspecs import API_VERSION
 from polarinterp.registry import AUTOLOAD_ENV, ENTRY_POINT_GROUP, get_plugin_manager
 from polarinterp.run import assemble, run_config
 from polarinterp.scaffold import PluginSpec, plan_plugin
@@ -32,6 +33,7 @@ pytest.importorskip("polarinterp.backends")
 
 REPO = Path(__file__).resolve().parents[1]
 TEMPLATE = REPO / "examples" / "plugin-template"
+API = "{}.{}".format(*API_VERSION)  # what the scaffold declares
 PROJECT = tomllib.loads((TEMPLATE / "pyproject.toml").read_text())["project"]
 SPEC = PluginSpec("polarinterp-template", stage="matcher", backend="lp")
 
@@ -79,7 +81,7 @@ def test_template_declares_an_entry_point_and_the_api() -> None:
     assert PROJECT["entry-points"][ENTRY_POINT_GROUP] == {"template": "polarinterp_template.plugin"}
     assert any(dep.startswith("polarinterp") for dep in PROJECT["dependencies"])
     text = (TEMPLATE / "src" / "polarinterp_template" / "plugin.py").read_text()
-    assert 'POLARINTERP_API = "1.0"' in text
+    assert f'POLARINTERP_API = "{API}"' in text
 
 
 def test_registry_discovers_the_template(installed) -> None:
@@ -93,7 +95,7 @@ def test_registry_discovers_the_template(installed) -> None:
                                                                      "0.1.0")
     assert stage.backend_kind == "lp"
     assert (stage.label, backend.label) == ("matcher 'template'", "lp backend 'template'")
-    assert pm.api_of("template") == "1.0"
+    assert pm.api_of("template") == API
 
 
 def test_plugins_command_lists_it(installed, capsys) -> None:
@@ -107,7 +109,7 @@ def test_plugins_command_lists_it(installed, capsys) -> None:
     assert args.func(args) == 0
     rows = json.loads(capsys.readouterr().out)
     row = next(r for r in rows if r["name"] == "template" and r["kind"] == "matcher")
-    assert row["type"] == "stage" and row["available"] and row["api"] == "1.0"
+    assert row["type"] == "stage" and row["available"] and row["api"] == API
     assert row["provider"]["distribution"] == "polarinterp-template"
     assert row["code"] == "polarinterp_template.stage:TemplateMatcher"
     opts = {o["name"]: o for o in row["options"]}

@@ -235,6 +235,64 @@ def test_each_stage_check_catches_a_broken_invariant(kind, name, method, alter, 
         check_stage(_Broken(kind, name, method, alter))
 
 
+def _block_dependent_rotation(args, res):
+    # every frame turned by an angle that depends on how many frames were asked at once:
+    # consistent with the connection (a global rotation per frame is free), not per frame
+    v = np.asarray(res.vectors) * np.exp(0.01j * len(res.vectors))
+    return dataclasses.replace(res, vectors=v)
+
+
+def _times_by_index(args, res):
+    # magnitudes at linspace(0, 1, m) instead of the times asked for: right for a whole
+    # segment (times k/n), wrong for a block of frames
+    from polarinterp.stages import MagnitudeProblem
+
+    mesh, prob = args
+    inner = _built(_PM.stage("magnitude_interpolator", "log"), _PM)
+    m = len(prob.times)
+    return inner.interpolate(mesh, MagnitudeProblem(np.linspace(0.0, 1.0, m), prob.start,
+                                                    prob.end))  # fmt: skip
+
+
+@pytest.mark.parametrize(("kind", "name", "method", "alter", "message"), [
+    ("reconstructor", "tree", "reconstruct", _block_dependent_rotation,
+     r"reconstructing frames .* alone differs"),
+    ("magnitude_interpolator", "log", "interpolate", _times_by_index,
+     r"magnitudes of times .* alone differ"),
+])
+def test_stage_checks_catch_what_breaks_block_calls(kind, name, method, alter, message) -> None:
+    """The runner calls these per block of frames (streamed runs): the kit checks it."""
+    with pytest.raises(ConformanceError, match=message):
+        check_stage(_Broken(kind, name, method, alter))
+
+
+def test_detail_check_catches_a_wrong_stream() -> None:
+    from polarinterp.plugins.detail_interpolator import ClosedDetailInterpolator
+
+    from polarinterp.stages.detail_interpolator import SequenceStream
+
+    class Shifted(ClosedDetailInterpolator):
+        name: ClassVar[str] = "shifted"
+
+        def stream(self, mesh, problem):  # hands out the rows of the frame after
+            seq = self.interpolate(mesh, problem)
+            psi = np.asarray(seq.psi_f)
+            return SequenceStream(dataclasses.replace(seq, psi_f=np.vstack([psi[1:], psi[-1:]])))
+
+    with pytest.raises(ConformanceError, match=r"stream frames .* differ"):
+        check_stage(Shifted())
+
+    class Summary(ClosedDetailInterpolator):
+        name: ClassVar[str] = "summary"
+
+        def stream(self, mesh, problem):  # frames right, objective wrong
+            seq = self.interpolate(mesh, problem)
+            return SequenceStream(dataclasses.replace(seq, objective=seq.objective + 1.0))
+
+    with pytest.raises(ConformanceError, match="stream's objective"):
+        check_stage(Summary())
+
+
 def test_boundary_optimizer_optimality_is_checked() -> None:
     """Potentials that honour every prescription of eq. 6 but are not the smoothest."""
     from polarinterp.plugins.boundary_optimizer import lap_pinv

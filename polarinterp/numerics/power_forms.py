@@ -26,12 +26,69 @@ from polarinterp.mesh import TriMesh
 if TYPE_CHECKING:
     from numpy.typing import ArrayLike, NDArray
 
-__all__ = ["chain_objective", "chain_synchronization_matrix", "power_forms"]
+__all__ = [
+    "chain_links",
+    "chain_matrix",
+    "chain_objective",
+    "chain_synchronization_matrix",
+    "end_rotation",
+    "face_weights",
+    "power_forms",
+    "unit_power_forms",
+]
 
 
 def _align(w: np.ndarray, target: np.ndarray) -> complex:
     s = complex(np.vdot(w, target))
     return s / abs(s) if abs(s) > 0 else 1.0 + 0j
+
+
+def face_weights(mesh: TriMesh, weights: str = "uniform") -> np.ndarray:
+    """``(|F|,)`` face weights of the power forms: 1, or ``√area``."""
+    if weights not in ("uniform", "area"):
+        raise InputError(f"sync weights must be 'uniform' or 'area', got {weights!r}")
+    return np.ones(mesh.n_faces) if weights == "uniform" else np.sqrt(mesh.face_areas)
+
+
+def unit_power_forms(wf: np.ndarray, N: int, angles: np.ndarray) -> np.ndarray:
+    """``(k, |F|)`` weighted unit power forms ``w_f e^{iNφ^k_f}`` of ``k`` frames."""
+    return wf[None, :] * np.exp(1j * N * np.asarray(angles, dtype=float))
+
+
+def end_rotation(W_row: np.ndarray, wf: np.ndarray, N: int, key: np.ndarray) -> complex:
+    """The unit rotation taking one frame's power form ``W_row`` onto a keyframe's angles."""
+    return _align(W_row, wf * np.exp(1j * N * np.asarray(key, dtype=float)))
+
+
+def chain_links(W: np.ndarray, previous: np.ndarray | None = None) -> np.ndarray:
+    r"""The links :math:`c_k = \langle w^k, w^{k-1}\rangle` within a block of frames.
+
+    Parameters
+    ----------
+    W : (k, |F|) complex
+        Consecutive frames' power forms.
+    previous : (|F|,) complex, optional
+        The frame before the block (its link to ``W[0]`` comes first).
+
+    Returns
+    -------
+    (k − 1,) or (k,) complex
+        What :func:`chain_synchronization_matrix` puts below the diagonal; the blocks of
+        a sequence, concatenated, give the whole sequence's links.
+    """
+    V = W if previous is None else np.concatenate([previous[None, :], W])
+    return np.einsum("kf,kf->k", V[1:].conj(), V[:-1])
+
+
+def chain_matrix(c: np.ndarray) -> NDArray[np.complex128]:
+    """The Hermitian tridiagonal ``C`` (zero diagonal) with the links ``c`` below it."""
+    c = np.asarray(c, dtype=np.complex128)
+    n = c.shape[0] + 1
+    C = np.zeros((n, n), dtype=np.complex128)
+    k = np.arange(1, n)
+    C[k, k - 1] = c
+    C[k - 1, k] = c.conj()
+    return C
 
 
 def power_forms(
@@ -62,13 +119,9 @@ def power_forms(
     z0, zn : complex
         Unit rotations of frames 0 and n onto the keyframes.
     """
-    if weights not in ("uniform", "area"):
-        raise InputError(f"sync weights must be 'uniform' or 'area', got {weights!r}")
-    wf = np.ones(mesh.n_faces) if weights == "uniform" else np.sqrt(mesh.face_areas)
-    W = wf[None, :] * np.exp(1j * N * np.asarray(angles, dtype=float))
-    z0 = _align(W[0], wf * np.exp(1j * N * np.asarray(key0, dtype=float)))
-    zn = _align(W[-1], wf * np.exp(1j * N * np.asarray(key1, dtype=float)))
-    return W, z0, zn
+    wf = face_weights(mesh, weights)
+    W = unit_power_forms(wf, N, angles)
+    return W, end_rotation(W[0], wf, N, key0), end_rotation(W[-1], wf, N, key1)
 
 
 def chain_objective(W: np.ndarray, gamma: np.ndarray) -> float:
@@ -102,10 +155,4 @@ def chain_synchronization_matrix(fields: ArrayLike) -> NDArray[np.complex128]:
     Vk = np.asarray(fields, dtype=np.complex128)
     if Vk.ndim != 2:
         raise InputError(f"chain synchronisation: fields must be (n, nF), got {Vk.shape}")
-    n = Vk.shape[0]
-    c = np.einsum("kf,kf->k", Vk[1:].conj(), Vk[:-1])
-    C = np.zeros((n, n), dtype=np.complex128)
-    k = np.arange(1, n)
-    C[k, k - 1] = c
-    C[k - 1, k] = c.conj()
-    return C
+    return chain_matrix(chain_links(Vk))

@@ -46,8 +46,10 @@ class GeneratorProblem:
     N : int
         Symmetry order.
     times : ndarray, shape (n+1,)
-    theta_exact : ndarray, shape (n+1, |E|)
-        :math:`\star_1 d_0 \psi_v^{t_k}`.
+    theta_exact : ndarray or FrameArray, shape (n+1, |E|)
+        :math:`\star_1 d_0 \psi_v^{t_k}`; a lazy
+        :class:`~polarinterp.stages.frames.FrameArray` (rows computed on demand,
+        ``np.asarray`` materialises it) when the runner streams frames.
     indices_start, indices_end : ndarray of int64, shape (2g,)
         :math:`I_c^{t_0}`, :math:`I_c^{t_n}`.
     crossings : ndarray of int64, shape (n+1, 2g), optional
@@ -75,17 +77,17 @@ class GeneratorProblem:
             an index vector is not ``(2g,)`` integers, or ``crossings`` is not
             ``(n+1, 2g)`` integers with row 0 zero.
         """
-        th = None if self.theta_exact is None else np.asarray(self.theta_exact)
-        if th is None or th.ndim != 2 or th.shape[1] != mesh.n_edges or th.shape[0] < 2:
-            got = None if th is None else th.shape
+        # shapes only: a lazy FrameArray is not materialised
+        shape = None if self.theta_exact is None else tuple(np.shape(self.theta_exact))
+        if shape is None or len(shape) != 2 or shape[1] != mesh.n_edges or shape[0] < 2:
             raise InputError(
                 f"generator_solver: theta_exact must be (n+1, {mesh.n_edges}) with n >= 1, "
-                f"got {got}"
+                f"got {shape}"
             )
-        if np.asarray(self.times).shape != (th.shape[0],):
+        if np.asarray(self.times).shape != (shape[0],):
             raise InputError(
                 f"generator_solver: times has shape {np.asarray(self.times).shape}, "
-                f"expected ({th.shape[0]},)"
+                f"expected ({shape[0]},)"
             )
         ng = 2 * mesh.genus
         for what, I in (("indices_start", self.indices_start), ("indices_end", self.indices_end)):
@@ -96,7 +98,7 @@ class GeneratorProblem:
                 )
         if self.crossings is not None:
             C = np.asarray(self.crossings)
-            want = (th.shape[0], ng)
+            want = (shape[0], ng)
             if C.shape != want or (C.size and not np.array_equal(C, np.rint(C))):
                 raise InputError(
                     f"generator_solver: crossings must be integers of shape {want}, "

@@ -12,6 +12,13 @@ squares). Equivalently integrate :math:`\theta + \rho` along a fixed dual spanni
 tree in O(|F|). The detail part is applied as a phase:
 adding :math:`d_1^\top\psi_f` multiplies face :math:`f`'s vector by
 :math:`e^{-i\psi_f(f)}`. The global rotation is left to the Synchronizer.
+
+Frames are independent, and the runner relies on it: on a segment that does not fit one
+block of frames it calls :meth:`Reconstructor.reconstruct` once per block, with the
+connection and detail functions of frames ``k0..k1−1`` only (a
+:class:`ReconstructionProblem` of ``k1 − k0`` rows). An implementation must return for
+every frame what it returns for that frame in a call with all frames (the conformance
+kit checks it: :func:`polarinterp.testing.check_reconstructor`).
 """
 
 from __future__ import annotations
@@ -39,9 +46,10 @@ class ReconstructionProblem:
     ----------
     N : int
         Symmetry order.
-    connection : ndarray, shape (n+1, |E|)
-        :math:`\theta_{exact}^{t_k} + H\alpha^{t_k}` (no detail part).
-    psi_f : ndarray, shape (n+1, |F|)
+    connection : ndarray, shape (m, |E|)
+        :math:`\theta_{exact}^{t_k} + H\alpha^{t_k}` (no detail part) of ``m`` frames:
+        every frame of a segment (``m = n + 1``) or one block of them.
+    psi_f : ndarray, shape (m, |F|)
         Detail function per frame.
     anchor_face : int
         The face whose representative has angle 0 in every frame.
@@ -59,14 +67,16 @@ class FrameVectors:
 
     Attributes
     ----------
-    vectors : ndarray of complex128, shape (n+1, |F|)
+    vectors : ndarray of complex128, shape (m, |F|), or None
         Unit representative per face in the face basis, up to a global rotation per
-        frame (angle 0 at ``anchor_face`` before the detail phase).
-    residual : ndarray, shape (n+1,)
+        frame (angle 0 at ``anchor_face`` before the detail phase). A reconstructor
+        always returns it; ``None`` only in the summary a streamed run keeps
+        (``Segment.stages["reconstructor"]``: the frames went to the output).
+    residual : ndarray, shape (m,)
         Per-frame least-squares energy (0 up to rounding for an exact interpolant).
     """
 
-    vectors: NDArray[np.complex128]
+    vectors: NDArray[np.complex128] | None
     residual: NDArray[np.float64]
 
 

@@ -20,6 +20,13 @@ broken promise. Three layers:
    Checked for every implementation that is not ``heuristic`` and, for a heuristic one,
    whenever a result claims ``status == "optimal"`` (a claim is always checked).
 
+And what a run that streams its frames relies on (:mod:`polarinterp.run.frame_pass`):
+the per-frame inputs may be lazy :class:`~polarinterp.stages.frames.FrameArray` s (a
+generator or detail solver gives the same answer); a reconstructor and a magnitude
+interpolator called on a block of frames return those frames' rows of the whole call;
+a detail interpolator's :meth:`~polarinterp.stages.DetailInterpolator.stream` hands out
+the rows of its ``interpolate`` and the same objective and status (:data:`STREAM_ATOL`).
+
 ``heuristic`` defaults to whether the stage declares the ``"heuristic"`` capability
 (:data:`polarinterp.records.HEURISTIC`). Tolerances: integers exact, invariants
 ``1e-8`` relative (``1e-6`` for iterative solvers' residuals), objectives ``1e-6``
@@ -66,6 +73,24 @@ TWO_PI = 2.0 * np.pi
 OBJECTIVE_RTOL = 1e-6
 #: Relative tolerance of equality invariants (constraints, Poisson equations).
 INVARIANT_RTOL = 1e-8
+#: Absolute tolerance between a block-by-block (streamed) answer and the whole call's.
+STREAM_ATOL = 1e-9
+
+
+def _lazy(a: Any, block: int = 2) -> Any:
+    """``a`` (frames first) as a :class:`~polarinterp.stages.frames.FrameArray` of ``block``."""
+    from polarinterp.stages.frames import FrameArray
+
+    if a is None:
+        return None
+    arr = np.asarray(a, dtype=float)
+    return FrameArray(arr.shape, arr.dtype, lambda k0, k1: arr[k0:k1].copy(), block)
+
+
+def _blocks_of(n1: int) -> list[tuple[int, int]]:
+    """Uneven blocks covering ``0..n1−1`` (one frame, two, the rest)."""
+    cuts = sorted({0, min(1, n1), min(3, n1), n1})
+    return [(a, b) for a, b in itertools.pairwise(cuts) if b > a]
 
 
 def _what(stage: Any, kind: str) -> str:
@@ -493,6 +518,16 @@ def check_generator_solver(stage: Any, *, heuristic: bool | None = None) -> None
     bad = GeneratorProblem(prob.N, prob.times, np.asarray(prob.theta_exact)[:, :-1],
                            prob.indices_start, prob.indices_end)
     _raises(what, (InputError,), stage.solve, mesh, bad, why="theta_exact with |E|−1 columns")
+    # streaming: theta_exact as a lazy FrameArray (the runner's form on long runs)
+    whole = stage.solve(mesh, prob)
+    lazy = GeneratorProblem(prob.N, prob.times, _lazy(prob.theta_exact), prob.indices_start,
+                            prob.indices_end, prob.crossings)
+    got = stage.solve(mesh, lazy)
+    _require(np.array_equal(np.asarray(got.indices), np.asarray(whole.indices))
+             and np.allclose(got.alpha, whole.alpha, atol=STREAM_ATOL)
+             and abs(float(got.objective) - float(whole.objective))
+             <= STREAM_ATOL * max(1.0, abs(float(whole.objective))),
+             f"{what}: a lazy FrameArray theta_exact gives another answer (case torus)")
 
 
 # -- detail interpolator -------------------------------------------------------------------
@@ -544,6 +579,38 @@ def check_detail_interpolator(stage: Any, *, heuristic: bool | None = None) -> N
             ref = case.result("detail_interpolator").objective
             _require(obj <= ref + OBJECTIVE_RTOL * max(1.0, ref),
                      f"{what}: objective {obj} is above the optimum {ref} ({where})")
+        _check_detail_stream(stage, what, mesh, prob, res, where)
+
+
+def _check_detail_stream(stage: Any, what: str, mesh: Any, prob: Any, res: Any,
+                         where: str) -> None:  # fmt: skip
+    """``stream`` on lazy inputs, in uneven blocks: ``interpolate``'s rows and summary."""
+    from dataclasses import replace
+
+    from polarinterp.stages.detail_interpolator import DetailSequence
+
+    lazy = replace(prob, connection=_lazy(prob.connection), offsets=_lazy(prob.offsets))
+    psi = np.asarray(res.psi_f, dtype=float)
+    again = stage.interpolate(mesh, lazy)
+    _require(np.allclose(np.asarray(again.psi_f, dtype=float), psi, atol=STREAM_ATOL),
+             f"{what}: a lazy FrameArray connection gives another psi_f ({where})")
+    if not hasattr(stage, "stream"):  # not a DetailInterpolator subclass: the runner
+        return  # then solves it whole (interpolate) and slices the rows itself
+    stream = stage.stream(mesh, lazy)
+    for a, b in _blocks_of(psi.shape[0]):
+        rows = _shape(what, f"stream.frames({a}, {b})", stream.frames(a, b),
+                      (b - a, mesh.n_faces))  # fmt: skip
+        _require(np.allclose(rows, psi[a:b], atol=STREAM_ATOL),
+                 f"{what}: stream frames {a}..{b - 1} differ from interpolate's ({where})")
+    summary = stream.result()
+    _require(isinstance(summary, DetailSequence) and summary.psi_f is None,
+             f"{what}: stream().result() must be a DetailSequence with psi_f None ({where})")
+    _require(abs(float(summary.objective) - float(res.objective))
+             <= OBJECTIVE_RTOL * max(1.0, abs(float(res.objective))),
+             f"{what}: the stream's objective {summary.objective} != interpolate's "
+             f"{res.objective} ({where})")
+    _require(str(summary.status) == str(res.status),
+             f"{what}: the stream's status {summary.status!r} != {res.status!r} ({where})")
 
 
 # -- reconstructor -------------------------------------------------------------------------
@@ -577,6 +644,18 @@ def check_reconstructor(stage: Any, *, heuristic: bool | None = None) -> None:
         err = float(np.abs(w[:, R] - rot * w[:, L]).max(initial=0.0))
         _require(err < 1e-7, f"{what}: the vectors disagree with the connection across an "
                  f"edge by {err:.2e} ({where})")
+        # streaming: blocks of frames give those frames' rows of the whole call
+        from dataclasses import replace
+
+        conn, psi_f = np.asarray(prob.connection), np.asarray(prob.psi_f)
+        for a, b in _blocks_of(n1):
+            part = stage.reconstruct(mesh, replace(prob, connection=conn[a:b], psi_f=psi_f[a:b]))
+            vb = _shape(what, f"vectors of frames {a}..{b - 1}", part.vectors,
+                        (b - a, mesh.n_faces), "c")  # fmt: skip
+            _require(np.allclose(vb, v[a:b], atol=1e-9) and np.allclose(
+                _shape(what, "residual", part.residual, (b - a,)), r[a:b], atol=1e-9),
+                f"{what}: reconstructing frames {a}..{b - 1} alone differs from the same "
+                f"frames of one call with every frame ({where})")
 
 
 # -- synchronizer --------------------------------------------------------------------------
@@ -654,6 +733,16 @@ def check_magnitude_interpolator(interp: Any, mesh: Any = None, *,
         _require(np.allclose(out[0], prob.start) and np.allclose(out[-1], prob.end),
                  f"{what}: ends not reproduced ({where})")
         _require(bool(np.all(out > 0)), f"{what}: magnitudes must stay positive ({where})")
+        # streaming: a block of times between the ends gives those rows of the whole call
+        times_all = np.asarray(prob.times)
+        for a, b in _blocks_of(len(times_all)):
+            tb = np.concatenate([times_all[:1], times_all[a:b], times_all[-1:]])
+            part = interp.interpolate(m, MagnitudeProblem(tb, prob.start, prob.end))
+            rows = _shape(what, f"magnitudes of times {a}..{b - 1}", part.magnitudes,
+                          (b - a + 2, shape[1]))[1:-1]  # fmt: skip
+            _require(np.allclose(rows, out[a:b], rtol=1e-12, atol=1e-12),
+                     f"{what}: the magnitudes of times {a}..{b - 1} alone differ from those "
+                     f"rows of one call with every time ({where})")
     ones = np.ones(20)
     unit = np.asarray(interp.interpolate(mesh, MagnitudeProblem(times, ones, ones)).magnitudes)
     _require(np.allclose(unit, 1), f"{what}: unit inputs must stay unit")

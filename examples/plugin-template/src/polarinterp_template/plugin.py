@@ -18,7 +18,7 @@ from polarinterp_template.stage import TemplateMatcher
 
 #: The polarinterp plugin API this plugin is written for (refused by an incompatible
 #: polarinterp, with one line saying why: ``docs/plugins.md``, "Compatibility").
-POLARINTERP_API = "1.0"
+POLARINTERP_API = "1.1"
 
 
 @hookimpl
