@@ -122,7 +122,7 @@ def test_the_graph_sees_the_project() -> None:
     assert "polarinterp.plugins.matcher" in g and "polarinterp.backends.lp_highs" in g
     assert "polarinterp.stages.matcher" in g["polarinterp.plugins.matcher"]
     assert "polarinterp.run.assemble" in g["polarinterp.run.runner"]  # a top-level import
-    assert "polarinterp.run.metrics" in g["polarinterp.run.runner"]  # an import in a function
+    assert "polarinterp.run.streamed" in g["polarinterp.run.runner"]  # an import in a function
 
 
 def test_the_cycle_finder_finds_one() -> None:

@@ -140,6 +140,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     if not getattr(args, "func", None):
         parser.print_help(sys.stderr)
         return 2
+    args.fresh_process = argv is None  # the script itself: its start-up is this command's
     import numpy as np
 
     _received.clear()

@@ -1,12 +1,18 @@
-"""``polarinterp run CONFIG -o OUTDIR [--rawfield] [--baseline-frames] [--quiet] [--overwrite]``.
+"""``polarinterp run CONFIG -o OUTDIR [--rawfield] [--baseline-frames] [--profile] [--quiet]
+[--overwrite]`` (or ``--example`` instead of ``CONFIG``).
 
-(or ``--example`` instead of ``CONFIG``).
+The run streams into the temporary output directory (``run_config(..., output=tmp)``:
+every frame is written as soon as it is final) which is renamed at the end. With
+``--profile`` the whole command after start-up is profiled into ``OUTDIR/profile.html``
+(pyinstrument, the ``profile`` extra) or, without pyinstrument, ``OUTDIR/profile.txt``
+(a cProfile table by cumulative time).
 """
 
 from __future__ import annotations
 
 import argparse
 import sys
+from pathlib import Path
 from typing import Any
 
 from polarinterp.errors import InputError
@@ -40,6 +46,12 @@ def register(sub: argparse._SubParsersAction) -> None:
         "--baseline-frames",
         action="store_true",
         help="also write OUTDIR/baseline.npz, the linear baseline's frames (render --baseline)",
+    )
+    p.add_argument(
+        "--profile",
+        action="store_true",
+        help="also write OUTDIR/profile.html (pyinstrument, pip install 'polarinterp[profile]') "
+        "or, without pyinstrument, OUTDIR/profile.txt (cProfile): where the time goes",
     )
     p.add_argument("-q", "--quiet", action="store_true", help="no progress display")
     p.add_argument(
@@ -117,34 +129,91 @@ def _one_line(err: Exception) -> str:
     return str(err).replace("\n", " ")
 
 
+class Profile:
+    """The ``--profile`` profiler: pyinstrument when installed, else cProfile."""
+
+    def __init__(self) -> None:
+        try:
+            from pyinstrument import Profiler
+        except ImportError:
+            import cProfile
+
+            self.kind, self.prof = "cprofile", cProfile.Profile()
+        else:
+            self.kind, self.prof = "pyinstrument", Profiler()
+
+    def __enter__(self) -> Profile:
+        if self.kind == "pyinstrument":
+            self.prof.start()
+        else:
+            self.prof.enable()
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        if self.kind == "pyinstrument":
+            self.prof.stop()
+        else:
+            self.prof.disable()
+
+    def write(self, directory: Path) -> Path:
+        """``directory/profile.html`` or ``directory/profile.txt``."""
+        if self.kind == "pyinstrument":
+            path = directory / "profile.html"
+            path.write_text(self.prof.output_html(), encoding="utf-8")
+            return path
+        import io
+        import pstats
+
+        buf = io.StringIO()
+        buf.write(
+            "polarinterp run --profile: cProfile, sorted by cumulative time (install "
+            "pyinstrument, pip install 'polarinterp[profile]', for profile.html)\n\n"
+        )
+        pstats.Stats(self.prof, stream=buf).sort_stats("cumulative").print_stats(80)
+        path = directory / "profile.txt"
+        path.write_text(buf.getvalue(), encoding="utf-8")
+        return path
+
+
 def run(args: argparse.Namespace) -> int:
     """Run; exit 0 on success, 2 on bad input (one line on stderr)."""
+    import time
     from contextlib import nullcontext
 
+    from polarinterp.run.timing import process_age
+
+    started = process_age() if getattr(args, "fresh_process", False) else None
+    t_imports = time.perf_counter()
     from polarinterp.config import ConfigValidationError, load_config
     from polarinterp.errors import PolarInterpError
     from polarinterp.io.atomic import atomic_output_dir
-    from polarinterp.run import run_config, write_outputs
+    from polarinterp.run import run_config
     from polarinterp.run.example import example_config
 
+    startup = {} if started is None else {"process": started}
+    startup["imports"] = time.perf_counter() - t_imports
     if args.example == (args.config is not None):
         raise InputError("give either CONFIG or --example")
     try:
         cfg = example_config() if args.example else load_config(args.config)
         show = not args.quiet and sys.stderr.isatty()
         progress = RichProgress() if show else None
+        profile = Profile() if args.profile else None
         with (
             atomic_output_dir(args.output, overwrite=args.overwrite) as tmp,
             progress or nullcontext(),
         ):
-            res = run_config(cfg, progress=progress)
-            write_outputs(
-                res,
-                tmp,
-                rawfield=args.rawfield or bool(res.resolved.output.rawfield),
-                baseline_frames=args.baseline_frames or bool(res.resolved.output.baseline_frames),
-                progress=progress,
-            )
+            with profile or nullcontext():
+                res = run_config(
+                    cfg,
+                    progress=progress,
+                    output=tmp,
+                    rawfield=args.rawfield or None,
+                    baseline_frames=args.baseline_frames or None,
+                    startup=startup,
+                )
+            if profile is not None:
+                profile.write(Path(tmp))
     except ConfigValidationError as err:
         raise InputError(_one_line(err)) from None
     except PolarInterpError as err:

@@ -355,11 +355,20 @@ class OutputConfig(_Strict):
     baseline_frames : bool
         Also write ``baseline.npz``: the linear baseline's frames, laid out as
         ``field.npz`` (what ``polarinterp render --baseline`` draws).
+    dtype : {"float64", "float32"}
+        Of the stored ``vectors`` and ``magnitudes`` (``float32``: half the file; the
+        values rounded once from the float64 computation).
+    compress : bool
+        Deflate the ``.npz`` entries (``numpy.savez_compressed``'s bytes). Off by default:
+        unit vectors compress by ~5 % at ~10 MB/s, where a stored entry writes at disk
+        speed (and can be memory-mapped frame by frame).
     """
 
     rawfield: bool = False
     baseline: bool = True
     baseline_frames: bool = False
+    dtype: Literal["float64", "float32"] = "float64"
+    compress: bool = False
 
 
 class RunConfig(_Strict):

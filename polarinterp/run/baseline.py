@@ -7,12 +7,16 @@ r"""The Fig. 18 baseline: linear interpolation of the power forms, unaware of to
 
 from __future__ import annotations
 
+from collections.abc import Sequence
+from typing import Any
+
 import numpy as np
 
 from polarinterp.errors import InputError
 from polarinterp.field import NRoSyField, field_indices
 from polarinterp.mesh import TriMesh
 from polarinterp.run.result import Segment
+from polarinterp.run.timing import Clock
 
 __all__ = ["linear_baseline", "linear_segment"]
 
@@ -31,24 +35,71 @@ def linear_baseline(
     return np.angle(w) / field0.N, np.abs(w)
 
 
-def linear_segment(mesh: TriMesh, f0: NRoSyField, f1: NRoSyField, n: int, first: int) -> Segment:
-    """The Fig. 18 baseline on one segment; indices are recomputed (nothing is prescribed)."""
+def linear_segment(
+    mesh: TriMesh,
+    f0: NRoSyField,
+    f1: NRoSyField,
+    n: int,
+    first: int,
+    *,
+    sinks: Sequence[Any] | None = None,
+    block: int | None = None,
+    clock: Any = None,
+) -> Segment:
+    """The Fig. 18 baseline on one segment; indices are recomputed (nothing is prescribed).
+
+    Without ``sinks`` the segment holds its frames (``angles``, ``magnitudes``
+    ``(n+1, |F|)``). With ``sinks`` (the runner) the frames are computed ``block`` at a
+    time and handed to each sink (with global frame numbers; a segment after the first
+    skips its frame 0, the previous one's last) and the segment's ``angles`` and
+    ``magnitudes`` are left ``None`` for the runner to fill; only the recomputed indices
+    ``(n+1, |V|)`` are kept.
+    """
     times = np.arange(n + 1) / n
-    ang, mag = linear_baseline(f0, f1, times)
-    ang[0], ang[n], mag[0], mag[n] = f0.angles, f1.angles, f0.magnitudes, f1.magnitudes
+    block = n + 1 if block is None else max(1, int(block))
+    keep = sinks is None
+    ang_all = np.empty((n + 1, mesh.n_faces)) if keep else None
+    mag_all = np.empty((n + 1, mesh.n_faces)) if keep else None
     vi, bi, gi = [], [], []
-    for k in range(n + 1):
-        _, idx = field_indices(mesh, NRoSyField(f0.N, ang[k], np.ones(mesh.n_faces)))
-        vi.append(idx.vertex)
-        bi.append(idx.boundary)
-        gi.append(idx.generator)
+    zero = 0
+    clock = clock or Clock()
+    for k0 in range(0, n + 1, block):
+        k1 = min(n + 1, k0 + block)
+        with clock("runner.linear"):
+            ang, mag = linear_baseline(f0, f1, times[k0:k1])
+            if k0 == 0:
+                ang[0], mag[0] = f0.angles, f0.magnitudes
+            if k1 == n + 1:
+                ang[-1], mag[-1] = f1.angles, f1.magnitudes
+            zero += int(np.count_nonzero(mag == 0))
+            for j in range(k1 - k0):
+                _, idx = field_indices(mesh, NRoSyField(f0.N, ang[j], np.ones(mesh.n_faces)))
+                vi.append(idx.vertex)
+                bi.append(idx.boundary)
+                gi.append(idx.generator)
+        if keep:
+            assert ang_all is not None and mag_all is not None
+            ang_all[k0:k1], mag_all[k0:k1] = ang, mag
+            continue
+        assert sinks is not None
+        skip = 1 if (first > 0 and k0 == 0) else 0
+        for sink in sinks:
+            if hasattr(sink, "prescribe"):  # nothing prescribed: the recomputed indices
+                sink.prescribe(
+                    first + k0,
+                    np.asarray(vi[k0:], dtype=np.int64),
+                    np.asarray(bi[k0:], dtype=np.int64).reshape(k1 - k0, -1),
+                    np.asarray(gi[k0:], dtype=np.int64).reshape(k1 - k0, -1),
+                )
+            with clock(sink.label):
+                sink.put(first + k0 + skip, ang[skip:], mag[skip:])
     return Segment(
         first=first,
         last=first + n,
-        angles=ang,
-        magnitudes=mag,
+        angles=ang_all,
+        magnitudes=mag_all,
         vertex_indices=np.asarray(vi, dtype=np.int64).reshape(n + 1, mesh.n_vertices),
         boundary_indices=np.asarray(bi, dtype=np.int64).reshape(n + 1, mesh.n_boundary_loops),
         generator_indices=np.asarray(gi, dtype=np.int64).reshape(n + 1, 2 * mesh.genus),
-        statuses={"linear": {"zero_faces": int(np.count_nonzero(mag == 0))}},
+        statuses={"linear": {"zero_faces": zero}},
     )

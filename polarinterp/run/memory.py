@@ -19,11 +19,13 @@ Model (bytes), with :math:`n` frames (``n + 1`` output frames), :math:`|V|`, :ma
   per-mesh caches (geodesic solver, design factorisations); per face because every
   operator is :math:`O(|F|)` on a manifold triangle mesh (:math:`|V| \\approx |F|/2`);
 - :math:`a_0` per frame — per-frame Python objects (statuses, metrics rows, paths);
-- :math:`a_F |F|` per frame — the per-frame arrays of the pipeline and of the outputs:
-  angles, magnitudes, detail :math:`ψ_f`, the power forms of the synchroniser, the
-  reconstructed vectors, ``field.npz``'s ``vectors`` ``(n+1, |F|, 3)`` and the
-  compressed-writing buffers, metrics and the linear baseline (a few ``float64`` and
-  ``complex128`` arrays of ``(n+1, |F|)`` live at once);
+- :math:`a_F |F|` per frame — only when the frames are kept in memory (the Python API,
+  ``run_config`` without ``output``): angles, magnitudes, detail :math:`ψ_f` and the
+  reconstructed vectors of every frame. A streamed run (``polarinterp run``,
+  :mod:`polarinterp.run.streamed`) holds none of these: instead one block of frames,
+  :math:`b\\,β_F |F|` with ``b`` frames per block
+  (:func:`polarinterp.run.frame_pass.auto_block`, ~256 MiB) and
+  :math:`β_F` = :data:`~polarinterp.run.frame_pass.BYTES_PER_FACE_FRAME`;
 - :math:`a_V |V|` per frame — ``vertex_indices`` (int64), :math:`ψ_v` and the eq. 6
   right-hand sides;
 - :math:`a_G\\, 2g` per frame — the generator chain of eq. 7 (negligible except on
@@ -41,6 +43,7 @@ from __future__ import annotations
 
 import os
 from dataclasses import dataclass
+from typing import Any
 
 from polarinterp.errors import ResourceError
 
@@ -49,6 +52,8 @@ __all__ = [
     "available_memory",
     "check_run_memory",
     "estimate_run_memory",
+    "memory_report",
+    "peak_rss_bytes",
 ]
 
 B_FIXED = 48 << 20
@@ -92,9 +97,16 @@ class MemoryEstimate:
 
 
 def estimate_run_memory(
-    n_vertices: int, n_faces: int, n_generators: int, frames: int, N: int
+    n_vertices: int,
+    n_faces: int,
+    n_generators: int,
+    frames: int,
+    N: int,
+    *,
+    streamed: bool = False,
+    block: int | None = None,
 ) -> MemoryEstimate:
-    """Estimate the peak memory of ``polarinterp run`` (see the module docstring).
+    """Estimate the peak memory of a run (see the module docstring).
 
     Parameters
     ----------
@@ -106,15 +118,25 @@ def estimate_run_memory(
         :math:`n` (the output has ``n + 1`` frames).
     N : int
         Symmetry order (not a term of the model; kept for the signature's stability).
+    streamed : bool
+        The frames are not kept (``polarinterp run``, a study cell): no
+        :math:`a_F |F|` per frame, one block of frames instead.
+    block : int, optional
+        Frames per block (default :func:`~polarinterp.run.frame_pass.auto_block`).
 
     Returns
     -------
     MemoryEstimate
     """
+    from polarinterp.run.frame_pass import BYTES_PER_FACE_FRAME, auto_block
+
     del N
-    per_frame = A_FRAME + A_FACE * n_faces + A_VERTEX * n_vertices + A_GEN * n_generators
+    a_face = 0 if streamed else A_FACE
+    per_frame = A_FRAME + a_face * n_faces + A_VERTEX * n_vertices + A_GEN * n_generators
+    b = auto_block(n_faces) if block is None else max(1, int(block))
+    working = BYTES_PER_FACE_FRAME * min(b, int(frames) + 1) * n_faces if streamed else 0
     return MemoryEstimate(
-        fixed=B_FIXED, mesh=C_FACE * n_faces, frames=(int(frames) + 1) * per_frame
+        fixed=B_FIXED, mesh=C_FACE * n_faces, frames=(int(frames) + 1) * per_frame + working
     )
 
 
@@ -166,12 +188,16 @@ def check_run_memory(
     N: int,
     *,
     available: int | None = None,
+    streamed: bool = False,
+    block: int | None = None,
 ) -> MemoryEstimate:
     """Refuse a run whose estimated peak memory exceeds what the machine has available.
 
     Parameters
     ----------
     n_vertices, n_faces, n_generators, frames, N : int
+        As :func:`estimate_run_memory`.
+    streamed, block
         As :func:`estimate_run_memory`.
     available : int, optional
         Bytes available (default: :func:`available_memory`); ``None`` there skips the check.
@@ -186,7 +212,9 @@ def check_run_memory(
         With the estimate, its largest part and the available memory, unless the
         environment variable ``POLARINTERP_NO_MEMORY_CHECK=1`` is set.
     """
-    est = estimate_run_memory(n_vertices, n_faces, n_generators, frames, N)
+    est = estimate_run_memory(
+        n_vertices, n_faces, n_generators, frames, N, streamed=streamed, block=block
+    )
     if os.environ.get(ENV_SKIP) == "1":
         return est
     avail = available_memory() if available is None else available
@@ -198,3 +226,87 @@ def check_run_memory(
             f"(set {ENV_SKIP}=1 to try anyway)"
         )
     return est
+
+
+def peak_rss_bytes() -> int | None:
+    """Peak resident memory of this process, bytes (``VmHWM``; else ``ru_maxrss``).
+
+    ``VmHWM`` (Linux) is the high-water mark since the process started or since the last
+    reset through ``/proc/self/clear_refs`` (a study resets it per cell); ``ru_maxrss``
+    (KiB on Linux, bytes on macOS) is the process's.
+    """
+    try:
+        with open("/proc/self/status", encoding="ascii") as fh:
+            for line in fh:
+                if line.startswith("VmHWM:"):
+                    return int(line.split()[1]) * 1024
+    except (OSError, ValueError, IndexError):
+        pass
+    try:
+        import resource
+        import sys
+
+        rss = int(resource.getrusage(resource.RUSAGE_SELF).ru_maxrss)
+    except (ImportError, OSError):
+        return None
+    return rss if sys.platform == "darwin" else rss * 1024
+
+
+def _largest_arrays(res: Any, top: int = 8) -> list[dict[str, Any]]:
+    """The largest arrays a result holds (its segments' stage results), by size."""
+    import dataclasses
+
+    import numpy as np
+
+    found: dict[str, tuple[tuple[int, ...], str, int]] = {}
+
+    def visit(name: str, value: Any) -> None:
+        if isinstance(value, np.ndarray):
+            old = found.get(name)
+            nbytes = int(value.nbytes) + (old[2] if old else 0)  # summed over segments
+            found[name] = (tuple(value.shape), str(value.dtype), nbytes)
+        elif dataclasses.is_dataclass(value) and not isinstance(value, type):
+            for f in dataclasses.fields(value):
+                visit(f"{name}.{f.name}", getattr(value, f.name))
+
+    for seg in res.segments:
+        for kind, value in seg.stages.items():
+            visit(kind, value)
+        for attr in ("vertex_indices", "boundary_indices", "generator_indices"):
+            visit(f"segment.{attr}", getattr(seg, attr))
+        for attr in ("angles", "magnitudes"):
+            value = getattr(seg, attr)
+            if isinstance(value, np.ndarray) and value.base is None:
+                visit(f"segment.{attr}", value)
+    frames = getattr(res, "frames", None)
+    for attr in ("all_angles", "all_magnitudes"):
+        if frames is not None and isinstance(getattr(frames, attr, None), np.ndarray):
+            visit(f"frames.{attr[4:]}", getattr(frames, attr))
+    rows = sorted(found.items(), key=lambda kv: -kv[1][2])[:top]
+    return [
+        {"name": k, "shape": list(shape), "dtype": dt, "bytes": nb}
+        for k, (shape, dt, nb) in rows
+    ]
+
+
+def memory_report(res: Any, estimate: MemoryEstimate | None, fs: Any = None) -> dict[str, Any]:
+    """``report.json``'s ``memory`` (without what other parts add).
+
+    Returns
+    -------
+    dict
+        ``peak_rss_bytes`` (:func:`peak_rss_bytes`; of the process), ``estimate_bytes``
+        (:func:`estimate_run_memory`, the figure the pre-flight check used), ``frames``
+        (``memory``, ``streamed`` or ``none``), ``frame_block`` (frames per block) and
+        ``largest_arrays`` (``[{name, shape, dtype, bytes}]``: what the result holds, by
+        stage result field, summed over segments).
+    """
+    out: dict[str, Any] = {
+        "peak_rss_bytes": peak_rss_bytes(),
+        "estimate_bytes": None if estimate is None else int(estimate.total),
+    }
+    if fs is not None:
+        out["frames"] = fs.mode
+        out["frame_block"] = int(fs.plan.block)
+    out["largest_arrays"] = _largest_arrays(res)
+    return out

@@ -31,19 +31,28 @@ break it, and frames where it cannot are reported here as mismatched.
 
 from __future__ import annotations
 
-import itertools
 from collections.abc import Sequence
 from typing import Any
 
 import numpy as np
 
-from polarinterp.field import NRoSyField, field_indices
+from polarinterp.field import NRoSyField
 from polarinterp.mesh import TriMesh
 from polarinterp.run.baseline import linear_baseline
+from polarinterp.run.frame_metrics import (
+    BaselineMetrics,
+    FrameMetrics,
+    StepStats,
+    angle_changes,
+    spike_ratio,
+)
 from polarinterp.run.result import Result
 
 __all__ = [
     "SPIKE_WARNING",
+    "BaselineMetrics",
+    "FrameMetrics",
+    "StepStats",
     "angle_changes",
     "baseline_metrics",
     "evaluate",
@@ -55,29 +64,6 @@ __all__ = [
 
 #: Spike ratio above which a run warns (``report.json`` ``warnings``, ``polarinterp run``).
 SPIKE_WARNING = 3.0
-
-
-def angle_changes(N: int, angles: np.ndarray) -> np.ndarray:
-    """Per-face angle change between consecutive frames mod ``2π/N``, ``(n, |F|)``."""
-    d = np.diff(angles, axis=0)
-    return np.abs(np.angle(np.exp(1j * N * d))) / N
-
-
-def _smoothness(N: int, angles: np.ndarray) -> dict[str, Any]:
-    ch = angle_changes(N, angles)
-    if ch.size == 0:
-        return {
-            "mean_angle_change": 0.0,
-            "max_angle_change": 0.0,
-            "per_step_mean": [],
-            "per_step_max": [],
-        }
-    return {
-        "mean_angle_change": float(ch.mean()),
-        "max_angle_change": float(ch.max()),
-        "per_step_mean": [float(x) for x in ch.mean(axis=1)],
-        "per_step_max": [float(x) for x in ch.max(axis=1)],
-    }
 
 
 def temporal_metrics(
@@ -113,43 +99,10 @@ def temporal_metrics(
     """
     ang = np.asarray(angles, dtype=float)
     n = ang.shape[0] - 1
-    ch = angle_changes(N, ang)
-    s = ch.mean(axis=1) if ch.size else np.zeros(n)
+    stats = StepStats(N)
+    stats.add(ang)
     kf = [0, n] if key_frames is None else [int(k) for k in key_frames]
-    bound = 0.0
-    for a, b in itertools.pairwise(kf):
-        bound += float(np.mean(np.abs(np.angle(np.exp(1j * N * (ang[b] - ang[a])))))) / N
-    excl = sorted({int(k) for k in excluded_steps if 0 <= int(k) < n})
-    keep = np.setdiff1d(np.arange(n), excl)
-    ratio, step = spike_ratio(s[keep])
-    ratio_all, _ = spike_ratio(s)
-    return {
-        "per_step_mean": [float(x) for x in s],
-        "per_step_max": [float(x) for x in ch.max(axis=1)] if ch.size else [0.0] * n,
-        "median_step": float(np.median(s[keep])) if keep.size else 0.0,
-        "spike_ratio": ratio,
-        "spike_step": int(keep[step]) if step is not None else None,
-        "spike_ratio_all": ratio_all,
-        "excluded_steps": excl,
-        "total_variation": float(s.sum()),
-        "total_variation_lower_bound": bound,
-    }
-
-
-def spike_ratio(steps: Sequence[float] | np.ndarray) -> tuple[float, int | None]:
-    """``(max / median, argmax)`` of per-step changes ``s_k``.
-
-    ``(1, None)`` without steps, ``(1, k)`` when no step changes anything, ``inf`` when
-    the median step is 0 but the largest is not.
-    """
-    s = np.asarray(steps, dtype=float)
-    if s.size == 0:
-        return 1.0, None
-    top, med = float(s.max()), float(np.median(s))
-    k = int(np.argmax(s))
-    if top <= 1e-15:
-        return 1.0, k
-    return (top / med if med > 0.0 else float("inf")), k
+    return stats.temporal([ang[k] for k in kf], excluded_steps=excluded_steps)
 
 
 def forced_change_note(metrics: dict[str, Any]) -> str | None:
@@ -201,59 +154,22 @@ def evaluate(result: Result) -> dict[str, Any]:
         numbers), ``index_theorem`` (all frames), ``keyframe_error`` (rad), smoothness
         numbers, the continuity numbers of :func:`temporal_metrics` (steps of
         ``result.forced_generator_changes`` excluded from the spike ratio),
-        ``forced_generator_changes``, and per-frame ``frames`` details.
+        ``forced_generator_changes``, and per-frame ``frames`` details. The runner
+        computes the same with a :class:`FrameMetrics` while it streams the frames.
     """
-    mesh, interp = result.mesh, result
-    N = interp.N
-    frames = []
-    mismatched = []
-    theorem = True
-    for k in range(interp.n_frames):
-        _, got = field_indices(mesh, interp.field(k))
-        ok_v = bool(np.array_equal(got.vertex, interp.vertex_indices[k]))
-        ok_b = bool(np.array_equal(got.boundary, interp.boundary_indices[k]))
-        ok_g = bool(np.array_equal(got.generator, interp.generator_indices[k]))
-        s = int(interp.vertex_indices[k].sum() + interp.boundary_indices[k].sum())
-        th = s == N * mesh.chi and got.theorem_holds
-        theorem &= th
-        if not (ok_v and ok_b and ok_g):
-            mismatched.append(k)
-        frames.append(
-            {
-                "t": float(interp.times[k]),
-                "vertex_match": ok_v,
-                "boundary_match": ok_b,
-                "generator_match": ok_g,
-                "index_theorem": th,
-                "n_singularities": int(np.count_nonzero(got.vertex)),
-                "extra_singular_vertices": [
-                    int(v) for v in np.flatnonzero(got.vertex != interp.vertex_indices[k])
-                ],
-            }
-        )
-    key_err = 0.0
-    for kf, f in zip(interp.keyframe_frames, result.keyframes, strict=True):
-        key_err = max(key_err, float(interp.field(kf).angle_error(f).max()))
-    out: dict[str, Any] = {
-        "singularities_match": not mismatched,
-        "mismatched_frames": mismatched,
-        "index_theorem": bool(theorem),
-        "keyframe_error": key_err,
-        "reproduction_error": max((s.reproduction_error for s in result.segments), default=0.0),
-        "frames": frames,
-    }
-    out.update(_smoothness(N, interp.angles))
-    forced = result.forced_generator_changes
-    out.update(
-        temporal_metrics(
-            N,
-            interp.angles,
-            key_frames=interp.keyframe_frames,
-            excluded_steps=[int(fc["frame"]) - 1 for fc in forced],
-        )
-    )
-    out["forced_generator_changes"] = forced
-    return out
+    m = FrameMetrics(result.mesh, result.N, result.times, result.keyframe_frames,
+                     result.keyframes)  # fmt: skip
+    for i, seg in enumerate(result.segments):
+        m.prescribe(seg.first, seg.vertex_indices, seg.boundary_indices, seg.generator_indices)
+        k0 = seg.first + (1 if i else 0)
+        for a, b in _blocks(k0, seg.last + 1):
+            m.put(a, result.frame_angles(a, b), result.frame_magnitudes(a, b))
+    rep = max((s.reproduction_error for s in result.segments), default=0.0)
+    return m.result(rep, result.forced_generator_changes)
+
+
+def _blocks(k0: int, k1: int, size: int = 64) -> list[tuple[int, int]]:
+    return [(a, min(k1, a + size)) for a in range(k0, k1, size)]
 
 
 def baseline_metrics(
@@ -267,27 +183,12 @@ def baseline_metrics(
         ``n_singularities`` per frame, ``topology_changes`` (frames whose vertex indices
         equal neither keyframe's), ``index_theorem``, ``zero_faces`` (faces where the
         power form vanished), smoothness numbers and the continuity numbers of
-        :func:`temporal_metrics`.
+        :func:`temporal_metrics`. Frame by frame (:class:`BaselineMetrics`): memory does
+        not grow with ``n·|F|``.
     """
     times = np.arange(n + 1) / n
-    ang, mag = linear_baseline(field0, field1, times)
-    N = field0.N
-    _, i0 = field_indices(mesh, field0)
-    _, i1 = field_indices(mesh, field1)
-    counts, changes, theorem = [], [], True
-    for k in range(n + 1):
-        f = NRoSyField(N, ang[k], np.where(mag[k] > 0, mag[k], 0.0))
-        _, got = field_indices(mesh, f)
-        counts.append(int(np.count_nonzero(got.vertex)))
-        theorem &= got.theorem_holds
-        if not (np.array_equal(got.vertex, i0.vertex) or np.array_equal(got.vertex, i1.vertex)):
-            changes.append(k)
-    out: dict[str, Any] = {
-        "n_singularities": counts,
-        "topology_changes": changes,
-        "index_theorem": bool(theorem),
-        "zero_faces": int(np.count_nonzero(mag == 0)),
-    }
-    out.update(_smoothness(N, ang))
-    out.update(temporal_metrics(N, ang))
-    return out
+    m = BaselineMetrics(mesh, field0, field1)
+    for a, b in _blocks(0, n + 1):
+        ang, mag = linear_baseline(field0, field1, times[a:b])
+        m.put(a, ang, mag)
+    return m.result()

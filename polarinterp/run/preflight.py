@@ -28,7 +28,9 @@ from polarinterp.run.memory import MemoryEstimate, check_run_memory
 __all__ = ["preflight_config", "preflight_run"]
 
 
-def preflight_run(mesh: Any, resolved: Any) -> MemoryEstimate:
+def preflight_run(
+    mesh: Any, resolved: Any, *, frames: str = "streamed", block: int | None = None
+) -> MemoryEstimate:
     """Refuse a run this mesh cannot support; return the memory estimate.
 
     Parameters
@@ -36,6 +38,11 @@ def preflight_run(mesh: Any, resolved: Any) -> MemoryEstimate:
     mesh : TriMesh
     resolved : ResolvedConfig
         Its ``pipeline``, ``frames`` and ``N`` are used.
+    frames : {"streamed", "none", "memory"}
+        Where the run's frames go (:mod:`polarinterp.run.streamed`): only ``memory``
+        holds them all (``polarinterp run`` and ``validate`` stream).
+    block : int, optional
+        Frames per block.
 
     Raises
     ------
@@ -51,7 +58,8 @@ def preflight_run(mesh: Any, resolved: Any) -> MemoryEstimate:
             "potential and singularities live there) — use a finer mesh, or pipeline: linear"
         )
     return check_run_memory(
-        mesh.n_vertices, mesh.n_faces, 2 * mesh.genus, resolved.frames, resolved.N
+        mesh.n_vertices, mesh.n_faces, 2 * mesh.genus, resolved.frames, resolved.N,
+        streamed=frames != "memory", block=block,
     )
 
 

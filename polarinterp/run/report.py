@@ -7,9 +7,12 @@ Python API, which has no config: its choices are still under ``plugins``), ``mes
 implementation and backend chosen, with provider distribution and version, options, the
 stage's backend and ``uses``: the backends it actually called, with the count of each
 call, :mod:`polarinterp.usage`; calls outside any stage under ``other_uses``),
-``timings`` (``total``, ``setup`` steps, and per stage kind
-``{name, seconds, calls}``), ``statuses`` (per segment, per stage kind: solver, status,
-objective, iterations …; :func:`stage_statuses`), ``metrics``
+``timings`` (:func:`timings_dict`: ``total``, ``startup``, ``setup`` steps, per stage kind
+``{name, seconds, calls}``, the runner's own steps, the output files and what is
+``unaccounted``), ``memory`` (``Result.memory``:
+:func:`polarinterp.run.memory.memory_report`, peak resident memory and the largest
+arrays; a dict other parts of a run add keys to), ``statuses`` (per segment, per stage
+kind: solver, status, objective, iterations …; :func:`stage_statuses`), ``metrics``
 (:func:`polarinterp.run.metrics.evaluate` of the output), ``baseline``
 (:func:`polarinterp.run.metrics.baseline_metrics` per segment, or ``null``),
 ``forced_generator_changes`` (``[{frame, cycle, amount}]``: generator index changes no
@@ -31,7 +34,7 @@ import numpy as np
 from polarinterp import __version__
 from polarinterp.run.result import Result
 
-__all__ = ["build_report", "jsonable", "run_warnings", "stage_statuses"]
+__all__ = ["build_report", "jsonable", "run_warnings", "stage_statuses", "timings_dict"]
 
 
 def jsonable(obj: Any) -> Any:
@@ -203,11 +206,8 @@ def build_report(res: Result) -> dict[str, Any]:
             "providers": [p.model_dump(mode="json") for p in choices.plugins],
             "other_uses": {k: v for k, v in usage.items() if k not in choices.stages},
         },
-        "timings": {
-            "total": res.wall_time,
-            "setup": dict(res.setup_times),
-            "stages": {k: dict(v) for k, v in res.stage_times.items()},
-        },
+        "timings": timings_dict(res),
+        "memory": dict(res.memory),
         "statuses": [
             dict(
                 seg.statuses,
@@ -224,6 +224,45 @@ def build_report(res: Result) -> dict[str, Any]:
         "warnings": run_warnings(res),
     }
     return jsonable(report)
+
+
+def timings_dict(res: Result) -> dict[str, Any]:
+    """``report.json``'s ``timings``: every part of the run's wall time, itemised.
+
+    ``total`` (seconds: the run, plus the start-up before it when the CLI measured it),
+    ``startup`` (``process``: interpreter start to the CLI's command; ``imports``: the
+    run machinery's imports), ``setup`` (``backends``, ``mesh``, ``keyframes``,
+    ``metrics``, ``baseline``), ``stages`` (per stage kind ``{name, seconds, calls}``),
+    ``runner`` (the runner's own work between stages: ``geodesic_preparation``,
+    ``matching_problem`` — the sites' distance fields —, ``crossings``, ``connection``,
+    ``offsets``, ``power_forms``, ``frames``, ``statuses``, …), ``output`` (each file
+    written: ``field.npz``, ``rawfield``, ``baseline.npz``, ``singularities.json``,
+    ``report.json``), and ``unaccounted``: ``total`` minus all of these (what no entry
+    measured; a few percent at most).
+    """
+    steps = res.step_times
+
+    def group(prefix: str) -> dict[str, float]:
+        p = prefix + "."
+        return {k[len(p) :]: float(v) for k, v in steps.items() if k.startswith(p)}
+
+    startup, runner, output = group("startup"), group("runner"), group("output")
+    setup = {k: float(v) for k, v in res.setup_times.items()}
+    stages = {k: dict(v) for k, v in res.stage_times.items()}
+    total = float(res.wall_time) + sum(startup.values())
+    accounted = (
+        sum(startup.values()) + sum(setup.values()) + sum(runner.values())
+        + sum(output.values()) + sum(float(v["seconds"]) for v in stages.values())
+    )  # fmt: skip
+    return {
+        "total": total,
+        "startup": startup,
+        "setup": setup,
+        "stages": stages,
+        "runner": runner,
+        "output": output,
+        "unaccounted": total - accounted,
+    }
 
 
 def stage_statuses(

@@ -16,6 +16,7 @@ from typing import Any
 
 import numpy as np
 
+from polarinterp.errors import InputError
 from polarinterp.field import NRoSyField
 from polarinterp.mesh import TriMesh
 
@@ -29,8 +30,10 @@ class Segment:
     Attributes
     ----------
     first, last : int
-    angles, magnitudes : ndarray, shape (n_s+1, |F|)
-        Representative angle per face (face bases, radians) and magnitude.
+    angles, magnitudes : ndarray or FrameArray, shape (n_s+1, |F|)
+        Representative angle per face (face bases, radians) and magnitude: a view of the
+        run's frames in memory, or (streamed run) a
+        :class:`~polarinterp.stages.frames.FrameArray` reading them back on demand.
     vertex_indices : ndarray of int64, shape (n_s+1, |V|)
     boundary_indices : ndarray of int64, shape (n_s+1, |B|)
     generator_indices : ndarray of int64, shape (n_s+1, 2g)
@@ -47,7 +50,10 @@ class Segment:
         ``"crossings"`` (``(n_s+1, 2g)`` int64: the cumulative crossings of the generator
         cycles by the prescribed singularities,
         :func:`polarinterp.numerics.crossings.generator_crossings`). Empty for the
-        linear baseline.
+        linear baseline. In a run that does not keep its frames (streamed), the
+        per-frame stages' entries are summaries: ``detail_interpolator.psi_f``,
+        ``reconstructor.vectors`` and ``magnitude_interpolator.magnitudes`` are
+        ``None`` (their objective, status, residual … are there).
     """
 
     first: int
@@ -65,7 +71,14 @@ class Segment:
         res = self.stages.get(stage)
         if res is None:
             return np.zeros((self.last - self.first + 1, width))
-        return np.asarray(getattr(res, attr))
+        value = getattr(res, attr)
+        if value is None:
+            raise InputError(
+                f"segment {self.first}-{self.last}: {stage}.{attr} was not kept (the run "
+                "streamed its frames); run in memory (run_config without output, or the "
+                "Python API) to keep the per-frame stage results"
+            )
+        return np.asarray(value)
 
     @property
     def psi_v(self) -> np.ndarray:
@@ -149,6 +162,20 @@ class Result:
         :func:`polarinterp.run.metrics.baseline_metrics` per segment.
     run_id : str
     wall_time : float
+        Seconds of :func:`~polarinterp.run.run_config` (config to written files).
+    frames : FrameStore or None
+        Where the frames are (:mod:`polarinterp.run.frames`): in memory, read back from
+        the ``field.npz`` a streamed run wrote, or not kept; ``None``: the segments'
+        own arrays.
+    output : Path or None
+        The directory a streamed run wrote its files into.
+    step_times : dict
+        Seconds of the runner's own steps (``runner.*``), of the output files
+        (``output.*``) and of the start-up before the run (``startup.*``, the CLI's):
+        :class:`polarinterp.run.timing.Clock` keys.
+    memory : dict
+        ``report.json``'s ``memory`` section (peak resident memory, the estimate, the
+        largest arrays …); other parts of a run may add keys.
     """
 
     mesh: TriMesh
@@ -166,20 +193,44 @@ class Result:
     baseline: list[dict[str, Any]] | None = None
     run_id: str = ""
     wall_time: float = 0.0
+    frames: Any = None
+    output: Any = None
+    step_times: dict[str, float] = field(default_factory=dict)
+    memory: dict[str, Any] = field(default_factory=dict)
 
     def _cat(self, attr: str) -> np.ndarray:
-        parts = [getattr(s, attr) for s in self.segments]
+        parts = [np.asarray(getattr(s, attr)) for s in self.segments]
         return np.concatenate([p if i == 0 else p[1:] for i, p in enumerate(parts)])
 
     @cached_property
     def angles(self) -> np.ndarray:
-        """``(n+1, |F|)`` representative angle per face and frame (radians)."""
+        """``(n+1, |F|)`` representative angle per face and frame (radians).
+
+        For a streamed run, read back from its ``field.npz`` (:mod:`polarinterp.run.frames`);
+        :meth:`frame_angles` reads a few frames only.
+        """
+        if self.frames is not None:
+            return np.asarray(self.frames.angles(0, self.n_frames))
         return self._cat("angles")
 
     @cached_property
     def magnitudes(self) -> np.ndarray:
         """``(n+1, |F|)`` magnitudes."""
+        if self.frames is not None:
+            return np.asarray(self.frames.magnitudes(0, self.n_frames))
         return self._cat("magnitudes")
+
+    def frame_angles(self, k0: int, k1: int) -> np.ndarray:
+        """Angles of frames ``k0..k1−1`` ``(k1 − k0, |F|)`` (without loading the others)."""
+        if self.frames is not None and "angles" not in self.__dict__:
+            return np.asarray(self.frames.angles(k0, k1))
+        return self.angles[k0:k1]
+
+    def frame_magnitudes(self, k0: int, k1: int) -> np.ndarray:
+        """Magnitudes of frames ``k0..k1−1`` ``(k1 − k0, |F|)``."""
+        if self.frames is not None and "magnitudes" not in self.__dict__:
+            return np.asarray(self.frames.magnitudes(k0, k1))
+        return self.magnitudes[k0:k1]
 
     @cached_property
     def vertex_indices(self) -> np.ndarray:
@@ -232,7 +283,10 @@ class Result:
 
     def field(self, k: int) -> NRoSyField:
         """Frame ``k`` as an :class:`NRoSyField`."""
-        return NRoSyField(self.N, self.angles[k].copy(), self.magnitudes[k].copy())
+        k = int(k) + (self.n_frames if k < 0 else 0)
+        return NRoSyField(
+            self.N, self.frame_angles(k, k + 1)[0].copy(), self.frame_magnitudes(k, k + 1)[0].copy()
+        )
 
     def singularities(self, k: int) -> list[dict[str, int]]:
         """Prescribed ``[{"vertex": v, "index": I}]`` of frame ``k``."""

@@ -50,10 +50,12 @@ from polarinterp.field import NRoSyField
 from polarinterp.mesh import TriMesh
 from polarinterp.records import StageContext
 from polarinterp.run.assemble import Assembly
+from polarinterp.run.frame_pass import FramePlan
 from polarinterp.run.keyframes import check_keyframes, keyframe_indices
 from polarinterp.run.progress import NullProgress, Progress
 from polarinterp.run.report import stage_statuses
 from polarinterp.run.result import Result, Segment
+from polarinterp.run.timing import Clock
 from polarinterp.usage import recording, scope
 
 __all__ = ["run_config", "run_stages"]
@@ -63,30 +65,59 @@ class _Caller:
     """Calls stages through the plugin manager, accumulating wall time per stage kind."""
 
     def __init__(
-        self, pm: Any, stages: dict[str, Any], context: StageContext, progress: Progress
+        self, pm: Any, stages: dict[str, Any], context: StageContext, progress: Progress,
+        n_frames: int = 0,
     ) -> None:
         self.pm, self.stages, self.context, self.progress = pm, stages, context, progress
+        self.n_frames = n_frames
+        self.frames: Any = None  # the run's frame store (Segment.angles reads it)
         self.times: dict[str, dict[str, Any]] = {}
+        self._segment_seconds: dict[tuple[str, int], float] = {}
 
-    def __call__(self, kind: str, method: str, *args: Any, segment: int = 0) -> Any:
+    def _name(self, kind: str) -> str:
         stage = self.stages.get(kind)
         if stage is None:
             raise InputError(f"no implementation of stage '{kind}' is registered")
-        name = getattr(stage, "name", type(stage).__name__)
+        return getattr(stage, "name", type(stage).__name__)
+
+    def run(self, kind: str, fn: Callable[..., Any], *args: Any, segment: int = 0,
+            quiet: bool = True) -> Any:  # fmt: skip
+        """``fn(*args)`` as a call of stage ``kind``: observed, timed, in its usage scope.
+
+        ``quiet``: no progress line (a block of a streamed stage; :meth:`done` reports
+        the segment's total once).
+        """
+        name = self._name(kind)
         ctx = StageContext(
             run_id=self.context.run_id,
             config=self.context.config,
             segment=segment,
             metadata=self.context.metadata,
         )
-        self.progress.stage(kind, name, segment)
+        if not quiet:
+            self.progress.stage(kind, name, segment)
         with scope(kind):
-            result, seconds = self.pm.call_stage(kind, name, ctx, getattr(stage, method), *args)
+            result, seconds = self.pm.call_stage(kind, name, ctx, fn, *args)
         rec = self.times.setdefault(kind, {"name": name, "seconds": 0.0, "calls": 0})
         rec["seconds"] += seconds
         rec["calls"] += 1
-        self.progress.stage_done(kind, name, segment, seconds)
+        key = (kind, segment)
+        self._segment_seconds[key] = self._segment_seconds.get(key, 0.0) + seconds
+        if not quiet:
+            self.progress.stage_done(kind, name, segment, seconds)
         return result
+
+    def done(self, kind: str, segment: int) -> None:
+        """Report a streamed stage's segment total (its blocks were called quietly)."""
+        seconds = self._segment_seconds.get((kind, segment), 0.0)
+        self.progress.stage_done(kind, self._name(kind), segment, seconds)
+
+    def __call__(self, kind: str, method: str, *args: Any, segment: int = 0,
+                 quiet: bool = False) -> Any:  # fmt: skip
+        stage = self.stages.get(kind)
+        if stage is None:
+            raise InputError(f"no implementation of stage '{kind}' is registered")
+        return self.run(kind, getattr(stage, method), *args, segment=segment, quiet=quiet)
 
 
 def _segment(
@@ -99,22 +130,24 @@ def _segment(
     p1: Any,
     n: int,
     first: int,
+    plan: FramePlan,
+    sinks: list[Any],
+    clock: Clock,
 ) -> Segment:
-    from polarinterp.numerics.connection import exact_connection, smooth_connection
-    from polarinterp.numerics.crossings import generator_crossings
-    from polarinterp.numerics.geodesics import site_geodesics
-    from polarinterp.numerics.power_forms import chain_synchronization_matrix, power_forms
-    from polarinterp.numerics.sites import matching_problem
-    from polarinterp.numerics.subedge import detail_offsets
-    from polarinterp.stages import (
-        BoundaryProblem,
-        DetailProblem,
-        GeneratorProblem,
-        MagnitudeProblem,
-        ReconstructionProblem,
-        SplatProblem,
-        SynchronizationProblem,
-    )
+    with clock("runner.imports"):  # the numerics' first import is a run's, too
+        from polarinterp.numerics.connection import exact_connection, smooth_connection
+        from polarinterp.numerics.crossings import generator_crossings
+        from polarinterp.numerics.geodesics import site_geodesics
+        from polarinterp.numerics.sites import matching_problem
+        from polarinterp.numerics.subedge import detail_offsets
+        from polarinterp.run.frame_pass import frame_pass
+        from polarinterp.stages import (
+            BoundaryProblem,
+            DetailProblem,
+            GeneratorProblem,
+            SplatProblem,
+        )
+        from polarinterp.stages.frames import as_frames
 
     N = f0.N
     times = np.arange(n + 1) / n
@@ -124,34 +157,38 @@ def _segment(
     # §5 matching; its costs (geodesic preparation, site distance fields) are timed
     t_costs = time.perf_counter()
     with scope("matching_problem"):
-        mprob = matching_problem(
-            mesh,
-            keyframe_indices(mesh, p0),
-            keyframe_indices(mesh, p1),
-            site_geodesics(mesh, geo),
-            loops=getattr(matcher.options, "loops", "all"),
-            zero_sites=getattr(matcher.options, "zero_sites", "auto"),
-        )
+        with clock("runner.geodesic_preparation"):
+            sg = site_geodesics(mesh, geo)
+        with clock("runner.matching_problem"):
+            mprob = matching_problem(
+                mesh,
+                keyframe_indices(mesh, p0),
+                keyframe_indices(mesh, p1),
+                sg,
+                loops=getattr(matcher.options, "loops", "all"),
+                zero_sites=getattr(matcher.options, "zero_sites", "auto"),
+            )
     src, tgt = mprob.sources, mprob.targets
     costs = {"sources": len(src.index), "targets": len(tgt.index),
              "seconds": time.perf_counter() - t_costs}
     mt = call("matcher", "match", mprob, segment=s)
-    plan = np.asarray(mt.plan)
+    plan_ = np.asarray(mt.plan)
     if (
-        not np.issubdtype(plan.dtype, np.integer)
-        or plan.shape != mprob.cost.shape
-        or np.any(plan.sum(axis=1) != src.index)
-        or np.any(plan.sum(axis=0) != tgt.index)
+        not np.issubdtype(plan_.dtype, np.integer)
+        or plan_.shape != mprob.cost.shape
+        or np.any(plan_.sum(axis=1) != src.index)
+        or np.any(plan_.sum(axis=0) != tgt.index)
     ):
         raise SolverError(
             f"matcher '{matcher.name}' returned a plan that is not integral or "
             "does not meet the marginals (Prop. 5.1)"
         )
     # §6.1 splatting
-    sprob = SplatProblem(N, times, src, tgt, plan, p0.generator_indices, p1.generator_indices)
+    sprob = SplatProblem(N, times, src, tgt, plan_, p0.generator_indices, p1.generator_indices)
     sched = call("splatter", "splat", mesh, sprob, segment=s)
-    sums = sched.vertex_indices.sum(axis=1) + sched.boundary_budget.sum(axis=1)
-    bad = np.flatnonzero(sums != N * mesh.chi)
+    with clock("runner.checks"):
+        sums = sched.vertex_indices.sum(axis=1) + sched.boundary_budget.sum(axis=1)
+        bad = np.flatnonzero(sums != N * mesh.chi)
     if bad.size:
         raise SolverError(
             f"splatter '{call.stages['splatter'].name}': frame {first + int(bad[0])} breaks "
@@ -162,58 +199,55 @@ def _segment(
     pot = call("boundary_optimizer", "optimize", mesh, bprob, segment=s)
     psi_v = np.asarray(pot.psi_v, dtype=float)
     # §7 eq. 7, with the singularities' crossings of the generator cycles
-    crossings = generator_crossings(mesh, sched.vertex_indices, sched.boundary_budget)
-    th_ex, g0, g1 = exact_connection(mesh, psi_v), p0.generator_indices, p1.generator_indices
+    with clock("runner.crossings"):
+        crossings = generator_crossings(mesh, sched.vertex_indices, sched.boundary_budget)
+    with clock("runner.connection"):  # lazy (rows on demand) unless one block holds all
+        th_ex = as_frames((n + 1, mesh.n_edges), float,
+                          lambda a, b: exact_connection(mesh, psi_v[a:b]), plan.block)  # fmt: skip
+    g0, g1 = p0.generator_indices, p1.generator_indices
     gprob = GeneratorProblem(N, times, th_ex, g0, g1, crossings)
     gen = call("generator_solver", "solve", mesh, gprob, segment=s)
+    del th_ex, gprob
     alpha = np.asarray(gen.alpha, dtype=float).reshape(n + 1, 2 * mesh.genus)
     gen_indices = np.asarray(gen.indices, dtype=np.int64).reshape(n + 1, -1)
+    for sink in sinks:  # the metrics compare each frame with what is prescribed
+        if hasattr(sink, "prescribe"):
+            sink.prescribe(first, sched.vertex_indices, sched.boundary_budget, gen_indices)
     # §8 eq. 8, the travelling singularities at their exact positions
-    conn = smooth_connection(mesh, psi_v, alpha)
-    offsets = None if sched.sub_edge is None else detail_offsets(mesh, N, sched.sub_edge)
+    with clock("runner.connection"):
+        conn = as_frames((n + 1, mesh.n_edges), float,
+                         lambda a, b: smooth_connection(mesh, psi_v[a:b], alpha[a:b]),
+                         plan.block, memo=True)  # fmt: skip
+    with clock("runner.offsets"):
+        offsets = None
+        if sched.sub_edge is not None:
+            flow = sched.sub_edge
+            offsets = as_frames(
+                (n + 1, mesh.n_faces), float,
+                lambda a, b: detail_offsets(mesh, N, flow[a:b]), plan.block,
+            )  # fmt: skip
     dprob = DetailProblem(times, p0.psi_f, p1.psi_f, conn, N, offsets)
-    det = call("detail_interpolator", "interpolate", mesh, dprob, segment=s)
-    psi_f = np.asarray(det.psi_f, dtype=float)
-    # §9 reconstruction
-    rprob = ReconstructionProblem(N, conn, psi_f, int(p0.anchor_face))
-    rec = call("reconstructor", "reconstruct", mesh, rprob, segment=s)
-    phi = np.angle(np.asarray(rec.vectors))
-    # §9 eq. 9 on the (weighted) unit power forms
-    weights = getattr(call.stages["synchronizer"].options, "weights", "uniform")
-    W, z0, zn = power_forms(mesh, N, phi, f0.angles, f1.angles, weights=weights)
-    sprob = SynchronizationProblem(
-        chain_synchronization_matrix(W),
-        np.array([0, n], dtype=np.int64),
-        np.array([z0, zn], dtype=np.complex128),
-    )
-    sync = call("synchronizer", "synchronize", sprob, segment=s)
-    angles = phi + np.angle(np.asarray(sync.z))[:, None] / N
-    err = max(
-        float(np.abs(np.angle(np.exp(1j * N * (angles[k] - f.angles)))).max()) / N
-        for k, f in ((0, f0), (n, f1))
-    )
-    angles[0], angles[n] = f0.angles, f1.angles  # the keyframes themselves, exactly
-    mag = call(
-        "magnitude_interpolator",
-        "interpolate",
-        mesh,
-        MagnitudeProblem(times, f0.magnitudes, f1.magnitudes),
-        segment=s,
-    )
+    # §9: reconstruction, eq. 9, magnitudes; the frames go to the sinks
+    out = frame_pass(call, mesh, s, f0, f1, p0, first, conn, dprob, plan, sinks, clock)
+    det, rec, sync, mag = (out[k] for k in ("detail_interpolator", "reconstructor",
+                                            "synchronizer", "magnitude_interpolator"))  # fmt: skip
+    del conn, dprob, offsets
+    with clock("runner.statuses"):
+        statuses = {  # with the changes of I − C no crossing explains, whatever the solver
+            **stage_statuses(mt, sched, pot, gen, det, rec, sync, first, crossings),
+            "matching_problem": costs,
+        }
+    store = call.frames
     return Segment(
         first=first,
         last=first + n,
-        angles=angles,
-        magnitudes=np.asarray(mag.magnitudes, dtype=float),
+        angles=_rows(store, first, n, "angles"),
+        magnitudes=_rows(store, first, n, "magnitudes"),
         vertex_indices=np.asarray(sched.vertex_indices, dtype=np.int64),
         boundary_indices=np.asarray(sched.boundary_budget, dtype=np.int64),
         generator_indices=gen_indices,
-        # with the changes of I − C no crossing explains, whatever the solver
-        statuses={
-            **stage_statuses(mt, sched, pot, gen, det, rec, sync, first, crossings),
-            "matching_problem": costs,
-        },
-        reproduction_error=err,
+        statuses=statuses,
+        reproduction_error=out["reproduction_error"],
         stages={
             "matching_problem": mprob,
             "matcher": mt,
@@ -229,6 +263,17 @@ def _segment(
     )
 
 
+def _rows(store: Any, first: int, n: int, what: str) -> Any:
+    """A segment's frames ``first..first+n`` of ``store``: a view, or rows read on demand."""
+    from polarinterp.run.frames import MemoryFrames
+    from polarinterp.stages.frames import FrameArray
+
+    if isinstance(store, MemoryFrames):
+        return getattr(store, what)(first, first + n + 1)
+    return FrameArray((n + 1, store.n_faces), float,
+                      lambda a, b: getattr(store, what)(first + a, first + b), 64)  # fmt: skip
+
+
 def run_stages(
     mesh: TriMesh,
     keyframes: Sequence[NRoSyField],
@@ -239,6 +284,10 @@ def run_stages(
     pipeline: str = "polar",
     context: StageContext | None = None,
     progress: Progress | None = None,
+    sinks: Sequence[Any] = (),
+    frames: Any = None,
+    plan: FramePlan | None = None,
+    clock: Clock | None = None,
 ) -> tuple[list[Segment], dict[str, dict[str, Any]]]:
     """Interpolate piecewise through ``keyframes`` placed at frames ``keyframe_frames``.
 
@@ -257,12 +306,25 @@ def run_stages(
     context : StageContext, optional
         Run id, resolved config and metadata for the observer hooks.
     progress : Progress, optional
+    sinks : sequence of FrameSink
+        Every final frame goes to each, once, in order (:mod:`polarinterp.run.frames`):
+        metrics, output files.
+    frames : FrameStore, optional
+        Where the segments read their frames (``Segment.angles``); default: a
+        :class:`~polarinterp.run.frames.MemoryFrames` that also receives them (today's
+        in-memory result).
+    plan : FramePlan, optional
+        Frames per block and what is kept (:mod:`polarinterp.run.frame_pass`); default:
+        :func:`~polarinterp.run.frame_pass.auto_block` frames, everything kept.
+    clock : Clock, optional
+        Receives the runner's own times (``runner.*``) and the sinks' (their labels).
 
     Returns
     -------
     segments : list of Segment
     stage_times : dict
-        Per stage kind ``{"name", "seconds", "calls"}`` (backend calls: ``assembly.usage``).
+        Per stage kind ``{"name", "seconds", "calls"}`` (backend calls: ``assembly.usage``;
+        a stage called per block of frames counts one call per block).
 
     Raises
     ------
@@ -270,13 +332,21 @@ def run_stages(
         Bad keyframes (:func:`check_keyframes`), an unknown pipeline, a missing stage.
     """
     from polarinterp.run.baseline import linear_segment
+    from polarinterp.run.frame_pass import auto_block
+    from polarinterp.run.frames import MemoryFrames
     from polarinterp.run.keyframes import keyframe_field
 
     progress = progress or NullProgress()
+    clock = clock or Clock()
     kf = check_keyframes(mesh, keyframes, keyframe_frames)
     if pipeline not in ("polar", "linear"):
         raise InputError(f"unknown pipeline {pipeline!r} (choose polar, linear)")
     nseg = len(keyframes) - 1
+    plan = plan or FramePlan(block=auto_block(mesh.n_faces))
+    sinks = list(sinks)
+    if frames is None:
+        frames = MemoryFrames(kf[-1] + 1, mesh.n_faces)
+        sinks.append(frames)
     context = context or StageContext(run_id=uuid.uuid4().hex)
     context = StageContext(
         run_id=context.run_id,
@@ -290,34 +360,38 @@ def run_stages(
             **dict(context.metadata),
         },
     )
-    call = _Caller(pm, assembly.stages, context, progress)
+    call = _Caller(pm, assembly.stages, context, progress, kf[-1] + 1)
+    call.frames = frames
     progress.start(0 if pipeline == "linear" else len(keyframes) + 8 * nseg, kf[-1] + 1)
     with recording(assembly.usage):  # every backend call, by the stage that made it
         if pipeline == "linear":
-            segments = [
-                linear_segment(mesh, keyframes[s], keyframes[s + 1], kf[s + 1] - kf[s], kf[s])
-                for s in range(nseg)
-            ]
+            segments = []
+            for s in range(nseg):
+                n = kf[s + 1] - kf[s]
+                seg = linear_segment(mesh, keyframes[s], keyframes[s + 1], n, kf[s],
+                                     sinks=sinks, block=plan.block, clock=clock)  # fmt: skip
+                seg.angles = _rows(frames, kf[s], n, "angles")
+                seg.magnitudes = _rows(frames, kf[s], n, "magnitudes")
+                segments.append(seg)
+            _close(sinks, clock)
             return segments, call.times
         polars = [
             call("preprocessor", "decompose", mesh, keyframe_field(mesh, f), segment=max(i - 1, 0))
             for i, f in enumerate(keyframes)
         ]
-        segments = [
-            _segment(
-                call,
-                mesh,
-                s,
-                keyframes[s],
-                keyframes[s + 1],
-                polars[s],
-                polars[s + 1],
-                kf[s + 1] - kf[s],
-                kf[s],
-            )
-            for s in range(nseg)
-        ]
+        segments = []
+        for s in range(nseg):
+            n = kf[s + 1] - kf[s]
+            f0, f1, p0, p1 = keyframes[s], keyframes[s + 1], polars[s], polars[s + 1]
+            segments.append(_segment(call, mesh, s, f0, f1, p0, p1, n, kf[s], plan, sinks, clock))
+        _close(sinks, clock)
     return segments, call.times
+
+
+def _close(sinks: Sequence[Any], clock: Clock) -> None:
+    for sink in sinks:
+        with clock(sink.label):
+            sink.close()
 
 
 def run_config(
@@ -327,8 +401,14 @@ def run_config(
     progress: Progress | None = None,
     baseline: bool | None = None,
     mesh_factory: Callable[..., TriMesh] | None = None,
+    output: str | Path | None = None,
+    rawfield: bool | None = None,
+    baseline_frames: bool | None = None,
+    keep_frames: bool = True,
+    frame_block: int | None = None,
+    startup: dict[str, float] | None = None,
 ) -> Result:
-    """Run a config end to end (no files written; see :mod:`polarinterp.run.outputs`).
+    """Run a config end to end; with ``output``, write its files as the frames come.
 
     Parameters
     ----------
@@ -342,6 +422,27 @@ def run_config(
     mesh_factory : callable, optional
         Replaces :func:`~polarinterp.run.assemble.build_mesh` (same arguments), e.g. a
         study's per-worker cache of prepared meshes (:mod:`polarinterp.study.cache`).
+    output : str or Path, optional
+        An existing (temporary) directory: the run *streams* — every frame goes to
+        ``field.npz`` (and ``frames/*.rawfield``) as soon as it is final, the metrics are
+        computed on the way, then ``baseline.npz``, ``singularities.json`` and
+        ``report.json`` are written (:mod:`polarinterp.run.outputs`); no array of
+        ``(n+1, |F|)`` is held. This is ``polarinterp run`` (inside
+        :func:`~polarinterp.io.atomic.atomic_output_dir`). The result's frames are read
+        back from that ``field.npz`` on demand. Without it the frames stay in memory
+        (``keep_frames``) and :func:`~polarinterp.run.write_outputs` writes them.
+    rawfield, baseline_frames : bool, optional
+        With ``output``: also write them (default: the config's ``output`` options).
+    keep_frames : bool, default True
+        Without ``output``: keep the frames and the per-frame stage results in memory
+        (``Result.angles``, ``Segment.psi_f`` …); ``False`` keeps the metrics only (a
+        study), with the memory of a streamed run.
+    frame_block : int, optional
+        Frames per block of the per-frame stages (default
+        :func:`~polarinterp.run.frame_pass.auto_block`: ~256 MiB of working memory).
+    startup : dict, optional
+        Seconds spent before this call that ``report.json`` should itemise (the CLI's
+        process start and imports: ``timings.startup``, included in ``timings.total``).
 
     Returns
     -------
@@ -357,21 +458,29 @@ def run_config(
     from polarinterp.config import ResolvedConfig, load_config, resolve
     from polarinterp.registry import get_plugin_manager
     from polarinterp.run.assemble import assemble, build_mesh
+    from polarinterp.run.frame_pass import auto_block
     from polarinterp.run.keyframes import load_keyframe
-    from polarinterp.run.metrics import baseline_metrics, evaluate
     from polarinterp.run.preflight import preflight_run
 
     t_start = time.perf_counter()
+    setup: dict[str, float] = {}
     progress = progress or NullProgress()
-    pm = pm or get_plugin_manager()
+    if pm is None:
+        pm = get_plugin_manager()
+        setup["plugins"] = time.perf_counter() - t_start
+    t = time.perf_counter()
     if isinstance(config, (str, Path)):
         config = load_config(config)
     resolved = config if isinstance(config, ResolvedConfig) else resolve(config, pm)
+    setup["config"] = time.perf_counter() - t
     if resolved.pipeline == "polar" and resolved.missing_stages:
         raise InputError(
             "no implementation registered for stage(s): " + ", ".join(resolved.missing_stages)
         )
-    setup: dict[str, float] = {}
+    out_dir = None if output is None else Path(output)
+    if out_dir is not None and not out_dir.is_dir():
+        raise InputError(f"{out_dir}: output directory does not exist")
+    mode = "streamed" if out_dir is not None else ("memory" if keep_frames else "none")
     t = time.perf_counter()
     progress.message("backends")
     assembly = assemble(resolved.choices, pm)
@@ -380,7 +489,9 @@ def run_config(
     progress.message("mesh")
     with recording(assembly.usage, "setup"):
         mesh = (mesh_factory or build_mesh)(resolved.mesh, pm, assembly.backend("poisson"))
-        preflight_run(mesh, resolved)  # interior vertex (polar), memory estimate vs available
+        block = int(frame_block) if frame_block else auto_block(mesh.n_faces)
+        # interior vertex (polar), memory estimate vs available
+        estimate = preflight_run(mesh, resolved, frames=mode, block=block)
         setup["mesh"] = time.perf_counter() - t
         t = time.perf_counter()
         progress.message("keyframes")
@@ -390,17 +501,6 @@ def run_config(
         ]
     keyframe_frames = [k.frame_index for k in resolved.keyframes]
     setup["keyframes"] = time.perf_counter() - t
-    run_id = uuid.uuid4().hex
-    segments, stage_times = run_stages(
-        mesh,
-        keyframes,
-        keyframe_frames,
-        assembly,
-        pm,
-        pipeline=resolved.pipeline,
-        context=StageContext(run_id=run_id, config=resolved.model_dump(mode="json")),
-        progress=progress,
-    )
     n = keyframe_frames[-1]
     res = Result(
         mesh=mesh,
@@ -408,28 +508,35 @@ def run_config(
         times=np.arange(n + 1) / n,
         keyframe_frames=keyframe_frames,
         keyframes=keyframes,
-        segments=segments,
+        segments=[],
         resolved=resolved,
         choices=resolved.choices,
-        stage_times=stage_times,
         setup_times=setup,
-        run_id=run_id,
+        run_id=uuid.uuid4().hex,
         usage=assembly.usage,
     )
-    t = time.perf_counter()
-    progress.frame("metrics", 0, res.n_frames)
-    with recording(assembly.usage, "metrics"):
-        res.metrics = evaluate(res)
-        progress.frame("metrics", res.n_frames, res.n_frames)
-        setup["metrics"] = time.perf_counter() - t
-        if resolved.output.baseline if baseline is None else baseline:
-            t = time.perf_counter()
-            res.baseline = []
-            for s, seg in enumerate(segments):
-                progress.frame("baseline", seg.first, res.n_frames)
-                b = baseline_metrics(mesh, keyframes[s], keyframes[s + 1], seg.last - seg.first)
-                res.baseline.append(dict(b, first_frame=seg.first, last_frame=seg.last))
-            progress.frame("baseline", res.n_frames, res.n_frames)
-            setup["baseline"] = time.perf_counter() - t
-    res.wall_time = time.perf_counter() - t_start
+    from polarinterp.run.streamed import finish_run, frame_sinks
+
+    clock = Clock()
+    for k, v in (startup or {}).items():
+        clock.add(f"startup.{k}", v)
+    want_baseline = resolved.output.baseline if baseline is None else baseline
+    with frame_sinks(res, mode, out_dir, rawfield=rawfield, block=block) as fs:
+        segments, stage_times = run_stages(
+            mesh,
+            keyframes,
+            keyframe_frames,
+            assembly,
+            pm,
+            pipeline=resolved.pipeline,
+            context=StageContext(run_id=res.run_id, config=resolved.model_dump(mode="json")),
+            progress=progress,
+            sinks=fs.sinks,
+            frames=fs.store,
+            plan=fs.plan,
+            clock=clock,
+        )
+        res.segments, res.stage_times = segments, stage_times
+        finish_run(res, fs, clock, progress, estimate=estimate, baseline=want_baseline,
+                   baseline_frames=baseline_frames, t_start=t_start)  # fmt: skip
     return res

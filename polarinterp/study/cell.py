@@ -154,7 +154,9 @@ class CellRunner:
             self.cache.last = None
             t0 = time.perf_counter()
             try:
-                res = run_config(resolved, pm=self.pm, mesh_factory=self.cache.get)
+                keep = bool(job.keep_outputs and r == runs[-1])  # frames only to write them
+                res = run_config(resolved, pm=self.pm, mesh_factory=self.cache.get,
+                                 keep_frames=keep)  # fmt: skip
                 report = build_report(res)
             except Exception as err:  # recorded; the cell stops here
                 emit("row", {**common, "repeat": r, "timed": r >= 0, "started": started,

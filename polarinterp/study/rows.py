@@ -145,6 +145,13 @@ def run_row(report: dict[str, Any]) -> dict[str, Any]:
     }
     row.update({f"seconds.setup.{k}": v for k, v in setup.items()})
     row.update({f"seconds.{k}": v for k, v in stages.items()})
+    for part in ("runner", "output"):  # the runner's own steps, the files (report.json)
+        row.update({f"seconds.{part}.{k}": float(v) for k, v in timings.get(part, {}).items()})
+    if "unaccounted" in timings:
+        row["seconds.unaccounted"] = float(timings["unaccounted"])
+    peak = (report.get("memory") or {}).get("peak_rss_bytes")
+    if peak is not None:
+        row["memory.peak_rss_bytes"] = int(peak)
     for kind, s in report["plugins"]["stages"].items():
         b = s.get("backend")
         row[f"choice.{kind}"] = s["name"] + (f" ({b['name']})" if b else "")
