@@ -13,21 +13,35 @@ Writes ``benchmarks/results/scaling.md`` and ``benchmarks/results/scaling.png``
 (log-log time vs faces and vs frames with fitted slopes; needs matplotlib, the
 ``bench`` extra).
 
+``--mode run`` measures what a user runs instead: ``polarinterp run CONFIG -o OUT`` in a
+fresh process per case (the config: the mesh, ``configs/fast.yaml``'s stages and
+backends, the prepared keyframes as ``npz`` field files; metrics, baseline and writing
+``field.npz`` included, keyframe design excluded), its wall time, its exact peak RSS
+(``wait4``), ``report.json``'s total and unaccounted time, the size of ``field.npz``,
+and the **peak memory per face per frame** (the slope of peak RSS between the numbers of
+frames on a mesh). ``PYTHONPATH`` is passed on, so the same script measures another
+checkout (``PYTHONPATH=/path/to/other/checkout``).
+
 Usage::
 
     python benchmarks/scaling.py
     python benchmarks/scaling.py --sizes small,medium --frames 10,50
+    python benchmarks/scaling.py --mode run --sizes small,medium --out results/scaling-run.md
 """
 
 from __future__ import annotations
 
 import argparse
 import datetime as dt
+import itertools
 import json
+import os
 import platform
 import resource
+import shutil
 import subprocess
 import sys
+import tempfile
 import time
 from pathlib import Path
 from typing import Any
@@ -45,6 +59,7 @@ MESHES = {  # size → (sphere spec, torus spec)
     "large": ("icosphere:8", "torus:1000"),  # 1,310,720 / 1,000,000 faces
 }
 KEYDIR = Path("/tmp/polarinterp-scaling-keys")
+JSON_DEFAULT = "/tmp/scaling.jsonl"
 
 
 def spec_for(mesh: str) -> cases.CaseSpec:
@@ -59,7 +74,9 @@ def key_path(mesh: str) -> Path:
 
 
 def prepare(mesh: str) -> None:
-    """Design the two keyframes of ``mesh`` and save their angles (own process)."""
+    """Design the two keyframes of ``mesh``; save their angles and, as field files for
+    ``--mode run``, their vectors (own process)."""
+    from polarinterp.io.field_npz import write_field_npz
     from polarinterp.mesh import TriMesh
 
     V, F = cases.load_mesh_arrays(mesh)
@@ -67,6 +84,114 @@ def prepare(mesh: str) -> None:
     keys = cases.make_keyframes(m, spec_for(mesh))
     KEYDIR.mkdir(parents=True, exist_ok=True)
     np.savez(key_path(mesh), a0=keys[0].angles, a1=keys[1].angles)
+    for i, k in enumerate(keys):
+        write_field_npz(field_path(mesh, i), k.N, k.vectors(m))
+
+
+def field_path(mesh: str, i: int) -> Path:
+    return KEYDIR / (mesh.replace(":", "_") + f".key{i}.npz")
+
+
+def run_config_text(mesh: str, n: int) -> str:
+    """A ``polarinterp run`` config: ``mesh``, n frames, configs/fast.yaml's choices."""
+    import yaml
+
+    fast = yaml.safe_load((ROOT / "configs" / "fast.yaml").read_text())
+    cfg = {
+        "mesh": mesh, "N": 1, "frames": n,
+        "keyframes": [{"npz": str(field_path(mesh, 0))}, {"npz": str(field_path(mesh, 1))}],
+        "stages": fast["stages"], "backends": fast["backends"],
+    }  # fmt: skip
+    return yaml.safe_dump(cfg, sort_keys=False)
+
+
+def run_cli(mesh: str, n: int, timeout: float, rss_limit_mib: float) -> dict[str, Any]:
+    """``polarinterp run`` of one case in a fresh process: wall, exact peak RSS, report."""
+    work = Path(tempfile.mkdtemp(prefix="polarinterp-scaling-"))
+    try:
+        cfg = work / "case.yaml"
+        cfg.write_text(run_config_text(mesh, n))
+        out = work / "out"
+        cmd = [sys.executable, "-m", "polarinterp", "run", str(cfg), "-o", str(out), "-q"]
+        t0 = time.perf_counter()
+        # cwd outside any checkout: `python -m` puts the cwd first on sys.path
+        proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                                env=dict(os.environ), cwd=work)  # fmt: skip
+        polled, why = 0.0, None
+        while True:
+            pid, status, ru = os.wait4(proc.pid, os.WNOHANG)
+            if pid:
+                break
+            polled = max(polled, _rss_mib(proc.pid))
+            if polled > rss_limit_mib:
+                why = f"killed: resident set above {rss_limit_mib:.0f} MiB"
+            elif time.perf_counter() - t0 > timeout:
+                why = f"killed: timeout after {timeout:.0f} s"
+            if why:
+                proc.kill()
+                os.wait4(proc.pid, 0)
+                return {"mesh": mesh, "n": n, "why": why}
+            time.sleep(0.1)
+        wall = time.perf_counter() - t0
+        err = proc.stderr.read() if proc.stderr else ""
+        if os.waitstatus_to_exitcode(status) != 0:
+            tail = (err.strip().splitlines() or ["?"])[-1]
+            return {"mesh": mesh, "n": n, "why": f"exit {status}: {tail}"}
+        report = json.loads((out / "report.json").read_text())
+        t = report["timings"]
+        stages = {k: v["seconds"] for k, v in t["stages"].items()}
+        big = max(stages, key=lambda k: stages[k]) if stages else "-"
+        return {
+            "mesh": mesh, "n": n, "F": report["mesh"]["n_faces"], "V": report["mesh"]["n_vertices"],
+            "wall": wall, "total": t["total"], "unaccounted": t.get("unaccounted"),
+            "largest": big, "largest_s": stages.get(big, 0.0),
+            "peak_rss_mib": ru.ru_maxrss / 1024.0,  # KiB on Linux
+            "report_peak_mib": (report.get("memory", {}).get("peak_rss_bytes") or 0) / 2**20,
+            "field_mib": (out / "field.npz").stat().st_size / 2**20,
+            "code": os.environ.get("PYTHONPATH") or "this checkout",
+        }  # fmt: skip
+    finally:
+        shutil.rmtree(work, ignore_errors=True)
+
+
+def write_run_report(rows: list[dict], failed: list[dict], out: Path, extra: str | None) -> None:
+    """The ``--mode run`` table and the marginal memory per face per frame."""
+    lines = [
+        "# Scaling of `polarinterp run`: wall time and peak memory vs faces and frames",
+        "",
+        f"Machine: {platform.machine()}, Python {platform.python_version()}, 2 cores (shared "
+        "with other work). Command: `python benchmarks/scaling.py --mode run`. One fresh "
+        "process per case: `polarinterp run CONFIG -o OUT` (stages and backends of "
+        "`configs/fast.yaml`, N = 1, keyframes prepared beforehand and read as field files: "
+        "keyframe design excluded; metrics, baseline and writing included). Peak RSS: the "
+        "process's exact high-water mark (`wait4`). Code: "
+        f"{', '.join(sorted({r['code'] for r in rows})) or '-'}.",
+        "",
+        "| mesh | F | n | wall (s) | report total (s) | unaccounted (s) | largest stage | "
+        "peak RSS (MiB) | field.npz (MiB) |",
+        "|---|---|---|---|---|---|---|---|---|",
+    ]
+    for r in sorted(rows, key=lambda r: (r["mesh"].split(":")[0], r["F"], r["n"])):
+        un = r["unaccounted"]
+        lines.append(
+            f"| {r['mesh']} | {r['F']} | {r['n']} | {r['wall']:.2f} | {r['total']:.2f} | "
+            f"{'-' if un is None else f'{un:.2f}'} | {r['largest']} ({r['largest_s']:.2f} s) | "
+            f"{r['peak_rss_mib']:.0f} | {r['field_mib']:.0f} |"
+        )
+    lines += ["", "Peak memory per face per frame (slope of peak RSS between the numbers of "
+              "frames of a mesh):", ""]  # fmt: skip
+    for mesh in sorted({r["mesh"] for r in rows}):
+        rs = sorted((r for r in rows if r["mesh"] == mesh), key=lambda r: r["n"])
+        for a, b in itertools.pairwise(rs):
+            per = (b["peak_rss_mib"] - a["peak_rss_mib"]) * 2**20 / ((b["n"] - a["n"]) * b["F"])
+            lines.append(f"- {mesh} ({b['F']} faces), n = {a['n']} → {b['n']}: "
+                         f"{per:.1f} B per face per frame")  # fmt: skip
+    if failed:
+        lines += ["", "Did not finish:", ""]
+        lines += [f"- {f['mesh']}, n = {f['n']}: {f['why']}" for f in failed]
+    if extra and Path(extra).exists():
+        lines += ["", Path(extra).read_text().rstrip()]
+    out.write_text("\n".join(lines) + "\n")
 
 
 def run_case(mesh: str, n: int) -> dict[str, Any]:
@@ -223,6 +348,9 @@ def write_report(rows: list[dict], failed: list[dict], out: Path, png: Path, not
 
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--mode", choices=("stages", "run"), default="stages",
+                    help="stages: run_stages in-process per case (per-stage columns); "
+                    "run: `polarinterp run` per case (the whole run)")
     ap.add_argument("--sizes", default="small,medium,large")
     ap.add_argument("--frames", default="10,50,200")
     ap.add_argument("--timeout", type=float, default=420.0)
@@ -230,7 +358,7 @@ def main() -> int:
     ap.add_argument("--stop-at", default=None, help="HH:MM (UTC): skip cases after it")
     ap.add_argument("--skip", default="", help="MESH[,MESH]: record as not run (with --why)")
     ap.add_argument("--why", default="skipped", help="reason recorded for --skip")
-    ap.add_argument("--json", default="/tmp/scaling.jsonl")
+    ap.add_argument("--json", default=JSON_DEFAULT)
     ap.add_argument("--resume", action="store_true")
     ap.add_argument("--notes", default=None, help="markdown appended to the report")
     ap.add_argument("--out", default=str(ROOT / "benchmarks/results/scaling.md"))
@@ -252,7 +380,8 @@ def main() -> int:
     frames = [int(x) for x in args.frames.split(",")]
     # cheap cases first, the largest (1M × 200) last
     plan = [(MESHES[s][i], n) for s in sizes for n in frames for i in (0, 1)]
-    jpath = Path(args.json)
+    jpath = Path(args.json if args.mode == "stages" or args.json != JSON_DEFAULT
+                 else JSON_DEFAULT.replace(".jsonl", "-run.jsonl"))  # fmt: skip
     done: dict[tuple[str, int], dict] = {}
     if args.resume and jpath.exists():
         for line in jpath.read_text().splitlines():
@@ -270,12 +399,15 @@ def main() -> int:
                 why = f"not run (time budget, --stop-at {args.stop_at})"
                 r = {"mesh": mesh, "n": n, "why": why}
             else:
-                if mesh not in prepared and not key_path(mesh).exists():
+                have = key_path(mesh).exists() and field_path(mesh, 1).exists()
+                if mesh not in prepared and not have:
                     p = child(["--prepare", mesh], args.timeout, args.rss_limit)
                     if "why" in p:
                         r = {"mesh": mesh, "n": n, "why": f"keyframe design failed: {p['why']}"}
                 prepared.add(mesh)
-                if r is None:
+                if r is None and args.mode == "run":
+                    r = run_cli(mesh, n, args.timeout, args.rss_limit)
+                elif r is None:
                     r = child(["--case", mesh, "--n", str(n)], args.timeout, args.rss_limit)
                     r.setdefault("mesh", mesh)
                     r.setdefault("n", n)
@@ -289,6 +421,9 @@ def main() -> int:
             rows.append(r)
             print(f"{mesh} n={n}: |F|={r['F']} total={r['total']:.2f}s "
                   f"peak={r['peak_rss_mib']:.0f} MiB", flush=True)  # fmt: skip
+        if args.mode == "run":
+            write_run_report(rows, failed, out, args.notes)
+            continue
         notes = plot(rows, png) if rows else []
         write_report(rows, failed, out, png, notes, args.notes)
     print(f"wrote {out}")

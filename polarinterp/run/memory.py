@@ -26,8 +26,9 @@ Model (bytes), with :math:`n` frames (``n + 1`` output frames), :math:`|V|`, :ma
   :math:`b\\,β_F |F|` with ``b`` frames per block
   (:func:`polarinterp.run.frame_pass.auto_block`, ~256 MiB) and
   :math:`β_F` = :data:`~polarinterp.run.frame_pass.BYTES_PER_FACE_FRAME`;
-- :math:`a_V |V|` per frame — ``vertex_indices`` (int64), :math:`ψ_v` and the eq. 6
-  right-hand sides;
+- :math:`a_V |V|` per frame — ``vertex_indices`` (int64), :math:`ψ_v`, the curvature
+  and eq. 6's and the splatter's work arrays of ``(n+1, |V|)`` (the peak holds about
+  eight of them: ~65 B per vertex and frame measured, streamed);
 - :math:`a_G\\, 2g` per frame — the generator chain of eq. 7 (negligible except on
   high-genus meshes with many frames).
 
@@ -64,8 +65,11 @@ the default backends, ~6.5 KiB with ``cholespy``/``scipy-metis`` at 1M faces).""
 A_FRAME = 48 << 10
 """Bytes per frame independent of the mesh (per-frame Python objects; 35 KiB measured)."""
 A_FACE = 160
-A_VERTEX = 48
-"""Bytes per face / vertex and frame (together 123–175 B per face and frame measured)."""
+"""Bytes per face and frame when the frames are kept in memory (in-memory runs)."""
+A_VERTEX = 80
+"""Bytes per vertex and frame (every run; 63 traced and ~68 of peak RSS measured per
+vertex and frame on streamed 16k–100k-face runs: ``tests/test_stream_memory.py``,
+``benchmarks/results/scaling-run.md``)."""
 A_GEN = 64
 """Bytes per generator and frame (eq. 7's chain)."""
 SAFETY = 1.0
