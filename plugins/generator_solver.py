@@ -175,16 +175,10 @@ class DPGeneratorSolver(GeneratorSolver):
     def solve(self, mesh: TriMesh, problem: GeneratorProblem) -> GeneratorSequence:
         """Integer generator indices and harmonic coefficients (see
         :class:`~polarinterp.stages.GeneratorSolver`)."""
-        problem.validate(mesh)
-        if mesh.genus == 0:
-            return _genus0(problem)
-        ch = chain_terms(mesh, problem)
+        ch = _prelude(mesh, problem, self.options, "dp")
+        if not isinstance(ch, _Chain):
+            return ch
         o = self.options
-        if ch.n < 2:
-            return ch.result(problem.N, np.zeros((0, ch.m.shape[1])))
-        if o.changes == "once":
-            rule = "dp" if o.forced_at == "objective" else "fixed"
-            return ch.result(problem.N, ch.once(rule))
         greedy = _greedy(ch.Q, ch.m, ch.J0, ch.J1)
         best, whole_box = _dp(
             ch.Q,
@@ -210,16 +204,9 @@ class GreedyGeneratorSolver(GeneratorSolver):
 
     def solve(self, mesh: TriMesh, problem: GeneratorProblem) -> GeneratorSequence:
         """Integer generator indices by greedy rounding."""
-        problem.validate(mesh)
-        if mesh.genus == 0:
-            return _genus0(problem)
-        ch = chain_terms(mesh, problem)
-        o = self.options
-        if ch.n < 2:
-            return ch.result(problem.N, np.zeros((0, ch.m.shape[1])))
-        if o.changes == "once":
-            rule = "greedy" if o.forced_at == "objective" else "fixed"
-            return ch.result(problem.N, ch.once(rule))
+        ch = _prelude(mesh, problem, self.options, "greedy")
+        if not isinstance(ch, _Chain):
+            return ch
         return ch.result(problem.N, _greedy(ch.Q, ch.m, ch.J0, ch.J1))
 
 
@@ -391,6 +378,23 @@ def chain_terms(mesh: TriMesh, problem: GeneratorProblem) -> _Chain:
         J1=I1 - C[n],
         C=C,
     )
+
+
+def _prelude(
+    mesh: TriMesh, problem: GeneratorProblem, o: GeneratorOptions, rule: str
+) -> _Chain | GeneratorSequence:
+    """What every rounding solver does first: validate, and answer the cases that leave
+    no choice (genus 0, fewer than two frames, ``changes: once``). Returns the result, or
+    the chain when the solver's own rounding must run."""
+    problem.validate(mesh)
+    if mesh.genus == 0:
+        return _genus0(problem)
+    ch = chain_terms(mesh, problem)
+    if ch.n < 2:
+        return ch.result(problem.N, np.zeros((0, ch.m.shape[1])))
+    if o.changes == "once":
+        return ch.result(problem.N, ch.once(rule if o.forced_at == "objective" else "fixed"))
+    return ch
 
 
 def _genus0(problem: GeneratorProblem) -> GeneratorSequence:

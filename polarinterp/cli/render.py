@@ -14,6 +14,7 @@ failure leaves nothing behind.
 from __future__ import annotations
 
 import argparse
+import contextlib
 import sys
 import time
 from pathlib import Path
@@ -208,23 +209,7 @@ def _run_mode(args: argparse.Namespace) -> int:
     t0 = time.perf_counter()
     show = not args.quiet and sys.stderr.isatty()
     with atomic_output_dir(dest, overwrite=args.overwrite) as tmp:
-        if show:
-            with _Bar() as bar:
-                written = render_run(
-                    inp,
-                    tmp,
-                    frames,
-                    opts,
-                    baseline=args.baseline,
-                    gif=args.gif,
-                    mp4=args.mp4,
-                    sheet=args.sheet,
-                    plots=args.plots,
-                    fps=args.fps,
-                    progress=bar,
-                    notes=notes,
-                )
-        else:
+        with _Bar() if show else contextlib.nullcontext() as bar:
             written = render_run(
                 inp,
                 tmp,
@@ -236,6 +221,7 @@ def _run_mode(args: argparse.Namespace) -> int:
                 sheet=args.sheet,
                 plots=args.plots,
                 fps=args.fps,
+                progress=bar,
                 notes=notes,
             )
     for line in notes:
