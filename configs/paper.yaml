@@ -2,7 +2,9 @@
 # snapping (no spreading, no sub-edge motion), constrained CG for eq. 6 (Appendix A) and
 # eq. 8, greedy rounding of eq. 7, per-frame least-squares reconstruction and the SDP
 # relaxation (9); no legalisation of the detail part (our addition: docs/pipeline.md).
-# An annulus: a +1 singularity merges into the outer boundary (eq. 6 is active).
+# An annulus: a +1 singularity merges into the outer boundary (eq. 6 is active). The
+# paper's snapping makes one step 4.7x the median here, so `polarinterp run` warns that the
+# interpolant is not continuous in time; our sub-edge motion (configs/fast.yaml) gives 1.7.
 mesh: annulus:8
 N: 1
 frames: 12
