@@ -1,6 +1,6 @@
 # Real data, genus 3 (the generator stage is active): four -1 singularities of a vector
 # field on the shared hole3 mesh move to four other places (sum = N·χ = -4).
-mesh: ../../shared/meshes/hole3.off
+mesh: ${POLARINTERP_SHARED:-../../shared}/meshes/hole3.off
 N: 1
 frames: 5
 keyframes:

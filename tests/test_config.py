@@ -390,3 +390,25 @@ def test_issue_order_follows_the_file(tmp_path, pm) -> None:
     lines = issues_of(tmp_path, data, pm)
     assert [line.split(":")[0] for line in lines] == [
         "mesh", "keyframes[0].rawfield", "stages.matcher.name"]
+
+
+def test_file_paths_expand_environment_variables(tmp_path, monkeypatch) -> None:
+    """``${NAME:-default}`` in a file path: the variable when set, else the default, both
+    relative to the config file; names are not expanded."""
+    from polarinterp.config import load_config
+
+    (tmp_path / "a").mkdir()
+    (tmp_path / "b").mkdir()
+    cfg = tmp_path / "c.yaml"
+    cfg.write_text(
+        "mesh: ${MESHES_FOR_TEST:-a}/m.obj\nN: 1\nframes: 2\nkeyframes:\n"
+        "  - rawfield: ${MESHES_FOR_TEST:-a}/k.rawfield\n  - design: {method: smoothest}\n"
+    )
+    monkeypatch.delenv("MESHES_FOR_TEST", raising=False)
+    c = load_config(cfg)
+    assert c.mesh.path == tmp_path / "a" / "m.obj"
+    assert c.keyframes[0].rawfield == tmp_path / "a" / "k.rawfield"
+    monkeypatch.setenv("MESHES_FOR_TEST", str(tmp_path / "b"))
+    c = load_config(cfg)
+    assert c.mesh.path == tmp_path / "b" / "m.obj"
+    assert c.keyframes[0].rawfield == tmp_path / "b" / "k.rawfield"

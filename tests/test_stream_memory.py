@@ -103,6 +103,7 @@ def test_whole_run_grows_by_per_vertex_arrays_only(growth) -> None:
 
 def test_memory_run_does_grow(tmp_path) -> None:
     """The bound above separates: keeping every frame in memory exceeds it."""
+    run_config(config(N_SHORT), keep_frames=False)  # imports, caches: not the runs' own
     tracemalloc.start()
     try:
         peaks = []

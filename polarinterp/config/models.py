@@ -6,8 +6,10 @@ Structure only: names of stages, backends and built-in meshes, and every
 the chosen implementation's own options model. ``docs/configs.md`` documents the
 schema; ``polarinterp schema`` prints it as JSON Schema.
 
-Relative paths are resolved against the config file's directory (pass
-``context={"base_dir": …}`` to ``model_validate``; :func:`load_config` does).
+File paths may name environment variables (``${POLARINTERP_SHARED:-../../shared}/…``:
+:mod:`polarinterp.config.envvars`). Relative paths are resolved against the config
+file's directory (pass ``context={"base_dir": …}`` to ``model_validate``;
+:func:`load_config` does).
 
 Types are **strict** (pydantic strict mode): YAML ``true`` is not the integer 1, ``'4'``
 is not the integer 4 and ``4.0`` is not an integer; an integer is accepted where a float
@@ -34,6 +36,7 @@ from pydantic import (
     model_validator,
 )
 
+from polarinterp.config.envvars import expand_vars
 from polarinterp.limits import (
     MAX_ANGLE,
     MAX_INDEX,
@@ -86,7 +89,7 @@ def _finite_vector(v: list[float]) -> list[float]:
 def _resolve_path(value: Any, info: ValidationInfo) -> Any:
     if value is None:
         return None
-    path = Path(str(value)).expanduser()
+    path = Path(expand_vars(str(value))).expanduser()
     base = (info.context or {}).get("base_dir") if info.context else None
     if not path.is_absolute() and base is not None:
         path = Path(base) / path

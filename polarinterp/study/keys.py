@@ -17,7 +17,6 @@ those paths ``${NAME}`` and ``${NAME:-default}`` are replaced by environment var
 from __future__ import annotations
 
 import copy
-import os
 import re
 import types
 import typing
@@ -26,6 +25,7 @@ from typing import Any, get_args, get_origin
 
 from pydantic import BaseModel
 
+from polarinterp.config.envvars import expand_vars
 from polarinterp.config.errors import dotted
 from polarinterp.config.models import RunConfig
 from polarinterp.registry import choose_one_of
@@ -41,20 +41,6 @@ __all__ = [
 ]
 
 _PART = re.compile(r"([^.\[\]]+)|\[(\d+)\]")
-_VAR = re.compile(r"\$\{(\w+)(?::-([^}]*))?\}")
-
-
-def expand_vars(text: str) -> str:
-    """``${NAME}`` → the environment variable (left as is when unset), ``${NAME:-default}``
-    → the variable when set and not empty, else ``default``."""
-
-    def sub(m: re.Match[str]) -> str:
-        value = os.environ.get(m.group(1))
-        if value:
-            return value
-        return m.group(2) if m.group(2) is not None else m.group(0)
-
-    return _VAR.sub(sub, text)
 
 
 class KeyPathError(ValueError):
