@@ -88,6 +88,19 @@ class Interrupted(BaseException):
         self.signum = signum
 
 
+def in_context(err: PolarInterpError, prefix: str) -> PolarInterpError:
+    """``err`` (same type and attributes) with its message prefixed by ``prefix: `` — the
+    file or key it concerns — unless the message already starts with ``prefix``."""
+    import copy
+
+    msg = str(err)
+    if not prefix or msg.startswith(prefix):
+        return err
+    out = copy.copy(err)
+    out.args = (f"{prefix}: {msg}",)
+    return out
+
+
 class PolarInterpWarning(UserWarning):
     """A condition the user must hear about that does not stop the command (an inaccurate
     solver status, stale temporary files removed); the command line prints each as one

@@ -158,3 +158,21 @@ def test_design_values(tmp_path: Path, capsys, args: list[str], pattern: str) ->
     rc = main(["design", "icosphere:2", "--N", "4", *args, "-o", str(out)])
     _one_line(capsys, rc, pattern)
     assert not out.exists() and list(tmp_path.iterdir()) == []
+
+
+def test_design_errors_name_the_config_file_and_key(tmp_path) -> None:
+    """Indices that break the index theorem: the file, the keyframe's key, the cause."""
+    from polarinterp.config import load_config
+    from polarinterp.errors import TopologyError
+    from polarinterp.run.runner import run_config
+
+    cfg = tmp_path / "bad.yaml"
+    cfg.write_text(
+        "mesh: icosphere:2\nN: 4\nframes: 2\nkeyframes:\n"
+        "  - design: {method: prescribed, singularities: [{vertex: 3, index: 1}]}\n"
+        "  - design: {method: smoothest}\n"
+    )
+    with pytest.raises(TopologyError) as exc:
+        run_config(load_config(cfg))
+    msg = str(exc.value)
+    assert msg.startswith(f"{cfg}: keyframes[0].design: ") and "index theorem" in msg

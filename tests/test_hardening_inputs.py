@@ -221,3 +221,21 @@ def test_every_reader_error_is_typed(tmp_path: Path) -> None:
                 )(p)
             except PolarInterpError:
                 pass
+
+
+@pytest.mark.parametrize("ext", [".obj", ".off"])
+def test_binary_data_in_a_text_mesh_format_says_so(tmp_path: Path, ext: str) -> None:
+    p = _w(tmp_path, "g" + ext, b"v 0 0 0\n\x00\x01\x02garbage")
+    with pytest.raises(InputError, match=rf"g\{ext}: not a text {ext[1:].upper()} file "
+                       r"\(binary byte 0x00 at offset 8\)"):  # fmt: skip
+        load_mesh(p)
+
+
+def test_a_non_zip_npz_never_suggests_pickles(tmp_path: Path) -> None:
+    """A field.npz that is not an archive: 'not a zip file', not numpy's allow_pickle hint."""
+    from polarinterp.render.inputs import _npz_arrays
+
+    p = _w(tmp_path, "field.npz", bytes(range(256)) * 4)
+    with pytest.raises(InputError) as exc:
+        _npz_arrays(p)
+    assert "field.npz" in str(exc.value) and "pickle" not in str(exc.value)

@@ -28,6 +28,7 @@ from __future__ import annotations
 
 import math
 import os
+import re
 from collections.abc import Iterator
 from pathlib import Path
 
@@ -181,6 +182,19 @@ def _parse_off(name: str, data: bytes) -> tuple[np.ndarray, np.ndarray]:
     return _arrays(verts, faces)
 
 
+_CONTROL = re.compile(rb"[\x00-\x08\x0e-\x1f\x7f]")
+
+
+def _check_text(name: str, ext: str, data: bytes) -> None:
+    """OBJ and OFF are text formats: binary data is refused as such, with its offset."""
+    m = _CONTROL.search(data, 0, 1 << 16)
+    if m is not None:
+        raise InputError(
+            f"{name}: not a text {ext[1:].upper()} file (binary byte 0x{data[m.start()]:02x} "
+            f"at offset {m.start()})"
+        )
+
+
 def load_mesh(path: str | os.PathLike[str]) -> tuple[np.ndarray, np.ndarray]:
     """Read a triangle mesh from an OBJ, OFF or PLY file.
 
@@ -215,6 +229,8 @@ def load_mesh(path: str | os.PathLike[str]) -> tuple[np.ndarray, np.ndarray]:
     data = read_input_bytes(p)
     if not data.strip():
         raise InputError(f"{name}: empty file")
+    if ext in (".obj", ".off"):
+        _check_text(name, ext, data)
     if ext == ".obj":
         V, F = _parse_obj(name, data)
     elif ext == ".off":

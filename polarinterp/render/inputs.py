@@ -18,7 +18,6 @@ prescribed, so theirs are recomputed by principal matching
 from __future__ import annotations
 
 import json
-import zipfile
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -117,13 +116,9 @@ class RenderInput:
 
 
 def _npz_arrays(path: Path) -> dict[str, np.ndarray]:
-    try:
-        with np.load(path, allow_pickle=False) as data:
-            if not isinstance(data, np.lib.npyio.NpzFile):  # pragma: no cover - np.load
-                raise InputError(f"{path}: not an .npz archive")
-            return {k: data[k] for k in data.files}
-    except (OSError, ValueError, zipfile.BadZipFile, EOFError, AttributeError) as exc:
-        raise InputError(f"{path}: cannot read as .npz ({exc})") from None
+    from polarinterp.io.field_npz import read_npz_arrays
+
+    return read_npz_arrays(path)
 
 
 def read_frames_npz(path: Path) -> dict[str, np.ndarray]:

@@ -15,7 +15,7 @@ from typing import Any
 
 import numpy as np
 
-from polarinterp.errors import InputError
+from polarinterp.errors import InputError, in_context
 from polarinterp.field import NRoSyField
 from polarinterp.mesh import TriMesh
 from polarinterp.stages.preprocessor import KeyframeField
@@ -80,17 +80,20 @@ def _design_keyframe(
                     f"{where}.design.singularities: vertex {s.vertex} out of range "
                     f"(the mesh has {mesh.n_vertices} vertices)"
                 )
-        return design_from_indices(
-            mesh,
-            N,
-            {s.vertex: s.index for s in d.singularities},
-            boundary=d.boundary_indices,
-            generators=d.generator_indices,
-            theta0=d.theta0,
-            verify=d.verify,
-            legalize=d.legalize,
-            margin=d.margin,
-        ).field
+        try:
+            return design_from_indices(
+                mesh,
+                N,
+                {s.vertex: s.index for s in d.singularities},
+                boundary=d.boundary_indices,
+                generators=d.generator_indices,
+                theta0=d.theta0,
+                verify=d.verify,
+                legalize=d.legalize,
+                margin=d.margin,
+            ).field
+        except InputError as err:  # the indices: name the key they come from
+            raise in_context(err, f"{where}.design") from None
     sd = SmoothestDesign.model_validate(design)
     align: dict[int, float] = {}
     b1, b2 = mesh.face_bases

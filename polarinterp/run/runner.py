@@ -46,7 +46,7 @@ from typing import Any
 
 import numpy as np
 
-from polarinterp.errors import InputError, SolverError
+from polarinterp.errors import InputError, SolverError, in_context
 from polarinterp.field import NRoSyField
 from polarinterp.mesh import TriMesh
 from polarinterp.records import StageContext
@@ -501,10 +501,13 @@ def run_config(
         setup["mesh"] = time.perf_counter() - t
         t = time.perf_counter()
         progress.message("keyframes")
-        keyframes = [
-            load_keyframe(mesh, k, resolved.N, resolved.seed, f"keyframes[{i}]")
-            for i, k in enumerate(resolved.keyframes)
-        ]
+        keyframes = []
+        for i, k in enumerate(resolved.keyframes):
+            try:
+                f = load_keyframe(mesh, k, resolved.N, resolved.seed, f"keyframes[{i}]")
+            except InputError as err:  # name the config file, too
+                raise in_context(err, str(resolved.source or "")) from None
+            keyframes.append(f)
     keyframe_frames = [k.frame_index for k in resolved.keyframes]
     setup["keyframes"] = time.perf_counter() - t
     n = keyframe_frames[-1]
