@@ -200,3 +200,11 @@ def test_plan_is_deterministic_and_names_follow_the_dist() -> None:
     assert "class MyThingSynchronizer(Synchronizer):" in files["src/polarinterp_my_thing/stage.py"]
     assert "class MyThingSDP(SemidefiniteProgram):" in files["src/polarinterp_my_thing/backend.py"]
     assert "`synchronizer 'my.thing'`, `sdp backend 'my.thing'`" in files["README.md"]
+
+
+@pytest.mark.parametrize("backend", [None, "lp"])
+def test_generated_readme_has_balanced_code_fences(backend) -> None:
+    """Every ``` opens and closes: nothing after a block renders as code by mistake."""
+    files = plan_plugin(PluginSpec("polarinterp-fences", stage="matcher", backend=backend))
+    fences = [ln for ln in files["README.md"].splitlines() if ln.startswith("```")]
+    assert len(fences) % 2 == 0 and all(f != "```" for f in fences[::2]), fences
