@@ -558,7 +558,9 @@ class PolarInterpPluginManager(pluggy.PluginManager):
         and description, :func:`polarinterp.options.options_summary`), ``options_schema``
         (its JSON schema with the descriptions, :func:`polarinterp.options.options_schema`),
         ``api`` (the plugin API its plugin declares,
-        or ``None``); stages add ``backend_kind``, ``uses``, ``required_capabilities``
+        or ``None``), ``default`` (backends and stages: whether a config that names none of
+        its kind gets this one — :meth:`default_backend` without required capabilities,
+        :meth:`default_stage`); stages add ``backend_kind``, ``uses``, ``required_capabilities``
         and ``heuristic``. Failed plugins are listed with ``type="failed"``, their
         ``reason`` (one line naming the distribution, the entry point and what went
         wrong), ``phase`` and ``error``.
@@ -580,14 +582,21 @@ class PolarInterpPluginManager(pluggy.PluginManager):
                 "options_schema": options_schema(rec.options_model),
             }
 
+        defaults: dict[tuple[str, str], Any] = {}
+        for b in self.backends():
+            defaults.setdefault(("backend", b.kind), self.default_backend(b.kind))
+        for s in self.stages():
+            defaults.setdefault(("stage", s.stage), self.default_stage(s.stage))
         for b in self.backends():
             rows.append(
                 {"type": "backend", "kind": b.kind, **common(b),
+                 "default": defaults[("backend", b.kind)] is b,
                  "capabilities": sorted(b.capabilities)}
             )
         for s in self.stages():
             rows.append(
                 {"type": "stage", "kind": s.stage, **common(s),
+                 "default": defaults[("stage", s.stage)] is s,
                  "capabilities": sorted(s.capabilities), "backend_kind": s.backend_kind,
                  "uses": list(s.uses),
                  "required_capabilities": sorted(s.required_capabilities),

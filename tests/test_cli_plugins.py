@@ -57,17 +57,23 @@ def test_plugins_json_lists_every_catalog_backend(capsys) -> None:
         assert row["capabilities"] == sorted(cls.capabilities)
         assert row["provider"]["distribution"] == "polarinterp"
         assert row["provider"]["version"] == "0.1.0"
-    assert {"name", "kind", "provider", "available", "capabilities"} <= set(rows[0])
+    assert {"name", "kind", "provider", "available", "capabilities", "default"} <= set(rows[0])
+    for kind in {r["kind"] for r in rows if r["type"] in ("backend", "stage")}:
+        # exactly one default per kind: the one a config that names none gets
+        assert sum(r["default"] for r in rows if r["kind"] == kind) == 1, kind
 
 
 def test_plugins_table_and_filter(capsys) -> None:
     assert run(["plugins", "--type", "backend"]) == 0
     out = capsys.readouterr().out.splitlines()
     assert out[0].split() == [
-        "TYPE", "KIND", "NAME", "AVAILABLE", "PROVIDER", "CAPABILITIES", "CODE", "REASON"
+        "TYPE", "KIND", "NAME", "DEFAULT", "AVAILABLE", "PROVIDER", "CAPABILITIES", "CODE",
+        "REASON",
     ]
     milp = next(line for line in out if " highs-milp " in line)
-    assert milp.split()[:4] == ["backend", "lp", "highs-milp", "yes"]
+    assert milp.split()[:5] == ["backend", "lp", "highs-milp", "-", "yes"]
+    lp = next(line for line in out if " highs-lp " in line)
+    assert lp.split()[:5] == ["backend", "lp", "highs-lp", "yes", "yes"]
     assert "lp,milp" in milp and "polarinterp 0.1.0" in milp
     assert all(line.startswith("backend") for line in out[1:])
 
@@ -148,7 +154,7 @@ def test_plugins_lists_a_broken_plugin_as_failed(tmp_path, monkeypatch, capsys) 
     assert run(["plugins", "--type", "failed"]) == 0
     out = capsys.readouterr().out.splitlines()
     assert len(out) == 2
-    assert out[1].split()[:4] == ["failed", "-", "broken", "failed"]
+    assert out[1].split()[:5] == ["failed", "-", "broken", "-", "failed"]
     assert "broken-dist 0.3" in out[1]
     assert run(["plugins", "--json", "--type", "failed"]) == 0
     row = json.loads(capsys.readouterr().out)[0]

@@ -129,7 +129,7 @@ def test_plugins_failed_table_and_json_show_the_reason(site, capsys) -> None:
     assert lines[0].split()[-1] == "REASON"
     assert len(lines) == 2
     row = lines[1]
-    assert row.split()[:4] == ["failed", "-", "typo", "failed"]
+    assert row.split()[:5] == ["failed", "-", "typo", "-", "failed"]
     assert "typo-dist 0.2" in row and "typo_iso_mod" in row
     assert row.endswith("hooks: unknown hook 'polarinterp_register_backend' (did you mean "
                         "'polarinterp_register_backends'?)")

@@ -42,8 +42,8 @@ def _provider(row: dict[str, Any]) -> str:
 
 def table(rows: list[dict[str, Any]]) -> str:
     """Plain-text table of :meth:`PolarInterpPluginManager.describe` rows."""
-    header = ("TYPE", "KIND", "NAME", "AVAILABLE", "PROVIDER", "CAPABILITIES", "CODE",
-              "REASON")
+    header = ("TYPE", "KIND", "NAME", "DEFAULT", "AVAILABLE", "PROVIDER", "CAPABILITIES",
+              "CODE", "REASON")
     lines = [header]
     for r in rows:
         reason = ""
@@ -55,7 +55,8 @@ def table(rows: list[dict[str, Any]]) -> str:
         else:
             avail = f"no ({r['install']})" if r.get("install") else "no"
         lines.append((
-            r["type"], r["kind"] or "-", r["name"], avail, _provider(r),
+            r["type"], r["kind"] or "-", r["name"], "yes" if r.get("default") else "-", avail,
+            _provider(r),
             ",".join(r.get("capabilities") or []) or "-", r.get("code") or "-", reason,
         ))
     widths = [max(len(str(line[i])) for line in lines) for i in range(len(header))]
