@@ -281,3 +281,28 @@ def test_docs_palette_table_is_the_palette() -> None:
     assert len(idx) == len(cols) >= 6
     for i, c in zip(idx, cols, strict=True):
         assert str(palette.index_color(Fraction(i))) == c, i
+
+
+def test_timing_bars_add_up_to_the_reported_total(tmp_path) -> None:
+    """The bars of timings.png account for the whole run, as report.json's timings do."""
+    import json
+
+    from polarinterp.render.plots import timing_bars
+    from polarinterp.run.runner import run_config
+
+    out = tmp_path / "out"
+    out.mkdir()
+    from polarinterp.config import parse_config
+    from polarinterp.run.outputs import write_outputs
+
+    res = run_config(parse_config({
+        "mesh": "icosphere:2", "N": 1, "frames": 4,
+        "keyframes": [{"design": {"method": "smoothest"}},
+                      {"design": {"method": "smoothest",
+                                  "constraints": [{"face": 3, "angle": 1.0}]}}],
+    }, source="<bars>"))  # fmt: skip
+    write_outputs(res, out)
+    t = json.loads((out / "report.json").read_text())["timings"]
+    labels, secs, _ = timing_bars(t)
+    assert "runner (glue)" in labels and "output (files)" in labels
+    assert sum(secs) == pytest.approx(t["total"], rel=0.05)

@@ -3,7 +3,8 @@
 ``write_plots`` writes into ``DIR/plots/``:
 
 * ``timings.png`` — wall time per pipeline stage (``timings.stages``, with the
-  implementation's name) and per setup step (``timings.setup``), total in the title;
+  implementation's name), per setup step (``timings.setup``), start-up, the runner's glue,
+  the output files and what is not itemised (the bars add up to the total in the title);
 * ``angle_change.png`` — the mean per-face angle change (mod 2π/N) of every step
   ``k → k+1``, polar run (``metrics.per_step_mean``) against the linear baseline
   (``baseline[*].per_step_mean``, segments joined), maxima dashed (``per_step_max``);
@@ -66,12 +67,13 @@ def baseline_series(report: dict[str, Any], key: str) -> np.ndarray | None:
     return np.asarray(out, dtype=float)
 
 
-def _timings(report: dict[str, Any], path: Path, notes: list[str]) -> Path | None:
-    t = report.get("timings")
-    if not isinstance(t, dict) or not isinstance(t.get("stages"), dict):
-        notes.append("report.json has no 'timings.stages': timings.png not written")
-        return None
-    labels, secs, colors = [], [], []
+def timing_bars(t: dict[str, Any]) -> tuple[list[str], list[float], list[str]]:
+    """Labels, seconds and colours of ``timings.png``'s bars from ``report["timings"]``:
+    the stages, the setup steps, start-up, the runner's glue, the output files and what is
+    not itemised — together ``t["total"]`` when the report itemises the whole run."""
+    labels: list[str] = []
+    secs: list[float] = []
+    colors: list[str] = []
     for kind, v in t["stages"].items():
         if isinstance(v, dict) and isinstance(v.get("seconds"), (int, float)):
             labels.append(f"{kind} ({v.get('name', '?')})")
@@ -82,6 +84,28 @@ def _timings(report: dict[str, Any], path: Path, notes: list[str]) -> Path | Non
             labels.append(f"setup: {step}")
             secs.append(float(v))
             colors.append(SETUP_COLOR)
+    # the rest of the total, one bar each, so that the bars add up to the title's total
+    for group, label in (("startup", "start-up (imports)"), ("runner", "runner (glue)"),
+                         ("output", "output (files)")):  # fmt: skip
+        entries = t.get(group)
+        if isinstance(entries, dict):
+            total_g = sum(float(v) for v in entries.values() if isinstance(v, (int, float)))
+            labels.append(label)
+            secs.append(total_g)
+            colors.append(SETUP_COLOR)
+    if isinstance(t.get("unaccounted"), (int, float)):
+        labels.append("not itemised")
+        secs.append(float(t["unaccounted"]))
+        colors.append(SETUP_COLOR)
+    return labels, secs, colors
+
+
+def _timings(report: dict[str, Any], path: Path, notes: list[str]) -> Path | None:
+    t = report.get("timings")
+    if not isinstance(t, dict) or not isinstance(t.get("stages"), dict):
+        notes.append("report.json has no 'timings.stages': timings.png not written")
+        return None
+    labels, secs, colors = timing_bars(t)
     fig = _figure(7.0, 0.28 * len(labels) + 1.2)
     ax = fig.add_subplot()
     y = np.arange(len(labels))[::-1]
