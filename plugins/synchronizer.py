@@ -38,7 +38,6 @@ from typing import Any, ClassVar, Literal
 
 import numpy as np
 from pydantic import BaseModel, ConfigDict, Field
-from scipy.optimize import brentq
 
 from polarinterp.errors import InputError, SolverError
 from polarinterp.stages.synchronizer import (
@@ -264,6 +263,8 @@ def chain_sync_angles(c: np.ndarray, gamma0: float, gamma_n: float) -> np.ndarra
                     elif r[i + 1] == 0.0:
                         lam = float(grid[i + 1])
                     else:
+                        from scipy.optimize import brentq  # 0.3 s: not at plugin load
+
                         lam = brentq(
                             lambda x, f=flip, s=S: deltas(x, f).sum() - s,
                             grid[i],
