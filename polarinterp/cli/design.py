@@ -192,7 +192,7 @@ def run(args: argparse.Namespace) -> int:
 
         sys.stdout.write(json.dumps({**analyze_indices(mesh, idx), **extra}) + "\n")
     say(
-        f"wrote {args.output}: N={args.N}, {len(idx.singularities())} singularities, "
+        f"polarinterp: wrote {args.output}: N={args.N}, {len(idx.singularities())} singularities, "
         f"index sum {idx.index_sum} = N·χ = {args.N * mesh.chi}"
     )
     return 0
