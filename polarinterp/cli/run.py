@@ -232,6 +232,7 @@ def run(args: argparse.Namespace) -> int:
         m = res.metrics
         sys.stderr.write(
             f"polarinterp: wrote {args.output} ({res.n_frames} frames, "
-            f"{res.wall_time:.2f} s; singularities match: {m.get('singularities_match')})\n"
+            f"{res.wall_time:.2f} s after start-up; singularities match: "
+            f"{m.get('singularities_match')})\n"
         )
     return 0
