@@ -117,3 +117,47 @@ def test_sigkill_debris_is_removed_by_the_next_run(setup, seed: int) -> None:
     assert sorted(p.name for p in parent.iterdir()) == ["other", "out"]
     assert [p.name for p in out.iterdir()] == ["keep.txt"]
     assert os.path.isfile(parent / "other" / "report.json")
+
+
+_METIS_SCRIPT = r"""
+import os, signal, sys, threading, time
+import numpy as np
+import polarinterp.cli as cli
+import polarinterp.cli.validate as validate
+
+def command(args):
+    import pymetis
+    import scipy.sparse as sp
+
+    assert signal.SIGTERM in signal.pthread_sigmask(signal.SIG_BLOCK, [])  # blocked here
+    n = 700  # a 490k-vertex grid: nested dissection takes about a second
+    g = sp.kron(sp.eye(n), sp.diags([1, 1], [-1, 1], (n, n))) + sp.kron(
+        sp.diags([1, 1], [-1, 1], (n, n)), sp.eye(n))
+    g = g.tocsr()
+    threading.Timer(0.2, os.kill, (os.getpid(), signal.SIGTERM)).start()
+    perm, _ = pymetis.nested_dissection(pymetis.CSRAdjacency(g.indptr, g.indices))
+    print("metis finished", len(perm), flush=True)
+    time.sleep(10)
+    print("signal lost", flush=True)
+    return 0
+
+validate.run = command
+sys.argv = ["polarinterp", "validate", "unused.yaml"]
+sys.exit(cli.main())
+"""
+
+
+def test_sigterm_during_metis_waits_for_it_and_then_stops_the_run(tmp_path: Path) -> None:
+    """METIS (GKlib) takes SIGTERM for its own error signal while it orders a matrix:
+    delivered there, the signal was lost (pymetis: 'Caught an unknown exception!') or the
+    heap corrupted. The command line blocks SIGTERM in every thread and hands it to the
+    main thread between bytecodes: METIS finishes, then the command stops with 143."""
+    pytest.importorskip("pymetis")
+    script = tmp_path / "metis_sigterm.py"
+    script.write_text(_METIS_SCRIPT)
+    proc = subprocess.run([sys.executable, str(script)], capture_output=True, text=True,
+                          timeout=120, cwd=tmp_path, check=False)  # fmt: skip
+    assert "metis finished" in proc.stdout, proc.stderr
+    assert "signal lost" not in proc.stdout
+    assert proc.returncode == 143, proc.stderr
+    assert proc.stderr.strip().splitlines()[-1] == "polarinterp: terminated by SIGTERM"

@@ -32,6 +32,7 @@ import signal
 import sys
 import warnings
 from collections.abc import Iterator, Sequence
+from typing import Any
 
 from polarinterp import __version__
 from polarinterp.errors import (
@@ -93,19 +94,78 @@ def _raise_interrupted(signum: int, frame: object) -> None:
     raise Interrupted(signum)
 
 
+#: Commands whose signals reach Python only between bytecodes (:class:`_SignalWaiter`).
+#: Not those that start processes (``study``'s Dask workers, ``render``'s ffmpeg): a
+#: child inherits the signal mask, and theirs must stay deliverable.
+_DEFERRED_COMMANDS = frozenset({"run", "design", "analyze", "validate"})
+
+
+class _SignalWaiter:
+    """Takes SIGTERM / SIGHUP in a thread of its own and hands them to the main thread.
+
+    The signals are blocked in every thread (the mask is set before numpy, scipy and
+    their BLAS threads start, and threads inherit it); this thread waits for them
+    (``sigwait``) and calls the Python handler in the main thread through
+    ``_thread.interrupt_main``, which runs at the next bytecode there. So no signal ever
+    lands inside native code: METIS (GKlib) takes SIGTERM for its own error signal while
+    it computes an ordering and jumps out of itself (seen as a lost signal, or a double
+    free), and an asynchronous signal in a BLAS thread could reach its handler.
+    """
+
+    def __init__(self) -> None:
+        import threading
+
+        self._stopping = False
+        self._old = signal.pthread_sigmask(signal.SIG_BLOCK, _SIGNALS)
+        self._thread = threading.Thread(target=self._wait, name="polarinterp-signals",
+                                        daemon=True)  # fmt: skip
+        self._thread.start()
+
+    def _wait(self) -> None:
+        import _thread
+
+        while True:
+            signum = signal.sigwait(set(_SIGNALS))
+            if self._stopping:
+                return
+            _thread.interrupt_main(signum)  # no-op once the handler is SIG_IGN
+
+    def close(self) -> None:
+        """Stop the thread; the caller restores the handlers, then :meth:`unblock`."""
+        self._stopping = True
+        if self._thread.ident is not None and self._thread.is_alive():
+            signal.pthread_kill(self._thread.ident, _SIGNALS[0])
+            self._thread.join(timeout=5)
+
+    def unblock(self) -> None:
+        signal.pthread_sigmask(signal.SIG_SETMASK, self._old)
+
+
 @contextlib.contextmanager
-def _signals_as_exceptions() -> Iterator[None]:
-    """SIGTERM / SIGHUP raise :class:`Interrupted` (main thread only; restored after)."""
+def _signals_as_exceptions(deferred: bool = False) -> Iterator[None]:
+    """SIGTERM / SIGHUP raise :class:`Interrupted` (main thread only; restored after).
+
+    ``deferred`` (the ``polarinterp`` script itself): the signals reach the main thread
+    only between Python bytecodes, through :class:`_SignalWaiter`; call it before
+    anything starts a thread.
+    """
     try:
         saved = [(sig, signal.signal(sig, _raise_interrupted)) for sig in _SIGNALS]
     except ValueError:  # not the main thread of the main interpreter
         yield
         return
+    waiter = None
+    if deferred and _SIGNALS and hasattr(signal, "pthread_sigmask"):
+        waiter = _SignalWaiter()
     try:
         yield
     finally:
+        if waiter is not None:
+            waiter.close()
         for sig, old in saved:
             signal.signal(sig, old)
+        if waiter is not None:
+            waiter.unblock()
 
 
 def _show_warning(message, category, filename, lineno, file=None, line=None) -> None:
@@ -141,21 +201,27 @@ def main(argv: Sequence[str] | None = None) -> int:
         parser.print_help(sys.stderr)
         return 2
     args.fresh_process = argv is None  # the script itself: its start-up is this command's
-    import numpy as np
-
     _received.clear()
     try:
-        with (
-            _signals_as_exceptions(),
-            warnings.catch_warnings(),
-            np.errstate(over="raise", invalid="raise", divide="raise", under="ignore"),
-        ):
-            warnings.showwarning = _show_warning
-            warnings.simplefilter("always", PolarInterpWarning)
-            warnings.filterwarnings("error", category=RuntimeWarning)
-            return int(args.func(args) or 0)
+        deferred = args.fresh_process and args.command in _DEFERRED_COMMANDS
+        with _signals_as_exceptions(deferred=deferred):
+            import numpy as np  # after the signal mask: BLAS threads inherit it
+
+            return _command(args, np)
     except BaseException as exc:  # the CLI boundary: classify or re-raise
         return _report(exc)
+
+
+def _command(args: argparse.Namespace, np: Any) -> int:
+    """Run the subcommand with numpy's floating-point errors and warnings as errors."""
+    with (
+        warnings.catch_warnings(),
+        np.errstate(over="raise", invalid="raise", divide="raise", under="ignore"),
+    ):
+        warnings.showwarning = _show_warning
+        warnings.simplefilter("always", PolarInterpWarning)
+        warnings.filterwarnings("error", category=RuntimeWarning)
+        return int(args.func(args) or 0)
 
 
 def _report(exc: BaseException) -> int:
