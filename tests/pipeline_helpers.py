@@ -45,7 +45,6 @@ from polarinterp.mesh import TriMesh
 from polarinterp.numerics.connection import exact_connection, smooth_connection
 from polarinterp.numerics.geodesics import Site, SiteGeodesics, site_geodesics
 from polarinterp.numerics.power_forms import (
-    chain_objective,
     chain_synchronization_matrix,
     power_forms,
 )
@@ -340,7 +339,13 @@ def synchronize(
         stage = {"chain": ChainSynchronizer, "eigen": EigenSynchronizer}[method]()
     res = stage.synchronize(problem)
     gamma = np.angle(np.asarray(res.z))
-    return Synced(angles + gamma[:, None] / N, gamma, chain_objective(W, gamma), res)
+    return Synced(angles + gamma[:, None] / N, gamma, _chain_objective(W, gamma), res)
+
+
+def _chain_objective(W: np.ndarray, gamma: np.ndarray) -> float:
+    """``Σ_k ‖e^{iγ_k} W^k − e^{iγ_{k-1}} W^{k-1}‖²`` (eq. 9's objective, from its definition)."""
+    Z = np.exp(1j * np.asarray(gamma, dtype=float))[:, None] * W
+    return float((np.abs(np.diff(Z, axis=0)) ** 2).sum())
 
 
 def magnitudes(m0: np.ndarray, m1: np.ndarray, t: np.ndarray, method: str = "log") -> np.ndarray:

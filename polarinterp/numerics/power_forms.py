@@ -8,10 +8,14 @@ rotation :math:`z_k = e^{iγ_k}` per frame minimising
 
     \sum_{k=1}^{n} \|z_k w^k - z_{k-1} w^{k-1}\|^2 = \text{const} - z^* C z,
 
-with :math:`C` Hermitian and tridiagonal (:func:`chain_synchronization_matrix`) and
-:math:`z_0, z_n` aligning the end frames with the keyframes (:func:`power_forms`). The
-runner builds :class:`~polarinterp.stages.SynchronizationProblem` from these; the
-synchronisers solve it (``polarinterp/plugins/synchronizer.py``).
+with :math:`C` Hermitian and tridiagonal and :math:`z_0, z_n` aligning the end frames
+with the keyframes. The runner builds :class:`~polarinterp.stages.SynchronizationProblem`
+block by block of frames (:func:`face_weights`, :func:`unit_power_forms`,
+:func:`chain_links`, then :func:`chain_matrix` and :func:`end_rotation`), never holding a
+whole sequence; :func:`power_forms` and :func:`chain_synchronization_matrix` are the
+one-shot forms of the same pieces for whole ``(n+1, |F|)`` arrays (the Python user's,
+and the tests' reference). The synchronisers solve it
+(``polarinterp/plugins/synchronizer.py``).
 """
 
 from __future__ import annotations
@@ -29,7 +33,6 @@ if TYPE_CHECKING:
 __all__ = [
     "chain_links",
     "chain_matrix",
-    "chain_objective",
     "chain_synchronization_matrix",
     "end_rotation",
     "face_weights",
@@ -128,12 +131,6 @@ def power_forms(
     wf = face_weights(mesh, weights)
     W = unit_power_forms(wf, N, angles)
     return W, end_rotation(W[0], wf, N, key0), end_rotation(W[-1], wf, N, key1)
-
-
-def chain_objective(W: np.ndarray, gamma: np.ndarray) -> float:
-    """``Σ_k ‖e^{iγ_k} W^k − e^{iγ_{k-1}} W^{k-1}‖²`` (the objective of eq. 9)."""
-    Z = np.exp(1j * np.asarray(gamma, dtype=float))[:, None] * W
-    return float((np.abs(np.diff(Z, axis=0)) ** 2).sum())
 
 
 def chain_synchronization_matrix(fields: ArrayLike) -> NDArray[np.complex128]:
