@@ -15,7 +15,7 @@ import numpy as np
 import pytest
 from polarinterp.backends import backends_of_kind
 
-from polarinterp.backend_kinds.geodesic import GeodesicSolver, PreparedGeodesic, path_length
+from polarinterp.backend_kinds.geodesic import GeodesicSolver, PreparedGeodesic
 from polarinterp.errors import InputError, PluginError
 from tests.conftest import backend_params, shared_file
 
@@ -142,7 +142,7 @@ def test_paths_are_edge_connected_and_reasonably_short(geodesic_backend, grid):
         check_path(prep, p, s, t)
         if s != t:
             d0 = ex.distance_matrix([s], [t])[0, 0]
-            L = path_length(V, p)
+            L = float(np.linalg.norm(np.diff(V[p], axis=0), axis=1).sum())  # path length
             assert L >= d0 - 1e-9  # a vertex path is never shorter than the geodesic
             assert L <= 1.25 * d0
 

@@ -52,7 +52,6 @@ __all__ = [
     "descent_path",
     "dijkstra_path",
     "edge_graph",
-    "path_length",
 ]
 
 
@@ -68,13 +67,6 @@ def edge_graph(V: NDArray[np.float64], F: NDArray[np.int64]) -> sp.csr_matrix:
     w = np.maximum(w, 1e-300)
     G = sp.coo_matrix((w, (e[:, 0], e[:, 1])), shape=(nV, nV))
     return (G + G.T).tocsr()
-
-
-def path_length(V: NDArray[np.float64], path: NDArray[np.int64]) -> float:
-    """Length of a vertex path (sum of its edge lengths)."""
-    if len(path) < 2:
-        return 0.0
-    return float(np.linalg.norm(np.diff(V[path], axis=0), axis=1).sum())
 
 
 def dijkstra_path(G: sp.csr_matrix, source: int, target: int) -> NDArray[np.int64]:

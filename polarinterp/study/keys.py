@@ -35,7 +35,6 @@ __all__ = [
     "absolute_paths",
     "check_key",
     "expand_vars",
-    "get_key",
     "parse_key",
     "set_key",
 ]
@@ -139,23 +138,6 @@ def _expand(container_key: tuple[str | int, ...], value: Any) -> Any:
     if len(container_key) == 2 and container_key[0] in ("stages", "backends"):
         return {"name": value}
     return None
-
-
-def get_key(data: Any, parts: tuple[str | int, ...]) -> Any:
-    """The value at ``parts`` in a config mapping (``None`` when absent)."""
-    cur = data
-    for i, part in enumerate(parts):
-        expanded = _expand(parts[:i], cur)
-        cur = expanded if expanded is not None else cur
-        if isinstance(part, int):
-            if not isinstance(cur, list) or not -len(cur) <= part < len(cur):
-                return None
-            cur = cur[part]
-        elif isinstance(cur, dict):
-            cur = cur.get(part)
-        else:
-            return None
-    return cur
 
 
 def set_key(data: dict[str, Any], parts: tuple[str | int, ...], value: Any) -> None:
