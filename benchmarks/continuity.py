@@ -56,7 +56,8 @@ ISSUE_TORUS = [
 SPLATTING = {
     "default (jump)": {},
     "pair": {"generator_changes": "pair"},
-    "former splatting (no sub-edge, spread: true)": {"sub_edge": False, "spread": True},
+    "former splatting (no sub-edge, spread: true, pace: arc)": {"sub_edge": False, "spread": True,
+                                                                "pace": "arc"},
 }
 
 

@@ -1,6 +1,7 @@
 # Our fastest exact choices (the defaults, written out): LP matching by HiGHS simplex;
-# splatting with sub-edge motion and spreading only where needed, forced generator
-# changes in one frame and reported (`pair` makes them continuous; docs/continuity.md);
+# splatting with sub-edge motion at an even pace of the field's rotation, spreading only
+# where needed, forced generator changes in one frame and reported (`pair` makes them
+# continuous; docs/continuity.md);
 # eq. 6 by the sine transform + one KKT factorisation (dense Gram matrix up to 128
 # boundary vertices, else the bi-Laplacian's Schur complement), eq. 7 by the exact chain
 # DP, eq. 8 in closed form, tree reconstruction, exact chain synchronisation. Poisson solves by
@@ -16,7 +17,7 @@ keyframes:
   - design: {method: prescribed, singularities: [{vertex: 40, index: 1}, {vertex: 41, index: 1}]}
 stages:
   matcher: {name: lp, backend: highs-lp}
-  splatter: {name: geodesic, options: {spread: auto, sub_edge: true, generator_changes: jump}}
+  splatter: {name: geodesic, options: {spread: auto, sub_edge: true, pace: field, generator_changes: jump}}
   boundary_optimizer: {name: exact, options: {gram: auto}}
   generator_solver: dp
   detail_interpolator: closed

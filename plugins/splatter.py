@@ -1,11 +1,16 @@
 r"""Splatter ``geodesic`` (§6.1–6.2): matched indices dragged along geodesic paths.
 
 For every nonzero :math:`T_{ij}` of the matching, :math:`T_{ij}` units of index move
-from site ``i`` to site ``j`` along the vertex path between them at constant speed (by
-arc length) and are snapped to the path vertex nearest (in arc length) to the exact
-position. At every frame a unit sitting on an interior vertex adds to that vertex's
-prescribed index; sitting on a boundary vertex (a path that touches the boundary, or
-the loop end of a path) it adds to that loop's *budget* :math:`r_b`.
+from site ``i`` to site ``j`` along the vertex path between them at constant speed and
+are snapped to the path vertex nearest to the exact position. The speed is constant in
+the measure of option ``pace``: ``field`` (default) weighs each edge of the path by how
+far the field turns when a unit crosses it
+(:func:`~polarinterp.numerics.subedge.crossing_rotation`), so a unit turns the field by
+the same amount in every frame (within a budget of solves, :data:`PACE_WORK`; beyond it
+the segment goes by arc length); ``arc`` is arc length (the paper). At every frame a unit
+sitting on an interior vertex adds to that vertex's prescribed index; sitting on a
+boundary vertex (a path that touches the boundary, or the loop end of a path) it adds to
+that loop's *budget* :math:`r_b`.
 
 Timing (option ``loop_times = (τ₁, τ₂)``, the paper's ``(1/4, 3/4)``):
 
@@ -28,9 +33,9 @@ near where it was in the previous frame; and ``generator_changes: pair`` adds ``
 pairs that make forced generator changes continuous
 (:mod:`polarinterp.numerics.handle_pairs`).
 
-One concept — where the matched index is in every frame (its snapped vertex, its exact
-position between vertices, spread stacks, added pairs) — hence one module longer than
-most: the four are decided together, frame by frame, for the same travelling units.
+One concept — where the matched index is in every frame (its snapped vertex at its pace,
+its exact position between vertices, spread stacks, added pairs) — hence one module longer
+than most: the four are decided together, frame by frame, for the same travelling units.
 """
 
 from __future__ import annotations
@@ -44,7 +49,7 @@ from pydantic import BaseModel, ConfigDict, model_validator
 from polarinterp.errors import InputError
 from polarinterp.numerics.geodesics import Site, SiteGeodesics, site_geodesics
 from polarinterp.numerics.handle_pairs import pair_transfers
-from polarinterp.numerics.subedge import sub_edge_position
+from polarinterp.numerics.subedge import crossing_rotation, path_edges, sub_edge_position
 from polarinterp.stages.matcher import Sites
 from polarinterp.stages.splatter import CurvatureSchedule, SplatProblem, Splatter
 
@@ -81,6 +86,14 @@ class GeodesicSplatterOptions(BaseModel):
         (``CurvatureSchedule.sub_edge``), so the field moves continuously between snaps
         (``docs/continuity.md``); ``False``: the field changes only when a snap does
         (the paper).
+    pace : {"field", "arc"}, default "field"
+        What a travelling unit covers at constant speed: ``field``, the field's rotation
+        (each path edge weighted by the rotation its crossing causes,
+        :func:`~polarinterp.numerics.subedge.crossing_rotation`; one face-Laplacian solve
+        per distinct path edge), so the field turns evenly in time however long the
+        edges are (``docs/continuity.md``); ``arc``, arc length (the paper). A segment
+        whose paths have more distinct edges than :data:`PACE_WORK` allows goes by arc
+        length; ``statuses[…].splatter.pace`` says which was used.
     generator_changes : {"jump", "pair"}, default "jump"
         When the keyframes' generator indices differ by more than the singularities'
         crossings of the cycles explain: ``jump`` leaves the change to the generator
@@ -96,6 +109,7 @@ class GeodesicSplatterOptions(BaseModel):
     loop_times: tuple[float, float] | None = (0.25, 0.75)
     spread: bool | Literal["auto"] = "auto"
     sub_edge: bool = True
+    pace: Literal["field", "arc"] = "field"
     generator_changes: Literal["jump", "pair"] = "jump"
 
     @model_validator(mode="after")
@@ -148,6 +162,7 @@ class GeodesicSplatter(Splatter):
             geodesics=site_geodesics(mesh, self.backends.get("geodesic")),
             spread=self.options.spread,
             sub_edge=self.options.sub_edge,
+            pace=self.options.pace,
             generator_indices=_generator_ends(problem),
             generator_changes=self.options.generator_changes,
             N=int(problem.N),
@@ -158,6 +173,7 @@ class GeodesicSplatter(Splatter):
             boundary_budget=out.boundary_budget,
             paths=out.paths,
             sub_edge=out.sub_edge,
+            pace=out.pace,
         )
 
 
@@ -187,6 +203,7 @@ def splat(
     geodesics: SiteGeodesics | None = None,
     spread: bool | str = False,
     sub_edge: bool = False,
+    pace: str = "arc",
     generator_indices: tuple[np.ndarray, np.ndarray] | None = None,
     generator_changes: str = "jump",
     N: int | None = None,
@@ -220,6 +237,10 @@ def splat(
         Record the sub-edge flow of the travelling units (``CurvatureSchedule.sub_edge``,
         :mod:`polarinterp.numerics.subedge`; units moved by spreading carry none). Off
         by default (the paper).
+    pace : {"arc", "field"}
+        The measure along a path in which units move at constant speed and are snapped
+        (nearest path vertex): arc length (the paper, default), or the field's rotation
+        (:func:`_path_measures`, within its budget of solves).
     generator_indices : ((2g,), (2g,)) int, optional
         The keyframes' generator index numerators ``I^0, I^n`` (needed by
         ``generator_changes="pair"``).
@@ -239,7 +260,7 @@ def splat(
     Raises
     ------
     InputError
-        Bad ``n``, ``loop_times``, ``spread`` or ``generator_changes``; ``"pair"``
+        Bad ``n``, ``loop_times``, ``spread``, ``pace`` or ``generator_changes``; ``"pair"``
         without ``generator_indices``; ``"auto"`` without ``N``.
     TopologyError
         ``"pair"`` and a forced change no loop can realise.
@@ -253,6 +274,8 @@ def splat(
         raise InputError(f"spread must be true, false or 'auto', got {spread!r}")
     if spread == "auto" and N is None:
         raise InputError("spread='auto' needs the symmetry order N")
+    if pace not in ("arc", "field"):
+        raise InputError(f"unknown pace {pace!r} (choose field, arc)")
     if generator_changes not in ("jump", "pair"):
         raise InputError(f"unknown generator_changes {generator_changes!r} (choose jump, pair)")
     sg = geodesics or site_geodesics(mesh, None)
@@ -264,6 +287,7 @@ def splat(
     flows: list[tuple[int, int, float, int]] = []  # (frame, edge, flow, snapped vertex)
     src, tgt = sources.as_list(), targets.as_list()
     plan = np.asarray(plan, dtype=np.int64)
+    moving: list[tuple[Site, Site, int, np.ndarray]] = []
     for i, j in zip(*np.nonzero(plan), strict=True):
         a, b, amount = src[i], tgt[j], int(plan[i, j])
         if a == b and a[0] == "loop":
@@ -272,13 +296,19 @@ def splat(
             continue
         path = np.asarray(sg.path(a, b), dtype=np.int64)
         paths.append(path)
-        _place(mesh, times, a, b, amount, path, lt, vertex, budget, flows)
+        moving.append((a, b, amount, path))
+    measures, used = _path_measures(mesh, [m[3] for m in moving], pace, n)
+    for (a, b, amount, path), s in zip(moving, measures, strict=True):
+        _place(mesh, times, a, b, amount, path, s, lt, vertex, budget, flows)
     if generator_changes == "pair" and mesh.genus > 0 and n >= 2:
         if generator_indices is None:
             raise InputError("generator_changes 'pair' needs the keyframes' generator indices")
-        for a, b, amount, path in pair_transfers(mesh, vertex, budget, *generator_indices):
+        pairs = pair_transfers(mesh, vertex, budget, *generator_indices)
+        pair_measures, pair_pace = _path_measures(mesh, [p[3] for p in pairs], used, n)
+        used = used if pair_pace == used else "mixed"  # the pairs over the budget
+        for (a, b, amount, path), s in zip(pairs, pair_measures, strict=True):
             paths.append(path)
-            _place(mesh, times, a, b, amount, path, (0.0, 1.0), vertex, budget, flows)
+            _place(mesh, times, a, b, amount, path, s, (0.0, 1.0), vertex, budget, flows)
     moved: set[tuple[int, int]] = set()
     if spread:
         previous: list[tuple[int, int]] = []
@@ -307,7 +337,49 @@ def splat(
         boundary_budget=budget,
         paths=tuple(paths),
         sub_edge=flow,
+        pace=used,
     )
+
+
+#: In ``pace: field``, no edge counts for less than this share of its path's mean
+#: rotation per edge (a unit never jumps an edge whose crossing hardly turns the field).
+PACE_FLOOR = 0.05
+#: ``pace: field`` solves the face Laplacian once per distinct edge of the segment's
+#: paths when they number at most ``max(n + 1, PACE_WORK / |F|)`` (the larger of what the
+#: detail offsets cost and ~1 s of solves; rockerarm, 5000 faces: 838), else the segment
+#: moves by arc length (measured: chinese_lion's 356 paths have 4559 distinct edges,
+#: 42 s of solves).
+PACE_WORK = 1 << 22
+
+
+def _path_measures(
+    mesh: TriMesh, paths: list[np.ndarray], pace: str, n: int
+) -> tuple[list[np.ndarray], str]:
+    """Cumulative measure at each vertex of each path (``[0] = 0``), and the pace used.
+
+    ``field``: each edge weighs :func:`~polarinterp.numerics.subedge.crossing_rotation`
+    (all distinct edges solved together), at least :data:`PACE_FLOOR` times its path's
+    mean; a path whose edges turn nothing (or that stays on a vertex) keeps arc length.
+    Over the budget of :data:`PACE_WORK` every path keeps arc length (``"arc"``).
+    Without paths, ``pace`` itself.
+    """
+    if not paths:  # nothing travels: any pace
+        return [], pace
+    arcs = [np.linalg.norm(np.diff(mesh.V[p], axis=0), axis=1) for p in paths]
+    used = "arc"
+    if pace == "field":
+        edges = [path_edges(mesh, p) for p in paths]
+        flat = np.concatenate(edges)
+        distinct = np.unique(flat[flat >= 0])
+        if distinct.size <= max(n + 1, PACE_WORK // max(mesh.n_faces, 1)):
+            used = "field"
+            rot = np.zeros(mesh.n_edges)
+            rot[distinct] = crossing_rotation(mesh, distinct)
+            for i, e in enumerate(edges):
+                w = np.where(e >= 0, rot[np.maximum(e, 0)], 0.0)
+                if w.size and w.mean() > 0.0:
+                    arcs[i] = np.maximum(w, PACE_FLOOR * w.mean())
+    return [np.concatenate([[0.0], np.cumsum(seg)]) for seg in arcs], used
 
 
 def _place(
@@ -317,16 +389,19 @@ def _place(
     b: Site,
     amount: int,
     path: np.ndarray,
+    s: np.ndarray,
     lt: tuple[float, float],
     vertex: np.ndarray,
     budget: np.ndarray,
     flows: list[tuple[int, int, float, int]],
 ) -> None:
-    """Add one transfer's index to every frame (in place), recording its sub-edge flow."""
+    """Add one transfer's index to every frame (in place), recording its sub-edge flow.
+
+    ``s`` is the cumulative measure at the path's vertices in which the unit moves at
+    constant speed (:func:`_path_measures`).
+    """
     n = times.size - 1
     vloop = mesh.topology.vertex_loop
-    seg = np.linalg.norm(np.diff(mesh.V[path], axis=0), axis=1) if path.size > 1 else []
-    s = np.concatenate([[0.0], np.cumsum(seg)])
     length = float(s[-1])
     ta, tb = _window(a, b, lt)
     for k, t in enumerate(times):

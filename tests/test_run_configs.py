@@ -78,6 +78,7 @@ def test_paper_config_uses_the_papers_choices(pm) -> None:
     assert chosen["boundary_optimizer"] == "cg" and chosen["detail_interpolator"] == "cg"
     assert chosen["generator_solver"] == "greedy" and chosen["reconstructor"] == "lsq"
     assert chosen["synchronizer"] == "sdp" and r.stages["splatter"].options["spread"] is False
+    assert r.stages["splatter"].options["pace"] == "arc"
 
 
 @pytest.mark.parametrize("name", sorted(NOT_DEFAULT_METHOD))

@@ -71,9 +71,17 @@ def test_report_lists_the_backends_each_stage_called() -> None:
     st = report["statuses"][0]
     # one LP per segment for the lp matcher, one path per transfer for the splatter
     assert stages["matcher"]["uses"] == [{"kind": "lp", "name": "highs-lp", "calls": {"solve": 1}}]
-    assert stages["splatter"]["uses"] == [
-        {"kind": "geodesic", "name": "heat", "calls": {"path": st["splatter"]["paths"]}}
-    ]
+    spl = {u["kind"]: u for u in stages["splatter"]["uses"]}
+    assert spl["geodesic"] == {
+        "kind": "geodesic", "name": "heat", "calls": {"path": st["splatter"]["paths"]}
+    }
+    # pace: field solves the face Laplacian once per distinct path edge (crossing_rotation)
+    from polarinterp.numerics.subedge import path_edges
+
+    paths = res.segments[0].stages["splatter"].paths
+    distinct = np.unique(np.concatenate([path_edges(res.mesh, p) for p in paths]))
+    assert spl["poisson"]["name"] == "scipy-direct"
+    assert spl["poisson"]["calls"]["columns"] == distinct[distinct >= 0].size > 0
     # the preprocessor solves Δ0 ψ_v = d0ᵀθ once per keyframe through the run's Poisson backend
     pre = {u["kind"]: u for u in stages["preprocessor"]["uses"]}
     assert pre["poisson"]["name"] == "scipy-direct"

@@ -23,9 +23,19 @@ Edges touching a boundary loop carry no flow (index there is in the loop's budge
 spread by eq. 6). Eq. 6 itself chooses the boundary curvature for the exact positions
 too (``plugins/boundary_optimizer.py``, :func:`~polarinterp.plugins.boundary_optimizer.potentials`).
 
-Used by the splatter (:func:`sub_edge_position`), the runner (:func:`detail_offsets`,
-turned into ``DetailProblem.offsets``) and the detail interpolators
-(:func:`legalize_with_offsets`).
+The rotation a crossing of edge ``e`` causes, :math:`\tfrac{2π}{N} β_e`, depends on the
+mesh's connectivity, not on the edge's length: crossing a short edge turns the field as
+much as crossing a long one. A unit moving at constant speed by arc length therefore
+turns the field by up to several times more per frame where the edges are short or
+their :math:`β_e` large (measured on rockerarm: a −1 crossing two edges of 0.38 and 0.76
+times the mean length, whose rotations are among the largest of its path, turned the
+field 6 times faster than on the edges before). :func:`crossing_rotation` measures
+:math:`β_e` per edge (mean over faces, as the spike ratio), so the splatter can move
+every unit at constant speed in the field's own measure (its option ``pace: field``).
+
+Used by the splatter (:func:`sub_edge_position`, :func:`crossing_rotation`), the runner
+(:func:`detail_offsets`, turned into ``DetailProblem.offsets``) and the detail
+interpolators (:func:`legalize_with_offsets`).
 """
 
 from __future__ import annotations
@@ -38,9 +48,19 @@ import scipy.sparse as sp
 from polarinterp.mesh import TriMesh
 from polarinterp.numerics.legalize import LegalizeResult, legalize_detail, rotation_excess
 
-__all__ = ["detail_offsets", "legalize_with_offsets", "sub_edge_position"]
+__all__ = [
+    "crossing_rotation",
+    "detail_offsets",
+    "legalize_with_offsets",
+    "path_edges",
+    "sub_edge_position",
+]
 
 TWO_PI = 2.0 * np.pi
+#: Working memory of one block of :func:`crossing_rotation` (bytes per dense
+#: ``(|F|, block)`` array; a few exist at once): 1 MiB, so that it stays below what the
+#: rest of a run holds on any mesh (the solves are per column whatever the block).
+CROSSING_BLOCK_BYTES = 1 << 20
 #: A frame whose offset puts an edge's rotation above this many times ``π/N`` (and above
 #: its snapped field's) starts legalisation from the snapped field. A single unit half-way
 #: across an edge stays near 1; crowded pairs being created reach 3 and more.
@@ -110,6 +130,75 @@ def _edge_of(mesh: TriMesh, a: int, b: int) -> int:
     if i >= keys.size or keys[i] != k:
         raise ValueError(f"vertices {a} and {b} are not joined by an edge")
     return int(order[i])
+
+
+def path_edges(mesh: TriMesh, path: np.ndarray) -> np.ndarray:
+    """The mesh edges joining consecutive vertices of a vertex path.
+
+    Parameters
+    ----------
+    mesh : TriMesh
+    path : (m,) int
+        Consecutive vertices joined by edges (a repeated vertex is allowed).
+
+    Returns
+    -------
+    (m−1,) int64
+        Edge of each step, ``-1`` where the path stays on a vertex.
+
+    Raises
+    ------
+    ValueError
+        Two consecutive distinct vertices that no edge joins.
+    """
+    p = np.asarray(path, dtype=np.int64)
+    out = np.full(max(p.size - 1, 0), -1, dtype=np.int64)
+    for j in range(out.size):
+        if p[j] != p[j + 1]:
+            out[j] = _edge_of(mesh, int(p[j]), int(p[j + 1]))
+    return out
+
+
+def crossing_rotation(mesh: TriMesh, edges: np.ndarray) -> np.ndarray:
+    r"""How far the field turns when one unit of index crosses each edge (per ``2π/N``).
+
+    The crossing of edge ``e`` turns face ``f`` by :math:`\tfrac{2π}{N} a σ β_e(f)`
+    (module notes); this is :math:`\operatorname{mean}_f |β_e(f) − \operatorname{median}
+    β_e|` over all faces, the mean angle change of the spike ratio with the best global
+    rotation (which the synchronisation takes) removed, for ``a = 1`` and ``N = 1``
+    divided by ``2π``. One solve of the factorised face Laplacian per distinct edge, in
+    blocks of :data:`CROSSING_BLOCK_BYTES` per array.
+
+    Parameters
+    ----------
+    mesh : TriMesh
+    edges : (k,) int
+        Edge ids (repeats are solved once).
+
+    Returns
+    -------
+    (k,) float
+        Non-negative; dimensionless (multiply by ``2π/N`` for radians).
+    """
+    e = np.asarray(edges, dtype=np.int64).ravel()
+    out = np.zeros(e.size)
+    if e.size == 0:
+        return out
+    uniq, inv = np.unique(e, return_inverse=True)
+    size = np.empty(uniq.size)
+    block = max(1, CROSSING_BLOCK_BYTES // (8 * mesh.n_faces))
+    for c0 in range(0, uniq.size, block):
+        chunk = uniq[c0 : c0 + block]
+        chi = sp.csr_matrix(
+            (np.ones(chunk.size), (chunk, np.arange(chunk.size))),
+            shape=(mesh.n_edges, chunk.size),
+        )
+        beta = mesh.face_laplacian_factor.solve(np.asarray((mesh.d1_reduced @ chi).todense()))
+        full = np.asarray(beta)[mesh.face_group]  # (|F|, chunk)
+        size[c0 : c0 + chunk.size] = np.mean(
+            np.abs(full - np.median(full, axis=0, keepdims=True)), axis=0
+        )
+    return size[inv]
 
 
 def detail_offsets(mesh: TriMesh, N: int, flow: sp.spmatrix | np.ndarray) -> np.ndarray:

@@ -28,15 +28,16 @@ from polarinterp.run.result import Result
 __all__ = ["PAPER", "interpolate", "interpolate_keyframes"]
 
 #: The paper's choices (``configs/paper.yaml``'s ``stages`` and ``backends``), as keyword
-#: arguments of :func:`interpolate`: MILP matching, snapping without spreading or sub-edge
-#: motion, CG for eq. 6 and 8, greedy rounding, least-squares reconstruction, the SDP
-#: relaxation, and no legalisation of the detail part.
+#: arguments of :func:`interpolate`: MILP matching, snapping at constant arc-length speed
+#: without spreading or sub-edge motion, CG for eq. 6 and 8, greedy rounding,
+#: least-squares reconstruction, the SDP relaxation, and no legalisation of the detail part.
 PAPER: dict[str, dict[str, Any]] = {
     "stages": {
         "matcher": "milp",
         "splatter": {
             "name": "geodesic",
-            "options": {"spread": False, "sub_edge": False, "loop_times": [0.25, 0.75]},
+            "options": {"spread": False, "sub_edge": False, "pace": "arc",
+                        "loop_times": [0.25, 0.75]},
         },
         "boundary_optimizer": {"name": "cg", "options": {"tol": 1.0e-16, "precondition": True}},
         "generator_solver": "greedy",

@@ -304,6 +304,7 @@ def stage_statuses(
             "path_vertices": int(sum(len(p) for p in sched.paths)),
             # paths beyond one per plan entry: the handle pairs' half-loops
             "pair_paths": max(len(sched.paths) - int(np.count_nonzero(mt.plan)), 0),
+            "pace": getattr(sched, "pace", None),  # what the units covered evenly
         },
         "boundary_optimizer": {
             "status": str(pot.status),

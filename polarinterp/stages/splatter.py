@@ -86,6 +86,10 @@ class CurvatureSchedule:
         unit's snapped vertex to its exact position (``|fraction| ≤ 1/2``). The runner
         turns it into detail offsets that move the field continuously between snaps
         (:func:`polarinterp.numerics.subedge.detail_offsets`); ``None``: snapped only.
+    pace : str, optional
+        What the travelling units covered at constant speed, if the implementation says
+        (``geodesic``: ``"field"``, ``"arc"``, or ``"mixed"`` when its handle pairs went
+        by arc length; reported in ``statuses[…].splatter.pace``).
     """
 
     times: NDArray[np.float64]
@@ -93,6 +97,7 @@ class CurvatureSchedule:
     boundary_budget: NDArray[np.int64]
     paths: tuple[NDArray[np.int64], ...] = ()
     sub_edge: sp.csr_matrix | None = None
+    pace: str | None = None
 
 
 class Splatter(Stage):

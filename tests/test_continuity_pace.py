@@ -1,0 +1,126 @@
+"""The splatter's pace (docs/continuity.md, rule 5): units turn the field evenly in time.
+
+A unit of index crossing edge ``e`` turns the field by ``(2π/N) β_e``, which depends on
+the mesh's connectivity, not on the edge's length; at constant arc-length speed a unit
+crossing short edges turns the field several times faster per frame. ``pace: field``
+(the default) moves every unit at constant speed in the rotation its crossings cause.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+import scipy.sparse as sp
+from conftest import shared_file
+from polarinterp.plugins.splatter import GeodesicSplatterOptions, splat
+
+from polarinterp.config.load import parse_config
+from polarinterp.errors import InputError
+from polarinterp.field.design import design_from_indices
+from polarinterp.mesh import TriMesh
+from polarinterp.mesh.generate import torus
+from polarinterp.numerics.subedge import crossing_rotation, detail_offsets, path_edges
+from polarinterp.run import interpolate, run_config
+from polarinterp.run.metrics import evaluate
+from polarinterp.testing.keyframes import random_keyframe
+from tests.pipeline_helpers import case
+
+NU, NV = 48, 24
+
+
+def warped_torus() -> TriMesh:
+    """The built-in torus's connectivity with its major angle warped ``u − 0.8 sin u``:
+    edges along ``u`` 20 times shorter near ``u = 0`` than near ``u = π``."""
+    _, F = torus(1.0, 0.4, NU, NV)
+    u = 2.0 * np.pi * np.arange(NU) / NU
+    uu, vv = np.meshgrid(u - 0.8 * np.sin(u), 2.0 * np.pi * np.arange(NV) / NV, indexing="ij")
+    rho = 1.0 + 0.4 * np.cos(vv)
+    V = np.stack([rho * np.cos(uu), rho * np.sin(uu), 0.4 * np.sin(vv)], axis=-1).reshape(-1, 3)
+    return TriMesh(V, F, source="warped torus")
+
+
+def _pace(pace: str) -> dict:
+    return {"splatter": {"name": "geodesic", "options": {"pace": pace}}}
+
+
+def test_crossing_rotation_is_the_offset_of_one_crossing_and_ignores_edge_length() -> None:
+    warped, plain = warped_torus(), TriMesh.builtin("torus")
+    np.testing.assert_array_equal(warped.F, plain.F)
+    edges = np.array([0, 5, 5, 700, 1500])
+    rot = crossing_rotation(warped, edges)
+    assert rot[1] == rot[2] and np.all(rot > 0)
+    for N in (1, 4):  # a whole unit on one edge: the detail offset of the runner
+        W = sp.csr_matrix((np.ones(edges.size), (np.arange(edges.size), edges)),
+                          shape=(edges.size, warped.n_edges))  # fmt: skip
+        off = detail_offsets(warped, N, W) * N / (2.0 * np.pi)
+        expect = np.mean(np.abs(off - np.median(off, axis=1, keepdims=True)), axis=1)
+        np.testing.assert_allclose(rot, expect, rtol=1e-9)
+    # the same connectivity with other edge lengths: the same rotations (the cause)
+    np.testing.assert_allclose(crossing_rotation(plain, edges), rot, rtol=1e-9)
+
+
+def test_path_edges_joins_consecutive_vertices() -> None:
+    m = TriMesh.builtin("torus")
+    E = m.topology.edges
+    path = np.array([E[3, 0], E[3, 1], E[3, 1]])
+    np.testing.assert_array_equal(path_edges(m, path), [3, -1])
+    with pytest.raises(ValueError, match="not joined"):
+        path_edges(m, np.array([0, NV * NU // 2]))
+
+
+def test_pace_is_validated() -> None:
+    c = case("torus")
+    with pytest.raises(InputError, match="pace"):
+        splat(c.mesh, c.problem.sources, c.problem.targets, np.asarray(c.matching.plan), 4,
+              pace="speed")  # fmt: skip
+    assert GeodesicSplatterOptions().pace == "field"
+    with pytest.raises(ValueError):
+        GeodesicSplatterOptions(pace="speed")
+
+
+def test_field_pace_snaps_the_same_vertices_in_another_order_of_time() -> None:
+    """Both paces move every unit along the same path from the same start to the same
+    end; only when each vertex is reached differs."""
+    c = case("torus")
+    args = (c.mesh, c.problem.sources, c.problem.targets, np.asarray(c.matching.plan), 12)
+    arc = splat(*args, sub_edge=True, pace="arc")
+    field = splat(*args, sub_edge=True, pace="field")
+    np.testing.assert_array_equal(arc.vertex_indices[[0, -1]], field.vertex_indices[[0, -1]])
+    assert [p.tolist() for p in arc.paths] == [p.tolist() for p in field.paths]
+    assert np.abs(field.sub_edge.toarray()).max() <= 0.5 + 1e-12
+
+
+def test_a_unit_crossing_short_edges_turns_the_field_evenly() -> None:
+    """One +1 travelling through the dense part of the warped torus (the −1 stays): at
+    constant arc-length speed the first steps turn the field 3 times more than the
+    median; at the default pace every step within 1.3 times."""
+    m = warped_torus()
+
+    def vid(i: int, j: int) -> int:
+        return (i % NU) * NV + j
+
+    f0 = design_from_indices(m, 1, {vid(4, 0): 1, vid(NU // 2, 12): -1}).field
+    f1 = design_from_indices(m, 1, {vid(20, 0): 1, vid(NU // 2, 12): -1}).field
+    arc = evaluate(interpolate(m, f0, f1, 20, stages=_pace("arc")))
+    res = interpolate(m, f0, f1, 20)
+    new = evaluate(res)
+    assert arc["forced_generator_changes"] == new["forced_generator_changes"] == []
+    assert arc["spike_ratio"] > 2.5
+    assert new["spike_ratio"] <= 1.3, new["per_step_mean"]
+    assert new["singularities_match"], new["mismatched_frames"]
+    assert res.choices.stages["splatter"].options["pace"] == "field"
+
+
+def test_rockerarm_run_of_the_known_limit_has_no_spike() -> None:
+    """The random rockerarm pair (N = 1, 40 frames, smoothest, seed 0) whose spike ratio
+    was 3.00: a −1 crossing two short edges with large crossing rotations."""
+    path = str(shared_file("rockerarm.obj"))
+    mesh = TriMesh.load(path)
+    rng = np.random.default_rng(0)
+    kfs = [random_keyframe(mesh, 1, "smoothest", rng) for _ in range(2)]
+    data = {"mesh": path, "N": 1, "frames": 40, "keyframes": kfs, "seed": 0}
+    arc = run_config(parse_config(dict(data, stages=_pace("arc")))).metrics
+    new = run_config(parse_config(data)).metrics
+    assert arc["spike_ratio"] > 2.9  # the case is the one reported
+    assert new["spike_ratio"] <= 1.5, new["per_step_mean"]
+    assert new["singularities_match"] and new["forced_generator_changes"] == []
