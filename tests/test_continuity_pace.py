@@ -4,6 +4,8 @@ A unit of index crossing edge ``e`` turns the field by ``(2π/N) β_e``, which d
 the mesh's connectivity, not on the edge's length; at constant arc-length speed a unit
 crossing short edges turns the field several times faster per frame. ``pace: field``
 (the default) moves every unit at constant speed in the rotation its crossings cause.
+Also: plain units half-way across an edge keep their sub-edge offset
+(``numerics.subedge.UPFRONT_EXCESS``).
 """
 
 from __future__ import annotations
@@ -90,6 +92,22 @@ def test_field_pace_snaps_the_same_vertices_in_another_order_of_time() -> None:
     assert np.abs(field.sub_edge.toarray()).max() <= 0.5 + 1e-12
 
 
+def test_over_its_budget_field_pace_goes_by_arc_length(monkeypatch) -> None:
+    import polarinterp.plugins.splatter as spl
+
+    c = case("torus")
+    args = (c.mesh, c.problem.sources, c.problem.targets, np.asarray(c.matching.plan), 2)
+    assert splat(*args, pace="field").pace == "field"
+    arc = splat(*args, sub_edge=True, pace="arc")
+    edges = np.concatenate([path_edges(c.mesh, p) for p in arc.paths])
+    assert np.unique(edges[edges >= 0]).size > 3  # more than the budget n + 1 below
+    monkeypatch.setattr(spl, "PACE_WORK", 0)
+    over = splat(*args, sub_edge=True, pace="field")
+    assert over.pace == arc.pace == "arc"
+    np.testing.assert_array_equal(over.vertex_indices, arc.vertex_indices)
+    assert (over.sub_edge != arc.sub_edge).nnz == 0
+
+
 def test_a_unit_crossing_short_edges_turns_the_field_evenly() -> None:
     """One +1 travelling through the dense part of the warped torus (the −1 stays): at
     constant arc-length speed the first steps turn the field 3 times more than the
@@ -109,6 +127,7 @@ def test_a_unit_crossing_short_edges_turns_the_field_evenly() -> None:
     assert new["spike_ratio"] <= 1.3, new["per_step_mean"]
     assert new["singularities_match"], new["mismatched_frames"]
     assert res.choices.stages["splatter"].options["pace"] == "field"
+    assert res.segments[0].statuses["splatter"]["pace"] == "field"  # within its budget
 
 
 def test_rockerarm_run_of_the_known_limit_has_no_spike() -> None:
@@ -124,3 +143,18 @@ def test_rockerarm_run_of_the_known_limit_has_no_spike() -> None:
     assert arc["spike_ratio"] > 2.9  # the case is the one reported
     assert new["spike_ratio"] <= 1.5, new["per_step_mean"]
     assert new["singularities_match"] and new["forced_generator_changes"] == []
+
+
+def test_plain_units_half_way_keep_their_sub_edge_offsets() -> None:
+    """A ±1 pair travelling on the built-in torus (N = 1, 40 frames): its offsets put an
+    edge at up to 2.1 π/N before legalisation; dropping them from 1.5 π/N on (13–16 of
+    39 frames) made the field stutter (spike ratio 2.5 by arc length, 4.1 by field)."""
+    rng = np.random.default_rng(0)
+    mesh = TriMesh.builtin("torus")
+    kfs = [random_keyframe(mesh, 1, "prescribed", rng) for _ in range(2)]
+    res = run_config(parse_config({"mesh": "torus", "N": 1, "frames": 40, "keyframes": kfs}))
+    legal = res.segments[0].statuses["detail_interpolator"]["legalization"]
+    assert legal.get("sub_edge_dropped", []) == [] and legal["failed_frames"] == []
+    m = res.metrics
+    assert m["spike_ratio"] <= 1.5, m["per_step_mean"]
+    assert m["singularities_match"]

@@ -142,7 +142,8 @@ def test_annulus_merge_into_boundary_and_split_off(annulus) -> None:
 def test_annulus_paper_choices_agree_with_exact_ones(annulus) -> None:
     m, f0, f1 = annulus
     # the same splatting (the paper snaps only); the solvers differ
-    snap = {"splatter": {"name": "geodesic", "options": {"spread": False, "sub_edge": False}}}
+    snap = {"splatter": {"name": "geodesic",
+                         "options": {"spread": False, "sub_edge": False, "pace": "arc"}}}
     fast = interp(m, f0, f1, 6, stages=snap)
     paper = interp(m, f0, f1, 6, **PAPER)
     check(m, [f0, f1], paper)

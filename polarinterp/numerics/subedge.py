@@ -62,9 +62,13 @@ TWO_PI = 2.0 * np.pi
 #: rest of a run holds on any mesh (the solves are per column whatever the block).
 CROSSING_BLOCK_BYTES = 1 << 20
 #: A frame whose offset puts an edge's rotation above this many times ``π/N`` (and above
-#: its snapped field's) starts legalisation from the snapped field. A single unit half-way
-#: across an edge stays near 1; crowded pairs being created reach 3 and more.
-UPFRONT_EXCESS = 1.5
+#: its snapped field's) starts legalisation from the snapped field. The crowded pairs
+#: being created on chinese_lion reach 3.4 (legalising them from their offsets took
+#: whole-mesh QPs: minutes per frame). Plain units half-way across an edge reach 2.1 (a
+#: ±1 pair travelling on the built-in torus, N = 1): at 1.5 a third of that run's frames
+#: lost their offset and the field stuttered (spike ratio 2.5–4.1); at 3 none does, and
+#: chinese_lion at n = 50 keeps every frame as prescribed in 4 s (6 frames dropped).
+UPFRONT_EXCESS = 3.0
 
 
 def sub_edge_position(
