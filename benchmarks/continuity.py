@@ -132,6 +132,7 @@ def sweep(specs: list[str], seeds: int) -> list[dict[str, Any]]:
                             bound=m["total_variation_lower_bound"],
                             linear_spike=b["spike_ratio"],
                             linear_tv=b["total_variation"],
+                            pace=res.segments[0].statuses["splatter"].get("pace"),
                         )
                         rows.append(row)
                         print({k: (round(v, 3) if isinstance(v, float) else v)
@@ -246,13 +247,13 @@ def main(argv: list[str] | None = None) -> int:
               "| mesh | runs | largest spike ratio | median spike ratio | runs > 3 | "
               "runs with forced changes | largest all-steps ratio | frames not as prescribed "
               "| linear: median spike ratio | median TV / bound (polar) | median TV / bound "
-              "(linear) | refused designs |",
-              "|---|---|---|---|---|---|---|---|---|---|---|---|"]
+              "(linear) | runs by field pace | refused designs |",
+              "|---|---|---|---|---|---|---|---|---|---|---|---|---|"]
     for mesh in dict.fromkeys(r["mesh"] for r in rows):
         ok = [r for r in rows if r["mesh"] == mesh and "error" not in r]
         err = [r for r in rows if r["mesh"] == mesh and "error" in r]
         if not ok:
-            lines.append(f"| {mesh} | 0 | — | — | — | — | — | — | — | — | — | {len(err)} |")
+            lines.append(f"| {mesh} | 0 | — | — | — | — | — | — | — | — | — | — | {len(err)} |")
             continue
         sp = np.array([r["spike"] for r in ok])
         lines.append(
@@ -261,22 +262,26 @@ def main(argv: list[str] | None = None) -> int:
             f"{max(r['spike_all'] for r in ok):.1f} | {sum(not r['match'] for r in ok)} | "
             f"{np.median([r['linear_spike'] for r in ok]):.2f} | "
             f"{np.median([r['tv'] / r['bound'] for r in ok]):.2f} | "
-            f"{np.median([r['linear_tv'] / r['bound'] for r in ok]):.2f} | {len(err)} |"
+            f"{np.median([r['linear_tv'] / r['bound'] for r in ok]):.2f} | "
+            f"{sum(r['pace'] == 'field' for r in ok)} | {len(err)} |"
         )
     errors = sorted({r["error"] for r in rows if "error" in r})
     if errors:
         lines += ["", "Refused designs (keyframe design on that mesh, not the interpolation):", ""]
         lines += [f"* {e}" for e in errors]
-    lines += ["", "Per run:", "", "| mesh | N | n | kind | seed | spike | all | forced | TV | "
-              "bound | linear spike | linear TV | s |", "|---|---|---|---|---|---|---|---|---|"
-              "---|---|---|---|"]
+    lines += ["", "Pace: what the travelling units covered at constant speed "
+              "(`statuses.splatter.pace`: `field` within the splatter's budget of solves, "
+              "else `arc`; docs/continuity.md, rule 5).", "",
+              "Per run:", "", "| mesh | N | n | kind | seed | spike | all | forced | TV | "
+              "bound | linear spike | linear TV | pace | s |", "|---|---|---|---|---|---|---|---|"
+              "---|---|---|---|---|---|"]
     for r in rows:
         if "error" in r:
             continue
         lines.append(f"| {r['mesh']} | {r['N']} | {r['n']} | {r['kind']} | {r['seed']} | "
                      f"{r['spike']:.2f} | {r['spike_all']:.1f} | {r['forced']} | "
                      f"{r['tv']:.3f} | {r['bound']:.3f} | {_fmt(r['linear_spike'])} | "
-                     f"{r['linear_tv']:.3f} | {r['seconds']:.1f} |")
+                     f"{r['linear_tv']:.3f} | {r['pace']} | {r['seconds']:.1f} |")
     from polarinterp.mesh import TriMesh
 
     stab_cases = []

@@ -4,7 +4,7 @@
 # relaxation (9); no legalisation of the detail part (our addition: docs/pipeline.md).
 # An annulus: a +1 singularity merges into the outer boundary (eq. 6 is active). The
 # paper's snapping makes one step 4.7x the median here, so `polarinterp run` warns that the
-# interpolant is not continuous in time; our sub-edge motion (configs/fast.yaml) gives 1.7.
+# interpolant is not continuous in time; the defaults (configs/fast.yaml's choices) give 1.8.
 mesh: annulus:8
 N: 1
 frames: 12
