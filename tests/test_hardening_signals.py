@@ -120,8 +120,7 @@ def test_sigkill_debris_is_removed_by_the_next_run(setup, seed: int) -> None:
 
 
 _METIS_SCRIPT = r"""
-import os, signal, sys, threading, time
-import numpy as np
+import os, signal, subprocess, sys, time
 import polarinterp.cli as cli
 import polarinterp.cli.validate as validate
 
@@ -130,13 +129,21 @@ def command(args):
     import scipy.sparse as sp
 
     assert signal.SIGTERM in signal.pthread_sigmask(signal.SIG_BLOCK, [])  # blocked here
-    n = 700  # a 490k-vertex grid: nested dissection takes about a second
-    g = sp.kron(sp.eye(n), sp.diags([1, 1], [-1, 1], (n, n))) + sp.kron(
-        sp.diags([1, 1], [-1, 1], (n, n)), sp.eye(n))
-    g = g.tocsr()
-    threading.Timer(0.2, os.kill, (os.getpid(), signal.SIGTERM)).start()
-    perm, _ = pymetis.nested_dissection(pymetis.CSRAdjacency(g.indptr, g.indices))
-    print("metis finished", len(perm), flush=True)
+    n = 500  # a 250k-vertex grid: an ordering takes about a second
+    path = sp.diags([1.0, 1.0], [-1, 1], (n, n))
+    g = (sp.kron(sp.eye(n), path) + sp.kron(path, sp.eye(n))).tocsr()
+    adjacency = pymetis.CSRAdjacency(g.indptr, g.indices)
+
+    t0 = time.time()
+    pymetis.nested_dissection(adjacency)  # how long one ordering takes here
+    print("metis seconds", time.time() - t0, flush=True)
+    # another process sends the signal a quarter into the next ordering (METIS holds the
+    # GIL: no thread of ours could)
+    delay = (time.time() - t0) / 4
+    subprocess.Popen(["sh", "-c", f"sleep {delay:.3f}; echo signal sent $(date +%s.%N); "
+                      f"kill -TERM {os.getpid()}"])  # fmt: skip
+    print("metis started", time.time(), flush=True)
+    pymetis.nested_dissection(adjacency)
     time.sleep(10)
     print("signal lost", flush=True)
     return 0
@@ -149,15 +156,18 @@ sys.exit(cli.main())
 
 def test_sigterm_during_metis_waits_for_it_and_then_stops_the_run(tmp_path: Path) -> None:
     """METIS (GKlib) takes SIGTERM for its own error signal while it orders a matrix:
-    delivered there, the signal was lost (pymetis: 'Caught an unknown exception!') or the
-    heap corrupted. The command line blocks SIGTERM in every thread and hands it to the
-    main thread between bytecodes: METIS finishes, then the command stops with 143."""
+    delivered there, the signal was lost (pymetis: 'Caught an unknown exception!', exit 1)
+    or the heap corrupted (an abort). The command line blocks SIGTERM in every thread and
+    hands it to the main thread between bytecodes: METIS finishes, then the command stops
+    with 143 (the signal lands a quarter into an ordering whose length was measured)."""
     pytest.importorskip("pymetis")
     script = tmp_path / "metis_sigterm.py"
     script.write_text(_METIS_SCRIPT)
     proc = subprocess.run([sys.executable, str(script)], capture_output=True, text=True,
                           timeout=120, cwd=tmp_path, check=False)  # fmt: skip
-    assert "metis finished" in proc.stdout, proc.stderr
-    assert "signal lost" not in proc.stdout
-    assert proc.returncode == 143, proc.stderr
+    assert proc.returncode == 143, proc.stderr  # not pymetis' RuntimeError, not an abort
     assert proc.stderr.strip().splitlines()[-1] == "polarinterp: terminated by SIGTERM"
+    t = {ln.rsplit(" ", 1)[0]: float(ln.rsplit(" ", 1)[1]) for ln in proc.stdout.splitlines()}
+    assert set(t) == {"metis seconds", "metis started", "signal sent"}, proc.stdout
+    if not 0 < t["signal sent"] - t["metis started"] < 0.8 * t["metis seconds"]:
+        pytest.skip("the signal did not land while METIS ran (machine too irregular)")
