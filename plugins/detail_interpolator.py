@@ -165,7 +165,8 @@ def detail_sequence(
         red, iters = inner(g, _reduced(mesh, psi_f0), _reduced(mesh, psi_f1))
         full = red[mesh.face_group].T
         out[1:n] = full - full.mean(axis=1, keepdims=True)
-    optimum = objective = _objective(mesh, g, out)
+    optimum = _objective(mesh, g, out)
+    objective: float | None = optimum
     offsets = None if problem.offsets is None else np.asarray(problem.offsets, dtype=float)
     if n >= 2 and offsets is not None:  # travelling singularities at their exact positions
         if offsets.shape != out.shape:
@@ -174,7 +175,7 @@ def detail_sequence(
             )
         full = out[1:n] + offsets[1:n]
         out[1:n] = full - full.mean(axis=1, keepdims=True)
-        objective = _objective(mesh, g, out)
+        objective = None  # at what is returned, once it is known (below)
     legal = None
     if options.legalize:
         if problem.N is None:
@@ -191,7 +192,9 @@ def detail_sequence(
         if lr.corrected or dropped:  # the objective of what is returned
             legal["objective_before"] = optimum  # eq. 8's unconstrained optimum
             out = lr.psi_f
-            objective = _objective(mesh, g, out)
+            objective = None
+    if objective is None:
+        objective = _objective(mesh, g, out)
     return DetailSequence(
         psi_f=out,
         objective=objective,

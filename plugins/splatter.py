@@ -44,7 +44,7 @@ from pydantic import BaseModel, ConfigDict, model_validator
 from polarinterp.errors import InputError
 from polarinterp.numerics.geodesics import Site, SiteGeodesics, site_geodesics
 from polarinterp.numerics.handle_pairs import pair_transfers
-from polarinterp.numerics.subedge import sub_edge_position
+from polarinterp.numerics.subedge import sub_edge_positions
 from polarinterp.stages.matcher import Sites
 from polarinterp.stages.splatter import CurvatureSchedule, SplatProblem, Splatter
 
@@ -322,33 +322,53 @@ def _place(
     budget: np.ndarray,
     flows: list[tuple[int, int, float, int]],
 ) -> None:
-    """Add one transfer's index to every frame (in place), recording its sub-edge flow."""
+    """Add one transfer's index to every frame (in place), recording its sub-edge flow.
+
+    All frames at once: frame 0 and ``n`` at the transfer's ends, a loop end's waiting
+    frames in its budget, the travelling frames at their snapped path vertex
+    (:func:`~polarinterp.numerics.subedge.sub_edge_positions`); ``flows`` gets
+    ``(frame, edge, amount · flow, snapped vertex)`` in frame order.
+    """
     n = times.size - 1
     vloop = mesh.topology.vertex_loop
     seg = np.linalg.norm(np.diff(mesh.V[path], axis=0), axis=1) if path.size > 1 else []
     s = np.concatenate([[0.0], np.cumsum(seg)])
     length = float(s[-1])
     ta, tb = _window(a, b, lt)
-    for k, t in enumerate(times):
-        if k == 0:
-            where: tuple[str, int] | int = a if a[0] == "loop" else int(path[0])
-        elif k == n:
-            where = b if b[0] == "loop" else int(path[-1])
-        elif t < ta and a[0] == "loop":
-            where = a
-        elif t > tb and b[0] == "loop":
-            where = b
-        else:
-            u = min(max((t - ta) / (tb - ta), 0.0), 1.0)
-            where, edge, f = sub_edge_position(mesh, path, s, u * length)
-            if edge >= 0 and vloop[where] < 0:
-                flows.append((k, edge, amount * f, where))
-        if isinstance(where, tuple):
-            budget[k, where[1]] += amount
-        elif vloop[where] >= 0:
-            budget[k, vloop[where]] += amount
-        else:
-            vertex[k, where] += amount
+    a_loop, b_loop = a[0] == "loop", b[0] == "loop"
+    site = np.full(n + 1, -1, dtype=np.int64)  # the frame's vertex, or -1 in a loop site
+    loop = np.full(n + 1, -1, dtype=np.int64)  # the loop site's loop, where site is -1
+    if a_loop:
+        loop[0] = a[1]
+    else:
+        site[0] = path[0]
+    if b_loop:
+        loop[n] = b[1]
+    else:
+        site[n] = path[-1]
+    ks = np.arange(1, n)
+    t = times[1:n]
+    wait_a = (t < ta) & a_loop
+    wait_b = ~wait_a & (t > tb) & b_loop
+    loop[ks[wait_a]] = a[1]
+    loop[ks[wait_b]] = b[1]
+    travel = ~(wait_a | wait_b)
+    if travel.any():
+        kt = ks[travel]
+        u = np.minimum(np.maximum((t[travel] - ta) / (tb - ta), 0.0), 1.0)
+        where, edge, f = sub_edge_positions(mesh, path, s, u * length)
+        site[kt] = where
+        rec = (edge >= 0) & (vloop[where] < 0)
+        flows.extend(
+            zip(kt[rec].tolist(), edge[rec].tolist(), (amount * f[rec]).tolist(),
+                where[rec].tolist(), strict=True)
+        )  # fmt: skip
+    at_vertex = site >= 0
+    on_loop = np.where(at_vertex, vloop[np.maximum(site, 0)], loop)  # a boundary vertex's loop
+    kb = np.flatnonzero(on_loop >= 0)
+    budget[kb, on_loop[kb]] += amount  # one entry per frame: no repeated (k, loop) pairs
+    kv = np.flatnonzero(at_vertex & (on_loop < 0))
+    vertex[kv, site[kv]] += amount
 
 
 def stack_infeasible(mesh: TriMesh, N: int, I: np.ndarray) -> np.ndarray:

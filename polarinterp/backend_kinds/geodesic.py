@@ -118,20 +118,30 @@ def descent_path(
     seen = {int(target)}
     v = int(target)
     indptr, indices, data = G.indptr, G.indices, G.data
+    at = d.item  # Python floats: the same IEEE arithmetic as the arrays, without their
+    # per-call overhead (a step looks at ~6 neighbours; numpy's small-array calls cost
+    # ~40 µs a step, hundreds of paths of tens of steps on a 60k-face mesh)
+    source = int(source)
     while v != source:
-        nb = indices[indptr[v] : indptr[v + 1]]
-        ln = data[indptr[v] : indptr[v + 1]]
+        lo, hi = int(indptr[v]), int(indptr[v + 1])
+        nb = indices[lo:hi].tolist()
         if source in nb:
-            v = int(source)
-            rev.append(v)
+            rev.append(source)
             break
-        drop = (d[v] - d[nb]) / ln
-        ok = (d[nb] < d[v]) & np.fromiter((int(u) not in seen for u in nb), bool, nb.size)
-        if not ok.any():
+        ln = data[lo:hi].tolist()
+        dv = at(v)
+        pick, best = -1, -np.inf
+        for u, w in zip(nb, ln, strict=True):  # steepest unseen descent, first on ties
+            du = at(u)
+            if du < dv and u not in seen:
+                drop = (dv - du) / w
+                if pick < 0 or drop > best:
+                    pick, best = u, drop
+        if pick < 0:
             tail = dijkstra_path(G, v, source)  # local minimum: finish on edges
             rev.extend(int(u) for u in tail[1:])
             break
-        v = int(nb[np.flatnonzero(ok)[np.argmax(drop[ok])]])
+        v = pick
         rev.append(v)
         seen.add(v)
     return np.asarray(rev[::-1], dtype=np.int64)

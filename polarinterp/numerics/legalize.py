@@ -39,8 +39,15 @@ import scipy.sparse as sp
 
 from polarinterp.errors import InputError
 from polarinterp.mesh import TriMesh
+from polarinterp.numerics.patch_qp import patch_system
 
-__all__ = ["LegalizeResult", "legal_correction", "legalize_detail", "rotation_excess"]
+__all__ = [
+    "LegalizeResult",
+    "interior_excess",
+    "legal_correction",
+    "legalize_detail",
+    "rotation_excess",
+]
 
 
 @dataclass
@@ -91,6 +98,23 @@ def rotation_excess(mesh: TriMesh, N: int, theta: np.ndarray) -> np.ndarray:
     return np.abs(th).max(axis=1) * N / np.pi
 
 
+def interior_excess(
+    mesh: TriMesh, N: int, connection: np.ndarray, psi_f: np.ndarray
+) -> np.ndarray:
+    """:func:`rotation_excess` of ``θ = g + d1ᵀψ_f`` per frame, on the interior edges only.
+
+    ``connection`` ``(k, |E|)`` and ``psi_f`` ``(k, |F|)``; the same values as
+    ``rotation_excess(mesh, N, connection + (d1ᵀ psi_fᵀ)ᵀ)`` without the boundary rows of
+    the product.
+    """
+    st = _structure(mesh)
+    g = np.atleast_2d(connection)
+    if st.inner_idx.size == 0:
+        return np.zeros(g.shape[0])
+    th = np.asarray(st.d1T_in @ np.atleast_2d(psi_f).T) + g[:, st.inner_idx].T
+    return np.abs(th).max(axis=0) * N / np.pi
+
+
 def _vertex_faces(mesh: TriMesh) -> sp.csr_matrix:
     def build() -> sp.csr_matrix:
         F = mesh.F
@@ -107,33 +131,30 @@ def _vertex_faces(mesh: TriMesh) -> sp.csr_matrix:
 QP_TOL = 1e-9
 
 
-def _qp(weights: np.ndarray, A: sp.csc_matrix, lo: np.ndarray, hi: np.ndarray) -> np.ndarray | None:
-    """``argmin ½ Σ w_i x_i²`` s.t. ``lo ≤ A x ≤ hi``; ``None`` if infeasible.
+def _qp(
+    weights: np.ndarray, A: sp.csc_matrix, b: np.ndarray, n_eq: int, n_in: int
+) -> np.ndarray | None:
+    """``argmin ½ Σ w_i x_i²`` s.t. ``(A x)[:n_eq] = b[:n_eq]``, ``(A x)[n_eq:] ≤ b[n_eq:]``.
 
-    Solved by Clarabel (an interior-point method): rows with ``lo = hi`` are equalities
-    (a zero cone), the others two inequalities each. An active-set QP (HiGHS's, used
-    before) took 20–50 s on the 3000-face patches a 60k-face scan needs, where
+    ``None`` if infeasible. ``A`` (CSC, sorted indices) has the ``n_eq`` equality rows
+    first, then ``n_in`` inequality rows. Solved by Clarabel (an interior-point method;
+    equalities a zero cone, inequalities a nonnegative cone). An active-set QP (HiGHS's,
+    used before) took 20–50 s on the 3000-face patches a 60k-face scan needs, where
     Clarabel's ten to fifteen Newton steps take 0.03 s, to the same optimum (1e-8).
     """
     import clarabel
 
     n = A.shape[1]
-    A = sp.csr_matrix(A)
-    eq = lo == hi
-    ineq = ~eq
-    n_eq, n_in = int(eq.sum()), int(ineq.sum())
-    Ain = A[ineq]
-    Acl = sp.vstack([A[eq], Ain, -Ain]).tocsc()
-    Acl.sort_indices()
-    b = np.concatenate([hi[eq], hi[ineq], -lo[ineq]])
     cones = ([clarabel.ZeroConeT(n_eq)] if n_eq else []) + (
-        [clarabel.NonnegativeConeT(2 * n_in)] if n_in else []
+        [clarabel.NonnegativeConeT(n_in)] if n_in else []
     )
-    P = sp.diags(np.asarray(weights, dtype=float)).tocsc()
+    w = np.asarray(weights, dtype=float)
+    ar = np.arange(n + 1, dtype=np.int64)
+    P = sp.csc_matrix((w, ar[:n], ar), shape=(n, n))  # the diagonal, built directly
     settings = clarabel.DefaultSettings()
     settings.verbose = False
     settings.tol_gap_abs = settings.tol_gap_rel = settings.tol_feas = QP_TOL
-    solver = clarabel.DefaultSolver(P, np.zeros(n), Acl, b, cones, settings)
+    solver = clarabel.DefaultSolver(P, np.zeros(n), A, b, cones, settings)
     sol = solver.solve()
     if str(sol.status) not in ("Solved", "AlmostSolved"):
         return None
@@ -152,6 +173,8 @@ class _Structure:
         self.iv = mesh.interior_vertices
         self.d0T = sp.csr_matrix(mesh.d0.T)
         self.d1T = sp.csr_matrix(mesh.d1.T)
+        self.d1T.sort_indices()
+        self.d1T_in = self.d1T[self.inner_idx]  # rows of the interior edges
         self.adj = mesh.vertex_adjacency
         self.F = mesh.F
         ef = t.edge_faces
@@ -260,7 +283,6 @@ def _legal_correction(
     if not _holonomies_fit(mesh, theta, bound, caps):
         return None
     d1T = st.d1T
-    G = st.G
     patches: list[int | None] = [int(r) for r in rings] + ([None] if whole_mesh else [])
     mark = np.zeros(mesh.n_vertices, dtype=bool)
     mark[mesh.topology.edges[bad].reshape(-1)] = True
@@ -277,20 +299,8 @@ def _legal_correction(
             P = np.flatnonzero(inP)
             touch = inner & ((inP[st.ef0] & st.has0) | (inP[st.ef1] & st.has1))
             C = np.flatnonzero(touch)
-        D = d1T[C][:, P]
-        rows = [D]
-        lo = [-bound[C] - theta[C]]
-        hi = [bound[C] - theta[C]]
-        if G.shape[0]:
-            GD = (G[:, C] @ D).tocsr()
-            GD.eliminate_zeros()
-            keep = np.flatnonzero(np.diff(GD.indptr) > 0)
-            if keep.size:
-                rows.append(GD[keep])
-                lo.append(np.zeros(keep.size))
-                hi.append(np.zeros(keep.size))
-        A = sp.vstack(rows).tocsc()
-        beta_p = _qp(st.areas[P], A, np.concatenate(lo), np.concatenate(hi))
+        A, b, n_eq, n_in = patch_system(st.d1T, st.G, theta, bound, C, P)
+        beta_p = _qp(st.areas[P], A, b, n_eq, n_in)
         if beta_p is None:
             continue
         beta = np.zeros(mesh.n_faces)
@@ -357,7 +367,7 @@ def legalize_detail(
     ii = st.inner_idx
     b_in = bound[ii]
     # every free frame's rotation on the interior edges at once (|E_int|, frames)
-    th_in = np.asarray(d1T[ii] @ psi[free].T) + g[free][:, ii].T
+    th_in = np.asarray(st.d1T_in @ psi[free].T) + g[free][:, ii].T
     excess = np.abs(th_in).max(axis=0, initial=0.0) * N / np.pi
     needs = (np.abs(th_in) > b_in[:, None]).any(axis=0)
     out.max_excess_before = float(excess.max(initial=0.0))

@@ -36,9 +36,14 @@ import numpy as np
 import scipy.sparse as sp
 
 from polarinterp.mesh import TriMesh
-from polarinterp.numerics.legalize import LegalizeResult, legalize_detail, rotation_excess
+from polarinterp.numerics.legalize import LegalizeResult, interior_excess, legalize_detail
 
-__all__ = ["detail_offsets", "legalize_with_offsets", "sub_edge_position"]
+__all__ = [
+    "detail_offsets",
+    "legalize_with_offsets",
+    "sub_edge_position",
+    "sub_edge_positions",
+]
 
 TWO_PI = 2.0 * np.pi
 #: A frame whose offset puts an edge's rotation above this many times ``π/N`` (and above
@@ -74,28 +79,58 @@ def sub_edge_position(
         in the edge's canonical direction (``|μ| ≤ ½``; multiply by the index numerator
         for the sub-edge flow).
     """
-    snap = int(np.argmin(np.abs(arc - position)))
-    vertex = int(path[snap])
-    if path.size < 2:
-        return vertex, -1, 0.0
-    j = int(np.clip(np.searchsorted(arc, position, side="right") - 1, 0, path.size - 2))
-    length = float(arc[j + 1] - arc[j])
-    if length <= 0.0:
-        return vertex, -1, 0.0
-    lam = float(np.clip((position - arc[j]) / length, 0.0, 1.0))
-    mu = lam if snap == j else lam - 1.0  # from the snapped vertex towards the exact point
-    p, q = int(path[j]), int(path[j + 1])
-    if mu == 0.0 or p == q:
-        return vertex, -1, 0.0
-    if mesh.topology.vertex_loop[p] >= 0 or mesh.topology.vertex_loop[q] >= 0:
-        return vertex, -1, 0.0
-    edge = _edge_of(mesh, p, q)
-    sigma = 1.0 if q > p else -1.0  # d0[edge, q] (canonical orientation a < b)
-    return vertex, edge, mu * sigma
+    v, e, f = sub_edge_positions(mesh, path, arc, np.array([float(position)]))
+    return int(v[0]), int(e[0]), float(f[0])
 
 
-def _edge_of(mesh: TriMesh, a: int, b: int) -> int:
-    """The mesh edge joining vertices ``a`` and ``b`` (cached lookup)."""
+def sub_edge_positions(
+    mesh: TriMesh, path: np.ndarray, arc: np.ndarray, positions: np.ndarray
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """:func:`sub_edge_position` for many positions on one path at once.
+
+    Parameters
+    ----------
+    mesh : TriMesh
+    path : (m,) int
+        Vertex path (``m ≥ 1``).
+    arc : (m,) float
+        Cumulative arc length at each path vertex (``arc[0] = 0``).
+    positions : (k,) float
+        Arc lengths of the exact positions, in ``[0, arc[-1]]``.
+
+    Returns
+    -------
+    vertex : (k,) int64
+    edge : (k,) int64
+    flow : (k,) float
+        Per position, as :func:`sub_edge_position` returns them.
+    """
+    path = np.asarray(path, dtype=np.int64)
+    arc = np.asarray(arc, dtype=float)
+    pos = np.asarray(positions, dtype=float).reshape(-1)
+    snap = np.abs(arc[None, :] - pos[:, None]).argmin(axis=1)
+    vertex = path[snap]
+    edge = np.full(pos.shape, -1, dtype=np.int64)
+    flow = np.zeros(pos.shape)
+    if path.size < 2 or pos.size == 0:
+        return vertex, edge, flow
+    j = np.clip(np.searchsorted(arc, pos, side="right") - 1, 0, path.size - 2)
+    length = arc[j + 1] - arc[j]
+    ok = length > 0.0
+    lam = np.clip((pos - arc[j]) / np.where(ok, length, 1.0), 0.0, 1.0)
+    mu = np.where(snap == j, lam, lam - 1.0)  # from the snapped vertex towards the point
+    p, q = path[j], path[j + 1]
+    vloop = mesh.topology.vertex_loop
+    ok &= (mu != 0.0) & (p != q) & (vloop[p] < 0) & (vloop[q] < 0)
+    if ok.any():
+        p, q = p[ok], q[ok]
+        edge[ok] = _edges_of(mesh, p, q)
+        flow[ok] = mu[ok] * np.where(q > p, 1.0, -1.0)  # σ = d0[edge, q] (a < b canonical)
+    return vertex, edge, flow
+
+
+def _edges_of(mesh: TriMesh, a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """The mesh edges joining vertices ``a[i]`` and ``b[i]`` (cached sorted keys)."""
 
     def build() -> tuple[np.ndarray, np.ndarray]:
         E = mesh.topology.edges
@@ -104,12 +139,14 @@ def _edge_of(mesh: TriMesh, a: int, b: int) -> int:
         return key[order], order
 
     keys, order = mesh.cached("subedge.edge_keys", build)
-    lo, hi = (a, b) if a < b else (b, a)
-    k = lo * mesh.n_vertices + hi
-    i = int(np.searchsorted(keys, k))
-    if i >= keys.size or keys[i] != k:
-        raise ValueError(f"vertices {a} and {b} are not joined by an edge")
-    return int(order[i])
+    a, b = np.asarray(a, dtype=np.int64), np.asarray(b, dtype=np.int64)
+    k = np.minimum(a, b) * mesh.n_vertices + np.maximum(a, b)
+    i = np.minimum(np.searchsorted(keys, k), keys.size - 1)
+    bad = keys[i] != k
+    if bad.any():
+        w = int(np.flatnonzero(bad)[0])
+        raise ValueError(f"vertices {int(a[w])} and {int(b[w])} are not joined by an edge")
+    return order[i].astype(np.int64)
 
 
 def detail_offsets(mesh: TriMesh, N: int, flow: sp.spmatrix | np.ndarray) -> np.ndarray:
@@ -193,13 +230,13 @@ def legalize_with_offsets(
         off = np.asarray(offsets, dtype=float)
         moved = np.flatnonzero(np.abs(off).max(axis=1) > 0)
         if moved.size:
-            d1T = mesh.d1.T
-            g = np.asarray(connection, dtype=float)[moved]
-            with_off = rotation_excess(mesh, N, g + (d1T @ np.asarray(psi_f)[moved].T).T)
-            without = rotation_excess(
-                mesh, N, g + (d1T @ (np.asarray(psi_f)[moved] - off[moved]).T).T
-            )
-            upfront = [int(k) for k in moved[(with_off > UPFRONT_EXCESS) & (with_off > without)]]
+            g = np.asarray(connection, dtype=float)
+            p = np.asarray(psi_f)
+            with_off = interior_excess(mesh, N, g[moved], p[moved])
+            far = moved[with_off > UPFRONT_EXCESS]  # only these can start from the snap
+            if far.size:
+                without = interior_excess(mesh, N, g[far], p[far] - off[far])
+                upfront = [int(k) for k in far[with_off[with_off > UPFRONT_EXCESS] > without]]
         if upfront:
             psi_f = np.array(psi_f, dtype=float, copy=True)
             psi_f[upfront] -= off[upfront]

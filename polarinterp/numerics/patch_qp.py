@@ -1,0 +1,108 @@
+r"""The legalisation's patch QP as Clarabel takes it, assembled from index arrays.
+
+:func:`polarinterp.numerics.legalize.legal_correction` solves, per frame and patch
+(faces ``P``, the interior edges ``C`` touching them),
+
+.. math::
+
+    \min_β \tfrac12 \sum_{f∈P} w_f β_f^2 \quad\text{s.t.}\quad
+    G_C D β = 0,\quad -b_C - θ_C \le D β \le b_C - θ_C,\qquad D = d_1^⊤[C, P].
+
+:func:`patch_system` builds Clarabel's ``(A, b)`` for it in one sparse construction
+(``[G_C D; D; −D]``, the equalities first); scipy's row and column slicing and stacking,
+used before, made ~17 sparse matrices per QP and cost more than the solve itself on
+small meshes (45 QPs of a 1.7k-face mesh: 0.13 s of assembly, 0.03 s of Clarabel).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import scipy.sparse as sp
+
+__all__ = ["patch_system", "rows_coo"]
+
+
+def rows_coo(M: sp.csr_matrix, rows: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Rows ``rows`` of CSR ``M`` as COO ``(local row, column, value)`` (no scipy slicing).
+
+    Parameters
+    ----------
+    M : csr_matrix, shape (m, k)
+    rows : (r,) int
+        Row numbers (any order, repeats allowed).
+
+    Returns
+    -------
+    local, column : (nnz,) int64
+        Position of the row in ``rows``, column in ``M``; in ``M[rows]``'s order.
+    value : (nnz,) float
+    """
+    start = M.indptr[rows]
+    cnt = M.indptr[rows + 1] - start
+    total = int(cnt.sum())
+    local = np.repeat(np.arange(rows.size, dtype=np.int64), cnt)
+    pos = np.arange(total, dtype=np.int64) + np.repeat(start - (np.cumsum(cnt) - cnt), cnt)
+    return local, M.indices[pos].astype(np.int64), M.data[pos]
+
+
+def patch_system(
+    d1T: sp.csr_matrix,
+    G: sp.csr_matrix,
+    theta: np.ndarray,
+    bound: np.ndarray,
+    C: np.ndarray,
+    P: np.ndarray,
+) -> tuple[sp.csc_matrix, np.ndarray, int, int]:
+    """Clarabel's ``(A, b, n_eq, n_in)`` for the patch QP on faces ``P``, edges ``C``.
+
+    The rows are the generator constraints ``G d1ᵀ β = 0`` that touch the patch (zero
+    cone), then ``d1ᵀβ ≤ b − θ`` and ``−d1ᵀβ ≤ b + θ`` on ``C`` (nonnegative cone): the
+    matrix ``[G_C D; D; −D]``, ``D = d1ᵀ[C, P]``, assembled from the index arrays in one
+    construction (per-frame scipy slicing and stacking cost more than the QP on small
+    meshes).
+
+    Parameters
+    ----------
+    d1T : csr_matrix, shape (|E|, |F|)
+        ``d1ᵀ`` with sorted indices.
+    G : csr_matrix, shape (2g, |E|)
+        The generator cycles.
+    theta, bound : (|E|,) float
+        The frame's connection and the bound of every edge (radians).
+    C : (m,) int
+        The constrained edges.
+    P : (p,) int, sorted
+        The patch's faces (the unknowns, in this order).
+
+    Returns
+    -------
+    A : csc_matrix, shape (n_eq + 2m, p)
+        Sorted indices; the same matrix as scipy's ``vstack([G_C D, D, −D])``.
+    b : (n_eq + 2m,) float
+    n_eq, n_in : int
+        Equality rows (first) and inequality rows.
+    """
+    loc = np.full(d1T.shape[1], -1, dtype=np.int64)
+    loc[P] = np.arange(P.size, dtype=np.int64)
+    r, c, v = rows_coo(d1T, C)
+    lc = loc[c]
+    keep = lc >= 0
+    r, lc, v = r[keep], lc[keep], v[keep]
+    m = C.size
+    eq_r = eq_c = eq_v = np.zeros(0)
+    n_eq = 0
+    if G.shape[0]:
+        D = sp.csr_matrix((v, (r, lc)), shape=(m, P.size))
+        GD = (G[:, C] @ D).tocsr()
+        GD.eliminate_zeros()
+        GD = GD[np.flatnonzero(np.diff(GD.indptr) > 0)].tocoo()
+        n_eq = GD.shape[0]
+        eq_r, eq_c, eq_v = GD.row, GD.col, GD.data
+    rows = np.concatenate([eq_r, n_eq + r, n_eq + m + r]).astype(np.int64)
+    cols = np.concatenate([eq_c, lc, lc]).astype(np.int64)
+    vals = np.concatenate([eq_v, v, -v]).astype(float)
+    A = sp.csc_matrix((vals, (rows, cols)), shape=(n_eq + 2 * m, P.size))
+    A.sort_indices()
+    bc = bound[C]
+    b = np.concatenate([np.zeros(n_eq), bc - theta[C], bc + theta[C]])
+    return A, b, n_eq, 2 * m
