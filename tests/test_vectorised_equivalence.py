@@ -230,9 +230,85 @@ def test_descent_path_equals_the_numpy_walk(name: str, noise: float) -> None:
     mesh = generated(name)
     G = edge_graph(mesh.V, mesh.F)
     rng = np.random.default_rng(7)
+    fallbacks = 0
     for source in rng.choice(mesh.n_vertices, 6, replace=False):
         d = np.linalg.norm(mesh.V - mesh.V[source], axis=1)  # ties on symmetric meshes
         d = d * (1.0 + noise * rng.random(d.size))  # noise: local minima, Dijkstra tails
+        trees: dict = {}
         for target in rng.choice(mesh.n_vertices, 8, replace=False):
-            got = descent_path(G, d, int(source), int(target))
-            np.testing.assert_array_equal(got, _descent_ref(G, d, int(source), int(target)))
+            ref = _descent_ref(G, d, int(source), int(target))
+            np.testing.assert_array_equal(descent_path(G, d, int(source), int(target)), ref)
+            got = descent_path(G, d, int(source), int(target), trees)  # kept fallback trees
+            np.testing.assert_array_equal(got, ref)
+        fallbacks += len(trees)
+    if noise:
+        assert fallbacks > 0  # the Dijkstra tails (and their kept trees) were exercised
+
+
+def _legal_correction_ref(mesh, theta, bound, rings, whole_mesh=False):
+    """The whole-mesh patch growth and checks the local ones replaced."""
+    from polarinterp.numerics import legalize as lg
+
+    st = lg._structure(mesh)
+    inner = st.inner
+    bound = np.broadcast_to(np.asarray(bound, dtype=float), (mesh.n_edges,))
+    bad = np.flatnonzero(inner & (np.abs(theta) > bound))
+    if bad.size == 0:
+        return np.zeros(mesh.n_faces)
+    cap, loop_cap = st.caps(bound)
+    circ = st.d0T @ np.where(inner, theta, 0.0)
+    if np.any(np.abs(circ[st.iv]) > cap[st.iv] * (1.0 + 1e-9)):
+        return None
+    for (lp, _), c in zip(st.loops, loop_cap, strict=True):
+        if abs(circ[lp].sum()) > c * (1.0 + 1e-9):
+            return None
+    mark = np.zeros(mesh.n_vertices, dtype=bool)
+    mark[mesh.topology.edges[bad].reshape(-1)] = True
+    grown = 0
+    for r in [*rings, None] if whole_mesh else list(rings):
+        if r is None:
+            P, C = np.arange(mesh.n_faces), st.inner_idx
+        else:
+            for _ in range(r - grown):
+                mark |= (st.adj @ mark.astype(np.float64)) > 0
+            grown = r
+            inP = mark[st.F].any(axis=1)
+            P = np.flatnonzero(inP)
+            C = np.flatnonzero(inner & ((inP[st.ef0] & st.has0) | (inP[st.ef1] & st.has1)))
+        A, b, n_eq, n_in = _patch_system_ref(st, theta, bound, C, P)
+        beta_p = lg._qp(st.areas[P], A, b, n_eq, n_in)
+        if beta_p is None:
+            continue
+        beta = np.zeros(mesh.n_faces)
+        beta[P] = beta_p
+        if np.all(np.abs((theta + st.d1T @ beta)[inner]) <= bound[inner] + 1e-6):
+            return beta
+    return None
+
+
+@pytest.mark.parametrize("name", ["annulus", "torus", "icosphere:3"])
+def test_local_patches_equal_the_whole_mesh_growth(name: str) -> None:
+    from polarinterp.field import decompose
+    from polarinterp.field.design import design_smoothest
+    from polarinterp.numerics.connection import smooth_connection
+    from polarinterp.numerics.legalize import legal_correction
+
+    mesh = generated(name)
+    p = decompose(mesh, design_smoothest(mesh, 4, seed=0))
+    g = smooth_connection(mesh, p.psi_v, p.alpha)
+    rng = np.random.default_rng(4)
+    lim = np.pi / 4
+    outcomes = set()
+    for amp, nspikes, frac in ((1.6, 1, 0.95), (1.3, 3, 0.95), (2.5, 2, 0.6), (1.6, 1, 0.01)):
+        spike = np.zeros(mesh.n_faces)
+        spike[rng.choice(mesh.n_faces, nspikes, replace=False)] = amp * lim
+        theta = g + mesh.d1.T @ (p.psi_f + spike)
+        theta[~mesh.interior_edges] = 0.0
+        for rings, whole in (((2, 4, 8, 16), False), ((1,), True)):
+            got = legal_correction(mesh, theta, frac * lim, rings, whole_mesh=whole)
+            ref = _legal_correction_ref(mesh, theta, frac * lim, rings, whole_mesh=whole)
+            assert (got is None) == (ref is None)
+            outcomes.add(got is None)
+            if got is not None:
+                np.testing.assert_array_equal(got, ref)
+    assert False in outcomes  # corrections were compared (refusals where they occur)

@@ -77,13 +77,34 @@ def path_length(V: NDArray[np.float64], path: NDArray[np.int64]) -> float:
     return float(np.linalg.norm(np.diff(V[path], axis=0), axis=1).sum())
 
 
-def dijkstra_path(G: sp.csr_matrix, source: int, target: int) -> NDArray[np.int64]:
-    """Shortest edge path ``source -> target`` in the graph ``G`` (vertex indices)."""
+#: Shortest-path trees kept per prepared mesh for :func:`descent_path`'s fallback
+#: (``|V|`` int32 each; the oldest is dropped beyond this many roots).
+TAIL_TREES = 16
+
+
+def dijkstra_path(
+    G: sp.csr_matrix,
+    source: int,
+    target: int,
+    trees: dict[int, NDArray[np.int32]] | None = None,
+) -> NDArray[np.int64]:
+    """Shortest edge path ``source -> target`` in the graph ``G`` (vertex indices).
+
+    ``trees`` (optional) keeps the shortest-path tree of each ``target`` (Dijkstra's
+    predecessors) for later calls with the same ``target`` on the same ``G``: the
+    same path, one Dijkstra per target instead of one per call.
+    """
     from scipy.sparse.csgraph import dijkstra
 
     if source == target:
         return np.array([source], dtype=np.int64)
-    _, pred = dijkstra(G, directed=False, indices=target, return_predecessors=True)
+    pred = None if trees is None else trees.get(int(target))
+    if pred is None:
+        _, pred = dijkstra(G, directed=False, indices=target, return_predecessors=True)
+        if trees is not None:
+            if len(trees) >= TAIL_TREES:
+                trees.pop(next(iter(trees)))
+            trees[int(target)] = pred
     out = [source]
     v = source
     while v != target:
@@ -95,7 +116,11 @@ def dijkstra_path(G: sp.csr_matrix, source: int, target: int) -> NDArray[np.int6
 
 
 def descent_path(
-    G: sp.csr_matrix, d: NDArray[np.float64], source: int, target: int
+    G: sp.csr_matrix,
+    d: NDArray[np.float64],
+    source: int,
+    target: int,
+    trees: dict[int, NDArray[np.int32]] | None = None,
 ) -> NDArray[np.int64]:
     """Vertex path ``source -> target`` by steepest descent of ``d`` (see module notes).
 
@@ -106,6 +131,8 @@ def descent_path(
     d : ndarray, shape (nV,)
         Distance field of ``source``.
     source, target : int
+    trees : dict, optional
+        Shortest-path trees by root for the Dijkstra fallback (:func:`dijkstra_path`).
 
     Returns
     -------
@@ -138,7 +165,7 @@ def descent_path(
                 if pick < 0 or drop > best:
                     pick, best = u, drop
         if pick < 0:
-            tail = dijkstra_path(G, v, source)  # local minimum: finish on edges
+            tail = dijkstra_path(G, v, source, trees)  # local minimum: finish on edges
             rev.extend(int(u) for u in tail[1:])
             break
         v = pick
@@ -260,7 +287,11 @@ class PreparedGeodesic(ABC):
         note("geodesic", self.solver, "path")
         if s == t:
             return np.array([s], dtype=np.int64)
-        return descent_path(self.graph, np.asarray(d, dtype=np.float64), s, t)
+        return descent_path(self.graph, np.asarray(d, dtype=np.float64), s, t, self._trees())
+
+    def _trees(self) -> dict[int, NDArray[np.int32]]:
+        """The Dijkstra trees of :func:`descent_path`'s fallback on this mesh."""
+        return self.__dict__.setdefault("_dijkstra_trees", {})
 
     # -- backend hooks ---------------------------------------------------------------
     @abstractmethod
@@ -284,7 +315,9 @@ class PreparedGeodesic(ABC):
         return np.stack([self._distances(np.array([s]))[targets] for s in sources])
 
     def _path(self, source: int, target: int) -> NDArray[np.int64]:
-        return descent_path(self.graph, self._distances(np.array([source])), source, target)
+        return descent_path(
+            self.graph, self._distances(np.array([source])), source, target, self._trees()
+        )
 
 
 class GeodesicSolver(Backend):

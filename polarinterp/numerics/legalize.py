@@ -39,7 +39,7 @@ import scipy.sparse as sp
 
 from polarinterp.errors import InputError
 from polarinterp.mesh import TriMesh
-from polarinterp.numerics.patch_qp import patch_system
+from polarinterp.numerics.patch_qp import circulation, grow, patch_rows, patch_system, rows_coo
 
 __all__ = [
     "LegalizeResult",
@@ -189,6 +189,19 @@ class _Structure:
         ]
         self.areas = mesh.face_areas / mesh.face_areas.mean()
         self.G = sp.csr_matrix(mesh.generators)
+        # for patches grown and checked locally (cost of the patch, not of the mesh)
+        self.d0T.sort_indices()
+        self.vf = _vertex_faces(mesh)  # (|V|, |F|) incidence, sorted columns per row
+        self.vf.sort_indices()
+        self.fe = t.face_edges
+        self.adj.sort_indices()
+        nl = len(self.loops)
+        le = np.concatenate([self.inner_idx[lv] for _, lv in self.loops] or [np.zeros(0, int)])
+        ll = np.concatenate([np.full(lv.size, i) for i, (_, lv) in enumerate(self.loops)]
+                            or [np.zeros(0, int)])  # fmt: skip
+        self.edge_loops = sp.csr_matrix(
+            (np.ones(le.size), (le, ll)), shape=(mesh.n_edges, max(nl, 1))
+        )  # the loops an interior edge leaves
 
     def caps(self, bound: np.ndarray) -> tuple[np.ndarray, list[float]]:
         """Holonomy capacity of every vertex and loop under ``bound`` (see
@@ -217,13 +230,20 @@ def _holonomies_fit(
     """
     st = _structure(mesh)
     cap, loop_cap = caps if caps is not None else st.caps(bound)
-    circ = st.d0T @ np.where(st.inner, theta, 0.0)
-    iv = st.iv
-    if np.any(np.abs(circ[iv]) > cap[iv] * (1.0 + 1e-9)):
+    bad = np.flatnonzero(st.inner & (np.abs(theta) > bound))
+    # only a vertex or loop with an edge over its bound can exceed its capacity (the
+    # others' holonomies are sums of rotations each under its bound): check those
+    th = np.where(st.inner, theta, 0.0)
+    ends = np.unique(mesh.topology.edges[bad].reshape(-1))
+    verts = ends[st.iv[ends]]
+    if verts.size and np.any(np.abs(circulation(st.d0T, th, verts)) > cap[verts] * (1.0 + 1e-9)):
         return False
-    for (lp, _), c in zip(st.loops, loop_cap, strict=True):
-        if abs(circ[lp].sum()) > c * (1.0 + 1e-9):
-            return False
+    if bad.size and len(st.loops):
+        _, loops, _ = rows_coo(st.edge_loops, bad)
+        for i in np.unique(loops):
+            lp = st.loops[int(i)][0]
+            if abs(circulation(st.d0T, th, lp).sum()) > loop_cap[int(i)] * (1.0 + 1e-9):
+                return False
     return True
 
 
@@ -284,29 +304,30 @@ def _legal_correction(
         return None
     d1T = st.d1T
     patches: list[int | None] = [int(r) for r in rings] + ([None] if whole_mesh else [])
-    mark = np.zeros(mesh.n_vertices, dtype=bool)
-    mark[mesh.topology.edges[bad].reshape(-1)] = True
+    mark = np.unique(mesh.topology.edges[bad].reshape(-1))
     grown = 0
     for r in patches:
         if r is None:
             P = np.arange(mesh.n_faces)
             C = st.inner_idx
-        else:
-            for _ in range(r - grown):  # rings grow on the previous patch's
-                mark |= (st.adj @ mark.astype(np.float64)) > 0
+        else:  # rings grow on the previous patch's
+            mark = grow(st.adj, mark, r - grown)
             grown = r
-            inP = mark[st.F].any(axis=1)
-            P = np.flatnonzero(inP)
-            touch = inner & ((inP[st.ef0] & st.has0) | (inP[st.ef1] & st.has1))
-            C = np.flatnonzero(touch)
-        A, b, n_eq, n_in = patch_system(st.d1T, st.G, theta, bound, C, P)
+            _, faces, _ = rows_coo(st.vf, mark)
+            P = np.unique(faces)  # the faces with a vertex in the rings
+            C = np.unique(st.fe[P].reshape(-1))
+            C = C[inner[C]]  # the interior edges touching the patch
+        rows = patch_rows(d1T, C, P)
+        A, b, n_eq, n_in = patch_system(st.d1T, st.G, theta, bound, C, P, rows)
         beta_p = _qp(st.areas[P], A, b, n_eq, n_in)
         if beta_p is None:
             continue
-        beta = np.zeros(mesh.n_faces)
-        beta[P] = beta_p
-        new = theta + d1T @ beta
-        if np.all(np.abs(new[inner]) <= bound[inner] + 1e-6):  # QP feasibility tolerance
+        # only the edges touching the patch change (every edge over its bound is one)
+        r_, lc, v = rows
+        new = theta[C] + np.bincount(r_, weights=v * beta_p[lc], minlength=C.size)
+        if np.all(np.abs(new) <= bound[C] + 1e-6):  # QP feasibility tolerance
+            beta = np.zeros(mesh.n_faces)
+            beta[P] = beta_p
             return beta
     return None
 

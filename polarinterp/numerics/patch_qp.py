@@ -8,10 +8,12 @@ r"""The legalisation's patch QP as Clarabel takes it, assembled from index array
     \min_β \tfrac12 \sum_{f∈P} w_f β_f^2 \quad\text{s.t.}\quad
     G_C D β = 0,\quad -b_C - θ_C \le D β \le b_C - θ_C,\qquad D = d_1^⊤[C, P].
 
-:func:`patch_system` builds Clarabel's ``(A, b)`` for it in one sparse construction
-(``[G_C D; D; −D]``, the equalities first); scipy's row and column slicing and stacking,
-used before, made ~17 sparse matrices per QP and cost more than the solve itself on
-small meshes (45 QPs of a 1.7k-face mesh: 0.13 s of assembly, 0.03 s of Clarabel).
+:func:`grow` and :func:`circulation` grow a patch and sum holonomies on it (the cost of
+the patch, not of the mesh); :func:`patch_system` builds Clarabel's ``(A, b)`` for it in
+one sparse construction (``[G_C D; D; −D]``, the equalities first); scipy's row and
+column slicing and stacking, used before, made ~17 sparse matrices per QP and cost more
+than the solve itself on small meshes (45 QPs of a 1.7k-face mesh: 0.13 s of assembly,
+0.03 s of Clarabel).
 """
 
 from __future__ import annotations
@@ -19,7 +21,7 @@ from __future__ import annotations
 import numpy as np
 import scipy.sparse as sp
 
-__all__ = ["patch_system", "rows_coo"]
+__all__ = ["circulation", "grow", "patch_rows", "patch_system", "rows_coo"]
 
 
 def rows_coo(M: sp.csr_matrix, rows: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -45,6 +47,28 @@ def rows_coo(M: sp.csr_matrix, rows: np.ndarray) -> tuple[np.ndarray, np.ndarray
     return local, M.indices[pos].astype(np.int64), M.data[pos]
 
 
+def patch_rows(
+    d1T: sp.csr_matrix, C: np.ndarray, P: np.ndarray
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """``D = d1ᵀ[C, P]`` as COO ``(row in C, column in P, value)``, in ``D``'s CSR order.
+
+    Parameters
+    ----------
+    d1T : csr_matrix, shape (|E|, |F|)
+        Sorted indices.
+    C : (m,) int
+        Edges.
+    P : (p,) int, sorted
+        Faces.
+    """
+    loc = np.full(d1T.shape[1], -1, dtype=np.int64)
+    loc[P] = np.arange(P.size, dtype=np.int64)
+    r, c, v = rows_coo(d1T, C)
+    lc = loc[c]
+    keep = lc >= 0
+    return r[keep], lc[keep], v[keep]
+
+
 def patch_system(
     d1T: sp.csr_matrix,
     G: sp.csr_matrix,
@@ -52,6 +76,7 @@ def patch_system(
     bound: np.ndarray,
     C: np.ndarray,
     P: np.ndarray,
+    rows: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None,
 ) -> tuple[sp.csc_matrix, np.ndarray, int, int]:
     """Clarabel's ``(A, b, n_eq, n_in)`` for the patch QP on faces ``P``, edges ``C``.
 
@@ -73,6 +98,8 @@ def patch_system(
         The constrained edges.
     P : (p,) int, sorted
         The patch's faces (the unknowns, in this order).
+    rows : tuple, optional
+        :func:`patch_rows` of ``(d1T, C, P)`` when already computed.
 
     Returns
     -------
@@ -82,12 +109,7 @@ def patch_system(
     n_eq, n_in : int
         Equality rows (first) and inequality rows.
     """
-    loc = np.full(d1T.shape[1], -1, dtype=np.int64)
-    loc[P] = np.arange(P.size, dtype=np.int64)
-    r, c, v = rows_coo(d1T, C)
-    lc = loc[c]
-    keep = lc >= 0
-    r, lc, v = r[keep], lc[keep], v[keep]
+    r, lc, v = patch_rows(d1T, C, P) if rows is None else rows
     m = C.size
     eq_r = eq_c = eq_v = np.zeros(0)
     n_eq = 0
@@ -98,11 +120,41 @@ def patch_system(
         GD = GD[np.flatnonzero(np.diff(GD.indptr) > 0)].tocoo()
         n_eq = GD.shape[0]
         eq_r, eq_c, eq_v = GD.row, GD.col, GD.data
-    rows = np.concatenate([eq_r, n_eq + r, n_eq + m + r]).astype(np.int64)
+    ri = np.concatenate([eq_r, n_eq + r, n_eq + m + r]).astype(np.int64)
     cols = np.concatenate([eq_c, lc, lc]).astype(np.int64)
     vals = np.concatenate([eq_v, v, -v]).astype(float)
-    A = sp.csc_matrix((vals, (rows, cols)), shape=(n_eq + 2 * m, P.size))
+    A = sp.csc_matrix((vals, (ri, cols)), shape=(n_eq + 2 * m, P.size))
     A.sort_indices()
     bc = bound[C]
     b = np.concatenate([np.zeros(n_eq), bc - theta[C], bc + theta[C]])
     return A, b, n_eq, 2 * m
+
+
+def circulation(d0T: sp.csr_matrix, theta: np.ndarray, verts: np.ndarray) -> np.ndarray:
+    """``(d0ᵀθ)[verts]`` from those rows of ``d0ᵀ`` only (the same sums, in the same order).
+
+    Parameters
+    ----------
+    d0T : csr_matrix, shape (|V|, |E|)
+        Sorted indices.
+    theta : (|E|,) float
+    verts : (k,) int
+    """
+    r, c, v = rows_coo(d0T, verts)
+    return np.bincount(r, weights=v * theta[c], minlength=verts.size)
+
+
+def grow(adj: sp.csr_matrix, verts: np.ndarray, rings: int) -> np.ndarray:
+    """``verts`` and every vertex within ``rings`` edges of them (sorted).
+
+    Parameters
+    ----------
+    adj : csr_matrix, shape (|V|, |V|)
+        Vertex adjacency.
+    verts : (k,) int
+    rings : int
+    """
+    for _ in range(rings):
+        _, nb, _ = rows_coo(adj, verts)
+        verts = np.union1d(verts, nb)
+    return verts
