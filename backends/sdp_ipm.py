@@ -19,6 +19,14 @@ of the HKM direction is formed entrywise in :math:`O(s^2)` and each iteration co
 Cholesky factorisations and a few products of order :math:`s` (the time chain of n = 50
 frames: :math:`s = 52`).
 
+The fixed nodes are eliminated first (:func:`_fixed_elimination`): a feasible
+:math:`Y` has column :math:`p` equal to :math:`a_p` times the border's, so
+:math:`Y = T W T^H` and only :math:`W_{ii} = 1` remain. The bordered equality constraints
+themselves leave no strictly feasible point (every 2×2 minor
+:math:`[1, a_p; \bar a_p, 1]` is singular), and on lion at n = 50 the iteration on them
+stalled at a primal residual of 3e-6 and lost definiteness (``LinAlgError``), depending on
+the rounding of its input (BLAS threads, Poisson backend).
+
 Mehrotra's predictor–corrector from the infeasible start :math:`Y = Z = I`: the
 predictor (σ = 0) gives the affine steps, :math:`σ = (μ_{aff}/μ)^3`, and the corrector
 adds the second-order term; steps are 0.98 of the distance to the boundary of the cone
@@ -97,6 +105,25 @@ def _constraints(
     )
 
 
+def _fixed_elimination(prob: SyncProblem) -> NDArray[np.complex128]:
+    r"""``T`` ``(m+1, 1+|free|)`` with ``Y = T W Tᴴ`` for the bordered problem's feasible ``Y``.
+
+    ``Y ⪰ 0`` with unit diagonal and :math:`Y_{p0} = a_p`, :math:`|a_p| = 1`, forces
+    column ``p`` to be :math:`a_p` times the border's column: the fixed nodes are not
+    unknowns. ``T`` maps the border and the free nodes to all ``m + 1`` (``a_p``
+    normalised to modulus 1, as the problem validated it to 1e-8).
+    """
+    m = prob.m
+    fixed = np.asarray(prob.fixed_index, dtype=np.int64)
+    a = np.asarray(prob.fixed_value, dtype=np.complex128)
+    free = np.setdiff1d(np.arange(m), fixed)
+    T = np.zeros((m + 1, 1 + free.size), dtype=np.complex128)
+    T[0, 0] = 1.0
+    T[fixed + 1, 0] = a / np.abs(a)
+    T[free + 1, 1 + np.arange(free.size)] = 1.0
+    return T
+
+
 def _direction(state: tuple, sigma_mu: float, corr: NDArray | None) -> tuple[NDArray, ...]:
     """The HKM step: ``A(dX) = r_p``, ``Σ dy_j A_j + dZ = R_d``,
     ``X dZ + dX Z = σμ I − X Z − corr`` (``corr`` the predictor's ``dX dZ``)."""
@@ -134,6 +161,15 @@ class IPMSDP(SemidefiniteProgram):
         scale = float(np.abs(prob.C).max()) or 1.0  # the objective's scale: X is unchanged
         Chat = np.zeros((s, s), dtype=np.complex128)
         Chat[off:, off:] = -prob.C / scale
+        T = None
+        if bordered:  # eliminate the fixed nodes: Y = T W Tᴴ, only W_ii = 1 remain
+            T = _fixed_elimination(prob)
+            Chat = T.conj().T @ Chat @ T
+            Chat = 0.5 * (Chat + Chat.conj().T)
+            s = T.shape[1]
+            con = row = col = np.arange(s, dtype=np.int64)
+            val = np.ones(s, dtype=np.complex128)
+            b = np.ones(s)
         nc = b.size
         S = np.zeros((nc, con.size))  # constraint ← entry incidence
         S[con, np.arange(con.size)] = 1.0
@@ -189,6 +225,9 @@ class IPMSDP(SemidefiniteProgram):
             y = y + ad * dy
             Z = Z + ad * dZ
             Z = 0.5 * (Z + Z.conj().T)
+        if T is not None:
+            X = T @ X @ T.conj().T
+            X = 0.5 * (X + X.conj().T)
         Xr = X[off:, off:] if bordered else X
         return SDPResult(
             status=status,

@@ -21,3 +21,6 @@ stages:
 backends:
   lp: highs-milp
   sdp: ipm                         # an interior point like the paper's MOSEK (SCS: 1-22 s)
+  poisson: cholespy                # CHOLMOD, as MATLAB's backslash on SPD systems (extra
+                                   # `fast`); SuperLU column by column took 3x longer in
+                                   # eq. 6's CG (lion n = 50: 0.66 -> 0.21 s)

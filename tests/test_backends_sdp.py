@@ -183,3 +183,32 @@ def test_ipm_matches_scs_on_a_long_chain():
         scs = SCSSDP().solve(C, fixed=fixed)
         assert ipm.objective == pytest.approx(scs.objective, rel=1e-4)
         assert ipm.rounded_objective >= scs.rounded_objective - 1e-6 * abs(scs.rounded_objective)
+
+
+def test_ipm_converges_where_the_bordered_constraints_stalled():
+    """eq. 9 of lion at n = 50 (paper choices, CHOLMOD Poisson solves; ``data/``): with the
+    fixed ends as equality constraints on the bordered matrix the interior point stalled
+    at a primal residual of 3e-6 and raised ``LinAlgError`` (no strictly feasible point);
+    with the fixed nodes eliminated it is optimal in a few iterations, and its rounding
+    is at least as good as SCS's."""
+    from pathlib import Path
+
+    from polarinterp.backends.sdp_ipm import IPMSDP
+
+    d = np.load(Path(__file__).parent / "data" / "sync_lion_n50.npz")
+    fixed = {int(i): complex(v) for i, v in zip(d["fi"], d["fv"], strict=True)}
+    res = IPMSDP().solve(d["C"], fixed=fixed)
+    assert res.status is SolveStatus.OPTIMAL
+    assert int(res.raw_status.split()[2]) <= 30
+    np.testing.assert_allclose(np.diag(res.X).real, 1.0, atol=1e-8)
+    assert np.linalg.eigvalsh(res.X).min() > -1e-8 * np.abs(res.X).max()
+    for i, a in fixed.items():
+        assert res.rounded[i] == pytest.approx(a)
+    # the relaxation bounds every unit assignment, the rounding is one
+    assert res.objective >= res.rounded_objective - 1e-9 * abs(res.objective)
+    from polarinterp.backends.sdp_cvxpy import SCSSDP
+
+    if SCSSDP.available():
+        scs = SCSSDP().solve(d["C"], fixed=fixed)
+        assert res.rounded_objective >= scs.rounded_objective - 1e-9 * abs(scs.rounded_objective)
+        assert res.objective == pytest.approx(scs.objective, rel=1e-5)
