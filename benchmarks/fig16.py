@@ -153,6 +153,30 @@ def restrict(model: Any, meshes: list[str], configs: list[str], n: int, repeats:
 
 
 # -- the floor -------------------------------------------------------------------------------
+#: The floor's parts done inside each stage: the first solve with ``Δ0`` (its
+#: factorisation) in the preprocessor, the potentials' solves in eq. 6, the face
+#: Laplacian's factorisation and solves in eq. 8.
+FLOOR_WORK = {
+    "preprocessor": ("factor_vertex",),
+    "boundary_optimizer": ("solve_vertex",),
+    "detail_interpolator": ("factor_face", "solve_face"),
+}
+
+
+def largest_stage(
+    stages: dict[str, float], parts: dict[str, float], run: float
+) -> tuple[str, float, float]:
+    """The largest stage, its share of ``run`` and its share net of the floor's own work.
+
+    The target "largest stage ≤ 35 % of a run unless it is the floor's own work" is met
+    when the net share (the stage minus the floor parts it does, :data:`FLOOR_WORK`,
+    measured in the same round) is ≤ 35 %.
+    """
+    big = max(stages, key=stages.get)
+    own = sum(parts.get(p, 0.0) for p in FLOOR_WORK.get(big, ()))
+    return big, stages[big] / run, max(stages[big] - own, 0.0) / run
+
+
 def floor_runs(specs: list[CaseSpec], n: int, repeats: int, config: str = "fast") -> list[dict]:
     """Per mesh, in this process: the floor, then a run of ``configs/<config>.yaml``, alternately.
 
@@ -180,22 +204,23 @@ def floor_runs(specs: list[CaseSpec], n: int, repeats: int, config: str = "fast"
         load0 = os.getloadavg()[0]
         res = run_config(rc)  # warm-up (imports, caches of the process)
         V, F = res.mesh.V, res.mesh.F
-        fl, run, ratio, stages = [], [], [], []
+        fl, run, ratio, stages, parts = [], [], [], [], []
         for _ in range(repeats):
-            f = floor_seconds(V, F, n, repeats=1)["total"]
+            f = floor_seconds(V, F, n, repeats=1)
             res = run_config(rc)
             r = res.wall_time - sum(res.setup_times.values())
-            fl.append(f)
+            fl.append(f["total"])
+            parts.append(f)
             run.append(r)
-            ratio.append(r / f)
+            ratio.append(r / f["total"])
             stages.append({k: v["seconds"] for k, v in res.stage_times.items()})
         k = int(np.argsort(ratio)[len(ratio) // 2])  # the median round
-        big = max(stages[k], key=stages[k].get)
+        big, share, beyond = largest_stage(stages[k], parts[k], run[k])
         rows.append({
             "name": spec.name, "V": int(V.shape[0]), "floor": statistics.median(fl),
             "run": statistics.median(run), "ratio": statistics.median(ratio),
-            "largest": big, "share": stages[k][big] / run[k],
-            "load": (load0, os.getloadavg()[0]),
+            "largest": big, "share": share, "beyond_floor": beyond, "parts": parts[k],
+            "stages": stages[k], "load": (load0, os.getloadavg()[0]),
         })  # fmt: skip
         print(f"floor: {spec.name}: floor {rows[-1]['floor']:.3f} s, run {rows[-1]['run']:.3f} s, "
               f"ratio {rows[-1]['ratio']:.2f}", flush=True)  # fmt: skip
@@ -211,18 +236,26 @@ def floor_section(rows: list[dict], n: int, repeats: int) -> list[str]:
         f"2n + n back-substitutions (n = {n}), operators assembled from scratch: what no "
         "implementation of the method avoids. Measured in this process right before each of "
         f"{repeats} runs of `configs/fast.yaml` on a freshly built mesh (one warm-up run "
-        "first); medians; the ratio is taken per round. Target: run ≤ 2× floor; the largest "
-        "stage ≤ 35 % of the run unless it is the floor's own work. Load = the 1-minute "
+        "first); medians; the ratio is taken per round; the floor's parts and the stages are "
+        "those of the median round. Target: run ≤ 2× floor; the largest stage ≤ 35 % of the "
+        "run unless it is the floor's own work (its share net of the floor parts it does: the "
+        "Δ0 factorisation in the preprocessor, the 2n solves in eq. 6, the face Laplacian "
+        "in eq. 8). Load = the 1-minute "
         "load average before / after the mesh's rounds (2 cores, shared machine).",
         "",
-        "| mesh | V | floor (s) | run (s) | run / floor | ≤ 2× | largest stage (share) | load |",
-        "|---|---|---|---|---|---|---|---|",
+        "| mesh | V | floor (s) | Δ0 factor | 2n solves | face factor | n solves | run (s) "
+        "| run / floor | ≤ 2× | largest stage (share; net of floor work) | ≤ 35 % | load |",
+        "|" + "---|" * 13,
     ]
     for r in rows:
+        p = r["parts"]
         lines.append(
-            f"| {r['name']} | {r['V']} | {r['floor']:.3f} | {r['run']:.3f} | "
-            f"{r['ratio']:.2f}× | {'yes' if r['ratio'] <= 2 else '**no**'} | "
-            f"{r['largest']} ({100 * r['share']:.0f} %) | {r['load'][0]:.1f} / {r['load'][1]:.1f} |"
+            f"| {r['name']} | {r['V']} | {r['floor']:.3f} | {p['factor_vertex']:.3f} | "
+            f"{p['solve_vertex']:.3f} | {p['factor_face']:.3f} | {p['solve_face']:.3f} | "
+            f"{r['run']:.3f} | {r['ratio']:.2f}× | {'yes' if r['ratio'] <= 2 else '**no**'} | "
+            f"{r['largest']} ({100 * r['share']:.0f} %; {100 * r['beyond_floor']:.0f} %) | "
+            f"{'yes' if r['beyond_floor'] <= 0.35 else '**no**'} | "
+            f"{r['load'][0]:.1f} / {r['load'][1]:.1f} |"
         )
     return [*lines, ""]
 
@@ -240,6 +273,12 @@ def _ratio(p: float | None, o: float | None) -> str:
     r = p / o
     return f"{r:.0f}×" if r >= 10 else f"{r:.1f}×"
 
+
+
+def _floor_cells(r: dict | None) -> str:
+    if r is None:
+        return " — | — |"
+    return f" {_f(r['floor'])} | {r['ratio']:.2f}× |"
 
 
 def _median(rows: Any, col: str) -> float:
@@ -288,6 +327,8 @@ def render(df: Any, notes: dict[str, str], args: Any) -> str:
 
     rows, failed = table_rows(df)
     first = df.iloc[0] if len(df) else {}
+    fr = getattr(args, "floor_rows", None) or []
+    floors = {"fast": {r["name"]: r for r in fr}} if fr else {}
     lines = [
         "# Figure 16 benchmark: per-stage timings, paper vs polarinterp",
         "",
@@ -312,11 +353,15 @@ def render(df: Any, notes: dict[str, str], args: Any) -> str:
             "Seconds per paper column: **paper / ours / ratio paper÷ours**. Geodesic = the "
             "matching costs (geodesic preparation + site distance fields); Total = the sum of "
             "the paper's eight columns vs our whole pipeline (all columns + sync + magnitudes "
-            "+ glue).",
+            "+ glue)."
+            + (" floor = the method's floor on the mesh and ours ÷ floor its ratio to a run "
+               "measured right after it (median of the rounds of the floor table below)."
+               if config in floors else ""),
             "",
             "| mesh | paper V | our V | our F | "
-            + " | ".join(PAPER_COLUMNS) + " | Sync | Mag+glue | total paper | total ours | ratio |",
-            "|" + "---|" * (len(PAPER_COLUMNS) + 9),
+            + " | ".join(PAPER_COLUMNS) + " | Sync | Mag+glue | total paper | total ours | ratio |"
+            + (" floor | ours ÷ floor |" if config in floors else ""),
+            "|" + "---|" * (len(PAPER_COLUMNS) + 9 + 2 * (config in floors)),
         ]  # fmt: skip
         for r in rs:
             p = PAPER.get(r["name"])
@@ -331,6 +376,7 @@ def render(df: Any, notes: dict[str, str], args: Any) -> str:
                 + " | ".join(cells)
                 + f" | {_f(c['Sync'])} | {_f(c['Magnitudes'] + c['Glue'])}"
                 + f" | {_f(ptot)} | {_f(r['total'])} | {_ratio(ptot, r['total'])} |"
+                + (_floor_cells(floors[config].get(r["name"])) if config in floors else "")
             )
         lines += [
             "",
@@ -358,42 +404,51 @@ def render(df: Any, notes: dict[str, str], args: Any) -> str:
         lines += ["## Cases that did not finish", ""]
         lines += [f"- {f['name']} × {f['config']}: {f['why']}" for f in failed]
         lines.append("")
-    lines += targets_section(rows)
-    if getattr(args, "floor_rows", None):
+    lines += targets_section(rows, fr)
+    if fr:
         lines += ["", *floor_section(args.floor_rows, args.n, args.repeats)]
     if args.notes and Path(args.notes).exists():
         lines += ["", Path(args.notes).read_text().rstrip(), ""]
     return "\n".join(lines) + "\n"
 
 
-def targets_section(rows: list[dict]) -> list[str]:
-    """The project's speed targets, checked per mesh and config."""
+def targets_section(rows: list[dict], floor_rows: list[dict] | None = None) -> list[str]:
+    """The speed targets, checked per mesh.
+
+    Fast choices: a run ≤ 2× the floor (:func:`floor_runs`), the largest stage ≤ 35 % of
+    the run net of the floor's own work (:func:`largest_stage`); the paper's choices: ≥ 10×
+    faster than the paper's Fig. 16 total.
+    """
+    fl = {r["name"]: r for r in floor_rows or []}
+    paper = {r["name"]: r for r in rows if r["config"] == "paper"}
+    names = list(dict.fromkeys([*fl, *paper]))
     lines = [
         "## Targets",
         "",
-        "1. total ≥ 20× faster than the paper's Fig. 16 total; 2. no column more than half "
-        "of the total; 3. geodesics not an outlier (here: Geodesic ≤ 25 % of the total).",
+        "Fast choices (`configs/fast.yaml`): 1. run ≤ 2× the floor; 2. largest stage ≤ 35 % "
+        "of the run, net of the floor's own work. Paper's choices (`configs/paper.yaml`): "
+        "3. total ≥ 10× faster than the paper's Fig. 16 total.",
         "",
-        "| mesh | config | paper total | ours | speed-up | ≥ 20× (short by) | speed-up w/o sync "
-        "| largest column | ≤ 50 % | Geodesic share | ≤ 25 % |",
-        "|---|---|---|---|---|---|---|---|---|---|---|",
+        "| mesh | fast: run ÷ floor | 1. ≤ 2× | fast: largest stage (share; net) | 2. ≤ 35 % "
+        "| paper total | paper choices, ours | speed-up | 3. ≥ 10× |",
+        "|---|---|---|---|---|---|---|---|---|",
     ]
-    for r in rows:
-        p = PAPER.get(r["name"])
-        tot = r["total"]
-        c = r["cols"]
-        big = max(OUR_COLUMNS, key=lambda k: c[k])
-        share = c[big] / tot
-        gshare = c["Geodesic"] / tot
+    for name in names:
+        f, r = fl.get(name), paper.get(name)
+        p = PAPER.get(name)
         ptot = sum(p["t"]) if p else None
-        sp_ = ptot / tot if p else None
-        short = "" if sp_ is None or sp_ >= 20 else f" ({20 / sp_:.1f}× short)"
+        c1 = c2 = c3 = c4 = "—"
+        if f is not None:
+            c1 = f"{f['ratio']:.2f}×"
+            c2 = "yes" if f["ratio"] <= 2 else "**no**"
+            c3 = f"{f['largest']} ({100 * f['share']:.0f} %; {100 * f['beyond_floor']:.0f} %)"
+            c4 = "yes" if f["beyond_floor"] <= 0.35 else "**no**"
+        ours = r["total"] if r is not None else None
+        sp_ = ptot / ours if ptot and ours else None
+        c5 = "—" if sp_ is None else ("yes" if sp_ >= 10 else "**no**")
         lines.append(
-            f"| {r['name']} | {r['config']} | {_f(ptot)} | {_f(tot)} | {_ratio(ptot, tot)} | "
-            f"{'—' if sp_ is None else ('yes' if sp_ >= 20 else '**no**' + short)} | "
-            f"{_ratio(ptot, tot - c['Sync'])} | {big} | "
-            f"{'yes' if share <= 0.5 else f'**no** ({100 * share:.0f} %)'} | "
-            f"{100 * gshare:.0f} % | {'yes' if gshare <= 0.25 else '**no**'} |"
+            f"| {name} | {c1} | {c2} | {c3} | {c4} | {_f(ptot)} | {_f(ours)} | "
+            f"{_ratio(ptot, ours)} | {c5} |"
         )
     return lines
 

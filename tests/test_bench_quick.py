@@ -137,3 +137,15 @@ def test_fig16_study_renders_from_the_results_table(tmp_path):
     assert "| sphere | fast | 4.740 |" in md
     geo = df["matching_problem.seconds"].iloc[-1]
     assert 0 < geo < df["seconds.pipeline"].iloc[-1]
+
+
+def test_fig16_largest_stage_net_of_the_floor_work():
+    """The "largest stage ≤ 35 % unless it is the floor's own work" rule of fig16.md."""
+    fig16 = _load_fig16()
+    parts = {"factor_vertex": 0.2, "solve_vertex": 0.1, "factor_face": 0.3, "solve_face": 0.1}
+    stages = {"preprocessor": 0.25, "detail_interpolator": 0.5, "splatter": 0.3}
+    big, share, net = fig16.largest_stage(stages, parts, 1.0)
+    assert big == "detail_interpolator" and share == 0.5
+    assert net == pytest.approx(0.1)  # 0.5 minus the face Laplacian's 0.4
+    big, share, net = fig16.largest_stage({"splatter": 0.4, "preprocessor": 0.3}, parts, 1.0)
+    assert big == "splatter" and share == net == 0.4  # no floor work in the splatter
