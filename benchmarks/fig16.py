@@ -57,9 +57,17 @@ import time
 from pathlib import Path
 from typing import Any
 
-import numpy as np
-import yaml
-from cases import ROOT, SHARED, CaseSpec, make_keyframes, shared_cases
+# the floor rounds run in this process: BLAS pinned to one thread as in the study's
+# workers (polarinterp/study/executor.py), set before numpy loads its BLAS. Unpinned
+# OpenBLAS on this loaded 2-core machine spin-waits in small dense products: duck's run
+# measured 0.275 s unpinned against 0.114 s pinned (floor 0.013 s either way)
+for _var in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS",
+             "VECLIB_MAXIMUM_THREADS", "NUMEXPR_NUM_THREADS"):  # fmt: skip
+    os.environ.setdefault(_var, "1")
+
+import numpy as np  # noqa: E402
+import yaml  # noqa: E402
+from cases import ROOT, SHARED, CaseSpec, make_keyframes, shared_cases  # noqa: E402
 
 STUDY = ROOT / "studies" / "fig16.yaml"
 KEYS = ROOT / "benchmarks" / "cache" / "fig16"

@@ -130,11 +130,22 @@ def test_fig16_study_renders_from_the_results_table(tmp_path):
     assert len(study.cells) == 1 and study.model.cache_meshes == 0
     df = run_study(study, output=tmp_path / "out", sync=True)
     assert (df["phase"] == "cold").all()  # every run prepared its own mesh
-    args = types.SimpleNamespace(quick=True, n=3, repeats=1, workers=1, notes=None)
+    parts = {"factor_vertex": 0.002, "solve_vertex": 0.001, "factor_face": 0.004,
+             "solve_face": 0.001, "operators": 0.002, "total": 0.01}  # fmt: skip
+    floor_rows = [{
+        "name": "sphere", "V": 162, "floor": 0.01, "run": 0.03, "ratio": 3.0,
+        "largest": "detail_interpolator", "share": 0.4, "beyond_floor": 0.2, "parts": parts,
+        "stages": {}, "load": (1.0, 1.5),
+    }]  # fmt: skip
+    args = types.SimpleNamespace(
+        quick=True, n=3, repeats=1, workers=1, notes=None, floor_rows=floor_rows
+    )
     md = fig16.render(df, {"sphere": "8 × +1/4 → smoothest"}, args)
     row = next(line for line in md.splitlines() if line.startswith("| sphere | 642 | 162 |"))
     assert row.count("/") >= 16 and "## `configs/fast.yaml` stage choices" in md
-    assert "| sphere | fast | 4.740 |" in md
+    assert row.endswith("| 0.010 | 3.00× |")  # the floor and ours ÷ floor columns
+    assert "| sphere | 3.00× | **no** | detail_interpolator (40 %; 20 %) | yes |" in md
+    assert "| sphere | 162 | 0.010 | 0.002 | 0.001 | 0.004 | 0.001 | 0.030 | 3.00× |" in md
     geo = df["matching_problem.seconds"].iloc[-1]
     assert 0 < geo < df["seconds.pipeline"].iloc[-1]
 
