@@ -40,6 +40,8 @@ Usage::
     python benchmarks/fig16.py --quick              # sphere and lilium, n = 10, 1 run
     python benchmarks/fig16.py --meshes lion,beetle --configs fast --repeats 5 --workers 2
     python benchmarks/fig16.py --keyframes-only     # only build + verify the keyframes
+    python benchmarks/fig16.py --reuse-floor --notes benchmarks/results/fig16-notes.md
+                                                    # render again, nothing re-measured
 
 ``--quick`` writes ``/tmp/fig16-quick.md`` unless ``--out``. Without ``../shared`` there
 is nothing to run.
@@ -523,6 +525,8 @@ def main() -> int:
     ap.add_argument("--notes", default=None, help="markdown appended to the report")
     ap.add_argument("--no-floor", action="store_true",
                     help="skip the floor measurement (run/floor of the fast choices)")
+    ap.add_argument("--reuse-floor", action="store_true",
+                    help="render with the floor rounds saved by the last run (floor.json)")
     ap.add_argument("--keyframes-only", action="store_true",
                     help="only build and verify the keyframes (no interpolation)")  # fmt: skip
     args = ap.parse_args()
@@ -547,8 +551,17 @@ def main() -> int:
     progress = RichStudyProgress() if sys.stderr.isatty() else StudyProgress()
     df = run_study(study, output=args.results, workers=args.workers,
                    scheduler=args.scheduler, rerun=args.rerun, progress=progress)
-    args.floor_rows = (None if args.no_floor or "fast" not in args.configs.split(",")
-                       else floor_runs(specs, args.n, args.repeats))
+    saved = Path(args.results) / "floor.json"
+    if args.reuse_floor:  # render again from the last floor rounds (e.g. edited notes)
+        if not saved.is_file():
+            print(f"fig16: --reuse-floor: {saved} is absent (run without it first)")
+            return 2
+        args.floor_rows = json.loads(saved.read_text())
+    elif args.no_floor or "fast" not in args.configs.split(","):
+        args.floor_rows = None
+    else:
+        args.floor_rows = floor_runs(specs, args.n, args.repeats)
+        saved.write_text(json.dumps(args.floor_rows, indent=1) + "\n")
     out = Path(args.out) if args.out else (
         Path("/tmp/fig16-quick.md") if args.quick else ROOT / "benchmarks/results/fig16.md"
     )  # fmt: skip
