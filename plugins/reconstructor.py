@@ -157,9 +157,12 @@ class LSQReconstructor(Reconstructor):
         if not direct:  # the tree-integrated power forms: CG's start and gauge
             ang = tree.integrate(mesh.transport[None, :] + g, 0.0) - psi_f
             ang -= ang[:, root : root + 1]
+        diag = deg[fidx] + 0j  # the same in every frame
+        tr = mesh.transport[it]
         for k in range(g.shape[0]):
-            rot = np.exp(1j * N * (mesh.transport[it] + g[k, it] + detail[k]))
-            vals = np.concatenate([deg[fidx] + 0j, -rot[both], -rot[both].conj()])
+            rot = np.exp(1j * N * (tr + g[k, it] + detail[k]))
+            rb = rot[both]
+            vals = np.concatenate([diag, -rb, -rb.conj()])
             if perm is None:  # two faces sharing two edges: let scipy sum the duplicates
                 Aff = sp.csr_matrix((vals, (rows, cols)), shape=(m, m))
             else:
