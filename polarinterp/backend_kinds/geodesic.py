@@ -69,13 +69,34 @@ def edge_graph(V: NDArray[np.float64], F: NDArray[np.int64]) -> sp.csr_matrix:
     return (G + G.T).tocsr()
 
 
-def dijkstra_path(G: sp.csr_matrix, source: int, target: int) -> NDArray[np.int64]:
-    """Shortest edge path ``source -> target`` in the graph ``G`` (vertex indices)."""
+#: Shortest-path trees kept per prepared mesh for :func:`descent_path`'s fallback
+#: (``|V|`` int32 each; the oldest is dropped beyond this many roots).
+TAIL_TREES = 16
+
+
+def dijkstra_path(
+    G: sp.csr_matrix,
+    source: int,
+    target: int,
+    trees: dict[int, NDArray[np.int32]] | None = None,
+) -> NDArray[np.int64]:
+    """Shortest edge path ``source -> target`` in the graph ``G`` (vertex indices).
+
+    ``trees`` (optional) keeps the shortest-path tree of each ``target`` (Dijkstra's
+    predecessors) for later calls with the same ``target`` on the same ``G``: the
+    same path, one Dijkstra per target instead of one per call.
+    """
     from scipy.sparse.csgraph import dijkstra
 
     if source == target:
         return np.array([source], dtype=np.int64)
-    _, pred = dijkstra(G, directed=False, indices=target, return_predecessors=True)
+    pred = None if trees is None else trees.get(int(target))
+    if pred is None:
+        _, pred = dijkstra(G, directed=False, indices=target, return_predecessors=True)
+        if trees is not None:
+            if len(trees) >= TAIL_TREES:
+                trees.pop(next(iter(trees)))
+            trees[int(target)] = pred
     out = [source]
     v = source
     while v != target:
@@ -87,7 +108,11 @@ def dijkstra_path(G: sp.csr_matrix, source: int, target: int) -> NDArray[np.int6
 
 
 def descent_path(
-    G: sp.csr_matrix, d: NDArray[np.float64], source: int, target: int
+    G: sp.csr_matrix,
+    d: NDArray[np.float64],
+    source: int,
+    target: int,
+    trees: dict[int, NDArray[np.int32]] | None = None,
 ) -> NDArray[np.int64]:
     """Vertex path ``source -> target`` by steepest descent of ``d`` (see module notes).
 
@@ -98,6 +123,8 @@ def descent_path(
     d : ndarray, shape (nV,)
         Distance field of ``source``.
     source, target : int
+    trees : dict, optional
+        Shortest-path trees by root for the Dijkstra fallback (:func:`dijkstra_path`).
 
     Returns
     -------
@@ -110,20 +137,30 @@ def descent_path(
     seen = {int(target)}
     v = int(target)
     indptr, indices, data = G.indptr, G.indices, G.data
+    at = d.item  # Python floats: the same IEEE arithmetic as the arrays, without their
+    # per-call overhead (a step looks at ~6 neighbours; numpy's small-array calls cost
+    # ~40 µs a step, hundreds of paths of tens of steps on a 60k-face mesh)
+    source = int(source)
     while v != source:
-        nb = indices[indptr[v] : indptr[v + 1]]
-        ln = data[indptr[v] : indptr[v + 1]]
+        lo, hi = int(indptr[v]), int(indptr[v + 1])
+        nb = indices[lo:hi].tolist()
         if source in nb:
-            v = int(source)
-            rev.append(v)
+            rev.append(source)
             break
-        drop = (d[v] - d[nb]) / ln
-        ok = (d[nb] < d[v]) & np.fromiter((int(u) not in seen for u in nb), bool, nb.size)
-        if not ok.any():
-            tail = dijkstra_path(G, v, source)  # local minimum: finish on edges
+        ln = data[lo:hi].tolist()
+        dv = at(v)
+        pick, best = -1, -np.inf
+        for u, w in zip(nb, ln, strict=True):  # steepest unseen descent, first on ties
+            du = at(u)
+            if du < dv and u not in seen:
+                drop = (dv - du) / w
+                if pick < 0 or drop > best:
+                    pick, best = u, drop
+        if pick < 0:
+            tail = dijkstra_path(G, v, source, trees)  # local minimum: finish on edges
             rev.extend(int(u) for u in tail[1:])
             break
-        v = int(nb[np.flatnonzero(ok)[np.argmax(drop[ok])]])
+        v = pick
         rev.append(v)
         seen.add(v)
     return np.asarray(rev[::-1], dtype=np.int64)
@@ -242,7 +279,11 @@ class PreparedGeodesic(ABC):
         note("geodesic", self.solver, "path")
         if s == t:
             return np.array([s], dtype=np.int64)
-        return descent_path(self.graph, np.asarray(d, dtype=np.float64), s, t)
+        return descent_path(self.graph, np.asarray(d, dtype=np.float64), s, t, self._trees())
+
+    def _trees(self) -> dict[int, NDArray[np.int32]]:
+        """The Dijkstra trees of :func:`descent_path`'s fallback on this mesh."""
+        return self.__dict__.setdefault("_dijkstra_trees", {})
 
     # -- backend hooks ---------------------------------------------------------------
     @abstractmethod
@@ -266,7 +307,9 @@ class PreparedGeodesic(ABC):
         return np.stack([self._distances(np.array([s]))[targets] for s in sources])
 
     def _path(self, source: int, target: int) -> NDArray[np.int64]:
-        return descent_path(self.graph, self._distances(np.array([source])), source, target)
+        return descent_path(
+            self.graph, self._distances(np.array([source])), source, target, self._trees()
+        )
 
 
 class GeodesicSolver(Backend):
