@@ -231,7 +231,8 @@ def crossing_rotation(mesh: TriMesh, edges: np.ndarray) -> np.ndarray:
             (np.ones(chunk.size), (chunk, np.arange(chunk.size))),
             shape=(mesh.n_edges, chunk.size),
         )
-        beta = mesh.face_laplacian_factor.solve(np.asarray((mesh.d1_reduced @ chi).todense()))
+        rhs = np.asarray((mesh.d1_reduced @ chi).todense())
+        beta = mesh.face_laplacian_factor.solve(rhs, refine=0)  # a pace: no refinement
         full = np.asarray(beta)[mesh.face_group]  # (|F|, chunk)
         size[c0 : c0 + chunk.size] = np.mean(
             np.abs(full - np.median(full, axis=0, keepdims=True)), axis=0
