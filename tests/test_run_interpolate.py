@@ -330,3 +330,15 @@ def test_few_to_many_singularities_stress() -> None:
     r = interp(m, f0, f1, 10)
     check(m, [f0, f1], r)
     assert np.count_nonzero(r.vertex_indices[-1]) == 32
+
+
+def test_paper_preset_is_paper_yaml() -> None:
+    """``PAPER`` and ``configs/paper.yaml`` make the same choices (but the Poisson
+    backend, which the preset leaves to the default so a base install can use it)."""
+    from pathlib import Path
+
+    import yaml
+
+    cfg = yaml.safe_load((Path(__file__).parents[1] / "configs" / "paper.yaml").read_text())
+    assert PAPER["stages"] == cfg["stages"]
+    assert PAPER["backends"] == {k: v for k, v in cfg["backends"].items() if k != "poisson"}

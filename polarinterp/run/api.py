@@ -31,6 +31,8 @@ __all__ = ["PAPER", "interpolate", "interpolate_keyframes"]
 #: arguments of :func:`interpolate`: MILP matching, snapping at constant arc-length speed
 #: without spreading or sub-edge motion, CG for eq. 6 and 8, greedy rounding,
 #: least-squares reconstruction, the SDP relaxation, and no legalisation of the detail part.
+#: One difference: ``configs/paper.yaml`` also picks the ``cholespy`` Poisson backend (the
+#: ``fast`` extra); ``PAPER`` leaves the default so that it works on a base install.
 PAPER: dict[str, dict[str, Any]] = {
     "stages": {
         "matcher": "milp",
@@ -46,7 +48,7 @@ PAPER: dict[str, dict[str, Any]] = {
         "synchronizer": "sdp",
         "magnitude_interpolator": "log",
     },
-    "backends": {"lp": "highs-milp", "sdp": "scs"},
+    "backends": {"lp": "highs-milp", "sdp": "ipm"},
 }
 
 
