@@ -32,11 +32,16 @@ a two-source set on a bumpy square, one on the boundary, 5.5 % (Neumann 9.2 %).
 
 Factorisations
 --------------
-``prepare`` factorises :math:`M + t\Delta` (and its boundary-pinned Dirichlet block)
-and :math:`\Delta` pinned at one vertex per connected component through one Poisson
-backend (option ``poisson``; default :func:`polarinterp.mesh.factor.default_poisson`,
-``scipy-metis`` → ``cholespy`` → ``scipy-direct``). No iterative refinement: the
-heat method's discretisation error (~1 %) dwarfs a direct solve's residual.
+The first solve (or ``factorise``) factorises :math:`M + t\Delta` (and its
+boundary-pinned Dirichlet block) and :math:`\Delta` pinned at one vertex per connected
+component through one Poisson backend (option ``poisson``; default
+:func:`polarinterp.mesh.factor.default_poisson`, ``scipy-metis`` → ``cholespy`` →
+``scipy-direct``). No iterative refinement: the heat method's discretisation error
+(~1 %) dwarfs a direct solve's residual. In a run the prepared object is attached to
+its mesh (:meth:`_PreparedHeatNative.attach`): the factors then live in the mesh's
+factor cache (released after the splatter) and the Poisson step uses the mesh's own
+``Δ0`` factor when :math:`\Delta = \Delta_0` (closed mesh, no cotan weight clamped, same
+backend) — one factorisation fewer.
 
 Many sources at once
 --------------------
@@ -52,12 +57,15 @@ wider blocks measured slower; ``batch_mb`` caps the memory).
 Paths: steepest descent of the source's distance field snapped to vertices and
 edges (:func:`~polarinterp.backend_kinds.geodesic.descent_path`), with a Dijkstra fallback,
 as for ``heat``. Vertices in a connected component without a source get ``inf``.
+
+One concept — the heat method on one mesh: its operators, its factors (and their
+sharing with the mesh's) and its batched solves — hence one module.
 """
 
 from __future__ import annotations
 
 from collections.abc import Sequence
-from typing import ClassVar, Literal
+from typing import Any, ClassVar, Literal
 
 import numpy as np
 import scipy.sparse as sp
@@ -70,9 +78,18 @@ from polarinterp.backend_kinds.geodesic import (
     _as_index_array,
 )
 from polarinterp.backend_kinds.poisson import PreparedPoisson
+from polarinterp.numerics.geodesics import GEODESIC_FACTOR_PREFIX
 from polarinterp.usage import note
 
 __all__ = ["HeatNativeGeodesic", "HeatNativeOptions"]
+
+#: Largest ``‖Δ − Δ0‖_max / ‖Δ0‖_max`` at which the Poisson step refines on ``Δ0``'s factor
+#: (:meth:`_PreparedHeatNative.attach`).
+SHARE_MAX_DIFFERENCE = 1e-3
+#: Relative residual per column of that refinement.
+SHARE_TOL = 1e-13
+#: Refinement steps before the own factor is built instead.
+SHARE_MAX_STEPS = 8
 
 #: Memory (bytes) of the per-face gradient block of one chunk of columns in step 2.
 _GRADIENT_CHUNK_BYTES = 256 * 2**20
@@ -210,20 +227,114 @@ class _PreparedHeatNative(PreparedGeodesic):
         self.poisson = poisson.name
         #: right-hand sides per backend call (option ``columns``)
         self.columns = options.columns or self._NATIVE_COLUMNS.get(poisson.name, 1)
-        A = (sp.diags(self.mass) + self.t * self.L).tocsr()
-        self._A = A
-        self._heat: PreparedPoisson = poisson.prepare(A)
+        self._backend = poisson
+        self._A = (sp.diags(self.mass) + self.t * self.L).tocsr()
+        self._first = first
         self.boundary = _boundary_vertices(F, self.n_vertices)
         self._on_boundary = np.zeros(self.n_vertices, dtype=bool)
         self._on_boundary[self.boundary] = True
-        self._heat_dirichlet: PreparedPoisson | None = None
-        if (
+        self._dirichlet = bool(
             options.boundary == "average"
             and self.boundary.size
             and self.boundary.size < self.n_vertices
+        )
+        #: where the factors live: the mesh's factor cache once :meth:`attach` ed, else here
+        self._cache: Any = None
+        self._own: dict[str, Any] = {}
+        self._key = f"{GEODESIC_FACTOR_PREFIX}heat-native:{id(self)}."
+        #: whether the Poisson step uses the mesh's ``Δ0`` factor (see :meth:`attach`)
+        self.shares_laplacian = False
+        self._mesh: Any = None
+
+    # -- factors ------------------------------------------------------------------------
+    def attach(self, mesh: Any) -> None:
+        r"""Keep the factors in ``mesh.factors`` and share ``Δ0``'s factor where valid.
+
+        Called by :func:`polarinterp.numerics.geodesics.prepared_geodesic` (this object
+        was prepared from ``mesh.V, mesh.F``). The factors built so far move to the
+        mesh's cache (names ``geodesic.heat-native:…``; the run releases them after the
+        splatter, a later solve rebuilds them). The Poisson step :math:`\Delta\phi = r`
+        is then solved with ``mesh.laplacian_factor`` instead of a factorisation of its
+        own when ``Δ0`` is this Laplacian up to its clamped weights: no ears (``Δ0``
+        pins them), ``‖Δ − Δ0‖_max ≤`` :data:`SHARE_MAX_DIFFERENCE` ``‖Δ0‖_max`` (on a
+        mesh with boundary the two differ by the boundary edges' weights, which ``Δ0``
+        drops) and the same Poisson backend. ``Δ0`` — a cotan weight clamped up to
+        ``1e-5`` where this one is smaller (a right or obtuse angle) — is the
+        preconditioner of iterative refinement on ``Δ`` itself, to a relative residual
+        of :data:`SHARE_TOL` (one or two extra back-substitutions); should that not
+        converge, the own factor is built. ``Δ0``'s factor pins one vertex, this one
+        another: the solutions differ by a constant, which
+        :math:`d = \phi - \min_S \phi` removes.
+        """
+        self._cache, self._mesh = mesh.factors, mesh
+        for name, value in self._own.items():
+            self._cache.get(self._key + name, lambda v=value: v)
+        self._own = {}
+        if (
+            not mesh.ears.any()
+            and mesh.n_vertices == self.n_vertices
+            and getattr(mesh.poisson, "name", None) == self.poisson
         ):
-            self._heat_dirichlet = poisson.prepare(A, pin=self.boundary)
-        self._poisson: PreparedPoisson = poisson.prepare(self.L, pin=first)
+            D = mesh.laplacian
+            scale = float(abs(D).max())
+            if float(abs(self.L - D).max()) <= SHARE_MAX_DIFFERENCE * scale:
+                self.shares_laplacian = True
+                self._cache.release(self._key + "poisson")
+        self.factorise()
+
+    def _get(self, name: str, build: Any) -> Any:
+        if self._cache is not None:
+            return self._cache.get(self._key + name, build)
+        if name not in self._own:
+            self._own[name] = build()
+        return self._own[name]
+
+    def factorise(self) -> None:
+        """Build the factors now (else they are built by the first solve: after
+        ``prepare``, or after a release)."""
+        _ = self._heat, self._heat_dirichlet, self._poisson_solve  # each built on access
+        if self.shares_laplacian:
+            _ = self._mesh.laplacian_factor
+
+    @property
+    def _heat(self) -> PreparedPoisson:
+        return self._get("heat", lambda: self._backend.prepare(self._A))
+
+    @property
+    def _heat_dirichlet(self) -> PreparedPoisson | None:
+        if not self._dirichlet:
+            return None
+        return self._get(
+            "heat_dirichlet", lambda: self._backend.prepare(self._A, pin=self.boundary)
+        )
+
+    @property
+    def _poisson_solve(self) -> Any:
+        """``R ↦ Φ`` for the Poisson step (its own factor, or ``Δ0``'s; see :meth:`attach`)."""
+        if self.shares_laplacian and self._cache is not None:
+            return self._shared_solve
+        prepared = self._get("poisson", lambda: self._backend.prepare(self.L, pin=self._first))
+        return lambda R: prepared.solve(R, checked=False)
+
+    def _shared_solve(self, R: NDArray[np.float64]) -> NDArray[np.float64]:
+        """``Δ Φ = R`` by refinement preconditioned with ``Δ0``'s factor (see :meth:`attach`)."""
+        fac = self._mesh.laplacian_factor
+        X = fac.solve(R, refine=0)
+        nr = np.linalg.norm(R, axis=0)
+        for _ in range(SHARE_MAX_STEPS):
+            S = R - self.L @ X
+            if np.all(np.linalg.norm(S, axis=0) <= SHARE_TOL * nr):
+                return X
+            X += fac.solve(S, refine=0)
+        self.shares_laplacian = False  # not converging: this Laplacian's own factor
+        return self._poisson_solve(R)
+
+    def factor_bytes(self) -> int | None:
+        """Bytes of the factors this object holds itself (not the mesh's ``Δ0``)."""
+        from polarinterp.mesh.factor_cache import factor_bytes
+
+        sizes = [factor_bytes(v) for v in self._own.values()]
+        return None if any(x is None for x in sizes) else sum(sizes)
 
     # -- batched entry point ----------------------------------------------------------
     def distance_fields(
@@ -261,19 +372,20 @@ class _PreparedHeatNative(PreparedGeodesic):
         for j, s in enumerate(sets):
             B[s, j] = 1.0
         U = self._heat.solve(B, checked=False)  # one backend call for all k heat flows
-        if self._heat_dirichlet is not None:
+        dirichlet = self._heat_dirichlet
+        if dirichlet is not None:
             # Dirichlet: u = 0 on the boundary, except at boundary sources, where u
             # keeps its Neumann value (lifted into the right-hand side)
             lift = np.zeros((nV, k))
             for j, s in enumerate(sets):
                 sb = s[self._on_boundary[s]]
                 lift[sb, j] = U[sb, j]
-            Ud = self._heat_dirichlet.solve(B - self._A @ lift, checked=False) + lift
+            Ud = dirichlet.solve(B - self._A @ lift, checked=False) + lift
             U += Ud
             U *= 0.5
         R = self._divergence_rhs(U)
         del U
-        Phi = self._poisson.solve(R, checked=False)  # one backend call for all k Poisson problems
+        Phi = self._poisson_solve(R)  # one backend call for all k Poisson problems
         del R
         D = np.ascontiguousarray(Phi.T)
         for j, s in enumerate(sets):

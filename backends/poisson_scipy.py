@@ -13,6 +13,8 @@ pivot order, no partial pivoting) is faster to factor than SuperLU's default
 from __future__ import annotations
 
 import time
+from collections import OrderedDict
+from collections.abc import Sequence
 from typing import ClassVar, Literal
 
 import numpy as np
@@ -23,13 +25,14 @@ from pydantic import BaseModel, ConfigDict, Field
 from polarinterp.backend_kinds.poisson import (
     PoissonInfo,
     PoissonSolver,
+    PreparedPoisson,
     probe_singular,
     relative_residuals,
 )
 from polarinterp.errors import SolverError
 from polarinterp.status import SolveStatus
 
-__all__ = ["ScipyDirect", "ScipyMetis"]
+__all__ = ["ScipyDirect", "ScipyMetis", "metis_ordering"]
 
 
 class ScipyDirectOptions(BaseModel):
@@ -136,7 +139,8 @@ class _PermutedLU:
     def __init__(self, lu: object, perm: NDArray[np.int64]) -> None:
         self._lu = lu
         self.perm = perm
-        self.U = lu.U  # type: ignore[attr-defined]
+        # no reference to ``lu.U``: scipy builds that CSC copy of the factor on every
+        # access, and keeping it doubled the resident size of every METIS factor
 
     def solve(self, b: NDArray) -> NDArray:
         x = np.empty_like(b)
@@ -159,20 +163,83 @@ class ScipyMetis(ScipyDirect):
     requires: ClassVar[tuple[str, ...]] = ("scipy", "pymetis")
     extra: ClassVar[str | None] = "fast"
 
-    def _factor(self, A: sp.csr_matrix, *, check_singular: bool) -> _LUFactor:
-        import pymetis
+    def prepare(
+        self,
+        A: sp.spmatrix | sp.sparray,
+        *,
+        pin: int | Sequence[int] | None = None,
+        regularization: float = 0.0,
+    ) -> PreparedPoisson:
+        """As :meth:`PoissonSolver.prepare`; the METIS ordering is that of ``A``'s whole
+        graph (cached, :func:`metis_ordering`) with the pinned vertices taken out."""
+        self._whole = (A, pin)
+        try:
+            return super().prepare(A, pin=pin, regularization=regularization)
+        finally:
+            self._whole = None
 
+    def _ordering(self, A: sp.csr_matrix) -> NDArray[np.int64]:
+        """Nested-dissection ordering of the reduced ``A`` (see :meth:`prepare`)."""
+        whole = getattr(self, "_whole", None)
+        if whole is not None:
+            W, pin = whole
+            pins = np.unique(np.atleast_1d(np.asarray([] if pin is None else pin, np.int64)))
+            n = W.shape[0]
+            if n - pins.size == A.shape[0]:
+                perm = metis_ordering(W)
+                if pins.size == 0:
+                    return perm
+                keep = np.ones(n, dtype=bool)
+                keep[pins] = False
+                pos = np.cumsum(keep) - 1  # index of a kept vertex in the reduced system
+                return pos[perm[keep[perm]]]
+        return metis_ordering(A)
+
+    def _factor(self, A: sp.csr_matrix, *, check_singular: bool) -> _LUFactor:
         n = A.shape[0]
         if n < 64:  # METIS needs a graph; tiny systems gain nothing from it
             return super()._factor(A, check_singular=check_singular)
-        G = sp.csr_matrix(A, copy=True)
-        G.setdiag(0)
-        G.eliminate_zeros()
-        G = (abs(G) + abs(G).T).tocsr()
-        perm, _ = pymetis.nested_dissection(pymetis.CSRAdjacency(G.indptr, G.indices))
-        perm = np.asarray(perm, dtype=np.int64)
+        perm = self._ordering(A)
         lu = self._splu(A[perm][:, perm], "NATURAL", True, check_singular)
         plu = _PermutedLU(lu, perm)
         if check_singular:
             probe_singular(A, plu.solve, self.name)
         return _LUFactor(A, plu, self.name)
+
+
+#: Orderings kept by :func:`metis_ordering` (the most recent graphs).
+ORDERING_CACHE_SIZE = 4
+_ORDERINGS: OrderedDict[tuple[int, bytes], NDArray[np.int64]] = OrderedDict()
+
+
+def metis_ordering(A: sp.spmatrix | sp.sparray) -> NDArray[np.int64]:
+    """METIS nested-dissection ordering of the graph of ``A`` (off-diagonal pattern of
+    ``|A| + |A|ᵀ``), shape (n,): ``perm[i]`` is the vertex eliminated ``i``-th.
+
+    The last :data:`ORDERING_CACHE_SIZE` graphs' orderings are kept, keyed by a hash
+    of the pattern: the matrices of one mesh share a graph (``Δ0`` and the heat
+    method's ``M + tΔ``; the face Laplacian and the smoothest design's connection
+    Laplacian on a closed mesh), so each graph is ordered once per process.
+    """
+    import hashlib
+
+    import pymetis
+
+    G = sp.csr_matrix(A, copy=True)
+    G.setdiag(0)
+    G.eliminate_zeros()
+    G = (abs(G) + abs(G).T).tocsr()
+    G.sort_indices()
+    h = hashlib.blake2b(G.indptr.astype(np.int64).tobytes(), digest_size=16)
+    h.update(G.indices.astype(np.int64).tobytes())
+    key = (int(G.shape[0]), h.digest())
+    perm = _ORDERINGS.get(key)
+    if perm is None:
+        order, _ = pymetis.nested_dissection(pymetis.CSRAdjacency(G.indptr, G.indices))
+        perm = np.asarray(order, dtype=np.int64)
+        _ORDERINGS[key] = perm
+        while len(_ORDERINGS) > ORDERING_CACHE_SIZE:
+            _ORDERINGS.popitem(last=False)
+    else:
+        _ORDERINGS.move_to_end(key)
+    return perm

@@ -21,6 +21,19 @@ DENSE_EIGEN_FACES = 64
 """Meshes with at most this many faces get the smoothest field from a dense eigensolver
 (exact; ARPACK cannot take one eigenvector of a 1×1 or 2×2 problem)."""
 
+CAPACITANCE_MAX = 32
+"""Constrained designs with at most this many fixed faces reuse the shifted factor
+(:meth:`ShiftedSystem.solve_free`: one extra solve per fixed face); more fixed faces get
+their own factorisation of the free block."""
+
+FREE_TOL = 1e-13
+"""Relative residual ``‖A_FF w_F + A_FP wc‖ / ‖A_FP wc‖`` at which
+:meth:`ShiftedSystem.solve_free` stops (a direct solve of the free block reaches
+~1e-15)."""
+
+DESIGN_FACTOR_PREFIX = "design.smoothest:"
+"""Name prefix of the design's factorisations in ``mesh.factors`` (one per ``N``)."""
+
 
 def connection_laplacian(mesh: TriMesh, N: int) -> sp.csc_matrix:
     """Face connection Laplacian of the power form ``w = u^N`` ``(|F|, |F|)``, Hermitian PSD.
@@ -41,6 +54,87 @@ def connection_laplacian(mesh: TriMesh, N: int) -> sp.csc_matrix:
     return sp.csc_matrix((vals.astype(complex), (rows, cols)), shape=(nF, nF))
 
 
+class ShiftedSystem:
+    """``A``, the face masses ``M``, ``ε`` and one factorisation of ``A + εM`` on one mesh.
+
+    Built once per mesh and ``N`` through the mesh's factor cache (name
+    ``design.smoothest:N``, released by the run once its keyframes are designed): the
+    unconstrained design's shift-invert Lanczos and every constrained design
+    (:meth:`solve_free`) use it, so two smoothest keyframes cost one factorisation.
+
+    Attributes
+    ----------
+    A : (|F|, |F|) complex csc
+        :func:`connection_laplacian`.
+    M : (|F|, |F|) diagonal
+        Face areas over their mean (dimensionless).
+    shift : float
+        ``ε = 1e-8 · max(max_f |A_ff|, 1)``.
+    lu : PreparedPoisson
+        ``A + εM`` through the mesh's Poisson backend.
+    """
+
+    def __init__(self, mesh: TriMesh, N: int) -> None:
+        self.A = connection_laplacian(mesh, N)
+        self.M = sp.diags(mesh.face_areas / mesh.face_areas.mean())
+        self.shift = 1e-8 * max(abs(self.A.diagonal()).max(), 1.0)
+        self.lu = mesh.poisson.prepare((self.A + self.shift * self.M).tocsc())
+
+    def factor_bytes(self) -> int | None:
+        """Bytes of the factorisation (:func:`polarinterp.mesh.factor_cache.factor_bytes`)."""
+        from polarinterp.mesh.factor_cache import factor_bytes
+
+        return factor_bytes(self.lu)
+
+    def solve_free(
+        self, fixed: np.ndarray, wc: np.ndarray, tol: float = FREE_TOL, max_iter: int = 30
+    ) -> np.ndarray | None:
+        """``w`` with ``w[fixed] = wc`` and ``(A w)_f = 0`` on the other faces, or ``None``.
+
+        The Dirichlet problem ``A_FF w_F = −A_FP wc`` by iterative refinement
+        preconditioned with the shifted factor restricted to the free faces: with
+        ``Z = (A + εM)⁻¹ E_P`` (one solve per fixed face) and ``C = Z_P``,
+        ``(A_FF + εM_F)⁻¹ r = u_F − Z_F C⁻¹ u_P`` for ``u = (A + εM)⁻¹ [r; 0]`` (the
+        capacitance form of the pinned solve). The error contracts by
+        ``≈ ε / (λ_min(A_FF) + ε)`` per step; ``None`` (the caller factorises ``A_FF``
+        itself) when the relative residual has not reached ``tol`` in ``max_iter`` steps.
+        """
+        nF = self.A.shape[0]
+        free = np.ones(nF, dtype=bool)
+        free[fixed] = False
+        A = sp.csr_matrix(self.A)
+        E = np.zeros((nF, fixed.size), dtype=complex)
+        E[fixed, np.arange(fixed.size)] = 1.0
+        Z = self.lu.solve(E, checked=False)
+        C = Z[fixed]
+
+        def precond(r_free: np.ndarray) -> np.ndarray:
+            r = np.zeros(nF, dtype=complex)
+            r[free] = r_free
+            u = self.lu.solve(r, checked=False)
+            return (u - Z @ np.linalg.solve(C, u[fixed]))[free]
+
+        w = np.zeros(nF, dtype=complex)
+        w[fixed] = wc
+        b = -(A[:, fixed] @ wc)[free]
+        nb = float(np.linalg.norm(b))
+        if nb == 0.0:
+            return w
+        x = precond(b)
+        for _ in range(max_iter):
+            w[free] = x
+            r = -(A @ w)[free]
+            if float(np.linalg.norm(r)) <= tol * nb:
+                return w
+            x = x + precond(r)
+        return None
+
+
+def shifted_system(mesh: TriMesh, N: int) -> ShiftedSystem:
+    """The mesh's :class:`ShiftedSystem` for ``N`` (built once, in ``mesh.factors``)."""
+    return mesh.factors.get(f"{DESIGN_FACTOR_PREFIX}{N}", lambda: ShiftedSystem(mesh, N))
+
+
 def design_smoothest(
     mesh: TriMesh,
     N: int,
@@ -54,10 +148,14 @@ def design_smoothest(
 
     Without constraints: the eigenvector of ``A w = λ M w`` (``M`` = face areas) with the
     smallest eigenvalue, by shift-invert Lanczos from a random start drawn with ``seed``
-    (one factorisation of ``A + εM`` through the mesh's Poisson backend); on meshes of at
-    most :data:`DENSE_EIGEN_FACES` faces by a dense eigensolver (``seed`` unused).
+    (one factorisation of ``A + εM`` through the mesh's Poisson backend,
+    :class:`ShiftedSystem`); on meshes of at most :data:`DENSE_EIGEN_FACES` faces by a
+    dense eigensolver (``seed`` unused).
     With ``align = {face: angle}`` (radians, in the face basis ``B1 = x1 − x0``):
-    ``w_f = e^{iN·angle}`` on those faces and ``A w = 0`` on the others.
+    ``w_f = e^{iN·angle}`` on those faces and ``A w = 0`` on the others — solved with the
+    same factorisation of ``A + εM`` (:meth:`ShiftedSystem.solve_free`) when at most
+    :data:`CAPACITANCE_MAX` faces are fixed, else (or should that not converge) by a
+    factorisation of the free block.
 
     Returns
     -------
@@ -75,34 +173,29 @@ def design_smoothest(
             [check_finite(align[f], f"--align angle of face {f} (radians)") for f in fixed_ids]
         )
         fixed = np.array(fixed_ids, dtype=np.int64)
-    A = connection_laplacian(mesh, N)
     if align:
         wc = np.exp(1j * N * vals)
-        free = np.ones(nF, dtype=bool)
-        free[fixed] = False
-        fi = np.flatnonzero(free)
-        w = np.zeros(nF, dtype=complex)
-        w[fixed] = wc
-        if fi.size:
-            Aff = A[fi][:, fi].tocsc()
-            rhs = -(A[fi][:, fixed] @ wc)
-            w[fi] = mesh.poisson.prepare(Aff).solve(rhs)
+        w = None
+        if nF > DENSE_EIGEN_FACES and fixed.size <= CAPACITANCE_MAX and fixed.size < nF:
+            w = shifted_system(mesh, N).solve_free(fixed, wc)
+        if w is None:
+            w = _dirichlet_direct(mesh, connection_laplacian(mesh, N), fixed, wc)
     elif nF <= DENSE_EIGEN_FACES:
         # tiny meshes: ARPACK needs k < |F| - 1; the dense generalised problem is exact
         import scipy.linalg as sla
 
+        A = connection_laplacian(mesh, N)
         area = mesh.face_areas / mesh.face_areas.mean()
         _, vec = sla.eigh(A.toarray(), np.diag(area), subset_by_index=[0, 0])
         w = vec[:, 0]
     else:
-        M = sp.diags(mesh.face_areas / mesh.face_areas.mean())
-        shift = 1e-8 * max(abs(A.diagonal()).max(), 1.0)
-        lu = mesh.poisson.prepare((A + shift * M).tocsc())
+        system = shifted_system(mesh, N)
+        A, M, shift = system.A, system.M, system.shift
         rng = np.random.default_rng(seed)
         v0 = rng.standard_normal(nF) + 1j * rng.standard_normal(nF)
         # shift-invert Lanczos: converges in a few factor solves even when the lowest
         # eigenvalues cluster (plain inverse iteration can need hundreds)
-        op = spla.LinearOperator(A.shape, matvec=lu.solve, dtype=complex)
+        op = spla.LinearOperator(A.shape, matvec=system.lu.solve, dtype=complex)
         try:
             _, vec = spla.eigsh(
                 A, k=1, M=M, sigma=-shift, which="LM", OPinv=op, v0=v0, tol=tol, maxiter=max_iter
@@ -116,3 +209,20 @@ def design_smoothest(
     zero = mag < 1e-300
     u = np.where(zero, 1.0 + 0j, w / np.where(zero, 1.0, mag))
     return NRoSyField.from_power(N, u)
+
+
+def _dirichlet_direct(
+    mesh: TriMesh, A: sp.csc_matrix, fixed: np.ndarray, wc: np.ndarray
+) -> np.ndarray:
+    """``w`` with ``w[fixed] = wc`` and ``A_FF w_F = −A_FP wc`` by a factorisation of ``A_FF``."""
+    nF = A.shape[0]
+    free = np.ones(nF, dtype=bool)
+    free[fixed] = False
+    fi = np.flatnonzero(free)
+    w = np.zeros(nF, dtype=complex)
+    w[fixed] = wc
+    if fi.size:
+        Aff = A[fi][:, fi].tocsc()
+        rhs = -(A[fi][:, fixed] @ wc)
+        w[fi] = mesh.poisson.prepare(Aff).solve(rhs)
+    return w

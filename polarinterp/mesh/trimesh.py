@@ -12,6 +12,7 @@ import scipy.sparse as sp
 
 from polarinterp.mesh import geometry as geo
 from polarinterp.mesh.factor import PinnedFactor, resolve_poisson
+from polarinterp.mesh.factor_cache import FactorCache
 from polarinterp.mesh.harmonic import harmonic_basis
 from polarinterp.mesh.operators import build_d0, build_d1, build_laplacian, build_star1
 from polarinterp.mesh.topology import Topology, build_topology
@@ -103,6 +104,12 @@ class TriMesh:
         if key not in store:
             store[key] = build()
         return store[key]
+
+    @cached_property
+    def factors(self) -> FactorCache:
+        """This mesh's factorisations, by name, with a memory budget
+        (:mod:`polarinterp.mesh.factor_cache`)."""
+        return FactorCache()
 
     def factor(self, A: sp.spmatrix, pinned: np.ndarray) -> PinnedFactor:
         """Factorise ``A`` with ``pinned`` unknowns fixed to 0, using :attr:`poisson`."""
@@ -270,14 +277,19 @@ class TriMesh:
         """``Δ0 = d0ᵀ ⋆1 d0`` ``(|V|, |V|)``."""
         return build_laplacian(self.d0, self.star1)
 
-    @cached_property
+    @property
     def laplacian_factor(self) -> PinnedFactor:
-        """Factorisation of ``Δ0`` with the ears and the vertex of largest degree pinned."""
-        # pin the most strongly connected vertex: pinning a vertex whose edges all carry
-        # clamped weights leaves a near-constant mode with a tiny eigenvalue
-        diag = np.where(self.ears, -np.inf, self.laplacian.diagonal())
-        pin = int(np.argmax(diag))
-        return self.factor(self.laplacian, np.append(np.flatnonzero(self.ears), pin))
+        """Factorisation of ``Δ0`` with the ears and the vertex of largest degree pinned
+        (``factors["laplacian"]``)."""
+
+        def build() -> PinnedFactor:
+            # pin the most strongly connected vertex: pinning a vertex whose edges all
+            # carry clamped weights leaves a near-constant mode with a tiny eigenvalue
+            diag = np.where(self.ears, -np.inf, self.laplacian.diagonal())
+            pin = int(np.argmax(diag))
+            return self.factor(self.laplacian, np.append(np.flatnonzero(self.ears), pin))
+
+        return self.factors.get("laplacian", build)
 
     def solve_laplacian(self, rhs: np.ndarray) -> np.ndarray:
         """``ψ`` with ``Δ0 ψ = rhs`` and mean zero over non-ear vertices (ears get 0).
@@ -348,11 +360,16 @@ class TriMesh:
             self.face_lift.T @ self.d1 @ sp.diags(self.interior_edges.astype(float))
         )
 
-    @cached_property
+    @property
     def face_laplacian_factor(self) -> PinnedFactor:
-        """Factorisation of ``d1_r d1_rᵀ`` (reduced face 0 pinned)."""
-        A = (self.d1_reduced @ self.d1_reduced.T).tocsc()
-        return self.factor(A, np.array([0]))
+        """Factorisation of ``d1_r d1_rᵀ`` (reduced face 0 pinned;
+        ``factors["face_laplacian"]``)."""
+
+        def build() -> PinnedFactor:
+            A = (self.d1_reduced @ self.d1_reduced.T).tocsc()
+            return self.factor(A, np.array([0]))
+
+        return self.factors.get("face_laplacian", build)
 
     @cached_property
     def harmonic(self) -> np.ndarray:

@@ -25,6 +25,7 @@ from polarinterp.errors import InputError
 from polarinterp.mesh import TriMesh
 
 __all__ = [
+    "GEODESIC_FACTOR_PREFIX",
     "GeodesicOracle",
     "Site",
     "SiteGeodesics",
@@ -33,6 +34,10 @@ __all__ = [
     "prepared_geodesic",
     "site_geodesics",
 ]
+
+#: Name prefix of geodesic backends' factors in ``mesh.factors``: the run releases them
+#: after its last splatter (``heat-native``; a later solve rebuilds them).
+GEODESIC_FACTOR_PREFIX = "geodesic."
 
 #: A matching site: ``("vertex", v)`` or ``("loop", b)``.
 Site = tuple[str, int]
@@ -73,11 +78,18 @@ def prepared_geodesic(mesh: TriMesh, backend: Any) -> Any:
     Returns
     -------
     PreparedGeodesic
+        Attached to ``mesh`` when it has an ``attach(mesh)`` method (its factors then
+        live in ``mesh.factors``).
     """
-    return mesh.cached(
-        f"polarinterp.geodesic.prepared:{_backend_key(backend)}",
-        lambda: backend.prepare(mesh.V, mesh.F),
-    )
+
+    def build() -> Any:
+        prepared = backend.prepare(mesh.V, mesh.F)
+        attach = getattr(prepared, "attach", None)
+        if callable(attach):  # its factors go to mesh.factors (heat-native)
+            attach(mesh)
+        return prepared
+
+    return mesh.cached(f"polarinterp.geodesic.prepared:{_backend_key(backend)}", build)
 
 
 def default_geodesics(mesh: TriMesh) -> Any:

@@ -303,7 +303,8 @@ def memory_report(res: Any, estimate: MemoryEstimate | None, fs: Any = None) -> 
         (:func:`estimate_run_memory`, the figure the pre-flight check used), ``frames``
         (``memory``, ``streamed`` or ``none``), ``frame_block`` (frames per block) and
         ``largest_arrays`` (``[{name, shape, dtype, bytes}]``: what the result holds, by
-        stage result field, summed over segments).
+        stage result field, summed over segments) and ``factors`` (the mesh's
+        factorisations: :meth:`polarinterp.mesh.factor_cache.FactorCache.report`).
     """
     out: dict[str, Any] = {
         "peak_rss_bytes": peak_rss_bytes(),
@@ -313,4 +314,7 @@ def memory_report(res: Any, estimate: MemoryEstimate | None, fs: Any = None) -> 
         out["frames"] = fs.mode
         out["frame_block"] = int(fs.plan.block)
     out["largest_arrays"] = _largest_arrays(res)
+    factors = getattr(getattr(res, "mesh", None), "factors", None)
+    if factors is not None:
+        out["factors"] = factors.report()
     return out

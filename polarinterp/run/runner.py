@@ -134,11 +134,12 @@ def _segment(
     plan: FramePlan,
     sinks: list[Any],
     clock: Clock,
+    last: bool = True,
 ) -> Segment:
     with clock("runner.imports"):  # the numerics' first import is a run's, too
         from polarinterp.numerics.connection import exact_connection, smooth_connection
         from polarinterp.numerics.crossings import generator_crossings
-        from polarinterp.numerics.geodesics import site_geodesics
+        from polarinterp.numerics.geodesics import GEODESIC_FACTOR_PREFIX, site_geodesics
         from polarinterp.numerics.sites import held_indices, matching_problem
         from polarinterp.numerics.subedge import detail_offsets
         from polarinterp.run.frame_pass import frame_pass
@@ -190,6 +191,8 @@ def _segment(
     # §6.1 splatting
     sprob = SplatProblem(N, times, src, tgt, plan_, p0.generator_indices, p1.generator_indices)
     sched = call("splatter", "splat", mesh, sprob, segment=s)
+    if last:  # no later matching or splatting needs the geodesic factors
+        mesh.factors.release(GEODESIC_FACTOR_PREFIX)
     with clock("runner.checks"):
         if held.any():  # what stays at the sharp cones, in every frame
             sched = replace(sched, vertex_indices=np.asarray(sched.vertex_indices) + held[None, :])
@@ -389,7 +392,8 @@ def run_stages(
         for s in range(nseg):
             n = kf[s + 1] - kf[s]
             f0, f1, p0, p1 = keyframes[s], keyframes[s + 1], polars[s], polars[s + 1]
-            segments.append(_segment(call, mesh, s, f0, f1, p0, p1, n, kf[s], plan, sinks, clock))
+            segments.append(_segment(call, mesh, s, f0, f1, p0, p1, n, kf[s], plan, sinks, clock,
+                                     last=s == nseg - 1))
         _close(sinks, clock)
     return segments, call.times
 
@@ -462,6 +466,7 @@ def run_config(
         Bad keyframes, incompatible indices, a failed solve.
     """
     from polarinterp.config import ResolvedConfig, load_config, resolve
+    from polarinterp.field.smoothest import DESIGN_FACTOR_PREFIX
     from polarinterp.registry import get_plugin_manager
     from polarinterp.run.assemble import assemble, build_mesh
     from polarinterp.run.frame_pass import auto_block
@@ -505,6 +510,7 @@ def run_config(
             load_keyframe(mesh, k, resolved.N, resolved.seed, f"keyframes[{i}]")
             for i, k in enumerate(resolved.keyframes)
         ]
+        mesh.factors.release(DESIGN_FACTOR_PREFIX)  # the design's factor: not needed again
     keyframe_frames = [k.frame_index for k in resolved.keyframes]
     setup["keyframes"] = time.perf_counter() - t
     n = keyframe_frames[-1]

@@ -1,0 +1,155 @@
+"""The factorisations of one mesh, owned by one cache with a memory budget.
+
+Every sparse factorisation a run builds for a mesh — ``Δ0`` and the face Laplacian
+(:class:`~polarinterp.mesh.trimesh.TriMesh`), the smoothest-field design's shifted
+connection Laplacian (:mod:`polarinterp.field.smoothest`), the heat method's
+``M + tΔ`` (``heat-native``) — is built through :meth:`FactorCache.get` under a name
+and is held by the cache only. What is no longer needed is dropped by name
+(:meth:`FactorCache.release`: the run releases the design's factor once the keyframes
+are designed and the geodesic factors after the splatter); a later :meth:`get`
+rebuilds it. When a new factor would take the resident total over the budget, the
+least recently used others are evicted first (and rebuilt if asked for again).
+
+The size of a factor is that of its stored triangular factors (SuperLU's ``L + U``:
+``nnz · (itemsize + 4)`` bytes; CHOLMOD's when it reports it), not of the Python
+object; :meth:`FactorCache.report` gives every factor's name, size, build time, number
+of builds and state for ``report.json``'s ``memory.factors``.
+
+Budget: ``POLARINTERP_FACTOR_BUDGET_MB`` (MiB) or :data:`DEFAULT_BUDGET_BYTES`.
+"""
+
+from __future__ import annotations
+
+import os
+import time
+from collections import OrderedDict
+from collections.abc import Callable
+from dataclasses import dataclass
+from typing import Any, TypeVar
+
+import numpy as np
+
+__all__ = ["DEFAULT_BUDGET_BYTES", "ENV_BUDGET", "FactorCache", "factor_bytes"]
+
+T = TypeVar("T")
+
+#: Default budget of resident factors (bytes): 6 GiB — the 1M-face runs hold about 2.5 GB.
+DEFAULT_BUDGET_BYTES = 6 << 30
+#: Environment variable overriding the budget (MiB).
+ENV_BUDGET = "POLARINTERP_FACTOR_BUDGET_MB"
+
+
+def factor_bytes(obj: Any) -> int | None:
+    """Bytes of the triangular factors held by ``obj`` (``None`` if it cannot tell).
+
+    Understands a :class:`~polarinterp.mesh.factor.PinnedFactor`, a
+    :class:`~polarinterp.backend_kinds.poisson.PreparedPoisson`, the SuperLU factors of
+    the ``scipy-*`` backends (``nnz`` of ``L + U``) and any object with a
+    ``factor_bytes()`` method (summed factors of a composite).
+    """
+    if obj is None:
+        return 0
+    own = getattr(obj, "factor_bytes", None)
+    if callable(own):
+        return own()
+    inner = getattr(obj, "_prepared", None)  # PinnedFactor → PreparedPoisson
+    if inner is not None:
+        return factor_bytes(inner)
+    fac = getattr(obj, "_factor", None)  # PreparedPoisson → backend factor
+    if fac is not None:
+        dtype = np.dtype(getattr(obj, "dtype", np.float64))
+        return _backend_factor_bytes(fac, dtype)
+    return None
+
+
+def _backend_factor_bytes(fac: Any, dtype: np.dtype) -> int | None:
+    lu = getattr(fac, "_lu", None)
+    lu = getattr(lu, "_lu", lu)  # a METIS-permuted LU wraps the SuperLU object
+    nnz = getattr(lu, "nnz", None)
+    if nnz is None:
+        return None
+    return int(nnz) * (dtype.itemsize + 4)
+
+
+@dataclass
+class _Entry:
+    value: Any
+    bytes: int | None
+    seconds: float
+    builds: int
+
+
+class FactorCache:
+    """Named factorisations of one mesh with a memory budget (see the module notes).
+
+    Parameters
+    ----------
+    budget_bytes : int, optional
+        Cap on the summed size of resident factors; default ``POLARINTERP_FACTOR_BUDGET_MB``
+        or :data:`DEFAULT_BUDGET_BYTES`.
+    """
+
+    def __init__(self, budget_bytes: int | None = None) -> None:
+        if budget_bytes is None:
+            env = os.environ.get(ENV_BUDGET)
+            budget_bytes = int(float(env) * 2**20) if env else DEFAULT_BUDGET_BYTES
+        self.budget_bytes = int(budget_bytes)
+        self._live: OrderedDict[str, _Entry] = OrderedDict()
+        self._history: dict[str, dict[str, Any]] = {}
+        self.peak_bytes = 0
+
+    def __contains__(self, key: str) -> bool:
+        return key in self._live
+
+    @property
+    def resident_bytes(self) -> int:
+        """Summed size of the resident factors (unknown sizes count 0)."""
+        return sum(e.bytes or 0 for e in self._live.values())
+
+    def get(self, key: str, build: Callable[[], T]) -> T:
+        """The factor named ``key``, built by ``build()`` unless resident."""
+        entry = self._live.get(key)
+        if entry is not None:
+            self._live.move_to_end(key)
+            return entry.value
+        t0 = time.perf_counter()
+        value = build()
+        seconds = time.perf_counter() - t0
+        size = factor_bytes(value)
+        self._evict_for(size or 0)
+        hist = self._history.setdefault(
+            key, {"name": key, "bytes": size, "seconds": 0.0, "builds": 0, "state": "resident"}
+        )
+        hist.update(bytes=size, state="resident")
+        hist["seconds"] += seconds
+        hist["builds"] += 1
+        self._live[key] = _Entry(value, size, seconds, hist["builds"])
+        self.peak_bytes = max(self.peak_bytes, self.resident_bytes)
+        return value
+
+    def _evict_for(self, size: int) -> None:
+        while self._live and self.resident_bytes + size > self.budget_bytes:
+            key, _ = self._live.popitem(last=False)
+            self._history[key]["state"] = "evicted"
+
+    def release(self, prefix: str) -> list[str]:
+        """Drop every resident factor whose name starts with ``prefix``; their names."""
+        keys = [k for k in self._live if k.startswith(prefix)]
+        for k in keys:
+            del self._live[k]
+            self._history[k]["state"] = "released"
+        return keys
+
+    def report(self) -> dict[str, Any]:
+        """``{budget_bytes, resident_bytes, peak_bytes, factors: [...]}`` (plain data).
+
+        ``factors``: every factor built, in build order: ``name``, ``bytes`` (``None``
+        when the backend does not tell), ``seconds`` (summed over builds), ``builds``
+        and ``state`` (``resident``, ``released`` or ``evicted``).
+        """
+        return {
+            "budget_bytes": self.budget_bytes,
+            "resident_bytes": self.resident_bytes,
+            "peak_bytes": self.peak_bytes,
+            "factors": [dict(h) for h in self._history.values()],
+        }
