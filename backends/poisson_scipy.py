@@ -14,7 +14,8 @@ from __future__ import annotations
 
 import time
 from collections import OrderedDict
-from collections.abc import Sequence
+from collections.abc import Iterator, Sequence
+from contextlib import contextmanager
 from typing import ClassVar, Literal
 
 import numpy as np
@@ -57,6 +58,38 @@ class ScipyDirectOptions(BaseModel):
     symmetric_mode: bool = True
 
 
+#: Systems with at least this many unknowns are factorised and solved with one BLAS
+#: thread (:func:`one_blas_thread`).
+ONE_BLAS_THREAD_MIN = 20_000
+_CONTROLLER: object | None = None
+#: Columns per multi-column SuperLU solve (:meth:`_LUFactor.solve_unchecked`).
+NATIVE_COLUMNS = 16
+
+
+@contextmanager
+def one_blas_thread(n: int) -> Iterator[None]:
+    """Limit BLAS to one thread while SuperLU works on a system of ``n`` unknowns.
+
+    SuperLU's supernodal kernels call BLAS on small blocks; OpenBLAS's threads then
+    spin-wait for one another whenever the cores are shared (another process, or the
+    other core busy), and the factorisation slows down many times over. Measured on the
+    1M-face connection Laplacian (complex, 2 cores, load ≈ 4): factorisation 93 s with
+    OpenBLAS's 2 threads vs 14 s with one, a solve 1.8 s vs 0.52 s; the real face
+    Laplacian 7.3 s either way. Below :data:`ONE_BLAS_THREAD_MIN` unknowns the limit is
+    not set (its ~1 ms per call would show on small solves).
+    """
+    global _CONTROLLER
+    if n < ONE_BLAS_THREAD_MIN:
+        yield
+        return
+    from threadpoolctl import ThreadpoolController
+
+    if _CONTROLLER is None:
+        _CONTROLLER = ThreadpoolController()
+    with _CONTROLLER.limit(limits=1, user_api="blas"):  # type: ignore[attr-defined]
+        yield
+
+
 class _LUFactor:
     def __init__(self, A: sp.csr_matrix, lu: object, name: str) -> None:
         self._A = A
@@ -64,12 +97,25 @@ class _LUFactor:
         self._name = name
 
     def solve_unchecked(self, B: NDArray) -> NDArray:
-        """The solutions without residuals (:meth:`PreparedPoisson.solve`, ``checked=False``)."""
-        # Column by column: SuperLU's own multi-RHS solve measured 2-4x slower
-        # here (25k-vertex Laplacian, 50 columns: 1.48 s vs 0.34 s).
+        """The solutions without residuals (:meth:`PreparedPoisson.solve`, ``checked=False``).
+
+        From :data:`ONE_BLAS_THREAD_MIN` unknowns on, SuperLU's own multi-column solve,
+        :data:`NATIVE_COLUMNS` columns at a time (with one BLAS thread: per column 0.08 s
+        vs 0.2 s one by one on the 1M-face face Laplacian at 8 columns, 0.005–0.008 s vs
+        0.011–0.016 s at 100k faces); below, column by column (with BLAS's threads the
+        multi-column solve measured 2–4× slower: 25k-vertex Laplacian, 50 columns:
+        1.48 s vs 0.34 s).
+        """
         X = np.empty_like(B)
-        for j in range(B.shape[1]):
-            X[:, j] = self._lu.solve(np.ascontiguousarray(B[:, j]))  # type: ignore[attr-defined]
+        n, k = B.shape
+        with one_blas_thread(n):
+            if n >= ONE_BLAS_THREAD_MIN and k > 1:
+                for j in range(0, k, NATIVE_COLUMNS):
+                    blk = np.asfortranarray(B[:, j : j + NATIVE_COLUMNS])
+                    X[:, j : j + NATIVE_COLUMNS] = self._lu.solve(blk)  # type: ignore[attr-defined]
+                return X
+            for j in range(k):
+                X[:, j] = self._lu.solve(np.ascontiguousarray(B[:, j]))  # type: ignore[attr-defined]
         return X
 
     def solve(self, B: NDArray) -> tuple[NDArray, PoissonInfo]:
@@ -111,12 +157,13 @@ class ScipyDirect(PoissonSolver):
         from scipy.sparse.linalg import splu
 
         try:
-            lu = splu(
-                sp.csc_matrix(A),
-                permc_spec=permc_spec,
-                diag_pivot_thresh=self.options.diag_pivot_thresh,
-                options={"SymmetricMode": symmetric},
-            )
+            with one_blas_thread(A.shape[0]):
+                lu = splu(
+                    sp.csc_matrix(A),
+                    permc_spec=permc_spec,
+                    diag_pivot_thresh=self.options.diag_pivot_thresh,
+                    options={"SymmetricMode": symmetric},
+                )
         except RuntimeError as err:  # "Factor is exactly singular"
             raise SolverError(
                 f"poisson backend '{self.name}': LU factorisation failed: {err}; if A is an "
@@ -144,7 +191,10 @@ class _PermutedLU:
 
     def solve(self, b: NDArray) -> NDArray:
         x = np.empty_like(b)
-        x[self.perm] = self._lu.solve(np.ascontiguousarray(b[self.perm]))  # type: ignore[attr-defined]
+        bp = b[self.perm]
+        bp = np.asfortranarray(bp) if bp.ndim == 2 else np.ascontiguousarray(bp)
+        with one_blas_thread(b.shape[0]):
+            x[self.perm] = self._lu.solve(bp)  # type: ignore[attr-defined]
         return x
 
 

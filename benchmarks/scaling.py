@@ -92,11 +92,16 @@ def field_path(mesh: str, i: int) -> Path:
     return KEYDIR / (mesh.replace(":", "_") + f".key{i}.npz")
 
 
+#: The config whose ``stages`` and ``backends`` the ``--mode run`` cases use (``--choices``).
+CHOICES = {"path": ROOT / "configs" / "fast.yaml"}
+
+
 def run_config_text(mesh: str, n: int) -> str:
-    """A ``polarinterp run`` config: ``mesh``, n frames, configs/fast.yaml's choices."""
+    """A ``polarinterp run`` config: ``mesh``, n frames, the ``--choices`` config's
+    stages and backends (default ``configs/fast.yaml``)."""
     import yaml
 
-    fast = yaml.safe_load((ROOT / "configs" / "fast.yaml").read_text())
+    fast = yaml.safe_load(Path(CHOICES["path"]).read_text())
     cfg = {
         "mesh": mesh, "N": 1, "frames": n,
         "keyframes": [{"npz": str(field_path(mesh, 0))}, {"npz": str(field_path(mesh, 1))}],
@@ -154,6 +159,44 @@ def run_cli(mesh: str, n: int, timeout: float, rss_limit_mib: float) -> dict[str
         shutil.rmtree(work, ignore_errors=True)
 
 
+def _rel(p: Path | str) -> str:
+    try:
+        return str(Path(p).resolve().relative_to(ROOT))
+    except ValueError:
+        return str(p)
+
+
+def plot_run(rows: list[dict], out: Path) -> bool:
+    """Wall time and peak RSS vs faces (one line per n and family), log-log; False
+    without matplotlib."""
+    try:
+        import matplotlib
+
+        matplotlib.use("Agg")
+        import matplotlib.pyplot as plt
+    except ImportError:
+        return False
+    fig, axes = plt.subplots(1, 2, figsize=(11, 4.5))
+    for family, marker in (("icosphere", "o"), ("torus", "s")):
+        fam = [r for r in rows if r["mesh"].startswith(family)]
+        for n in sorted({r["n"] for r in fam}):
+            pts = sorted((r["F"], r["wall"], r["peak_rss_mib"] / 1024) for r in fam if r["n"] == n)
+            if pts:
+                F = [p[0] for p in pts]
+                axes[0].loglog(F, [p[1] for p in pts], marker=marker, label=f"{family}, n={n}")
+                axes[1].loglog(F, [p[2] for p in pts], marker=marker, label=f"{family}, n={n}")
+    axes[0].axhline(120, color="k", ls=":", lw=1, label="1M target: 120 s")
+    axes[1].axhline(8 * 1e9 / 2**30, color="k", ls=":", lw=1, label="1M target: 8 GB")
+    axes[0].set(xlabel="faces |F|", ylabel="wall (s)", title="polarinterp run: wall time")
+    axes[1].set(xlabel="faces |F|", ylabel="peak RSS (GiB)", title="polarinterp run: peak RSS")
+    for ax in axes:
+        ax.grid(True, which="both", alpha=0.3)
+        ax.legend(fontsize=7)
+    fig.tight_layout()
+    fig.savefig(out, dpi=110)
+    return True
+
+
 def write_run_report(rows: list[dict], failed: list[dict], out: Path, extra: str | None) -> None:
     """The ``--mode run`` table and the marginal memory per face per frame."""
     lines = [
@@ -162,7 +205,7 @@ def write_run_report(rows: list[dict], failed: list[dict], out: Path, extra: str
         f"Machine: {platform.machine()}, Python {platform.python_version()}, 2 cores (shared "
         "with other work). Command: `python benchmarks/scaling.py --mode run`. One fresh "
         "process per case: `polarinterp run CONFIG -o OUT` (stages and backends of "
-        "`configs/fast.yaml`, N = 1, keyframes prepared beforehand and read as field files: "
+        f"`{_rel(CHOICES['path'])}`, N = 1, keyframes prepared beforehand and read as field files: "
         "keyframe design excluded; metrics, baseline and writing included). Peak RSS: the "
         "process's exact high-water mark (`wait4`). Code: "
         f"{', '.join(sorted({r['code'] for r in rows})) or '-'}.",
@@ -189,6 +232,9 @@ def write_run_report(rows: list[dict], failed: list[dict], out: Path, extra: str
     if failed:
         lines += ["", "Did not finish:", ""]
         lines += [f"- {f['mesh']}, n = {f['n']}: {f['why']}" for f in failed]
+    png = out.with_suffix(".png")
+    if rows and plot_run(rows, png):
+        lines += ["", f"![wall time and peak RSS vs faces]({png.name})"]
     if extra and Path(extra).exists():
         lines += ["", Path(extra).read_text().rstrip()]
     out.write_text("\n".join(lines) + "\n")
@@ -361,6 +407,10 @@ def main() -> int:
     ap.add_argument("--json", default=JSON_DEFAULT)
     ap.add_argument("--resume", action="store_true")
     ap.add_argument("--notes", default=None, help="markdown appended to the report")
+    ap.add_argument("--choices", default=str(CHOICES["path"]),
+                    help="--mode run: the config whose stages and backends the cases use")
+    ap.add_argument("--families", default="icosphere,torus",
+                    help="mesh families to run (icosphere, torus)")
     ap.add_argument("--out", default=str(ROOT / "benchmarks/results/scaling.md"))
     ap.add_argument("--prepare", help=argparse.SUPPRESS)
     ap.add_argument("--case", help=argparse.SUPPRESS)
@@ -379,7 +429,10 @@ def main() -> int:
     sizes = args.sizes.split(",")
     frames = [int(x) for x in args.frames.split(",")]
     # cheap cases first, the largest (1M × 200) last
-    plan = [(MESHES[s][i], n) for s in sizes for n in frames for i in (0, 1)]
+    CHOICES["path"] = Path(args.choices)
+    fams = args.families.split(",")
+    plan = [(MESHES[s][i], n) for s in sizes for n in frames for i in (0, 1)
+            if MESHES[s][i].split(":")[0] in fams]  # fmt: skip
     jpath = Path(args.json if args.mode == "stages" or args.json != JSON_DEFAULT
                  else JSON_DEFAULT.replace(".jsonl", "-run.jsonl"))  # fmt: skip
     done: dict[tuple[str, int], dict] = {}

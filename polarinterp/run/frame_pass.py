@@ -46,11 +46,24 @@ __all__ = ["BYTES_PER_FACE_FRAME", "FRAME_BLOCK_BYTES", "FramePlan", "auto_block
 BYTES_PER_FACE_FRAME = 160
 #: Target working memory of one block of frames (bytes): 256 MiB.
 FRAME_BLOCK_BYTES = 256 << 20
+#: Frames per block below which a block may grow up to :data:`FRAME_BLOCK_MAX_BYTES`.
+MIN_FRAME_BLOCK = 4
+#: Working memory a block of :data:`MIN_FRAME_BLOCK` frames may take (bytes): 1 GiB.
+FRAME_BLOCK_MAX_BYTES = 1 << 30
 
 
 def auto_block(n_faces: int) -> int:
-    """Frames per block: :data:`FRAME_BLOCK_BYTES` / (:data:`BYTES_PER_FACE_FRAME`·|F|), ≥ 1."""
-    return max(1, FRAME_BLOCK_BYTES // (BYTES_PER_FACE_FRAME * max(int(n_faces), 1)))
+    """Frames per block (≥ 1).
+
+    :data:`FRAME_BLOCK_BYTES` / (:data:`BYTES_PER_FACE_FRAME`·|F|), but at least
+    :data:`MIN_FRAME_BLOCK` frames while they fit in :data:`FRAME_BLOCK_MAX_BYTES`
+    (4 frames up to 1.6M faces): every block's stage calls carry a fixed part — the
+    detail interpolator legalises each block stacked with the two keyframes, so one
+    frame per block legalises three — which a block of one frame pays per frame.
+    """
+    per_frame = BYTES_PER_FACE_FRAME * max(int(n_faces), 1)
+    floor = min(MIN_FRAME_BLOCK, FRAME_BLOCK_MAX_BYTES // per_frame)
+    return max(1, FRAME_BLOCK_BYTES // per_frame, floor)
 
 
 @dataclass(frozen=True)
