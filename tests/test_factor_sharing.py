@@ -61,6 +61,20 @@ def test_cache_evicts_least_recently_used_over_budget() -> None:
     assert cache.resident_bytes <= 500
 
 
+def test_release_returns_memory_to_the_system(monkeypatch) -> None:
+    import polarinterp.mesh.factor_cache as fc
+
+    calls = []
+    monkeypatch.setattr(fc, "return_memory", lambda: calls.append(1) or True)
+    cache = FactorCache(budget_bytes=250)
+    cache.get("a", lambda: _Sized(200))
+    assert cache.release("b") == [] and calls == []  # nothing released: no trim
+    cache.get("b", lambda: _Sized(200))  # evicts a
+    assert calls == [1]
+    cache.release("b")
+    assert calls == [1, 1]
+
+
 def test_budget_from_environment(monkeypatch) -> None:
     monkeypatch.setenv("POLARINTERP_FACTOR_BUDGET_MB", "3")
     assert FactorCache().budget_bytes == 3 << 20

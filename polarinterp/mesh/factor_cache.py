@@ -29,7 +29,7 @@ from typing import Any, TypeVar
 
 import numpy as np
 
-__all__ = ["DEFAULT_BUDGET_BYTES", "ENV_BUDGET", "FactorCache", "factor_bytes"]
+__all__ = ["DEFAULT_BUDGET_BYTES", "ENV_BUDGET", "FactorCache", "factor_bytes", "return_memory"]
 
 T = TypeVar("T")
 
@@ -69,6 +69,30 @@ def _backend_factor_bytes(fac: Any, dtype: np.dtype) -> int | None:
     if nnz is None:
         return None
     return int(nnz) * (dtype.itemsize + 4)
+
+
+def return_memory() -> bool:
+    """Return the C heap's free memory to the system (glibc ``malloc_trim(0)``).
+
+    A released SuperLU factor is freed, but glibc keeps freed heap pages mapped when
+    other allocations sit above them, so the resident set need not shrink: two runs of
+    the same 1M-face config measured 4.1 GB and 7.3 GB peak. ``False`` where the C
+    library has no ``malloc_trim`` (not glibc): nothing to do there.
+    """
+    import ctypes
+    import ctypes.util
+    import sys
+
+    if not sys.platform.startswith("linux"):
+        return False
+    try:
+        libc = ctypes.CDLL(ctypes.util.find_library("c") or "libc.so.6")
+        trim = libc.malloc_trim
+    except (OSError, AttributeError):  # musl and others: no malloc_trim
+        return False
+    trim.argtypes = [ctypes.c_size_t]
+    trim(0)
+    return True
 
 
 @dataclass
@@ -128,16 +152,25 @@ class FactorCache:
         return value
 
     def _evict_for(self, size: int) -> None:
+        evicted = False
         while self._live and self.resident_bytes + size > self.budget_bytes:
             key, _ = self._live.popitem(last=False)
             self._history[key]["state"] = "evicted"
+            evicted = True
+        if evicted:
+            return_memory()
 
     def release(self, prefix: str) -> list[str]:
-        """Drop every resident factor whose name starts with ``prefix``; their names."""
+        """Drop every resident factor whose name starts with ``prefix``; their names.
+
+        Then the C heap's free memory goes back to the system (:func:`return_memory`).
+        """
         keys = [k for k in self._live if k.startswith(prefix)]
         for k in keys:
             del self._live[k]
             self._history[k]["state"] = "released"
+        if keys:
+            return_memory()
         return keys
 
     def report(self) -> dict[str, Any]:
