@@ -86,8 +86,11 @@ __all__ = ["HeatNativeGeodesic", "HeatNativeOptions"]
 #: Largest ``‖Δ − Δ0‖_max / ‖Δ0‖_max`` at which the Poisson step refines on ``Δ0``'s factor
 #: (:meth:`_PreparedHeatNative.attach`).
 SHARE_MAX_DIFFERENCE = 1e-3
-#: Relative residual per column of that refinement.
-SHARE_TOL = 1e-13
+#: Componentwise backward error at which that refinement stops (64 eps, the target of
+#: :class:`polarinterp.mesh.factor.PinnedFactor`).
+SHARE_OMEGA = 64 * float(np.finfo(np.float64).eps)
+#: Largest backward error accepted once the refinement stops decreasing it.
+SHARE_ACCEPT = 1e-10
 #: Refinement steps before the own factor is built instead.
 SHARE_MAX_STEPS = 8
 
@@ -245,6 +248,7 @@ class _PreparedHeatNative(PreparedGeodesic):
         #: whether the Poisson step uses the mesh's ``Δ0`` factor (see :meth:`attach`)
         self.shares_laplacian = False
         self._mesh: Any = None
+        self._absL: Any = None
 
     # -- factors ------------------------------------------------------------------------
     def attach(self, mesh: Any) -> None:
@@ -260,8 +264,8 @@ class _PreparedHeatNative(PreparedGeodesic):
         mesh with boundary the two differ by the boundary edges' weights, which ``Δ0``
         drops) and the same Poisson backend. ``Δ0`` — a cotan weight clamped up to
         ``1e-5`` where this one is smaller (a right or obtuse angle) — is the
-        preconditioner of iterative refinement on ``Δ`` itself, to a relative residual
-        of :data:`SHARE_TOL` (one or two extra back-substitutions); should that not
+        preconditioner of iterative refinement on ``Δ`` itself, to a componentwise
+        backward error of :data:`SHARE_OMEGA` (one or two extra back-substitutions); should that not
         converge, the own factor is built. ``Δ0``'s factor pins one vertex, this one
         another: the solutions differ by a constant, which
         :math:`d = \phi - \min_S \phi` removes.
@@ -317,14 +321,33 @@ class _PreparedHeatNative(PreparedGeodesic):
         return lambda R: prepared.solve(R, checked=False)
 
     def _shared_solve(self, R: NDArray[np.float64]) -> NDArray[np.float64]:
-        """``Δ Φ = R`` by refinement preconditioned with ``Δ0``'s factor (see :meth:`attach`)."""
+        """``Δ Φ = R`` by refinement preconditioned with ``Δ0``'s factor (see :meth:`attach`).
+
+        Refines while the componentwise backward error
+        ``ω = max_i |R − ΔΦ|_i / (|Δ||Φ| + |R|)_i`` (all columns) is above
+        :data:`SHARE_OMEGA` and each step at least halves it — it falls ~1e-5 → 1e-10 →
+        the rounding floor (1e-12 at 100k–500k vertices, where a direct solve of ``Δ``
+        itself measured 6.5e-12), two steps. Accepted if ``ω ≤`` :data:`SHARE_ACCEPT`
+        then; otherwise this Laplacian's own factor is built and used from then on.
+        """
         fac = self._mesh.laplacian_factor
+        if self._absL is None:
+            self._absL = abs(self.L)
         X = fac.solve(R, refine=0)
-        nr = np.linalg.norm(R, axis=0)
-        for _ in range(SHARE_MAX_STEPS):
+        last = np.inf
+        for step in range(SHARE_MAX_STEPS + 1):
             S = R - self.L @ X
-            if np.all(np.linalg.norm(S, axis=0) <= SHARE_TOL * nr):
+            den = self._absL @ np.abs(X) + np.abs(R)
+            num = np.abs(S)
+            ratio = np.divide(num, den, out=np.zeros(num.shape), where=den > 0)
+            omega = float(ratio.max(initial=0.0))
+            if omega <= SHARE_OMEGA:
                 return X
+            if step == SHARE_MAX_STEPS or omega > 0.5 * last:  # at its floor
+                if min(omega, last) <= SHARE_ACCEPT:
+                    return X
+                break
+            last = omega
             X += fac.solve(S, refine=0)
         self.shares_laplacian = False  # not converging: this Laplacian's own factor
         return self._poisson_solve(R)

@@ -105,7 +105,7 @@ def run_config_text(mesh: str, n: int) -> str:
     cfg = {
         "mesh": mesh, "N": 1, "frames": n,
         "keyframes": [{"npz": str(field_path(mesh, 0))}, {"npz": str(field_path(mesh, 1))}],
-        "stages": fast["stages"], "backends": fast["backends"],
+        "stages": fast.get("stages", {}), "backends": fast.get("backends", {}),
     }  # fmt: skip
     return yaml.safe_dump(cfg, sort_keys=False)
 

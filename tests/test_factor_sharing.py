@@ -101,7 +101,7 @@ def test_constrained_design_on_shifted_factor_equals_direct(spec: str, N: int) -
 
 
 def test_two_smoothest_designs_share_one_factor() -> None:
-    m = TriMesh.builtin("genus2")
+    m = TriMesh.builtin("genus2")  # no symmetry: a simple smallest eigenvalue
     f0 = design_smoothest(m, 2, seed=3)
     f1 = design_smoothest(m, 2, {0: 0.5, 40: 1.0}, seed=3)
     fac = m.factors.report()["factors"]
@@ -114,16 +114,20 @@ def test_two_smoothest_designs_share_one_factor() -> None:
     assert np.abs(f1.power() - u).max() < 1e-9
     # the unconstrained one is the smallest eigenvector's (dense), up to a global phase
     import scipy.linalg as sla
+    from threadpoolctl import threadpool_limits
 
     M = m.face_areas / m.face_areas.mean()
-    _, vec = sla.eigh(A.toarray(), np.diag(M), subset_by_index=[0, 0])
+    with threadpool_limits(1, user_api="blas"):  # BLAS threads stall on shared cores
+        _, vec = sla.eigh(A.toarray(), np.diag(M), subset_by_index=[0, 0])
     u0 = vec[:, 0] / np.abs(vec[:, 0])
     ph = np.vdot(u0, f0.power())
     assert np.abs(f0.power() - ph / abs(ph) * u0).max() < 1e-6
 
 
-def test_heat_native_shares_the_mesh_laplacian_on_a_closed_mesh() -> None:
-    m = TriMesh.builtin("torus:24")
+@pytest.mark.parametrize("spec", ["torus:24", "torus:120"])
+def test_heat_native_shares_the_mesh_laplacian_on_a_closed_mesh(spec: str) -> None:
+    """At 7k vertices the backward error's floor is above 64 eps: still shared."""
+    m = TriMesh.builtin(spec)
     alone = HeatNativeGeodesic().prepare(m.V, m.F)
     shared = prepared_geodesic(m, HeatNativeGeodesic())
     assert shared.shares_laplacian and not alone.shares_laplacian
