@@ -83,3 +83,31 @@ def test_multi_column_solves_equal_column_by_column(backend) -> None:
     for j in (0, 7, 16, 19):  # both blocks of 16 columns
         np.testing.assert_allclose(X[:, j], prep.solve(B[:, j], checked=False),
                                    rtol=0, atol=1e-12 * np.abs(X[:, j]).max())  # fmt: skip
+
+
+def test_wide_pinned_solves_are_chunked_with_the_same_result(monkeypatch) -> None:
+    """A right-hand side wider than PinnedFactor.CHUNK_BYTES is solved in column chunks:
+    the solutions and backward errors are those of one solve."""
+    from polarinterp.mesh.factor import PinnedFactor
+
+    m = TriMesh.builtin("torus:24")
+    L = m.laplacian
+    B = np.random.default_rng(4).standard_normal((m.n_vertices, 23))
+    B -= B.mean(axis=0)
+    whole = PinnedFactor(L, np.array([0]), check="always")
+    X0 = whole.solve(B)
+    om0 = whole.backward_error.copy()
+    monkeypatch.setattr(PinnedFactor, "CHUNK_BYTES", 16 * m.n_vertices * 6)  # 6 columns
+    chunked = PinnedFactor(L, np.array([0]), check="always")
+    calls = []
+    orig = chunked._prepared.solve
+
+    def counted(b, **kw):
+        calls.append(b.shape)
+        return orig(b, **kw)
+
+    monkeypatch.setattr(chunked._prepared, "solve", counted)
+    X1 = chunked.solve(B)
+    assert max(c[1] for c in calls) <= 6 and len(calls) >= 4
+    np.testing.assert_allclose(X1, X0, rtol=0, atol=1e-13 * np.abs(X0).max())
+    np.testing.assert_allclose(chunked.backward_error, om0, rtol=0, atol=1e-15)

@@ -176,6 +176,11 @@ class PinnedFactor:
     #: (``check="first"``; the others of that solve are then not checked: NaN in
     #: :attr:`backward_error`).
     PROBE_COLUMNS: int = 4
+    #: Right-hand sides wider than this many bytes of ``complex128`` columns are solved in
+    #: chunks of columns (:meth:`_solve_chunked`): a solve's temporaries — the reduced
+    #: right-hand side, the solution, the residual and its denominators — are each as
+    #: large as ``b``; at 500k vertices × 199 frames (eq. 6) they took gigabytes.
+    CHUNK_BYTES: int = 256 << 20
 
     def __init__(
         self,
@@ -206,6 +211,32 @@ class PinnedFactor:
         self.omega_tol = self.OMEGA_TOL_EPS * float(np.finfo(np.float64).eps)
         self.backward_error: np.ndarray | None = None
         self.refinements = 0
+
+    def _solve_chunked(self, b: np.ndarray, refine: int | None, width: int) -> np.ndarray:
+        """:meth:`solve` of a wide ``b`` ``width`` columns at a time (see :data:`CHUNK_BYTES`).
+
+        Every column's solution, refinement and backward error are those of the whole
+        solve (they are per column); a probe that verifies the factor on the first chunk
+        spares the later chunks their residuals, as it would in one solve.
+        """
+        first = self.solve(b[:, :width], refine)
+        X = np.empty(b.shape, dtype=first.dtype)
+        X[:, :width] = first
+        omegas = [self.backward_error]
+        steps = self.refinements
+        for j in range(width, b.shape[1], width):
+            X[:, j : j + width] = self.solve(b[:, j : j + width], refine)
+            omegas.append(self.backward_error)
+            steps = max(steps, self.refinements)
+        self.refinements = steps
+        known = [o for o in omegas if o is not None]
+        self.backward_error = None
+        if known:
+            self.backward_error = np.full(b.shape[1], np.nan)
+            for k, o in enumerate(omegas):
+                if o is not None:
+                    self.backward_error[k * width : k * width + o.size] = o
+        return X
 
     def _residual(self, xk: np.ndarray, bk: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Residual ``r = b − A x`` on the kept rows and the backward error ω per column.
@@ -251,6 +282,9 @@ class PinnedFactor:
         are handled alike.
         """
         b = np.asarray(b)
+        width = max(self.PROBE_COLUMNS + 1, self.CHUNK_BYTES // (16 * max(self.n, 1)))
+        if b.ndim == 2 and b.shape[1] > width:
+            return self._solve_chunked(b, refine, width)
         steps = self.refine if refine is None else int(refine)
         trusted = self.verified and self.check == "first"
         probe = (
