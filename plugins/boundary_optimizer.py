@@ -306,11 +306,18 @@ def potentials(
             R = _second_difference_rhs(MT_apply, psi0, psi1, Ys)
             X, iters = solve_boundary(M_apply, MT_apply, C, c, R, n, bverts)
             psi[1:n] = (Y + M_apply(X)).T
+        del Y  # (|V|, n−1): at 1M faces × 200 frames each such array is 0.8 GB
+    del x_int
     # curvature of every frame: interior prescribed, boundary from the potential
     lap = (mesh.laplacian @ psi.T).T
     K = np.where(inner[None, :], Kint, lap + Kbar[None, :])
+    del Kint
     keep = ~mesh.ears & inner
-    resid = float(np.abs(lap[:, keep] - (K - Kbar[None, :])[:, keep]).max(initial=0.0))
+    resid = 0.0
+    for a in range(0, n + 1, 16):  # a few frames at a time: no (n+1, |V|) temporaries
+        d = lap[a : a + 16, keep] - (K[a : a + 16] - Kbar[None, :])[:, keep]
+        resid = max(resid, float(np.abs(d).max(initial=0.0)))
+    del lap
     if mesh.n_boundary_loops:
         sums = np.stack([K[:, lp].sum(axis=1) for lp in mesh.boundary_loops], axis=1)
         resid = max(resid, float(np.abs(sums - TWO_PI * budget / N).max(initial=0.0)))
