@@ -13,6 +13,9 @@ pivot order, no partial pivoting) is faster to factor than SuperLU's default
 from __future__ import annotations
 
 import time
+from collections import OrderedDict
+from collections.abc import Iterator, Sequence
+from contextlib import contextmanager
 from typing import ClassVar, Literal
 
 import numpy as np
@@ -23,13 +26,14 @@ from pydantic import BaseModel, ConfigDict, Field
 from polarinterp.backend_kinds.poisson import (
     PoissonInfo,
     PoissonSolver,
+    PreparedPoisson,
     probe_singular,
     relative_residuals,
 )
 from polarinterp.errors import SolverError
 from polarinterp.status import SolveStatus
 
-__all__ = ["ScipyDirect", "ScipyMetis"]
+__all__ = ["ScipyDirect", "ScipyMetis", "metis_ordering"]
 
 
 class ScipyDirectOptions(BaseModel):
@@ -54,6 +58,38 @@ class ScipyDirectOptions(BaseModel):
     symmetric_mode: bool = True
 
 
+#: Systems with at least this many unknowns are factorised and solved with one BLAS
+#: thread (:func:`one_blas_thread`).
+ONE_BLAS_THREAD_MIN = 20_000
+_CONTROLLER: object | None = None
+#: Columns per multi-column SuperLU solve (:meth:`_LUFactor.solve_unchecked`).
+NATIVE_COLUMNS = 16
+
+
+@contextmanager
+def one_blas_thread(n: int) -> Iterator[None]:
+    """Limit BLAS to one thread while SuperLU works on a system of ``n`` unknowns.
+
+    SuperLU's supernodal kernels call BLAS on small blocks; OpenBLAS's threads then
+    spin-wait for one another whenever the cores are shared (another process, or the
+    other core busy), and the factorisation slows down many times over. Measured on the
+    1M-face connection Laplacian (complex, 2 cores, load ≈ 4): factorisation 93 s with
+    OpenBLAS's 2 threads vs 14 s with one, a solve 1.8 s vs 0.52 s; the real face
+    Laplacian 7.3 s either way. Below :data:`ONE_BLAS_THREAD_MIN` unknowns the limit is
+    not set (its ~1 ms per call would show on small solves).
+    """
+    global _CONTROLLER
+    if n < ONE_BLAS_THREAD_MIN:
+        yield
+        return
+    from threadpoolctl import ThreadpoolController
+
+    if _CONTROLLER is None:
+        _CONTROLLER = ThreadpoolController()
+    with _CONTROLLER.limit(limits=1, user_api="blas"):  # type: ignore[attr-defined]
+        yield
+
+
 class _LUFactor:
     def __init__(self, A: sp.csr_matrix, lu: object, name: str) -> None:
         self._A = A
@@ -61,12 +97,25 @@ class _LUFactor:
         self._name = name
 
     def solve_unchecked(self, B: NDArray) -> NDArray:
-        """The solutions without residuals (:meth:`PreparedPoisson.solve`, ``checked=False``)."""
-        # Column by column: SuperLU's own multi-RHS solve measured 2-4x slower
-        # here (25k-vertex Laplacian, 50 columns: 1.48 s vs 0.34 s).
+        """The solutions without residuals (:meth:`PreparedPoisson.solve`, ``checked=False``).
+
+        From :data:`ONE_BLAS_THREAD_MIN` unknowns on, SuperLU's own multi-column solve,
+        :data:`NATIVE_COLUMNS` columns at a time (with one BLAS thread: per column 0.08 s
+        vs 0.2 s one by one on the 1M-face face Laplacian at 8 columns, 0.005–0.008 s vs
+        0.011–0.016 s at 100k faces); below, column by column (with BLAS's threads the
+        multi-column solve measured 2–4× slower: 25k-vertex Laplacian, 50 columns:
+        1.48 s vs 0.34 s).
+        """
         X = np.empty_like(B)
-        for j in range(B.shape[1]):
-            X[:, j] = self._lu.solve(np.ascontiguousarray(B[:, j]))  # type: ignore[attr-defined]
+        n, k = B.shape
+        with one_blas_thread(n):
+            if n >= ONE_BLAS_THREAD_MIN and k > 1:
+                for j in range(0, k, NATIVE_COLUMNS):
+                    blk = np.asfortranarray(B[:, j : j + NATIVE_COLUMNS])
+                    X[:, j : j + NATIVE_COLUMNS] = self._lu.solve(blk)  # type: ignore[attr-defined]
+                return X
+            for j in range(k):
+                X[:, j] = self._lu.solve(np.ascontiguousarray(B[:, j]))  # type: ignore[attr-defined]
         return X
 
     def solve(self, B: NDArray) -> tuple[NDArray, PoissonInfo]:
@@ -108,12 +157,13 @@ class ScipyDirect(PoissonSolver):
         from scipy.sparse.linalg import splu
 
         try:
-            lu = splu(
-                sp.csc_matrix(A),
-                permc_spec=permc_spec,
-                diag_pivot_thresh=self.options.diag_pivot_thresh,
-                options={"SymmetricMode": symmetric},
-            )
+            with one_blas_thread(A.shape[0]):
+                lu = splu(
+                    sp.csc_matrix(A),
+                    permc_spec=permc_spec,
+                    diag_pivot_thresh=self.options.diag_pivot_thresh,
+                    options={"SymmetricMode": symmetric},
+                )
         except RuntimeError as err:  # "Factor is exactly singular"
             raise SolverError(
                 f"poisson backend '{self.name}': LU factorisation failed: {err}; if A is an "
@@ -136,11 +186,15 @@ class _PermutedLU:
     def __init__(self, lu: object, perm: NDArray[np.int64]) -> None:
         self._lu = lu
         self.perm = perm
-        self.U = lu.U  # type: ignore[attr-defined]
+        # no reference to ``lu.U``: scipy builds that CSC copy of the factor on every
+        # access, and keeping it doubled the resident size of every METIS factor
 
     def solve(self, b: NDArray) -> NDArray:
         x = np.empty_like(b)
-        x[self.perm] = self._lu.solve(np.ascontiguousarray(b[self.perm]))  # type: ignore[attr-defined]
+        bp = b[self.perm]
+        bp = np.asfortranarray(bp) if bp.ndim == 2 else np.ascontiguousarray(bp)
+        with one_blas_thread(b.shape[0]):
+            x[self.perm] = self._lu.solve(bp)  # type: ignore[attr-defined]
         return x
 
 
@@ -159,20 +213,83 @@ class ScipyMetis(ScipyDirect):
     requires: ClassVar[tuple[str, ...]] = ("scipy", "pymetis")
     extra: ClassVar[str | None] = "fast"
 
-    def _factor(self, A: sp.csr_matrix, *, check_singular: bool) -> _LUFactor:
-        import pymetis
+    def prepare(
+        self,
+        A: sp.spmatrix | sp.sparray,
+        *,
+        pin: int | Sequence[int] | None = None,
+        regularization: float = 0.0,
+    ) -> PreparedPoisson:
+        """As :meth:`PoissonSolver.prepare`; the METIS ordering is that of ``A``'s whole
+        graph (cached, :func:`metis_ordering`) with the pinned vertices taken out."""
+        self._whole = (A, pin)
+        try:
+            return super().prepare(A, pin=pin, regularization=regularization)
+        finally:
+            self._whole = None
 
+    def _ordering(self, A: sp.csr_matrix) -> NDArray[np.int64]:
+        """Nested-dissection ordering of the reduced ``A`` (see :meth:`prepare`)."""
+        whole = getattr(self, "_whole", None)
+        if whole is not None:
+            W, pin = whole
+            pins = np.unique(np.atleast_1d(np.asarray([] if pin is None else pin, np.int64)))
+            n = W.shape[0]
+            if n - pins.size == A.shape[0]:
+                perm = metis_ordering(W)
+                if pins.size == 0:
+                    return perm
+                keep = np.ones(n, dtype=bool)
+                keep[pins] = False
+                pos = np.cumsum(keep) - 1  # index of a kept vertex in the reduced system
+                return pos[perm[keep[perm]]]
+        return metis_ordering(A)
+
+    def _factor(self, A: sp.csr_matrix, *, check_singular: bool) -> _LUFactor:
         n = A.shape[0]
         if n < 64:  # METIS needs a graph; tiny systems gain nothing from it
             return super()._factor(A, check_singular=check_singular)
-        G = sp.csr_matrix(A, copy=True)
-        G.setdiag(0)
-        G.eliminate_zeros()
-        G = (abs(G) + abs(G).T).tocsr()
-        perm, _ = pymetis.nested_dissection(pymetis.CSRAdjacency(G.indptr, G.indices))
-        perm = np.asarray(perm, dtype=np.int64)
+        perm = self._ordering(A)
         lu = self._splu(A[perm][:, perm], "NATURAL", True, check_singular)
         plu = _PermutedLU(lu, perm)
         if check_singular:
             probe_singular(A, plu.solve, self.name)
         return _LUFactor(A, plu, self.name)
+
+
+#: Orderings kept by :func:`metis_ordering` (the most recent graphs).
+ORDERING_CACHE_SIZE = 4
+_ORDERINGS: OrderedDict[tuple[int, bytes], NDArray[np.int64]] = OrderedDict()
+
+
+def metis_ordering(A: sp.spmatrix | sp.sparray) -> NDArray[np.int64]:
+    """METIS nested-dissection ordering of the graph of ``A`` (off-diagonal pattern of
+    ``|A| + |A|ᵀ``), shape (n,): ``perm[i]`` is the vertex eliminated ``i``-th.
+
+    The last :data:`ORDERING_CACHE_SIZE` graphs' orderings are kept, keyed by a hash
+    of the pattern: the matrices of one mesh share a graph (``Δ0`` and the heat
+    method's ``M + tΔ``; the face Laplacian and the smoothest design's connection
+    Laplacian on a closed mesh), so each graph is ordered once per process.
+    """
+    import hashlib
+
+    import pymetis
+
+    G = sp.csr_matrix(A, copy=True)
+    G.setdiag(0)
+    G.eliminate_zeros()
+    G = (abs(G) + abs(G).T).tocsr()
+    G.sort_indices()
+    h = hashlib.blake2b(G.indptr.astype(np.int64).tobytes(), digest_size=16)
+    h.update(G.indices.astype(np.int64).tobytes())
+    key = (int(G.shape[0]), h.digest())
+    perm = _ORDERINGS.get(key)
+    if perm is None:
+        order, _ = pymetis.nested_dissection(pymetis.CSRAdjacency(G.indptr, G.indices))
+        perm = np.asarray(order, dtype=np.int64)
+        _ORDERINGS[key] = perm
+        while len(_ORDERINGS) > ORDERING_CACHE_SIZE:
+            _ORDERINGS.popitem(last=False)
+    else:
+        _ORDERINGS.move_to_end(key)
+    return perm
