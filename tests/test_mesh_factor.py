@@ -212,3 +212,28 @@ def test_wide_first_solve_is_verified_on_probe_columns(sphere_laplacian) -> None
     assert np.isfinite(be[: f.PROBE_COLUMNS]).all() and np.isnan(be[f.PROBE_COLUMNS :]).all()
     for j in range(12):  # every column as accurate as the probed ones
         assert backward_error(L, np.array([0]), x[:, j], b[:, j]) <= f.omega_tol
+
+
+@pytest.mark.parametrize("name", DIRECT)
+def test_factor_at_its_rounding_floor_is_trusted(name, sphere_laplacian) -> None:
+    """A first back-substitution above the target but at rounding level (as ω ≈ hundreds
+    of eps on 10⁵–10⁶ unknowns): refined once, then trusted — later solves are one
+    back-substitution. Above FLOOR_OMEGA (a factor that needs refinement) it keeps
+    checking and refining."""
+    b = mean_zero_rhs(sphere_laplacian.shape[0], 3, 11)
+    f = PinnedFactor(sphere_laplacian, np.array([0]), backend(name))
+    f.omega_tol = 1e-3 * EPS  # below what any solve reaches: every solve is "above"
+    calls = counted(f)
+    x = f.solve(b)
+    assert f.refinements >= 1 and f.verified
+    calls[0] = 0
+    y = f.solve(b)
+    assert calls[0] == 1 and f.backward_error is None
+    np.testing.assert_allclose(y, x, atol=1e-12 * np.abs(x).max())
+    g = PinnedFactor(sphere_laplacian, np.array([0]), backend(name))
+    g.omega_tol, g.FLOOR_OMEGA = 1e-3 * EPS, 1e-2 * EPS  # "rounding level" below any ω
+    g.solve(b)
+    assert g.refinements >= 1 and not g.verified
+    calls = counted(g)
+    g.solve(b)
+    assert calls[0] >= 2 and g.backward_error is not None  # still checked and refined

@@ -166,12 +166,19 @@ class PinnedFactor:
     refinements : int
         Refinement steps (back-substitutions beyond the first) of the last :meth:`solve`.
     verified : bool
-        A solve met :attr:`omega_tol` without refinement on a direct backend (with
-        ``check="first"``, later solves skip the check).
+        A solve met :attr:`omega_tol` without refinement on a direct backend, or started
+        at rounding level (:attr:`FLOOR_OMEGA`); with ``check="first"`` later solves skip
+        the check.
     """
 
     #: Refine while the componentwise backward error exceeds this multiple of ``eps``.
     OMEGA_TOL_EPS: float = 64.0
+    #: A direct factor whose first back-substitution leaves a backward error above
+    #: :attr:`omega_tol` but below this (≈ 4500 eps: rounding level on 10⁵–10⁶ unknowns)
+    #: is refined on that solve and trusted afterwards (:attr:`verified`); a factor that
+    #: needs refinement (a clamped, ill-conditioned ``Δ0``) starts orders of magnitude
+    #: above and keeps checking.
+    FLOOR_OMEGA: float = 1e-12
     #: Columns whose backward error verifies a direct factor on its first wide solve
     #: (``check="first"``; the others of that solve are then not checked: NaN in
     #: :attr:`backward_error`).
@@ -313,6 +320,7 @@ class PinnedFactor:
         active = np.flatnonzero(omega > self.omega_tol)
         if active.size == 0 and self._direct and np.any(omega > 0):
             self.verified = True  # a non-trivial solve at the target: trust the factor
+        first_omega = float(omega.max(initial=0.0))
         for _ in range(steps):
             if active.size == 0:
                 break
@@ -332,5 +340,14 @@ class PinnedFactor:
             R[:, cols] = R_new[:, better]
             omega[cols] = omega_new[better]
             active = cols[omega[cols] > self.omega_tol]
+        if (
+            self._direct and self.check == "first" and self.refinements > 0
+            and first_omega <= self.FLOOR_OMEGA
+        ):  # fmt: skip
+            # Large systems: a direct solve's first ω sits above omega_tol at rounding
+            # level (hundreds of eps at 10⁵–10⁶ unknowns) where one refinement step buys
+            # no accuracy that matters: trust the factor from now on rather than pay two
+            # back-substitutions and two residuals for every later solve.
+            self.verified = True
         self.backward_error = omega
         return X[:, 0] if vector else X
