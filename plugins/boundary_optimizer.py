@@ -454,8 +454,9 @@ def _bilaplacian_schur(mesh: TriMesh, bverts: np.ndarray) -> tuple[Any, Any, Any
     ``B = Δ0²`` on the non-ear vertices, split into boundary (``bverts``) and interior
     blocks; ``B_II`` (positive definite: the interior block of a PSD matrix whose kernel,
     the constants, is not supported on the interior) is factorised through the mesh's
-    Poisson backend (:meth:`TriMesh.factor`, with its ordering and refinement) and cached
-    on the mesh: it depends on the mesh only. Returns ``(B_bb, B_bI, factor, σ)``.
+    Poisson backend (:meth:`TriMesh.factor`, with its ordering and refinement) and owned
+    by the mesh's factor cache (``mesh.factors``): it depends on the mesh only. Returns
+    ``(B_bb, B_bI, factor, σ)``.
     """
     import scipy.sparse as sp
 
@@ -474,7 +475,7 @@ def _bilaplacian_schur(mesh: TriMesh, bverts: np.ndarray) -> tuple[Any, Any, Any
         return Bbb, BbI, fac, float(Bbb.diagonal().mean())
 
     key = "eq6.bilaplacian_schur:" + str(hash(np.asarray(bverts).tobytes()))
-    return mesh.cached(key, build)
+    return mesh.factors.get(key, build)
 
 
 def _schur_preconditioner(mesh: TriMesh, bverts: np.ndarray, shift: bool = True) -> Apply:

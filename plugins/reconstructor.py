@@ -149,7 +149,7 @@ class LSQReconstructor(Reconstructor):
         detail = np.asarray(mesh.d1.T.tocsr()[it] @ psi_f.T).T  # (n+1, |E_int|)
         direct = self.options.direct
         if not direct:
-            L0 = mesh.cached("lsq.dual_laplacian_factor", lambda: _dual_laplacian_factor(mesh))
+            L0 = mesh.factors.get("lsq.dual_laplacian", lambda: _dual_laplacian_factor(mesh))
             tree = mesh.dual_tree
         phi = np.empty((g.shape[0], nF))
         residual = np.zeros(g.shape[0])

@@ -189,3 +189,26 @@ def test_report_lists_factors_and_releases(tmp_path) -> None:
     heat = [f for f in fac["factors"] if f["name"].startswith("geodesic.")]
     assert heat and all(f["state"] == "released" for f in heat)
     assert fac["peak_bytes"] >= fac["resident_bytes"] > 0
+
+
+def test_every_factorisation_of_a_run_is_in_the_cache(tmp_path) -> None:
+    """With boundary: the design's boundary harmonics (released with the design), eq. 6's
+    bi-Laplacian block and the lsq reconstruction's dual Laplacian are owned by
+    ``mesh.factors`` and reported with their sizes."""
+    cfg = tmp_path / "c.yaml"
+    cfg.write_text(
+        "mesh: annulus:8\nN: 1\nframes: 4\nkeyframes:\n"
+        "  - design: {method: prescribed, singularities: [{vertex: 300, index: 1}], "
+        "boundary_indices: [-1, 0]}\n"
+        "  - design: {method: prescribed, singularities: [], boundary_indices: [0, 0]}\n"
+        "stages: {boundary_optimizer: {name: exact, options: {gram: schur}}, reconstructor: lsq}\n"
+    )
+    out = tmp_path / "o"
+    out.mkdir()
+    run_config(cfg, output=out)
+    fac = json.loads((out / "report.json").read_text())["memory"]["factors"]["factors"]
+    by = {f["name"].split(":")[0]: f for f in fac}
+    assert by["design.boundary_harmonics"]["state"] == "released"
+    for name in ("design.boundary_harmonics", "eq6.bilaplacian_schur", "lsq.dual_laplacian"):
+        assert by[name]["bytes"] > 0 and by[name]["builds"] == 1, name
+    assert by["lsq.dual_laplacian"]["state"] == "resident"

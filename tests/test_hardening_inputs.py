@@ -233,9 +233,9 @@ def test_binary_data_in_a_text_mesh_format_says_so(tmp_path: Path, ext: str) -> 
 
 def test_a_non_zip_npz_never_suggests_pickles(tmp_path: Path) -> None:
     """A field.npz that is not an archive: 'not a zip file', not numpy's allow_pickle hint."""
-    from polarinterp.render.inputs import _npz_arrays
+    from polarinterp.render.inputs import read_frames_npz
 
     p = _w(tmp_path, "field.npz", bytes(range(256)) * 4)
     with pytest.raises(InputError) as exc:
-        _npz_arrays(p)
+        read_frames_npz(p)
     assert "field.npz" in str(exc.value) and "pickle" not in str(exc.value)

@@ -94,6 +94,12 @@ class _BoundaryHarmonics:
         bmask = mesh.topology.boundary_vertex_mask
         self.factor = mesh.factor(mesh.laplacian, np.flatnonzero(bmask))
 
+    def factor_bytes(self) -> int | None:
+        """Bytes of its factor (for the mesh's factor cache)."""
+        from polarinterp.mesh.factor_cache import factor_bytes
+
+        return factor_bytes(self.factor)
+
     @cached_property
     def lifts(self) -> np.ndarray:
         """``U`` (|V|, |B|): harmonic inside, 1 on loop b, 0 on the other loops."""
@@ -112,7 +118,9 @@ class _BoundaryHarmonics:
 
 
 def _boundary_harmonics(mesh: TriMesh) -> _BoundaryHarmonics:
-    return mesh.cached("design.boundary_harmonics", lambda: _BoundaryHarmonics(mesh))
+    from polarinterp.field.smoothest import DESIGN_FACTORS
+
+    return mesh.factors.get(DESIGN_FACTORS + "boundary_harmonics", lambda: _BoundaryHarmonics(mesh))
 
 
 def _best_integers(

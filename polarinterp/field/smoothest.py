@@ -31,8 +31,14 @@ FREE_TOL = 1e-13
 :meth:`ShiftedSystem.solve_free` stops (a direct solve of the free block reaches
 ~1e-15)."""
 
-DESIGN_FACTOR_PREFIX = "design.smoothest:"
-"""Name prefix of the design's factorisations in ``mesh.factors`` (one per ``N``)."""
+DESIGN_FACTORS = "design."
+"""Name prefix of every keyframe-design factorisation in ``mesh.factors`` (the smoothest
+fields' and the boundary harmonics' of :mod:`polarinterp.field.design`): a run releases
+them once its keyframes exist."""
+
+DESIGN_FACTOR_PREFIX = DESIGN_FACTORS + "smoothest:"
+"""Name prefix of the smoothest design's factorisations in ``mesh.factors`` (one per
+``N``)."""
 
 
 def connection_laplacian(mesh: TriMesh, N: int) -> sp.csc_matrix:

@@ -2,12 +2,14 @@
 
 Every sparse factorisation a run builds for a mesh — ``Δ0`` and the face Laplacian
 (:class:`~polarinterp.mesh.trimesh.TriMesh`), the smoothest-field design's shifted
-connection Laplacian (:mod:`polarinterp.field.smoothest`), the heat method's
-``M + tΔ`` (``heat-native``) — is built through :meth:`FactorCache.get` under a name
-and is held by the cache only. What is no longer needed is dropped by name
-(:meth:`FactorCache.release`: the run releases the design's factor once the keyframes
-are designed and the geodesic factors after the splatter); a later :meth:`get`
-rebuilds it. When a new factor would take the resident total over the budget, the
+connection Laplacian (:mod:`polarinterp.field.smoothest`) and the boundary harmonics'
+Dirichlet ``Δ0`` (:mod:`polarinterp.field.design`), the heat method's ``M + tΔ``
+(``heat-native``), eq. 6's bi-Laplacian interior block (the ``exact``/``cg`` boundary
+optimizers) and the dual Laplacian of the ``lsq`` reconstruction — is built through
+:meth:`FactorCache.get` under a name and is held by the cache only. What is no longer
+needed is dropped by name (:meth:`FactorCache.release`: the run releases the design's
+factor once the keyframes are designed and the geodesic factors after the splatter); a
+later :meth:`get` rebuilds it. When a new factor would take the resident total over the budget, the
 least recently used others are evicted first (and rebuilt if asked for again).
 
 The size of a factor is that of its stored triangular factors (SuperLU's ``L + U``:
@@ -45,10 +47,15 @@ def factor_bytes(obj: Any) -> int | None:
     Understands a :class:`~polarinterp.mesh.factor.PinnedFactor`, a
     :class:`~polarinterp.backend_kinds.poisson.PreparedPoisson`, the SuperLU factors of
     the ``scipy-*`` backends (``nnz`` of ``L + U``) and any object with a
-    ``factor_bytes()`` method (summed factors of a composite).
+    ``factor_bytes()`` method (summed factors of a composite); a tuple sums the factors
+    among its members.
     """
     if obj is None:
         return 0
+    if isinstance(obj, tuple):  # a factor with the matrices it serves: its factors' bytes
+        sizes = [factor_bytes(x) for x in obj if not isinstance(x, (float, int, np.ndarray))]
+        known = [b for b in sizes if b is not None]
+        return sum(known) if known else None
     own = getattr(obj, "factor_bytes", None)
     if callable(own):
         return own()

@@ -115,12 +115,6 @@ class RenderInput:
     directory: Path | None = None
 
 
-def _npz_arrays(path: Path) -> dict[str, np.ndarray]:
-    from polarinterp.io.field_npz import read_npz_arrays
-
-    return read_npz_arrays(path)
-
-
 def read_frames_npz(path: Path) -> dict[str, np.ndarray]:
     """Read and check a ``field.npz`` / ``baseline.npz`` of ``polarinterp run``.
 
@@ -132,7 +126,9 @@ def read_frames_npz(path: Path) -> dict[str, np.ndarray]:
     """
     if not path.is_file():
         raise InputError(f"{path}: file not found")
-    a = _npz_arrays(path)
+    from polarinterp.io.field_npz import read_npz_arrays
+
+    a = read_npz_arrays(path)
     for key in FRAME_KEYS:
         if key not in a:
             raise InputError(f"{path}: key {key!r} is missing")

@@ -466,7 +466,7 @@ def run_config(
         Bad keyframes, incompatible indices, a failed solve.
     """
     from polarinterp.config import ResolvedConfig, load_config, resolve
-    from polarinterp.field.smoothest import DESIGN_FACTOR_PREFIX
+    from polarinterp.field.smoothest import DESIGN_FACTORS
     from polarinterp.registry import get_plugin_manager
     from polarinterp.run.assemble import assemble, build_mesh
     from polarinterp.run.frame_pass import auto_block
@@ -513,7 +513,7 @@ def run_config(
             except InputError as err:  # name the config file, too
                 raise in_context(err, str(resolved.source or "")) from None
             keyframes.append(f)
-        mesh.factors.release(DESIGN_FACTOR_PREFIX)  # the design's factor: not needed again
+        mesh.factors.release(DESIGN_FACTORS)  # the design's factors: not needed again
     keyframe_frames = [k.frame_index for k in resolved.keyframes]
     setup["keyframes"] = time.perf_counter() - t
     n = keyframe_frames[-1]
