@@ -42,6 +42,7 @@ from polarinterp.errors import (
     PolarInterpWarning,
     ResourceError,
 )
+from polarinterp.threads import pin_threads
 
 #: Subcommand modules, in the order ``--help`` lists them.
 COMMANDS: tuple[str, ...] = (
@@ -204,6 +205,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     _received.clear()
     try:
         deferred = args.fresh_process and args.command in _DEFERRED_COMMANDS
+        if args.fresh_process and args.command in _DEFERRED_COMMANDS and "numpy" not in sys.modules:
+            pin_threads()  # one BLAS thread unless the user set one (polarinterp.threads)
         with _signals_as_exceptions(deferred=deferred):
             import numpy as np  # after the signal mask: BLAS threads inherit it
 

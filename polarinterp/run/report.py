@@ -33,6 +33,7 @@ import numpy as np
 
 from polarinterp import __version__
 from polarinterp.run.result import Result
+from polarinterp.threads import blas_threads
 
 __all__ = ["build_report", "jsonable", "run_warnings", "stage_statuses", "timings_dict"]
 
@@ -184,6 +185,7 @@ def build_report(res: Result) -> dict[str, Any]:
     comparison.update(_continuity_comparison(metrics, res.baseline))
     report = {
         "polarinterp_version": __version__,
+        "blas_threads": blas_threads(),
         "run_id": res.run_id,
         "fingerprint": r.fingerprint() if r is not None else None,
         "pipeline": r.pipeline if r is not None else "polar",

@@ -31,16 +31,10 @@ import threading
 import time
 from typing import Any
 
+from polarinterp.threads import PINNED_THREADS
+
 __all__ = ["PINNED_THREADS", "Executor", "ExecutorDiedError", "main"]
 
-#: Environment of every executor: one BLAS / OpenMP thread (honest, comparable timings).
-PINNED_THREADS = {
-    "OMP_NUM_THREADS": "1",
-    "OPENBLAS_NUM_THREADS": "1",
-    "MKL_NUM_THREADS": "1",
-    "VECLIB_MAXIMUM_THREADS": "1",
-    "NUMEXPR_NUM_THREADS": "1",
-}
 _HEADER = struct.Struct(">Q")
 STARTUP_TIMEOUT_S = 300.0
 
