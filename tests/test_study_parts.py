@@ -56,6 +56,33 @@ def test_mesh_cache_keys_content_and_poisson_backend():
     off = MeshCache(0)
     a, b = off.get(spec, pm, direct), off.get(spec, pm, direct)
     assert a is not b and off.misses == 2 and len(off) == 0
+    assert m3.factors.retain and not a.factors.retain
+
+
+def test_cached_mesh_keeps_the_factors_a_run_releases():
+    """A study's cached mesh: the second cell on it builds no factor again."""
+    from polarinterp.config.load import parse_config
+    from polarinterp.registry import get_plugin_manager
+    from polarinterp.run import run_config
+
+    pm = get_plugin_manager()
+    cache = MeshCache(1)
+    cfg = base_config(keyframes=[{"design": {"method": "smoothest"}},
+                                 base_config()["keyframes"][1]])  # fmt: skip
+    cfg["backends"] = {"geodesic": "heat-native"}
+
+    def builds(res):
+        return {f["name"]: (f["builds"], f["state"]) for f in res.memory["factors"]["factors"]}
+
+    first = run_config(parse_config(cfg), pm=pm, mesh_factory=cache.get, keep_frames=False)
+    second = run_config(parse_config(cfg), pm=pm, mesh_factory=cache.get, keep_frames=False)
+    once, twice = builds(first), builds(second)
+    assert any(k.startswith("geodesic") for k in once)
+    assert any(k.startswith("design.") for k in once)
+    assert twice == once and all(state == "resident" for _, state in once.values())
+    assert all(n == 1 for n, _ in twice.values())
+    fresh = run_config(parse_config(cfg), pm=pm, keep_frames=False)  # no cache: released
+    assert any(state == "released" for _, state in builds(fresh).values())
 
 
 def test_store_rules_and_lock(tmp_path):

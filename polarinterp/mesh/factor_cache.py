@@ -10,7 +10,10 @@ optimizers) and the dual Laplacian of the ``lsq`` reconstruction — is built th
 needed is dropped by name (:meth:`FactorCache.release`: the run releases the design's
 factor once the keyframes are designed and the geodesic factors after the splatter); a
 later :meth:`get` rebuilds it. When a new factor would take the resident total over the budget, the
-least recently used others are evicted first (and rebuilt if asked for again).
+least recently used others are evicted first (and rebuilt if asked for again). A mesh a
+study keeps for later cells (:class:`~polarinterp.study.cache.MeshCache`) has
+``retain = True``: its releases keep the factors (the budget still evicts), so the next
+cell on the mesh builds none of them again.
 
 The size of a factor is that of its stored triangular factors (SuperLU's ``L + U``:
 ``nnz · (itemsize + 4)`` bytes; CHOLMOD's when it reports it), not of the Python
@@ -125,6 +128,8 @@ class FactorCache:
             env = os.environ.get(ENV_BUDGET)
             budget_bytes = int(float(env) * 2**20) if env else DEFAULT_BUDGET_BYTES
         self.budget_bytes = int(budget_bytes)
+        #: Keep released factors resident (a study's cached mesh): see the module notes.
+        self.retain = False
         self._live: OrderedDict[str, _Entry] = OrderedDict()
         self._history: dict[str, dict[str, Any]] = {}
         self.peak_bytes = 0
@@ -171,7 +176,10 @@ class FactorCache:
         """Drop every resident factor whose name starts with ``prefix``; their names.
 
         Then the C heap's free memory goes back to the system (:func:`return_memory`).
+        With :attr:`retain` nothing is dropped (and ``[]`` returned).
         """
+        if self.retain:
+            return []
         keys = [k for k in self._live if k.startswith(prefix)]
         for k in keys:
             del self._live[k]
@@ -181,7 +189,7 @@ class FactorCache:
         return keys
 
     def report(self) -> dict[str, Any]:
-        """``{budget_bytes, resident_bytes, peak_bytes, factors: [...]}`` (plain data).
+        """``{budget_bytes, retain, resident_bytes, peak_bytes, factors: [...]}`` (plain data).
 
         ``factors``: every factor built, in build order: ``name``, ``bytes`` (``None``
         when the backend does not tell), ``seconds`` (summed over builds), ``builds``
@@ -189,6 +197,7 @@ class FactorCache:
         """
         return {
             "budget_bytes": self.budget_bytes,
+            "retain": self.retain,
             "resident_bytes": self.resident_bytes,
             "peak_bytes": self.peak_bytes,
             "factors": [dict(h) for h in self._history.values()],

@@ -138,6 +138,7 @@ class MeshCache:
         self.misses += 1
         self.last = Lookup(False, content[:16], 0)
         if self.size > 0:
+            mesh.factors.retain = True  # later cells reuse the factors a run would release
             self._meshes[(content, pkey)] = mesh
             self._trim()
         return mesh
