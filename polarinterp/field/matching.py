@@ -31,14 +31,37 @@ def principal_matching(mesh: TriMesh, field: NRoSyField) -> np.ndarray:
     Returns the smallest rotation (modulo ``2π/N``) between the field in ``L(e)``
     transported to ``R(e)`` and the field in ``R(e)``; ``0`` on boundary edges.
     """
-    t = mesh.topology
-    it = t.interior
-    L, R = t.edge_faces[it, 0], t.edge_faces[it, 1]
+    it, L, R, rho = interior_matching_data(mesh)
+    a = field.angles
+    x = a[R]
+    x -= a[L]
+    x -= rho
     theta = np.zeros(mesh.n_edges)
-    theta[it] = wrap_angle(
-        field.angles[R] - field.angles[L] - mesh.transport[it], 2 * np.pi / field.N
-    )
+    theta[it] = wrap_angle(x, 2 * np.pi / field.N)
     return theta
+
+
+def interior_matching_data(
+    mesh: TriMesh,
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """The interior edges, their faces ``L(e)``, ``R(e)`` and transport ``ρ_e``.
+
+    Gathered once per mesh (kept in ``mesh.cached``): ``(|E_int|,)`` each, the first
+    three ``intp``, ``ρ`` float (rad).
+    """
+
+    def build() -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        t = mesh.topology
+        it = np.flatnonzero(t.interior)
+        ef = t.edge_faces[it]
+        return (
+            it.astype(np.intp),
+            np.ascontiguousarray(ef[:, 0], dtype=np.intp),
+            np.ascontiguousarray(ef[:, 1], dtype=np.intp),
+            np.ascontiguousarray(mesh.transport[it], dtype=float),
+        )
+
+    return mesh.cached("field.interior_matching", build)
 
 
 @dataclass(frozen=True, eq=False)

@@ -26,7 +26,36 @@ def wrap_angle(x: np.ndarray | float, period: float = TWO_PI) -> np.ndarray:
     """
     x = np.asarray(x, dtype=float)
     half = 0.5 * period
-    return half - np.mod(half - x, period)
+    if x.ndim == 0:
+        return half - np.mod(half - x, period)
+    y = half - x
+    wrap_in_place(y, period)
+    np.subtract(half, y, out=y)
+    return y
+
+
+def wrap_in_place(y: np.ndarray, period: float) -> None:
+    """``y ← np.mod(y, period)`` for ``period > 0``, bit for bit where it matters.
+
+    ``np.mod`` (floor modulo through ``fmod``) is ~20 ns per element; where
+    ``0 ≤ y < period`` it returns ``y`` itself (up to the sign of a zero), so only the
+    other elements go through it — usually few: the angles of a field differ little
+    across an edge. ``half − y`` afterwards is bit-identical to
+    ``half − np.mod(y, period)`` (a zero's sign does not survive the subtraction).
+
+    Parameters
+    ----------
+    y : ndarray of float
+        Changed in place.
+    period : float
+        Positive.
+    """
+    out = (y < 0.0) | (y >= period)
+    # np.mod of the few that are outside (or of all, when most are: no gather)
+    if np.count_nonzero(out) > y.size // 2:
+        np.mod(y, period, out=y)
+    elif out.any():
+        y[out] = np.mod(y[out], period)
 
 
 def face_normals_areas(V: np.ndarray, F: np.ndarray) -> tuple[np.ndarray, np.ndarray]:

@@ -13,7 +13,8 @@ from typing import Any
 import numpy as np
 
 from polarinterp.errors import InputError
-from polarinterp.field import NRoSyField, field_indices
+from polarinterp.field import NRoSyField
+from polarinterp.field.frame_indices import frame_indices
 from polarinterp.mesh import TriMesh
 from polarinterp.run.result import Segment
 from polarinterp.run.timing import Clock
@@ -72,11 +73,13 @@ def linear_segment(
             if k1 == n + 1:
                 ang[-1], mag[-1] = f1.angles, f1.magnitudes
             zero += int(np.count_nonzero(mag == 0))
-            for j in range(k1 - k0):
-                _, idx = field_indices(mesh, NRoSyField(f0.N, ang[j], np.ones(mesh.n_faces)))
-                vi.append(idx.vertex)
-                bi.append(idx.boundary)
-                gi.append(idx.generator)
+            if not np.isfinite(ang).all():
+                for j in range(k1 - k0):
+                    NRoSyField.unit(f0.N, ang[j])  # raises, naming the face
+            idx = frame_indices(mesh, f0.N, ang, first=first + k0)
+            vi.extend(idx.vertex)
+            bi.extend(idx.boundary)
+            gi.extend(idx.generator)
         if keep:
             assert ang_all is not None and mag_all is not None
             ang_all[k0:k1], mag_all[k0:k1] = ang, mag

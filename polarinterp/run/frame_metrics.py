@@ -17,6 +17,7 @@ from typing import Any
 import numpy as np
 
 from polarinterp.field import NRoSyField, field_indices
+from polarinterp.field.frame_indices import frame_indices
 from polarinterp.mesh import TriMesh
 
 __all__ = [
@@ -29,9 +30,42 @@ __all__ = [
 
 
 def angle_changes(N: int, angles: np.ndarray) -> np.ndarray:
-    """Per-face angle change between consecutive frames mod ``2π/N``, ``(n, |F|)``."""
-    d = np.diff(angles, axis=0)
-    return np.abs(np.angle(np.exp(1j * N * d))) / N
+    """Per-face angle change between consecutive frames mod ``2π/N``, ``(n, |F|)``.
+
+    ``|arg(exp(iN(φ_{k+1} − φ_k)))| / N`` (rad).
+    """
+    a = np.asarray(angles, dtype=float)
+    d = np.empty((max(a.shape[0] - 1, 0), *a.shape[1:]))
+    np.subtract(a[1:], a[:-1], out=d)
+    return _change_in_place(N, d)
+
+
+def _change_in_place(N: int, d: np.ndarray) -> np.ndarray:
+    """``d ← |arg(exp(iN d))| / N`` in place (one complex scratch array, no others).
+
+    The same floating operations as ``np.abs(np.angle(np.exp(1j * N * d))) / N``, so
+    the same bits: the imaginary part ``N·d``, the complex exponential, ``arctan2`` of
+    its (strided) parts, the absolute value and the division.
+    """
+    z = np.empty(d.shape, dtype=complex)
+    z.real = 0.0
+    np.multiply(d, N, out=z.imag)
+    np.exp(z, out=z)
+    np.arctan2(z.imag, z.real, out=d)
+    np.abs(d, out=d)
+    np.divide(d, N, out=d)
+    return d
+
+
+def _finite_frames(N: int, angles: np.ndarray, magnitudes: np.ndarray) -> np.ndarray:
+    """``angles`` as a float ``(b, |F|)`` array; :class:`InputError` (from
+    :class:`NRoSyField`, naming the face) on the first frame with a non-finite value."""
+    a = np.asarray(angles, dtype=float)
+    m = np.asarray(magnitudes, dtype=float)
+    if not (np.isfinite(a).all() and np.isfinite(m).all()):
+        for j in range(a.shape[0]):
+            NRoSyField(N, a[j], m[j])  # raises for the first bad frame
+    return a
 
 
 class StepStats:
@@ -55,11 +89,17 @@ class StepStats:
         a = np.asarray(angles, dtype=float)
         if a.shape[0] == 0:
             return
-        seq = a if self.prev is None else np.concatenate([self.prev[None, :], a])
-        ch = angle_changes(self.N, seq)
+        p = self.prev
+        d = np.empty((a.shape[0] - (1 if p is None else 0), *a.shape[1:]))
+        if p is None:
+            np.subtract(a[1:], a[:-1], out=d)
+        else:
+            np.subtract(a[0], p, out=d[0])
+            np.subtract(a[1:], a[:-1], out=d[1:])
+        ch = _change_in_place(self.N, d)
         if ch.size:
-            self.means += [float(x) for x in ch.mean(axis=1)]
-            self.maxes += [float(x) for x in ch.max(axis=1)]
+            self.means += ch.mean(axis=1).tolist()
+            self.maxes += ch.max(axis=1).tolist()
             self.total += float(ch.sum())
             self.count += ch.size
         self.prev = a[-1].copy()
@@ -186,15 +226,17 @@ class FrameMetrics:
     def put(self, k: int, angles: np.ndarray, magnitudes: np.ndarray) -> None:
         """Frames ``k .. k + len(angles) − 1``."""
         mesh, N = self.mesh, self.N
-        for j in range(len(angles)):
+        a = _finite_frames(N, angles, magnitudes)
+        got = frame_indices(mesh, N, a, first=k)
+        holds = got.theorem_holds
+        for j in range(a.shape[0]):
             kk = k + j
-            f = NRoSyField(N, angles[j].copy(), magnitudes[j].copy())
-            _, got = field_indices(mesh, f)
+            gv = got.vertex[j]
             vi, bi, gi = self._prescribed(kk)
-            ok_v = bool(np.array_equal(got.vertex, vi))
-            ok_b = bool(np.array_equal(got.boundary, bi))
-            ok_g = bool(np.array_equal(got.generator, gi))
-            th = int(vi.sum() + bi.sum()) == N * mesh.chi and got.theorem_holds
+            ok_v = bool(np.array_equal(gv, vi))
+            ok_b = bool(np.array_equal(got.boundary[j], bi))
+            ok_g = bool(np.array_equal(got.generator[j], gi))
+            th = int(vi.sum() + bi.sum()) == N * mesh.chi and bool(holds[j])
             self.theorem &= th
             if not (ok_v and ok_b and ok_g):
                 self.mismatched.append(kk)
@@ -205,16 +247,15 @@ class FrameMetrics:
                     "boundary_match": ok_b,
                     "generator_match": ok_g,
                     "index_theorem": th,
-                    "n_singularities": int(np.count_nonzero(got.vertex)),
-                    "extra_singular_vertices": [
-                        int(v) for v in np.flatnonzero(got.vertex != vi)
-                    ],
+                    "n_singularities": int(np.count_nonzero(gv)),
+                    "extra_singular_vertices": np.flatnonzero(gv != vi).tolist(),
                 }
             )
             if kk in self.keys:
-                self.key_angles[kk] = angles[j].copy()
-                self.key_err = max(self.key_err, float(f.angle_error(self.keys[kk]).max()))
-        self.steps.add(angles)
+                self.key_angles[kk] = a[j].copy()
+                err = NRoSyField.unit(N, a[j]).angle_error(self.keys[kk])
+                self.key_err = max(self.key_err, float(err.max()))
+        self.steps.add(a)
 
     def close(self) -> None:
         """Nothing."""
@@ -267,22 +308,20 @@ class BaselineMetrics:
 
     def put(self, k: int, angles: np.ndarray, magnitudes: np.ndarray) -> None:
         """Frames ``k ..`` of the segment (local numbers) of ``(1−t)w⁰ + t w¹``."""
-        for j in range(len(angles)):
-            f = NRoSyField(self.N, angles[j], np.where(magnitudes[j] > 0, magnitudes[j], 0.0))
-            _, got = field_indices(self.mesh, f)
-            self.counts.append(int(np.count_nonzero(got.vertex)))
-            self.theorem &= got.theorem_holds
-            if not (
-                np.array_equal(got.vertex, self.i0.vertex)
-                or np.array_equal(got.vertex, self.i1.vertex)
-            ):
+        a = _finite_frames(self.N, angles, magnitudes)
+        got = frame_indices(self.mesh, self.N, a, first=k)
+        self.counts += np.count_nonzero(got.vertex, axis=1).tolist()
+        self.theorem &= bool(got.theorem_holds.all())
+        for j in range(a.shape[0]):
+            gv = got.vertex[j]
+            if not (np.array_equal(gv, self.i0.vertex) or np.array_equal(gv, self.i1.vertex)):
                 self.changes.append(k + j)
         self.zero_faces += int(np.count_nonzero(np.asarray(magnitudes) == 0))
-        if len(angles):
+        if len(a):
             if self.first is None:
-                self.first = np.array(angles[0], dtype=float)
-            self.last = np.array(angles[-1], dtype=float)
-        self.steps.add(angles)
+                self.first = np.array(a[0], dtype=float)
+            self.last = np.array(a[-1], dtype=float)
+        self.steps.add(a)
 
     def close(self) -> None:
         """Nothing."""
