@@ -40,6 +40,7 @@ import numpy as np
 from pydantic import BaseModel, ConfigDict, Field
 
 from polarinterp.errors import InputError, SolverError
+from polarinterp.numerics.roots import brent_root
 from polarinterp.stages.synchronizer import (
     Synchronization,
     SynchronizationProblem,
@@ -263,9 +264,7 @@ def chain_sync_angles(c: np.ndarray, gamma0: float, gamma_n: float) -> np.ndarra
                     elif r[i + 1] == 0.0:
                         lam = float(grid[i + 1])
                     else:
-                        from scipy.optimize import brentq  # 0.3 s: not at plugin load
-
-                        lam = brentq(
+                        lam = brent_root(  # brentq's algorithm, without scipy.optimize
                             lambda x, f=flip, s=S: deltas(x, f).sum() - s,
                             grid[i],
                             grid[i + 1],
