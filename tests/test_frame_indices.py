@@ -24,6 +24,7 @@ from polarinterp.field import NRoSyField, field_indices
 from polarinterp.field.frame_indices import (
     ANGLE_BOUND,
     IndexOperator,
+    compact_indices,
     frame_indices,
     index_dtype,
 )
@@ -267,3 +268,42 @@ def test_a_non_finite_frame_is_an_input_error_naming_the_face() -> None:
     m.prescribe(0, pres.vertex, pres.boundary, pres.generator)
     with pytest.raises(InputError, match="face 17"):
         m.put(0, ang, np.ones_like(ang))
+
+
+# -- the kept index arrays -------------------------------------------------------------------
+def test_compact_indices_is_exact_and_smallest() -> None:
+    a = np.array([[0, 3, -2], [1, 0, 0]], dtype=np.int64)
+    c = compact_indices(a)
+    assert c.dtype == np.int8 and np.array_equal(c, a)
+    wide = compact_indices(np.array([0, 300, -5]))
+    assert wide.dtype == np.int16 and wide.tolist() == [0, 300, -5]
+    same = np.zeros(3, dtype=np.int8)
+    assert compact_indices(same) is same
+    assert compact_indices(np.zeros((0, 4), dtype=np.int64)).dtype == np.int8
+    with pytest.raises(TypeError, match="integers"):
+        compact_indices(np.zeros(3))
+
+
+def test_a_run_keeps_its_vertex_indices_compact() -> None:
+    from polarinterp.run import evaluate, interpolate
+    from polarinterp.run.baseline import linear_segment
+    from polarinterp.run.outputs import singularities_dict
+    from tests.pipeline_helpers import design
+
+    mesh = TriMesh.builtin("icosphere:3")
+    f0 = design(mesh, 1, [((0, 0, 1), 1), ((0, 0, -1), 1)])
+    f1 = design(mesh, 1, [((1, 0, 0), 1), ((-1, 0, 0), 1)])
+    res = interpolate(mesh, f0, f1, 6)
+    seg = res.segments[0]
+    assert seg.vertex_indices.dtype == np.int8
+    assert seg.stages["splatter"].vertex_indices is seg.vertex_indices
+    assert res.vertex_indices.dtype == np.int8
+    assert evaluate(res)["singularities_match"]
+    frames = singularities_dict(res)["frames"]
+    assert [sum(s["index"] for s in fr["singularities"]) for fr in frames] == [2] * 7
+    # the same integers as the frames' own indices
+    got = frame_indices(mesh, 1, res.angles).vertex
+    assert np.array_equal(got, seg.vertex_indices)
+    lin = linear_segment(mesh, f0, f1, 4, 0)
+    assert lin.vertex_indices.dtype == np.int8
+    assert np.array_equal(lin.vertex_indices, frame_indices(mesh, 1, lin.angles).vertex)

@@ -45,6 +45,7 @@ __all__ = [
     "ANGLE_BOUND",
     "FrameIndices",
     "IndexOperator",
+    "compact_indices",
     "frame_indices",
     "index_dtype",
 ]
@@ -61,6 +62,20 @@ def index_dtype(lo: int, hi: int) -> np.dtype:
         if info.min <= lo and hi <= info.max:
             return np.dtype(dt)
     return np.dtype(np.int64)
+
+
+def compact_indices(values: np.ndarray) -> np.ndarray:
+    """Integer ``values`` in the smallest signed dtype that holds them (:func:`index_dtype`).
+
+    Exact (the same integers); ``values`` itself when it already has that dtype. What a
+    run keeps of its per-frame index numerators ``(n+1, |V|)``: int8 unless an index
+    numerator leaves ``−128..127``.
+    """
+    a = np.asarray(values)
+    if a.dtype.kind not in "iu":
+        raise TypeError(f"index numerators must be integers, got {a.dtype}")
+    lo, hi = (int(a.min()), int(a.max())) if a.size else (0, 0)
+    return a.astype(index_dtype(lo, hi), copy=False)
 
 
 @dataclass(frozen=True, eq=False)

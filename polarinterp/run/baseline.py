@@ -14,7 +14,7 @@ import numpy as np
 
 from polarinterp.errors import InputError
 from polarinterp.field import NRoSyField
-from polarinterp.field.frame_indices import frame_indices
+from polarinterp.field.frame_indices import compact_indices, frame_indices
 from polarinterp.mesh import TriMesh
 from polarinterp.run.result import Segment
 from polarinterp.run.timing import Clock
@@ -101,7 +101,7 @@ def linear_segment(
         last=first + n,
         angles=ang_all,
         magnitudes=mag_all,
-        vertex_indices=np.asarray(vi, dtype=np.int64).reshape(n + 1, mesh.n_vertices),
+        vertex_indices=compact_indices(np.asarray(vi).reshape(n + 1, mesh.n_vertices)),
         boundary_indices=np.asarray(bi, dtype=np.int64).reshape(n + 1, mesh.n_boundary_loops),
         generator_indices=np.asarray(gi, dtype=np.int64).reshape(n + 1, 2 * mesh.genus),
         statuses={"linear": {"zero_faces": zero}},

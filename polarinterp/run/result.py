@@ -34,7 +34,13 @@ class Segment:
         Representative angle per face (face bases, radians) and magnitude: a view of the
         run's frames in memory, or (streamed run) a
         :class:`~polarinterp.stages.frames.FrameArray` reading them back on demand.
-    vertex_indices : ndarray of int64, shape (n_s+1, |V|)
+    vertex_indices : ndarray of int, shape (n_s+1, |V|)
+        Prescribed interior-vertex index numerators per frame (for the linear baseline:
+        recomputed), in the smallest signed integer dtype that holds them (int8 unless
+        one leaves ``−128..127``; :func:`polarinterp.field.frame_indices.compact_indices`:
+        the same integers, an eighth of int64's memory). The splatter's result in
+        ``stages`` holds this same array. Cast (``.astype(np.int64)``) before arithmetic
+        that could leave the dtype's range.
     boundary_indices : ndarray of int64, shape (n_s+1, |B|)
     generator_indices : ndarray of int64, shape (n_s+1, 2g)
         Prescribed index numerators per frame (for the linear baseline: recomputed).
@@ -234,7 +240,8 @@ class Result:
 
     @cached_property
     def vertex_indices(self) -> np.ndarray:
-        """``(n+1, |V|)`` prescribed interior-vertex index numerators."""
+        """``(n+1, |V|)`` prescribed interior-vertex index numerators (the segments' compact
+        integer dtype, :attr:`Segment.vertex_indices`)."""
         return self._cat("vertex_indices")
 
     @cached_property

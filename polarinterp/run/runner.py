@@ -137,6 +137,7 @@ def _segment(
     last: bool = True,
 ) -> Segment:
     with clock("runner.imports"):  # the numerics' first import is a run's, too
+        from polarinterp.field.frame_indices import compact_indices
         from polarinterp.numerics.connection import exact_connection, smooth_connection
         from polarinterp.numerics.crossings import generator_crossings
         from polarinterp.numerics.geodesics import GEODESIC_FACTOR_PREFIX, site_geodesics
@@ -219,6 +220,10 @@ def _segment(
     del th_ex, gprob
     alpha = np.asarray(gen.alpha, dtype=float).reshape(n + 1, 2 * mesh.genus)
     gen_indices = np.asarray(gen.indices, dtype=np.int64).reshape(n + 1, -1)
+    # from here on only the metrics and the result read the prescribed vertex indices:
+    # kept in the smallest integer dtype that holds them (exact; (n+1, |V|), the largest
+    # array a result keeps)
+    sched = replace(sched, vertex_indices=compact_indices(sched.vertex_indices))
     for sink in sinks:  # the metrics compare each frame with what is prescribed
         if hasattr(sink, "prescribe"):
             sink.prescribe(first, sched.vertex_indices, sched.boundary_budget, gen_indices)
@@ -252,7 +257,7 @@ def _segment(
         last=first + n,
         angles=_rows(store, first, n, "angles"),
         magnitudes=_rows(store, first, n, "magnitudes"),
-        vertex_indices=np.asarray(sched.vertex_indices, dtype=np.int64),
+        vertex_indices=sched.vertex_indices,
         boundary_indices=np.asarray(sched.boundary_budget, dtype=np.int64),
         generator_indices=gen_indices,
         statuses=statuses,
