@@ -7,9 +7,11 @@
   angles, and the real fields of the shared meshes;
 * ``wrap_angle`` (which skips ``np.mod`` where the angle is in range) against
   ``half − np.mod(half − x, period)``, bit for bit;
-* ``angle_changes`` / ``StepStats`` against the old ``np.diff`` / ``exp`` / ``angle``
-  formula, bit for bit, and the frame sinks (``FrameMetrics``, ``BaselineMetrics``)
-  against a copy of their old per-frame loops.
+* ``angle_changes`` / ``StepStats`` (``wrap`` instead of the complex exponential)
+  against the old ``np.diff`` / ``exp`` / ``angle`` formula (to rounding; exactly
+  ``|Δφ|`` where nothing wraps), and the frame sinks (``FrameMetrics``,
+  ``BaselineMetrics``) against a copy of their old per-frame loops (integers and flags
+  exactly, the angle changes to rounding).
 """
 
 from __future__ import annotations
@@ -151,17 +153,40 @@ def _changes_ref(N: int, angles: np.ndarray) -> np.ndarray:
 
 
 @pytest.mark.parametrize("N", [1, 4, 6])
-def test_angle_changes_are_bit_identical(N: int) -> None:
+def test_angle_changes_equal_the_exponential_form(N: int) -> None:
     rng = np.random.default_rng(N)
     a = np.cumsum(rng.normal(0, 0.3, (9, 500)), axis=0) + rng.uniform(-100, 100, 500)
-    assert np.array_equal(angle_changes(N, a).view(np.int64), _changes_ref(N, a).view(np.int64))
+    a[3, :7] = a[2, :7] + np.array([0.0, -0.0, np.pi / N, -np.pi / N, 2 * np.pi / N, 1e-300, 7.0])
+    got, ref = angle_changes(N, a), _changes_ref(N, a)
+    assert np.all((got >= 0.0) & (got <= np.pi / N))
+    # to the rounding of reducing N·Δφ by 2π: ulp(|N·Δφ|) / N (1e-15 rad at |N·Δφ| ≈ 8)
+    tol = 2 * np.spacing(np.abs(N * np.diff(a, axis=0))) / N + 1e-16
+    assert np.all(np.abs(got - ref) <= tol)
+    d = np.abs(np.diff(a, axis=0))
+    small = np.abs(N * np.diff(a, axis=0)) <= np.pi
+    assert np.array_equal(got[small], d[small])  # no rounding where no wrap is needed
     s = StepStats(N)
     for lo, hi in [(0, 1), (1, 4), (4, 4), (4, 9)]:
         s.add(a[lo:hi])
-    ch = _changes_ref(N, a)
-    assert s.means == [float(x) for x in ch.mean(axis=1)]
-    assert s.maxes == [float(x) for x in ch.max(axis=1)]
-    assert s.count == ch.size
+    assert s.means == [float(x) for x in got.mean(axis=1)]
+    assert s.maxes == [float(x) for x in got.max(axis=1)]
+    assert s.count == got.size
+
+
+def _assert_close(a: object, b: object, path: str = "") -> None:
+    """Equal, floats to 1e-14 (the angle changes' rounding), everything else exactly."""
+    if isinstance(a, dict):
+        assert isinstance(b, dict) and a.keys() == b.keys(), path
+        for k in a:
+            _assert_close(a[k], b[k], f"{path}.{k}")
+    elif isinstance(a, list):
+        assert isinstance(b, list) and len(a) == len(b), path
+        for i, (x, y) in enumerate(zip(a, b, strict=True)):
+            _assert_close(x, y, f"{path}[{i}]")
+    elif isinstance(a, float) and not isinstance(a, bool):
+        assert a == pytest.approx(b, rel=1e-12, abs=1e-14), path
+    else:
+        assert a == b and type(a) is type(b), path
 
 
 class _OldFrameMetrics(FrameMetrics):
@@ -245,7 +270,7 @@ def test_frame_sinks_equal_their_old_loops(spec: str) -> None:
         for a, b in [(0, 3), (3, 4), (4, 12)]:
             m.put(a, ang[a:b], mag[a:b])
         out.append(m.result(1e-12, []))
-    assert out[0] == out[1]
+    _assert_close(out[0], out[1])
     assert out[0]["mismatched_frames"] == [7]
     base = []
     for cls in (BaselineMetrics, _OldBaselineMetrics):
@@ -253,7 +278,7 @@ def test_frame_sinks_equal_their_old_loops(spec: str) -> None:
         for a, b in [(0, 5), (5, 12)]:
             m.put(a, ang[a:b], mag[a:b])
         base.append(m.result())
-    assert base[0] == base[1]
+    _assert_close(base[0], base[1])
     assert base[0]["zero_faces"] == 5
 
 

@@ -19,6 +19,7 @@ import numpy as np
 from polarinterp.field import NRoSyField, field_indices
 from polarinterp.field.frame_indices import frame_indices
 from polarinterp.mesh import TriMesh
+from polarinterp.mesh.geometry import wrap_angle
 
 __all__ = [
     "BaselineMetrics",
@@ -32,7 +33,7 @@ __all__ = [
 def angle_changes(N: int, angles: np.ndarray) -> np.ndarray:
     """Per-face angle change between consecutive frames mod ``2π/N``, ``(n, |F|)``.
 
-    ``|arg(exp(iN(φ_{k+1} − φ_k)))| / N`` (rad).
+    ``|wrap(N(φ_{k+1} − φ_k))| / N`` in ``[0, π/N]`` (rad), ``wrap`` into ``(−π, π]``.
     """
     a = np.asarray(angles, dtype=float)
     d = np.empty((max(a.shape[0] - 1, 0), *a.shape[1:]))
@@ -41,19 +42,18 @@ def angle_changes(N: int, angles: np.ndarray) -> np.ndarray:
 
 
 def _change_in_place(N: int, d: np.ndarray) -> np.ndarray:
-    """``d ← |arg(exp(iN d))| / N`` in place (one complex scratch array, no others).
+    """``d ← |wrap(N d)| / N`` in place: the change of an N-RoSy, mod ``2π/N``.
 
-    The same floating operations as ``np.abs(np.angle(np.exp(1j * N * d))) / N``, so
-    the same bits: the imaginary part ``N·d``, the complex exponential, ``arctan2`` of
-    its (strided) parts, the absolute value and the division.
+    The same number as ``|arg(exp(iN d))| / N`` without the complex exponential (30 ns
+    per element, most of a frame's metrics): ``|d|`` itself where ``|N d| ≤ π`` (no
+    rounding at all there), ``wrap_angle`` elsewhere; it differs from the exponential
+    form by rounding only (``≤ 2 ulp(|N d|) / N``, ~1e-15 rad for changes of a few
+    periods; ``tests/test_frame_indices.py``).
     """
-    z = np.empty(d.shape, dtype=complex)
-    z.real = 0.0
-    np.multiply(d, N, out=z.imag)
-    np.exp(z, out=z)
-    np.arctan2(z.imag, z.real, out=d)
-    np.abs(d, out=d)
-    np.divide(d, N, out=d)
+    np.abs(d, out=d)  # |wrap(N d)| = |wrap(N |d|)|: wrap is odd (up to ±π, same size)
+    out = d > np.pi / N
+    if out.any():
+        d[out] = np.abs(wrap_angle(d[out] * N)) / N
     return d
 
 
@@ -140,7 +140,7 @@ def _temporal(
     n = s.shape[0]
     bound = 0.0
     for a, b in itertools.pairwise(key_angles):
-        bound += float(np.mean(np.abs(np.angle(np.exp(1j * N * (b - a)))))) / N
+        bound += float(np.mean(_change_in_place(N, np.asarray(b - a, dtype=float))))
     excl = sorted({int(k) for k in excluded_steps if 0 <= int(k) < n})
     keep = np.setdiff1d(np.arange(n), excl)
     ratio, step = spike_ratio(s[keep])
