@@ -18,13 +18,36 @@ module              what it holds
 
 from __future__ import annotations
 
-from polarinterp.run.api import PAPER, interpolate, interpolate_keyframes
-from polarinterp.run.assemble import Assembly, assemble, build_mesh
-from polarinterp.run.metrics import baseline_metrics, evaluate
-from polarinterp.run.outputs import write_outputs
-from polarinterp.run.report import build_report
-from polarinterp.run.result import Result, Segment
-from polarinterp.run.runner import run_config, run_stages
+import importlib
+from typing import TYPE_CHECKING, Any
+
+if TYPE_CHECKING:
+    from polarinterp.run.api import PAPER, interpolate, interpolate_keyframes
+    from polarinterp.run.assemble import Assembly, assemble, build_mesh
+    from polarinterp.run.metrics import baseline_metrics, evaluate
+    from polarinterp.run.outputs import write_outputs
+    from polarinterp.run.report import build_report
+    from polarinterp.run.result import Result, Segment
+    from polarinterp.run.runner import run_config, run_stages
+
+#: Each public name → its module, imported on first use (PEP 562): ``import
+#: polarinterp.run.timing`` (the CLI's start-up clock) loads no runner, mesh or scipy.
+_WHERE = {
+    "PAPER": "api",
+    "interpolate": "api",
+    "interpolate_keyframes": "api",
+    "Assembly": "assemble",
+    "assemble": "assemble",
+    "build_mesh": "assemble",
+    "baseline_metrics": "metrics",
+    "evaluate": "metrics",
+    "write_outputs": "outputs",
+    "build_report": "report",
+    "Result": "result",
+    "Segment": "result",
+    "run_config": "runner",
+    "run_stages": "runner",
+}
 
 __all__ = [
     "PAPER",
@@ -42,3 +65,15 @@ __all__ = [
     "run_stages",
     "write_outputs",
 ]
+
+
+def __getattr__(name: str) -> Any:
+    if name in _WHERE:
+        value = getattr(importlib.import_module(f"polarinterp.run.{_WHERE[name]}"), name)
+        globals()[name] = value
+        return value
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+
+
+def __dir__() -> list[str]:
+    return sorted({*globals(), *__all__})
