@@ -91,6 +91,28 @@ def test_frame_indices_one_frame_and_empty_block() -> None:
     assert none.vertex.shape == (0, mesh.n_vertices) and none.generator.shape == (0, 0)
 
 
+@pytest.mark.parametrize("N", [1, 3, 4])
+def test_wrap_counts_at_the_edges_of_the_range(N: int) -> None:
+    """``k_e`` where ``half − x_e`` is within rounding of a multiple of ``p``: ``np.mod``'s."""
+    mesh = generated("torus")
+    op = IndexOperator.of(mesh)
+    p, half = 2 * np.pi / N, np.pi / N
+    rng = np.random.default_rng(N)
+    ne = op.edges.size
+    K = rng.integers(-4, 5, ne)
+    tiny = rng.choice([0.0, 1e-17, -1e-17, 1e-16, -1e-16, 3e-16, -3e-16, 1e-9], ne)
+    x = half - K * p + tiny  # y = half − x sits on, or next to, a multiple of p
+    x[: ne // 4] = rng.uniform(-30, 30, ne // 4)  # and some anywhere
+    angles = np.zeros(mesh.n_faces)
+    probe = dataclasses.replace(op, transport=-x, _base={})  # x_e = 0 − 0 − ρ_e
+    eps = 8 * float(np.spacing(probe.rho_max + 4 * np.pi / N + 100))
+    e, k = probe.wrap_counts(angles, N, eps)
+    assert e is None  # most wrap: the floor path, with np.mod near the boundaries
+    xf = np.zeros(ne) - (-x)  # x as principal_matching computes it
+    theta = wrap_angle(xf, p)
+    assert np.array_equal(k, np.rint((theta - xf) / p))
+
+
 def test_large_angles_take_the_frame_by_frame_path() -> None:
     mesh = generated("torus")
     rng = np.random.default_rng(5)

@@ -1,4 +1,4 @@
-"""The indices of many frames at once, in integer arithmetic on the edges that wrap.
+"""The indices of many frames at once: integer wrap counts and one sparse product.
 
 :func:`polarinterp.field.matching.field_indices` computes one field's indices from the
 principal-matching connection: ``θ_e = wrap(x_e)`` with ``x_e = φ_R − φ_L − ρ_e``
@@ -8,18 +8,18 @@ generator cycles. A run recomputes the indices of every output frame and of ever
 of the linear baseline (:mod:`polarinterp.run.frame_metrics`); here the same integers
 come for a block of frames ``(b, |F|)`` from two facts:
 
-* ``wrap(x) = x + p k`` with ``p = 2π/N`` and an integer ``k_e`` that is 0 wherever
-  ``x_e`` is already in range — on all but the few edges where the representative angle
-  jumps by about a period;
+* ``wrap(x) = x + p k`` with ``p = 2π/N`` and an integer ``k_e`` per edge;
 * every row of ``M`` is a closed cycle of the dual (a vertex's ring, a loop's band of
   faces, a generator), so ``M (φ_R − φ_L) = 0``; hence
   ``I = N (K̄ − Mρ) / 2π + M k = c + M k``, with the integer ``c`` computed once per
   mesh and ``N`` (:meth:`IndexOperator.base`).
 
-Per frame this is two gathers of the angles, the edges out of range, and ``M k`` over
-those edges' columns only. ``k_e`` is read off the same ``np.mod`` that ``wrap_angle``
-applies, so the integers equal ``field_indices``' (which rounds the same sums from
-within :data:`~polarinterp.field.matching.INTEGER_TOL`); ``tests/test_frame_indices.py``
+Per frame this is two gathers of the angles, ``k_e = ⌊(p/2 − x_e)/p⌋`` (with the
+few edges whose remainder lies within rounding of ``0`` or ``p`` sent through
+``np.mod`` itself, so that ``k_e`` is exactly the integer ``wrap_angle``'s ``np.mod``
+takes away) and, for the block, one sparse product ``M k`` (sums of ``±k_e``: exact).
+The integers equal ``field_indices``' (which rounds the same sums from within
+:data:`~polarinterp.field.matching.INTEGER_TOL`); ``tests/test_frame_indices.py``
 checks both on random and real fields. Angles above :data:`ANGLE_BOUND` in magnitude
 (where ``φ_R − φ_L`` itself rounds noticeably) go through ``field_indices`` frame by
 frame instead.
@@ -131,6 +131,8 @@ class IndexOperator:
     inner : (|V_int|,) intp
         The interior vertices (the first rows).
     n_vertices, n_loops, chi : int
+    rho_max : float
+        ``max |ρ_e|`` (bounds the rounding in :meth:`wrap_counts`).
     """
 
     edges: np.ndarray
@@ -143,6 +145,7 @@ class IndexOperator:
     n_vertices: int
     n_loops: int
     chi: int
+    rho_max: float = 0.0
     _base: dict[int, np.ndarray] = field(default_factory=dict, repr=False)
 
     @property
@@ -173,7 +176,8 @@ class IndexOperator:
         M.eliminate_zeros()
         M.sort_indices()
         return cls(it, L, R, rho, M, np.concatenate(defect), inner,
-                   mesh.n_vertices, mesh.n_boundary_loops, mesh.chi)  # fmt: skip
+                   mesh.n_vertices, mesh.n_boundary_loops, mesh.chi,
+                   float(np.abs(rho).max(initial=0.0)))  # fmt: skip
 
     def base(self, N: int) -> np.ndarray:
         """``c = N (K̄ − Mρ) / 2π`` ``(m,)`` int64: the indices of a field that wraps nowhere.
@@ -206,36 +210,53 @@ class IndexOperator:
             return f"boundary loop {i - nv}"
         return f"generator {i - nv - self.n_loops}"
 
-    def wrapped_edges(self, angles: np.ndarray, N: int) -> tuple[np.ndarray, np.ndarray]:
-        """The interior edges (positions in :attr:`edges`) where one frame's matching wraps.
+    def wrap_counts(
+        self, angles: np.ndarray, N: int, eps: float
+    ) -> tuple[np.ndarray | None, np.ndarray]:
+        """Principal matching's ``k_e`` on the interior edges for one frame.
+
+        ``wrap_angle(x_e, p) = half − np.mod(half − x_e, p) = x_e + p k_e`` with
+        ``x_e = φ_R − φ_L − ρ_e`` (the same operations as
+        :func:`~polarinterp.field.matching.principal_matching`) and ``p = 2π/N``, so
+        ``k_e`` is the integer ``np.mod`` takes away from ``y = half − x_e``: 0 where
+        ``0 ≤ y < p``; elsewhere ``⌊y / p⌋`` unless ``y − ⌊y/p⌋ p`` comes within ``eps``
+        (a bound of its rounding) of ``0`` or ``p``, where ``np.mod`` itself decides.
 
         Parameters
         ----------
         angles : (|F|,) float
         N : int
+        eps : float
+            Bound of the rounding of ``y − ⌊y/p⌋ p`` (``frame_indices``: a few ulp of
+            the largest ``|y|``).
 
         Returns
         -------
-        e : (w,) intp
-            Positions of the edges with ``k_e ≠ 0`` (``wrap(x_e) = x_e + (2π/N) k_e``).
-        k : (w,) int64
-            Their ``k_e``: ``half − np.mod(half − x_e, p)`` is principal matching's
-            ``θ_e`` exactly (``wrap_angle``), and ``k_e = rint((θ_e − x_e) / p)``.
+        e : (w,) intp or None
+            The edges (positions in :attr:`edges`) with ``k_e ≠ 0`` when they are few
+            (then ``k`` is ``(w,)``); ``None`` when ``k`` is ``(|E_int|,)``, every edge.
+        k : float (integral values)
         """
         p = 2 * np.pi / N
         half = 0.5 * p
         y = angles[self.right]
         y -= angles[self.left]
-        y -= self.transport  # x_e, the same operations as principal_matching
-        np.subtract(half, y, out=y)  # half − x
-        e = np.flatnonzero((y < 0.0) | (y >= p))
-        if not e.size:
-            return e, np.zeros(0, dtype=np.int64)
-        ye = y[e]
-        m = np.mod(ye, p)  # θ = half − m, and θ − x = (half − x) − m = ye − m
-        k = np.rint((ye - m) / p).astype(np.int64)
-        nz = k != 0
-        return e[nz], k[nz]
+        y -= self.transport  # x_e
+        np.subtract(half, y, out=y)  # half − x_e
+        out = (y < 0.0) | (y >= p)
+        if 8 * np.count_nonzero(out) <= y.size:  # few wrap (face bases that agree): those
+            e = np.flatnonzero(out)
+            ye = y[e]
+            return e, np.rint((ye - np.mod(ye, p)) / p)
+        k = np.divide(y, p)
+        np.floor(k, out=k)
+        r = np.multiply(k, p)
+        np.subtract(y, r, out=r)  # y − K p, to within eps
+        near = (r < eps) | (r > p - eps)
+        if near.any():  # np.mod's own K: θ = half − m, K = (y − m) / p
+            yn = y[near]
+            k[near] = np.rint((yn - np.mod(yn, p)) / p)
+        return None, k
 
 
 def frame_indices(mesh: TriMesh, N: int, angles: np.ndarray, *, first: int = 0) -> FrameIndices:
@@ -266,28 +287,35 @@ def frame_indices(mesh: TriMesh, N: int, angles: np.ndarray, *, first: int = 0) 
     a = a[None, :] if a.ndim == 1 else a
     op = IndexOperator.of(mesh)
     b, m = a.shape[0], op.n_rows
-    if b and float(np.abs(a).max()) > ANGLE_BOUND:
+    amax = max(float(a.max()), -float(a.min())) if a.size else 0.0
+    if amax > ANGLE_BOUND:
         return _frame_by_frame(mesh, N, a, first)
     c = op.base(N)
+    # |y| = |p/2 − x| ≤ 2 max|φ| + max|ρ| + p/2; K p and y − K p round by ≤ ½ ulp each
+    eps = 8 * float(np.spacing(2 * amax + op.rho_max + 4 * np.pi / N))
+    I = np.repeat(c[None, :], b, axis=0)  # (b, m)
+    M = op.incidence
+    dense: list[tuple[int, np.ndarray]] = []
     es, js, ks = [], [], []
     for j in range(b):
-        e, k = op.wrapped_edges(a[j], N)
-        es.append(e)
-        ks.append(k)
-        js.append(np.full(e.size, j, dtype=np.intp))
-    I = np.repeat(c[None, :], b, axis=0)  # (b, m)
-    e = np.concatenate(es) if es else np.zeros(0, dtype=np.intp)
-    if e.size:
-        k, j = np.concatenate(ks), np.concatenate(js)
-        # M k over the wrapped edges' columns only: their CSC entries, expanded
-        M = op.incidence
+        e, k = op.wrap_counts(a[j], N, eps)
+        if e is None:
+            dense.append((j, k))
+        elif e.size:
+            es.append(e)
+            ks.append(k)
+            js.append(np.full(e.size, j, dtype=np.intp))
+    for j, k in dense:  # M k for a whole frame (sums of ±k_e: exact)
+        I[j] += np.rint(M @ k).astype(np.int64)
+    if es:  # M k over the few wrapped edges' columns: their CSC entries, expanded
+        e, k, j = np.concatenate(es), np.concatenate(ks), np.concatenate(js)
         start, cnt = M.indptr[e], np.diff(M.indptr)[e]
         owner = np.repeat(np.arange(e.size), cnt)
         pos = np.arange(int(cnt.sum())) - np.repeat(np.cumsum(cnt) - cnt, cnt)
         pos += np.repeat(start, cnt)
-        w = M.data[pos] * k[owner]
         flat = j[owner] * m + M.indices[pos]
-        I += np.rint(np.bincount(flat, weights=w, minlength=b * m)).astype(np.int64).reshape(b, m)
+        add = np.bincount(flat, weights=M.data[pos] * k[owner], minlength=b * m)
+        I += np.rint(add).astype(np.int64).reshape(b, m)
     nv = op.inner.size
     vertex = np.zeros((b, op.n_vertices), dtype=np.int64)
     vertex[:, op.inner] = I[:, :nv]
