@@ -354,3 +354,19 @@ def test_a_run_keeps_its_vertex_indices_compact() -> None:
     lin = linear_segment(mesh, f0, f1, 4, 0)
     assert lin.vertex_indices.dtype == np.int8
     assert np.array_equal(lin.vertex_indices, frame_indices(mesh, 1, lin.angles).vertex)
+
+
+def test_linear_baseline_is_bit_identical_to_its_formula() -> None:
+    from polarinterp.run.baseline import linear_baseline
+
+    mesh = generated("annulus")
+    rng = np.random.default_rng(9)
+    N = 4
+    f0 = NRoSyField(N, rng.uniform(-4, 4, mesh.n_faces), rng.uniform(0, 2, mesh.n_faces))
+    f1 = NRoSyField(N, rng.uniform(-4, 4, mesh.n_faces), rng.uniform(0, 2, mesh.n_faces))
+    t = np.linspace(0, 1, 7)[:, None]
+    w = (1.0 - t) * f0.power()[None, :] + t * f1.power()[None, :]  # the old code
+    for powers in (None, (f0.power(), f1.power())):
+        ang, mag = linear_baseline(f0, f1, t[:, 0], powers=powers)
+        assert np.array_equal(ang.view(np.int64), (np.angle(w) / N).view(np.int64))
+        assert np.array_equal(mag.view(np.int64), np.abs(w).view(np.int64))

@@ -23,17 +23,27 @@ __all__ = ["linear_baseline", "linear_segment"]
 
 
 def linear_baseline(
-    field0: NRoSyField, field1: NRoSyField, times: np.ndarray
+    field0: NRoSyField,
+    field1: NRoSyField,
+    times: np.ndarray,
+    *,
+    powers: tuple[np.ndarray, np.ndarray] | None = None,
 ) -> tuple[np.ndarray, np.ndarray]:
     """Angles and magnitudes ``(n+1, |F|)`` of ``(1−t) w⁰ + t w¹`` on the power form.
 
     Faces where the interpolated power form vanishes get angle 0 and magnitude 0.
+    ``powers``: ``(field0.power(), field1.power())`` when the caller has them (a
+    segment's frames are made block by block from the same two).
     """
     if field0.N != field1.N:
         raise InputError(f"keyframes have different N ({field0.N} and {field1.N})")
+    w0, w1 = powers if powers is not None else (field0.power(), field1.power())
     t = np.asarray(times, dtype=float)[:, None]
-    w = (1.0 - t) * field0.power()[None, :] + t * field1.power()[None, :]
-    return np.angle(w) / field0.N, np.abs(w)
+    w = np.multiply(1.0 - t, w0[None, :])
+    w += t * w1[None, :]
+    ang = np.angle(w)
+    ang /= field0.N
+    return ang, np.abs(w)
 
 
 def linear_segment(
@@ -64,10 +74,11 @@ def linear_segment(
     vi, bi, gi = [], [], []
     zero = 0
     clock = clock or Clock()
+    powers = (f0.power(), f1.power())
     for k0 in range(0, n + 1, block):
         k1 = min(n + 1, k0 + block)
         with clock("runner.linear"):
-            ang, mag = linear_baseline(f0, f1, times[k0:k1])
+            ang, mag = linear_baseline(f0, f1, times[k0:k1], powers=powers)
             if k0 == 0:
                 ang[0], mag[0] = f0.angles, f0.magnitudes
             if k1 == n + 1:

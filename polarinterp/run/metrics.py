@@ -188,7 +188,8 @@ def baseline_metrics(
     """
     times = np.arange(n + 1) / n
     m = BaselineMetrics(mesh, field0, field1)
+    powers = (field0.power(), field1.power())
     for a, b in _blocks(0, n + 1):
-        ang, mag = linear_baseline(field0, field1, times[a:b])
+        ang, mag = linear_baseline(field0, field1, times[a:b], powers=powers)
         m.put(a, ang, mag)
     return m.result()

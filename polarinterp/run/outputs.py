@@ -179,13 +179,20 @@ def field_arrays(res: Result, progress: Progress | None = None) -> dict[str, np.
     }
 
 
-def _baseline_frames(res: Result, s: int, k0: int, k1: int) -> tuple[np.ndarray, np.ndarray]:
-    """Local frames ``k0..k1−1`` of segment ``s`` of the linear baseline."""
+def _baseline_frames(
+    res: Result, s: int, k0: int, k1: int, powers: dict[int, Any] | None = None
+) -> tuple[np.ndarray, np.ndarray]:
+    """Local frames ``k0..k1−1`` of segment ``s`` of the linear baseline (``powers``: the
+    keyframes' power forms by segment, filled on first use, for calls block by block)."""
     from polarinterp.run.baseline import linear_baseline
 
     seg = res.segments[s]
     n = seg.last - seg.first
-    return linear_baseline(res.keyframes[s], res.keyframes[s + 1], (np.arange(n + 1) / n)[k0:k1])
+    f0, f1 = res.keyframes[s], res.keyframes[s + 1]
+    if powers is not None and s not in powers:
+        powers[s] = (f0.power(), f1.power())
+    return linear_baseline(f0, f1, (np.arange(n + 1) / n)[k0:k1],
+                           powers=None if powers is None else powers[s])  # fmt: skip
 
 
 def baseline_arrays(res: Result) -> dict[str, np.ndarray]:
@@ -320,12 +327,13 @@ def write_baseline_npz(res: Result, path: Path, *, dtype: str = "float64",
     writer = FrameNpzWriter(path, res.mesh, res.N, res.times, dtype=dtype, compress=compress)
     spent = 0.0
     last = len(res.segments) - 1
+    powers: dict[int, Any] = {}
     try:
         for s, seg in enumerate(res.segments):
             n = seg.last - seg.first
             for k0 in range(0, n + 1, block):
                 k1 = min(n + 1, k0 + block)
-                a, m = _baseline_frames(res, s, k0, k1)
+                a, m = _baseline_frames(res, s, k0, k1, powers)
                 if metrics is not None:
                     metrics[s].put(k0, a, m)
                 # a shared keyframe is the later segment's frame 0 (as baseline_arrays)

@@ -164,12 +164,13 @@ def _baseline(
                                    compress=opts["compress"], metrics=ms, block=block)  # fmt: skip
         clock.add("output.baseline.npz", spent)
     else:
+        powers: dict[int, Any] = {}
         for s, seg in enumerate(res.segments):
             n = seg.last - seg.first
             progress.frame("baseline", seg.first, res.n_frames)
             for k0 in range(0, n + 1, block):
                 k1 = min(n + 1, k0 + block)
-                a, m = _baseline_frames(res, s, k0, k1)
+                a, m = _baseline_frames(res, s, k0, k1, powers)
                 ms[s].put(k0, a, m)
     progress.frame("baseline", res.n_frames, res.n_frames)
     return [
