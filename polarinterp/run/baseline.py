@@ -13,7 +13,8 @@ from typing import Any
 import numpy as np
 
 from polarinterp.errors import InputError
-from polarinterp.field import NRoSyField, field_indices
+from polarinterp.field import NRoSyField
+from polarinterp.field.frame_indices import compact_indices, frame_indices
 from polarinterp.mesh import TriMesh
 from polarinterp.run.result import Segment
 from polarinterp.run.timing import Clock
@@ -22,17 +23,27 @@ __all__ = ["linear_baseline", "linear_segment"]
 
 
 def linear_baseline(
-    field0: NRoSyField, field1: NRoSyField, times: np.ndarray
+    field0: NRoSyField,
+    field1: NRoSyField,
+    times: np.ndarray,
+    *,
+    powers: tuple[np.ndarray, np.ndarray] | None = None,
 ) -> tuple[np.ndarray, np.ndarray]:
     """Angles and magnitudes ``(n+1, |F|)`` of ``(1−t) w⁰ + t w¹`` on the power form.
 
     Faces where the interpolated power form vanishes get angle 0 and magnitude 0.
+    ``powers``: ``(field0.power(), field1.power())`` when the caller has them (a
+    segment's frames are made block by block from the same two).
     """
     if field0.N != field1.N:
         raise InputError(f"keyframes have different N ({field0.N} and {field1.N})")
+    w0, w1 = powers if powers is not None else (field0.power(), field1.power())
     t = np.asarray(times, dtype=float)[:, None]
-    w = (1.0 - t) * field0.power()[None, :] + t * field1.power()[None, :]
-    return np.angle(w) / field0.N, np.abs(w)
+    w = np.multiply(1.0 - t, w0[None, :])
+    w += t * w1[None, :]
+    ang = np.angle(w)
+    ang /= field0.N
+    return ang, np.abs(w)
 
 
 def linear_segment(
@@ -63,20 +74,23 @@ def linear_segment(
     vi, bi, gi = [], [], []
     zero = 0
     clock = clock or Clock()
+    powers = (f0.power(), f1.power())
     for k0 in range(0, n + 1, block):
         k1 = min(n + 1, k0 + block)
         with clock("runner.linear"):
-            ang, mag = linear_baseline(f0, f1, times[k0:k1])
+            ang, mag = linear_baseline(f0, f1, times[k0:k1], powers=powers)
             if k0 == 0:
                 ang[0], mag[0] = f0.angles, f0.magnitudes
             if k1 == n + 1:
                 ang[-1], mag[-1] = f1.angles, f1.magnitudes
             zero += int(np.count_nonzero(mag == 0))
-            for j in range(k1 - k0):
-                _, idx = field_indices(mesh, NRoSyField(f0.N, ang[j], np.ones(mesh.n_faces)))
-                vi.append(idx.vertex)
-                bi.append(idx.boundary)
-                gi.append(idx.generator)
+            if not np.isfinite(ang).all():
+                for j in range(k1 - k0):
+                    NRoSyField.unit(f0.N, ang[j])  # raises, naming the face
+            idx = frame_indices(mesh, f0.N, ang, first=first + k0)
+            vi.extend(idx.vertex)
+            bi.extend(idx.boundary)
+            gi.extend(idx.generator)
         if keep:
             assert ang_all is not None and mag_all is not None
             ang_all[k0:k1], mag_all[k0:k1] = ang, mag
@@ -98,7 +112,7 @@ def linear_segment(
         last=first + n,
         angles=ang_all,
         magnitudes=mag_all,
-        vertex_indices=np.asarray(vi, dtype=np.int64).reshape(n + 1, mesh.n_vertices),
+        vertex_indices=compact_indices(np.asarray(vi).reshape(n + 1, mesh.n_vertices)),
         boundary_indices=np.asarray(bi, dtype=np.int64).reshape(n + 1, mesh.n_boundary_loops),
         generator_indices=np.asarray(gi, dtype=np.int64).reshape(n + 1, 2 * mesh.genus),
         statuses={"linear": {"zero_faces": zero}},
