@@ -271,6 +271,9 @@ class _PreparedHeatNative(PreparedGeodesic):
         :math:`d = \phi - \min_S \phi` removes.
         """
         self._cache, self._mesh = mesh.factors, mesh
+        bind = getattr(self._backend, "use_orderings", None)
+        if callable(bind):  # order by the mesh's graphs (those of Δ0's factor)
+            bind(mesh.factors.orderings)
         for name, value in self._own.items():
             self._cache.get(self._key + name, lambda v=value: v)
         self._own = {}

@@ -13,7 +13,6 @@ pivot order, no partial pivoting) is faster to factor than SuperLU's default
 from __future__ import annotations
 
 import time
-from collections import OrderedDict
 from collections.abc import Iterator, Sequence
 from contextlib import contextmanager
 from typing import ClassVar, Literal
@@ -31,6 +30,7 @@ from polarinterp.backend_kinds.poisson import (
     relative_residuals,
 )
 from polarinterp.errors import SolverError
+from polarinterp.mesh.orderings import OrderingStore, matrix_graph
 from polarinterp.status import SolveStatus
 
 __all__ = ["ScipyDirect", "ScipyMetis", "metis_ordering"]
@@ -228,6 +228,15 @@ class ScipyMetis(ScipyDirect):
         finally:
             self._whole = None
 
+    #: where orderings are looked up (:meth:`use_orderings`); ``None``: the process's
+    orderings: OrderingStore | None = None
+
+    def use_orderings(self, store: OrderingStore) -> None:
+        """Order by ``store`` (a mesh's :class:`~polarinterp.mesh.orderings.OrderingStore`,
+        bound by :attr:`TriMesh.poisson <polarinterp.mesh.trimesh.TriMesh.poisson>` and
+        ``heat-native``) instead of the process-wide store of :func:`metis_ordering`."""
+        self.orderings = store
+
     def _ordering(self, A: sp.csr_matrix) -> NDArray[np.int64]:
         """Nested-dissection ordering of the reduced ``A`` (see :meth:`prepare`)."""
         whole = getattr(self, "_whole", None)
@@ -236,14 +245,14 @@ class ScipyMetis(ScipyDirect):
             pins = np.unique(np.atleast_1d(np.asarray([] if pin is None else pin, np.int64)))
             n = W.shape[0]
             if n - pins.size == A.shape[0]:
-                perm = metis_ordering(W)
+                perm = metis_ordering(W, self.orderings)
                 if pins.size == 0:
                     return perm
                 keep = np.ones(n, dtype=bool)
                 keep[pins] = False
                 pos = np.cumsum(keep) - 1  # index of a kept vertex in the reduced system
                 return pos[perm[keep[perm]]]
-        return metis_ordering(A)
+        return metis_ordering(A, self.orderings)
 
     def _factor(self, A: sp.csr_matrix, *, check_singular: bool) -> _LUFactor:
         n = A.shape[0]
@@ -257,39 +266,31 @@ class ScipyMetis(ScipyDirect):
         return _LUFactor(A, plu, self.name)
 
 
-#: Orderings kept by :func:`metis_ordering` (the most recent graphs).
-ORDERING_CACHE_SIZE = 4
-_ORDERINGS: OrderedDict[tuple[int, bytes], NDArray[np.int64]] = OrderedDict()
+#: Orderings of graphs met outside any mesh (:func:`metis_ordering` without a store).
+_ORDERINGS = OrderingStore(max_other=4)
 
 
-def metis_ordering(A: sp.spmatrix | sp.sparray) -> NDArray[np.int64]:
-    """METIS nested-dissection ordering of the graph of ``A`` (off-diagonal pattern of
-    ``|A| + |A|ᵀ``), shape (n,): ``perm[i]`` is the vertex eliminated ``i``-th.
-
-    The last :data:`ORDERING_CACHE_SIZE` graphs' orderings are kept, keyed by a hash
-    of the pattern: the matrices of one mesh share a graph (``Δ0`` and the heat
-    method's ``M + tΔ``; the face Laplacian and the smoothest design's connection
-    Laplacian on a closed mesh), so each graph is ordered once per process.
-    """
-    import hashlib
-
+def nested_dissection(G: sp.csr_matrix) -> NDArray[np.int64]:
+    """``pymetis.nested_dissection`` of the graph ``G`` (symmetric, no diagonal), shape
+    (n,): ``perm[i]`` is the vertex eliminated ``i``-th."""
     import pymetis
 
-    G = sp.csr_matrix(A, copy=True)
-    G.setdiag(0)
-    G.eliminate_zeros()
-    G = (abs(G) + abs(G).T).tocsr()
-    G.sort_indices()
-    h = hashlib.blake2b(G.indptr.astype(np.int64).tobytes(), digest_size=16)
-    h.update(G.indices.astype(np.int64).tobytes())
-    key = (int(G.shape[0]), h.digest())
-    perm = _ORDERINGS.get(key)
-    if perm is None:
-        order, _ = pymetis.nested_dissection(pymetis.CSRAdjacency(G.indptr, G.indices))
-        perm = np.asarray(order, dtype=np.int64)
-        _ORDERINGS[key] = perm
-        while len(_ORDERINGS) > ORDERING_CACHE_SIZE:
-            _ORDERINGS.popitem(last=False)
-    else:
-        _ORDERINGS.move_to_end(key)
-    return perm
+    order, _ = pymetis.nested_dissection(pymetis.CSRAdjacency(G.indptr, G.indices))
+    return np.asarray(order, dtype=np.int64)
+
+
+def metis_ordering(
+    A: sp.spmatrix | sp.sparray, store: OrderingStore | None = None
+) -> NDArray[np.int64]:
+    """METIS nested-dissection ordering for ``A``, shape (n,): ``perm[i]`` is the vertex
+    eliminated ``i``-th.
+
+    Looked up in ``store`` (a mesh's orderings; default: this process's, which keeps
+    the last few graphs) by the graph of ``A`` (:func:`~polarinterp.mesh.orderings.matrix_graph`):
+    the ordering of a stored graph containing it, else computed
+    (:meth:`~polarinterp.mesh.orderings.OrderingStore.ordering`). The matrices of one
+    mesh share two graphs (vertices: ``Δ0``, the heat method's ``M + tΔ``; faces: the
+    smoothest design's connection Laplacian, the face Laplacian of a closed mesh), so
+    each is ordered once.
+    """
+    return (_ORDERINGS if store is None else store).ordering(matrix_graph(A), nested_dissection)

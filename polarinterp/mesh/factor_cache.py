@@ -17,6 +17,11 @@ The size of a factor is that of its stored triangular factors (SuperLU's ``L + U
 object; :meth:`FactorCache.report` gives every factor's name, size, build time, number
 of builds and state for ``report.json``'s ``memory.factors``.
 
+The fill-reducing orderings of the mesh's graphs (:attr:`FactorCache.orderings`, an
+:class:`~polarinterp.mesh.orderings.OrderingStore`) are kept here too, outside the
+budget: they are ``O(n)`` integers, survive :meth:`FactorCache.release` and
+eviction, and are reported under ``orderings``.
+
 Budget: ``POLARINTERP_FACTOR_BUDGET_MB`` (MiB) or :data:`DEFAULT_BUDGET_BYTES`.
 """
 
@@ -30,6 +35,8 @@ from dataclasses import dataclass
 from typing import Any, TypeVar
 
 import numpy as np
+
+from polarinterp.mesh.orderings import OrderingStore
 
 __all__ = ["DEFAULT_BUDGET_BYTES", "ENV_BUDGET", "FactorCache", "factor_bytes", "return_memory"]
 
@@ -128,6 +135,8 @@ class FactorCache:
         self._live: OrderedDict[str, _Entry] = OrderedDict()
         self._history: dict[str, dict[str, Any]] = {}
         self.peak_bytes = 0
+        #: the mesh's orderings by graph (kept through releases and evictions)
+        self.orderings = OrderingStore()
 
     def __contains__(self, key: str) -> bool:
         return key in self._live
@@ -181,15 +190,18 @@ class FactorCache:
         return keys
 
     def report(self) -> dict[str, Any]:
-        """``{budget_bytes, resident_bytes, peak_bytes, factors: [...]}`` (plain data).
+        """``{budget_bytes, resident_bytes, peak_bytes, factors, orderings}`` (plain data).
 
         ``factors``: every factor built, in build order: ``name``, ``bytes`` (``None``
         when the backend does not tell), ``seconds`` (summed over builds), ``builds``
-        and ``state`` (``resident``, ``released`` or ``evicted``).
+        and ``state`` (``resident``, ``released`` or ``evicted``). ``orderings``:
+        :meth:`~polarinterp.mesh.orderings.OrderingStore.report` (``name``, ``nodes``,
+        ``bytes``, ``seconds``, ``builds``, ``hits``).
         """
         return {
             "budget_bytes": self.budget_bytes,
             "resident_bytes": self.resident_bytes,
             "peak_bytes": self.peak_bytes,
             "factors": [dict(h) for h in self._history.values()],
+            "orderings": self.orderings.report(),
         }

@@ -91,8 +91,13 @@ class TriMesh:
 
     @cached_property
     def poisson(self):
-        """The Poisson backend used for this mesh's factorisations."""
-        return resolve_poisson(self._poisson)
+        """The Poisson backend used for this mesh's factorisations (a backend that orders
+        its matrices, ``use_orderings``, uses ``factors.orderings``)."""
+        backend = resolve_poisson(self._poisson)
+        bind = getattr(backend, "use_orderings", None)
+        if callable(bind):
+            bind(self.factors.orderings)
+        return backend
 
     def cached(self, key: str, build: Callable[[], T]) -> T:
         """Per-mesh cache for objects other modules build once per mesh.
@@ -108,8 +113,11 @@ class TriMesh:
     @cached_property
     def factors(self) -> FactorCache:
         """This mesh's factorisations, by name, with a memory budget
-        (:mod:`polarinterp.mesh.factor_cache`)."""
-        return FactorCache()
+        (:mod:`polarinterp.mesh.factor_cache`), with the orderings of its vertex graph
+        (edges) and face graph (faces across interior edges)."""
+        cache = FactorCache()
+        cache.orderings.register_mesh(self)
+        return cache
 
     def factor(self, A: sp.spmatrix, pinned: np.ndarray) -> PinnedFactor:
         """Factorise ``A`` with ``pinned`` unknowns fixed to 0, using :attr:`poisson`."""
