@@ -8,12 +8,13 @@ and the detail part ``ψ_f`` is non-zero.
 from __future__ import annotations
 
 from collections.abc import Mapping
+from typing import Literal
 
 import numpy as np
 import scipy.sparse as sp
 import scipy.sparse.linalg as spla
 
-from polarinterp.errors import SolverError
+from polarinterp.errors import InputError, SolverError
 from polarinterp.field.nrosy import NRoSyField, check_N
 from polarinterp.mesh import TriMesh
 
@@ -30,6 +31,10 @@ FREE_TOL = 1e-13
 """Relative residual ``‖A_FF w_F + A_FP wc‖ / ‖A_FP wc‖`` at which
 :meth:`ShiftedSystem.solve_free` stops (a direct solve of the free block reaches
 ~1e-15)."""
+
+LANCZOS_STEPS = 32
+"""Solves :func:`smallest_eigenvector`'s Lanczos takes at most before it hands over to
+ARPACK (it holds one vector of ``|F|`` complex numbers per step: 0.5 GB at 1M faces)."""
 
 DESIGN_FACTORS = "design."
 """Name prefix of every keyframe-design factorisation in ``mesh.factors`` (the smoothest
@@ -149,14 +154,17 @@ def design_smoothest(
     seed: int = 0,
     tol: float = 1e-10,
     max_iter: int = 500,
+    eigensolver: Literal["lanczos", "arpack"] = "lanczos",
 ) -> NRoSyField:
     """Smoothest unit N-RoSy field (Knöppel et al. 2013, power form).
 
     Without constraints: the eigenvector of ``A w = λ M w`` (``M`` = face areas) with the
     smallest eigenvalue, by shift-invert Lanczos from a random start drawn with ``seed``
     (one factorisation of ``A + εM`` through the mesh's Poisson backend,
-    :class:`ShiftedSystem`); on meshes of at most :data:`DENSE_EIGEN_FACES` faces by a
-    dense eigensolver (``seed`` unused).
+    :class:`ShiftedSystem`; :func:`smallest_eigenvector`: ``eigensolver`` ``"lanczos"``,
+    the project's, or ``"arpack"``, ``eigsh``, to the same tolerance ``tol``), the
+    one nearest the start vector (phase: ``⟨v0, w⟩_M > 0``); on meshes of at most
+    :data:`DENSE_EIGEN_FACES` faces by a dense eigensolver (``seed`` unused).
     With ``align = {face: angle}`` (radians, in the face basis ``B1 = x1 − x0``):
     ``w_f = e^{iN·angle}`` on those faces and ``A w = 0`` on the others — solved with the
     same factorisation of ``A + εM`` (:meth:`ShiftedSystem.solve_free`) when at most
@@ -195,26 +203,60 @@ def design_smoothest(
         _, vec = sla.eigh(A.toarray(), np.diag(area), subset_by_index=[0, 0])
         w = vec[:, 0]
     else:
-        system = shifted_system(mesh, N)
-        A, M, shift = system.A, system.M, system.shift
         rng = np.random.default_rng(seed)
         v0 = rng.standard_normal(nF) + 1j * rng.standard_normal(nF)
-        # shift-invert Lanczos: converges in a few factor solves even when the lowest
-        # eigenvalues cluster (plain inverse iteration can need hundreds)
-        op = spla.LinearOperator(A.shape, matvec=system.lu.solve, dtype=complex)
-        try:
-            _, vec = spla.eigsh(
-                A, k=1, M=M, sigma=-shift, which="LM", OPinv=op, v0=v0, tol=tol, maxiter=max_iter
-            )
-        except spla.ArpackNoConvergence as exc:
-            raise SolverError(
-                f"smoothest field: eigen-solver did not converge in {max_iter} iterations"
-            ) from exc
-        w = vec[:, 0]
+        w = smallest_eigenvector(shifted_system(mesh, N), v0, tol, max_iter, eigensolver)
     mag = np.abs(w)
     zero = mag < 1e-300
     u = np.where(zero, 1.0 + 0j, w / np.where(zero, 1.0, mag))
     return NRoSyField.from_power(N, u)
+
+
+def smallest_eigenvector(
+    system: ShiftedSystem,
+    v0: np.ndarray,
+    tol: float = 1e-10,
+    max_iter: int = 500,
+    eigensolver: Literal["lanczos", "arpack"] = "lanczos",
+) -> np.ndarray:
+    """The eigenvector of ``A w = λ M w`` with the smallest ``λ``, ``‖w‖_M = 1``,
+    ``⟨v0, w⟩_M > 0``, shape ``(|F|,)``.
+
+    Shift-invert about ``−ε`` with ``system``'s factor of ``A + εM``, to ARPACK's
+    relative tolerance ``tol`` on the Ritz value either way:
+    :func:`~polarinterp.numerics.lanczos.shift_invert_lanczos` (stops at the first step
+    that meets it: ~10 solves on the tori measured, against ARPACK's 20 at least;
+    falls back to ARPACK after :data:`LANCZOS_STEPS`) or ``eigsh`` (``"arpack"``, at
+    most ``max_iter`` restarts).
+    """
+    from polarinterp.numerics.lanczos import shift_invert_lanczos
+
+    def solve(b: np.ndarray) -> np.ndarray:
+        return system.lu.solve(b, checked=False)
+
+    mass = system.M.diagonal()
+    if eigensolver == "lanczos":
+        pair = shift_invert_lanczos(solve, mass, v0, tol=tol, max_steps=LANCZOS_STEPS)
+        if pair is not None:
+            return pair[1]
+    elif eigensolver != "arpack":
+        raise InputError(f"eigensolver must be 'lanczos' or 'arpack', not {eigensolver!r}")
+    # shift-invert Lanczos, restarted: converges in a few factor solves even when the
+    # lowest eigenvalues cluster (plain inverse iteration can need hundreds)
+    op = spla.LinearOperator(system.A.shape, matvec=solve, dtype=complex)
+    try:
+        _, vec = spla.eigsh(
+            system.A, k=1, M=system.M, sigma=-system.shift, which="LM", OPinv=op, v0=v0,
+            tol=tol, maxiter=max_iter,
+        )  # fmt: skip
+    except spla.ArpackNoConvergence as exc:
+        raise SolverError(
+            f"smoothest field: eigen-solver did not converge in {max_iter} iterations"
+        ) from exc
+    w = vec[:, 0]
+    w = w / np.sqrt(np.vdot(w, mass * w).real)
+    phase = np.vdot(w, mass * v0)  # conj(⟨v0, w⟩_M)
+    return w * (phase / abs(phase)) if abs(phase) > 0 else w
 
 
 def _dirichlet_direct(
