@@ -259,7 +259,11 @@ class ScipyMetis(ScipyDirect):
         if n < 64:  # METIS needs a graph; tiny systems gain nothing from it
             return super()._factor(A, check_singular=check_singular)
         perm = self._ordering(A)
-        lu = self._splu(A[perm][:, perm], "NATURAL", True, check_singular)
+        # singularity by the probe solve only: SuperLU's pivots (``lu.U.diagonal()``)
+        # cost a CSC copy of the whole factor — 0.23 s after a 0.49 s factorisation of
+        # the 100k-face connection Laplacian — and a (near-)zero pivot makes the probe's
+        # solution explode past its condition bound all the same (tested)
+        lu = self._splu(A[perm][:, perm], "NATURAL", True, False)
         plu = _PermutedLU(lu, perm)
         if check_singular:
             probe_singular(A, plu.solve, self.name)

@@ -111,3 +111,21 @@ def test_wide_pinned_solves_are_chunked_with_the_same_result(monkeypatch) -> Non
     assert max(c[1] for c in calls) <= 6 and len(calls) >= 4
     np.testing.assert_allclose(X1, X0, rtol=0, atol=1e-13 * np.abs(X0).max())
     np.testing.assert_allclose(chunked.backward_error, om0, rtol=0, atol=1e-15)
+
+
+def test_metis_singularity_is_caught_by_the_probe_alone() -> None:
+    # scipy-metis skips SuperLU's pivot check (a CSC copy of the factor); an unpinned
+    # Laplacian and a flat connection Laplacian are still refused, a shifted one is not
+    from polarinterp.errors import SolverError
+    from polarinterp.field.smoothest import connection_laplacian
+
+    m = TriMesh.builtin("torus:24")
+    with pytest.raises(SolverError, match="singular"):
+        ScipyMetis().prepare(m.laplacian)
+    L = m.laplacian
+    flat = sp.csr_matrix(L, dtype=complex)  # a constant section: the flat connection
+    with pytest.raises(SolverError, match="singular"):
+        ScipyMetis().prepare(flat)
+    A = connection_laplacian(m, 1)
+    x = ScipyMetis().prepare(A + 1e-8 * sp.eye(A.shape[0])).solve(np.ones(A.shape[0], complex))
+    assert np.all(np.isfinite(x))
