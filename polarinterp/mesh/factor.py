@@ -174,11 +174,16 @@ class PinnedFactor:
     #: Refine while the componentwise backward error exceeds this multiple of ``eps``.
     OMEGA_TOL_EPS: float = 64.0
     #: A direct factor whose first back-substitution leaves a backward error above
-    #: :attr:`omega_tol` but below this (≈ 4500 eps: rounding level on 10⁵–10⁶ unknowns)
-    #: is refined on that solve and trusted afterwards (:attr:`verified`); a factor that
-    #: needs refinement (a clamped, ill-conditioned ``Δ0``) starts orders of magnitude
-    #: above and keeps checking.
-    FLOOR_OMEGA: float = 1e-12
+    #: :attr:`omega_tol` but below this (≈ 45000 eps: rounding level on 10⁵–10⁶
+    #: unknowns) is refined on that solve and trusted afterwards (:attr:`verified`); a
+    #: factor that needs refinement (a clamped, ill-conditioned ``Δ0``) starts orders of
+    #: magnitude above and keeps checking. Measured first ω (``scipy-metis``, the
+    #: ``configs/large.yaml`` runs): ``Δ0`` 1.5e-13 at 50k vertices, 7.4e-13 at 500k;
+    #: the face Laplacian on eq. 8's right-hand sides 5e-14 at 100k faces, 1.7–1.9e-12 at
+    #: 1M — one refinement step takes either to 3e-16. At 1e-12 the 1M-face face
+    #: Laplacian was never trusted: every block of eq. 8 paid two back-substitutions and
+    #: two residuals (11 s of the 1M × 50 run).
+    FLOOR_OMEGA: float = 1e-11
     #: Columns whose backward error verifies a direct factor on its first wide solve
     #: (``check="first"``; the others of that solve are then not checked: NaN in
     #: :attr:`backward_error`).
