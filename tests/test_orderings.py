@@ -114,3 +114,15 @@ def test_containment_is_checked_on_the_pattern():
     B = sp.csr_matrix(np.array([[1.0, 0, 0, 1], [0, 1, 0, 0], [0, 0, 1, 0], [1, 0, 0, 1]]))
     other = store.ordering(matrix_graph(B), lambda g: np.arange(g.shape[0]))
     assert other.tolist() == [0, 1, 2, 3]  # edge (0, 3) is not in the path graph
+
+
+def test_matrix_graph_is_the_symmetrised_off_diagonal_nonzero_pattern():
+    rng = np.random.default_rng(4)
+    A = sp.random(60, 60, density=0.08, random_state=rng, format="csr")
+    A.data[::5] = 0.0  # explicit zeros are not edges
+    A = A + sp.diags(rng.uniform(1, 2, 60))
+    D = A.toarray()
+    want = ((D != 0) | (D.T != 0)) & ~np.eye(60, dtype=bool)
+    G = matrix_graph(sp.csc_matrix(A))
+    assert G.has_sorted_indices and np.array_equal(G.toarray() != 0, want)
+    assert set(np.unique(G.data)) == {1}

@@ -65,11 +65,16 @@ def edge_graph(n: int, pairs: NDArray[np.int64]) -> sp.csr_matrix:
 def matrix_graph(A: sp.spmatrix | sp.sparray) -> sp.csr_matrix:
     """Graph of a square sparse ``A``: the off-diagonal pattern of its non-zero entries,
     symmetrised (``|A| + |A|ᵀ``), as :func:`edge_graph` builds it."""
-    C = sp.csr_matrix(A)
+    C = sp.csr_matrix(A, copy=True)
+    C.sum_duplicates()
     n = C.shape[0]
-    rows = np.repeat(np.arange(n, dtype=np.int64), np.diff(C.indptr))
-    keep = C.data != 0
-    return edge_graph(n, np.stack([rows[keep], C.indices[keep].astype(np.int64)], axis=1))
+    rows = np.repeat(np.arange(n, dtype=C.indices.dtype), np.diff(C.indptr))
+    C.data = ((C.data != 0) & (rows != C.indices)).astype(np.int8)
+    C.eliminate_zeros()
+    G = sp.csr_matrix(C + C.T)
+    G.data[:] = 1
+    G.sort_indices()
+    return G
 
 
 def _contains(S: sp.csr_matrix, G: sp.csr_matrix) -> bool:
