@@ -58,6 +58,7 @@ from pydantic import BaseModel, ConfigDict, Field
 
 from polarinterp.errors import InputError, SolverError
 from polarinterp.mesh import TriMesh
+from polarinterp.numerics.legalize import WarmStart, interior_rotation
 from polarinterp.numerics.subedge import legalize_with_offsets
 from polarinterp.stages.detail_interpolator import (
     DetailInterpolator,
@@ -275,12 +276,22 @@ class ClosedDetailStream(DetailStream):
         self.legal: dict | None = None
         self.dropped: list[int] = []
         self.changed = False
+        self.warm = WarmStart()  # the last QP's active set, handed on from block to block
 
-    def _theta(self, g: np.ndarray, psi: np.ndarray) -> np.ndarray:
-        return (g + (self.mesh.d1.T @ psi.T).T)[:, self.mesh.interior_edges]
-
-    def _accumulate(self, g: np.ndarray, opt: np.ndarray, out: np.ndarray) -> None:
-        th_opt, th_out = self._theta(g, opt), self._theta(g, out)
+    def _accumulate(
+        self, g: np.ndarray, opt: np.ndarray, out: np.ndarray,
+        known: tuple[np.ndarray, np.ndarray] | None,
+    ) -> None:
+        """Eq. 8's steps of the block; ``known``: ``(rows, θ of out's rows)`` from the
+        legalisation (``out``'s other rows are ``opt``'s)."""
+        th_opt = interior_rotation(self.mesh, g, opt)
+        if known is not None:
+            th_out = th_opt.copy()
+            th_out[known[0]] = known[1]
+        elif out is opt:
+            th_out = th_opt
+        else:
+            th_out = interior_rotation(self.mesh, g, out)
         for k in range(out.shape[0]):
             if self.prev is not None:
                 self.optimum += 0.5 * float(((th_opt[k] - self.prev[0]) ** 2).sum())
@@ -321,16 +332,18 @@ class ClosedDetailStream(DetailStream):
                 )
             full = out[rows] + off[rows]
             out[rows] = full - full.mean(axis=1, keepdims=True)
+        known = None
         if self.options.legalize and ks.size:
-            self._legalize(g, out, off, ks, rows)
-        self._accumulate(g, opt, out)
+            known = (rows, self._legalize(g, out, off, ks, rows))
+        self._accumulate(g, opt, out, known)
         return out
 
     def _legalize(
         self, g: np.ndarray, out: np.ndarray, off: np.ndarray | None, ks: np.ndarray,
         rows: np.ndarray,
-    ) -> None:
-        """Legalise the block's interior frames, stacked between the two keyframes."""
+    ) -> np.ndarray:
+        """Legalise the block's interior frames, stacked between the two keyframes;
+        returns their rotations on the interior edges ``(len(rows), |E_int|)``."""
         assert self.problem.N is not None
         gs = np.vstack([self.g0[None], g[rows], self.gn[None]])
         ps = np.vstack([self.psi0[None], out[rows], self.psi1[None]])
@@ -339,23 +352,25 @@ class ClosedDetailStream(DetailStream):
             os_ = np.zeros_like(ps)
             os_[1:-1] = off[rows]
         lr, dropped = legalize_with_offsets(
-            self.mesh, int(self.problem.N), gs, ps, os_, margin=self.options.margin
-        )
+            self.mesh, int(self.problem.N), gs, ps, os_, margin=self.options.margin,
+            warm=self.warm,
+        )  # fmt: skip
         frame = {j + 1: int(k) for j, k in enumerate(ks)}
         part = lr.to_dict()
         if self.legal is None:
-            self.legal = {
-                "corrected_frames": [], "failed_frames": [], "max_rotation_before": 0.0,
-                "max_rotation_after": 0.0, "max_correction": 0.0,
-            }  # fmt: skip
+            self.legal = _empty_legal()
         for key in ("corrected_frames", "failed_frames"):
             self.legal[key] += [frame[j] for j in part[key]]
         for key in ("max_rotation_before", "max_rotation_after", "max_correction"):
             self.legal[key] = max(self.legal[key], part[key])
+        for key, count in part["qp_solves"].items():
+            self.legal["qp_solves"][key] += count
         self.dropped += [frame[j] for j in dropped]
         if lr.corrected or dropped:
             self.changed = True
             out[rows] = lr.psi_f[1:-1]
+        assert lr.theta_in is not None
+        return lr.theta_in[1:-1]
 
     def result(self) -> DetailSequence:
         """Objective, status and legalisation of the whole solution (``psi_f`` ``None``)."""
@@ -366,10 +381,7 @@ class ClosedDetailStream(DetailStream):
             )
         legal = None
         if self.options.legalize:
-            legal = dict(self.legal) if self.legal is not None else {
-                "corrected_frames": [], "failed_frames": [], "max_rotation_before": 0.0,
-                "max_rotation_after": 0.0, "max_correction": 0.0,
-            }  # fmt: skip
+            legal = dict(self.legal) if self.legal is not None else _empty_legal()
             if self.dropped:
                 legal["sub_edge_dropped"] = sorted(self.dropped)
             if self.changed:
@@ -405,18 +417,25 @@ class CGDetailInterpolator(DetailInterpolator):
         return detail_sequence(mesh, problem, inner, self.options, self.name)
 
 
+def _empty_legal() -> dict:
+    """The legalisation report of a stream before its first block."""
+    return {
+        "corrected_frames": [], "failed_frames": [], "max_rotation_before": 0.0,
+        "max_rotation_after": 0.0, "max_correction": 0.0,
+        "qp_solves": {"active_set": 0, "interior_point": 0},
+    }  # fmt: skip
+
+
 def _objective(mesh: TriMesh, connection: np.ndarray, psi_f: np.ndarray, chunk: int = 64) -> float:
     """Eq. 8's ``½ Σ_k ‖θ^k − θ^{k−1}‖²`` on interior edges, ``chunk`` frames per product."""
-    ii = np.flatnonzero(mesh.interior_edges)
-    d1T = mesh.cached("detail.d1T_interior", lambda: mesh.d1.T.tocsr()[ii])
     total, prev = 0.0, None
     for k0 in range(0, psi_f.shape[0], chunk):
         k1 = min(k0 + chunk, psi_f.shape[0])
-        th = np.asarray(d1T @ psi_f[k0:k1].T) + connection[k0:k1, ii].T  # (|E_int|, c)
+        th = interior_rotation(mesh, connection[k0:k1], psi_f[k0:k1])  # (c, |E_int|)
         if prev is not None:
-            total += float(((th[:, 0] - prev) ** 2).sum())
-        total += float((np.diff(th, axis=1) ** 2).sum())
-        prev = th[:, -1].copy()
+            total += float(((th[0] - prev) ** 2).sum())
+        total += float((np.diff(th, axis=0) ** 2).sum())
+        prev = th[-1].copy()
     return 0.5 * total
 
 

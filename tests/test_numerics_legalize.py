@@ -204,7 +204,7 @@ def test_holonomy_beyond_the_edges_fails_without_a_qp(monkeypatch):
     def no_qp(*a, **k):
         raise AssertionError("QP solved although no patch can be feasible")
 
-    monkeypatch.setattr(lg, "_qp", no_qp)
+    monkeypatch.setattr(lg, "_patch_qp", no_qp)  # both solvers of the patch QP
     # (1 − 0.99) π/N per edge cannot carry a ±1/4 singularity's 2π/N around its vertex
     assert lg.legal_correction(m, mid.theta, 0.01 * LIM, whole_mesh=True) is None
     # a feasible bound still reaches the QP

@@ -245,6 +245,20 @@ def test_descent_path_equals_the_numpy_walk(name: str, noise: float) -> None:
         assert fallbacks > 0  # the Dijkstra tails (and their kept trees) were exercised
 
 
+def _patch_qp_ref(w, A, b, n_eq, n_in):
+    """The patch QP from Clarabel's stacked ``(A, b)``: active set, else Clarabel."""
+    from polarinterp.numerics import legalize as lg
+    from polarinterp.numerics.active_set import solve_active_set
+
+    A = sp.csr_matrix(A)
+    m = n_in // 2
+    D = A[n_eq : n_eq + m]
+    D.sort_indices()
+    E = A[:n_eq].tocoo() if n_eq else None
+    sol = solve_active_set(w, D, -b[n_eq + m :], b[n_eq : n_eq + m], E)
+    return sol[0] if sol is not None else lg._qp(w, A.tocsc(), b, n_eq, n_in)
+
+
 def _legal_correction_ref(mesh, theta, bound, rings, whole_mesh=False):
     """The whole-mesh patch growth and checks the local ones replaced."""
     from polarinterp.numerics import legalize as lg
@@ -276,7 +290,7 @@ def _legal_correction_ref(mesh, theta, bound, rings, whole_mesh=False):
             P = np.flatnonzero(inP)
             C = np.flatnonzero(inner & ((inP[st.ef0] & st.has0) | (inP[st.ef1] & st.has1)))
         A, b, n_eq, n_in = _patch_system_ref(st, theta, bound, C, P)
-        beta_p = lg._qp(st.areas[P], A, b, n_eq, n_in)
+        beta_p = _patch_qp_ref(st.areas[P], A, b, n_eq, n_in)
         if beta_p is None:
             continue
         beta = np.zeros(mesh.n_faces)

@@ -39,11 +39,23 @@ import scipy.sparse as sp
 
 from polarinterp.errors import InputError
 from polarinterp.mesh import TriMesh
-from polarinterp.numerics.patch_qp import circulation, grow, patch_rows, patch_system, rows_coo
+from polarinterp.numerics.active_set import ActiveSet, solve_active_set
+from polarinterp.numerics.patch_qp import (
+    circulation,
+    grow,
+    patch_equalities,
+    patch_matrix,
+    patch_rows,
+    patch_system,
+    rows_coo,
+)
 
 __all__ = [
     "LegalizeResult",
+    "WarmStart",
+    "excess_of",
     "interior_excess",
+    "interior_rotation",
     "legal_correction",
     "legalize_detail",
     "rotation_excess",
@@ -67,6 +79,12 @@ class LegalizeResult:
         Largest ``max_e |θ_e| / (π/N)`` over the non-key frames, before and after.
     max_correction : float
         Largest ``|β_f|`` (rad).
+    qp_active_set, qp_interior_point : int
+        Patch QPs solved by the active set (exact), and by Clarabel where the active set
+        did not settle (:func:`_patch_qp`).
+    theta_in : (n+1, |E_int|) float or None
+        The rotations ``g + d1ᵀψ_f`` of the returned ``psi_f`` on the interior edges
+        (:func:`interior_rotation`).
     """
 
     psi_f: np.ndarray
@@ -75,6 +93,9 @@ class LegalizeResult:
     max_excess_before: float = 0.0
     max_excess_after: float = 0.0
     max_correction: float = 0.0
+    qp_active_set: int = 0
+    qp_interior_point: int = 0
+    theta_in: np.ndarray | None = field(default=None, repr=False)
 
     def to_dict(self) -> dict:
         """Plain data (``report.json``)."""
@@ -84,6 +105,10 @@ class LegalizeResult:
             "max_rotation_before": float(self.max_excess_before),
             "max_rotation_after": float(self.max_excess_after),
             "max_correction": float(self.max_correction),
+            "qp_solves": {
+                "active_set": int(self.qp_active_set),
+                "interior_point": int(self.qp_interior_point),
+            },
         }
 
 
@@ -98,6 +123,30 @@ def rotation_excess(mesh: TriMesh, N: int, theta: np.ndarray) -> np.ndarray:
     return np.abs(th).max(axis=1) * N / np.pi
 
 
+def interior_rotation(mesh: TriMesh, connection: np.ndarray, psi_f: np.ndarray) -> np.ndarray:
+    """``θ = g + d1ᵀψ_f`` on the interior edges, ``(k, |E_int|)`` (C order).
+
+    ``connection`` ``(k, |E|)`` and ``psi_f`` ``(k, |F|)``; columns in the order of
+    ``np.flatnonzero(mesh.interior_edges)``. The same values as
+    ``(connection + (d1ᵀ psi_fᵀ)ᵀ)[:, mesh.interior_edges]``, without the boundary rows
+    of the product and with both operands read along their rows (a product with the
+    transposed ``(|F|, k)`` view took three times longer on 60k faces).
+    """
+    st = _structure(mesh)
+    g = np.atleast_2d(connection)
+    th = np.asarray(np.atleast_2d(psi_f) @ st.d1_in)
+    th += np.take(g, st.inner_idx, axis=1)
+    return th
+
+
+def excess_of(N: int, theta_in: np.ndarray) -> np.ndarray:
+    """``max_e |θ_e| / (π/N)`` per row of interior rotations ``(k, |E_int|)`` → ``(k,)``."""
+    th = np.atleast_2d(theta_in)
+    if th.shape[1] == 0:
+        return np.zeros(th.shape[0])
+    return np.maximum(th.max(axis=1), -th.min(axis=1)) * N / np.pi
+
+
 def interior_excess(
     mesh: TriMesh, N: int, connection: np.ndarray, psi_f: np.ndarray
 ) -> np.ndarray:
@@ -105,14 +154,9 @@ def interior_excess(
 
     ``connection`` ``(k, |E|)`` and ``psi_f`` ``(k, |F|)``; the same values as
     ``rotation_excess(mesh, N, connection + (d1ᵀ psi_fᵀ)ᵀ)`` without the boundary rows of
-    the product.
+    the product (:func:`interior_rotation`).
     """
-    st = _structure(mesh)
-    g = np.atleast_2d(connection)
-    if st.inner_idx.size == 0:
-        return np.zeros(g.shape[0])
-    th = np.asarray(st.d1T_in @ np.atleast_2d(psi_f).T) + g[:, st.inner_idx].T
-    return np.abs(th).max(axis=0) * N / np.pi
+    return excess_of(N, interior_rotation(mesh, connection, psi_f))
 
 
 def _vertex_faces(mesh: TriMesh) -> sp.csr_matrix:
@@ -162,6 +206,60 @@ def _qp(
     return x if np.all(np.isfinite(x)) else None
 
 
+@dataclass
+class WarmStart:
+    """The active set of the last patch QP solved, by mesh edge (:func:`legalize_detail`
+    hands it from one frame to the next; any value gives the same optimum).
+
+    Attributes
+    ----------
+    edges : (k,) int64
+        Edges held at their bound.
+    sign : (k,) int8
+        +1 where ``θ_e + (d1ᵀβ)_e`` is at ``+b_e``, −1 at ``−b_e``.
+    active_set, interior_point : int
+        QPs solved by the active set, and by Clarabel (the active set unsettled).
+    """
+
+    edges: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=np.int64))
+    sign: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=np.int8))
+    active_set: int = 0
+    interior_point: int = 0
+
+
+def _patch_qp(
+    st: _Structure,
+    theta: np.ndarray,
+    bound: np.ndarray,
+    C: np.ndarray,
+    P: np.ndarray,
+    rows: tuple[np.ndarray, np.ndarray, np.ndarray],
+    warm: WarmStart | None,
+) -> np.ndarray | None:
+    """The patch QP's optimum ``β_P``: by active set (:mod:`~polarinterp.numerics.active_set`,
+    exact), else by Clarabel (:func:`_qp`); ``None`` if infeasible."""
+    D = patch_matrix(rows, C.size, P.size)
+    E = patch_equalities(st.G, C, D)
+    bc, tc = bound[C], theta[C]
+    hint = None
+    if warm is not None and warm.edges.size:
+        loc = np.searchsorted(C, warm.edges)  # C is sorted
+        loc = np.minimum(loc, C.size - 1)
+        ok = C[loc] == warm.edges
+        hint = ActiveSet(loc[ok], warm.sign[ok])
+    sol = solve_active_set(st.areas[P], D, -bc - tc, bc - tc, E, hint)
+    if sol is not None:
+        x, act = sol
+        if warm is not None:
+            warm.edges, warm.sign = C[act.rows], act.sign
+            warm.active_set += 1
+        return x
+    A, b, n_eq, n_in = patch_system(st.d1T, st.G, theta, bound, C, P, rows)
+    if warm is not None:
+        warm.interior_point += 1
+    return _qp(st.areas[P], A, b, n_eq, n_in)
+
+
 class _Structure:
     """Per-mesh arrays the legalisation reuses for every frame (:meth:`TriMesh.cached`)."""
 
@@ -175,6 +273,7 @@ class _Structure:
         self.d1T = sp.csr_matrix(mesh.d1.T)
         self.d1T.sort_indices()
         self.d1T_in = self.d1T[self.inner_idx]  # rows of the interior edges
+        self.d1_in = sp.csc_matrix(self.d1T_in.T)  # (|F|, |E_int|): ψ rows @ d1_in
         self.adj = mesh.vertex_adjacency
         self.F = mesh.F
         ef = t.edge_faces
@@ -292,8 +391,10 @@ def _legal_correction(
     *,
     whole_mesh: bool = False,
     caps: tuple[np.ndarray, list[float]] | None = None,
+    warm: WarmStart | None = None,
 ) -> np.ndarray | None:
-    """:func:`legal_correction`, with the holonomy capacities of ``bound`` when known."""
+    """:func:`legal_correction`, with the holonomy capacities of ``bound`` when known and
+    the active set of a neighbouring frame's QP (``warm``, updated in place)."""
     st = _structure(mesh)
     inner = st.inner
     bound = np.broadcast_to(np.asarray(bound, dtype=float), (mesh.n_edges,))
@@ -318,8 +419,7 @@ def _legal_correction(
             C = np.unique(st.fe[P].reshape(-1))
             C = C[inner[C]]  # the interior edges touching the patch
         rows = patch_rows(d1T, C, P)
-        A, b, n_eq, n_in = patch_system(st.d1T, st.G, theta, bound, C, P, rows)
-        beta_p = _qp(st.areas[P], A, b, n_eq, n_in)
+        beta_p = _patch_qp(st, theta, bound, C, P, rows, warm)
         if beta_p is None:
             continue
         # only the edges touching the patch change (every edge over its bound is one)
@@ -341,6 +441,8 @@ def legalize_detail(
     fixed: Sequence[int] = (0, -1),
     margin: float = 0.05,
     rings: Sequence[int] = (2, 4, 8, 16),
+    warm: WarmStart | None = None,
+    theta_in: np.ndarray | None = None,
 ) -> LegalizeResult:
     """Correct ``ψ_f`` so that every frame's connection is legal (see module notes).
 
@@ -358,6 +460,13 @@ def legalize_detail(
         Target bound ``(1 − margin) π/N``; ``0 ≤ margin < 1``.
     rings : sequence of int
         Patch radii tried in turn.
+    warm : WarmStart, optional
+        The active set of the QP last solved (e.g. by the previous block of a streamed
+        sequence), updated in place; frame ``k``'s QP starts from frame ``k − 1``'s. It
+        changes how fast the active set settles, not the optimum.
+    theta_in : (n+1, |E_int|) float, optional
+        :func:`interior_rotation` of ``(connection, psi_f)`` when the caller has it
+        (updated in place to that of the result: ``LegalizeResult.theta_in``).
 
     Returns
     -------
@@ -370,35 +479,34 @@ def legalize_detail(
     copied = False  # copy on the first correction only (frames × faces can be GBs)
     n1 = g.shape[0]
     keys = sorted({int(k) % n1 for k in fixed})
-    inner = mesh.interior_edges
+    st = _structure(mesh)
+    ii = st.inner_idx
+    # every frame's rotation on the interior edges at once (frames, |E_int|)
+    if theta_in is None:
+        theta_in = interior_rotation(mesh, g, psi)
+    elif theta_in.shape != (n1, ii.size):
+        raise InputError(f"theta_in must be {(n1, ii.size)}, got {theta_in.shape}")
     lim = np.pi / N
     bound = np.full(mesh.n_edges, (1.0 - margin) * lim)
-    theta_key = {}
-    for k in keys:
-        th = g[k] + mesh.d1.T @ psi[k]
-        th[~inner] = 0.0
-        theta_key[k] = th
-        bound = np.maximum(bound, np.minimum(np.abs(th), lim * (1.0 - 1e-9)))
-    out = LegalizeResult(psi_f=psi)
-    free = np.array([k for k in range(n1) if k not in theta_key], dtype=np.int64)
+    for k in keys:  # never stricter than a keyframe
+        bound[ii] = np.maximum(bound[ii], np.minimum(np.abs(theta_in[k]), lim * (1.0 - 1e-9)))
+    out = LegalizeResult(psi_f=psi, theta_in=theta_in)
+    free = np.array([k for k in range(n1) if k not in keys], dtype=np.int64)
     if free.size == 0:
         return out
-    st = _structure(mesh)
-    d1T = st.d1T
-    ii = st.inner_idx
     b_in = bound[ii]
-    # every free frame's rotation on the interior edges at once (|E_int|, frames)
-    th_in = np.asarray(st.d1T_in @ psi[free].T) + g[free][:, ii].T
-    excess = np.abs(th_in).max(axis=0, initial=0.0) * N / np.pi
-    needs = (np.abs(th_in) > b_in[:, None]).any(axis=0)
+    excess = excess_of(N, theta_in)[free]
+    needs = np.array([bool((np.abs(theta_in[k]) > b_in).any()) for k in free], dtype=bool)
     out.max_excess_before = float(excess.max(initial=0.0))
     out.max_excess_after = float(excess[~needs].max(initial=0.0))
     caps = st.caps(bound) if needs.any() else None
+    warm = WarmStart() if warm is None else warm
+    n_as, n_ip = warm.active_set, warm.interior_point
     for j in np.flatnonzero(needs):
         k = int(free[j])
         th = np.zeros(mesh.n_edges)
-        th[ii] = th_in[:, j]
-        beta = _legal_correction(mesh, th, bound, rings, caps=caps)
+        th[ii] = theta_in[k]
+        beta = _legal_correction(mesh, th, bound, rings, caps=caps, warm=warm)
         if beta is None:
             out.failed.append(k)
             out.max_excess_after = max(out.max_excess_after, float(excess[j]))
@@ -407,9 +515,10 @@ def legalize_detail(
             psi, copied = psi.copy(), True
             out.psi_f = psi
         psi[k] += beta
-        th2 = th + d1T @ beta
-        th2[~inner] = 0.0
+        theta_in[k] += st.d1T_in @ beta
         out.corrected.append(k)
         out.max_correction = max(out.max_correction, float(np.abs(beta).max()))
-        out.max_excess_after = max(out.max_excess_after, float(rotation_excess(mesh, N, th2)[0]))
+        out.max_excess_after = max(out.max_excess_after, float(excess_of(N, theta_in[k])[0]))
+    out.qp_active_set = warm.active_set - n_as
+    out.qp_interior_point = warm.interior_point - n_ip
     return out

@@ -21,7 +21,10 @@ from __future__ import annotations
 import numpy as np
 import scipy.sparse as sp
 
-__all__ = ["circulation", "grow", "patch_rows", "patch_system", "rows_coo"]
+__all__ = [
+    "circulation", "grow", "patch_equalities", "patch_matrix", "patch_rows", "patch_system",
+    "rows_coo",
+]
 
 
 def rows_coo(M: sp.csr_matrix, rows: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -113,11 +116,8 @@ def patch_system(
     m = C.size
     eq_r = eq_c = eq_v = np.zeros(0)
     n_eq = 0
-    if G.shape[0]:
-        D = sp.csr_matrix((v, (r, lc)), shape=(m, P.size))
-        GD = (G[:, C] @ D).tocsr()
-        GD.eliminate_zeros()
-        GD = GD[np.flatnonzero(np.diff(GD.indptr) > 0)].tocoo()
+    GD = patch_equalities(G, C, patch_matrix((r, lc, v), m, P.size))
+    if GD is not None:
         n_eq = GD.shape[0]
         eq_r, eq_c, eq_v = GD.row, GD.col, GD.data
     ri = np.concatenate([eq_r, n_eq + r, n_eq + m + r]).astype(np.int64)
@@ -128,6 +128,34 @@ def patch_system(
     bc = bound[C]
     b = np.concatenate([np.zeros(n_eq), bc - theta[C], bc + theta[C]])
     return A, b, n_eq, 2 * m
+
+
+def patch_matrix(
+    rows: tuple[np.ndarray, np.ndarray, np.ndarray], m: int, p: int
+) -> sp.csr_matrix:
+    """``D = d1ᵀ[C, P]`` as CSR ``(m, p)`` (sorted indices) from :func:`patch_rows`' COO.
+
+    The COO is in ``D``'s CSR order, so the matrix is built without sorting.
+    """
+    r, lc, v = rows
+    indptr = np.zeros(m + 1, dtype=np.int64)
+    np.cumsum(np.bincount(r, minlength=m), out=indptr[1:])
+    return sp.csr_matrix((v, lc, indptr), shape=(m, p))
+
+
+def patch_equalities(G: sp.csr_matrix, C: np.ndarray, D: sp.csr_matrix) -> sp.coo_matrix | None:
+    """The generator constraints ``G_C D`` that touch the patch (its nonzero rows), COO.
+
+    ``None`` when there are none (genus 0, or no generator cycle through ``C``).
+    """
+    if not G.shape[0]:
+        return None
+    GD = (G[:, C] @ D).tocsr()
+    GD.eliminate_zeros()
+    keep = np.flatnonzero(np.diff(GD.indptr) > 0)
+    if keep.size == 0:
+        return None
+    return GD[keep].tocoo()
 
 
 def circulation(d0T: sp.csr_matrix, theta: np.ndarray, verts: np.ndarray) -> np.ndarray:

@@ -46,7 +46,13 @@ import numpy as np
 import scipy.sparse as sp
 
 from polarinterp.mesh import TriMesh
-from polarinterp.numerics.legalize import LegalizeResult, interior_excess, legalize_detail
+from polarinterp.numerics.legalize import (
+    LegalizeResult,
+    WarmStart,
+    excess_of,
+    interior_rotation,
+    legalize_detail,
+)
 
 __all__ = [
     "crossing_rotation",
@@ -278,6 +284,7 @@ def legalize_with_offsets(
     *,
     margin: float = 0.05,
     rings: Sequence[int] = (2, 4, 8, 16),
+    warm: WarmStart | None = None,
 ) -> tuple[LegalizeResult, list[int]]:
     """:func:`~polarinterp.numerics.legalize.legalize_detail`, falling back per frame.
 
@@ -302,6 +309,8 @@ def legalize_with_offsets(
     margin : float
     rings : sequence of int
         Patch radii of :func:`~polarinterp.numerics.legalize.legalize_detail`.
+    warm : WarmStart, optional
+        Its active-set hint (updated in place; the optimum does not depend on it).
 
     Returns
     -------
@@ -312,6 +321,8 @@ def legalize_with_offsets(
         Frames whose offset was removed.
     """
     upfront: list[int] = []
+    g = np.asarray(connection, dtype=float)
+    theta = interior_rotation(mesh, g, psi_f)  # of every frame, handed to the legalisation
     if offsets is not None:
         # a frame the offset leaves further from legal than the snapped field (crowded
         # pairs being created or annihilated: their offsets add up on shared edges) starts
@@ -321,25 +332,36 @@ def legalize_with_offsets(
         off = np.asarray(offsets, dtype=float)
         moved = np.flatnonzero(np.abs(off).max(axis=1) > 0)
         if moved.size:
-            g = np.asarray(connection, dtype=float)
             p = np.asarray(psi_f)
-            with_off = interior_excess(mesh, N, g[moved], p[moved])
+            with_off = excess_of(N, theta[moved])
             far = moved[with_off > UPFRONT_EXCESS]  # only these can start from the snap
             if far.size:
-                without = interior_excess(mesh, N, g[far], p[far] - off[far])
-                upfront = [int(k) for k in far[with_off[with_off > UPFRONT_EXCESS] > without]]
+                snapped = interior_rotation(mesh, g[far], p[far] - off[far])
+                worse = with_off[with_off > UPFRONT_EXCESS] > excess_of(N, snapped)
+                upfront = [int(k) for k in far[worse]]
+                theta[far[worse]] = snapped[worse]
         if upfront:
             psi_f = np.array(psi_f, dtype=float, copy=True)
             psi_f[upfront] -= off[upfront]
-    first = legalize_detail(mesh, N, connection, psi_f, margin=margin, rings=rings)
+    warm = WarmStart() if warm is None else warm
+    first = legalize_detail(
+        mesh, N, g, psi_f, margin=margin, rings=rings, warm=warm, theta_in=theta
+    )
     if not first.failed or offsets is None:
         return first, upfront
     failed = sorted(first.failed)
     retry = np.array(first.psi_f, dtype=float, copy=True)
     retry[failed] -= np.asarray(offsets, dtype=float)[failed]
-    second = legalize_detail(mesh, N, connection, retry, margin=margin, rings=rings)
+    theta = first.theta_in  # of first's result; the retried rows' again
+    assert theta is not None
+    theta[failed] = interior_rotation(mesh, g[failed], retry[failed])
+    second = legalize_detail(
+        mesh, N, g, retry, margin=margin, rings=rings, warm=warm, theta_in=theta
+    )
     second.corrected = sorted(set(first.corrected) | set(second.corrected))
     second.max_excess_before = max(first.max_excess_before, second.max_excess_before)
     second.max_correction = max(first.max_correction, second.max_correction)
+    second.qp_active_set += first.qp_active_set
+    second.qp_interior_point += first.qp_interior_point
     return second, sorted(set(upfront) | {k for k in failed if k not in second.failed})
 
