@@ -55,7 +55,9 @@ from polarinterp.numerics.legalize import (
 )
 
 __all__ = [
+    "CrossingSolves",
     "crossing_rotation",
+    "crossing_solves",
     "detail_offsets",
     "legalize_with_offsets",
     "path_edges",
@@ -68,6 +70,10 @@ TWO_PI = 2.0 * np.pi
 #: ``(|F|, block)`` array; a few exist at once): 1 MiB, so that it stays below what the
 #: rest of a run holds on any mesh (the solves are per column whatever the block).
 CROSSING_BLOCK_BYTES = 1 << 20
+#: The columns of :func:`crossing_rotation` are solved at once and kept for the detail
+#: offsets (:class:`CrossingSolves`) while they take at most this many bytes: 32 MiB,
+#: what the splatter's ``PACE_WORK`` budget of solves amounts to on any mesh.
+CROSSING_KEEP_BYTES = 1 << 25
 #: A frame whose offset puts an edge's rotation above this many times ``π/N`` (and above
 #: its snapped field's) starts legalisation from the snapped field. The crowded pairs
 #: being created on chinese_lion reach 3.4 (legalising them from their offsets took
@@ -203,6 +209,53 @@ def path_edges(mesh: TriMesh, path: np.ndarray) -> np.ndarray:
     return out
 
 
+class CrossingSolves:
+    """The face rotations ``β_e = (d1r d1rᵀ)⁻¹ d1r χ_e`` of the edges solved last (per mesh).
+
+    :func:`crossing_rotation` solves one column per path edge; the sub-edge offsets of
+    the same paths (:func:`detail_offsets`) are linear combinations of those columns, so
+    they are kept (up to :data:`CROSSING_KEEP_BYTES`) and the offsets of a frame whose
+    flows all lie on kept edges are that combination instead of another solve. ``β_e``
+    depends on the mesh alone, so a kept column is never stale.
+
+    Attributes
+    ----------
+    edges : (k,) int64
+        Sorted edge ids.
+    beta : (|F_r|, k) float
+        Their columns (reduced faces).
+    """
+
+    def __init__(self) -> None:
+        self.edges = np.zeros(0, dtype=np.int64)
+        self.beta = np.zeros((0, 0))
+
+    def find(self, edges: np.ndarray) -> np.ndarray:
+        """Column of each of ``edges`` (``-1`` where not kept)."""
+        if self.edges.size == 0:
+            return np.full(edges.shape, -1, dtype=np.int64)
+        i = np.minimum(np.searchsorted(self.edges, edges), self.edges.size - 1)
+        return np.where(self.edges[i] == edges, i, -1)
+
+    def keep(self, edges: np.ndarray, beta: np.ndarray) -> None:
+        """Add columns (replacing the kept ones when both would exceed the budget)."""
+        if beta.size * 8 > CROSSING_KEEP_BYTES:
+            return
+        if (self.beta.size + beta.size) * 8 > CROSSING_KEEP_BYTES or self.edges.size == 0:
+            all_e, all_b = edges, beta
+        else:
+            all_e = np.concatenate([self.edges, edges])
+            all_b = np.concatenate([self.beta, beta], axis=1)
+        order = np.argsort(all_e, kind="stable")
+        self.edges = np.asarray(all_e[order], dtype=np.int64)
+        self.beta = np.ascontiguousarray(all_b[:, order])
+
+
+def crossing_solves(mesh: TriMesh) -> CrossingSolves:
+    """The mesh's :class:`CrossingSolves` (empty until :func:`crossing_rotation` runs)."""
+    return mesh.cached("subedge.crossing_solves", CrossingSolves)
+
+
 def crossing_rotation(mesh: TriMesh, edges: np.ndarray) -> np.ndarray:
     r"""How far the field turns when one unit of index crosses each edge (per ``2π/N``).
 
@@ -210,7 +263,8 @@ def crossing_rotation(mesh: TriMesh, edges: np.ndarray) -> np.ndarray:
     (module notes); this is :math:`\operatorname{mean}_f |β_e(f) − \operatorname{median}
     β_e|` over all faces, the mean angle change of the spike ratio with the best global
     rotation (which the synchronisation takes) removed, for ``a = 1`` and ``N = 1``
-    divided by ``2π``. One solve of the factorised face Laplacian per distinct edge, in
+    divided by ``2π``. One solve of the factorised face Laplacian per distinct edge not
+    solved before (:class:`CrossingSolves` keeps the columns for the detail offsets), in
     blocks of :data:`CROSSING_BLOCK_BYTES` per array.
 
     Parameters
@@ -230,20 +284,33 @@ def crossing_rotation(mesh: TriMesh, edges: np.ndarray) -> np.ndarray:
         return out
     uniq, inv = np.unique(e, return_inverse=True)
     size = np.empty(uniq.size)
-    block = max(1, CROSSING_BLOCK_BYTES // (8 * mesh.n_faces))
-    for c0 in range(0, uniq.size, block):
-        chunk = uniq[c0 : c0 + block]
+    kept = crossing_solves(mesh)
+    col = kept.find(uniq)
+    have = col >= 0
+    if have.any():
+        size[have] = _deviation(mesh, kept.beta[:, col[have]])
+    todo = np.flatnonzero(~have)
+    nr = mesh.n_face_groups
+    keep = todo.size * nr * 8 <= CROSSING_KEEP_BYTES
+    block = max(1, todo.size if keep else CROSSING_BLOCK_BYTES // (8 * mesh.n_faces))
+    for c0 in range(0, todo.size, block):
+        chunk = uniq[todo[c0 : c0 + block]]
         chi = sp.csr_matrix(
             (np.ones(chunk.size), (chunk, np.arange(chunk.size))),
             shape=(mesh.n_edges, chunk.size),
         )
         rhs = np.asarray((mesh.d1_reduced @ chi).todense())
-        beta = mesh.face_laplacian_factor.solve(rhs, refine=0)  # a pace: no refinement
-        full = np.asarray(beta)[mesh.face_group]  # (|F|, chunk)
-        size[c0 : c0 + chunk.size] = np.mean(
-            np.abs(full - np.median(full, axis=0, keepdims=True)), axis=0
-        )
+        beta = np.asarray(mesh.face_laplacian_factor.solve(rhs, refine=0))  # a pace
+        size[todo[c0 : c0 + chunk.size]] = _deviation(mesh, beta)
+        if keep:
+            kept.keep(chunk, beta)
     return size[inv]
+
+
+def _deviation(mesh: TriMesh, beta: np.ndarray) -> np.ndarray:
+    """``mean_f |β(f) − median β|`` per column of reduced ``β`` ``(|F_r|, k)``, over faces."""
+    full = np.ascontiguousarray(np.asarray(beta).T)[:, mesh.face_group]  # (k, |F|) rows
+    return np.mean(np.abs(full - np.median(full, axis=1, keepdims=True)), axis=1)
 
 
 def detail_offsets(mesh: TriMesh, N: int, flow: sp.spmatrix | np.ndarray) -> np.ndarray:
@@ -262,15 +329,28 @@ def detail_offsets(mesh: TriMesh, N: int, flow: sp.spmatrix | np.ndarray) -> np.
     (n+1, |F|) float
         :math:`-\tfrac{2π}{N} \sum_e w_e β_e` per frame, mean zero (``0`` in frames
         without flow), constant along each boundary loop like every detail function.
+        When every flow edge's ``β_e`` is kept from the pace (:class:`CrossingSolves`),
+        that sum of kept columns (equal to the solve to rounding); else one solve of the
+        face Laplacian per frame with flow.
     """
     W = sp.csr_matrix(flow)
     out = np.zeros((W.shape[0], mesh.n_faces))
     rows = np.flatnonzero(np.diff(W.indptr))
     if rows.size == 0:
         return out
-    rhs = mesh.d1_reduced @ W[rows].T  # (|F_r|, k)
-    beta = mesh.face_laplacian_factor.solve(np.asarray(rhs.todense()))
-    full = -(TWO_PI / N) * beta[mesh.face_group].T
+    Wr = W[rows]
+    used = np.unique(Wr.indices)
+    col = crossing_solves(mesh).find(used)
+    if np.all(col >= 0):  # Σ_e w_e β_e from the kept columns
+        sel = sp.csr_matrix(
+            (np.ones(used.size), (used, np.arange(used.size))), shape=(W.shape[1], used.size)
+        )
+        beta = (crossing_solves(mesh).beta[:, col] @ (Wr @ sel).T.tocsr()).T  # (k, |F_r|)
+        full = -(TWO_PI / N) * np.asarray(beta)[:, mesh.face_group]
+    else:
+        rhs = mesh.d1_reduced @ Wr.T  # (|F_r|, k)
+        beta = mesh.face_laplacian_factor.solve(np.asarray(rhs.todense()))
+        full = -(TWO_PI / N) * beta[mesh.face_group].T
     out[rows] = full - full.mean(axis=1, keepdims=True)
     return out
 
