@@ -19,11 +19,21 @@ the offending edges is
     |θ_e + (d_1^⊤β)_e| \le b_e \ \ ∀e \text{ touching } P,\qquad
     G\,d_1^⊤β = 0,
 
-a small convex QP (Clarabel, interior point), with ``b_e = (1 − margin) π/N``, raised on
+a small convex QP, with ``b_e = (1 − margin) π/N``, raised on
 edges where a keyframe of the segment itself is closer to :math:`π/N` (it is never stricter than the
 keyframes). The patch is the faces within ``rings`` vertex rings of the offending edges,
 grown until the QP is feasible. The correction is continuous in time: it starts from
 zero when an edge crosses ``b_e``. Keyframes are never changed.
+
+The QP is solved exactly by a primal–dual active set
+(:mod:`polarinterp.numerics.active_set`: its optimum is determined by the few edges held
+at their bound, an equality-constrained least-norm problem of that size), started from
+the previous frame's active set (:class:`WarmStart`; neighbouring frames differ little),
+and by Clarabel (interior point, :func:`_qp`) where the active set does not settle;
+``LegalizeResult.qp_active_set`` / ``qp_interior_point`` count both. On the Fig. 16
+meshes every QP settled in 1–5 updates (chinese lion's 49 QPs: 0.04 s against Clarabel's
+1.26 s), at the same optimum to Clarabel's tolerance (the fields moved by ≤ 2.4e-5 rad,
+the QP objectives never above Clarabel's).
 
 :func:`legal_correction` is that QP for one connection and any bound; keyframe design
 (:mod:`polarinterp.field.correction`) uses it too.

@@ -350,7 +350,7 @@ def detail_offsets(mesh: TriMesh, N: int, flow: sp.spmatrix | np.ndarray) -> np.
     else:
         rhs = mesh.d1_reduced @ Wr.T  # (|F_r|, k)
         beta = mesh.face_laplacian_factor.solve(np.asarray(rhs.todense()))
-        full = -(TWO_PI / N) * beta[mesh.face_group].T
+        full = -(TWO_PI / N) * np.ascontiguousarray(beta.T)[:, mesh.face_group]
     out[rows] = full - full.mean(axis=1, keepdims=True)
     return out
 

@@ -1,0 +1,217 @@
+"""The legalisation QP by active set (polarinterp.numerics.active_set) against Clarabel,
+its use in legalize_detail (warm starts, fallback, report counts, rotations handed on),
+and the crossing solves the detail offsets reuse (polarinterp.numerics.subedge)."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+import scipy.sparse as sp
+
+from polarinterp.field import decompose
+from polarinterp.field.design import design_smoothest
+from polarinterp.numerics import legalize as lg
+from polarinterp.numerics.active_set import ActiveSet, solve_active_set
+from polarinterp.numerics.connection import smooth_connection
+from polarinterp.numerics.patch_qp import patch_rows, patch_system
+from tests.meshes import generated
+
+N = 4
+LIM = np.pi / N
+
+
+def _spiky(spec: str, seed: int, amp: float = 1.6, spikes: int = 3):
+    """A 4-RoSy connection on ``spec`` with ``spikes`` faces rotated by ``amp · π/N``."""
+    m = generated(spec)
+    p = decompose(m, design_smoothest(m, N, seed=0))
+    g = smooth_connection(m, p.psi_v, p.alpha)
+    rng = np.random.default_rng(seed)
+    spike = np.zeros(m.n_faces)
+    spike[rng.choice(m.n_faces, spikes, replace=False)] = amp * LIM
+    if m.generators.shape[0]:  # and a face on a generator cycle
+        spike[int(m.topology.edge_faces[int(m.generators[0].indices[0]), 0])] = amp * LIM
+    theta = g + m.d1.T @ (p.psi_f + spike)
+    theta[~m.interior_edges] = 0.0
+    return m, p, g, spike, theta
+
+
+def _patch(m, theta, bound, rings=3):
+    """The legalisation's patch QP around the edges over ``bound``: both forms."""
+    st = lg._structure(m)
+    bnd = np.full(m.n_edges, bound)
+    bad = np.flatnonzero(st.inner & (np.abs(theta) > bnd))
+    assert bad.size
+    from polarinterp.numerics.patch_qp import grow, rows_coo
+
+    mark = grow(st.adj, np.unique(m.topology.edges[bad].reshape(-1)), rings)
+    P = np.unique(rows_coo(st.vf, mark)[1])
+    C = np.unique(st.fe[P].reshape(-1))
+    C = C[st.inner[C]]
+    rows = patch_rows(st.d1T, C, P)
+    A, b, n_eq, n_in = patch_system(st.d1T, st.G, theta, bnd, C, P, rows)
+    m_ = C.size
+    Acsr = sp.csr_matrix(A)
+    D = Acsr[n_eq : n_eq + m_]
+    D.sort_indices()
+    E = Acsr[:n_eq].tocoo() if n_eq else None
+    return st.areas[P], D, -b[n_eq + m_ :], b[n_eq : n_eq + m_], E, (A, b, n_eq, n_in)
+
+
+@pytest.mark.parametrize(("spec", "seed"), [("icosphere:3", 0), ("torus", 1), ("genus2", 2),
+                                            ("annulus", 3)])  # fmt: skip
+def test_active_set_is_the_qp_optimum(spec: str, seed: int) -> None:
+    """The same optimum as Clarabel's (to its tolerance), the KKT conditions hold, and
+    the objective is not above Clarabel's."""
+    m, _, _, _, theta = _spiky(spec, seed)
+    w, D, lo, hi, E, (A, b, n_eq, n_in) = _patch(m, theta, 0.9 * LIM)
+    got = solve_active_set(w, D, lo, hi, E)
+    assert got is not None
+    x, act = got
+    ref = lg._qp(w, A, b, n_eq, n_in)
+    assert ref is not None
+    np.testing.assert_allclose(x, ref, atol=1e-6)
+    obj, obj_ref = 0.5 * float(w @ x**2), 0.5 * float(w @ ref**2)
+    assert obj <= obj_ref * (1 + 1e-9) and obj == pytest.approx(obj_ref, rel=1e-6)
+    Dx = D @ x
+    assert np.all(Dx <= hi + 1e-10) and np.all(Dx >= lo - 1e-10)  # primal feasible
+    if E is not None:
+        assert np.abs(E @ x).max() <= 1e-10  # generator holonomies held
+    at = np.where(act.sign > 0, hi[act.rows], lo[act.rows])
+    np.testing.assert_allclose(Dx[act.rows], at, atol=1e-10)  # the active rows at a bound
+    assert act.rows.size and act.iterations >= 1
+    # nothing violated: x = 0
+    zero = solve_active_set(w, D, np.minimum(lo, -1.0) - 10, np.maximum(hi, 1.0) + 10, E)
+    assert zero is not None and not zero[0].any()
+
+
+def test_equality_rows_are_held() -> None:
+    """Equality rows (the generator constraints ``G d1ᵀβ = 0``; on the meshes' patches
+    they cancel exactly, a closed dual cycle telescopes): a synthetic case against
+    Clarabel."""
+    rng = np.random.default_rng(3)
+    p, m_ = 80, 60
+    i = rng.integers(0, p, (m_, 2))
+    i = i[i[:, 0] != i[:, 1]]
+    D = sp.csr_matrix((np.tile([1.0, -1.0], i.shape[0]), (np.repeat(np.arange(i.shape[0]), 2),
+                       i.ravel())), shape=(i.shape[0], p))  # fmt: skip
+    D.sort_indices()
+    t = rng.normal(0.0, 1.0, i.shape[0])
+    lo, hi = t - 1.2, t + 1.2  # a quarter of the rows violated at x = 0
+    E = sp.coo_matrix(rng.normal(0.0, 1.0, (2, p)) * (rng.random((2, p)) < 0.3))
+    w = rng.uniform(0.5, 2.0, p)
+    x, _ = solve_active_set(w, D, lo, hi, E)
+    A = sp.vstack([E, D, -D]).tocsc()
+    A.sort_indices()
+    ref = lg._qp(w, A, np.concatenate([np.zeros(2), hi, -lo]), 2, 2 * D.shape[0])
+    assert ref is not None
+    np.testing.assert_allclose(x, ref, atol=1e-6)
+    assert np.abs(E @ x).max() <= 1e-10
+    assert 0.5 * float(w @ x**2) <= 0.5 * float(w @ ref**2) * (1 + 1e-9)
+
+
+def test_any_hint_gives_the_same_optimum() -> None:
+    m, _, _, _, theta = _spiky("torus", 7, spikes=5)
+    w, D, lo, hi, E, _ = _patch(m, theta, 0.9 * LIM)
+    x, act = solve_active_set(w, D, lo, hi, E)
+    rng = np.random.default_rng(0)
+    wrong = rng.choice(D.shape[0], 20, replace=False)
+    for hint in (act, ActiveSet(wrong, rng.choice(np.array([-1, 1], dtype=np.int8), 20))):
+        y, _ = solve_active_set(w, D, lo, hi, E, hint)
+        np.testing.assert_allclose(y, x, atol=1e-12)
+    # the optimum's own active set settles at once
+    assert solve_active_set(w, D, lo, hi, E, act)[1].iterations == 1
+
+
+def test_dependent_active_rows_are_left_to_the_interior_point() -> None:
+    """Two copies of one violated row: the equality system is singular, so the active
+    set gives up (None) rather than return a wrong point."""
+    D = sp.csr_matrix(np.array([[1.0, -1.0, 0.0], [1.0, -1.0, 0.0], [0.0, 1.0, -1.0]]))
+    lo, hi = np.array([-1.0, -1.0, -1.0]), np.array([-0.5, -0.6, 1.0])
+    assert solve_active_set(np.ones(3), D, lo, hi) is None
+    # without the duplicate: solved, x = the least-norm point on the bound
+    x, _ = solve_active_set(np.ones(3), D[[1, 2]], lo[[1, 2]], hi[[1, 2]])
+    np.testing.assert_allclose(x, [-0.3, 0.3, 0.0], atol=1e-15)
+
+
+def _frames(spec: str = "torus"):
+    """A 5-frame sequence whose middle frames need corrections."""
+    m, p, g, spike, _ = _spiky(spec, 3, amp=1.5, spikes=4)
+    ts = np.array([0.0, 0.6, 0.8, 1.0, 0.0])
+    psi = p.psi_f[None] + ts[:, None] * spike[None]
+    return m, np.stack([g] * 5), psi
+
+
+def test_legalize_detail_counts_its_qps_and_hands_on_the_rotations() -> None:
+    m, G, psi = _frames()
+    res = lg.legalize_detail(m, N, G, psi)
+    assert res.corrected and not res.failed
+    qp = res.to_dict()["qp_solves"]
+    assert qp == {"active_set": len(res.corrected), "interior_point": 0}
+    th = lg.interior_rotation(m, G, res.psi_f)
+    np.testing.assert_allclose(res.theta_in, th, atol=1e-12)
+    # a warm start carried from the previous sequence: the same corrections
+    warm = lg.WarmStart()
+    lg.legalize_detail(m, N, G, psi, warm=warm)
+    assert warm.edges.size and warm.active_set == len(res.corrected)
+    again = lg.legalize_detail(m, N, G, psi, warm=warm)
+    np.testing.assert_allclose(again.psi_f, res.psi_f, atol=1e-12)
+    assert warm.active_set == 2 * len(res.corrected)
+
+
+def test_unsettled_active_set_falls_back_to_clarabel(monkeypatch) -> None:
+    m, G, psi = _frames()
+    ref = lg.legalize_detail(m, N, G, psi)
+    monkeypatch.setattr(lg, "solve_active_set", lambda *a, **k: None)
+    res = lg.legalize_detail(m, N, G, psi)
+    assert res.corrected == ref.corrected
+    assert res.to_dict()["qp_solves"] == {"active_set": 0, "interior_point": len(res.corrected)}
+    np.testing.assert_allclose(res.psi_f, ref.psi_f, atol=1e-6)  # Clarabel's tolerance
+    assert res.max_excess_after <= 0.95 + 1e-6
+
+
+def test_interior_rotation_is_the_full_product_on_interior_edges() -> None:
+    m, G, psi = _frames("annulus")
+    full = G + (m.d1.T @ psi.T).T
+    np.testing.assert_array_equal(lg.interior_rotation(m, G, psi), full[:, m.interior_edges])
+    np.testing.assert_array_equal(
+        lg.interior_excess(m, N, G, psi), lg.rotation_excess(m, N, full)
+    )
+
+
+def test_detail_offsets_from_kept_crossing_solves_equal_the_solve() -> None:
+    from polarinterp.mesh import TriMesh
+    from polarinterp.numerics import subedge as se
+
+    def fresh():
+        return TriMesh.builtin("torus")
+
+    rng = np.random.default_rng(1)
+    m = fresh()
+    edges = rng.choice(np.flatnonzero(m.interior_edges), 12, replace=False)
+    frames = rng.choice(np.array([0, 1, 2, 4, 5]), 30)  # frame 3 without flow
+    W = sp.csr_matrix(
+        (rng.uniform(-0.5, 0.5, 30), (frames, rng.choice(edges, 30))), shape=(6, m.n_edges)
+    )
+    solved = se.detail_offsets(m, N, W)  # nothing kept yet: solved
+    assert se.crossing_solves(m).edges.size == 0
+    rot = se.crossing_rotation(m, edges)
+    np.testing.assert_array_equal(se.crossing_solves(m).edges, np.sort(edges))
+
+    def no_solve(*a, **k):
+        raise AssertionError("solved although every column is kept")
+
+    fac = m.face_laplacian_factor
+    orig = fac.solve
+    fac.solve = no_solve
+    try:
+        kept = se.detail_offsets(m, N, W)
+        np.testing.assert_array_equal(se.crossing_rotation(m, edges[::-1]), rot[::-1])
+    finally:
+        fac.solve = orig
+    np.testing.assert_allclose(kept, solved, atol=1e-12)
+    assert not kept[3].any()
+    # an edge not kept: solved again (and the same as on a fresh mesh)
+    other = int(np.setdiff1d(np.flatnonzero(m.interior_edges), edges)[0])
+    W2 = sp.csr_matrix(([0.25], ([0], [other])), shape=(1, m.n_edges))
+    np.testing.assert_allclose(se.detail_offsets(m, N, W2), se.detail_offsets(fresh(), N, W2),
+                               atol=1e-12)  # fmt: skip
