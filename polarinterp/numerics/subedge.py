@@ -292,7 +292,10 @@ def crossing_rotation(mesh: TriMesh, edges: np.ndarray) -> np.ndarray:
     todo = np.flatnonzero(~have)
     nr = mesh.n_face_groups
     keep = todo.size * nr * 8 <= CROSSING_KEEP_BYTES
-    block = max(1, todo.size if keep else CROSSING_BLOCK_BYTES // (8 * mesh.n_faces))
+    # blocks of ~1 MiB: one solve of all columns was slower (the passes over a block
+    # that does not fit in cache: lion's 162 columns 0.40 s against 0.27 s in blocks)
+    block = max(1, CROSSING_BLOCK_BYTES // (8 * mesh.n_faces))
+    solved: list[np.ndarray] = []
     for c0 in range(0, todo.size, block):
         chunk = uniq[todo[c0 : c0 + block]]
         chi = sp.csr_matrix(
@@ -303,7 +306,9 @@ def crossing_rotation(mesh: TriMesh, edges: np.ndarray) -> np.ndarray:
         beta = np.asarray(mesh.face_laplacian_factor.solve(rhs, refine=0))  # a pace
         size[todo[c0 : c0 + chunk.size]] = _deviation(mesh, beta)
         if keep:
-            kept.keep(chunk, beta)
+            solved.append(beta)
+    if keep and solved:
+        kept.keep(uniq[todo], np.concatenate(solved, axis=1))
     return size[inv]
 
 
