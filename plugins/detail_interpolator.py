@@ -53,7 +53,6 @@ from collections.abc import Callable
 from typing import ClassVar, Literal
 
 import numpy as np
-import scipy.sparse as sp
 import scipy.sparse.linalg as spla
 from pydantic import BaseModel, ConfigDict, Field
 
@@ -317,12 +316,10 @@ class ClosedDetailStream(DetailStream):
         if stop == n + 1:
             out[-1] = self.psi1
         if ks.size:
-            # frames along rows throughout (products with transposed views cost 3×)
-            rhs = np.asarray(g[rows] @ _d1r_T(mesh)).T  # (|F_r|, k) = d1r gᵀ
-            beta = mesh.face_laplacian_factor.solve(rhs)
+            beta = mesh.face_laplacian_factor.solve(mesh.d1_reduced @ g[rows].T)
             t = ks / n
-            phi = np.outer(1 - t, self.a0) + np.outer(t, self.a1)  # (k, |F_r|)
-            full = (phi - beta.T)[:, mesh.face_group]
+            phi = np.outer(self.a0, 1 - t) + np.outer(self.a1, t)
+            full = (phi - beta)[mesh.face_group].T
             out[rows] = full - full.mean(axis=1, keepdims=True)
         opt = out.copy() if ks.size else out
         off = None
@@ -418,11 +415,6 @@ class CGDetailInterpolator(DetailInterpolator):
             return _cg(mesh, g, e0, e1, n, mesh.n_face_groups, o.tol, o.max_iter, o.preconditioner)
 
         return detail_sequence(mesh, problem, inner, self.options, self.name)
-
-
-def _d1r_T(mesh: TriMesh) -> sp.csc_matrix:
-    """``d1rᵀ`` ``(|E|, |F_r|)``, for ``g @ d1rᵀ`` with frames along rows (cached)."""
-    return mesh.cached("detail.d1r_T", lambda: sp.csc_matrix(mesh.d1_reduced.T))
 
 
 def _empty_legal() -> dict:

@@ -196,6 +196,7 @@ def test_detail_offsets_from_kept_crossing_solves_equal_the_solve() -> None:
     assert se.crossing_solves(m).edges.size == 0
     rot = se.crossing_rotation(m, edges)
     np.testing.assert_array_equal(se.crossing_solves(m).edges, np.sort(edges))
+    assert se.crossing_solves(m).rows.shape == (edges.size, m.n_face_groups)
 
     def no_solve(*a, **k):
         raise AssertionError("solved although every column is kept")

@@ -139,12 +139,13 @@ def interior_rotation(mesh: TriMesh, connection: np.ndarray, psi_f: np.ndarray) 
     ``connection`` ``(k, |E|)`` and ``psi_f`` ``(k, |F|)``; columns in the order of
     ``np.flatnonzero(mesh.interior_edges)``. The same values as
     ``(connection + (d1ᵀ psi_fᵀ)ᵀ)[:, mesh.interior_edges]``, without the boundary rows
-    of the product and with both operands read along their rows (a product with the
-    transposed ``(|F|, k)`` view took three times longer on 60k faces).
+    of the product; the product on a contiguous copy of ``psi_fᵀ`` (on the transposed
+    view it took three times longer on 60k faces) and the result contiguous by frame.
     """
     st = _structure(mesh)
     g = np.atleast_2d(connection)
-    th = np.asarray(np.atleast_2d(psi_f) @ st.d1_in)
+    psi = np.ascontiguousarray(np.atleast_2d(psi_f).T)  # (|F|, k): the product's layout
+    th = np.ascontiguousarray(np.asarray(st.d1T_in @ psi).T)
     th += np.take(g, st.inner_idx, axis=1)
     return th
 
@@ -283,7 +284,6 @@ class _Structure:
         self.d1T = sp.csr_matrix(mesh.d1.T)
         self.d1T.sort_indices()
         self.d1T_in = self.d1T[self.inner_idx]  # rows of the interior edges
-        self.d1_in = sp.csc_matrix(self.d1T_in.T)  # (|F|, |E_int|): ψ rows @ d1_in
         self.adj = mesh.vertex_adjacency
         self.F = mesh.F
         ef = t.edge_faces

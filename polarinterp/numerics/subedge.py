@@ -222,13 +222,14 @@ class CrossingSolves:
     ----------
     edges : (k,) int64
         Sorted edge ids.
-    beta : (|F_r|, k) float
-        Their columns (reduced faces).
+    rows : (k, |F_r|) float
+        Their ``β_e`` (reduced faces), one per row (C order: the offsets are sparse
+        combinations of rows).
     """
 
     def __init__(self) -> None:
         self.edges = np.zeros(0, dtype=np.int64)
-        self.beta = np.zeros((0, 0))
+        self.rows = np.zeros((0, 0))
 
     def find(self, edges: np.ndarray) -> np.ndarray:
         """Column of each of ``edges`` (``-1`` where not kept)."""
@@ -237,18 +238,19 @@ class CrossingSolves:
         i = np.minimum(np.searchsorted(self.edges, edges), self.edges.size - 1)
         return np.where(self.edges[i] == edges, i, -1)
 
-    def keep(self, edges: np.ndarray, beta: np.ndarray) -> None:
-        """Add columns (replacing the kept ones when both would exceed the budget)."""
-        if beta.size * 8 > CROSSING_KEEP_BYTES:
+    def keep(self, edges: np.ndarray, rows: np.ndarray) -> None:
+        """Add ``β_e`` rows ``(k, |F_r|)`` (replacing the kept ones when both would exceed
+        the budget)."""
+        if rows.size * 8 > CROSSING_KEEP_BYTES:
             return
-        if (self.beta.size + beta.size) * 8 > CROSSING_KEEP_BYTES or self.edges.size == 0:
-            all_e, all_b = edges, beta
+        if (self.rows.size + rows.size) * 8 > CROSSING_KEEP_BYTES or self.edges.size == 0:
+            all_e, all_r = edges, rows
         else:
             all_e = np.concatenate([self.edges, edges])
-            all_b = np.concatenate([self.beta, beta], axis=1)
+            all_r = np.concatenate([self.rows, rows], axis=0)
         order = np.argsort(all_e, kind="stable")
         self.edges = np.asarray(all_e[order], dtype=np.int64)
-        self.beta = np.ascontiguousarray(all_b[:, order])
+        self.rows = np.ascontiguousarray(all_r[order])
 
 
 def crossing_solves(mesh: TriMesh) -> CrossingSolves:
@@ -288,7 +290,7 @@ def crossing_rotation(mesh: TriMesh, edges: np.ndarray) -> np.ndarray:
     col = kept.find(uniq)
     have = col >= 0
     if have.any():
-        size[have] = _deviation(mesh, kept.beta[:, col[have]])
+        size[have] = _deviation(mesh, kept.rows[col[have]])
     todo = np.flatnonzero(~have)
     nr = mesh.n_face_groups
     keep = todo.size * nr * 8 <= CROSSING_KEEP_BYTES
@@ -304,17 +306,18 @@ def crossing_rotation(mesh: TriMesh, edges: np.ndarray) -> np.ndarray:
         )
         rhs = np.asarray((mesh.d1_reduced @ chi).todense())
         beta = np.asarray(mesh.face_laplacian_factor.solve(rhs, refine=0))  # a pace
-        size[todo[c0 : c0 + chunk.size]] = _deviation(mesh, beta)
+        rows = np.ascontiguousarray(beta.T)  # (chunk, |F_r|)
+        size[todo[c0 : c0 + chunk.size]] = _deviation(mesh, rows)
         if keep:
-            solved.append(beta)
+            solved.append(rows)
     if keep and solved:
-        kept.keep(uniq[todo], np.concatenate(solved, axis=1))
+        kept.keep(uniq[todo], np.concatenate(solved, axis=0))
     return size[inv]
 
 
-def _deviation(mesh: TriMesh, beta: np.ndarray) -> np.ndarray:
-    """``mean_f |β(f) − median β|`` per column of reduced ``β`` ``(|F_r|, k)``, over faces."""
-    full = np.ascontiguousarray(np.asarray(beta).T)[:, mesh.face_group]  # (k, |F|) rows
+def _deviation(mesh: TriMesh, rows: np.ndarray) -> np.ndarray:
+    """``mean_f |β(f) − median β|`` per row of reduced ``β`` ``(k, |F_r|)``, over faces."""
+    full = rows[:, mesh.face_group]  # (k, |F|)
     return np.mean(np.abs(full - np.median(full, axis=1, keepdims=True)), axis=1)
 
 
@@ -344,14 +347,13 @@ def detail_offsets(mesh: TriMesh, N: int, flow: sp.spmatrix | np.ndarray) -> np.
     if rows.size == 0:
         return out
     Wr = W[rows]
-    used = np.unique(Wr.indices)
-    col = crossing_solves(mesh).find(used)
-    if np.all(col >= 0):  # Σ_e w_e β_e from the kept columns
-        sel = sp.csr_matrix(
-            (np.ones(used.size), (used, np.arange(used.size))), shape=(W.shape[1], used.size)
-        )
-        beta = (crossing_solves(mesh).beta[:, col] @ (Wr @ sel).T.tocsr()).T  # (k, |F_r|)
-        full = -(TWO_PI / N) * np.asarray(beta)[:, mesh.face_group]
+    Wr.sort_indices()
+    kept = crossing_solves(mesh)
+    col = kept.find(Wr.indices)
+    if np.all(col >= 0):  # Σ_e w_e β_e from the kept rows (a sparse combination)
+        C = sp.csr_matrix((Wr.data, col, Wr.indptr), shape=(rows.size, kept.edges.size))
+        beta = np.asarray(C @ kept.rows)  # (k, |F_r|)
+        full = -(TWO_PI / N) * beta[:, mesh.face_group]
     else:
         rhs = mesh.d1_reduced @ Wr.T  # (|F_r|, k)
         beta = mesh.face_laplacian_factor.solve(np.asarray(rhs.todense()))
