@@ -90,7 +90,8 @@ class GeodesicSplatterOptions(BaseModel):
         What a travelling unit covers at constant speed: ``field``, the field's rotation
         (each path edge weighted by the rotation its crossing causes,
         :func:`~polarinterp.numerics.subedge.crossing_rotation`; one face-Laplacian solve
-        per distinct path edge), so the field turns evenly in time however long the
+        per distinct path edge, kept for the detail offsets of the same paths, which
+        then need no solve of their own), so the field turns evenly in time however long the
         edges are (``docs/continuity.md``); ``arc``, arc length (the paper). A segment
         whose paths have more distinct edges than :data:`PACE_WORK` allows goes by arc
         length; ``statuses[…].splatter.pace`` says which was used.
