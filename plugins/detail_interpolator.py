@@ -59,7 +59,7 @@ from pydantic import BaseModel, ConfigDict, Field
 from polarinterp.errors import InputError, SolverError
 from polarinterp.mesh import TriMesh
 from polarinterp.numerics.legalize import WarmStart, interior_rotation
-from polarinterp.numerics.subedge import legalize_with_offsets
+from polarinterp.numerics.subedge import legalize_with_offsets, release_crossing_solves
 from polarinterp.stages.detail_interpolator import (
     DetailInterpolator,
     DetailProblem,
@@ -196,6 +196,7 @@ def detail_sequence(
             objective = None
     if objective is None:
         objective = _objective(mesh, g, out)
+    release_crossing_solves(mesh)  # the offsets are done
     return DetailSequence(
         psi_f=out,
         objective=objective,
@@ -386,6 +387,7 @@ class ClosedDetailStream(DetailStream):
                 legal["sub_edge_dropped"] = sorted(self.dropped)
             if self.changed:
                 legal["objective_before"] = self.optimum
+        release_crossing_solves(self.mesh)  # every frame's offsets are done
         return DetailSequence(
             psi_f=None, objective=self.objective, status="optimal", iterations=0,
             legalization=legal,

@@ -216,3 +216,31 @@ def test_detail_offsets_from_kept_crossing_solves_equal_the_solve() -> None:
     W2 = sp.csr_matrix(([0.25], ([0], [other])), shape=(1, m.n_edges))
     np.testing.assert_allclose(se.detail_offsets(m, N, W2), se.detail_offsets(fresh(), N, W2),
                                atol=1e-12)  # fmt: skip
+
+
+def test_a_run_releases_the_kept_crossing_solves() -> None:
+    """The splatter's pace keeps its solves for the offsets; eq. 8 drops them when done."""
+    from polarinterp.field.design import design_from_indices
+    from polarinterp.mesh import TriMesh
+    from polarinterp.numerics import subedge as se
+    from polarinterp.run import interpolate
+
+    m = TriMesh.builtin("torus")
+    inner = np.flatnonzero(m.interior_vertices)
+    f0 = design_from_indices(m, 1, {int(inner[0]): 1, int(inner[200]): -1}).field
+    f1 = design_from_indices(m, 1, {int(inner[40]): 1, int(inner[200]): -1}).field
+    seen = []
+    orig = se.detail_offsets
+
+    def spy(mesh, N, flow):
+        seen.append(se.crossing_solves(mesh).edges.size)
+        return orig(mesh, N, flow)
+
+    se.detail_offsets = spy
+    try:
+        res = interpolate(m, f0, f1, 10)
+    finally:
+        se.detail_offsets = orig
+    assert res.segments[0].statuses["splatter"]["pace"] == "field"
+    assert seen and seen[0] > 0  # the offsets found the pace's columns
+    assert se.crossing_solves(m).edges.size == 0  # and they were released after eq. 8

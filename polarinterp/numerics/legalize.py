@@ -37,6 +37,11 @@ the QP objectives never above Clarabel's).
 
 :func:`legal_correction` is that QP for one connection and any bound; keyframe design
 (:mod:`polarinterp.field.correction`) uses it too.
+
+The frames' rotations, the bounds, the patches grown around the offending edges, the
+holonomy checks and the per-frame driver with its warm start serve one QP: one concept,
+hence one module (its assembly is :mod:`~polarinterp.numerics.patch_qp`, its exact solver
+:mod:`~polarinterp.numerics.active_set`).
 """
 
 from __future__ import annotations

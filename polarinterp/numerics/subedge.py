@@ -35,7 +35,10 @@ every unit at constant speed in the field's own measure (its option ``pace: fiel
 
 Used by the splatter (:func:`sub_edge_position`, :func:`crossing_rotation`), the runner
 (:func:`detail_offsets`, turned into ``DetailProblem.offsets``) and the detail
-interpolators (:func:`legalize_with_offsets`).
+interpolators (:func:`legalize_with_offsets`). Positions, the crossing rotations
+:math:`β_e` (kept once solved, :class:`CrossingSolves`), the offsets summed from them and
+their legalisation are the one concept of a singularity between vertices, hence one
+module.
 """
 
 from __future__ import annotations
@@ -61,6 +64,7 @@ __all__ = [
     "detail_offsets",
     "legalize_with_offsets",
     "path_edges",
+    "release_crossing_solves",
     "sub_edge_position",
     "sub_edge_positions",
 ]
@@ -216,7 +220,10 @@ class CrossingSolves:
     the same paths (:func:`detail_offsets`) are linear combinations of those columns, so
     they are kept (up to :data:`CROSSING_KEEP_BYTES`) and the offsets of a frame whose
     flows all lie on kept edges are that combination instead of another solve. ``β_e``
-    depends on the mesh alone, so a kept column is never stale.
+    depends on the mesh alone, so a kept column is never stale; the detail
+    interpolators release them when a segment's detail functions are done
+    (:func:`release_crossing_solves`), so they cost at most
+    :data:`CROSSING_KEEP_BYTES` from the splatter to the end of eq. 8.
 
     Attributes
     ----------
@@ -256,6 +263,13 @@ class CrossingSolves:
 def crossing_solves(mesh: TriMesh) -> CrossingSolves:
     """The mesh's :class:`CrossingSolves` (empty until :func:`crossing_rotation` runs)."""
     return mesh.cached("subedge.crossing_solves", CrossingSolves)
+
+
+def release_crossing_solves(mesh: TriMesh) -> None:
+    """Drop the kept columns (the detail interpolators call it when a segment's detail
+    functions are done: its offsets are all computed)."""
+    kept = crossing_solves(mesh)
+    kept.edges, kept.rows = np.zeros(0, dtype=np.int64), np.zeros((0, 0))
 
 
 def crossing_rotation(mesh: TriMesh, edges: np.ndarray) -> np.ndarray:
