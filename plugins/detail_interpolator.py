@@ -430,14 +430,16 @@ def _empty_legal() -> dict:
 
 def _objective(mesh: TriMesh, connection: np.ndarray, psi_f: np.ndarray, chunk: int = 64) -> float:
     """Eq. 8's ``½ Σ_k ‖θ^k − θ^{k−1}‖²`` on interior edges, ``chunk`` frames per product."""
+    ii = np.flatnonzero(mesh.interior_edges)
+    d1T = mesh.cached("detail.d1T_interior", lambda: mesh.d1.T.tocsr()[ii])
     total, prev = 0.0, None
     for k0 in range(0, psi_f.shape[0], chunk):
         k1 = min(k0 + chunk, psi_f.shape[0])
-        th = interior_rotation(mesh, connection[k0:k1], psi_f[k0:k1])  # (c, |E_int|)
+        th = np.asarray(d1T @ psi_f[k0:k1].T) + connection[k0:k1, ii].T  # (|E_int|, c)
         if prev is not None:
-            total += float(((th[0] - prev) ** 2).sum())
-        total += float((np.diff(th, axis=0) ** 2).sum())
-        prev = th[-1].copy()
+            total += float(((th[:, 0] - prev) ** 2).sum())
+        total += float((np.diff(th, axis=1) ** 2).sum())
+        prev = th[:, -1].copy()
     return 0.5 * total
 
 

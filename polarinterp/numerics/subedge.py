@@ -255,8 +255,12 @@ class CrossingSolves:
         else:
             all_e = np.concatenate([self.edges, edges])
             all_r = np.concatenate([self.rows, rows], axis=0)
+        all_e = np.asarray(all_e, dtype=np.int64)
+        if np.all(all_e[1:] > all_e[:-1]):  # sorted already (one call's): no copy
+            self.edges, self.rows = all_e, np.ascontiguousarray(all_r)
+            return
         order = np.argsort(all_e, kind="stable")
-        self.edges = np.asarray(all_e[order], dtype=np.int64)
+        self.edges = all_e[order]
         self.rows = np.ascontiguousarray(all_r[order])
 
 
@@ -311,7 +315,7 @@ def crossing_rotation(mesh: TriMesh, edges: np.ndarray) -> np.ndarray:
     # blocks of ~1 MiB: one solve of all columns was slower (the passes over a block
     # that does not fit in cache: lion's 162 columns 0.40 s against 0.27 s in blocks)
     block = max(1, CROSSING_BLOCK_BYTES // (8 * mesh.n_faces))
-    solved: list[np.ndarray] = []
+    solved = np.empty((todo.size, nr)) if keep else None  # the rows kept, filled in place
     for c0 in range(0, todo.size, block):
         chunk = uniq[todo[c0 : c0 + block]]
         chi = sp.csr_matrix(
@@ -320,12 +324,14 @@ def crossing_rotation(mesh: TriMesh, edges: np.ndarray) -> np.ndarray:
         )
         rhs = np.asarray((mesh.d1_reduced @ chi).todense())
         beta = np.asarray(mesh.face_laplacian_factor.solve(rhs, refine=0))  # a pace
-        rows = np.ascontiguousarray(beta.T)  # (chunk, |F_r|)
+        if solved is not None:
+            rows = solved[c0 : c0 + chunk.size]
+            rows[:] = beta.T
+        else:
+            rows = np.ascontiguousarray(beta.T)  # (chunk, |F_r|)
         size[todo[c0 : c0 + chunk.size]] = _deviation(mesh, rows)
-        if keep:
-            solved.append(rows)
-    if keep and solved:
-        kept.keep(uniq[todo], np.concatenate(solved, axis=0))
+    if solved is not None and todo.size:
+        kept.keep(uniq[todo], solved)
     return size[inv]
 
 
