@@ -35,7 +35,10 @@ every unit at constant speed in the field's own measure (its option ``pace: fiel
 
 Used by the splatter (:func:`sub_edge_position`, :func:`crossing_rotation`), the runner
 (:func:`detail_offsets`, turned into ``DetailProblem.offsets``) and the detail
-interpolators (:func:`legalize_with_offsets`).
+interpolators (:func:`legalize_with_offsets`). Positions, the crossing rotations
+:math:`β_e` (kept once solved, :class:`CrossingSolves`), the offsets summed from them and
+their legalisation are the one concept of a singularity between vertices, hence one
+module.
 """
 
 from __future__ import annotations
@@ -46,13 +49,22 @@ import numpy as np
 import scipy.sparse as sp
 
 from polarinterp.mesh import TriMesh
-from polarinterp.numerics.legalize import LegalizeResult, interior_excess, legalize_detail
+from polarinterp.numerics.legalize import (
+    LegalizeResult,
+    WarmStart,
+    excess_of,
+    interior_rotation,
+    legalize_detail,
+)
 
 __all__ = [
+    "CrossingSolves",
     "crossing_rotation",
+    "crossing_solves",
     "detail_offsets",
     "legalize_with_offsets",
     "path_edges",
+    "release_crossing_solves",
     "sub_edge_position",
     "sub_edge_positions",
 ]
@@ -62,6 +74,10 @@ TWO_PI = 2.0 * np.pi
 #: ``(|F|, block)`` array; a few exist at once): 1 MiB, so that it stays below what the
 #: rest of a run holds on any mesh (the solves are per column whatever the block).
 CROSSING_BLOCK_BYTES = 1 << 20
+#: The columns of :func:`crossing_rotation` are solved at once and kept for the detail
+#: offsets (:class:`CrossingSolves`) while they take at most this many bytes: 32 MiB,
+#: what the splatter's ``PACE_WORK`` budget of solves amounts to on any mesh.
+CROSSING_KEEP_BYTES = 1 << 25
 #: A frame whose offset puts an edge's rotation above this many times ``π/N`` (and above
 #: its snapped field's) starts legalisation from the snapped field. The crowded pairs
 #: being created on chinese_lion reach 3.4 (legalising them from their offsets took
@@ -197,6 +213,69 @@ def path_edges(mesh: TriMesh, path: np.ndarray) -> np.ndarray:
     return out
 
 
+class CrossingSolves:
+    """The face rotations ``β_e = (d1r d1rᵀ)⁻¹ d1r χ_e`` of the edges solved last (per mesh).
+
+    :func:`crossing_rotation` solves one column per path edge; the sub-edge offsets of
+    the same paths (:func:`detail_offsets`) are linear combinations of those columns, so
+    they are kept (up to :data:`CROSSING_KEEP_BYTES`) and the offsets of a frame whose
+    flows all lie on kept edges are that combination instead of another solve. ``β_e``
+    depends on the mesh alone, so a kept column is never stale; the detail
+    interpolators release them when a segment's detail functions are done
+    (:func:`release_crossing_solves`), so they cost at most
+    :data:`CROSSING_KEEP_BYTES` from the splatter to the end of eq. 8.
+
+    Attributes
+    ----------
+    edges : (k,) int64
+        Sorted edge ids.
+    rows : (k, |F_r|) float
+        Their ``β_e`` (reduced faces), one per row (C order: the offsets are sparse
+        combinations of rows).
+    """
+
+    def __init__(self) -> None:
+        self.edges = np.zeros(0, dtype=np.int64)
+        self.rows = np.zeros((0, 0))
+
+    def find(self, edges: np.ndarray) -> np.ndarray:
+        """Column of each of ``edges`` (``-1`` where not kept)."""
+        if self.edges.size == 0:
+            return np.full(edges.shape, -1, dtype=np.int64)
+        i = np.minimum(np.searchsorted(self.edges, edges), self.edges.size - 1)
+        return np.where(self.edges[i] == edges, i, -1)
+
+    def keep(self, edges: np.ndarray, rows: np.ndarray) -> None:
+        """Add ``β_e`` rows ``(k, |F_r|)`` (replacing the kept ones when both would exceed
+        the budget)."""
+        if rows.size * 8 > CROSSING_KEEP_BYTES:
+            return
+        if (self.rows.size + rows.size) * 8 > CROSSING_KEEP_BYTES or self.edges.size == 0:
+            all_e, all_r = edges, rows
+        else:
+            all_e = np.concatenate([self.edges, edges])
+            all_r = np.concatenate([self.rows, rows], axis=0)
+        all_e = np.asarray(all_e, dtype=np.int64)
+        if np.all(all_e[1:] > all_e[:-1]):  # sorted already (one call's): no copy
+            self.edges, self.rows = all_e, np.ascontiguousarray(all_r)
+            return
+        order = np.argsort(all_e, kind="stable")
+        self.edges = all_e[order]
+        self.rows = np.ascontiguousarray(all_r[order])
+
+
+def crossing_solves(mesh: TriMesh) -> CrossingSolves:
+    """The mesh's :class:`CrossingSolves` (empty until :func:`crossing_rotation` runs)."""
+    return mesh.cached("subedge.crossing_solves", CrossingSolves)
+
+
+def release_crossing_solves(mesh: TriMesh) -> None:
+    """Drop the kept columns (the detail interpolators call it when a segment's detail
+    functions are done: its offsets are all computed)."""
+    kept = crossing_solves(mesh)
+    kept.edges, kept.rows = np.zeros(0, dtype=np.int64), np.zeros((0, 0))
+
+
 def crossing_rotation(mesh: TriMesh, edges: np.ndarray) -> np.ndarray:
     r"""How far the field turns when one unit of index crosses each edge (per ``2π/N``).
 
@@ -204,7 +283,8 @@ def crossing_rotation(mesh: TriMesh, edges: np.ndarray) -> np.ndarray:
     (module notes); this is :math:`\operatorname{mean}_f |β_e(f) − \operatorname{median}
     β_e|` over all faces, the mean angle change of the spike ratio with the best global
     rotation (which the synchronisation takes) removed, for ``a = 1`` and ``N = 1``
-    divided by ``2π``. One solve of the factorised face Laplacian per distinct edge, in
+    divided by ``2π``. One solve of the factorised face Laplacian per distinct edge not
+    solved before (:class:`CrossingSolves` keeps the columns for the detail offsets), in
     blocks of :data:`CROSSING_BLOCK_BYTES` per array.
 
     Parameters
@@ -224,20 +304,41 @@ def crossing_rotation(mesh: TriMesh, edges: np.ndarray) -> np.ndarray:
         return out
     uniq, inv = np.unique(e, return_inverse=True)
     size = np.empty(uniq.size)
+    kept = crossing_solves(mesh)
+    col = kept.find(uniq)
+    have = col >= 0
+    if have.any():
+        size[have] = _deviation(mesh, kept.rows[col[have]])
+    todo = np.flatnonzero(~have)
+    nr = mesh.n_face_groups
+    keep = todo.size * nr * 8 <= CROSSING_KEEP_BYTES
+    # blocks of ~1 MiB: one solve of all columns was slower (the passes over a block
+    # that does not fit in cache: lion's 162 columns 0.40 s against 0.27 s in blocks)
     block = max(1, CROSSING_BLOCK_BYTES // (8 * mesh.n_faces))
-    for c0 in range(0, uniq.size, block):
-        chunk = uniq[c0 : c0 + block]
+    solved = np.empty((todo.size, nr)) if keep else None  # the rows kept, filled in place
+    for c0 in range(0, todo.size, block):
+        chunk = uniq[todo[c0 : c0 + block]]
         chi = sp.csr_matrix(
             (np.ones(chunk.size), (chunk, np.arange(chunk.size))),
             shape=(mesh.n_edges, chunk.size),
         )
         rhs = np.asarray((mesh.d1_reduced @ chi).todense())
-        beta = mesh.face_laplacian_factor.solve(rhs, refine=0)  # a pace: no refinement
-        full = np.asarray(beta)[mesh.face_group]  # (|F|, chunk)
-        size[c0 : c0 + chunk.size] = np.mean(
-            np.abs(full - np.median(full, axis=0, keepdims=True)), axis=0
-        )
+        beta = np.asarray(mesh.face_laplacian_factor.solve(rhs, refine=0))  # a pace
+        if solved is not None:
+            rows = solved[c0 : c0 + chunk.size]
+            rows[:] = beta.T
+        else:
+            rows = np.ascontiguousarray(beta.T)  # (chunk, |F_r|)
+        size[todo[c0 : c0 + chunk.size]] = _deviation(mesh, rows)
+    if solved is not None and todo.size:
+        kept.keep(uniq[todo], solved)
     return size[inv]
+
+
+def _deviation(mesh: TriMesh, rows: np.ndarray) -> np.ndarray:
+    """``mean_f |β(f) − median β|`` per row of reduced ``β`` ``(k, |F_r|)``, over faces."""
+    full = rows[:, mesh.face_group]  # (k, |F|)
+    return np.mean(np.abs(full - np.median(full, axis=1, keepdims=True)), axis=1)
 
 
 def detail_offsets(mesh: TriMesh, N: int, flow: sp.spmatrix | np.ndarray) -> np.ndarray:
@@ -256,15 +357,27 @@ def detail_offsets(mesh: TriMesh, N: int, flow: sp.spmatrix | np.ndarray) -> np.
     (n+1, |F|) float
         :math:`-\tfrac{2π}{N} \sum_e w_e β_e` per frame, mean zero (``0`` in frames
         without flow), constant along each boundary loop like every detail function.
+        When every flow edge's ``β_e`` is kept from the pace (:class:`CrossingSolves`),
+        that sum of kept columns (equal to the solve to rounding); else one solve of the
+        face Laplacian per frame with flow.
     """
     W = sp.csr_matrix(flow)
     out = np.zeros((W.shape[0], mesh.n_faces))
     rows = np.flatnonzero(np.diff(W.indptr))
     if rows.size == 0:
         return out
-    rhs = mesh.d1_reduced @ W[rows].T  # (|F_r|, k)
-    beta = mesh.face_laplacian_factor.solve(np.asarray(rhs.todense()))
-    full = -(TWO_PI / N) * beta[mesh.face_group].T
+    Wr = W[rows]
+    Wr.sort_indices()
+    kept = crossing_solves(mesh)
+    col = kept.find(Wr.indices)
+    if np.all(col >= 0):  # Σ_e w_e β_e from the kept rows (a sparse combination)
+        C = sp.csr_matrix((Wr.data, col, Wr.indptr), shape=(rows.size, kept.edges.size))
+        beta = np.asarray(C @ kept.rows)  # (k, |F_r|)
+        full = -(TWO_PI / N) * beta[:, mesh.face_group]
+    else:
+        rhs = mesh.d1_reduced @ Wr.T  # (|F_r|, k)
+        beta = mesh.face_laplacian_factor.solve(np.asarray(rhs.todense()))
+        full = -(TWO_PI / N) * np.ascontiguousarray(beta.T)[:, mesh.face_group]
     out[rows] = full - full.mean(axis=1, keepdims=True)
     return out
 
@@ -278,6 +391,7 @@ def legalize_with_offsets(
     *,
     margin: float = 0.05,
     rings: Sequence[int] = (2, 4, 8, 16),
+    warm: WarmStart | None = None,
 ) -> tuple[LegalizeResult, list[int]]:
     """:func:`~polarinterp.numerics.legalize.legalize_detail`, falling back per frame.
 
@@ -302,6 +416,8 @@ def legalize_with_offsets(
     margin : float
     rings : sequence of int
         Patch radii of :func:`~polarinterp.numerics.legalize.legalize_detail`.
+    warm : WarmStart, optional
+        Its active-set hint (updated in place; the optimum does not depend on it).
 
     Returns
     -------
@@ -312,6 +428,8 @@ def legalize_with_offsets(
         Frames whose offset was removed.
     """
     upfront: list[int] = []
+    g = np.asarray(connection, dtype=float)
+    theta = interior_rotation(mesh, g, psi_f)  # of every frame, handed to the legalisation
     if offsets is not None:
         # a frame the offset leaves further from legal than the snapped field (crowded
         # pairs being created or annihilated: their offsets add up on shared edges) starts
@@ -321,25 +439,36 @@ def legalize_with_offsets(
         off = np.asarray(offsets, dtype=float)
         moved = np.flatnonzero(np.abs(off).max(axis=1) > 0)
         if moved.size:
-            g = np.asarray(connection, dtype=float)
             p = np.asarray(psi_f)
-            with_off = interior_excess(mesh, N, g[moved], p[moved])
+            with_off = excess_of(N, theta[moved])
             far = moved[with_off > UPFRONT_EXCESS]  # only these can start from the snap
             if far.size:
-                without = interior_excess(mesh, N, g[far], p[far] - off[far])
-                upfront = [int(k) for k in far[with_off[with_off > UPFRONT_EXCESS] > without]]
+                snapped = interior_rotation(mesh, g[far], p[far] - off[far])
+                worse = with_off[with_off > UPFRONT_EXCESS] > excess_of(N, snapped)
+                upfront = [int(k) for k in far[worse]]
+                theta[far[worse]] = snapped[worse]
         if upfront:
             psi_f = np.array(psi_f, dtype=float, copy=True)
             psi_f[upfront] -= off[upfront]
-    first = legalize_detail(mesh, N, connection, psi_f, margin=margin, rings=rings)
+    warm = WarmStart() if warm is None else warm
+    first = legalize_detail(
+        mesh, N, g, psi_f, margin=margin, rings=rings, warm=warm, theta_in=theta
+    )
     if not first.failed or offsets is None:
         return first, upfront
     failed = sorted(first.failed)
     retry = np.array(first.psi_f, dtype=float, copy=True)
     retry[failed] -= np.asarray(offsets, dtype=float)[failed]
-    second = legalize_detail(mesh, N, connection, retry, margin=margin, rings=rings)
+    theta = first.theta_in  # of first's result; the retried rows' again
+    assert theta is not None
+    theta[failed] = interior_rotation(mesh, g[failed], retry[failed])
+    second = legalize_detail(
+        mesh, N, g, retry, margin=margin, rings=rings, warm=warm, theta_in=theta
+    )
     second.corrected = sorted(set(first.corrected) | set(second.corrected))
     second.max_excess_before = max(first.max_excess_before, second.max_excess_before)
     second.max_correction = max(first.max_correction, second.max_correction)
+    second.qp_active_set += first.qp_active_set
+    second.qp_interior_point += first.qp_interior_point
     return second, sorted(set(upfront) | {k for k in failed if k not in second.failed})
 
