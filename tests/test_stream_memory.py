@@ -9,6 +9,7 @@ memory, which would pass for growth). The bounds are stated per test.
 
 from __future__ import annotations
 
+import gc
 import json
 import os
 import subprocess
@@ -77,7 +78,7 @@ def traced(frames: int, tmp: Path) -> dict[str, int]:
 @pytest.fixture(scope="module")
 def growth(tmp_path_factory) -> dict[str, float]:
     tmp = tmp_path_factory.mktemp("mem")
-    run_config(config(N_SHORT), keep_frames=False)  # imports, caches: not the runs' own
+    run_config(config(N_SHORT), frame_block=2)  # imports, caches: not the runs' own
     a, b = traced(N_SHORT, tmp), traced(N_LONG, tmp)
     return {k: (b[k] - a[k]) / (N_LONG - N_SHORT) for k in ("phase", "run")}
 
@@ -103,15 +104,23 @@ def test_whole_run_grows_by_per_vertex_arrays_only(growth) -> None:
 
 def test_memory_run_does_grow(tmp_path) -> None:
     """The bound above separates: keeping every frame in memory exceeds it."""
-    run_config(config(N_SHORT), keep_frames=False)  # imports, caches: not the runs' own
+    run_config(config(N_SHORT), frame_block=2)  # imports, caches: not the runs' own
     tracemalloc.start()
     try:
         peaks = []
         for frames in (N_SHORT, 16):
-            tracemalloc.reset_peak()
-            base = tracemalloc.get_traced_memory()[0]
-            run_config(config(frames), frame_block=2)
-            peaks.append(tracemalloc.get_traced_memory()[1] - base)
+            # a run's mesh and factors are freed by the cycle collector; collected before
+            # and not during a run, each run's peak is its own (else a collection that
+            # happens to fall in one run and not the other moves the peaks by ~24 MB)
+            gc.collect()
+            gc.disable()
+            try:
+                tracemalloc.reset_peak()
+                base = tracemalloc.get_traced_memory()[0]
+                run_config(config(frames), frame_block=2)
+                peaks.append(tracemalloc.get_traced_memory()[1] - base)
+            finally:
+                gc.enable()
     finally:
         tracemalloc.stop()
     assert (peaks[1] - peaks[0]) / (16 - N_SHORT) > 80 * 8192

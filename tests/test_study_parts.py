@@ -148,3 +148,37 @@ def test_summary_pairs_cells_with_the_reference(tmp_path):
     assert flow["speedup"] == pytest.approx(math.sqrt(2.0 * 4.0))  # geometric mean
     assert flow["pairs"] == 2 and not flow["keeps"]  # 5 % smoother-change loss on one mesh
     assert next(r for r in out if r["label"] == "lp")["keeps"]
+
+
+def test_cell_runs_do_not_carry_the_last_runs_mesh(monkeypatch):
+    """A run's mesh (and its factorisations) sits in reference cycles; the cell runner
+    collects it before the next run, so no run's time or peak RSS includes the last one's."""
+    import gc
+    import weakref
+
+    from polarinterp.config import resolve
+    from polarinterp.config.load import parse_config
+    from polarinterp.study.cell import CellJob, CellRunner
+
+    runner = CellRunner(cache_meshes=0)
+    meshes: list[weakref.ref] = []
+    build = runner.cache.get
+
+    def spy(*args, **kwargs):
+        mesh = build(*args, **kwargs)
+        meshes.append(weakref.ref(mesh))
+        return mesh
+
+    monkeypatch.setattr(runner.cache, "get", spy)
+    cfg = base_config()
+    job = CellJob(study="s", index=0, fingerprint=resolve(parse_config(cfg), runner.pm).fingerprint(),
+                  config=cfg, values={}, group="g", repeats=2, warmup="none", cache_meshes=0)  # fmt: skip
+    rows: list = []
+    gc.disable()  # only the runner's own collection may free them
+    try:
+        runner.run(job, lambda kind, value: rows.append((kind, value)))
+        alive = [ref() is not None for ref in meshes]
+    finally:
+        gc.enable()
+    assert [k for k, _ in rows] == ["row", "row"] and all(v["status"] == "ok" for _, v in rows)
+    assert len(meshes) == 2 and alive == [False, True]  # the last run's: until the next cell

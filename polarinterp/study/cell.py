@@ -14,6 +14,7 @@ possible the column holds the process's peak so far (``peak_rss_scope``).
 from __future__ import annotations
 
 import datetime as dt
+import gc
 import resource
 import tempfile
 import time
@@ -149,6 +150,10 @@ class CellRunner:
             runs.append(-1)
         runs += list(range(job.repeats))
         for r in runs:
+            # The last run's mesh and its factorisations (C memory) sit in reference cycles
+            # until the cycle collector runs: collected now, before the clock and the peak
+            # reset, so that neither a run's time nor its peak RSS includes the last one's.
+            gc.collect()
             started = dt.datetime.now(dt.timezone.utc).isoformat(timespec="milliseconds")
             exact = _reset_peak()
             self.cache.last = None
