@@ -171,8 +171,9 @@ def test_cell_runs_do_not_carry_the_last_runs_mesh(monkeypatch):
 
     monkeypatch.setattr(runner.cache, "get", spy)
     cfg = base_config()
-    job = CellJob(study="s", index=0, fingerprint=resolve(parse_config(cfg), runner.pm).fingerprint(),
-                  config=cfg, values={}, group="g", repeats=2, warmup="none", cache_meshes=0)  # fmt: skip
+    fingerprint = resolve(parse_config(cfg), runner.pm).fingerprint()
+    job = CellJob(study="s", index=0, fingerprint=fingerprint, config=cfg, values={},
+                  group="g", repeats=2, warmup="none", cache_meshes=0)  # fmt: skip
     rows: list = []
     gc.disable()  # only the runner's own collection may free them
     try:
