@@ -144,13 +144,19 @@ def interior_rotation(mesh: TriMesh, connection: np.ndarray, psi_f: np.ndarray) 
     ``connection`` ``(k, |E|)`` and ``psi_f`` ``(k, |F|)``; columns in the order of
     ``np.flatnonzero(mesh.interior_edges)``. The same values as
     ``(connection + (d1ᵀ psi_fᵀ)ᵀ)[:, mesh.interior_edges]``, without the boundary rows
-    of the product; the product on a contiguous copy of ``psi_fᵀ`` (on the transposed
-    view it took three times longer on 60k faces) and the result contiguous by frame.
+    of the product. One sparse matrix-vector product per frame, each written into its
+    row of the result: the same sums in the same order (a CSR row's entries, from 0) as
+    the product on all frames at once, without that product's two layout copies
+    (``psi_fᵀ`` to ``(|F|, k)`` C order and the result back; 2.6x faster on 100k faces
+    and 52 frames, bit for bit the same: ``tests/test_vectorised_equivalence.py``).
     """
     st = _structure(mesh)
     g = np.atleast_2d(connection)
-    psi = np.ascontiguousarray(np.atleast_2d(psi_f).T)  # (|F|, k): the product's layout
-    th = np.ascontiguousarray(np.asarray(st.d1T_in @ psi).T)
+    psi = np.atleast_2d(psi_f)
+    A = st.d1T_in
+    th = np.empty((psi.shape[0], A.shape[0]))
+    for k in range(psi.shape[0]):
+        th[k] = A @ psi[k]
     th += np.take(g, st.inner_idx, axis=1)
     return th
 

@@ -1,0 +1,50 @@
+"""Per-run hot paths against the code they replaced (bit for bit).
+
+Each ``_ref`` below is the earlier implementation, kept verbatim; the current one must
+give the same bits (``assert_array_equal`` on the float64 arrays, and equal ``-0.0``
+signs) on generated meshes with and without boundary, for one frame and for many.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from polarinterp.mesh import TriMesh
+from tests.meshes import generated
+
+
+def _same_bits(a: np.ndarray, b: np.ndarray) -> None:
+    a, b = np.asarray(a), np.asarray(b)
+    assert a.shape == b.shape and a.dtype == b.dtype
+    np.testing.assert_array_equal(a.view(np.uint64), b.view(np.uint64))
+
+
+def _interior_rotation_ref(mesh: TriMesh, connection, psi_f):  # the all-frames product
+    from polarinterp.numerics.legalize import _structure
+
+    st = _structure(mesh)
+    g = np.atleast_2d(connection)
+    psi = np.ascontiguousarray(np.atleast_2d(psi_f).T)
+    th = np.ascontiguousarray(np.asarray(st.d1T_in @ psi).T)
+    th += np.take(g, st.inner_idx, axis=1)
+    return th
+
+
+@pytest.mark.parametrize("name", ["annulus", "torus", "genus2", "disk"])
+@pytest.mark.parametrize("k", [1, 3, 17])
+def test_interior_rotation_equals_the_all_frames_product(name: str, k: int) -> None:
+    from polarinterp.numerics.legalize import interior_rotation
+
+    mesh = generated(name)
+    rng = np.random.default_rng(k)
+    g = rng.normal(0.0, 0.3, (k, mesh.n_edges))
+    psi = rng.normal(0.0, 0.3, (k, mesh.n_faces))
+    psi[0, : mesh.n_faces // 3] = 0.0  # zero rows of the product: 0.0, never -0.0
+    got = interior_rotation(mesh, g, psi)
+    assert got.flags.c_contiguous
+    _same_bits(got, _interior_rotation_ref(mesh, g, psi))
+    # a view (rows picked by fancy index, a sliced array) and a 1-d frame
+    _same_bits(interior_rotation(mesh, g[::2], psi[::2]),
+               _interior_rotation_ref(mesh, g[::2], psi[::2]))  # fmt: skip
+    _same_bits(interior_rotation(mesh, g[0], psi[0]), _interior_rotation_ref(mesh, g[0], psi[0]))
