@@ -212,11 +212,31 @@ def lap_pinv(mesh: TriMesh, rhs: np.ndarray) -> np.ndarray:
     """
     keep = ~mesh.ears
     b = np.array(rhs, dtype=float, copy=True)
+    if keep.all():
+        # no ears: in place, without the gathers and the scatter of the masked rows. The
+        # mean of a C-ordered array (as the masked rows are): ``axis=0`` of an F-ordered
+        # one is summed pairwise, of a C-ordered one row after row (other bits)
+        b -= np.ascontiguousarray(b).mean(axis=0)
+        psi = mesh.laplacian_factor.solve(b)
+        psi -= np.ascontiguousarray(psi).mean(axis=0)
+        return psi
     b[~keep] = 0.0
     b[keep] -= b[keep].mean(axis=0)
     psi = mesh.laplacian_factor.solve(b)
     psi[keep] -= psi[keep].mean(axis=0)
     return psi
+
+
+def _rows_product(A: Any, X: np.ndarray) -> np.ndarray:
+    """``(A @ Xᵀ)ᵀ`` ``(k, m)`` for ``X`` ``(k, n)``: one sparse matrix-vector product per row.
+
+    The same sums in the same order as scipy's product on all rows at once (CSR or CSC
+    alike), without its copies of ``Xᵀ`` and of the result into C order.
+    """
+    out = np.empty((X.shape[0], A.shape[0]))
+    for k in range(X.shape[0]):
+        out[k] = A @ X[k]
+    return out
 
 
 def _keyframe_potentials(mesh: TriMesh, problem: BoundaryProblem) -> tuple[np.ndarray, np.ndarray]:
@@ -278,7 +298,8 @@ def potentials(
     Kint = TWO_PI * vertex_idx / N  # (n+1, |V|), 0 on the boundary
     psi = np.empty((n + 1, nV))
     psi[0], psi[n] = psi0, psi1
-    x_int = np.where(inner[None, :], Kint - Kbar[None, :], 0.0)  # (n+1, |V|)
+    closed = bool(inner.all())  # no boundary: no masked copies of (n+1, |V|) arrays
+    x_int = Kint - Kbar[None, :] if closed else np.where(inner[None, :], Kint - Kbar[None, :], 0.0)
     iters = 0
     bmask = mesh.topology.boundary_vertex_mask & ~mesh.ears
     bverts = np.flatnonzero(bmask)
@@ -309,14 +330,15 @@ def potentials(
         del Y  # (|V|, n−1): at 1M faces × 200 frames each such array is 0.8 GB
     del x_int
     # curvature of every frame: interior prescribed, boundary from the potential
-    lap = (mesh.laplacian @ psi.T).T
-    K = np.where(inner[None, :], Kint, lap + Kbar[None, :])
+    lap = _rows_product(mesh.laplacian, psi)
+    K = Kint if closed else np.where(inner[None, :], Kint, lap + Kbar[None, :])
     del Kint
     keep = ~mesh.ears & inner
+    every = bool(keep.all())
     resid = 0.0
     for a in range(0, n + 1, 16):  # a few frames at a time: no (n+1, |V|) temporaries
-        d = lap[a : a + 16, keep] - (K[a : a + 16] - Kbar[None, :])[:, keep]
-        resid = max(resid, float(np.abs(d).max(initial=0.0)))
+        d = lap[a : a + 16] - (K[a : a + 16] - Kbar[None, :])
+        resid = max(resid, float(np.abs(d if every else d[:, keep]).max(initial=0.0)))
     del lap
     if mesh.n_boundary_loops:
         sums = np.stack([K[:, lp].sum(axis=1) for lp in mesh.boundary_loops], axis=1)

@@ -48,3 +48,36 @@ def test_interior_rotation_equals_the_all_frames_product(name: str, k: int) -> N
     _same_bits(interior_rotation(mesh, g[::2], psi[::2]),
                _interior_rotation_ref(mesh, g[::2], psi[::2]))  # fmt: skip
     _same_bits(interior_rotation(mesh, g[0], psi[0]), _interior_rotation_ref(mesh, g[0], psi[0]))
+
+
+def _lap_pinv_ref(mesh: TriMesh, rhs):  # masked rows, whether or not there are ears
+    keep = ~mesh.ears
+    b = np.array(rhs, dtype=float, copy=True)
+    b[~keep] = 0.0
+    b[keep] -= b[keep].mean(axis=0)
+    psi = mesh.laplacian_factor.solve(b)
+    psi[keep] -= psi[keep].mean(axis=0)
+    return psi
+
+
+@pytest.mark.parametrize("name", ["torus", "genus2", "icosphere:3", "annulus"])
+def test_lap_pinv_equals_the_masked_rows_code(name: str) -> None:
+    from polarinterp.plugins.boundary_optimizer import lap_pinv
+
+    mesh = generated(name)
+    rng = np.random.default_rng(5)
+    X = rng.normal(0.0, 1.0, (9, mesh.n_vertices))
+    for rhs in (X[0], X.T, np.ascontiguousarray(X.T), X[:1].T):  # 1-d, F and C order
+        _same_bits(lap_pinv(mesh, rhs), _lap_pinv_ref(mesh, rhs))
+
+
+@pytest.mark.parametrize("name", ["torus", "annulus", "genus3"])
+def test_rows_product_equals_scipys_all_rows_product(name: str) -> None:
+    from polarinterp.plugins.boundary_optimizer import _rows_product
+
+    mesh = generated(name)
+    X = np.random.default_rng(7).normal(0.0, 1.0, (11, mesh.n_vertices))
+    X[3] = 0.0
+    for A in (mesh.laplacian, mesh.laplacian.tocsr()):  # CSC as the mesh holds it, and CSR
+        _same_bits(_rows_product(A, X), (A @ X.T).T)
+        _same_bits(_rows_product(A, X[::3]), (A @ X[::3].T).T)
