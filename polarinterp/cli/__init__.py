@@ -67,12 +67,23 @@ class _Parser(argparse.ArgumentParser):
         raise SystemExit(2)
 
 
-def build_parser() -> argparse.ArgumentParser:
-    """Return the top-level parser with every subcommand registered."""
+def build_parser(argv: Sequence[str] | None = None) -> argparse.ArgumentParser:
+    """Return the top-level parser with every subcommand registered.
+
+    With ``argv`` whose first word is a subcommand's name (``new-plugin`` is the module
+    ``new_plugin``), only that subcommand is registered: its module alone is imported
+    (importing all of them took 0.17 s of every command's start-up, ``new_plugin`` and
+    the modules it pulls in most of it). Parsing such an ``argv`` and its outputs
+    (``run --help``, a usage error of ``run``) are the same either way: the top-level
+    usage names ``COMMAND``, not the list. Any other ``argv`` (``--help``, no command, an
+    unknown one) gets every subcommand, for the top-level help and the error's choices.
+    """
     parser = _Parser(prog="polarinterp", description=__doc__.splitlines()[0])
     parser.add_argument("--version", action="version", version=f"polarinterp {__version__}")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND", parser_class=_Parser)
-    for name in COMMANDS:
+    first = argv[0] if argv else None
+    names = tuple(n for n in COMMANDS if n.replace("_", "-") == first) or COMMANDS
+    for name in names:
         importlib.import_module(f"polarinterp.cli.{name}").register(sub)
     return parser
 
@@ -193,9 +204,10 @@ def _os_line(err: OSError) -> str:
 
 def main(argv: Sequence[str] | None = None) -> int:
     """Entry point of the ``polarinterp`` script; returns the exit status."""
-    parser = build_parser()
+    words = list(sys.argv[1:] if argv is None else argv)
+    parser = build_parser(words)
     try:
-        args = parser.parse_args(argv)
+        args = parser.parse_args(words)
     except SystemExit as exc:  # usage errors (exit 2) and --help / --version (exit 0)
         return int(exc.code or 0)
     if not getattr(args, "func", None):
