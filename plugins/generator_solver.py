@@ -356,10 +356,20 @@ def chain_terms(mesh: TriMesh, problem: GeneratorProblem) -> _Chain:
     m = np.empty((n, ng))
     const = 0.0
     u_prev = None
+    closed = bool(mesh.interior_edges.all())  # nothing to zero: θ_ex read, not copied
+    Gen = mesh.generators
     for k0, k1 in frame_blocks(problem.theta_exact):
-        theta_ex = np.array(problem.theta_exact[k0:k1], dtype=float, copy=True)
-        theta_ex[:, ~mesh.interior_edges] = 0.0
-        gb = mesh.generator_defect[None, :] + (mesh.generators @ theta_ex.T).T  # (b, 2g)
+        if closed:
+            theta_ex = np.asarray(problem.theta_exact[k0:k1], dtype=float)
+        else:
+            theta_ex = np.array(problem.theta_exact[k0:k1], dtype=float, copy=True)
+            theta_ex[:, ~mesh.interior_edges] = 0.0
+        # one matrix-vector product per frame: the same sums as ``(Gen @ θ_exᵀ)ᵀ``
+        # without scipy's C-order copy of ``θ_exᵀ`` (|E| × b for a 2g × |E| product)
+        gens = np.empty((theta_ex.shape[0], ng))
+        for j in range(theta_ex.shape[0]):
+            gens[j] = Gen @ theta_ex[j]
+        gb = mesh.generator_defect[None, :] + gens  # (b, 2g)
         u = theta_ex - (Hm @ (Pinv @ gb.T)).T
         du = np.diff(u if u_prev is None else np.vstack([u_prev, u]), axis=0)
         mb = -np.linalg.solve(Q, A.T @ du.T).T

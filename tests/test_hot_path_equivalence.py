@@ -81,3 +81,66 @@ def test_rows_product_equals_scipys_all_rows_product(name: str) -> None:
     for A in (mesh.laplacian, mesh.laplacian.tocsr()):  # CSC as the mesh holds it, and CSR
         _same_bits(_rows_product(A, X), (A @ X.T).T)
         _same_bits(_rows_product(A, X[::3]), (A @ X[::3].T).T)
+
+
+def _chain_terms_ref(mesh: TriMesh, problem):  # θ_ex copied, the all-frames product
+    from polarinterp.plugins.generator_solver import TWO_PI, _Chain
+
+    from polarinterp.stages.frames import frame_blocks
+
+    N = problem.N
+    n = len(problem.theta_exact) - 1
+    ng = 2 * mesh.genus
+    I0 = np.asarray(problem.indices_start, dtype=np.int64).reshape(ng)
+    I1 = np.asarray(problem.indices_end, dtype=np.int64).reshape(ng)
+    C = (
+        np.zeros((n + 1, ng), dtype=np.int64)
+        if problem.crossings is None
+        else np.rint(np.asarray(problem.crossings)).astype(np.int64).reshape(n + 1, ng)
+    )
+    Hm = mesh.harmonic
+    Pinv = np.linalg.inv(mesh.period_matrix)
+    A = (TWO_PI / N) * (Hm @ Pinv)
+    Q = A.T @ A
+    g = np.empty((n + 1, ng))
+    m = np.empty((n, ng))
+    const = 0.0
+    u_prev = None
+    for k0, k1 in frame_blocks(problem.theta_exact):
+        theta_ex = np.array(problem.theta_exact[k0:k1], dtype=float, copy=True)
+        theta_ex[:, ~mesh.interior_edges] = 0.0
+        gb = mesh.generator_defect[None, :] + (mesh.generators @ theta_ex.T).T  # (b, 2g)
+        u = theta_ex - (Hm @ (Pinv @ gb.T)).T
+        du = np.diff(u if u_prev is None else np.vstack([u_prev, u]), axis=0)
+        mb = -np.linalg.solve(Q, A.T @ du.T).T
+        const += 0.5 * float(((du + mb @ A.T) ** 2).sum())
+        g[k0:k1] = gb
+        m[k0 - (u_prev is not None) : k1 - 1] = mb
+        u_prev = u[-1:]
+    return _Chain(Q=Q, m=m - np.diff(C, axis=0), const=const, g=g, Pinv=Pinv, J0=I0,
+                  J1=I1 - C[n], C=C)  # fmt: skip
+
+
+@pytest.mark.parametrize("name", ["torus", "genus2", "genus3"])
+@pytest.mark.parametrize("crossings", [False, True])
+def test_chain_terms_equal_the_copied_all_frames_code(name: str, crossings: bool) -> None:
+    from polarinterp.plugins.generator_solver import chain_terms
+
+    from polarinterp.numerics.connection import exact_connection
+    from polarinterp.stages import GeneratorProblem
+
+    mesh = generated(name)
+    rng = np.random.default_rng(8)
+    n, ng = 7, 2 * mesh.genus
+    psi = np.cumsum(rng.normal(scale=0.5, size=(n + 1, mesh.n_vertices)), axis=0)
+    ends = rng.integers(-3, 4, size=(2, ng)).astype(np.int64)
+    cross = rng.integers(-1, 2, size=(n + 1, ng)) if crossings else None
+    prob = GeneratorProblem(N=3, times=np.arange(n + 1) / n,
+                            theta_exact=exact_connection(mesh, psi), indices_start=ends[0],
+                            indices_end=ends[1], crossings=cross)  # fmt: skip
+    got, ref = chain_terms(mesh, prob), _chain_terms_ref(mesh, prob)
+    for f in ("Q", "m", "g", "Pinv", "J0", "J1", "C"):
+        np.testing.assert_array_equal(getattr(got, f), getattr(ref, f))
+        if getattr(ref, f).dtype == float:
+            _same_bits(getattr(got, f), getattr(ref, f))
+    assert got.const == ref.const
