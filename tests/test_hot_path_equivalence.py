@@ -144,3 +144,54 @@ def test_chain_terms_equal_the_copied_all_frames_code(name: str, crossings: bool
         if getattr(ref, f).dtype == float:
             _same_bits(getattr(got, f), getattr(ref, f))
     assert got.const == ref.const
+
+
+def _heat_gradient_ref(V, F):  # heat_operators' G by COO -> CSR, its L from that G
+    import scipy.sparse as sp
+
+    nV, nF = V.shape[0], F.shape[0]
+    x = V[F]
+    cr = np.cross(x[:, 1] - x[:, 0], x[:, 2] - x[:, 0])
+    dbl = np.linalg.norm(cr, axis=1)
+    ok = dbl > 1e-300
+    N = np.zeros_like(cr)
+    N[ok] = cr[ok] / dbl[ok, None]
+    inv = np.where(ok, 1.0 / np.where(ok, dbl, 1.0), 0.0)
+    vals = np.empty((nF, 3, 3))
+    for i in range(3):
+        e = x[:, (i + 2) % 3] - x[:, (i + 1) % 3]
+        vals[:, :, i] = np.cross(N, e) * inv[:, None]
+    rows = np.repeat(np.arange(3 * nF), 3)
+    cols = np.repeat(F[:, None, :], 3, axis=1).reshape(-1)
+    G = sp.csr_matrix((vals.reshape(-1), (rows, cols)), shape=(3 * nF, nV))
+    area3 = np.repeat(0.5 * dbl, 3)
+    L = (G.T @ sp.diags(area3) @ G).tocsr()
+    return G, ((L + L.T) * 0.5).tocsr()
+
+
+def _same_csr(A, B) -> None:
+    assert A.shape == B.shape and A.indices.dtype == B.indices.dtype
+    assert A.indptr.dtype == B.indptr.dtype
+    np.testing.assert_array_equal(A.indptr, B.indptr)
+    np.testing.assert_array_equal(A.indices, B.indices)
+    _same_bits(A.data, B.data)
+
+
+@pytest.mark.parametrize("name", ["torus", "disk", "genus2", "icosphere:3"])
+def test_heat_operators_gradient_equals_the_coo_construction(name: str) -> None:
+    from polarinterp.backends.geodesic_heat_native import heat_operators
+
+    mesh = generated(name)
+    V, F = np.asarray(mesh.V, dtype=float), np.asarray(mesh.F)
+    F = np.roll(F, 1, axis=1) if name == "disk" else F  # other corner orders as well
+    G, _, L, _ = heat_operators(V, F)
+    Gr, Lr = _heat_gradient_ref(V, F)
+    _same_csr(G, Gr)
+    _same_csr(L, Lr)
+    # a degenerate face (zero rows of G, kept as stored zeros) on a copy of the mesh
+    V2 = V.copy()
+    V2[F[0, 2]] = V2[F[0, 0]]
+    G2, _, L2, _ = heat_operators(V2, F)
+    Gr2, Lr2 = _heat_gradient_ref(V2, F)
+    _same_csr(G2, Gr2)
+    _same_csr(L2, Lr2)
