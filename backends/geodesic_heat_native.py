@@ -64,6 +64,7 @@ sharing with the mesh's) and its batched solves — hence one module.
 
 from __future__ import annotations
 
+import hashlib
 from collections.abc import Sequence
 from typing import Any, ClassVar, Literal
 
@@ -249,7 +250,12 @@ class _PreparedHeatNative(PreparedGeodesic):
         #: where the factors live: the mesh's factor cache once :meth:`attach` ed, else here
         self._cache: Any = None
         self._own: dict[str, Any] = {}
-        self._key = f"{GEODESIC_FACTOR_PREFIX}heat-native:{id(self)}."
+        # named by what determines the factors (the heat time, the Poisson backend and
+        # the boundary rule; the mesh is the cache's own), not by this object: a retained
+        # cache (a study's mesh) outlives it, and a later object's id could repeat
+        desc = repr((self.t, options.model_dump(mode="json"), self.n_vertices, F.shape[0]))
+        digest = hashlib.sha256(desc.encode()).hexdigest()[:16]
+        self._key = f"{GEODESIC_FACTOR_PREFIX}heat-native:{digest}."
         #: whether the Poisson step uses the mesh's ``Δ0`` factor (see :meth:`attach`)
         self.shares_laplacian = False
         self._mesh: Any = None

@@ -13,7 +13,7 @@ from __future__ import annotations
 import os
 from collections.abc import MutableMapping
 
-__all__ = ["PINNED_THREADS", "blas_threads", "pin_threads"]
+__all__ = ["BLAS_VARIABLES", "PINNED_THREADS", "blas_threads", "pin_threads"]
 
 #: The variables, and their pinned value, that BLAS / OpenMP libraries read at load.
 PINNED_THREADS = {
@@ -23,22 +23,34 @@ PINNED_THREADS = {
     "VECLIB_MAXIMUM_THREADS": "1",
     "NUMEXPR_NUM_THREADS": "1",
 }
+#: Variables by which a user sets the BLAS / OpenMP thread count: any of them set, and
+#: nothing is pinned.
+BLAS_VARIABLES = (
+    "OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "GOTO_NUM_THREADS", "MKL_NUM_THREADS",
+    "VECLIB_MAXIMUM_THREADS",
+)  # fmt: skip
 
 
 def pin_threads(environ: MutableMapping[str, str] | None = None) -> bool:
-    """Set every :data:`PINNED_THREADS` variable in ``environ`` unless one is already set.
+    """Set the :data:`PINNED_THREADS` variables in ``environ`` unless a BLAS / OpenMP
+    thread variable (:data:`BLAS_VARIABLES`) is already set (others already set are kept).
 
     Returns whether it pinned. Effective only before numpy (its BLAS) is loaded.
     """
     env = os.environ if environ is None else environ
-    if any(var in env for var in PINNED_THREADS):
+    if any(var in env for var in BLAS_VARIABLES):
         return False
-    env.update(PINNED_THREADS)
+    for var, value in PINNED_THREADS.items():
+        env.setdefault(var, value)
     return True
 
 
 def blas_threads(environ: MutableMapping[str, str] | None = None) -> str | None:
-    """The BLAS thread count the environment asks for (OpenBLAS's order), or ``None``."""
+    """The BLAS thread count the environment asks for (OpenBLAS's order), or ``None``.
+
+    What the variables say, not a reading of the loaded library (which may cap it at the
+    number of CPUs, or be MKL reading only its own variable).
+    """
     env = os.environ if environ is None else environ
     for var in ("OPENBLAS_NUM_THREADS", "GOTO_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
         if var in env:

@@ -91,3 +91,23 @@ def test_shift_invert_lanczos_on_a_real_pencil():
     assert sigma + 1.0 / theta == pytest.approx(lam[0], rel=1e-9)
     assert x.dtype == np.float64
     assert min(np.abs(x - vec[:, 0]).max(), np.abs(x + vec[:, 0]).max()) < 1e-7
+
+
+@pytest.mark.parametrize("N", [1, 2])
+def test_multiple_smallest_eigenvalue_gives_the_start_vectors_projection(N):
+    """The icosphere's smallest eigenvalue is multiple (threefold for N = 1, fivefold for
+    N = 2): Lanczos and ARPACK both return the M-projection of v0 onto the eigenspace,
+    checked against a dense eigensolver's basis of it."""
+    m = TriMesh.builtin("icosphere:3")
+    system = shifted_system(m, N)
+    mass = system.M.diagonal()
+    vals, vecs = sla.eigh(system.A.toarray(), np.diag(mass), subset_by_index=[0, 7])
+    mult = int(np.sum(vals - vals[0] <= 1e-8 * abs(vals).max()))
+    assert mult >= 3
+    basis = vecs[:, :mult]  # M-orthonormal
+    v0 = _start(m.n_faces, 5)
+    proj = basis @ (basis.conj().T @ (mass * v0))
+    proj /= np.sqrt(np.vdot(proj, mass * proj).real)
+    for solver in ("lanczos", "arpack"):
+        w = smallest_eigenvector(system, v0, eigensolver=solver)
+        assert np.abs(w - proj).max() <= 1e-6 * np.abs(proj).max(), solver

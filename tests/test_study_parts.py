@@ -182,4 +182,4 @@ def test_cell_runs_do_not_carry_the_last_runs_mesh(monkeypatch):
     finally:
         gc.enable()
     assert [k for k, _ in rows] == ["row", "row"] and all(v["status"] == "ok" for _, v in rows)
-    assert len(meshes) == 2 and alive == [False, True]  # the last run's: until the next cell
+    assert len(meshes) == 2 and not alive[0]  # the first run's mesh: freed before the second

@@ -9,7 +9,7 @@ import sys
 
 import pytest
 
-from polarinterp.threads import PINNED_THREADS, blas_threads, pin_threads
+from polarinterp.threads import BLAS_VARIABLES, PINNED_THREADS, blas_threads, pin_threads
 
 
 def test_pin_sets_every_variable_when_none_is_set():
@@ -19,11 +19,17 @@ def test_pin_sets_every_variable_when_none_is_set():
     assert blas_threads(env) == "1"
 
 
-@pytest.mark.parametrize("var", sorted(PINNED_THREADS))
+@pytest.mark.parametrize("var", BLAS_VARIABLES)
 def test_pin_keeps_a_users_setting(var):
     env = {var: "3"}
     assert pin_threads(env) is False
     assert env == {var: "3"}
+
+
+def test_a_numexpr_setting_alone_does_not_unpin_blas():
+    env = {"NUMEXPR_NUM_THREADS": "4"}
+    assert pin_threads(env) is True
+    assert env["NUMEXPR_NUM_THREADS"] == "4" and env["OPENBLAS_NUM_THREADS"] == "1"
 
 
 def test_blas_threads_follows_openblas_order():
@@ -34,7 +40,10 @@ def test_blas_threads_follows_openblas_order():
 
 @pytest.mark.parametrize(("given", "expected"), [(None, "1"), ("2", "2")])
 def test_run_pins_blas_unless_set(tmp_path, given, expected):
-    env = {k: v for k, v in os.environ.items() if k not in PINNED_THREADS}
+    if given is not None and len(os.sched_getaffinity(0)) < int(given):
+        pytest.skip(f"OpenBLAS caps its threads at the {len(os.sched_getaffinity(0))} CPU(s) here")
+    ours = set(PINNED_THREADS) | set(BLAS_VARIABLES)
+    env = {k: v for k, v in os.environ.items() if k not in ours}
     if given is not None:
         env["OPENBLAS_NUM_THREADS"] = given
     code = (

@@ -36,6 +36,14 @@ LANCZOS_STEPS = 32
 """Solves :func:`smallest_eigenvector`'s Lanczos takes at most before it hands over to
 ARPACK (it holds one vector of ``|F|`` complex numbers per step: 0.5 GB at 1M faces)."""
 
+#: ARPACK (the fallback and ``eigensolver="arpack"``) computes this many of the lowest
+#: eigenpairs, doubled up to :data:`ARPACK_CLUSTER_KMAX` while all are within
+#: :data:`CLUSTER_RTOL` of the lowest: a multiple eigenvalue's eigenspace, onto which the
+#: start vector is projected (what Lanczos returns).
+ARPACK_CLUSTER_K = 4
+ARPACK_CLUSTER_KMAX = 16
+CLUSTER_RTOL = 1e-8
+
 DESIGN_FACTORS = "design."
 """Name prefix of every keyframe-design factorisation in ``mesh.factors`` (the smoothest
 fields' and the boundary harmonics' of :mod:`polarinterp.field.design`): a run releases
@@ -227,7 +235,11 @@ def smallest_eigenvector(
     :func:`~polarinterp.numerics.lanczos.shift_invert_lanczos` (stops at the first step
     that meets it: ~10 solves on the tori measured, against ARPACK's 20 at least;
     falls back to ARPACK after :data:`LANCZOS_STEPS`) or ``eigsh`` (``"arpack"``, at
-    most ``max_iter`` restarts).
+    most ``max_iter`` restarts). On a multiple smallest eigenvalue (symmetric meshes:
+    the icosphere's is threefold for N = 1) both return the normalised M-projection of
+    ``v0`` onto its eigenspace — Lanczos's Krylov space holds only that vector of it;
+    ARPACK's ``k`` lowest pairs span it (:data:`ARPACK_CLUSTER_K`) — so the design is one
+    field, whichever eigensolver ran.
     """
     from polarinterp.numerics.lanczos import shift_invert_lanczos
 
@@ -242,18 +254,36 @@ def smallest_eigenvector(
     elif eigensolver != "arpack":
         raise InputError(f"eigensolver must be 'lanczos' or 'arpack', not {eigensolver!r}")
     # shift-invert Lanczos, restarted: converges in a few factor solves even when the
-    # lowest eigenvalues cluster (plain inverse iteration can need hundreds)
+    # lowest eigenvalues cluster (plain inverse iteration can need hundreds). ARPACK's
+    # vector in a multiple eigenvalue's eigenspace is arbitrary; Lanczos's is the
+    # projection of v0 onto it. So ask for k eigenpairs (doubling k while all k are in
+    # the cluster) and return that projection too: both eigensolvers give one field.
     op = spla.LinearOperator(system.A.shape, matvec=solve, dtype=complex)
-    try:
-        _, vec = spla.eigsh(
-            system.A, k=1, M=system.M, sigma=-system.shift, which="LM", OPinv=op, v0=v0,
-            tol=tol, maxiter=max_iter,
-        )  # fmt: skip
-    except spla.ArpackNoConvergence as exc:
-        raise SolverError(
-            f"smoothest field: eigen-solver did not converge in {max_iter} iterations"
-        ) from exc
-    w = vec[:, 0]
+    nF = system.A.shape[0]
+    k = min(ARPACK_CLUSTER_K, nF - 2)
+    while True:
+        try:
+            vals, vecs = spla.eigsh(
+                system.A, k=k, M=system.M, sigma=-system.shift, which="LM", OPinv=op,
+                v0=v0, tol=tol, maxiter=max_iter,
+            )  # fmt: skip
+        except spla.ArpackNoConvergence as exc:
+            raise SolverError(
+                f"smoothest field: eigen-solver did not converge in {max_iter} iterations"
+            ) from exc
+        order = np.argsort(vals)
+        vals, vecs = vals[order], vecs[:, order]
+        gap = CLUSTER_RTOL * max(float(np.abs(vals).max()), np.finfo(float).tiny)
+        cluster = vals - vals[0] <= gap
+        if not cluster.all() or k >= min(ARPACK_CLUSTER_KMAX, nF - 2):
+            break
+        k = min(2 * k, ARPACK_CLUSTER_KMAX, nF - 2)
+    basis = vecs[:, cluster]
+    # M-orthonormalise the cluster's vectors, then project v0 onto their span
+    gram = basis.conj().T @ (mass[:, None] * basis)
+    chol = np.linalg.cholesky(gram)
+    basis = np.linalg.solve(chol.conj(), basis.T).T  # basis · chol⁻ᴴ
+    w = basis @ (basis.conj().T @ (mass * v0)) if basis.shape[1] > 1 else basis[:, 0]
     w = w / np.sqrt(np.vdot(w, mass * w).real)
     phase = np.vdot(w, mass * v0)  # conj(⟨v0, w⟩_M)
     return w * (phase / abs(phase)) if abs(phase) > 0 else w

@@ -26,7 +26,8 @@ Model (bytes), with :math:`n` frames (``n + 1`` output frames), :math:`|V|`, :ma
   :math:`b\\,β_F |F|` with ``b`` frames per block
   (:func:`polarinterp.run.frame_pass.auto_block`, ~256 MiB) and
   :math:`β_F` = :data:`~polarinterp.run.frame_pass.BYTES_PER_FACE_FRAME`;
-- :math:`a_V |V|` per frame — ``vertex_indices`` (int64), :math:`ψ_v`, the curvature
+- :math:`a_V |V|` per frame — ``vertex_indices`` (int64 in the stages, kept as int8
+  after them), :math:`ψ_v`, the curvature
   and eq. 6's and the splatter's work arrays of ``(n+1, |V|)`` (the peak holds about
   eight of them: ~65 B per vertex and frame measured, streamed);
 - :math:`a_G\\, 2g` per frame — the generator chain of eq. 7 (negligible except on

@@ -73,7 +73,8 @@ class CurvatureSchedule:
     times : ndarray, shape (n+1,)
     vertex_indices : ndarray of int64, shape (n+1, |V|)
         Prescribed :math:`I_v^{t_k}` at interior vertices (0 at boundary vertices);
-        :math:`K_v^{t_k} = 2\pi I_v^{t_k}/N`.
+        :math:`K_v^{t_k} = 2\pi I_v^{t_k}/N`. Int64 as the stages see it; the runner
+        keeps it afterwards in the smallest integer dtype that holds it (int8 mostly).
     boundary_budget : ndarray of int64, shape (n+1, n_loops)
         :math:`I_b^{t_k}` with :math:`r_b^{t_k} = 2\pi I_b^{t_k}/N`.
     paths : tuple of ndarray of int64
