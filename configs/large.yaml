@@ -4,7 +4,7 @@
 # minimum-degree orderings at this size — and the heat method on the project's own
 # operators (`heat-native`), whose preparation is 3× faster than potpourri3d's and whose
 # distance fields come in batches. 277 s -> 155 s for that run (the stages alone); the
-# whole command as below, both keyframes designed: 130 s, 4.2 GB peak (scaling.md).
+# whole command as below, both keyframes designed: 96-105 s, 4.4 GB peak (scaling.md).
 # On small, badly shaped meshes `heat` (intrinsic Delaunay) is more accurate; see
 # docs/backends.md.
 mesh: {name: torus, options: {nu: 1000}}      # 1M faces (nv = nu // 2)
