@@ -133,6 +133,60 @@ def test_dependent_active_rows_are_left_to_the_interior_point() -> None:
     np.testing.assert_allclose(x, [-0.3, 0.3, 0.0], atol=1e-15)
 
 
+def _random_qp(seed: int):
+    """A random QP of the patch form: rows ``x_i − x_j`` within ``t ± b``."""
+    rng = np.random.default_rng(seed)
+    p = int(rng.integers(10, 40))
+    m_ = int(rng.integers(5, p))
+    i = rng.integers(0, p, (m_, 2))
+    i = i[i[:, 0] != i[:, 1]]
+    D = sp.csr_matrix((np.tile([1.0, -1.0], i.shape[0]), (np.repeat(np.arange(i.shape[0]), 2),
+                       i.ravel())), shape=(i.shape[0], p))  # fmt: skip
+    D.sum_duplicates()
+    D.sort_indices()
+    t, b = rng.normal(0.0, 1.5, i.shape[0]), rng.uniform(0.5, 1.5, i.shape[0])
+    return rng, rng.uniform(0.1, 3.0, p), D, t - b, t + b
+
+
+def _clarabel(w, D, lo, hi):
+    A = sp.vstack([D, -D]).tocsc()
+    A.sort_indices()
+    return lg._qp(w, A, np.concatenate([hi, -lo]), 0, 2 * D.shape[0])
+
+
+def test_an_empty_active_set_is_checked_like_any_other() -> None:
+    """A hint whose rows all leave (wrong-sign multipliers) empties the active set after
+    the first update; ``x = 0`` then violates bounds and must not be returned."""
+    rng, w, D, lo, hi = _random_qp(366)
+    hint = ActiveSet(np.arange(D.shape[0]), rng.choice(np.array([-1, 1], dtype=np.int8),
+                                                       D.shape[0]))  # fmt: skip
+    ref = _clarabel(w, D, lo, hi)
+    assert ref is not None
+    for h in (None, hint):
+        x, act = solve_active_set(w, D, lo, hi, None, h)
+        Dx = D @ x
+        assert np.all(Dx <= hi + 1e-10) and np.all(Dx >= lo - 1e-10)
+        np.testing.assert_allclose(x, ref, atol=1e-6)
+    assert act.iterations > 1  # the hinted solve went through an update
+
+
+@pytest.mark.parametrize("seed", [1, 6, 10, 13, 14, 16])
+def test_the_optimum_does_not_depend_on_the_scale_of_the_weights(seed: int) -> None:
+    """Face areas in m² instead of mm² (w × 1e-6, 1e-12): the multipliers scale with w,
+    the optimum does not."""
+    _, w, D, lo, hi = _random_qp(seed)
+    ref = _clarabel(w, D, lo, hi)
+    assert ref is not None
+    xs = []
+    for scale in (1.0, 1e-6, 1e-12):
+        got = solve_active_set(w * scale, D, lo, hi)
+        assert got is not None
+        xs.append(got[0])
+    for x in xs:
+        np.testing.assert_allclose(x, xs[0], atol=1e-9)
+        np.testing.assert_allclose(x, ref, atol=1e-6)
+
+
 def _frames(spec: str = "torus"):
     """A 5-frame sequence whose middle frames need corrections."""
     m, p, g, spike, _ = _spiky(spec, 3, amp=1.5, spikes=4)

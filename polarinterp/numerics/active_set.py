@@ -23,11 +23,17 @@ touches. :func:`solve_active_set` guesses ``S`` (the rows ``x = 0`` violates, pl
 then updates it as the primal–dual active-set method does (rows with a multiplier of the
 wrong sign leave, violated rows enter) until the Karush–Kuhn–Tucker conditions hold:
 primal feasibility to :data:`FEAS_TOL`, the multipliers' signs, the active rows at their
-bound. Those conditions characterise the unique optimum of this strictly convex QP, so
-what is returned is the same solution an interior-point solver approaches (Clarabel,
+bound. An empty active set (``x = 0``, e.g. after every hinted row left) is checked
+like any other. The weights are divided by their largest first: ``x`` does not depend
+on their scale, the multipliers do (``λ ∝ w``), and the sign test must mean the same for
+face areas in mm² as in m².
+
+Those conditions characterise the unique optimum of this strictly convex QP, so what
+is returned is the same solution an interior-point solver approaches (Clarabel,
 which the caller falls back to when this does not settle: a repeated active set, more
 than :data:`MAX_ITER` updates, more than :data:`MAX_ACTIVE` active rows, or linearly
-dependent active rows), exact to rounding where Clarabel stops at its tolerance.
+dependent active rows; and, on the same patch, when the point fails its own bounds
+check), exact to rounding where Clarabel stops at its tolerance.
 
 Measured on the QPs of the Fig. 16 runs (chinese lion: 49 patches of 300–3200 faces,
 14–77 active rows): 1–4 updates each, and the same optimum as Clarabel's to its
@@ -136,6 +142,10 @@ def solve_active_set(
     the QP otherwise.
     """
     m = D.shape[0]
+    # x does not change with the scale of w, the multipliers do (λ ∝ w): normalised, the
+    # sign test below means the same for face areas in mm² as in m² (w ~ 1e-12)
+    w = np.asarray(w, dtype=float)
+    w = w / w.max(initial=0.0) if w.size else w
     side = np.zeros(m, dtype=np.int8)  # +1 upper, −1 lower, 0 inactive
     side[hi < 0.0] = 1  # x = 0 violates these
     side[lo > 0.0] = -1
@@ -145,8 +155,6 @@ def solve_active_set(
     seen: set[bytes] = set()
     for it in range(1, MAX_ITER + 1):
         S = np.flatnonzero(side)
-        if S.size == 0:  # nothing violated: x = 0
-            return np.zeros(w.size), ActiveSet(S, side[S].astype(np.int8), it)
         if S.size > MAX_ACTIVE:
             return None
         key = side.tobytes()
@@ -154,11 +162,14 @@ def solve_active_set(
             return None
         seen.add(key)
         s = side[S]
-        t = np.where(s > 0, hi[S], lo[S])
-        sol = _solve_equality(w, D, E, S, t)
-        if sol is None:
-            return None
-        x, lam, _ = sol
+        if S.size == 0:  # nothing held at a bound: x = 0, checked like any other point
+            x, lam = np.zeros(w.size), np.zeros(0)
+        else:
+            t = np.where(s > 0, hi[S], lo[S])
+            sol = _solve_equality(w, D, E, S, t)
+            if sol is None:
+                return None
+            x, lam, _ = sol
         Dx = D @ x
         over = Dx > hi + FEAS_TOL
         under = Dx < lo - FEAS_TOL
