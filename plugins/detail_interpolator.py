@@ -424,7 +424,7 @@ def _empty_legal() -> dict:
     return {
         "corrected_frames": [], "failed_frames": [], "max_rotation_before": 0.0,
         "max_rotation_after": 0.0, "max_correction": 0.0,
-        "qp_solves": {"active_set": 0, "interior_point": 0},
+        "qp_solves": {"active_set": 0, "interior_point": 0, "infeasible": 0},
     }  # fmt: skip
 
 

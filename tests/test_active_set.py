@@ -200,7 +200,7 @@ def test_legalize_detail_counts_its_qps_and_hands_on_the_rotations() -> None:
     res = lg.legalize_detail(m, N, G, psi)
     assert res.corrected and not res.failed
     qp = res.to_dict()["qp_solves"]
-    assert qp == {"active_set": len(res.corrected), "interior_point": 0}
+    assert qp == {"active_set": len(res.corrected), "interior_point": 0, "infeasible": 0}
     th = lg.interior_rotation(m, G, res.psi_f)
     np.testing.assert_allclose(res.theta_in, th, atol=1e-12)
     # a warm start carried from the previous sequence: the same corrections
@@ -218,9 +218,40 @@ def test_unsettled_active_set_falls_back_to_clarabel(monkeypatch) -> None:
     monkeypatch.setattr(lg, "solve_active_set", lambda *a, **k: None)
     res = lg.legalize_detail(m, N, G, psi)
     assert res.corrected == ref.corrected
-    assert res.to_dict()["qp_solves"] == {"active_set": 0, "interior_point": len(res.corrected)}
+    assert res.to_dict()["qp_solves"] == {
+        "active_set": 0, "interior_point": len(res.corrected), "infeasible": 0
+    }
     np.testing.assert_allclose(res.psi_f, ref.psi_f, atol=1e-6)  # Clarabel's tolerance
     assert res.max_excess_after <= 0.95 + 1e-6
+
+
+def test_a_rejected_active_set_point_falls_back_to_clarabel(monkeypatch) -> None:
+    """An active-set point that fails the bounds check is not the end of the patch:
+    Clarabel solves the same patch, and the count says so."""
+    m, G, psi = _frames()
+    ref = lg.legalize_detail(m, N, G, psi)
+    empty = ActiveSet(np.zeros(0, dtype=np.int64), np.zeros(0, dtype=np.int8))
+    monkeypatch.setattr(lg, "solve_active_set", lambda w, *a, **k: (np.zeros(w.size), empty))
+    res = lg.legalize_detail(m, N, G, psi)
+    assert res.corrected == ref.corrected and not res.failed
+    assert res.to_dict()["qp_solves"] == {
+        "active_set": 0, "interior_point": len(res.corrected), "infeasible": 0
+    }
+    np.testing.assert_allclose(res.psi_f, ref.psi_f, atol=1e-6)
+
+
+def test_qp_solves_count_outcomes_not_attempts(monkeypatch) -> None:
+    """Patches that neither solver solves are counted as infeasible (one per ring tried),
+    not as interior-point solves."""
+    m, G, psi = _frames()
+    monkeypatch.setattr(lg, "solve_active_set", lambda *a, **k: None)
+    monkeypatch.setattr(lg, "_qp", lambda *a, **k: None)
+    rings = (2, 4)
+    res = lg.legalize_detail(m, N, G, psi, rings=rings)
+    assert res.failed and not res.corrected
+    assert res.to_dict()["qp_solves"] == {
+        "active_set": 0, "interior_point": 0, "infeasible": len(rings) * len(res.failed)
+    }
 
 
 def test_interior_rotation_is_the_full_product_on_interior_edges() -> None:

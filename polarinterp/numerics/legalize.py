@@ -29,8 +29,10 @@ The QP is solved exactly by a primal–dual active set
 (:mod:`polarinterp.numerics.active_set`: its optimum is determined by the few edges held
 at their bound, an equality-constrained least-norm problem of that size), started from
 the previous frame's active set (:class:`WarmStart`; neighbouring frames differ little),
-and by Clarabel (interior point, :func:`_qp`) where the active set does not settle;
-``LegalizeResult.qp_active_set`` / ``qp_interior_point`` count both. On the Fig. 16
+and by Clarabel (interior point, :func:`_qp`) where the active set does not settle or
+its point fails the bounds check; ``LegalizeResult.qp_active_set`` /
+``qp_interior_point`` / ``qp_infeasible`` count the patch QPs by outcome (solved by
+either, or by neither: the patch then grows). On the Fig. 16
 meshes every QP settled in 1–5 updates (chinese lion's 49 QPs: 0.04 s against Clarabel's
 1.26 s), at the same optimum to Clarabel's tolerance (the fields moved by ≤ 2.4e-5 rad,
 the QP objectives never above Clarabel's).
@@ -94,9 +96,11 @@ class LegalizeResult:
         Largest ``max_e |θ_e| / (π/N)`` over the non-key frames, before and after.
     max_correction : float
         Largest ``|β_f|`` (rad).
-    qp_active_set, qp_interior_point : int
-        Patch QPs solved by the active set (exact), and by Clarabel where the active set
-        did not settle (:func:`_patch_qp`).
+    qp_active_set, qp_interior_point, qp_infeasible : int
+        Patch QPs by outcome (:func:`_patch_qp`), each after the bounds check of its
+        result: solved by the active set (exact); solved by Clarabel (the active set
+        unsettled or its point rejected); solved by neither (infeasible on that patch,
+        or no point passing the check: the next, larger patch is tried).
     theta_in : (n+1, |E_int|) float or None
         The rotations ``g + d1ᵀψ_f`` of the returned ``psi_f`` on the interior edges
         (:func:`interior_rotation`).
@@ -110,6 +114,7 @@ class LegalizeResult:
     max_correction: float = 0.0
     qp_active_set: int = 0
     qp_interior_point: int = 0
+    qp_infeasible: int = 0
     theta_in: np.ndarray | None = field(default=None, repr=False)
 
     def to_dict(self) -> dict:
@@ -123,6 +128,7 @@ class LegalizeResult:
             "qp_solves": {
                 "active_set": int(self.qp_active_set),
                 "interior_point": int(self.qp_interior_point),
+                "infeasible": int(self.qp_infeasible),
             },
         }
 
@@ -239,14 +245,30 @@ class WarmStart:
         Edges held at their bound.
     sign : (k,) int8
         +1 where ``θ_e + (d1ᵀβ)_e`` is at ``+b_e``, −1 at ``−b_e``.
-    active_set, interior_point : int
-        QPs solved by the active set, and by Clarabel (the active set unsettled).
+    active_set, interior_point, infeasible : int
+        Patch QPs by outcome (:func:`_patch_qp`): accepted from the active set, accepted
+        from Clarabel, and solved by neither (no point passing the bounds check).
     """
 
     edges: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=np.int64))
     sign: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=np.int8))
     active_set: int = 0
     interior_point: int = 0
+    infeasible: int = 0
+
+
+def _fits(
+    theta: np.ndarray,
+    bound: np.ndarray,
+    C: np.ndarray,
+    rows: tuple[np.ndarray, np.ndarray, np.ndarray],
+    beta_p: np.ndarray,
+) -> bool:
+    """Whether ``|θ + d1ᵀβ_P| ≤ bound`` (to 1e-6 rad, the QP feasibility tolerance) on the
+    patch's edges ``C`` (only they change; every edge over its bound is one)."""
+    r_, lc, v = rows
+    new = theta[C] + np.bincount(r_, weights=v * beta_p[lc], minlength=C.size)
+    return bool(np.all(np.abs(new) <= bound[C] + 1e-6))
 
 
 def _patch_qp(
@@ -258,8 +280,13 @@ def _patch_qp(
     rows: tuple[np.ndarray, np.ndarray, np.ndarray],
     warm: WarmStart | None,
 ) -> np.ndarray | None:
-    """The patch QP's optimum ``β_P``: by active set (:mod:`~polarinterp.numerics.active_set`,
-    exact), else by Clarabel (:func:`_qp`); ``None`` if infeasible."""
+    """The patch QP's optimum ``β_P``, checked against the bounds (:func:`_fits`).
+
+    By active set (:mod:`~polarinterp.numerics.active_set`, exact); where it does not
+    settle or its point fails the check, by Clarabel (:func:`_qp`) on the same patch;
+    ``None`` when neither gives a point that passes (infeasible on this patch). ``warm``
+    takes the accepted active set and counts the outcome.
+    """
     D = patch_matrix(rows, C.size, P.size)
     E = patch_equalities(st.G, C, D)
     bc, tc = bound[C], theta[C]
@@ -270,16 +297,21 @@ def _patch_qp(
         ok = C[loc] == warm.edges
         hint = ActiveSet(loc[ok], warm.sign[ok])
     sol = solve_active_set(st.areas[P], D, -bc - tc, bc - tc, E, hint)
-    if sol is not None:
+    if sol is not None and _fits(theta, bound, C, rows, sol[0]):
         x, act = sol
         if warm is not None:
             warm.edges, warm.sign = C[act.rows], act.sign
             warm.active_set += 1
         return x
     A, b, n_eq, n_in = patch_system(st.d1T, st.G, theta, bound, C, P, rows)
+    x = _qp(st.areas[P], A, b, n_eq, n_in)
+    ok = x is not None and _fits(theta, bound, C, rows, x)
     if warm is not None:
-        warm.interior_point += 1
-    return _qp(st.areas[P], A, b, n_eq, n_in)
+        if ok:
+            warm.interior_point += 1
+        else:
+            warm.infeasible += 1
+    return x if ok else None
 
 
 class _Structure:
@@ -440,16 +472,12 @@ def _legal_correction(
             C = np.unique(st.fe[P].reshape(-1))
             C = C[inner[C]]  # the interior edges touching the patch
         rows = patch_rows(d1T, C, P)
-        beta_p = _patch_qp(st, theta, bound, C, P, rows, warm)
+        beta_p = _patch_qp(st, theta, bound, C, P, rows, warm)  # checked (_fits)
         if beta_p is None:
             continue
-        # only the edges touching the patch change (every edge over its bound is one)
-        r_, lc, v = rows
-        new = theta[C] + np.bincount(r_, weights=v * beta_p[lc], minlength=C.size)
-        if np.all(np.abs(new) <= bound[C] + 1e-6):  # QP feasibility tolerance
-            beta = np.zeros(mesh.n_faces)
-            beta[P] = beta_p
-            return beta
+        beta = np.zeros(mesh.n_faces)
+        beta[P] = beta_p
+        return beta
     return None
 
 
@@ -522,7 +550,7 @@ def legalize_detail(
     out.max_excess_after = float(excess[~needs].max(initial=0.0))
     caps = st.caps(bound) if needs.any() else None
     warm = WarmStart() if warm is None else warm
-    n_as, n_ip = warm.active_set, warm.interior_point
+    n_as, n_ip, n_no = warm.active_set, warm.interior_point, warm.infeasible
     for j in np.flatnonzero(needs):
         k = int(free[j])
         th = np.zeros(mesh.n_edges)
@@ -542,4 +570,5 @@ def legalize_detail(
         out.max_excess_after = max(out.max_excess_after, float(excess_of(N, theta_in[k])[0]))
     out.qp_active_set = warm.active_set - n_as
     out.qp_interior_point = warm.interior_point - n_ip
+    out.qp_infeasible = warm.infeasible - n_no
     return out

@@ -470,5 +470,6 @@ def legalize_with_offsets(
     second.max_correction = max(first.max_correction, second.max_correction)
     second.qp_active_set += first.qp_active_set
     second.qp_interior_point += first.qp_interior_point
+    second.qp_infeasible += first.qp_infeasible
     return second, sorted(set(upfront) | {k for k in failed if k not in second.failed})
 
