@@ -329,3 +329,25 @@ def test_a_run_releases_the_kept_crossing_solves() -> None:
     assert res.segments[0].statuses["splatter"]["pace"] == "field"
     assert seen and seen[0] > 0  # the offsets found the pace's columns
     assert se.crossing_solves(m).edges.size == 0  # and they were released after eq. 8
+
+
+def test_an_iterative_face_factor_keeps_no_columns_and_solves_the_offsets() -> None:
+    """With ``cg`` the pace's unrefined columns are 1e-8 from the checked solve: not kept,
+    and kept columns (were there any) not used."""
+    from polarinterp.mesh import TriMesh
+    from polarinterp.numerics import subedge as se
+
+    t = TriMesh.builtin("torus")
+    m = TriMesh(t.V, t.F, poisson="cg")
+    assert not m.face_laplacian_factor.direct
+    assert TriMesh.builtin("torus").face_laplacian_factor.direct  # the default's
+    rng = np.random.default_rng(1)
+    edges = np.sort(rng.choice(np.flatnonzero(m.interior_edges), 12, replace=False))
+    W = sp.csr_matrix((rng.uniform(-0.5, 0.5, 12), (np.arange(12) % 3, edges)),
+                      shape=(3, m.n_edges))  # fmt: skip
+    se.crossing_rotation(m, edges)
+    assert se.crossing_solves(m).edges.size == 0
+    ref = se.detail_offsets(m, N, W)
+    se.crossing_solves(m).keep(edges, np.zeros((edges.size, m.n_face_groups)))  # wrong rows
+    np.testing.assert_array_equal(se.detail_offsets(m, N, W), ref)
+    assert np.abs(ref).max() > 0.1

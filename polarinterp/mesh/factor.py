@@ -165,6 +165,11 @@ class PinnedFactor:
         Componentwise backward error per column of the last :meth:`solve`.
     refinements : int
         Refinement steps (back-substitutions beyond the first) of the last :meth:`solve`.
+    direct : bool
+        The backend is a direct factorisation (capability ``"direct"``): a solve with
+        ``refine=0`` is one back-substitution, the same as the first step of a refined
+        solve. An iterative backend's solve is only as close as its tolerance (``cg``:
+        1e-8 relative), whatever ``refine`` asks.
     verified : bool
         A solve met :attr:`omega_tol` without refinement on a direct backend, or started
         at rounding level (:attr:`FLOOR_OMEGA`); with ``check="first"`` later solves skip
@@ -223,6 +228,11 @@ class PinnedFactor:
         self.omega_tol = self.OMEGA_TOL_EPS * float(np.finfo(np.float64).eps)
         self.backward_error: np.ndarray | None = None
         self.refinements = 0
+
+    @property
+    def direct(self) -> bool:
+        """Whether the backend is a direct factorisation (see the class notes)."""
+        return self._direct
 
     def _solve_chunked(self, b: np.ndarray, refine: int | None, width: int) -> np.ndarray:
         """:meth:`solve` of a wide ``b`` ``width`` columns at a time (see :data:`CHUNK_BYTES`).

@@ -218,8 +218,10 @@ class CrossingSolves:
 
     :func:`crossing_rotation` solves one column per path edge; the sub-edge offsets of
     the same paths (:func:`detail_offsets`) are linear combinations of those columns, so
-    they are kept (up to :data:`CROSSING_KEEP_BYTES`) and the offsets of a frame whose
-    flows all lie on kept edges are that combination instead of another solve. ``β_e``
+    they are kept when the face Laplacian's factor is direct (up to
+    :data:`CROSSING_KEEP_BYTES`; an iterative backend's unrefined columns are not), and
+    the offsets of a frame whose flows all lie on kept edges are that combination
+    instead of another solve. ``β_e``
     depends on the mesh alone, so a kept column is never stale; the detail
     interpolators release them when a segment's detail functions are done
     (:func:`release_crossing_solves`), so they cost at most
@@ -284,8 +286,9 @@ def crossing_rotation(mesh: TriMesh, edges: np.ndarray) -> np.ndarray:
     β_e|` over all faces, the mean angle change of the spike ratio with the best global
     rotation (which the synchronisation takes) removed, for ``a = 1`` and ``N = 1``
     divided by ``2π``. One solve of the factorised face Laplacian per distinct edge not
-    solved before (:class:`CrossingSolves` keeps the columns for the detail offsets), in
-    blocks of :data:`CROSSING_BLOCK_BYTES` per array.
+    solved before (a pace: one back-substitution, ``refine=0``; with a direct factor
+    :class:`CrossingSolves` keeps the columns for the detail offsets), in blocks of
+    :data:`CROSSING_BLOCK_BYTES` per array.
 
     Parameters
     ----------
@@ -311,7 +314,10 @@ def crossing_rotation(mesh: TriMesh, edges: np.ndarray) -> np.ndarray:
         size[have] = _deviation(mesh, kept.rows[col[have]])
     todo = np.flatnonzero(~have)
     nr = mesh.n_face_groups
-    keep = todo.size * nr * 8 <= CROSSING_KEEP_BYTES
+    fac = mesh.face_laplacian_factor
+    # kept only from a direct factor: an iterative one's unrefined columns are not the
+    # offsets' checked solve (cg: 1e-8 relative)
+    keep = fac.direct and todo.size * nr * 8 <= CROSSING_KEEP_BYTES
     # blocks of ~1 MiB: one solve of all columns was slower (the passes over a block
     # that does not fit in cache: lion's 162 columns 0.40 s against 0.27 s in blocks)
     block = max(1, CROSSING_BLOCK_BYTES // (8 * mesh.n_faces))
@@ -323,7 +329,7 @@ def crossing_rotation(mesh: TriMesh, edges: np.ndarray) -> np.ndarray:
             shape=(mesh.n_edges, chunk.size),
         )
         rhs = np.asarray((mesh.d1_reduced @ chi).todense())
-        beta = np.asarray(mesh.face_laplacian_factor.solve(rhs, refine=0))  # a pace
+        beta = np.asarray(fac.solve(rhs, refine=0))  # a pace
         if solved is not None:
             rows = solved[c0 : c0 + chunk.size]
             rows[:] = beta.T
@@ -357,9 +363,14 @@ def detail_offsets(mesh: TriMesh, N: int, flow: sp.spmatrix | np.ndarray) -> np.
     (n+1, |F|) float
         :math:`-\tfrac{2π}{N} \sum_e w_e β_e` per frame, mean zero (``0`` in frames
         without flow), constant along each boundary loop like every detail function.
-        When every flow edge's ``β_e`` is kept from the pace (:class:`CrossingSolves`),
-        that sum of kept columns (equal to the solve to rounding); else one solve of the
-        face Laplacian per frame with flow.
+        When every flow edge's ``β_e`` is kept from the pace (:class:`CrossingSolves`)
+        and the face Laplacian's factor is direct, that sum of kept columns: the same
+        back-substitution as the solve's first step (identical on the torus with
+        ``scipy-metis``), without the solve's backward-error check and refinement, which a
+        verified direct factor skips too (:class:`~polarinterp.mesh.factor.PinnedFactor`).
+        Else (an edge not kept, or an iterative backend, whose unrefined columns are
+        only as close as its tolerance) one checked solve of the face Laplacian per
+        frame with flow.
     """
     W = sp.csr_matrix(flow)
     out = np.zeros((W.shape[0], mesh.n_faces))
@@ -370,13 +381,14 @@ def detail_offsets(mesh: TriMesh, N: int, flow: sp.spmatrix | np.ndarray) -> np.
     Wr.sort_indices()
     kept = crossing_solves(mesh)
     col = kept.find(Wr.indices)
-    if np.all(col >= 0):  # Σ_e w_e β_e from the kept rows (a sparse combination)
+    fac = mesh.face_laplacian_factor
+    if fac.direct and np.all(col >= 0):  # Σ_e w_e β_e from the kept rows (a sparse combination)
         C = sp.csr_matrix((Wr.data, col, Wr.indptr), shape=(rows.size, kept.edges.size))
         beta = np.asarray(C @ kept.rows)  # (k, |F_r|)
         full = -(TWO_PI / N) * beta[:, mesh.face_group]
     else:
         rhs = mesh.d1_reduced @ Wr.T  # (|F_r|, k)
-        beta = mesh.face_laplacian_factor.solve(np.asarray(rhs.todense()))
+        beta = fac.solve(np.asarray(rhs.todense()))
         full = -(TWO_PI / N) * np.ascontiguousarray(beta.T)[:, mesh.face_group]
     out[rows] = full - full.mean(axis=1, keepdims=True)
     return out
