@@ -133,6 +133,60 @@ def test_dependent_active_rows_are_left_to_the_interior_point() -> None:
     np.testing.assert_allclose(x, [-0.3, 0.3, 0.0], atol=1e-15)
 
 
+def _random_qp(seed: int):
+    """A random QP of the patch form: rows ``x_i − x_j`` within ``t ± b``."""
+    rng = np.random.default_rng(seed)
+    p = int(rng.integers(10, 40))
+    m_ = int(rng.integers(5, p))
+    i = rng.integers(0, p, (m_, 2))
+    i = i[i[:, 0] != i[:, 1]]
+    D = sp.csr_matrix((np.tile([1.0, -1.0], i.shape[0]), (np.repeat(np.arange(i.shape[0]), 2),
+                       i.ravel())), shape=(i.shape[0], p))  # fmt: skip
+    D.sum_duplicates()
+    D.sort_indices()
+    t, b = rng.normal(0.0, 1.5, i.shape[0]), rng.uniform(0.5, 1.5, i.shape[0])
+    return rng, rng.uniform(0.1, 3.0, p), D, t - b, t + b
+
+
+def _clarabel(w, D, lo, hi):
+    A = sp.vstack([D, -D]).tocsc()
+    A.sort_indices()
+    return lg._qp(w, A, np.concatenate([hi, -lo]), 0, 2 * D.shape[0])
+
+
+def test_an_empty_active_set_is_checked_like_any_other() -> None:
+    """A hint whose rows all leave (wrong-sign multipliers) empties the active set after
+    the first update; ``x = 0`` then violates bounds and must not be returned."""
+    rng, w, D, lo, hi = _random_qp(366)
+    hint = ActiveSet(np.arange(D.shape[0]), rng.choice(np.array([-1, 1], dtype=np.int8),
+                                                       D.shape[0]))  # fmt: skip
+    ref = _clarabel(w, D, lo, hi)
+    assert ref is not None
+    for h in (None, hint):
+        x, act = solve_active_set(w, D, lo, hi, None, h)
+        Dx = D @ x
+        assert np.all(Dx <= hi + 1e-10) and np.all(Dx >= lo - 1e-10)
+        np.testing.assert_allclose(x, ref, atol=1e-6)
+    assert act.iterations > 1  # the hinted solve went through an update
+
+
+@pytest.mark.parametrize("seed", [1, 6, 10, 13, 14, 16])
+def test_the_optimum_does_not_depend_on_the_scale_of_the_weights(seed: int) -> None:
+    """Face areas in m² instead of mm² (w × 1e-6, 1e-12): the multipliers scale with w,
+    the optimum does not."""
+    _, w, D, lo, hi = _random_qp(seed)
+    ref = _clarabel(w, D, lo, hi)
+    assert ref is not None
+    xs = []
+    for scale in (1.0, 1e-6, 1e-12):
+        got = solve_active_set(w * scale, D, lo, hi)
+        assert got is not None
+        xs.append(got[0])
+    for x in xs:
+        np.testing.assert_allclose(x, xs[0], atol=1e-9)
+        np.testing.assert_allclose(x, ref, atol=1e-6)
+
+
 def _frames(spec: str = "torus"):
     """A 5-frame sequence whose middle frames need corrections."""
     m, p, g, spike, _ = _spiky(spec, 3, amp=1.5, spikes=4)
@@ -146,7 +200,7 @@ def test_legalize_detail_counts_its_qps_and_hands_on_the_rotations() -> None:
     res = lg.legalize_detail(m, N, G, psi)
     assert res.corrected and not res.failed
     qp = res.to_dict()["qp_solves"]
-    assert qp == {"active_set": len(res.corrected), "interior_point": 0}
+    assert qp == {"active_set": len(res.corrected), "interior_point": 0, "infeasible": 0}
     th = lg.interior_rotation(m, G, res.psi_f)
     np.testing.assert_allclose(res.theta_in, th, atol=1e-12)
     # a warm start carried from the previous sequence: the same corrections
@@ -164,9 +218,40 @@ def test_unsettled_active_set_falls_back_to_clarabel(monkeypatch) -> None:
     monkeypatch.setattr(lg, "solve_active_set", lambda *a, **k: None)
     res = lg.legalize_detail(m, N, G, psi)
     assert res.corrected == ref.corrected
-    assert res.to_dict()["qp_solves"] == {"active_set": 0, "interior_point": len(res.corrected)}
+    assert res.to_dict()["qp_solves"] == {
+        "active_set": 0, "interior_point": len(res.corrected), "infeasible": 0
+    }
     np.testing.assert_allclose(res.psi_f, ref.psi_f, atol=1e-6)  # Clarabel's tolerance
     assert res.max_excess_after <= 0.95 + 1e-6
+
+
+def test_a_rejected_active_set_point_falls_back_to_clarabel(monkeypatch) -> None:
+    """An active-set point that fails the bounds check is not the end of the patch:
+    Clarabel solves the same patch, and the count says so."""
+    m, G, psi = _frames()
+    ref = lg.legalize_detail(m, N, G, psi)
+    empty = ActiveSet(np.zeros(0, dtype=np.int64), np.zeros(0, dtype=np.int8))
+    monkeypatch.setattr(lg, "solve_active_set", lambda w, *a, **k: (np.zeros(w.size), empty))
+    res = lg.legalize_detail(m, N, G, psi)
+    assert res.corrected == ref.corrected and not res.failed
+    assert res.to_dict()["qp_solves"] == {
+        "active_set": 0, "interior_point": len(res.corrected), "infeasible": 0
+    }
+    np.testing.assert_allclose(res.psi_f, ref.psi_f, atol=1e-6)
+
+
+def test_qp_solves_count_outcomes_not_attempts(monkeypatch) -> None:
+    """Patches that neither solver solves are counted as infeasible (one per ring tried),
+    not as interior-point solves."""
+    m, G, psi = _frames()
+    monkeypatch.setattr(lg, "solve_active_set", lambda *a, **k: None)
+    monkeypatch.setattr(lg, "_qp", lambda *a, **k: None)
+    rings = (2, 4)
+    res = lg.legalize_detail(m, N, G, psi, rings=rings)
+    assert res.failed and not res.corrected
+    assert res.to_dict()["qp_solves"] == {
+        "active_set": 0, "interior_point": 0, "infeasible": len(rings) * len(res.failed)
+    }
 
 
 def test_interior_rotation_is_the_full_product_on_interior_edges() -> None:
@@ -244,3 +329,25 @@ def test_a_run_releases_the_kept_crossing_solves() -> None:
     assert res.segments[0].statuses["splatter"]["pace"] == "field"
     assert seen and seen[0] > 0  # the offsets found the pace's columns
     assert se.crossing_solves(m).edges.size == 0  # and they were released after eq. 8
+
+
+def test_an_iterative_face_factor_keeps_no_columns_and_solves_the_offsets() -> None:
+    """With ``cg`` the pace's unrefined columns are 1e-8 from the checked solve: not kept,
+    and kept columns (were there any) not used."""
+    from polarinterp.mesh import TriMesh
+    from polarinterp.numerics import subedge as se
+
+    t = TriMesh.builtin("torus")
+    m = TriMesh(t.V, t.F, poisson="cg")
+    assert not m.face_laplacian_factor.direct
+    assert TriMesh.builtin("torus").face_laplacian_factor.direct  # the default's
+    rng = np.random.default_rng(1)
+    edges = np.sort(rng.choice(np.flatnonzero(m.interior_edges), 12, replace=False))
+    W = sp.csr_matrix((rng.uniform(-0.5, 0.5, 12), (np.arange(12) % 3, edges)),
+                      shape=(3, m.n_edges))  # fmt: skip
+    se.crossing_rotation(m, edges)
+    assert se.crossing_solves(m).edges.size == 0
+    ref = se.detail_offsets(m, N, W)
+    se.crossing_solves(m).keep(edges, np.zeros((edges.size, m.n_face_groups)))  # wrong rows
+    np.testing.assert_array_equal(se.detail_offsets(m, N, W), ref)
+    assert np.abs(ref).max() > 0.1
