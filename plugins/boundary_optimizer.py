@@ -295,11 +295,17 @@ def potentials(
     nV = mesh.n_vertices
     Kbar = mesh.angle_defect
     inner = mesh.interior_vertices
-    Kint = TWO_PI * vertex_idx / N  # (n+1, |V|), 0 on the boundary
     psi = np.empty((n + 1, nV))
     psi[0], psi[n] = psi0, psi1
     closed = bool(inner.all())  # no boundary: no masked copies of (n+1, |V|) arrays
-    x_int = Kint - Kbar[None, :] if closed else np.where(inner[None, :], Kint - Kbar[None, :], 0.0)
+    # the interior curvature minus K̄ (0 on the boundary); the prescribed curvature
+    # ``Kint = 2π I / N`` itself is formed only after the solves (the same doubles): one
+    # (n+1, |V|) array less at the peak (0.8 GB at 1M faces × 200 frames)
+    if closed:
+        x_int = TWO_PI * vertex_idx / N
+        x_int -= Kbar[None, :]
+    else:
+        x_int = np.where(inner[None, :], TWO_PI * vertex_idx / N - Kbar[None, :], 0.0)
     iters = 0
     bmask = mesh.topology.boundary_vertex_mask & ~mesh.ears
     bverts = np.flatnonzero(bmask)
@@ -330,6 +336,7 @@ def potentials(
         del Y  # (|V|, n−1): at 1M faces × 200 frames each such array is 0.8 GB
     del x_int
     # curvature of every frame: interior prescribed, boundary from the potential
+    Kint = TWO_PI * vertex_idx / N  # (n+1, |V|), 0 on the boundary
     lap = _rows_product(mesh.laplacian, psi)
     K = Kint if closed else np.where(inner[None, :], Kint, lap + Kbar[None, :])
     del Kint
