@@ -73,6 +73,7 @@ from pydantic import BaseModel, ConfigDict, Field
 
 from polarinterp.errors import SolverError
 from polarinterp.mesh import TriMesh
+from polarinterp.numerics.rows import rows_product
 from polarinterp.stages.boundary_optimizer import (
     BoundaryOptimizer,
     BoundaryProblem,
@@ -227,18 +228,6 @@ def lap_pinv(mesh: TriMesh, rhs: np.ndarray) -> np.ndarray:
     return psi
 
 
-def _rows_product(A: Any, X: np.ndarray) -> np.ndarray:
-    """``(A @ Xᵀ)ᵀ`` ``(k, m)`` for ``X`` ``(k, n)``: one sparse matrix-vector product per row.
-
-    The same sums in the same order as scipy's product on all rows at once (CSR or CSC
-    alike), without its copies of ``Xᵀ`` and of the result into C order.
-    """
-    out = np.empty((X.shape[0], A.shape[0]))
-    for k in range(X.shape[0]):
-        out[k] = A @ X[k]
-    return out
-
-
 def _keyframe_potentials(mesh: TriMesh, problem: BoundaryProblem) -> tuple[np.ndarray, np.ndarray]:
     """The keyframes' ``ψ_v``: the problem's, else ``Δ0⁺(K − K̄)`` of their curvatures."""
     Kbar = mesh.angle_defect
@@ -337,7 +326,7 @@ def potentials(
     del x_int
     # curvature of every frame: interior prescribed, boundary from the potential
     Kint = TWO_PI * vertex_idx / N  # (n+1, |V|), 0 on the boundary
-    lap = _rows_product(mesh.laplacian, psi)
+    lap = rows_product(mesh.laplacian, psi)
     K = Kint if closed else np.where(inner[None, :], Kint, lap + Kbar[None, :])
     del Kint
     keep = ~mesh.ears & inner

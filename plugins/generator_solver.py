@@ -86,6 +86,7 @@ from pydantic import BaseModel, ConfigDict, Field
 
 from polarinterp.errors import SolverError
 from polarinterp.mesh import TriMesh
+from polarinterp.numerics.rows import rows_product
 from polarinterp.stages.generator_solver import (
     GeneratorProblem,
     GeneratorSequence,
@@ -366,10 +367,7 @@ def chain_terms(mesh: TriMesh, problem: GeneratorProblem) -> _Chain:
             theta_ex[:, ~mesh.interior_edges] = 0.0
         # one matrix-vector product per frame: the same sums as ``(Gen @ θ_exᵀ)ᵀ``
         # without scipy's C-order copy of ``θ_exᵀ`` (|E| × b for a 2g × |E| product)
-        gens = np.empty((theta_ex.shape[0], ng))
-        for j in range(theta_ex.shape[0]):
-            gens[j] = Gen @ theta_ex[j]
-        gb = mesh.generator_defect[None, :] + gens  # (b, 2g)
+        gb = mesh.generator_defect[None, :] + rows_product(Gen, theta_ex)  # (b, 2g)
         u = theta_ex - (Hm @ (Pinv @ gb.T)).T
         du = np.diff(u if u_prev is None else np.vstack([u_prev, u]), axis=0)
         mb = -np.linalg.solve(Q, A.T @ du.T).T

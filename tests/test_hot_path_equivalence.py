@@ -73,7 +73,7 @@ def test_lap_pinv_equals_the_masked_rows_code(name: str) -> None:
 
 @pytest.mark.parametrize("name", ["torus", "annulus", "genus3"])
 def test_rows_product_equals_scipys_all_rows_product(name: str) -> None:
-    from polarinterp.plugins.boundary_optimizer import _rows_product
+    from polarinterp.numerics.rows import rows_product as _rows_product
 
     mesh = generated(name)
     X = np.random.default_rng(7).normal(0.0, 1.0, (11, mesh.n_vertices))

@@ -31,7 +31,7 @@ def client():
     """A LocalCluster of 2 worker processes (one thread each) on 127.0.0.1."""
     import logging
 
-    from polarinterp.study.executor import PINNED_THREADS
+    from polarinterp.threads import PINNED_THREADS
 
     cluster = distributed.LocalCluster(
         n_workers=2, threads_per_worker=1, processes=True, host="127.0.0.1",

@@ -66,6 +66,7 @@ from polarinterp.numerics.patch_qp import (
     patch_system,
     rows_coo,
 )
+from polarinterp.numerics.rows import rows_product
 
 __all__ = [
     "LegalizeResult",
@@ -159,10 +160,7 @@ def interior_rotation(mesh: TriMesh, connection: np.ndarray, psi_f: np.ndarray) 
     st = _structure(mesh)
     g = np.atleast_2d(connection)
     psi = np.atleast_2d(psi_f)
-    A = st.d1T_in
-    th = np.empty((psi.shape[0], A.shape[0]))
-    for k in range(psi.shape[0]):
-        th[k] = A @ psi[k]
+    th = rows_product(st.d1T_in, psi)
     th += np.take(g, st.inner_idx, axis=1)
     return th
 

@@ -90,7 +90,7 @@ def open_client(scheduler: str | None, workers: int | None) -> tuple[Any, Any]:
             "running a study needs dask.distributed: pip install 'polarinterp[study]' "
             "(or use --sync)"
         ) from None
-    from polarinterp.study.executor import PINNED_THREADS
+    from polarinterp.threads import PINNED_THREADS
 
     if scheduler is not None:
         try:

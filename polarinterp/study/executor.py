@@ -33,7 +33,7 @@ from typing import Any
 
 from polarinterp.threads import PINNED_THREADS
 
-__all__ = ["PINNED_THREADS", "Executor", "ExecutorDiedError", "main"]
+__all__ = ["Executor", "ExecutorDiedError", "main"]
 
 _HEADER = struct.Struct(">Q")
 STARTUP_TIMEOUT_S = 300.0
