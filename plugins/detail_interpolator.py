@@ -31,8 +31,10 @@ function gets the smallest local correction that brings it under ``(1 − margin
 (:mod:`polarinterp.numerics.legalize`), so that the field shows principal matching
 exactly the prescribed singularities. Before that, ``DetailProblem.offsets`` (the
 sub-edge positions of travelling singularities, :mod:`polarinterp.numerics.subedge`) are
-added to the optimum; a frame that cannot be made legal with its offset is legalised
-without it. The stage's objective is eq. 8 at the returned (offset, corrected) detail;
+added to the optimum (and the sum re-centred to mean zero) in every frame whose offset is
+not zero (a frame with a zero offset keeps the optimum's own values, bit for bit); a
+frame that cannot be made legal with its offset is legalised without it. The stage's
+objective is eq. 8 at the returned (offset, corrected) detail;
 ``legalization.objective_before`` keeps the unconstrained optimum.
 The two agree to 1e-8.
 
@@ -59,6 +61,7 @@ from pydantic import BaseModel, ConfigDict, Field
 from polarinterp.errors import InputError, SolverError
 from polarinterp.mesh import TriMesh
 from polarinterp.numerics.legalize import WarmStart, interior_rotation
+from polarinterp.numerics.rows import column_blocks, rows_product
 from polarinterp.numerics.subedge import legalize_with_offsets, release_crossing_solves
 from polarinterp.stages.detail_interpolator import (
     DetailInterpolator,
@@ -174,9 +177,13 @@ def detail_sequence(
             raise InputError(
                 f"detail_interpolator '{name}': offsets must be {out.shape}, got {offsets.shape}"
             )
-        full = out[1:n] + offsets[1:n]
-        out[1:n] = full - full.mean(axis=1, keepdims=True)
-        objective = None  # at what is returned, once it is known (below)
+        moved = 1 + np.flatnonzero(np.any(offsets[1:n] != 0.0, axis=1))  # zero rows: as none
+        if moved.size:
+            full = out[moved] + offsets[moved]
+            out[moved] = full - full.mean(axis=1, keepdims=True)
+            objective = None  # at what is returned, once it is known (below)
+        else:
+            offsets = None
     legal = None
     if options.legalize:
         if problem.N is None:
@@ -278,29 +285,36 @@ class ClosedDetailStream(DetailStream):
         self.dropped: list[int] = []
         self.changed = False
         self.warm = WarmStart()  # the last QP's active set, handed on from block to block
+        # the keyframes' rotations on the interior edges, once: every block's legalisation
+        # is bounded by them (the same rows interior_rotation gives stacked with a block)
+        self.th_keys: tuple[np.ndarray, np.ndarray] | None = None
+        if options.legalize:
+            th = interior_rotation(mesh, np.stack([self.g0, self.gn]),
+                                   np.stack([self.psi0, self.psi1]))  # fmt: skip
+            self.th_keys = (th[0], th[1])
 
-    def _accumulate(
-        self, g: np.ndarray, opt: np.ndarray, out: np.ndarray,
-        known: tuple[np.ndarray, np.ndarray] | None,
-    ) -> None:
-        """Eq. 8's steps of the block; ``known``: ``(rows, θ of out's rows)`` from the
-        legalisation (``out``'s other rows are ``opt``'s)."""
-        th_opt = interior_rotation(self.mesh, g, opt)
-        if known is not None:
-            th_out = th_opt.copy()
-            th_out[known[0]] = known[1]
-        elif out is opt:
-            th_out = th_opt
-        else:
-            th_out = interior_rotation(self.mesh, g, out)
-        for k in range(out.shape[0]):
+    def _accumulate(self, th_opt: np.ndarray, th_out: np.ndarray) -> None:
+        """Eq. 8's steps of the block from the rotations of its rows ``(rows, |E_int|)``:
+        ``th_opt`` at the unconstrained optimum, ``th_out`` of what is handed out (the
+        same array where the two are the same: each step's sum is then formed once)."""
+        for k in range(th_opt.shape[0]):
+            a, b = th_opt[k], th_out[k] if th_out is not th_opt else th_opt[k]
             if self.prev is not None:
-                self.optimum += 0.5 * float(((th_opt[k] - self.prev[0]) ** 2).sum())
-                self.objective += 0.5 * float(((th_out[k] - self.prev[1]) ** 2).sum())
-            self.prev = (th_opt[k], th_out[k])
+                step = 0.5 * float(((a - self.prev[0]) ** 2).sum())
+                self.optimum += step
+                if b is a and self.prev[1] is self.prev[0]:
+                    self.objective += step
+                else:
+                    self.objective += 0.5 * float(((b - self.prev[1]) ** 2).sum())
+            self.prev = (a, b)
 
     def frames(self, start: int, stop: int) -> np.ndarray:
-        """Detail functions of frames ``start..stop−1`` (consecutive blocks, in order)."""
+        """Detail functions of frames ``start..stop−1`` (consecutive blocks, in order).
+
+        Each row's rotations on the interior edges are formed once: at the optimum (eq.
+        8's objective), with the offsets (when there are any), and handed to the
+        legalisation, which returns those of what it hands back.
+        """
         if start != self.next or not start < stop <= self.n + 1:
             raise InputError(
                 f"detail_interpolator '{self.name}': frames {start}..{stop - 1} requested, "
@@ -316,13 +330,22 @@ class ClosedDetailStream(DetailStream):
             out[0] = self.psi0
         if stop == n + 1:
             out[-1] = self.psi1
-        if ks.size:
-            beta = mesh.face_laplacian_factor.solve(mesh.d1_reduced @ g[rows].T)
+        if ks.size:  # rows r0..r1−1 (consecutive)
+            r0, r1 = int(rows[0]), int(rows[-1]) + 1
+            # d1_r g^k per frame, (|F_r|, k) in Fortran order: the values of
+            # ``d1_r @ g[rows].T`` without its copy of the rows into C order
+            rhs = rows_product(mesh.d1_reduced, g[r0:r1]).T
+            beta = mesh.face_laplacian_factor.solve(rhs)
             t = ks / n
             phi = np.outer(self.a0, 1 - t) + np.outer(self.a1, t)
-            full = (phi - beta)[mesh.face_group].T
-            out[rows] = full - full.mean(axis=1, keepdims=True)
-        opt = out.copy() if ks.size else out
+            phi -= beta
+            full = phi[mesh.face_group]  # (|F|, k): frames as columns
+            mean = full.mean(axis=0)  # the sums of ``full.T.mean(axis=1)``, the same bits
+            for c in column_blocks(mesh.n_faces, r1 - r0):  # out's rows = fullᵀ − mean
+                np.subtract(full[c].T, mean[:, None], out=out[r0:r1, c])
+            del rhs, beta, phi, full
+        th_opt = interior_rotation(mesh, g, out)  # at eq. 8's optimum, every row
+        th = th_opt  # of out
         off = None
         if ks.size and self.problem.offsets is not None:
             off = np.asarray(self.problem.offsets[start:stop], dtype=float)
@@ -331,30 +354,45 @@ class ClosedDetailStream(DetailStream):
                     f"detail_interpolator '{self.name}': offsets must be "
                     f"({n + 1}, {mesh.n_faces}), got rows of shape {off.shape[1:]}"
                 )
-            full = out[rows] + off[rows]
-            out[rows] = full - full.mean(axis=1, keepdims=True)
-        known = None
+            moved = rows[np.any(off[rows] != 0.0, axis=1)]  # a zero row changes nothing
+            if moved.size:
+                full = out[moved] + off[moved]
+                out[moved] = full - full.mean(axis=1, keepdims=True)
+                th = th_opt.copy()
+                th[moved] = interior_rotation(mesh, g[moved], out[moved])
+            else:
+                off = None
         if self.options.legalize and ks.size:
-            known = (rows, self._legalize(g, out, off, ks, rows))
-        self._accumulate(g, opt, out, known)
+            th_rows, same = self._legalize(g, out, off, ks, rows, th[rows])
+            if not same:  # the legalisation's rotations of the rows it handed back
+                th = th.copy() if th is th_opt else th
+                th[rows] = th_rows
+        self._accumulate(th_opt, th)
         return out
 
     def _legalize(
         self, g: np.ndarray, out: np.ndarray, off: np.ndarray | None, ks: np.ndarray,
-        rows: np.ndarray,
-    ) -> np.ndarray:
-        """Legalise the block's interior frames, stacked between the two keyframes;
-        returns their rotations on the interior edges ``(len(rows), |E_int|)``."""
-        assert self.problem.N is not None
-        gs = np.vstack([self.g0[None], g[rows], self.gn[None]])
+        rows: np.ndarray, th_rows: np.ndarray,
+    ) -> tuple[np.ndarray, bool]:
+        """Legalise the block's interior frames, stacked between the two keyframes.
+
+        ``th_rows`` are the rotations of ``out[rows]`` on the interior edges. Returns
+        those of the rows handed back ``(len(rows), |E_int|)`` and whether they are
+        ``th_rows``' values (no offset and no correction: nothing changed).
+        """
+        assert self.problem.N is not None and self.th_keys is not None
+        theta = np.empty((rows.size + 2, th_rows.shape[1]))
+        theta[0], theta[1:-1], theta[-1] = self.th_keys[0], th_rows, self.th_keys[1]
+        gs = None  # read only for the offsets (their snapped fields)
         ps = np.vstack([self.psi0[None], out[rows], self.psi1[None]])
         os_ = None
         if off is not None:
+            gs = np.vstack([self.g0[None], g[rows], self.gn[None]])
             os_ = np.zeros_like(ps)
             os_[1:-1] = off[rows]
         lr, dropped = legalize_with_offsets(
             self.mesh, int(self.problem.N), gs, ps, os_, margin=self.options.margin,
-            warm=self.warm,
+            warm=self.warm, theta_in=theta,
         )  # fmt: skip
         frame = {j + 1: int(k) for j, k in enumerate(ks)}
         part = lr.to_dict()
@@ -371,7 +409,7 @@ class ClosedDetailStream(DetailStream):
             self.changed = True
             out[rows] = lr.psi_f[1:-1]
         assert lr.theta_in is not None
-        return lr.theta_in[1:-1]
+        return lr.theta_in[1:-1], off is None and not lr.corrected
 
     def result(self) -> DetailSequence:
         """Objective, status and legalisation of the whole solution (``psi_f`` ``None``)."""

@@ -86,7 +86,7 @@ from pydantic import BaseModel, ConfigDict, Field
 
 from polarinterp.errors import SolverError
 from polarinterp.mesh import TriMesh
-from polarinterp.numerics.rows import rows_product
+from polarinterp.numerics.rows import column_blocks, rows_product
 from polarinterp.stages.generator_solver import (
     GeneratorProblem,
     GeneratorSequence,
@@ -368,10 +368,25 @@ def chain_terms(mesh: TriMesh, problem: GeneratorProblem) -> _Chain:
         # one matrix-vector product per frame: the same sums as ``(Gen @ θ_exᵀ)ᵀ``
         # without scipy's C-order copy of ``θ_exᵀ`` (|E| × b for a 2g × |E| product)
         gb = mesh.generator_defect[None, :] + rows_product(Gen, theta_ex)  # (b, 2g)
-        u = theta_ex - (Hm @ (Pinv @ gb.T)).T
-        du = np.diff(u if u_prev is None else np.vstack([u_prev, u]), axis=0)
+        hx = Hm @ (Pinv @ gb.T)  # (|E|, b)
+        u = np.empty(theta_ex.shape)  # θ_ex − hxᵀ, hx read in blocks of columns
+        for c in column_blocks(u.shape[1], u.shape[0]):
+            np.subtract(theta_ex[:, c], hx[c].T, out=u[:, c])
+        del hx
+        # the steps u^k − u^{k−1} (the previous block's last frame first), written into
+        # one array: the subtractions of ``np.diff`` of the stacked rows, without the stack
+        du = np.empty((u.shape[0] - (u_prev is None), u.shape[1]))
+        if u_prev is None:
+            np.subtract(u[1:], u[:-1], out=du)
+        else:
+            np.subtract(u[0], u_prev[0], out=du[0])
+            np.subtract(u[1:], u[:-1], out=du[1:])
         mb = -np.linalg.solve(Q, A.T @ du.T).T
-        const += 0.5 * float(((du + mb @ A.T) ** 2).sum())
+        r = mb @ A.T  # the residual du + mb Aᵀ, squared, in place (the same sums)
+        r += du
+        np.square(r, out=r)
+        const += 0.5 * float(r.sum())
+        del r
         g[k0:k1] = gb
         m[k0 - (u_prev is not None) : k1 - 1] = mb
         u_prev = u[-1:]

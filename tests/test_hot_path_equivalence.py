@@ -195,3 +195,48 @@ def test_heat_operators_gradient_equals_the_coo_construction(name: str) -> None:
     Gr2, Lr2 = _heat_gradient_ref(V2, F)
     _same_csr(G2, Gr2)
     _same_csr(L2, Lr2)
+
+
+def _exact_connection_ref(mesh: TriMesh, psi_v):  # scipy's all-frames product, transposed
+    psi = np.asarray(psi_v, dtype=float)
+    theta = (mesh.star1[:, None] * (mesh.d0 @ np.atleast_2d(psi).T)).T
+    theta[:, ~mesh.interior_edges] = 0.0
+    return theta[0] if psi.ndim == 1 else theta
+
+
+def _smooth_connection_ref(mesh: TriMesh, psi_v, alpha):
+    g = np.atleast_2d(_exact_connection_ref(mesh, psi_v))
+    a = np.atleast_2d(np.asarray(alpha, dtype=float))
+    if a.shape[1]:
+        g = g + (mesh.harmonic @ a.T).T
+        g[:, ~mesh.interior_edges] = 0.0
+    return g[0] if np.ndim(psi_v) == 1 else g
+
+
+@pytest.mark.parametrize("name", ["torus", "annulus", "genus2", "disk"])
+def test_connections_equal_the_all_frames_products_in_c_order(name: str) -> None:
+    from polarinterp.numerics.connection import exact_connection, smooth_connection
+
+    mesh = generated(name)
+    rng = np.random.default_rng(9)
+    k, ng = 19, 2 * mesh.genus
+    psi = rng.normal(0.0, 0.5, (k, mesh.n_vertices))
+    psi[2] = 0.0  # a zero frame: 0.0, never -0.0
+    alpha = rng.normal(0.0, 0.5, (k, ng))
+    for p, a in ((psi, alpha), (psi[::3], alpha[::3]), (psi[0], alpha[0])):
+        got, ref = exact_connection(mesh, p), _exact_connection_ref(mesh, p)
+        _same_bits(got, ref)
+        assert got.flags.c_contiguous
+        got, ref = smooth_connection(mesh, p, a), _smooth_connection_ref(mesh, p, a)
+        _same_bits(got, ref)
+        assert got.flags.c_contiguous
+
+
+def test_column_blocks_cover_the_columns_once() -> None:
+    from polarinterp.numerics.rows import BLOCK_BYTES, column_blocks
+
+    for m, k in ((0, 3), (1, 1), (511, 16), (150_000, 16), (10_000, 4096)):
+        cs = list(column_blocks(m, k))
+        assert np.array_equal(np.concatenate([np.arange(m)[c] for c in cs] or [[]]), np.arange(m))
+        assert all(c.stop - c.start >= min(512, m) for c in cs[:-1])
+        assert all((c.stop - c.start) * 8 * k <= max(BLOCK_BYTES, 512 * 8 * k) for c in cs)

@@ -10,7 +10,12 @@ part :math:`g = ⋆_1 d_0 ψ_v + Hα` (§6–§7) and the detail part (§8) sepa
 stage and the runner build these forms here, one place for the formula.
 
 Every function takes one frame (``psi_v`` of shape ``(|V|,)``) or many, frames first
-(``(k, |V|)``), and returns ``(|E|,)`` or ``(k, |E|)`` in radians.
+(``(k, |V|)``), and returns ``(|E|,)`` or ``(k, |E|)`` in radians, frames as C-ordered
+rows (what every consumer reads row by row: the legalisation's rotations, eq. 8's
+right-hand sides, eq. 7's chain terms; a Fortran-ordered block, as scipy's product of
+all frames at once leaves it, made each of them read with a stride of ``k`` doubles, up
+to 2x slower at 100k faces). The products are one sparse product per frame
+(:func:`~polarinterp.numerics.rows.rows_product`): the same sums, the same bits.
 """
 
 from __future__ import annotations
@@ -18,6 +23,7 @@ from __future__ import annotations
 import numpy as np
 
 from polarinterp.mesh import TriMesh
+from polarinterp.numerics.rows import column_blocks, rows_product
 
 __all__ = [
     "detail_connection",
@@ -40,8 +46,10 @@ def exact_connection(mesh: TriMesh, psi_v: np.ndarray) -> np.ndarray:
     ndarray, shape (|E|,) or (k, |E|)
     """
     psi = np.asarray(psi_v, dtype=float)
-    theta = (mesh.star1[:, None] * (mesh.d0 @ np.atleast_2d(psi).T)).T
-    theta[:, ~mesh.interior_edges] = 0.0
+    theta = rows_product(mesh.d0, np.atleast_2d(psi))  # (k, |E|), C order
+    theta *= mesh.star1[None, :]
+    if not mesh.interior_edges.all():
+        theta[:, ~mesh.interior_edges] = 0.0
     return theta[0] if psi.ndim == 1 else theta
 
 
@@ -62,8 +70,11 @@ def smooth_connection(mesh: TriMesh, psi_v: np.ndarray, alpha: np.ndarray) -> np
     g = np.atleast_2d(exact_connection(mesh, psi_v))
     a = np.atleast_2d(np.asarray(alpha, dtype=float))
     if a.shape[1]:
-        g = g + (mesh.harmonic @ a.T).T
-        g[:, ~mesh.interior_edges] = 0.0
+        h = mesh.harmonic @ a.T  # (|E|, k): added to g's rows in blocks of columns
+        for c in column_blocks(g.shape[1], g.shape[0]):
+            g[:, c] += h[c].T
+        if not mesh.interior_edges.all():
+            g[:, ~mesh.interior_edges] = 0.0
     return g[0] if np.ndim(psi_v) == 1 else g
 
 

@@ -156,12 +156,15 @@ def interior_rotation(mesh: TriMesh, connection: np.ndarray, psi_f: np.ndarray) 
     the product on all frames at once, without that product's two layout copies
     (``psi_fᵀ`` to ``(|F|, k)`` C order and the result back; 2.6x faster on 100k faces
     and 52 frames, bit for bit the same: ``tests/test_vectorised_equivalence.py``).
+    On a closed mesh every edge is interior and ``connection`` is added as it is (the
+    gather of all its columns is a copy: the same sums); else its interior columns are
+    gathered by fancy index (half the time of ``np.take(…, axis=1)``, the same values).
     """
     st = _structure(mesh)
     g = np.atleast_2d(connection)
     psi = np.atleast_2d(psi_f)
     th = rows_product(st.d1T_in, psi)
-    th += np.take(g, st.inner_idx, axis=1)
+    th += g if st.closed else g[:, st.inner_idx]
     return th
 
 
@@ -319,6 +322,7 @@ class _Structure:
         t = mesh.topology
         self.inner = mesh.interior_edges
         self.inner_idx = np.flatnonzero(self.inner)
+        self.closed = bool(self.inner_idx.size == mesh.n_edges)  # every edge interior
         self.ie = t.edges[self.inner]
         self.iv = mesh.interior_vertices
         self.d0T = sp.csr_matrix(mesh.d0.T)
@@ -482,7 +486,7 @@ def _legal_correction(
 def legalize_detail(
     mesh: TriMesh,
     N: int,
-    connection: np.ndarray,
+    connection: np.ndarray | None,
     psi_f: np.ndarray,
     *,
     fixed: Sequence[int] = (0, -1),
@@ -497,8 +501,9 @@ def legalize_detail(
     ----------
     mesh : TriMesh
     N : int
-    connection : (n+1, |E|) float
-        ``g^k = ⋆1 d0 ψ_v^k + Hα^k`` (no detail part), radians.
+    connection : (n+1, |E|) float or None
+        ``g^k = ⋆1 d0 ψ_v^k + Hα^k`` (no detail part), radians; read only to form
+        ``theta_in`` (``None`` when that is given).
     psi_f : (n+1, |F|) float
         Detail functions (eq. 8), radians.
     fixed : sequence of int
@@ -521,15 +526,18 @@ def legalize_detail(
     """
     if not 0.0 <= margin < 1.0:
         raise InputError(f"legalize margin must be in [0, 1), got {margin!r}")
-    g = np.atleast_2d(np.asarray(connection, dtype=float))
+    if connection is None and theta_in is None:
+        raise InputError("legalize_detail: connection is needed without theta_in")
+    g = None if connection is None else np.atleast_2d(np.asarray(connection, dtype=float))
     psi = np.asarray(psi_f, dtype=float)
     copied = False  # copy on the first correction only (frames × faces can be GBs)
-    n1 = g.shape[0]
+    n1 = np.atleast_2d(theta_in).shape[0] if g is None else g.shape[0]
     keys = sorted({int(k) % n1 for k in fixed})
     st = _structure(mesh)
     ii = st.inner_idx
     # every frame's rotation on the interior edges at once (frames, |E_int|)
     if theta_in is None:
+        assert g is not None
         theta_in = interior_rotation(mesh, g, psi)
     elif theta_in.shape != (n1, ii.size):
         raise InputError(f"theta_in must be {(n1, ii.size)}, got {theta_in.shape}")

@@ -48,6 +48,7 @@ from collections.abc import Sequence
 import numpy as np
 import scipy.sparse as sp
 
+from polarinterp.errors import InputError
 from polarinterp.mesh import TriMesh
 from polarinterp.numerics.legalize import (
     LegalizeResult,
@@ -397,13 +398,14 @@ def detail_offsets(mesh: TriMesh, N: int, flow: sp.spmatrix | np.ndarray) -> np.
 def legalize_with_offsets(
     mesh: TriMesh,
     N: int,
-    connection: np.ndarray,
+    connection: np.ndarray | None,
     psi_f: np.ndarray,
     offsets: np.ndarray | None,
     *,
     margin: float = 0.05,
     rings: Sequence[int] = (2, 4, 8, 16),
     warm: WarmStart | None = None,
+    theta_in: np.ndarray | None = None,
 ) -> tuple[LegalizeResult, list[int]]:
     """:func:`~polarinterp.numerics.legalize.legalize_detail`, falling back per frame.
 
@@ -419,8 +421,9 @@ def legalize_with_offsets(
     ----------
     mesh : TriMesh
     N : int
-    connection : (n+1, |E|) float
-        The smooth connection ``g^k``.
+    connection : (n+1, |E|) float or None
+        The smooth connection ``g^k`` (``None`` only with ``theta_in`` and no
+        ``offsets``: it is then not read).
     psi_f : (n+1, |F|) float
         Detail functions including ``offsets``.
     offsets : (n+1, |F|) float or None
@@ -430,6 +433,10 @@ def legalize_with_offsets(
         Patch radii of :func:`~polarinterp.numerics.legalize.legalize_detail`.
     warm : WarmStart, optional
         Its active-set hint (updated in place; the optimum does not depend on it).
+    theta_in : (n+1, |E_int|) float, optional
+        :func:`~polarinterp.numerics.legalize.interior_rotation` of
+        ``(connection, psi_f)`` when the caller has it (the same values; taken over and
+        changed in place: ``result.theta_in`` is this array or a copy of it).
 
     Returns
     -------
@@ -440,9 +447,13 @@ def legalize_with_offsets(
         Frames whose offset was removed.
     """
     upfront: list[int] = []
-    g = np.asarray(connection, dtype=float)
-    theta = interior_rotation(mesh, g, psi_f)  # of every frame, handed to the legalisation
+    if connection is None and (theta_in is None or offsets is not None):
+        raise InputError("legalize_with_offsets: connection is needed without theta_in "
+                         "or with offsets")  # fmt: skip
+    g = None if connection is None else np.asarray(connection, dtype=float)
+    theta = interior_rotation(mesh, g, psi_f) if theta_in is None else theta_in
     if offsets is not None:
+        assert g is not None
         # a frame the offset leaves further from legal than the snapped field (crowded
         # pairs being created or annihilated: their offsets add up on shared edges) starts
         # from the snapped field: legalising it from the offset would need a far larger
@@ -469,6 +480,7 @@ def legalize_with_offsets(
     if not first.failed or offsets is None:
         return first, upfront
     failed = sorted(first.failed)
+    assert g is not None  # offsets: the connection was given
     retry = np.array(first.psi_f, dtype=float, copy=True)
     retry[failed] -= np.asarray(offsets, dtype=float)[failed]
     theta = first.theta_in  # of first's result; the retried rows' again
