@@ -240,3 +240,44 @@ def test_column_blocks_cover_the_columns_once() -> None:
         assert np.array_equal(np.concatenate([np.arange(m)[c] for c in cs] or [[]]), np.arange(m))
         assert all(c.stop - c.start >= min(512, m) for c in cs[:-1])
         assert all((c.stop - c.start) * 8 * k <= max(BLOCK_BYTES, 512 * 8 * k) for c in cs)
+
+
+@pytest.mark.parametrize("scale", [1, 2, 3, 4, 6, 0.5])
+def test_unit_phase_is_the_complex_exponential(scale) -> None:
+    from polarinterp.numerics.power_forms import unit_phase
+
+    rng = np.random.default_rng(10)
+    x = rng.normal(0.0, 4.0, (7, 1001))
+    x[0, :5] = -0.0
+    x[0, 5:10] = 0.0
+    x[1, :4] = [1e300, -1e300, 1e-310, -1e-310]  # huge and subnormal
+    x[2] *= 1e6
+    for a in (x, x[::2], x[3], x.T):  # views, a 1-d frame, Fortran order
+        got, ref = unit_phase(a, scale), np.exp(1j * scale * a)
+        _same_bits(np.ascontiguousarray(got), np.ascontiguousarray(ref))
+    assert unit_phase(x, scale).flags.c_contiguous
+
+
+def test_tree_reconstruction_and_power_forms_equal_the_exponential_code() -> None:
+    from polarinterp.plugins.reconstructor import TreeReconstructor
+
+    from polarinterp.numerics.power_forms import face_weights, unit_power_forms
+    from polarinterp.stages import ReconstructionProblem
+
+    for name in ("torus", "annulus", "genus2"):
+        mesh = generated(name)
+        rng = np.random.default_rng(11)
+        g = rng.normal(0.0, 0.3, (6, mesh.n_edges))
+        g[:, ~mesh.interior_edges] = 0.0
+        psi = rng.normal(0.0, 0.3, (6, mesh.n_faces))
+        rec = TreeReconstructor().reconstruct(mesh, ReconstructionProblem(3, g, psi, 7))
+        tree = mesh.dual_tree
+        phi = tree.integrate(mesh.transport[None, :] + g, psi[:, tree.root]) - psi
+        _same_bits(rec.vectors, np.exp(1j * (phi - phi[:, 7:8])))  # the earlier _frames
+        ang = np.angle(rec.vectors)
+        for weights in ("uniform", "area"):
+            wf = face_weights(mesh, weights)
+            ref = np.exp(1j * 3 * ang)
+            if wf is not None:
+                ref *= wf[None, :]
+            _same_bits(unit_power_forms(wf, 3, ang), ref)
