@@ -60,7 +60,7 @@ from pydantic import BaseModel, ConfigDict, Field
 
 from polarinterp.errors import InputError, SolverError
 from polarinterp.mesh import TriMesh
-from polarinterp.numerics.legalize import WarmStart, interior_rotation
+from polarinterp.numerics.legalize import LegalizeResult, WarmStart, interior_rotation
 from polarinterp.numerics.rows import column_blocks, rows_product
 from polarinterp.numerics.subedge import legalize_with_offsets, release_crossing_solves
 from polarinterp.stages.detail_interpolator import (
@@ -313,7 +313,10 @@ class ClosedDetailStream(DetailStream):
 
         Each row's rotations on the interior edges are formed once: at the optimum (eq.
         8's objective), with the offsets (when there are any), and handed to the
-        legalisation, which returns those of what it hands back.
+        legalisation, which returns those of what it hands back. The block's detail
+        functions and rotations are written between rows for the two keyframes', so that
+        the legalisation's stack (keyframe, the block's interior frames, keyframe) is a
+        view, not a copy.
         """
         if start != self.next or not start < stop <= self.n + 1:
             raise InputError(
@@ -321,9 +324,11 @@ class ClosedDetailStream(DetailStream):
                 f"expected the block starting at frame {self.next}"
             )
         self.next = stop
-        mesh, n = self.mesh, self.n
+        mesh, n, nb = self.mesh, self.n, stop - start
         g = np.asarray(self.problem.connection[start:stop], dtype=float)
-        out = np.empty((stop - start, mesh.n_faces))
+        buf = np.empty((nb + 2, mesh.n_faces))  # psi0, the block's rows, psi1
+        buf[0], buf[-1] = self.psi0, self.psi1
+        out = buf[1:-1]
         ks = np.arange(max(start, 1), min(stop, n))  # the interior frames of the block
         rows = ks - start
         if start == 0:
@@ -344,7 +349,14 @@ class ClosedDetailStream(DetailStream):
             for c in column_blocks(mesh.n_faces, r1 - r0):  # out's rows = fullᵀ − mean
                 np.subtract(full[c].T, mean[:, None], out=out[r0:r1, c])
             del rhs, beta, phi, full
-        th_opt = interior_rotation(mesh, g, out)  # at eq. 8's optimum, every row
+        legal = self.options.legalize and ks.size > 0
+        tbuf = None  # th_keys[0], the block's rotations, th_keys[1]
+        if legal:
+            assert self.th_keys is not None
+            tbuf = np.empty((nb + 2, self.th_keys[0].size))
+            tbuf[0], tbuf[-1] = self.th_keys
+        # at eq. 8's optimum, every row of the block
+        th_opt = interior_rotation(mesh, g, out, None if tbuf is None else tbuf[1:-1])
         th = th_opt  # of out
         off = None
         if ks.size and self.problem.offsets is not None:
@@ -358,34 +370,46 @@ class ClosedDetailStream(DetailStream):
             if moved.size:
                 full = out[moved] + off[moved]
                 out[moved] = full - full.mean(axis=1, keepdims=True)
-                th = th_opt.copy()
+                if tbuf is not None:
+                    tbuf = tbuf.copy()  # th_opt stays the optimum's
+                    th = tbuf[1:-1]
+                else:
+                    th = th_opt.copy()
                 th[moved] = interior_rotation(mesh, g[moved], out[moved])
             else:
                 off = None
-        if self.options.legalize and ks.size:
-            th_rows, same = self._legalize(g, out, off, ks, rows, th[rows])
-            if not same:  # the legalisation's rotations of the rows it handed back
-                th = th.copy() if th is th_opt else th
-                th[rows] = th_rows
+        if legal:
+            assert tbuf is not None
+            # the stack: the keyframes' rows unless the block holds them itself
+            a, b = (1 if start == 0 else 0), (nb + 1 if stop == n + 1 else nb + 2)
+            theta = tbuf[a:b]  # th's rows inside: corrected in place
+            lr, changed = self._legalize(g, buf[a:b], theta, off, ks, rows)
+            assert lr.theta_in is not None
+            if lr.corrected and th is th_opt:  # the optimum's rows, for the objective
+                th = th_opt.copy()
+                c = rows[np.asarray(lr.corrected, dtype=np.int64) - 1]
+                th_opt[c] = interior_rotation(mesh, g[c], out[c])
+            if lr.theta_in is not theta:
+                th[rows] = lr.theta_in[1:-1]
+            if changed:
+                out[rows] = lr.psi_f[1:-1]
         self._accumulate(th_opt, th)
         return out
 
     def _legalize(
-        self, g: np.ndarray, out: np.ndarray, off: np.ndarray | None, ks: np.ndarray,
-        rows: np.ndarray, th_rows: np.ndarray,
-    ) -> tuple[np.ndarray, bool]:
+        self, g: np.ndarray, ps: np.ndarray, theta: np.ndarray, off: np.ndarray | None,
+        ks: np.ndarray, rows: np.ndarray,
+    ) -> tuple[LegalizeResult, bool]:
         """Legalise the block's interior frames, stacked between the two keyframes.
 
-        ``th_rows`` are the rotations of ``out[rows]`` on the interior edges. Returns
-        those of the rows handed back ``(len(rows), |E_int|)`` and whether they are
-        ``th_rows``' values (no offset and no correction: nothing changed).
+        ``ps`` and ``theta`` are that stack's detail functions and their rotations on
+        the interior edges (views of the block's buffers; ``ps`` is not changed,
+        ``theta`` is corrected in place). Returns the result and whether its detail
+        functions are to be handed out (a frame corrected or its offset dropped); the
+        report is added to the stream's.
         """
-        assert self.problem.N is not None and self.th_keys is not None
-        theta = np.empty((rows.size + 2, th_rows.shape[1]))
-        theta[0], theta[1:-1], theta[-1] = self.th_keys[0], th_rows, self.th_keys[1]
-        gs = None  # read only for the offsets (their snapped fields)
-        ps = np.vstack([self.psi0[None], out[rows], self.psi1[None]])
-        os_ = None
+        assert self.problem.N is not None
+        gs = os_ = None  # read only for the offsets (their snapped fields)
         if off is not None:
             gs = np.vstack([self.g0[None], g[rows], self.gn[None]])
             os_ = np.zeros_like(ps)
@@ -405,11 +429,9 @@ class ClosedDetailStream(DetailStream):
         for key, count in part["qp_solves"].items():
             self.legal["qp_solves"][key] += count
         self.dropped += [frame[j] for j in dropped]
-        if lr.corrected or dropped:
-            self.changed = True
-            out[rows] = lr.psi_f[1:-1]
-        assert lr.theta_in is not None
-        return lr.theta_in[1:-1], off is None and not lr.corrected
+        changed = bool(lr.corrected or dropped)
+        self.changed |= changed
+        return lr, changed
 
     def result(self) -> DetailSequence:
         """Objective, status and legalisation of the whole solution (``psi_f`` ``None``)."""

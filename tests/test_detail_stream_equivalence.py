@@ -166,14 +166,20 @@ def test_stream_equals_the_old_blocks_with_corrections(monkeypatch) -> None:
 
 
 def test_stream_equals_the_old_blocks_with_offsets(monkeypatch) -> None:
-    """A ± pair travelling on the torus (spread: sub-edge offsets in every frame)."""
+    """A ± pair travelling on the torus, and the crowded sphere spread: sub-edge offsets
+    in every interior frame, and frames corrected with them."""
     from polarinterp.run import run_config
     from tests.test_stream_run import torus_config
 
     cases = _captured(monkeypatch, lambda: run_config(torus_config(10)))
-    assert cases and all(p.offsets is not None for _, p in cases)
+    m = generated("icosphere:2")
+    f0 = design_from_indices(m, 6, dict.fromkeys(S0, 1)).field
+    f1 = design_from_indices(m, 6, dict.fromkeys(S1, 1)).field
+    stages = {"detail_interpolator": {"name": "closed"}}  # spread: offsets and corrections
+    cases += _captured(monkeypatch, lambda: interp(m, f0, f1, 10, stages=stages))
+    assert len(cases) == 2 and all(p.offsets is not None for _, p in cases)
     for case in cases:
-        _compare(*case)
+        assert _compare(*case)["corrected_frames"]
         _compare(*case, legalize=False)
 
 
@@ -272,3 +278,25 @@ def test_a_zero_offset_row_is_the_optimum_itself(monkeypatch) -> None:
             assert np.abs(got["mixed"][0] - whole["mixed"].psi_f).max() < 1e-10
             if not legalize:  # the zero rows: the optimum's own values
                 _same_bits(got["mixed"][0][[3, 6]], got["none"][0][[3, 6]])
+
+
+def test_legalisation_corrects_exactly_the_frames_over_their_bounds() -> None:
+    """Frames under ``(1 − margin) π/N`` everywhere are passed over without the edge by
+    edge comparison; a frame over it only where a keyframe raised the bound is not
+    corrected; one over its bound on one edge is."""
+    from polarinterp.numerics.legalize import legalize_detail
+
+    m = TriMesh.builtin("torus:24")
+    lim, e0, e1 = np.pi / 4, 10, 200
+    g = np.zeros((5, m.n_edges))
+    g[0, e1] = 0.97 * lim  # keyframe: the bound on e1 is raised to 0.97 π/N
+    g[1, e0] = 0.96 * lim  # over 0.95: corrected
+    g[2, e0] = 0.94 * lim  # under every bound
+    g[3, e1] = 0.965 * lim  # over 0.95 but under e1's raised bound
+    psi = np.zeros((5, m.n_faces))
+    res = legalize_detail(m, 4, g, psi, margin=0.05)
+    assert res.corrected == [1] and res.failed == []
+    th = interior_rotation(m, g, res.psi_f)
+    assert np.abs(th[1]).max() <= 0.95 * lim + 1e-6
+    _same_bits(res.psi_f[[0, 2, 3, 4]], psi[[0, 2, 3, 4]])
+    assert res.max_excess_before == pytest.approx(0.965)

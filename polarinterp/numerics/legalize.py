@@ -145,7 +145,9 @@ def rotation_excess(mesh: TriMesh, N: int, theta: np.ndarray) -> np.ndarray:
     return np.abs(th).max(axis=1) * N / np.pi
 
 
-def interior_rotation(mesh: TriMesh, connection: np.ndarray, psi_f: np.ndarray) -> np.ndarray:
+def interior_rotation(
+    mesh: TriMesh, connection: np.ndarray, psi_f: np.ndarray, out: np.ndarray | None = None
+) -> np.ndarray:
     """``θ = g + d1ᵀψ_f`` on the interior edges, ``(k, |E_int|)`` (C order).
 
     ``connection`` ``(k, |E|)`` and ``psi_f`` ``(k, |F|)``; columns in the order of
@@ -159,11 +161,12 @@ def interior_rotation(mesh: TriMesh, connection: np.ndarray, psi_f: np.ndarray) 
     On a closed mesh every edge is interior and ``connection`` is added as it is (the
     gather of all its columns is a copy: the same sums); else its interior columns are
     gathered by fancy index (half the time of ``np.take(…, axis=1)``, the same values).
+    ``out`` ``(k, |E_int|)``: written there (a caller's preallocated block).
     """
     st = _structure(mesh)
     g = np.atleast_2d(connection)
     psi = np.atleast_2d(psi_f)
-    th = rows_product(st.d1T_in, psi)
+    th = rows_product(st.d1T_in, psi, out)
     th += g if st.closed else g[:, st.inner_idx]
     return th
 
@@ -550,8 +553,16 @@ def legalize_detail(
     if free.size == 0:
         return out
     b_in = bound[ii]
-    excess = excess_of(N, theta_in)[free]
-    needs = np.array([bool((np.abs(theta_in[k]) > b_in).any()) for k in free], dtype=bool)
+    if ii.size:  # max_e |θ_e| per frame; excess_of's values
+        most = np.maximum(theta_in.max(axis=1), -theta_in.min(axis=1))
+        excess = (most * N / np.pi)[free]
+    else:
+        most, excess = np.zeros(n1), np.zeros(free.size)
+    # every bound is at least (1 − margin) π/N: a frame whose rotations all stay under it
+    # needs no comparison edge by edge
+    least = (1.0 - margin) * lim
+    needs = np.array([bool(most[k] > least and (np.abs(theta_in[k]) > b_in).any())
+                      for k in free], dtype=bool)  # fmt: skip
     out.max_excess_before = float(excess.max(initial=0.0))
     out.max_excess_after = float(excess[~needs].max(initial=0.0))
     caps = st.caps(bound) if needs.any() else None

@@ -29,9 +29,11 @@ __all__ = ["BLOCK_BYTES", "column_blocks", "rows_product"]
 BLOCK_BYTES = 1 << 19
 
 
-def rows_product(A: Any, X: np.ndarray) -> np.ndarray:
-    """``(A @ Xᵀ)ᵀ``, shape ``(k, m)``, for a sparse ``A`` ``(m, n)`` and ``X`` ``(k, n)``."""
-    out = np.empty((X.shape[0], A.shape[0]))
+def rows_product(A: Any, X: np.ndarray, out: np.ndarray | None = None) -> np.ndarray:
+    """``(A @ Xᵀ)ᵀ``, shape ``(k, m)``, for a sparse ``A`` ``(m, n)`` and ``X`` ``(k, n)``
+    (written into ``out`` ``(k, m)`` when given)."""
+    if out is None:
+        out = np.empty((X.shape[0], A.shape[0]))
     for k in range(X.shape[0]):
         out[k] = A @ X[k]
     return out
