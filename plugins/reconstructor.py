@@ -31,7 +31,6 @@ from pydantic import BaseModel, ConfigDict, Field
 
 from polarinterp.errors import InputError, SolverError
 from polarinterp.mesh import TriMesh
-from polarinterp.numerics.power_forms import unit_phase
 from polarinterp.stages.reconstructor import FrameVectors, ReconstructionProblem, Reconstructor
 
 __all__ = ["LSQOptions", "LSQReconstructor", "TreeReconstructor"]
@@ -53,10 +52,7 @@ def _checked(mesh: TriMesh, problem: ReconstructionProblem) -> tuple[np.ndarray,
 
 
 def _frames(phi: np.ndarray, anchor: int, residual: np.ndarray) -> FrameVectors:
-    """Unit vectors ``e^{i(φ − φ_anchor)}`` (:func:`~polarinterp.numerics.power_forms.unit_phase`:
-    the bits of ``np.exp(1j * …)``)."""
-    phi -= phi[:, anchor : anchor + 1].copy()  # phi is the caller's own array
-    return FrameVectors(vectors=unit_phase(phi), residual=residual)
+    return FrameVectors(vectors=np.exp(1j * (phi - phi[:, anchor : anchor + 1])), residual=residual)
 
 
 class TreeReconstructor(Reconstructor):
@@ -69,8 +65,7 @@ class TreeReconstructor(Reconstructor):
         """Unit representatives per face and frame, O(|F|) per frame, all frames at once."""
         g, psi_f, anchor = _checked(mesh, problem)
         tree = mesh.dual_tree
-        phi = tree.integrate(mesh.transport[None, :] + g, psi_f[:, tree.root])
-        phi -= psi_f
+        phi = tree.integrate(mesh.transport[None, :] + g, psi_f[:, tree.root]) - psi_f
         return _frames(phi, anchor, np.zeros(g.shape[0]))
 
 

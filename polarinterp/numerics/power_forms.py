@@ -37,7 +37,6 @@ __all__ = [
     "end_rotation",
     "face_weights",
     "power_forms",
-    "unit_phase",
     "unit_power_forms",
 ]
 
@@ -55,30 +54,10 @@ def face_weights(mesh: TriMesh, weights: str = "uniform") -> np.ndarray | None:
     return None if weights == "uniform" else np.sqrt(mesh.face_areas)
 
 
-def unit_phase(x: np.ndarray, scale: float = 1.0) -> NDArray[np.complex128]:
-    """``np.exp(1j * scale * x)`` for a real ``x``, the same bits, in one complex array.
-
-    ``1j * scale * x`` makes ``x`` complex and multiplies it (real part ``0·x − 0``,
-    imaginary part ``0·0 + scale·x``); here both parts are written into the result, which
-    the exponential then overwrites (one complex array instead of three; about 15 %
-    faster at 100k faces). ``+ 0.0`` gives the product's ``+0.0`` where ``scale·x`` is
-    ``−0.0``, as the complex multiplication does.
-    """
-    x = np.asarray(x, dtype=float)
-    z = np.empty(x.shape, dtype=np.complex128)
-    np.multiply(x, 0.0, out=z.real)
-    if scale == 1:
-        np.add(x, 0.0, out=z.imag)
-    else:
-        np.multiply(x, float(scale), out=z.imag)
-        z.imag += 0.0
-    return np.exp(z, out=z)
-
-
 def unit_power_forms(wf: np.ndarray | None, N: int, angles: np.ndarray) -> np.ndarray:
     """``(k, |F|)`` weighted unit power forms ``w_f e^{iNφ^k_f}`` of ``k`` frames
-    (``wf`` ``None``: unit weights; :func:`unit_phase`)."""
-    W = unit_phase(angles, N)
+    (``wf`` ``None``: unit weights)."""
+    W = np.exp(1j * N * np.asarray(angles, dtype=float))
     if wf is not None:
         W *= wf[None, :]
     return W
