@@ -300,3 +300,26 @@ def test_legalisation_corrects_exactly_the_frames_over_their_bounds() -> None:
     assert np.abs(th[1]).max() <= 0.95 * lim + 1e-6
     _same_bits(res.psi_f[[0, 2, 3, 4]], psi[[0, 2, 3, 4]])
     assert res.max_excess_before == pytest.approx(0.965)
+
+
+def test_a_run_without_sub_edge_flow_hands_no_offsets(monkeypatch) -> None:
+    """Keyframes without singularities on the torus: nothing travels, the runner gives
+    eq. 8 no offsets (they would all be zero), and the result is that of zero offsets."""
+    from polarinterp.config.load import parse_config
+    from polarinterp.run import run_config
+
+    cfg = parse_config({
+        "mesh": "torus:24", "N": 1, "frames": 6,
+        "keyframes": [{"design": {"method": "smoothest"}},
+                      {"design": {"method": "smoothest",
+                                  "constraints": [{"face": 0, "angle": 1.5707963267948966}]}}],
+        "backends": {"poisson": "scipy-direct", "geodesic": "heat"},
+    }, source="<torus>")  # fmt: skip
+    ((m, p),) = _captured(monkeypatch, lambda: run_config(cfg))
+    assert p.offsets is None
+    zero = DetailProblem(p.times, p.psi_f_start, p.psi_f_end, p.connection, p.N,
+                         np.zeros((len(p.connection), m.n_faces)))  # fmt: skip
+    a = di.ClosedDetailInterpolator().interpolate(m, p)
+    b = di.ClosedDetailInterpolator().interpolate(m, zero)
+    _same_bits(a.psi_f, b.psi_f)
+    assert a.objective == b.objective and a.legalization == b.legalization

@@ -234,7 +234,7 @@ def _segment(
                          plan.block, memo=True)  # fmt: skip
     with clock("runner.offsets"):
         offsets = None
-        if sched.sub_edge is not None and sched.sub_edge.nnz:  # no flow: no offsets
+        if sched.sub_edge is not None and getattr(sched.sub_edge, "nnz", 1):  # no flow: none
             flow = sched.sub_edge
             offsets = as_frames(
                 (n + 1, mesh.n_faces), float,
