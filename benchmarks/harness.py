@@ -191,7 +191,8 @@ def run_once(case: Case) -> dict[str, Any]:
     _ = mesh.laplacian_factor, mesh.generators, mesh.harmonic, mesh.dual_tree
     t_ops = time.perf_counter() - t_start
     t = time.perf_counter()
-    sg = site_geodesics(mesh, case.geodesic)  # backend preparation (cached on the mesh)
+    sg = site_geodesics(mesh, case.geodesic)
+    sg.prepare()  # backend preparation (cached on the mesh)
     t_prep = time.perf_counter() - t
     clock: dict[str, float] = {}
     if sg.paths is sg.oracle:

@@ -73,6 +73,7 @@ from pydantic import BaseModel, ConfigDict, Field
 
 from polarinterp.errors import SolverError
 from polarinterp.mesh import TriMesh
+from polarinterp.numerics.distinct import distinct_rows
 from polarinterp.numerics.rows import rows_product
 from polarinterp.stages.boundary_optimizer import (
     BoundaryOptimizer,
@@ -299,7 +300,13 @@ def potentials(
     bmask = mesh.topology.boundary_vertex_mask & ~mesh.ears
     bverts = np.flatnonzero(bmask)
     if n >= 2:
-        Y = lap_pinv(mesh, x_int[1:n].T)  # (|V|, n−1)
+        # one solve per distinct interior right-hand side: frames whose indices repeat
+        # (a singularity resting on a vertex, none at all) share their column
+        first, inverse = distinct_rows(vertex_idx[1:n])
+        if first.size == n - 1:
+            Y = lap_pinv(mesh, x_int[1:n].T)  # (|V|, n−1)
+        else:
+            Y = lap_pinv(mesh, x_int[1 + first].T)[:, inverse]
         if mesh.n_boundary_loops == 0 or bverts.size == 0:
             psi[1:n] = Y.T
         else:

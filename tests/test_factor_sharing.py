@@ -186,9 +186,28 @@ def test_report_lists_factors_and_releases(tmp_path) -> None:
     assert by["design.smoothest"]["builds"] == 1
     assert by["laplacian"]["state"] == "resident" and by["laplacian"]["bytes"] > 0
     assert by["face_laplacian"]["state"] == "resident"
+    # the smoothest fields of this torus have no singularity: no distance is needed, so
+    # the geodesic backend is never prepared
+    assert [f for f in fac["factors"] if f["name"].startswith("geodesic.")] == []
+    assert fac["peak_bytes"] >= fac["resident_bytes"] > 0
+
+
+def test_heat_factor_is_released_after_the_splatter(tmp_path) -> None:
+    cfg = tmp_path / "c.yaml"
+    cfg.write_text(
+        "mesh: torus:24\nN: 1\nframes: 4\nkeyframes:\n"
+        "  - design: {method: prescribed, singularities: "
+        "[{vertex: 30, index: 1}, {vertex: 200, index: -1}]}\n"
+        "  - design: {method: prescribed, singularities: "
+        "[{vertex: 40, index: 1}, {vertex: 210, index: -1}]}\n"
+        "backends: {geodesic: heat-native}\n"
+    )
+    out = tmp_path / "o"
+    out.mkdir()
+    run_config(cfg, output=out)
+    fac = json.loads((out / "report.json").read_text())["memory"]["factors"]
     heat = [f for f in fac["factors"] if f["name"].startswith("geodesic.")]
     assert heat and all(f["state"] == "released" for f in heat)
-    assert fac["peak_bytes"] >= fac["resident_bytes"] > 0
 
 
 def test_every_factorisation_of_a_run_is_in_the_cache(tmp_path) -> None:

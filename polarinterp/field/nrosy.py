@@ -20,6 +20,15 @@ def check_N(N: int) -> int:
     return int(N)
 
 
+def _polar(r: np.ndarray, phi: np.ndarray) -> np.ndarray:
+    """``r e^{iφ}`` as ``r cos φ + i r sin φ``: numpy's complex ``exp`` computes the same
+    ``cos`` and ``sin`` (the same doubles, measured) at twice the cost."""
+    out = np.empty(np.shape(phi), dtype=np.complex128)
+    out.real = r * np.cos(phi)
+    out.imag = r * np.sin(phi)
+    return out
+
+
 @dataclass(frozen=True, eq=False)
 class NRoSyField:
     """An N-RoSy field on the faces of a mesh.
@@ -100,17 +109,19 @@ class NRoSyField:
 
     def complex(self) -> np.ndarray:
         """Representative as complex numbers in the face bases ``(|F|,)``."""
-        return self.magnitudes * np.exp(1j * self.angles)
+        return _polar(self.magnitudes, self.angles)
 
     def power(self) -> np.ndarray:
         """Power form ``w_f = |u_f| e^{iNφ_f}`` ``(|F|,)``, invariant under the N-symmetry."""
-        return self.magnitudes * np.exp(1j * self.N * self.angles)
+        return _polar(self.magnitudes, self.N * self.angles)
 
     def vectors(self, mesh: TriMesh) -> np.ndarray:
         """Representative tangent vectors ``(|F|, 3)`` (with magnitudes)."""
         b1, b2 = mesh.face_bases
-        c = self.complex()
-        return c.real[:, None] * b1 + c.imag[:, None] * b2
+        m = self.magnitudes
+        out = (m * np.cos(self.angles))[:, None] * b1
+        out += (m * np.sin(self.angles))[:, None] * b2
+        return out
 
     def all_vectors(self, mesh: TriMesh) -> np.ndarray:
         """All N vectors per face ``(|F|, N, 3)``, CCW at ``2π/N`` (Directional's order)."""

@@ -17,6 +17,7 @@ to its nearest vertex (§5).
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from typing import Any, Protocol
 
 import numpy as np
@@ -109,7 +110,8 @@ def site_geodesics(mesh: TriMesh, backend: Any | None) -> SiteGeodesics:
 
     Distances come from ``backend`` when it has the ``"distances"`` capability, else
     from shortest edge paths (:func:`default_geodesics`); paths always come from
-    ``backend`` when given (e.g. ``edge-flip``).
+    ``backend`` when given (e.g. ``edge-flip``). The backend is prepared when the first
+    distance or path is needed (or by :meth:`SiteGeodesics.prepare`), not here.
 
     Parameters
     ----------
@@ -125,9 +127,13 @@ def site_geodesics(mesh: TriMesh, backend: Any | None) -> SiteGeodesics:
     def build() -> SiteGeodesics:
         if backend is None:
             return SiteGeodesics(mesh)
-        prepared = prepared_geodesic(mesh, backend)
-        oracle = prepared if has_capability(backend, "distances") else default_geodesics(mesh)
-        return SiteGeodesics(mesh, oracle, prepared)
+
+        def prepare() -> tuple[Any, Any]:
+            prepared = prepared_geodesic(mesh, backend)
+            distances = has_capability(backend, "distances")
+            return (prepared if distances else default_geodesics(mesh)), prepared
+
+        return SiteGeodesics(mesh, prepare=prepare)
 
     key = "none" if backend is None else _backend_key(backend)
     return mesh.cached(f"polarinterp.geodesic.sites:{key}", build)
@@ -153,6 +159,11 @@ class SiteGeodesics:
     paths : GeodesicOracle, optional
         A prepared backend for the vertex paths (default: ``oracle``), e.g. an
         edge-flip backend that traces paths but has no distance fields.
+    prepare : callable, optional
+        ``prepare() -> (oracle, paths)``, called once when the first field or path is
+        needed (or by :meth:`prepare`) instead of passing prepared backends: the
+        preparation (a factorisation per mesh for the heat methods) is paid only by runs
+        that measure a distance.
     """
 
     def __init__(
@@ -160,11 +171,69 @@ class SiteGeodesics:
         mesh: TriMesh,
         oracle: GeodesicOracle | None = None,
         paths: GeodesicOracle | None = None,
+        *,
+        prepare: Callable[[], tuple[GeodesicOracle, GeodesicOracle]] | None = None,
     ) -> None:
         self.mesh = mesh
-        self.oracle = oracle if oracle is not None else default_geodesics(mesh)
-        self.paths = paths if paths is not None else self.oracle
+        self._oracle = oracle
+        self._paths = paths if paths is not None else oracle
+        self._prepare = prepare
         self._fields: dict[Site, np.ndarray] = {}
+
+    @property
+    def prepared(self) -> bool:
+        """Whether the backends are prepared (:meth:`prepare` ran or a field was needed)."""
+        return self._oracle is not None
+
+    def prepare(self) -> None:
+        """Prepare the distance and path backends now (idempotent; else on first use).
+
+        Without ``oracle`` and ``prepare``: :func:`default_geodesics`.
+        """
+        if self._oracle is not None:
+            if self._paths is None:  # a distance backend set by hand traces the paths too
+                self._paths = self._oracle
+            return
+        if self._prepare is not None:
+            oracle, paths = self._prepare()
+            self._prepare = None
+        else:
+            oracle, paths = default_geodesics(self.mesh), None
+        self._oracle = oracle
+        if self._paths is None:
+            self._paths = paths if paths is not None else oracle
+
+    @property
+    def oracle(self) -> GeodesicOracle:
+        """The prepared distance backend (prepared on first use)."""
+        self.prepare()
+        assert self._oracle is not None
+        return self._oracle
+
+    @oracle.setter
+    def oracle(self, oracle: GeodesicOracle) -> None:
+        self._oracle = oracle
+
+    @property
+    def paths(self) -> GeodesicOracle:
+        """The prepared path backend (prepared on first use)."""
+        self.prepare()
+        assert self._paths is not None
+        return self._paths
+
+    @paths.setter
+    def paths(self, paths: GeodesicOracle) -> None:
+        self._paths = paths
+
+    @staticmethod
+    def needs_fields(sources: list[Site], targets: list[Site]) -> bool:
+        """Whether a matching between these sites needs any distance field or path.
+
+        Only pairs of distinct sites do (:meth:`distance` and :meth:`path` of a site to
+        itself are free): a run whose keyframes have no singularity and at most the
+        same loops on both sides prepares no geodesic backend.
+        """
+        return any(a != b for a in sources for b in targets)
 
     def _vertices(self, site: Site) -> np.ndarray:
         kind, i = site
@@ -188,11 +257,11 @@ class SiteGeodesics:
         Uses the oracle's ``distance_fields`` (one batched call) when it has one; a
         no-op for oracles without it (their fields are computed on first use).
         """
-        batched = getattr(self.oracle, "distance_fields", None)
-        if batched is None:
-            return
         missing = list(dict.fromkeys(s for s in sites if s not in self._fields))
         if len(missing) < 2:
+            return
+        batched = getattr(self.oracle, "distance_fields", None)
+        if batched is None:
             return
         D = np.asarray(batched([self._vertices(s) for s in missing]), dtype=float)
         for s, row in zip(missing, D, strict=True):

@@ -149,6 +149,7 @@ def matching_problem(
     loops: str = "all",
     zero_sites: str = "auto",
     held: np.ndarray | None = None,
+    sites: tuple[Sites, Sites] | None = None,
 ) -> MatchingProblem:
     """The matcher's input for two keyframes: sites and squared geodesic costs.
 
@@ -163,12 +164,16 @@ def matching_problem(
         See the module notes.
     held : ndarray of int64, shape (|V|,), optional
         Indices that stay where they are (:func:`held_indices`), left out of the sites.
+    sites : (Sites, Sites), optional
+        :func:`keyframe_sites` of the same arguments, when the caller has them already.
 
     Returns
     -------
     MatchingProblem
         ``cost`` of shape ``(len(sources), len(targets))``, squared distances.
     """
-    src, tgt = keyframe_sites(mesh, idx0, idx1, loops=loops, zero_sites=zero_sites, held=held)
+    if sites is None:
+        sites = keyframe_sites(mesh, idx0, idx1, loops=loops, zero_sites=zero_sites, held=held)
+    src, tgt = sites
     D = geodesics.distance_matrix(src.as_list(), tgt.as_list())
     return MatchingProblem(N=idx0.N, sources=src, targets=tgt, cost=D**2)

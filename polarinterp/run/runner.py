@@ -141,7 +141,7 @@ def _segment(
         from polarinterp.numerics.connection import exact_connection, smooth_connection
         from polarinterp.numerics.crossings import generator_crossings
         from polarinterp.numerics.geodesics import GEODESIC_FACTOR_PREFIX, site_geodesics
-        from polarinterp.numerics.sites import held_indices, matching_problem
+        from polarinterp.numerics.sites import held_indices, keyframe_sites, matching_problem
         from polarinterp.numerics.subedge import detail_offsets
         from polarinterp.run.frame_pass import frame_pass
         from polarinterp.stages import (
@@ -160,19 +160,19 @@ def _segment(
     # §5 matching; its costs (geodesic preparation, site distance fields) are timed
     t_costs = time.perf_counter()
     with scope("matching_problem"):
-        with clock("runner.geodesic_preparation"):
-            sg = site_geodesics(mesh, geo)
+        sg = site_geodesics(mesh, geo)  # prepared below only if a distance is needed
         with clock("runner.matching_problem"):
             i0, i1 = keyframe_indices(mesh, p0), keyframe_indices(mesh, p1)
             held = held_indices(mesh, i0, i1)  # sharp cones keep their least index
+            loops = getattr(matcher.options, "loops", "all")
+            zero_sites = getattr(matcher.options, "zero_sites", "auto")
+            sites = keyframe_sites(mesh, i0, i1, loops=loops, zero_sites=zero_sites, held=held)
+        with clock("runner.geodesic_preparation"):  # 0 when no distance is needed
+            if sg.needs_fields(sites[0].as_list(), sites[1].as_list()):
+                sg.prepare()
+        with clock("runner.matching_problem"):
             mprob = matching_problem(
-                mesh,
-                i0,
-                i1,
-                sg,
-                loops=getattr(matcher.options, "loops", "all"),
-                zero_sites=getattr(matcher.options, "zero_sites", "auto"),
-                held=held,
+                mesh, i0, i1, sg, loops=loops, zero_sites=zero_sites, held=held, sites=sites
             )
     src, tgt = mprob.sources, mprob.targets
     costs = {"sources": len(src.index), "targets": len(tgt.index),
