@@ -226,7 +226,7 @@ class ClosedDetailInterpolator(DetailInterpolator):
 
         def inner(g: np.ndarray, e0: np.ndarray, e1: np.ndarray) -> tuple[np.ndarray, int]:
             n = g.shape[0] - 1
-            beta = mesh.face_laplacian_factor.solve(mesh.d1_reduced @ g.T)  # (|F_r|, n+1)
+            beta = _solve_runs(mesh, g)  # (|F_r|, n+1)
             k = np.arange(n + 1) / n
             phi = np.outer(beta[:, 0] + e0, 1 - k) + np.outer(beta[:, n] + e1, k)
             return (phi - beta)[:, 1:n], 0
@@ -277,6 +277,8 @@ class ClosedDetailStream(DetailStream):
         beta = mesh.face_laplacian_factor.solve(mesh.d1_reduced @ np.stack([self.g0, self.gn]).T)
         self.a0 = beta[:, 0] + _reduced(mesh, self.psi0)
         self.a1 = beta[:, 1] + _reduced(mesh, self.psi1)
+        # the row before the next block's and its β (a run of equal rows goes on)
+        self.last: tuple[np.ndarray, np.ndarray] = (self.g0, beta[:, 0].copy())
         self.next = 0
         self.prev: tuple[np.ndarray, np.ndarray] | None = None  # θ of the last frame
         self.optimum = 0.0  # eq. 8 at the unconstrained optimum (offsets and corrections off)
@@ -337,10 +339,8 @@ class ClosedDetailStream(DetailStream):
             out[-1] = self.psi1
         if ks.size:  # rows r0..r1−1 (consecutive)
             r0, r1 = int(rows[0]), int(rows[-1]) + 1
-            # d1_r g^k per frame, (|F_r|, k) in Fortran order: the values of
-            # ``d1_r @ g[rows].T`` without its copy of the rows into C order
-            rhs = rows_product(mesh.d1_reduced, g[r0:r1]).T
-            beta = mesh.face_laplacian_factor.solve(rhs)
+            beta = _solve_runs(mesh, g[r0:r1], self.last)
+            self.last = (g[r1 - 1].copy(), beta[:, -1].copy())
             t = ks / n
             phi = np.outer(self.a0, 1 - t) + np.outer(self.a1, t)
             phi -= beta
@@ -348,7 +348,7 @@ class ClosedDetailStream(DetailStream):
             mean = full.mean(axis=0)  # the sums of ``full.T.mean(axis=1)``, the same bits
             for c in column_blocks(mesh.n_faces, r1 - r0):  # out's rows = fullᵀ − mean
                 np.subtract(full[c].T, mean[:, None], out=out[r0:r1, c])
-            del rhs, beta, phi, full
+            del beta, phi, full
         legal = self.options.legalize and ks.size > 0
         tbuf = None  # th_keys[0], the block's rotations, th_keys[1]
         if legal:
@@ -501,6 +501,42 @@ def _objective(mesh: TriMesh, connection: np.ndarray, psi_f: np.ndarray, chunk: 
         total += float((np.diff(th, axis=1) ** 2).sum())
         prev = th[:, -1].copy()
     return 0.5 * total
+
+
+def _same_row(a: np.ndarray, b: np.ndarray) -> bool:
+    """Whether two rows are the same bits (``-0.0`` and ``0.0`` apart)."""
+    return a.shape == b.shape and np.array_equal(a.view(np.uint64), b.view(np.uint64))
+
+
+def _solve_runs(
+    mesh: TriMesh, g: np.ndarray, last: tuple[np.ndarray, np.ndarray] | None = None
+) -> np.ndarray:
+    """``β = (d1_r d1_rᵀ)⁻¹ d1_r gᵀ`` ``(|F_r|, k)`` for connections ``g`` ``(k, |E|)``.
+
+    One solve per run of bit-identical consecutive rows (frames whose smooth connection
+    does not change: no singularity moves, and eq. 6 solves once per distinct frame of
+    indices), shared by the run's frames; ``last`` ``(row, β)``: the row before ``g[0]``
+    and its solution, which a run continued from it shares. Without a repeated row, one
+    solve of every row, as before (the right-hand sides ``d1_r gᵀ`` by one product per
+    row, :func:`~polarinterp.numerics.rows.rows_product`: the values of
+    ``d1_r @ g.T`` without its copy of the rows into C order). A shared column is the
+    solve of that column alone or among fewer others: the same to rounding.
+    """
+    k = g.shape[0]
+    starts: list[int] = []
+    run = np.empty(k, dtype=np.int64)  # −1: last's run
+    ref = None if last is None else last[0]
+    for i in range(k):
+        if ref is None or not _same_row(g[i], ref):
+            starts.append(i)
+            ref = g[i]
+        run[i] = len(starts) - 1 if starts else -1
+    fac = mesh.face_laplacian_factor
+    if len(starts) == k:  # nothing repeats
+        return fac.solve(rows_product(mesh.d1_reduced, g).T)
+    cols = fac.solve(rows_product(mesh.d1_reduced, g[starts]).T) if starts else None
+    parts = [c for c in (cols, None if last is None else last[1][:, None]) if c is not None]
+    return np.concatenate(parts, axis=1)[:, run]  # last's column is the last one
 
 
 def _reduced(mesh: TriMesh, psi_f: np.ndarray) -> np.ndarray:

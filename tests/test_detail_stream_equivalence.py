@@ -323,3 +323,50 @@ def test_a_run_without_sub_edge_flow_hands_no_offsets(monkeypatch) -> None:
     b = di.ClosedDetailInterpolator().interpolate(m, zero)
     _same_bits(a.psi_f, b.psi_f)
     assert a.objective == b.objective and a.legalization == b.legalization
+
+
+@pytest.mark.parametrize(("spec", "margin"), [("torus:24", 0.9), ("annulus:8", 0.97)])
+def test_frames_whose_connection_repeats_share_one_solve(monkeypatch, spec, margin) -> None:
+    """Runs of bit-identical consecutive connections (frames where nothing moves) are
+    solved once, across blocks too; the detail functions, objective and legalisation
+    agree with one solve per frame to rounding."""
+    from polarinterp.field import decompose
+    from polarinterp.mesh.factor import PinnedFactor
+    from polarinterp.numerics.connection import smooth_connection
+    from tests.pipeline_helpers import smoothest_pair
+
+    m, f0, f1 = smoothest_pair(spec, 2)
+    p0, p1 = decompose(m, f0), decompose(m, f1)
+    n = 12
+    hold = np.array([0, 3, 3, 3, 3, 5, 5, 8, 9, 9, 9, 9, 12]) / n  # runs of equal frames
+    psi_v = (1 - hold)[:, None] * p0.psi_v + hold[:, None] * p1.psi_v
+    alpha = (1 - hold)[:, None] * p0.alpha + hold[:, None] * p1.alpha
+    g = smooth_connection(m, psi_v, alpha)
+    prob = DetailProblem(np.arange(n + 1) / n, p0.psi_f, p1.psi_f, g, 2, None)
+    columns: list[int] = []
+    orig = PinnedFactor.solve
+
+    def counted(self, b, refine=None):
+        if self is m.face_laplacian_factor:
+            columns.append(1 if np.ndim(b) == 1 else np.shape(b)[1])
+        return orig(self, b, refine)
+
+    monkeypatch.setattr(PinnedFactor, "solve", counted)
+    opts = di.ClosedDetailOptions(margin=margin)  # some frames corrected
+    ref = _OldStream(m, prob, opts, "closed")
+    want = np.concatenate([ref.frames(0, n + 1)])
+    want_res = ref.result()
+    assert want_res.legalization["corrected_frames"]
+    for b in (1, 2, 5, n + 1):
+        columns.clear()
+        st = di.ClosedDetailStream(m, prob, opts, "closed")
+        got = np.concatenate([st.frames(k0, min(n + 1, k0 + b)) for k0 in range(0, n + 1, b)])
+        res = st.result()
+        # the ends' two columns, then one per run of interior frames (3, 5, 8, 9)
+        assert sum(columns) == 2 + 4, (b, columns)
+        assert np.abs(got - want).max() < 1e-12
+        assert res.objective == pytest.approx(want_res.objective, rel=1e-12, abs=1e-15)
+        assert res.legalization["corrected_frames"] == want_res.legalization["corrected_frames"]
+    whole = di.ClosedDetailInterpolator(opts).interpolate(m, prob)
+    assert np.abs(whole.psi_f - want).max() < 1e-12
+    assert whole.legalization["corrected_frames"] == want_res.legalization["corrected_frames"]
