@@ -73,7 +73,9 @@ def shift_invert_lanczos(
         w = solve(m * V[j])
         basis = V[: j + 1]
         for sweep in range(2):  # Gram–Schmidt twice: orthogonal to rounding
-            c = basis.conj() @ (m * w)
+            # c_k = ⟨V_k, w⟩_M, conjugating the one vector rather than the basis (a copy
+            # of (j+1, n) per sweep)
+            c = np.conj(basis @ np.conj(m * w))
             w = w - c @ basis
             if sweep == 0:
                 alpha.append(float(c[j].real))
