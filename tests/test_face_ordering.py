@@ -13,7 +13,7 @@ from scipy.sparse.linalg import splu
 from polarinterp.field.matching import field_indices
 from polarinterp.field.smoothest import connection_laplacian, design_smoothest
 from polarinterp.mesh import TriMesh
-from polarinterp.mesh.orderings import OrderingStore, edge_graph, face_ordering
+from polarinterp.mesh.orderings import OrderingStore, edge_graph, face_keys, face_ordering
 
 pymetis = pytest.importorskip("pymetis")
 
@@ -59,6 +59,82 @@ def test_a_permutation_of_the_faces(spec):
     m = _shuffled(spec)
     perm = _derived(m)
     assert perm.dtype == np.int64 and np.array_equal(np.sort(perm), np.arange(m.n_faces))
+
+
+def _etree(G: sp.csr_matrix, perm: np.ndarray) -> np.ndarray:
+    """Elimination tree (parent of each position, -1 for a root) of the symmetric
+    pattern ``G`` ordered by ``perm`` (Liu's algorithm with path compression)."""
+    n = perm.size
+    pos = np.empty(n, dtype=np.int64)
+    pos[perm] = np.arange(n)
+    parent = np.full(n, -1, dtype=np.int64)
+    ancestor = np.full(n, -1, dtype=np.int64)
+    for j in range(n):
+        v = perm[j]
+        for i in pos[G.indices[G.indptr[v] : G.indptr[v + 1]]]:
+            while i != -1 and i < j:
+                nxt = ancestor[i]
+                ancestor[i] = j
+                if nxt == -1:
+                    parent[i] = j
+                i = nxt
+    return parent
+
+
+def _intervals(parent: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """DFS entry and exit times: ``u`` is an ancestor of ``v`` (or ``v``) iff
+    ``tin[u] <= tin[v]`` and ``tout[v] <= tout[u]``."""
+    n = parent.size
+    children: list[list[int]] = [[] for _ in range(n)]
+    for v in range(n):
+        if parent[v] >= 0:
+            children[parent[v]].append(v)
+    tin, tout = np.zeros(n, dtype=np.int64), np.zeros(n, dtype=np.int64)
+    clock = 0
+    for root in np.flatnonzero(parent < 0):
+        stack = [(int(root), 0)]
+        while stack:
+            v, k = stack.pop()
+            if k == 0:
+                tin[v] = clock
+                clock += 1
+            if k < len(children[v]):
+                stack.append((v, k + 1))
+                stack.append((children[v][k], 0))
+            else:
+                tout[v] = clock
+                clock += 1
+    return tin, tout
+
+
+@pytest.mark.parametrize("spec", ["torus:40", "disk:20", "genus2"])
+def test_adjacent_faces_have_keys_related_in_the_elimination_tree(spec):
+    # the docstring's claim that makes the derived ordering a nested dissection: the
+    # key vertices of two faces sharing an edge lie on one root path of the vertex
+    # ordering's elimination tree
+    m = _shuffled(spec, seed=3)
+    t = m.topology
+    GV = edge_graph(m.n_vertices, t.edges)
+    pv = nested_dissection(GV)
+    perm = face_ordering(m.F, t.face_edges, t.edge_faces, pv)
+    pos = np.empty(m.n_vertices, dtype=np.int64)
+    pos[pv] = np.arange(pv.size)
+    key, P = face_keys(m.F, t.face_edges, t.edge_faces, pos)
+    assert np.all(np.diff(key[perm]) >= 0)  # the faces sorted by key
+    assert np.all((key == P[:, 0]) | (key == P[:, 1]))  # a vertex of the face
+    tin, tout = _intervals(_etree(GV, pv))
+    f, g = t.edge_faces[t.interior].T
+    a, b = key[f], key[g]
+    related = ((tin[a] <= tin[b]) & (tout[b] <= tout[a])) | (
+        (tin[b] <= tin[a]) & (tout[a] <= tout[b])
+    )
+    assert related.all()
+    # while the plain "earliest vertex" key breaks it at separator edges
+    e = P[f, 0], P[g, 0]
+    plain = ((tin[e[0]] <= tin[e[1]]) & (tout[e[1]] <= tout[e[0]])) | (
+        (tin[e[1]] <= tin[e[0]]) & (tout[e[0]] <= tout[e[1]])
+    )
+    assert not plain.all()
 
 
 @pytest.mark.parametrize("spec", MESHES)

@@ -50,7 +50,7 @@ import numpy as np
 import scipy.sparse as sp
 from numpy.typing import NDArray
 
-__all__ = ["OrderingStore", "edge_graph", "face_ordering", "matrix_graph"]
+__all__ = ["OrderingStore", "edge_graph", "face_keys", "face_ordering", "matrix_graph"]
 
 #: Orderings of graphs that no registered graph contains, kept per store (oldest dropped).
 MAX_OTHER_GRAPHS = 8
@@ -132,10 +132,25 @@ def face_ordering(
     (|F|,) int64
         ``perm[i]``: the face eliminated ``i``-th.
     """
-    F = np.asarray(F, dtype=np.int64)
-    nF = F.shape[0]
     pos = np.empty(vertex_perm.size, dtype=np.int64)
     pos[vertex_perm] = np.arange(vertex_perm.size, dtype=np.int64)
+    key, Ps = face_keys(F, face_edges, edge_faces, pos)
+    return np.lexsort((Ps[:, 0], Ps[:, 2], Ps[:, 1], key)).astype(np.int64)
+
+
+def face_keys(
+    F: NDArray[np.int64],
+    face_edges: NDArray[np.int64],
+    edge_faces: NDArray[np.int64],
+    pos: NDArray[np.int64],
+) -> tuple[NDArray[np.int64], NDArray[np.int64]]:
+    """The key of every face (:func:`face_ordering`) as a vertex position, shape (|F|,),
+    and the face's vertex positions sorted, shape (|F|, 3).
+
+    ``pos[v]``: the position of vertex ``v`` in the vertex ordering.
+    """
+    F = np.asarray(F, dtype=np.int64)
+    nF = F.shape[0]
     P = pos[F]
     k0 = np.argmin(P, axis=1)
     f = np.arange(nF, dtype=np.int64)
@@ -144,8 +159,7 @@ def face_ordering(
     Ps = np.sort(P, axis=1)
     across = P[np.maximum(g, 0)].sum(axis=1) - Ps[:, 1] - Ps[:, 2]
     first = (g < 0) | (Ps[:, 0] < across)
-    key = np.where(first, Ps[:, 0], Ps[:, 1])
-    return np.lexsort((Ps[:, 0], Ps[:, 2], Ps[:, 1], key)).astype(np.int64)
+    return np.where(first, Ps[:, 0], Ps[:, 1]), Ps
 
 
 def _contains(S: sp.csr_matrix, G: sp.csr_matrix) -> bool:
