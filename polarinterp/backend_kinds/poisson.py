@@ -329,7 +329,11 @@ class PoissonSolver(Backend):
         pins = np.unique(np.atleast_1d(np.asarray([] if pin is None else pin, dtype=np.int64)))
         if pins.size and (pins.min() < 0 or pins.max() >= n):
             raise InputError(f"poisson backend '{self.name}': pin index out of range [0, {n})")
-        free = np.setdiff1d(np.arange(n, dtype=np.int64), pins)
+        # a mask, not ``np.setdiff1d`` (which sorts: 0.29 s at 1M unknowns); the same
+        # sorted indices
+        keep = np.ones(n, dtype=bool)
+        keep[pins] = False
+        free = np.flatnonzero(keep).astype(np.int64, copy=False)
         Aff = A[free][:, free] if pins.size else A
         if regularization > 0:
             Aff = Aff + regularization * sp.identity(free.size, format="csr")

@@ -65,12 +65,14 @@ def connection_laplacian(mesh: TriMesh, N: int) -> sp.csc_matrix:
     L, R = t.edge_faces[it, 0], t.edge_faces[it, 1]
     ev = mesh.V[t.edges[it, 1]] - mesh.V[t.edges[it, 0]]
     c = np.einsum("ij,ij->i", ev, ev) / (mesh.face_areas[L] + mesh.face_areas[R])
-    r = np.exp(1j * N * mesh.transport[it])
+    off = -c * np.exp(1j * N * mesh.transport[it])  # entry (R, L); (L, R) its conjugate
     nF = mesh.n_faces
-    rows = np.concatenate([R, L, R, L])
-    cols = np.concatenate([R, L, L, R])
-    vals = np.concatenate([c, c, -c * r, -c * np.conj(r)])
-    return sp.csc_matrix((vals.astype(complex), (rows, cols)), shape=(nF, nF))
+    diag = np.bincount(R, c, minlength=nF) + np.bincount(L, c, minlength=nF)
+    f = np.arange(nF, dtype=R.dtype)
+    rows = np.concatenate([f, R, L])
+    cols = np.concatenate([f, L, R])
+    vals = np.concatenate([diag.astype(complex), off, np.conj(off)])
+    return sp.csc_matrix((vals, (rows, cols)), shape=(nF, nF))
 
 
 class ShiftedSystem:
