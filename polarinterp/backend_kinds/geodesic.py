@@ -55,13 +55,33 @@ __all__ = [
 ]
 
 
-def edge_graph(V: NDArray[np.float64], F: NDArray[np.int64]) -> sp.csr_matrix:
-    """Symmetric sparse (nV, nV) matrix of edge lengths of the mesh."""
+def edge_graph(
+    V: NDArray[np.float64], F: NDArray[np.int64], edges: NDArray[np.int64] | None = None
+) -> sp.csr_matrix:
+    """Symmetric sparse (nV, nV) matrix of edge lengths of the mesh.
+
+    Parameters
+    ----------
+    V : ndarray, shape (nV, 3)
+    F : ndarray of int, shape (nF, 3)
+    edges : ndarray of int, shape (nE, 2), optional
+        The mesh's unique edges ``(lo, hi)``, ``lo < hi``, ordered by ``lo·nV + hi``
+        (:attr:`polarinterp.mesh.topology.Topology.edges`), when the caller has them:
+        the same matrix without finding them again from ``F`` (4-6x faster).
+
+    Returns
+    -------
+    csr_matrix, shape (nV, nV)
+        ``G[a, b]`` is the length of edge ``ab`` (mesh units), sorted indices.
+    """
     nV = V.shape[0]
-    e = np.concatenate([F[:, [0, 1]], F[:, [1, 2]], F[:, [2, 0]]]).astype(np.int64)
-    e.sort(axis=1)
-    key = np.unique(e[:, 0] * nV + e[:, 1])  # 1-D keys: ~6x faster than unique(axis=0)
-    e = np.stack([key // nV, key % nV], axis=1)
+    if edges is None:
+        e = np.concatenate([F[:, [0, 1]], F[:, [1, 2]], F[:, [2, 0]]]).astype(np.int64)
+        e.sort(axis=1)
+        key = np.unique(e[:, 0] * nV + e[:, 1])  # 1-D keys: ~6x faster than unique(axis=0)
+        e = np.stack([key // nV, key % nV], axis=1)
+    else:
+        e = np.asarray(edges, dtype=np.int64)
     w = np.linalg.norm(V[e[:, 0]] - V[e[:, 1]], axis=1)
     # a zero-length edge would vanish from the sparse graph: keep it tiny but present
     w = np.maximum(w, 1e-300)
@@ -196,7 +216,35 @@ class PreparedGeodesic(ABC):
         self.V = V
         self.F = F
         self.solver = solver
-        self.graph = edge_graph(V, F)
+        self._graph: sp.csr_matrix | None = None
+        self._edges: NDArray[np.int64] | None = None
+
+    @property
+    def graph(self) -> sp.csr_matrix:
+        """``(nV, nV)`` edge lengths (:func:`edge_graph`), built on first use."""
+        if self._graph is None:
+            self._graph = edge_graph(self.V, self.F, self._edges)
+            self._edges = None
+        return self._graph
+
+    @graph.setter
+    def graph(self, graph: sp.csr_matrix) -> None:
+        self._graph = graph
+
+    def use_edges(self, edges: NDArray[np.int64]) -> None:
+        """Build :attr:`graph` (if not built yet) from the mesh's unique edges.
+
+        Called by :func:`polarinterp.numerics.geodesics.prepared_geodesic` with
+        ``mesh.topology.edges`` (ordered as :func:`edge_graph` finds them: the same
+        matrix, without sorting ``3 nF`` edge keys again).
+
+        Parameters
+        ----------
+        edges : ndarray of int, shape (nE, 2)
+            Unique edges ``(lo, hi)``, ``lo < hi``, ordered by ``lo·nV + hi``.
+        """
+        if self._graph is None:
+            self._edges = np.asarray(edges, dtype=np.int64)
 
     @property
     def n_vertices(self) -> int:

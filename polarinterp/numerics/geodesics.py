@@ -85,6 +85,9 @@ def prepared_geodesic(mesh: TriMesh, backend: Any) -> Any:
 
     def build() -> Any:
         prepared = backend.prepare(mesh.V, mesh.F)
+        use_edges = getattr(prepared, "use_edges", None)
+        if callable(use_edges):  # its edge graph from the mesh's edges (the same matrix)
+            use_edges(mesh.topology.edges)
         attach = getattr(prepared, "attach", None)
         if callable(attach):  # its factors go to mesh.factors (heat-native)
             attach(mesh)
@@ -274,11 +277,27 @@ class SiteGeodesics:
         return float(self.field(a)[self._vertices(b)].min())
 
     def distance_matrix(self, sources: list[Site], targets: list[Site]) -> np.ndarray:
-        """``(len(sources), len(targets))`` site distances."""
+        """``(len(sources), len(targets))`` site distances.
+
+        Entry ``(i, j)`` is :meth:`distance` ``(sources[i], targets[j])``: the row of a
+        source is read from its field at all vertex targets at once (one field per
+        source with a target other than itself; the same values as pair by pair).
+        """
         self.prefetch([a for a in sources if any(b != a for b in targets)])
-        return np.array([[self.distance(a, b) for b in targets] for a in sources]).reshape(
-            len(sources), len(targets)
-        )
+        D = np.zeros((len(sources), len(targets)))
+        at_vertex = [j for j, b in enumerate(targets) if b[0] == "vertex"]
+        at_loop = [j for j, b in enumerate(targets) if b[0] != "vertex"]
+        tv = np.array([targets[j][1] for j in at_vertex], dtype=np.int64)
+        loops = [self._vertices(targets[j]) for j in at_loop]
+        for i, a in enumerate(sources):
+            if not any(b != a for b in targets):
+                continue  # only itself: distance 0, no field
+            f = self.field(a)
+            D[i, at_vertex] = f[tv]
+            for j, vb in zip(at_loop, loops, strict=True):
+                D[i, j] = f[vb].min()
+            D[i, [j for j, b in enumerate(targets) if b == a]] = 0.0  # a site to itself
+        return D
 
     def path(self, a: Site, b: Site) -> np.ndarray:
         """Vertex path from site ``a`` to site ``b`` (between the nearest vertices)."""
