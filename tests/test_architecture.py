@@ -157,6 +157,26 @@ def test_importing_numerics_loads_no_run_module() -> None:
     assert out.stdout.strip() == "[]", out.stdout
 
 
+@pytest.mark.parametrize("first", ["polarinterp.run.runner", "polarinterp.run.assemble", None])
+def test_run_package_names_are_its_functions_whatever_was_imported_first(first) -> None:
+    """``polarinterp.run.assemble`` names a module and its function: the package gives
+    the function, also after the module was imported on its own (fresh interpreters)."""
+    code = (
+        (f"import {first}\n" if first else "")
+        + "import types\n"
+        "from polarinterp.run import assemble, run_config, run_stages, build_mesh\n"
+        "import polarinterp.run as run\n"
+        "names = (assemble, run_config, run_stages, build_mesh, run.assemble)\n"
+        "print([isinstance(f, types.FunctionType) for f in names])\n"
+        "from polarinterp.run.assemble import Assembly\n"
+        "print(Assembly.__module__)\n"
+    )
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+    functions, module = out.stdout.split("\n")[:2]
+    assert functions == "[True, True, True, True, True]"
+    assert module == "polarinterp.run.assemble"
+
+
 def test_no_module_is_too_long_without_saying_why() -> None:
     """Modules over ~400 lines say in their first docstring why they are one concept."""
     for m, path in _modules().items():

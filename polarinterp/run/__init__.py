@@ -19,6 +19,8 @@ module              what it holds
 from __future__ import annotations
 
 import importlib
+import sys
+import types
 from typing import TYPE_CHECKING, Any
 
 if TYPE_CHECKING:
@@ -65,6 +67,25 @@ __all__ = [
     "run_stages",
     "write_outputs",
 ]
+
+
+class _RunPackage(types.ModuleType):
+    """``polarinterp.run`` itself: a public name that is also a submodule's name
+    (``assemble``) stays the function.
+
+    The import system binds every submodule it loads as an attribute of its package;
+    without this, ``from polarinterp.run import assemble`` would give the module
+    ``polarinterp.run.assemble`` once anything had imported it (the runner does),
+    and the function otherwise.
+    """
+
+    def __setattr__(self, name: str, value: Any) -> None:
+        if isinstance(value, types.ModuleType) and _WHERE.get(name) == name:
+            value = getattr(value, name)
+        super().__setattr__(name, value)
+
+
+sys.modules[__name__].__class__ = _RunPackage
 
 
 def __getattr__(name: str) -> Any:
