@@ -232,16 +232,10 @@ class PreparedGeodesic(ABC):
         self._graph = graph
 
     def use_edges(self, edges: NDArray[np.int64]) -> None:
-        """Build :attr:`graph` (if not built yet) from the mesh's unique edges.
+        """Build :attr:`graph` (if not yet built) from the mesh's unique edges, shape
+        ``(nE, 2)`` as ``edges`` of :func:`edge_graph`: the same matrix, faster.
 
-        Called by :func:`polarinterp.numerics.geodesics.prepared_geodesic` with
-        ``mesh.topology.edges`` (ordered as :func:`edge_graph` finds them: the same
-        matrix, without sorting ``3 nF`` edge keys again).
-
-        Parameters
-        ----------
-        edges : ndarray of int, shape (nE, 2)
-            Unique edges ``(lo, hi)``, ``lo < hi``, ordered by ``lo·nV + hi``.
+        ``polarinterp.numerics.geodesics.prepared_geodesic`` passes ``mesh.topology.edges``.
         """
         if self._graph is None:
             self._edges = np.asarray(edges, dtype=np.int64)
