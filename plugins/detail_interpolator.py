@@ -169,8 +169,13 @@ def detail_sequence(
         red, iters = inner(g, _reduced(mesh, psi_f0), _reduced(mesh, psi_f1))
         full = red[mesh.face_group].T
         out[1:n] = full - full.mean(axis=1, keepdims=True)
-    optimum = _objective(mesh, g, out)
-    objective: float | None = optimum
+    # every frame's rotations on the interior edges, once: eq. 8's objective at the
+    # optimum, then (with the offsets' rows replaced) the legalisation's input, which
+    # hands back those of what it returns (the objective of the result)
+    th_opt = interior_rotation(mesh, g, out)
+    optimum = _steps(th_opt)
+    th = th_opt  # of out
+    changed = False  # whether out is no longer the optimum (offsets, corrections)
     offsets = None if problem.offsets is None else np.asarray(problem.offsets, dtype=float)
     if n >= 2 and offsets is not None:  # travelling singularities at their exact positions
         if offsets.shape != out.shape:
@@ -181,7 +186,9 @@ def detail_sequence(
         if moved.size:
             full = out[moved] + offsets[moved]
             out[moved] = full - full.mean(axis=1, keepdims=True)
-            objective = None  # at what is returned, once it is known (below)
+            th = th_opt.copy()
+            th[moved] = interior_rotation(mesh, g[moved], out[moved])
+            changed = True
         else:
             offsets = None
     legal = None
@@ -192,7 +199,7 @@ def detail_sequence(
                 "(DetailProblem.N); pass it or set legalize: false"
             )
         lr, dropped = legalize_with_offsets(
-            mesh, int(problem.N), g, out, offsets, margin=options.margin
+            mesh, int(problem.N), g, out, offsets, margin=options.margin, theta_in=th
         )
         legal = lr.to_dict()
         if dropped:
@@ -200,9 +207,10 @@ def detail_sequence(
         if lr.corrected or dropped:  # the objective of what is returned
             legal["objective_before"] = optimum  # eq. 8's unconstrained optimum
             out = lr.psi_f
-            objective = None
-    if objective is None:
-        objective = _objective(mesh, g, out)
+            changed = True
+        assert lr.theta_in is not None
+        th = lr.theta_in  # of lr.psi_f: th itself (corrected in place) or its copy
+    objective = _steps(th) if changed else optimum
     release_crossing_solves(mesh)  # the offsets are done
     return DetailSequence(
         psi_f=out,
@@ -488,18 +496,14 @@ def _empty_legal() -> dict:
     }  # fmt: skip
 
 
-def _objective(mesh: TriMesh, connection: np.ndarray, psi_f: np.ndarray, chunk: int = 64) -> float:
-    """Eq. 8's ``½ Σ_k ‖θ^k − θ^{k−1}‖²`` on interior edges, ``chunk`` frames per product."""
-    ii = np.flatnonzero(mesh.interior_edges)
-    d1T = mesh.cached("detail.d1T_interior", lambda: mesh.d1.T.tocsr()[ii])
-    total, prev = 0.0, None
-    for k0 in range(0, psi_f.shape[0], chunk):
-        k1 = min(k0 + chunk, psi_f.shape[0])
-        th = np.asarray(d1T @ psi_f[k0:k1].T) + connection[k0:k1, ii].T  # (|E_int|, c)
-        if prev is not None:
-            total += float(((th[:, 0] - prev) ** 2).sum())
-        total += float((np.diff(th, axis=1) ** 2).sum())
-        prev = th[:, -1].copy()
+def _steps(theta: np.ndarray) -> float:
+    """Eq. 8's ``½ Σ_k ‖θ^k − θ^{k−1}‖²`` from every frame's rotations on the interior
+    edges ``(n+1, |E_int|)`` (:func:`~polarinterp.numerics.legalize.interior_rotation`),
+    one step at a time (no ``(n, |E_int|)`` temporary)."""
+    total = 0.0
+    for k in range(1, theta.shape[0]):
+        d = theta[k] - theta[k - 1]
+        total += float(d @ d)
     return 0.5 * total
 
 
