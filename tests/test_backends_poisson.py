@@ -166,6 +166,31 @@ def test_pinned_singular_system(poisson_backend):
     np.testing.assert_allclose((L @ x)[free], B[free], atol=1e-8 * np.abs(B).max())
 
 
+@pytest.mark.parametrize("pins", [[0], [0, 1], "last", [5]])
+@pytest.mark.parametrize("checked", [True, False])
+def test_pinned_span_equals_pinned_by_index(poisson_backend, pins, checked):
+    """Free unknowns forming one range (pins at the start or the end: solved by slices,
+    not by index) give the same bits as the solve by index; F-order, complex and
+    one-column right-hand sides too."""
+    from polarinterp.backend_kinds.poisson import PreparedPoisson
+
+    V, F = grid_mesh(9)
+    L = laplacian(V, F)
+    n = L.shape[0]
+    pins = [n - 1] if pins == "last" else pins
+    prep = make(poisson_backend).prepare(L, pin=pins)
+    assert (prep._span is not None) == (pins != [5])
+    by_index = PreparedPoisson(prep._factor, n=prep.n, dtype=prep.dtype, free=prep.free,
+                               solver=prep.solver, setup_time=0.0)  # fmt: skip
+    by_index._span = None
+    B = rhs(n, 3)
+    for b in (B, np.asfortranarray(B), B[:, 0], rhs(n, 2, complex_=True)):
+        x, y = prep.solve(b, checked=checked), by_index.solve(b, checked=checked)
+        assert x.shape == b.shape and x.dtype == y.dtype
+        np.testing.assert_array_equal(x, y)
+        assert np.all(x[pins] == 0)
+
+
 def test_regularized_system(poisson_backend):
     V, F = grid_mesh(9)
     L = laplacian(V, F)

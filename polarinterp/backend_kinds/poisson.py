@@ -169,6 +169,12 @@ class PreparedPoisson:
         self.solver = solver
         self.setup_time = setup_time
         self.info: PoissonInfo | None = None
+        # the free unknowns as one range [lo, hi) when they are (a pinned first or last
+        # unknown, as the face Laplacian's): the reduced right-hand side is then a view,
+        # and the solution is written back by slices, not gathered and scattered by index
+        self._span: tuple[int, int] | None = None
+        if 0 < free.size < n and bool(np.all(np.diff(free) == 1)):
+            self._span = (int(free[0]), int(free[-1]) + 1)
 
     def solve(self, B: ArrayLike, *, checked: bool = True) -> NDArray:
         """Solve for one or many right-hand sides.
@@ -211,7 +217,13 @@ class PreparedPoisson:
         B2 = Bn.reshape(self.n, -1)
         note("poisson", self.solver, "solve")
         note("poisson", self.solver, "columns", B2.shape[1])
-        Bf = B2[self.free] if self.free.size < self.n else B2
+        span = self._span
+        if self.free.size == self.n:
+            Bf = B2
+        elif span is not None:
+            Bf = B2[span[0] : span[1]]  # a view (free is increasing: the same rows)
+        else:
+            Bf = B2[self.free]
         out_complex = np.iscomplexobj(Bn) or np.issubdtype(self.dtype, np.complexfloating)
         unchecked = None if checked else getattr(self._factor, "solve_unchecked", None)
         if unchecked is not None:
@@ -253,6 +265,11 @@ class PreparedPoisson:
         dtype = np.complex128 if out_complex else np.float64
         if self.free.size == self.n and Xf.dtype == dtype:
             X = Xf
+        elif span is not None:  # the pinned rows 0, the others copied by slices
+            X = np.empty((self.n, B2.shape[1]), dtype=dtype)
+            X[: span[0]] = 0
+            X[span[1] :] = 0
+            X[span[0] : span[1]] = Xf
         else:
             X = np.zeros((self.n, B2.shape[1]), dtype=dtype)
             X[self.free] = Xf
