@@ -351,3 +351,31 @@ def test_an_iterative_face_factor_keeps_no_columns_and_solves_the_offsets() -> N
     se.crossing_solves(m).keep(edges, np.zeros((edges.size, m.n_face_groups)))  # wrong rows
     np.testing.assert_array_equal(se.detail_offsets(m, N, W), ref)
     assert np.abs(ref).max() > 0.1
+
+
+@pytest.mark.parametrize("spec", ["torus", "annulus"])
+def test_detail_offsets_equal_the_earlier_expression(spec: str) -> None:
+    """The offsets lifted, scaled and centred in place (:func:`_centred_faces`: no
+    gather on a closed mesh, consecutive frames written as a slice) equal the earlier
+    ``full = −(2π/N)·βᵀ[:, face_group]; out[rows] = full − mean(full)`` to rounding, on a
+    closed mesh and one with boundary loops, frames with flow consecutive or not."""
+    from polarinterp.mesh import TriMesh
+    from polarinterp.numerics import subedge as se
+
+    m = TriMesh.builtin(spec)
+    assert (m.n_face_groups == m.n_faces) == (spec == "torus")
+    rng = np.random.default_rng(3)
+    edges = rng.choice(np.flatnonzero(m.interior_edges), 8, replace=False)
+    for frames in (np.array([1, 2, 3, 4]), np.array([1, 3, 4, 6])):
+        idx = rng.choice(frames, 20)
+        W = sp.csr_matrix((rng.uniform(-0.5, 0.5, 20), (idx, rng.choice(edges, 20))),
+                          shape=(8, m.n_edges))  # fmt: skip
+        got = se.detail_offsets(m, N, W)
+        rows = np.flatnonzero(np.diff(W.indptr))
+        beta = m.face_laplacian_factor.solve(np.asarray((m.d1_reduced @ W[rows].T).todense()))
+        full = -(2 * np.pi / N) * np.ascontiguousarray(beta.T)[:, m.face_group]
+        want = np.zeros_like(got)
+        want[rows] = full - full.mean(axis=1, keepdims=True)
+        np.testing.assert_allclose(got, want, rtol=0, atol=1e-14 * np.abs(want).max())
+        assert not got[np.setdiff1d(np.arange(8), rows)].any()
+        np.testing.assert_allclose(got.mean(axis=1), 0.0, atol=1e-15)

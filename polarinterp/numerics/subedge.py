@@ -385,14 +385,37 @@ def detail_offsets(mesh: TriMesh, N: int, flow: sp.spmatrix | np.ndarray) -> np.
     fac = mesh.face_laplacian_factor
     if fac.direct and np.all(col >= 0):  # Σ_e w_e β_e from the kept rows (a sparse combination)
         C = sp.csr_matrix((Wr.data, col, Wr.indptr), shape=(rows.size, kept.edges.size))
-        beta = np.asarray(C @ kept.rows)  # (k, |F_r|)
-        full = -(TWO_PI / N) * beta[:, mesh.face_group]
+        beta = np.asarray(C @ kept.rows)  # (k, |F_r|), C order
     else:
         rhs = mesh.d1_reduced @ Wr.T  # (|F_r|, k)
-        beta = fac.solve(np.asarray(rhs.todense()))
-        full = -(TWO_PI / N) * np.ascontiguousarray(beta.T)[:, mesh.face_group]
-    out[rows] = full - full.mean(axis=1, keepdims=True)
+        beta = np.ascontiguousarray(fac.solve(np.asarray(rhs.todense())).T)  # (k, |F_r|)
+    _centred_faces(mesh, beta, -(TWO_PI / N), out, rows)
     return out
+
+
+def _centred_faces(
+    mesh: TriMesh, beta: np.ndarray, scale: float, out: np.ndarray, rows: np.ndarray
+) -> None:
+    """``out[rows] = full − mean(full)`` per row, ``full = scale · beta[:, face_group]``.
+
+    ``beta`` ``(k, |F_r|)`` C order (a temporary: scaled in place); ``rows`` increasing.
+    Without boundary loops (every face its own group, in order) ``beta`` is ``full``
+    itself, and consecutive ``rows`` are written as one slice: the same values as the
+    expression, in one pass fewer or two.
+    """
+    fg = mesh.face_group
+    same = mesh.cached(
+        "subedge.face_group_identity",
+        lambda: bool(fg.size == mesh.n_face_groups and np.array_equal(fg, np.arange(fg.size))),
+    )
+    full = beta if same else beta[:, fg]
+    full *= scale
+    mean = full.mean(axis=1, keepdims=True)
+    r0, r1 = int(rows[0]), int(rows[-1]) + 1
+    if r1 - r0 == rows.size:  # consecutive frames: a slice
+        np.subtract(full, mean, out=out[r0:r1])
+    else:
+        out[rows] = full - mean
 
 
 def legalize_with_offsets(
