@@ -324,7 +324,7 @@ class PinnedFactor:
         if probe:
             # verification: the backward error of a few non-zero columns first
             nz = np.flatnonzero(np.any(B2 != 0, axis=0))[: self.PROBE_COLUMNS]
-            _, om = self._residual(X[self.keep][:, nz], B2[self.keep][:, nz])
+            _, om = self._residual(X[:, nz][self.keep], B2[:, nz][self.keep])  # 4 columns
             if nz.size and np.all(om <= self.omega_tol):
                 self.verified = True
                 self.backward_error = np.full(X.shape[1], np.nan)
