@@ -210,3 +210,59 @@ def test_holonomy_beyond_the_edges_fails_without_a_qp(monkeypatch):
     # a feasible bound still reaches the QP
     with pytest.raises(AssertionError, match="QP solved"):
         lg.legal_correction(m, mid.theta, 0.9 * np.abs(mid.theta).max(), whole_mesh=True)
+
+
+def _old_loop(m, n_, g, psi, margin=0.05, rings=(2, 4, 8, 16)):
+    """The earlier per-frame loop of ``legalize_detail``, verbatim: the whole-mesh
+    correction ``β`` added to every face and ``d1ᵀβ`` to every edge."""
+    import polarinterp.numerics.legalize as lg
+
+    st = lg._structure(m)
+    ii = st.inner_idx
+    theta_in = lg.interior_rotation(m, g, psi)
+    lim = np.pi / n_
+    bound = np.full(m.n_edges, (1.0 - margin) * lim)
+    for k in (0, g.shape[0] - 1):
+        bound[ii] = np.maximum(bound[ii], np.minimum(np.abs(theta_in[k]), lim * (1.0 - 1e-9)))
+    caps, warm, psi = st.caps(bound), lg.WarmStart(), psi.copy()
+    corrected, failed = [], []
+    for k in range(1, g.shape[0] - 1):
+        if not (np.abs(theta_in[k]) > bound[ii]).any():
+            continue
+        th = np.zeros(m.n_edges)
+        th[ii] = theta_in[k]
+        beta = lg._legal_correction(m, th, bound, rings, caps=caps, warm=warm)
+        if beta is None:
+            failed.append(k)
+            continue
+        psi[k] += beta
+        theta_in[k] += st.d1T_in @ beta
+        corrected.append(k)
+    return psi, theta_in, corrected, failed
+
+
+@pytest.mark.parametrize("spec", ["icosphere:2", "annulus:8"])
+def test_patch_local_updates_equal_the_whole_mesh_ones(spec):
+    """The corrected frames' detail and rotations updated on the patch only (the faces
+    and edges the QP changed) equal the earlier whole-mesh additions, value for value;
+    a frame no patch can fix is reported failed in both."""
+    import polarinterp.numerics.legalize as lg
+
+    m = generated(spec)
+    rng = np.random.default_rng(5)
+    n1 = 6
+    g = np.zeros((n1, m.n_edges))
+    inner = np.flatnonzero(m.interior_edges)
+    for k in range(1, n1 - 1):  # spikes over the bound on a few edges per frame
+        e = rng.choice(inner, 4, replace=False)
+        g[k, e] = rng.uniform(0.96, 1.3, 4) * LIM * rng.choice([-1.0, 1.0], 4)
+    g[3, inner[:8]] = 3.0  # a frame whose holonomies no bound carries: fails
+    psi = rng.normal(0.0, 1e-3, (n1, m.n_faces))
+    psi_old, th_old, corrected, failed = _old_loop(m, N, g, psi)
+    got = lg.legalize_detail(m, N, g, psi)
+    assert got.corrected == corrected and got.failed == failed
+    assert corrected and failed
+    np.testing.assert_array_equal(got.psi_f, psi_old)
+    np.testing.assert_array_equal(got.theta_in, th_old)
+    full = lg.legal_correction(m, np.where(m.interior_edges, g[1], 0.0), 0.95 * LIM)
+    assert full is not None and full.shape == (m.n_faces,) and np.abs(full).max() > 0

@@ -60,6 +60,7 @@ from polarinterp.numerics.active_set import ActiveSet, solve_active_set
 from polarinterp.numerics.patch_qp import (
     circulation,
     grow,
+    members,
     patch_equalities,
     patch_matrix,
     patch_rows,
@@ -325,6 +326,8 @@ class _Structure:
         t = mesh.topology
         self.inner = mesh.interior_edges
         self.inner_idx = np.flatnonzero(self.inner)
+        self.inner_pos = np.full(mesh.n_edges, -1, dtype=np.int64)  # edge → its column
+        self.inner_pos[self.inner_idx] = np.arange(self.inner_idx.size)
         self.closed = bool(self.inner_idx.size == mesh.n_edges)  # every edge interior
         self.ie = t.edges[self.inner]
         self.iv = mesh.interior_vertices
@@ -377,17 +380,20 @@ def _holonomies_fit(
     theta: np.ndarray,
     bound: np.ndarray,
     caps: tuple[np.ndarray, list[float]] | None = None,
+    bad: np.ndarray | None = None,
 ) -> bool:
     """Whether every interior vertex's and boundary loop's holonomy fits under ``bound``.
 
     ``d1ᵀβ`` changes neither, so where ``|(d0ᵀθ)_v|`` exceeds the sum of the bounds of
     ``v``'s edges (or a loop's holonomy that of the edges leaving it) no patch is
     feasible: the QPs are not tried. ``caps`` are those sums when already known
-    (:meth:`_Structure.caps` of the same ``bound``).
+    (:meth:`_Structure.caps` of the same ``bound``), ``bad`` the interior edges over it
+    (``np.flatnonzero(inner & (|θ| > bound))``) when the caller has them.
     """
     st = _structure(mesh)
     cap, loop_cap = caps if caps is not None else st.caps(bound)
-    bad = np.flatnonzero(st.inner & (np.abs(theta) > bound))
+    if bad is None:
+        bad = np.flatnonzero(st.inner & (np.abs(theta) > bound))
     # only a vertex or loop with an edge over its bound can exceed its capacity (the
     # others' holonomies are sums of rotations each under its bound): check those
     th = np.where(st.inner, theta, 0.0)
@@ -453,13 +459,54 @@ def _legal_correction(
 ) -> np.ndarray | None:
     """:func:`legal_correction`, with the holonomy capacities of ``bound`` when known and
     the active set of a neighbouring frame's QP (``warm``, updated in place)."""
+    got = _patch_correction(mesh, theta, bound, rings, whole_mesh=whole_mesh, caps=caps,
+                            warm=warm)  # fmt: skip
+    if got is None:
+        return None
+    beta = np.zeros(mesh.n_faces)
+    beta[got.faces] = got.beta
+    return beta
+
+
+@dataclass
+class _Patch:
+    """A patch QP's accepted correction: ``beta`` ``(|P|,)`` on the faces ``faces``
+    (sorted), the interior edges ``edges`` touching them (sorted) and ``d1ᵀ[edges,
+    faces]`` as COO ``rows`` (:func:`~polarinterp.numerics.patch_qp.patch_rows`)."""
+
+    faces: np.ndarray
+    edges: np.ndarray
+    rows: tuple[np.ndarray, np.ndarray, np.ndarray]
+    beta: np.ndarray
+
+    def edge_change(self) -> np.ndarray:
+        """``(d1ᵀβ)`` on ``edges``: each edge's terms summed in ``d1ᵀ``'s row order, from
+        zero (the values of ``d1ᵀ @ β`` there, the zero terms outside the patch left
+        out; the other edges do not change)."""
+        r_, lc, v = self.rows
+        return np.bincount(r_, weights=v * self.beta[lc], minlength=self.edges.size)
+
+
+def _patch_correction(
+    mesh: TriMesh,
+    theta: np.ndarray,
+    bound: float | np.ndarray,
+    rings: Sequence[int],
+    *,
+    whole_mesh: bool = False,
+    caps: tuple[np.ndarray, list[float]] | None = None,
+    warm: WarmStart | None = None,
+) -> _Patch | None:
+    """:func:`_legal_correction` on the patch it solved (no ``(|F|,)`` array): an empty
+    patch when no edge exceeds its bound, ``None`` when no patch is feasible."""
     st = _structure(mesh)
     inner = st.inner
     bound = np.broadcast_to(np.asarray(bound, dtype=float), (mesh.n_edges,))
     bad = np.flatnonzero(inner & (np.abs(theta) > bound))
     if bad.size == 0:
-        return np.zeros(mesh.n_faces)
-    if not _holonomies_fit(mesh, theta, bound, caps):
+        none = np.zeros(0, dtype=np.int64)
+        return _Patch(none, none, (none, none, np.zeros(0)), np.zeros(0))
+    if not _holonomies_fit(mesh, theta, bound, caps, bad):
         return None
     d1T = st.d1T
     patches: list[int | None] = [int(r) for r in rings] + ([None] if whole_mesh else [])
@@ -473,16 +520,14 @@ def _legal_correction(
             mark = grow(st.adj, mark, r - grown)
             grown = r
             _, faces, _ = rows_coo(st.vf, mark)
-            P = np.unique(faces)  # the faces with a vertex in the rings
-            C = np.unique(st.fe[P].reshape(-1))
+            P = members(faces, mesh.n_faces)  # the faces with a vertex in the rings
+            C = members(st.fe[P], mesh.n_edges)
             C = C[inner[C]]  # the interior edges touching the patch
         rows = patch_rows(d1T, C, P)
         beta_p = _patch_qp(st, theta, bound, C, P, rows, warm)  # checked (_fits)
         if beta_p is None:
             continue
-        beta = np.zeros(mesh.n_faces)
-        beta[P] = beta_p
-        return beta
+        return _Patch(P, C, rows, beta_p)
     return None
 
 
@@ -572,18 +617,21 @@ def legalize_detail(
         k = int(free[j])
         th = np.zeros(mesh.n_edges)
         th[ii] = theta_in[k]
-        beta = _legal_correction(mesh, th, bound, rings, caps=caps, warm=warm)
-        if beta is None:
+        got = _patch_correction(mesh, th, bound, rings, caps=caps, warm=warm)
+        if got is None:
             out.failed.append(k)
             out.max_excess_after = max(out.max_excess_after, float(excess[j]))
             continue
         if not copied:
             psi, copied = psi.copy(), True
             out.psi_f = psi
-        psi[k] += beta
-        theta_in[k] += st.d1T_in @ beta
+        # only the patch changes: its faces' values and its edges' rotations (the sums of
+        # ψ_f + β and θ + d1ᵀβ there; the zeros elsewhere added no value)
+        psi[k, got.faces] += got.beta
+        theta_in[k, st.inner_pos[got.edges]] += got.edge_change()
         out.corrected.append(k)
-        out.max_correction = max(out.max_correction, float(np.abs(beta).max()))
+        out.max_correction = max(out.max_correction,
+                                 float(np.abs(got.beta).max(initial=0.0)))  # fmt: skip
         out.max_excess_after = max(out.max_excess_after, float(excess_of(N, theta_in[k])[0]))
     out.qp_active_set = warm.active_set - n_as
     out.qp_interior_point = warm.interior_point - n_ip

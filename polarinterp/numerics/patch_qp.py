@@ -22,9 +22,23 @@ import numpy as np
 import scipy.sparse as sp
 
 __all__ = [
-    "circulation", "grow", "patch_equalities", "patch_matrix", "patch_rows", "patch_system",
-    "rows_coo",
+    "circulation", "grow", "members", "patch_equalities", "patch_matrix", "patch_rows",
+    "patch_system", "rows_coo",
 ]
+
+
+def members(values: np.ndarray, size: int) -> np.ndarray:
+    """``np.unique(values)`` for indices in ``[0, size)``, sorted int64 (the same array).
+
+    By a mask of ``size`` entries when ``values`` is not much shorter than that (a
+    patch's faces or edges: no sort of the repeated indices), else by ``np.unique``.
+    """
+    v = np.asarray(values).reshape(-1)
+    if v.size * 16 < size:
+        return np.unique(v).astype(np.int64, copy=False)
+    mask = np.zeros(size, dtype=bool)
+    mask[v] = True
+    return np.flatnonzero(mask).astype(np.int64, copy=False)
 
 
 def rows_coo(M: sp.csr_matrix, rows: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -184,5 +198,5 @@ def grow(adj: sp.csr_matrix, verts: np.ndarray, rings: int) -> np.ndarray:
     """
     for _ in range(rings):
         _, nb, _ = rows_coo(adj, verts)
-        verts = np.union1d(verts, nb)
+        verts = members(np.concatenate([verts, nb]), adj.shape[0])  # np.union1d's
     return verts
