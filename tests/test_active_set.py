@@ -355,10 +355,11 @@ def test_an_iterative_face_factor_keeps_no_columns_and_solves_the_offsets() -> N
 
 @pytest.mark.parametrize("spec", ["torus", "annulus"])
 def test_detail_offsets_equal_the_earlier_expression(spec: str) -> None:
-    """The offsets lifted, scaled and centred in place (:func:`_centred_faces`: no
-    gather on a closed mesh, consecutive frames written as a slice) equal the earlier
-    ``full = −(2π/N)·βᵀ[:, face_group]; out[rows] = full − mean(full)`` to rounding, on a
-    closed mesh and one with boundary loops, frames with flow consecutive or not."""
+    """The offsets scaled and centred in place on the solution viewed transposed
+    (:func:`_centred_rows`: no gather on a closed mesh, consecutive frames written as a
+    slice) are the earlier ``full = −(2π/N)·βᵀ[:, face_group]; out[rows] = full −
+    mean(full)`` bit for bit, on a closed mesh and one with boundary loops, frames with
+    flow consecutive or not, solved or from kept columns."""
     from polarinterp.mesh import TriMesh
     from polarinterp.numerics import subedge as se
 
@@ -376,6 +377,17 @@ def test_detail_offsets_equal_the_earlier_expression(spec: str) -> None:
         full = -(2 * np.pi / N) * np.ascontiguousarray(beta.T)[:, m.face_group]
         want = np.zeros_like(got)
         want[rows] = full - full.mean(axis=1, keepdims=True)
-        np.testing.assert_allclose(got, want, rtol=0, atol=1e-14 * np.abs(want).max())
+        np.testing.assert_array_equal(got.view(np.uint64), want.view(np.uint64))
         assert not got[np.setdiff1d(np.arange(8), rows)].any()
         np.testing.assert_allclose(got.mean(axis=1), 0.0, atol=1e-15)
+        se.crossing_rotation(m, edges)  # kept: the sparse combination of their rows
+        C = sp.csr_matrix(W[rows])
+        C.sort_indices()
+        col = se.crossing_solves(m).find(C.indices)
+        full = -(2 * np.pi / N) * np.asarray(
+            sp.csr_matrix((C.data, col, C.indptr), shape=(rows.size, edges.size))
+            @ se.crossing_solves(m).rows)[:, m.face_group]  # fmt: skip
+        want[rows] = full - full.mean(axis=1, keepdims=True)
+        kept = se.detail_offsets(m, N, W)
+        np.testing.assert_array_equal(kept.view(np.uint64), want.view(np.uint64))
+        se.release_crossing_solves(m)

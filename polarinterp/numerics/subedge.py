@@ -383,32 +383,31 @@ def detail_offsets(mesh: TriMesh, N: int, flow: sp.spmatrix | np.ndarray) -> np.
     kept = crossing_solves(mesh)
     col = kept.find(Wr.indices)
     fac = mesh.face_laplacian_factor
+    fg = mesh.face_group
     if fac.direct and np.all(col >= 0):  # Σ_e w_e β_e from the kept rows (a sparse combination)
         C = sp.csr_matrix((Wr.data, col, Wr.indptr), shape=(rows.size, kept.edges.size))
-        beta = np.asarray(C @ kept.rows)  # (k, |F_r|), C order
+        full = np.asarray(C @ kept.rows)[:, fg]  # (k, |F|), F order (the gather's)
     else:
         rhs = mesh.d1_reduced @ Wr.T  # (|F_r|, k)
-        beta = np.ascontiguousarray(fac.solve(np.asarray(rhs.todense())).T)  # (k, |F_r|)
-    _centred_faces(mesh, beta, -(TWO_PI / N), out, rows)
+        beta = np.asarray(fac.solve(np.asarray(rhs.todense())))  # (|F_r|, k), C order
+        same = mesh.cached(
+            "subedge.face_group_identity",
+            lambda: bool(fg.size == mesh.n_face_groups and np.array_equal(fg, np.arange(fg.size))),
+        )  # every face its own group, in order: nothing to gather
+        full = (beta if same else beta[fg]).T  # (k, |F|), F order
+    _centred_rows(full, -(TWO_PI / N), out, rows)
     return out
 
 
-def _centred_faces(
-    mesh: TriMesh, beta: np.ndarray, scale: float, out: np.ndarray, rows: np.ndarray
-) -> None:
-    """``out[rows] = full − mean(full)`` per row, ``full = scale · beta[:, face_group]``.
+def _centred_rows(full: np.ndarray, scale: float, out: np.ndarray, rows: np.ndarray) -> None:
+    """``out[rows] = s − mean(s)`` per frame, ``s = scale · full``.
 
-    ``beta`` ``(k, |F_r|)`` C order (a temporary: scaled in place); ``rows`` increasing.
-    Without boundary loops (every face its own group, in order) ``beta`` is ``full``
-    itself, and consecutive ``rows`` are written as one slice: the same values as the
-    expression, in one pass fewer or two.
+    ``full`` ``(k, |F|)``, F order (a temporary: scaled in place), so that each frame's
+    mean sums its faces in order, as every earlier form of this expression did (the
+    same bits); consecutive ``rows`` are written as one slice. With the solve's
+    ``(|F_r|, k)`` solution viewed transposed (:func:`detail_offsets`), two passes over
+    the frames instead of four.
     """
-    fg = mesh.face_group
-    same = mesh.cached(
-        "subedge.face_group_identity",
-        lambda: bool(fg.size == mesh.n_face_groups and np.array_equal(fg, np.arange(fg.size))),
-    )
-    full = beta if same else beta[:, fg]
     full *= scale
     mean = full.mean(axis=1, keepdims=True)
     r0, r1 = int(rows[0]), int(rows[-1]) + 1
