@@ -499,11 +499,11 @@ def _empty_legal() -> dict:
 def _steps(theta: np.ndarray) -> float:
     """Eq. 8's ``½ Σ_k ‖θ^k − θ^{k−1}‖²`` from every frame's rotations on the interior
     edges ``(n+1, |E_int|)`` (:func:`~polarinterp.numerics.legalize.interior_rotation`),
-    one step at a time (no ``(n, |E_int|)`` temporary)."""
+    one step at a time as the stream sums them (:meth:`ClosedDetailStream._accumulate`;
+    no ``(n, |E_int|)`` temporary)."""
     total = 0.0
     for k in range(1, theta.shape[0]):
-        d = theta[k] - theta[k - 1]
-        total += float(d @ d)
+        total += float(((theta[k] - theta[k - 1]) ** 2).sum())
     return 0.5 * total
 
 
