@@ -383,16 +383,38 @@ def detail_offsets(mesh: TriMesh, N: int, flow: sp.spmatrix | np.ndarray) -> np.
     kept = crossing_solves(mesh)
     col = kept.find(Wr.indices)
     fac = mesh.face_laplacian_factor
+    fg = mesh.face_group
     if fac.direct and np.all(col >= 0):  # Σ_e w_e β_e from the kept rows (a sparse combination)
         C = sp.csr_matrix((Wr.data, col, Wr.indptr), shape=(rows.size, kept.edges.size))
-        beta = np.asarray(C @ kept.rows)  # (k, |F_r|)
-        full = -(TWO_PI / N) * beta[:, mesh.face_group]
+        full = np.asarray(C @ kept.rows)[:, fg]  # (k, |F|), F order (the gather's)
     else:
         rhs = mesh.d1_reduced @ Wr.T  # (|F_r|, k)
-        beta = fac.solve(np.asarray(rhs.todense()))
-        full = -(TWO_PI / N) * np.ascontiguousarray(beta.T)[:, mesh.face_group]
-    out[rows] = full - full.mean(axis=1, keepdims=True)
+        beta = np.asarray(fac.solve(np.asarray(rhs.todense())))  # (|F_r|, k), C order
+        same = mesh.cached(
+            "subedge.face_group_identity",
+            lambda: bool(fg.size == mesh.n_face_groups and np.array_equal(fg, np.arange(fg.size))),
+        )  # every face its own group, in order: nothing to gather
+        full = (beta if same else beta[fg]).T  # (k, |F|), F order
+    _centred_rows(full, -(TWO_PI / N), out, rows)
     return out
+
+
+def _centred_rows(full: np.ndarray, scale: float, out: np.ndarray, rows: np.ndarray) -> None:
+    """``out[rows] = s − mean(s)`` per frame, ``s = scale · full``.
+
+    ``full`` ``(k, |F|)``, F order (a temporary: scaled in place), so that each frame's
+    mean sums its faces in order, as every earlier form of this expression did (the
+    same bits); consecutive ``rows`` are written as one slice. With the solve's
+    ``(|F_r|, k)`` solution viewed transposed (:func:`detail_offsets`), two passes over
+    the frames instead of four.
+    """
+    full *= scale
+    mean = full.mean(axis=1, keepdims=True)
+    r0, r1 = int(rows[0]), int(rows[-1]) + 1
+    if r1 - r0 == rows.size:  # consecutive frames: a slice
+        np.subtract(full, mean, out=out[r0:r1])
+    else:
+        out[rows] = full - mean
 
 
 def legalize_with_offsets(
