@@ -49,9 +49,9 @@ Solvers
     since :math:`G = S^⊤ (Δ_0^2)^+ S`, :math:`G^{-1} = Σ + h h^⊤/(1^⊤h)` with
     :math:`Σ` the boundary Schur complement of the bi-Laplacian
     :math:`B_{bb} - B_{bI} B_{II}^{-1} B_{Ib}` (one sparse factorisation) and
-    :math:`h = G^{-1}1` (a few preconditioned CG steps). On beetle (1136 boundary
-    vertices) this takes ~1.5 s instead of ~20 s, and it is more accurate (the dense
-    Gram matrix is ill-conditioned). Option ``gram``.
+    :math:`h = G^{-1}1` (one solve of :math:`B_{II}`, :func:`_gram_inverse_of_ones`). On
+    beetle (1136 boundary vertices) this takes ~1.5 s instead of ~20 s, and it is more
+    accurate (the dense Gram matrix is ill-conditioned). Option ``gram``.
 ``"cg"`` (Appendix A, Shariff 1995)
     Constrained conjugate gradients on :math:`X`, matrix-free: every product with
     ``G`` is two multi-right-hand-side Laplacian solves (no ``|V|×|V|`` or
@@ -300,15 +300,8 @@ def potentials(
     bmask = mesh.topology.boundary_vertex_mask & ~mesh.ears
     bverts = np.flatnonzero(bmask)
     if n >= 2:
-        # one solve per distinct interior right-hand side: frames whose indices repeat
-        # (a singularity resting on a vertex, none at all) share their column
-        first, inverse = distinct_rows(vertex_idx[1:n])
-        if first.size == n - 1:
-            Y = lap_pinv(mesh, x_int[1:n].T)  # (|V|, n−1)
-        else:
-            Y = lap_pinv(mesh, x_int[1 + first].T)[:, inverse]
         if mesh.n_boundary_loops == 0 or bverts.size == 0:
-            psi[1:n] = Y.T
+            psi[1:n] = _snapped_potentials(mesh, vertex_idx, x_int).T
         else:
             loop_of = mesh.topology.vertex_loop[bverts]
             nb, nl = bverts.size, mesh.n_boundary_loops
@@ -325,11 +318,21 @@ def potentials(
                 return lap_pinv(mesh, W)[bverts]
 
             # the boundary curvature follows the exact (unsnapped) positions when known
-            Ys = Y if sched.sub_edge is None else _smeared_potentials(mesh, N, sched, x_int, Y)
-            R = _second_difference_rhs(MT_apply, psi0, psi1, Ys)
+            Ys = None if sched.sub_edge is None else _smeared_potentials(mesh, N, sched, x_int)
+            Y = _snapped_potentials(mesh, vertex_idx, x_int) if Ys is None else None
+            R = _second_difference_rhs(MT_apply, psi0, psi1, Y if Ys is None else Ys)
+            del Ys  # (|V|, n−1): at 1M faces × 200 frames each such array is 0.8 GB
             X, iters = solve_boundary(M_apply, MT_apply, C, c, R, n, bverts)
-            psi[1:n] = (Y + M_apply(X)).T
-        del Y  # (|V|, n−1): at 1M faces × 200 frames each such array is 0.8 GB
+            if Y is not None:
+                psi[1:n] = (Y + M_apply(X)).T
+            else:
+                # ψ = Δ0⁺(K_int − K̄) + Δ0⁺ S X in one solve: the snapped potentials were
+                # not needed before (the smeared ones made R), so neither is their own solve
+                b = x_int[1:n].T.copy()
+                b[bverts] += X
+                psi[1:n] = lap_pinv(mesh, b).T
+                del b
+            del Y
     del x_int
     # curvature of every frame: interior prescribed, boundary from the potential
     Kint = TWO_PI * vertex_idx / N  # (n+1, |V|), 0 on the boundary
@@ -361,9 +364,22 @@ def potentials(
 
 
 
+def _snapped_potentials(mesh: TriMesh, vertex_idx: np.ndarray, x_int: np.ndarray) -> np.ndarray:
+    """``Δ0⁺ x_int`` of the interior frames ``(|V|, n−1)``, one solve per distinct frame.
+
+    Frames whose indices repeat (a singularity resting on a vertex, none at all) share
+    their column.
+    """
+    n = vertex_idx.shape[0] - 1
+    first, inverse = distinct_rows(vertex_idx[1:n])
+    if first.size == n - 1:
+        return lap_pinv(mesh, x_int[1:n].T)  # (|V|, n−1)
+    return lap_pinv(mesh, x_int[1 + first].T)[:, inverse]
+
+
 def _smeared_potentials(
-    mesh: TriMesh, N: int, sched: Any, x_int: np.ndarray, Y: np.ndarray
-) -> np.ndarray:
+    mesh: TriMesh, N: int, sched: Any, x_int: np.ndarray
+) -> np.ndarray | None:
     r"""Interior potentials ``(|V|, n−1)`` of the exact (unsnapped) index positions.
 
     The schedule's ``sub_edge`` flow ``W`` moves index along each edge from the snapped
@@ -381,15 +397,19 @@ def _smeared_potentials(
         With ``sub_edge`` ``(n+1, |E|)``.
     x_int : (n+1, |V|) float
         Snapped interior curvature minus ``K̄`` (0 on the boundary).
-    Y : (|V|, n−1) float
-        Its potentials (returned unchanged when no frame has a flow).
+
+    Returns
+    -------
+    (|V|, n−1) float or None
+        ``None`` when no interior frame has a flow (the snapped potentials are the
+        exact ones).
     """
     import scipy.sparse as sp
 
     n = x_int.shape[0] - 1
     W = sp.csr_matrix(sched.sub_edge)[1:n]
     if W.nnz == 0:
-        return Y
+        return None
     inner = mesh.interior_vertices
     shift = (TWO_PI / N) * np.asarray((W @ mesh.d0).todense())  # (n−1, |V|)
     return lap_pinv(mesh, np.where(inner[None, :], x_int[1:n] + shift, 0.0).T)
@@ -409,7 +429,7 @@ def _solve_exact(
 
     ``gram="dense"`` forms ``G`` (``n_b`` Laplacian solves) and factorises it;
     ``gram="schur"`` applies ``G⁻¹ = Σ + h hᵀ / (1ᵀh)`` with the bi-Laplacian Schur
-    complement ``Σ`` (:func:`_schur_preconditioner`) and ``h = G⁻¹ 1`` (a few CG steps),
+    complement ``Σ`` (:func:`_schur_preconditioner`) and ``h = G⁻¹ 1`` (closed form),
     so no dense matrix is formed.
     """
     if gram == "dense":
@@ -445,32 +465,81 @@ def _schur_inverse(M_apply: Apply, MT_apply: Apply, mesh: TriMesh, bverts: np.nd
 
     With ``Σ`` the boundary Schur complement of ``B = Δ0²`` (kernel: constants),
     ``Σ = lim_{c→∞} (G + c 11ᵀ)⁻¹ = G⁻¹ − h hᵀ/(1ᵀh)`` with ``h = G⁻¹ 1`` (Sherman–
-    Morrison), hence ``G⁻¹ = Σ + h hᵀ/(1ᵀh)``. ``h`` solves ``G h = 1`` by CG
-    preconditioned with ``Σ + σ11ᵀ`` (exact up to rank one: two or three iterations).
+    Morrison), hence ``G⁻¹ = Σ + h hᵀ/(1ᵀh)``. ``h`` in closed form
+    (:func:`_gram_inverse_of_ones`).
     """
-    import scipy.sparse.linalg as spla
-
-    nb = bverts.size
-    sigma_pc = _schur_preconditioner(mesh, bverts)
     schur = _schur_preconditioner(mesh, bverts, shift=False)
-
-    def G(y: np.ndarray) -> np.ndarray:
-        return MT_apply(M_apply(y.reshape(nb, 1))).ravel()
-
-    op = spla.LinearOperator((nb, nb), matvec=G, dtype=float)
-    pc = spla.LinearOperator(
-        (nb, nb), matvec=lambda y: sigma_pc(y.reshape(nb, 1)).ravel(), dtype=float
-    )
-    one = np.ones(nb)
-    h, info = spla.cg(op, one, rtol=1e-14, atol=0.0, maxiter=200, M=pc)
-    if info != 0:
-        raise SolverError(f"eq. 6 (schur): CG for G⁻¹1 did not converge (info={info})")
-    den = float(one @ h)
+    h = _gram_inverse_of_ones(M_apply, MT_apply, mesh, bverts, schur)
+    den = float(h.sum())
 
     def Ginv(Y: np.ndarray) -> np.ndarray:
         return schur(Y) + np.outer(h, h @ Y) / den
 
     return Ginv
+
+
+#: :func:`_gram_inverse_of_ones` falls back to CG when its refined ``h`` leaves a
+#: relative residual ``‖G h − 1‖∞`` above this (measured: beetle 9e-12 after the one
+#: refinement step, CG at ``rtol = 1e-14`` 1e-9).
+GRAM_ONES_TOL = 1e-8
+
+
+def _gram_inverse_of_ones(
+    M_apply: Apply, MT_apply: Apply, mesh: TriMesh, bverts: np.ndarray, schur: Apply
+) -> np.ndarray:
+    r"""``h = G⁻¹ 1`` ``(n_b,)`` from one solve of the bi-Laplacian's interior block.
+
+    ``u = (Δ0⁺)² S h`` is mean-zero with ``u_b = G h = 1`` and
+    ``Δ0² u = S h − (1ᵀh/|V'|) 1`` (``V'`` the non-ear vertices), so
+    ``u = 1 + w``, ``w_b = 0``, ``w_I = −α B_II⁻¹ 1_I`` with ``α = |V'| / (1ᵀ B_II⁻¹ 1_I)``
+    (mean zero), and ``h = (Δ0² u)_b + α 1 = α (1 − B_bI B_II⁻¹ 1_I)``. The interior
+    solve is as ill-conditioned as ``B_II``, so one step of refinement follows,
+    ``h += G⁻¹ (1 − G h)`` with ``G⁻¹`` from this ``h`` (two Laplacian solves and one of
+    ``B_II``): on beetle that leaves ``‖G h − 1‖∞`` at 9e-12 (CG preconditioned by
+    ``Σ``, which this replaces: 1e-9 in 6 iterations, 0.06 s; the two agree to 6e-14
+    relative). Above :data:`GRAM_ONES_TOL` that CG finishes from this ``h``.
+
+    Parameters
+    ----------
+    M_apply, MT_apply : callable
+        ``M = Δ0⁺ S`` and ``Mᵀ`` on column blocks.
+    mesh : TriMesh
+    bverts : (n_b,) int
+        The non-ear boundary vertices.
+    schur : callable
+        ``Y ↦ Σ Y`` (:func:`_schur_preconditioner` with ``shift=False``).
+
+    Raises
+    ------
+    SolverError
+        The CG fallback did not converge.
+    """
+    import scipy.sparse.linalg as spla
+
+    _, BbI, fac, _ = _bilaplacian_schur(mesh, bverts)
+    nb = bverts.size
+    n_keep = int(np.count_nonzero(~mesh.ears))
+    z = np.asarray(fac.solve(np.ones((BbI.shape[1], 1))))[:, 0]
+    alpha = n_keep / float(z.sum())
+    h = alpha * (1.0 - BbI @ z)
+    one = np.ones(nb)
+
+    def G(y: np.ndarray) -> np.ndarray:
+        return MT_apply(M_apply(y.reshape(nb, 1))).ravel()
+
+    r = one - G(h)
+    h = h + schur(r.reshape(nb, 1)).ravel() + h * (float(h @ r) / float(h.sum()))
+    if np.abs(one - G(h)).max() <= GRAM_ONES_TOL:
+        return h
+    sigma_pc = _schur_preconditioner(mesh, bverts)
+    op = spla.LinearOperator((nb, nb), matvec=G, dtype=float)
+    pc = spla.LinearOperator(
+        (nb, nb), matvec=lambda y: sigma_pc(y.reshape(nb, 1)).ravel(), dtype=float
+    )
+    h, info = spla.cg(op, one, x0=h, rtol=1e-14, atol=0.0, maxiter=200, M=pc)
+    if info != 0:
+        raise SolverError(f"eq. 6 (schur): CG for G⁻¹1 did not converge (info={info})")
+    return h
 
 
 def _bilaplacian_schur(mesh: TriMesh, bverts: np.ndarray) -> tuple[Any, Any, Any, float]:

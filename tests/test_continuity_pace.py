@@ -158,3 +158,36 @@ def test_plain_units_half_way_keep_their_sub_edge_offsets() -> None:
     m = res.metrics
     assert m["spike_ratio"] <= 1.5, m["per_step_mean"]
     assert m["singularities_match"]
+
+
+@pytest.mark.parametrize("nf", [1, 2, 7, 10])
+def test_crossing_deviation_is_the_mean_absolute_deviation_bit_for_bit(nf: int) -> None:
+    """``_deviation`` (one partition, deviations in place) gives the same doubles as
+    ``mean |β − median β|`` written out, for odd and even face counts and with faces
+    grouped along boundary loops."""
+    from types import SimpleNamespace
+
+    from polarinterp.numerics.subedge import _deviation
+
+    rng = np.random.default_rng(nf)
+    for groups in (np.arange(nf), np.sort(rng.integers(0, max(nf // 2, 1), nf))):
+        rows = rng.normal(size=(5, int(groups.max()) + 1)) * np.exp(rng.normal(size=(5, 1)))
+        rows[0] = 0.0
+        full = rows[:, groups]
+        expect = np.mean(np.abs(full - np.median(full, axis=1, keepdims=True)), axis=1)
+        got = _deviation(SimpleNamespace(face_group=groups), rows)  # type: ignore[arg-type]
+        np.testing.assert_array_equal(got, expect)
+        assert got[0] == 0.0
+
+
+def test_crossing_rotation_on_a_mesh_with_boundary_is_the_offsets_deviation() -> None:
+    """On a mesh whose boundary faces share a reduced index, the rotation is the mean
+    absolute deviation of the crossing's offset over all faces."""
+    m = TriMesh.builtin("annulus:12")
+    edges = np.flatnonzero(m.interior_edges)[::37]
+    rot = crossing_rotation(m, edges)
+    W = sp.csr_matrix((np.ones(edges.size), (np.arange(edges.size), edges)),
+                      shape=(edges.size, m.n_edges))  # fmt: skip
+    off = detail_offsets(m, 1, W) / (2.0 * np.pi)
+    expect = np.mean(np.abs(off - np.median(off, axis=1, keepdims=True)), axis=1)
+    np.testing.assert_allclose(rot, expect, rtol=1e-9)

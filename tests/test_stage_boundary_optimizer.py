@@ -106,3 +106,81 @@ def test_boundary_n1_has_nothing_to_solve() -> None:
     sp = splat_matching(m, *match(m, p0.indices, p1.indices), 1)
     r = potentials(m, 1, sp, p0.psi_v, p1.psi_v, "cg")
     assert r.psi_v.shape == (2, m.n_vertices) and r.iterations == 0
+
+
+def _gram_pieces(m):  # type: ignore[no-untyped-def]
+    """``bverts``, ``M``, ``Mᵀ`` and ``G`` of eq. 6 on mesh ``m`` (as ``potentials`` forms them)."""
+    bverts = np.flatnonzero(m.topology.boundary_vertex_mask & ~m.ears)
+    nb = bverts.size
+
+    def M_apply(X: np.ndarray) -> np.ndarray:
+        b = np.zeros((m.n_vertices, X.shape[1]))
+        b[bverts] = X
+        return lap_pinv(m, b)
+
+    def MT_apply(W: np.ndarray) -> np.ndarray:
+        return lap_pinv(m, W)[bverts]
+
+    def G(y: np.ndarray) -> np.ndarray:
+        return MT_apply(M_apply(y.reshape(nb, 1))).ravel()
+
+    return bverts, M_apply, MT_apply, G
+
+
+def test_gram_inverse_of_ones_closed_form_is_the_cg_solution(monkeypatch) -> None:
+    """``h = G⁻¹ 1`` from one bi-Laplacian solve (and one refinement) solves ``G h = 1``
+    as CG does; forcing the CG fallback gives the same ``h``."""
+    import scipy.sparse.linalg as spla
+    from polarinterp.plugins import boundary_optimizer as bo
+
+    m = case("annulus").mesh
+    bverts, M_apply, MT_apply, G = _gram_pieces(m)
+    nb = bverts.size
+    schur = bo._schur_preconditioner(m, bverts, shift=False)
+    h = bo._gram_inverse_of_ones(M_apply, MT_apply, m, bverts, schur)
+    assert np.abs(G(h) - 1.0).max() <= bo.GRAM_ONES_TOL
+    pc = bo._schur_preconditioner(m, bverts)
+    op = spla.LinearOperator((nb, nb), matvec=G, dtype=float)
+    M = spla.LinearOperator((nb, nb), matvec=lambda y: pc(y.reshape(nb, 1)).ravel(), dtype=float)
+    ref, info = spla.cg(op, np.ones(nb), rtol=1e-14, atol=0.0, maxiter=500, M=M)
+    assert info == 0
+    np.testing.assert_allclose(h, ref, rtol=1e-9, atol=1e-9 * np.abs(ref).max())
+    # the dense Gram matrix's solve: the same h
+    Gd = np.column_stack([G(e) for e in np.eye(nb)])
+    np.testing.assert_allclose(h, np.linalg.solve(Gd, np.ones(nb)), rtol=1e-7,
+                               atol=1e-7 * np.abs(ref).max())  # fmt: skip
+    monkeypatch.setattr(bo, "GRAM_ONES_TOL", -1.0)  # the refined h never passes: CG finishes
+    fallback = bo._gram_inverse_of_ones(M_apply, MT_apply, m, bverts, schur)
+    np.testing.assert_allclose(fallback, h, rtol=1e-9, atol=1e-9 * np.abs(ref).max())
+
+
+@pytest.mark.parametrize("name", ["annulus", "disk4"])
+def test_boundary_with_sub_edge_flow_schur_dense_and_cg_agree(name: str) -> None:
+    """With the schedule's sub-edge flow, ψ comes from one solve of the snapped interior
+    curvature plus the boundary's (no separate snapped potentials): every route gives the
+    same optimum, and ψ still has the snapped interior curvature and the loop sums."""
+    from polarinterp.plugins.splatter import splat
+
+    c = case(name)
+    m, p0, p1, N = c.mesh, c.p0, c.p1, c.f0.N
+    sp = splat(m, c.problem.sources, c.problem.targets, c.matching.plan, 6, sub_edge=True)
+    assert sp.sub_edge is not None and sp.sub_edge[1:-1].nnz > 0
+    plain = splat(m, c.problem.sources, c.problem.targets, c.matching.plan, 6)
+    np.testing.assert_array_equal(sp.vertex_indices, plain.vertex_indices)
+    schur = potentials(m, N, sp, p0.psi_v, p1.psi_v, "exact", gram="schur")
+    dense = potentials(m, N, sp, p0.psi_v, p1.psi_v, "exact", gram="dense")
+    cg = potentials(m, N, sp, p0.psi_v, p1.psi_v, "cg")
+    snapped = potentials(m, N, plain, p0.psi_v, p1.psi_v, "exact", gram="schur")
+    assert np.abs(schur.psi_v - dense.psi_v).max() < 1e-8
+    assert np.abs(schur.psi_v - cg.psi_v).max() < 1e-6
+    assert np.abs(schur.psi_v - snapped.psi_v).max() > 1e-6  # the flow moved the boundary
+    inner = m.interior_vertices
+    for r in (schur, dense, cg):
+        assert r.residual < 1e-9
+        lap = (m.laplacian @ r.psi_v.T).T
+        np.testing.assert_allclose(
+            lap[:, inner],
+            TWO_PI * sp.vertex_indices[:, inner] / N - m.angle_defect[inner],
+            atol=1e-9,
+        )
+        np.testing.assert_allclose(r.psi_v[1:-1].mean(axis=1), 0.0, atol=1e-12)
