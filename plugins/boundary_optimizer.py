@@ -65,6 +65,7 @@ Without boundary the splatting determines ``K`` and each frame is one Poisson so
 from __future__ import annotations
 
 from collections.abc import Callable
+from functools import partial
 from typing import Any, ClassVar, Literal
 
 import numpy as np
@@ -102,9 +103,11 @@ DENSE_GRAM_MAX = 128
 
 #: ``Y ↦ M Y`` / ``W ↦ Mᵀ W`` and the like: linear maps applied to column blocks.
 Apply = Callable[[np.ndarray], np.ndarray]
-#: ``solve_boundary(M_apply, MT_apply, C, c, R, n, bverts) -> (X, iterations)``.
+#: ``solve_boundary(M_apply, MT_apply, C, c, rhs, n, bverts) -> (X, iterations)`` (``rhs``
+#: a :class:`BoundaryRHS`).
 BoundarySolve = Callable[
-    [Apply, Apply, np.ndarray, np.ndarray, np.ndarray, int, np.ndarray], tuple[np.ndarray, int]
+    [Apply, Apply, np.ndarray, np.ndarray, "BoundaryRHS", int, np.ndarray],
+    tuple[np.ndarray, int],
 ]
 
 
@@ -160,13 +163,13 @@ class ExactBoundaryOptimizer(BoundaryOptimizer):
         gram = self.options.gram
 
         def solve(
-            M_apply: Apply, MT_apply: Apply, C: np.ndarray, c: np.ndarray, R: np.ndarray,
+            M_apply: Apply, MT_apply: Apply, C: np.ndarray, c: np.ndarray, rhs: BoundaryRHS,
             n: int, bverts: np.ndarray,
         ) -> tuple[np.ndarray, int]:  # fmt: skip
             how = gram
             if how == "auto":
                 how = "dense" if bverts.size <= DENSE_GRAM_MAX else "schur"
-            return _solve_exact(M_apply, MT_apply, C, c, R, n, how, mesh, bverts), 0
+            return _solve_exact(M_apply, MT_apply, C, c, rhs, n, how, mesh, bverts), 0
 
         return potentials(mesh, problem, solve)
 
@@ -190,7 +193,7 @@ class CGBoundaryOptimizer(BoundaryOptimizer):
         o = self.options
 
         def solve(
-            M_apply: Apply, MT_apply: Apply, C: np.ndarray, c: np.ndarray, R: np.ndarray,
+            M_apply: Apply, MT_apply: Apply, C: np.ndarray, c: np.ndarray, rhs: BoundaryRHS,
             n: int, bverts: np.ndarray,
         ) -> tuple[np.ndarray, int]:  # fmt: skip
             pc = None
@@ -200,7 +203,9 @@ class CGBoundaryOptimizer(BoundaryOptimizer):
                     if bverts.size <= DENSE_GRAM_MAX
                     else _schur_preconditioner(mesh, bverts)
                 )
-            return _solve_cg(M_apply, MT_apply, C, c, R, n, o.tol, o.max_iter, precond=pc)
+            return _solve_cg(
+                M_apply, MT_apply, C, c, rhs.R(), n, o.tol, o.max_iter, precond=pc
+            )
 
         return potentials(mesh, problem, solve)
 
@@ -265,12 +270,13 @@ def potentials(
         Interior index numerators ``(n+1, |V|)`` and loop budgets ``(n+1, |B|)`` (the
         splatter's schedule), and the keyframes' potentials or curvatures. With the
         schedule's ``sub_edge`` flow the boundary curvature is chosen for the exact
-        (unsnapped) positions of travelling indices (:func:`_smeared_potentials`); the
+        (unsnapped) positions of travelling indices (:func:`_smeared_curvature`); the
         interior curvature stays the snapped one.
     solve_boundary : callable
-        ``solve_boundary(M_apply, MT_apply, C, c, R, n, bverts) -> (X, iterations)``:
+        ``solve_boundary(M_apply, MT_apply, C, c, rhs, n, bverts) -> (X, iterations)``:
         the optimality conditions ``G X L_t + Cᵀ Λ = R``, ``C X = c`` of the module notes
-        for ``X`` ``(n_b, n−1)``.
+        for ``X`` ``(n_b, n−1)``, ``R`` from ``rhs`` (:class:`BoundaryRHS`: ``rhs.R()``,
+        or what the Schur route uses instead).
 
     Returns
     -------
@@ -318,21 +324,25 @@ def potentials(
                 return lap_pinv(mesh, W)[bverts]
 
             # the boundary curvature follows the exact (unsnapped) positions when known
-            Ys = None if sched.sub_edge is None else _smeared_potentials(mesh, N, sched, x_int)
-            Y = _snapped_potentials(mesh, vertex_idx, x_int) if Ys is None else None
-            R = _second_difference_rhs(MT_apply, psi0, psi1, Y if Ys is None else Ys)
-            del Ys  # (|V|, n−1): at 1M faces × 200 frames each such array is 0.8 GB
-            X, iters = solve_boundary(M_apply, MT_apply, C, c, R, n, bverts)
-            if Y is not None:
-                psi[1:n] = (Y + M_apply(X)).T
+            Z = None if sched.sub_edge is None else _smeared_curvature(mesh, N, sched, x_int)
+            if Z is None:
+                rhs = BoundaryRHS(
+                    MT_apply, psi0, psi1, x_int[1:n].T,
+                    partial(_snapped_potentials, mesh, vertex_idx, x_int),
+                )  # fmt: skip
+            else:
+                rhs = BoundaryRHS(MT_apply, psi0, psi1, Z, partial(lap_pinv, mesh, Z))
+            X, iters = solve_boundary(M_apply, MT_apply, C, c, rhs, n, bverts)
+            if Z is None and rhs.potentials is not None:  # the snapped potentials, solved
+                psi[1:n] = (rhs.potentials + M_apply(X)).T
             else:
                 # ψ = Δ0⁺(K_int − K̄) + Δ0⁺ S X in one solve: the snapped potentials were
-                # not needed before (the smeared ones made R), so neither is their own solve
+                # not needed before (the smeared ones, or none, made R)
                 b = x_int[1:n].T.copy()
                 b[bverts] += X
                 psi[1:n] = lap_pinv(mesh, b).T
                 del b
-            del Y
+            del rhs, Z  # (|V|, n−1) each: at 1M faces × 200 frames 0.8 GB
     del x_int
     # curvature of every frame: interior prescribed, boundary from the potential
     Kint = TWO_PI * vertex_idx / N  # (n+1, |V|), 0 on the boundary
@@ -377,10 +387,8 @@ def _snapped_potentials(mesh: TriMesh, vertex_idx: np.ndarray, x_int: np.ndarray
     return lap_pinv(mesh, x_int[1 + first].T)[:, inverse]
 
 
-def _smeared_potentials(
-    mesh: TriMesh, N: int, sched: Any, x_int: np.ndarray
-) -> np.ndarray | None:
-    r"""Interior potentials ``(|V|, n−1)`` of the exact (unsnapped) index positions.
+def _smeared_curvature(mesh: TriMesh, N: int, sched: Any, x_int: np.ndarray) -> np.ndarray | None:
+    r"""Interior curvature ``(|V|, n−1)`` (minus ``K̄``) of the exact (unsnapped) positions.
 
     The schedule's ``sub_edge`` flow ``W`` moves index along each edge from the snapped
     vertex: the interior curvature becomes :math:`K + \tfrac{2π}{N} d_0^⊤ W`
@@ -401,8 +409,8 @@ def _smeared_potentials(
     Returns
     -------
     (|V|, n−1) float or None
-        ``None`` when no interior frame has a flow (the snapped potentials are the
-        exact ones).
+        0 on the boundary; ``None`` when no interior frame has a flow (the snapped
+        curvature is the exact one).
     """
     import scipy.sparse as sp
 
@@ -412,14 +420,75 @@ def _smeared_potentials(
         return None
     inner = mesh.interior_vertices
     shift = (TWO_PI / N) * np.asarray((W @ mesh.d0).todense())  # (n−1, |V|)
-    return lap_pinv(mesh, np.where(inner[None, :], x_int[1:n] + shift, 0.0).T)
+    return np.where(inner[None, :], x_int[1:n] + shift, 0.0).T
+
+
+class BoundaryRHS:
+    r"""The right-hand side ``R`` of the optimality conditions, formed on demand.
+
+    ``R = −Mᵀ [2ỹ^k − ỹ^{k−1} − ỹ^{k+1}]_k`` with ``ỹ^k = Δ0⁺ z^k`` the potentials of
+    the interior curvature ``z^k`` (``ỹ^0 = ψ^0``, ``ỹ^n = ψ^n``). :meth:`R` solves for
+    ``ỹ`` and applies ``Mᵀ`` (two Laplacian solves per frame); the Schur route of
+    ``exact`` needs only ``G⁻¹ R``, which it forms from :meth:`second_difference` and
+    :meth:`ends` with one bi-Laplacian solve per frame instead
+    (:meth:`SchurGram.of_rhs`).
+
+    Parameters
+    ----------
+    MT_apply : callable
+        ``W ↦ Mᵀ W``.
+    psi0, psi1 : (|V|,) float
+        The keyframes' potentials.
+    Z : (|V|, n−1) float
+        The interior curvature minus ``K̄`` of the interior frames (0 on the boundary).
+    potentials : callable
+        ``() ↦ Δ0⁺ Z`` ``(|V|, n−1)``.
+
+    Attributes
+    ----------
+    potentials : (|V|, n−1) float or None
+        ``Δ0⁺ Z`` once :meth:`R` has solved for it.
+    """
+
+    def __init__(
+        self,
+        MT_apply: Apply,
+        psi0: np.ndarray,
+        psi1: np.ndarray,
+        Z: np.ndarray,
+        potentials: Callable[[], np.ndarray],
+    ) -> None:
+        self._MT = MT_apply
+        self.psi0, self.psi1 = psi0, psi1
+        self.Z = Z
+        self._solve = potentials
+        self.potentials: np.ndarray | None = None
+
+    def R(self) -> np.ndarray:
+        """``R`` ``(n_b, n−1)`` (see the class notes)."""
+        self.potentials = self._solve()
+        return _second_difference_rhs(self._MT, self.psi0, self.psi1, self.potentials)
+
+    def second_difference(self) -> np.ndarray:
+        """``D = [2z^k − z^{k−1} − z^{k+1}]_k`` ``(|V|, n−1)``, ``z^0 = z^n = 0``: then
+        ``R = −Sᵀ (Δ0⁺)² D + Mᵀ [ψ^0 e_1ᵀ + ψ^n e_{n−1}ᵀ]``."""
+        D = 2.0 * self.Z
+        D[:, 1:] -= self.Z[:, :-1]
+        D[:, :-1] -= self.Z[:, 1:]
+        return D
+
+    def ends(self) -> np.ndarray:
+        """``Mᵀ [ψ^0, ψ^n]`` ``(n_b, 2)``: the keyframes' part of the first and last column
+        of ``R``."""
+        return self._MT(np.column_stack([self.psi0, self.psi1]))
+
 
 def _solve_exact(
     M_apply: Apply,
     MT_apply: Apply,
     C: np.ndarray,
     c: np.ndarray,
-    R: np.ndarray,
+    rhs: BoundaryRHS,
     n: int,
     gram: str,
     mesh: TriMesh,
@@ -430,20 +499,22 @@ def _solve_exact(
     ``gram="dense"`` forms ``G`` (``n_b`` Laplacian solves) and factorises it;
     ``gram="schur"`` applies ``G⁻¹ = Σ + h hᵀ / (1ᵀh)`` with the bi-Laplacian Schur
     complement ``Σ`` (:func:`_schur_preconditioner`) and ``h = G⁻¹ 1`` (closed form),
-    so no dense matrix is formed.
+    so no dense matrix is formed, and ``G⁻¹ R`` without ``R`` (:meth:`SchurGram.of_rhs`).
     """
-    if gram == "dense":
-        Ginv = _dense_gram_inverse(M_apply, bverts.size)
-    else:
-        Ginv = _schur_inverse(M_apply, MT_apply, mesh, bverts)
     k = np.arange(1, n)
     Q = np.sqrt(2.0 / n) * np.sin(np.pi * np.outer(k, k) / n)  # symmetric, orthogonal
     lam = 4.0 * np.sin(np.pi * k / (2.0 * n)) ** 2
-    Rh = (R @ Q) / lam[None, :]
+    Ginv: Apply
+    if gram == "dense":
+        Ginv = _dense_gram_inverse(M_apply, bverts.size)
+        GinvR = Ginv((rhs.R() @ Q) / lam[None, :])
+    else:
+        sg = SchurGram(M_apply, MT_apply, mesh, bverts)
+        Ginv = sg
+        GinvR = (sg.of_rhs(rhs) @ Q) / lam[None, :]  # G⁻¹ commutes with the transform
     ch = c @ Q
     GinvCT = Ginv(C.T.copy())  # (n_b, |B|)
     S = C @ GinvCT  # Schur complement (|B|, |B|)
-    GinvR = Ginv(Rh)
     mu = np.linalg.solve(S, C @ GinvR - ch)
     Xh = GinvR - GinvCT @ mu
     return Xh @ Q
@@ -460,22 +531,65 @@ def _dense_gram_inverse(M_apply: Apply, nb: int) -> Apply:
     return Ginv
 
 
-def _schur_inverse(M_apply: Apply, MT_apply: Apply, mesh: TriMesh, bverts: np.ndarray) -> Apply:
-    """``Y ↦ G⁻¹ Y`` without forming ``G``.
+class SchurGram:
+    r"""``Y ↦ G⁻¹ Y`` without forming ``G``, and ``G⁻¹ R`` without forming ``R``.
 
     With ``Σ`` the boundary Schur complement of ``B = Δ0²`` (kernel: constants),
     ``Σ = lim_{c→∞} (G + c 11ᵀ)⁻¹ = G⁻¹ − h hᵀ/(1ᵀh)`` with ``h = G⁻¹ 1`` (Sherman–
-    Morrison), hence ``G⁻¹ = Σ + h hᵀ/(1ᵀh)``. ``h`` in closed form
+    Morrison), hence ``G⁻¹ = Σ + h hᵀ/(1ᵀh)``; ``h`` in closed form
     (:func:`_gram_inverse_of_ones`).
+
+    For ``g = Sᵀ B⁺ f`` (the boundary values of ``u = (Δ0⁺)² f``), the interior rows of
+    ``B u = P f`` (``P`` the mean-zero projection on the non-ear vertices) eliminate
+    ``u_I``: ``Σ g = (P f)_b − B_bI B_II⁻¹ (P f)_I``, and ``hᵀ g = u_hᵀ f`` with
+    ``u_h = (Δ0⁺)² S h``. So ``G⁻¹ Sᵀ B⁺ f`` is one solve of ``B_II`` per column, where
+    forming ``R`` and applying ``G⁻¹`` took two Laplacian solves and one of ``B_II``
+    (:meth:`of_rhs`).
+
+    Parameters
+    ----------
+    M_apply, MT_apply : callable
+        ``M = Δ0⁺ S`` and ``Mᵀ`` on column blocks.
+    mesh : TriMesh
+    bverts : (n_b,) int
+        The non-ear boundary vertices.
     """
-    schur = _schur_preconditioner(mesh, bverts, shift=False)
-    h = _gram_inverse_of_ones(M_apply, MT_apply, mesh, bverts, schur)
-    den = float(h.sum())
 
-    def Ginv(Y: np.ndarray) -> np.ndarray:
-        return schur(Y) + np.outer(h, h @ Y) / den
+    def __init__(self, M_apply: Apply, MT_apply: Apply, mesh: TriMesh, bverts: np.ndarray) -> None:
+        self._M = M_apply
+        self._mesh = mesh
+        self._bverts = bverts
+        self._schur = _schur_preconditioner(mesh, bverts, shift=False)
+        self.h = _gram_inverse_of_ones(M_apply, MT_apply, mesh, bverts, self._schur)
+        self._den = float(self.h.sum())
 
-    return Ginv
+    def __call__(self, Y: np.ndarray) -> np.ndarray:
+        """``G⁻¹ Y`` for ``Y`` ``(n_b, k)``."""
+        return self._schur(Y) + np.outer(self.h, self.h @ Y) / self._den
+
+    def of_potential_rhs(self, f: np.ndarray) -> np.ndarray:
+        """``G⁻¹ Sᵀ (Δ0⁺)² f`` ``(n_b, k)`` for ``f`` ``(|V|, k)`` (ears ignored)."""
+        mesh, bverts = self._mesh, self._bverts
+        _, BbI, fac, _ = _bilaplacian_schur(mesh, bverts)
+        keep = np.flatnonzero(~mesh.ears)
+        pos = np.full(mesh.n_vertices, -1)
+        pos[keep] = np.arange(keep.size)
+        inner = np.ones(keep.size, dtype=bool)
+        inner[pos[bverts]] = False
+        Pf = np.asarray(f, dtype=float)[keep]
+        Pf = Pf - Pf.mean(axis=0)
+        sigma_g = Pf[pos[bverts]] - BbI @ fac.solve(np.ascontiguousarray(Pf[inner]))
+        u_h = lap_pinv(mesh, self._M(self.h.reshape(-1, 1)))[:, 0]  # (Δ0⁺)² S h
+        return sigma_g + np.outer(self.h, u_h[keep] @ Pf) / self._den
+
+    def of_rhs(self, rhs: BoundaryRHS) -> np.ndarray:
+        """``G⁻¹ R`` ``(n_b, n−1)`` of eq. 6's right-hand side (:class:`BoundaryRHS`):
+        ``R = −Sᵀ B⁺ D + Mᵀ [ψ^0 e_1ᵀ + ψ^n e_{n−1}ᵀ]``."""
+        out = -self.of_potential_rhs(rhs.second_difference())
+        ends = self(rhs.ends())
+        out[:, 0] += ends[:, 0]
+        out[:, -1] += ends[:, 1]
+        return out
 
 
 #: :func:`_gram_inverse_of_ones` falls back to CG when its refined ``h`` leaves a

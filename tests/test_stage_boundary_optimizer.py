@@ -184,3 +184,45 @@ def test_boundary_with_sub_edge_flow_schur_dense_and_cg_agree(name: str) -> None
             atol=1e-9,
         )
         np.testing.assert_allclose(r.psi_v[1:-1].mean(axis=1), 0.0, atol=1e-12)
+
+
+@pytest.mark.parametrize("sub_edge", [False, True])
+def test_schur_route_forms_ginv_r_without_r(monkeypatch, sub_edge: bool) -> None:
+    """``SchurGram.of_rhs`` (one bi-Laplacian solve per frame) is ``G⁻¹ R`` of the formed
+    ``R`` (two Laplacian solves per frame, then ``G⁻¹``), and its ``X`` is at least as
+    optimal: the projected gradient of eq. 6 at it is no larger."""
+    from polarinterp.plugins import boundary_optimizer as bo
+    from polarinterp.plugins.splatter import splat
+
+    c = case("annulus")
+    m, p0, p1, N = c.mesh, c.p0, c.p1, c.f0.N
+    sp = splat(m, c.problem.sources, c.problem.targets, c.matching.plan, 6, sub_edge=sub_edge)
+    seen = {}
+    orig = bo._solve_exact
+
+    def capture(*a):  # type: ignore[no-untyped-def]
+        seen["a"] = a
+        return orig(*a)
+
+    monkeypatch.setattr(bo, "_solve_exact", capture)
+    potentials(m, N, sp, p0.psi_v, p1.psi_v, "exact", gram="schur")
+    M_apply, MT_apply, C, cc, rhs, n, _, mesh, bverts = seen["a"]
+    sg = bo.SchurGram(M_apply, MT_apply, mesh, bverts)
+    R = rhs.R()
+    formed, direct = sg(R), sg.of_rhs(rhs)
+    np.testing.assert_allclose(direct, formed, rtol=0, atol=1e-7 * np.abs(formed).max())
+    k = np.arange(1, n)
+    Q = np.sqrt(2.0 / n) * np.sin(np.pi * np.outer(k, k) / n)
+    lam = 4.0 * np.sin(np.pi * k / (2.0 * n)) ** 2
+    Lt = 2.0 * np.eye(n - 1) - np.eye(n - 1, k=1) - np.eye(n - 1, k=-1)
+
+    def optimality(GinvR: np.ndarray) -> float:
+        Gh = (GinvR @ Q) / lam
+        GC = sg(C.T.copy())
+        X = (Gh - GC @ np.linalg.solve(C @ GC, C @ Gh - cc @ Q)) @ Q
+        np.testing.assert_allclose(C @ X, cc, atol=1e-12)
+        g = MT_apply(M_apply(X @ Lt)) - R
+        g -= C.T @ np.linalg.solve(C @ C.T, C @ g)
+        return float(np.abs(g).max() / np.abs(R).max())
+
+    assert optimality(direct) <= max(2.0 * optimality(formed), 1e-12)
