@@ -576,8 +576,8 @@ class SchurGram:
         pos[keep] = np.arange(keep.size)
         inner = np.ones(keep.size, dtype=bool)
         inner[pos[bverts]] = False
-        Pf = np.asarray(f, dtype=float)[keep]
-        Pf = Pf - Pf.mean(axis=0)
+        Pf = np.asarray(f, dtype=float)[keep]  # a copy: projected in place
+        Pf -= Pf.mean(axis=0)
         sigma_g = Pf[pos[bverts]] - BbI @ fac.solve(np.ascontiguousarray(Pf[inner]))
         u_h = lap_pinv(mesh, self._M(self.h.reshape(-1, 1)))[:, 0]  # (Δ0⁺)² S h
         return sigma_g + np.outer(self.h, u_h[keep] @ Pf) / self._den

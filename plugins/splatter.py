@@ -63,6 +63,9 @@ TWO_PI = 2.0 * np.pi
 SPREAD_CANDIDATES = 12
 #: Share of ``π/N`` a legal edge rotation may reach (the legalisation's default margin).
 STACK_MARGIN = 0.05
+#: Bytes of breadth-first orders the spreading keeps across frames (one ``(|V|,)`` order
+#: per crowded vertex): 32 MiB, 280 orders at chinese_lion's 30k vertices.
+SPREAD_ORDER_BYTES = 1 << 25
 
 
 class GeodesicSplatterOptions(BaseModel):
@@ -313,11 +316,13 @@ def splat(
     moved: set[tuple[int, int]] = set()
     if spread:
         previous: list[tuple[int, int]] = []
+        orders: dict[int, np.ndarray] = {}  # breadth-first orders, shared by the frames
         for k in range(1, n):
             before = vertex[k].copy()
             previous = _spread_frame(
-                mesh, vertex[k], previous, only_infeasible=spread == "auto", N=N
-            )
+                mesh, vertex[k], previous, only_infeasible=spread == "auto", N=N,
+                orders=orders,
+            )  # fmt: skip
             moved.update((k, int(v)) for v in np.flatnonzero(before != vertex[k]))
     flow = None
     if sub_edge:
@@ -483,6 +488,7 @@ def _spread_frame(
     *,
     only_infeasible: bool = False,
     N: int | None = None,
+    orders: dict[int, np.ndarray] | None = None,
 ) -> list[tuple[int, int]]:
     """Split every ``|I_v| > 1`` into unit singularities on nearby free vertices (in place).
 
@@ -503,6 +509,11 @@ def _spread_frame(
     only_infeasible : bool
         Split only the vertices of :func:`stack_infeasible` (needs ``N``).
     N : int, optional
+    orders : dict, optional
+        Breadth-first vertex orders from crowded vertices, filled (up to
+        :data:`SPREAD_ORDER_BYTES`) and reused: the splatter shares one across its
+        frames (a stack stays on its vertex for several frames, and each order is a
+        search of the whole mesh).
 
     Returns
     -------
@@ -527,7 +538,11 @@ def _spread_frame(
         excess = int(abs(I[v])) - 1
         sign = int(np.sign(I[v]))
         I[v] = sign
-        order = breadth_first_order(A, int(v), directed=False, return_predecessors=False)
+        order = None if orders is None else orders.get(int(v))
+        if order is None:
+            order = breadth_first_order(A, int(v), directed=False, return_predecessors=False)
+            if orders is not None and (len(orders) + 1) * order.nbytes <= SPREAD_ORDER_BYTES:
+                orders[int(v)] = order
         while excess:
             free: list[int] = []
             for u in order[1:]:

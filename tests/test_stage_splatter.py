@@ -74,3 +74,44 @@ def test_spread_splits_crowded_vertices() -> None:
     a, b = splat_matching(m, prob, mt, 6), splat_matching(m, prob, mt, 6, spread=True)
     np.testing.assert_array_equal(a.vertex_indices[[0, -1]], b.vertex_indices[[0, -1]])
     np.testing.assert_array_equal(index_sums(a), index_sums(b))
+
+
+def test_spread_with_shared_orders_is_the_spread_without(monkeypatch) -> None:
+    """Reusing the breadth-first orders across frames spreads every frame as searching
+    afresh does, searches each crowded vertex once, and keeps no more than the budget."""
+    import scipy.sparse.csgraph as csgraph
+    from polarinterp.plugins import splatter as spl
+
+    m = case("annulus").mesh
+    inner = np.flatnonzero(m.interior_vertices)
+    rng = np.random.default_rng(3)
+    frames = []
+    for _ in range(6):  # two stacks that stay put, one that moves
+        I = np.zeros(m.n_vertices, dtype=np.int64)
+        I[inner[40]], I[inner[200]] = 3, -2
+        I[inner[rng.integers(300, inner.size)]] = 2
+        frames.append(I)
+    searched: list[int] = []
+    bfs = csgraph.breadth_first_order
+
+    def counting(A, v, **kw):  # type: ignore[no-untyped-def]
+        searched.append(int(v))
+        return bfs(A, v, **kw)
+
+    monkeypatch.setattr(csgraph, "breadth_first_order", counting)  # imported per call
+    orders: dict = {}
+    prev_a: list = []
+    prev_b: list = []
+    for I in frames:
+        a, b = I.copy(), I.copy()
+        prev_a = _spread_frame(m, a, prev_a)
+        prev_b = _spread_frame(m, b, prev_b, orders=orders)
+        np.testing.assert_array_equal(a, b)
+        assert prev_a == prev_b
+        assert np.abs(b).max() == 1
+    assert int(inner[40]) in orders and int(inner[200]) in orders
+    assert searched.count(int(inner[40])) == 6 + 1  # six frames afresh, one shared search
+    monkeypatch.setattr(spl, "SPREAD_ORDER_BYTES", 0)  # no budget: nothing kept
+    none: dict = {}
+    _spread_frame(m, frames[0].copy(), [], orders=none)
+    assert none == {}
