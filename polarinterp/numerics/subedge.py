@@ -323,13 +323,12 @@ def crossing_rotation(mesh: TriMesh, edges: np.ndarray) -> np.ndarray:
     # that does not fit in cache: lion's 162 columns 0.40 s against 0.27 s in blocks)
     block = max(1, CROSSING_BLOCK_BYTES // (8 * mesh.n_faces))
     solved = np.empty((todo.size, nr)) if keep else None  # the rows kept, filled in place
+    # d1r χ_e is column e of d1r: sliced from its CSC form (the same doubles as the
+    # product with the indicator matrix, without building one per block)
+    d1c = mesh.cached("subedge.d1_reduced_csc", lambda: sp.csc_matrix(mesh.d1_reduced))
     for c0 in range(0, todo.size, block):
         chunk = uniq[todo[c0 : c0 + block]]
-        chi = sp.csr_matrix(
-            (np.ones(chunk.size), (chunk, np.arange(chunk.size))),
-            shape=(mesh.n_edges, chunk.size),
-        )
-        rhs = np.asarray((mesh.d1_reduced @ chi).todense())
+        rhs = d1c[:, chunk].toarray(order="C")  # (|F_r|, chunk)
         beta = np.asarray(fac.solve(rhs, refine=0))  # a pace
         if solved is not None:
             rows = solved[c0 : c0 + chunk.size]
