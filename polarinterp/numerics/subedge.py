@@ -323,13 +323,12 @@ def crossing_rotation(mesh: TriMesh, edges: np.ndarray) -> np.ndarray:
     # that does not fit in cache: lion's 162 columns 0.40 s against 0.27 s in blocks)
     block = max(1, CROSSING_BLOCK_BYTES // (8 * mesh.n_faces))
     solved = np.empty((todo.size, nr)) if keep else None  # the rows kept, filled in place
+    # d1r χ_e is column e of d1r: sliced from its CSC form (the same doubles as the
+    # product with the indicator matrix, without building one per block)
+    d1c = mesh.cached("subedge.d1_reduced_csc", lambda: sp.csc_matrix(mesh.d1_reduced))
     for c0 in range(0, todo.size, block):
         chunk = uniq[todo[c0 : c0 + block]]
-        chi = sp.csr_matrix(
-            (np.ones(chunk.size), (chunk, np.arange(chunk.size))),
-            shape=(mesh.n_edges, chunk.size),
-        )
-        rhs = np.asarray((mesh.d1_reduced @ chi).todense())
+        rhs = d1c[:, chunk].toarray(order="C")  # (|F_r|, chunk)
         beta = np.asarray(fac.solve(rhs, refine=0))  # a pace
         if solved is not None:
             rows = solved[c0 : c0 + chunk.size]
@@ -343,9 +342,27 @@ def crossing_rotation(mesh: TriMesh, edges: np.ndarray) -> np.ndarray:
 
 
 def _deviation(mesh: TriMesh, rows: np.ndarray) -> np.ndarray:
-    """``mean_f |β(f) − median β|`` per row of reduced ``β`` ``(k, |F_r|)``, over faces."""
-    full = rows[:, mesh.face_group]  # (k, |F|)
-    return np.mean(np.abs(full - np.median(full, axis=1, keepdims=True)), axis=1)
+    """``mean_f |β(f) − median β|`` per row of reduced ``β`` ``(k, |F_r|)``, over faces.
+
+    The median from one partition of a copy at ``h = ⌊|F|/2⌋`` (an even row's lower
+    middle value is the largest of the ``h`` before it), the deviations in place: the
+    same doubles as ``np.mean(np.abs(full − np.median(full)))`` (the median of two
+    middle values is their mean, the mean over the unpartitioned row) at a quarter of
+    its cost (lion, 162 rows of 16674 faces: its two partitions and three temporaries
+    took 0.05 s).
+    """
+    full = rows[:, mesh.face_group]  # (k, |F|), a copy: the deviations go in place
+    nf = full.shape[1]
+    h = nf // 2
+    part = full.copy()
+    part.partition(h, axis=1)
+    if nf % 2:
+        med = part[:, h : h + 1]
+    else:
+        med = ((part[:, :h].max(axis=1) + part[:, h]) / 2.0)[:, None]
+    full -= med
+    np.abs(full, out=full)
+    return full.mean(axis=1)
 
 
 def detail_offsets(mesh: TriMesh, N: int, flow: sp.spmatrix | np.ndarray) -> np.ndarray:
