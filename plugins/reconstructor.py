@@ -33,7 +33,7 @@ from polarinterp.errors import InputError, SolverError
 from polarinterp.mesh import TriMesh
 from polarinterp.stages.reconstructor import FrameVectors, ReconstructionProblem, Reconstructor
 
-__all__ = ["LSQOptions", "LSQReconstructor", "TreeReconstructor"]
+__all__ = ["LSQOptions", "LSQReconstructor", "TreeReconstructor", "unit_vectors"]
 
 
 def _checked(mesh: TriMesh, problem: ReconstructionProblem) -> tuple[np.ndarray, np.ndarray, int]:
@@ -51,8 +51,23 @@ def _checked(mesh: TriMesh, problem: ReconstructionProblem) -> tuple[np.ndarray,
     return conn, psi_f, a
 
 
+def unit_vectors(phi: np.ndarray, anchor: int) -> np.ndarray:
+    """``exp(i(φ − φ[:, anchor]))`` ``(k, |F|)`` complex from angles ``phi`` ``(k, |F|)`` (rad).
+
+    The cosines and sines written straight into the real and imaginary parts: the same
+    numbers as ``np.exp(1j * (phi - phi[:, [anchor]]))`` (whose real part is ``±0``,
+    ``exp(±0) = 1``) without its complex temporaries. ``phi`` is overwritten by the
+    rotated angles.
+    """
+    np.subtract(phi, phi[:, anchor : anchor + 1], out=phi)
+    out = np.empty(phi.shape, dtype=np.complex128)
+    np.cos(phi, out=out.real)
+    np.sin(phi, out=out.imag)
+    return out
+
+
 def _frames(phi: np.ndarray, anchor: int, residual: np.ndarray) -> FrameVectors:
-    return FrameVectors(vectors=np.exp(1j * (phi - phi[:, anchor : anchor + 1])), residual=residual)
+    return FrameVectors(vectors=unit_vectors(phi, anchor), residual=residual)
 
 
 class TreeReconstructor(Reconstructor):
@@ -65,7 +80,8 @@ class TreeReconstructor(Reconstructor):
         """Unit representatives per face and frame, O(|F|) per frame, all frames at once."""
         g, psi_f, anchor = _checked(mesh, problem)
         tree = mesh.dual_tree
-        phi = tree.integrate(mesh.transport[None, :] + g, psi_f[:, tree.root]) - psi_f
+        phi = tree.integrate(g, psi_f[:, tree.root], shift=mesh.transport)
+        phi -= psi_f
         return _frames(phi, anchor, np.zeros(g.shape[0]))
 
 
@@ -155,7 +171,8 @@ class LSQReconstructor(Reconstructor):
         residual = np.zeros(g.shape[0])
         iterations = np.zeros(g.shape[0], dtype=np.int64)
         if not direct:  # the tree-integrated power forms: CG's start and gauge
-            ang = tree.integrate(mesh.transport[None, :] + g, 0.0) - psi_f
+            ang = tree.integrate(g, 0.0, shift=mesh.transport)
+            ang -= psi_f
             ang -= ang[:, root : root + 1]
         diag = deg[fidx] + 0j  # the same in every frame
         tr = mesh.transport[it]

@@ -10,6 +10,7 @@ the loops contracted the leftover count is ``|E_i| − (|F|−1) − (|V|−|V_B
 from __future__ import annotations
 
 from dataclasses import dataclass
+from functools import cached_property
 
 import numpy as np
 import scipy.sparse as sp
@@ -46,10 +47,36 @@ class DualTree:
     sign: np.ndarray
     levels: tuple[np.ndarray, ...]
 
-    def integrate(self, omega: np.ndarray, value_at_root: np.ndarray | float) -> np.ndarray:
+    @cached_property
+    def _by_level(self) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """The faces renumbered level by level (built on first use).
+
+        Returns ``(position, parent_position, edge, sign, bounds)``: ``position[f]`` is
+        face ``f``'s place in ``concatenate(levels)``; for the places ``1 .. |F|−1`` (every
+        face but the root) the parent's place, the parent edge and its sign; level ``j``
+        holds the places ``bounds[j] .. bounds[j+1] − 1``.
+        """
+        faces = np.concatenate(self.levels)
+        position = np.empty_like(faces)
+        position[faces] = np.arange(faces.size)
+        child = faces[1:]
+        bounds = np.cumsum([0] + [lev.size for lev in self.levels])
+        return (position, position[self.parent[child]], self.parent_edge[child],
+                self.sign[child], bounds)  # fmt: skip
+
+    def integrate(
+        self,
+        omega: np.ndarray,
+        value_at_root: np.ndarray | float,
+        shift: np.ndarray | None = None,
+    ) -> np.ndarray:
         """Integrate a dual 1-form along the tree.
 
-        Solves ``x[child] = x[parent] + sign · omega[parent_edge]`` from the root.
+        Solves ``x[child] = x[parent] + sign · (omega + shift)[parent_edge]`` from the
+        root, one level at a time: the faces renumbered by level (:attr:`_by_level`), a
+        level's values are one contiguous block written from its parents' in the level
+        before, and the per-edge increments are gathered once for all levels. The same
+        operations on the same numbers as a loop over faces in BFS order.
 
         Parameters
         ----------
@@ -57,6 +84,9 @@ class DualTree:
             Dual 1-form(s) oriented ``L → R``.
         value_at_root : float or (k,)
             Value(s) at the root face.
+        shift : (|E|,) float, optional
+            A 1-form added to every row of ``omega`` (the transport ``ρ``), without an
+            ``(k, |E|)`` sum being formed.
 
         Returns
         -------
@@ -65,10 +95,19 @@ class DualTree:
         omega = np.asarray(omega, dtype=float)
         single = omega.ndim == 1
         om = omega[None, :] if single else omega
-        x = np.empty((om.shape[0], self.order.shape[0]))
-        x[:, self.root] = value_at_root
-        for lev in self.levels[1:]:
-            x[:, lev] = x[:, self.parent[lev]] + self.sign[lev] * om[:, self.parent_edge[lev]]
+        position, parent, edge, sign, bounds = self._by_level
+        # np.take: C-ordered results (``om[:, edge]`` would be laid out edge-major)
+        step = np.take(om, edge, axis=1)  # (k, |F| − 1): the increment into each place
+        if shift is not None:
+            step += np.asarray(shift, dtype=float)[edge]
+        step *= sign
+        xb = np.empty((om.shape[0], position.shape[0]))
+        xb[:, 0] = value_at_root
+        for j in range(1, bounds.shape[0] - 1):
+            a, b = int(bounds[j]), int(bounds[j + 1])
+            up = np.take(xb, parent[a - 1 : b - 1], axis=1)
+            np.add(up, step[:, a - 1 : b - 1], out=xb[:, a:b])
+        x = np.take(xb, position, axis=1)
         return x[0] if single else x
 
 
@@ -102,6 +141,41 @@ def _bfs_tree(n: int, a: np.ndarray, b: np.ndarray, ids: np.ndarray, root: int):
     return order, pred.astype(np.int64), pred_edge
 
 
+def _bfs_depth(order: np.ndarray, pred: np.ndarray) -> np.ndarray:
+    """Depth ``(n,)`` int64 of every node of a BFS tree given its BFS ``order`` and ``pred``.
+
+    In BFS order a level's children follow it as one run whose parents lie in that level
+    (the queue is first-in first-out), so the levels' bounds come from one
+    ``searchsorted`` each on the parents' places. Checked against
+    ``depth[child] = depth[parent] + 1``; a tree whose order is not level by level goes
+    node by node.
+    """
+    n = order.shape[0]
+    depth = np.zeros(pred.shape[0], dtype=np.int64)
+    if n <= 1:
+        return depth
+    place = np.empty(pred.shape[0], dtype=np.int64)
+    place[order] = np.arange(n)
+    up = place[pred[order[1:]]]  # parent's place of the nodes at places 1 .. n−1
+    if np.all(up[1:] >= up[:-1]):
+        bounds = [0, 1]
+        while bounds[-1] < n:  # level j+1: the nodes whose parents are in level j
+            nxt = 1 + int(np.searchsorted(up, bounds[-1], side="left"))
+            if nxt <= bounds[-1]:  # a parent after its child: not a BFS order
+                break
+            bounds.append(nxt)
+        if bounds[-1] == n:
+            sizes = np.diff(bounds)
+            depth[order] = np.repeat(np.arange(sizes.shape[0]), sizes)
+            child = order[1:]
+            if np.array_equal(depth[child], depth[pred[child]] + 1):
+                return depth
+            depth[:] = 0
+    for f in order[1:]:  # parents come first
+        depth[f] = depth[pred[f]] + 1
+    return depth
+
+
 def build_dual_tree(topo: Topology, root: int = 0, allowed: np.ndarray | None = None) -> DualTree:
     """BFS spanning tree of the dual graph.
 
@@ -120,9 +194,7 @@ def build_dual_tree(topo: Topology, root: int = 0, allowed: np.ndarray | None = 
     sign = np.zeros(topo.n_faces)
     nonroot = order[1:]
     sign[nonroot] = np.where(topo.edge_faces[pedge[nonroot], 0] == pred[nonroot], 1.0, -1.0)
-    depth = np.zeros(topo.n_faces, dtype=np.int64)
-    for f in nonroot:  # BFS order: parents come first
-        depth[f] = depth[pred[f]] + 1
+    depth = _bfs_depth(order, pred)
     by_depth = np.argsort(depth, kind="stable")
     bounds = np.searchsorted(depth[by_depth], np.arange(depth.max() + 2))
     levels = tuple(by_depth[bounds[i] : bounds[i + 1]] for i in range(depth.max() + 1))

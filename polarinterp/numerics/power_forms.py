@@ -10,7 +10,8 @@ rotation :math:`z_k = e^{iγ_k}` per frame minimising
 
 with :math:`C` Hermitian and tridiagonal and :math:`z_0, z_n` aligning the end frames
 with the keyframes. The runner builds :class:`~polarinterp.stages.SynchronizationProblem`
-block by block of frames (:func:`face_weights`, :func:`unit_power_forms`,
+block by block of frames (:func:`face_weights`, :func:`vector_power_forms` of the
+reconstructed unit vectors — :func:`unit_power_forms` of their angles to rounding —,
 :func:`chain_links`, then :func:`chain_matrix` and :func:`end_rotation`), never holding a
 whole sequence; :func:`power_forms` and :func:`chain_synchronization_matrix` are the
 one-shot forms of the same pieces for whole ``(n+1, |F|)`` arrays (the Python user's,
@@ -38,6 +39,7 @@ __all__ = [
     "face_weights",
     "power_forms",
     "unit_power_forms",
+    "vector_power_forms",
 ]
 
 
@@ -63,6 +65,36 @@ def unit_power_forms(wf: np.ndarray | None, N: int, angles: np.ndarray) -> np.nd
     return W
 
 
+def vector_power_forms(wf: np.ndarray | None, N: int, vectors: np.ndarray) -> np.ndarray:
+    r"""``(k, |F|)`` weighted power forms ``w_f v_f^N`` of unit vectors ``v`` ``(k, |F|)``.
+
+    For ``|v| = 1``, :math:`v^N = e^{iN\arg v}`: :func:`unit_power_forms` of
+    ``np.angle(vectors)`` without a second complex exponential, by repeated squaring
+    (``⌊log2 N⌋`` squarings and at most as many products). It differs from the
+    exponential form by rounding only (a few ulp per product: ≤ 2e-15 for ``N = 4``;
+    ``tests/test_power_forms.py``). ``vectors`` is not modified.
+    """
+    N = int(N)
+    if N < 1:
+        raise InputError(f"power forms: N must be >= 1, got {N}")
+    v = np.asarray(vectors, dtype=np.complex128)
+    W = None
+    base = v
+    while True:
+        if N & 1:
+            if W is None:  # the last bit's power needs no copy unless it is v itself
+                W = base.copy() if base is v or N > 1 else base
+            else:
+                np.multiply(W, base, out=W)
+        N >>= 1
+        if not N:
+            break
+        base = np.multiply(base, base) if base is v else np.multiply(base, base, out=base)
+    if wf is not None:
+        W *= wf[None, :]
+    return W
+
+
 def end_rotation(W_row: np.ndarray, wf: np.ndarray | None, N: int, key: np.ndarray) -> complex:
     """The unit rotation taking one frame's power form ``W_row`` onto a keyframe's angles."""
     t = np.exp(1j * N * np.asarray(key, dtype=float))
@@ -83,10 +115,14 @@ def chain_links(W: np.ndarray, previous: np.ndarray | None = None) -> np.ndarray
     -------
     (k − 1,) or (k,) complex
         What :func:`chain_synchronization_matrix` puts below the diagonal; the blocks of
-        a sequence, concatenated, give the whole sequence's links.
+        a sequence, concatenated, give the whole sequence's links (each link is one
+        ``np.vdot`` of two rows, whatever the blocks: no ``(k, |F|)`` temporaries).
     """
-    V = W if previous is None else np.concatenate([previous[None, :], W])
-    return np.einsum("kf,kf->k", V[1:].conj(), V[:-1])
+    W = np.asarray(W, dtype=np.complex128)
+    links = [np.vdot(W[j], W[j - 1]) for j in range(1, len(W))]
+    if previous is not None and len(W):
+        links.insert(0, np.vdot(W[0], previous))
+    return np.array(links, dtype=np.complex128)
 
 
 def chain_matrix(c: np.ndarray) -> NDArray[np.complex128]:

@@ -8,7 +8,9 @@ and ``(n+1, 2g)`` at most), a segment's frames are produced in blocks of
    <polarinterp.stages.DetailInterpolator.interpolate>` when one block holds the whole
    segment, else its :meth:`~polarinterp.stages.DetailInterpolator.stream`), the
    reconstruction (§9, one :class:`~polarinterp.stages.ReconstructionProblem` per
-   block), the power forms and their links :math:`c_k = \langle w^k, w^{k-1}\rangle`
+   block), the power forms (the unit vectors' ``N``-th powers,
+   :func:`~polarinterp.numerics.power_forms.vector_power_forms`: no second complex
+   exponential) and their links :math:`c_k = \langle w^k, w^{k-1}\rangle`
    (:func:`~polarinterp.numerics.power_forms.chain_links`: the synchronisation needs
    nothing else); the reconstructed angles go to a :class:`~polarinterp.run.frames.PhiStore`
    (memory, or a scratch file when streaming);
@@ -87,6 +89,16 @@ class FramePlan:
     scratch: Path | None = None
 
 
+#: Largest ``| |v|² − 1 |`` of a reconstructed frame whose power forms are ``v^N``.
+UNIT_TOL = 1e-12
+
+
+def _unit(v: np.ndarray) -> bool:
+    """Whether the complex ``v`` ``(|F|,)`` is of modulus 1 to :data:`UNIT_TOL`."""
+    m2 = np.square(v.real) + np.square(v.imag)
+    return bool(np.abs(m2 - 1.0).max(initial=0.0) <= UNIT_TOL)
+
+
 def frame_pass(
     call: Any,
     mesh: TriMesh,
@@ -136,6 +148,7 @@ def frame_pass(
         end_rotation,
         face_weights,
         unit_power_forms,
+        vector_power_forms,
     )
     from polarinterp.stages import (
         FrameVectors,
@@ -186,9 +199,14 @@ def frame_pass(
             if whole:
                 rec_whole = rec
             with clock("runner.power_forms"):
-                phi = np.angle(np.asarray(rec.vectors))
+                vec = np.asarray(rec.vectors)
+                phi = np.angle(vec)
                 residual[k0:k1] = np.asarray(rec.residual, dtype=float)
-                W = unit_power_forms(wf, N, phi)
+                if _unit(vec[0]):  # v^N: no second exponential
+                    W = vector_power_forms(wf, N, vec)
+                else:  # not unit vectors after all: the power forms of their angles
+                    W = unit_power_forms(wf, N, phi)
+                del vec
                 if k0 == 0:
                     z0 = end_rotation(W[0], wf, N, f0.angles)
                 if k1 == n + 1:

@@ -69,7 +69,9 @@ class FrameVectors:
     ----------
     vectors : ndarray of complex128, shape (m, |F|), or None
         Unit representative per face in the face basis, up to a global rotation per
-        frame (angle 0 at ``anchor_face`` before the detail phase). A reconstructor
+        frame (angle 0 at ``anchor_face`` before the detail phase); modulus 1 to
+        rounding (the runner forms the power forms as ``vectors**N``, and from the
+        angles when a block's first frame is not of modulus 1). A reconstructor
         always returns it; ``None`` only in the summary a streamed run keeps
         (``Segment.stages["reconstructor"]``: the frames went to the output).
     residual : ndarray, shape (m,)
