@@ -200,7 +200,8 @@ def frame_pass(
                 rec_whole = rec
             with clock("runner.power_forms"):
                 vec = np.asarray(rec.vectors)
-                phi = np.angle(vec)
+                phi = phi_store.rows(k0, k1)
+                np.arctan2(vec.imag, vec.real, out=phi)  # np.angle(vec), in place
                 residual[k0:k1] = np.asarray(rec.residual, dtype=float)
                 if _unit(vec[0]):  # v^N: no second exponential
                     W = vector_power_forms(wf, N, vec)
@@ -238,7 +239,8 @@ def frame_pass(
         mags_whole = None
         for k0, k1 in blocks:
             with clock("runner.frames"):
-                angles = phi_store.read(k0, k1) + gamma[k0:k1, None] / N
+                angles = phi_store.read(k0, k1)
+                angles += gamma[k0:k1, None] / N
                 for k, f, row in ((0, f0, 0), (n, f1, -1)):
                     if k0 <= k < k1:
                         d = np.angle(np.exp(1j * N * (angles[row] - f.angles)))

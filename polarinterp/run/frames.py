@@ -159,10 +159,19 @@ class PhiStore:
         self._mem = None if scratch is not None else np.empty((n_frames, n_faces))
         self._fh: Any = open(scratch, "w+b") if scratch is not None else None
 
+    def rows(self, k0: int, k1: int) -> np.ndarray:
+        """Where to compute rows ``k0..k1−1`` before :meth:`write`: in memory the store's
+        own rows (written in place, :meth:`write` then copies nothing), else a new array."""
+        if self._mem is not None:
+            return self._mem[k0:k1]
+        return np.empty((k1 - k0, self.n_faces))
+
     def write(self, k0: int, phi: np.ndarray) -> None:
         """Rows ``k0 .. k0 + len(phi) − 1``."""
         if self._mem is not None:
-            self._mem[k0 : k0 + len(phi)] = phi
+            dst = self._mem[k0 : k0 + len(phi)]
+            if not (phi.base is self._mem and phi.ctypes.data == dst.ctypes.data):
+                dst[...] = phi
             return
         a = np.ascontiguousarray(phi, dtype=np.float64)
         self._fh.seek(k0 * self.n_faces * 8)

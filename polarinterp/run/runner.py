@@ -214,6 +214,9 @@ def _segment(
     with clock("runner.connection"):  # lazy (rows on demand) unless one block holds all
         th_ex = as_frames((n + 1, mesh.n_edges), float,
                           lambda a, b: exact_connection(mesh, psi_v[a:b]), plan.block)  # fmt: skip
+        # without generators eq. 8's connection is this one (``smooth_connection`` adds
+        # no harmonic part): a copy, made before the generator solver sees it
+        conn0 = th_ex.copy() if mesh.genus == 0 and isinstance(th_ex, np.ndarray) else None
     g0, g1 = p0.generator_indices, p1.generator_indices
     gprob = GeneratorProblem(N, times, th_ex, g0, g1, crossings)
     gen = call("generator_solver", "solve", mesh, gprob, segment=s)
@@ -229,9 +232,11 @@ def _segment(
             sink.prescribe(first, sched.vertex_indices, sched.boundary_budget, gen_indices)
     # §8 eq. 8, the travelling singularities at their exact positions
     with clock("runner.connection"):
-        conn = as_frames((n + 1, mesh.n_edges), float,
-                         lambda a, b: smooth_connection(mesh, psi_v[a:b], alpha[a:b]),
-                         plan.block, memo=True)  # fmt: skip
+        conn = conn0 if conn0 is not None else as_frames(
+            (n + 1, mesh.n_edges), float,
+            lambda a, b: smooth_connection(mesh, psi_v[a:b], alpha[a:b]), plan.block, memo=True,
+        )  # fmt: skip
+        del conn0
     with clock("runner.offsets"):
         offsets = None
         if sched.sub_edge is not None and getattr(sched.sub_edge, "nnz", 1):  # no flow: none
