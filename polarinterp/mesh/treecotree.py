@@ -195,7 +195,9 @@ def build_dual_tree(topo: Topology, root: int = 0, allowed: np.ndarray | None = 
     nonroot = order[1:]
     sign[nonroot] = np.where(topo.edge_faces[pedge[nonroot], 0] == pred[nonroot], 1.0, -1.0)
     depth = _bfs_depth(order, pred)
-    by_depth = np.argsort(depth, kind="stable")
+    # a stable sort of small integers: numpy's radix sort (the same permutation)
+    key = depth.astype(np.int16) if depth.max() < 2**15 else depth
+    by_depth = np.argsort(key, kind="stable")
     bounds = np.searchsorted(depth[by_depth], np.arange(depth.max() + 2))
     levels = tuple(by_depth[bounds[i] : bounds[i + 1]] for i in range(depth.max() + 1))
     return DualTree(root, order.astype(np.int64), pred, pedge, sign, levels)
