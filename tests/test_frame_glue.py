@@ -180,7 +180,7 @@ def test_chain_links_equal_the_all_frames_sums(k: int) -> None:
     prev = np.exp(1j * rng.uniform(-np.pi, np.pi, 500))
     V = np.concatenate([prev[None, :], W])
     ref = np.einsum("kf,kf->k", V[1:].conj(), V[:-1])  # the sums written out
-    np.testing.assert_allclose(chain_links(W, prev), ref, rtol=1e-13)
+    _same_bits(chain_links(W, prev).view(float), ref.view(float))
     np.testing.assert_allclose(chain_links(W), ref[1:], rtol=1e-13)
     assert chain_links(W).shape == (k - 1,) and chain_links(W, prev).shape == (k,)
     # blocks of a sequence, concatenated: the whole sequence's links, the same bits

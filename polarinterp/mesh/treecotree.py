@@ -49,20 +49,16 @@ class DualTree:
 
     @cached_property
     def _by_level(self) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-        """The faces renumbered level by level (built on first use).
+        """The non-root faces level by level (built on first use).
 
-        Returns ``(position, parent_position, edge, sign, bounds)``: ``position[f]`` is
-        face ``f``'s place in ``concatenate(levels)``; for the places ``1 .. |F|−1`` (every
-        face but the root) the parent's place, the parent edge and its sign; level ``j``
-        holds the places ``bounds[j] .. bounds[j+1] − 1``.
+        Returns ``(child, parent, edge, sign, bounds)``: the faces of ``levels[1:]``
+        concatenated, their parents, parent edges and signs; level ``j`` holds the entries
+        ``bounds[j] − 1 .. bounds[j+1] − 2``.
         """
-        faces = np.concatenate(self.levels)
-        position = np.empty_like(faces)
-        position[faces] = np.arange(faces.size)
-        child = faces[1:]
+        child = np.concatenate(self.levels)[1:]
         bounds = np.cumsum([0] + [lev.size for lev in self.levels])
-        return (position, position[self.parent[child]], self.parent_edge[child],
-                self.sign[child], bounds)  # fmt: skip
+        return (child, self.parent[child], self.parent_edge[child], self.sign[child],
+                bounds)  # fmt: skip
 
     def integrate(
         self,
@@ -73,10 +69,11 @@ class DualTree:
         """Integrate a dual 1-form along the tree.
 
         Solves ``x[child] = x[parent] + sign · (omega + shift)[parent_edge]`` from the
-        root, one level at a time: the faces renumbered by level (:attr:`_by_level`), a
-        level's values are one contiguous block written from its parents' in the level
-        before, and the per-edge increments are gathered once for all levels. The same
-        operations on the same numbers as a loop over faces in BFS order.
+        root, one level at a time. The increments ``sign · (omega + shift)`` of every
+        face are gathered once, in level order (:attr:`_by_level`), so a level costs one
+        gather of its parents' values and one add (C-ordered ``np.take``: a gather
+        ``x[:, idx]`` would be laid out face-major). The same operations on the same
+        numbers as a loop over faces in BFS order.
 
         Parameters
         ----------
@@ -95,19 +92,18 @@ class DualTree:
         omega = np.asarray(omega, dtype=float)
         single = omega.ndim == 1
         om = omega[None, :] if single else omega
-        position, parent, edge, sign, bounds = self._by_level
-        # np.take: C-ordered results (``om[:, edge]`` would be laid out edge-major)
-        step = np.take(om, edge, axis=1)  # (k, |F| − 1): the increment into each place
+        child, parent, edge, sign, bounds = self._by_level
+        step = np.take(om, edge, axis=1)  # (k, |F| − 1): each non-root face's increment
         if shift is not None:
             step += np.asarray(shift, dtype=float)[edge]
         step *= sign
-        xb = np.empty((om.shape[0], position.shape[0]))
-        xb[:, 0] = value_at_root
+        x = np.empty((om.shape[0], self.order.shape[0]))
+        x[:, self.root] = value_at_root
         for j in range(1, bounds.shape[0] - 1):
-            a, b = int(bounds[j]), int(bounds[j + 1])
-            up = np.take(xb, parent[a - 1 : b - 1], axis=1)
-            np.add(up, step[:, a - 1 : b - 1], out=xb[:, a:b])
-        x = np.take(xb, position, axis=1)
+            lev = slice(int(bounds[j]) - 1, int(bounds[j + 1]) - 1)
+            v = np.take(x, parent[lev], axis=1)
+            v += step[:, lev]
+            x[:, child[lev]] = v
         return x[0] if single else x
 
 

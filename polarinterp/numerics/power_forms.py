@@ -115,14 +115,10 @@ def chain_links(W: np.ndarray, previous: np.ndarray | None = None) -> np.ndarray
     -------
     (k − 1,) or (k,) complex
         What :func:`chain_synchronization_matrix` puts below the diagonal; the blocks of
-        a sequence, concatenated, give the whole sequence's links (each link is one
-        ``np.vdot`` of two rows, whatever the blocks: no ``(k, |F|)`` temporaries).
+        a sequence, concatenated, give the whole sequence's links.
     """
-    W = np.asarray(W, dtype=np.complex128)
-    links = [np.vdot(W[j], W[j - 1]) for j in range(1, len(W))]
-    if previous is not None and len(W):
-        links.insert(0, np.vdot(W[0], previous))
-    return np.array(links, dtype=np.complex128)
+    V = W if previous is None else np.concatenate([previous[None, :], W])
+    return np.einsum("kf,kf->k", V[1:].conj(), V[:-1])
 
 
 def chain_matrix(c: np.ndarray) -> NDArray[np.complex128]:
