@@ -10,6 +10,7 @@ the loops contracted the leftover count is ``|E_i| − (|F|−1) − (|V|−|V_B
 from __future__ import annotations
 
 from dataclasses import dataclass
+from functools import cached_property
 
 import numpy as np
 import scipy.sparse as sp
@@ -46,10 +47,33 @@ class DualTree:
     sign: np.ndarray
     levels: tuple[np.ndarray, ...]
 
-    def integrate(self, omega: np.ndarray, value_at_root: np.ndarray | float) -> np.ndarray:
+    @cached_property
+    def _by_level(self) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """The non-root faces level by level (built on first use).
+
+        Returns ``(child, parent, edge, sign, bounds)``: the faces of ``levels[1:]``
+        concatenated, their parents, parent edges and signs; level ``j`` holds the entries
+        ``bounds[j] − 1 .. bounds[j+1] − 2``.
+        """
+        child = np.concatenate(self.levels)[1:]
+        bounds = np.cumsum([0] + [lev.size for lev in self.levels])
+        return (child, self.parent[child], self.parent_edge[child], self.sign[child],
+                bounds)  # fmt: skip
+
+    def integrate(
+        self,
+        omega: np.ndarray,
+        value_at_root: np.ndarray | float,
+        shift: np.ndarray | None = None,
+    ) -> np.ndarray:
         """Integrate a dual 1-form along the tree.
 
-        Solves ``x[child] = x[parent] + sign · omega[parent_edge]`` from the root.
+        Solves ``x[child] = x[parent] + sign · (omega + shift)[parent_edge]`` from the
+        root, one level at a time. The increments ``sign · (omega + shift)`` of every
+        face are gathered once, in level order (:attr:`_by_level`), so a level costs one
+        gather of its parents' values and one add (C-ordered ``np.take``: a gather
+        ``x[:, idx]`` would be laid out face-major). The same operations on the same
+        numbers as a loop over faces in BFS order.
 
         Parameters
         ----------
@@ -57,6 +81,9 @@ class DualTree:
             Dual 1-form(s) oriented ``L → R``.
         value_at_root : float or (k,)
             Value(s) at the root face.
+        shift : (|E|,) float, optional
+            A 1-form added to every row of ``omega`` (the transport ``ρ``), without an
+            ``(k, |E|)`` sum being formed.
 
         Returns
         -------
@@ -65,10 +92,18 @@ class DualTree:
         omega = np.asarray(omega, dtype=float)
         single = omega.ndim == 1
         om = omega[None, :] if single else omega
+        child, parent, edge, sign, bounds = self._by_level
+        step = np.take(om, edge, axis=1)  # (k, |F| − 1): each non-root face's increment
+        if shift is not None:
+            step += np.asarray(shift, dtype=float)[edge]
+        step *= sign
         x = np.empty((om.shape[0], self.order.shape[0]))
         x[:, self.root] = value_at_root
-        for lev in self.levels[1:]:
-            x[:, lev] = x[:, self.parent[lev]] + self.sign[lev] * om[:, self.parent_edge[lev]]
+        for j in range(1, bounds.shape[0] - 1):
+            lev = slice(int(bounds[j]) - 1, int(bounds[j + 1]) - 1)
+            v = np.take(x, parent[lev], axis=1)
+            v += step[:, lev]
+            x[:, child[lev]] = v
         return x[0] if single else x
 
 
@@ -102,6 +137,41 @@ def _bfs_tree(n: int, a: np.ndarray, b: np.ndarray, ids: np.ndarray, root: int):
     return order, pred.astype(np.int64), pred_edge
 
 
+def _bfs_depth(order: np.ndarray, pred: np.ndarray) -> np.ndarray:
+    """Depth ``(n,)`` int64 of every node of a BFS tree given its BFS ``order`` and ``pred``.
+
+    In BFS order a level's children follow it as one run whose parents lie in that level
+    (the queue is first-in first-out), so the levels' bounds come from one
+    ``searchsorted`` each on the parents' places. Checked against
+    ``depth[child] = depth[parent] + 1``; a tree whose order is not level by level goes
+    node by node.
+    """
+    n = order.shape[0]
+    depth = np.zeros(pred.shape[0], dtype=np.int64)
+    if n <= 1:
+        return depth
+    place = np.empty(pred.shape[0], dtype=np.int64)
+    place[order] = np.arange(n)
+    up = place[pred[order[1:]]]  # parent's place of the nodes at places 1 .. n−1
+    if np.all(up[1:] >= up[:-1]):
+        bounds = [0, 1]
+        while bounds[-1] < n:  # level j+1: the nodes whose parents are in level j
+            nxt = 1 + int(np.searchsorted(up, bounds[-1], side="left"))
+            if nxt <= bounds[-1]:  # a parent after its child: not a BFS order
+                break
+            bounds.append(nxt)
+        if bounds[-1] == n:
+            sizes = np.diff(bounds)
+            depth[order] = np.repeat(np.arange(sizes.shape[0]), sizes)
+            child = order[1:]
+            if np.array_equal(depth[child], depth[pred[child]] + 1):
+                return depth
+            depth[:] = 0
+    for f in order[1:]:  # parents come first
+        depth[f] = depth[pred[f]] + 1
+    return depth
+
+
 def build_dual_tree(topo: Topology, root: int = 0, allowed: np.ndarray | None = None) -> DualTree:
     """BFS spanning tree of the dual graph.
 
@@ -120,10 +190,10 @@ def build_dual_tree(topo: Topology, root: int = 0, allowed: np.ndarray | None = 
     sign = np.zeros(topo.n_faces)
     nonroot = order[1:]
     sign[nonroot] = np.where(topo.edge_faces[pedge[nonroot], 0] == pred[nonroot], 1.0, -1.0)
-    depth = np.zeros(topo.n_faces, dtype=np.int64)
-    for f in nonroot:  # BFS order: parents come first
-        depth[f] = depth[pred[f]] + 1
-    by_depth = np.argsort(depth, kind="stable")
+    depth = _bfs_depth(order, pred)
+    # a stable sort of small integers: numpy's radix sort (the same permutation)
+    key = depth.astype(np.int16) if depth.max() < 2**15 else depth
+    by_depth = np.argsort(key, kind="stable")
     bounds = np.searchsorted(depth[by_depth], np.arange(depth.max() + 2))
     levels = tuple(by_depth[bounds[i] : bounds[i + 1]] for i in range(depth.max() + 1))
     return DualTree(root, order.astype(np.int64), pred, pedge, sign, levels)
