@@ -240,6 +240,7 @@ def chain_sync_angles(c: np.ndarray, gamma0: float, gamma_n: float) -> np.ndarra
         delta[kstar] = Phi
         best = (0.0, delta)
     else:
+        inv = np.empty(n)  # scratch of the root finder's evaluations
 
         def deltas(lam: float, flip: bool) -> np.ndarray:
             d = np.arcsin(np.clip(lam / a, -1.0, 1.0))
@@ -247,25 +248,48 @@ def chain_sync_angles(c: np.ndarray, gamma0: float, gamma_n: float) -> np.ndarra
                 d[kstar] = np.pi - d[kstar]
             return d
 
-        grid = np.linspace(-amin, amin, 2001)
-        for flip in (False, True):
-            D = np.arcsin(np.clip(grid[:, None] / a[None, :], -1.0, 1.0))
+        def residual(lam: float, flip: bool, s: float) -> float:
+            # deltas(lam, flip).sum() - s, the same operations into one scratch array
+            # (the bracketing calls this a few hundred times per run)
+            np.divide(lam, a, out=inv)
+            np.maximum(inv, -1.0, out=inv)  # np.clip's result, without its dispatch
+            np.minimum(inv, 1.0, out=inv)
+            np.arcsin(inv, out=inv)
             if flip:
-                D[:, kstar] = np.pi - D[:, kstar]
+                inv[kstar] = np.pi - inv[kstar]
+            return inv.sum() - s
+
+        grid = np.linspace(-amin, amin, 2001)
+        D0 = grid[:, None] / a[None, :]
+        np.maximum(D0, -1.0, out=D0)
+        np.minimum(D0, 1.0, out=D0)
+        np.arcsin(D0, out=D0)
+        for flip in (False, True):
+            D = D0
+            if flip:  # the other branch of the weakest link only
+                D = D0.copy()
+                D[:, kstar] = np.pi - D0[:, kstar]
             vals = D.sum(axis=1)
-            lo_m = int(np.floor((vals.min() - Phi) / (2 * np.pi))) - 1
-            hi_m = int(np.ceil((vals.max() - Phi) / (2 * np.pi))) + 1
-            for mwind in range(lo_m, hi_m + 1):
-                S = Phi + 2 * np.pi * mwind
-                r = vals - S
-                for i in np.flatnonzero(np.sign(r[:-1]) * np.sign(r[1:]) <= 0):
+            vmin, vmax = vals.min(), vals.max()
+            lo_m = int(np.floor((vmin - Phi) / (2 * np.pi))) - 1
+            hi_m = int(np.ceil((vmax - Phi) / (2 * np.pi))) + 1
+            # every winding's targets at once, in the order of the windings; one whose
+            # target lies outside [vmin, vmax] has no sign change on the grid
+            Ss = Phi + 2 * np.pi * np.arange(lo_m, hi_m + 1, dtype=np.int64)
+            Ss = Ss[(Ss >= vmin) & (Ss <= vmax)]
+            R = vals[None, :] - Ss[:, None]
+            sg = np.sign(R)
+            hits = sg[:, :-1] * sg[:, 1:] <= 0
+            for w in np.flatnonzero(hits.any(axis=1)):
+                S, r = Ss[w], R[w]
+                for i in np.flatnonzero(hits[w]):
                     if r[i] == 0.0:
                         lam = float(grid[i])
                     elif r[i + 1] == 0.0:
                         lam = float(grid[i + 1])
                     else:
                         lam = brent_root(  # brentq's algorithm, without scipy.optimize
-                            lambda x, f=flip, s=S: deltas(x, f).sum() - s,
+                            lambda x, f=flip, s=S: residual(x, f, s),
                             grid[i],
                             grid[i + 1],
                             xtol=1e-15,
