@@ -48,7 +48,14 @@ from polarinterp.usage import note
 if TYPE_CHECKING:
     from numpy.typing import ArrayLike, NDArray
 
-__all__ = ["FEASIBILITY_TOL", "LPProblem", "LPResult", "LinearProgram", "signed_transport_lp"]
+__all__ = [
+    "FEASIBILITY_TOL",
+    "LPProblem",
+    "LPResult",
+    "LinearProgram",
+    "signed_transport_lp",
+    "transport_constraints",
+]
 
 #: Largest relative constraint violation (:meth:`LPProblem.violation`) of a point that
 #: counts as feasible.
@@ -350,9 +357,7 @@ def signed_transport_lp(
         raise InputError(
             f"signed transport: q0 has {a.size} and q1 {b.size} entries, D2 is {m}x{n}"
         )
-    rows = sp.kron(sp.identity(m), np.ones((1, n)))  # (m, mn): sum over j
-    cols = sp.kron(np.ones((1, m)), sp.identity(n))  # (n, mn): sum over i
-    A = sp.vstack([sp.hstack([rows, -rows]), sp.hstack([cols, -cols])]).tocsr()
+    A = transport_constraints(m, n)
     c = np.concatenate([D.ravel(), D.ravel()])
     prob = LPProblem.build(
         c,
@@ -363,3 +368,43 @@ def signed_transport_lp(
         integrality=np.ones(2 * m * n, dtype=bool) if integral else None,
     )
     return prob, m, n
+
+
+def transport_constraints(m: int, n: int) -> sp.csr_matrix:
+    r"""The equality rows of :func:`signed_transport_lp`, ``[[K_r, −K_r], [K_c, −K_c]]``.
+
+    ``K_r = I_m ⊗ 1_nᵀ`` ``(m, mn)`` sums :math:`R_{ij}` over ``j``, ``K_c = 1_mᵀ ⊗ I_n``
+    ``(n, mn)`` over ``i``. Built from index arrays as a CSR matrix with sorted indices:
+    the entries of scipy's ``kron``, ``hstack`` and ``vstack`` of those blocks, which
+    took ~1 ms for a handful of singularities, more than the LP's solve (for ``n = 2``
+    scipy's ``kron`` also stored explicit zeros, which HiGHS drops: its solutions are
+    the same bits, ``tests/test_transport_constraints.py``).
+
+    Parameters
+    ----------
+    m, n : int
+        Sources and targets.
+
+    Returns
+    -------
+    csr_matrix, shape (m + n, 2 m n)
+        Row ``i < m``: ``+1`` at ``i n + j`` and ``−1`` at ``m n + i n + j`` for every
+        ``j``; row ``m + j``: ``+1`` at ``i n + j`` and ``−1`` at ``m n + i n + j`` for
+        every ``i``.
+    """
+    mn = m * n
+    itype = np.int32 if 2 * mn < np.iinfo(np.int32).max else np.int64
+    base = np.arange(mn, dtype=itype).reshape(m, n)
+    indices = np.concatenate([
+        np.concatenate([base, base + mn], axis=1).ravel(),  # rows: R's then S's entries
+        np.concatenate([base.T, base.T + mn], axis=1).ravel(),  # columns
+    ])  # fmt: skip
+    data = np.concatenate([
+        np.tile(np.repeat([1.0, -1.0], n), m),
+        np.tile(np.repeat([1.0, -1.0], m), n),
+    ])  # fmt: skip
+    indptr = np.zeros(m + n + 1, dtype=itype)
+    np.cumsum(np.concatenate([np.full(m, 2 * n), np.full(n, 2 * m)]), out=indptr[1:])
+    A = sp.csr_matrix((data, indices, indptr), shape=(m + n, 2 * mn))
+    A.has_sorted_indices = True
+    return A
