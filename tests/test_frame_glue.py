@@ -171,15 +171,21 @@ def test_runs_through_the_power_of_vectors_match_the_exponential_forms(
     np.testing.assert_array_equal(i_new.generator, i_old.generator)
 
 
-@pytest.mark.parametrize("k", [1, 2, 9])
-def test_chain_links_equal_the_all_frames_sums(k: int) -> None:
+@pytest.mark.parametrize("nF", [500, 20000])
+@pytest.mark.parametrize("k", [1, 2, 3, 5, 6, 9])
+def test_chain_links_equal_the_all_frames_sums(k: int, nF: int) -> None:
+    # chain_links sums a few links at a time through buffers (5 and 9 links leave one
+    # over); 20000 faces: more than one einsum buffer of 8192 elements per row
     from polarinterp.numerics.power_forms import chain_links
 
     rng = np.random.default_rng(k)
-    W = np.exp(1j * rng.uniform(-np.pi, np.pi, (k, 500))) * rng.uniform(0.5, 2.0, 500)
-    prev = np.exp(1j * rng.uniform(-np.pi, np.pi, 500))
+    W = np.exp(1j * rng.uniform(-np.pi, np.pi, (k, nF))) * rng.uniform(0.5, 2.0, nF)
+    prev = np.exp(1j * rng.uniform(-np.pi, np.pi, nF))
     V = np.concatenate([prev[None, :], W])
-    ref = np.einsum("kf,kf->k", V[1:].conj(), V[:-1])  # the sums written out
+    # the sums written out (one link more, einsum's loop over two rows or more: a single
+    # row's contiguous loop sums in another order)
+    A, B = V[1:].conj(), V[:-1]
+    ref = np.einsum("kf,kf->k", np.concatenate([A, A[:1]]), np.concatenate([B, B[:1]]))[:-1]
     _same_bits(chain_links(W, prev).view(float), ref.view(float))
     np.testing.assert_allclose(chain_links(W), ref[1:], rtol=1e-13)
     assert chain_links(W).shape == (k - 1,) and chain_links(W, prev).shape == (k,)
@@ -187,3 +193,5 @@ def test_chain_links_equal_the_all_frames_sums(k: int) -> None:
     whole = chain_links(V)
     parts = np.concatenate([chain_links(V[:2]), chain_links(V[2:], V[1])])
     _same_bits(whole.view(float), parts.view(float))
+    ones = np.concatenate([chain_links(V[j : j + 1], V[j - 1]) for j in range(1, k + 1)])
+    _same_bits(whole.view(float), ones.view(float))

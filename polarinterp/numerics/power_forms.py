@@ -101,6 +101,10 @@ def end_rotation(W_row: np.ndarray, wf: np.ndarray | None, N: int, key: np.ndarr
     return _align(W_row, t if wf is None else wf * t)
 
 
+LINK_ROWS = 4
+"""Links :func:`chain_links` sums per pass (rows of its two buffers, ``|F|`` each)."""
+
+
 def chain_links(W: np.ndarray, previous: np.ndarray | None = None) -> np.ndarray:
     r"""The links :math:`c_k = \langle w^k, w^{k-1}\rangle` within a block of frames.
 
@@ -117,8 +121,42 @@ def chain_links(W: np.ndarray, previous: np.ndarray | None = None) -> np.ndarray
         What :func:`chain_synchronization_matrix` puts below the diagonal; the blocks of
         a sequence, concatenated, give the whole sequence's links.
     """
-    V = W if previous is None else np.concatenate([previous[None, :], W])
-    return np.einsum("kf,kf->k", V[1:].conj(), V[:-1])
+    W = np.asarray(W)
+    k, nF = W.shape
+    n_links = k - 1 if previous is None else k
+    dtype = W.dtype if previous is None else np.result_type(W.dtype, previous.dtype)
+    out = np.empty(max(n_links, 0), dtype=dtype)
+
+    def row(i: int) -> np.ndarray:  # row i of the sequence ``[previous; W]``
+        return W[i] if previous is None else (previous if i == 0 else W[i - 1])
+
+    if n_links <= 0:
+        return out
+    # ``einsum("kf,kf->k", V[1:].conj(), V[:-1])`` of the whole sequence ``V``, LINK_ROWS
+    # links at a time through two small buffers (no copy of the block conjugated or
+    # concatenated: those temporaries page-faulted 0.08 s per 100k-face run). einsum sums
+    # each of two rows or more over f in order, so these are the whole sequence's bits
+    # however it is cut; a single link goes through two rows as well (its own
+    # contiguous loop sums in another order: other bits from a few thousand faces on)
+    rows = max(2, min(LINK_ROWS, n_links))
+    a = np.empty((rows, nF), dtype=dtype)
+    b = np.empty((rows, nF), dtype=dtype)
+    if n_links == 1:
+        np.conjugate(row(1), out=a[0])
+        b[0] = row(0)
+        a[1], b[1] = a[0], b[0]
+        return np.einsum("kf,kf->k", a[:2], b[:2])[:1].copy()
+    s = 0
+    while s < n_links:
+        c = min(rows, n_links - s)
+        if c == 1:  # never one row alone: step back and take two
+            s, c = s - 1, 2
+        for j in range(c):
+            np.conjugate(row(s + 1 + j), out=a[j])
+            b[j] = row(s + j)
+        np.einsum("kf,kf->k", a[:c], b[:c], out=out[s : s + c])
+        s += c
+    return out
 
 
 def chain_matrix(c: np.ndarray) -> NDArray[np.complex128]:

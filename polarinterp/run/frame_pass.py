@@ -203,7 +203,10 @@ def frame_pass(
                 phi = phi_store.rows(k0, k1)
                 np.arctan2(vec.imag, vec.real, out=phi)  # np.angle(vec), in place
                 residual[k0:k1] = np.asarray(rec.residual, dtype=float)
-                if _unit(vec[0]):  # v^N: no second exponential
+                unit = _unit(vec[0])
+                if unit and N == 1 and wf is None and vec.dtype == np.complex128:
+                    W = vec  # v¹ unweighted: v itself (W is only read below), no copy
+                elif unit:  # v^N: no second exponential
                     W = vector_power_forms(wf, N, vec)
                 else:  # not unit vectors after all: the power forms of their angles
                     W = unit_power_forms(wf, N, phi)
