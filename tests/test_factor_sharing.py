@@ -231,3 +231,64 @@ def test_every_factorisation_of_a_run_is_in_the_cache(tmp_path) -> None:
     for name in ("design.boundary_harmonics", "eq6.bilaplacian_schur", "lsq.dual_laplacian"):
         assert by[name]["bytes"] > 0 and by[name]["builds"] == 1, name
     assert by["lsq.dual_laplacian"]["state"] == "resident"
+
+
+def _solve_free_one_solve_per_step(system, fixed, wc, tol=1e-13, max_iter=30):
+    """The refinement of ``ShiftedSystem.solve_free`` with ``Z`` and every step's solve
+    apart (what it did before it took ``Z`` and the first step in one solve)."""
+    import scipy.sparse as sp
+
+    nF = system.A.shape[0]
+    free = np.ones(nF, dtype=bool)
+    free[fixed] = False
+    A = sp.csr_matrix(system.A)
+    E = np.zeros((nF, fixed.size), dtype=complex)
+    E[fixed, np.arange(fixed.size)] = 1.0
+    Z = system.lu.solve(E, checked=False)
+    C = Z[fixed]
+
+    def precond(r_free):
+        r = np.zeros(nF, dtype=complex)
+        r[free] = r_free
+        u = system.lu.solve(r, checked=False)
+        return (u - Z @ np.linalg.solve(C, u[fixed]))[free]
+
+    w = np.zeros(nF, dtype=complex)
+    w[fixed] = wc
+    b = -(A[:, fixed] @ wc)[free]
+    nb = float(np.linalg.norm(b))
+    x = precond(b)
+    for _ in range(max_iter):
+        w[free] = x
+        if float(np.linalg.norm(-(A @ w)[free])) <= tol * nb:
+            return w
+        x = x + precond(-(A @ w)[free])
+    return None
+
+
+@pytest.mark.parametrize("spec", ["torus:60", "genus2", "annulus"])
+@pytest.mark.parametrize("n_fixed", [1, 3])
+def test_solve_free_equals_the_solve_per_step_refinement(spec: str, n_fixed: int) -> None:
+    m = TriMesh.builtin(spec)
+    fixed = np.array([0, m.n_faces // 2, m.n_faces - 1][:n_fixed])
+    wc = np.exp(1j * np.array([0.3, 1.0, -2.0][:n_fixed]))
+    system = shifted_system(m, 1)
+    calls: list[int] = []
+    solve = system.lu.solve
+
+    def counted(B, **kw):
+        calls.append(1)
+        return solve(B, **kw)
+
+    system.lu.solve = counted
+    try:
+        w = system.solve_free(fixed, wc)
+        n_new = len(calls)
+        calls.clear()
+        ref = _solve_free_one_solve_per_step(system, fixed, wc)
+    finally:
+        del system.lu.solve
+    assert w is not None and ref is not None
+    assert n_new == len(calls) - 1  # one solve fewer, the same steps
+    assert np.abs(w - ref).max() <= 1e-14 * np.abs(ref).max()
+    assert np.array_equal(w[fixed], wc)

@@ -119,29 +119,37 @@ class ShiftedSystem:
         capacitance form of the pinned solve). The error contracts by
         ``≈ ε / (λ_min(A_FF) + ε)`` per step; ``None`` (the caller factorises ``A_FF``
         itself) when the relative residual has not reached ``tol`` in ``max_iter`` steps.
+        ``Z`` and the first step's ``u`` come from one solve of ``|P| + 1`` columns
+        (SuperLU's multi-column solve: 0.047 s against 2 × 0.029 s for one fixed face on
+        the 100k-face torus).
         """
         nF = self.A.shape[0]
         free = np.ones(nF, dtype=bool)
         free[fixed] = False
         A = sp.csr_matrix(self.A)
-        E = np.zeros((nF, fixed.size), dtype=complex)
-        E[fixed, np.arange(fixed.size)] = 1.0
-        Z = self.lu.solve(E, checked=False)
-        C = Z[fixed]
-
-        def precond(r_free: np.ndarray) -> np.ndarray:
-            r = np.zeros(nF, dtype=complex)
-            r[free] = r_free
-            u = self.lu.solve(r, checked=False)
-            return (u - Z @ np.linalg.solve(C, u[fixed]))[free]
-
         w = np.zeros(nF, dtype=complex)
         w[fixed] = wc
         b = -(A[:, fixed] @ wc)[free]
         nb = float(np.linalg.norm(b))
         if nb == 0.0:
             return w
-        x = precond(b)
+        P = fixed.size
+        E = np.zeros((nF, P + 1), dtype=complex)
+        E[fixed, np.arange(P)] = 1.0
+        E[free, P] = b  # the first step's right-hand side [b; 0]
+        X = self.lu.solve(E, checked=False)
+        Z = X[:, :P]
+        C = Z[fixed]
+
+        def correct(u: np.ndarray) -> np.ndarray:  # (A_FF + εM_F)⁻¹ r from u
+            return (u - Z @ np.linalg.solve(C, u[fixed]))[free]
+
+        def precond(r_free: np.ndarray) -> np.ndarray:
+            r = np.zeros(nF, dtype=complex)
+            r[free] = r_free
+            return correct(self.lu.solve(r, checked=False))
+
+        x = correct(X[:, P])
         for _ in range(max_iter):
             w[free] = x
             r = -(A @ w)[free]
