@@ -196,3 +196,16 @@ def test_large_mesh_validates() -> None:
     V, F = icosphere(6)  # 82k faces: exercises the vectorised paths
     vm = validate_mesh(V, F)
     assert vm.F.shape == (81920, 3)
+
+
+def test_extent_counts_only_the_vertices_faces_use() -> None:
+    # a mesh of extent ~1e-60 and an unreferenced vertex far away: the extent check looks
+    # at the used vertices only (it refuses), whatever the unused one's coordinates
+    V, F = icosphere(1)
+    tiny = np.vstack([V * 1e-60, [[1.0, 2.0, 3.0]]])
+    with pytest.raises(InputError, match="bounding-box diagonal"):
+        validate_mesh(tiny, F, drop_unreferenced=True)
+    ok = np.vstack([V, [[1e3, 0.0, 0.0]]])
+    with pytest.warns(UserWarning, match="dropped 1 unreferenced"):
+        vm = validate_mesh(ok, F, drop_unreferenced=True)
+    assert np.array_equal(vm.V, V) and np.array_equal(vm.F, F)

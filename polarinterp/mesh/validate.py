@@ -178,8 +178,10 @@ def validate_mesh(
         )
     F = np.ascontiguousarray(F, dtype=np.int64)
 
-    used = np.unique(F)
-    lo, hi = V[used].min(axis=0), V[used].max(axis=0)
+    # the vertices some face uses, as a mask (np.unique's sort: 0.026 s at 100k faces)
+    referenced = np.bincount(F.reshape(-1), minlength=nV) > 0
+    used = V[referenced]
+    lo, hi = used.min(axis=0), used.max(axis=0)
     d = hi - lo
     dmax = float(np.abs(d).max())
     extent = dmax * float(np.sqrt(((d / dmax) ** 2).sum())) if dmax > 0 else 0.0
@@ -263,7 +265,6 @@ def validate_mesh(
     cols = np.concatenate([end_corner[t], t])
     gph = sp.csr_matrix((np.ones(rows.size, dtype=np.int8), (rows, cols)), shape=(n_c, n_c))
     n_fans, corner_label = connected_components(gph, directed=False)
-    referenced = np.bincount(src, minlength=nV) > 0
     if n_fans != int(referenced.sum()):
         pairs = np.unique(src * n_c + corner_label)  # (vertex, fan) pairs
         fans = np.bincount(pairs // n_c, minlength=nV)
