@@ -220,7 +220,8 @@ def frame_pass(
                 del W
                 phi_store.write(k0, phi)
             if keep_psi is not None and keep_vec is not None:
-                keep_psi[k0:k1], keep_vec[k0:k1] = psi, rec.vectors
+                with clock("runner.frames"):  # the frames a caller keeps
+                    keep_psi[k0:k1], keep_vec[k0:k1] = psi, rec.vectors
             del g, psi, rec, phi
             call.progress.frame("reconstruction", first + k1 - 1, call.n_frames)
         det = det_whole if whole else call.run("detail_interpolator", stream.result, segment=s)
