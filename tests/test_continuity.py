@@ -33,7 +33,7 @@ from polarinterp.mesh import TriMesh
 from polarinterp.numerics.connection import exact_connection
 from polarinterp.numerics.crossings import forced_changes, generator_crossings, step_chain
 from polarinterp.numerics.handle_pairs import conjugate_loop
-from polarinterp.numerics.legalize import legalize_detail
+from polarinterp.numerics.legalize import interior_rotation, legalize_detail
 from polarinterp.numerics.subedge import legalize_with_offsets
 from polarinterp.run import run_config
 from polarinterp.run.metrics import spike_ratio, temporal_metrics
@@ -171,11 +171,33 @@ def test_forced_changes_are_the_unexplained_jumps() -> None:
 @pytest.fixture(scope="module")
 def chain_problem():
     """A real eq. 7 chain: a ±1 pair on the torus moves across a generator cycle."""
-    res = run({"mesh": "torus", "N": 1, "frames": 8, "keyframes": [
-        {"design": {"method": "prescribed", "singularities": [
-            {"vertex": 100, "index": 1}, {"vertex": 700, "index": -1}]}},
-        {"design": {"method": "prescribed", "singularities": [
-            {"vertex": 460, "index": 1}, {"vertex": 1000, "index": -1}]}}]})
+    res = run(
+        {
+            "mesh": "torus",
+            "N": 1,
+            "frames": 8,
+            "keyframes": [
+                {
+                    "design": {
+                        "method": "prescribed",
+                        "singularities": [
+                            {"vertex": 100, "index": 1},
+                            {"vertex": 700, "index": -1},
+                        ],
+                    }
+                },
+                {
+                    "design": {
+                        "method": "prescribed",
+                        "singularities": [
+                            {"vertex": 460, "index": 1},
+                            {"vertex": 1000, "index": -1},
+                        ],
+                    }
+                },
+            ],
+        }
+    )
     seg = res.segments[0]
     return res.mesh, exact_connection(res.mesh, seg.psi_v), seg.stages["crossings"]
 
@@ -216,8 +238,13 @@ def test_dp_never_worse_than_greedy_and_fixed(chain_problem) -> None:
     I0, F = np.array([0, 0]), np.array([1, 1])
     obj = {
         meth: solve_generators(
-            m, meth, th, I0, I0 + C[-1] + F, C, **({} if meth == "fixed" else
-                                                   {"forced_at": "objective"})
+            m,
+            meth,
+            th,
+            I0,
+            I0 + C[-1] + F,
+            C,
+            **({} if meth == "fixed" else {"forced_at": "objective"}),
         )[0].objective
         for meth in ("dp", "greedy", "fixed")
     }
@@ -327,10 +354,18 @@ def test_reported_hole3_case_is_continuous_but_for_its_forced_changes() -> None:
 #: Genus 2, N = 1: two −1 singularities that hop over a few edges each (a
 #: ``random_keyframe`` draw, written out so the case does not depend on the drawing).
 HOPPING_GENUS2 = [
-    {"design": {"method": "prescribed", "singularities": [
-        {"vertex": 443, "index": -1}, {"vertex": 181, "index": -1}]}},
-    {"design": {"method": "prescribed", "singularities": [
-        {"vertex": 496, "index": -1}, {"vertex": 577, "index": -1}]}},
+    {
+        "design": {
+            "method": "prescribed",
+            "singularities": [{"vertex": 443, "index": -1}, {"vertex": 181, "index": -1}],
+        }
+    },
+    {
+        "design": {
+            "method": "prescribed",
+            "singularities": [{"vertex": 496, "index": -1}, {"vertex": 577, "index": -1}],
+        }
+    },
 ]
 
 
@@ -349,8 +384,13 @@ def test_splatter_result_with_sub_edge_flow_is_plain_data() -> None:
     """The schedule's sparse sub-edge flow serialises (``to_arrays``) and is pure."""
     c = case("torus")
     prob = SplatProblem(
-        1, np.arange(c.n + 1) / c.n, c.problem.sources, c.problem.targets,
-        np.asarray(c.matching.plan), c.p0.indices.generator, c.p1.indices.generator,
+        1,
+        np.arange(c.n + 1) / c.n,
+        c.problem.sources,
+        c.problem.targets,
+        np.asarray(c.matching.plan),
+        c.p0.indices.generator,
+        c.p1.indices.generator,
     )
     stage = GeodesicSplatter()
     sched = check_pure_result(lambda pr: stage.splat(c.mesh, pr), prob)
@@ -391,6 +431,28 @@ def test_a_frame_illegal_with_its_offset_is_legalised_without_it() -> None:
     assert dropped == [] and lr.failed == [2]  # nothing to drop: reported as failed
 
 
+@pytest.mark.parametrize("upfront", [True, False])
+def test_a_frame_illegal_with_and_without_its_offset_is_handed_back_as_dropped(upfront) -> None:
+    """Frame 2 is illegal whatever its offset (the 10 rad step is in its detail itself).
+    Its offset makes it a little worse (dropped up front, before the first attempt) or a
+    little better (dropped on the retry): either way the frame comes back without its
+    offset — removed once — as the snapped field's attempt, reported as dropped and
+    failed, with the rotations of the field handed back."""
+    m, g, psi = _offset_case()
+    centre = m.V[m.F].mean(axis=1)
+    off = np.zeros_like(psi)
+    off[2] = 0.01 * centre[:, 1] if upfront else -0.001 * psi[2]
+    off[2] -= off[2].mean()
+    lr, dropped = legalize_with_offsets(m, 4, g, psi + off, off, rings=(1,))
+    assert lr.failed == [2] and dropped == [2]
+    snapped = legalize_detail(m, 4, g, psi, rings=(1,))  # frame 2 without its offset
+    assert snapped.failed == [2]
+    np.testing.assert_allclose(lr.psi_f[2], snapped.psi_f[2], atol=1e-9)
+    np.testing.assert_array_equal(lr.psi_f[1], psi[1])
+    assert lr.theta_in is not None
+    np.testing.assert_allclose(lr.theta_in, interior_rotation(m, g, lr.psi_f), atol=1e-12)
+
+
 def test_detail_interpolator_reports_the_dropped_offset(monkeypatch) -> None:
     """Through the stage (patches of one ring, so that a small mesh shows the fallback):
     the returned detail, its objective and the report, in run frame numbers."""
@@ -414,9 +476,17 @@ def test_detail_interpolator_reports_the_dropped_offset(monkeypatch) -> None:
     theta = (m.d1.T @ det.psi_f.T).T[:, m.interior_edges]
     assert det.objective == pytest.approx(0.5 * float((np.diff(theta, axis=0) ** 2).sum()))
     stub = SimpleNamespace(
-        solver="s", status="optimal", objective=0.0, max_fractionality=0.0, plan=np.eye(1),
-        paths=(), iterations=0, residual=0.0, relaxed_objective=0.0,
-        indices=np.zeros((n + 1, 2), dtype=np.int64), relaxation_gap=0.0,
+        solver="s",
+        status="optimal",
+        objective=0.0,
+        max_fractionality=0.0,
+        plan=np.eye(1),
+        paths=(),
+        iterations=0,
+        residual=0.0,
+        relaxed_objective=0.0,
+        indices=np.zeros((n + 1, 2), dtype=np.int64),
+        relaxation_gap=0.0,
     )
     st = stage_statuses(stub, stub, stub, stub, det, stub, stub, 10)
     assert st["detail_interpolator"]["legalization"]["sub_edge_dropped"] == [12]
@@ -465,8 +535,7 @@ def test_report_and_cli_warn_once_about_a_spike(tmp_path: Path, capsys) -> None:
     from polarinterp.cli import main
 
     cfg = tmp_path / "pop.yaml"
-    cfg.write_text(json.dumps({"mesh": "torus", "N": 4, "frames": 12,
-                               "keyframes": ISSUE_TORUS}))
+    cfg.write_text(json.dumps({"mesh": "torus", "N": 4, "frames": 12, "keyframes": ISSUE_TORUS}))
     assert main(["run", str(cfg), "-o", str(tmp_path / "out")]) == 0
     err = capsys.readouterr().err.splitlines()
     assert not any("warning" in line for line in err)
@@ -477,9 +546,9 @@ def test_report_and_cli_warn_once_about_a_spike(tmp_path: Path, capsys) -> None:
     for key in ("spike_ratio", "total_variation", "total_variation_lower_bound"):
         assert set(rep["comparison"][key]) == {"polar", "linear"}
     assert rep["baseline"][0]["spike_ratio"] >= 1.0
-    assert rep["statuses"][0]["generator_solver"]["forced_changes"] == rep[
-        "forced_generator_changes"
-    ]
+    assert (
+        rep["statuses"][0]["generator_solver"]["forced_changes"] == rep["forced_generator_changes"]
+    )
     lin = tmp_path / "lin.yaml"
     lin.write_text((ROOT / "configs" / "linear.yaml").read_text())
     assert main(["run", str(lin), "-o", str(tmp_path / "lin")]) == 0

@@ -483,7 +483,8 @@ def legalize_with_offsets(
         Of the sequence returned (``corrected`` over both passes, ``failed`` of the
         second).
     dropped : list of int
-        Frames whose offset was removed.
+        Frames whose offset was removed: ``result.psi_f`` holds them without it (a frame
+        that fails again without its offset too is among them, and in ``failed``).
     """
     upfront: list[int] = []
     if connection is None and (theta_in is None or offsets is not None):
@@ -518,10 +519,15 @@ def legalize_with_offsets(
     )
     if not first.failed or offsets is None:
         return first, upfront
-    failed = sorted(first.failed)
+    # only a failed frame that still has an offset is retried (not one dropped up front,
+    # nor one whose offset row is zero: removing nothing changes nothing)
+    off = np.asarray(offsets, dtype=float)
+    failed = [k for k in sorted(set(first.failed) - set(upfront)) if np.any(off[k] != 0.0)]
+    if not failed:
+        return first, upfront
     assert g is not None  # offsets: the connection was given
     retry = np.array(first.psi_f, dtype=float, copy=True)
-    retry[failed] -= np.asarray(offsets, dtype=float)[failed]
+    retry[failed] -= off[failed]
     theta = first.theta_in  # of first's result; the retried rows' again
     assert theta is not None
     theta[failed] = interior_rotation(mesh, g[failed], retry[failed])
@@ -534,5 +540,7 @@ def legalize_with_offsets(
     second.qp_active_set += first.qp_active_set
     second.qp_interior_point += first.qp_interior_point
     second.qp_infeasible += first.qp_infeasible
-    return second, sorted(set(upfront) | {k for k in failed if k not in second.failed})
+    # every retried frame is handed back without its offset (also one that fails again:
+    # its field is then the snapped one's best attempt), so each is reported as dropped
+    return second, sorted(set(upfront) | set(failed))
 
