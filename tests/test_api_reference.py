@@ -40,7 +40,7 @@ def test_every_contract_interface_and_kit_module_is_in_the_reference() -> None:
         | _modules(polarinterp.testing)
         | {f"polarinterp.{m}" for m in ("hookspecs", "records", "registry", "options", "status",
                                         "usage", "plugin_validation", "errors", "scaffold")}
-        | {f"polarinterp.run.{m}" for m in ("api", "runner", "assemble", "result", "report")}
+        | {f"polarinterp.run.{m}" for m in ("api", "runner", "assembly", "result", "report")}
     )
     assert needed <= DOCUMENTED, f"not in docs/api/: {sorted(needed - DOCUMENTED)}"
 

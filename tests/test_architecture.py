@@ -121,7 +121,7 @@ def test_the_graph_sees_the_project() -> None:
     g = import_graph()
     assert "polarinterp.plugins.matcher" in g and "polarinterp.backends.lp_highs" in g
     assert "polarinterp.stages.matcher" in g["polarinterp.plugins.matcher"]
-    assert "polarinterp.run.assemble" in g["polarinterp.run.runner"]  # a top-level import
+    assert "polarinterp.run.assembly" in g["polarinterp.run.runner"]  # a top-level import
     assert "polarinterp.run.streamed" in g["polarinterp.run.runner"]  # an import in a function
 
 
@@ -157,24 +157,32 @@ def test_importing_numerics_loads_no_run_module() -> None:
     assert out.stdout.strip() == "[]", out.stdout
 
 
-@pytest.mark.parametrize("first", ["polarinterp.run.runner", "polarinterp.run.assemble", None])
+@pytest.mark.parametrize("first", ["polarinterp.run.runner", "polarinterp.run.assembly", None])
 def test_run_package_names_are_its_functions_whatever_was_imported_first(first) -> None:
-    """``polarinterp.run.assemble`` names a module and its function: the package gives
-    the function, also after the module was imported on its own (fresh interpreters)."""
+    """No public name of ``polarinterp.run`` is also one of its submodules' names (the
+    import system would bind the submodule over it once something imported it — the
+    runner does): the package gives the functions, and the modules stay modules, whatever
+    was imported first (fresh interpreters)."""
     code = (
-        (f"import {first}\n" if first else "")
-        + "import types\n"
+        (f"import {first}\n" if first else "") + "import types\n"
         "from polarinterp.run import assemble, run_config, run_stages, build_mesh\n"
         "import polarinterp.run as run\n"
+        "import polarinterp.run.assembly as asm\n"
         "names = (assemble, run_config, run_stages, build_mesh, run.assemble)\n"
         "print([isinstance(f, types.FunctionType) for f in names])\n"
-        "from polarinterp.run.assemble import Assembly\n"
-        "print(Assembly.__module__)\n"
+        "print(type(asm).__name__, asm.assemble is assemble)\n"
     )
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
     functions, module = out.stdout.split("\n")[:2]
     assert functions == "[True, True, True, True, True]"
-    assert module == "polarinterp.run.assemble"
+    assert module == "module True"
+
+
+def test_no_public_run_name_is_a_submodule_name() -> None:
+    import polarinterp.run as run
+
+    submodules = {p.stem for p in Path(run.__file__).parent.glob("*.py")}
+    assert not submodules & set(run.__all__)
 
 
 def test_no_module_is_too_long_without_saying_why() -> None:

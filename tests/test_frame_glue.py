@@ -195,3 +195,15 @@ def test_chain_links_equal_the_all_frames_sums(k: int, nF: int) -> None:
     _same_bits(whole.view(float), parts.view(float))
     ones = np.concatenate([chain_links(V[j : j + 1], V[j - 1]) for j in range(1, k + 1)])
     _same_bits(whole.view(float), ones.view(float))
+
+
+def test_unit_check_reads_every_frame_of_a_block() -> None:
+    """A block whose first frame is of modulus 1 but a later one is not (a plugin's
+    reconstructor) is not taken as unit vectors: its power forms come from the angles."""
+    from polarinterp.run.frame_pass import _unit
+
+    v = np.exp(1j * np.linspace(-3, 3, 50))
+    block = np.stack([v, v, v])
+    assert _unit(block)
+    block[2, 7] = 0.0
+    assert not _unit(block)

@@ -209,7 +209,7 @@ class ResolvedConfig(_Frozen):
 
     @property
     def choices(self) -> ResolvedChoices:
-        """The stage and backend choices alone (what :func:`polarinterp.run.assemble` needs)."""
+        """The stage and backend choices alone (what :func:`polarinterp.run.assembly` needs)."""
         return ResolvedChoices(
             stages=self.stages,
             missing_stages=self.missing_stages,

@@ -72,7 +72,7 @@ def vector_power_forms(wf: np.ndarray | None, N: int, vectors: np.ndarray) -> np
     ``np.angle(vectors)`` without a second complex exponential, by repeated squaring
     (``⌊log2 N⌋`` squarings and at most as many products). It differs from the
     exponential form by rounding only (a few ulp per product: ≤ 2e-15 for ``N = 4``;
-    ``tests/test_power_forms.py``). ``vectors`` is not modified.
+    ``tests/test_frame_glue.py``). ``vectors`` is not modified.
     """
     N = int(N)
     if N < 1:

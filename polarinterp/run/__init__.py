@@ -6,7 +6,7 @@ module              what it holds
 ``runner``          :func:`run_config` (what ``polarinterp run`` does) and
                     :func:`run_stages` (the glue between stages)
 ``api``             :func:`interpolate` / :func:`interpolate_keyframes` (Python)
-``assemble``        the one stage assembly (backends once, stages, the mesh)
+``assembly``        :func:`assemble`: the one stage assembly (backends once, stages, the mesh)
 ``keyframes``       reading and designing keyframes
 ``result``          :class:`Result` and :class:`Segment`
 ``metrics``         quality metrics of a run and of the linear baseline
@@ -19,13 +19,11 @@ module              what it holds
 from __future__ import annotations
 
 import importlib
-import sys
-import types
 from typing import TYPE_CHECKING, Any
 
 if TYPE_CHECKING:
     from polarinterp.run.api import PAPER, interpolate, interpolate_keyframes
-    from polarinterp.run.assemble import Assembly, assemble, build_mesh
+    from polarinterp.run.assembly import Assembly, assemble, build_mesh
     from polarinterp.run.metrics import baseline_metrics, evaluate
     from polarinterp.run.outputs import write_outputs
     from polarinterp.run.report import build_report
@@ -38,9 +36,9 @@ _WHERE = {
     "PAPER": "api",
     "interpolate": "api",
     "interpolate_keyframes": "api",
-    "Assembly": "assemble",
-    "assemble": "assemble",
-    "build_mesh": "assemble",
+    "Assembly": "assembly",
+    "assemble": "assembly",
+    "build_mesh": "assembly",
     "baseline_metrics": "metrics",
     "evaluate": "metrics",
     "write_outputs": "outputs",
@@ -67,25 +65,6 @@ __all__ = [
     "run_stages",
     "write_outputs",
 ]
-
-
-class _RunPackage(types.ModuleType):
-    """``polarinterp.run`` itself: a public name that is also a submodule's name
-    (``assemble``) stays the function.
-
-    The import system binds every submodule it loads as an attribute of its package;
-    without this, ``from polarinterp.run import assemble`` would give the module
-    ``polarinterp.run.assemble`` once anything had imported it (the runner does),
-    and the function otherwise.
-    """
-
-    def __setattr__(self, name: str, value: Any) -> None:
-        if isinstance(value, types.ModuleType) and _WHERE.get(name) == name:
-            value = getattr(value, name)
-        super().__setattr__(name, value)
-
-
-sys.modules[__name__].__class__ = _RunPackage
 
 
 def __getattr__(name: str) -> Any:

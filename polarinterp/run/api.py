@@ -127,7 +127,7 @@ def interpolate_keyframes(
     """
     from polarinterp.config import resolve_choices
     from polarinterp.registry import get_plugin_manager
-    from polarinterp.run.assemble import assemble
+    from polarinterp.run.assembly import assemble
     from polarinterp.run.runner import run_stages
 
     nseg = len(fields) - 1

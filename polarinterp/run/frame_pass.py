@@ -94,7 +94,8 @@ UNIT_TOL = 1e-12
 
 
 def _unit(v: np.ndarray) -> bool:
-    """Whether the complex ``v`` ``(|F|,)`` is of modulus 1 to :data:`UNIT_TOL`."""
+    """Whether every entry of the complex ``v`` (``(|F|,)`` or a block ``(k, |F|)``) is of
+    modulus 1 to :data:`UNIT_TOL`."""
     m2 = np.square(v.real) + np.square(v.imag)
     return bool(np.abs(m2 - 1.0).max(initial=0.0) <= UNIT_TOL)
 
@@ -203,7 +204,7 @@ def frame_pass(
                 phi = phi_store.rows(k0, k1)
                 np.arctan2(vec.imag, vec.real, out=phi)  # np.angle(vec), in place
                 residual[k0:k1] = np.asarray(rec.residual, dtype=float)
-                unit = _unit(vec[0])
+                unit = _unit(vec)  # every row: a plugin's reconstructor may not give units
                 if unit and N == 1 and wf is None and vec.dtype == np.complex128:
                     W = vec  # v¹ unweighted: v itself (W is only read below), no copy
                 elif unit:  # v^N: no second exponential

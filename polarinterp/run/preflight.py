@@ -96,7 +96,7 @@ def preflight_config(resolved: Any, pm: Any) -> list[Any]:
     """
     from polarinterp.config.errors import ConfigIssue
     from polarinterp.errors import PolarInterpError
-    from polarinterp.run.assemble import build_mesh
+    from polarinterp.run.assembly import build_mesh
     from polarinterp.run.keyframes import load_keyframe
 
     src = resolved.source

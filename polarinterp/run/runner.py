@@ -1,7 +1,7 @@
 r"""The runner: keyframes → every stage through its interface → a :class:`Result`.
 
 :func:`run_config` is what ``polarinterp run`` executes: resolve the config
-(:func:`polarinterp.config.resolve`), assemble it (:func:`polarinterp.run.assemble`),
+(:func:`polarinterp.config.resolve`), assemble it (:func:`polarinterp.run.assembly`),
 build the mesh and the keyframes (:mod:`polarinterp.run.keyframes`), run the stages
 (:func:`run_stages`), then the quality metrics and the linear baseline's
 (:mod:`polarinterp.run.metrics`). The Python API (:mod:`polarinterp.run.api`) takes the
@@ -50,7 +50,7 @@ from polarinterp.errors import InputError, SolverError, in_context
 from polarinterp.field import NRoSyField
 from polarinterp.mesh import TriMesh
 from polarinterp.records import StageContext
-from polarinterp.run.assemble import Assembly
+from polarinterp.run.assembly import Assembly
 from polarinterp.run.frame_pass import FramePlan
 from polarinterp.run.keyframes import check_keyframes, keyframe_indices
 from polarinterp.run.progress import NullProgress, Progress
@@ -318,7 +318,7 @@ def run_stages(
     keyframe_frames : sequence of int
         Strictly increasing frame numbers, starting at 0.
     assembly : Assembly
-        The stage instances (:func:`polarinterp.run.assemble`).
+        The stage instances (:func:`polarinterp.run.assembly`).
     pm : PolarInterpPluginManager
         Observer hooks and timings go through it.
     pipeline : {"polar", "linear"}
@@ -440,7 +440,7 @@ def run_config(
     baseline : bool, optional
         Compute the linear baseline's metrics (default: the config's ``output.baseline``).
     mesh_factory : callable, optional
-        Replaces :func:`~polarinterp.run.assemble.build_mesh` (same arguments), e.g. a
+        Replaces :func:`~polarinterp.run.assembly.build_mesh` (same arguments), e.g. a
         study's per-worker cache of prepared meshes (:mod:`polarinterp.study.cache`).
     output : str or Path, optional
         An existing (temporary) directory: the run *streams* — every frame goes to
@@ -478,7 +478,7 @@ def run_config(
     from polarinterp.config import ResolvedConfig, load_config, resolve
     from polarinterp.field.smoothest import DESIGN_FACTORS
     from polarinterp.registry import get_plugin_manager
-    from polarinterp.run.assemble import assemble, build_mesh
+    from polarinterp.run.assembly import assemble, build_mesh
     from polarinterp.run.frame_pass import auto_block
     from polarinterp.run.keyframes import load_keyframe
     from polarinterp.run.preflight import preflight_run

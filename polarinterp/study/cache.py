@@ -112,10 +112,10 @@ class MeshCache:
     def get(self, spec: ResolvedMesh, pm: Any, poisson: Any = None) -> TriMesh:
         """The mesh of ``spec`` prepared with ``poisson``: cached, else built and kept.
 
-        The signature of :func:`polarinterp.run.assemble.build_mesh`, so that
+        The signature of :func:`polarinterp.run.assembly.build_mesh`, so that
         ``run_config(..., mesh_factory=cache.get)`` works.
         """
-        from polarinterp.run.assemble import build_mesh
+        from polarinterp.run.assembly import build_mesh
 
         pkey = poisson_key(poisson)
         skey = (_spec_key(spec), pkey)

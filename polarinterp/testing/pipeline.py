@@ -152,7 +152,7 @@ def pipeline_case(name: str, frames: int = 4) -> PipelineCase:
     """
     from polarinterp.config import resolve_choices
     from polarinterp.registry import get_plugin_manager
-    from polarinterp.run.assemble import assemble
+    from polarinterp.run.assembly import assemble
     from polarinterp.run.runner import run_stages
 
     mesh, N, keyframes = _keyframes(name)
