@@ -187,6 +187,18 @@ def largest_stage(
     return big, stages[big] / run, max(stages[big] - own, 0.0) / run
 
 
+def floor_run_config(spec: CaseSpec, n: int, config: str = "fast") -> Any:
+    """The ``RunConfig`` of a floor round: ``configs/<config>.yaml`` on the case's mesh
+    and benchmark keyframes, ``n`` frames, no baseline."""
+    from polarinterp.config.models import RunConfig
+
+    base = yaml.safe_load((ROOT / "configs" / f"{config}.yaml").read_text())
+    cfg = dict(base, mesh=spec.mesh, N=spec.N, frames=n)
+    cfg["keyframes"] = [{"npz": str(KEYS / f"{spec.name}-k{i}.npz")} for i in (0, 1)]
+    cfg["output"] = dict(cfg.get("output") or {}, baseline=False)
+    return RunConfig.model_validate(cfg)
+
+
 def floor_runs(specs: list[CaseSpec], n: int, repeats: int, config: str = "fast") -> list[dict]:
     """Per mesh, in this process: the floor, then a run of ``configs/<config>.yaml``, alternately.
 
@@ -201,16 +213,11 @@ def floor_runs(specs: list[CaseSpec], n: int, repeats: int, config: str = "fast"
 
     from floor import floor_seconds
 
-    from polarinterp.config.models import RunConfig
     from polarinterp.run import run_config
 
-    base = yaml.safe_load((ROOT / "configs" / f"{config}.yaml").read_text())
     rows = []
     for spec in specs:
-        cfg = dict(base, mesh=spec.mesh, N=spec.N, frames=n)
-        cfg["keyframes"] = [{"npz": str(KEYS / f"{spec.name}-k{i}.npz")} for i in (0, 1)]
-        cfg["output"] = dict(cfg.get("output") or {}, baseline=False)
-        rc = RunConfig.model_validate(cfg)
+        rc = floor_run_config(spec, n, config)
         load0 = os.getloadavg()[0]
         res = run_config(rc)  # warm-up (imports, caches of the process)
         V, F = res.mesh.V, res.mesh.F

@@ -26,23 +26,17 @@ os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
-import yaml
-from cases import ROOT, shared_cases
+from cases import CaseSpec, shared_cases
+from fig16 import floor_run_config
 from floor import floor_seconds
 
-KEYS = ROOT / "benchmarks" / "cache" / "fig16"
 
-
-def profile(name: str, mesh: str, N: int, n: int, rounds: int) -> list[str]:
+def profile(spec: CaseSpec, n: int, rounds: int) -> list[str]:
     """The report lines of one mesh (see the module docstring)."""
-    from polarinterp.config.models import RunConfig
     from polarinterp.run import run_config
 
-    base = yaml.safe_load((ROOT / "configs" / "fast.yaml").read_text())
-    cfg = dict(base, mesh=mesh, N=N, frames=n)
-    cfg["keyframes"] = [{"npz": str(KEYS / f"{name}-k{i}.npz")} for i in (0, 1)]
-    cfg["output"] = dict(cfg.get("output") or {}, baseline=False)
-    rc = RunConfig.model_validate(cfg)
+    name = spec.name
+    rc = floor_run_config(spec, n)
     warm = run_config(rc)
     best = None
     for _ in range(rounds):
@@ -81,8 +75,7 @@ def main() -> None:
         sys.exit(f"floor_profile: unknown or absent mesh {', '.join(unknown)}; "
                  f"choose from {', '.join(cases)}")  # fmt: skip
     for name in args.meshes:
-        c = cases[name]
-        for line in profile(name, str(c.mesh), c.N, args.n, args.rounds):
+        for line in profile(cases[name], args.n, args.rounds):
             print(line, flush=True)
 
 

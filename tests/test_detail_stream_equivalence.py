@@ -23,6 +23,7 @@ from polarinterp.numerics.legalize import interior_rotation
 from polarinterp.stages import DetailProblem
 from tests.meshes import generated
 from tests.pipeline_helpers import interp, no_spread
+from tests.test_continuity import _offset_case
 
 
 class _OldStream(di.ClosedDetailStream):
@@ -181,18 +182,6 @@ def test_stream_equals_the_old_blocks_with_offsets(monkeypatch) -> None:
     for case in cases:
         assert _compare(*case)["corrected_frames"]
         _compare(*case, legalize=False)
-
-
-def _offset_case() -> tuple[TriMesh, np.ndarray, np.ndarray]:
-    """As ``tests/test_continuity.py``: frame 2's offset a 10 rad step across two loops."""
-    m = TriMesh.builtin("torus:24")
-    n = 4
-    centre = m.V[m.F].mean(axis=1)
-    off = np.zeros((n + 1, m.n_faces))
-    off[1] = 0.02 * centre[:, 2]
-    off[2, centre[:, 0] > 0] = 10.0
-    off -= off.mean(axis=1, keepdims=True)
-    return m, np.zeros((n + 1, m.n_edges)), off
 
 
 @pytest.mark.parametrize("illegal", [False, True])
