@@ -12,6 +12,7 @@ pivot order, no partial pivoting) is faster to factor than SuperLU's default
 
 from __future__ import annotations
 
+import threading
 import time
 from collections.abc import Iterator, Sequence
 from contextlib import contextmanager
@@ -62,6 +63,9 @@ class ScipyDirectOptions(BaseModel):
 #: thread (:func:`one_blas_thread`).
 ONE_BLAS_THREAD_MIN = 20_000
 _CONTROLLER: object | None = None
+_LIMITER: object | None = None
+_DEPTH = 0
+_BLAS_LOCK = threading.Lock()
 #: Columns per multi-column SuperLU solve (:meth:`_LUFactor.solve_unchecked`).
 NATIVE_COLUMNS = 16
 
@@ -77,17 +81,33 @@ def one_blas_thread(n: int) -> Iterator[None]:
     OpenBLAS's 2 threads vs 14 s with one, a solve 1.8 s vs 0.52 s; the real face
     Laplacian 7.3 s either way. Below :data:`ONE_BLAS_THREAD_MIN` unknowns the limit is
     not set (its ~1 ms per call would show on small solves).
+
+    The limit is process-wide (BLAS has one thread pool), so it is counted: blocks
+    entered by several threads at once (a factorisation built in the background,
+    :meth:`FactorCache.prefetch <polarinterp.mesh.factor_cache.FactorCache.prefetch>`,
+    while another is solved) set it on the first entry and restore the original
+    limits on the last exit.
     """
-    global _CONTROLLER
+    global _CONTROLLER, _LIMITER, _DEPTH
     if n < ONE_BLAS_THREAD_MIN:
         yield
         return
     from threadpoolctl import ThreadpoolController
 
-    if _CONTROLLER is None:
-        _CONTROLLER = ThreadpoolController()
-    with _CONTROLLER.limit(limits=1, user_api="blas"):  # type: ignore[attr-defined]
+    with _BLAS_LOCK:
+        if _CONTROLLER is None:
+            _CONTROLLER = ThreadpoolController()
+        if _DEPTH == 0:
+            _LIMITER = _CONTROLLER.limit(limits=1, user_api="blas")  # type: ignore[attr-defined]
+        _DEPTH += 1
+    try:
         yield
+    finally:
+        with _BLAS_LOCK:
+            _DEPTH -= 1
+            if _DEPTH == 0 and _LIMITER is not None:
+                _LIMITER.restore_original_limits()
+                _LIMITER = None
 
 
 class _LUFactor:
@@ -136,11 +156,15 @@ class _LUFactor:
 class ScipyDirect(PoissonSolver):
     """Sparse LU (SuperLU via ``scipy.sparse.linalg.splu``); always available.
 
-    Capabilities: ``spd``, ``complex``, ``multi_rhs``, ``direct``. No optional module.
+    Capabilities: ``spd``, ``complex``, ``multi_rhs``, ``direct``, ``concurrent`` (scipy's
+    SuperLU factorises without holding the GIL: measured two 160k-unknown factorisations
+    in two threads 1.35 s against 2.04 s one after the other). No optional module.
     """
 
     name: ClassVar[str] = "scipy-direct"
-    capabilities: ClassVar[frozenset[str]] = frozenset({"spd", "complex", "multi_rhs", "direct"})
+    capabilities: ClassVar[frozenset[str]] = frozenset(
+        {"spd", "complex", "multi_rhs", "direct", "concurrent"}
+    )
     requires: ClassVar[tuple[str, ...]] = ("scipy",)
     extra: ClassVar[str | None] = "scipy"
     Options: ClassVar[type[BaseModel]] = ScipyDirectOptions
@@ -198,6 +222,10 @@ class _PermutedLU:
         return x
 
 
+#: The whole system :meth:`ScipyMetis.prepare` is preparing, per thread.
+_WHOLE = threading.local()
+
+
 class ScipyMetis(ScipyDirect):
     """SuperLU after a METIS nested-dissection ordering (pymetis); fastest direct here.
 
@@ -222,11 +250,11 @@ class ScipyMetis(ScipyDirect):
     ) -> PreparedPoisson:
         """As :meth:`PoissonSolver.prepare`; the METIS ordering is that of ``A``'s whole
         graph (cached, :func:`metis_ordering`) with the pinned vertices taken out."""
-        self._whole = (A, pin)
+        _WHOLE.system = (A, pin)  # per thread: two threads may prepare at once
         try:
             return super().prepare(A, pin=pin, regularization=regularization)
         finally:
-            self._whole = None
+            _WHOLE.system = None
 
     #: where orderings are looked up (:meth:`use_orderings`); ``None``: the process's
     orderings: OrderingStore | None = None
@@ -239,7 +267,7 @@ class ScipyMetis(ScipyDirect):
 
     def _ordering(self, A: sp.csr_matrix) -> NDArray[np.int64]:
         """Nested-dissection ordering of the reduced ``A`` (see :meth:`prepare`)."""
-        whole = getattr(self, "_whole", None)
+        whole = getattr(_WHOLE, "system", None)
         if whole is not None:
             W, pin = whole
             pins = np.unique(np.atleast_1d(np.asarray([] if pin is None else pin, np.int64)))

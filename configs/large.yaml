@@ -3,8 +3,10 @@
 # system (extra `fast`: pymetis) — its factorisations are several times faster than AMD /
 # minimum-degree orderings at this size — and the heat method on the project's own
 # operators (`heat-native`), whose preparation is 3× faster than potpourri3d's and whose
-# distance fields come in batches. 277 s -> 155 s for that run (the stages alone); the
-# whole command as below, both keyframes designed: 96-105 s, 4.4 GB peak (scaling.md).
+# distance fields come in batches. SuperLU also factorises without holding the GIL, so
+# the run builds the mesh's factorisations on the second core while the keyframes are
+# designed (docs/run.md). The whole command as below, both keyframes designed: 51 s,
+# 5.0 GB peak (benchmarks/results/scaling.md, "Targets").
 # On small, badly shaped meshes `heat` (intrinsic Delaunay) is more accurate; see
 # docs/backends.md.
 mesh: {name: torus, options: {nu: 1000}}      # 1M faces (nv = nu // 2)

@@ -154,6 +154,7 @@ class ExactBoundaryOptimizer(BoundaryOptimizer):
     """Eq. 6 exactly: discrete sine transform in time, one KKT factorisation."""
 
     name: ClassVar[str] = "exact"
+    mesh_factors: ClassVar[tuple[str, ...]] = ("laplacian",)
     Options: ClassVar[type[BaseModel]] = ExactBoundaryOptions
     options: ExactBoundaryOptions
     capabilities: ClassVar[frozenset[str]] = frozenset({"exact"})
@@ -178,6 +179,7 @@ class CGBoundaryOptimizer(BoundaryOptimizer):
     """Eq. 6 by linearly constrained conjugate gradients (the paper's Appendix A)."""
 
     name: ClassVar[str] = "cg"
+    mesh_factors: ClassVar[tuple[str, ...]] = ("laplacian",)
     Options: ClassVar[type[BaseModel]] = CGBoundaryOptions
     options: CGBoundaryOptions
     capabilities: ClassVar[frozenset[str]] = frozenset({"paper", "iterative"})

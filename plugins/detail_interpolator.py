@@ -225,6 +225,7 @@ class ClosedDetailInterpolator(DetailInterpolator):
     """Eq. 8 in closed form: lerp of the least-squares face potentials (one factorisation)."""
 
     name: ClassVar[str] = "closed"
+    mesh_factors: ClassVar[tuple[str, ...]] = ("face_laplacian",)
     Options: ClassVar[type[BaseModel]] = ClosedDetailOptions
     options: ClosedDetailOptions
     capabilities: ClassVar[frozenset[str]] = frozenset({"exact"})
@@ -466,6 +467,7 @@ class CGDetailInterpolator(DetailInterpolator):
     """Eq. 8 by conjugate gradients on the stacked normal equations (the paper)."""
 
     name: ClassVar[str] = "cg"
+    mesh_factors: ClassVar[tuple[str, ...]] = ("face_laplacian",)
     Options: ClassVar[type[BaseModel]] = CGDetailOptions
     options: CGDetailOptions
     capabilities: ClassVar[frozenset[str]] = frozenset({"paper", "iterative"})

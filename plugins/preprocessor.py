@@ -26,6 +26,7 @@ class PolarPreprocessor(Preprocessor):
     """Principal matching and polar Hodge decomposition (``docs/conventions.md``)."""
 
     name: ClassVar[str] = "polar"
+    mesh_factors: ClassVar[tuple[str, ...]] = ("laplacian",)
     capabilities: ClassVar[frozenset[str]] = frozenset({"paper", "exact"})
 
     def decompose(self, mesh: TriMesh, field: KeyframeField) -> PolarKeyframe:

@@ -129,6 +129,7 @@ class GeodesicSplatter(Splatter):
     """Indices move at constant speed along geodesic vertex paths, snapped to vertices."""
 
     name: ClassVar[str] = "geodesic"
+    mesh_factors: ClassVar[tuple[str, ...]] = ("face_laplacian",)
     Options: ClassVar[type[BaseModel]] = GeodesicSplatterOptions
     options: GeodesicSplatterOptions
     backend_kind: ClassVar[str | None] = "geodesic"

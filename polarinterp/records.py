@@ -37,6 +37,7 @@ __all__ = [
     "BACKEND_KINDS",
     "FAILURE_PHASES",
     "HEURISTIC",
+    "MESH_FACTORS",
     "STAGE_KINDS",
     "BackendRecord",
     "FailedPlugin",
@@ -75,6 +76,13 @@ _NAME_RE = re.compile(r"^[a-z0-9][a-z0-9._+-]*$")
 #: contracts and invariants but not optimality, and its results report ``feasible``
 #: (:attr:`polarinterp.status.SolveStatus.FEASIBLE`) unless they certify optimality.
 HEURISTIC = "heuristic"
+
+#: The mesh's own factorisations a stage may declare it uses
+#: (:attr:`StageRecord.mesh_factors`): ``"laplacian"`` (``Δ0``,
+#: :attr:`TriMesh.laplacian_factor <polarinterp.mesh.trimesh.TriMesh.laplacian_factor>`)
+#: and ``"face_laplacian"`` (eq. 8's ``d1_r d1_rᵀ``, :attr:`TriMesh.face_laplacian_factor
+#: <polarinterp.mesh.trimesh.TriMesh.face_laplacian_factor>`).
+MESH_FACTORS: tuple[str, ...] = ("laplacian", "face_laplacian")
 
 
 def stage_label(stage: str, name: str) -> str:
@@ -470,6 +478,11 @@ class StageRecord(_Available):
         ``"heuristic"`` (:data:`HEURISTIC`) says it does not guarantee the optimum of
         its stage's problem; the conformance kit then checks contracts and invariants,
         not optimality.
+    mesh_factors : tuple of str
+        The mesh's factorisations it may use (names in :data:`MESH_FACTORS`). A run may
+        build them on a second thread ahead of the stage, while the keyframes are
+        designed (:mod:`polarinterp.run.prefetch`); declaring one the stage does not
+        use costs that factorisation, leaving one out only the overlap.
     requires, extra, description, priority, provider
         As for :class:`BackendRecord`. The default implementation of a stage is the
         available one with the highest priority, then the earliest registered.
@@ -489,6 +502,7 @@ class StageRecord(_Available):
     description: str = ""
     priority: int = 0
     provider: Provider | None = field(default=None, compare=False)
+    mesh_factors: tuple[str, ...] = ()
 
     def __post_init__(self) -> None:
         _check_name("stage record", self.name)
@@ -512,6 +526,13 @@ class StageRecord(_Available):
         for kind in self.uses:
             if kind not in BACKEND_KINDS:
                 raise PluginError(f"{what}: uses {kind!r}, which is not a backend kind")
+        _freeze(self, "mesh_factors", tuple)
+        for name in self.mesh_factors:
+            if name not in MESH_FACTORS:
+                raise PluginError(
+                    f"{what}: mesh_factors names {name!r}, which is not a mesh factor. "
+                    f"Choose one of: {', '.join(MESH_FACTORS)}"
+                )
 
     @property
     def key(self) -> tuple[str, str]:

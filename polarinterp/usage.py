@@ -71,6 +71,16 @@ class UsageRecorder:
         finally:
             self.scope = previous
 
+    def merge(self, other: UsageRecorder) -> None:
+        """Add ``other``'s counts to these, scope by scope (e.g. a background thread's
+        recorder, :mod:`polarinterp.run.prefetch`)."""
+        for label, per in other.counts.items():
+            mine = self.counts.setdefault(label, {})
+            for key, calls in per.items():
+                dst = mine.setdefault(key, {})
+                for method, n in calls.items():
+                    dst[method] = dst.get(method, 0) + n
+
     def uses(self, label: str) -> list[dict[str, Any]]:
         """What ``label`` called: ``[{"kind", "name", "calls": {method: count}}]``.
 

@@ -38,11 +38,13 @@ def test_ordering_is_cached_and_restricted_to_the_unpinned_vertices() -> None:
     # the reduced ordering the backend used is the whole graph's without the pins
     keepmask = np.ones(L.shape[0], dtype=bool)
     keepmask[pins] = False
-    backend._whole = (L, pins)
+    from polarinterp.backends.poisson_scipy import _WHOLE
+
+    _WHOLE.system = (L, pins)  # what prepare() sets, for this thread
     try:
         perm = backend._ordering(sp.csr_matrix(L[keep][:, keep]))
     finally:
-        backend._whole = None
+        _WHOLE.system = None
     assert np.array_equal(keep[perm], p1[keepmask[p1]])
 
 

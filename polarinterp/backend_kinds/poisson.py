@@ -281,7 +281,12 @@ class PoissonSolver(Backend):
 
     Capabilities used by this kind: ``"spd"`` (symmetric positive definite
     systems), ``"complex"`` (Hermitian systems), ``"multi_rhs"`` (many columns at
-    once, natively), ``"direct"`` (a factorisation), ``"iterative"``.
+    once, natively), ``"direct"`` (a factorisation), ``"iterative"``, ``"concurrent"``
+    (:meth:`prepare` releases the GIL while it factorises, so a factorisation on a
+    second thread overlaps Python work: a run then builds the mesh's factors in the
+    background, :meth:`FactorCache.prefetch
+    <polarinterp.mesh.factor_cache.FactorCache.prefetch>`; a backend that sets it must
+    be safe to call from two threads at once).
     """
 
     kind: ClassVar[str] = "poisson"

@@ -25,15 +25,22 @@ The fill-reducing orderings of the mesh's graphs (:attr:`FactorCache.orderings`,
 budget: they are ``O(n)`` integers, survive :meth:`FactorCache.release` and
 eviction, and are reported under ``orderings``.
 
+Threads: the cache may be used from two threads at once. :meth:`FactorCache.prefetch`
+builds factors on a background thread (a run's mesh factors while its keyframes are
+designed, :mod:`polarinterp.run.prefetch`); a :meth:`~FactorCache.get` of a factor being
+built waits for that build instead of starting a second one. The bookkeeping is under
+one lock, never held while a factor is built.
+
 Budget: ``POLARINTERP_FACTOR_BUDGET_MB`` (MiB) or :data:`DEFAULT_BUDGET_BYTES`.
 """
 
 from __future__ import annotations
 
 import os
+import threading
 import time
 from collections import OrderedDict
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from typing import Any, TypeVar
 
@@ -112,6 +119,10 @@ def return_memory() -> bool:
     return True
 
 
+def _new_history(key: str, size: int | None) -> dict[str, Any]:
+    return {"name": key, "bytes": size, "seconds": 0.0, "builds": 0, "state": "resident"}
+
+
 @dataclass
 class _Entry:
     value: Any
@@ -139,6 +150,9 @@ class FactorCache:
         self.retain = False
         self._live: OrderedDict[str, _Entry] = OrderedDict()
         self._history: dict[str, dict[str, Any]] = {}
+        # guards _live, _history, _building and peak_bytes (never held while building)
+        self._lock = threading.RLock()
+        self._building: dict[str, threading.Event] = {}
         self.peak_bytes = 0
         #: the mesh's orderings by graph (kept through releases and evictions)
         self.orderings = OrderingStore()
@@ -152,24 +166,87 @@ class FactorCache:
         return sum(e.bytes or 0 for e in self._live.values())
 
     def get(self, key: str, build: Callable[[], T]) -> T:
-        """The factor named ``key``, built by ``build()`` unless resident."""
-        entry = self._live.get(key)
-        if entry is not None:
-            self._live.move_to_end(key)
-            return entry.value
+        """The factor named ``key``, built by ``build()`` unless resident.
+
+        Thread-safe: while another thread builds ``key`` (a :meth:`prefetch`), this
+        waits for it instead of building it twice; should that build fail, this builds
+        it here (and raises here if it fails again).
+        """
+        while True:
+            with self._lock:
+                entry = self._live.get(key)
+                if entry is not None:
+                    self._live.move_to_end(key)
+                    return entry.value
+                done = self._building.get(key)
+                if done is None:
+                    done = self._building[key] = threading.Event()
+                    break
+            done.wait()
+        try:
+            return self._build(key, build, background=False)
+        finally:
+            with self._lock:
+                del self._building[key]
+            done.set()
+
+    def prefetch(self, items: Sequence[tuple[str, Callable[[], Any]]]) -> threading.Thread:
+        """Build the factors ``items`` (``(key, build)`` pairs) one after the other on a
+        background thread; the thread (a daemon: a process that exits does not wait).
+
+        A key resident, or being built, when the thread reaches it is skipped; a
+        :meth:`get` of a key the thread is building waits for it, and one the thread
+        has not reached yet builds it in the caller. A failed build leaves no factor:
+        its history says ``state: "failed"`` with the error, and the next :meth:`get`
+        builds the key itself (so the error, if it recurs, is raised where the factor
+        is needed). Worth it only when the builds release the GIL (a ``concurrent``
+        Poisson backend); the run decides (:mod:`polarinterp.run.prefetch`).
+        """
+        todo = list(items)
+
+        def work() -> None:
+            for key, build in todo:
+                with self._lock:
+                    if key in self._live or key in self._building:
+                        continue
+                    done = self._building[key] = threading.Event()
+                try:
+                    self._build(key, build, background=True)
+                except Exception as exc:  # recorded; get() builds it again and raises there
+                    with self._lock:
+                        hist = self._history.setdefault(key, _new_history(key, None))
+                        hist.update(state="failed", error=f"{type(exc).__name__}: {exc}")
+                finally:
+                    with self._lock:
+                        del self._building[key]
+                    done.set()
+
+        names = ",".join(k for k, _ in todo)
+        thread = threading.Thread(target=work, name=f"polarinterp-factors:{names}", daemon=True)
+        thread.start()
+        return thread
+
+    def building(self) -> list[str]:
+        """Names of the factors being built now (by any thread)."""
+        with self._lock:
+            return list(self._building)
+
+    def _build(self, key: str, build: Callable[[], T], *, background: bool) -> T:
         t0 = time.perf_counter()
         value = build()
         seconds = time.perf_counter() - t0
         size = factor_bytes(value)
-        self._evict_for(size or 0)
-        hist = self._history.setdefault(
-            key, {"name": key, "bytes": size, "seconds": 0.0, "builds": 0, "state": "resident"}
-        )
-        hist.update(bytes=size, state="resident")
-        hist["seconds"] += seconds
-        hist["builds"] += 1
-        self._live[key] = _Entry(value, size, seconds, hist["builds"])
-        self.peak_bytes = max(self.peak_bytes, self.resident_bytes)
+        with self._lock:
+            self._evict_for(size or 0)
+            hist = self._history.setdefault(key, _new_history(key, size))
+            hist.update(bytes=size, state="resident")
+            hist.pop("error", None)
+            hist["seconds"] += seconds
+            hist["builds"] += 1
+            if background:
+                hist["background"] = True
+            self._live[key] = _Entry(value, size, seconds, hist["builds"])
+            self.peak_bytes = max(self.peak_bytes, self.resident_bytes)
         return value
 
     def _evict_for(self, size: int) -> None:
@@ -189,10 +266,11 @@ class FactorCache:
         """
         if self.retain:
             return []
-        keys = [k for k in self._live if k.startswith(prefix)]
-        for k in keys:
-            del self._live[k]
-            self._history[k]["state"] = "released"
+        with self._lock:
+            keys = [k for k in self._live if k.startswith(prefix)]
+            for k in keys:
+                del self._live[k]
+                self._history[k]["state"] = "released"
         if keys:
             return_memory()
         return keys
@@ -202,15 +280,23 @@ class FactorCache:
 
         ``factors``: every factor built, in build order: ``name``, ``bytes`` (``None``
         when the backend does not tell), ``seconds`` (summed over builds), ``builds``
-        and ``state`` (``resident``, ``released`` or ``evicted``). ``orderings``:
+        and ``state`` (``resident``, ``released``, ``evicted``, ``building`` while a
+        background build runs, or ``failed`` with ``error`` when one failed); ``background:
+        true`` on those built by :meth:`prefetch` (their ``seconds`` ran alongside the
+        caller's work, not in its timings). ``orderings``:
         :meth:`~polarinterp.mesh.orderings.OrderingStore.report` (``name``, ``nodes``,
         ``bytes``, ``seconds``, ``builds``, ``hits``).
         """
-        return {
-            "budget_bytes": self.budget_bytes,
-            "retain": self.retain,
-            "resident_bytes": self.resident_bytes,
-            "peak_bytes": self.peak_bytes,
-            "factors": [dict(h) for h in self._history.values()],
-            "orderings": self.orderings.report(),
-        }
+        with self._lock:
+            factors = [dict(h) for h in self._history.values()]
+            for key in self._building:
+                if key not in self._history:
+                    factors.append(_new_history(key, None) | {"state": "building"})
+            return {
+                "budget_bytes": self.budget_bytes,
+                "retain": self.retain,
+                "resident_bytes": self.resident_bytes,
+                "peak_bytes": self.peak_bytes,
+                "factors": factors,
+                "orderings": self.orderings.report(),
+            }

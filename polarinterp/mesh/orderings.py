@@ -41,6 +41,7 @@ and reported with them (``memory.factors.orderings``).
 
 from __future__ import annotations
 
+import threading
 import time
 from collections.abc import Callable
 from dataclasses import dataclass, field
@@ -209,6 +210,7 @@ class OrderingStore:
     )
     _entries: list[_Ordering] = field(default_factory=list)
     _others: int = 0
+    _lock: threading.RLock = field(default_factory=threading.RLock, repr=False, compare=False)
 
     def register(
         self,
@@ -252,8 +254,15 @@ class OrderingStore:
 
         That of a stored graph containing ``G``; else that of the first registered graph
         of ``n`` nodes containing ``G`` (``order(graph)``, computed now); else
-        ``order(G)``, stored as a graph of its own.
+        ``order(G)``, stored as a graph of its own. Thread-safe: a graph asked for by two
+        threads at once is ordered once (the second waits).
         """
+        with self._lock:
+            return self._ordering(G, order)
+
+    def _ordering(
+        self, G: sp.csr_matrix, order: Callable[[sp.csr_matrix], NDArray[np.int64]]
+    ) -> NDArray[np.int64]:
         n = G.shape[0]
         for e in self._entries:
             if _contains(e.graph, G):

@@ -1,8 +1,12 @@
-"""The :class:`TriMesh`: a validated triangle mesh and its operators, built once, cached."""
+"""The :class:`TriMesh`: a validated triangle mesh and its operators, built once, cached.
+
+One concept — the mesh and what it caches (operators, trees, factorisations by name) —
+in one class, hence one module longer than most.
+"""
 
 from __future__ import annotations
 
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from functools import cached_property
 from pathlib import Path
 from typing import TypeVar
@@ -10,6 +14,7 @@ from typing import TypeVar
 import numpy as np
 import scipy.sparse as sp
 
+from polarinterp.errors import InputError
 from polarinterp.mesh import geometry as geo
 from polarinterp.mesh.factor import PinnedFactor, resolve_poisson
 from polarinterp.mesh.factor_cache import FactorCache
@@ -289,15 +294,26 @@ class TriMesh:
     def laplacian_factor(self) -> PinnedFactor:
         """Factorisation of ``Δ0`` with the ears and the vertex of largest degree pinned
         (``factors["laplacian"]``)."""
+        return self.factors.get("laplacian", self._build_laplacian_factor)
 
-        def build() -> PinnedFactor:
-            # pin the most strongly connected vertex: pinning a vertex whose edges all
-            # carry clamped weights leaves a near-constant mode with a tiny eigenvalue
-            diag = np.where(self.ears, -np.inf, self.laplacian.diagonal())
-            pin = int(np.argmax(diag))
-            return self.factor(self.laplacian, np.append(np.flatnonzero(self.ears), pin))
+    def _build_laplacian_factor(self) -> PinnedFactor:
+        # pin the most strongly connected vertex: pinning a vertex whose edges all
+        # carry clamped weights leaves a near-constant mode with a tiny eigenvalue
+        diag = np.where(self.ears, -np.inf, self.laplacian.diagonal())
+        pin = int(np.argmax(diag))
+        return self.factor(self.laplacian, np.append(np.flatnonzero(self.ears), pin))
 
-        return self.factors.get("laplacian", build)
+    def factor_builds(self, names: Sequence[str]) -> list[tuple[str, Callable[[], PinnedFactor]]]:
+        """``(name, build)`` of the named mesh factors (:data:`polarinterp.records.MESH_FACTORS`),
+        for :meth:`FactorCache.prefetch <polarinterp.mesh.factor_cache.FactorCache.prefetch>`
+        (:attr:`poisson` and :attr:`factors` are bound here, not raced for by its thread)."""
+        builds = {"laplacian": self._build_laplacian_factor,
+                  "face_laplacian": self._build_face_laplacian_factor}  # fmt: skip
+        if unknown := [n for n in names if n not in builds]:
+            choose = ", ".join(builds)
+            raise InputError(f"unknown mesh factor {unknown[0]!r}. Choose one of: {choose}")
+        _ = self.poisson, self.factors
+        return [(n, builds[n]) for n in names]
 
     def solve_laplacian(self, rhs: np.ndarray) -> np.ndarray:
         """``ψ`` with ``Δ0 ψ = rhs`` and mean zero over non-ear vertices (ears get 0).
@@ -372,12 +388,10 @@ class TriMesh:
     def face_laplacian_factor(self) -> PinnedFactor:
         """Factorisation of ``d1_r d1_rᵀ`` (reduced face 0 pinned;
         ``factors["face_laplacian"]``)."""
+        return self.factors.get("face_laplacian", self._build_face_laplacian_factor)
 
-        def build() -> PinnedFactor:
-            A = (self.d1_reduced @ self.d1_reduced.T).tocsc()
-            return self.factor(A, np.array([0]))
-
-        return self.factors.get("face_laplacian", build)
+    def _build_face_laplacian_factor(self) -> PinnedFactor:
+        return self.factor((self.d1_reduced @ self.d1_reduced.T).tocsc(), np.array([0]))
 
     @cached_property
     def harmonic(self) -> np.ndarray:

@@ -8,6 +8,7 @@ module              what it holds
 ``api``             :func:`interpolate` / :func:`interpolate_keyframes` (Python)
 ``assembly``        :func:`assemble`: the one stage assembly (backends once, stages, the mesh)
 ``keyframes``       reading and designing keyframes
+``prefetch``        the mesh's factorisations built on a second thread meanwhile
 ``result``          :class:`Result` and :class:`Segment`
 ``metrics``         quality metrics of a run and of the linear baseline
 ``baseline``        the Fig. 18 linear baseline

@@ -49,12 +49,17 @@ class Assembly:
         Every distinct backend instance, keyed by ``(kind, name, json-of-options)``.
     usage : UsageRecorder
         The backend calls of the run, by stage (filled in while the runner runs).
+    mesh_factors : tuple of str
+        The mesh factorisations the stages declare they may use
+        (:attr:`StageRecord.mesh_factors <polarinterp.records.StageRecord.mesh_factors>`),
+        in pipeline order, each once.
     """
 
     choices: ResolvedChoices
     stages: dict[str, Any]
     instances: dict[tuple[str, str, str], Any] = field(default_factory=dict)
     usage: UsageRecorder = field(default_factory=UsageRecorder)
+    mesh_factors: tuple[str, ...] = ()
 
     def backend(self, kind: str) -> Any | None:
         """The run-wide backend instance of ``kind`` (``None`` if there is none)."""
@@ -93,7 +98,9 @@ def assemble(choices: ResolvedChoices, pm: PolarInterpPluginManager) -> Assembly
         )
         for kind, s in choices.stages.items()
     }
-    return Assembly(choices=choices, stages=stages, instances=instances)
+    declared = [f for k, s in choices.stages.items() for f in pm.stage(k, s.name).mesh_factors]
+    return Assembly(choices=choices, stages=stages, instances=instances,
+                    mesh_factors=tuple(dict.fromkeys(declared)))  # fmt: skip
 
 
 def build_mesh(

@@ -427,6 +427,7 @@ def run_config(
     keep_frames: bool = True,
     frame_block: int | None = None,
     startup: dict[str, float] | None = None,
+    prefetch: bool | None = None,
 ) -> Result:
     """Run a config end to end; with ``output``, write its files as the frames come.
 
@@ -463,6 +464,10 @@ def run_config(
     startup : dict, optional
         Seconds spent before this call that ``report.json`` should itemise (the CLI's
         process start and imports: ``timings.startup``, included in ``timings.total``).
+    prefetch : bool, optional
+        Build the mesh factorisations the stages declare on a second thread while the
+        keyframes are designed (:mod:`polarinterp.run.prefetch`); default: when it pays
+        (:func:`~polarinterp.run.prefetch.should_prefetch`). The results are the same.
 
     Returns
     -------
@@ -481,6 +486,7 @@ def run_config(
     from polarinterp.run.assembly import assemble, build_mesh
     from polarinterp.run.frame_pass import auto_block
     from polarinterp.run.keyframes import load_keyframe
+    from polarinterp.run.prefetch import Prefetch, should_prefetch
     from polarinterp.run.preflight import preflight_run
 
     t_start = time.perf_counter()
@@ -514,6 +520,11 @@ def run_config(
         # interior vertex (polar), memory estimate vs available
         estimate = preflight_run(mesh, resolved, frames=mode, block=block)
         setup["mesh"] = time.perf_counter() - t
+        t = time.perf_counter()
+        background = None  # the stages' mesh factors, built while the keyframes are designed
+        if assembly.mesh_factors and (should_prefetch(mesh) if prefetch is None else prefetch):
+            background = Prefetch(mesh, assembly.mesh_factors)
+        setup["prefetch"] = time.perf_counter() - t
         t = time.perf_counter()
         progress.message("keyframes")
         keyframes = []
@@ -562,6 +573,9 @@ def run_config(
             clock=clock,
         )
         res.segments, res.stage_times = segments, stage_times
+        if background is not None:
+            with clock("runner.prefetch_join"):  # waits only for a declared factor not used
+                background.join(into=assembly.usage)
         finish_run(res, fs, clock, progress, estimate=estimate, baseline=want_baseline,
                    baseline_frames=baseline_frames, t_start=t_start)  # fmt: skip
     return res

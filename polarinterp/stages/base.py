@@ -62,6 +62,9 @@ class Stage(ABC):
         Optional modules it imports.
     extra : str or None
         The extra that installs them.
+    mesh_factors : tuple of str
+        The mesh's factorisations it may use (:data:`polarinterp.records.MESH_FACTORS`):
+        a run may build them in the background ahead of the stage.
     """
 
     stage: ClassVar[str]
@@ -73,6 +76,7 @@ class Stage(ABC):
     capabilities: ClassVar[frozenset[str]] = frozenset()
     requires: ClassVar[tuple[str, ...]] = ()
     extra: ClassVar[str | None] = None
+    mesh_factors: ClassVar[tuple[str, ...]] = ()
 
     options: BaseModel
     backends: dict[str, Any]
@@ -127,6 +131,7 @@ class Stage(ABC):
             "capabilities": cls.capabilities,
             "requires": cls.requires,
             "extra": cls.extra,
+            "mesh_factors": cls.mesh_factors,
             "description": doc[0] if doc else "",
             "priority": priority,
         }

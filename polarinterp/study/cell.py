@@ -160,8 +160,9 @@ class CellRunner:
             t0 = time.perf_counter()
             try:
                 keep = bool(job.keep_outputs and r == runs[-1])  # frames only to write them
+                # no background factorisations: the study's workers use every core
                 res = run_config(resolved, pm=self.pm, mesh_factory=self.cache.get,
-                                 keep_frames=keep)  # fmt: skip
+                                 keep_frames=keep, prefetch=False)  # fmt: skip
                 report = build_report(res)
             except Exception as err:  # recorded; the cell stops here
                 emit("row", {**common, "repeat": r, "timed": r >= 0, "started": started,
