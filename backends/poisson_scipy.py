@@ -250,11 +250,12 @@ class ScipyMetis(ScipyDirect):
     ) -> PreparedPoisson:
         """As :meth:`PoissonSolver.prepare`; the METIS ordering is that of ``A``'s whole
         graph (cached, :func:`metis_ordering`) with the pinned vertices taken out."""
+        outer = getattr(_WHOLE, "system", None)
         _WHOLE.system = (A, pin)  # per thread: two threads may prepare at once
         try:
             return super().prepare(A, pin=pin, regularization=regularization)
         finally:
-            _WHOLE.system = None
+            _WHOLE.system = outer
 
     #: where orderings are looked up (:meth:`use_orderings`); ``None``: the process's
     orderings: OrderingStore | None = None

@@ -191,6 +191,22 @@ def test_pinned_span_equals_pinned_by_index(poisson_backend, pins, checked):
         assert np.all(x[pins] == 0)
 
 
+@pytest.mark.parametrize("pins", [[0], [5], None])
+@pytest.mark.parametrize("checked", [True, False])
+def test_solve_leaves_the_right_hand_side_alone(poisson_backend, pins, checked):
+    """The Factor protocol: a backend must not write to ``B`` (with free unknowns in one
+    range, ``PreparedPoisson.solve`` hands the backend a view of the caller's array)."""
+    V, F = grid_mesh(9)
+    L = laplacian(V, F)
+    n = L.shape[0]
+    A = L if pins is not None else (L + 1e-3 * sp.identity(n)).tocsr()
+    prep = make(poisson_backend).prepare(A, pin=pins)
+    for b in (rhs(n, 3), rhs(n, 1)[:, 0], rhs(n, 2, complex_=True)):
+        before = b.copy()
+        prep.solve(b, checked=checked)
+        np.testing.assert_array_equal(b, before)
+
+
 def test_regularized_system(poisson_backend):
     V, F = grid_mesh(9)
     L = laplacian(V, F)

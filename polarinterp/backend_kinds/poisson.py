@@ -103,7 +103,9 @@ class Factor(Protocol):
         B : ndarray, shape (m, k)
             C-contiguous, in the dtype of the matrix the factor was built from (``m``
             free unknowns). A complex right-hand side of a real system arrives as
-            ``2k`` real columns (real parts first).
+            ``2k`` real columns (real parts first). Read only: it may be a view of the
+            caller's array (free unknowns in one range), so a backend must not write
+            to it (tested for every backend).
 
         Returns
         -------
@@ -286,7 +288,8 @@ class PoissonSolver(Backend):
     second thread overlaps Python work: a run then builds the mesh's factors in the
     background, :meth:`FactorCache.prefetch
     <polarinterp.mesh.factor_cache.FactorCache.prefetch>`; a backend that sets it must
-    be safe to call from two threads at once).
+    be safe to call from two threads at once — a subclass of a ``concurrent`` backend
+    inherits the flag, so one that keeps per-call state on ``self`` must drop it).
     """
 
     kind: ClassVar[str] = "poisson"

@@ -153,6 +153,7 @@ class FactorCache:
         # guards _live, _history, _building and peak_bytes (never held while building)
         self._lock = threading.RLock()
         self._building: dict[str, threading.Event] = {}
+        self._drop: set[str] = set()  # released while being built: not kept
         self.peak_bytes = 0
         #: the mesh's orderings by graph (kept through releases and evictions)
         self.orderings = OrderingStore()
@@ -172,40 +173,59 @@ class FactorCache:
         waits for it instead of building it twice; should that build fail, this builds
         it here (and raises here if it fails again).
         """
-        while True:
-            with self._lock:
-                entry = self._live.get(key)
-                if entry is not None:
-                    self._live.move_to_end(key)
-                    return entry.value
-                done = self._building.get(key)
-                if done is None:
-                    done = self._building[key] = threading.Event()
-                    break
-            done.wait()
+        done: threading.Event | None = None
+        owner = False
         try:
+            while True:
+                with self._lock:
+                    entry = self._live.get(key)
+                    if entry is not None:
+                        self._live.move_to_end(key)
+                        return entry.value
+                    waiting = self._building.get(key)
+                    if waiting is None:
+                        owner = True
+                        done = self._building[key] = threading.Event()
+                        break
+                waiting.wait()
             return self._build(key, build, background=False)
         finally:
-            with self._lock:
+            if owner:
+                self._done(key, done)
+
+    def _done(self, key: str, done: threading.Event | None) -> None:
+        with self._lock:
+            if done is not None and self._building.get(key) is done:
                 del self._building[key]
+                self._drop.discard(key)
+        if done is not None:
             done.set()
 
-    def prefetch(self, items: Sequence[tuple[str, Callable[[], Any]]]) -> threading.Thread:
+    def prefetch(
+        self,
+        items: Sequence[tuple[str, Callable[[], Any]]],
+        cancel: threading.Event | None = None,
+    ) -> threading.Thread:
         """Build the factors ``items`` (``(key, build)`` pairs) one after the other on a
         background thread; the thread (a daemon: a process that exits does not wait).
 
-        A key resident, or being built, when the thread reaches it is skipped; a
-        :meth:`get` of a key the thread is building waits for it, and one the thread
-        has not reached yet builds it in the caller. A failed build leaves no factor:
-        its history says ``state: "failed"`` with the error, and the next :meth:`get`
-        builds the key itself (so the error, if it recurs, is raised where the factor
-        is needed). Worth it only when the builds release the GIL (a ``concurrent``
-        Poisson backend); the run decides (:mod:`polarinterp.run.prefetch`).
+        A key resident, or being built, when the thread reaches it is skipped, and so is
+        every key after ``cancel`` is set; a :meth:`get` of a key the thread is building
+        waits for it, and one the thread has not reached yet builds it in the caller. A
+        background build evicts nothing: one that does not fit in the budget with the
+        resident factors is dropped (``state: "evicted"``) and built again when asked
+        for. A failed build leaves no factor: its history says ``state: "failed"`` with
+        the error, and the next :meth:`get` builds the key itself (so the error, if it
+        recurs, is raised where the factor is needed). Worth it only when the builds
+        release the GIL (a ``concurrent`` Poisson backend); the run decides
+        (:mod:`polarinterp.run.prefetch`).
         """
         todo = list(items)
 
         def work() -> None:
             for key, build in todo:
+                if cancel is not None and cancel.is_set():
+                    return
                 with self._lock:
                     if key in self._live or key in self._building:
                         continue
@@ -217,9 +237,7 @@ class FactorCache:
                         hist = self._history.setdefault(key, _new_history(key, None))
                         hist.update(state="failed", error=f"{type(exc).__name__}: {exc}")
                 finally:
-                    with self._lock:
-                        del self._building[key]
-                    done.set()
+                    self._done(key, done)
 
         names = ",".join(k for k, _ in todo)
         thread = threading.Thread(target=work, name=f"polarinterp-factors:{names}", daemon=True)
@@ -237,14 +255,22 @@ class FactorCache:
         seconds = time.perf_counter() - t0
         size = factor_bytes(value)
         with self._lock:
-            self._evict_for(size or 0)
             hist = self._history.setdefault(key, _new_history(key, size))
-            hist.update(bytes=size, state="resident")
+            hist.update(bytes=size)
             hist.pop("error", None)
             hist["seconds"] += seconds
             hist["builds"] += 1
-            if background:
-                hist["background"] = True
+            if background:  # its seconds ran alongside the caller's work
+                hist["background_builds"] = hist.get("background_builds", 0) + 1
+                hist["background_seconds"] = hist.get("background_seconds", 0.0) + seconds
+            if key in self._drop:  # released while it was being built
+                hist["state"] = "released"
+                return value
+            if background and self.resident_bytes + (size or 0) > self.budget_bytes:
+                hist["state"] = "evicted"  # a background build evicts nothing
+                return value
+            self._evict_for(size or 0)
+            hist["state"] = "resident"
             self._live[key] = _Entry(value, size, seconds, hist["builds"])
             self.peak_bytes = max(self.peak_bytes, self.resident_bytes)
         return value
@@ -261,6 +287,8 @@ class FactorCache:
     def release(self, prefix: str) -> list[str]:
         """Drop every resident factor whose name starts with ``prefix``; their names.
 
+        One being built now (on another thread) is dropped when its build ends.
+
         Then the C heap's free memory goes back to the system (:func:`return_memory`).
         With :attr:`retain` nothing is dropped (and ``[]`` returned).
         """
@@ -271,6 +299,8 @@ class FactorCache:
             for k in keys:
                 del self._live[k]
                 self._history[k]["state"] = "released"
+            # being built now: dropped when done (not waited for)
+            self._drop.update(k for k in self._building if k.startswith(prefix))
         if keys:
             return_memory()
         return keys
@@ -280,15 +310,19 @@ class FactorCache:
 
         ``factors``: every factor built, in build order: ``name``, ``bytes`` (``None``
         when the backend does not tell), ``seconds`` (summed over builds), ``builds``
-        and ``state`` (``resident``, ``released``, ``evicted``, ``building`` while a
-        background build runs, or ``failed`` with ``error`` when one failed); ``background:
-        true`` on those built by :meth:`prefetch` (their ``seconds`` ran alongside the
-        caller's work, not in its timings). ``orderings``:
+        and ``state`` (``resident``, ``released``, ``evicted``, ``building`` while it is
+        being built, or ``failed`` with ``error`` when a background build failed);
+        ``background_builds`` and ``background_seconds`` when :meth:`prefetch` built it
+        (those seconds ran alongside the caller's work, not in its timings; they are
+        part of ``seconds``). ``orderings``:
         :meth:`~polarinterp.mesh.orderings.OrderingStore.report` (``name``, ``nodes``,
         ``bytes``, ``seconds``, ``builds``, ``hits``).
         """
         with self._lock:
             factors = [dict(h) for h in self._history.values()]
+            for f in factors:
+                if f["name"] in self._building:
+                    f["state"] = "building"
             for key in self._building:
                 if key not in self._history:
                     factors.append(_new_history(key, None) | {"state": "building"})

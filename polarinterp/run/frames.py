@@ -51,7 +51,10 @@ class FrameSink(Protocol):
     """Names its time in ``report.json`` ``timings``."""
 
     def put(self, k: int, angles: np.ndarray, magnitudes: np.ndarray) -> None:
-        """Frames ``k .. k + len(angles) − 1``: angles and magnitudes ``(b, |F|)``."""
+        """Frames ``k .. k + len(angles) − 1``: angles and magnitudes ``(b, |F|)``.
+
+        The arrays are not modified by the caller afterwards, so a sink may keep them
+        (:class:`~polarinterp.run.background_sink.BackgroundSink` writes them later)."""
 
     def close(self) -> None:
         """After the last frame."""

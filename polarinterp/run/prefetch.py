@@ -10,34 +10,44 @@ holding the GIL (capability ``concurrent``: scipy's SuperLU, ``scipy-direct`` an
 in flight (:meth:`FactorCache.get <polarinterp.mesh.factor_cache.FactorCache.get>`).
 
 Which factors: those the run's stages declare (:attr:`StageRecord.mesh_factors
-<polarinterp.records.StageRecord.mesh_factors>`), in pipeline order, on one thread.
-When (``prefetch=None``, :func:`should_prefetch`): the backend is ``concurrent``, the
-mesh has at least :data:`PREFETCH_MIN_VERTICES` vertices, the process may use two
-CPUs, and BLAS is pinned to one thread (``polarinterp run``'s default,
-:mod:`polarinterp.threads`) — with a multi-threaded BLAS the limit SuperLU sets for
-its factorisation (process-wide) would change the thread count of the design's own
-BLAS calls, and with it their rounding. A study turns it off (its workers already use
-every core).
+<polarinterp.records.StageRecord.mesh_factors>`), in pipeline order, on one thread;
+``pipeline: linear`` calls no stage and builds none. When (``prefetch=None``,
+:func:`should_prefetch`): the backend is ``concurrent``, the mesh has at least
+:data:`PREFETCH_MIN_VERTICES` vertices, the process may use two CPUs, and the loaded BLAS
+runs one thread (``polarinterp run``'s default, :mod:`polarinterp.threads`; read from the
+libraries themselves with threadpoolctl). ``prefetch=True`` drops the size and CPU
+conditions but never the other two: with a multi-threaded BLAS, the one-thread limit
+SuperLU sets for its factorisation (process-wide) would change the thread count of the
+keyframe design's own BLAS calls while it lasts, and with it their rounding (measured:
+frames 4.7e-15 apart) — the results would depend on timing. A study turns it off (its
+workers already use every core).
 
 The results are the same bit for bit: each factorisation is deterministic, whichever
 thread builds it. The backend calls made on the thread are counted in the run's usage
-under ``setup`` (:meth:`Prefetch.join`); ``report.json``'s factors say ``background:
-true``, and their ``seconds`` ran alongside the keyframes' design, not in its timing.
+under ``setup`` (:meth:`Prefetch.join`): which thread builds a factor, and so where its
+``prepare`` is counted, depends on which asks first; the total is the same.
+``report.json``'s factors built there have ``background_builds`` and
+``background_seconds`` (seconds that ran alongside the keyframes' design, not in its
+timing). A run that fails stops the thread after the factorisation in progress and
+waits for it, so nothing runs on after :func:`~polarinterp.run.run_config` returns.
+Under a factor budget too small for them all, a background build evicts nothing (it is
+dropped, and built again by the stage that needs it).
 Measured on the 100k-face torus (``configs/large.yaml`` at ``nu: 316``, n = 50): the
-whole command 4.69-4.90 s → 4.07-4.25 s (benchmarks/results/scaling.md).
+whole command 4.69–4.90 s → 4.07–4.52 s (benchmarks/results/scaling.md).
 """
 
 from __future__ import annotations
 
 import os
 import threading
+from collections.abc import Sequence
 from typing import Any
 
 from polarinterp.mesh import TriMesh
 from polarinterp.threads import blas_threads
 from polarinterp.usage import UsageRecorder, recording
 
-__all__ = ["PREFETCH_MIN_VERTICES", "Prefetch", "should_prefetch"]
+__all__ = ["PREFETCH_MIN_VERTICES", "Prefetch", "blas_single_threaded", "should_prefetch"]
 
 #: Meshes with fewer vertices build their factors in line: a factorisation there takes
 #: tens of milliseconds, about what a thread's start and the two cores' contention cost.
@@ -51,16 +61,26 @@ def _cpus() -> int:
         return os.cpu_count() or 1
 
 
-def should_prefetch(mesh: TriMesh) -> bool:
-    """Whether a run on ``mesh`` builds its factors in the background by default (see
-    the module notes: a ``concurrent`` backend, :data:`PREFETCH_MIN_VERTICES`, two CPUs,
-    BLAS pinned to one thread)."""
-    return (
-        "concurrent" in getattr(mesh.poisson, "capabilities", ())
-        and mesh.n_vertices >= PREFETCH_MIN_VERTICES
-        and _cpus() >= 2
-        and blas_threads() == "1"
-    )
+def blas_single_threaded() -> bool:
+    """Whether every BLAS library loaded runs one thread (threadpoolctl's reading; the
+    environment's :func:`~polarinterp.threads.blas_threads` when it finds none)."""
+    from threadpoolctl import ThreadpoolController
+
+    libs = ThreadpoolController().select(user_api="blas").lib_controllers
+    if not libs:
+        return blas_threads() == "1"
+    return all(lib.num_threads == 1 for lib in libs)
+
+
+def should_prefetch(mesh: TriMesh, *, forced: bool = False) -> bool:
+    """Whether a run on ``mesh`` builds its factors in the background (see the module
+    notes): a ``concurrent`` backend and a one-thread BLAS always; unless ``forced``,
+    also :data:`PREFETCH_MIN_VERTICES` and two CPUs."""
+    if "concurrent" not in getattr(mesh.poisson, "capabilities", ()):
+        return False
+    if not forced and (mesh.n_vertices < PREFETCH_MIN_VERTICES or _cpus() < 2):
+        return False
+    return blas_single_threaded()
 
 
 class Prefetch:
@@ -79,7 +99,7 @@ class Prefetch:
     thread : threading.Thread
     """
 
-    def __init__(self, mesh: TriMesh, names: tuple[str, ...]) -> None:
+    def __init__(self, mesh: TriMesh, names: Sequence[str]) -> None:
         self.names = tuple(names)
         self.usage = UsageRecorder("setup")
         usage = self.usage
@@ -92,12 +112,18 @@ class Prefetch:
 
             return run
 
+        self._cancel = threading.Event()
+        self._merged = False
         self.thread: threading.Thread = mesh.factors.prefetch(
-            [(name, counted(build)) for name, build in builds]
+            [(name, counted(build)) for name, build in builds], cancel=self._cancel
         )
 
-    def join(self, into: UsageRecorder | None = None) -> None:
-        """Wait for the thread; add its backend calls to ``into`` (the run's usage)."""
+    def join(self, into: UsageRecorder | None = None, *, cancel: bool = False) -> None:
+        """Wait for the thread (with ``cancel``, after the factorisation in progress
+        only); add its backend calls to ``into`` (the run's usage) the first time."""
+        if cancel:
+            self._cancel.set()
         self.thread.join()
-        if into is not None:
+        if into is not None and not self._merged:
+            self._merged = True
             into.merge(self.usage)

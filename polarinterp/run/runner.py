@@ -414,6 +414,13 @@ def _close(sinks: Sequence[Any], clock: Clock) -> None:
             sink.close()
 
 
+def _stop(background: Any, usage: Any) -> None:
+    """A failing run: stop the background factorisations after the one in progress and
+    wait for it, so nothing runs on once the error is raised."""
+    if background is not None:
+        background.join(into=usage, cancel=True)
+
+
 def run_config(
     config: Any,
     *,
@@ -522,18 +529,23 @@ def run_config(
         setup["mesh"] = time.perf_counter() - t
         t = time.perf_counter()
         background = None  # the stages' mesh factors, built while the keyframes are designed
-        if assembly.mesh_factors and (should_prefetch(mesh) if prefetch is None else prefetch):
+        if (resolved.pipeline == "polar" and assembly.mesh_factors and prefetch is not False
+                and should_prefetch(mesh, forced=bool(prefetch))):  # fmt: skip
             background = Prefetch(mesh, assembly.mesh_factors)
         setup["prefetch"] = time.perf_counter() - t
         t = time.perf_counter()
         progress.message("keyframes")
         keyframes = []
-        for i, k in enumerate(resolved.keyframes):
-            try:
-                f = load_keyframe(mesh, k, resolved.N, resolved.seed, f"keyframes[{i}]")
-            except InputError as err:  # name the config file, too
-                raise in_context(err, str(resolved.source or "")) from None
-            keyframes.append(f)
+        try:
+            for i, k in enumerate(resolved.keyframes):
+                try:
+                    f = load_keyframe(mesh, k, resolved.N, resolved.seed, f"keyframes[{i}]")
+                except InputError as err:  # name the config file, too
+                    raise in_context(err, str(resolved.source or "")) from None
+                keyframes.append(f)
+        except BaseException:
+            _stop(background, assembly.usage)
+            raise
         mesh.factors.release(DESIGN_FACTORS)  # the design's factors: not needed again
     keyframe_frames = [k.frame_index for k in resolved.keyframes]
     setup["keyframes"] = time.perf_counter() - t
@@ -557,25 +569,29 @@ def run_config(
     for k, v in (startup or {}).items():
         clock.add(f"startup.{k}", v)
     want_baseline = resolved.output.baseline if baseline is None else baseline
-    with frame_sinks(res, mode, out_dir, rawfield=rawfield, block=block) as fs:
-        segments, stage_times = run_stages(
-            mesh,
-            keyframes,
-            keyframe_frames,
-            assembly,
-            pm,
-            pipeline=resolved.pipeline,
-            context=StageContext(run_id=res.run_id, config=resolved.model_dump(mode="json")),
-            progress=progress,
-            sinks=fs.sinks,
-            frames=fs.store,
-            plan=fs.plan,
-            clock=clock,
-        )
-        res.segments, res.stage_times = segments, stage_times
-        if background is not None:
-            with clock("runner.prefetch_join"):  # waits only for a declared factor not used
-                background.join(into=assembly.usage)
-        finish_run(res, fs, clock, progress, estimate=estimate, baseline=want_baseline,
-                   baseline_frames=baseline_frames, t_start=t_start)  # fmt: skip
+    try:
+        with frame_sinks(res, mode, out_dir, rawfield=rawfield, block=block) as fs:
+            segments, stage_times = run_stages(
+                mesh,
+                keyframes,
+                keyframe_frames,
+                assembly,
+                pm,
+                pipeline=resolved.pipeline,
+                context=StageContext(run_id=res.run_id, config=resolved.model_dump(mode="json")),
+                progress=progress,
+                sinks=fs.sinks,
+                frames=fs.store,
+                plan=fs.plan,
+                clock=clock,
+            )
+            res.segments, res.stage_times = segments, stage_times
+            if background is not None:
+                with clock("runner.prefetch_join"):  # waits only for a declared factor not used
+                    background.join(into=assembly.usage)
+            finish_run(res, fs, clock, progress, estimate=estimate, baseline=want_baseline,
+                       baseline_frames=baseline_frames, t_start=t_start)  # fmt: skip
+    except BaseException:
+        _stop(background, assembly.usage)
+        raise
     return res

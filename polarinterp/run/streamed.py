@@ -8,7 +8,9 @@ mode          frames
 ``memory``    a :class:`~polarinterp.run.frames.MemoryFrames` (``Result.angles`` …;
               per-frame stage results kept): the Python API's result
 ``streamed``  ``field.npz`` (and ``frames/*.rawfield``) in the output directory, as
-              each frame is final; the result reads them back on demand
+              each frame is final (large outputs written on a background thread,
+              :mod:`polarinterp.run.background_sink`); the result reads them back
+              on demand
 ``none``      nowhere (metrics only: a study's cell)
 ============  ==================================================================
 
@@ -28,6 +30,8 @@ from collections.abc import Iterator
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
+
+import numpy as np
 
 from polarinterp.run.frame_pass import FramePlan
 from polarinterp.run.result import Result
@@ -58,9 +62,10 @@ def frame_sinks(
     On an exception the output writers are aborted (their scratch files removed; the
     output directory itself is the caller's, :func:`~polarinterp.io.atomic.atomic_output_dir`).
     """
+    from polarinterp.run.background_sink import BackgroundSink, write_in_background
     from polarinterp.run.frame_metrics import FrameMetrics
     from polarinterp.run.frames import FileFrames, MemoryFrames, NoFrames
-    from polarinterp.run.outputs import FrameNpzWriter, RawfieldWriter, output_options
+    from polarinterp.run.outputs import DTYPES, FrameNpzWriter, RawfieldWriter, output_options
 
     mesh = res.mesh
     metrics = FrameMetrics(mesh, res.N, res.times, res.keyframe_frames, res.keyframes)
@@ -75,6 +80,9 @@ def frame_sinks(
             writers.append(field_npz)
             if opts["rawfield"]:
                 writers.append(RawfieldWriter(out / "frames", mesh, res.N))
+            itemsize = np.dtype(DTYPES[opts["dtype"]]).itemsize
+            if write_in_background(res.n_frames, mesh.n_faces, itemsize):
+                writers = [BackgroundSink(w) for w in writers]  # written on a second core
             store: Any = FileFrames(out / "field.npz", mesh, res.n_frames)
             plan = FramePlan(block=block, keep=False, scratch=out)
         elif mode == "memory":

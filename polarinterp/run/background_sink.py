@@ -1,0 +1,121 @@
+"""A frame sink whose writing runs on a background thread, in order.
+
+A streamed run writes every block of final frames to ``field.npz`` (and
+``frames/*.rawfield``) as it comes (:mod:`polarinterp.run.streamed`). Writing is the
+frames' unit vectors (``cos``/``sin`` of the angles, numpy loops that release the GIL)
+and the file's ``write`` calls (which release it too), so it can run on a second core
+while the next block is reconstructed, synchronised and measured. Measured on the
+``configs/large.yaml`` torus, the whole command in line / with the writer thread: 1M faces
+× 200 frames 138.8 / 117.7 s (``field.npz`` waited for: 23.6 / 11.7 s), × 50 frames
+53.8 / 48.9 s; 100k faces × 200 frames 10.6–12.7 / 8.4–10.3 s; 100k × 50 (122 MB of
+vectors) a median of 4.39 / 4.62 s over 8 interleaved pairs — no gain there, where the
+writing is 0.1–0.3 s and the hand-offs and two busy cores cost as much. So a run writes
+on the thread only from :data:`BACKGROUND_MIN_BYTES` of vectors on
+(:func:`write_in_background`).
+
+:class:`BackgroundSink` wraps a sink: :meth:`~BackgroundSink.put` hands the block to one
+worker thread through a queue of :data:`QUEUE_BLOCKS` blocks (so at most that many plus
+the one being written are held: the memory of a few blocks, not of the run), and returns;
+the worker calls the wrapped sink's ``put`` in the order received. An error in the
+worker is raised in the caller at its next :meth:`~BackgroundSink.put` or at
+:meth:`~BackgroundSink.close`; nothing more is written after it. The bytes written are
+the same as in line. The arrays handed over must not be modified afterwards (the frame
+pass hands every block over in fresh arrays).
+
+In ``report.json`` the sink's time (``timings.output.field.npz``) is what the run waited
+for it: handing a block over (longer when the queue is full, i.e. when writing is the
+slower side) and, at :meth:`~BackgroundSink.close`, the writing still to do.
+"""
+
+from __future__ import annotations
+
+import queue
+import threading
+from typing import Any
+
+import numpy as np
+
+__all__ = ["BACKGROUND_MIN_BYTES", "QUEUE_BLOCKS", "BackgroundSink", "write_in_background"]
+
+#: Blocks waiting for the worker at most (a full queue makes ``put`` wait).
+QUEUE_BLOCKS = 1
+
+#: Bytes of ``field.npz`` vectors from which a run writes on the thread (module notes).
+BACKGROUND_MIN_BYTES = 256 << 20
+
+
+def write_in_background(n_frames: int, n_faces: int, itemsize: int) -> bool:
+    """Whether a run's ``(n_frames, n_faces, 3)`` vectors of ``itemsize`` bytes are
+    written on the thread (:data:`BACKGROUND_MIN_BYTES`)."""
+    return n_frames * n_faces * 3 * itemsize >= BACKGROUND_MIN_BYTES
+
+_STOP = object()
+
+
+class BackgroundSink:
+    """``sink.put`` on one background thread, in order (see the module notes).
+
+    Parameters
+    ----------
+    sink : FrameSink
+        With ``label``, ``put(k, angles, magnitudes)``, ``close()`` and optionally
+        ``abort()``.
+    """
+
+    def __init__(self, sink: Any) -> None:
+        self.sink = sink
+        self.label: str = sink.label
+        self._queue: queue.Queue[Any] = queue.Queue(maxsize=QUEUE_BLOCKS)
+        self._error: BaseException | None = None
+        self._cancelled = False
+        self._closed = False
+        self._thread = threading.Thread(
+            target=self._work, name=f"polarinterp-writer:{self.label}", daemon=True
+        )
+        self._thread.start()
+
+    def _work(self) -> None:
+        while True:
+            item = self._queue.get()
+            if item is _STOP:
+                return
+            if self._error is not None or self._cancelled:
+                continue  # failed or aborted: take the rest off the queue, write nothing
+            try:
+                self.sink.put(*item)
+            except BaseException as exc:  # raised in the caller (put / close)
+                self._error = exc
+
+    def _raise(self) -> None:
+        if self._error is not None:
+            raise self._error
+
+    def put(self, k: int, angles: np.ndarray, magnitudes: np.ndarray) -> None:
+        """Hand frames ``k ..`` to the worker (waits while the queue is full)."""
+        self._raise()
+        self._queue.put((k, angles, magnitudes))
+
+    def _stop(self) -> None:
+        if not self._closed:
+            self._closed = True
+            self._queue.put(_STOP)
+            self._thread.join()
+
+    def close(self) -> None:
+        """Wait for the writing still to do, then close the sink; its error, if any."""
+        self._stop()
+        self._raise()
+        self.sink.close()
+
+    def abort(self) -> None:
+        """Stop the worker (after the block it is writing) and abort the sink."""
+        self._cancelled = True
+        self._stop()
+        abort = getattr(self.sink, "abort", None)
+        if callable(abort):
+            abort()
+
+    def __getattr__(self, name: str) -> Any:  # the sink's own attributes (``written`` …)
+        if name == "sink":
+            raise AttributeError(name)
+        return getattr(self.sink, name)
