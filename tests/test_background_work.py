@@ -210,7 +210,7 @@ def test_one_blas_thread_is_counted_across_threads() -> None:
 
 
 @pytest.mark.parametrize("backend", [ScipyDirect, ScipyMetis])
-def test_two_threads_prepare_with_one_backend(backend) -> None:
+def test_two_threads_prepare_with_one_backend(backend, monkeypatch) -> None:
     if backend is ScipyMetis:
         pytest.importorskip("pymetis")
     V, F = torus(nu=40, nv=20)
@@ -223,11 +223,16 @@ def test_two_threads_prepare_with_one_backend(backend) -> None:
     b -= b.mean()
     out: dict[str, np.ndarray] = {}
     barrier = threading.Barrier(2)
+    factor = backend._factor
+
+    def meet_then_factor(self, A, *, check_singular):  # both prepares in flight at once
+        barrier.wait(5)
+        return factor(self, A, check_singular=check_singular)
 
     def prep(name: str, A: sp.csc_matrix, pin: int | None) -> None:
-        barrier.wait(5)
-        for _ in range(5):
-            out[name] = solver.prepare(A, pin=pin).solve(b)
+        out[name] = solver.prepare(A, pin=pin).solve(b)
+
+    monkeypatch.setattr(backend, "_factor", meet_then_factor)
 
     ts = [threading.Thread(target=prep, args=("pinned", L, 3)),
           threading.Thread(target=prep, args=("shifted", A2, None))]  # fmt: skip
@@ -235,6 +240,7 @@ def test_two_threads_prepare_with_one_backend(backend) -> None:
         t.start()
     for t in ts:
         t.join(30)
+    monkeypatch.setattr(backend, "_factor", factor)
     # bit for bit as one after the other: each prepare used its own system's ordering
     # (another ordering still solves, but rounds differently)
     assert np.array_equal(out["pinned"], backend().prepare(L, pin=3).solve(b))
@@ -503,10 +509,10 @@ def test_streamed_field_npz_is_the_same_written_in_line(tmp_path, monkeypatch) -
     monkeypatch.setattr(bs, "BackgroundSink", Counted)
     monkeypatch.setattr(bs, "BACKGROUND_MIN_BYTES", 0)
     run_config(cfg, output=out_bg, frame_block=2)
-    assert wrapped == ["output.field.npz", "output.rawfield"]
+    assert wrapped == ["output.field.npz"]  # rawfields: text under the GIL, in line
     monkeypatch.setattr(bs, "BACKGROUND_MIN_BYTES", 1 << 62)
     run_config(cfg, output=out_inline, frame_block=2)
-    assert len(wrapped) == 2  # in line: below the size
+    assert len(wrapped) == 1  # in line: below the size
     assert (out_bg / "field.npz").read_bytes() == (out_inline / "field.npz").read_bytes()
     frames = sorted(p.name for p in (out_bg / "frames").iterdir())
     assert len(frames) == 10
@@ -564,3 +570,204 @@ def test_a_failing_run_stops_its_background_thread(tmp_path, one_blas_thread_now
     assert alive == [] and meshes[0].factors.building() == []
     # the build in progress finished; the next one was not started
     assert "laplacian" in meshes[0].factors and "face_laplacian" not in meshes[0].factors
+
+
+def test_scipy_metis_restores_an_outer_prepares_system() -> None:
+    pytest.importorskip("pymetis")
+    from polarinterp.backends.poisson_scipy import _WHOLE
+
+    mesh = TriMesh(*torus(nu=12, nv=6))
+    outer = object()
+    _WHOLE.system = outer
+    try:
+        ScipyMetis().prepare(mesh.laplacian, pin=0)
+        assert _WHOLE.system is outer
+    finally:
+        _WHOLE.system = None
+
+
+def test_background_sink_abort_waits_for_the_block_in_hand() -> None:
+    from polarinterp.run.background_sink import BackgroundSink
+
+    events: list[str] = []
+
+    class Slow(_Sink):
+        def put(self, k, angles, magnitudes) -> None:
+            events.append(f"put {k}")
+            time.sleep(0.2)
+            events.append(f"done {k}")
+
+        def abort(self) -> None:
+            events.append("abort")
+
+    sink = BackgroundSink(Slow())
+    sink.put(0, np.zeros((1, 3)), np.ones((1, 3)))
+    time.sleep(0.05)  # the worker has block 0 in hand
+    sink.put(1, np.zeros((1, 3)), np.ones((1, 3)))  # queued
+    sink.abort()
+    assert events == ["put 0", "done 0", "abort"]  # block 1 dropped; no abort mid-write
+    assert not sink._thread.is_alive()
+    sink.abort()  # again: nothing more
+    assert events == ["put 0", "done 0", "abort"]
+
+
+def test_a_cancelled_writer_aborts_its_sink_itself() -> None:
+    """The worker aborts the sink once done with its block, even when the caller stops
+    waiting (an interrupt while abort() joins)."""
+    from polarinterp.run.background_sink import BackgroundSink
+
+    done = threading.Event()
+
+    class Slow(_Sink):
+        def put(self, k, angles, magnitudes) -> None:
+            time.sleep(0.2)
+
+        def abort(self) -> None:
+            self.aborted = True
+            done.set()
+
+    inner = Slow()
+    sink = BackgroundSink(inner)
+    sink.put(0, np.zeros((1, 3)), np.ones((1, 3)))
+    time.sleep(0.05)
+    import polarinterp.run.background_sink as bs
+
+    sink._cancelled = True  # what abort() does before it waits, then the stop
+    sink._queue.put(bs._STOP)
+    assert done.wait(5) and inner.aborted  # no join by the caller needed
+
+
+# the faked abort leaves its zip open on purpose: its finaliser complains when collected
+@pytest.mark.filterwarnings("ignore::pytest.PytestUnraisableExceptionWarning")
+def test_a_writer_whose_abort_fails_still_leaves_no_output(tmp_path, monkeypatch) -> None:
+    import polarinterp.run.background_sink as bs
+    from polarinterp.cli import main
+    from polarinterp.run.outputs import FrameNpzWriter
+
+    cfg = tmp_path / "c.yaml"
+    cfg.write_text(_RUN + "output: {rawfield: true}\n")
+    monkeypatch.setattr(bs, "BACKGROUND_MIN_BYTES", 0)
+    put = FrameNpzWriter.put
+
+    def fails(self, k, angles, magnitudes):
+        put(self, k, angles[:1], magnitudes[:1])  # a part written, then the disk is full
+        raise OSError(28, "No space left on device")
+
+    def abort_fails(self):
+        raise OSError(27, "File too large")
+
+    monkeypatch.setattr(FrameNpzWriter, "put", fails)
+    monkeypatch.setattr(FrameNpzWriter, "abort", abort_fails)
+    out = tmp_path / "out"
+    assert main(["run", str(cfg), "-o", str(out), "-q"]) != 0
+    assert not out.exists()
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["c.yaml"]  # no temporary dir
+    assert not [t for t in threading.enumerate() if t.name.startswith("polarinterp-writer")]
+    import gc
+
+    gc.collect()  # the open zip's finaliser runs here, under this test's filter
+
+
+def test_a_failing_stage_stops_the_background_thread(tmp_path, one_blas_thread_now,
+                                                     monkeypatch) -> None:  # fmt: skip
+    import polarinterp.plugins.matcher as matcher
+
+    from polarinterp.run.assembly import build_mesh
+
+    cfg = tmp_path / "c.yaml"
+    cfg.write_text(_RUN)
+    built: list[str] = []
+
+    def factory(*args):
+        mesh = build_mesh(*args)
+        build = mesh._build_face_laplacian_factor
+
+        def slow():
+            time.sleep(0.5)
+            built.append("face_laplacian")
+            return build()
+
+        mesh._build_face_laplacian_factor = slow
+        return mesh
+
+    def fails(self, problem):
+        raise SolverError("matcher failed on purpose")
+
+    monkeypatch.setattr(matcher.LPMatcher, "match", fails)
+    with pytest.raises(SolverError, match="on purpose"):
+        run_config(cfg, prefetch=True, mesh_factory=factory)
+    assert not [t for t in threading.enumerate() if t.name.startswith("polarinterp-factors")]
+    assert built == ["face_laplacian"]  # the build in progress was waited for
+
+
+def test_an_interrupt_is_not_kept_waiting_for_the_background_thread(
+    tmp_path, one_blas_thread_now, monkeypatch
+) -> None:
+    import polarinterp.run.keyframes as keyframes
+    from polarinterp.run.assembly import build_mesh
+
+    cfg = tmp_path / "c.yaml"
+    cfg.write_text(_RUN)
+    meshes: list[TriMesh] = []
+
+    def factory(*args):
+        mesh = build_mesh(*args)
+        build = mesh._build_laplacian_factor
+
+        def slow():
+            time.sleep(1.5)
+            return build()
+
+        mesh._build_laplacian_factor = slow
+        meshes.append(mesh)
+        return mesh
+
+    def interrupted(*args, **kwargs):
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(keyframes, "load_keyframe", interrupted)
+    t0 = time.perf_counter()
+    with pytest.raises(KeyboardInterrupt):
+        run_config(cfg, prefetch=True, mesh_factory=factory)
+    assert time.perf_counter() - t0 < 1.0  # not the 1.5 s factorisation
+    threads = [t for t in threading.enumerate() if t.name.startswith("polarinterp-factors")]
+    assert threads  # still finishing its factorisation, as a daemon
+    for t in threads:
+        t.join(10)
+    assert "laplacian" in meshes[0].factors and "face_laplacian" not in meshes[0].factors
+
+
+def test_prefetch_join_merges_its_usage_once() -> None:
+    from polarinterp.usage import UsageRecorder
+
+    mesh = TriMesh(*torus(nu=20, nv=10), poisson=ScipyDirect())
+    job = Prefetch(mesh, ("laplacian",))
+    usage = UsageRecorder("stage")
+    job.join(into=usage)
+    job.join(into=usage)
+    assert usage.uses("setup")[0]["calls"]["prepare"] == 1
+
+
+def test_a_waited_for_background_build_is_kept_over_budget() -> None:
+    cache = FactorCache(budget_bytes=100)
+    cache.get("design", lambda: _Sized(80))
+    started, release = threading.Event(), threading.Event()
+
+    def slow() -> _Sized:
+        started.set()
+        release.wait(5)
+        return _Sized(50)
+
+    builds: list[int] = []
+    thread = cache.prefetch([("mesh", slow)])
+    assert started.wait(5)
+    got: list[object] = []
+    waiter = threading.Thread(target=lambda: got.append(
+        cache.get("mesh", lambda: builds.append(1) or _Sized(50))))  # fmt: skip
+    waiter.start()
+    time.sleep(0.05)
+    release.set()
+    waiter.join(5)
+    thread.join(5)
+    assert builds == [] and got[0].n == 50  # handed over, not built a second time
+    assert "mesh" in cache and "design" not in cache  # it evicted as the get's own would

@@ -154,6 +154,7 @@ class FactorCache:
         self._lock = threading.RLock()
         self._building: dict[str, threading.Event] = {}
         self._drop: set[str] = set()  # released while being built: not kept
+        self._waiters: dict[str, int] = {}  # gets waiting for a build in flight, by key
         self.peak_bytes = 0
         #: the mesh's orderings by graph (kept through releases and evictions)
         self.orderings = OrderingStore()
@@ -187,7 +188,14 @@ class FactorCache:
                         owner = True
                         done = self._building[key] = threading.Event()
                         break
-                waiting.wait()
+                    self._waiters[key] = self._waiters.get(key, 0) + 1
+                try:
+                    waiting.wait()
+                finally:
+                    with self._lock:
+                        self._waiters[key] -= 1
+                        if not self._waiters[key]:
+                            del self._waiters[key]
             return self._build(key, build, background=False)
         finally:
             if owner:
@@ -212,9 +220,10 @@ class FactorCache:
         A key resident, or being built, when the thread reaches it is skipped, and so is
         every key after ``cancel`` is set; a :meth:`get` of a key the thread is building
         waits for it, and one the thread has not reached yet builds it in the caller. A
-        background build evicts nothing: one that does not fit in the budget with the
-        resident factors is dropped (``state: "evicted"``) and built again when asked
-        for. A failed build leaves no factor: its history says ``state: "failed"`` with
+        background build nobody waits for evicts nothing: one that does not fit in the
+        budget with the resident factors is dropped (``state: "evicted"``) and built
+        again when asked for; one a :meth:`get` waits for evicts as that get's own
+        build would. A failed build leaves no factor: its history says ``state: "failed"`` with
         the error, and the next :meth:`get` builds the key itself (so the error, if it
         recurs, is raised where the factor is needed). Worth it only when the builds
         release the GIL (a ``concurrent`` Poisson backend); the run decides
@@ -266,8 +275,9 @@ class FactorCache:
             if key in self._drop:  # released while it was being built
                 hist["state"] = "released"
                 return value
-            if background and self.resident_bytes + (size or 0) > self.budget_bytes:
-                hist["state"] = "evicted"  # a background build evicts nothing
+            over = self.resident_bytes + (size or 0) > self.budget_bytes
+            if background and over and not self._waiters.get(key):
+                hist["state"] = "evicted"  # a background build nobody waits for evicts nothing
                 return value
             self._evict_for(size or 0)
             hist["state"] = "resident"

@@ -20,7 +20,15 @@ the worker calls the wrapped sink's ``put`` in the order received. An error in t
 worker is raised in the caller at its next :meth:`~BackgroundSink.put` or at
 :meth:`~BackgroundSink.close`; nothing more is written after it. The bytes written are
 the same as in line. The arrays handed over must not be modified afterwards (the frame
-pass hands every block over in fresh arrays).
+pass hands every block over in fresh arrays). Up to three blocks are alive at once: the
+one being written, one queued, and the caller's while its :meth:`~BackgroundSink.put`
+waits — about a fifth more than the frame pass's working memory of one block.
+
+Only ``field.npz`` is written this way: ``frames/*.rawfield`` is text formatted by
+``numpy.savetxt`` in Python, which holds the GIL, so a thread would only compete with
+the run for it (measured: 25.6k faces × 101 frames with rawfields, 7.7–8.1 s with both
+in line, 7.5–7.6 s with both on threads, where the ``field.npz`` waits grew from 0.13 s
+to 1.2–1.4 s as the two threads competed: kept in line, one thread fewer to stop).
 
 In ``report.json`` the sink's time (``timings.output.field.npz``) is what the run waited
 for it: handing a block over (longer when the queue is full, i.e. when writing is the
@@ -60,6 +68,13 @@ class BackgroundSink:
     sink : FrameSink
         With ``label``, ``put(k, angles, magnitudes)``, ``close()`` and optionally
         ``abort()``.
+
+    Notes
+    -----
+    :meth:`abort` never overlaps a write: the wrapped sink is aborted by the worker once
+    it is done with the block in hand, or by the caller once the worker has ended —
+    whichever comes first, once. So an interrupt while :meth:`close` or :meth:`abort`
+    waits for the worker still leaves the sink aborted, and the worker ends.
     """
 
     def __init__(self, sink: Any) -> None:
@@ -67,8 +82,11 @@ class BackgroundSink:
         self.label: str = sink.label
         self._queue: queue.Queue[Any] = queue.Queue(maxsize=QUEUE_BLOCKS)
         self._error: BaseException | None = None
+        self._abort_error: BaseException | None = None
         self._cancelled = False
-        self._closed = False
+        self._stop_sent = False
+        self._sink_aborted = False
+        self._abort_lock = threading.Lock()
         self._thread = threading.Thread(
             target=self._work, name=f"polarinterp-writer:{self.label}", daemon=True
         )
@@ -78,13 +96,27 @@ class BackgroundSink:
         while True:
             item = self._queue.get()
             if item is _STOP:
-                return
+                break
             if self._error is not None or self._cancelled:
                 continue  # failed or aborted: take the rest off the queue, write nothing
             try:
                 self.sink.put(*item)
             except BaseException as exc:  # raised in the caller (put / close)
                 self._error = exc
+        if self._cancelled:
+            self._abort_sink()
+
+    def _abort_sink(self) -> None:
+        with self._abort_lock:
+            if self._sink_aborted:
+                return
+            self._sink_aborted = True
+        abort = getattr(self.sink, "abort", None)
+        if callable(abort):
+            try:
+                abort()
+            except BaseException as exc:  # raised by abort() in the caller
+                self._abort_error = exc
 
     def _raise(self) -> None:
         if self._error is not None:
@@ -95,25 +127,29 @@ class BackgroundSink:
         self._raise()
         self._queue.put((k, angles, magnitudes))
 
-    def _stop(self) -> None:
-        if not self._closed:
-            self._closed = True
-            self._queue.put(_STOP)
-            self._thread.join()
-
     def close(self) -> None:
         """Wait for the writing still to do, then close the sink; its error, if any."""
-        self._stop()
+        if not self._stop_sent:
+            self._stop_sent = True
+            self._queue.put(_STOP)
+        self._thread.join()
         self._raise()
         self.sink.close()
 
     def abort(self) -> None:
-        """Stop the worker (after the block it is writing) and abort the sink."""
+        """Drop the blocks not yet written, let the worker finish the one in hand, and
+        abort the sink (its error, if any, is raised)."""
         self._cancelled = True
-        self._stop()
-        abort = getattr(self.sink, "abort", None)
-        if callable(abort):
-            abort()
+        while True:  # only this thread puts: once empty, the stop fits
+            try:
+                self._queue.get_nowait()
+            except queue.Empty:
+                break
+        self._queue.put_nowait(_STOP)
+        self._thread.join()
+        self._abort_sink()  # the worker's, unless it ended before it saw the cancel
+        if self._abort_error is not None:
+            raise self._abort_error
 
     def __getattr__(self, name: str) -> Any:  # the sink's own attributes (``written`` …)
         if name == "sink":

@@ -25,7 +25,9 @@ Model (bytes), with :math:`n` frames (``n + 1`` output frames), :math:`|V|`, :ma
   :mod:`polarinterp.run.streamed`) holds none of these: instead one block of frames,
   :math:`b\\,β_F |F|` with ``b`` frames per block
   (:func:`polarinterp.run.frame_pass.auto_block`, ~256 MiB) and
-  :math:`β_F` = :data:`~polarinterp.run.frame_pass.BYTES_PER_FACE_FRAME`;
+  :math:`β_F` = :data:`~polarinterp.run.frame_pass.BYTES_PER_FACE_FRAME` (with the
+  writer thread, :mod:`polarinterp.run.background_sink`, up to two more blocks' angles
+  and magnitudes — about a fifth of a block's working memory — not in the estimate);
 - :math:`a_V |V|` per frame — ``vertex_indices`` (int64 in the stages, kept as int8
   after them), :math:`ψ_v`, the curvature
   and eq. 6's and the splatter's work arrays of ``(n+1, |V|)`` (the peak holds about

@@ -29,9 +29,12 @@ under ``setup`` (:meth:`Prefetch.join`): which thread builds a factor, and so wh
 ``report.json``'s factors built there have ``background_builds`` and
 ``background_seconds`` (seconds that ran alongside the keyframes' design, not in its
 timing). A run that fails stops the thread after the factorisation in progress and
-waits for it, so nothing runs on after :func:`~polarinterp.run.run_config` returns.
+waits for it, so nothing runs on after :func:`~polarinterp.run.run_config` raises —
+except on an interrupt (Ctrl-C, a signal in ``polarinterp run``), which is not kept
+waiting: the daemon thread ends after its factorisation.
 Under a factor budget too small for them all, a background build evicts nothing (it is
-dropped, and built again by the stage that needs it).
+dropped, and built again by the stage that needs it, unless that stage is already
+waiting for it: then it evicts as the stage's own build would).
 Measured on the 100k-face torus (``configs/large.yaml`` at ``nu: 316``, n = 50): the
 whole command 4.69–4.90 s → 4.07–4.52 s (benchmarks/results/scaling.md).
 """
@@ -118,12 +121,19 @@ class Prefetch:
             [(name, counted(build)) for name, build in builds], cancel=self._cancel
         )
 
-    def join(self, into: UsageRecorder | None = None, *, cancel: bool = False) -> None:
+    def join(
+        self,
+        into: UsageRecorder | None = None,
+        *,
+        cancel: bool = False,
+        timeout: float | None = None,
+    ) -> None:
         """Wait for the thread (with ``cancel``, after the factorisation in progress
-        only); add its backend calls to ``into`` (the run's usage) the first time."""
+        only; at most ``timeout`` seconds); once it has ended, add its backend calls to
+        ``into`` (the run's usage), the first time only."""
         if cancel:
             self._cancel.set()
-        self.thread.join()
-        if into is not None and not self._merged:
+        self.thread.join(timeout)
+        if into is not None and not self._merged and not self.thread.is_alive():
             self._merged = True
             into.merge(self.usage)

@@ -46,7 +46,7 @@ from typing import Any
 
 import numpy as np
 
-from polarinterp.errors import InputError, SolverError, in_context
+from polarinterp.errors import InputError, Interrupted, SolverError, in_context
 from polarinterp.field import NRoSyField
 from polarinterp.mesh import TriMesh
 from polarinterp.records import StageContext
@@ -414,10 +414,16 @@ def _close(sinks: Sequence[Any], clock: Clock) -> None:
             sink.close()
 
 
-def _stop(background: Any, usage: Any) -> None:
+def _stop(background: Any, usage: Any, exc: BaseException) -> None:
     """A failing run: stop the background factorisations after the one in progress and
-    wait for it, so nothing runs on once the error is raised."""
-    if background is not None:
+    wait for it, so nothing runs on once the error is raised — except on an interrupt
+    (Ctrl-C, a signal), which is not kept waiting: the daemon thread ends on its own
+    after its factorisation (at 1M faces up to ~9 s)."""
+    if background is None:
+        return
+    if isinstance(exc, (KeyboardInterrupt, Interrupted)):
+        background.join(into=usage, cancel=True, timeout=0.0)
+    else:
         background.join(into=usage, cancel=True)
 
 
@@ -521,55 +527,51 @@ def run_config(
     setup["backends"] = time.perf_counter() - t
     t = time.perf_counter()
     progress.message("mesh")
-    with recording(assembly.usage, "setup"):
-        mesh = (mesh_factory or build_mesh)(resolved.mesh, pm, assembly.backend("poisson"))
-        block = int(frame_block) if frame_block else auto_block(mesh.n_faces)
-        # interior vertex (polar), memory estimate vs available
-        estimate = preflight_run(mesh, resolved, frames=mode, block=block)
-        setup["mesh"] = time.perf_counter() - t
-        t = time.perf_counter()
-        background = None  # the stages' mesh factors, built while the keyframes are designed
-        if (resolved.pipeline == "polar" and assembly.mesh_factors and prefetch is not False
-                and should_prefetch(mesh, forced=bool(prefetch))):  # fmt: skip
-            background = Prefetch(mesh, assembly.mesh_factors)
-        setup["prefetch"] = time.perf_counter() - t
-        t = time.perf_counter()
-        progress.message("keyframes")
-        keyframes = []
-        try:
+    background = None  # the stages' mesh factors, built while the keyframes are designed
+    try:
+        with recording(assembly.usage, "setup"):
+            mesh = (mesh_factory or build_mesh)(resolved.mesh, pm, assembly.backend("poisson"))
+            block = int(frame_block) if frame_block else auto_block(mesh.n_faces)
+            # interior vertex (polar), memory estimate vs available
+            estimate = preflight_run(mesh, resolved, frames=mode, block=block)
+            setup["mesh"] = time.perf_counter() - t
+            t = time.perf_counter()
+            if (resolved.pipeline == "polar" and assembly.mesh_factors and prefetch is not False
+                    and should_prefetch(mesh, forced=bool(prefetch))):  # fmt: skip
+                background = Prefetch(mesh, assembly.mesh_factors)
+            setup["prefetch"] = time.perf_counter() - t
+            t = time.perf_counter()
+            progress.message("keyframes")
+            keyframes = []
             for i, k in enumerate(resolved.keyframes):
                 try:
                     f = load_keyframe(mesh, k, resolved.N, resolved.seed, f"keyframes[{i}]")
                 except InputError as err:  # name the config file, too
                     raise in_context(err, str(resolved.source or "")) from None
                 keyframes.append(f)
-        except BaseException:
-            _stop(background, assembly.usage)
-            raise
-        mesh.factors.release(DESIGN_FACTORS)  # the design's factors: not needed again
-    keyframe_frames = [k.frame_index for k in resolved.keyframes]
-    setup["keyframes"] = time.perf_counter() - t
-    n = keyframe_frames[-1]
-    res = Result(
-        mesh=mesh,
-        N=resolved.N,
-        times=np.arange(n + 1) / n,
-        keyframe_frames=keyframe_frames,
-        keyframes=keyframes,
-        segments=[],
-        resolved=resolved,
-        choices=resolved.choices,
-        setup_times=setup,
-        run_id=uuid.uuid4().hex,
-        usage=assembly.usage,
-    )
-    from polarinterp.run.streamed import finish_run, frame_sinks
+            mesh.factors.release(DESIGN_FACTORS)  # the design's factors: not needed again
+        keyframe_frames = [k.frame_index for k in resolved.keyframes]
+        setup["keyframes"] = time.perf_counter() - t
+        n = keyframe_frames[-1]
+        res = Result(
+            mesh=mesh,
+            N=resolved.N,
+            times=np.arange(n + 1) / n,
+            keyframe_frames=keyframe_frames,
+            keyframes=keyframes,
+            segments=[],
+            resolved=resolved,
+            choices=resolved.choices,
+            setup_times=setup,
+            run_id=uuid.uuid4().hex,
+            usage=assembly.usage,
+        )
+        from polarinterp.run.streamed import finish_run, frame_sinks
 
-    clock = Clock()
-    for k, v in (startup or {}).items():
-        clock.add(f"startup.{k}", v)
-    want_baseline = resolved.output.baseline if baseline is None else baseline
-    try:
+        clock = Clock()
+        for k, v in (startup or {}).items():
+            clock.add(f"startup.{k}", v)
+        want_baseline = resolved.output.baseline if baseline is None else baseline
         with frame_sinks(res, mode, out_dir, rawfield=rawfield, block=block) as fs:
             segments, stage_times = run_stages(
                 mesh,
@@ -591,7 +593,7 @@ def run_config(
                     background.join(into=assembly.usage)
             finish_run(res, fs, clock, progress, estimate=estimate, baseline=want_baseline,
                        baseline_frames=baseline_frames, t_start=t_start)  # fmt: skip
-    except BaseException:
-        _stop(background, assembly.usage)
+    except BaseException as exc:
+        _stop(background, assembly.usage, exc)
         raise
     return res

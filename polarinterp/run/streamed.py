@@ -8,9 +8,9 @@ mode          frames
 ``memory``    a :class:`~polarinterp.run.frames.MemoryFrames` (``Result.angles`` …;
               per-frame stage results kept): the Python API's result
 ``streamed``  ``field.npz`` (and ``frames/*.rawfield``) in the output directory, as
-              each frame is final (large outputs written on a background thread,
-              :mod:`polarinterp.run.background_sink`); the result reads them back
-              on demand
+              each frame is final (a large ``field.npz`` written on a background
+              thread, :mod:`polarinterp.run.background_sink`); the result reads them
+              back on demand
 ``none``      nowhere (metrics only: a study's cell)
 ============  ==================================================================
 
@@ -26,6 +26,7 @@ from __future__ import annotations
 import contextlib
 import tempfile
 import time
+import warnings
 from collections.abc import Iterator
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -75,14 +76,15 @@ def frame_sinks(
         if mode == "streamed":
             assert out is not None
             opts = output_options(res, rawfield=rawfield)
-            field_npz = FrameNpzWriter(out / "field.npz", mesh, res.N, res.times,
-                                       dtype=opts["dtype"], compress=opts["compress"])  # fmt: skip
-            writers.append(field_npz)
-            if opts["rawfield"]:
-                writers.append(RawfieldWriter(out / "frames", mesh, res.N))
+            field_npz: Any = FrameNpzWriter(out / "field.npz", mesh, res.N, res.times,
+                                            dtype=opts["dtype"],
+                                            compress=opts["compress"])  # fmt: skip
             itemsize = np.dtype(DTYPES[opts["dtype"]]).itemsize
             if write_in_background(res.n_frames, mesh.n_faces, itemsize):
-                writers = [BackgroundSink(w) for w in writers]  # written on a second core
+                field_npz = BackgroundSink(field_npz)  # written on a second core
+            writers.append(field_npz)
+            if opts["rawfield"]:  # text, formatted holding the GIL: in line
+                writers.append(RawfieldWriter(out / "frames", mesh, res.N))
             store: Any = FileFrames(out / "field.npz", mesh, res.n_frames)
             plan = FramePlan(block=block, keep=False, scratch=out)
         elif mode == "memory":
@@ -102,12 +104,28 @@ def frame_sinks(
         fs = FrameSinks(mode, sinks, store, plan, metrics, out, writers)
         try:
             yield fs
-        except BaseException:
-            for w in writers:
-                if hasattr(w, "abort"):
-                    w.abort()
+        except BaseException as exc:
+            _abort_all(writers, exc)
             raise
         res.frames = store
+
+
+def _abort_all(writers: list[Any], exc: BaseException) -> None:
+    """Abort every writer, even when one's abort fails (each failure is noted on the
+    run's own error, ``exc``, which is what propagates)."""
+    for w in writers:
+        abort = getattr(w, "abort", None)
+        if not callable(abort):
+            continue
+        try:
+            abort()
+        except BaseException as err:  # noted on exc; the other writers still abort
+            msg = f"while aborting {w.label}: {type(err).__name__}: {err}"
+            add_note = getattr(exc, "add_note", None)  # Python >= 3.11
+            if callable(add_note):
+                add_note(msg)
+            else:
+                warnings.warn(msg, RuntimeWarning, stacklevel=2)
 
 
 def finish_run(
