@@ -771,3 +771,26 @@ def test_a_waited_for_background_build_is_kept_over_budget() -> None:
     thread.join(5)
     assert builds == [] and got[0].n == 50  # handed over, not built a second time
     assert "mesh" in cache and "design" not in cache  # it evicted as the get's own would
+
+
+def test_abort_after_a_successful_close_keeps_the_archive(tmp_path) -> None:
+    """A failure after the writer closed (e.g. in the run's last steps) aborts it again:
+    the closed archive stays readable and nothing raises."""
+    from polarinterp.run.background_sink import BackgroundSink
+    from polarinterp.run.outputs import FrameNpzWriter
+
+    mesh = TriMesh(*torus(12, 6))
+    times = np.linspace(0.0, 1.0, 4)
+    path = tmp_path / "field.npz"
+    sink = BackgroundSink(FrameNpzWriter(path, mesh, 2, times))
+    rng = np.random.default_rng(0)
+    angles = rng.uniform(-np.pi, np.pi, (4, mesh.n_faces))
+    sink.put(0, angles[:2], np.ones((2, mesh.n_faces)))
+    sink.put(2, angles[2:], np.ones((2, mesh.n_faces)))
+    sink.close()
+    sink.abort()
+    assert not sink._thread.is_alive()
+    with np.load(path) as z:
+        assert z["vectors"].shape == (4, mesh.n_faces, 3)
+        np.testing.assert_array_equal(z["magnitudes"], 1.0)
+    assert not list(tmp_path.glob(".*.tmp"))  # the magnitudes spool is gone
