@@ -104,7 +104,12 @@ def test_release_during_a_background_build_drops_it_when_done() -> None:
     release.set()
     thread.join(5)
     assert "x" not in cache and cache.report()["factors"][0]["state"] == "released"
-    assert cache.get("x", lambda: _Sized(2)).n == 2  # built again when asked for
+    again = cache.get("x", lambda: _Sized(2))
+    assert again.n == 2  # built again when asked for
+    assert "x" in cache and cache.get("x", lambda: _Sized(9)) is again  # and kept this time
+    thread = cache.prefetch([("y", lambda: _Sized(4))])  # the drop was for that build only
+    thread.join(5)
+    assert "y" in cache
 
 
 def test_a_background_build_evicts_nothing() -> None:
@@ -771,6 +776,11 @@ def test_a_waited_for_background_build_is_kept_over_budget() -> None:
     thread.join(5)
     assert builds == [] and got[0].n == 50  # handed over, not built a second time
     assert "mesh" in cache and "design" not in cache  # it evicted as the get's own would
+    # the wait is over: a later background build of it nobody waits for evicts nothing
+    cache.get("design", lambda: _Sized(80))  # evicts mesh (in line)
+    assert "mesh" not in cache
+    cache.prefetch([("mesh", lambda: _Sized(50))]).join(5)
+    assert "design" in cache and "mesh" not in cache
 
 
 def test_abort_after_a_successful_close_keeps_the_archive(tmp_path) -> None:
@@ -794,3 +804,192 @@ def test_abort_after_a_successful_close_keeps_the_archive(tmp_path) -> None:
         assert z["vectors"].shape == (4, mesh.n_faces, 3)
         np.testing.assert_array_equal(z["magnitudes"], 1.0)
     assert not list(tmp_path.glob(".*.tmp"))  # the magnitudes spool is gone
+
+
+def test_prefetch_skips_a_key_a_get_is_building() -> None:
+    cache = FactorCache()
+    started, release = threading.Event(), threading.Event()
+    builds: list[str] = []
+
+    def slow() -> _Sized:
+        builds.append("get")
+        started.set()
+        release.wait(5)
+        return _Sized(1)
+
+    getter = threading.Thread(target=lambda: cache.get("a", slow))
+    getter.start()
+    assert started.wait(5)
+    thread = cache.prefetch([("a", lambda: builds.append("prefetch") or _Sized(1)),
+                             ("b", lambda: builds.append("b") or _Sized(2))])  # fmt: skip
+    thread.join(5)  # does not wait for "a": it skips it
+    assert not thread.is_alive() and builds == ["get", "b"]
+    release.set()
+    getter.join(5)
+    assert cache.report()["factors"][0]["builds"] == 1
+
+
+def test_background_builds_run_under_the_callers_errstate() -> None:
+    """numpy.errstate is a context variable: the thread runs in a copy of the caller's
+    context, so a floating-point fault is the error it would be in line."""
+    cache = FactorCache()
+
+    def faulty() -> _Sized:
+        np.float64(1.0) / np.float64(0.0)
+        return _Sized(1)
+
+    with np.errstate(divide="raise"):
+        cache.prefetch([("a", faulty)]).join(5)
+    (entry,) = cache.report()["factors"]
+    assert entry["state"] == "failed" and entry["error"].startswith("FloatingPointError")
+
+
+def test_the_writer_thread_writes_under_the_callers_errstate() -> None:
+    from polarinterp.run.background_sink import BackgroundSink
+
+    class Faulty(_Sink):
+        def put(self, k, angles, magnitudes) -> None:
+            np.float64(1.0) / np.float64(0.0)
+
+    with np.errstate(divide="raise"):
+        sink = BackgroundSink(Faulty())
+    sink.put(0, np.zeros((1, 3)), np.ones((1, 3)))
+    with pytest.raises(FloatingPointError):
+        sink.close()
+
+
+def test_put_raises_the_writers_error_before_close() -> None:
+    from polarinterp.run.background_sink import BackgroundSink
+
+    inner = _Sink(fail_at=0)
+    sink = BackgroundSink(inner)
+    sink.put(0, np.zeros((1, 3)), np.ones((1, 3)))
+    deadline = time.monotonic() + 5
+    while sink._error is None and time.monotonic() < deadline:
+        time.sleep(0.005)
+    with pytest.raises(OSError, match="disk full at frame 0"):
+        sink.put(1, np.zeros((1, 3)), np.ones((1, 3)))
+    sink.abort()
+    assert inner.aborted
+
+
+def test_an_error_seen_at_close_is_aborted_by_the_caller() -> None:
+    """The worker has ended (close's stop) before anybody cancelled it: abort() aborts
+    the sink itself."""
+    from polarinterp.run.background_sink import BackgroundSink
+
+    inner = _Sink(fail_at=1)
+    sink = BackgroundSink(inner)
+    sink.put(0, np.zeros((1, 3)), np.ones((1, 3)))
+    sink.put(1, np.zeros((1, 3)), np.ones((1, 3)))
+    with pytest.raises(OSError, match="disk full at frame 1"):
+        sink.close()
+    assert not sink._thread.is_alive() and not inner.aborted and not inner.closed
+    sink.abort()
+    assert inner.aborted and not inner.closed
+
+
+def test_a_cancelled_worker_writes_no_queued_block() -> None:
+    import polarinterp.run.background_sink as bs
+
+    inner = _Sink()
+    sink = bs.BackgroundSink(inner)
+    sink._cancelled = True  # a block that reaches the worker after the cancel
+    sink._queue.put((0, np.zeros((1, 3)), np.ones((1, 3))))
+    sink._queue.put(bs._STOP)
+    sink._thread.join(5)
+    assert inner.got == [] and inner.aborted
+
+
+def test_an_abort_interrupted_before_its_stop_still_ends_the_worker() -> None:
+    """An interrupt in abort() after the cancel but before the stop is queued: the idle
+    worker sees the cancel by itself, aborts the sink and ends."""
+    from polarinterp.run.background_sink import BackgroundSink
+
+    inner = _Sink(delay=0.1)
+    sink = BackgroundSink(inner)
+    sink.put(0, np.zeros((1, 3)), np.ones((1, 3)))
+    sink.put(1, np.zeros((1, 3)), np.ones((1, 3)))  # queued
+    real = sink._queue.get_nowait
+
+    def interrupted() -> object:
+        sink._queue.get_nowait = real
+        raise KeyboardInterrupt
+
+    sink._queue.get_nowait = interrupted
+    with pytest.raises(KeyboardInterrupt):
+        sink.abort()
+    sink._thread.join(5)
+    assert not sink._thread.is_alive() and inner.aborted
+    assert [k for k, _ in inner.got] == [0]  # the queued block is not written
+
+
+def test_abort_all_aborts_every_writer_and_notes_the_failures() -> None:
+    from polarinterp.run.streamed import _abort_all
+
+    class Failing(_Sink):
+        label = "output.first"
+
+        def abort(self) -> None:
+            raise OSError("cannot remove the spool")
+
+    first, second = Failing(), _Sink()
+    exc = RuntimeError("the run's own error")
+    _abort_all([first, second], exc)
+    assert second.aborted
+    assert exc.__notes__ == ["while aborting output.first: OSError: cannot remove the spool"]
+
+
+def test_a_failure_setting_up_the_writers_aborts_those_made(tmp_path, monkeypatch) -> None:
+    """A writer made after the writer thread started fails: the thread is stopped and
+    the field.npz writer aborted (no thread left, no scratch file)."""
+    import polarinterp.run.background_sink as bs
+
+    monkeypatch.setattr(bs, "BACKGROUND_MIN_BYTES", 0)
+    cfg = tmp_path / "c.yaml"
+    cfg.write_text(_RUN + "output: {rawfield: true}\n")
+    out = tmp_path / "out"
+    out.mkdir()
+    (out / "frames").write_text("not a directory")  # the rawfield writer's mkdir fails
+    before = {t for t in threading.enumerate() if t.name.startswith("polarinterp-writer")}
+    with pytest.raises(OSError):
+        run_config(cfg, output=out)
+    time.sleep(0.3)  # an idle worker looks for its cancel every _POLL seconds
+    left = {t for t in threading.enumerate() if t.name.startswith("polarinterp-writer")}
+    assert left - before == set()
+    assert not list(out.rglob(".*magnitudes.tmp"))
+
+
+def test_background_sink_abort_raises_the_sinks_abort_error() -> None:
+    from polarinterp.run.background_sink import BackgroundSink
+
+    class Failing(_Sink):
+        def abort(self) -> None:
+            raise OSError("cannot remove the spool")
+
+    sink = BackgroundSink(Failing())
+    sink.put(0, np.zeros((1, 3)), np.ones((1, 3)))
+    with pytest.raises(OSError, match="cannot remove the spool"):
+        sink.abort()
+    assert not sink._thread.is_alive()
+
+
+def test_a_field_npz_writer_that_fails_to_start_closes_its_file(tmp_path) -> None:
+    import os
+
+    from polarinterp.run.outputs import FrameNpzWriter
+
+    if not os.path.isdir("/proc/self/fd"):
+        pytest.skip("needs /proc/self/fd to list open files")
+    mesh = TriMesh(*torus(12, 6))
+    (tmp_path / ".field.npz.magnitudes.tmp").mkdir()  # the spool cannot be opened
+    with pytest.raises(OSError) as info:
+        FrameNpzWriter(tmp_path / "field.npz", mesh, 1, np.linspace(0, 1, 3))
+    assert info.traceback  # the writer is still referenced from it: not collected yet
+
+    def open_archives() -> list[str]:
+        fds = os.listdir("/proc/self/fd")
+        targets = [os.path.realpath(f"/proc/self/fd/{fd}") for fd in fds]
+        return [t for t in targets if t.endswith("field.npz")]
+
+    assert open_archives() == []

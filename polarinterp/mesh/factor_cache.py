@@ -36,6 +36,7 @@ Budget: ``POLARINTERP_FACTOR_BUDGET_MB`` (MiB) or :data:`DEFAULT_BUDGET_BYTES`.
 
 from __future__ import annotations
 
+import contextvars
 import os
 import threading
 import time
@@ -223,9 +224,11 @@ class FactorCache:
         background build nobody waits for evicts nothing: one that does not fit in the
         budget with the resident factors is dropped (``state: "evicted"``) and built
         again when asked for; one a :meth:`get` waits for evicts as that get's own
-        build would. A failed build leaves no factor: its history says ``state: "failed"`` with
-        the error, and the next :meth:`get` builds the key itself (so the error, if it
-        recurs, is raised where the factor is needed). Worth it only when the builds
+        build would. The thread runs in a copy of the caller's context (so
+        ``numpy.errstate`` and other context variables apply to its builds as in
+        line). A failed build leaves no factor: its history says ``state: "failed"``
+        with the error, and the next :meth:`get` builds the key itself (so the error,
+        if it recurs, is raised where the factor is needed). Worth it only when the builds
         release the GIL (a ``concurrent`` Poisson backend); the run decides
         (:mod:`polarinterp.run.prefetch`).
         """
@@ -249,7 +252,10 @@ class FactorCache:
                     self._done(key, done)
 
         names = ",".join(k for k, _ in todo)
-        thread = threading.Thread(target=work, name=f"polarinterp-factors:{names}", daemon=True)
+        thread = threading.Thread(  # in the caller's context: numpy.errstate applies there
+            target=contextvars.copy_context().run, args=(work,),
+            name=f"polarinterp-factors:{names}", daemon=True,
+        )  # fmt: skip
         thread.start()
         return thread
 

@@ -37,6 +37,7 @@ slower side) and, at :meth:`~BackgroundSink.close`, the writing still to do.
 
 from __future__ import annotations
 
+import contextvars
 import queue
 import threading
 from typing import Any
@@ -59,6 +60,9 @@ def write_in_background(n_frames: int, n_faces: int, itemsize: int) -> bool:
 
 _STOP = object()
 
+#: Seconds the idle worker waits for a block before it looks whether it was cancelled.
+_POLL = 0.1
+
 
 class BackgroundSink:
     """``sink.put`` on one background thread, in order (see the module notes).
@@ -73,8 +77,11 @@ class BackgroundSink:
     -----
     :meth:`abort` never overlaps a write: the wrapped sink is aborted by the worker once
     it is done with the block in hand, or by the caller once the worker has ended —
-    whichever comes first, once. So an interrupt while :meth:`close` or :meth:`abort`
-    waits for the worker still leaves the sink aborted, and the worker ends.
+    whichever comes first, once. The worker ends once cancelled even when no stop reaches
+    its queue (it looks every :data:`_POLL` seconds while idle), so an interrupt anywhere
+    in :meth:`close` or :meth:`abort` still leaves the sink aborted, and the worker ends.
+    The worker runs in a copy of the creating thread's context (``numpy.errstate`` and
+    other context variables apply to the writing as they would in line).
     """
 
     def __init__(self, sink: Any) -> None:
@@ -88,13 +95,19 @@ class BackgroundSink:
         self._sink_aborted = False
         self._abort_lock = threading.Lock()
         self._thread = threading.Thread(
-            target=self._work, name=f"polarinterp-writer:{self.label}", daemon=True
-        )
+            target=contextvars.copy_context().run, args=(self._work,),
+            name=f"polarinterp-writer:{self.label}", daemon=True,
+        )  # fmt: skip
         self._thread.start()
 
     def _work(self) -> None:
         while True:
-            item = self._queue.get()
+            try:
+                item = self._queue.get(timeout=_POLL)
+            except queue.Empty:
+                if self._cancelled:  # aborted, and no stop came (an interrupted abort)
+                    break
+                continue
             if item is _STOP:
                 break
             if self._error is not None or self._cancelled:

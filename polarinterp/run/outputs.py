@@ -111,13 +111,19 @@ class FrameNpzWriter:
         n1, nF = len(times), mesh.n_faces
         self._stack = contextlib.ExitStack()
         self._npz = NpzStreamWriter(self.path, compress=compress)
-        self._npz.add("V", np.asarray(mesh.V, dtype=np.float64))
-        self._npz.add("F", np.asarray(mesh.F, dtype=np.int64))
-        self._npz.add("N", np.asarray(N, dtype=np.int64))
-        self._npz.add("times", np.asarray(times, dtype=np.float64))
-        self._rows = self._stack.enter_context(self._npz.rows("vectors", (n1, nF, 3), dt))
-        self._mags = RowSpool(self.path.with_name(f".{self.path.name}.magnitudes.tmp"),
-                              (n1, nF), dt)  # fmt: skip
+        try:  # a failure here closes what is open (the caller has no writer to abort)
+            self._npz.add("V", np.asarray(mesh.V, dtype=np.float64))
+            self._npz.add("F", np.asarray(mesh.F, dtype=np.int64))
+            self._npz.add("N", np.asarray(N, dtype=np.int64))
+            self._npz.add("times", np.asarray(times, dtype=np.float64))
+            self._rows = self._stack.enter_context(self._npz.rows("vectors", (n1, nF, 3), dt))
+            self._mags = RowSpool(self.path.with_name(f".{self.path.name}.magnitudes.tmp"),
+                                  (n1, nF), dt)  # fmt: skip
+        except BaseException:
+            with contextlib.suppress(ValueError):  # the entry's rows: none written
+                self._stack.close()
+            self._npz.close()
+            raise
         self.closed = False
 
     def put(self, k: int, angles: np.ndarray, magnitudes: np.ndarray) -> None:

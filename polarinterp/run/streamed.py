@@ -73,37 +73,37 @@ def frame_sinks(
     sinks: list[Any] = [metrics]
     writers: list[Any] = []
     with contextlib.ExitStack() as stack:
-        if mode == "streamed":
-            assert out is not None
-            opts = output_options(res, rawfield=rawfield)
-            field_npz: Any = FrameNpzWriter(out / "field.npz", mesh, res.N, res.times,
-                                            dtype=opts["dtype"],
-                                            compress=opts["compress"])  # fmt: skip
-            itemsize = np.dtype(DTYPES[opts["dtype"]]).itemsize
-            if write_in_background(res.n_frames, mesh.n_faces, itemsize):
-                field_npz = BackgroundSink(field_npz)  # written on a second core
-            writers.append(field_npz)
-            if opts["rawfield"]:  # text, formatted holding the GIL: in line
-                writers.append(RawfieldWriter(out / "frames", mesh, res.N))
-            store: Any = FileFrames(out / "field.npz", mesh, res.n_frames)
-            plan = FramePlan(block=block, keep=False, scratch=out)
-        elif mode == "memory":
-            store = MemoryFrames(res.n_frames, mesh.n_faces)
-            sinks.append(store)
-            plan = FramePlan(block=block, keep=True)
-        else:
-            store = NoFrames(
-                res.n_frames,
-                "this run kept no frames (keep_frames=False): run with keep_frames=True or "
-                "with an output directory",
-            )
-            scratch = Path(stack.enter_context(tempfile.TemporaryDirectory(prefix="polarinterp-")))
-            plan = FramePlan(block=block, keep=False, scratch=scratch)
-        store.n_faces = mesh.n_faces
-        sinks += writers
-        fs = FrameSinks(mode, sinks, store, plan, metrics, out, writers)
-        try:
-            yield fs
+        try:  # from the first writer on: any failure aborts the writers made so far
+            if mode == "streamed":
+                assert out is not None
+                opts = output_options(res, rawfield=rawfield)
+                writers.append(FrameNpzWriter(out / "field.npz", mesh, res.N, res.times,
+                                              dtype=opts["dtype"],
+                                              compress=opts["compress"]))  # fmt: skip
+                itemsize = np.dtype(DTYPES[opts["dtype"]]).itemsize
+                if write_in_background(res.n_frames, mesh.n_faces, itemsize):
+                    writers[-1] = BackgroundSink(writers[-1])  # written on a second core
+                if opts["rawfield"]:  # text, formatted holding the GIL: in line
+                    writers.append(RawfieldWriter(out / "frames", mesh, res.N))
+                store: Any = FileFrames(out / "field.npz", mesh, res.n_frames)
+                plan = FramePlan(block=block, keep=False, scratch=out)
+            elif mode == "memory":
+                store = MemoryFrames(res.n_frames, mesh.n_faces)
+                sinks.append(store)
+                plan = FramePlan(block=block, keep=True)
+            else:
+                store = NoFrames(
+                    res.n_frames,
+                    "this run kept no frames (keep_frames=False): run with keep_frames=True "
+                    "or with an output directory",
+                )
+                scratch = Path(
+                    stack.enter_context(tempfile.TemporaryDirectory(prefix="polarinterp-"))
+                )
+                plan = FramePlan(block=block, keep=False, scratch=scratch)
+            store.n_faces = mesh.n_faces
+            sinks += writers
+            yield FrameSinks(mode, sinks, store, plan, metrics, out, writers)
         except BaseException as exc:
             _abort_all(writers, exc)
             raise
