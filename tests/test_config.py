@@ -174,6 +174,27 @@ def test_mesh_spec_forms(tmp_path, pm) -> None:
     assert cfg.mesh.path == Path("meshes/thing.off") and cfg.mesh.name is None
 
 
+def test_any_genus_spelled_as_on_the_command_line(tmp_path, pm) -> None:
+    """``genusG[:RES]`` as the CLI takes it: genus2 and genus3 are meshes of their own,
+    any other genus is the ``genus`` mesh with its options filled in."""
+    for spec, want in [("genus4", ("genus", {"genus": 4, "resolution": 4})),
+                       ("genus5:3", ("genus", {"genus": 5, "resolution": 3})),
+                       ("genus:6", ("genus", {"genus": 6, "resolution": 4})),
+                       ("genus3:5", ("genus3", {"resolution": 5}))]:  # fmt: skip
+        r = resolve(parse_config(dict(BASE, mesh=spec)), pm)
+        assert (r.mesh.name, r.mesh.options) == want, spec
+    r = resolve(parse_config(dict(BASE, mesh={"name": "genus4", "options": {"resolution": 2}})),
+                pm)  # fmt: skip
+    assert r.mesh.options == {"genus": 4, "resolution": 2}
+    lines = issues_of(tmp_path, dict(BASE, mesh="genus1"), pm)
+    assert lines[0].startswith("mesh.options.genus: "), lines
+    from polarinterp.mesh import TriMesh
+
+    rec = pm.mesh("genus")
+    mesh = rec.factory(rec.options_model(genus=4, resolution=2))
+    assert isinstance(mesh, TriMesh) and mesh.genus == 4
+
+
 def test_three_keyframes_default_times() -> None:
     kf = BASE["keyframes"]
     cfg = parse_config(dict(BASE, frames=7, keyframes=[kf[0], kf[1], kf[0]]))
@@ -343,13 +364,16 @@ def test_design_spec_rules(tmp_path, pm) -> None:
 
 def test_keyframe_time_rules(tmp_path, pm) -> None:
     kf = BASE["keyframes"]
-    cases = {
-        "give 't' for every keyframe or for none": [dict(kf[0], t=0.0), kf[1]],
-        "keyframe times must start at 0 and end at 1": [dict(kf[0], t=0.1), dict(kf[1], t=1.0)],
-        "does not fall on a frame": [dict(kf[0], t=0.0), dict(kf[1], t=0.25),
-                                     dict(kf[0], t=1.0)],
-        "strictly increasing": [dict(kf[0], t=0.0), dict(kf[1], t=0.5), dict(kf[0], t=0.5),
-                                dict(kf[1], t=1.0)],
+    cases = {  # each line names the keyframe's 't'
+        "keyframes[1].t: give 't' for every keyframe or for none": [dict(kf[0], t=0.0), kf[1]],
+        "keyframes[0].t: keyframe times must start at 0, got 0.1": [dict(kf[0], t=0.1),
+                                                                     dict(kf[1], t=1.0)],
+        "keyframes[1].t: keyframe times must end at 1, got 0.9": [dict(kf[0], t=0.0),
+                                                                   dict(kf[1], t=0.9)],
+        "keyframes[1].t: keyframe time 0.25 does not fall on a frame": [
+            dict(kf[0], t=0.0), dict(kf[1], t=0.25), dict(kf[0], t=1.0)],
+        "keyframes[2].t: keyframe times must be strictly increasing (0.5 after 0.5)": [
+            dict(kf[0], t=0.0), dict(kf[1], t=0.5), dict(kf[0], t=0.5), dict(kf[1], t=1.0)],
     }
     for expected, keyframes in cases.items():
         lines = issues_of(tmp_path, dict(BASE, keyframes=keyframes), pm)

@@ -124,8 +124,10 @@ def test_design_input_errors():
     with pytest.raises(InputError, match="out of range"):
         design_from_indices(m, 4, {10**6: 1})
     bv = int(m.boundary_loops[0][0])
-    with pytest.raises(InputError, match=f"vertex {bv} lies on boundary loop 0"):
+    with pytest.raises(InputError, match=f"vertex {bv} lies on boundary loop 0") as err:
         design_from_indices(m, 4, {bv: 1})
+    assert "boundary_indices in a config" in str(err.value)  # both spellings named
+    assert "--boundary LOOP:INDEX" in str(err.value)
     with pytest.raises(InputError, match="boundary loop 7 does not exist"):
         design_from_indices(m, 4, {}, boundary={7: 1})
     t = generated("torus")

@@ -176,3 +176,26 @@ def test_design_errors_name_the_config_file_and_key(tmp_path) -> None:
         run_config(load_config(cfg))
     msg = str(exc.value)
     assert msg.startswith(f"{cfg}: keyframes[0].design: ") and "index theorem" in msg
+
+
+DISK = "mesh: disk:4\nN: 4\nframes: 4\nkeyframes:\n  - design: {D0}\n  - design: {D1}\n"
+
+
+@pytest.mark.parametrize(
+    ("k0", "k1", "pattern"),
+    [  # indices no legal field on the mesh carries: validate says so, as run does
+        ("{method: prescribed, singularities: [{vertex: 0, index: 4}]}",
+         "{method: smoothest}",
+         r"keyframes\[0\]\.design: vertex 0 \(index \+4/4, 6 edges\): the indices cannot be "
+         r"realised"),
+        ("{method: smoothest}",
+         "{method: prescribed, singularities: [{vertex: 0, index: 3}, {vertex: 1, index: 2}]}",
+         r"keyframes\[1\]\.design: .*cannot be realised"),
+        ("{method: prescribed, singularities: [], boundary_indices: [9]}",
+         "{method: smoothest}",
+         r"keyframes\[0\]\.design: .*(boundary loop 0|index theorem|must sum)"),
+    ],
+)  # fmt: skip
+def test_validate_refuses_unrealisable_indices_as_run_does(tmp_path, capsys, k0, k1, pattern):
+    cfg = _cfg(tmp_path, DISK.replace("{D0}", k0).replace("{D1}", k1))
+    _both(tmp_path, cfg, capsys, pattern)

@@ -558,3 +558,19 @@ def test_view_command_wiring(ps, disk_run, tmp_path, monkeypatch) -> None:
     )
     assert main(["view", "icosphere:2", str(field)]) == 0  # one field: no slider
     assert len(ticks) == 6
+
+
+def test_the_docs_quick_start_runs_in_order(ps, tmp_path, monkeypatch) -> None:
+    """docs/render.md's first block, line by line in one directory (not the install line
+    nor the interactive viewer): each command succeeds where the one before left off."""
+    import shlex
+
+    text = (Path(__file__).resolve().parents[1] / "docs" / "render.md").read_text()
+    block = text.split("```bash\n", 1)[1].split("```", 1)[0]
+    commands = [shlex.split(ln, comments=True) for ln in block.splitlines()]
+    commands = [c for c in commands if c and c[0] == "polarinterp" and c[1] != "view"]
+    assert len(commands) >= 4
+    monkeypatch.chdir(tmp_path)
+    for argv in commands:
+        assert main([*argv[1:], "--quiet"]) == 0, shlex.join(argv)
+    assert (tmp_path / "out" / "render").is_dir() and (tmp_path / "key.png").is_file()

@@ -272,3 +272,21 @@ def test_output_rawfield_from_the_config(tmp_path: Path) -> None:
     ]
     rep = json.loads((out / "report.json").read_text())
     assert rep["baseline"] is None and rep["frames"] == 2
+
+
+def test_a_closed_pipe_on_stdout_ends_quietly() -> None:
+    """``polarinterp schema --plugins | head -c 10``: the reader is gone before the
+    output is written; the command stops with SIGPIPE's status and prints nothing."""
+    import subprocess
+    import sys
+
+    proc = subprocess.Popen(
+        [sys.executable, "-c", "from polarinterp.cli import main; raise SystemExit(main())",
+         "schema", "--plugins"],
+        stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+    )  # fmt: skip
+    proc.stdout.close()  # the reader goes away at once
+    err = proc.stderr.read().decode()
+    proc.stderr.close()
+    assert proc.wait(60) == 141, err
+    assert err == ""

@@ -50,7 +50,7 @@ def test_builtin_plugin_passes_check_plugin() -> None:
     counts = check_plugin(catalog)
     assert counts["backends"] == len(catalog.BUILTIN_BACKENDS)
     assert counts["numerical"] == sum(c.available() for c in catalog.BUILTIN_BACKENDS)
-    assert check_plugin(builtins)["meshes"] == 6
+    assert check_plugin(builtins)["meshes"] == 7  # six named meshes and any genus
 
 
 # -- factories ------------------------------------------------------------------------------

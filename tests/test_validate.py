@@ -153,6 +153,10 @@ def test_unreferenced_refused_by_default() -> None:
     _raises(
         V, F, r"^m\.off: vertex 12 is not used by any face", r"drop_unreferenced", source="m.off"
     )
+    with pytest.raises(InputError) as err:  # it names only what exists: no such CLI flag
+        validate_mesh(V, F, source="m.off")
+    assert "--drop-unreferenced" not in str(err.value)
+    assert "remove them from the file" in str(err.value)
 
 
 def test_unreferenced_dropped_on_request_with_warning_and_map() -> None:

@@ -28,6 +28,7 @@ from __future__ import annotations
 import argparse
 import contextlib
 import importlib
+import os
 import signal
 import sys
 import warnings
@@ -202,6 +203,29 @@ def _os_line(err: OSError) -> str:
     return f"{where}: {err.strerror or err}"
 
 
+def _stdout_gone() -> bool:
+    """Whether standard output is a pipe whose reader has closed it (POLLERR on its end)."""
+    try:
+        import select
+
+        poller = select.poll()
+        poller.register(sys.stdout.fileno(), select.POLLOUT)
+        return any(events & select.POLLERR for _, events in poller.poll(0))
+    except (AttributeError, OSError, ValueError):  # no poll (Windows) or no descriptor
+        return False
+
+
+def _reader_gone() -> int:
+    """Standard output's reader went away (``polarinterp schema | head``): stop quietly,
+    with the status of a process ended by SIGPIPE (128 + 13), as a C tool would. Standard
+    output is pointed at ``/dev/null`` so that its last flush at exit does not fail too."""
+    with contextlib.suppress(OSError, ValueError):  # no file descriptor (a test's capture)
+        devnull = os.open(os.devnull, os.O_WRONLY)
+        os.dup2(devnull, sys.stdout.fileno())
+        os.close(devnull)
+    return 128 + 13
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     """Entry point of the ``polarinterp`` script; returns the exit status."""
     words = list(sys.argv[1:] if argv is None else argv)
@@ -222,7 +246,9 @@ def main(argv: Sequence[str] | None = None) -> int:
         with _signals_as_exceptions(deferred=deferred):
             import numpy as np  # after the signal mask: BLAS threads inherit it
 
-            return _command(args, np)
+            status = _command(args, np)
+            sys.stdout.flush()  # a reader gone (``| head``) shows here, not at exit
+            return status
     except BaseException as exc:  # the CLI boundary: classify or re-raise
         return _report(exc)
 
@@ -248,6 +274,8 @@ def _report(exc: BaseException) -> int:
     if isinstance(exc, KeyboardInterrupt):
         sys.stderr.write("polarinterp: interrupted\n")
         return 130
+    if isinstance(exc, BrokenPipeError) and exc.filename is None and _stdout_gone():
+        return _reader_gone()
     if isinstance(exc, PolarInterpError):
         sys.stderr.write(f"polarinterp: error: {' '.join(str(exc).splitlines())}\n")
         return exc.exit_code

@@ -24,11 +24,29 @@ from polarinterp.registry import choose_one_of
 __all__ = [
     "ConfigIssue",
     "ConfigValidationError",
+    "KeyedValueError",
     "dotted",
     "issues_from_validation_error",
 ]
 
 Loc = Sequence[str | int]
+
+
+class KeyedValueError(ValueError):
+    """A model validator's error about one key below the model (e.g. ``keyframes[1].t``
+    from :class:`~polarinterp.config.models.RunConfig`'s check of the times), so the
+    message names that key rather than the model's.
+
+    Parameters
+    ----------
+    loc : sequence of str or int
+        Key path below the model being validated.
+    message : str
+    """
+
+    def __init__(self, loc: Loc, message: str) -> None:
+        super().__init__(message)
+        self.loc = tuple(loc)
 
 
 def dotted(loc: Loc) -> str:
@@ -187,6 +205,9 @@ def issues_from_validation_error(
     for e in err.errors(include_url=False):
         loc, parent = _walk(model, e["loc"])
         path = dotted([*prefix, *loc])
+        cause = (e.get("ctx") or {}).get("error")
+        if isinstance(cause, KeyedValueError):  # a model validator naming a key below it
+            path = dotted([*prefix, *loc, *cause.loc])
         etype = e["type"]
         if etype == "extra_forbidden":
             key = str(loc[-1]) if loc else "?"

@@ -417,21 +417,37 @@ class RunConfig(_Strict):
 
     @model_validator(mode="after")
     def _times(self) -> RunConfig:
+        from polarinterp.config.errors import KeyedValueError
+
         ts = [k.t for k in self.keyframes]
         given = [t is not None for t in ts]
         if any(given) and not all(given):
-            raise ValueError("give 't' for every keyframe or for none")
+            missing = given.index(False)
+            raise KeyedValueError(("keyframes", missing, "t"),
+                                  "give 't' for every keyframe or for none")  # fmt: skip
         if all(given):
             times = [float(t) for t in ts if t is not None]
-            if times[0] != 0.0 or times[-1] != 1.0:
-                raise ValueError("keyframe times must start at 0 and end at 1")
-            if any(b <= a for a, b in pairwise(times)):
-                raise ValueError("keyframe times must be strictly increasing")
-            for t in times:
+            last = len(times) - 1
+            if times[0] != 0.0:
+                raise KeyedValueError(
+                    ("keyframes", 0, "t"), f"keyframe times must start at 0, got {times[0]}"
+                )
+            if times[-1] != 1.0:
+                raise KeyedValueError(
+                    ("keyframes", last, "t"), f"keyframe times must end at 1, got {times[-1]}"
+                )
+            for i, (a, b) in enumerate(pairwise(times)):
+                if b <= a:
+                    raise KeyedValueError(
+                        ("keyframes", i + 1, "t"),
+                        f"keyframe times must be strictly increasing ({b} after {a})",
+                    )
+            for i, t in enumerate(times):
                 if abs(t * self.frames - round(t * self.frames)) > 1e-9:
-                    raise ValueError(
+                    raise KeyedValueError(
+                        ("keyframes", i, "t"),
                         f"keyframe time {t} does not fall on a frame (t * frames must be an "
-                        f"integer; frames = {self.frames})"
+                        f"integer; frames = {self.frames})",
                     )
         elif len(self.keyframes) - 1 > self.frames:
             raise ValueError(

@@ -13,6 +13,7 @@ path). All problems are collected and raised together as one
 
 from __future__ import annotations
 
+import re
 from collections.abc import Iterable, Mapping
 from pathlib import Path
 from typing import Any
@@ -344,12 +345,20 @@ def _resolve_mesh(
     options = dict(config.mesh.options)
     if name.startswith("builtin:"):  # the spelling polarinterp.mesh.TriMesh.load accepts
         name = name[len("builtin:"):]
+    param: str | None = None
     if ":" in name:  # "icosphere:3" sets the mesh's first option
         name, _, param = name.partition(":")
-        try:
-            first: str | None = next(iter(pm.mesh(name).options_model.model_fields))
-        except (PluginError, StopIteration):
-            first = None
+    first: str | None = None
+    genus = re.fullmatch(r"genus(\d+)", name)
+    if genus is not None and not _has_mesh(pm, name) and _has_mesh(pm, "genus"):
+        options.setdefault("genus", genus.group(1))  # "genus5:6": genus 5, resolution 6
+        name, first = "genus", "resolution"
+    if param is not None:
+        if first is None:
+            try:
+                first = next(iter(pm.mesh(name).options_model.model_fields))
+            except (PluginError, StopIteration):
+                first = None
         if first is not None and first not in options:
             options[first] = param
     try:
@@ -365,6 +374,14 @@ def _resolve_mesh(
     if opts is None:
         return None
     return ResolvedMesh(name=name, options=opts, provider=ProviderInfo.of(rec.provider))
+
+
+def _has_mesh(pm: Any, name: str) -> bool:
+    try:
+        pm.mesh(name)
+    except PluginError:
+        return False
+    return True
 
 
 def _resolve_keyframes(

@@ -31,7 +31,8 @@ def _vertex_numerators(mesh, singularities: Mapping[int, int]) -> np.ndarray:
             raise InputError(
                 f"singularity vertex {v} lies on boundary loop "
                 f"{int(mesh.topology.vertex_loop[v])}; "
-                "boundary curvature is set per loop (--boundary LOOP:INDEX)"
+                "boundary curvature is set per loop (boundary_indices in a config, "
+                "--boundary LOOP:INDEX on the command line)"
             )
         Iv[v] += check_index_numerator(idx, f"singularity at vertex {v}", singularity=True)
     return Iv

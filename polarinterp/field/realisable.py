@@ -85,7 +85,7 @@ def _cut_message(
     )
 
 
-def check_realisable(mesh: TriMesh, N: int, Iv: np.ndarray, Ib: np.ndarray) -> None:
+def check_realisable(mesh: TriMesh, N: int, Iv: np.ndarray, Ib: np.ndarray | None) -> None:
     """Raise :class:`UnrealisableError` for the obstructions of the module notes.
 
     Parameters
@@ -94,8 +94,9 @@ def check_realisable(mesh: TriMesh, N: int, Iv: np.ndarray, Ib: np.ndarray) -> N
     N : int
     Iv : (|V|,) int
         Index numerators at interior vertices (0 at boundary vertices).
-    Ib : (|B|,) int
-        Index numerators of the boundary loops.
+    Ib : (|B|,) int or None
+        Index numerators of the boundary loops; ``None`` (not chosen yet, as in
+        ``polarinterp validate``) skips the loops' test, the others need only ``Iv``.
     """
     lim = np.pi / N
     tight = 1.0 - 1e-9
@@ -129,7 +130,7 @@ def check_realisable(mesh: TriMesh, N: int, Iv: np.ndarray, Ib: np.ndarray) -> N
     node = np.where(inner, np.arange(mesh.n_vertices), mesh.n_vertices + t.vertex_loop)
     ie = t.edges[t.interior]
     na, nb_ = node[ie[:, 0]], node[ie[:, 1]]
-    for b, lp in enumerate(mesh.boundary_loops):
+    for b, lp in enumerate(mesh.boundary_loops if Ib is not None else ()):
         me = mesh.n_vertices + b
         k = int(np.count_nonzero((na == me) != (nb_ == me)))
         cb = TWO_PI * int(Ib[b]) / N - float(mesh.loop_defect[b])

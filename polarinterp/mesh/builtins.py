@@ -1,7 +1,8 @@
 """The built-in generated meshes, registered as a plugin (``mesh: torus`` in a config).
 
-Each is a :func:`polarinterp.mesh.generate.builtin_mesh` spelling with one integer option;
-the meshes are built lazily, only when a config names them.
+Each is a :func:`polarinterp.mesh.generate.builtin_mesh` spelling with one integer option,
+and ``genus`` (options ``genus`` and ``resolution``) the ``genusG[:RES]`` spelling of any
+genus; the meshes are built lazily, only when a config names them.
 """
 
 from __future__ import annotations
@@ -49,6 +50,24 @@ class _Resolution(BaseModel):
     resolution: int = Field(default=4, ge=2)
 
 
+class _GenusOptions(BaseModel):
+    """Options of ``genus``: any genus (``mesh: genus5`` or ``"genus5:6"`` in a config
+    is ``{name: genus, options: {genus: 5, resolution: 6}}``)."""
+
+    model_config = ConfigDict(extra="forbid")
+    genus: int = Field(default=2, ge=2, le=256)
+    resolution: int = Field(default=4, ge=2)
+
+
+def _genus_factory(options: BaseModel) -> Any:
+    from polarinterp.mesh import TriMesh
+
+    return TriMesh.builtin(f"genus{options.genus}:{options.resolution}")  # type: ignore[attr-defined]
+
+
+_genus_factory.target = "polarinterp.mesh.generate:genus_surface"  # type: ignore[attr-defined]
+
+
 def _mesh_factory(name: str, param: str) -> Callable[[BaseModel], Any]:
     def build(options: BaseModel) -> Any:
         from polarinterp.mesh import TriMesh
@@ -82,3 +101,6 @@ def polarinterp_register_meshes() -> Iterator[MeshRecord]:
         yield MeshRecord(
             name=name, factory=_mesh_factory(name, param), options_model=model, description=text
         )
+    yield MeshRecord(name="genus", factory=_genus_factory, options_model=_GenusOptions,
+                     description="smoothed slab with G holes (genus G >= 2; "
+                                 "'genusG' in a config)")  # fmt: skip

@@ -30,9 +30,10 @@ offending element plus how many there are:
 Unreferenced vertices are *refused* by default. Vertex indices are part of the command
 line contract: users give ``--singularity VERTEX:INDEX`` in the numbering of their file and
 ``analyze`` reports vertex ids in it, so silently renumbering vertices would make both
-wrong. ``drop_unreferenced=True`` (the CLI's explicit opt-in) removes them, emits a
-:class:`UserWarning` saying how many, and returns the old-to-new ``vertex_map`` so callers
-can translate ids in both directions.
+wrong. ``drop_unreferenced=True`` (an explicit opt-in of the Python API; the command
+line and configs refuse such meshes, so every id they take is in the file's numbering)
+removes them, emits a :class:`UserWarning` saying how many, and returns the old-to-new
+``vertex_map`` so callers can translate ids in both directions.
 
 Everything is vectorised numpy/scipy (a few sorts of the ``3 nF`` half-edges and one
 connected-components pass), so a 1M-face mesh validates in about a second or two.
@@ -295,7 +296,9 @@ def validate_mesh(
                 f"{name}: vertex {i} is not used by any face"
                 + _more(n_un, "vertices")
                 + "; refusing because vertex ids must keep the file's numbering "
-                "(drop them explicitly with drop_unreferenced / --drop-unreferenced)"
+                "(remove them from the file first; in Python, validate_mesh(V, F, "
+                "drop_unreferenced=True) returns the mesh without them and the old-to-new "
+                "vertex_map)"
             )
         warnings.warn(
             f"{name}: dropped {n_un} unreferenced vertices (first: {i}); "

@@ -14,8 +14,10 @@ after the mesh is built and by ``polarinterp validate`` (which builds the mesh t
 :func:`preflight_config` is what ``validate`` runs after resolving: it builds the mesh
 (which validates it), calls :func:`preflight_run`, reads every file keyframe against the
 mesh (N, face count, values) and checks every design keyframe's ids and indices with the
-same functions the designers use (:func:`polarinterp.field.prescribe.check_prescribed`);
-it solves nothing.
+same functions the designers use (:func:`polarinterp.field.prescribe.check_prescribed`,
+and :func:`polarinterp.field.realisable.check_realisable`'s cut tests of indices no legal
+field on the mesh can carry, which a design meets only after its solve); it solves
+nothing.
 """
 
 from __future__ import annotations
@@ -64,17 +66,27 @@ def preflight_run(
 
 
 def _check_design(mesh: Any, design: dict[str, Any], N: int, where: str) -> None:
+    import numpy as np
+
     from polarinterp.field.prescribe import check_prescribed
+    from polarinterp.field.realisable import check_realisable
     from polarinterp.limits import check_element_id
 
     if design["method"] == "prescribed":
-        check_prescribed(
+        Iv, given_b, _ = check_prescribed(
             mesh,
             N,
             {s["vertex"]: s["index"] for s in design.get("singularities", [])},
             design.get("boundary_indices"),
             design.get("generator_indices"),
         )
+        if design.get("verify", True) or design.get("legalize", True):
+            # what the design refuses once it finds its field illegal (no legal field has
+            # these indices); the loops' test only when every loop's index is given
+            nb = mesh.n_boundary_loops
+            Ib = (np.array([given_b[b] for b in range(nb)], dtype=np.int64)
+                  if len(given_b) == nb else None)  # fmt: skip
+            check_realisable(mesh, N, Iv, Ib)
         return
     for c in design.get("constraints", []):
         check_element_id(c["face"], mesh.n_faces, f"{where}.design.constraints: face", "faces")
@@ -108,11 +120,12 @@ def preflight_config(resolved: Any, pm: Any) -> list[Any]:
     issues = []
     for i, k in enumerate(resolved.keyframes):
         where = f"keyframes[{i}]"
+        key = f"{where}.design" if k.source == "design" else where  # as run names it
         try:
             if k.source == "design":
                 _check_design(mesh, k.design, resolved.N, where)
             else:
                 load_keyframe(mesh, k, resolved.N, resolved.seed, where)
         except PolarInterpError as err:
-            issues.append(ConfigIssue(src, where, str(err)))
+            issues.append(ConfigIssue(src, key, str(err)))
     return issues
