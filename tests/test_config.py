@@ -186,13 +186,33 @@ def test_any_genus_spelled_as_on_the_command_line(tmp_path, pm) -> None:
     r = resolve(parse_config(dict(BASE, mesh={"name": "genus4", "options": {"resolution": 2}})),
                 pm)  # fmt: skip
     assert r.mesh.options == {"genus": 4, "resolution": 2}
+    r = resolve(parse_config(dict(BASE, mesh="Genus4")), pm)  # any case, as the CLI
+    assert (r.mesh.name, r.mesh.options) == ("genus", {"genus": 4, "resolution": 4})
     lines = issues_of(tmp_path, dict(BASE, mesh="genus1"), pm)
+    assert lines[0].startswith("mesh: built-in mesh 'genus1': genus must be >= 2"), lines
+    assert "use torus" in lines[0]
+    lines = issues_of(tmp_path, dict(BASE, mesh={"name": "genus5", "options": {"genus": 3}}),
+                      pm)  # fmt: skip
+    assert lines[0].startswith("mesh.options.genus: 3 contradicts the mesh name"), lines
+    lines = issues_of(tmp_path, dict(BASE, mesh={"name": "genus", "options": {"genus": 1}}), pm)
     assert lines[0].startswith("mesh.options.genus: "), lines
     from polarinterp.mesh import TriMesh
 
     rec = pm.mesh("genus")
     mesh = rec.factory(rec.options_model(genus=4, resolution=2))
     assert isinstance(mesh, TriMesh) and mesh.genus == 4
+
+
+def test_loop_and_cycle_ids_read_back_from_json(tmp_path, pm) -> None:
+    """A resolved config written as JSON has string keys: they are the ids they spell."""
+    from polarinterp.config.models import PrescribedDesign
+
+    d = PrescribedDesign.model_validate(
+        {"method": "prescribed", "boundary_indices": {"0": 2}, "generator_indices": {"1": 1}}
+    )
+    assert d.boundary_indices == {0: 2} and d.generator_indices == {1: 1}
+    with pytest.raises(ValueError):
+        PrescribedDesign.model_validate({"method": "prescribed", "boundary_indices": {"x": 2}})
 
 
 def test_three_keyframes_default_times() -> None:

@@ -199,3 +199,12 @@ DISK = "mesh: disk:4\nN: 4\nframes: 4\nkeyframes:\n  - design: {D0}\n  - design:
 def test_validate_refuses_unrealisable_indices_as_run_does(tmp_path, capsys, k0, k1, pattern):
     cfg = _cfg(tmp_path, DISK.replace("{D0}", k0).replace("{D1}", k1))
     _both(tmp_path, cfg, capsys, pattern)
+
+
+def test_dict_loop_indices_run_and_validate(tmp_path, capsys) -> None:
+    """boundary_indices as a mapping (loop: numerator): validate and run both accept it."""
+    cfg = _cfg(tmp_path, "mesh: annulus:4\nN: 4\nframes: 2\nkeyframes:\n"
+                         "  - design: {method: prescribed, boundary_indices: {0: 2}}\n"
+                         "  - design: {method: smoothest}\n")  # fmt: skip
+    assert main(["validate", str(cfg)]) == 0, capsys.readouterr().err
+    assert main(["run", str(cfg), "-o", str(tmp_path / "out"), "-q"]) == 0, capsys.readouterr().err

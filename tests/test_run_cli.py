@@ -290,3 +290,18 @@ def test_a_closed_pipe_on_stdout_ends_quietly() -> None:
     proc.stderr.close()
     assert proc.wait(60) == 141, err
     assert err == ""
+
+
+def test_a_command_without_standard_output_still_succeeds(tmp_path) -> None:
+    """Started with stdout closed (``>&-``, pythonw: ``sys.stdout is None``)."""
+    import subprocess
+    import sys
+
+    code = ("import sys; sys.stdout = None\n"
+            "from polarinterp.cli import main\n"
+            "raise SystemExit(main())")  # fmt: skip
+    out = tmp_path / "out"
+    proc = subprocess.run([sys.executable, "-c", code, "run", "--example", "-o", str(out), "-q"],
+                          capture_output=True, text=True, timeout=300)  # fmt: skip
+    assert proc.returncode == 0, proc.stderr
+    assert proc.stderr == "" and (out / "field.npz").is_file()

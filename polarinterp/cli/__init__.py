@@ -204,13 +204,15 @@ def _os_line(err: OSError) -> str:
 
 
 def _stdout_gone() -> bool:
-    """Whether standard output is a pipe whose reader has closed it (POLLERR on its end)."""
+    """Whether standard output is a pipe whose reader has closed it (its end polls as
+    an error or hang-up)."""
     try:
         import select
 
         poller = select.poll()
         poller.register(sys.stdout.fileno(), select.POLLOUT)
-        return any(events & select.POLLERR for _, events in poller.poll(0))
+        gone = select.POLLERR | select.POLLHUP  # Linux sets POLLERR; BSDs may set POLLHUP
+        return any(events & gone for _, events in poller.poll(0))
     except (AttributeError, OSError, ValueError):  # no poll (Windows) or no descriptor
         return False
 
@@ -247,7 +249,8 @@ def main(argv: Sequence[str] | None = None) -> int:
             import numpy as np  # after the signal mask: BLAS threads inherit it
 
             status = _command(args, np)
-            sys.stdout.flush()  # a reader gone (``| head``) shows here, not at exit
+            if sys.stdout is not None:  # None: started without one (``>&-``, pythonw)
+                sys.stdout.flush()  # a reader gone (``| head``) shows here, not at exit
             return status
     except BaseException as exc:  # the CLI boundary: classify or re-raise
         return _report(exc)

@@ -279,6 +279,16 @@ class PrescribedDesign(_Strict):
     legalize: bool = True
     margin: Annotated[float, Field(gt=0.0, lt=1.0)] = 0.05
 
+    @field_validator("boundary_indices", "generator_indices", mode="before")
+    @classmethod
+    def _integer_keys(cls, v: Any) -> Any:
+        """Keys written as decimal strings (a resolved config read back from JSON, whose
+        object keys are strings) are the loop / cycle ids they spell."""
+        if isinstance(v, dict):
+            return {int(k) if isinstance(k, str) and k.isascii() and k.isdecimal() else k: x
+                    for k, x in v.items()}  # fmt: skip
+        return v
+
     @field_validator("singularities")
     @classmethod
     def _distinct(cls, v: list[SingularitySpec]) -> list[SingularitySpec]:

@@ -349,9 +349,19 @@ def _resolve_mesh(
     if ":" in name:  # "icosphere:3" sets the mesh's first option
         name, _, param = name.partition(":")
     first: str | None = None
-    genus = re.fullmatch(r"genus(\d+)", name)
+    genus = re.fullmatch(r"genus([0-9]+)", name, flags=re.IGNORECASE)
     if genus is not None and not _has_mesh(pm, name) and _has_mesh(pm, "genus"):
-        options.setdefault("genus", genus.group(1))  # "genus5:6": genus 5, resolution 6
+        g = int(genus.group(1))  # "genus5:6": genus 5, resolution 6
+        if "genus" in options and options["genus"] != g:
+            issues.add(("mesh", "options", "genus"),
+                       f"{options['genus']!r} contradicts the mesh name '{name}' (genus {g})",
+                       "give the genus once")  # fmt: skip
+            return None
+        if g < 2:
+            issues.add(("mesh",), f"built-in mesh '{name}': genus must be >= 2",
+                       "use torus for genus 1, icosphere for genus 0")  # fmt: skip
+            return None
+        options["genus"] = g
         name, first = "genus", "resolution"
     if param is not None:
         if first is None:

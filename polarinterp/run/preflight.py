@@ -73,14 +73,17 @@ def _check_design(mesh: Any, design: dict[str, Any], N: int, where: str) -> None
     from polarinterp.limits import check_element_id
 
     if design["method"] == "prescribed":
+        from polarinterp.config.models import PrescribedDesign
+
+        d = PrescribedDesign.model_validate(design)  # as the run reads it (integer keys)
         Iv, given_b, _ = check_prescribed(
             mesh,
             N,
-            {s["vertex"]: s["index"] for s in design.get("singularities", [])},
-            design.get("boundary_indices"),
-            design.get("generator_indices"),
+            {s.vertex: s.index for s in d.singularities},
+            d.boundary_indices,
+            d.generator_indices,
         )
-        if design.get("verify", True) or design.get("legalize", True):
+        if d.verify or d.legalize:
             # what the design refuses once it finds its field illegal (no legal field has
             # these indices); the loops' test only when every loop's index is given
             nb = mesh.n_boundary_loops
