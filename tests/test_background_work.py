@@ -673,27 +673,39 @@ def test_a_writer_whose_abort_fails_still_leaves_no_output(tmp_path, monkeypatch
     gc.collect()  # the open zip's finaliser runs here, under this test's filter
 
 
+def _slowed_mesh_factory(factor: str, seconds: float, *, built: list[str] | None = None,
+                         meshes: list[TriMesh] | None = None):  # fmt: skip
+    """A ``mesh_factory`` whose meshes build the mesh factor ``factor`` ``seconds`` late
+    (each build appended to ``built``, each mesh to ``meshes``)."""
+    from polarinterp.run.assembly import build_mesh
+
+    def factory(*args):
+        mesh = build_mesh(*args)
+        attr = f"_build_{factor}_factor"
+        build = getattr(mesh, attr)
+
+        def slow():
+            time.sleep(seconds)
+            if built is not None:
+                built.append(factor)
+            return build()
+
+        setattr(mesh, attr, slow)
+        if meshes is not None:
+            meshes.append(mesh)
+        return mesh
+
+    return factory
+
+
 def test_a_failing_stage_stops_the_background_thread(tmp_path, one_blas_thread_now,
                                                      monkeypatch) -> None:  # fmt: skip
     import polarinterp.plugins.matcher as matcher
 
-    from polarinterp.run.assembly import build_mesh
-
     cfg = tmp_path / "c.yaml"
     cfg.write_text(_RUN)
     built: list[str] = []
-
-    def factory(*args):
-        mesh = build_mesh(*args)
-        build = mesh._build_face_laplacian_factor
-
-        def slow():
-            time.sleep(0.5)
-            built.append("face_laplacian")
-            return build()
-
-        mesh._build_face_laplacian_factor = slow
-        return mesh
+    factory = _slowed_mesh_factory("face_laplacian", 0.5, built=built)
 
     def fails(self, problem):
         raise SolverError("matcher failed on purpose")
@@ -709,23 +721,11 @@ def test_an_interrupt_is_not_kept_waiting_for_the_background_thread(
     tmp_path, one_blas_thread_now, monkeypatch
 ) -> None:
     import polarinterp.run.keyframes as keyframes
-    from polarinterp.run.assembly import build_mesh
 
     cfg = tmp_path / "c.yaml"
     cfg.write_text(_RUN)
     meshes: list[TriMesh] = []
-
-    def factory(*args):
-        mesh = build_mesh(*args)
-        build = mesh._build_laplacian_factor
-
-        def slow():
-            time.sleep(1.5)
-            return build()
-
-        mesh._build_laplacian_factor = slow
-        meshes.append(mesh)
-        return mesh
+    factory = _slowed_mesh_factory("laplacian", 1.5, meshes=meshes)
 
     def interrupted(*args, **kwargs):
         raise KeyboardInterrupt

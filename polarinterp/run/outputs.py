@@ -32,6 +32,7 @@ output directory.
 
 from __future__ import annotations
 
+import contextlib
 import json
 import time
 from pathlib import Path
@@ -99,8 +100,6 @@ class FrameNpzWriter:
     def __init__(self, path: Path, mesh: Any, N: int, times: np.ndarray, *,
                  dtype: str = "float64", compress: bool = False,
                  label: str | None = None) -> None:  # fmt: skip
-        import contextlib
-
         from polarinterp.io.npz_stream import NpzStreamWriter, RowSpool
 
         self.path, self.mesh, self.N = Path(path), mesh, int(N)
@@ -111,7 +110,7 @@ class FrameNpzWriter:
         n1, nF = len(times), mesh.n_faces
         self._stack = contextlib.ExitStack()
         self._npz = NpzStreamWriter(self.path, compress=compress)
-        try:  # a failure here closes what is open (the caller has no writer to abort)
+        try:
             self._npz.add("V", np.asarray(mesh.V, dtype=np.float64))
             self._npz.add("F", np.asarray(mesh.F, dtype=np.int64))
             self._npz.add("N", np.asarray(N, dtype=np.int64))
@@ -119,10 +118,8 @@ class FrameNpzWriter:
             self._rows = self._stack.enter_context(self._npz.rows("vectors", (n1, nF, 3), dt))
             self._mags = RowSpool(self.path.with_name(f".{self.path.name}.magnitudes.tmp"),
                                   (n1, nF), dt)  # fmt: skip
-        except BaseException:
-            with contextlib.suppress(ValueError):  # the entry's rows: none written
-                self._stack.close()
-            self._npz.close()
+        except BaseException:  # the caller has no writer to abort: close what is open
+            self._close_unfinished()
             raise
         self.closed = False
 
@@ -146,12 +143,15 @@ class FrameNpzWriter:
         self._mags.discard()
         if not self.closed:
             self.closed = True
-            try:
+            self._close_unfinished()
+
+    def _close_unfinished(self) -> None:
+        """Close the ``vectors`` entry and the archive, however few rows were written."""
+        try:
+            with contextlib.suppress(ValueError):  # fewer rows than announced: expected
                 self._stack.close()
-            except ValueError:  # fewer rows than announced: expected on abort
-                pass
-            finally:
-                self._npz.close()
+        finally:
+            self._npz.close()
 
 
 class RawfieldWriter:
