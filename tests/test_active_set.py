@@ -10,6 +10,7 @@ import scipy.sparse as sp
 
 from polarinterp.field import decompose
 from polarinterp.field.design import design_smoothest
+from polarinterp.numerics import active_set
 from polarinterp.numerics import legalize as lg
 from polarinterp.numerics.active_set import ActiveSet, solve_active_set
 from polarinterp.numerics.connection import smooth_connection
@@ -122,14 +123,30 @@ def test_any_hint_gives_the_same_optimum() -> None:
     assert solve_active_set(w, D, lo, hi, E, act)[1].iterations == 1
 
 
-def test_dependent_active_rows_are_left_to_the_interior_point() -> None:
-    """Two copies of one violated row: the equality system is singular, so the active
-    set gives up (None) rather than return a wrong point."""
+def test_dependent_rows_whose_targets_agree_are_solved() -> None:
+    """A cycle ``x0−x1, x1−x2, x2−x0`` (rows summing to zero, as an interior vertex's
+    edges do) all held at their bounds, the targets adding up: solved on two of the
+    rows, the third met with multiplier 0."""
+    D = sp.csr_matrix(np.array([[1.0, -1.0, 0.0], [0.0, 1.0, -1.0], [-1.0, 0.0, 1.0]]))
+    D.sort_indices()
+    lo, hi = np.array([-1.0, -1.0, 1.0]), np.array([-0.5, -0.5, 2.0])  # x = 0 violates all
+    x, act = solve_active_set(np.ones(3), D, lo, hi)
+    np.testing.assert_allclose(x, [-0.5, 0.0, 0.5], atol=1e-15)
+    assert act.rows.tolist() == [0, 1, 2] and act.iterations == 1
+
+
+def test_dependent_rows_that_contradict_never_give_a_wrong_point() -> None:
+    """Two copies of one violated row with different bounds: the rows contradict, so
+    the one left out leaves the active set; the answer is the optimum or ``None``
+    (the caller's interior point), never another point."""
     D = sp.csr_matrix(np.array([[1.0, -1.0, 0.0], [1.0, -1.0, 0.0], [0.0, 1.0, -1.0]]))
-    lo, hi = np.array([-1.0, -1.0, -1.0]), np.array([-0.5, -0.6, 1.0])
-    assert solve_active_set(np.ones(3), D, lo, hi) is None
+    for hi in (np.array([-0.5, -0.6, 1.0]), np.array([-0.6, -0.5, 1.0])):
+        lo = np.array([-1.0, -1.0, -1.0])
+        got = solve_active_set(np.ones(3), D, lo, hi)
+        if got is not None:
+            np.testing.assert_allclose(got[0], [-0.3, 0.3, 0.0], atol=1e-15)
     # without the duplicate: solved, x = the least-norm point on the bound
-    x, _ = solve_active_set(np.ones(3), D[[1, 2]], lo[[1, 2]], hi[[1, 2]])
+    x, _ = solve_active_set(np.ones(3), D[[1, 2]], lo[[1, 2]], hi[[0, 2]])
     np.testing.assert_allclose(x, [-0.3, 0.3, 0.0], atol=1e-15)
 
 
@@ -185,6 +202,38 @@ def test_the_optimum_does_not_depend_on_the_scale_of_the_weights(seed: int) -> N
     for x in xs:
         np.testing.assert_allclose(x, xs[0], atol=1e-9)
         np.testing.assert_allclose(x, ref, atol=1e-6)
+
+
+def test_contradicting_dependent_rows_leave_and_the_optimum_is_reached(monkeypatch) -> None:
+    """Random QPs whose active sets come to hold a cycle with contradicting targets: the
+    rows left out leave, and what is returned is the QP's optimum (KKT verified, the
+    objective not above Clarabel's, the point Clarabel's to its tolerance)."""
+    raised: list[int] = []
+    solve = active_set._solve_equality
+
+    def spy(*args):
+        try:
+            return solve(*args)
+        except active_set._DependentRowsError as dep:
+            raised.append(dep.left.size)
+            raise
+
+    monkeypatch.setattr(active_set, "_solve_equality", spy)
+    for seed in (219, 224, 292, 313):
+        raised.clear()
+        _, w, D, lo, hi = _random_qp(seed)
+        got = solve_active_set(w, D, lo, hi)
+        assert raised, seed  # the path under test was taken
+        assert got is not None, seed
+        x, act = got
+        ref = _clarabel(w, D, lo, hi)
+        assert ref is not None
+        Dx = D @ x
+        assert np.all(Dx <= hi + 1e-10) and np.all(Dx >= lo - 1e-10)
+        at = np.where(act.sign > 0, hi[act.rows], lo[act.rows])
+        np.testing.assert_allclose(Dx[act.rows], at, atol=1e-10)
+        assert 0.5 * float(w @ x**2) <= 0.5 * float(w @ ref**2) * (1 + 1e-9)
+        np.testing.assert_allclose(x, ref, atol=1e-5)
 
 
 def _frames(spec: str = "torus"):

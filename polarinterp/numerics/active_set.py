@@ -31,13 +31,23 @@ face areas in mm² as in m².
 Those conditions characterise the unique optimum of this strictly convex QP, so what
 is returned is the same solution an interior-point solver approaches (Clarabel,
 which the caller falls back to when this does not settle: a repeated active set, more
-than :data:`MAX_ITER` updates, more than :data:`MAX_ACTIVE` active rows, or linearly
-dependent active rows; and, on the same patch, when the point fails its own bounds
-check), exact to rounding where Clarabel stops at its tolerance.
+than :data:`MAX_ITER` updates, more than :data:`MAX_ACTIVE` active rows, or dependent
+equality rows that contradict each other; and, on the same patch, when the point fails its
+own bounds check), exact to rounding where Clarabel stops at its tolerance.
 
-Measured on the QPs of the Fig. 16 runs (chinese lion: 49 patches of 300–3200 faces,
-14–77 active rows): 1–4 updates each, and the same optimum as Clarabel's to its
-tolerance (:mod:`tests.test_active_set`).
+Dependent active rows — every edge round a vertex held at its bound, whose rows of
+``d1ᵀ`` sum to zero — are solved on a maximal independent subset found by Cholesky with
+complete pivoting. The rows it leaves out get multiplier 0, which the KKT conditions
+allow when their targets agree with the others' (the vertex's holonomy at its capacity).
+When they do not, the rows left out leave the active set, as a row with a wrong-sign
+multiplier does, and are checked like any other row at the next point; the KKT test at
+the end is what makes the point the optimum, however the set was reached.
+
+Measured on the QPs of the Fig. 16 runs (chinese lion: 49 patches of 300–4900 faces,
+9–115 active rows, 2–7 updates each; in three, the active set came to hold every edge
+round a vertex with contradicting targets and settled once one of them left, where
+Clarabel used to take over): the same optimum as Clarabel's to its tolerance
+(:mod:`tests.test_active_set`).
 """
 
 from __future__ import annotations
@@ -71,11 +81,25 @@ class ActiveSet:
     iterations: int = 0
 
 
+class _DependentRowsError(Exception):
+    """The active rows are dependent and their targets contradict each other: ``left``
+    are the active rows (positions in ``S``) a maximal independent subset leaves out."""
+
+    def __init__(self, left: np.ndarray) -> None:
+        super().__init__(left)
+        self.left = left
+
+
 def _solve_equality(
     w: np.ndarray, D: sp.csr_matrix, E: sp.csr_matrix | None, S: np.ndarray, t: np.ndarray
-) -> tuple[np.ndarray, np.ndarray, np.ndarray] | None:
-    """Least-norm ``x`` with ``D_S x = t``, ``E x = 0``: ``(x, y_S, cols)`` or ``None``
-    (dependent rows)."""
+) -> tuple[np.ndarray, np.ndarray]:
+    """Least-norm ``x`` with ``D_S x = t``, ``E x = 0``: ``(x, y_S)``.
+
+    Dependent rows (e.g. every edge round a vertex held at its bound: their rows of
+    ``d1ᵀ`` sum to zero) are solved on a maximal independent subset (:func:`_independent`);
+    the rows left out get multiplier 0, which is right when their targets agree with the
+    others'. When they do not, :class:`_DependentRowsError` names the rows left out.
+    """
     r, c, v = rows_coo(D, S)
     nS = S.size
     if E is not None and E.shape[0]:
@@ -95,16 +119,44 @@ def _solve_equality(
     rhs[:nS] = -t
     try:
         cf = sla.cho_factor(K, lower=True, check_finite=False)
+        y = sla.cho_solve(cf, rhs, check_finite=False)
+        xc = -(Aw.T @ y)
     except (np.linalg.LinAlgError, sla.LinAlgError):
-        return None
-    y = sla.cho_solve(cf, rhs, check_finite=False)
-    xc = -(Aw.T @ y)
-    # dependent (or nearly dependent) rows: the solve does not reproduce the targets
-    if not np.all(np.isfinite(xc)) or np.abs(A @ xc + rhs).max(initial=0.0) > FEAS_TOL:
-        return None
+        xc = None
+    if xc is None or not _meets(A, xc, rhs):
+        # dependent (or nearly dependent) rows: the solve did not reproduce the targets
+        y, left = _independent(K, rhs)
+        xc = -(Aw.T @ y)
+        if not _meets(A, xc, rhs):
+            raise _DependentRowsError(left[left < nS])
     x = np.zeros(w.size)
     x[cols] = xc
-    return x, y[:nS], cols
+    return x, y[:nS]
+
+
+def _meets(A: np.ndarray, xc: np.ndarray, rhs: np.ndarray) -> bool:
+    """Whether ``xc`` meets every row's target (``A xc = -rhs``) to :data:`FEAS_TOL`."""
+    return bool(np.all(np.isfinite(xc)) and np.abs(A @ xc + rhs).max(initial=0.0) <= FEAS_TOL)
+
+
+def _independent(K: np.ndarray, rhs: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """``y`` with ``K y = rhs`` on a maximal independent set of rows, 0 on the others
+    (``left``, sorted).
+
+    ``K = A W⁻¹ Aᵀ`` is positive semidefinite; Cholesky with complete pivoting (LAPACK
+    ``dpstrf``, its default tolerance) finds ``rank`` rows ``k`` whose block is positive
+    definite, ``K[k][:, k] = L Lᵀ``. The caller checks that the rows left out are met.
+    """
+    c, piv, rank, info = sla.lapack.dpstrf(K, lower=1)
+    if info < 0:  # an illegal argument: not a numerical outcome
+        raise np.linalg.LinAlgError(f"dpstrf: argument {-info} illegal")
+    order = piv - 1  # LAPACK's pivots count from 1
+    keep = order[:rank]
+    y = np.zeros(K.shape[0])
+    if rank:
+        L = np.tril(c[:rank, :rank])
+        y[keep] = sla.cho_solve((L, True), rhs[keep], check_finite=False)
+    return y, np.sort(order[rank:])
 
 
 def solve_active_set(
@@ -166,10 +218,13 @@ def solve_active_set(
             x, lam = np.zeros(w.size), np.zeros(0)
         else:
             t = np.where(s > 0, hi[S], lo[S])
-            sol = _solve_equality(w, D, E, S, t)
-            if sol is None:
-                return None
-            x, lam, _ = sol
+            try:
+                x, lam = _solve_equality(w, D, E, S, t)
+            except _DependentRowsError as dep:
+                if not dep.left.size:  # only equality rows left out: not ours to drop
+                    return None
+                side[S[dep.left]] = 0  # they leave; checked as any row at the next point
+                continue
         Dx = D @ x
         over = Dx > hi + FEAS_TOL
         under = Dx < lo - FEAS_TOL
