@@ -305,3 +305,10 @@ def test_a_command_without_standard_output_still_succeeds(tmp_path) -> None:
                           capture_output=True, text=True, timeout=300)  # fmt: skip
     assert proc.returncode == 0, proc.stderr
     assert proc.stderr == "" and (out / "field.npz").is_file()
+    # commands that write their result to standard output: discarded, as print does
+    for words in (["schema", "--plugins"], ["plugins", "--json"], ["validate", "--json",
+                                                                   "configs/fast.yaml"]):
+        proc = subprocess.run([sys.executable, "-c", code, *words], capture_output=True,
+                              text=True, timeout=300, cwd=REPO)  # fmt: skip
+        assert proc.returncode == 0, (words, proc.stderr)
+        assert proc.stderr == "" and proc.stdout == "", words

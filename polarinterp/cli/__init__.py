@@ -241,6 +241,18 @@ def main(argv: Sequence[str] | None = None) -> int:
         return 2
     args.fresh_process = argv is None  # the script itself: its start-up is this command's
     _received.clear()
+    if sys.stdout is None:  # started without one (``>&-``, pythonw): discarded, as print does
+        with open(os.devnull, "w", encoding="utf-8") as devnull:
+            sys.stdout = devnull
+            try:
+                return _main(args)
+            finally:
+                sys.stdout = None
+    return _main(args)
+
+
+def _main(args: argparse.Namespace) -> int:
+    """Run the parsed command at the CLI boundary; returns the exit status."""
     try:
         deferred = args.fresh_process and args.command in _DEFERRED_COMMANDS
         if args.fresh_process and args.command in _DEFERRED_COMMANDS and "numpy" not in sys.modules:
@@ -249,8 +261,7 @@ def main(argv: Sequence[str] | None = None) -> int:
             import numpy as np  # after the signal mask: BLAS threads inherit it
 
             status = _command(args, np)
-            if sys.stdout is not None:  # None: started without one (``>&-``, pythonw)
-                sys.stdout.flush()  # a reader gone (``| head``) shows here, not at exit
+            sys.stdout.flush()  # a reader gone (``| head``) shows here, not at exit
             return status
     except BaseException as exc:  # the CLI boundary: classify or re-raise
         return _report(exc)
