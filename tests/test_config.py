@@ -395,9 +395,19 @@ def test_keyframe_time_rules(tmp_path, pm) -> None:
         "keyframes[2].t: keyframe times must be strictly increasing (0.5 after 0.5)": [
             dict(kf[0], t=0.0), dict(kf[1], t=0.5), dict(kf[0], t=0.5), dict(kf[1], t=1.0)],
     }
+    from pydantic import ValidationError
+
+    from polarinterp.config import RunConfig
+
     for expected, keyframes in cases.items():
         lines = issues_of(tmp_path, dict(BASE, keyframes=keyframes), pm)
         assert expected in lines[0], (expected, lines)
+        assert lines[0].count("keyframes[") == 1, lines  # named once
+        # in Python, pydantic's own message names the key too (it puts the error at the
+        # model's root)
+        with pytest.raises(ValidationError) as err:
+            RunConfig.model_validate(dict(BASE, keyframes=keyframes))
+        assert expected in str(err.value), (expected, str(err.value))
     lines = issues_of(tmp_path, dict(BASE, keyframes=[kf[0]]), pm)
     assert lines[0].startswith("keyframes: list should have at least 2 items")
 

@@ -45,8 +45,11 @@ class KeyedValueError(ValueError):
     """
 
     def __init__(self, loc: Loc, message: str) -> None:
-        super().__init__(message)
+        # the text names the key too: pydantic's own message (``RunConfig.model_validate``
+        # in Python) puts the error at the model, not at the key
+        super().__init__(f"{dotted(loc)}: {message}")
         self.loc = tuple(loc)
+        self.message = message
 
 
 def dotted(loc: Loc) -> str:
@@ -222,6 +225,8 @@ def issues_from_validation_error(
             ))
         elif etype == "missing":
             issues.append(ConfigIssue(file, path, "required key is missing"))
+        elif isinstance(cause, KeyedValueError):  # the path names the key already
+            issues.append(ConfigIssue(file, path, cause.message))
         else:
             msg = str(e["msg"])
             for head in ("Value error, ", "Assertion failed, "):
