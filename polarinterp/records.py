@@ -42,6 +42,7 @@ __all__ = [
     "BackendRecord",
     "FailedPlugin",
     "MeshRecord",
+    "NameConflict",
     "NoOptions",
     "Provider",
     "StageContext",
@@ -184,7 +185,40 @@ FAILURE_PHASES: dict[str, str] = {
     "api": "was refused",
     "hooks": "was refused",
     "registration": "failed to register",
+    "conflict": "was refused",
 }
+
+
+@dataclass(frozen=True)
+class NameConflict:
+    """A name more than one provider registers for the same backend kind, stage or meshes.
+
+    The name is unusable until one provider goes (uninstalled, or disabled with
+    ``POLARINTERP_DISABLE_PLUGINS``): asking for it is a
+    :class:`~polarinterp.errors.PluginError` with :attr:`message`; every other name of
+    those providers works.
+
+    Attributes
+    ----------
+    kind : str
+        Backend kind, stage kind or ``"mesh"``.
+    name : str
+    label : str
+        ``"poisson backend 'cg'"`` (the naming rule).
+    providers : tuple of Provider
+        Who registers it, in registration order (built-ins first).
+    message : str
+        One line naming every provider and the way out.
+    """
+
+    kind: str
+    name: str
+    label: str
+    providers: tuple[Provider, ...]
+    message: str
+
+    def __str__(self) -> str:
+        return self.message
 
 
 @dataclass(frozen=True)
@@ -201,9 +235,10 @@ class FailedPlugin:
         One line: ``"ExceptionType: message"`` of an import or registration failure, or
         what was refused (``"unknown hook 'polarinterp_register_backend' (did you mean
         'polarinterp_register_backends'?)"``, an incompatible plugin API).
-    phase : {"import", "api", "hooks", "registration"}
+    phase : {"import", "api", "hooks", "registration", "conflict"}
         When it failed: importing the entry point, checking its declared plugin API,
-        validating its hook implementations, or calling a registration hook.
+        validating its hook implementations, calling a registration hook, or (not
+        loaded) another distribution declaring the same entry-point name.
     entry_point : str or None
         ``"name = value"`` of the entry point, when it came from one.
     """

@@ -22,8 +22,11 @@ is never registered (or is unregistered) and is listed in
 :attr:`PolarInterpPluginManager.failed` with the phase and the reason
 (:mod:`polarinterp.plugin_validation`). It becomes an error only when a config needs it
 (``plugins: [name]``, or an unknown implementation name while a plugin is broken).
-Built-in plugins are strict. Two providers of the same name are a :class:`PluginError`
-naming both.
+Built-in plugins are strict. A name that two providers register (for the same backend
+kind or stage) is a :class:`~polarinterp.records.NameConflict`: it warns, is listed by
+``polarinterp plugins`` as failed (phase ``conflict``), and asking for that name is a
+:class:`PluginError` naming both providers; every other name works. Two built-ins of
+one name are a bug: a :class:`PluginError` at once.
 """
 
 from __future__ import annotations
@@ -42,7 +45,7 @@ from typing import Any, TypeVar
 import pluggy
 
 from polarinterp import __version__, hookspecs
-from polarinterp.errors import PluginError
+from polarinterp.errors import PluginError, PolarInterpWarning
 from polarinterp.options import options_schema, options_summary
 from polarinterp.plugin_validation import declared_api, refusal
 from polarinterp.records import (
@@ -51,6 +54,7 @@ from polarinterp.records import (
     BackendRecord,
     FailedPlugin,
     MeshRecord,
+    NameConflict,
     Provider,
     StageContext,
     StageRecord,
@@ -87,8 +91,11 @@ BUILTIN_PLUGINS: tuple[str, ...] = (
 )
 
 
-class PluginLoadWarning(UserWarning):
-    """A plugin failed to load; it is ignored unless a config needs it."""
+class PluginLoadWarning(PolarInterpWarning):
+    """A plugin failed to load, or two give one name; ignored unless a config needs it.
+
+    A :class:`~polarinterp.errors.PolarInterpWarning` (hence a ``UserWarning``): the
+    command line prints it as one line ``polarinterp: warning: …`` in every command."""
 
 
 def _truthy(value: str | None) -> bool:
@@ -148,6 +155,10 @@ class PolarInterpPluginManager(pluggy.PluginManager):
     failed : dict of str to FailedPlugin
         Third-party plugins that failed to import, were refused (plugin API, hooks) or
         whose registration hook raised, by entry-point (or plugin) name.
+
+    Names registered by more than one provider (of the same kind or stage) are
+    :meth:`conflicts`: such a name is unusable (an error naming every provider when a
+    config asks for it), every other name works.
     """
 
     def __init__(self) -> None:
@@ -158,6 +169,7 @@ class PolarInterpPluginManager(pluggy.PluginManager):
         self._order: dict[str, int] = {}
         self._api: dict[str, str] = {}
         self._cache: dict[str, dict[tuple[str, str], Any]] = {}
+        self._conflicts: dict[str, dict[tuple[str, str], NameConflict]] = {}
 
     # -- registration -------------------------------------------------------------------
     def get_canonical_name(self, plugin: object) -> str:
@@ -230,11 +242,13 @@ class PolarInterpPluginManager(pluggy.PluginManager):
             if declared is not None:
                 self._api[reg_name] = str(declared)
         self._cache.clear()
+        self._conflicts.clear()
         return result
 
     def unregister(self, plugin: object | None = None, name: str | None = None) -> Any:
         """Unregister a plugin (pluggy semantics) and drop cached records."""
         self._cache.clear()
+        self._conflicts.clear()
         return super().unregister(plugin=plugin, name=name)
 
     def load_builtins(self, modules: Sequence[str] | None = None) -> None:
@@ -280,16 +294,13 @@ class PolarInterpPluginManager(pluggy.PluginManager):
         int
             Number of plugins registered.
 
-        Raises
-        ------
-        PluginError
-            Two distributions declare an entry point with the same name.
+        Entry points of one name declared by two distributions are loaded from neither
+        (a failure of phase ``conflict`` under that name, naming both).
         """
         disabled = set(disabled)
         for name in disabled:
             self.set_blocked(name)
-        found: list[tuple[Any, Provider]] = []
-        seen: dict[str, Provider] = {}
+        declared: dict[str, list[tuple[Any, Provider]]] = {}
         for ep in importlib.metadata.entry_points(group=group):
             dist = getattr(ep, "dist", None)
             dist_name = dist.metadata["Name"] if dist is not None else None
@@ -299,16 +310,21 @@ class PolarInterpPluginManager(pluggy.PluginManager):
                 version=dist.version if dist is not None else None,
                 entry_point=f"{ep.name} = {ep.value}",
             )
-            if ep.name in seen:  # checked before anything is imported
-                raise PluginError(
-                    f"entry point '{ep.name}' is declared twice: by {seen[ep.name]} and by "
-                    f"{provider}; uninstall one, or disable it with "
-                    f"{DISABLE_ENV}={provider.distribution or ep.name}"
-                )
-            seen[ep.name] = provider
             if self.is_blocked(ep.name) or (dist_name is not None and dist_name in disabled):
                 continue
-            found.append((ep, provider))
+            declared.setdefault(ep.name, []).append((ep, provider))
+        found: list[tuple[Any, Provider]] = []
+        for name, eps in declared.items():
+            if len(eps) == 1:
+                found.append(eps[0])
+                continue
+            # checked before anything is imported: neither is loaded, the others are
+            by = " and by ".join(str(p) for _, p in eps)
+            last = eps[-1][1]
+            self._fail(name, last, (
+                f"entry point '{name}' is declared twice: by {by}; uninstall one, or "
+                f"disable one with {DISABLE_ENV}={last.distribution or name}"
+            ), phase="conflict")  # fmt: skip
         count = 0
         for ep, provider in found:
             try:
@@ -368,6 +384,7 @@ class PolarInterpPluginManager(pluggy.PluginManager):
         caller = getattr(self.hook, hook_name)
         impls = sorted(caller.get_hookimpls(), key=lambda i: self._order.get(i.plugin_name, 0))
         records: dict[tuple[str, str], R] = {}
+        clashes: dict[tuple[str, str], list[R]] = {}  # a name more than one provider gives
         dropped = False
         for impl in impls:
             provider = self.provider_of(impl.plugin_name)
@@ -395,18 +412,36 @@ class PolarInterpPluginManager(pluggy.PluginManager):
                 continue
             for rec in produced:
                 rec = rec.with_provider(provider)
-                if rec.key in records:
-                    first = records[rec.key]
-                    raise PluginError(
-                        f"{rec.label} is provided twice: by {first.provider} and by "
-                        f"{provider}; uninstall one, or disable one with "
-                        f"{DISABLE_ENV}={provider.distribution or provider.plugin}"
-                    )
-                records[rec.key] = rec
+                if rec.key in clashes:
+                    clashes[rec.key].append(rec)
+                elif rec.key in records:
+                    clashes[rec.key] = [records.pop(rec.key), rec]
+                else:
+                    records[rec.key] = rec
+        conflicts: dict[tuple[str, str], NameConflict] = {}
+        for key, recs in clashes.items():
+            conflict = _conflict(recs)
+            if all(r.provider is not None and r.provider.builtin for r in recs):
+                raise PluginError(str(conflict))  # a bug of ours: never hidden
+            conflicts[key] = conflict
+            warnings.warn(
+                PluginLoadWarning(f"{conflict}; the name is unusable until then"),
+                stacklevel=3,
+            )
         if dropped:  # records of other hooks may hold the dropped plugin's
             self._cache.clear()
+            self._conflicts.clear()
         self._cache[hook_name] = records
+        self._conflicts[hook_name] = conflicts
         return records
+
+    def conflicts(self) -> tuple[NameConflict, ...]:
+        """Names registered by more than one provider (every registration hook run)."""
+        self._backend_map(), self._stage_map(), self._mesh_map()
+        return tuple(c for per in self._conflicts.values() for c in per.values())
+
+    def _conflict_of(self, hook_name: str, key: tuple[str, str]) -> NameConflict | None:
+        return self._conflicts.get(hook_name, {}).get(key)
 
     def _backend_map(self) -> dict[tuple[str, str], BackendRecord]:
         return self._collect("polarinterp_register_backends", BackendRecord)
@@ -447,6 +482,9 @@ class PolarInterpPluginManager(pluggy.PluginManager):
             raise self._unknown("backend kind", kind, BACKEND_KINDS)
         rec = self._backend_map().get((kind, name))
         if rec is None:
+            conflict = self._conflict_of("polarinterp_register_backends", (kind, name))
+            if conflict is not None:
+                raise PluginError(str(conflict))
             raise self._unknown(f"{kind} backend", name, (r.name for r in self.backends(kind)))
         return rec
 
@@ -462,6 +500,9 @@ class PolarInterpPluginManager(pluggy.PluginManager):
             raise self._unknown("stage", stage, STAGE_KINDS)
         rec = self._stage_map().get((stage, name))
         if rec is None:
+            conflict = self._conflict_of("polarinterp_register_stages", (stage, name))
+            if conflict is not None:
+                raise PluginError(str(conflict))
             raise self._unknown(stage, name, (r.name for r in self.stages(stage)))
         return rec
 
@@ -469,6 +510,9 @@ class PolarInterpPluginManager(pluggy.PluginManager):
         """The built-in mesh ``name`` (PluginError with choices when unknown)."""
         rec = self._mesh_map().get(("mesh", name))
         if rec is None:
+            conflict = self._conflict_of("polarinterp_register_meshes", ("mesh", name))
+            if conflict is not None:
+                raise PluginError(str(conflict))
             raise self._unknown("built-in mesh", name, (r.name for r in self.meshes()))
         return rec
 
@@ -604,6 +648,14 @@ class PolarInterpPluginManager(pluggy.PluginManager):
             )
         for m in self.meshes():
             rows.append({"type": "mesh", "kind": "mesh", **common(m), "capabilities": []})
+        for c in self.conflicts():
+            rows.append(
+                {"type": "failed", "kind": c.kind, "name": c.name, "code": None,
+                 "provider": c.providers[-1].as_dict(), "api": None,
+                 "available": False, "missing": [], "install": None,
+                 "description": str(c), "capabilities": [],
+                 "phase": "conflict", "error": str(c), "reason": str(c)}
+            )
         for f in self.failed.values():
             rows.append(
                 {"type": "failed", "kind": None, "name": f.name,
@@ -614,6 +666,23 @@ class PolarInterpPluginManager(pluggy.PluginManager):
                  "phase": f.phase, "error": f.error, "reason": str(f)}
             )
         return rows
+
+
+def _conflict(recs: Sequence[BackendRecord | StageRecord | MeshRecord]) -> NameConflict:
+    """The :class:`NameConflict` of records sharing one key (in registration order)."""
+    providers = tuple(r.provider or Provider(plugin="?") for r in recs)
+    by = " and by ".join(str(p) for p in providers)
+    last = providers[-1]
+    first = recs[0]
+    kind = first.kind if isinstance(first, BackendRecord) else (
+        first.stage if isinstance(first, StageRecord) else "mesh"
+    )
+    message = (
+        f"{first.label} is provided twice: by {by}; uninstall one, or disable one with "
+        f"{DISABLE_ENV}={last.distribution or last.plugin}"
+    )
+    return NameConflict(kind=kind, name=first.name, label=first.label, providers=providers,
+                        message=message)  # fmt: skip
 
 
 def code_of(factory: Any) -> str:

@@ -106,20 +106,49 @@ def test_unknown_names_suggest() -> None:
     assert choose_one_of("zzz", []) == "none is registered"
 
 
-def test_duplicate_record_names_both_providers() -> None:
-    with pytest.raises(PluginError) as err:
+def test_a_name_two_plugins_give_is_unusable_and_nothing_else_is() -> None:
+    """Isolation: the clash makes that one name an error naming both providers; the
+    plugins' other records, and every built-in, still work."""
+    with pytest.warns(PluginLoadWarning, match=r"lp backend 'dup' is provided twice"):
         pm = get_plugin_manager(
-            autoload=False, plugins=[("first", _Plugin(_rec("dup"))),
+            autoload=False, plugins=[("first", _Plugin(_rec("dup"), _rec("only-first"))),
                                      ("second", _Plugin(_rec("dup")))]
-        )
-        pm.backends()
+        )  # fmt: skip
+        names = [r.name for r in pm.backends("lp")]
+    assert "dup" not in names and "only-first" in names and "highs-lp" in names
+    with pytest.raises(PluginError) as err:
+        pm.backend("lp", "dup")
     msg = str(err.value)
     assert "'dup'" in msg and "plugin 'first'" in msg and "plugin 'second'" in msg
+    assert f"{DISABLE_ENV}=second" in msg
+    (conflict,) = pm.conflicts()
+    assert (conflict.kind, conflict.name, str(conflict)) == ("lp", "dup", msg)
+    rows = [r for r in pm.describe() if r["type"] == "failed"]
+    assert [(r["kind"], r["name"], r["phase"], r["reason"]) for r in rows] == [
+        ("lp", "dup", "conflict", msg)]
 
 
-def test_duplicate_of_a_builtin_is_an_error() -> None:
-    pm = get_plugin_manager(autoload=False, plugins=[("mine", _Plugin(_rec("highs-lp")))])
+def test_a_plugin_reusing_a_builtin_name_breaks_only_that_name() -> None:
+    with pytest.warns(PluginLoadWarning):
+        pm = get_plugin_manager(autoload=False, plugins=[("mine", _Plugin(_rec("highs-lp")))])
+        pm.backends()
     with pytest.raises(PluginError, match=r"polarinterp 0\.1\.0 \(built-in\).*plugin 'mine'"):
+        pm.backend("lp", "highs-lp")
+    assert pm.backend("lp", "highs-milp").provider.builtin  # the other built-ins work
+    assert pm.stage("matcher", "lp").name == "lp"
+    # the same name in two stages (or kinds) is no clash
+    pm = get_plugin_manager(autoload=False, plugins=[("mine", _Plugin(_rec("highs-lp", "sdp")))])
+    assert pm.backend("sdp", "highs-lp").provider.plugin == "mine" and not pm.conflicts()
+
+
+def test_two_builtins_of_one_name_are_a_bug_raised_at_once() -> None:
+    from polarinterp.records import Provider
+
+    pm = get_plugin_manager(builtins=False, autoload=False)
+    for name in ("a", "b"):
+        pm.register_plugin(_Plugin(_rec("dup")), name=name, provider=Provider(
+            plugin=name, distribution="polarinterp", version=__version__, builtin=True))
+    with pytest.raises(PluginError, match="'dup' is provided twice"):
         pm.backends()
 
 
@@ -149,17 +178,75 @@ def test_entry_point_plugins_load_with_provider(tmp_path, monkeypatch) -> None:
     assert not any(r.name == "ep-lp" for r in get_plugin_manager().backends())
 
 
-def test_duplicate_entry_point_names_name_both_distributions(tmp_path, monkeypatch) -> None:
+def test_duplicate_entry_point_names_load_neither_and_name_both(tmp_path, monkeypatch) -> None:
+    src = ("from polarinterp import hookimpl\n"
+           "from polarinterp.records import BackendRecord\n"
+           "@hookimpl\n"
+           "def polarinterp_register_backends():\n"
+           "    return [BackendRecord(name='{name}', kind='lp', factory=dict)]\n")  # fmt: skip
     write_fake_distribution(tmp_path / "a", "dist-a", "1.0", {"same": "mod_a"},
-                            {"mod_a.py": ""})
+                            {"mod_a.py": src.format(name="from-a")})
     write_fake_distribution(tmp_path / "b", "dist-b", "2.0", {"same": "mod_b"},
-                            {"mod_b.py": ""})
-    monkeypatch.syspath_prepend(str(tmp_path / "a"))
-    monkeypatch.syspath_prepend(str(tmp_path / "b"))
-    with pytest.raises(PluginError) as err:
-        get_plugin_manager(autoload=True)
-    msg = str(err.value)
+                            {"mod_b.py": src.format(name="from-b")})
+    write_fake_distribution(tmp_path / "c", "dist-c", "3.0", {"other": "mod_c"},
+                            {"mod_c.py": src.format(name="from-c")})
+    for d in "abc":
+        monkeypatch.syspath_prepend(str(tmp_path / d))
+    monkeypatch.delenv(AUTOLOAD_ENV, raising=False)
+    monkeypatch.delenv(DISABLE_ENV, raising=False)
+    with pytest.warns(PluginLoadWarning, match="declared twice"):
+        pm = get_plugin_manager(autoload=True)
+    names = {r.name for r in pm.backends("lp")}
+    assert "from-c" in names and not names & {"from-a", "from-b"}  # neither loaded
+    failure = pm.failed["same"]
+    assert failure.phase == "conflict"
+    msg = str(failure)
     assert "dist-a 1.0" in msg and "dist-b 2.0" in msg and "'same'" in msg
+    # the way out the message gives: disable one distribution, the other loads
+    monkeypatch.setenv(DISABLE_ENV, msg.rsplit("=", 1)[1].split(";")[0])
+    pm = get_plugin_manager(autoload=True)
+    assert "same" not in pm.failed
+    assert len(names ^ {r.name for r in pm.backends("lp")}) == 1  # one of from-a / from-b
+
+
+def test_commands_work_beside_a_plugin_reusing_a_builtin_name(tmp_path) -> None:
+    """A third-party poisson backend 'cg': `plugins --check` fails naming both, a config
+    asking for 'cg' is refused in one line, every other command works."""
+    import os
+
+    write_fake_distribution(tmp_path, "polarinterp-cg", "0.1", {"cg": "cg_clash_mod"}, {
+        "cg_clash_mod.py": "from polarinterp import hookimpl\n"
+                           "from polarinterp.records import BackendRecord\n"
+                           "@hookimpl\ndef polarinterp_register_backends():\n"
+                           "    return [BackendRecord(name='cg', kind='poisson', factory=dict)]\n"})
+    env = dict(os.environ, PYTHONPATH=str(tmp_path))
+    env.pop(AUTOLOAD_ENV, None)
+    env.pop(DISABLE_ENV, None)
+    cfg = tmp_path / "cg.yaml"
+    cfg.write_text("mesh: icosphere:2\nN: 4\nframes: 4\nkeyframes:\n"
+                   "  - design: {method: smoothest}\n  - design: {method: smoothest}\n"
+                   "backends: {poisson: cg}\n")
+
+    def cli(*words: str) -> subprocess.CompletedProcess[str]:
+        return subprocess.run([sys.executable, "-m", "polarinterp", *words], capture_output=True,
+                              text=True, env=env, cwd=tmp_path, timeout=300)  # fmt: skip
+
+    clash = ("poisson backend 'cg' is provided twice: by polarinterp " + __version__
+             + " (built-in) and by polarinterp-cg 0.1 (entry point 'cg'); uninstall one, or "
+             "disable one with POLARINTERP_DISABLE_PLUGINS=polarinterp-cg")  # fmt: skip
+    p = cli("plugins", "--check")
+    assert p.returncode == 1 and p.stderr == f"polarinterp: error: {clash}\n", p.stderr
+    assert "conflict" in p.stdout
+    p = cli("validate", str(cfg))
+    assert p.returncode == 2 and clash in p.stderr, p.stderr
+    assert "Traceback" not in p.stderr
+    p = cli("run", "--example", "-o", str(tmp_path / "out"), "-q")
+    assert p.returncode == 0, p.stderr
+    assert (tmp_path / "out" / "field.npz").is_file()
+    assert p.stderr.count("\n") == 1 and clash in p.stderr  # the one warning line
+    env[DISABLE_ENV] = "polarinterp-cg"  # the way out the message gives
+    p = cli("plugins", "--check")
+    assert p.returncode == 0 and p.stderr == "", p.stderr
 
 
 def test_broken_plugin_warns_and_is_recorded(tmp_path, monkeypatch) -> None:

@@ -82,11 +82,22 @@ def test_cli_writes_the_package_and_refuses_bad_input(tmp_path, capsys) -> None:
          "give --stage KIND, --backend KIND or both"),
         (["new-plugin", "polarinterp-x", "--backend", "lp", "--heuristic",
           "--dir", str(tmp_path / "z")], "--heuristic describes a stage"),
+        (["new-plugin", "polarinterp-cg", "--backend", "poisson", "--dir", str(tmp_path / "w")],
+         "poisson backend 'cg' is built in; choose another implementation name with "
+         "--impl-name"),
+        (["new-plugin", "chain", "--stage", "synchronizer", "--dir", str(tmp_path / "w")],
+         "synchronizer 'chain' is built in"),
     ]:
         assert main(argv) == 2
         err = capsys.readouterr().err.splitlines()
         assert len(err) == 1 and err[0].startswith("polarinterp: error: ") and message in err[0]
     assert not (tmp_path / "x").exists() and not (tmp_path / "y").exists()
+    assert not (tmp_path / "w").exists()
+    assert main(["new-plugin", "polarinterp-cg", "--backend", "poisson", "--impl-name", "my-cg",
+                 "--dir", str(tmp_path / "w")]) == 0  # fmt: skip
+    backend = (tmp_path / "w/src/polarinterp_cg/backend.py").read_text()
+    assert 'name: ClassVar[str] = "my-cg"' in backend
+    capsys.readouterr()
     assert main(["new-plugin", "polarinterp-greedy", "--backend", "sdp", "--dir", str(target),
                  "--force"]) == 0
     assert not (target / "src/polarinterp_greedy/stage.py").exists()  # replaced, not merged
@@ -174,16 +185,28 @@ def test_the_pytest_plugin_reports_broken_and_missing_distributions(tmp_path) ->
         "typo_scaffold_mod.py": "from polarinterp import hookimpl\n\n@hookimpl\n"
                                 "def polarinterp_register_stage():\n    return []\n"})
     write_fake_distribution(site, "empty-dist", "0.1", {}, {})
+    backend = ("from polarinterp import hookimpl\n"
+               "from polarinterp.records import BackendRecord\n"
+               "@hookimpl\ndef polarinterp_register_backends():\n"
+               "    return [BackendRecord(name={name!r}, kind='poisson', factory=dict)]\n")
+    for dist, ep, name in [("cg-dist", "cgep", "cg"), ("twin-a", "twa", "twin"),
+                           ("twin-b", "twb", "twin")]:
+        write_fake_distribution(site, dist, "1.0", {ep: f"{ep}_scaffold_mod"},
+                                {f"{ep}_scaffold_mod.py": backend.format(name=name)})
     (tmp_path / "tests").mkdir()
     proc = subprocess.run(
         [sys.executable, "-m", "pytest", "-q", "-p", "no:cacheprovider",
          "-p", "polarinterp.testing.pytest_plugin", "--polarinterp-dist=typo-dist",
-         "--polarinterp-dist=no-such-dist", "--polarinterp-dist=empty-dist", "tests"],
+         "--polarinterp-dist=no-such-dist", "--polarinterp-dist=empty-dist",
+         "--polarinterp-dist=cg-dist", "--polarinterp-dist=twin-a", "tests"],
         capture_output=True, text=True, cwd=tmp_path, timeout=300, env=_env(site),
     )
     out = proc.stdout
     assert proc.returncode == 1, out + proc.stderr
-    assert "3 failed" in out
+    assert "5 failed" in out
+    assert ("polarinterp[cg-dist:cgep]: poisson backend 'cg' is also built in, so a config could "
+            "not choose it") in out
+    assert ("polarinterp[twin-a:twa]: poisson backend 'twin' is provided twice: by twin-") in out
     assert ("polarinterp[typo-dist:typo]: typo-dist 0.2 (entry point 'typo') was refused: "
             "unknown hook 'polarinterp_register_stage' (did you mean "
             "'polarinterp_register_stages'?)") in out

@@ -87,7 +87,11 @@ class PluginSpec:
         impl = self.impl
         if not re.match(r"^[a-z0-9][a-z0-9._+-]*$", impl):
             raise InputError(f"new-plugin: implementation name {impl!r} must be lower-case "
-                             "letters, digits and '.', '_', '+', '-' (give --name)")
+                             "letters, digits and '.', '_', '+', '-' (give --impl-name)")
+        taken = _builtin_label(self.stage, self.backend, impl)
+        if taken is not None:  # a config could not choose it: the name would be unusable
+            raise InputError(f"new-plugin: {taken} is built in; choose another implementation "
+                             "name with --impl-name")
 
     @property
     def package(self) -> str:
@@ -105,6 +109,20 @@ class PluginSpec:
     def impl(self) -> str:
         """The implementation name (stage and backend alike: names are per kind)."""
         return self.name or self.entry
+
+
+def _builtin_label(stage: str | None, backend: str | None, impl: str) -> str | None:
+    """The label of the built-in stage or backend already called ``impl``, if any."""
+    from polarinterp.registry import get_plugin_manager
+
+    pm = get_plugin_manager(autoload=False)
+    for rec in pm.stages(stage) if stage is not None else ():
+        if rec.name == impl:
+            return rec.label
+    for brec in pm.backends(backend) if backend is not None else ():
+        if brec.name == impl:
+            return brec.label
+    return None
 
 
 # stage kind → (interface, method, signature, result type, built-in, its class, its module,

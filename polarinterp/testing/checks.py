@@ -270,8 +270,9 @@ def check_plugin(plugin: object, *, backends: Mapping[str, Any] | None = None) -
 
     The plugin is registered the way the registry registers an installed one (hook names,
     plugin API, registration hooks); any failure is a :class:`ConformanceError` with the
-    registry's reason. Backends: metadata, and the kind's checks when available. Stages:
-    record checks, and the stage checks of their kind
+    registry's reason, and so is a name the plugin registers twice or that a built-in of
+    the same kind already has (a config could not choose it). Backends: metadata, and
+    the kind's checks when available. Stages: record checks, and the stage checks of their kind
     (:func:`polarinterp.testing.stage_checks.check_stage`; heuristic ones — capability
     ``"heuristic"`` — without the optimality layer), built with their default options and
     with the plugin's own backend of each needed kind when it has a capable one, else
@@ -290,7 +291,7 @@ def check_plugin(plugin: object, *, backends: Mapping[str, Any] | None = None) -
     """
     import warnings
 
-    from polarinterp.registry import PluginLoadWarning, get_plugin_manager
+    from polarinterp.registry import BUILTIN_PLUGINS, PluginLoadWarning, get_plugin_manager
     from polarinterp.testing.stage_checks import STAGE_CHECKS
 
     with warnings.catch_warnings():
@@ -298,6 +299,15 @@ def check_plugin(plugin: object, *, backends: Mapping[str, Any] | None = None) -
         own = get_plugin_manager(builtins=False, autoload=False, plugins=[plugin])
         own.backends(), own.stages(), own.meshes()  # run every registration hook
     _require(not own.failed, "; ".join(str(f) for f in own.failed.values()))
+    _require(not own.conflicts(), "; ".join(str(c) for c in own.conflicts()))
+    taken: set[tuple[str, str]] = set()
+    if getattr(plugin, "__name__", None) not in BUILTIN_PLUGINS:  # a built-in checked itself
+        builtin = get_plugin_manager(autoload=False)
+        taken = {(r.kind, r.name) for r in builtin.backends()} | {(r.stage, r.name) for r in
+                 builtin.stages()} | {("mesh", r.name) for r in builtin.meshes()}  # fmt: skip
+    for rec in (*own.backends(), *own.stages(), *own.meshes()):
+        _require(rec.key not in taken, f"{rec.label} is also built in, so a config could not "
+                 "choose it (the name is unusable while both are installed); rename it")
     counts = {"backends": 0, "stages": 0, "meshes": 0, "numerical": 0}
     for rec in own.backends():
         check_backend_record(rec)

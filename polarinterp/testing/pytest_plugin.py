@@ -80,6 +80,10 @@ class EntryPointCheck(pytest.Item):
                 f"entry point '{ep.name}' is provided by {provider}, not by {self.dist}"
             )
         mine = [r for r in records if r.provider is not None and r.provider.plugin == ep.name]
+        clashes = [str(c) for c in pm.conflicts()
+                   if any(p.plugin == ep.name for p in c.providers)]  # fmt: skip
+        if clashes:  # a name another installed plugin registers too
+            raise ConformanceError("; ".join(clashes))
         if not mine:
             raise ConformanceError(f"{provider} registers no backend, stage or mesh")
         check_plugin(pm.get_plugin(ep.name))
