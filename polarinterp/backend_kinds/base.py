@@ -21,18 +21,54 @@ Optional modules are imported lazily inside methods through :meth:`Backend._impo
 
 from __future__ import annotations
 
+import contextlib
 import importlib
 from abc import ABC
-from collections.abc import Mapping
+from collections.abc import Iterator, Mapping
 from types import ModuleType
 from typing import Any, ClassVar
 
 from pydantic import BaseModel
 
-from polarinterp.errors import BackendUnavailableError
+from polarinterp.errors import BackendUnavailableError, PolarInterpError, SolverError
 from polarinterp.options import NoOptions, coerce_options, install_hint, missing_modules
 
-__all__ = ["Backend", "NoOptions"]
+__all__ = ["Backend", "NoOptions", "third_party_errors"]
+
+
+@contextlib.contextmanager
+def third_party_errors(impl: object, label: str, what: str) -> Iterator[None]:
+    """Name a third-party backend whose code raises something not polarinterp's own.
+
+    The backend-kind base classes call their subclass's hooks (``_factor``, ``_solve``,
+    ``_distances``, …) inside this: an exception from a backend whose class is not
+    polarinterp's (a plugin's) becomes a :class:`~polarinterp.errors.SolverError`
+    ``"poisson backend 'x': factorisation raised RuntimeError: Factor is exactly
+    singular (…)"`` with the original as its cause, so a run ends with one line naming
+    the backend. polarinterp's own errors, ``MemoryError`` and a built-in backend's
+    exceptions pass as they are.
+
+    Parameters
+    ----------
+    impl : object
+        The object whose code runs (its class's module decides whose it is).
+    label : str
+        ``"poisson backend 'x'"``.
+    what : str
+        The step, for the message (``"factorisation"``, ``"solve"``).
+    """
+    try:
+        yield
+    except (PolarInterpError, MemoryError):
+        raise
+    except Exception as err:
+        if type(impl).__module__.split(".", 1)[0] == "polarinterp":
+            raise
+        text = " ".join(str(err).split()) or "(no message)"
+        raise SolverError(
+            f"{label}: {what} raised {type(err).__name__}: {text} (the backend's bug or its "
+            "library's failure; POLARINTERP_TRACEBACK=1 shows where)"
+        ) from err
 
 class Backend(ABC):
     """Common base of every solver backend.

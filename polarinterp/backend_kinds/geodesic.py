@@ -39,7 +39,7 @@ from typing import TYPE_CHECKING, ClassVar
 import numpy as np
 import scipy.sparse as sp
 
-from polarinterp.backend_kinds.base import Backend
+from polarinterp.backend_kinds.base import Backend, third_party_errors
 from polarinterp.errors import InputError
 from polarinterp.usage import note
 
@@ -259,7 +259,9 @@ class PreparedGeodesic(ABC):
             In mesh units; 0 at the sources (approximately, for the heat method).
         """
         note("geodesic", self.solver, "distances")
-        return self._distances(_as_index_array(sources, self.n_vertices, "sources"))
+        src = _as_index_array(sources, self.n_vertices, "sources")
+        with third_party_errors(self, f"geodesic backend '{self.solver}'", "distances"):
+            return self._distances(src)
 
     def distance_matrix(
         self, sources: Sequence[int] | NDArray, targets: Sequence[int] | NDArray
@@ -268,7 +270,8 @@ class PreparedGeodesic(ABC):
         s = _as_index_array(sources, self.n_vertices, "sources")
         t = _as_index_array(targets, self.n_vertices, "targets")
         note("geodesic", self.solver, "distance_matrix")
-        return self._distance_matrix(s, t)
+        with third_party_errors(self, f"geodesic backend '{self.solver}'", "distance matrix"):
+            return self._distance_matrix(s, t)
 
     def path(self, source: int, target: int) -> NDArray[np.int64]:
         """Vertex path from ``source`` to ``target``.
@@ -284,7 +287,8 @@ class PreparedGeodesic(ABC):
         note("geodesic", self.solver, "path")
         if s == t:
             return np.array([s], dtype=np.int64)
-        return self._path(s, t)
+        with third_party_errors(self, f"geodesic backend '{self.solver}'", "path"):
+            return self._path(s, t)
 
     @property
     def paths_from_fields(self) -> bool:
@@ -395,7 +399,8 @@ class GeodesicSolver(Backend):
             raise InputError(
                 f"geodesic backend '{self.name}': face {bad} has an index out of range"
             )
-        return self._prepare(Vn, Fn)
+        with third_party_errors(self, f"geodesic backend '{self.name}'", "preparation"):
+            return self._prepare(Vn, Fn)
 
     @abstractmethod
     def _prepare(self, V: NDArray[np.float64], F: NDArray[np.int64]) -> PreparedGeodesic:

@@ -40,7 +40,7 @@ from typing import TYPE_CHECKING, ClassVar
 import numpy as np
 import scipy.sparse as sp
 
-from polarinterp.backend_kinds.base import Backend
+from polarinterp.backend_kinds.base import Backend, third_party_errors
 from polarinterp.errors import InputError, PluginError
 from polarinterp.status import SolveStatus
 from polarinterp.usage import note
@@ -283,7 +283,8 @@ class LinearProgram(Backend):
         # fail or match arbitrarily. Solve with max|c| = 1 and report c·x unscaled.
         cmax = float(np.abs(prob.c).max(initial=0.0))
         scaled = cmax > 0.0 and cmax != 1.0
-        result = self._solve(dataclasses.replace(prob, c=prob.c / cmax) if scaled else prob)
+        with third_party_errors(self, f"lp backend '{self.name}'", "solve"):
+            result = self._solve(dataclasses.replace(prob, c=prob.c / cmax) if scaled else prob)
         if scaled:
             result.objective = float(result.objective) * cmax
         result.time = time.perf_counter() - t0

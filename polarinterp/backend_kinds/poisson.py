@@ -40,7 +40,7 @@ from typing import TYPE_CHECKING, ClassVar, Protocol
 import numpy as np
 import scipy.sparse as sp
 
-from polarinterp.backend_kinds.base import Backend
+from polarinterp.backend_kinds.base import Backend, third_party_errors
 from polarinterp.errors import InputError, PluginError, SolverError
 from polarinterp.status import SolveStatus
 from polarinterp.usage import note
@@ -228,34 +228,40 @@ class PreparedPoisson:
             Bf = B2[self.free]
         out_complex = np.iscomplexobj(Bn) or np.issubdtype(self.dtype, np.complexfloating)
         unchecked = None if checked else getattr(self._factor, "solve_unchecked", None)
-        if unchecked is not None:
-            t0 = time.perf_counter()
-            if np.iscomplexobj(Bf) and not np.issubdtype(self.dtype, np.complexfloating):
+        with third_party_errors(self._factor, f"poisson backend '{self.solver}'", "solve"):
+            if unchecked is not None:
+                t0 = time.perf_counter()
+                if np.iscomplexobj(Bf) and not np.issubdtype(self.dtype, np.complexfloating):
+                    k = Bf.shape[1]
+                    Br = np.ascontiguousarray(np.hstack([Bf.real, Bf.imag]), dtype=np.float64)
+                    Xr = unchecked(Br)
+                    Xf = Xr[:, :k] + 1j * Xr[:, k:]
+                else:
+                    Xf = unchecked(np.ascontiguousarray(Bf, dtype=self.dtype))
+                ok = bool(np.isfinite(Xf).all())
+                info = PoissonInfo(
+                    status=SolveStatus.OPTIMAL if ok else SolveStatus.ERROR,
+                    raw_status="unchecked" if ok else "unchecked: non-finite solution",
+                    solver=self.solver,
+                    residuals=np.full(B2.shape[1], np.nan),
+                    iterations=np.zeros(B2.shape[1], dtype=np.int64),
+                    time=time.perf_counter() - t0,
+                )
+            elif np.iscomplexobj(Bf) and not np.issubdtype(self.dtype, np.complexfloating):
                 k = Bf.shape[1]
-                Br = np.ascontiguousarray(np.hstack([Bf.real, Bf.imag]), dtype=np.float64)
-                Xr = unchecked(Br)
+                Xr, info = self._factor.solve(
+                    np.ascontiguousarray(np.hstack([Bf.real, Bf.imag]), dtype=np.float64)
+                )
                 Xf = Xr[:, :k] + 1j * Xr[:, k:]
+                info.residuals = np.maximum(info.residuals[:k], info.residuals[k:])
+                info.iterations = np.maximum(info.iterations[:k], info.iterations[k:])
             else:
-                Xf = unchecked(np.ascontiguousarray(Bf, dtype=self.dtype))
-            ok = bool(np.isfinite(Xf).all())
-            info = PoissonInfo(
-                status=SolveStatus.OPTIMAL if ok else SolveStatus.ERROR,
-                raw_status="unchecked" if ok else "unchecked: non-finite solution",
-                solver=self.solver,
-                residuals=np.full(B2.shape[1], np.nan),
-                iterations=np.zeros(B2.shape[1], dtype=np.int64),
-                time=time.perf_counter() - t0,
+                Xf, info = self._factor.solve(np.ascontiguousarray(Bf, dtype=self.dtype))
+        if np.shape(Xf) != Bf.shape:  # a plugin's factor: named, not a broadcast error
+            raise PluginError(
+                f"poisson backend '{self.solver}': its factor's solve returned shape "
+                f"{np.shape(Xf)} for right-hand sides of shape {Bf.shape}"
             )
-        elif np.iscomplexobj(Bf) and not np.issubdtype(self.dtype, np.complexfloating):
-            k = Bf.shape[1]
-            Xr, info = self._factor.solve(
-                np.ascontiguousarray(np.hstack([Bf.real, Bf.imag]), dtype=np.float64)
-            )
-            Xf = Xr[:, :k] + 1j * Xr[:, k:]
-            info.residuals = np.maximum(info.residuals[:k], info.residuals[k:])
-            info.iterations = np.maximum(info.iterations[:k], info.iterations[k:])
-        else:
-            Xf, info = self._factor.solve(np.ascontiguousarray(Bf, dtype=self.dtype))
         self.info = info
         if info.status is not SolveStatus.OPTIMAL:
             worst = float(np.max(info.residuals)) if info.residuals.size else float("nan")
@@ -372,7 +378,8 @@ class PoissonSolver(Backend):
                     "null space, e.g. an unpinned Laplacian); pass pin=<vertex> or "
                     "regularization=<eps>"
                 )
-        factor = self._factor(Aff, check_singular=guarded)
+        with third_party_errors(self, f"poisson backend '{self.name}'", "factorisation"):
+            factor = self._factor(Aff, check_singular=guarded)
         return PreparedPoisson(
             factor,
             n=n,

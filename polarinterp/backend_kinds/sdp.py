@@ -47,7 +47,7 @@ from typing import TYPE_CHECKING, ClassVar
 
 import numpy as np
 
-from polarinterp.backend_kinds.base import Backend
+from polarinterp.backend_kinds.base import Backend, third_party_errors
 from polarinterp.errors import InputError
 from polarinterp.status import SolveStatus
 from polarinterp.usage import note
@@ -209,7 +209,8 @@ class SemidefiniteProgram(Backend):
         prob = SyncProblem.build(C, fixed)
         note("sdp", self.name, "solve")
         t0 = time.perf_counter()
-        res = self._solve(prob)
+        with third_party_errors(self, f"sdp backend '{self.name}'", "solve"):
+            res = self._solve(prob)
         res.time = time.perf_counter() - t0
         res.solver = res.solver or self.name
         if res.rounded is not None:

@@ -279,8 +279,19 @@ def _command(args: argparse.Namespace, np: Any) -> int:
         return int(args.func(args) or 0)
 
 
+#: Set to ``1`` to print the traceback of an error before its one line (a plugin's author
+#: looking for where their code failed; the line and the exit status stay the same).
+TRACEBACK_ENV = "POLARINTERP_TRACEBACK"
+
+
 def _report(exc: BaseException) -> int:
     """Print the one line for ``exc`` and return the exit status (re-raise bugs)."""
+    handled = (PolarInterpError, FloatingPointError, RuntimeWarning, MemoryError, OSError)
+    if (isinstance(exc, handled) and not isinstance(exc, BrokenPipeError)  # bugs: Python's
+            and os.environ.get(TRACEBACK_ENV, "").strip().lower() in {"1", "true", "yes", "on"}):
+        import traceback
+
+        traceback.print_exception(exc, file=sys.stderr)
     if _received or isinstance(exc, Interrupted):
         signum = _received[0] if _received else exc.signum  # type: ignore[attr-defined]
         sys.stderr.write(f"polarinterp: terminated by {signal.Signals(signum).name}\n")

@@ -37,6 +37,7 @@ import numpy as np
 
 from polarinterp.field import NRoSyField
 from polarinterp.mesh import TriMesh
+from polarinterp.run.contracts import check_array
 from polarinterp.run.frames import PhiStore
 from polarinterp.run.timing import Clock
 
@@ -195,6 +196,8 @@ def frame_pass(
                 psi = np.asarray(det_whole.psi_f, dtype=float)
             else:
                 psi = call.run("detail_interpolator", stream.frames, k0, k1, segment=s)
+                check_array(call.label("detail_interpolator"), f"frames({k0}, {k1})", psi,
+                            (k1 - k0, nF))  # fmt: skip
             rprob = ReconstructionProblem(N, g, psi, int(p0.anchor_face))
             rec = call("reconstructor", "reconstruct", mesh, rprob, segment=s, quiet=not whole)
             if whole:

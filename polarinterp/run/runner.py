@@ -49,8 +49,9 @@ import numpy as np
 from polarinterp.errors import InputError, Interrupted, SolverError, in_context
 from polarinterp.field import NRoSyField
 from polarinterp.mesh import TriMesh
-from polarinterp.records import StageContext
+from polarinterp.records import StageContext, stage_label
 from polarinterp.run.assembly import Assembly
+from polarinterp.run.contracts import check_result, stage_failure
 from polarinterp.run.frame_pass import FramePlan
 from polarinterp.run.keyframes import check_keyframes, keyframe_indices
 from polarinterp.run.progress import NullProgress, Progress
@@ -67,10 +68,11 @@ class _Caller:
 
     def __init__(
         self, pm: Any, stages: dict[str, Any], context: StageContext, progress: Progress,
-        n_frames: int = 0,
+        n_frames: int = 0, providers: dict[str, Any] | None = None,
     ) -> None:
         self.pm, self.stages, self.context, self.progress = pm, stages, context, progress
         self.n_frames = n_frames
+        self.providers = providers or {}  # stage kind → ProviderInfo (for messages)
         self.frames: Any = None  # the run's frame store (Segment.angles reads it)
         self.times: dict[str, dict[str, Any]] = {}
         self._segment_seconds: dict[tuple[str, int], float] = {}
@@ -97,8 +99,16 @@ class _Caller:
         )
         if not quiet:
             self.progress.stage(kind, name, segment)
-        with scope(kind):
-            result, seconds = self.pm.call_stage(kind, name, ctx, fn, *args)
+        label = self.label(kind)
+        try:
+            with scope(kind):
+                result, seconds = self.pm.call_stage(kind, name, ctx, fn, *args)
+        except BaseException as err:  # a plugin's bug is named; ours and interrupts pass
+            failure = stage_failure(label, self._builtin(kind), err)
+            if failure is err:
+                raise
+            raise failure from err
+        check_result(label, kind, getattr(fn, "__name__", ""), args, result)
         rec = self.times.setdefault(kind, {"name": name, "seconds": 0.0, "calls": 0})
         rec["seconds"] += seconds
         rec["calls"] += 1
@@ -107,6 +117,19 @@ class _Caller:
         if not quiet:
             self.progress.stage_done(kind, name, segment, seconds)
         return result
+
+    def _builtin(self, kind: str) -> bool:
+        prov = self.providers.get(kind)
+        return prov is None or bool(prov.builtin)
+
+    def label(self, kind: str) -> str:
+        """``"synchronizer 'damped' (polarinterp-damped 0.1.0)"``: the stage for messages."""
+        base = stage_label(kind, self._name(kind))
+        prov = self.providers.get(kind)
+        if prov is None or prov.builtin:
+            return base
+        who = prov.distribution or prov.plugin
+        return f"{base} ({who} {prov.version})" if prov.version else f"{base} ({who})"
 
     def done(self, kind: str, segment: int) -> None:
         """Report a streamed stage's segment total (its blocks were called quietly)."""
@@ -379,7 +402,8 @@ def run_stages(
             **dict(context.metadata),
         },
     )
-    call = _Caller(pm, assembly.stages, context, progress, kf[-1] + 1)
+    providers = {k: st.provider for k, st in assembly.choices.stages.items()}
+    call = _Caller(pm, assembly.stages, context, progress, kf[-1] + 1, providers)
     call.frames = frames
     progress.start(0 if pipeline == "linear" else len(keyframes) + 8 * nseg, kf[-1] + 1)
     with recording(assembly.usage):  # every backend call, by the stage that made it

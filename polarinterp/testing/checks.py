@@ -246,7 +246,19 @@ def check_backend(obj: Any) -> None:
         if not cls.available():
             return
         obj = cls()
-    _KIND_CHECKS[cls.kind](obj)
+    _kind_checks(obj)
+
+
+def _kind_checks(backend: Any) -> None:
+    """The kind's numerical checks; anything the backend raises is a ConformanceError."""
+    try:
+        _KIND_CHECKS[backend.kind](backend)
+    except ConformanceError:
+        raise
+    except Exception as err:
+        text = " ".join(str(err).split())
+        raise ConformanceError(f"{backend.kind} backend '{backend.name}': its {backend.kind} "
+                               f"checks raised {type(err).__name__}: {text}") from err
 
 
 # -- stages ---------------------------------------------------------------------------------
@@ -314,7 +326,7 @@ def check_plugin(plugin: object, *, backends: Mapping[str, Any] | None = None) -
         counts["backends"] += 1
         if rec.available():
             instance = rec.create()
-            _KIND_CHECKS[rec.kind](instance)
+            _kind_checks(instance)
             counts["numerical"] += 1
     full = None
     for srec in own.stages():

@@ -1,0 +1,288 @@
+"""The runner's checks of every stage call (polarinterp.run.contracts): a plugin's stage that
+returns arrays of the wrong shape, or raises, is a PluginError naming it and its provider
+— in run_config, in the Python API and on the command line (one line; the traceback with
+POLARINTERP_TRACEBACK=1) — and a built-in's exception passes as it is."""
+
+from __future__ import annotations
+
+import dataclasses
+import os
+import subprocess
+import sys
+from typing import Any, ClassVar
+
+import numpy as np
+import pytest
+
+from polarinterp import hookimpl
+from polarinterp.config.load import parse_config
+from polarinterp.errors import InputError, PluginError
+from polarinterp.registry import AUTOLOAD_ENV, DISABLE_ENV, get_plugin_manager
+from polarinterp.run import interpolate, run_config
+from polarinterp.stages import (
+    MagnitudeInterpolator,
+    MagnitudeProblem,
+    MagnitudeSequence,
+    Synchronization,
+    SynchronizationProblem,
+    Synchronizer,
+)
+from polarinterp.testing.doubles import write_fake_distribution
+
+CONFIG = {
+    "mesh": "icosphere:2",
+    "N": 1,
+    "frames": 6,
+    "keyframes": [
+        {"design": {"method": "prescribed", "singularities": [{"vertex": 30, "index": 1},
+                                                              {"vertex": 35, "index": 1}]}},
+        {"design": {"method": "prescribed", "singularities": [{"vertex": 40, "index": 1},
+                                                              {"vertex": 41, "index": 1}]}},
+    ],
+}
+
+
+class Short(MagnitudeInterpolator):
+    """Returns one row too few (the keyframes' magnitudes, repeated)."""
+
+    name: ClassVar[str] = "short"
+
+    def interpolate(self, mesh: Any, problem: MagnitudeProblem) -> MagnitudeSequence:
+        rows = len(problem.times) - 1
+        return MagnitudeSequence(np.repeat(np.asarray(problem.start)[None], rows, axis=0))
+
+
+class Transposed(MagnitudeInterpolator):
+    name: ClassVar[str] = "transposed"
+
+    def interpolate(self, mesh: Any, problem: MagnitudeProblem) -> MagnitudeSequence:
+        t = np.asarray(problem.times)[:, None]
+        mags = (1 - t) * np.asarray(problem.start)[None] + t * np.asarray(problem.end)[None]
+        return MagnitudeSequence(mags.T.copy())
+
+
+class ShortSync(Synchronizer):
+    name: ClassVar[str] = "short-sync"
+
+    def synchronize(self, problem: SynchronizationProblem) -> Synchronization:
+        m = problem.C.shape[0]
+        return Synchronization(z=np.ones(m - 1, dtype=complex), objective=0.0,
+                                     status="feasible", solver="short")  # fmt: skip
+
+
+class Raising(Synchronizer):
+    name: ClassVar[str] = "raising"
+
+    def synchronize(self, problem: SynchronizationProblem) -> Synchronization:
+        raise KeyError("config_path")
+
+
+class Refusing(Synchronizer):
+    name: ClassVar[str] = "refusing"
+
+    def synchronize(self, problem: SynchronizationProblem) -> Synchronization:
+        raise InputError("refusing: this chain is too long for me")
+
+
+class BadStages:
+    @hookimpl
+    def polarinterp_register_stages(self):
+        for cls in (Short, Transposed, ShortSync, Raising, Refusing):
+            yield cls.record()
+
+
+@pytest.fixture(scope="module")
+def pm():
+    return get_plugin_manager(autoload=False, plugins=[("bad-stages", BadStages())])
+
+
+def _run(pm: Any, **stages: Any) -> Any:
+    cfg = parse_config(dict(CONFIG, stages=stages), source="test")
+    return run_config(cfg, pm=pm, baseline=False, keep_frames=True)
+
+
+@pytest.mark.parametrize(("stage", "name", "message"), [
+    ("magnitude_interpolator", "short", "magnitude_interpolator 'short' (bad-stages) returned "
+     "magnitudes of shape (6, 320), expected (7, 320)"),
+    ("magnitude_interpolator", "transposed", "magnitude_interpolator 'transposed' (bad-stages) "
+     "returned magnitudes of shape (320, 7), expected (7, 320)"),
+    ("synchronizer", "short-sync", "synchronizer 'short-sync' (bad-stages) returned z of shape "
+     "(6,), expected (7,)"),
+])  # fmt: skip
+def test_a_wrongly_shaped_result_names_the_stage(pm, stage: str, name: str, message: str) -> None:
+    with pytest.raises(PluginError) as err:
+        _run(pm, **{stage: name})
+    assert message in str(err.value)
+    # the Python API: the same error, not rows of uninitialised memory
+    res = _run(pm)
+    f0, f1 = res.keyframes
+    with pytest.raises(PluginError, match="expected"):
+        interpolate(res.mesh, f0, f1, 6, stages={stage: name}, pm=pm)
+
+
+def test_a_plugins_exception_is_a_plugin_error_with_its_cause(pm) -> None:
+    with pytest.raises(PluginError) as err:
+        _run(pm, synchronizer="raising")
+    assert str(err.value).startswith(
+        "synchronizer 'raising' (bad-stages) raised KeyError: 'config_path' (a bug of that "
+        "plugin; POLARINTERP_TRACEBACK=1 shows where)")
+    assert isinstance(err.value.__cause__, KeyError)
+    # polarinterp's own errors pass as they are (a plugin may refuse its input)
+    with pytest.raises(InputError, match=r"^refusing: this chain is too long for me$"):
+        _run(pm, synchronizer="refusing")
+
+
+def test_a_builtin_stages_exception_passes_unchanged(pm, monkeypatch) -> None:
+    import polarinterp.plugins.synchronizer as sync
+
+    def broken(self, problem):
+        raise ZeroDivisionError("ours")
+
+    monkeypatch.setattr(sync.ChainSynchronizer, "synchronize", broken)
+    with pytest.raises(ZeroDivisionError, match="ours"):
+        _run(pm, synchronizer="chain")
+
+
+def test_good_results_pass_the_checks(pm) -> None:
+    res = _run(pm)  # every built-in stage, every contract checked
+    assert res.frames.magnitudes(0, 7).shape == (7, 320)
+
+
+def test_the_command_line_prints_one_line_and_the_traceback_on_request(tmp_path) -> None:
+    src = ("import numpy as np\n"
+           "from polarinterp import hookimpl\n"
+           "from polarinterp.stages import Synchronizer\n"
+           "class Raising(Synchronizer):\n"
+           "    name = 'raising'\n"
+           "    def synchronize(self, problem):\n"
+           "        return {}['config_path']\n"
+           "@hookimpl\n"
+           "def polarinterp_register_stages():\n"
+           "    yield Raising.record()\n")  # fmt: skip
+    write_fake_distribution(tmp_path, "pi-raising", "0.3", {"raising": "pi_raising_mod"},
+                            {"pi_raising_mod.py": src})
+    cfg = tmp_path / "c.yaml"
+    cfg.write_text("mesh: icosphere:2\nN: 1\nframes: 4\nkeyframes:\n"
+                   "  - design: {method: prescribed, singularities: [{vertex: 30, index: 1},"
+                   " {vertex: 35, index: 1}]}\n"
+                   "  - design: {method: prescribed, singularities: [{vertex: 40, index: 1},"
+                   " {vertex: 41, index: 1}]}\n"
+                   "stages: {synchronizer: raising}\n")
+    env = dict(os.environ, PYTHONPATH=str(tmp_path))
+    env.pop(AUTOLOAD_ENV, None)
+    env.pop(DISABLE_ENV, None)
+    words = [sys.executable, "-m", "polarinterp", "run", str(cfg), "-o", str(tmp_path / "out"),
+             "-q"]  # fmt: skip
+    p = subprocess.run(words, capture_output=True, text=True, env=env, timeout=300)
+    assert p.returncode == 2, p.stderr
+    assert p.stderr == ("polarinterp: error: synchronizer 'raising' (pi-raising 0.3) raised "
+                        "KeyError: 'config_path' (a bug of that plugin; POLARINTERP_TRACEBACK=1 "
+                        "shows where)\n")  # fmt: skip
+    assert not (tmp_path / "out").exists()
+    env["POLARINTERP_TRACEBACK"] = "1"
+    p = subprocess.run(words, capture_output=True, text=True, env=env, timeout=300)
+    assert p.returncode == 2
+    assert "Traceback (most recent call last)" in p.stderr
+    assert "pi_raising_mod.py\", line 7, in synchronize" in p.stderr
+    assert p.stderr.rstrip().splitlines()[-1].startswith("polarinterp: error: synchronizer")
+
+
+def test_results_are_plain_dataclasses_checked_by_attribute(pm) -> None:
+    """A result without the attribute the glue reads is named, too."""
+
+    @dataclasses.dataclass
+    class NoZ:
+        objective: float = 0.0
+
+    class Missing(Synchronizer):
+        name: ClassVar[str] = "missing"
+
+        def synchronize(self, problem):
+            return NoZ()
+
+    class P:
+        @hookimpl
+        def polarinterp_register_stages(self):
+            yield Missing.record()
+
+    pm2 = get_plugin_manager(autoload=False, plugins=[("p", P())])
+    with pytest.raises(PluginError, match="synchronizer 'missing' \\(p\\) returned NoZ, which "
+                                          "has no 'z'"):  # fmt: skip
+        _run(pm2, synchronizer="missing")
+
+
+# -- a third-party backend's failures are named the same way ------------------------------
+def _backends():
+    import scipy.sparse.linalg as spla
+
+    from polarinterp.backend_kinds.poisson import PoissonInfo, PoissonSolver
+    from polarinterp.status import SolveStatus
+
+    class Crashy(PoissonSolver):
+        name = "crashy"
+        capabilities = frozenset({"spd", "direct"})
+
+        def _factor(self, A, *, check_singular):
+            raise RuntimeError("Factor is exactly singular")
+
+    class _FlatFactor:
+        def __init__(self, A):
+            self.lu = spla.splu(A.tocsc())
+
+        def solve(self, B):
+            X = self.lu.solve(np.asarray(B)[:, 0])  # 1-D: the columns' axis dropped
+            return X, PoissonInfo(SolveStatus.OPTIMAL, "ok", "flat", np.zeros(B.shape[1]),
+                                  np.zeros(B.shape[1], dtype=np.int64), 0.0)  # fmt: skip
+
+    class Flat(PoissonSolver):
+        name = "flat"
+        capabilities = frozenset({"spd", "direct"})
+
+        def _factor(self, A, *, check_singular):
+            return _FlatFactor(A)
+
+    return Crashy, Flat
+
+
+def test_a_third_party_backends_failures_name_the_backend() -> None:
+    from polarinterp.errors import SolverError
+    from polarinterp.testing.problems import poisson_case
+
+    Crashy, Flat = _backends()
+    case = poisson_case(8, 3)
+    with pytest.raises(SolverError) as err:
+        Crashy().prepare(case.A, pin=case.pin)
+    assert str(err.value).startswith("poisson backend 'crashy': factorisation raised "
+                                     "RuntimeError: Factor is exactly singular")
+    assert isinstance(err.value.__cause__, RuntimeError)
+    prepared = Flat().prepare(case.A, pin=case.pin)
+    n_free = case.A.shape[0] - np.atleast_1d(case.pin).size
+    with pytest.raises(PluginError, match=rf"poisson backend 'flat': its factor's solve returned "
+                                          rf"shape \({n_free},\) for right-hand sides of shape "
+                                          rf"\({n_free}, 3\)"):  # fmt: skip
+        prepared.solve(case.B)
+
+
+def test_a_builtin_backends_exception_passes_unchanged(monkeypatch) -> None:
+    from polarinterp.backends.poisson_scipy import ScipyDirect
+
+    from polarinterp.testing.problems import poisson_case
+
+    def broken(self, A, *, check_singular):
+        raise ZeroDivisionError("ours")
+
+    monkeypatch.setattr(ScipyDirect, "_factor", broken)
+    case = poisson_case(8, 3)
+    with pytest.raises(ZeroDivisionError, match="ours"):
+        ScipyDirect().prepare(case.A, pin=case.pin)
+
+
+def test_the_kit_reports_what_a_backend_raises_as_a_conformance_failure() -> None:
+    from polarinterp.testing import ConformanceError, check_backend
+
+    Crashy, Flat = _backends()
+    with pytest.raises(ConformanceError, match=r"poisson backend 'crashy': its poisson checks "
+                                               r"raised SolverError: .*exactly singular"):
+        check_backend(Crashy)
+    with pytest.raises(ConformanceError, match="its factor's solve returned shape"):
+        check_backend(Flat)
