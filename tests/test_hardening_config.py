@@ -79,6 +79,10 @@ def _both(tmp_path: Path, cfg: Path, capsys, pattern: str) -> None:
             GOOD.replace("face: 0,", "face: 99999999999999999999999,"),
             r"face 99999999999999999999999 (is )?out of range \(the mesh has 80 faces\)",
         ),
+        (GOOD.replace("angle: 0.5", "vector: [0, 0, 0]"),
+         r"keyframes\[1\].design.constraints: vector of face 0 is zero$"),
+        (GOOD.replace("{face: 0, angle: 0.5}", "{face: 3, angle: 0.5}, {face: 3, angle: 1.0}"),
+         r"keyframes\[1\].design.constraints: face 3 is given twice$"),
     ],
 )
 def test_bad_values_are_refused_by_validate_and_run(
@@ -130,6 +134,36 @@ def test_config_fifo_and_device_are_refused(tmp_path: Path, capsys) -> None:
     _one_line(capsys, main(["run", str(link), "-o", str(tmp_path / "o")]), r"character device")
     with pytest.raises(ConfigValidationError, match=r"a directory, not a regular file"):
         load_config(tmp_path)
+
+
+@pytest.mark.parametrize(
+    ("var", "value", "pattern"),
+    [
+        ("POLARINTERP_FACTOR_BUDGET_MB", value, r"environment variable "
+         r"POLARINTERP_FACTOR_BUDGET_MB='[^']*' must be a number of MiB between 0 and 2\^40$")
+        for value in ("abc", "nan", "inf", "-inf", "1e400", "-5")
+    ] + [
+        (var, "99999999999999999999999", rf"environment variable {var}='9+' must be a positive "
+         r"integer \(bytes\) of at most 4611686018427387904 \(2\^62\)$")
+        for var in ("POLARINTERP_MAX_CONFIG_BYTES",)  # the input limit: below
+    ],
+)  # fmt: skip
+def test_bad_environment_limits_are_one_line(tmp_path: Path, capsys, monkeypatch, var: str,
+                                             value: str, pattern: str) -> None:  # fmt: skip
+    monkeypatch.setenv(var, value)
+    _both(tmp_path, _cfg(tmp_path, GOOD), capsys, pattern)
+
+
+def test_an_input_limit_too_large_to_read_is_refused(monkeypatch) -> None:
+    from polarinterp.errors import InputError
+    from polarinterp.io.files import MAX_LIMIT, input_limit
+
+    monkeypatch.setenv("POLARINTERP_MAX_INPUT_BYTES", str(MAX_LIMIT))
+    assert input_limit() == MAX_LIMIT
+    monkeypatch.setenv("POLARINTERP_MAX_INPUT_BYTES", str(MAX_LIMIT + 1))
+    with pytest.raises(InputError, match=r"POLARINTERP_MAX_INPUT_BYTES='\d+' must be a positive "
+                                         r"integer \(bytes\) of at most"):  # fmt: skip
+        input_limit()
 
 
 def test_config_size_limit(tmp_path: Path, monkeypatch) -> None:

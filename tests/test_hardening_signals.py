@@ -86,11 +86,12 @@ def test_sigterm_keeps_existing_output(setup, seed: int) -> None:
     out = parent / "out"
     out.mkdir()
     (out / "keep.txt").write_text("precious")
+    (out / ".polarinterp").write_text('{"command": "run"}\n')  # an earlier run's output
     proc = _start(cfg, out, "--overwrite")
     err = _kill_mid_run(proc, parent, signal.SIGTERM, random.Random(seed))
     assert proc.returncode == 143, err
     assert sorted(p.name for p in parent.iterdir()) == ["out"]
-    assert [p.name for p in out.iterdir()] == ["keep.txt"]
+    assert sorted(p.name for p in out.iterdir()) == [".polarinterp", "keep.txt"]
     assert (out / "keep.txt").read_text() == "precious"
 
 
@@ -100,6 +101,7 @@ def test_sigkill_debris_is_removed_by_the_next_run(setup, seed: int) -> None:
     out = parent / "out"
     out.mkdir()
     (out / "keep.txt").write_text("precious")
+    (out / ".polarinterp").write_text('{"command": "run"}\n')  # an earlier run's output
     proc = _start(cfg, out, "--overwrite")
     _kill_mid_run(proc, parent, signal.SIGKILL, random.Random(seed))
     assert proc.returncode == -signal.SIGKILL
@@ -115,7 +117,7 @@ def test_sigkill_debris_is_removed_by_the_next_run(setup, seed: int) -> None:
     assert len(lines) == 1 and lines[0].startswith("polarinterp: warning: "), nxt.stderr
     assert "cleaned up after interrupted runs" in lines[0] and debris[0] in lines[0]
     assert sorted(p.name for p in parent.iterdir()) == ["other", "out"]
-    assert [p.name for p in out.iterdir()] == ["keep.txt"]
+    assert sorted(p.name for p in out.iterdir()) == [".polarinterp", "keep.txt"]
     assert os.path.isfile(parent / "other" / "report.json")
 
 

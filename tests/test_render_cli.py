@@ -140,6 +140,34 @@ def test_existing_output_is_refused(capsys, run_dir, tmp_path) -> None:
     )
 
 
+def test_overwrite_never_deletes_the_run_it_renders(capsys, run_dir, tmp_path) -> None:
+    run = copy_run(run_dir, tmp_path)
+    before = sorted(p.name for p in run.iterdir())
+    for out in (run, run.parent):  # the run itself, or a directory holding it
+        fails(capsys, ["render", str(run), "-o", str(out), "--overwrite", "--frames", "none",
+                       "--plots"], match="would delete this command's input")  # fmt: skip
+    assert sorted(p.name for p in run.iterdir()) == before
+
+
+def test_a_camera_file_is_read_only_when_it_is_a_small_regular_file(capsys, run_dir,
+                                                                    tmp_path) -> None:  # fmt: skip
+    fifo = tmp_path / "cam.json"
+    os.mkfifo(fifo)
+    for cam, what in (("/dev/zero", "a character device"), (str(fifo), "a FIFO (named pipe)"),
+                      (str(tmp_path), "a directory")):  # fmt: skip
+        fails(capsys, ["render", str(run_dir), "-o", str(tmp_path / "pics"), "--camera", cam],
+              match=f"{cam}: {what}, not a regular file")  # fmt: skip
+    assert not (tmp_path / "pics").exists()
+
+
+def test_the_picture_of_one_field_needs_overwrite_to_replace(capsys, run_dir, tmp_path) -> None:
+    png = tmp_path / "one.png"
+    png.write_bytes(b"old")
+    fails(capsys, ["render", "icosphere:3", str(run_dir / "field.npz"), "-o", str(png)],
+          match=f"{png}: file exists (use --overwrite to replace it)")  # fmt: skip
+    assert png.read_bytes() == b"old"
+
+
 def test_mp4_without_imageio_ffmpeg(capsys, run_dir, monkeypatch) -> None:
     monkeypatch.setitem(sys.modules, "imageio_ffmpeg", None)
     fails(capsys, ["render", str(run_dir), "--mp4"], match="polarinterp[mp4]", nothing_in=run_dir)

@@ -43,6 +43,7 @@ def example_keyframes():
 
 def test_output_files_are_exactly_the_contract(example_out: Path) -> None:
     assert sorted(p.name for p in example_out.iterdir()) == [
+        ".polarinterp",  # the marker --overwrite looks for
         "field.npz",
         "frames",
         "report.json",
@@ -246,17 +247,57 @@ def test_config_xor_example(capsys, tmp_path: Path) -> None:
 
 def test_existing_outdir_needs_overwrite(capsys, tmp_path: Path) -> None:
     out = tmp_path / "out"
-    out.mkdir()
-    (out / "keep.txt").write_text("x")
+    assert main(["run", "--example", "-o", str(out), "--quiet"]) == 0
+    (out / "notes.txt").write_text("x")  # a run's output directory, with a file added
     assert main(["run", "--example", "-o", str(out), "--quiet"]) == 2
     assert "not empty" in capsys.readouterr().err
-    assert (out / "keep.txt").exists()
+    assert (out / "notes.txt").exists()
     assert main(["run", "--example", "-o", str(out), "--quiet", "--overwrite"]) == 0
     assert sorted(p.name for p in out.iterdir()) == [
+        ".polarinterp",
         "field.npz",
         "report.json",
         "singularities.json",
     ]
+
+
+def test_overwrite_replaces_only_what_a_command_wrote(capsys, tmp_path: Path, monkeypatch) -> None:
+    """--overwrite never deletes a directory polarinterp did not write, the current
+    directory, the command's own inputs, or the target of a symbolic link."""
+    import json
+
+    mine = tmp_path / "mine"
+    mine.mkdir()
+    (mine / "thesis.tex").write_text("precious")
+    assert main(["run", "--example", "-o", str(mine), "--quiet", "--overwrite"]) == 2
+    err = capsys.readouterr().err
+    assert err == (f"polarinterp: error: {mine}: --overwrite replaces only a directory a "
+                   "polarinterp command wrote (it has no .polarinterp file; it holds thesis.tex); "
+                   "remove it yourself or choose another output directory\n")  # fmt: skip
+    assert (mine / "thesis.tex").read_text() == "precious"
+    # the run's own config inside the directory it would replace
+    work = tmp_path / "work"
+    assert main(["run", "--example", "-o", str(work), "--quiet"]) == 0
+    cfg = _write(work, yaml.safe_load(EXAMPLE_YAML))
+    assert main(["run", cfg, "-o", str(work), "--quiet", "--overwrite"]) == 2
+    assert f"would delete this command's input {cfg}" in capsys.readouterr().err
+    assert Path(cfg).is_file()
+    # the current directory (-o . or a parent of it)
+    monkeypatch.chdir(work)
+    for target in (".", str(work)):
+        assert main(["run", "--example", "-o", target, "--quiet", "--overwrite"]) == 2
+        assert "would delete the current directory" in capsys.readouterr().err
+    monkeypatch.chdir(tmp_path)
+    # a symbolic link: refused before any work, nothing written
+    link = tmp_path / "link"
+    link.symlink_to(work)
+    for extra in ([], ["--overwrite"]):
+        assert main(["run", "--example", "-o", str(link), "--quiet", *extra]) == 2
+        assert "is a symbolic link" in capsys.readouterr().err
+        assert link.is_symlink() and Path(cfg).is_file()
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["link", "mine", "work"]  # no debris
+    marker = json.loads((work / ".polarinterp").read_text())
+    assert marker["command"] == "run"
 
 
 def test_output_rawfield_from_the_config(tmp_path: Path) -> None:

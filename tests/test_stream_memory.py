@@ -199,7 +199,7 @@ def test_profile_is_written_into_the_output(tmp_path, monkeypatch, pyinstrument)
     assert main(["run", "--example", "-o", str(out), "-q", "--profile"]) == 0
     names = sorted(p.name for p in out.iterdir())
     want = "profile.html" if pyinstrument else "profile.txt"
-    assert names == sorted(["field.npz", "report.json", "singularities.json", want])
+    assert names == sorted([".polarinterp", "field.npz", "report.json", "singularities.json", want])
     text = (out / want).read_text()
     assert "run_stages" in text and ("pyinstrument" in text.lower() if pyinstrument
                                      else "cumulative" in text)  # fmt: skip

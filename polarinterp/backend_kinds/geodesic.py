@@ -28,6 +28,9 @@ field, :math:`\arg\max_u (d(v)-d(u))/\ell_{vu}` over neighbours with
 approximate field) the rest is a Dijkstra edge path to the source. The result is
 a vertex path whose length is at least the geodesic distance (it is snapped to
 edges), typically a few percent above it.
+
+One concept — the geodesic backend kind: its problem, its prepared solver and the
+abstract backend — hence one module.
 """
 
 from __future__ import annotations

@@ -116,7 +116,9 @@ def register(sub: argparse._SubParsersAction) -> None:
         help="also write plots/*.png of report.json (timings, angle change, "
         "singularities per frame, polar vs baseline)",
     )
-    p.add_argument("--overwrite", action="store_true", help="replace an existing non-empty DIR")
+    p.add_argument("--overwrite", action="store_true",
+                   help="replace an existing output: a DIR a polarinterp render wrote, or the "
+                   ".png of MESH FIELD")
     p.add_argument("-q", "--quiet", action="store_true", help="no progress, no summary line")
     p.set_defaults(func=run)
 
@@ -208,7 +210,11 @@ def _run_mode(args: argparse.Namespace) -> int:
     notes: list[str] = []
     t0 = time.perf_counter()
     show = not args.quiet and sys.stderr.isatty()
-    with atomic_output_dir(dest, overwrite=args.overwrite) as tmp:
+    from polarinterp.render.camera import PRESETS
+
+    camera_file = [args.camera] if args.camera not in PRESETS else []
+    with atomic_output_dir(dest, overwrite=args.overwrite, command="render",
+                           inputs=[outdir, *camera_file]) as tmp:
         with _Bar() if show else contextlib.nullcontext() as bar:
             written = render_run(
                 inp,
@@ -240,6 +246,7 @@ def _run_mode(args: argparse.Namespace) -> int:
 
 
 def _field_mode(args: argparse.Namespace) -> int:
+    from polarinterp.io.atomic import check_destination
     from polarinterp.render.backend import polyscope_offscreen
     from polarinterp.render.inputs import load_single
     from polarinterp.render.pictures import render_field
@@ -252,6 +259,7 @@ def _field_mode(args: argparse.Namespace) -> int:
     dest = Path(args.output) if args.output else Path(field).with_suffix(".png")
     if dest.suffix.lower() != ".png":
         raise InputError(f"{dest}: the picture of one field is a .png file")
+    check_destination(dest, overwrite=args.overwrite)  # the one rule, as design -o
     inp = load_single(mesh_spec, field)
     polyscope_offscreen()
     render_field(inp, dest, opts)

@@ -199,8 +199,11 @@ def run(args: argparse.Namespace) -> int:
         show = not args.quiet and sys.stderr.isatty()
         progress = RichProgress() if show else None
         profile = Profile() if args.profile else None
+        inputs = [] if args.example else [args.config, cfg.mesh.path] + [
+            p for k in cfg.keyframes for p in (k.rawfield, k.npz)]  # never deleted by -o
         with (
-            atomic_output_dir(args.output, overwrite=args.overwrite) as tmp,
+            atomic_output_dir(args.output, overwrite=args.overwrite, command="run",
+                              inputs=[p for p in inputs if p is not None]) as tmp,
             progress or nullcontext(),
         ):
             with profile or nullcontext():

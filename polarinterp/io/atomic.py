@@ -27,17 +27,24 @@ Both also:
 from __future__ import annotations
 
 import contextlib
+import json
 import os
 import shutil
 import tempfile
-from collections.abc import Iterator
+from collections.abc import Iterator, Sequence
 from pathlib import Path
 
 from polarinterp.errors import InputError, OutputError
 from polarinterp.io.files import os_error
 from polarinterp.io.stale import clean_stale, owner_prefix
 
-__all__ = ["atomic_output_dir", "atomic_write_path", "check_destination"]
+__all__ = [
+    "MARKER",
+    "atomic_output_dir",
+    "atomic_write_path",
+    "check_destination",
+    "check_replaceable",
+]
 
 
 def _umask_mode(base: int) -> int:
@@ -166,17 +173,88 @@ def atomic_write_path(
         raise err from None
 
 
+#: The file a command's output directory carries (JSON: the command and polarinterp's
+#: version); ``--overwrite`` replaces only a directory that has one.
+MARKER = ".polarinterp"
+
+
+def _inside(path: Path, root: Path) -> bool:
+    try:
+        path.resolve().relative_to(root.resolve())
+    except (ValueError, OSError):
+        return False
+    return True
+
+
+def check_replaceable(
+    dest: Path, *, inputs: Sequence[str | os.PathLike[str]] = (), marker: bool = True
+) -> None:
+    """Refuse to replace an existing non-empty directory ``dest`` that is not only output.
+
+    ``--overwrite`` deletes the old directory, so it is refused when that would delete
+    the current directory, one of the command's ``inputs`` (its config, mesh, keyframes,
+    the run being rendered), or — with ``marker`` — files no polarinterp command wrote
+    (a directory without the :data:`MARKER` file: ``-o ~`` by mistake).
+
+    Raises
+    ------
+    OutputError
+    """
+    cwd = Path.cwd()
+    if _inside(cwd, dest):
+        raise OutputError(f"{dest}: --overwrite would delete the current directory ({cwd}); "
+                          "choose another output directory")
+    for inp in inputs:
+        p = Path(inp)
+        if _inside(p, dest):
+            raise OutputError(f"{dest}: --overwrite would delete this command's input {p}; "
+                              "choose another output directory")
+    if marker and not (dest / MARKER).is_file():
+        try:
+            names = sorted(e.name for e in dest.iterdir())
+        except OSError as exc:
+            raise os_error(exc, dest) from None
+        shown = ", ".join(names[:3]) + (f" and {len(names) - 3} more" if len(names) > 3 else "")
+        raise OutputError(
+            f"{dest}: --overwrite replaces only a directory a polarinterp command wrote (it has "
+            f"no {MARKER} file; it holds {shown}); remove it yourself or choose another output "
+            "directory"
+        )
+
+
+def _check_symlink(dest: Path) -> None:
+    if dest.is_symlink():
+        raise OutputError(
+            f"{dest}: the output directory is a symbolic link (to {os.readlink(dest)}); give "
+            "the directory itself"
+        )
+
+
 @contextlib.contextmanager
-def atomic_output_dir(path: str | os.PathLike[str], *, overwrite: bool = False) -> Iterator[Path]:
+def atomic_output_dir(
+    path: str | os.PathLike[str],
+    *,
+    overwrite: bool = False,
+    command: str | None = None,
+    inputs: Sequence[str | os.PathLike[str]] = (),
+) -> Iterator[Path]:
     """Yield a temporary directory that becomes ``path`` only if the block succeeds.
 
     Parameters
     ----------
     path : str or PathLike
-        Destination directory. Its parent must exist.
+        Destination directory. Its parent must exist; it must not be a symbolic link.
     overwrite : bool, default False
         If ``path`` is an existing non-empty directory, replace it (only after the block
-        succeeded). Without it such a directory is refused before any work is done.
+        succeeded). Without it such a directory is refused before any work is done. It is
+        refused even so when it holds the current directory or one of ``inputs``, and —
+        with ``command`` — when it lacks the :data:`MARKER` file
+        (:func:`check_replaceable`).
+    command : str, optional
+        The command writing it (``"run"``, ``"render"``): the new directory gets the
+        :data:`MARKER` file naming it, and only such a directory is replaced.
+    inputs : sequence of path
+        The command's input files and directories, never deleted by ``overwrite``.
 
     Yields
     ------
@@ -200,7 +278,10 @@ def atomic_output_dir(path: str | os.PathLike[str], *, overwrite: bool = False) 
     """
     dest = Path(path)
     _check_parent(dest)
+    _check_symlink(dest)
     check_destination(dest, overwrite=overwrite, directory=True)
+    if overwrite and _is_nonempty_dir(dest):
+        check_replaceable(dest, inputs=inputs, marker=command is not None)
     clean_stale(dest.parent, dest.name)
     prefix = owner_prefix(dest.name)
     try:
@@ -209,7 +290,17 @@ def atomic_output_dir(path: str | os.PathLike[str], *, overwrite: bool = False) 
         raise os_error(exc, dest, dest.parent / prefix) from None
     try:
         yield tmp
+        if command is not None:
+            from polarinterp import __version__
+
+            (tmp / MARKER).write_text(
+                json.dumps({"command": command, "polarinterp": __version__}) + "\n",
+                encoding="utf-8",
+            )
+        _check_symlink(dest)
         check_destination(dest, overwrite=overwrite, directory=True)
+        if overwrite and _is_nonempty_dir(dest):
+            check_replaceable(dest, inputs=inputs, marker=command is not None)
         os.chmod(tmp, _umask_mode(0o777))
         if dest.exists():
             backup = Path(

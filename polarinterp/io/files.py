@@ -45,6 +45,9 @@ MAX_INPUT_BYTES: int = 4 << 30
 MAX_CONFIG_BYTES: int = 16 << 20
 """Default size limit of a YAML run config (16 MiB)."""
 
+MAX_LIMIT: int = 1 << 62
+"""Largest size limit the environment variables may set (a read's size must fit an index)."""
+
 _ENV = {"input": "POLARINTERP_MAX_INPUT_BYTES", "config": "POLARINTERP_MAX_CONFIG_BYTES"}
 _DEFAULT = {"input": MAX_INPUT_BYTES, "config": MAX_CONFIG_BYTES}
 
@@ -82,8 +85,9 @@ def input_limit(kind: str = "input") -> int:
         value = int(raw)
     except ValueError:
         value = 0
-    if value < 1:
-        raise InputError(f"environment variable {var}={raw!r} must be a positive integer (bytes)")
+    if not 1 <= value <= MAX_LIMIT:
+        raise InputError(f"environment variable {var}={raw!r} must be a positive integer (bytes) "
+                         f"of at most {MAX_LIMIT} (2^62)")
     return value
 
 
@@ -159,12 +163,19 @@ def read_input_bytes(path: str | os.PathLike[str], *, kind: str = "input") -> by
     InputError
         See :func:`check_input_file`; also read errors and a file that grew past the limit.
     """
-    check_input_file(path, kind=kind)
+    size = check_input_file(path, kind=kind)
     limit = input_limit(kind)
     name = str(path)
     try:
         with open(path, "rb") as fh:
-            data = fh.read(limit + 1)
+            # the size it has (a read of limit + 1 bytes would allocate them up front),
+            # then the rest, if it grew, up to the limit
+            data = fh.read(min(size, limit) + 1)
+            while len(data) <= limit:
+                more = fh.read(min(1 << 24, limit + 1 - len(data)))
+                if not more:
+                    break
+                data += more
     except OSError as exc:
         raise InputError(f"{name}: cannot read ({exc.strerror or exc})") from None
     if len(data) > limit:

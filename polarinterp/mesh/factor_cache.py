@@ -47,6 +47,7 @@ from typing import Any, TypeVar
 
 import numpy as np
 
+from polarinterp.errors import InputError
 from polarinterp.mesh.orderings import OrderingStore
 
 __all__ = ["DEFAULT_BUDGET_BYTES", "ENV_BUDGET", "FactorCache", "factor_bytes", "return_memory"]
@@ -132,6 +133,30 @@ class _Entry:
     builds: int
 
 
+def budget_from_env() -> int:
+    """The factor budget in bytes: ``POLARINTERP_FACTOR_BUDGET_MB`` (MiB, a number ≥ 0)
+    when set, else :data:`DEFAULT_BUDGET_BYTES`.
+
+    Raises
+    ------
+    InputError
+        The variable is set but is not a finite number ≥ 0 (of at most 2⁴⁰ MiB).
+    """
+    raw = os.environ.get(ENV_BUDGET)
+    if raw is None or not raw.strip():
+        return DEFAULT_BUDGET_BYTES
+    try:
+        mib = float(raw)
+    except ValueError:
+        mib = float("nan")
+    if not (0.0 <= mib <= 2.0**40):  # NaN fails too
+        raise InputError(
+            f"environment variable {ENV_BUDGET}={raw!r} must be a number of MiB between 0 and "
+            "2^40"
+        )
+    return int(mib * 2**20)
+
+
 class FactorCache:
     """Named factorisations of one mesh with a memory budget (see the module notes).
 
@@ -144,8 +169,7 @@ class FactorCache:
 
     def __init__(self, budget_bytes: int | None = None) -> None:
         if budget_bytes is None:
-            env = os.environ.get(ENV_BUDGET)
-            budget_bytes = int(float(env) * 2**20) if env else DEFAULT_BUDGET_BYTES
+            budget_bytes = budget_from_env()
         self.budget_bytes = int(budget_bytes)
         #: Keep released factors resident (a study's cached mesh): see the module notes.
         self.retain = False

@@ -225,12 +225,15 @@ def _is_num(x: object) -> bool:
 
 def load_camera(path: str | os.PathLike[str]) -> Camera:
     """Read a camera file (errors name the file and key)."""
+    from polarinterp.io.files import read_input_bytes
+
     p = Path(path)
+    if not p.exists() and not p.is_symlink():
+        raise InputError(f"{p}: camera file not found")
+    data = read_input_bytes(p, kind="config")  # a regular file of at most a config's size
     try:
-        text = p.read_text(encoding="utf-8")
-    except FileNotFoundError:
-        raise InputError(f"{p}: camera file not found") from None
-    except (OSError, UnicodeDecodeError) as err:
+        text = data.decode("utf-8")
+    except UnicodeDecodeError as err:
         raise InputError(f"{p}: cannot read camera file ({err})") from None
     try:
         d = json.loads(text)

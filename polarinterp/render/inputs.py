@@ -167,13 +167,14 @@ def read_frames_npz(path: Path) -> dict[str, np.ndarray]:
 
 
 def _read_json(path: Path) -> Any:
-    if not path.is_file():
-        raise InputError(f"{path}: file not found")
+    from polarinterp.io.files import read_input_bytes
+
+    data = read_input_bytes(path)  # a regular file within the input limit, or one line
     try:
-        return json.loads(path.read_text(encoding="utf-8"))
+        return json.loads(data.decode("utf-8"))
     except json.JSONDecodeError as err:
         raise InputError(f"{path}: not JSON (line {err.lineno}: {err.msg})") from None
-    except (OSError, UnicodeDecodeError) as err:
+    except UnicodeDecodeError as err:
         raise InputError(f"{path}: cannot read ({err})") from None
 
 

@@ -95,25 +95,41 @@ def _design_keyframe(
         except InputError as err:  # the indices: name the key they come from
             raise in_context(err, f"{where}.design") from None
     sd = SmoothestDesign.model_validate(design)
+    align = constraint_angles(mesh, sd.constraints, where)
+    return design_smoothest(mesh, N, align or None, seed=seed)
+
+
+def constraint_angles(mesh: TriMesh, constraints: Any, where: str) -> dict[int, float]:
+    """A smoothest design's alignment constraints as ``{face: angle}`` (radians, in the
+    face's basis), checked as ``run`` and ``validate`` both check them.
+
+    Raises
+    ------
+    InputError
+        A face out of range or given twice, a zero vector or one normal to its face;
+        the message names ``{where}.design.constraints``.
+    """
     align: dict[int, float] = {}
     b1, b2 = mesh.face_bases
-    for c in sd.constraints:
+    key = f"{where}.design.constraints"
+    for c in constraints:
         if not 0 <= c.face < mesh.n_faces:
-            raise InputError(
-                f"{where}.design.constraints: face {c.face} out of range "
-                f"(the mesh has {mesh.n_faces} faces)"
-            )
+            raise InputError(f"{key}: face {c.face} out of range (the mesh has {mesh.n_faces} "
+                             "faces)")  # fmt: skip
+        if c.face in align:
+            raise InputError(f"{key}: face {c.face} is given twice")
         if c.angle is not None:
             align[c.face] = float(c.angle)
-        else:
-            v = np.asarray(c.vector, dtype=float)
-            x, y = float(v @ b1[c.face]), float(v @ b2[c.face])
-            if np.hypot(x, y) <= 1e-12 * max(float(np.linalg.norm(v)), 1e-300):
-                raise InputError(
-                    f"{where}.design.constraints: vector of face {c.face} is normal to the face"
-                )
-            align[c.face] = float(np.arctan2(y, x))
-    return design_smoothest(mesh, N, align or None, seed=seed)
+            continue
+        v = np.asarray(c.vector, dtype=float)
+        norm = float(np.linalg.norm(v))
+        if not norm > 0.0:
+            raise InputError(f"{key}: vector of face {c.face} is zero")
+        x, y = float(v @ b1[c.face]), float(v @ b2[c.face])
+        if np.hypot(x, y) <= 1e-12 * norm:
+            raise InputError(f"{key}: vector of face {c.face} is normal to the face")
+        align[c.face] = float(np.arctan2(y, x))
+    return align
 
 
 def keyframe_field(mesh: TriMesh, f: NRoSyField) -> KeyframeField:

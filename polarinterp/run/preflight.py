@@ -70,7 +70,6 @@ def _check_design(mesh: Any, design: dict[str, Any], N: int, where: str) -> None
 
     from polarinterp.field.prescribe import check_prescribed
     from polarinterp.field.realisable import check_realisable
-    from polarinterp.limits import check_element_id
 
     if design["method"] == "prescribed":
         from polarinterp.config.models import PrescribedDesign
@@ -91,8 +90,10 @@ def _check_design(mesh: Any, design: dict[str, Any], N: int, where: str) -> None
                   if len(given_b) == nb else None)  # fmt: skip
             check_realisable(mesh, N, Iv, Ib)
         return
-    for c in design.get("constraints", []):
-        check_element_id(c["face"], mesh.n_faces, f"{where}.design.constraints: face", "faces")
+    from polarinterp.config.models import SmoothestDesign
+    from polarinterp.run.keyframes import constraint_angles
+
+    constraint_angles(mesh, SmoothestDesign.model_validate(design).constraints, where)
 
 
 def preflight_config(resolved: Any, pm: Any) -> list[Any]:
@@ -111,10 +112,15 @@ def preflight_config(resolved: Any, pm: Any) -> list[Any]:
     """
     from polarinterp.config.errors import ConfigIssue
     from polarinterp.errors import PolarInterpError
+    from polarinterp.mesh.factor_cache import budget_from_env
     from polarinterp.run.assembly import build_mesh
     from polarinterp.run.keyframes import load_keyframe
 
     src = resolved.source
+    try:
+        budget_from_env()  # as run_config does first
+    except PolarInterpError as err:
+        return [ConfigIssue(src, "", str(err))]
     try:
         mesh = build_mesh(resolved.mesh, pm)
         preflight_run(mesh, resolved)

@@ -519,6 +519,7 @@ def run_config(
     """
     from polarinterp.config import ResolvedConfig, load_config, resolve
     from polarinterp.field.smoothest import DESIGN_FACTORS
+    from polarinterp.mesh.factor_cache import budget_from_env
     from polarinterp.registry import get_plugin_manager
     from polarinterp.run.assembly import assemble, build_mesh
     from polarinterp.run.frame_pass import auto_block
@@ -526,6 +527,7 @@ def run_config(
     from polarinterp.run.prefetch import Prefetch, should_prefetch
     from polarinterp.run.preflight import preflight_run
 
+    budget_from_env()  # a bad POLARINTERP_FACTOR_BUDGET_MB: refused before any work
     t_start = time.perf_counter()
     setup: dict[str, float] = {}
     progress = progress or NullProgress()
