@@ -185,6 +185,8 @@ def test_config_size_limit(tmp_path: Path, monkeypatch) -> None:
         (["--smoothest", "--align", "0:nan"], r"--align angles must be finite"),
         (["--theta0", "inf"], r"theta0 \(radians\) must be a finite number"),
         (["--boundary", "0:1"], r"boundary loop 0 does not exist \(the mesh has 0\)"),
+        (["--singularity", "1_0:1"],
+         r"argument --singularity: --singularity must look like ID:INDEX, got '1_0:1'"),
     ],
 )
 def test_design_values(tmp_path: Path, capsys, args: list[str], pattern: str) -> None:

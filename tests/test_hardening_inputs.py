@@ -88,11 +88,33 @@ def test_ply_with_extra_elements_and_properties_reads(tmp_path: Path) -> None:
         ("e.off", "OFF\n-1 1 0\n", r"negative counts"),
         ("f.off", "OFF\n3 1\n0 0 0\n1 0 0\n0 1 0\nx 0 1 2\n", r"bad face size"),
         ("g.off", "OFF\n3 1\n0 0 0\n1 0 0\n0 1 0\n3 0 1 99999999999999999999\n", r"out of range"),
+        ("h.off", "OFF\n3 1\n0 0 0\n1 0 0\n0 1 0\n3 0 1 2\n3 0 2 1\n",
+         r"line 7: data after the 3 vertices and 1 faces the header declares"),
+        ("i.obj", "v 0 0 0\nv 1_0 0 0\nv 0 1 0\nf 1 2 3\n",
+         r"line 2: vertex coordinates are not numbers: '1_0 0 0'"),
+        ("j.obj", "v 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 0_3\n", r"bad face vertex reference '0_3'"),
     ],
 )
 def test_obj_off_counts_and_indices(tmp_path: Path, name: str, text: str, pattern: str) -> None:
     with pytest.raises(InputError, match=pattern):
         load_mesh(_w(tmp_path, name, text))
+
+
+@pytest.mark.parametrize("ext", [".obj", ".off"])
+def test_a_utf8_byte_order_mark_is_text_as_usual(tmp_path: Path, ext: str) -> None:
+    """A BOM before the first record: the same mesh as without it (the OBJ reader used
+    to skip the BOM-prefixed first line, so its faces pointed at other vertices)."""
+    text = ("v 9 9 9\nv 0 0 0\nv 1 0 0\nv 0 1 0\nf 2 3 4\nf 1 2 3\n" if ext == ".obj"
+            else "OFF\n4 2 0\n9 9 9\n0 0 0\n1 0 0\n0 1 0\n3 1 2 3\n3 0 1 2\n")  # fmt: skip
+    V, F = load_mesh(_w(tmp_path, "plain" + ext, text))
+    Vb, Fb = load_mesh(_w(tmp_path, "bom" + ext, b"\xef\xbb\xbf" + text.encode()))
+    assert np.array_equal(V, Vb) and np.array_equal(F, Fb) and V[0].tolist() == [9, 9, 9]
+
+
+def test_rawfield_numbers_with_underscores_are_refused(tmp_path: Path) -> None:
+    p = _w(tmp_path, "u.rawfield", "1 1\n1_0 0 0\n")
+    with pytest.raises(InputError, match=r"u.rawfield: line 2: '1_0' is not a number"):
+        read_rawfield(p)
 
 
 def test_obj_negative_indices_count_back(tmp_path: Path) -> None:

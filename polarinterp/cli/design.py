@@ -21,7 +21,7 @@ def _pair(kind: str, value_type: type = int):
     def parse(text: str) -> tuple[int, float]:
         key, sep, val = text.partition(":")
         try:
-            if not sep:
+            if not sep or "_" in text:  # Python reads 1_0 as 10; not a number here
                 raise ValueError
             return int(key), value_type(val)
         except ValueError:

@@ -54,6 +54,8 @@ def _line_iter(data: bytes) -> Iterator[tuple[int, list[bytes]]]:
 
 def _floats(name: str, no: int, toks: list[bytes], what: str) -> tuple[float, float, float]:
     try:
+        if any(b"_" in t for t in toks):  # Python's 1_0 is no number of these formats
+            raise ValueError
         x, y, z = (float(t) for t in toks)
     except ValueError:
         raise InputError(
@@ -74,6 +76,8 @@ def _polygon_error(name: str, no: int, k: int) -> InputError:
 
 def _int(name: str, no: int, tok: bytes, what: str) -> int:
     try:
+        if b"_" in tok:  # Python's 1_0 is no number of these formats
+            raise ValueError
         return int(tok)
     except ValueError:
         raise InputError(
@@ -179,6 +183,10 @@ def _parse_off(name: str, data: bytes) -> tuple[np.ndarray, np.ndarray]:
                     f"{name}: line {no}: face vertex index {i} is out of range [0, {n_v - 1}]"
                 )
         faces.append((tri[0], tri[1], tri[2]))
+    extra = next(it, None)
+    if extra is not None:
+        raise InputError(f"{name}: line {extra[0]}: data after the {n_v} vertices and {n_f} "
+                         "faces the header declares (wrong counts?)")  # fmt: skip
     return _arrays(verts, faces)
 
 
@@ -227,6 +235,8 @@ def load_mesh(path: str | os.PathLike[str]) -> tuple[np.ndarray, np.ndarray]:
             f"supported: {', '.join(SUPPORTED_MESH_EXTENSIONS)}"
         )
     data = read_input_bytes(p)
+    if ext in (".obj", ".off") and data.startswith(b"\xef\xbb\xbf"):
+        data = data[3:]  # a UTF-8 byte-order mark (some Windows tools write one): text as usual
     if not data.strip():
         raise InputError(f"{name}: empty file")
     if ext in (".obj", ".off"):

@@ -176,6 +176,10 @@ def read_rawfield(
         line = data[: exc.start].count(b"\n") + 1
         raise InputError(f"{name}: line {line}: not UTF-8 text (byte {exc.start})") from None
     lines = text.splitlines()
+    if "_" in text:  # Python reads 1_0 as 10; no number of this format has one
+        at = next(i for i, ln in enumerate(lines) if "_" in ln)
+        tok = next(t for t in lines[at].split() if "_" in t)
+        raise InputError(f"{name}: line {at + 1}: {tok[:30]!r} is not a number")
     numbered = [(i + 1, ln.split()) for i, ln in enumerate(lines) if ln.strip()]
     if not numbered:
         raise InputError(f"{name}: empty file, expected a header line 'N nF'")
