@@ -113,6 +113,17 @@ def test_hostile_yaml_is_one_line(tmp_path: Path, capsys, data: bytes, pattern: 
     _both(tmp_path, _cfg(tmp_path, data), capsys, pattern)
 
 
+def test_exponent_notation_is_a_number_as_in_yaml_1_2(tmp_path: Path, capsys) -> None:
+    from polarinterp.config.yaml_io import load_yaml_text
+
+    got = load_yaml_text("a: [1e-3, 1E5, 1.0e3, -2.5e+2, .5e1, 12, 1.5, 1e, e5, 0x1f]", "x")
+    assert got["a"] == [0.001, 100000.0, 1000.0, -250.0, 5.0, 12, 1.5, "1e", "e5", 31]
+    assert [type(v) for v in got["a"][5:7]] == [int, float]
+    assert main(["validate", str(_cfg(tmp_path, GOOD.replace("angle: 0.5", "angle: 1e-3")))]) == 0
+    _one_line(capsys, main(["validate", str(_cfg(tmp_path, GOOD.replace("N: 4", "N: 4e0")))]),
+              r"N: Input should be a valid integer")  # fmt: skip
+
+
 def test_yaml_merge_keys_are_not_duplicates(tmp_path: Path) -> None:
     text = GOOD.replace(
         "  - design: {method: smoothest}\n",

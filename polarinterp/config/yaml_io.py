@@ -21,6 +21,7 @@ file (and the line where there is one):
 from __future__ import annotations
 
 import os
+import re
 from typing import Any
 
 import yaml
@@ -80,6 +81,16 @@ class _StrictLoader(yaml.SafeLoader):
                     )
                 seen[key] = line
         return super().construct_mapping(node, deep=deep)
+
+
+# YAML 1.1 (PyYAML) reads 1e-3, 1E5 and 1.0e3 as strings: its floats need a dot and a
+# signed exponent. YAML 1.2's core schema reads them as the numbers a user means; ints
+# and the 1.1 floats resolve as before (those resolvers come first).
+_StrictLoader.add_implicit_resolver(
+    "tag:yaml.org,2002:float",
+    re.compile(r"^[-+]?(?:\.[0-9]+|[0-9]+(?:\.[0-9]*)?)[eE][-+]?[0-9]+$"),
+    list("-+.0123456789"),
+)
 
 
 def _count(data: Any, limit: int) -> None:
