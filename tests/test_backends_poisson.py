@@ -338,3 +338,61 @@ def test_catalog_import_does_not_import_optional_modules():
     )
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
     assert out.stdout.strip() == "[]"
+
+
+def test_a_backend_of_real_systems_solves_hermitian_ones_through_the_embedding() -> None:
+    """Without "complex", prepare factorises the real embedding (the factor sees only
+    real matrices) and the solutions are the complex system's; a run-wide backend of
+    real systems serves a smoothest keyframe (it was refused there, after validate)."""
+    import scipy.sparse.linalg as spla
+
+    from polarinterp import hookimpl
+    from polarinterp.backend_kinds.poisson import PoissonInfo
+    from polarinterp.config.load import parse_config
+    from polarinterp.records import BackendRecord
+    from polarinterp.registry import get_plugin_manager
+    from polarinterp.run import run_config
+    from polarinterp.testing.problems import poisson_case
+
+    seen: list[bool] = []
+
+    class _LU:
+        def __init__(self, A):
+            self.lu = spla.splu(A.tocsc())
+
+        def solve(self, B):
+            X = self.lu.solve(B)
+            res = np.linalg.norm(B - self.A @ X, axis=0) / np.linalg.norm(B, axis=0)
+            return X, PoissonInfo(SolveStatus.OPTIMAL, "ok", "real-only", res,
+                                  np.zeros(B.shape[1], dtype=np.int64), 0.0)  # fmt: skip
+
+    class RealOnly(PoissonSolver):
+        name = "real-only"
+        capabilities = frozenset({"spd", "direct"})
+
+        def _factor(self, A, *, check_singular):
+            seen.append(bool(np.iscomplexobj(A.data)))
+            f = _LU(A)
+            f.A = A
+            return f
+
+    case = poisson_case(seed=2, complex_=True)
+    X = RealOnly().prepare(case.A, pin=case.pin).solve(case.B)
+    assert np.iscomplexobj(X) and np.abs(X - case.X).max() < 1e-10
+    assert seen == [False]  # the factor saw the real embedding
+
+    class P:
+        @hookimpl
+        def polarinterp_register_backends(self):
+            return [BackendRecord.from_class(RealOnly)]
+
+    pm = get_plugin_manager(autoload=False, plugins=[("real-only", P())])
+    cfg = parse_config({
+        "mesh": "icosphere:2", "N": 4, "frames": 2,
+        "keyframes": [{"design": {"method": "smoothest"}},
+                      {"design": {"method": "smoothest", "constraints": [{"face": 0,
+                                                                          "angle": 0.5}]}}],
+        "backends": {"poisson": "real-only"},
+    }, source="test")  # fmt: skip
+    res = run_config(cfg, pm=pm, baseline=False)
+    assert res.metrics["singularities_match"] and len(seen) > 1 and not any(seen)

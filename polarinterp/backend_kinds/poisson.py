@@ -135,6 +135,31 @@ def real_embedding(A: sp.spmatrix | sp.sparray) -> sp.csr_matrix:
     return sp.bmat([[Ar, -Ai], [Ai, Ar]], format="csr")
 
 
+class _EmbeddedFactor:
+    """A real factor of :func:`real_embedding` ``(A)`` solving the Hermitian ``A``.
+
+    ``solve(B)`` with complex ``B (m, k)`` solves the embedding for ``[B_r; B_i]`` and
+    returns ``X_r + i X_i``; the residuals are the embedded system's per column (the
+    same relative residual as the complex system's: the embedding is an isometry).
+    """
+
+    def __init__(self, inner: Factor, m: int) -> None:
+        self.inner, self.m = inner, m
+        if hasattr(inner, "solve_unchecked"):
+            self.solve_unchecked = self._solve_unchecked
+
+    def _stack(self, B: NDArray) -> NDArray:
+        return np.ascontiguousarray(np.vstack([B.real, B.imag]), dtype=np.float64)
+
+    def solve(self, B: NDArray) -> tuple[NDArray, PoissonInfo]:
+        X2, info = self.inner.solve(self._stack(B))
+        return X2[: self.m] + 1j * X2[self.m :], info
+
+    def _solve_unchecked(self, B: NDArray) -> NDArray:
+        X2 = self.inner.solve_unchecked(self._stack(B))  # type: ignore[attr-defined]
+        return X2[: self.m] + 1j * X2[self.m :]
+
+
 class PreparedPoisson:
     """A system prepared by :meth:`PoissonSolver.prepare`; call :meth:`solve` many times.
 
@@ -288,7 +313,8 @@ class PoissonSolver(Backend):
     """Abstract Poisson backend (``kind = "poisson"``).
 
     Capabilities used by this kind: ``"spd"`` (symmetric positive definite
-    systems), ``"complex"`` (Hermitian systems), ``"multi_rhs"`` (many columns at
+    systems), ``"complex"`` (Hermitian systems natively; without it :meth:`prepare`
+    solves them through the real embedding), ``"multi_rhs"`` (many columns at
     once, natively), ``"direct"`` (a factorisation), ``"iterative"``, ``"concurrent"``
     (:meth:`prepare` releases the GIL while it factorises, so a factorisation on a
     second thread overlaps Python work: a run then builds the mesh's factors in the
@@ -331,8 +357,12 @@ class PoissonSolver(Backend):
         SolverError
             ``A`` is singular and neither ``pin`` nor ``regularization`` is given,
             or the factorisation failed.
-        PluginError
-            ``A`` is complex and the backend lacks the ``"complex"`` capability.
+
+        Notes
+        -----
+        A complex ``A`` for a backend without the ``"complex"`` capability is factorised
+        as its real symmetric embedding (:func:`real_embedding`, twice the unknowns) and
+        solved through it: every backend solves every system a stage asks for.
         """
         t0 = time.perf_counter()
         note("poisson", self.name, "prepare")
@@ -345,8 +375,9 @@ class PoissonSolver(Backend):
         n = int(A.shape[0])
         is_complex = np.iscomplexobj(A.data) if hasattr(A, "data") else False
         A = sp.csr_matrix(A, dtype=np.complex128 if is_complex else np.float64)
-        if is_complex and "complex" not in self.capabilities:
-            raise PluginError(f"poisson backend '{self.name}' does not solve complex systems")
+        # a Hermitian system for a backend of real systems only: solved through its real
+        # symmetric embedding (real_embedding), so every Poisson backend serves every stage
+        embedded = is_complex and "complex" not in self.capabilities
         if not np.all(np.isfinite(A.data)):
             raise InputError(f"poisson backend '{self.name}': A has non-finite entries")
         scale = float(abs(A).max()) if A.nnz else 0.0
@@ -379,7 +410,11 @@ class PoissonSolver(Backend):
                     "regularization=<eps>"
                 )
         with third_party_errors(self, f"poisson backend '{self.name}'", "factorisation"):
-            factor = self._factor(Aff, check_singular=guarded)
+            if embedded:
+                factor = _EmbeddedFactor(self._factor(real_embedding(Aff),
+                                                      check_singular=guarded), Aff.shape[0])
+            else:
+                factor = self._factor(Aff, check_singular=guarded)
         return PreparedPoisson(
             factor,
             n=n,
