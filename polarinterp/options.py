@@ -3,7 +3,8 @@ availability.
 
 * :class:`NoOptions` — the options model of an implementation that takes none;
 * :func:`coerce_options` — the one validator of an implementation's options (records,
-  stage and backend constructors all call it);
+  stage and backend constructors all call it), and :func:`validate_config_options`, the
+  strict one a config's ``options`` go through (as strict as the rest of a config);
 * :func:`missing_modules` — which optional modules are not installed, checked with
   :func:`importlib.util.find_spec` without importing them, and :func:`install_hint`,
   the one way of saying how to install them;
@@ -36,6 +37,7 @@ __all__ = [
     "option_descriptions",
     "options_schema",
     "options_summary",
+    "validate_config_options",
 ]
 
 
@@ -83,6 +85,29 @@ def coerce_options(
     raise error(
         f"{what}: options must be {model.__name__}, a mapping or None, not {type(options).__name__}"
     )
+
+
+def validate_config_options(model: type[BaseModel], options: Mapping[str, Any]) -> BaseModel:
+    """A config's ``options`` for ``model``, validated strictly, as a config's own keys are.
+
+    pydantic's strict mode on the options as JSON data (what YAML and a resolved config
+    give): ``"20"``, ``20.0`` or ``true`` is no integer, ``"no"`` or ``1`` no boolean,
+    ``"0.25"`` no float — whatever the options model says about strictness — while an
+    integer is a float and a list is a tuple or a set. Options that are not JSON data
+    (non-finite floats, objects given in Python) are validated strictly as Python data.
+
+    Raises
+    ------
+    pydantic.ValidationError
+    """
+    import json
+
+    data = dict(options)
+    try:
+        text = json.dumps(data, allow_nan=False)
+    except (TypeError, ValueError):
+        return model.model_validate(data, strict=True)
+    return model.model_validate_json(text, strict=True)
 
 
 def missing_modules(modules: Iterable[str]) -> tuple[str, ...]:

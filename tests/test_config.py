@@ -277,6 +277,32 @@ def test_misspelt_options(tmp_path, pm) -> None:
     assert lines[0].startswith("outptu: unknown key 'outptu'") and "output" in lines[0]
 
 
+@pytest.mark.parametrize(("key", "value"), [
+    ("presolve", "no"), ("presolve", 1), ("threads", "2"), ("threads", 2.0), ("threads", True),
+    ("time_limit", "10"), ("primal_feasibility_tolerance", True),
+])  # fmt: skip
+def test_implementation_options_are_as_strict_as_the_config(tmp_path, pm, key, value) -> None:
+    """Options are validated as strictly as a config's own keys, whatever the options
+    model says (pydantic would otherwise read 'no' as False, '2' and 2.0 as 2)."""
+    data = dict(BASE, backends={"lp": {"name": "highs-lp", "options": {key: value}}})
+    (line,) = issues_of(tmp_path, data, pm)
+    assert line.startswith(f"backends.lp.options.{key}: input should be a valid "), line
+
+
+def test_strict_options_still_take_what_yaml_gives(tmp_path, pm) -> None:
+    """An integer is a float, a list is a tuple, 1e-9 is a number; a resolved config
+    read back from JSON validates again."""
+    data = dict(BASE, backends={"lp": {"name": "highs-lp", "options": {
+        "time_limit": 10, "primal_feasibility_tolerance": 1e-9, "threads": 1}}},
+        stages={"splatter": {"name": "geodesic", "options": {"loop_times": [0.2, 0.8]}}})
+    resolved = resolve(load_config(write(tmp_path, data, "ok.yaml")), pm)
+    assert resolved.backends["lp"].options["time_limit"] == 10.0
+    assert resolved.stages["splatter"].options["loop_times"] == [0.2, 0.8]
+    dumped = json.loads(json.dumps(resolved.to_run_config().model_dump(mode="json")))
+    again = resolve(parse_config(dumped, source="back"), pm)
+    assert again.stages["splatter"].options == resolved.stages["splatter"].options
+
+
 def test_wrong_types(tmp_path, pm) -> None:
     data = dict(BASE, N="four", keyframes=[{"design": {"method": "prescribed",
                                                        "singularities": [{"vertex": -1,

@@ -43,6 +43,7 @@ from polarinterp.config.resolved import (
     ResolvedStage,
 )
 from polarinterp.errors import PluginError
+from polarinterp.options import validate_config_options
 from polarinterp.records import (
     BACKEND_KINDS,
     STAGE_KINDS,
@@ -70,7 +71,7 @@ class _Issues:
         options: Mapping[str, Any],
     ) -> dict[str, Any] | None:
         try:
-            return model.model_validate(dict(options)).model_dump(mode="json")
+            return validate_config_options(model, options).model_dump(mode="json")
         except ValidationError as err:
             self.items.extend(issues_from_validation_error(
                 err, file=self.file, model=model, prefix=loc, unknown_key_label="option"
@@ -370,7 +371,7 @@ def _resolve_mesh(
             except (PluginError, StopIteration):
                 first = None
         if first is not None and first not in options:
-            options[first] = param
+            options[first] = _scalar(param)
     try:
         rec = pm.mesh(name)
     except PluginError:
@@ -384,6 +385,19 @@ def _resolve_mesh(
     if opts is None:
         return None
     return ResolvedMesh(name=name, options=opts, provider=ProviderInfo.of(rec.provider))
+
+
+def _scalar(text: str) -> Any:
+    """The value ``RES`` of ``name:RES`` spells, as the same text in YAML would be read
+    (``3`` an integer, ``0.5`` a float, anything else the text itself)."""
+    from polarinterp.config.yaml_io import load_yaml_text
+
+    try:
+        value = load_yaml_text(text, "mesh") if text.strip() else text
+    except ConfigValidationError:
+        return text
+    return value if isinstance(value, (int, float, str)) and not isinstance(value, bool) \
+        else text
 
 
 def _has_mesh(pm: Any, name: str) -> bool:
