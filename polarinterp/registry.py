@@ -165,6 +165,11 @@ class PolarInterpPluginManager(pluggy.PluginManager):
         super().__init__(hookspecs.PROJECT)
         self.add_hookspecs(hookspecs)
         self.failed: dict[str, FailedPlugin] = {}
+        #: Entry points skipped because POLARINTERP_DISABLE_PLUGINS names them (or their
+        #: distribution), by entry-point name.
+        self.disabled: dict[str, Provider] = {}
+        #: Whether entry-point plugins were loaded at all (POLARINTERP_DISABLE_PLUGIN_AUTOLOAD).
+        self.autoloaded = False
         self._providers: dict[str, Provider] = {}
         self._order: dict[str, int] = {}
         self._api: dict[str, str] = {}
@@ -298,6 +303,7 @@ class PolarInterpPluginManager(pluggy.PluginManager):
         (a failure of phase ``conflict`` under that name, naming both).
         """
         disabled = set(disabled)
+        self.autoloaded = True
         for name in disabled:
             self.set_blocked(name)
         declared: dict[str, list[tuple[Any, Provider]]] = {}
@@ -311,6 +317,7 @@ class PolarInterpPluginManager(pluggy.PluginManager):
                 entry_point=f"{ep.name} = {ep.value}",
             )
             if self.is_blocked(ep.name) or (dist_name is not None and dist_name in disabled):
+                self.disabled[ep.name] = provider
                 continue
             declared.setdefault(ep.name, []).append((ep, provider))
         found: list[tuple[Any, Provider]] = []
@@ -466,9 +473,23 @@ class PolarInterpPluginManager(pluggy.PluginManager):
 
     def _unknown(self, what: str, name: str, choices: Iterable[str]) -> PluginError:
         msg = f"unknown {what} '{name}' — {choose_one_of(name, choices)}"
-        if self.failed:
-            msg += "; note: " + "; ".join(str(f) for f in self.failed.values())
-        return PluginError(msg)
+        return PluginError(msg + self.notes())
+
+    def disabled_as(self, name: str) -> Provider | None:
+        """The skipped entry point whose entry-point or distribution name is ``name``."""
+        for ep, provider in self.disabled.items():
+            if name in (ep, provider.distribution):
+                return provider
+        return None
+
+    def notes(self) -> str:
+        """``"; note: …"`` naming what might have provided a missing name: failed
+        plugins, plugins disabled by POLARINTERP_DISABLE_PLUGINS (empty if none)."""
+        parts = [str(f) for f in self.failed.values()]
+        if self.disabled:
+            names = sorted({p.distribution or p.plugin for p in self.disabled.values()})
+            parts.append(f"disabled by {DISABLE_ENV}: {', '.join(names)}")
+        return "; note: " + "; ".join(parts) if parts else ""
 
     def backend(self, kind: str, name: str) -> BackendRecord:
         """The backend record ``name`` of ``kind``.

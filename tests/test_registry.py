@@ -516,3 +516,38 @@ def test_stage_options_errors_are_typed() -> None:
     with pytest.raises(ConfigError, match="iterations"):
         DoubleSync({"iterations": 0})
     assert DoubleSync({"iterations": 3}).options.iterations == 3
+
+
+def test_a_disabled_or_not_autoloaded_plugin_is_named_as_such(tmp_path, monkeypatch) -> None:
+    from polarinterp.config import ConfigValidationError, parse_config, resolve
+
+    src = ("from polarinterp import hookimpl\n"
+           "from polarinterp.records import BackendRecord\n"
+           "@hookimpl\ndef polarinterp_register_backends():\n"
+           "    return [BackendRecord(name='off-lp', kind='lp', factory=dict)]\n")  # fmt: skip
+    write_fake_distribution(tmp_path, "off-dist", "1.0", {"offep": "off_mod"}, {"off_mod.py": src})
+    monkeypatch.syspath_prepend(str(tmp_path))
+    monkeypatch.delenv(AUTOLOAD_ENV, raising=False)
+    cfg = parse_config({
+        "mesh": "icosphere", "N": 4, "frames": 2, "plugins": ["off-dist"],
+        "keyframes": [{"design": {"method": "smoothest"}}, {"design": {"method": "smoothest"}}],
+        "backends": {"lp": "off-lp"},
+    }, source="c.yaml")  # fmt: skip
+    for value in ("off-dist", "offep"):  # by distribution or entry-point name
+        monkeypatch.setenv(DISABLE_ENV, value)
+        pm = get_plugin_manager()
+        assert pm.disabled_as("off-dist") is not None and pm.disabled_as("offep") is not None
+        with pytest.raises(ConfigValidationError) as err:
+            resolve(cfg, pm)
+        text = str(err.value)
+        assert ("c.yaml: plugins[0]: plugin 'off-dist' (off-dist 1.0 (entry point 'offep')) is "
+                f"disabled by {DISABLE_ENV} — remove it from {DISABLE_ENV}") in text
+        assert "unknown lp backend 'off-lp'" in text and f"disabled by {DISABLE_ENV}: off-dist" \
+            in text
+    monkeypatch.delenv(DISABLE_ENV)
+    monkeypatch.setenv(AUTOLOAD_ENV, "1")
+    off = rf"plugin 'off-dist' is not loaded: third-party plugins are off \({AUTOLOAD_ENV}"
+    with pytest.raises(ConfigValidationError, match=off):
+        resolve(cfg, get_plugin_manager())
+    monkeypatch.delenv(AUTOLOAD_ENV)
+    assert resolve(cfg, get_plugin_manager()).backends["lp"].name == "off-lp"

@@ -51,7 +51,13 @@ from polarinterp.records import (
     StageRecord,
     backend_label,
 )
-from polarinterp.registry import PolarInterpPluginManager, choose_one_of, get_plugin_manager
+from polarinterp.registry import (
+    AUTOLOAD_ENV,
+    DISABLE_ENV,
+    PolarInterpPluginManager,
+    choose_one_of,
+    get_plugin_manager,
+)
 
 __all__ = ["load_resolved", "resolve", "resolve_choices", "validate_files"]
 
@@ -80,9 +86,7 @@ class _Issues:
 
 
 def _failed_note(pm: PolarInterpPluginManager) -> str:
-    if not pm.failed:
-        return ""
-    return "; note: " + "; ".join(str(f) for f in pm.failed.values())
+    return pm.notes()
 
 
 def _resolve_backend(
@@ -323,6 +327,12 @@ def _check_plugins(issues: _Issues, pm: PolarInterpPluginManager, names: list[st
         failed = pm.failure(name)
         if failed is not None:
             issues.add(("plugins", i), str(failed), "fix or reinstall it")
+        elif name not in known and pm.disabled_as(name) is not None:
+            issues.add(("plugins", i), f"plugin '{name}' ({pm.disabled_as(name)}) is disabled by "
+                       f"{DISABLE_ENV}", f"remove it from {DISABLE_ENV}")  # fmt: skip
+        elif name not in known and not pm.autoloaded:
+            issues.add(("plugins", i), f"plugin '{name}' is not loaded: third-party plugins are "
+                       f"off ({AUTOLOAD_ENV} is set)", f"unset {AUTOLOAD_ENV}")  # fmt: skip
         elif name not in known:
             issues.add(("plugins", i), f"plugin '{name}' is not installed",
                        choose_one_of(name, third) if third else "install it (pip install …)")
