@@ -168,8 +168,8 @@ class PolarInterpPluginManager(pluggy.PluginManager):
         #: Entry points skipped because POLARINTERP_DISABLE_PLUGINS names them (or their
         #: distribution), by entry-point name.
         self.disabled: dict[str, Provider] = {}
-        #: Whether entry-point plugins were loaded at all (POLARINTERP_DISABLE_PLUGIN_AUTOLOAD).
-        self.autoloaded = False
+        #: Whether POLARINTERP_DISABLE_PLUGIN_AUTOLOAD kept every entry-point plugin out.
+        self.autoload_off_by_env = False
         self._providers: dict[str, Provider] = {}
         self._order: dict[str, int] = {}
         self._api: dict[str, str] = {}
@@ -303,7 +303,6 @@ class PolarInterpPluginManager(pluggy.PluginManager):
         (a failure of phase ``conflict`` under that name, naming both).
         """
         disabled = set(disabled)
-        self.autoloaded = True
         for name in disabled:
             self.set_blocked(name)
         declared: dict[str, list[tuple[Any, Provider]]] = {}
@@ -761,6 +760,7 @@ def get_plugin_manager(
         pm.load_builtins(None if builtins is True else list(builtins))
     if autoload is None:
         autoload = not _truthy(os.environ.get(AUTOLOAD_ENV))
+        pm.autoload_off_by_env = not autoload
     if disabled is None:
         disabled = [n.strip() for n in os.environ.get(DISABLE_ENV, "").split(",") if n.strip()]
     if autoload:

@@ -330,7 +330,7 @@ def _check_plugins(issues: _Issues, pm: PolarInterpPluginManager, names: list[st
         elif name not in known and pm.disabled_as(name) is not None:
             issues.add(("plugins", i), f"plugin '{name}' ({pm.disabled_as(name)}) is disabled by "
                        f"{DISABLE_ENV}", f"remove it from {DISABLE_ENV}")  # fmt: skip
-        elif name not in known and not pm.autoloaded:
+        elif name not in known and pm.autoload_off_by_env:
             issues.add(("plugins", i), f"plugin '{name}' is not loaded: third-party plugins are "
                        f"off ({AUTOLOAD_ENV} is set)", f"unset {AUTOLOAD_ENV}")  # fmt: skip
         elif name not in known:
