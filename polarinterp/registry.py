@@ -336,7 +336,8 @@ class PolarInterpPluginManager(pluggy.PluginManager):
             try:
                 plugin = ep.load()
             except Exception as err:  # a broken third-party plugin must not stop the run
-                self._fail(ep.name, provider, f"{type(err).__name__}: {err}", phase="import")
+                self._fail(ep.name, provider, f"{type(err).__name__}: {err}{_where(err)}",
+                           phase="import")  # fmt: skip
                 continue
             if self.register_plugin(plugin, name=ep.name, provider=provider) is not None:
                 count += 1
@@ -410,7 +411,7 @@ class PolarInterpPluginManager(pluggy.PluginManager):
                         f"{type(err).__name__}: {err}"
                     ) from err
                 reason = str(err) if isinstance(err, PluginError) else (
-                    f"{hook_name} raised {type(err).__name__}: {err}"
+                    f"{hook_name} raised {type(err).__name__}: {err}{_where(err)}"
                 )
                 self._fail(impl.plugin_name, provider, reason, phase="registration")
                 super().unregister(name=impl.plugin_name)
@@ -703,6 +704,21 @@ def _conflict(recs: Sequence[BackendRecord | StageRecord | MeshRecord]) -> NameC
     )
     return NameConflict(kind=kind, name=first.name, label=first.label, providers=providers,
                         message=message)  # fmt: skip
+
+
+def _where(err: BaseException) -> str:
+    """``" (at pkg/module.py:12)"``: the innermost frame of ``err`` outside Python's
+    import machinery and polarinterp — where a plugin's own code failed ("" if none)."""
+    import traceback
+
+    here = os.path.dirname(os.path.abspath(__file__))
+    for frame in reversed(traceback.extract_tb(err.__traceback__)):
+        name = frame.filename
+        if name.startswith("<") or "importlib" in name or os.path.abspath(name).startswith(here):
+            continue
+        parts = os.path.normpath(name).split(os.sep)
+        return f" (at {'/'.join(parts[-2:])}:{frame.lineno})"
+    return ""
 
 
 def code_of(factory: Any) -> str:

@@ -158,7 +158,8 @@ def test_plugins_lists_a_broken_plugin_as_failed(tmp_path, monkeypatch, capsys) 
     assert "broken-dist 0.3" in out[1]
     assert run(["plugins", "--json", "--type", "failed"]) == 0
     row = json.loads(capsys.readouterr().out)[0]
-    assert row["description"] == "ImportError: needs libfoo"
+    assert row["description"].startswith("ImportError: needs libfoo (at ")
+    assert row["description"].endswith("/broken_cli_mod.py:1)")  # where the plugin failed
 
 
 def test_validate_reports_broken_plugins_as_one_warning_line(tmp_path, monkeypatch,
@@ -176,7 +177,8 @@ def test_validate_reports_broken_plugins_as_one_warning_line(tmp_path, monkeypat
     assert run(["validate", str(good)]) == 0
     err = capsys.readouterr().err.splitlines()
     assert err == ["polarinterp: warning: broken-dist 0.3 (entry point 'broken') failed to "
-                   "import: ImportError: needs libfoo; it is ignored unless a config needs it"]
+                   "import: ImportError: needs libfoo (at site/broken_v_mod.py:1); it is ignored "
+                   "unless a config needs it"]
     assert run(["validate", str(needs)]) == 2
     err = capsys.readouterr().err.splitlines()
     assert err[-1].startswith(f"{needs}: plugins[0]: broken-dist 0.3 (entry point 'broken') "

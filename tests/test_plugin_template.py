@@ -146,7 +146,8 @@ def test_config_needing_the_template_fails_without_it(tmp_path, monkeypatch) -> 
     with pytest.raises(ConfigValidationError) as err:
         resolve(load_config(path), get_plugin_manager())
     text = str(err.value)
-    assert "plugins[0]: plugin 'polarinterp-template' is not installed" in text
+    assert ("plugins[0]: plugin 'polarinterp-template' is not loaded: third-party plugins are "
+            f"off ({AUTOLOAD_ENV} is set)") in text
     assert "stages.matcher.name: unknown matcher 'template'" in text
 
 

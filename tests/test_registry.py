@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import re
 import subprocess
 import sys
 import warnings
@@ -279,10 +280,10 @@ def test_third_party_hook_that_raises_is_a_failed_plugin() -> None:
         names = [r.name for r in pm.backends("lp")]
     assert "highs-lp" in names
     failure = pm.failed["raising"]
-    assert failure.error == "polarinterp_register_backends raised RuntimeError: boom"
+    assert re.fullmatch(r"polarinterp_register_backends raised RuntimeError: boom "
+                        r"\(at tests/test_registry.py:\d+\)", failure.error), failure.error
     assert failure.phase == "registration"
-    assert str(failure) == ("plugin 'raising' failed to register: "
-                            "polarinterp_register_backends raised RuntimeError: boom")
+    assert str(failure) == f"plugin 'raising' failed to register: {failure.error}"
 
 
 def test_a_plugin_failing_in_one_hook_contributes_nothing() -> None:
