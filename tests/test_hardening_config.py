@@ -165,6 +165,32 @@ def test_bad_environment_limits_are_one_line(tmp_path: Path, capsys, monkeypatch
     _both(tmp_path, _cfg(tmp_path, GOOD), capsys, pattern)
 
 
+@pytest.mark.parametrize(("mesh", "faces"), [
+    ('"torus:100000"', "10,000,000,000"), ('"genus2:100000"', "1,000,000,000,000"),
+    ("{name: genus, options: {genus: 256, resolution: 200}}", "369,760,000"),
+    ('"disk:2000"', "24,000,000"),
+])  # fmt: skip
+def test_a_built_in_mesh_too_large_is_refused_before_it_is_built(tmp_path: Path, capsys,
+                                                                  mesh: str, faces: str) -> None:
+    text = GOOD.replace("mesh: icosphere:1", f"mesh: {mesh}")
+    _both(tmp_path, _cfg(tmp_path, text), capsys,
+          rf"mesh: built-in mesh '.*' would have {faces} faces; built-in meshes have at most "
+          r"16,777,216 \(give a smaller parameter, or a mesh file\)$")  # fmt: skip
+    _one_line(capsys, main(["analyze", "torus:8000", str(tmp_path / "f.npz")]),
+              r"built-in mesh 'torus:8000' would have 64,000,000 faces")  # fmt: skip
+
+
+def test_built_in_face_counts_are_exact() -> None:
+    from polarinterp.mesh import TriMesh
+    from polarinterp.mesh.generate import builtin_faces
+
+    for name, genus, param in [("torus", None, 7), ("torus", None, 10), ("disk", None, 5),
+                               ("annulus", None, 3), ("icosphere", None, 3), ("genus", 2, 3),
+                               ("genus", 3, 4), ("genus", 5, 2), ("torus", None, None)]:
+        spec = f"{name}{genus or ''}" + (f":{param}" if param is not None else "")
+        assert TriMesh.builtin(spec).n_faces == builtin_faces(name, genus, param), spec
+
+
 def test_an_input_limit_too_large_to_read_is_refused(monkeypatch) -> None:
     from polarinterp.errors import InputError
     from polarinterp.io.files import MAX_LIMIT, input_limit

@@ -394,6 +394,30 @@ def genus_surface(g: int, resolution: int = 4) -> tuple[np.ndarray, np.ndarray]:
 _SPEC = re.compile(r"^\s*([a-z]+?)(\d*)\s*(?::\s*(\d+))?\s*$")
 
 
+#: Most faces a built-in mesh may have (checked before it is built: ``torus:100000`` would
+#: ask for ten billion faces). 2²⁴ ≈ 16.8M, sixteen times the 1M-face torus of
+#: ``configs/large.yaml``; larger meshes come from files.
+MAX_BUILTIN_FACES = 1 << 24
+
+
+def builtin_faces(name: str, genus: int | None, param: int | None) -> int | None:
+    """The face count of a built-in mesh spelling, without building it (``None``: an
+    unknown name, left to :func:`builtin_mesh`'s message)."""
+    if name == "genus" and genus is not None:
+        res = param if param is not None else 4
+        return (36 * genus + 28) * res * res
+    if name == "icosphere":
+        return 20 * 4 ** min(param if param is not None else 2, 64)
+    if name == "torus":
+        nu = param if param is not None else 48
+        return 2 * nu * max(3, nu // 2)
+    if name == "disk":
+        return 6 * (param if param is not None else 10) ** 2
+    if name == "annulus":
+        return 128 * (param if param is not None else 8)
+    return None
+
+
 def builtin_mesh(spec: str) -> tuple[np.ndarray, np.ndarray]:
     """Built-in mesh from a short spec.
 
@@ -422,6 +446,12 @@ def builtin_mesh(spec: str) -> tuple[np.ndarray, np.ndarray]:
         raise InputError(f"unknown built-in mesh {spec!r}. {choices}")
     name, num, param = m.group(1), m.group(2), m.group(3)
     arg = int(param) if param is not None else None
+    faces = builtin_faces(name, int(num) if num else None, arg)
+    if faces is not None and faces > MAX_BUILTIN_FACES:
+        raise InputError(
+            f"built-in mesh {spec!r} would have {faces:,} faces; built-in meshes have at most "
+            f"{MAX_BUILTIN_FACES:,} (give a smaller parameter, or a mesh file)"
+        )
     if name == "genus" and num:
         g = int(num)
         if g < 2:

@@ -556,7 +556,13 @@ def run_config(
     background = None  # the stages' mesh factors, built while the keyframes are designed
     try:
         with recording(assembly.usage, "setup"):
-            mesh = (mesh_factory or build_mesh)(resolved.mesh, pm, assembly.backend("poisson"))
+            try:
+                mesh = (mesh_factory or build_mesh)(resolved.mesh, pm,
+                                                    assembly.backend("poisson"))  # fmt: skip
+            except InputError as err:  # a built-in mesh's parameters: name the config's key
+                if resolved.mesh.path is not None or not resolved.source:
+                    raise
+                raise in_context(err, f"{resolved.source}: mesh") from None
             block = int(frame_block) if frame_block else auto_block(mesh.n_faces)
             # interior vertex (polar), memory estimate vs available
             estimate = preflight_run(mesh, resolved, frames=mode, block=block)
