@@ -203,3 +203,21 @@ def test_shipped_studies_validate(name):
     builtin = [c for c in study.cells if not str(c.resolved.mesh.path or "")]
     assert len(builtin) == 4 * len(study.axis(axis).values)  # the four built-in meshes
     assert len(study.cells) + len(study.skipped) == 7 * len(study.axis(axis).values)
+
+
+def test_a_study_with_too_many_cells_is_refused_before_they_are_made(tmp_path) -> None:
+    import time
+
+    from polarinterp.study.model import MAX_CELLS
+
+    t0 = time.perf_counter()
+    with pytest.raises(ConfigValidationError) as err:
+        load_study(write_study(tmp_path, seeds=100_000_000))
+    assert f"seeds: seeds must be between 1 and {MAX_CELLS:,} (one cell each), got 100,000,000" \
+        in str(err.value)
+    axes = {"frames": list(range(2, 202)), "seed": list(range(100))}  # 200 × 100
+    with pytest.raises(ConfigValidationError) as err:
+        load_study(write_study(tmp_path, "grid.yaml", axes=axes))
+    assert ("axes: the study has 20,000 cells (the product of its axes: 200 × 100); at most "
+            "10,000 — split it into several studies, or zip or exclude axes") in str(err.value)
+    assert time.perf_counter() - t0 < 30  # refused up front, not after expanding the cells

@@ -10,15 +10,16 @@ at the base config.
 
 from __future__ import annotations
 
+import math
 from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
 
 from polarinterp.config.errors import ConfigIssue
 from polarinterp.registry import choose_one_of
-from polarinterp.study.expand import Axis
+from polarinterp.study.expand import Axis, factors
 from polarinterp.study.keys import KeyPathError, absolute_paths, check_key, expand_vars
-from polarinterp.study.model import StudyModel
+from polarinterp.study.model import MAX_CELLS, StudyModel
 
 __all__ = ["Collector", "attribute", "cell_files", "check_structure", "load_bases", "read_yaml"]
 
@@ -172,6 +173,14 @@ def check_structure(
     for i, k in enumerate(model.compare or []):
         if k not in by_key:
             col.add(f"compare[{i}]", f"'{k}' is not an axis", choose_one_of(k, keys))
+    if not fatal:  # counted before any cell is made
+        sizes = [len(g[0].values) for g in factors(axes, model.zip)]
+        cells = math.prod(sizes)
+        if cells > MAX_CELLS:
+            col.add("axes", f"the study has {cells:,} cells (the product of its axes: "
+                    + " × ".join(str(n) for n in sizes) + f"); at most {MAX_CELLS:,}",
+                    "split it into several studies, or zip or exclude axes")  # fmt: skip
+            fatal = True
     return bad, (None if fatal else rules)
 
 

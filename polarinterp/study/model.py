@@ -11,9 +11,14 @@ from __future__ import annotations
 
 from typing import Annotated, Any, Literal
 
-from pydantic import BaseModel, ConfigDict, Field, model_validator
+from pydantic import BaseModel, ConfigDict, Field, field_validator, model_validator
 
-__all__ = ["STUDY_KEYS", "AxisValues", "StudyModel"]
+__all__ = ["MAX_CELLS", "STUDY_KEYS", "AxisValues", "StudyModel"]
+
+#: Most cells a study may have (the product of its axes, before ``exclude``): each is a
+#: run, and expanding them costs about 1.5 ms and 40 kB a cell — a larger sweep is split
+#: into several studies.
+MAX_CELLS = 10_000
 
 
 class _Strict(BaseModel):
@@ -96,7 +101,7 @@ class StudyModel(_Strict):
     axes: dict[str, list[Any] | AxisValues] = Field(default_factory=dict)
     zip: list[Annotated[list[str], Field(min_length=2)]] = Field(default_factory=list)
     exclude: list[dict[str, Any]] = Field(default_factory=list)
-    seeds: Annotated[int, Field(ge=1)] | list[int] | None = None
+    seeds: int | list[int] | None = None
     repeats: Annotated[int, Field(ge=1)] = 3
     warmup: Literal["mesh", "cell", "none"] = "mesh"
     cache_meshes: Annotated[int, Field(ge=0)] = 4
@@ -105,6 +110,14 @@ class StudyModel(_Strict):
     compare: list[str] | None = None
     keep_outputs: bool = False
     missing_files: Literal["error", "skip"] = "error"
+
+    @field_validator("seeds")
+    @classmethod
+    def _seed_count(cls, v: int | list[int] | None) -> int | list[int] | None:
+        if isinstance(v, int) and not 1 <= v <= MAX_CELLS:
+            raise ValueError(f"seeds must be between 1 and {MAX_CELLS:,} (one cell each), "
+                             f"got {v:,}")
+        return v
 
     @model_validator(mode="before")
     @classmethod
