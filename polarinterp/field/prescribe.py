@@ -83,6 +83,11 @@ def check_prescribed(
     TopologyError
         Every loop given and the sum is not ``N χ``.
     """
+    if not isinstance(singularities, Mapping):
+        raise InputError(
+            "singularities must be a mapping {vertex: index numerator} (e.g. {12: 1, 40: -1}; "
+            f"{{}} for none), got {type(singularities).__name__}"
+        )
     Iv = _vertex_numerators(mesh, singularities)
     nb = mesh.n_boundary_loops
     given_b = _as_mapping(boundary, nb, "boundary loop")

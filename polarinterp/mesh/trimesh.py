@@ -81,6 +81,9 @@ class TriMesh:
         """A generated mesh by name (``"icosphere:3"``, ``"torus"``, ``"disk"`` …)."""
         from polarinterp.mesh.generate import builtin_mesh
 
+        if not isinstance(spec, str):
+            raise InputError(f"a built-in mesh is named by a string such as 'torus:48', got "
+                             f"{type(spec).__name__}")  # fmt: skip
         V, F = builtin_mesh(spec)
         return cls(V, F, source=f"builtin:{spec}")
 

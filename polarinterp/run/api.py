@@ -138,9 +138,17 @@ def interpolate_keyframes(
         if isinstance(v, bool) or not isinstance(v, (int, np.integer)) or v < 1:
             raise InputError(f"the number of frame intervals n must be an integer >= 1, got {v!r}")
     ns = [int(v) for v in ns]
-    kt = np.arange(nseg + 1, dtype=float) if times is None else np.asarray(times, dtype=float)
-    if kt.shape != (nseg + 1,) or np.any(np.diff(kt) <= 0):
-        raise InputError(f"key times must be {nseg + 1} strictly increasing numbers, got {times!r}")
+    try:
+        kt = np.arange(nseg + 1, dtype=float) if times is None else np.asarray(times, dtype=float)
+    except (TypeError, ValueError):
+        kt = np.full(0, np.nan)
+    if kt.shape != (nseg + 1,) or not np.all(np.isfinite(kt)) or np.any(np.diff(kt) <= 0):
+        raise InputError(f"key times must be {nseg + 1} strictly increasing finite numbers, got "
+                         f"{times!r}")  # fmt: skip
+    from polarinterp.run.memory import check_run_memory
+
+    check_run_memory(mesh.n_vertices, mesh.n_faces, 2 * mesh.genus, sum(ns) + 1,
+                     int(fields[0].N) if len(fields) else 1)  # the frames stay in memory
     pm = pm or get_plugin_manager()
     backends = dict(backends or {})
     rebuild = "poisson" in backends

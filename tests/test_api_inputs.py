@@ -1,0 +1,45 @@
+"""The Python API refuses what the configs refuse: a typed error naming the argument, not
+a result of NaN times, a raw MemoryError or an AttributeError."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from polarinterp.errors import InputError, ResourceError
+from polarinterp.field.design import design_from_indices, design_smoothest
+from polarinterp.mesh import TriMesh
+from polarinterp.run import interpolate, interpolate_keyframes
+
+
+@pytest.fixture(scope="module")
+def case():
+    m = TriMesh.builtin("icosphere:2")
+    return m, design_smoothest(m, 4), design_smoothest(m, 4, {0: 0.5})
+
+
+@pytest.mark.parametrize("times", [[0, np.nan], [0, np.inf], [-np.inf, 1], ["a", "b"], [1, 0],
+                                   [0, 0.5, 1]])  # fmt: skip
+def test_key_times_must_be_increasing_finite_numbers(case, times) -> None:
+    m, f0, f1 = case
+    with pytest.raises(InputError, match="key times must be 2 strictly increasing finite"):
+        interpolate_keyframes(m, [f0, f1], 4, times=times)
+
+
+def test_a_run_too_large_for_memory_is_a_resource_error(case, monkeypatch) -> None:
+    monkeypatch.delenv("POLARINTERP_NO_MEMORY_CHECK", raising=False)
+    m, f0, f1 = case
+    with pytest.raises(ResourceError, match=r"this run needs about .* of memory"):
+        interpolate(m, f0, f1, 10**12)
+
+
+@pytest.mark.parametrize("bad", [None, [1, 2], 3])
+def test_prescribed_singularities_must_be_a_mapping(case, bad) -> None:
+    with pytest.raises(InputError, match=r"singularities must be a mapping \{vertex: index"):
+        design_from_indices(case[0], 1, bad)
+
+
+@pytest.mark.parametrize("bad", [None, 3, ("torus",)])
+def test_a_built_in_mesh_is_named_by_a_string(bad) -> None:
+    with pytest.raises(InputError, match="a built-in mesh is named by a string"):
+        TriMesh.builtin(bad)
