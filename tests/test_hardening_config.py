@@ -191,6 +191,42 @@ def test_built_in_face_counts_are_exact() -> None:
         assert TriMesh.builtin(spec).n_faces == builtin_faces(name, genus, param), spec
 
 
+def test_validate_names_a_design_key_once(tmp_path: Path, capsys) -> None:
+    cfg = _cfg(tmp_path, GOOD.replace("angle: 0.5", "vector: [0, 0, 0]"))
+    line = _one_line(capsys, main(["validate", str(cfg)]), "vector of face 0 is zero")
+    assert line == f"{cfg}: keyframes[1].design.constraints: vector of face 0 is zero"
+
+
+def test_an_unset_environment_variable_in_a_path_is_named(tmp_path: Path, capsys,
+                                                          monkeypatch) -> None:  # fmt: skip
+    monkeypatch.delenv("POLARINTERP_TEST_UNSET", raising=False)
+    cfg = _cfg(tmp_path, GOOD.replace("mesh: icosphere:1", "mesh: ${POLARINTERP_TEST_UNSET}/m.obj"))
+    _both(tmp_path, cfg, capsys, r"mesh file not found: .*\$\{POLARINTERP_TEST_UNSET\}/m.obj "
+          r"\(environment variable POLARINTERP_TEST_UNSET is not set\)$")  # fmt: skip
+
+
+def test_control_characters_never_reach_the_terminal(tmp_path: Path, capsys) -> None:
+    """A key with a newline and an ESC, a file name with a colour code: one line each,
+    the control characters escaped."""
+    cfg = _cfg(tmp_path, GOOD + '"bad\\nkey\\x1b[31m": 1\n')
+    line = _one_line(capsys, main(["validate", str(cfg)]), r"unknown key")
+    assert "\x1b" not in line and "bad key\\x1b[31m" in line
+    name = tmp_path / "x\x1b[31my.yaml"
+    line = _one_line(capsys, main(["run", str(name), "-o", str(tmp_path / "o")]), "not found")
+    assert "\x1b" not in line and "x\\x1b[31my.yaml" in line
+
+
+@pytest.mark.parametrize(("dist", "why"), [("class", "is a Python keyword"),
+                                           ("1abc", "is not a Python identifier"),
+                                           ("polarinterp", "would shadow polarinterp"),
+                                           ("numpy", "would shadow polarinterp")])  # fmt: skip
+def test_new_plugin_refuses_unimportable_package_names(tmp_path: Path, capsys, dist: str,
+                                                        why: str) -> None:  # fmt: skip
+    rc = main(["new-plugin", dist, "--stage", "matcher", "--dir", str(tmp_path / "p")])
+    _one_line(capsys, rc, rf"gives the import package '{dist}', which {why}")
+    assert not (tmp_path / "p").exists()
+
+
 def test_an_input_limit_too_large_to_read_is_refused(monkeypatch) -> None:
     from polarinterp.errors import InputError
     from polarinterp.io.files import MAX_LIMIT, input_limit

@@ -181,9 +181,18 @@ def _signals_as_exceptions(deferred: bool = False) -> Iterator[None]:
             waiter.unblock()
 
 
+def printable(text: str) -> str:
+    """``text`` on one terminal line: whitespace runs (newlines too) as one space, other
+    control characters (ESC of a colour code in a file name, a NUL) as escapes ``\\x1b``."""
+    flat = " ".join(str(text).split())
+    if flat.isprintable():
+        return flat
+    return "".join(c if c.isprintable() else repr(c)[1:-1] for c in flat)
+
+
 def _show_warning(message, category, filename, lineno, file=None, line=None) -> None:
     if issubclass(category, PolarInterpWarning):
-        sys.stderr.write(f"polarinterp: warning: {' '.join(str(message).split())}\n")
+        sys.stderr.write(f"polarinterp: warning: {printable(str(message))}\n")
     else:
         _default_showwarning(message, category, filename, lineno, file, line)
 
@@ -302,7 +311,7 @@ def _report(exc: BaseException) -> int:
     if isinstance(exc, BrokenPipeError) and exc.filename is None and _stdout_gone():
         return _reader_gone()
     if isinstance(exc, PolarInterpError):
-        sys.stderr.write(f"polarinterp: error: {' '.join(str(exc).splitlines())}\n")
+        sys.stderr.write(f"polarinterp: error: {printable(str(exc))}\n")
         return exc.exit_code
     if isinstance(exc, (FloatingPointError, RuntimeWarning)):
         sys.stderr.write(f"polarinterp: error: {_numerical(exc)}\n")

@@ -39,6 +39,7 @@ def run(args: argparse.Namespace) -> int:
     """Validate; exit 0 if every config is valid, else 2."""
     import warnings
 
+    from polarinterp.cli import printable
     from polarinterp.config import ConfigValidationError
     from polarinterp.registry import PluginLoadWarning, get_plugin_manager
 
@@ -48,7 +49,7 @@ def run(args: argparse.Namespace) -> int:
         pm.backends(), pm.stages(), pm.meshes()  # collect now, so failures warn here
     for w in caught:
         if issubclass(w.category, PluginLoadWarning):
-            sys.stderr.write(f"polarinterp: warning: {w.message}\n")
+            sys.stderr.write(f"polarinterp: warning: {printable(str(w.message))}\n")
         else:
             warnings.warn_explicit(w.message, w.category, w.filename, w.lineno)
     report: dict[str, list[str]] = {}
@@ -67,7 +68,7 @@ def run(args: argparse.Namespace) -> int:
     else:
         for path, issues in report.items():  # in argument order, stdout and stderr
             for line in issues:
-                sys.stderr.write(line + "\n")
+                sys.stderr.write(printable(line) + "\n")
             if not issues and not args.quiet:
                 sys.stdout.write(f"{path}: ok\n")
                 sys.stdout.flush()

@@ -12,7 +12,7 @@ from __future__ import annotations
 import os
 import re
 
-__all__ = ["expand_vars"]
+__all__ = ["expand_vars", "unset_note"]
 
 _VAR = re.compile(r"\$\{(\w+)(?::-([^}]*))?\}")
 
@@ -28,3 +28,16 @@ def expand_vars(text: str) -> str:
         return m.group(2) if m.group(2) is not None else m.group(0)
 
     return _VAR.sub(sub, text)
+
+
+def unset_note(text: str) -> str:
+    """``" (environment variable DATA is not set)"`` when ``text`` still holds a
+    ``${DATA}`` whose variable is unset or empty (:func:`expand_vars` leaves it as is), for
+    a "file not found" message; ``""`` otherwise."""
+    names = [m.group(1) for m in _VAR.finditer(text) if m.group(2) is None
+             and not os.environ.get(m.group(1))]  # fmt: skip
+    if not names:
+        return ""
+    listed = ", ".join(dict.fromkeys(names))
+    return f" (environment variable {listed} {'is' if len(names) == 1 else 'are'} not set)"
+

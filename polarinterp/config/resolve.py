@@ -20,6 +20,7 @@ from typing import Any
 
 from pydantic import BaseModel, ValidationError
 
+from polarinterp.config.envvars import unset_note
 from polarinterp.config.errors import (
     ConfigIssue,
     ConfigValidationError,
@@ -350,7 +351,7 @@ def _resolve_mesh(
             issues.add(("mesh",), f"unsupported mesh format {path.suffix or '(none)'!r}",
                        f"choose one of: {', '.join(SUPPORTED_MESH_EXTENSIONS)}")
         elif check_files and not path.is_file():
-            issues.add(("mesh",), f"mesh file not found: {path}")
+            issues.add(("mesh",), f"mesh file not found: {path}{unset_note(str(path))}")
         return ResolvedMesh(path=str(path))
     name = str(config.mesh.name)
     options = dict(config.mesh.options)
@@ -427,7 +428,7 @@ def _resolve_keyframes(
         for attr in ("rawfield", "npz"):
             path = getattr(k, attr)
             if path is not None and check_files and not path.is_file():
-                issues.add(("keyframes", i, attr), f"file not found: {path}")
+                issues.add(("keyframes", i, attr), f"file not found: {path}{unset_note(str(path))}")
         out.append(ResolvedKeyframe(
             t=t,
             frame_index=round(t * config.frames),

@@ -136,5 +136,10 @@ def preflight_config(resolved: Any, pm: Any) -> list[Any]:
             else:
                 load_keyframe(mesh, k, resolved.N, resolved.seed, where)
         except PolarInterpError as err:
-            issues.append(ConfigIssue(src, key, str(err)))
+            msg = str(err)
+            head, sep, rest = msg.partition(": ")
+            if sep and head.startswith(where) and " " not in head:  # it names its key itself
+                issues.append(ConfigIssue(src, head, rest))
+            else:
+                issues.append(ConfigIssue(src, key, msg))
     return issues

@@ -17,6 +17,7 @@ generated package contains — hence one module: the per-kind tables and the fil
 
 from __future__ import annotations
 
+import keyword
 import re
 from dataclasses import dataclass
 from importlib import resources
@@ -74,6 +75,14 @@ class PluginSpec:
                 f"new-plugin: {self.dist!r} is not a distribution name (letters, digits, "
                 "'.', '_', '-'; starting and ending with a letter or digit)"
             )
+        pkg = self.package
+        if not pkg.isidentifier() or keyword.iskeyword(pkg) or pkg in _TAKEN_PACKAGES:
+            why = ("would shadow polarinterp or a package it uses" if pkg in _TAKEN_PACKAGES else
+                   "is a Python keyword" if keyword.iskeyword(pkg) else
+                   "is not a Python identifier")  # fmt: skip
+            raise InputError(f"new-plugin: {self.dist!r} gives the import package {pkg!r}, which "
+                             f"{why}; choose another distribution name, e.g. "
+                             "'polarinterp-<name>'")
         if self.stage is None and self.backend is None:
             raise InputError("new-plugin: give --stage KIND, --backend KIND or both")
         if self.stage is not None and self.stage not in STAGE_KINDS:
@@ -109,6 +118,11 @@ class PluginSpec:
     def impl(self) -> str:
         """The implementation name (stage and backend alike: names are per kind)."""
         return self.name or self.entry
+
+
+#: Import packages a plugin must not be called: it would shadow polarinterp or what it uses.
+_TAKEN_PACKAGES = frozenset({"polarinterp", "numpy", "scipy", "pluggy", "pydantic", "yaml", "igl",
+                             "cvxpy", "highspy", "pyamg", "pytest"})
 
 
 def _builtin_label(stage: str | None, backend: str | None, impl: str) -> str | None:
