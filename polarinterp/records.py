@@ -286,9 +286,11 @@ def _check_options_model(what: str, model: Any) -> None:
     try:
         model()
     except ValidationError as err:
+        missing = [str(e["loc"][0]) for e in err.errors() if e["type"] == "missing" and e["loc"]]
+        named = f": {', '.join(missing)}" if missing else f" ({err.error_count()} field(s))"
         raise PluginError(
             f"{what}: options model {model.__name__} must give every field a default "
-            f"({err.error_count()} field(s) without one)"
+            f"(without one{named})"
         ) from err
 
 

@@ -396,12 +396,11 @@ class PolarInterpPluginManager(pluggy.PluginManager):
         for impl in impls:
             provider = self.provider_of(impl.plugin_name)
             try:
-                produced = list(impl.function() or ())
+                out = impl.function()
+                produced = [out] if isinstance(out, kind) else list(out or ())  # one, or many
                 for rec in produced:
                     if not isinstance(rec, kind):
-                        raise PluginError(
-                            f"{hook_name} returned {type(rec).__name__}, expected {kind.__name__}"
-                        )
+                        raise PluginError(_not_a_record(hook_name, rec, kind))
             except Exception as err:  # a third-party hook that raises is a failed plugin
                 if provider.builtin:
                     if isinstance(err, PluginError):
@@ -704,6 +703,16 @@ def _conflict(recs: Sequence[BackendRecord | StageRecord | MeshRecord]) -> NameC
     )
     return NameConflict(kind=kind, name=first.name, label=first.label, providers=providers,
                         message=message)  # fmt: skip
+
+
+def _not_a_record(hook_name: str, item: Any, kind: type) -> str:
+    """What a registration hook yielded instead of a ``kind`` record, and the fix."""
+    if isinstance(item, type):  # the class itself: its record was meant
+        how = (f"BackendRecord.from_class({item.__name__})" if kind is BackendRecord
+               else f"{item.__name__}.record()")  # fmt: skip
+        return (f"{hook_name} yielded the class {item.__name__}, not a {kind.__name__}: "
+                f"yield {how}")
+    return f"{hook_name} yielded {type(item).__name__}, expected {kind.__name__}"
 
 
 def _where(err: BaseException) -> str:

@@ -552,3 +552,42 @@ def test_a_disabled_or_not_autoloaded_plugin_is_named_as_such(tmp_path, monkeypa
         resolve(cfg, get_plugin_manager())
     monkeypatch.delenv(AUTOLOAD_ENV)
     assert resolve(cfg, get_plugin_manager()).backends["lp"].name == "off-lp"
+
+
+def test_registration_mistakes_say_how_to_fix_them() -> None:
+    from pydantic import ConfigDict
+
+    from polarinterp.stages import Synchronizer
+
+    class Sync(Synchronizer):
+        name = "mine"
+
+        def synchronize(self, problem):  # pragma: no cover - never called
+            raise AssertionError
+
+    class YieldsClass:
+        @hookimpl
+        def polarinterp_register_stages(self):
+            yield Sync
+
+    class ReturnsOne:
+        @hookimpl
+        def polarinterp_register_stages(self):
+            return Sync.record()  # one record, not an iterable: accepted
+
+    with pytest.warns(PluginLoadWarning):
+        pm = get_plugin_manager(autoload=False, plugins=[("yc", YieldsClass())])
+        pm.stages()
+    assert pm.failed["yc"].error == ("polarinterp_register_stages yielded the class Sync, not a "
+                                     "StageRecord: yield Sync.record()")
+    pm = get_plugin_manager(autoload=False, plugins=[("one", ReturnsOne())])
+    assert pm.stage("synchronizer", "mine").provider.plugin == "one"
+
+    class NoDefault(BaseModel):
+        model_config = ConfigDict(extra="forbid")
+        iterations: int
+        damping: float
+
+    with pytest.raises(PluginError, match=r"must give every field a default \(without one: "
+                                          r"iterations, damping\)"):
+        BackendRecord(name="x", kind="lp", factory=dict, options_model=NoDefault)

@@ -1,4 +1,4 @@
-"""``polarinterp new-plugin NAME --stage KIND --backend KIND``: a ready plugin package."""
+"""``polarinterp new-plugin NAME [--stage KIND] [--backend KIND]``: a ready plugin package."""
 
 from __future__ import annotations
 
