@@ -148,17 +148,16 @@ class PolarInterpPluginManager(pluggy.PluginManager):
     """pluggy ``PluginManager`` with typed access to the registered records.
 
     Build it with :func:`get_plugin_manager`. Records are collected lazily (on first
-    access) and cached until another plugin is registered or unregistered.
+    access) and cached until another plugin is registered or unregistered. Names
+    registered by more than one provider (of the same kind or stage) are
+    :meth:`conflicts`: such a name is unusable (an error naming every provider when a
+    config asks for it), every other name works.
 
     Attributes
     ----------
     failed : dict of str to FailedPlugin
         Third-party plugins that failed to import, were refused (plugin API, hooks) or
         whose registration hook raised, by entry-point (or plugin) name.
-
-    Names registered by more than one provider (of the same kind or stage) are
-    :meth:`conflicts`: such a name is unusable (an error naming every provider when a
-    config asks for it), every other name works.
     """
 
     def __init__(self) -> None:
