@@ -650,13 +650,17 @@ class PolarInterpPluginManager(pluggy.PluginManager):
             defaults.setdefault(("backend", b.kind), self.default_backend(b.kind))
         for s in self.stages():
             defaults.setdefault(("stage", s.stage), self.default_stage(s.stage))
-        for b in self.backends():
+        # grouped by kind in the kinds' order (a plugin's backend beside the built-ins of its
+        # kind), registration order within a kind
+        by_kind = sorted(self.backends(), key=lambda r: _order_of(BACKEND_KINDS, r.kind))
+        by_stage = sorted(self.stages(), key=lambda r: _order_of(STAGE_KINDS, r.stage))
+        for b in by_kind:
             rows.append(
                 {"type": "backend", "kind": b.kind, **common(b),
                  "default": defaults[("backend", b.kind)] is b,
                  "capabilities": sorted(b.capabilities)}
             )
-        for s in self.stages():
+        for s in by_stage:
             rows.append(
                 {"type": "stage", "kind": s.stage, **common(s),
                  "default": defaults[("stage", s.stage)] is s,
@@ -702,6 +706,10 @@ def _conflict(recs: Sequence[BackendRecord | StageRecord | MeshRecord]) -> NameC
     )
     return NameConflict(kind=kind, name=first.name, label=first.label, providers=providers,
                         message=message)  # fmt: skip
+
+
+def _order_of(kinds: Sequence[str], kind: str) -> int:
+    return kinds.index(kind) if kind in kinds else len(kinds)
 
 
 def _not_a_record(hook_name: str, item: Any, kind: type) -> str:

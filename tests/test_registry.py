@@ -591,3 +591,12 @@ def test_registration_mistakes_say_how_to_fix_them() -> None:
     with pytest.raises(PluginError, match=r"must give every field a default \(without one: "
                                           r"iterations, damping\)"):
         BackendRecord(name="x", kind="lp", factory=dict, options_model=NoDefault)
+
+
+def test_describe_lists_a_plugins_records_under_their_kind() -> None:
+    pm = get_plugin_manager(autoload=False, plugins=[("mine", _Plugin(_rec("my-lp", "lp")))])
+    kinds = [r["kind"] for r in pm.describe() if r["type"] == "backend"]
+    names = [r["name"] for r in pm.describe() if r["type"] == "backend"]
+    assert kinds == sorted(kinds, key=BACKEND_KINDS.index)  # grouped, in the kinds' order
+    lp = [n for n, k in zip(names, kinds, strict=True) if k == "lp"]
+    assert lp[-1] == "my-lp" and len(lp) > 1  # after the built-in lp backends
