@@ -261,3 +261,33 @@ def test_a_non_zip_npz_never_suggests_pickles(tmp_path: Path) -> None:
     with pytest.raises(InputError) as exc:
         read_frames_npz(p)
     assert "field.npz" in str(exc.value) and "pickle" not in str(exc.value)
+
+
+def test_messages_name_the_dtype_and_never_leak_python_objects(tmp_path: Path) -> None:
+    import struct
+
+    np.savez(tmp_path / "nbool.npz", N=np.array(True), vectors=np.ones((3, 3)))
+    with pytest.raises(InputError, match=r"key 'N' must be one integer, got shape \(\) dtype bool"):
+        read_field_npz(tmp_path / "nbool.npz")
+    np.savez(tmp_path / "mstr.npz", N=np.array(1), vectors=np.ones((3, 3)),
+             magnitudes=np.array(["a", "b", "c"]))  # fmt: skip
+    with pytest.raises(InputError, match=r"'magnitudes' must be a real \(3,\) array, got shape "
+                                         r"\(3,\) dtype <U1"):  # fmt: skip
+        read_field_npz(tmp_path / "mstr.npz")
+    buf = io.BytesIO()
+    with zipfile.ZipFile(buf, "w") as zf:  # a header whose descr is a bare name
+        hdr = b"{'descr': x, 'fortran_order': False, 'shape': (3,), }"
+        hdr = hdr + b" " * (118 - len(hdr)) + b"\n"
+        zf.writestr("N.npy", b"\x93NUMPY\x01\x00" + len(hdr).to_bytes(2, "little") + hdr
+                    + b"\0" * 24)  # fmt: skip
+    p = _w(tmp_path, "hdr.npz", buf.getvalue())
+    with pytest.raises(InputError) as err:
+        read_field_npz(p)
+    assert "object at 0x" not in str(err.value) and "cannot read as .npz" in str(err.value)
+    ply = (b"ply\nformat binary_little_endian 1.0\nelement vertex 3\nproperty float x\n"
+           b"property float y\nproperty float z\nelement face 1\n"
+           b"property list uchar float vertex_indices\nend_header\n")
+    body = struct.pack("<9f", 0, 0, 0, 1, 0, 0, 0, 1, 0) + struct.pack("<B3f", 3, 0, 1, 2.7)
+    with pytest.raises(InputError, match=r"'vertex_indices' holds float numbers; vertex indices "
+                                         r"are integers"):  # fmt: skip
+        load_mesh(_w(tmp_path, "f.ply", ply + body))

@@ -221,3 +221,17 @@ def test_a_study_with_too_many_cells_is_refused_before_they_are_made(tmp_path) -
     assert ("axes: the study has 20,000 cells (the product of its axes: 200 × 100); at most "
             "10,000 — split it into several studies, or zip or exclude axes") in str(err.value)
     assert time.perf_counter() - t0 < 30  # refused up front, not after expanding the cells
+
+
+@pytest.mark.parametrize(("study", "line"), [
+    ({"axes": {"frames": {"values": [2, 3], "labels": ["a"]}}},
+     "axes.frames: 1 labels for 2 values"),
+    ({"seeds": "abc"}, "seeds: input should be a valid integer"),
+    ({"seeds": [1, "x"]}, "seeds[1]: input should be a valid integer"),
+])  # fmt: skip
+def test_union_errors_name_the_key_not_pydantics_member_tags(tmp_path, study, line) -> None:
+    """One line at the key the user wrote (no 'axes.frames.list[any]' or
+    'function-after[…]' from pydantic's union members, no second line for the member the
+    input did not mean)."""
+    issues = [f"{i.path}: {i.message}" for i in _issues(write_study(tmp_path, **study))]
+    assert len(issues) == 1 and issues[0].startswith(line), issues

@@ -10,6 +10,7 @@ Every problem found while loading or resolving a config becomes a
 
 from __future__ import annotations
 
+import re
 import types
 import typing
 from collections.abc import Iterable, Sequence
@@ -129,6 +130,35 @@ def _tag_of(model: Any) -> set[str]:
     return tags
 
 
+def _smart_tag_member(members: tuple[Any, ...], part: str | int) -> Any | None:
+    """The union member a smart-union loc tag names (``"int"``, ``"list[int]"``,
+    ``"constrained-int"``, ``"function-after[_check(), AxisValues]"``, a model's class
+    name), or ``None`` if ``part`` is no such tag (then it is a key)."""
+    if not isinstance(part, str):
+        return None
+    for m in members:
+        if isinstance(m, type) and re.search(rf"\b{re.escape(m.__name__)}\b", part):
+            return m
+    head = re.fullmatch(r"(?:constrained-)?([a-z]+)(?:\[.*\])?", part)
+    if head is not None:
+        for m in members:
+            origin = get_origin(_unwrap(m)) or _unwrap(m)
+            if getattr(origin, "__name__", "") == head.group(1):
+                return m
+    if re.match(r"function-[a-z]+\[", part):
+        return members[0]
+    return None
+
+
+def _drop_union_type_misses(issues: list[tuple[str, str, ConfigIssue]]) -> list[ConfigIssue]:
+    """Of a union's errors at one key, the ones of the member the input meant: a "should be
+    a valid list" beside the model member's own error is dropped."""
+    real = {path for path, etype, _ in issues if not etype.endswith("_type")}
+    return [issue for path, etype, issue in issues
+            if not (etype.endswith("_type") and any(r == path or r.startswith(path + ".")
+                                                    or r.startswith(path + "[") for r in real))]
+
+
 def _walk(root: Any, loc: Loc) -> tuple[list[str | int], Any]:
     """Clean ``loc`` (drop union tags) and return the type of its parent."""
     clean: list[str | int] = []
@@ -144,6 +174,10 @@ def _walk(root: Any, loc: Loc) -> tuple[list[str | int], Any]:
             chosen = next((m for m in members if str(part) in _tag_of(m)), None)
             if chosen is not None:  # a discriminated-union tag: not a key
                 tp = chosen
+                continue
+            smart = _smart_tag_member(members, part)
+            if smart is not None:  # pydantic's tag of a union member (list[int], …): not a key
+                tp = smart
                 continue
             tp = next((m for m in members if isinstance(m, type)
                        and issubclass(m, BaseModel)), members[0])
@@ -205,7 +239,9 @@ def issues_from_validation_error(
     list of ConfigIssue
     """
     issues: list[ConfigIssue] = []
+    tagged: list[tuple[str, str, ConfigIssue]] = []  # (path, error type, issue)
     for e in err.errors(include_url=False):
+        n_before = len(issues)
         loc, parent = _walk(model, e["loc"])
         path = dotted([*prefix, *loc])
         cause = (e.get("ctx") or {}).get("error")
@@ -235,4 +271,5 @@ def issues_from_validation_error(
             if etype not in ("value_error", "assertion_error") and "input" in e:
                 msg = f"{msg[:1].lower()}{msg[1:]} (got {_short(e['input'])})"
             issues.append(ConfigIssue(file, path, msg))
-    return issues
+        tagged.extend((path, etype, issue) for issue in issues[n_before:])
+    return _drop_union_type_misses(tagged)

@@ -30,6 +30,7 @@ field's magnitude (the reader does not renormalise anything). Zero vectors are r
 from __future__ import annotations
 
 import os
+import re
 import struct
 import zipfile
 import zlib
@@ -94,7 +95,8 @@ def _check(
     """Validate the arrays and return them as a :class:`FieldNPZ` (errors name ``name``)."""
     n_arr = np.asarray(N)
     if n_arr.shape not in ((), (1,)) or n_arr.dtype.kind not in "iuf":
-        raise InputError(f"{name}: key 'N' must be one integer, got shape {n_arr.shape}")
+        raise InputError(f"{name}: key 'N' must be one integer, got shape {n_arr.shape} "
+                         f"dtype {n_arr.dtype}")
     n_val = n_arr.reshape(()).item()
     if not np.isfinite(n_val) or float(n_val) != int(n_val) or not 1 <= int(n_val) <= 64:
         raise InputError(f"{name}: key 'N' must be an integer in [1, 64], got {n_val}")
@@ -126,7 +128,8 @@ def _check(
         mags = np.asarray(magnitudes)
         if mags.shape != (nF,) or mags.dtype.kind not in "iuf":
             raise InputError(
-                f"{name}: key 'magnitudes' must be a real ({nF},) array, got shape {mags.shape}"
+                f"{name}: key 'magnitudes' must be a real ({nF},) array, got shape {mags.shape} "
+                f"dtype {mags.dtype}"
             )
         mags = mags.astype(np.float64)
         bad = ~(np.isfinite(mags) & (mags >= 0) & (mags <= MAX_VECTOR_COMPONENT))
@@ -210,7 +213,8 @@ def read_npz_arrays(path: str | os.PathLike[str]) -> dict[str, np.ndarray]:
         zlib.error,  # a corrupt deflate stream
         struct.error,
     ) as exc:
-        msg = " ".join(str(exc).split())[:160]
+        msg = re.sub(r"<[^<>]* object at 0x[0-9a-fA-F]+>", "an expression",
+                     " ".join(str(exc).split()))[:160]  # numpy's header parser names AST nodes
         raise InputError(f"{name}: cannot read as .npz ({msg})") from None
     return arrays
 

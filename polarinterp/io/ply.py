@@ -129,6 +129,10 @@ def parse_ply_header(name: str, data: bytes) -> tuple[str, list[PlyElementSpec],
         raise InputError(f"{name}: PLY header needs 'element vertex' and 'element face'")
     vert = elements[names.index("vertex")]
     face = elements[names.index("face")]
+    for pname, itype, ctype in face.props:
+        if pname in _INDEX_NAMES and ctype is not None and _TYPES[itype][0] == "f":
+            raise InputError(f"{name}: PLY face property {pname!r} holds {itype} numbers; vertex "
+                             "indices are integers")  # fmt: skip
     vprops = {p[0]: p for p in vert.props}
     for axis in ("x", "y", "z"):
         if axis not in vprops or vprops[axis][2] is not None:
