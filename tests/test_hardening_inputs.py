@@ -115,6 +115,10 @@ def test_rawfield_numbers_with_underscores_are_refused(tmp_path: Path) -> None:
     p = _w(tmp_path, "u.rawfield", "1 1\n1_0 0 0\n")
     with pytest.raises(InputError, match=r"u.rawfield: line 2: '1_0' is not a number"):
         read_rawfield(p)
+    p = _w(tmp_path, "c.rawfield", "1 1\n# a comment\n1 0 0\n")
+    with pytest.raises(InputError, match=r"c.rawfield: line 2: a comment; Directional's rawfield "
+                                         r"format has none"):  # fmt: skip
+        read_rawfield(p)
 
 
 def test_obj_negative_indices_count_back(tmp_path: Path) -> None:

@@ -181,6 +181,10 @@ def read_rawfield(
         tok = next(t for t in lines[at].split() if "_" in t)
         raise InputError(f"{name}: line {at + 1}: {tok[:30]!r} is not a number")
     numbered = [(i + 1, ln.split()) for i, ln in enumerate(lines) if ln.strip()]
+    for no, toks in numbered:
+        if toks[0].startswith("#"):
+            raise InputError(f"{name}: line {no}: a comment; Directional's rawfield format has "
+                             "none (remove the line)")  # fmt: skip
     if not numbered:
         raise InputError(f"{name}: empty file, expected a header line 'N nF'")
     hline, head = numbered[0]
