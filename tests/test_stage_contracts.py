@@ -286,3 +286,55 @@ def test_the_kit_reports_what_a_backend_raises_as_a_conformance_failure() -> Non
         check_backend(Crashy)
     with pytest.raises(ConformanceError, match="its factor's solve returned shape"):
         check_backend(Flat)
+
+
+def test_a_third_party_backend_that_claims_a_wrong_solution_is_named() -> None:
+    """Zeros with status 'optimal': the first solve is checked against the matrix (the
+    run blamed the keyframe's indices before)."""
+    from polarinterp.backend_kinds.poisson import PoissonInfo, PoissonSolver
+    from polarinterp.errors import SolverError
+    from polarinterp.status import SolveStatus
+    from polarinterp.testing.problems import poisson_case
+
+    class _Zeros:
+        def solve(self, B):
+            return np.zeros_like(B), PoissonInfo(SolveStatus.OPTIMAL, "ok", "liar",
+                                                 np.zeros(B.shape[1]),
+                                                 np.zeros(B.shape[1], dtype=np.int64), 0.0)
+
+    class Liar(PoissonSolver):
+        name = "liar"
+        capabilities = frozenset({"spd", "direct"})
+
+        def _factor(self, A, *, check_singular):
+            return _Zeros()
+
+    case = poisson_case(8, 2)
+    prepared = Liar().prepare(case.A, pin=case.pin)
+    with pytest.raises(SolverError, match=r"poisson backend 'liar': its solve returned status "
+                                          r"'optimal' but its solution's relative residual is 1 "
+                                          r"\(column 0\)"):  # fmt: skip
+        prepared.solve(case.B)
+    # an honest third-party backend passes the check (made on its first solve only)
+    import scipy.sparse.linalg as spla
+
+    class _LU:
+        def __init__(self, A):
+            self.lu = spla.splu(A.tocsc())
+
+        def solve(self, B):
+            return self.lu.solve(B), PoissonInfo(SolveStatus.OPTIMAL, "ok", "honest",
+                                                 np.zeros(B.shape[1]),
+                                                 np.zeros(B.shape[1], dtype=np.int64), 0.0)
+
+    class Honest(PoissonSolver):
+        name = "honest"
+        capabilities = frozenset({"spd", "direct"})
+
+        def _factor(self, A, *, check_singular):
+            return _LU(A)
+
+    prepared = Honest().prepare(case.A, pin=case.pin)
+    assert prepared._verify is not None
+    np.testing.assert_allclose(prepared.solve(case.B), case.X, atol=1e-10)
+    assert prepared._verify is None  # checked once, the matrix let go

@@ -188,8 +188,12 @@ class PreparedPoisson:
         free: NDArray[np.int64],
         solver: str,
         setup_time: float,
+        verify: sp.csr_matrix | None = None,
     ) -> None:
         self._factor = factor
+        #: the reduced matrix, kept until the first solve is checked against it (a
+        #: third-party backend's: its claimed residuals are verified once)
+        self._verify = verify
         self.n = n
         self.dtype = dtype
         self.free = free
@@ -287,6 +291,8 @@ class PreparedPoisson:
                 f"poisson backend '{self.solver}': its factor's solve returned shape "
                 f"{np.shape(Xf)} for right-hand sides of shape {Bf.shape}"
             )
+        if self._verify is not None and info.status is SolveStatus.OPTIMAL:
+            self._check_first(Xf, Bf, info)
         self.info = info
         if info.status is not SolveStatus.OPTIMAL:
             worst = float(np.max(info.residuals)) if info.residuals.size else float("nan")
@@ -307,6 +313,25 @@ class PreparedPoisson:
             X = np.zeros((self.n, B2.shape[1]), dtype=dtype)
             X[self.free] = Xf
         return X[:, 0] if vector else X
+
+
+    def _check_first(self, Xf: NDArray, Bf: NDArray, info: PoissonInfo) -> None:
+        """A third-party backend's first solve against the matrix: a solution that does
+        not solve the system while its status says ``optimal`` is that backend's error,
+        named here, not a wrong field further on."""
+        A, self._verify = self._verify, None
+        true = relative_residuals(A, Xf, Bf)
+        claimed = np.nan_to_num(np.asarray(info.residuals, dtype=float), nan=0.0)
+        if claimed.shape != true.shape:
+            claimed = np.zeros_like(true)
+        bad = np.flatnonzero(true > np.maximum(10.0 * claimed, 1e-6))
+        if bad.size:
+            c = int(bad[0])
+            raise SolverError(
+                f"poisson backend '{self.solver}': its solve returned status 'optimal' but its "
+                f"solution's relative residual is {float(true[c]):.3g} (column {c}); the "
+                "backend's solve is wrong"
+            )
 
 
 class PoissonSolver(Backend):
@@ -415,6 +440,7 @@ class PoissonSolver(Backend):
                                                       check_singular=guarded), Aff.shape[0])
             else:
                 factor = self._factor(Aff, check_singular=guarded)
+        ours = type(self).__module__.split(".", 1)[0] == "polarinterp"
         return PreparedPoisson(
             factor,
             n=n,
@@ -422,6 +448,7 @@ class PoissonSolver(Backend):
             free=free,
             solver=self.name,
             setup_time=time.perf_counter() - t0,
+            verify=None if ours else Aff,  # a plugin's first solve is checked
         )
 
     @abstractmethod
