@@ -227,12 +227,32 @@ def test_new_plugin_refuses_unimportable_package_names(tmp_path: Path, capsys, d
     assert not (tmp_path / "p").exists()
 
 
+@pytest.mark.parametrize(("mesh", "nu"), [("torus:010", 10), ("torus:8", 8), ("torus:0x10", None),
+                                         ("torus:1_0", None), ("torus:1e1", None)])  # fmt: skip
+def test_a_mesh_names_parameter_is_decimal(tmp_path: Path, mesh: str, nu: int | None) -> None:
+    """``name:RES`` is read as builtin_mesh and the command line read it: decimal digits
+    (``010`` is ten, not YAML 1.1's octal eight); other spellings are refused."""
+    from polarinterp.config import resolve
+
+    cfg = _cfg(tmp_path, GOOD.replace("mesh: icosphere:1", f'mesh: "{mesh}"'))
+    if nu is None:
+        with pytest.raises(ConfigValidationError, match=r"mesh.options.nu: input should be a "
+                                                        r"valid integer"):  # fmt: skip
+            resolve(load_config(cfg))
+    else:
+        assert resolve(load_config(cfg)).mesh.options == {"nu": nu}
+
+
 def test_an_input_limit_too_large_to_read_is_refused(monkeypatch) -> None:
     from polarinterp.errors import InputError
     from polarinterp.io.files import MAX_LIMIT, input_limit
 
     monkeypatch.setenv("POLARINTERP_MAX_INPUT_BYTES", str(MAX_LIMIT))
     assert input_limit() == MAX_LIMIT
+    for bad in ("1_000", "+5", "0x10"):  # Python's int() would take these
+        monkeypatch.setenv("POLARINTERP_MAX_INPUT_BYTES", bad)
+        with pytest.raises(InputError, match="must be a positive integer"):
+            input_limit()
     monkeypatch.setenv("POLARINTERP_MAX_INPUT_BYTES", str(MAX_LIMIT + 1))
     with pytest.raises(InputError, match=r"POLARINTERP_MAX_INPUT_BYTES='\d+' must be a positive "
                                          r"integer \(bytes\) of at most"):  # fmt: skip

@@ -338,3 +338,28 @@ def test_a_third_party_backend_that_claims_a_wrong_solution_is_named() -> None:
     assert prepared._verify is not None
     np.testing.assert_allclose(prepared.solve(case.B), case.X, atol=1e-10)
     assert prepared._verify is None  # checked once, the matrix let go
+
+
+def test_the_real_embedding_of_a_plugins_factor_is_guarded_too() -> None:
+    """A complex system on a backend of real systems: what its factor raises, and a
+    solution of the wrong shape, are named as for a real system."""
+    from polarinterp.errors import SolverError
+    from polarinterp.testing.problems import poisson_case
+
+    _, Flat = _backends()
+    case = poisson_case(seed=2, complex_=True)
+    with pytest.raises(PluginError, match=r"poisson backend 'flat': its factor's solve returned "
+                                          r"shape .* \(the real embedding"):  # fmt: skip
+        Flat().prepare(case.A, pin=case.pin).solve(case.B)
+
+    class RaisingSolve(Flat):
+        name = "raising-solve"
+
+        def _factor(self, A, *, check_singular):
+            f = super()._factor(A, check_singular=check_singular)
+            f.solve = lambda B: (_ for _ in ()).throw(RuntimeError("boom"))
+            return f
+
+    with pytest.raises(SolverError, match=r"poisson backend 'raising-solve': solve raised "
+                                          r"RuntimeError: boom"):  # fmt: skip
+        RaisingSolve().prepare(case.A, pin=case.pin).solve(case.B)

@@ -143,21 +143,30 @@ class _EmbeddedFactor:
     same relative residual as the complex system's: the embedding is an isometry).
     """
 
-    def __init__(self, inner: Factor, m: int) -> None:
-        self.inner, self.m = inner, m
+    def __init__(self, inner: Factor, m: int, label: str = "poisson backend") -> None:
+        self.inner, self.m, self.label = inner, m, label
         if hasattr(inner, "solve_unchecked"):
             self.solve_unchecked = self._solve_unchecked
 
     def _stack(self, B: NDArray) -> NDArray:
         return np.ascontiguousarray(np.vstack([B.real, B.imag]), dtype=np.float64)
 
+    def _unstack(self, X2: NDArray, k: int) -> NDArray:
+        if np.shape(X2) != (2 * self.m, k):  # the inner factor is a plugin's: named
+            raise PluginError(
+                f"{self.label}: its factor's solve returned shape {np.shape(X2)} for "
+                f"right-hand sides of shape {(2 * self.m, k)} (the real embedding of a "
+                "complex system)"
+            )
+        return X2[: self.m] + 1j * X2[self.m :]
+
     def solve(self, B: NDArray) -> tuple[NDArray, PoissonInfo]:
         X2, info = self.inner.solve(self._stack(B))
-        return X2[: self.m] + 1j * X2[self.m :], info
+        return self._unstack(X2, B.shape[1]), info
 
     def _solve_unchecked(self, B: NDArray) -> NDArray:
         X2 = self.inner.solve_unchecked(self._stack(B))  # type: ignore[attr-defined]
-        return X2[: self.m] + 1j * X2[self.m :]
+        return self._unstack(X2, B.shape[1])
 
 
 class PreparedPoisson:
@@ -257,7 +266,8 @@ class PreparedPoisson:
             Bf = B2[self.free]
         out_complex = np.iscomplexobj(Bn) or np.issubdtype(self.dtype, np.complexfloating)
         unchecked = None if checked else getattr(self._factor, "solve_unchecked", None)
-        with third_party_errors(self._factor, f"poisson backend '{self.solver}'", "solve"):
+        owner = getattr(self._factor, "inner", self._factor)  # an embedding's: the backend's
+        with third_party_errors(owner, f"poisson backend '{self.solver}'", "solve"):
             if unchecked is not None:
                 t0 = time.perf_counter()
                 if np.iscomplexobj(Bf) and not np.issubdtype(self.dtype, np.complexfloating):
@@ -437,7 +447,8 @@ class PoissonSolver(Backend):
         with third_party_errors(self, f"poisson backend '{self.name}'", "factorisation"):
             if embedded:
                 factor = _EmbeddedFactor(self._factor(real_embedding(Aff),
-                                                      check_singular=guarded), Aff.shape[0])
+                                                      check_singular=guarded), Aff.shape[0],
+                                         f"poisson backend '{self.name}'")  # fmt: skip
             else:
                 factor = self._factor(Aff, check_singular=guarded)
         ours = type(self).__module__.split(".", 1)[0] == "polarinterp"

@@ -399,16 +399,15 @@ def _resolve_mesh(
 
 
 def _scalar(text: str) -> Any:
-    """The value ``RES`` of ``name:RES`` spells, as the same text in YAML would be read
-    (``3`` an integer, ``0.5`` a float, anything else the text itself)."""
-    from polarinterp.config.yaml_io import load_yaml_text
-
-    try:
-        value = load_yaml_text(text, "mesh") if text.strip() else text
-    except ConfigValidationError:
-        return text
-    return value if isinstance(value, (int, float, str)) and not isinstance(value, bool) \
-        else text
+    """The value ``RES`` of ``name:RES`` spells: decimal digits an integer (``010`` is
+    ten, as ``builtin_mesh`` reads it), a plain decimal fraction a float, anything else
+    the text itself (refused by the options model if it needs a number)."""
+    t = text.strip()
+    if re.fullmatch(r"[0-9]+", t):
+        return int(t)
+    if re.fullmatch(r"[0-9]+\.[0-9]*|\.[0-9]+", t):
+        return float(t)
+    return text
 
 
 def _has_mesh(pm: Any, name: str) -> bool:

@@ -26,6 +26,7 @@ from __future__ import annotations
 
 import errno
 import os
+import re
 import stat
 
 from polarinterp.errors import InputError, OutputError, PolarInterpError, ResourceError
@@ -81,10 +82,7 @@ def input_limit(kind: str = "input") -> int:
     raw = os.environ.get(var)
     if raw is None or raw.strip() == "":
         return _DEFAULT[kind]
-    try:
-        value = int(raw)
-    except ValueError:
-        value = 0
+    value = int(raw.strip()) if re.fullmatch(r"[0-9]+", raw.strip()) else 0  # no 1_000, no -1
     if not 1 <= value <= MAX_LIMIT:
         raise InputError(f"environment variable {var}={raw!r} must be a positive integer (bytes) "
                          f"of at most {MAX_LIMIT} (2^62)")
