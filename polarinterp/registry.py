@@ -174,6 +174,7 @@ class PolarInterpPluginManager(pluggy.PluginManager):
         self._api: dict[str, str] = {}
         self._cache: dict[str, dict[tuple[str, str], Any]] = {}
         self._conflicts: dict[str, dict[tuple[str, str], NameConflict]] = {}
+        self._ordered: dict[str, list[Any]] = {}  # every record, clashing ones too, in order
 
     # -- registration -------------------------------------------------------------------
     def get_canonical_name(self, plugin: object) -> str:
@@ -247,12 +248,14 @@ class PolarInterpPluginManager(pluggy.PluginManager):
                 self._api[reg_name] = str(declared)
         self._cache.clear()
         self._conflicts.clear()
+        self._ordered.clear()
         return result
 
     def unregister(self, plugin: object | None = None, name: str | None = None) -> Any:
         """Unregister a plugin (pluggy semantics) and drop cached records."""
         self._cache.clear()
         self._conflicts.clear()
+        self._ordered.clear()
         return super().unregister(plugin=plugin, name=name)
 
     def load_builtins(self, modules: Sequence[str] | None = None) -> None:
@@ -391,6 +394,7 @@ class PolarInterpPluginManager(pluggy.PluginManager):
         impls = sorted(caller.get_hookimpls(), key=lambda i: self._order.get(i.plugin_name, 0))
         records: dict[tuple[str, str], R] = {}
         clashes: dict[tuple[str, str], list[R]] = {}  # a name more than one provider gives
+        ordered: list[R] = []
         dropped = False
         for impl in impls:
             provider = self.provider_of(impl.plugin_name)
@@ -417,6 +421,7 @@ class PolarInterpPluginManager(pluggy.PluginManager):
                 continue
             for rec in produced:
                 rec = rec.with_provider(provider)
+                ordered.append(rec)
                 if rec.key in clashes:
                     clashes[rec.key].append(rec)
                 elif rec.key in records:
@@ -436,8 +441,10 @@ class PolarInterpPluginManager(pluggy.PluginManager):
         if dropped:  # records of other hooks may hold the dropped plugin's
             self._cache.clear()
             self._conflicts.clear()
+            self._ordered.clear()
         self._cache[hook_name] = records
         self._conflicts[hook_name] = conflicts
+        self._ordered[hook_name] = ordered
         return records
 
     def conflicts(self) -> tuple[NameConflict, ...]:
@@ -447,6 +454,29 @@ class PolarInterpPluginManager(pluggy.PluginManager):
 
     def _conflict_of(self, hook_name: str, key: tuple[str, str]) -> NameConflict | None:
         return self._conflicts.get(hook_name, {}).get(key)
+
+    def conflict(self, kind: str, name: str) -> NameConflict | None:
+        """The conflict of ``name`` among ``kind``'s names (a backend kind, a stage kind
+        or ``"mesh"``), or ``None``."""
+        return next((c for c in self.conflicts() if (c.kind, c.name) == (kind, name)), None)
+
+    def _default_among(self, hook_name: str, match: Callable[[Any], bool], what: str) -> Any:
+        """The default of the records ``match`` selects, clashing ones included: when
+        the rule picks a name two providers give, a :class:`PluginError` (defaulting would
+        otherwise silently pick another implementation than the one a config without
+        this name always got)."""
+        if hook_name == "polarinterp_register_backends":
+            self._backend_map()
+        else:
+            self._stage_map()
+        best = _best([r for r in self._ordered.get(hook_name, []) if match(r) and r.available()])
+        if best is None:
+            return None
+        conflict = self._conflict_of(hook_name, best.key)
+        if conflict is not None:
+            raise PluginError(f"{conflict} (it would be the default {what}: name another, or "
+                              "resolve the conflict)")  # fmt: skip
+        return best
 
     def _backend_map(self) -> dict[tuple[str, str], BackendRecord]:
         return self._collect("polarinterp_register_backends", BackendRecord)
@@ -542,16 +572,30 @@ class PolarInterpPluginManager(pluggy.PluginManager):
 
         The available candidate with the highest ``priority``, then the earliest
         registered (built-ins first, in catalog order). ``None`` if there is none.
+
+        Raises
+        ------
+        PluginError
+            The rule picks a name two providers register (:meth:`conflicts`).
         """
         need = frozenset(required)
-        candidates = [
-            r for r in self.backends(kind) if need <= r.capabilities and r.available()
-        ]
-        return _best(candidates)
+        what = f"{kind} backend" + (f" with {', '.join(sorted(need))}" if need else "")
+        return self._default_among(  # type: ignore[no-any-return]
+            "polarinterp_register_backends",
+            lambda r: r.kind == kind and need <= r.capabilities, what,
+        )
 
     def default_stage(self, stage: str) -> StageRecord | None:
-        """The default implementation of ``stage`` (same rule), or ``None``."""
-        return _best([r for r in self.stages(stage) if r.available()])
+        """The default implementation of ``stage`` (same rule), or ``None``.
+
+        Raises
+        ------
+        PluginError
+            The rule picks a name two providers register (:meth:`conflicts`).
+        """
+        return self._default_among(  # type: ignore[no-any-return]
+            "polarinterp_register_stages", lambda r: r.stage == stage, stage
+        )
 
     # -- instantiation ------------------------------------------------------------------
     def create_backend(
@@ -646,10 +690,17 @@ class PolarInterpPluginManager(pluggy.PluginManager):
             }
 
         defaults: dict[tuple[str, str], Any] = {}
+
+        def default(pick: Callable[[str], Any], kind: str) -> Any:
+            try:
+                return pick(kind)
+            except PluginError:  # the default is a conflicted name: listed as such
+                return None
+
         for b in self.backends():
-            defaults.setdefault(("backend", b.kind), self.default_backend(b.kind))
+            defaults.setdefault(("backend", b.kind), default(self.default_backend, b.kind))
         for s in self.stages():
-            defaults.setdefault(("stage", s.stage), self.default_stage(s.stage))
+            defaults.setdefault(("stage", s.stage), default(self.default_stage, s.stage))
         # grouped by kind in the kinds' order (a plugin's backend beside the built-ins of its
         # kind), registration order within a kind
         by_kind = sorted(self.backends(), key=lambda r: _order_of(BACKEND_KINDS, r.kind))

@@ -239,7 +239,8 @@ def test_commands_work_beside_a_plugin_reusing_a_builtin_name(tmp_path) -> None:
     assert p.returncode == 1 and p.stderr == f"polarinterp: error: {clash}\n", p.stderr
     assert "conflict" in p.stdout
     p = cli("validate", str(cfg))
-    assert p.returncode == 2 and clash in p.stderr, p.stderr
+    assert p.returncode == 2 and p.stderr.splitlines()[-1] == f"{cfg}: backends.poisson.name: " \
+        f"{clash}", p.stderr  # the error line itself names the clash, not 'unknown'
     assert "Traceback" not in p.stderr
     p = cli("run", "--example", "-o", str(tmp_path / "out"), "-q")
     assert p.returncode == 0, p.stderr
@@ -600,3 +601,42 @@ def test_describe_lists_a_plugins_records_under_their_kind() -> None:
     assert kinds == sorted(kinds, key=BACKEND_KINDS.index)  # grouped, in the kinds' order
     lp = [n for n, k in zip(names, kinds, strict=True) if k == "lp"]
     assert lp[-1] == "my-lp" and len(lp) > 1  # after the built-in lp backends
+
+
+def test_a_conflicted_default_is_refused_not_silently_replaced() -> None:
+    """A plugin's matcher named 'lp' (the default matcher): a config that names no matcher
+    is refused with the conflict, instead of quietly running the next default; one that
+    names another matcher runs; the plugins listing still works."""
+    from polarinterp.plugins.matcher import FlowMatcher
+
+    from polarinterp.config import ConfigValidationError, parse_config, resolve
+
+    class Mine(FlowMatcher):
+        name = "lp"
+
+    class P:
+        @hookimpl
+        def polarinterp_register_stages(self):
+            yield Mine.record()
+
+    pm = get_plugin_manager(autoload=False)
+    assert pm.default_stage("matcher").name == "lp"
+    with pytest.warns(PluginLoadWarning):
+        pm = get_plugin_manager(autoload=False, plugins=[("mine", P())])
+        pm.stages()
+    with pytest.raises(PluginError, match=r"matcher 'lp' is provided twice: .* \(it would be the "
+                                          r"default matcher: name another"):  # fmt: skip
+        pm.default_stage("matcher")
+    base = {"mesh": "icosphere", "N": 4, "frames": 2,
+            "keyframes": [{"design": {"method": "smoothest"}},
+                          {"design": {"method": "smoothest"}}]}  # fmt: skip
+    with pytest.raises(ConfigValidationError) as err:
+        resolve(parse_config(base, source="c.yaml"), pm)
+    assert "c.yaml: stages.matcher: matcher 'lp' is provided twice" in str(err.value)
+    with pytest.raises(ConfigValidationError) as err:
+        resolve(parse_config(dict(base, stages={"matcher": "lp"}), source="c.yaml"), pm)
+    assert "c.yaml: stages.matcher.name: matcher 'lp' is provided twice" in str(err.value)
+    ok = resolve(parse_config(dict(base, stages={"matcher": "milp"}), source="c.yaml"), pm)
+    assert ok.stages["matcher"].name == "milp"
+    rows = [r for r in pm.describe() if r["type"] == "stage" and r["kind"] == "matcher"]
+    assert rows and not any(r["default"] for r in rows)  # no default shown: it is conflicted

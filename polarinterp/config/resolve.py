@@ -104,8 +104,12 @@ def _resolve_backend(
     try:
         rec = pm.backend(kind, name)
     except PluginError:
-        issues.add(loc, f"unknown {backend_label(kind, name)}",
-                   choose_one_of(name, names) + _failed_note(pm))
+        conflict = pm.conflict(kind, name)
+        if conflict is not None:
+            issues.add(loc, str(conflict))
+        else:
+            issues.add(loc, f"unknown {backend_label(kind, name)}",
+                       choose_one_of(name, names) + _failed_note(pm))
         return None
     ok = True
     lacking = sorted(need - rec.capabilities)
@@ -152,7 +156,11 @@ def _default_backend(
     needed_by: str = "",
     options_key: str = "options",
 ) -> ResolvedBackend | None:
-    rec = pm.default_backend(kind, need)
+    try:
+        rec = pm.default_backend(kind, need)
+    except PluginError as err:  # the default is a name two plugins give
+        issues.add(loc, str(err))
+        return None
     if rec is None:
         all_kind = pm.backends(kind)
         capable = [r for r in all_kind if need <= r.capabilities]
@@ -454,7 +462,11 @@ def _resolve_run_backends(
         elif choice is not None:
             out = _default_backend(issues, pm, loc, kind, choice.options, needed_by=dotted(loc))
         else:
-            rec = pm.default_backend(kind)
+            try:
+                rec = pm.default_backend(kind)
+            except PluginError as err:  # the default is a name two plugins give
+                issues.add(loc, str(err))
+                rec = None
             out = _backend_out(rec, rec.options_model().model_dump(mode="json")) if rec else None
         if out is not None:
             backends[kind] = out
@@ -471,6 +483,10 @@ def _pick_stage(
         try:
             rec = pm.stage(stage, choice.name)
         except PluginError:
+            conflict = pm.conflict(stage, choice.name)
+            if conflict is not None:
+                issues.add((*loc, "name"), str(conflict))
+                return None
             names = [r.name for r in pm.stages(stage)]
             issues.add((*loc, "name"), f"unknown {stage} '{choice.name}'",
                        (choose_one_of(choice.name, names) if names
@@ -482,7 +498,11 @@ def _pick_stage(
                        f"{rec.unavailable_reason()}")
             return None
         return rec
-    default = pm.default_stage(stage)
+    try:
+        default = pm.default_stage(stage)
+    except PluginError as err:  # the default is a name two plugins give
+        issues.add(loc, str(err))
+        return None
     recs = pm.stages(stage)
     if default is None and (choice is not None or recs):
         if recs:
