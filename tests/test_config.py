@@ -303,6 +303,19 @@ def test_strict_options_still_take_what_yaml_gives(tmp_path, pm) -> None:
     assert again.stages["splatter"].options == resolved.stages["splatter"].options
 
 
+@pytest.mark.parametrize(("stage", "line"), [
+    ({"splatter": {"name": "geodesic", "options": {"spread": "maybe"}}},
+     "stages.splatter.options.spread: input should be a valid boolean or 'auto' (got 'maybe')"),
+    ({"detail_interpolator": {"name": "cg", "options": {"preconditioner": 3}}},
+     "stages.detail_interpolator.options.preconditioner: input should be 'kronecker', 'block' "
+     "or 'none' or a valid boolean (got 3)"),
+])  # fmt: skip
+def test_a_value_no_member_of_a_union_takes_is_one_line_listing_them(tmp_path, pm, stage,
+                                                                     line) -> None:  # fmt: skip
+    """No pydantic member tag (literal['auto']) in the key, and every alternative named."""
+    assert issues_of(tmp_path, dict(BASE, stages=stage), pm) == [line]
+
+
 def test_wrong_types(tmp_path, pm) -> None:
     data = dict(BASE, N="four", keyframes=[{"design": {"method": "prescribed",
                                                        "singularities": [{"vertex": -1,

@@ -131,32 +131,65 @@ def _tag_of(model: Any) -> set[str]:
 
 
 def _smart_tag_member(members: tuple[Any, ...], part: str | int) -> Any | None:
-    """The union member a smart-union loc tag names (``"int"``, ``"list[int]"``,
-    ``"constrained-int"``, ``"function-after[_check(), AxisValues]"``, a model's class
-    name), or ``None`` if ``part`` is no such tag (then it is a key)."""
+    """The union member a loc part names, when it is pydantic's tag of a smart-union member
+    (``"int"``, ``"list[int]"``, ``"literal['auto']"``, ``"constrained-int"``,
+    ``"function-after[_check(), AxisValues]"``, a model's class name); ``None`` if ``part``
+    is a key (an int, or a field of a model member)."""
     if not isinstance(part, str):
         return None
+    if any(isinstance(m, type) and issubclass(m, BaseModel) and part in m.model_fields
+           for m in members):  # fmt: skip
+        return None
     for m in members:
-        if isinstance(m, type) and re.search(rf"\b{re.escape(m.__name__)}\b", part):
+        if isinstance(m, type) and re.fullmatch(rf"(?:.*\W)?{re.escape(m.__name__)}\W*", part):
             return m
-    head = re.fullmatch(r"(?:constrained-)?([a-z]+)(?:\[.*\])?", part)
-    if head is not None:
-        for m in members:
-            origin = get_origin(_unwrap(m)) or _unwrap(m)
-            if getattr(origin, "__name__", "") == head.group(1):
-                return m
-    if re.match(r"function-[a-z]+\[", part):
-        return members[0]
-    return None
+    head = re.match(r"(?:constrained-|lax-or-strict\[|json-or-python\[)?([a-z_]+)", part)
+    for m in members:
+        origin = get_origin(_unwrap(m)) or _unwrap(m)
+        name = "literal" if origin is typing.Literal else getattr(origin, "__name__", "")
+        if head and name.lower() == head.group(1):
+            return m
+    return members[0]  # a tag of a kind not recognised: still not a key
+
+
+#: pydantic error types that only say the input is not of the member's kind: beside a
+#: real error of another member at the same key they are noise; alone, one line per key
+_MISSES = re.compile(r".*_type$|.*_parsing$|literal_error$|is_instance_of$|enum$")
+
+
+def _expectation(message: str) -> str:
+    """``"'auto'"`` of ``"input should be 'auto' (got 'maybe')"``."""
+    text = re.sub(r"^[Ii]nput should be ", "", message)
+    text = re.sub(r" \(got .*\)$", "", text)
+    return text.split(", unable to")[0]
 
 
 def _drop_union_type_misses(issues: list[tuple[str, str, ConfigIssue]]) -> list[ConfigIssue]:
-    """Of a union's errors at one key, the ones of the member the input meant: a "should be
-    a valid list" beside the model member's own error is dropped."""
-    real = {path for path, etype, _ in issues if not etype.endswith("_type")}
-    return [issue for path, etype, issue in issues
-            if not (etype.endswith("_type") and any(r == path or r.startswith(path + ".")
-                                                    or r.startswith(path + "[") for r in real))]
+    """Of a union's errors at one key, those of the member the input meant: a "should be a
+    valid list" beside the model member's own error is dropped; when every member only
+    missed (a wrong kind of value), one line lists what the key takes."""
+    real = {path for path, etype, _ in issues if not _MISSES.fullmatch(etype)}
+    paths = {path for path, _, _ in issues}
+    out: list[ConfigIssue | str] = []  # a str: where the misses of that key go (in order)
+    misses: dict[str, list[ConfigIssue]] = {}
+    for path, etype, issue in issues:
+        if not _MISSES.fullmatch(etype):
+            out.append(issue)
+        elif path not in real and not any(p.startswith((path + ".", path + "[")) for p in paths):
+            if path not in misses:  # no member got further at this key
+                out.append(path)
+            misses.setdefault(path, []).append(issue)
+    return [_merged(misses[x]) if isinstance(x, str) else x for x in out]
+
+
+def _merged(group: list[ConfigIssue]) -> ConfigIssue:
+    """One line for a key every union member missed: what each would have taken."""
+    if len(group) == 1:
+        return group[0]
+    got = re.search(r" \(got (.*)\)$", group[0].message)
+    wanted = list(dict.fromkeys(_expectation(i.message) for i in group))
+    msg = "input should be " + " or ".join(wanted) + (f" (got {got.group(1)})" if got else "")
+    return ConfigIssue(group[0].file, group[0].path, msg, group[0].suggestion)
 
 
 def _walk(root: Any, loc: Loc) -> tuple[list[str | int], Any]:
