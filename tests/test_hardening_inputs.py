@@ -295,3 +295,24 @@ def test_messages_name_the_dtype_and_never_leak_python_objects(tmp_path: Path) -
     with pytest.raises(InputError, match=r"'vertex_indices' holds float numbers; vertex indices "
                                          r"are integers"):  # fmt: skip
         load_mesh(_w(tmp_path, "f.ply", ply + body))
+
+
+def test_an_npz_field_of_another_mesh_is_refused(tmp_path: Path) -> None:
+    """Same face count, another mesh (rotated, renumbered): the stored V/F say so (the
+    field was projected onto the wrong faces: 77 singularities instead of 8)."""
+    from polarinterp.field.design import design_smoothest
+    from polarinterp.io.fields import save_field
+
+    m = TriMesh.builtin("icosphere:2")
+    f = design_smoothest(m, 4)
+    p = tmp_path / "k.npz"
+    save_field(m, f, p)
+    assert load_field(m, p).N == 4  # its own mesh
+    R = np.array([[0.0, -1.0, 0.0], [1.0, 0.0, 0.0], [0.0, 0.0, 1.0]])
+    rotated = TriMesh(m.V @ R.T, m.F, source="rot.obj")
+    with pytest.raises(InputError, match=r"k.npz: the field was stored with another mesh than "
+                                         r"rot.obj: its vertices differ"):  # fmt: skip
+        load_field(rotated, p)
+    shuffled = TriMesh(m.V, m.F[np.random.default_rng(0).permutation(m.n_faces)], source="s.obj")
+    with pytest.raises(InputError, match=r"its faces differ \(face \d+ differs\)"):
+        load_field(shuffled, p)

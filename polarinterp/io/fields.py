@@ -60,6 +60,7 @@ def load_field(
                 f"{p}: key 'vectors' has {rec.vectors.shape[0]} rows but the mesh has "
                 f"{mesh.n_faces} faces"
             )
+        _check_stored_mesh(p, rec.V, rec.F, mesh)
         fN, vec, mag = rec.N, rec.vectors, rec.magnitudes
     if N is not None and fN != N:
         raise InputError(f"{p}: field has N={fN}, expected N={N}")
@@ -67,6 +68,27 @@ def load_field(
     if mag is not None:
         field = NRoSyField(fN, field.angles, np.asarray(mag, dtype=float))
     return field
+
+
+def _check_stored_mesh(p: Path, V: np.ndarray | None, F: np.ndarray | None, mesh: TriMesh) -> None:
+    """An ``.npz`` that stores its mesh (``V``, ``F``: what ``design``/``run`` write) must
+    be of ``mesh``: the same faces in the same order, the same vertices to 1e-6 of its size
+    (float32 rounding of the same file passes). A
+    field of a rotated or renumbered copy of the mesh has the same face count but means
+    another field (its vectors would be projected onto the wrong faces)."""
+    where = mesh.source or "the mesh"
+    if F is not None:
+        if F.shape != mesh.F.shape or not np.array_equal(F, mesh.F):
+            bad = (int(np.flatnonzero((F != mesh.F).any(axis=1))[0]) if F.shape == mesh.F.shape
+                   else None)  # fmt: skip
+            at = f" (face {bad} differs)" if bad is not None else f" ({F.shape[0]} faces)"
+            raise InputError(f"{p}: the field was stored with another mesh than {where}: its "
+                             f"faces differ{at}")  # fmt: skip
+    if V is not None:
+        scale = float(np.ptp(mesh.V, axis=0).max()) or 1.0
+        if V.shape != mesh.V.shape or not np.allclose(V, mesh.V, rtol=0.0, atol=1e-6 * scale):
+            raise InputError(f"{p}: the field was stored with another mesh than {where}: its "
+                             "vertices differ (a moved, scaled or renumbered copy?)")  # fmt: skip
 
 
 def check_field_path(path: str | os.PathLike[str]) -> str:
