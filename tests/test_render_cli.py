@@ -97,7 +97,11 @@ def test_n_mismatch_and_inconsistent_files(capsys, run_dir, tmp_path) -> None:
         ("--camera", "sideways", "--camera"),
         ("--camera", "missing.json", "missing.json"),
         ("--fps", "0", "--fps"),
+        ("--fps", "0.001", "--fps must be between 0.01 and 1000, got 0.001"),
+        ("--fps", "inf", "--fps must be between"),
         ("--ssaa", "5", "--ssaa"),
+        ("--size", "8192x8192", "--size 8192x8192 with --ssaa 2 renders 16384x16384 pixels; at "
+         "most 8192 per side"),
     ],
 )
 def test_bad_options(capsys, run_dir, flag, value, match) -> None:

@@ -22,6 +22,13 @@ from typing import Any
 
 from polarinterp.errors import InputError
 
+#: Largest side of the offscreen buffer (``--size`` × ``--ssaa``): Mesa's and most
+#: drivers' maximum viewport; a larger one failed inside OpenGL.
+MAX_RENDER_SIDE = 8192
+#: Animation frame rates a GIF can hold (its frame delay is in hundredths of a second,
+#: at most 655.35 s) and a sane top.
+MIN_FPS, MAX_FPS = 0.01, 1000.0
+
 RUN_ONLY = ("frames", "gif", "mp4", "trajectories", "baseline", "sheet", "plots", "fps")
 
 
@@ -162,6 +169,12 @@ def _options(args: argparse.Namespace) -> Any:
     glyphs = parse_glyphs(args.glyphs)
     if not 1 <= args.ssaa <= 4:
         raise InputError(f"--ssaa must be 1, 2, 3 or 4, got {args.ssaa}")
+    w, h = size
+    if max(w, h) * args.ssaa > MAX_RENDER_SIDE:  # the offscreen buffer OpenGL must allocate
+        raise InputError(
+            f"--size {w}x{h} with --ssaa {args.ssaa} renders {w * args.ssaa}x{h * args.ssaa} "
+            f"pixels; at most {MAX_RENDER_SIDE} per side (lower --size or --ssaa)"
+        )
     camera: Any = args.camera
     if camera not in PRESETS:
         if not Path(camera).exists() and not camera.lower().endswith(".json"):
@@ -188,8 +201,8 @@ def _run_mode(args: argparse.Namespace) -> int:
 
     outdir = Path(args.inputs[0])
     opts = _options(args)
-    if not args.fps > 0:
-        raise InputError(f"--fps must be > 0, got {args.fps}")
+    if not MIN_FPS <= args.fps <= MAX_FPS:  # a GIF's frame delay is 0.01–655.35 s
+        raise InputError(f"--fps must be between {MIN_FPS} and {MAX_FPS:g}, got {args.fps}")
     if args.sheet < 0:
         raise InputError(f"--sheet: the number of frames must be >= 1, got {args.sheet}")
     inp = load_run(outdir, baseline=args.baseline, report=args.plots)
