@@ -183,3 +183,43 @@ def test_cell_runs_do_not_carry_the_last_runs_mesh(monkeypatch):
         gc.enable()
     assert [k for k, _ in rows] == ["row", "row"] and all(v["status"] == "ok" for _, v in rows)
     assert len(meshes) == 2 and not alive[0]  # the first run's mesh: freed before the second
+
+
+def test_a_study_writes_only_into_its_own_or_a_new_directory(tmp_path):
+    study = load_study(write_study(tmp_path, axes={"N": [4]}))
+    mine = tmp_path / "mine"
+    mine.mkdir()
+    (mine / "results.csv").write_text("precious")
+    (mine / "thesis.tex").write_text("precious")
+    with pytest.raises(InputError, match=r"mine: not a study's results directory \(it holds "
+                                         r"thesis.tex\)"):  # fmt: skip
+        ResultStore(study, mine).load()
+    assert (mine / "results.csv").read_text() == "precious" and not (mine / ".lock").exists()
+    empty = tmp_path / "empty"
+    empty.mkdir()
+    ResultStore(study, empty).load()  # an empty directory is fine
+
+
+@pytest.mark.parametrize("text", ["[]", "null", '{"rows": 5}', '{"rows": [1, 2]}',
+                                  '{"rows": [{"status": "ok", "timed": true}]}'])
+def test_a_malformed_rows_file_makes_its_cell_run_again(tmp_path, text):
+    """Not a list of this cell's rows (hand-edited, truncated to another shape): the cell
+    runs again and replaces the file; nothing raises."""
+    path = write_study(tmp_path, axes={"N": [4]}, repeats=1)
+    out = tmp_path / "out"
+    run_study(path, output=out, sync=True)
+    (cell,) = load_study(path).cells
+    (out / "rows" / f"{cell.fingerprint}.json").write_text(text)
+    df = run_study(path, output=out, sync=True)
+    assert df.attrs["study"]["ran"] == 1 and (df["status"] == "ok").all()
+    data = json.loads((out / "rows" / f"{cell.fingerprint}.json").read_text())
+    assert data["rows"][0]["fingerprint"] == cell.fingerprint
+
+
+def test_repeats_are_bounded(tmp_path):
+    from polarinterp.config import ConfigValidationError
+    from polarinterp.study.model import MAX_REPEATS
+
+    with pytest.raises(ConfigValidationError, match=rf"repeats: input should be less than or "
+                                                    rf"equal to {MAX_REPEATS}"):  # fmt: skip
+        load_study(write_study(tmp_path, repeats=10**12))

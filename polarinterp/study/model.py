@@ -13,12 +13,14 @@ from typing import Annotated, Any, Literal
 
 from pydantic import BaseModel, ConfigDict, Field, field_validator, model_validator
 
-__all__ = ["MAX_CELLS", "STUDY_KEYS", "AxisValues", "StudyModel"]
+__all__ = ["MAX_CELLS", "MAX_REPEATS", "STUDY_KEYS", "AxisValues", "StudyModel"]
 
 #: Most cells a study may have (the product of its axes, before ``exclude``): each is a
 #: run, and expanding them costs about 1.5 ms and 40 kB a cell — a larger sweep is split
 #: into several studies.
 MAX_CELLS = 10_000
+#: Most timed runs per cell.
+MAX_REPEATS = 1_000
 
 
 class _Strict(BaseModel):
@@ -102,7 +104,7 @@ class StudyModel(_Strict):
     zip: list[Annotated[list[str], Field(min_length=2)]] = Field(default_factory=list)
     exclude: list[dict[str, Any]] = Field(default_factory=list)
     seeds: int | list[int] | None = None
-    repeats: Annotated[int, Field(ge=1)] = 3
+    repeats: Annotated[int, Field(ge=1, le=MAX_REPEATS)] = 3
     warmup: Literal["mesh", "cell", "none"] = "mesh"
     cache_meshes: Annotated[int, Field(ge=0)] = 4
     timeout_s: Annotated[float, Field(gt=0)] | None = None

@@ -60,6 +60,24 @@ def cell_complete(rows: list[dict[str, Any]], repeats: int, retry_failed: bool) 
     return sum(1 for r in rows if r.get("timed")) >= repeats
 
 
+#: What a study writes into its directory (hidden ``.<entry>…`` names: its temporaries).
+STUDY_ENTRIES = frozenset({"study.yaml", "cells.json", "rows", "results.parquet", "results.csv",
+                           "summary.md", "plots", "cells", ".lock"})
+
+
+def _rows_of(data: Any, fingerprint: str) -> list[dict[str, Any]] | None:
+    """The rows a ``rows/<fingerprint>.json`` holds, or ``None`` when it is not a list of
+    this cell's rows (hand-edited, another tool's): then the cell runs again."""
+    rows = data.get("rows") if isinstance(data, dict) else None
+    if not isinstance(rows, list) or not rows:
+        return None
+    for r in rows:
+        if not (isinstance(r, dict) and isinstance(r.get("status"), str)
+                and r.get("fingerprint") == fingerprint):  # fmt: skip
+            return None
+    return rows
+
+
 def _write_json(path: Path, data: Any) -> None:
     with atomic_write_path(path) as tmp:
         with open(tmp, "w", encoding="utf-8") as fh:
@@ -98,6 +116,7 @@ class ResultStore:
             raise InputError(f"{self.dir}: the results directory is a file")
         if not self.dir.is_dir():
             return
+        self._check_is_study_dir()
         self._acquire()
         for c in self.study.cells:
             path = self.dir / "rows" / f"{c.fingerprint}.json"
@@ -106,7 +125,28 @@ class ResultStore:
                     data = json.loads(path.read_text(encoding="utf-8"))
                 except (OSError, ValueError):
                     continue  # unreadable: the cell runs again and replaces it
-                self.rows[c.fingerprint] = list(data.get("rows", []))
+                rows = _rows_of(data, c.fingerprint)
+                if rows is not None:  # else not rows of this cell: it runs again
+                    self.rows[c.fingerprint] = rows
+
+    def _check_is_study_dir(self) -> None:
+        """Refuse an existing directory holding anything a study does not write: the
+        tables would be written over a user's files (``-o ~`` by mistake)."""
+        assert self.dir is not None
+        try:
+            names = sorted(e.name for e in self.dir.iterdir())
+        except OSError as exc:
+            raise InputError(f"{self.dir}: cannot read the results directory "
+                             f"({exc.strerror or exc})") from None  # fmt: skip
+        foreign = [n for n in names if n not in STUDY_ENTRIES  # a dead driver's temporaries
+                   and not any(n.startswith("." + e) for e in STUDY_ENTRIES)]
+        if foreign:
+            shown = ", ".join(foreign[:3]) + (f" and {len(foreign) - 3} more"
+                                              if len(foreign) > 3 else "")  # fmt: skip
+            raise InputError(
+                f"{self.dir}: not a study's results directory (it holds {shown}); give a new or "
+                "empty directory, or the one a study wrote"
+            )
 
     def open(self, study_text: str | None) -> None:
         """Create ``DIR`` (and ``rows/``) and write ``study.yaml`` and ``cells.json``
