@@ -223,3 +223,12 @@ def test_repeats_are_bounded(tmp_path):
     with pytest.raises(ConfigValidationError, match=rf"repeats: input should be less than or "
                                                     rf"equal to {MAX_REPEATS}"):  # fmt: skip
         load_study(write_study(tmp_path, repeats=10**12))
+
+
+@pytest.mark.parametrize("address", ["notanaddress", "", "tcp://[::1", "tcp://host",
+                                     "http://127.0.0.1:8787"])
+def test_a_scheduler_address_that_is_none_is_refused_at_once(address):
+    from polarinterp.study.execute import open_client
+
+    with pytest.raises(InputError, match="is not a scheduler address"):
+        open_client(address, None)

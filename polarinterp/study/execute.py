@@ -26,9 +26,11 @@ import contextlib
 import logging
 import math
 import os
+import re
 import threading
 import time
 import uuid
+import warnings
 from collections import OrderedDict
 from typing import Any
 
@@ -80,6 +82,12 @@ def assign_workers(cells: list[Cell], workers: list[str]) -> dict[int, str]:
     return out
 
 
+#: A scheduler address: ``tcp://HOST:PORT`` (also ``tls://``, ``inproc://``, ``ucx://``), or
+#: ``HOST:PORT``.
+SCHEDULER_ADDRESS = re.compile(r"(?:(?:tcp|tls|ucx|inproc)://)?(?:\[[0-9a-fA-F:.]+\]|[^\s:/\[\]]+)"
+                               r":[0-9]{1,5}/?")
+
+
 def open_client(scheduler: str | None, workers: int | None) -> tuple[Any, Any]:
     """``(client, cluster)``: connected to ``scheduler``, else a new local cluster
     (``cluster`` is ``None`` when connecting to a scheduler)."""
@@ -93,10 +101,17 @@ def open_client(scheduler: str | None, workers: int | None) -> tuple[Any, Any]:
     from polarinterp.threads import PINNED_THREADS
 
     if scheduler is not None:
+        if not SCHEDULER_ADDRESS.fullmatch(scheduler):
+            raise InputError(f"--scheduler {scheduler!r} is not a scheduler address (give "
+                             "tcp://HOST:PORT, as 'dask scheduler' prints it)")  # fmt: skip
         try:
             client = Client(scheduler, timeout=30)
         except OSError as err:
             raise InputError(f"cannot connect to the Dask scheduler {scheduler}: {err}") from None
+        except (MemoryError, ValueError, TypeError) as err:  # garbage from another server
+            raise InputError(f"{scheduler} does not answer as a Dask scheduler "
+                             f"({type(err).__name__}; the dashboard's port? 'dask scheduler' "
+                             "prints the scheduler's address)") from None
         try:
             client.wait_for_workers(1, timeout=120)
         except TimeoutError:
@@ -105,15 +120,17 @@ def open_client(scheduler: str | None, workers: int | None) -> tuple[Any, Any]:
                              "120 s") from None
         return client, None
     n = workers or default_workers()
-    cluster = LocalCluster(
-        n_workers=n,
-        threads_per_worker=1,
-        processes=True,
-        host="127.0.0.1",
-        dashboard_address=None,
-        silence_logs=logging.ERROR,
-        env=dict(PINNED_THREADS),
-    )
+    with warnings.catch_warnings():  # the scheduler's HTTP server moving off a busy 8787
+        warnings.filterwarnings("ignore", message="Port .* is already in use")
+        cluster = LocalCluster(
+            n_workers=n,
+            threads_per_worker=1,
+            processes=True,
+            host="127.0.0.1",
+            dashboard_address=None,
+            silence_logs=logging.ERROR,
+            env=dict(PINNED_THREADS),
+        )
     return Client(cluster), cluster
 
 
