@@ -43,3 +43,24 @@ def test_prescribed_singularities_must_be_a_mapping(case, bad) -> None:
 def test_a_built_in_mesh_is_named_by_a_string(bad) -> None:
     with pytest.raises(InputError, match="a built-in mesh is named by a string"):
         TriMesh.builtin(bad)
+
+
+def test_arguments_of_the_wrong_type_are_named(case) -> None:
+    m, f0, f1 = case
+    with pytest.raises(InputError, match=r"mesh must be a TriMesh .* not str"):
+        interpolate("icosphere:3", f0, f1, 4)
+    with pytest.raises(InputError, match=r"keyframe 0 must be an NRoSyField .* not ndarray"):
+        interpolate(m, f0.angles, f1, 4)
+
+
+def test_run_config_takes_the_yamls_data_as_a_mapping() -> None:
+    from polarinterp.run import run_config
+    from polarinterp.run.example import example_config
+
+    data = example_config().model_dump(mode="json", exclude_none=True)
+    data["frames"] = 2
+    res = run_config(data, baseline=False)
+    assert res.n_frames == 3
+    for bad in (3, [1, 2]):
+        with pytest.raises(InputError, match="run_config takes a config file, a mapping"):
+            run_config(bad)

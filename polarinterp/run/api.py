@@ -130,6 +130,14 @@ def interpolate_keyframes(
     from polarinterp.run.assembly import assemble
     from polarinterp.run.runner import run_stages
 
+    if not isinstance(mesh, TriMesh):
+        raise InputError(f"mesh must be a TriMesh (TriMesh.load('icosphere:3'), "
+                         f"TriMesh.from_file(path)), not {type(mesh).__name__}")  # fmt: skip
+    fields = list(fields)
+    for i, f in enumerate(fields):
+        if not isinstance(f, NRoSyField):
+            raise InputError(f"keyframe {i} must be an NRoSyField (e.g. design_smoothest(...) "
+                             f"or load_field(mesh, path)), not {type(f).__name__}")  # fmt: skip
     nseg = len(fields) - 1
     ns = [n] * max(nseg, 1) if np.ndim(n) == 0 else list(n)  # type: ignore[arg-type]
     if nseg >= 1 and len(ns) != nseg:

@@ -39,7 +39,7 @@ from __future__ import annotations
 
 import time
 import uuid
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import replace
 from pathlib import Path
 from typing import Any
@@ -517,7 +517,7 @@ def run_config(
     InputError, TopologyError, SolverError
         Bad keyframes, incompatible indices, a failed solve.
     """
-    from polarinterp.config import ResolvedConfig, load_config, resolve
+    from polarinterp.config import ResolvedConfig, RunConfig, load_config, resolve
     from polarinterp.field.smoothest import DESIGN_FACTORS
     from polarinterp.mesh.factor_cache import budget_from_env
     from polarinterp.registry import get_plugin_manager
@@ -537,6 +537,13 @@ def run_config(
     t = time.perf_counter()
     if isinstance(config, (str, Path)):
         config = load_config(config)
+    elif isinstance(config, Mapping):  # the YAML's data, from Python
+        from polarinterp.config import parse_config
+
+        config = parse_config(config, source="<mapping>")
+    elif not isinstance(config, (ResolvedConfig, RunConfig)):
+        raise InputError(f"run_config takes a config file, a mapping, a RunConfig or a "
+                         f"ResolvedConfig, not {type(config).__name__}")  # fmt: skip
     resolved = config if isinstance(config, ResolvedConfig) else resolve(config, pm)
     setup["config"] = time.perf_counter() - t
     if resolved.pipeline == "polar" and resolved.missing_stages:
