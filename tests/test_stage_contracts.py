@@ -363,3 +363,38 @@ def test_the_real_embedding_of_a_plugins_factor_is_guarded_too() -> None:
     with pytest.raises(SolverError, match=r"poisson backend 'raising-solve': solve raised "
                                           r"RuntimeError: boom"):  # fmt: skip
         RaisingSolve().prepare(case.A, pin=case.pin).solve(case.B)
+
+
+def test_a_detail_streams_frames_of_the_wrong_shape_are_named() -> None:
+    """A streamed run (blocks of 2 frames): the stream's frames(k0, k1) are checked too."""
+    from polarinterp.plugins.detail_interpolator import ClosedDetailInterpolator
+
+    class _Short:
+        def __init__(self, inner):
+            self.inner = inner
+
+        def frames(self, k0, k1):
+            return self.inner.frames(k0, k1)[:-1]  # one row short
+
+        def result(self):
+            return self.inner.result()
+
+    class ShortStream(ClosedDetailInterpolator):
+        name = "short-stream"
+
+        def stream(self, mesh, problem):
+            return _Short(super().stream(mesh, problem))
+
+    class P:
+        @hookimpl
+        def polarinterp_register_stages(self):
+            yield ShortStream.record()
+
+    pm2 = get_plugin_manager(autoload=False, plugins=[("streams", P())])
+    cfg = parse_config(dict(CONFIG, stages={"detail_interpolator": "short-stream"}), source="t")
+    with pytest.raises(PluginError, match=r"detail_interpolator 'short-stream' \(streams\) "
+                                          r"returned frames\(0, 2\) of shape \(1, 320\), expected "
+                                          r"\(2, 320\)"):  # fmt: skip
+        run_config(cfg, pm=pm2, baseline=False, frame_block=2)
+    # the same stage, unstreamed (one block): interpolate() is used, and it is right
+    assert run_config(cfg, pm=pm2, baseline=False).n_frames == 7
