@@ -124,6 +124,15 @@ def test_exponent_notation_is_a_number_as_in_yaml_1_2(tmp_path: Path, capsys) ->
               r"N: Input should be a valid integer")  # fmt: skip
 
 
+def test_dumped_yaml_reads_back_equal() -> None:
+    """Strings that read as exponent floats are quoted when dumped (a kept cell's
+    config.yaml, a study's text)."""
+    from polarinterp.config.yaml_io import dump_yaml, load_yaml_text
+
+    data = {"a": "1e3", "b": 1e-3, "c": ["2.5E1", 7, "x"], "d": {"e": "-1.0e-2"}}
+    assert load_yaml_text(dump_yaml(data), "x") == data
+
+
 def test_yaml_merge_keys_are_not_duplicates(tmp_path: Path) -> None:
     text = GOOD.replace(
         "  - design: {method: smoothest}\n",

@@ -29,7 +29,7 @@ import yaml
 from polarinterp.config.errors import ConfigIssue, ConfigValidationError
 from polarinterp.errors import InputError
 
-__all__ = ["MAX_DEPTH", "MAX_NODES", "load_yaml_file", "load_yaml_text"]
+__all__ = ["MAX_DEPTH", "MAX_NODES", "dump_yaml", "load_yaml_file", "load_yaml_text"]
 
 MAX_DEPTH = 64
 """Deepest accepted nesting of mappings / sequences."""
@@ -86,11 +86,23 @@ class _StrictLoader(yaml.SafeLoader):
 # YAML 1.1 (PyYAML) reads 1e-3, 1E5 and 1.0e3 as strings: its floats need a dot and a
 # signed exponent. YAML 1.2's core schema reads them as the numbers a user means; ints
 # and the 1.1 floats resolve as before (those resolvers come first).
+_EXPONENT_FLOAT = re.compile(r"^[-+]?(?:\.[0-9]+|[0-9]+(?:\.[0-9]*)?)[eE][-+]?[0-9]+$")
 _StrictLoader.add_implicit_resolver(
-    "tag:yaml.org,2002:float",
-    re.compile(r"^[-+]?(?:\.[0-9]+|[0-9]+(?:\.[0-9]*)?)[eE][-+]?[0-9]+$"),
-    list("-+.0123456789"),
+    "tag:yaml.org,2002:float", _EXPONENT_FLOAT, list("-+.0123456789")
 )
+
+
+class _Dumper(yaml.SafeDumper):
+    """Safe dumper that quotes the strings :func:`load_yaml_text` would read as numbers
+    (``'1e3'``), so a dumped config reads back equal."""
+
+
+_Dumper.add_implicit_resolver("tag:yaml.org,2002:float", _EXPONENT_FLOAT, list("-+.0123456789"))
+
+
+def dump_yaml(data: Any) -> str:
+    """``data`` as YAML text that :func:`load_yaml_text` reads back equal (key order kept)."""
+    return yaml.dump(data, Dumper=_Dumper, sort_keys=False)
 
 
 def _count(data: Any, limit: int) -> None:

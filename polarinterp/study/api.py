@@ -22,10 +22,10 @@ def _study(path_or_model: Any, pm: Any) -> tuple[Study, str | None]:
         study = load_study(path_or_model, pm)
         return study, study.text
     if isinstance(path_or_model, StudyModel):
-        import yaml
+        from polarinterp.config.yaml_io import dump_yaml
 
         study = parse_study(path_or_model, pm=pm)
-        text = yaml.safe_dump(path_or_model.model_dump(mode="json"), sort_keys=False)
+        text = dump_yaml(path_or_model.model_dump(mode="json"))
         return study, text
     return parse_study(path_or_model, pm=pm), None
 

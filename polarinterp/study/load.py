@@ -21,7 +21,6 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-import yaml
 from pydantic import ValidationError
 
 from polarinterp.config.errors import (
@@ -34,6 +33,7 @@ from polarinterp.config.load import parse_config
 from polarinterp.config.models import RunConfig
 from polarinterp.config.resolve import resolve
 from polarinterp.config.resolved import ResolvedConfig
+from polarinterp.config.yaml_io import dump_yaml
 from polarinterp.registry import PolarInterpPluginManager, get_plugin_manager
 from polarinterp.study.checks import (
     Collector,
@@ -95,7 +95,7 @@ class Cell:
 
     def yaml(self) -> str:
         """The cell's run config as YAML (what ``polarinterp run`` reads)."""
-        return yaml.safe_dump(self.config, sort_keys=False)
+        return dump_yaml(self.config)
 
 
 @dataclass
