@@ -93,8 +93,10 @@ def validate_config_options(model: type[BaseModel], options: Mapping[str, Any]) 
     pydantic's strict mode on the options as JSON data (what YAML and a resolved config
     give): ``"20"``, ``20.0`` or ``true`` is no integer, ``"no"`` or ``1`` no boolean,
     ``"0.25"`` no float — whatever the options model says about strictness — while an
-    integer is a float and a list is a tuple or a set. Options that are not JSON data
-    (non-finite floats, objects given in Python) are validated strictly as Python data.
+    integer is a float and a list is a tuple or a set; NaN and infinities, and numpy
+    scalars and arrays given from Python, are numbers and lists as in YAML. Options that
+    are no such data (other objects given in Python) are validated strictly as Python
+    data.
 
     Raises
     ------
@@ -102,9 +104,14 @@ def validate_config_options(model: type[BaseModel], options: Mapping[str, Any]) 
     """
     import json
 
+    def plain(obj: Any) -> Any:  # numpy scalars and arrays, given from Python
+        if hasattr(obj, "tolist"):
+            return obj.tolist()
+        raise TypeError(type(obj).__name__)
+
     data = dict(options)
     try:
-        text = json.dumps(data, allow_nan=False)
+        text = json.dumps(data, default=plain)  # NaN / Infinity are read back by pydantic
     except (TypeError, ValueError):
         return model.model_validate(data, strict=True)
     return model.model_validate_json(text, strict=True)

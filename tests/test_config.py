@@ -505,3 +505,20 @@ def test_file_paths_expand_environment_variables(tmp_path, monkeypatch) -> None:
     c = load_config(cfg)
     assert c.mesh.path == tmp_path / "b" / "m.obj"
     assert c.keyframes[0].rawfield == tmp_path / "b" / "k.rawfield"
+
+
+def test_strict_options_take_numpy_values_and_non_finite_numbers_as_yaml_would(pm) -> None:
+    import numpy as np
+    from pydantic import ValidationError
+
+    from polarinterp.options import validate_config_options
+
+    lp = pm.backend("lp", "highs-lp").options_model
+    got = validate_config_options(lp, {"threads": np.int64(2), "time_limit": np.float64(3)})
+    assert (got.threads, got.time_limit) == (2, 3.0)
+    splat = pm.stage("splatter", "geodesic").options_model
+    assert validate_config_options(splat, {"loop_times": np.array([0.2, 0.8])}).loop_times == (
+        0.2, 0.8)
+    with pytest.raises(ValidationError, match=r"loop_times must satisfy 0 <= t1 < t2 <= 1"):
+        validate_config_options(splat, {"loop_times": [0.25, float("inf")]})  # the range, not
+        # the list-for-a-tuple of Python's strict mode
