@@ -353,3 +353,17 @@ def test_a_command_without_standard_output_still_succeeds(tmp_path) -> None:
                               text=True, timeout=300, cwd=REPO)  # fmt: skip
         assert proc.returncode == 0, (words, proc.stderr)
         assert proc.stderr == "" and proc.stdout == "", words
+
+
+def test_overwrite_replaces_an_output_written_before_the_marker(capsys, tmp_path: Path) -> None:
+    """A run directory of an earlier version (no .polarinterp, only a run's files) is still
+    replaced; one more foreign file and it is not."""
+    out = tmp_path / "old"
+    assert main(["run", "--example", "-o", str(out), "--quiet"]) == 0
+    (out / ".polarinterp").unlink()
+    assert main(["run", "--example", "-o", str(out), "--quiet", "--overwrite"]) == 0
+    (out / ".polarinterp").unlink()
+    (out / "notes.txt").write_text("mine")
+    assert main(["run", "--example", "-o", str(out), "--quiet", "--overwrite"]) == 2
+    assert "it has no .polarinterp file; it holds field.npz, notes.txt" in capsys.readouterr().err
+    assert (out / "notes.txt").read_text() == "mine"

@@ -29,6 +29,7 @@ from __future__ import annotations
 import contextlib
 import json
 import os
+import re
 import shutil
 import tempfile
 from collections.abc import Iterator, Sequence
@@ -214,12 +215,30 @@ def check_replaceable(
             names = sorted(e.name for e in dest.iterdir())
         except OSError as exc:
             raise os_error(exc, dest) from None
+        if _written_before_markers(names):
+            return
         shown = ", ".join(names[:3]) + (f" and {len(names) - 3} more" if len(names) > 3 else "")
         raise OutputError(
             f"{dest}: --overwrite replaces only a directory a polarinterp command wrote (it has "
             f"no {MARKER} file; it holds {shown}); remove it yourself or choose another output "
             "directory"
         )
+
+
+#: What ``run`` and ``render`` wrote before their directories carried :data:`MARKER`: such a
+#: directory (nothing else in it) is still replaced.
+_RUN_OUTPUTS = frozenset({"field.npz", "singularities.json", "report.json", "frames",
+                          "baseline.npz", "profile.html", "profile.txt"})
+_RENDER_OUTPUT = re.compile(r"frame_[0-9]{4,}\.png|camera\.json|animation\.(gif|mp4)|sheet\.png|"
+                            r"plots")
+
+
+def _written_before_markers(names: list[str]) -> bool:
+    """Whether ``names`` are exactly what a ``run`` or a ``render`` of an earlier version
+    wrote (its report.json, resp. its camera.json, among them)."""
+    if "report.json" in names and set(names) <= _RUN_OUTPUTS:
+        return True
+    return "camera.json" in names and all(_RENDER_OUTPUT.fullmatch(n) for n in names)
 
 
 def _check_symlink(dest: Path) -> None:
