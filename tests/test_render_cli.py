@@ -182,6 +182,13 @@ def test_render_without_polyscope_names_the_extra(capsys, run_dir, monkeypatch) 
     fails(capsys, ["render", str(run_dir)], match="polarinterp[render]", nothing_in=run_dir)
 
 
+def test_render_without_pillow_names_the_extra(capsys, run_dir, monkeypatch) -> None:
+    monkeypatch.setitem(sys.modules, "PIL", None)
+    line = fails(capsys, ["render", str(run_dir)], match="polarinterp[render]",
+                 nothing_in=run_dir)  # fmt: skip
+    assert "rendering needs Pillow" in line
+
+
 def test_view_without_display(capsys, run_dir, monkeypatch) -> None:
     monkeypatch.delenv("DISPLAY", raising=False)
     monkeypatch.delenv("WAYLAND_DISPLAY", raising=False)

@@ -232,3 +232,16 @@ def test_a_scheduler_address_that_is_none_is_refused_at_once(address):
 
     with pytest.raises(InputError, match="is not a scheduler address"):
         open_client(address, None)
+
+
+@pytest.mark.parametrize(("kw", "match"), [
+    ({"workers": -1}, "workers must be an integer >= 1, got -1"),
+    ({"workers": 0}, "workers must be an integer >= 1, got 0"),
+    ({"workers": 2.5}, "workers must be an integer >= 1"),
+    ({"sync": True, "scheduler": "tcp://127.0.0.1:8786"}, "sync=True runs every cell"),
+    ({"sync": True, "workers": 2}, "sync=True runs every cell"),
+])  # fmt: skip
+def test_run_study_refuses_contradicting_arguments(tmp_path, kw, match):
+    with pytest.raises(InputError, match=match):
+        run_study(write_study(tmp_path, axes={"N": [4]}), output=tmp_path / "o", **kw)
+    assert not (tmp_path / "o").exists()

@@ -51,6 +51,14 @@ def import_polyscope() -> Any:
     except ImportError as err:
         msg = f"rendering needs polyscope ({err}); {RENDER_EXTRA_HINT}"
         raise BackendUnavailableError(msg) from None
+    import importlib
+
+    for module, dist in (("PIL", "Pillow"), ("matplotlib", "matplotlib")):  # captions, GIFs
+        try:
+            importlib.import_module(module)
+        except ImportError as err:
+            raise BackendUnavailableError(f"rendering needs {dist} ({err}); "
+                                          f"{RENDER_EXTRA_HINT}") from None  # fmt: skip
     return polyscope
 
 

@@ -94,6 +94,14 @@ def run_study(
     InputError
         The ``study`` extra is not installed; the scheduler cannot be reached.
     """
+    if workers is not None and (isinstance(workers, bool) or not isinstance(workers, int)
+                                or workers < 1):  # fmt: skip
+        raise InputError(f"workers must be an integer >= 1, got {workers!r}")
+    if sync and (scheduler is not None or client is not None or workers is not None):
+        raise InputError("sync=True runs every cell in this process: give no scheduler, "
+                         "client or workers with it")  # fmt: skip
+    if scheduler is not None and client is not None:
+        raise InputError("give a scheduler address or a client, not both")
     _require(["pandas", "pyarrow"] + ([] if sync or client is not None else ["distributed"])
              + (["matplotlib"] if output is not None else []))
     study, text = _study(path_or_model, pm)
