@@ -245,3 +245,24 @@ def test_run_study_refuses_contradicting_arguments(tmp_path, kw, match):
     with pytest.raises(InputError, match=match):
         run_study(write_study(tmp_path, axes={"N": [4]}), output=tmp_path / "o", **kw)
     assert not (tmp_path / "o").exists()
+
+
+def test_a_cell_that_timed_out_after_a_run_keeps_its_message_and_no_median(tmp_path):
+    import pandas as pd
+
+    from polarinterp.study.summary import TIME, cell_table
+
+    study = load_study(write_study(tmp_path, axes={"N": [4]}))
+    (cell,) = study.cells
+    base = {"fingerprint": cell.fingerprint, "phase": "warm", "n_faces": 80,
+            "seconds.total": 3.0, TIME: 2.98, "peak_rss_mib": 100.0,
+            "singularities_match": True, "index_theorem": True}  # fmt: skip
+    rows = finalize_rows([
+        {**base, "status": "ok", "timed": True},
+        {**base, "status": "timeout", "timed": True, "error_type": "CellTimeoutError",
+         "error_message": "the cell ran longer than timeout_s = 6 s"},
+    ])  # fmt: skip
+    (rec,) = cell_table(study, pd.DataFrame(rows)).to_dict("records")
+    assert rec["status"] == "timeout"
+    assert rec["error"] == "CellTimeoutError: the cell ran longer than timeout_s = 6 s"
+    assert math.isnan(rec["time"]) and math.isnan(rec["total"])  # no median of a partial cell

@@ -82,9 +82,12 @@ def cell_table(study: Study, df: Any) -> Any:
             for k in ("n_mismatched_frames", "keyframe_error", "mean_angle_change",
                       "max_angle_change", "linear.mean_angle_change"):
                 rec[k] = first.get(k)
-        else:
-            bad = rows[rows["status"] != "ok"].iloc[0]
+        failed = rows[rows["status"] != "ok"]
+        if not failed.empty:  # the failure's own message, even after some runs went fine
+            bad = failed.iloc[0]
             rec["error"] = f"{bad.get('error_type')}: {bad.get('error_message')}"
+        if rec["status"] != "ok":  # a partial cell's median would compare the unequal
+            rec["time"] = rec["total"] = math.nan
         out.append(rec)
     table = pd.DataFrame.from_records(out)
     for k in keys:
