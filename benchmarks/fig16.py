@@ -533,7 +533,7 @@ def main() -> int:
     ap.add_argument("--no-floor", action="store_true",
                     help="skip the floor measurement (run/floor of the fast choices)")
     ap.add_argument("--reuse-floor", action="store_true",
-                    help="render with the floor rounds saved by the last run (floor.json)")
+                    help="render with the floor rounds saved by the last run (RESULTS-floor.json)")
     ap.add_argument("--keyframes-only", action="store_true",
                     help="only build and verify the keyframes (no interpolation)")  # fmt: skip
     args = ap.parse_args()
@@ -558,7 +558,8 @@ def main() -> int:
     progress = RichStudyProgress() if sys.stderr.isatty() else StudyProgress()
     df = run_study(study, output=args.results, workers=args.workers,
                    scheduler=args.scheduler, rerun=args.rerun, progress=progress)
-    saved = Path(args.results) / "floor.json"
+    # beside the study's directory, not in it (a study's directory holds only what it writes)
+    saved = Path(args.results).parent / f"{Path(args.results).name}-floor.json"
     if args.reuse_floor:  # render again from the last floor rounds (e.g. edited notes)
         if not saved.is_file():
             print(f"fig16: --reuse-floor: {saved} is absent (run without it first)")
