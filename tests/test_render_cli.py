@@ -233,3 +233,13 @@ def test_baseline_frames_config_key(tmp_path) -> None:
         assert (out / "baseline.npz").is_file() == flag
     b, f = np.load(out / "baseline.npz"), np.load(out / "field.npz")
     assert b["vectors"].shape == f["vectors"].shape and b["N"] == f["N"]
+
+
+def test_a_report_of_another_mesh_is_refused(capsys, run_dir, tmp_path) -> None:
+    run = copy_run(run_dir, tmp_path)
+    rep = json.loads((run / "report.json").read_text())
+    rep["mesh"]["n_faces"] += 960  # another run's report beside these frames
+    (run / "report.json").write_text(json.dumps(rep))
+    fails(capsys, ["render", str(run), "--frames", "none", "--plots"],
+          match="report.json: its mesh has n_faces = ", nothing_in=run)  # fmt: skip
+

@@ -234,10 +234,16 @@ def _read_singularities(
     return sings, loops
 
 
-def _check_report(path: Path, N: int, n_frames: int) -> dict[str, Any]:
+def _check_report(path: Path, N: int, n_frames: int, nV: int | None = None,
+                  nF: int | None = None) -> dict[str, Any]:  # fmt: skip
     rep = _read_json(path)
     if not isinstance(rep, dict):
         raise InputError(f"{path}: expected a JSON object")
+    mesh = rep.get("mesh") if isinstance(rep.get("mesh"), dict) else {}
+    for key, have in (("n_vertices", nV), ("n_faces", nF)):
+        if have is not None and key in mesh and mesh[key] != have:
+            raise InputError(f"{path}: its mesh has {key} = {mesh[key]} but field.npz's has "
+                             f"{have} (the report of another run?)")  # fmt: skip
     if "N" in rep and rep["N"] != N:
         raise InputError(f"{path}: N = {rep['N']} but field.npz has N = {N} (N mismatch)")
     if "frames" in rep and rep["frames"] != n_frames - 1:
@@ -283,7 +289,8 @@ def load_run(directory: str | Path, *, baseline: bool = False, report: bool = Fa
     rep = None
     rpath = d / "report.json"
     if report or rpath.is_file():
-        rep = _check_report(rpath, a["N"], polar.n_frames)
+        rep = _check_report(rpath, a["N"], polar.n_frames, int(a["V"].shape[0]),
+                            int(a["F"].shape[0]))  # fmt: skip
     base = None
     if baseline:
         bpath = d / "baseline.npz"
