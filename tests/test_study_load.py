@@ -235,3 +235,14 @@ def test_union_errors_name_the_key_not_pydantics_member_tags(tmp_path, study, li
     input did not mean)."""
     issues = [f"{i.path}: {i.message}" for i in _issues(write_study(tmp_path, **study))]
     assert len(issues) == 1 and issues[0].startswith(line), issues
+
+
+def test_validate_checks_every_cell_as_run_would_before_solving(tmp_path, capsys):
+    """A cell whose prescribed indices break the index theorem at its N: validate names it
+    (it said ok, and the study then failed those cells); --no-files skips the check."""
+    path = write_study(tmp_path, axes={"N": [base_config()["N"], 3]})
+    assert main(["validate", str(path)]) == 2
+    lines = capsys.readouterr().err.strip().splitlines()
+    assert len(lines) == 1 and lines[0].startswith(f"{path}: cell 1 (N=3): keyframes[0].design: "
+                                                   "indices violate the index theorem"), lines
+    assert main(["validate", "--no-files", str(path)]) == 0

@@ -88,12 +88,20 @@ def _check(path: str, pm: object, *, files: bool) -> tuple[object, list[str]]:
 
     if is_study_file(path):
         study = load_study(path, pm)  # type: ignore[arg-type]
+        problems: list[str] = []
+        if files:  # every cell as run checks it before solving (meshes built once)
+            meshes: dict[str, object] = {}
+            for c in study.cells:
+                for issue in preflight_config(c.resolved, pm, meshes):
+                    where = f"{issue.path}: " if issue.path else ""
+                    problems.append(f"{path}: cell {c.index} ({c.label()}): {where}"
+                                    f"{issue.message}")  # fmt: skip
         return {
             "study": study.name,
             "cells": [{"cell": c.index, "values": c.values, "fingerprint": c.fingerprint}
                       for c in study.cells],
             "skipped": [{"values": v, "why": why} for v, why in study.skipped],
-        }, []
+        }, problems
     r = resolve(load_config(path), pm)  # type: ignore[arg-type]
     issues = [str(i) for i in preflight_config(r, pm)] if files else []
     return r.model_dump(mode="json"), issues

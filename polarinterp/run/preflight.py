@@ -96,13 +96,15 @@ def _check_design(mesh: Any, design: dict[str, Any], N: int, where: str) -> None
     constraint_angles(mesh, SmoothestDesign.model_validate(design).constraints, where)
 
 
-def preflight_config(resolved: Any, pm: Any) -> list[Any]:
+def preflight_config(resolved: Any, pm: Any, meshes: dict[str, Any] | None = None) -> list[Any]:
     """Everything ``run`` checks before solving, for ``validate``; returns the issues.
 
     Parameters
     ----------
     resolved : ResolvedConfig
     pm : PolarInterpPluginManager
+    meshes : dict, optional
+        Meshes built so far, by their resolved spec (a study's cells share them).
 
     Returns
     -------
@@ -122,7 +124,12 @@ def preflight_config(resolved: Any, pm: Any) -> list[Any]:
     except PolarInterpError as err:
         return [ConfigIssue(src, "", str(err))]
     try:
-        mesh = build_mesh(resolved.mesh, pm)
+        key = resolved.mesh.model_dump_json()
+        mesh = meshes.get(key) if meshes is not None else None
+        if mesh is None:
+            mesh = build_mesh(resolved.mesh, pm)
+            if meshes is not None:
+                meshes[key] = mesh
         preflight_run(mesh, resolved)
     except PolarInterpError as err:
         return [ConfigIssue(src, "mesh", str(err))]
