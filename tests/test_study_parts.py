@@ -266,3 +266,28 @@ def test_a_cell_that_timed_out_after_a_run_keeps_its_message_and_no_median(tmp_p
     assert rec["status"] == "timeout"
     assert rec["error"] == "CellTimeoutError: the cell ran longer than timeout_s = 6 s"
     assert math.isnan(rec["time"]) and math.isnan(rec["total"])  # no median of a partial cell
+
+
+def test_resuming_into_another_studys_directory_says_so(tmp_path):
+    import warnings
+
+    import yaml
+
+    from polarinterp.errors import PolarInterpWarning
+
+    def named(file: str, study_name: str, **kw):
+        path = write_study(tmp_path, file, **kw)
+        data = yaml.safe_load(path.read_text())
+        path.write_text(yaml.safe_dump({"name": study_name, **data}, sort_keys=False))
+        return path
+
+    out = tmp_path / "out"
+    first = named("a.yaml", "first", axes={"N": [4]}, repeats=1)
+    run_study(first, output=out, sync=True)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", PolarInterpWarning)  # the same study resumed: no note
+        again = run_study(first, output=out, sync=True)
+    assert again.attrs["study"]["skipped_done"] == 1
+    second = named("b.yaml", "second", axes={"frames": [2]}, repeats=1)
+    with pytest.warns(PolarInterpWarning, match=r"it held the study 'first'; now 'second'"):
+        run_study(second, output=out, sync=True)

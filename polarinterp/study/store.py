@@ -29,7 +29,7 @@ import time
 from pathlib import Path
 from typing import Any
 
-from polarinterp.errors import InputError
+from polarinterp.errors import InputError, PolarInterpError
 from polarinterp.io.atomic import atomic_output_dir, atomic_write_path
 from polarinterp.run.report import jsonable
 from polarinterp.study.load import Cell, Study
@@ -129,6 +129,28 @@ class ResultStore:
                 if rows is not None:  # else not rows of this cell: it runs again
                     self.rows[c.fingerprint] = rows
 
+    def _note_another_study(self) -> None:
+        """Warn when ``DIR`` held a study of another name: its rows stay in ``rows/`` but
+        leave the tables (resuming the same study with edits says nothing)."""
+        import warnings
+
+        from polarinterp.config.yaml_io import load_yaml_text
+        from polarinterp.errors import PolarInterpWarning
+
+        assert self.dir is not None
+        old_path = self.dir / "study.yaml"
+        if not old_path.is_file():
+            return
+        try:
+            old = load_yaml_text(old_path.read_text(encoding="utf-8"), str(old_path))
+        except (OSError, UnicodeDecodeError, PolarInterpError):
+            return  # unreadable: it is replaced, as a half-written one would be
+        old_name = old.get("name") if isinstance(old, dict) else None
+        if old_name != self.study.name:
+            warnings.warn(PolarInterpWarning(
+                f"{self.dir}: it held the study {old_name!r}; now {self.study.name!r} (the old "
+                "cells' rows stay in rows/, out of the tables)"), stacklevel=3)
+
     def _check_is_study_dir(self) -> None:
         """Refuse an existing directory holding anything a study does not write: the
         tables would be written over a user's files (``-o ~`` by mistake)."""
@@ -162,6 +184,7 @@ class ResultStore:
         for junk in (self.dir / "rows").glob(".*.tmp.json"):  # a killed driver's half-write
             junk.unlink()
         if study_text is not None:
+            self._note_another_study()
             with atomic_write_path(self.dir / "study.yaml") as tmp:
                 tmp.write_text(study_text, encoding="utf-8")
         _write_json(self.dir / "cells.json", [
