@@ -291,3 +291,14 @@ def test_resuming_into_another_studys_directory_says_so(tmp_path):
     second = named("b.yaml", "second", axes={"frames": [2]}, repeats=1)
     with pytest.warns(PolarInterpWarning, match=r"it held the study 'first'; now 'second'"):
         run_study(second, output=out, sync=True)
+
+
+def test_a_local_cluster_of_far_more_workers_than_cores_is_refused():
+    import os
+
+    from polarinterp.study.execute import open_client
+
+    too_many = 4 * (os.cpu_count() or 1) + 1
+    with pytest.raises(InputError, match=rf"{too_many} workers on \d+ cores: a local cluster "
+                                         r"takes at most"):  # fmt: skip
+        open_client(None, too_many)

@@ -120,6 +120,10 @@ def open_client(scheduler: str | None, workers: int | None) -> tuple[Any, Any]:
                              "120 s") from None
         return client, None
     n = workers or default_workers()
+    cores = os.cpu_count() or 1
+    if n > 4 * cores:  # each is a process running one cell at a time, one BLAS thread
+        raise InputError(f"{n} workers on {cores} cores: a local cluster takes at most "
+                         f"{4 * cores} (4 per core; more only wait for each other)")  # fmt: skip
     with warnings.catch_warnings():  # the scheduler's HTTP server moving off a busy 8787
         warnings.filterwarnings("ignore", message="Port .* is already in use")
         cluster = LocalCluster(
