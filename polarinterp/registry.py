@@ -36,6 +36,7 @@ import difflib
 import importlib
 import importlib.metadata
 import os
+import re
 import time
 import warnings
 from collections.abc import Callable, Iterable, Iterator, Mapping, Sequence
@@ -233,7 +234,7 @@ class PolarInterpPluginManager(pluggy.PluginManager):
         try:
             result = super().register(plugin, name=reg_name)
         except pluggy.PluginValidationError as err:  # e.g. an argument the spec lacks
-            reason = str(err).replace("\n", "; ")
+            reason = self._validation_reason(err)
             if new.builtin:
                 raise PluginError(f"built-in {new}: {reason}") from err
             self._fail(reg_name, new, reason, phase="hooks")
@@ -250,6 +251,20 @@ class PolarInterpPluginManager(pluggy.PluginManager):
         self._conflicts.clear()
         self._ordered.clear()
         return result
+
+    def _validation_reason(self, err: pluggy.PluginValidationError) -> str:
+        """pluggy's refusal in one line; an argument the hook's specification does not
+        give is said as such, with the arguments it does give."""
+        text = str(err)
+        m = re.search(r"for hook '(\w+)'.*Argument\(s\) (\{.*?\}) are declared in the hookimpl",
+                      text, flags=re.S)  # fmt: skip
+        caller = getattr(self.hook, m.group(1), None) if m else None
+        spec = getattr(caller, "spec", None)
+        if m and spec is not None:
+            given = ", ".join(spec.argnames) or "none"
+            return (f"hook {m.group(1)} takes argument(s) {m.group(2)} its specification does "
+                    f"not give (it gives: {given}; see polarinterp.hookspecs)")
+        return " ".join(text.split())
 
     def unregister(self, plugin: object | None = None, name: str | None = None) -> Any:
         """Unregister a plugin (pluggy semantics) and drop cached records."""

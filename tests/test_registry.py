@@ -640,3 +640,16 @@ def test_a_conflicted_default_is_refused_not_silently_replaced() -> None:
     assert ok.stages["matcher"].name == "milp"
     rows = [r for r in pm.describe() if r["type"] == "stage" and r["kind"] == "matcher"]
     assert rows and not any(r["default"] for r in rows)  # no default shown: it is conflicted
+
+
+def test_a_hook_argument_the_spec_lacks_is_said_plainly() -> None:
+    class R10:
+        @hookimpl
+        def polarinterp_before_stage(self, stage, name, context, config):
+            return None
+
+    with pytest.warns(PluginLoadWarning):
+        pm = get_plugin_manager(autoload=False, plugins=[("r10", R10())])
+    assert pm.failed["r10"].error == (
+        "hook polarinterp_before_stage takes argument(s) {'config'} its specification does not "
+        "give (it gives: stage, name, context; see polarinterp.hookspecs)")
