@@ -276,3 +276,19 @@ def test_check_pure_result_catches_impurity_and_mutation() -> None:
     with pytest.raises(ConformanceError, match="must return a dataclass"):
         check_pure_result(lambda a: a, np.zeros(3))
     assert np.array_equal(check_pure_result(pure, np.ones(2)).x, [2.0, 2.0])
+
+
+def test_check_plugin_reports_every_broken_record_at_once() -> None:
+    class _Linear2(_Linear):
+        name = "linear-two"
+
+    class TwoBad:
+        @hookimpl
+        def polarinterp_register_stages(self) -> list[StageRecord]:
+            return [_Linear.record(), _LogLinear.record(), _Linear2.record()]
+
+    with pytest.raises(ConformanceError) as err:
+        check_plugin(TwoBad())
+    text = str(err.value)
+    assert text.count("ends not reproduced") == 2, text  # both, not the first only
+    assert f"'{_Linear.name}'" in text and "'linear-two'" in text

@@ -16,7 +16,7 @@ from __future__ import annotations
 
 import itertools
 import sys
-from collections.abc import Mapping
+from collections.abc import Callable, Mapping
 from typing import Any
 
 import numpy as np
@@ -321,22 +321,30 @@ def check_plugin(plugin: object, *, backends: Mapping[str, Any] | None = None) -
         _require(rec.key not in taken, f"{rec.label} is also built in, so a config could not "
                  "choose it (the name is unusable while both are installed); rename it")
     counts = {"backends": 0, "stages": 0, "meshes": 0, "numerical": 0}
+    problems: list[str] = []  # every record is checked; one failure does not hide the others
+
+    def check(what: Callable[[], None]) -> bool:
+        try:
+            what()
+        except ConformanceError as err:
+            problems.append(str(err))
+            return False
+        return True
+
     for rec in own.backends():
-        check_backend_record(rec)
         counts["backends"] += 1
-        if rec.available():
-            instance = rec.create()
-            _kind_checks(instance)
-            counts["numerical"] += 1
+        if check(lambda rec=rec: check_backend_record(rec)) and rec.available():
+            if check(lambda rec=rec: _kind_checks(rec.create())):
+                counts["numerical"] += 1
     full = None
     for srec in own.stages():
-        check_stage_record(srec)
         counts["stages"] += 1
-        if not srec.available():
+        if not check(lambda srec=srec: check_stage_record(srec)) or not srec.available():
             continue
         chosen: dict[str, Any] = {}
         opts = srec.options_model()
         need = srec.required_backend_capabilities(opts)
+        missing = None
         for kind in srec.backend_kinds:
             caps = need if kind == srec.backend_kind else frozenset()
             mine = own.default_backend(kind, caps)
@@ -347,9 +355,16 @@ def check_plugin(plugin: object, *, backends: Mapping[str, Any] | None = None) -
             else:
                 full = full or get_plugin_manager(autoload=False)
                 rec = full.default_backend(kind, caps)
-                _require(rec is not None, f"no available {kind} backend to check {srec.label}")
+                if rec is None:
+                    missing = f"no available {kind} backend to check {srec.label}"
+                    break
                 chosen[kind] = rec.create()
-        STAGE_CHECKS[srec.stage](srec.create(opts, chosen), heuristic=srec.heuristic)
-        counts["numerical"] += 1
+        if missing is not None:
+            problems.append(missing)
+            continue
+        stage = srec.create(opts, chosen)
+        if check(lambda s=srec, st=stage: STAGE_CHECKS[s.stage](st, heuristic=s.heuristic)):
+            counts["numerical"] += 1
+    _require(not problems, "; ".join(problems))
     counts["meshes"] = len(own.meshes())
     return counts
