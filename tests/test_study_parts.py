@@ -302,3 +302,23 @@ def test_a_local_cluster_of_far_more_workers_than_cores_is_refused():
     with pytest.raises(InputError, match=rf"{too_many} workers on \d+ cores: a local cluster "
                                          r"takes at most"):  # fmt: skip
         open_client(None, too_many)
+
+
+def test_a_server_that_never_answers_is_named_within_the_timeout(monkeypatch):
+    """A port that accepts connections and says nothing (an HTTP server, a dashboard): one
+    line after the handshake timeout, not a hang."""
+    import socket
+    import time
+
+    from polarinterp.study import execute
+
+    monkeypatch.setattr(execute, "CONNECT_TIMEOUT", 2.0)
+    with socket.socket() as srv:
+        srv.bind(("127.0.0.1", 0))
+        srv.listen(8)
+        port = srv.getsockname()[1]
+        t0 = time.perf_counter()
+        with pytest.raises(InputError, match=rf"tcp://127.0.0.1:{port} did not answer as a Dask "
+                                             r"scheduler within 2 s"):  # fmt: skip
+            execute.open_client(f"tcp://127.0.0.1:{port}", None)
+        assert time.perf_counter() - t0 < 20

@@ -88,6 +88,41 @@ SCHEDULER_ADDRESS = re.compile(r"(?:(?:tcp|tls|ucx|inproc)://)?(?:\[[0-9a-fA-F:.
                                r":[0-9]{1,5}/?")
 
 
+#: Seconds a scheduler has to complete the handshake (Client's own timeout does not cover a
+#: server that accepts the connection and never answers, e.g. an HTTP server).
+CONNECT_TIMEOUT = 45.0
+
+
+def _connect(Client: Any, scheduler: str) -> Any:
+    """``Client(scheduler)``, or one :class:`InputError` when it fails or does not answer
+    within :data:`CONNECT_TIMEOUT` (connected on a daemon thread, so a hung handshake is
+    left behind rather than waited for)."""
+    box: dict[str, Any] = {}
+
+    def connect() -> None:
+        try:
+            box["client"] = Client(scheduler, timeout=30)
+        except BaseException as err:  # handed to the caller's thread
+            box["error"] = err
+
+    t = threading.Thread(target=connect, name="polarinterp-dask-connect", daemon=True)
+    t.start()
+    t.join(CONNECT_TIMEOUT)
+    hint = "the dashboard's port? 'dask scheduler' prints the scheduler's address"
+    if t.is_alive():
+        raise InputError(f"{scheduler} did not answer as a Dask scheduler within "
+                         f"{CONNECT_TIMEOUT:g} s ({hint})")  # fmt: skip
+    err = box.get("error")
+    if isinstance(err, OSError):
+        raise InputError(f"cannot connect to the Dask scheduler {scheduler}: {err}") from None
+    if isinstance(err, (MemoryError, ValueError, TypeError)):  # garbage from another server
+        raise InputError(f"{scheduler} does not answer as a Dask scheduler "
+                         f"({type(err).__name__}; {hint})") from None
+    if err is not None:
+        raise err
+    return box["client"]
+
+
 def open_client(scheduler: str | None, workers: int | None) -> tuple[Any, Any]:
     """``(client, cluster)``: connected to ``scheduler``, else a new local cluster
     (``cluster`` is ``None`` when connecting to a scheduler)."""
@@ -104,14 +139,7 @@ def open_client(scheduler: str | None, workers: int | None) -> tuple[Any, Any]:
         if not SCHEDULER_ADDRESS.fullmatch(scheduler):
             raise InputError(f"--scheduler {scheduler!r} is not a scheduler address (give "
                              "tcp://HOST:PORT, as 'dask scheduler' prints it)")  # fmt: skip
-        try:
-            client = Client(scheduler, timeout=30)
-        except OSError as err:
-            raise InputError(f"cannot connect to the Dask scheduler {scheduler}: {err}") from None
-        except (MemoryError, ValueError, TypeError) as err:  # garbage from another server
-            raise InputError(f"{scheduler} does not answer as a Dask scheduler "
-                             f"({type(err).__name__}; the dashboard's port? 'dask scheduler' "
-                             "prints the scheduler's address)") from None
+        client = _connect(Client, scheduler)
         try:
             client.wait_for_workers(1, timeout=120)
         except TimeoutError:
