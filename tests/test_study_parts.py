@@ -289,7 +289,8 @@ def test_resuming_into_another_studys_directory_says_so(tmp_path):
         again = run_study(first, output=out, sync=True)
     assert again.attrs["study"]["skipped_done"] == 1
     second = named("b.yaml", "second", axes={"frames": [2]}, repeats=1)
-    with pytest.warns(PolarInterpWarning, match=r"it held the study 'first'; now 'second'"):
+    with pytest.warns(PolarInterpWarning, match=r"it held another study \(1 cells, none of this "
+                                                r"one's\)"):  # fmt: skip
         run_study(second, output=out, sync=True)
 
 

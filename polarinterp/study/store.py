@@ -29,7 +29,7 @@ import time
 from pathlib import Path
 from typing import Any
 
-from polarinterp.errors import InputError, PolarInterpError
+from polarinterp.errors import InputError
 from polarinterp.io.atomic import atomic_output_dir, atomic_write_path
 from polarinterp.run.report import jsonable
 from polarinterp.study.load import Cell, Study
@@ -130,26 +130,24 @@ class ResultStore:
                     self.rows[c.fingerprint] = rows
 
     def _note_another_study(self) -> None:
-        """Warn when ``DIR`` held a study of another name: its rows stay in ``rows/`` but
-        leave the tables (resuming the same study with edits says nothing)."""
+        """Warn when ``DIR`` held another study — none of its cells is one of this study's
+        — whose rows stay in ``rows/`` but leave the tables (resuming the same study, edited
+        or with more axis values, shares cells and says nothing)."""
         import warnings
 
-        from polarinterp.config.yaml_io import load_yaml_text
         from polarinterp.errors import PolarInterpWarning
 
         assert self.dir is not None
-        old_path = self.dir / "study.yaml"
-        if not old_path.is_file():
-            return
         try:
-            old = load_yaml_text(old_path.read_text(encoding="utf-8"), str(old_path))
-        except (OSError, UnicodeDecodeError, PolarInterpError):
-            return  # unreadable: it is replaced, as a half-written one would be
-        old_name = old.get("name") if isinstance(old, dict) else None
-        if old_name != self.study.name:
+            old = json.loads((self.dir / "cells.json").read_text(encoding="utf-8"))
+            before = {c["fingerprint"] for c in old}
+        except (OSError, ValueError, TypeError, KeyError):
+            return  # none, or unreadable: nothing to compare with
+        now = {c.fingerprint for c in self.study.cells}
+        if before and not before & now:
             warnings.warn(PolarInterpWarning(
-                f"{self.dir}: it held the study {old_name!r}; now {self.study.name!r} (the old "
-                "cells' rows stay in rows/, out of the tables)"), stacklevel=3)
+                f"{self.dir}: it held another study ({len(before)} cells, none of this one's); "
+                "their rows stay in rows/, out of the tables"), stacklevel=3)
 
     def _check_is_study_dir(self) -> None:
         """Refuse an existing directory holding anything a study does not write: the
