@@ -763,9 +763,7 @@ def _conflict(recs: Sequence[BackendRecord | StageRecord | MeshRecord]) -> NameC
     by = " and by ".join(str(p) for p in providers)
     last = providers[-1]
     first = recs[0]
-    kind = first.kind if isinstance(first, BackendRecord) else (
-        first.stage if isinstance(first, StageRecord) else "mesh"
-    )
+    kind = first.key[0]  # the backend kind, the stage kind or "mesh"
     message = (
         f"{first.label} is provided twice: by {by}; uninstall one, or disable one with "
         f"{DISABLE_ENV}={last.distribution or last.plugin}"

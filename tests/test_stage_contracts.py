@@ -212,11 +212,20 @@ def test_results_are_plain_dataclasses_checked_by_attribute(pm) -> None:
 
 
 # -- a third-party backend's failures are named the same way ------------------------------
+def _optimal(B, solver):
+    """The PoissonInfo a factor claiming an exact solve of ``B``'s columns returns."""
+    from polarinterp.backend_kinds.poisson import PoissonInfo
+    from polarinterp.status import SolveStatus
+
+    k = B.shape[1]
+    return PoissonInfo(SolveStatus.OPTIMAL, "ok", solver, np.zeros(k), np.zeros(k, dtype=int),
+                       0.0)  # fmt: skip
+
+
 def _backends():
     import scipy.sparse.linalg as spla
 
-    from polarinterp.backend_kinds.poisson import PoissonInfo, PoissonSolver
-    from polarinterp.status import SolveStatus
+    from polarinterp.backend_kinds.poisson import PoissonSolver
 
     class Crashy(PoissonSolver):
         name = "crashy"
@@ -231,8 +240,7 @@ def _backends():
 
         def solve(self, B):
             X = self.lu.solve(np.asarray(B)[:, 0])  # 1-D: the columns' axis dropped
-            return X, PoissonInfo(SolveStatus.OPTIMAL, "ok", "flat", np.zeros(B.shape[1]),
-                                  np.zeros(B.shape[1], dtype=np.int64), 0.0)  # fmt: skip
+            return X, _optimal(B, "flat")
 
     class Flat(PoissonSolver):
         name = "flat"
@@ -291,16 +299,13 @@ def test_the_kit_reports_what_a_backend_raises_as_a_conformance_failure() -> Non
 def test_a_third_party_backend_that_claims_a_wrong_solution_is_named() -> None:
     """Zeros with status 'optimal': the first solve is checked against the matrix (the
     run blamed the keyframe's indices before)."""
-    from polarinterp.backend_kinds.poisson import PoissonInfo, PoissonSolver
+    from polarinterp.backend_kinds.poisson import PoissonSolver
     from polarinterp.errors import SolverError
-    from polarinterp.status import SolveStatus
     from polarinterp.testing.problems import poisson_case
 
     class _Zeros:
         def solve(self, B):
-            return np.zeros_like(B), PoissonInfo(SolveStatus.OPTIMAL, "ok", "liar",
-                                                 np.zeros(B.shape[1]),
-                                                 np.zeros(B.shape[1], dtype=np.int64), 0.0)
+            return np.zeros_like(B), _optimal(B, "liar")
 
     class Liar(PoissonSolver):
         name = "liar"
@@ -323,9 +328,7 @@ def test_a_third_party_backend_that_claims_a_wrong_solution_is_named() -> None:
             self.lu = spla.splu(A.tocsc())
 
         def solve(self, B):
-            return self.lu.solve(B), PoissonInfo(SolveStatus.OPTIMAL, "ok", "honest",
-                                                 np.zeros(B.shape[1]),
-                                                 np.zeros(B.shape[1], dtype=np.int64), 0.0)
+            return self.lu.solve(B), _optimal(B, "honest")
 
     class Honest(PoissonSolver):
         name = "honest"

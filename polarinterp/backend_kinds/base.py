@@ -33,7 +33,12 @@ from pydantic import BaseModel
 from polarinterp.errors import BackendUnavailableError, PolarInterpError, SolverError
 from polarinterp.options import NoOptions, coerce_options, install_hint, missing_modules
 
-__all__ = ["Backend", "NoOptions", "third_party_errors"]
+__all__ = ["Backend", "NoOptions", "is_builtin_code", "third_party_errors"]
+
+
+def is_builtin_code(obj: object) -> bool:
+    """Whether ``obj``'s class is polarinterp's own (not a plugin's)."""
+    return type(obj).__module__.split(".", 1)[0] == "polarinterp"
 
 
 @contextlib.contextmanager
@@ -62,7 +67,7 @@ def third_party_errors(impl: object, label: str, what: str) -> Iterator[None]:
     except (PolarInterpError, MemoryError):
         raise
     except Exception as err:
-        if type(impl).__module__.split(".", 1)[0] == "polarinterp":
+        if is_builtin_code(impl):
             raise
         text = " ".join(str(err).split()) or "(no message)"
         raise SolverError(

@@ -40,7 +40,7 @@ from typing import TYPE_CHECKING, ClassVar, Protocol
 import numpy as np
 import scipy.sparse as sp
 
-from polarinterp.backend_kinds.base import Backend, third_party_errors
+from polarinterp.backend_kinds.base import Backend, is_builtin_code, third_party_errors
 from polarinterp.errors import InputError, PluginError, SolverError
 from polarinterp.status import SolveStatus
 from polarinterp.usage import note
@@ -451,7 +451,6 @@ class PoissonSolver(Backend):
                                          f"poisson backend '{self.name}'")  # fmt: skip
             else:
                 factor = self._factor(Aff, check_singular=guarded)
-        ours = type(self).__module__.split(".", 1)[0] == "polarinterp"
         return PreparedPoisson(
             factor,
             n=n,
@@ -459,7 +458,7 @@ class PoissonSolver(Backend):
             free=free,
             solver=self.name,
             setup_time=time.perf_counter() - t0,
-            verify=None if ours else Aff,  # a plugin's first solve is checked
+            verify=None if is_builtin_code(self) else Aff,  # a plugin's first solve is checked
         )
 
     @abstractmethod

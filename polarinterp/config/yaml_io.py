@@ -87,9 +87,6 @@ class _StrictLoader(yaml.SafeLoader):
 # signed exponent. YAML 1.2's core schema reads them as the numbers a user means; ints
 # and the 1.1 floats resolve as before (those resolvers come first).
 _EXPONENT_FLOAT = re.compile(r"^[-+]?(?:\.[0-9]+|[0-9]+(?:\.[0-9]*)?)[eE][-+]?[0-9]+$")
-_StrictLoader.add_implicit_resolver(
-    "tag:yaml.org,2002:float", _EXPONENT_FLOAT, list("-+.0123456789")
-)
 
 
 class _Dumper(yaml.SafeDumper):
@@ -97,7 +94,8 @@ class _Dumper(yaml.SafeDumper):
     (``'1e3'``), so a dumped config reads back equal."""
 
 
-_Dumper.add_implicit_resolver("tag:yaml.org,2002:float", _EXPONENT_FLOAT, list("-+.0123456789"))
+for _cls in (_StrictLoader, _Dumper):  # the loader reads them as floats, the dumper quotes
+    _cls.add_implicit_resolver("tag:yaml.org,2002:float", _EXPONENT_FLOAT, list("-+.0123456789"))
 
 
 def dump_yaml(data: Any) -> str:
