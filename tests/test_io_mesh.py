@@ -191,6 +191,91 @@ def test_binary_ply(tmp_path: Path) -> None:
         load_mesh(_w(tmp_path, "n.ply", b"hello\n"))
 
 
+def _signed_count_ply(counts: list[int], byte_order: str = "<") -> bytes:
+    """Faces whose list length is a signed ``char``, each followed by three indices."""
+    end = "little" if byte_order == "<" else "big"
+    head = (
+        f"ply\nformat binary_{end}_endian 1.0\nelement vertex 4\nproperty float x\n"
+        f"property float y\nproperty float z\nelement face {len(counts)}\n"
+        "property list char int vertex_indices\nend_header\n"
+    ).encode()
+    V = np.array([[0, 0, 0], [1, 0, 0], [0, 1, 0], [1, 1, 0]], dtype=byte_order + "f4")
+    rows = b"".join(struct.pack(byte_order + "b3i", k, 1, 3, 2) for k in counts)
+    return head + V.tobytes() + rows
+
+
+@pytest.mark.parametrize("byte_order", ["<", ">"])
+@pytest.mark.parametrize(("counts", "bad"), [([3, -1], 1), ([3] * 40 + [-3], 40), ([-1], 0)])
+def test_binary_ply_negative_list_length(
+    tmp_path: Path, byte_order: str, counts: list[int], bad: int
+) -> None:
+    # plyfile reads a length of -1 as "the rest": three indices were taken as a face
+    message = rf"face {bad} has a negative list length \({counts[bad]}\)"
+    with pytest.raises(InputError, match=message):
+        load_mesh(_w(tmp_path, "n.ply", _signed_count_ply(counts, byte_order)))
+    _, F = load_mesh(_w(tmp_path, "ok.ply", _signed_count_ply([3] * len(counts), byte_order)))
+    assert F.shape == (len(counts), 3)
+
+
+@pytest.mark.parametrize("byte_order", ["<", ">"])
+@pytest.mark.parametrize("extras", [False, True])
+def test_binary_ply_read_directly_as_plyfile_reads_it(
+    tmp_path: Path, byte_order: str, extras: bool
+) -> None:
+    """The direct read of uniform rows gives plyfile's arrays, whatever the layout."""
+    plyfile = pytest.importorskip("plyfile")
+    from polarinterp.io import ply
+
+    rng = np.random.default_rng(3)
+    nv, nf = 30, 70
+    vd = [("x", "f4"), ("y", "f8"), ("z", "f4")] + ([("red", "u1"), ("nx", "f4")] * extras)
+    v = np.zeros(nv, [(k, byte_order + t) for k, t in vd])
+    for k in "xyz":
+        v[k] = rng.random(nv)
+    fd = [("flag", "i2")] * extras + [("vertex_indices", object)] + [("q", "f4")] * extras
+    f = np.empty(nf, [(k, t if t is object else byte_order + t) for k, t in fd])
+    f["vertex_indices"] = list(rng.integers(0, nv, (nf, 3)))
+    elements = [
+        plyfile.PlyElement.describe(v, "vertex"),
+        plyfile.PlyElement.describe(
+            f, "face", len_types={"vertex_indices": "i2"}, val_types={"vertex_indices": "u4"}
+        ),
+    ]
+    if extras:  # an element after the faces whose rows differ in size
+        e = np.empty(4, [("lst", object)])
+        e["lst"] = [np.arange(i, dtype="i4") for i in range(4)]
+        elements.append(plyfile.PlyElement.describe(e, "edge"))
+    buf = tmp_path / "m.ply"
+    plyfile.PlyData(elements, text=False, byte_order=byte_order).write(str(buf))
+    data = buf.read_bytes()
+    fmt, specs, start = ply.parse_ply_header("m.ply", data)
+    layouts = ply._binary_layouts("m.ply", fmt, specs, data, start)
+    assert {"vertex", "face"} <= set(layouts)
+    V1, F1 = ply._read_uniform(specs, data, layouts)
+    V2, F2 = ply._read_plyfile("m.ply", fmt, specs, data, start)
+    np.testing.assert_array_equal(V1, V2)
+    np.testing.assert_array_equal(F1, F2)
+    V3, F3 = load_mesh(buf)
+    np.testing.assert_array_equal(V3, V2)
+    np.testing.assert_array_equal(F3, F2)
+
+
+def test_binary_ply_rows_of_varying_size_before_the_faces(tmp_path: Path) -> None:
+    """A vertex element with a list of varying length: read by plyfile, the same mesh."""
+    plyfile = pytest.importorskip("plyfile")
+    v = np.zeros(4, [("x", "f4"), ("y", "f4"), ("z", "f4"), ("tags", object)])
+    v["x"], v["y"] = [0, 1, 0, 1], [0, 0, 1, 1]
+    v["tags"] = [np.arange(i, dtype="i4") for i in range(4)]
+    f = np.empty(2, [("vertex_indices", object)])
+    f["vertex_indices"] = [np.array([0, 1, 2]), np.array([1, 3, 2])]
+    p = tmp_path / "tags.ply"
+    elements = [plyfile.PlyElement.describe(v, "vertex"), plyfile.PlyElement.describe(f, "face")]
+    plyfile.PlyData(elements, text=False).write(str(p))
+    V, F = load_mesh(p)
+    np.testing.assert_array_equal(F, [[0, 1, 2], [1, 3, 2]])
+    np.testing.assert_array_equal(V[:, :2], [[0, 0], [1, 0], [0, 1], [1, 1]])
+
+
 def test_file_level_errors(tmp_path: Path) -> None:
     with pytest.raises(InputError, match=r"nope\.obj: file not found"):
         load_mesh(tmp_path / "nope.obj")
