@@ -67,8 +67,8 @@ def test_plugins_table_and_filter(capsys) -> None:
     assert run(["plugins", "--type", "backend"]) == 0
     out = capsys.readouterr().out.splitlines()
     assert out[0].split() == [
-        "TYPE", "KIND", "NAME", "DEFAULT", "AVAILABLE", "PROVIDER", "CAPABILITIES", "CODE",
-        "REASON",
+        "TYPE", "KIND", "NAME", "DEFAULT", "AVAILABLE", "PROVIDER", "CAPABILITIES", "BACKENDS",
+        "CODE", "REASON",
     ]
     milp = next(line for line in out if " highs-milp " in line)
     assert milp.split()[:5] == ["backend", "lp", "highs-milp", "-", "yes"]
@@ -76,6 +76,18 @@ def test_plugins_table_and_filter(capsys) -> None:
     assert lp.split()[:5] == ["backend", "lp", "highs-lp", "yes", "yes"]
     assert "lp,milp" in milp and "polarinterp 0.1.0" in milp
     assert all(line.startswith("backend") for line in out[1:])
+
+
+def test_plugins_table_names_what_a_stage_needs_of_its_backends(capsys) -> None:
+    assert run(["plugins", "--type", "stage"]) == 0
+    out = capsys.readouterr().out.splitlines()
+    col = out[0].index("BACKENDS")  # the provider's cell holds a space: cut by position
+    cells = {tuple(line.split()[1:3]): line[col:].split()[0] for line in out[1:]}
+    assert cells[("matcher", "milp")] == "lp(milp)"
+    assert cells[("matcher", "lp")] == "lp"
+    assert cells[("splatter", "geodesic")] == "geodesic(paths)"
+    assert cells[("synchronizer", "sdp")] == "sdp(complex_hermitian,fixed)"
+    assert cells[("reconstructor", "tree")] == "-"
 
 
 def test_validate_exit_codes_and_one_error_per_line(tmp_path, capsys) -> None:

@@ -40,10 +40,20 @@ def _provider(row: dict[str, Any]) -> str:
     return f"{dist} {ver}" if ver else dist
 
 
+def _backends(row: dict[str, Any]) -> str:
+    """A stage's backends: ``kind(needed capabilities)``, then the run-wide kinds it uses."""
+    kinds = []
+    if row.get("backend_kind"):
+        need = ",".join(row.get("required_capabilities") or [])
+        kinds.append(f"{row['backend_kind']}({need})" if need else row["backend_kind"])
+    kinds += list(row.get("uses") or [])
+    return "+".join(kinds) or "-"
+
+
 def table(rows: list[dict[str, Any]]) -> str:
     """Plain-text table of :meth:`PolarInterpPluginManager.describe` rows."""
     header = ("TYPE", "KIND", "NAME", "DEFAULT", "AVAILABLE", "PROVIDER", "CAPABILITIES",
-              "CODE", "REASON")
+              "BACKENDS", "CODE", "REASON")
     lines = [header]
     for r in rows:
         reason = ""
@@ -57,7 +67,8 @@ def table(rows: list[dict[str, Any]]) -> str:
         lines.append((
             r["type"], r["kind"] or "-", r["name"], "yes" if r.get("default") else "-", avail,
             _provider(r),
-            ",".join(r.get("capabilities") or []) or "-", r.get("code") or "-", reason,
+            ",".join(r.get("capabilities") or []) or "-", _backends(r), r.get("code") or "-",
+            reason,
         ))
     widths = [max(len(str(line[i])) for line in lines) for i in range(len(header))]
     out = ["  ".join(str(c).ljust(w) for c, w in zip(line, widths, strict=True)).rstrip()
