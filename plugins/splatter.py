@@ -322,7 +322,7 @@ def splat(
             before = vertex[k].copy()
             previous = _spread_frame(
                 mesh, vertex[k], previous, only_infeasible=spread == "auto", N=N,
-                orders=orders,
+                orders=orders, held=(vertex[0], vertex[n]),
             )  # fmt: skip
             moved.update((k, int(v)) for v in np.flatnonzero(before != vertex[k]))
     flow = None
@@ -450,14 +450,20 @@ def _place(
     vertex[kv, site[kv]] += amount
 
 
-def stack_infeasible(mesh: TriMesh, N: int, I: np.ndarray) -> np.ndarray:
+def stack_infeasible(
+    mesh: TriMesh, N: int, I: np.ndarray, held: tuple[np.ndarray, ...] = ()
+) -> np.ndarray:
     r"""Vertices whose index no legal connection can hold.
 
     Principal matching sees index :math:`I_v` at ``v`` only if the circulation
     :math:`2π I_v/N - \bar K_v` is a sum of one rotation per interior edge at ``v``,
     each below :math:`π/N`: a necessary condition is
     :math:`|2π I_v/N - \bar K_v| < (1 - \text{margin})\, \deg_{int}(v)\, π/N`
-    (``margin`` = :data:`STACK_MARGIN`).
+    (``margin`` = :data:`STACK_MARGIN`), the rotations the legalisation allows
+    everywhere. It also allows every edge the rotation a keyframe has there, so a
+    circulation at ``v`` no larger than one a keyframe holds at ``v`` is never
+    infeasible: a keyframe designed with a stack the margin alone would refuse (``+3/6``
+    at a vertex of degree 6, every edge at 0.98 π/N) keeps it in every frame.
 
     Parameters
     ----------
@@ -465,6 +471,8 @@ def stack_infeasible(mesh: TriMesh, N: int, I: np.ndarray) -> np.ndarray:
     N : int
     I : (|V|,) int
         Index numerators of one frame.
+    held : tuple of (|V|,) int
+        The keyframes' index numerators (frames 0 and n of the schedule).
 
     Returns
     -------
@@ -477,9 +485,14 @@ def stack_infeasible(mesh: TriMesh, N: int, I: np.ndarray) -> np.ndarray:
             mesh.topology.edges[mesh.interior_edges].ravel(), minlength=mesh.n_vertices
         ),
     )
-    circ = np.abs(TWO_PI * np.asarray(I, dtype=float) / N - mesh.angle_defect)
+    K = mesh.angle_defect
+    circ = np.abs(TWO_PI * np.asarray(I, dtype=float) / N - K)
     bound = (1.0 - STACK_MARGIN) * deg * np.pi / N
-    return (np.abs(I) > 1) & mesh.interior_vertices & (circ >= bound)
+    out = (np.abs(I) > 1) & mesh.interior_vertices & (circ >= bound)
+    for H in held:
+        if out.any():
+            out &= np.abs(TWO_PI * np.asarray(H, dtype=float) / N - K) < circ
+    return out
 
 
 def _spread_frame(
@@ -490,6 +503,7 @@ def _spread_frame(
     only_infeasible: bool = False,
     N: int | None = None,
     orders: dict[int, np.ndarray] | None = None,
+    held: tuple[np.ndarray, ...] = (),
 ) -> list[tuple[int, int]]:
     """Split every ``|I_v| > 1`` into unit singularities on nearby free vertices (in place).
 
@@ -515,6 +529,8 @@ def _spread_frame(
         :data:`SPREAD_ORDER_BYTES`) and reused: the splatter shares one across its
         frames (a stack stays on its vertex for several frames, and each order is a
         search of the whole mesh).
+    held : tuple of (|V|,) int
+        The keyframes' index numerators (``only_infeasible``, see :func:`stack_infeasible`).
 
     Returns
     -------
@@ -527,7 +543,7 @@ def _spread_frame(
     if only_infeasible:
         if N is None:
             raise InputError("spreading only infeasible stacks needs the symmetry order N")
-        crowded = np.flatnonzero(stack_infeasible(mesh, N, I))
+        crowded = np.flatnonzero(stack_infeasible(mesh, N, I, held))
     else:
         crowded = np.flatnonzero(np.abs(I) > 1)
     if crowded.size == 0:

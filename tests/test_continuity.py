@@ -302,6 +302,36 @@ def test_stack_infeasible_only_where_no_legal_connection_exists(torus) -> None:
     assert stack_infeasible(torus, 1, I)[v]  # 16π cannot be 6 rotations below π
 
 
+def test_stack_a_keyframe_holds_is_never_infeasible() -> None:
+    # +3/6 at a vertex of degree 6: every edge at ~0.98 π/N, over the margin's 0.95, but
+    # the keyframes' designer places it legally and the legalisation allows their rotations
+    m = TriMesh.builtin("icosphere:3")
+    I = np.zeros(m.n_vertices, dtype=np.int64)
+    I[40] = 3
+    assert stack_infeasible(m, 6, I)[40]
+    assert not stack_infeasible(m, 6, I, held=(I,)).any()
+    J = I.copy()
+    J[40] = 4  # more than the keyframe holds: still infeasible
+    assert stack_infeasible(m, 6, J, held=(I,))[40]
+
+
+def test_stacks_both_keyframes_hold_stay_stacks_in_every_frame() -> None:
+    sings = [{"vertex": v, "index": 3} for v in (40, 41, 12, 21)]
+    data = {
+        "mesh": "icosphere:3", "N": 6, "frames": 6,
+        "keyframes": [
+            {"design": {"method": "prescribed", "singularities": sings}},
+            {"design": {"method": "prescribed", "singularities": sings, "theta0": 0.5}},
+        ],
+    }  # fmt: skip
+    res = run(data)
+    want = {(s["vertex"], s["index"]) for s in sings}
+    for k in range(res.n_frames):  # the field's own indices, not the prescription
+        _, got = field_indices(res.mesh, res.field(k))
+        assert {(s["vertex"], s["index"]) for s in got.singularities()} == want, k
+    assert res.metrics["spike_ratio"] < 1.5  # was 12 units popping in at step 0
+
+
 # ---------------------------------------------------------------- metrics
 def test_temporal_metrics_of_known_sequences() -> None:
     n, nF = 10, 7
