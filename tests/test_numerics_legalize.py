@@ -14,7 +14,8 @@ from polarinterp.field.matching import connection_indices
 from polarinterp.mesh.geometry import wrap_angle
 from polarinterp.numerics.connection import smooth_connection
 from polarinterp.numerics.legalize import legalize_detail, rotation_excess
-from polarinterp.run.metrics import evaluate
+from polarinterp.run.metrics import evaluate, mismatch_warning
+from polarinterp.run.report import run_warnings
 from tests.meshes import generated
 from tests.pipeline_helpers import interp, no_spread
 
@@ -151,8 +152,23 @@ def _run(m, f0, f1, *, legalize: bool = True, detail: str = "closed"):
 
 def test_pipeline_without_legalization_shows_the_failure(crowded_sphere):
     m, f0, f1 = crowded_sphere
-    _, ev = _run(m, f0, f1, legalize=False)
+    it, ev = _run(m, f0, f1, legalize=False)
     assert ev["mismatched_frames"]  # what the paper's pipeline gives here
+    # and the run says so, with the option that keeps them (report.json, the CLI)
+    it.metrics = ev
+    said = [w for w in run_warnings(it) if "show other singularities than prescribed" in w]
+    assert len(said) == 1 and "legalize: true" in said[0]
+    assert said[0].startswith(f"{len(ev['mismatched_frames'])} of 11 frames (")
+
+
+def test_mismatch_warning_names_the_frames() -> None:
+    frames = [{}] * 20
+    assert mismatch_warning({"mismatched_frames": [], "frames": frames}) is None
+    w = mismatch_warning({"mismatched_frames": [2, 3, 4, 9, 11, 12], "frames": frames})
+    assert w is not None and w.startswith("6 of 20 frames (2-4, 9, 11-12) show other")
+    assert "legalize" not in w  # the option's value unknown: no hint
+    many = mismatch_warning({"mismatched_frames": list(range(1, 20, 2))}, legalize=True)
+    assert many is not None and many.startswith("10 frames (1, 3, 5, 7, 9, 11, …) show")
 
 
 @pytest.mark.parametrize("detail", ["closed", "cg"])

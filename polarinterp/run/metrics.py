@@ -57,6 +57,7 @@ __all__ = [
     "baseline_metrics",
     "evaluate",
     "forced_change_note",
+    "mismatch_warning",
     "spike_ratio",
     "spike_warning",
     "temporal_metrics",
@@ -136,6 +137,38 @@ def spike_warning(metrics: dict[str, Any], what: str = "polar") -> str | None:
         f"{what} interpolant is not continuous in time: step {k} -> "
         f"{None if k is None else k + 1} changes the field {r:.1f}x the median step "
         f"(spike ratio > {SPIKE_WARNING:g})"
+    )
+
+
+def mismatch_warning(metrics: dict[str, Any], legalize: bool | None = None) -> str | None:
+    """One sentence when some frames show other singularities than the schedule's.
+
+    ``metrics["mismatched_frames"]`` are the frames whose principal matching differs
+    from the prescribed indices. ``legalize`` is the detail interpolator's option of
+    that name (``False`` adds the hint that legalisation keeps them; ``None``: unknown).
+    ``None`` when every frame matches.
+    """
+    bad = [int(k) for k in metrics.get("mismatched_frames") or []]
+    if not bad:
+        return None
+    runs: list[list[int]] = []
+    for k in bad:
+        if runs and k == runs[-1][-1] + 1:
+            runs[-1].append(k)
+        else:
+            runs.append([k])
+    spans = ", ".join(str(r[0]) if len(r) == 1 else f"{r[0]}-{r[-1]}" for r in runs[:6])
+    more = ", …" if len(runs) > 6 else ""
+    hint = (
+        "; the detail interpolator's legalisation (legalize: true, the default) keeps them"
+        if legalize is False
+        else ""
+    )
+    total = metrics.get("frames")
+    of = f" of {len(total)}" if isinstance(total, list) else ""
+    return (
+        f"{len(bad)}{of} frames ({spans}{more}) show other singularities than prescribed "
+        f"(metrics.mismatched_frames){hint}"
     )
 
 

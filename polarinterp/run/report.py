@@ -68,14 +68,16 @@ _WARN_STATUSES = frozenset({"optimal_inaccurate", "iteration_limit", "time_limit
 
 def run_warnings(res: Result) -> list[str]:
     """One sentence per stage call whose solver stopped early (:data:`_WARN_STATUSES`), and
-    one when the interpolant's spike ratio exceeds :data:`polarinterp.run.metrics.SPIKE_WARNING`.
+    one when the interpolant's spike ratio exceeds :data:`polarinterp.run.metrics.SPIKE_WARNING`,
+    and one when some frames show other singularities than prescribed
+    (:func:`polarinterp.run.metrics.mismatch_warning`).
 
     A stage that returns at all accepted its solver's answer (a meaningless one fails the
     stage, :func:`polarinterp.status.check_relaxation`); an inaccurate or
     limited one is still reported here, so it never passes silently. So is a sequence
     that pops (:func:`polarinterp.run.metrics.spike_warning`, from ``res.metrics``).
     """
-    from polarinterp.run.metrics import spike_warning
+    from polarinterp.run.metrics import mismatch_warning, spike_warning
 
     out: list[str] = []
     for i, seg in enumerate(res.segments):
@@ -102,6 +104,11 @@ def run_warnings(res: Result) -> list[str]:
     spike = spike_warning(res.metrics, pipeline)
     if spike is not None:
         out.append(spike)
+    detail = res.choices.stages.get("detail_interpolator") if res.choices is not None else None
+    legalize = detail.options.get("legalize") if detail is not None else None
+    mismatch = mismatch_warning(res.metrics, legalize if isinstance(legalize, bool) else None)
+    if mismatch is not None:
+        out.append(mismatch)
     return out
 
 
