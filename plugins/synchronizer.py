@@ -171,8 +171,8 @@ class ChainSynchronizer(Synchronizer):
         val = np.asarray(problem.fixed_value, dtype=np.complex128)
         if m < 2 or sorted(idx) != [0, m - 1]:
             raise InputError("synchronizer 'chain' needs exactly the first and last frames fixed")
-        off = np.abs(np.triu(C, 2)).max(initial=0.0)
-        if off > 0.0 or np.abs(np.diag(C)).max(initial=0.0) > 0.0:
+        i, j = np.nonzero(C)  # O(nnz) memory: C is (n+1)², its chain 2n entries
+        if (np.abs(i - j) != 1).any():
             raise InputError("synchronizer 'chain' needs a tridiagonal C with zero diagonal")
         fixed = dict(zip(idx, val, strict=True))
         c = C[np.arange(1, m), np.arange(m - 1)]

@@ -5,7 +5,12 @@ from __future__ import annotations
 import pytest
 
 from polarinterp.errors import ResourceError
-from polarinterp.run.memory import available_memory, check_run_memory, estimate_run_memory
+from polarinterp.run.memory import (
+    A_SYNC,
+    available_memory,
+    check_run_memory,
+    estimate_run_memory,
+)
 
 
 def test_estimate_grows_with_frames_and_faces() -> None:
@@ -13,7 +18,8 @@ def test_estimate_grows_with_frames_and_faces() -> None:
     b = estimate_run_memory(162, 320, 0, 1000, 4)
     c = estimate_run_memory(2562, 5120, 0, 10, 4)
     assert a.total < b.total and a.total < c.total
-    assert b.frames == pytest.approx(a.frames * 1001 / 11)
+    linear = [e.frames - A_SYNC * (n + 1) ** 2 for e, n in ((a, 10), (b, 1000))]
+    assert linear[1] == pytest.approx(linear[0] * 1001 / 11)
     # 10M frames on 80 faces (the hostile config): hundreds of GiB, refused anywhere
     assert estimate_run_memory(42, 80, 0, 10_000_000, 4).total > 100 * 2**30
 
@@ -23,6 +29,17 @@ def test_measured_runs_stay_below_the_estimate() -> None:
     for V, F, g2, n, mib in [(162, 320, 0, 1000, 127.1), (2562, 5120, 0, 400, 405.4),
                              (2048, 4096, 2, 300, 276.9), (2444, 4896, 6, 200, 234.3)]:
         assert estimate_run_memory(V, F, g2, n, 2).total > mib * 2**20
+
+
+def test_many_frames_of_a_tiny_mesh_count_eq_9s_dense_matrix(monkeypatch) -> None:
+    monkeypatch.delenv("POLARINTERP_NO_MEMORY_CHECK", raising=False)
+    # icosphere:0 (12 vertices, 20 faces), streamed: 565 and 1517 MiB peak RSS measured
+    # at 4000 and 8000 frames, almost all of it the (n+1)² synchronisation matrix
+    for n, mib in [(4000, 565.0), (8000, 1517.0)]:
+        assert estimate_run_memory(12, 20, 0, n, 4, streamed=True).total > mib * 2**20
+    # 30000 frames were an out-of-memory kill at 24 GB; now one refusal up front
+    with pytest.raises(ResourceError, match=r"needs about"):
+        check_run_memory(12, 20, 0, 30_000, 4, streamed=True, available=24 * 2**30)
 
 
 def test_refusal_names_estimate_and_available(monkeypatch) -> None:

@@ -131,6 +131,11 @@ def parse_ply_header(name: str, data: bytes) -> tuple[str, list[PlyElementSpec],
             raise InputError(f"{name}: header line {no}: unexpected {line.strip()[:40]!r}")
     if fmt is None:
         raise InputError(f"{name}: PLY header has no 'format' line")
+    for e in elements:  # rows of no bytes: plyfile would loop once per row, for nothing
+        if e.count and not e.props:
+            raise InputError(
+                f"{name}: PLY element {e.name!r} declares {e.count} rows but no properties"
+            )
     names = [e.name for e in elements]
     if "vertex" not in names or "face" not in names:
         raise InputError(f"{name}: PLY header needs 'element vertex' and 'element face'")

@@ -140,11 +140,17 @@ def read_frames_npz(path: Path) -> dict[str, np.ndarray]:
     if F.size and (F.min() < 0 or F.max() >= len(V)):
         raise InputError(f"{path}: key 'F' has a vertex index out of range")
     n_arr = np.asarray(a["N"])
-    if n_arr.shape != () or n_arr.dtype.kind not in "iu" or int(n_arr) < 1:
-        raise InputError(f"{path}: key 'N' must be one integer >= 1")
+    if n_arr.shape != () or n_arr.dtype.kind not in "iu" or not 1 <= int(n_arr) <= 64:
+        raise InputError(f"{path}: key 'N' must be one integer in [1, 64]")
     times = np.asarray(a["times"], dtype=float)
     if times.ndim != 1 or len(times) < 1 or not np.isfinite(times).all():
         raise InputError(f"{path}: key 'times' must be a finite (n+1,) array")
+    if (np.diff(times) <= 0).any():
+        k = int(np.argmax(np.diff(times) <= 0))
+        raise InputError(
+            f"{path}: key 'times' must increase, but frame {k + 1} is at {times[k + 1]:g} "
+            f"after {times[k]:g}"
+        )
     nf, nF = len(times), len(F)
     vec, mag = np.asarray(a["vectors"]), np.asarray(a["magnitudes"])
     if vec.shape != (nf, nF, 3) or vec.dtype.kind != "f":
@@ -156,6 +162,9 @@ def read_frames_npz(path: Path) -> dict[str, np.ndarray]:
         raise InputError(f"{path}: key 'magnitudes' has shape {mag.shape}, expected ({nf}, {nF})")
     if not (np.isfinite(vec).all() and np.isfinite(mag).all()):
         raise InputError(f"{path}: keys 'vectors'/'magnitudes' hold non-finite values")
+    if (mag < 0).any():
+        k, f = np.unravel_index(int(np.argmax(mag < 0)), mag.shape)
+        raise InputError(f"{path}: key 'magnitudes' is negative at frame {k}, face {f}")
     return {
         "V": V.astype(np.float64),
         "F": F.astype(np.int64),

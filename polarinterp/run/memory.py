@@ -13,6 +13,7 @@ Model (bytes), with :math:`n` frames (``n + 1`` output frames), :math:`|V|`, :ma
 .. math::
 
     \\text{peak} \\approx B + c_F |F| + (n + 1)\\,(a_F |F| + a_V |V| + a_G\\, 2g)
+        + s\\,(n + 1)^2
 
 - :math:`B` — fixed overhead of the solvers and plugins once loaded (measured);
 - :math:`c_F |F|` — the mesh, its operators and factorisations, the keyframes and the
@@ -33,7 +34,10 @@ Model (bytes), with :math:`n` frames (``n + 1`` output frames), :math:`|V|`, :ma
   and eq. 6's and the splatter's work arrays of ``(n+1, |V|)`` (the peak holds about
   eight of them: ~65 B per vertex and frame measured, streamed);
 - :math:`a_G\\, 2g` per frame — the generator chain of eq. 7 (negligible except on
-  high-genus meshes with many frames).
+  high-genus meshes with many frames);
+- :math:`s\\,(n + 1)^2` — the synchronisation problem's dense Hermitian ``C`` of eq. 9
+  (complex128, the stage interface's contract) and its transients: 1.6 GB measured at
+  8000 frames of a 20-face mesh, where nothing else is large.
 
 The coefficients were fitted to the peak RSS above the import baseline of real runs
 (``benchmarks/memory_model.py``; results in ``benchmarks/results/memory_model.md``) and
@@ -75,6 +79,9 @@ vertex and frame on streamed 16k–100k-face runs: ``tests/test_stream_memory.py
 ``benchmarks/results/scaling-run.md``)."""
 A_GEN = 64
 """Bytes per generator and frame (eq. 7's chain)."""
+A_SYNC = 32
+"""Bytes per entry of eq. 9's ``(n+1) × (n+1)`` matrix (16 for ``C`` itself, the rest its
+transients; ~24 measured at 4000–8000 frames)."""
 SAFETY = 1.0
 """Factor applied to the estimate before comparing with the available memory."""
 
@@ -142,9 +149,11 @@ def estimate_run_memory(
     per_frame = A_FRAME + a_face * n_faces + A_VERTEX * n_vertices + A_GEN * n_generators
     b = auto_block(n_faces) if block is None else max(1, int(block))
     working = BYTES_PER_FACE_FRAME * min(b, int(frames) + 1) * n_faces if streamed else 0
+    sync = A_SYNC * (int(frames) + 1) ** 2
     return MemoryEstimate(
-        fixed=B_FIXED, mesh=C_FACE * n_faces, frames=(int(frames) + 1) * per_frame + working
-    )
+        fixed=B_FIXED, mesh=C_FACE * n_faces,
+        frames=(int(frames) + 1) * per_frame + working + sync,
+    )  # fmt: skip
 
 
 def available_memory() -> int | None:

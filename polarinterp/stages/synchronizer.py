@@ -63,8 +63,15 @@ class SynchronizationProblem:
         C = np.asarray(self.C)
         if C.ndim != 2 or C.shape[0] != C.shape[1]:
             raise InputError(f"synchronization: C must be square, got {C.shape}")
-        scale = max(float(np.abs(C).max()) if C.size else 0.0, 1e-300)
-        if np.abs(C - C.conj().T).max(initial=0.0) > 1e-9 * scale:
+        # by blocks of rows: C is (n+1)² and a whole-matrix difference would be two more
+        m = C.shape[0]
+        step = max(1, (1 << 20) // max(m, 1))
+        scale = asym = 0.0
+        for i in range(0, m, step):
+            rows = C[i : i + step]
+            scale = max(scale, float(np.abs(rows).max(initial=0.0)))
+            asym = max(asym, float(np.abs(rows - C[:, i : i + step].conj().T).max(initial=0.0)))
+        if asym > 1e-9 * max(scale, 1e-300):
             raise InputError("synchronization: C must be Hermitian")
         idx = np.asarray(self.fixed_index)
         val = np.asarray(self.fixed_value)
