@@ -25,6 +25,7 @@ from polarinterp.errors import InputError
 
 __all__ = [
     "MAX_ANGLE",
+    "MAX_FRAMES",
     "MAX_INDEX",
     "MAX_SEED",
     "check_element_id",
@@ -33,6 +34,7 @@ __all__ = [
     "check_seed",
     "index_numerator_problem",
     "is_integer",
+    "shown",
     "singularity_index_problem",
 ]
 
@@ -43,6 +45,24 @@ MAX_INDEX: int = 2**31 - 1
 """Largest accepted ``|index numerator|``."""
 
 
+MAX_FRAMES: int = 10**8
+"""Largest accepted number of frame intervals ``n`` (the memory check refuses far fewer on
+any machine; this bound keeps the arithmetic on ``n`` exact)."""
+
+
+def shown(value: object) -> str:
+    """``repr(value)`` for messages; an integer of more than 30 digits by its size only.
+
+    Python refuses to print integers of more than 4300 digits, and a message should not
+    hold thousands of them anyway.
+    """
+    if is_integer(value) and abs(int(value)).bit_length() > 100:  # type: ignore[call-overload]
+        digits = int(abs(int(value)).bit_length() * 0.30103) + 1  # type: ignore[call-overload]
+        return f"(an integer of about {digits} digits)"
+    text = repr(value)
+    return text if len(text) <= 80 else text[:77] + "..."
+
+
 def is_integer(value: object) -> bool:
     """Python or numpy integer, not a bool."""
     return isinstance(value, numbers.Integral) and not isinstance(value, bool)
@@ -51,7 +71,7 @@ def is_integer(value: object) -> bool:
 def check_seed(seed: object, what: str = "seed") -> int:
     """``seed`` as an int, or :class:`InputError` unless it is an integer in ``[0, MAX_SEED]``."""
     if not is_integer(seed) or not 0 <= int(seed) <= MAX_SEED:  # type: ignore[call-overload]
-        raise InputError(f"{what} must be an integer in [0, 2**63 - 1], got {seed!r}")
+        raise InputError(f"{what} must be an integer in [0, 2**63 - 1], got {shown(seed)}")
     return int(seed)  # type: ignore[arg-type]
 
 
@@ -60,10 +80,10 @@ def index_numerator_problem(value: object) -> str | None:
     if isinstance(value, float) and value.is_integer():
         value = int(value)
     if not is_integer(value):
-        return f"index numerator {value!r} is not an integer"
+        return f"index numerator {shown(value)} is not an integer"
     value = int(value)  # type: ignore[call-overload]
     if abs(value) > MAX_INDEX:  # type: ignore[arg-type]
-        return f"index numerator {value} is out of range (|I| <= {MAX_INDEX})"
+        return f"index numerator {shown(value)} is out of range (|I| <= {MAX_INDEX})"
     return None
 
 
@@ -109,10 +129,10 @@ def check_element_id(value: object, n: int, what: str, unit: str) -> int:
     if isinstance(value, float) and value.is_integer():
         value = int(value)
     if not is_integer(value):
-        raise InputError(f"{what} {value!r} is not an integer")
+        raise InputError(f"{what} {shown(value)} is not an integer")
     value = int(value)  # type: ignore[call-overload]
     if not 0 <= value < n:  # type: ignore[operator]
-        raise InputError(f"{what} {value} is out of range (the mesh has {n} {unit})")
+        raise InputError(f"{what} {shown(value)} is out of range (the mesh has {n} {unit})")
     return int(value)  # type: ignore[arg-type]
 
 

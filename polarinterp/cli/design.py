@@ -14,6 +14,7 @@ import json
 import math
 import sys
 
+from polarinterp.cli.argtypes import strict_float, strict_int
 from polarinterp.errors import InputError
 
 
@@ -21,10 +22,11 @@ def _pair(kind: str, value_type: type = int):
     def parse(text: str) -> tuple[int, float]:
         key, sep, val = text.partition(":")
         try:
-            if not sep or "_" in text:  # Python reads 1_0 as 10; not a number here
+            if not sep:
                 raise ValueError
-            return int(key), value_type(val)
-        except ValueError:
+            # strictly ASCII decimal: Python reads 1_0 as 10 and "٤" as 4
+            return strict_int(key), (strict_float if value_type is float else strict_int)(val)
+        except (ValueError, argparse.ArgumentTypeError):
             raise argparse.ArgumentTypeError(
                 f"{kind} must look like ID:{'ANGLE' if value_type is float else 'INDEX'}, "
                 f"got {text!r}"
@@ -49,7 +51,7 @@ def register(sub: argparse._SubParsersAction) -> None:
         "face basis).",
     )
     p.add_argument("mesh", metavar="MESH", help="OBJ/OFF/PLY file or built-in mesh name")
-    p.add_argument("--N", type=int, required=True, help="symmetry order (1, 2, 4, …)")
+    p.add_argument("--N", type=strict_int, required=True, help="symmetry order (1, 2, 4, …)")
     p.add_argument(
         "--singularity",
         action="append",
@@ -83,10 +85,10 @@ def register(sub: argparse._SubParsersAction) -> None:
         metavar="FACE:ANGLE",
         help="with --smoothest: fix a face's direction",
     )
-    p.add_argument("--seed", type=int, default=0, help="random start of --smoothest")
+    p.add_argument("--seed", type=strict_int, default=0, help="random start of --smoothest")
     p.add_argument(
         "--theta0",
-        type=float,
+        type=strict_float,
         default=0.0,
         help="angle of the field in face 0 (prescribed-singularity mode)",
     )
@@ -99,7 +101,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     )
     p.add_argument(
         "--margin",
-        type=float,
+        type=strict_float,
         default=None,
         help="corrected edges end at ≤ (1 − MARGIN)·π/N (0 < MARGIN < 1; default 0.05)",
     )

@@ -20,6 +20,7 @@ import time
 from pathlib import Path
 from typing import Any
 
+from polarinterp.cli.argtypes import strict_float, strict_int
 from polarinterp.errors import InputError
 
 #: Largest side of the offscreen buffer (``--size`` × ``--ssaa``): Mesa's and most
@@ -70,7 +71,9 @@ def register(sub: argparse._SubParsersAction) -> None:
         action="store_true",
         help="also write animation.mp4 (needs the mp4 extra: imageio-ffmpeg)",
     )
-    p.add_argument("--fps", type=float, default=10.0, help="animation frames per second (10)")
+    p.add_argument(
+        "--fps", type=strict_float, default=10.0, help="animation frames per second (10)"
+    )
     p.add_argument(
         "--size",
         default="1280x960",
@@ -79,7 +82,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     )
     p.add_argument(
         "--ssaa",
-        type=int,
+        type=strict_int,
         default=2,
         metavar="S",
         help="antialiasing: draw at S times the size, 1 … 4 (default 2; cost ~ S²)",
@@ -111,7 +114,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument(
         "--sheet",
         nargs="?",
-        type=int,
+        type=strict_int,
         const=5,
         default=0,
         metavar="K",

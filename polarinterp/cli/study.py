@@ -7,6 +7,7 @@ import argparse
 import sys
 from typing import Any
 
+from polarinterp.cli.argtypes import strict_int
 from polarinterp.errors import InputError
 
 
@@ -33,7 +34,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     where.add_argument("--sync", action="store_true",
                        help="run the cells one after another in this process (debugging; "
                        "timeout_s is not enforced)")
-    p.add_argument("--workers", type=int, metavar="N",
+    p.add_argument("--workers", type=strict_int, metavar="N",
                    help="worker processes of the local cluster (default: the cores)")
     p.add_argument("--rerun", action="store_true", help="run every cell again")
     p.add_argument("--retry-failed", action="store_true",

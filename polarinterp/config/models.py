@@ -39,6 +39,7 @@ from pydantic import (
 from polarinterp.config.envvars import expand_vars
 from polarinterp.limits import (
     MAX_ANGLE,
+    MAX_FRAMES,
     MAX_INDEX,
     MAX_SEED,
     singularity_index_problem,
@@ -414,7 +415,7 @@ class RunConfig(_Strict):
     pipeline: Literal["polar", "linear"] = "polar"
     mesh: MeshSpec
     N: Annotated[int, Field(ge=1, le=64)]
-    frames: Annotated[int, Field(ge=1)]
+    frames: Annotated[int, Field(ge=1, le=MAX_FRAMES)]
     keyframes: Annotated[list[KeyframeSpec], Field(min_length=2)]
     stages: StagesConfig = Field(default_factory=StagesConfig)
     backends: BackendsConfig = Field(default_factory=BackendsConfig)

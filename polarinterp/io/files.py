@@ -28,6 +28,7 @@ import errno
 import os
 import re
 import stat
+from typing import Any
 
 from polarinterp.errors import InputError, OutputError, PolarInterpError, ResourceError
 
@@ -38,6 +39,7 @@ __all__ = [
     "input_limit",
     "os_error",
     "read_input_bytes",
+    "read_json_file",
 ]
 
 MAX_INPUT_BYTES: int = 4 << 30
@@ -179,6 +181,37 @@ def read_input_bytes(path: str | os.PathLike[str], *, kind: str = "input") -> by
     if len(data) > limit:
         raise InputError(f"{name}: file grew beyond the limit of {_human(limit)} while reading")
     return data
+
+
+def read_json_file(path: str | os.PathLike[str], *, kind: str = "input", what: str = "") -> Any:
+    """A user's JSON file, parsed: ``json.loads`` of :func:`read_input_bytes`.
+
+    Parameters
+    ----------
+    what : str
+        Names the file's role in messages (e.g. ``"camera file"``).
+
+    Raises
+    ------
+    InputError
+        See :func:`read_input_bytes`; not UTF-8, not JSON (with the line), nested too
+        deeply for the parser (``[[[…]]]`` a thousand levels down), or an integer of
+        more digits than Python converts.
+    """
+    import json
+
+    name = f"{path}" if not what else f"{path} ({what})"
+    data = read_input_bytes(path, kind=kind)
+    try:
+        return json.loads(data.decode("utf-8"))
+    except json.JSONDecodeError as err:
+        raise InputError(f"{name}: not JSON (line {err.lineno}: {err.msg})") from None
+    except UnicodeDecodeError as err:
+        raise InputError(f"{name}: not UTF-8 text ({err.reason} at byte {err.start})") from None
+    except RecursionError:
+        raise InputError(f"{name}: JSON nested too deeply") from None
+    except ValueError as err:  # an integer beyond int's digit limit
+        raise InputError(f"{name}: cannot read the JSON ({err})") from None
 
 
 def os_error(

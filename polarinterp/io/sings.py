@@ -29,7 +29,7 @@ from polarinterp.io.atomic import atomic_write_path
 __all__ = ["Singularities", "read_sings", "write_sings"]
 
 # two integers separated by whitespace, or glued where the second one starts with a sign
-_PAIR = re.compile(r"\s*([+-]?\d+)(?:\s+|(?=[+-]))([+-]?\d+)\s*")
+_PAIR = re.compile(r"\s*([+-]?[0-9]+)(?:\s+|(?=[+-]))([+-]?[0-9]+)\s*")
 
 
 @dataclass(frozen=True)

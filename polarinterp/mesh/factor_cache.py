@@ -38,6 +38,7 @@ from __future__ import annotations
 
 import contextvars
 import os
+import re
 import threading
 import time
 from collections import OrderedDict
@@ -145,9 +146,10 @@ def budget_from_env() -> int:
     raw = os.environ.get(ENV_BUDGET)
     if raw is None or not raw.strip():
         return DEFAULT_BUDGET_BYTES
-    try:
+    # ASCII decimal only: float() also reads 1_0 as 10 and other scripts' digits
+    if re.fullmatch(r"\s*(?:[0-9]+(?:\.[0-9]*)?|\.[0-9]+)(?:[eE][+-]?[0-9]+)?\s*", raw):
         mib = float(raw)
-    except ValueError:
+    else:
         mib = float("nan")
     if not (0.0 <= mib <= 2.0**40):  # NaN fails too
         raise InputError(

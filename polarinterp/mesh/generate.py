@@ -391,7 +391,7 @@ def genus_surface(g: int, resolution: int = 4) -> tuple[np.ndarray, np.ndarray]:
     return np.ascontiguousarray(V), F
 
 
-_SPEC = re.compile(r"^\s*([a-z]+?)(\d*)\s*(?::\s*(\d+))?\s*$")
+_SPEC = re.compile(r"^\s*([a-z]+?)([0-9]*)\s*(?::\s*([0-9]+))?\s*$")
 
 
 #: Most faces a built-in mesh may have (checked before it is built: ``torus:100000`` would

@@ -225,20 +225,12 @@ def _is_num(x: object) -> bool:
 
 def load_camera(path: str | os.PathLike[str]) -> Camera:
     """Read a camera file (errors name the file and key)."""
-    from polarinterp.io.files import read_input_bytes
+    from polarinterp.io.files import read_json_file
 
     p = Path(path)
     if not p.exists() and not p.is_symlink():
         raise InputError(f"{p}: camera file not found")
-    data = read_input_bytes(p, kind="config")  # a regular file of at most a config's size
-    try:
-        text = data.decode("utf-8")
-    except UnicodeDecodeError as err:
-        raise InputError(f"{p}: cannot read camera file ({err})") from None
-    try:
-        d = json.loads(text)
-    except json.JSONDecodeError as err:
-        raise InputError(f"{p}: not JSON (line {err.lineno}: {err.msg})") from None
+    d = read_json_file(p, kind="config")  # a regular file of at most a config's size
     return Camera.from_dict(d, str(p))
 
 

@@ -17,7 +17,6 @@ prescribed, so theirs are recomputed by principal matching
 
 from __future__ import annotations
 
-import json
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -176,15 +175,9 @@ def read_frames_npz(path: Path) -> dict[str, np.ndarray]:
 
 
 def _read_json(path: Path) -> Any:
-    from polarinterp.io.files import read_input_bytes
+    from polarinterp.io.files import read_json_file
 
-    data = read_input_bytes(path)  # a regular file within the input limit, or one line
-    try:
-        return json.loads(data.decode("utf-8"))
-    except json.JSONDecodeError as err:
-        raise InputError(f"{path}: not JSON (line {err.lineno}: {err.msg})") from None
-    except UnicodeDecodeError as err:
-        raise InputError(f"{path}: cannot read ({err})") from None
+    return read_json_file(path)  # a regular file within the input limit, or one line
 
 
 def _is_int(x: object) -> bool:

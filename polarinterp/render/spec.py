@@ -22,7 +22,7 @@ from polarinterp.errors import InputError
 __all__ = ["MAX_SIZE", "MIN_SIZE", "parse_frames", "parse_size"]
 
 MIN_SIZE, MAX_SIZE = 64, 8192
-_INT = r"-?\d+"
+_INT = r"-?[0-9]{1,18}"
 _ITEM = re.compile(rf"^(?:({_INT})|({_INT})?:({_INT})?(?::({_INT})?)?)$")
 
 
@@ -56,7 +56,7 @@ def parse_frames(spec: str, n_frames: int) -> list[int]:
         m = _ITEM.match(item)
         if not m:
             raise InputError(
-                f"--frames: cannot read {raw.strip()!r} (use all, none, 0,10,20 or slices "
+                f"--frames: cannot read {raw.strip()[:40]!r} (use all, none, 0,10,20 or slices "
                 "like ::5 or 10:20)"
             )
         single, start, stop, step = m.groups()
@@ -76,15 +76,19 @@ def parse_frames(spec: str, n_frames: int) -> list[int]:
         )
         chosen.update(range(n_frames)[sl])
     if not chosen:
-        raise InputError(f"--frames: {spec!r} selects no frame (frames 0 … {n_frames - 1})")
+        raise InputError(
+            f"--frames: {spec[:40]!r} selects no frame (frames 0 … {n_frames - 1})"
+        )
     return sorted(chosen)
 
 
 def parse_size(spec: str) -> tuple[int, int]:
     """``"1280x960"`` → ``(1280, 960)``; each side in ``[MIN_SIZE, MAX_SIZE]``."""
-    m = re.fullmatch(r"\s*(\d+)\s*[xX×]\s*(\d+)\s*", spec)
+    m = re.fullmatch(r"\s*([0-9]{1,9})\s*[xX×]\s*([0-9]{1,9})\s*", spec)
     if not m:
-        raise InputError(f"--size: expected WIDTHxHEIGHT in pixels (e.g. 1280x960), got {spec!r}")
+        raise InputError(
+            f"--size: expected WIDTHxHEIGHT in pixels (e.g. 1280x960), got {spec[:40]!r}"
+        )
     w, h = int(m.group(1)), int(m.group(2))
     for name, v in (("width", w), ("height", h)):
         if not MIN_SIZE <= v <= MAX_SIZE:

@@ -39,7 +39,7 @@ __all__ = [
     "set_key",
 ]
 
-_PART = re.compile(r"([^.\[\]]+)|\[(\d+)\]")
+_PART = re.compile(r"([^.\[\]]+)|\[([0-9]+)\]")
 
 
 class KeyPathError(ValueError):

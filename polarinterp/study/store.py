@@ -31,6 +31,7 @@ from typing import Any
 
 from polarinterp.errors import InputError
 from polarinterp.io.atomic import atomic_output_dir, atomic_write_path
+from polarinterp.io.files import read_json_file
 from polarinterp.run.report import jsonable
 from polarinterp.study.load import Cell, Study
 
@@ -122,9 +123,9 @@ class ResultStore:
             path = self.dir / "rows" / f"{c.fingerprint}.json"
             if path.is_file():
                 try:
-                    data = json.loads(path.read_text(encoding="utf-8"))
-                except (OSError, ValueError):
-                    continue  # unreadable: the cell runs again and replaces it
+                    data = read_json_file(path, kind="config")
+                except InputError:
+                    continue  # unreadable, too large or too deep: the cell runs again
                 rows = _rows_of(data, c.fingerprint)
                 if rows is not None:  # else not rows of this cell: it runs again
                     self.rows[c.fingerprint] = rows
@@ -139,9 +140,9 @@ class ResultStore:
 
         assert self.dir is not None
         try:
-            old = json.loads((self.dir / "cells.json").read_text(encoding="utf-8"))
+            old = read_json_file(self.dir / "cells.json", kind="config")
             before = {c["fingerprint"] for c in old}
-        except (OSError, ValueError, TypeError, KeyError):
+        except (InputError, TypeError, KeyError):
             return  # none, or unreadable: nothing to compare with
         now = {c.fingerprint for c in self.study.cells}
         if before and not before & now:
