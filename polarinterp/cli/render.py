@@ -116,7 +116,7 @@ def register(sub: argparse._SubParsersAction) -> None:
         nargs="?",
         type=strict_int,
         const=5,
-        default=0,
+        default=None,
         metavar="K",
         help="also write sheet.png: K (default 5) of the chosen frames in a row",
     )
@@ -206,8 +206,9 @@ def _run_mode(args: argparse.Namespace) -> int:
     opts = _options(args)
     if not MIN_FPS <= args.fps <= MAX_FPS:  # a GIF's frame delay is 0.01–655.35 s
         raise InputError(f"--fps must be between {MIN_FPS} and {MAX_FPS:g}, got {args.fps}")
-    if args.sheet < 0:
+    if args.sheet is not None and args.sheet < 1:
         raise InputError(f"--sheet: the number of frames must be >= 1, got {args.sheet}")
+    args.sheet = args.sheet or 0
     inp = load_run(outdir, baseline=args.baseline, report=args.plots)
     frames = parse_frames(args.frames, inp.polar.n_frames)
     if not frames:
@@ -267,7 +268,10 @@ def _field_mode(args: argparse.Namespace) -> int:
     from polarinterp.render.inputs import load_single
     from polarinterp.render.pictures import render_field
 
-    used = [f for f in RUN_ONLY if getattr(args, f) not in (False, 0, None, "all", 10.0)]
+    defaults = {"frames": "all", "fps": 10.0}  # the others default to False or None
+    used = [f for f in RUN_ONLY
+            if getattr(args, f) is not None and getattr(args, f) is not False
+            and getattr(args, f) != defaults.get(f)]  # fmt: skip
     if used:
         raise InputError(f"--{used[0]} needs a run output directory (not MESH FIELD)")
     mesh_spec, field = args.inputs

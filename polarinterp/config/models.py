@@ -42,6 +42,7 @@ from polarinterp.limits import (
     MAX_FRAMES,
     MAX_INDEX,
     MAX_SEED,
+    shown,
     singularity_index_problem,
 )
 
@@ -191,9 +192,12 @@ class MeshSpec(_Strict):
     @classmethod
     def _shorthand(cls, data: Any) -> Any:
         if isinstance(data, str):
-            if "/" in data or "\\" in data or Path(data).suffix:
+            # decided on what ${MESH} holds; an unset variable is left to the file check,
+            # which names it
+            seen = expand_vars(data)
+            if "/" in seen or "\\" in seen or Path(seen).suffix or "${" in seen:
                 return {"path": data}
-            return {"name": data}
+            return {"name": seen}
         return data
 
     _abs = field_validator("path", mode="after")(_resolve_path)
@@ -286,8 +290,13 @@ class PrescribedDesign(_Strict):
         """Keys written as decimal strings (a resolved config read back from JSON, whose
         object keys are strings) are the loop / cycle ids they spell."""
         if isinstance(v, dict):
-            return {int(k) if isinstance(k, str) and k.isascii() and k.isdecimal() else k: x
-                    for k, x in v.items()}  # fmt: skip
+            out: dict[Any, Any] = {}
+            for k, x in v.items():
+                key = int(k) if isinstance(k, str) and k.isascii() and k.isdecimal() else k
+                if key in out:  # {0: -1, "0": 2}: one id written twice
+                    raise ValueError(f"id {key} is given twice ({shown(k)} and another spelling)")
+                out[key] = x
+            return out
         return v
 
     @field_validator("singularities")

@@ -347,6 +347,15 @@ def _check_plugins(issues: _Issues, pm: PolarInterpPluginManager, names: list[st
                        choose_one_of(name, third) if third else "install it (pip install …)")
 
 
+def _missing(path: Path, what: str) -> str:
+    """Why ``path`` (not a regular file) cannot be read: absent, a directory, or another kind."""
+    if path.is_dir():
+        return f"{what} {path} is a directory, not a regular file"
+    if path.exists():
+        return f"{what} {path} is not a regular file (a FIFO, device or socket)"
+    return f"{what} not found: {path}{unset_note(str(path))}"
+
+
 def _resolve_mesh(
     issues: _Issues, pm: PolarInterpPluginManager, config: RunConfig, check_files: bool
 ) -> ResolvedMesh | None:
@@ -355,11 +364,13 @@ def _resolve_mesh(
         from polarinterp.io.mesh_io import SUPPORTED_MESH_EXTENSIONS
 
         path = config.mesh.path
-        if path.suffix.lower() not in SUPPORTED_MESH_EXTENSIONS:
+        if unset_note(str(path)):
+            issues.add(("mesh",), f"mesh {path.name!r}{unset_note(str(path))}")
+        elif path.suffix.lower() not in SUPPORTED_MESH_EXTENSIONS:
             issues.add(("mesh",), f"unsupported mesh format {path.suffix or '(none)'!r}",
                        f"choose one of: {', '.join(SUPPORTED_MESH_EXTENSIONS)}")
         elif check_files and not path.is_file():
-            issues.add(("mesh",), f"mesh file not found: {path}{unset_note(str(path))}")
+            issues.add(("mesh",), _missing(path, "mesh file"))
         return ResolvedMesh(path=str(path))
     name = str(config.mesh.name)
     options = dict(config.mesh.options)
@@ -435,7 +446,7 @@ def _resolve_keyframes(
         for attr in ("rawfield", "npz"):
             path = getattr(k, attr)
             if path is not None and check_files and not path.is_file():
-                issues.add(("keyframes", i, attr), f"file not found: {path}{unset_note(str(path))}")
+                issues.add(("keyframes", i, attr), _missing(path, "file"))
         out.append(ResolvedKeyframe(
             t=t,
             frame_index=round(t * config.frames),

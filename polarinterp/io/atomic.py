@@ -68,6 +68,20 @@ def _is_nonempty_dir(path: Path) -> bool:
         raise os_error(exc, path) from None
 
 
+def _check_not_cwd(dest: Path) -> None:
+    """Refuse an output directory that is (or holds) the current directory: the finished
+    output is renamed onto it, so even an empty one would vanish from under the shell."""
+    try:
+        here, there = Path.cwd().resolve(), dest.resolve()
+    except OSError:  # no current directory (deleted): nothing to protect
+        return
+    if here == there or there in here.parents:
+        raise OutputError(
+            f"{dest}: the output directory is the current directory or holds it; name a "
+            "new directory (e.g. -o out)"
+        )
+
+
 def check_destination(
     path: str | os.PathLike[str], *, overwrite: bool, directory: bool = False
 ) -> None:
@@ -298,6 +312,7 @@ def atomic_output_dir(
     dest = Path(path)
     _check_parent(dest)
     _check_symlink(dest)
+    _check_not_cwd(dest)
     check_destination(dest, overwrite=overwrite, directory=True)
     if overwrite and _is_nonempty_dir(dest):
         check_replaceable(dest, inputs=inputs, marker=command is not None)

@@ -71,8 +71,13 @@ class TriMesh:
     @classmethod
     def from_file(cls, path: str | Path) -> TriMesh:
         """Load and validate an OBJ/OFF/PLY file."""
+        import os
+
         from polarinterp.io.mesh_io import load_mesh
 
+        if not isinstance(path, (str, os.PathLike)):
+            raise InputError(f"a mesh file is named by a str or a pathlib.Path, got "
+                             f"{type(path).__name__}")  # fmt: skip
         V, F = load_mesh(path)
         return cls(V, F, source=str(path))
 

@@ -138,6 +138,21 @@ def interpolate_keyframes(
         if not isinstance(f, NRoSyField):
             raise InputError(f"keyframe {i} must be an NRoSyField (e.g. design_smoothest(...) "
                              f"or load_field(mesh, path)), not {type(f).__name__}")  # fmt: skip
+        ang, mag = np.asarray(f.angles), np.asarray(f.magnitudes)
+        if ang.shape != (mesh.n_faces,) or mag.shape != (mesh.n_faces,):
+            raise InputError(f"keyframe {i} has {ang.shape} angles and {mag.shape} magnitudes; "
+                             f"the mesh has {mesh.n_faces} faces")  # fmt: skip
+        bad = ~(np.isfinite(ang) & np.isfinite(mag) & (mag >= 0))
+        if bad.any():
+            k = int(np.argmax(bad))
+            raise InputError(f"keyframe {i}, face {k}: angle {ang[k]!r}, magnitude {mag[k]!r} "
+                             "(angles finite, magnitudes finite and >= 0)")  # fmt: skip
+    if not isinstance(backends, (Mapping, type(None))):
+        raise InputError(f"backends must be a mapping of backend kind to name, e.g. "
+                         f"{{'poisson': 'cholespy'}}, not {type(backends).__name__}")  # fmt: skip
+    if not isinstance(stages, (Mapping, type(None))):
+        raise InputError(f"stages must be a mapping of stage kind to choice, e.g. "
+                         f"{{'matcher': 'milp'}}, not {type(stages).__name__}")  # fmt: skip
     nseg = len(fields) - 1
     ns = [n] * max(nseg, 1) if np.ndim(n) == 0 else list(n)  # type: ignore[arg-type]
     if nseg >= 1 and len(ns) != nseg:

@@ -48,6 +48,12 @@ def load_keyframe(mesh: TriMesh, spec: Any, N: int, seed: int, where: str) -> NR
     """
     from polarinterp.io.fields import load_field
 
+    if spec.source in ("rawfield", "npz"):  # the key says how to read the file: they agree
+        path = Path(spec.rawfield if spec.source == "rawfield" else spec.npz)
+        other = "npz" if spec.source == "rawfield" else "rawfield"
+        if path.suffix.lower() == f".{other}":
+            raise InputError(f"{where}.{spec.source}: {path} is not a .{spec.source} file "
+                             f"(give it as '{other}:')")  # fmt: skip
     if spec.source == "rawfield":
         f = load_field(mesh, spec.rawfield)
     elif spec.source == "npz":
