@@ -79,6 +79,10 @@ def parse_config(
         raise ConfigValidationError(
             [ConfigIssue(source, "", f"top level must be a mapping, not {type(data).__name__}")]
         )
+    if "axes" in data and "keyframes" not in data:  # a study file given to run/validate
+        raise ConfigValidationError([ConfigIssue(
+            source, "", "this is a study file (it has 'axes'), not a run config: run it with "
+            "'polarinterp study FILE -o DIR'")])  # fmt: skip
     context = {"base_dir": Path(base_dir)} if base_dir is not None else None
     try:
         cfg = RunConfig.model_validate(dict(data), context=context)

@@ -87,16 +87,15 @@ def parse_ply_header(name: str, data: bytes) -> tuple[str, list[PlyElementSpec],
     end = re.search(rb"end_header[ \t]*\r?\n", data)
     if not data.startswith(b"ply") or end is None:
         raise InputError(f"{name}: not a PLY file (missing 'ply' or 'end_header')")
-    try:
-        header = data[: end.start()].decode("ascii")
-    except UnicodeDecodeError:
-        raise InputError(f"{name}: PLY header contains non-ASCII bytes") from None
+    header = data[: end.start()].decode("utf-8", errors="replace")  # comments may be UTF-8
     fmt = None
     elements: list[PlyElementSpec] = []
     for no, line in enumerate(header.splitlines(), start=1):
         toks = line.split()
         if not toks or toks[0] in ("comment", "obj_info") or (no == 1 and toks == ["ply"]):
             continue
+        if not line.isascii():
+            raise InputError(f"{name}: header line {no} contains non-ASCII characters")
         if toks[0] == "format" and len(toks) == 3 and fmt is None:
             if toks[1] not in _FORMATS:
                 raise InputError(f"{name}: header line {no}: unsupported PLY format {toks[1]!r}")
@@ -322,9 +321,17 @@ def _read_uniform(
 def _read_plyfile(
     name: str, fmt: str, elements: list[PlyElementSpec], data: bytes, _start: int
 ) -> tuple[np.ndarray, np.ndarray]:
-    """``V``, ``F`` by ``plyfile`` (ASCII bodies and binary ones with rows of varying size)."""
+    """``V``, ``F`` by ``plyfile`` (ASCII bodies and binary ones with rows of varying size).
+
+    ``plyfile`` gets the header as :func:`parse_ply_header` read it, in canonical form:
+    ``\\n`` line ends, no trailing blanks, no comments (it refuses CRLF headers, blanks
+    after ``end_header`` and non-ASCII comments, with messages of its own templates).
+    """
     import plyfile
 
+    lines = [" ".join(ln.split()) for ln in data[:_start].decode("utf-8", "replace").splitlines()]
+    kept = [ln for ln in lines if ln and ln.split()[0] not in ("comment", "obj_info")]
+    data = ("\n".join(kept) + "\n").encode("ascii") + data[_start:]
     try:
         # out-of-range numbers become inf (refused below as non-finite), not a numpy error
         with np.errstate(over="ignore", invalid="ignore"):
