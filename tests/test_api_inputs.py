@@ -53,6 +53,29 @@ def test_arguments_of_the_wrong_type_are_named(case) -> None:
         interpolate(m, f0.angles, f1, 4)
 
 
+def test_keyframe_values_and_choices_are_checked(case) -> None:
+    from polarinterp.field import NRoSyField
+
+    m, f0, f1 = case
+    flipped = NRoSyField(4, f0.angles, -f0.magnitudes)  # ran: vectors crossing zero mid-run
+    with pytest.raises(InputError, match=r"keyframe 0, face 0: angle .* magnitude -1\.0 "
+                       r"\(angles finite, magnitudes finite and >= 0\)"):  # fmt: skip
+        interpolate(m, flipped, f1, 3)
+    short = NRoSyField(4, f0.angles[:-1], f0.magnitudes[:-1])
+    with pytest.raises(InputError, match=r"keyframe 1 has \(319,\) angles .* 320 faces"):
+        interpolate(m, f0, short, 3)
+    with pytest.raises(InputError, match=r"backends must be a mapping .* not list"):
+        interpolate(m, f0, f1, 3, backends=["heat"])
+    with pytest.raises(InputError, match=r"stages must be a mapping .* not str"):
+        interpolate(m, f0, f1, 3, stages="milp")
+
+
+@pytest.mark.parametrize("bad", [3, b"x.off", None])
+def test_a_mesh_file_is_named_by_a_path(bad) -> None:
+    with pytest.raises(InputError, match="a mesh file is named by a str or a pathlib.Path"):
+        TriMesh.from_file(bad)
+
+
 def test_run_config_takes_the_yamls_data_as_a_mapping() -> None:
     from polarinterp.run import run_config
     from polarinterp.run.example import example_config

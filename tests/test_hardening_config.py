@@ -83,6 +83,16 @@ def _both(tmp_path: Path, cfg: Path, capsys, pattern: str) -> None:
          r"keyframes\[1\].design.constraints: vector of face 0 is zero$"),
         (GOOD.replace("{face: 0, angle: 0.5}", "{face: 3, angle: 0.5}, {face: 3, angle: 1.0}"),
          r"keyframes\[1\].design.constraints: face 3 is given twice$"),
+        (GOOD.replace("N: 4", "N: " + "4" * 5000), r"invalid YAML: an integer of thousands"),
+        (GOOD.replace("frames: 4", "frames: 1" + "0" * 400),
+         r"frames: input should be less than or equal to 100000000"),
+        (GOOD.replace("{method: smoothest}", "{method: prescribed, singularities: "
+                      "[{vertex: 0x" + "f" * 5000 + ", index: 1}]}", 1),
+         r"vertex \(an integer of about 6021 digits\) (is )?out of range"),
+        ("mesh: annulus:8\nN: 4\nframes: 3\nkeyframes:\n"
+         "  - design: {method: prescribed, singularities: [], boundary_indices: {0: -1, '0': 2}}\n"
+         "  - design: {method: smoothest}\n",
+         r"boundary_indices: id 0 is given twice"),
     ],
 )
 def test_bad_values_are_refused_by_validate_and_run(
@@ -161,7 +171,7 @@ def test_config_fifo_and_device_are_refused(tmp_path: Path, capsys) -> None:
     [
         ("POLARINTERP_FACTOR_BUDGET_MB", value, r"environment variable "
          r"POLARINTERP_FACTOR_BUDGET_MB='[^']*' must be a number of MiB between 0 and 2\^40$")
-        for value in ("abc", "nan", "inf", "-inf", "1e400", "-5")
+        for value in ("abc", "nan", "inf", "-inf", "1e400", "-5", "1_0", "\u0664")
     ] + [
         (var, "99999999999999999999999", rf"environment variable {var}='9+' must be a positive "
          r"integer \(bytes\) of at most 4611686018427387904 \(2\^62\)$")
@@ -289,6 +299,10 @@ def test_config_size_limit(tmp_path: Path, monkeypatch) -> None:
         (["--boundary", "0:1"], r"boundary loop 0 does not exist \(the mesh has 0\)"),
         (["--singularity", "1_0:1"],
          r"argument --singularity: --singularity must look like ID:INDEX, got '1_0:1'"),
+        (["--smoothest", "--seed", "1_0"], r"argument --seed: '1_0' is not an integer"),
+        (["--smoothest", "--seed", "\u0664"], r"argument --seed: '\u0664' is not an integer"),
+        (["--smoothest", "--align", "0:1_0"], r"--align must look like ID:ANGLE"),
+        (["--smoothest", "--margin", "0.0_5"], r"argument --margin: '0.0_5' is not a number"),
     ],
 )
 def test_design_values(tmp_path: Path, capsys, args: list[str], pattern: str) -> None:
@@ -346,3 +360,58 @@ def test_dict_loop_indices_run_and_validate(tmp_path, capsys) -> None:
                          "  - design: {method: smoothest}\n")  # fmt: skip
     assert main(["validate", str(cfg)]) == 0, capsys.readouterr().err
     assert main(["run", str(cfg), "-o", str(tmp_path / "out"), "-q"]) == 0, capsys.readouterr().err
+
+
+def test_run_names_a_study_file_as_one(tmp_path: Path, capsys) -> None:
+    cfg = _cfg(tmp_path, "axes: {N: [2, 4]}\nbase: {}\n")  # validate checks it as a study
+    rc = main(["run", str(cfg), "-o", str(tmp_path / "o"), "-q"])
+    _one_line(capsys, rc, r"this is a study file \(it has 'axes'\), not a run config: run it "
+              r"with 'polarinterp study FILE -o DIR'")  # fmt: skip
+
+
+def test_a_path_that_is_no_regular_file_says_what_it_is(tmp_path: Path, capsys) -> None:
+    (tmp_path / "d.obj").mkdir()
+    cfg = _cfg(tmp_path, GOOD.replace("icosphere:1", str(tmp_path / "d.obj")))
+    _one_line(capsys, main(["validate", str(cfg)]), r"mesh file .*d\.obj is a directory")
+    fifo = tmp_path / "k.npz"
+    os.mkfifo(fifo)
+    cfg = _cfg(tmp_path, GOOD.replace("- design: {method: smoothest}\n", f"- npz: {fifo}\n", 1))
+    _one_line(capsys, main(["validate", str(cfg)]), r"npz: file .*k\.npz is not a regular file")
+
+
+def test_a_mesh_variable_holding_a_path_is_a_path(tmp_path: Path, capsys, monkeypatch) -> None:
+    from polarinterp.io.mesh_io import save_mesh
+    from polarinterp.mesh.generate import icosphere
+
+    save_mesh(tmp_path / "m.obj", *icosphere(1))
+    cfg = _cfg(tmp_path, GOOD.replace("icosphere:1", "${MESH}"))
+    monkeypatch.setenv("MESH", str(tmp_path / "m.obj"))
+    assert load_config(cfg).mesh.path == tmp_path / "m.obj"
+    monkeypatch.setenv("MESH", "torus")
+    assert load_config(cfg).mesh.name == "torus"
+    monkeypatch.delenv("MESH")
+    _one_line(capsys, main(["validate", str(cfg)]), r"environment variable MESH is not set")
+
+
+def test_a_field_file_under_the_other_key_is_refused(tmp_path: Path, capsys) -> None:
+    out = tmp_path / "k.npz"
+    assert main(["design", "icosphere:1", "--N", "4", "--smoothest", "-o", str(out), "-q"]) == 0
+    capsys.readouterr()
+    cfg = _cfg(tmp_path, GOOD.replace("- design: {method: smoothest}\n", f"- rawfield: {out}\n"))
+    line = _one_line(capsys, main(["run", str(cfg), "-o", str(tmp_path / "o"), "-q"]),
+                     r"keyframes\[0\].rawfield: .*k\.npz is not a \.rawfield file")  # fmt: skip
+    assert "give it as 'npz:'" in line
+
+
+@pytest.mark.parametrize("where", [".", "absolute"])
+def test_the_current_directory_is_never_the_output(tmp_path: Path, capsys, monkeypatch,
+                                                   where: str) -> None:  # fmt: skip
+    here = tmp_path / "empty"
+    here.mkdir()
+    monkeypatch.chdir(here)
+    target = "." if where == "." else str(here)
+    rc = main(["run", "--example", "-o", target, "-q"])
+    _one_line(capsys, rc, r"the output directory is the current directory or holds it")
+    assert here.is_dir() and list(here.iterdir()) == []
+    rc = main(["run", "--example", "-o", str(tmp_path), "-q", "--overwrite"])  # holds it
+    _one_line(capsys, rc, r"current directory or holds it")

@@ -276,6 +276,30 @@ def test_binary_ply_rows_of_varying_size_before_the_faces(tmp_path: Path) -> Non
     np.testing.assert_array_equal(V[:, :2], [[0, 0], [1, 0], [0, 1], [1, 1]])
 
 
+def test_ply_element_with_rows_but_no_properties_is_refused(tmp_path: Path) -> None:
+    # plyfile loops once per row of no bytes: 10^12 of them hung the process
+    head = PLY_HEAD.format(nf=2).replace("element face", "element junk 999999999999\nelement face")
+    with pytest.raises(InputError, match=r"element 'junk' declares 999999999999 rows but no "
+                       "properties"):  # fmt: skip
+        load_mesh(_w(tmp_path, "j.ply", head + PLY_VERTS + "3 0 1 2\n3 1 3 2\n"))
+
+
+@pytest.mark.parametrize("variant", ["crlf", "blanks", "utf8-comment"])
+def test_ply_header_variants_plyfile_refuses_are_read(tmp_path: Path, variant: str) -> None:
+    text = PLY_HEAD.format(nf=2) + PLY_VERTS + "3 0 1 2\n3 1 3 2\n"
+    if variant == "crlf":
+        text = text.replace("\n", "\r\n")
+    elif variant == "blanks":
+        text = text.replace("end_header\n", "end_header  \n").replace("ply\n", "ply \n", 1)
+    else:
+        text = text.replace("format ascii 1.0\n", "format ascii 1.0\ncomment by Zoë\n")
+    _, F = load_mesh(_w(tmp_path, "h.ply", text))
+    np.testing.assert_array_equal(F, [[0, 1, 2], [1, 3, 2]])
+    bad = PLY_HEAD.format(nf=2).replace("property float z", "property float zé")
+    with pytest.raises(InputError, match=r"header line 6 contains non-ASCII characters"):
+        load_mesh(_w(tmp_path, "n.ply", bad + PLY_VERTS + "3 0 1 2\n3 1 3 2\n"))
+
+
 def test_file_level_errors(tmp_path: Path) -> None:
     with pytest.raises(InputError, match=r"nope\.obj: file not found"):
         load_mesh(tmp_path / "nope.obj")

@@ -100,12 +100,46 @@ def test_n_mismatch_and_inconsistent_files(capsys, run_dir, tmp_path) -> None:
         ("--fps", "0.001", "--fps must be between 0.01 and 1000, got 0.001"),
         ("--fps", "inf", "--fps must be between"),
         ("--ssaa", "5", "--ssaa"),
+        ("--sheet", "0", "--sheet: the number of frames must be >= 1, got 0"),
+        ("--frames", "1" + "0" * 5000, "--frames: cannot read '1000"),
+        ("--size", "\uff10\uff11\uff10\uff10x100", "--size"),  # full-width digits
+        ("--ssaa", "1_0", "is not an integer"),
         ("--size", "8192x8192", "--size 8192x8192 with --ssaa 2 renders 16384x16384 pixels; at "
          "most 8192 per side"),
     ],
 )
 def test_bad_options(capsys, run_dir, flag, value, match) -> None:
     fails(capsys, ["render", str(run_dir), flag, value], match=match, nothing_in=run_dir)
+
+
+@pytest.mark.parametrize(
+    ("change", "match"),
+    [
+        ({"N": np.int64(100000)}, "key 'N' must be one integer in [1, 64]"),  # segfaulted
+        ({"times": "reversed"}, "key 'times' must increase"),
+        ({"magnitudes": "negated"}, "key 'magnitudes' is negative at frame 0, face 0"),
+    ],
+)
+def test_field_npz_is_checked_as_a_field(capsys, run_dir, tmp_path, change, match) -> None:
+    d = copy_run(run_dir, tmp_path)
+    a = dict(np.load(d / "field.npz"))
+    for key, value in change.items():
+        if isinstance(value, str):
+            value = a[key][::-1] if value == "reversed" else -a[key] - 1.0
+        a[key] = value
+    np.savez(d / "field.npz", **a)
+    fails(capsys, ["render", str(d)], match=match, nothing_in=d)
+
+
+def test_deeply_nested_json_is_one_line(capsys, run_dir, tmp_path) -> None:
+    deep = "[" * 100_000 + "]" * 100_000
+    cam = tmp_path / "deep.json"
+    cam.write_text(deep)
+    fails(capsys, ["render", str(run_dir), "--camera", str(cam)], match="nested too deeply")
+    d = copy_run(run_dir, tmp_path)
+    (d / "singularities.json").write_text(deep)
+    fails(capsys, ["render", str(d)], match="singularities.json: JSON nested too deeply",
+          nothing_in=d)  # fmt: skip
 
 
 def test_baseline_needs_baseline_npz(capsys, run_dir) -> None:

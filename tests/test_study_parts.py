@@ -201,7 +201,8 @@ def test_a_study_writes_only_into_its_own_or_a_new_directory(tmp_path):
 
 
 @pytest.mark.parametrize("text", ["[]", "null", '{"rows": 5}', '{"rows": [1, 2]}',
-                                  '{"rows": [{"status": "ok", "timed": true}]}'])
+                                  '{"rows": [{"status": "ok", "timed": true}]}',
+                                  "[" * 100_000 + "]" * 100_000, "1" * 5000])
 def test_a_malformed_rows_file_makes_its_cell_run_again(tmp_path, text):
     """Not a list of this cell's rows (hand-edited, truncated to another shape): the cell
     runs again and replaces the file; nothing raises."""

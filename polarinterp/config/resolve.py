@@ -365,7 +365,7 @@ def _resolve_mesh(
 
         path = config.mesh.path
         if unset_note(str(path)):
-            issues.add(("mesh",), f"mesh {path.name!r}{unset_note(str(path))}")
+            issues.add(("mesh",), f"mesh file not found: {path}{unset_note(str(path))}")
         elif path.suffix.lower() not in SUPPORTED_MESH_EXTENSIONS:
             issues.add(("mesh",), f"unsupported mesh format {path.suffix or '(none)'!r}",
                        f"choose one of: {', '.join(SUPPORTED_MESH_EXTENSIONS)}")

@@ -145,7 +145,8 @@ def interpolate_keyframes(
         bad = ~(np.isfinite(ang) & np.isfinite(mag) & (mag >= 0))
         if bad.any():
             k = int(np.argmax(bad))
-            raise InputError(f"keyframe {i}, face {k}: angle {ang[k]!r}, magnitude {mag[k]!r} "
+            a, g = float(ang[k]), float(mag[k])
+            raise InputError(f"keyframe {i}, face {k}: angle {a!r}, magnitude {g!r} "
                              "(angles finite, magnitudes finite and >= 0)")  # fmt: skip
     if not isinstance(backends, (Mapping, type(None))):
         raise InputError(f"backends must be a mapping of backend kind to name, e.g. "

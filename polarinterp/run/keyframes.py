@@ -17,6 +17,7 @@ import numpy as np
 
 from polarinterp.errors import InputError, in_context
 from polarinterp.field import NRoSyField
+from polarinterp.limits import shown
 from polarinterp.mesh import TriMesh
 from polarinterp.stages.preprocessor import KeyframeField
 
@@ -83,7 +84,7 @@ def _design_keyframe(
         for s in d.singularities:
             if not 0 <= s.vertex < mesh.n_vertices:
                 raise InputError(
-                    f"{where}.design.singularities: vertex {s.vertex} out of range "
+                    f"{where}.design.singularities: vertex {shown(s.vertex)} out of range "
                     f"(the mesh has {mesh.n_vertices} vertices)"
                 )
         try:
@@ -120,8 +121,8 @@ def constraint_angles(mesh: TriMesh, constraints: Any, where: str) -> dict[int, 
     key = f"{where}.design.constraints"
     for c in constraints:
         if not 0 <= c.face < mesh.n_faces:
-            raise InputError(f"{key}: face {c.face} out of range (the mesh has {mesh.n_faces} "
-                             "faces)")  # fmt: skip
+            raise InputError(f"{key}: face {shown(c.face)} out of range (the mesh has "
+                             f"{mesh.n_faces} faces)")  # fmt: skip
         if c.face in align:
             raise InputError(f"{key}: face {c.face} is given twice")
         if c.angle is not None:
