@@ -62,7 +62,7 @@ def test_keyframe_values_and_choices_are_checked(case) -> None:
                        r"\(angles finite, magnitudes finite and >= 0\)"):  # fmt: skip
         interpolate(m, flipped, f1, 3)
     short = NRoSyField(4, f0.angles[:-1], f0.magnitudes[:-1])
-    with pytest.raises(InputError, match=r"keyframe 1 has \(319,\) angles .* 320 faces"):
+    with pytest.raises(InputError, match=r"keyframe 1 has 319 faces but the mesh has 320"):
         interpolate(m, f0, short, 3)
     with pytest.raises(InputError, match=r"backends must be a mapping .* not list"):
         interpolate(m, f0, f1, 3, backends=["heat"])
@@ -72,7 +72,7 @@ def test_keyframe_values_and_choices_are_checked(case) -> None:
 
 @pytest.mark.parametrize("bad", [3, b"x.off", None])
 def test_a_mesh_file_is_named_by_a_path(bad) -> None:
-    with pytest.raises(InputError, match="a mesh file is named by a str or a pathlib.Path"):
+    with pytest.raises(InputError, match=r"a mesh file is named by a str or a pathlib\.Path"):
         TriMesh.from_file(bad)
 
 

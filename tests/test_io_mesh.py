@@ -224,7 +224,7 @@ def test_binary_ply_read_directly_as_plyfile_reads_it(
 ) -> None:
     """The direct read of uniform rows gives plyfile's arrays, whatever the layout."""
     plyfile = pytest.importorskip("plyfile")
-    from polarinterp.io import ply
+    from polarinterp.io import ply, ply_layout
 
     rng = np.random.default_rng(3)
     nv, nf = 30, 70
@@ -249,9 +249,9 @@ def test_binary_ply_read_directly_as_plyfile_reads_it(
     plyfile.PlyData(elements, text=False, byte_order=byte_order).write(str(buf))
     data = buf.read_bytes()
     fmt, specs, start = ply.parse_ply_header("m.ply", data)
-    layouts = ply._binary_layouts("m.ply", fmt, specs, data, start)
+    layouts = ply_layout.binary_layouts("m.ply", fmt, specs, data, start)
     assert {"vertex", "face"} <= set(layouts)
-    V1, F1 = ply._read_uniform(specs, data, layouts)
+    V1, F1 = ply_layout.read_uniform(specs, data, layouts)
     V2, F2 = ply._read_plyfile("m.ply", fmt, specs, data, start)
     np.testing.assert_array_equal(V1, V2)
     np.testing.assert_array_equal(F1, F2)

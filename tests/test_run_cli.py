@@ -286,7 +286,7 @@ def test_overwrite_replaces_only_what_a_command_wrote(capsys, tmp_path: Path, mo
     monkeypatch.chdir(work)
     for target in (".", str(work)):
         assert main(["run", "--example", "-o", target, "--quiet", "--overwrite"]) == 2
-        assert "would delete the current directory" in capsys.readouterr().err
+        assert "is the current directory or holds it" in capsys.readouterr().err
     monkeypatch.chdir(tmp_path)
     # a symbolic link: refused before any work, nothing written
     link = tmp_path / "link"

@@ -15,6 +15,11 @@ first checked to be a regular file of a sane size (:mod:`polarinterp.io.files`).
   must be present;
 - coordinates must be finite numbers.
 
+Files of the common layout (no indented ``v``/``f`` lines, positive OBJ indices, an OFF
+body without blank or comment lines) are read in blocks by numpy's C parser
+(:mod:`polarinterp.io.text_fast`, 0.7 s instead of 4.5 s for a million faces, with the
+same arrays); anything else, and every file with an error, line by line.
+
 OBJ lines other than ``v`` and ``f`` (``vt``, ``vn``, ``g``, ``o``, ``s``, ``usemtl``,
 ``mtllib``, ``l``, ``p`` and non-standard ones such as the ``c`` cone and ``sm`` seam lines
 of ``igea.obj``) are ignored. :func:`load_mesh` does not check manifoldness etc.: use
@@ -241,10 +246,12 @@ def load_mesh(path: str | os.PathLike[str]) -> tuple[np.ndarray, np.ndarray]:
         raise InputError(f"{name}: empty file")
     if ext in (".obj", ".off"):
         _check_text(name, ext, data)
-    if ext == ".obj":
-        V, F = _parse_obj(name, data)
-    elif ext == ".off":
-        V, F = _parse_off(name, data)
+    if ext in (".obj", ".off"):
+        from polarinterp.io.text_fast import fast_obj, fast_off
+
+        # the common layout by numpy's C parser; anything else, errors included, line by line
+        got = (fast_obj if ext == ".obj" else fast_off)(data)
+        V, F = got if got is not None else (_parse_obj if ext == ".obj" else _parse_off)(name, data)
     else:
         V, F = read_ply(name, data)
     if V.shape[0] == 0:

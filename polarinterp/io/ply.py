@@ -17,7 +17,8 @@ read and ignored.
 A binary body's list lengths are checked first (a negative one is refused: ``plyfile``
 would read ``-1`` as "the rest of the file"). When every vertex row and every face row
 is of one size — any triangle mesh whose vertex element holds no lists — the two
-elements are read straight from the bytes as numpy structured arrays: ``plyfile``
+elements are read straight from the bytes as numpy structured arrays
+(:mod:`polarinterp.io.ply_layout`): ``plyfile``
 builds a Python object per face (4 s for a million faces, against 0.08 s). ASCII
 bodies and rows of varying size go through ``plyfile``.
 
@@ -29,43 +30,17 @@ from __future__ import annotations
 import io
 import re
 import struct
-from dataclasses import dataclass
 
 import numpy as np
 
 from polarinterp.errors import InputError
+from polarinterp.io.ply_layout import INDEX_NAMES as _INDEX_NAMES
+from polarinterp.io.ply_layout import TYPES as _TYPES
+from polarinterp.io.ply_layout import PlyElementSpec, binary_layouts, read_uniform
 
 __all__ = ["PlyElementSpec", "parse_ply_header", "read_ply", "write_ply"]
 
-_TYPES = {
-    "char": "i1", "int8": "i1", "uchar": "u1", "uint8": "u1",
-    "short": "i2", "int16": "i2", "ushort": "u2", "uint16": "u2",
-    "int": "i4", "int32": "i4", "uint": "u4", "uint32": "u4",
-    "float": "f4", "float32": "f4", "double": "f8", "float64": "f8",
-}  # fmt: skip
 _FORMATS = ("ascii", "binary_little_endian", "binary_big_endian")
-_INDEX_NAMES = ("vertex_indices", "vertex_index")
-
-
-@dataclass
-class PlyElementSpec:
-    """One ``element`` of a PLY header.
-
-    Attributes
-    ----------
-    name : str
-    count : int
-    props : list of (name, type, list_count_type or None)
-    """
-
-    name: str
-    count: int
-    props: list[tuple[str, str, str | None]]
-
-    def min_row_bytes(self) -> int:
-        """Smallest binary size of one row (a list counts only its length field)."""
-        return sum(np.dtype(_TYPES[c if c else t]).itemsize for _, t, c in self.props)
-
 
 def parse_ply_header(name: str, data: bytes) -> tuple[str, list[PlyElementSpec], int]:
     """Parse and check a PLY header.
@@ -153,83 +128,8 @@ def parse_ply_header(name: str, data: bytes) -> tuple[str, list[PlyElementSpec],
     body_start = end.end()
     _check_room(name, fmt, elements, data, body_start)
     if fmt != "ascii":
-        _binary_layouts(name, fmt, elements, data, body_start)
+        binary_layouts(name, fmt, elements, data, body_start)
     return fmt, elements, body_start
-
-
-def _binary_layouts(
-    name: str, fmt: str, elements: list[PlyElementSpec], data: bytes, start: int
-) -> dict[str, tuple[int, np.dtype]]:
-    """Check a binary body's list lengths; the layout of every element with uniform rows.
-
-    ``plyfile`` reads a list length of ``-1`` as "the rest of the file", so a negative
-    length is refused here, naming the row. An element's rows are taken to repeat the
-    list lengths of the row at hand, which a strided view checks for a window of rows
-    at once (the window doubles while rows repeat); a face whose vertex list is not of
-    length 3 is refused right there, as :func:`read_ply` would refuse it. A body that
-    ends early is left to ``plyfile``'s end-of-file message.
-
-    Returns
-    -------
-    dict
-        ``element name -> (byte offset, structured dtype of one row)`` for each element,
-        up to the first one whose rows differ in size (later offsets are unknown).
-        Fields are ``p0, p1, …`` in property order, a list ``pi`` (shape ``(k,)``)
-        preceded by its length ``pic``.
-    """
-    bo = "<" if fmt == "binary_little_endian" else ">"
-    pos, n = start, len(data)
-    layouts: dict[str, tuple[int, np.dtype]] = {}
-    uniform = True
-    for e in elements:
-        first, row, window = pos, 0, 16
-        fields = [(f"p{i}", bo + _TYPES[t]) for i, (_, t, c) in enumerate(e.props) if c is None]
-        if len(fields) == len(e.props):
-            if uniform:
-                layouts[e.name] = (pos, np.dtype(fields) if fields else np.dtype([]))
-            pos += e.count * e.min_row_bytes()
-            continue
-        row_fields, changed = None, False
-        while row < e.count:
-            fields, lists, size = [], [], 0  # lists: (offset in row, length dtype, length)
-            for i, (pname, t, c) in enumerate(e.props):
-                dt = np.dtype(bo + _TYPES[c if c else t])
-                if pos + size + dt.itemsize > n:
-                    return layouts
-                if c is None:
-                    fields.append((f"p{i}", dt))
-                    size += dt.itemsize
-                    continue
-                k = int(np.frombuffer(data, dt, 1, pos + size)[0])
-                if k < 0:
-                    raise InputError(
-                        f"{name}: {e.name} {row} has a negative list length ({k}) "
-                        f"for {pname!r}"
-                    )
-                if e.name == "face" and pname in _INDEX_NAMES and k != 3:
-                    raise InputError(
-                        f"{name}: face {row} has {k} vertices; only triangles are supported "
-                        "(triangulating would renumber faces and break per-face field files)"
-                    )
-                fields += [(f"p{i}c", dt), (f"p{i}", np.dtype(bo + _TYPES[t]), (k,))]
-                lists.append((size, dt, k))
-                size += dt.itemsize + k * np.dtype(_TYPES[t]).itemsize
-            w = min(e.count - row, window, (n - pos) // size)
-            if w == 0:
-                return layouts
-            same = np.ones(w, dtype=bool)
-            for off, dt, k in lists:
-                same &= np.ndarray((w,), dt, data, pos + off, (size,)) == k
-            run = w if same.all() else max(int(np.argmin(same)), 1)
-            row_fields = row_fields or fields
-            changed |= run < w
-            window = window * 2 if run == w else 16
-            row += run
-            pos += run * size
-        uniform &= not changed
-        if uniform:
-            layouts[e.name] = (first, np.dtype(row_fields or []))
-    return layouts
 
 
 def _check_room(
@@ -271,9 +171,9 @@ def read_ply(name: str, data: bytes) -> tuple[np.ndarray, np.ndarray]:
         reference a vertex out of range (names the face).
     """
     fmt, elements, _start = parse_ply_header(name, data)
-    layouts = _binary_layouts(name, fmt, elements, data, _start) if fmt != "ascii" else {}
+    layouts = binary_layouts(name, fmt, elements, data, _start) if fmt != "ascii" else {}
     if "vertex" in layouts and "face" in layouts:
-        V, F = _read_uniform(elements, data, layouts)
+        V, F = read_uniform(elements, data, layouts)
     else:
         V, F = _read_plyfile(name, fmt, elements, data, _start)
     bad = ~np.isfinite(V).all(axis=1)
@@ -287,34 +187,6 @@ def read_ply(name: str, data: bytes) -> tuple[np.ndarray, np.ndarray]:
         raise InputError(
             f"{where(f)} has a vertex index out of range [0, {n_v - 1}]: {F[f].tolist()}"
         )
-    return V, F
-
-
-def _read_uniform(
-    elements: list[PlyElementSpec], data: bytes, layouts: dict[str, tuple[int, np.dtype]]
-) -> tuple[np.ndarray, np.ndarray]:
-    """``V``, ``F`` of a binary body whose vertex and face rows are of one size each.
-
-    Read straight from the bytes as structured arrays (``plyfile`` builds a Python list
-    per face: seconds for a million faces).
-    """
-    spec = {e.name: e for e in elements}
-
-    def rows(el: str) -> np.ndarray:
-        off, dt = layouts[el]
-        return np.frombuffer(data, dt, spec[el].count, off) if dt.itemsize else np.zeros(0)
-
-    vert, face = spec["vertex"], spec["face"]
-    vrows = rows("vertex")
-    cols = {p[0]: f"p{i}" for i, p in enumerate(vert.props)}
-    V = np.empty((vert.count, 3), dtype=np.float64)
-    for j, axis in enumerate("xyz"):
-        with np.errstate(over="ignore", invalid="ignore"):
-            V[:, j] = vrows[cols[axis]]
-    if face.count == 0:
-        return V, np.zeros((0, 3), dtype=np.int64)
-    key = next(i for i, p in enumerate(face.props) if p[0] in _INDEX_NAMES and p[2])
-    F = rows("face")[f"p{key}"].astype(np.int64)
     return V, F
 
 

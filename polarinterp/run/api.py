@@ -140,8 +140,9 @@ def interpolate_keyframes(
                              f"or load_field(mesh, path)), not {type(f).__name__}")  # fmt: skip
         ang, mag = np.asarray(f.angles), np.asarray(f.magnitudes)
         if ang.shape != (mesh.n_faces,) or mag.shape != (mesh.n_faces,):
-            raise InputError(f"keyframe {i} has {ang.shape} angles and {mag.shape} magnitudes; "
-                             f"the mesh has {mesh.n_faces} faces")  # fmt: skip
+            raise InputError(f"keyframe {i} has {ang.shape[0] if ang.ndim else 0} faces but "
+                             f"the mesh has {mesh.n_faces} (angles {ang.shape}, magnitudes "
+                             f"{mag.shape})")  # fmt: skip
         bad = ~(np.isfinite(ang) & np.isfinite(mag) & (mag >= 0))
         if bad.any():
             k = int(np.argmax(bad))
