@@ -152,6 +152,8 @@ def test_camera_file_round_trip_and_errors(tmp_path: Path) -> None:
         "eye.json": json.dumps(dict(cam.to_dict(), eye=[1, 2])),
         "key.json": json.dumps(dict(cam.to_dict(), zoom=2)),
         "parallel.json": json.dumps(dict(cam.to_dict(), up=[1.0, 1.5, 3.0])),
+        "far.json": json.dumps(dict(cam.to_dict(), eye=[1e308, 0, 0])),  # overflowed later
+        "psfov.json": json.dumps(dict(ps_json, fov=-5.0)),  # named the camera, not the file
     }
     for name, text in bad.items():
         f = tmp_path / name

@@ -84,6 +84,9 @@ class Camera:
             raise InputError("camera: eye, target and up must be 3 numbers each")
         if not (np.all(np.isfinite(e)) and np.all(np.isfinite(t)) and np.all(np.isfinite(u))):
             raise InputError("camera: eye, target and up must be finite")
+        if max(np.abs(e).max(), np.abs(t).max(), np.abs(u).max()) > 1e50:
+            # as for mesh coordinates: the view matrices multiply lengths and would overflow
+            raise InputError("camera: eye, target and up must be at most 1e50 in absolute value")
         d = t - e
         if np.linalg.norm(d) == 0:
             raise InputError("camera: eye and target coincide")
@@ -216,7 +219,10 @@ class Camera:
         dist = 1.0
         if isinstance(center, list) and len(center) == 3 and all(_is_num(c) for c in center):
             dist = max(float(np.linalg.norm(np.asarray(center, dtype=float) - eye)), 1e-6)
-        return cls(tuple(eye), tuple(eye - dist * R[2]), tuple(R[1]), float(fov))
+        try:
+            return cls(tuple(eye), tuple(eye - dist * R[2]), tuple(R[1]), float(fov))
+        except InputError as err:
+            raise InputError(f"{where}: {str(err).removeprefix('camera: ')}") from None
 
 
 def _is_num(x: object) -> bool:
