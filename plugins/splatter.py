@@ -461,9 +461,11 @@ def stack_infeasible(
     :math:`|2π I_v/N - \bar K_v| < (1 - \text{margin})\, \deg_{int}(v)\, π/N`
     (``margin`` = :data:`STACK_MARGIN`), the rotations the legalisation allows
     everywhere. It also allows every edge the rotation a keyframe has there, so a
-    circulation at ``v`` no larger than one a keyframe holds at ``v`` is never
-    infeasible: a keyframe designed with a stack the margin alone would refuse (``+3/6``
-    at a vertex of degree 6, every edge at 0.98 π/N) keeps it in every frame.
+    circulation at ``v`` no larger than one a keyframe holds at ``v``, among the same
+    indices on ``v``'s closed two-ring as in that keyframe, is not infeasible: a keyframe
+    designed with a stack the margin alone would refuse (``+3/6`` at a vertex of degree
+    6, every edge at 0.98 π/N) keeps it while nothing else comes near (with other units
+    beside it, the patch QPs of the legalisation may find no legal field: it is spread).
 
     Parameters
     ----------
@@ -489,9 +491,18 @@ def stack_infeasible(
     circ = np.abs(TWO_PI * np.asarray(I, dtype=float) / N - K)
     bound = (1.0 - STACK_MARGIN) * deg * np.pi / N
     out = (np.abs(I) > 1) & mesh.interior_vertices & (circ >= bound)
-    for H in held:
-        if out.any():
-            out &= np.abs(TWO_PI * np.asarray(H, dtype=float) / N - K) < circ
+    if not held or not out.any():
+        return out
+    A = mesh.vertex_adjacency
+    I = np.asarray(I)
+    for v in np.flatnonzero(out):
+        ring = A.indices[A.indptr[v] : A.indptr[v + 1]]
+        ring2 = np.unique(np.concatenate([A.indices[A.indptr[u] : A.indptr[u + 1]] for u in ring]))
+        for H in held:
+            H = np.asarray(H)
+            if abs(TWO_PI * H[v] / N - K[v]) >= circ[v] and np.array_equal(I[ring2], H[ring2]):
+                out[v] = False  # as the keyframe holds it, in the same neighbourhood
+                break
     return out
 
 

@@ -302,7 +302,7 @@ def test_stack_infeasible_only_where_no_legal_connection_exists(torus) -> None:
     assert stack_infeasible(torus, 1, I)[v]  # 16π cannot be 6 rotations below π
 
 
-def test_stack_a_keyframe_holds_is_never_infeasible() -> None:
+def test_stack_a_keyframe_holds_in_the_same_neighbourhood_is_kept() -> None:
     # +3/6 at a vertex of degree 6: every edge at ~0.98 π/N, over the margin's 0.95, but
     # the keyframes' designer places it legally and the legalisation allows their rotations
     m = TriMesh.builtin("icosphere:3")
@@ -313,6 +313,28 @@ def test_stack_a_keyframe_holds_is_never_infeasible() -> None:
     J = I.copy()
     J[40] = 4  # more than the keyframe holds: still infeasible
     assert stack_infeasible(m, 6, J, held=(I,))[40]
+    A = m.vertex_adjacency
+    near = int(A.indices[A.indptr[40]])
+    K = I.copy()
+    K[near] = 1  # another unit beside it: the patch QPs may find no legal field, spread
+    assert stack_infeasible(m, 6, K, held=(I,))[40]
+
+
+def test_held_stacks_with_units_arriving_beside_them_match_in_every_frame() -> None:
+    # keeping every held +3/6 stack made frame 1 illegal here (pairs created next to two
+    # of them): those two are spread, the others kept
+    stacks = [{"vertex": v, "index": 3} for v in (40, 41, 12, 21)]
+    data = {
+        "mesh": "icosphere:3", "N": 6, "frames": 8,
+        "keyframes": [
+            {"design": {"method": "prescribed", "singularities": stacks}},
+            {"design": {"method": "prescribed", "singularities": [
+                {"vertex": 40, "index": 1}, *stacks[1:], {"vertex": 100, "index": 1},
+                {"vertex": 300, "index": 1}]}},
+        ],
+    }  # fmt: skip
+    res = run(data)
+    assert res.metrics["singularities_match"], res.metrics["mismatched_frames"]
 
 
 def test_stacks_both_keyframes_hold_stay_stacks_in_every_frame() -> None:
