@@ -260,6 +260,64 @@ def test_binary_ply_read_directly_as_plyfile_reads_it(
     np.testing.assert_array_equal(F3, F2)
 
 
+@pytest.mark.parametrize("change_at", [1, 15, 16, 17, 48, 112])
+@pytest.mark.parametrize("count_type", ["u1", "i1"])
+def test_binary_ply_lists_changing_length_read_as_plyfile_reads_them(
+    tmp_path: Path, change_at: int, count_type: str
+) -> None:
+    """List lengths changing at a window boundary of the strided check (16, 48, 112: the
+    windows double) were taken as uniform: garbage coordinates, or a traceback."""
+    plyfile = pytest.importorskip("plyfile")
+    nv = 130
+    rng = np.random.default_rng(1)
+    v = np.zeros(nv, [("x", "f4"), ("y", "f4"), ("z", "f4"), ("tags", object)])
+    for k in "xyz":
+        v[k] = rng.random(nv)
+    v["tags"] = [np.arange(2 if i < change_at else 1, dtype="i4") for i in range(nv)]
+    f = np.empty(nv - 2, [("vertex_indices", object), ("texcoord", object)])
+    f["vertex_indices"] = [np.array([i, i + 1, i + 2]) for i in range(nv - 2)]
+    f["texcoord"] = [np.zeros(6 if i < change_at else 0, "f4") for i in range(nv - 2)]
+    p = tmp_path / "var.ply"
+    plyfile.PlyData([
+        plyfile.PlyElement.describe(v, "vertex", len_types={"tags": count_type}),
+        plyfile.PlyElement.describe(f, "face", len_types={"vertex_indices": "u1",
+                                                          "texcoord": count_type}),
+    ], text=False).write(str(p))  # fmt: skip
+    V, F = load_mesh(p)
+    np.testing.assert_array_equal(V, np.stack([v[k] for k in "xyz"], axis=1).astype(float))
+    np.testing.assert_array_equal(F, np.stack(f["vertex_indices"]))
+
+
+def test_binary_ply_truncated_after_the_faces_is_refused(tmp_path: Path) -> None:
+    head = _binary_ply([[0, 1, 2], [1, 3, 2]]).replace(
+        b"end_header\n", b"element extra 3\nproperty list uchar int ids\nend_header\n"
+    )
+    with pytest.raises(InputError, match="file ends inside the extra data"):
+        load_mesh(_w(tmp_path, "t.ply", head + struct.pack("<B2i", 2, 7, 8)))
+
+
+def test_binary_ply_with_both_index_lists_reads_vertex_indices(tmp_path: Path) -> None:
+    plyfile = pytest.importorskip("plyfile")
+    v = np.zeros(4, [("x", "f4"), ("y", "f4"), ("z", "f4")])
+    v["x"], v["y"] = [0, 1, 0, 1], [0, 0, 1, 1]
+    f = np.empty(2, [("vertex_index", object), ("vertex_indices", object)])
+    f["vertex_index"] = [np.array([3, 2, 1]), np.array([0, 0, 0])]
+    f["vertex_indices"] = [np.array([0, 1, 2]), np.array([1, 3, 2])]
+    p = tmp_path / "both.ply"
+    elements = [plyfile.PlyElement.describe(v, "vertex"), plyfile.PlyElement.describe(f, "face")]
+    plyfile.PlyData(elements, text=False).write(str(p))
+    np.testing.assert_array_equal(load_mesh(p)[1], [[0, 1, 2], [1, 3, 2]])
+
+
+def test_ascii_ply_errors_name_the_line_of_the_file(tmp_path: Path) -> None:
+    head = PLY_HEAD.format(nf=3).replace("format ascii 1.0\n", "format ascii 1.0\ncomment hi\n")
+    body = PLY_VERTS + "3 0 1 2\n4 0 1 3 2\n3 1 3 2\n"
+    with pytest.raises(InputError, match=r"line 16 \(face 1\) has 4 vertices"):
+        load_mesh(_w(tmp_path, "c.ply", head + body))
+    with pytest.raises(InputError, match=r"line 16 \(face 1\) has 4 vertices"):
+        load_mesh(_w(tmp_path, "r.ply", (head + body).replace("\n", "\r\n")))
+
+
 def test_binary_ply_rows_of_varying_size_before_the_faces(tmp_path: Path) -> None:
     """A vertex element with a list of varying length: read by plyfile, the same mesh."""
     plyfile = pytest.importorskip("plyfile")

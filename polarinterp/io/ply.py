@@ -127,8 +127,6 @@ def parse_ply_header(name: str, data: bytes) -> tuple[str, list[PlyElementSpec],
         raise InputError(f"{name}: PLY face element lacks a 'vertex_indices' list property")
     body_start = end.end()
     _check_room(name, fmt, elements, data, body_start)
-    if fmt != "ascii":
-        binary_layouts(name, fmt, elements, data, body_start)
     return fmt, elements, body_start
 
 
@@ -172,6 +170,7 @@ def read_ply(name: str, data: bytes) -> tuple[np.ndarray, np.ndarray]:
     """
     fmt, elements, _start = parse_ply_header(name, data)
     layouts = binary_layouts(name, fmt, elements, data, _start) if fmt != "ascii" else {}
+    # (every binary body's list lengths are checked there, the uniform ones read directly)
     if "vertex" in layouts and "face" in layouts:
         V, F = read_uniform(elements, data, layouts)
     else:
@@ -203,11 +202,11 @@ def _read_plyfile(
 
     lines = [" ".join(ln.split()) for ln in data[:_start].decode("utf-8", "replace").splitlines()]
     kept = [ln for ln in lines if ln and ln.split()[0] not in ("comment", "obj_info")]
-    data = ("\n".join(kept) + "\n").encode("ascii") + data[_start:]
+    canonical = ("\n".join(kept) + "\n").encode("ascii") + data[_start:]
     try:
         # out-of-range numbers become inf (refused below as non-finite), not a numpy error
         with np.errstate(over="ignore", invalid="ignore"):
-            ply = plyfile.PlyData.read(io.BytesIO(data))
+            ply = plyfile.PlyData.read(io.BytesIO(canonical))
     except (
         plyfile.PlyParseError,
         ValueError,

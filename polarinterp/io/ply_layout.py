@@ -12,12 +12,13 @@ for a million faces, against 0.08 s).
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 
 from polarinterp.errors import InputError
 
-__all__ = ["INDEX_NAMES", "TYPES", "PlyElementSpec", "binary_layouts", "read_uniform"]
+__all__ = ["INDEX_NAMES", "TYPES", "PlyElementSpec", "binary_layouts", "face_key", "read_uniform"]
 
 TYPES = {
     "char": "i1", "int8": "i1", "uchar": "u1", "uint8": "u1",
@@ -48,79 +49,122 @@ class PlyElementSpec:
         return sum(np.dtype(TYPES[c if c else t]).itemsize for _, t, c in self.props)
 
 
+def face_key(face: PlyElementSpec) -> int:
+    """Position of the face element's vertex list (``vertex_indices`` first, as ``plyfile``)."""
+    for want in INDEX_NAMES:
+        for i, (pname, _, c) in enumerate(face.props):
+            if pname == want and c is not None:
+                return i
+    raise InputError(f"PLY face element lacks a {INDEX_NAMES[0]!r} list property")
+
+
+def _row(
+    bo: str, e: PlyElementSpec, data: bytes, pos: int
+) -> tuple[list[tuple[str, Any] | tuple[str, Any, tuple[int]]], tuple[int, ...], int] | None:
+    """Fields, list lengths and size of the row of ``e`` at ``pos``; ``None`` past the end."""
+    fields: list[Any] = []
+    lengths: list[int] = []
+    size = 0
+    for i, (_, t, c) in enumerate(e.props):
+        dt = np.dtype(bo + TYPES[c if c else t])
+        if pos + size + dt.itemsize > len(data):
+            return None
+        if c is None:
+            fields.append((f"p{i}", dt))
+            size += dt.itemsize
+            continue
+        k = int(np.frombuffer(data, dt, 1, pos + size)[0])
+        fields += [(f"p{i}c", dt), (f"p{i}", np.dtype(bo + TYPES[t]), (max(k, 0),))]
+        lengths.append(k)
+        size += dt.itemsize + max(k, 0) * np.dtype(TYPES[t]).itemsize
+    return fields, tuple(lengths), size
+
+
 def binary_layouts(
     name: str, fmt: str, elements: list[PlyElementSpec], data: bytes, start: int
 ) -> dict[str, tuple[int, np.dtype]]:
     """Check a binary body's list lengths; the layout of every element with uniform rows.
 
     ``plyfile`` reads a list length of ``-1`` as "the rest of the file", so a negative
-    length is refused here, naming the row. An element's rows are taken to repeat the
-    list lengths of the row at hand, which a strided view checks for a window of rows
-    at once (the window doubles while rows repeat); a face whose vertex list is not of
-    length 3 is refused right there, as :func:`polarinterp.io.ply.read_ply` would refuse
-    it. A body that ends early is left to ``plyfile``'s end-of-file message.
+    length is refused here, naming the row; so is a face whose vertex list is not of
+    length 3, as :func:`polarinterp.io.ply.read_ply` would refuse it. An element's rows
+    are first taken to repeat the first row's list lengths, which strided views check
+    for windows of rows at once (the window doubles while rows repeat). At the first row
+    that differs the element has rows of varying size: when neither it nor a later
+    element has a signed list length (no negative one possible), the scan stops there;
+    else it goes on row by row. A body that ends early returns nothing: ``plyfile``'s
+    end-of-file message names the element.
 
     Returns
     -------
     dict
-        ``element name -> (byte offset, structured dtype of one row)`` for each element,
-        up to the first one whose rows differ in size (later offsets are unknown).
-        Fields are ``p0, p1, …`` in property order, a list ``pi`` (shape ``(k,)``)
-        preceded by its length ``pic``.
+        ``element name -> (byte offset, structured dtype of one row)`` for each element
+        before the first whose rows differ in size (later offsets are unknown). Fields
+        are ``p0, p1, …`` in property order, a list ``pi`` (shape ``(k,)``) preceded by
+        its length ``pic``.
     """
     bo = "<" if fmt == "binary_little_endian" else ">"
+    signed = [any(c is not None and TYPES[c][0] == "i" for _, _, c in e.props) for e in elements]
     pos, n = start, len(data)
     layouts: dict[str, tuple[int, np.dtype]] = {}
     uniform = True
-    for e in elements:
-        first, row, window = pos, 0, 16
-        fields = [(f"p{i}", bo + TYPES[t]) for i, (_, t, c) in enumerate(e.props) if c is None]
-        if len(fields) == len(e.props):
+    for idx, e in enumerate(elements):
+        lists = [(i, c) for i, (_, _, c) in enumerate(e.props) if c is not None]
+        if not lists:
             if uniform:
-                layouts[e.name] = (pos, np.dtype(fields) if fields else np.dtype([]))
+                fields = [(f"p{i}", bo + TYPES[t]) for i, (_, t, _) in enumerate(e.props)]
+                layouts[e.name] = (pos, np.dtype(fields))
             pos += e.count * e.min_row_bytes()
             continue
-        row_fields, changed = None, False
+        key = face_key(e) if e.name == "face" else None
+        first, row, window = pos, 0, 16
+        first_fields: Any = None
+        first_lengths: tuple[int, ...] | None = None
         while row < e.count:
-            fields, lists, size = [], [], 0  # lists: (offset in row, length dtype, length)
-            for i, (pname, t, c) in enumerate(e.props):
-                dt = np.dtype(bo + TYPES[c if c else t])
-                if pos + size + dt.itemsize > n:
-                    return layouts
-                if c is None:
-                    fields.append((f"p{i}", dt))
-                    size += dt.itemsize
-                    continue
-                k = int(np.frombuffer(data, dt, 1, pos + size)[0])
+            got = _row(bo, e, data, pos)
+            if got is None:
+                return {}
+            fields, lengths, size = got
+            for (i, _), k in zip(lists, lengths, strict=True):
                 if k < 0:
-                    raise InputError(
-                        f"{name}: {e.name} {row} has a negative list length ({k}) "
-                        f"for {pname!r}"
-                    )
-                if e.name == "face" and pname in INDEX_NAMES and k != 3:
+                    raise InputError(f"{name}: {e.name} {row} has a negative list length ({k}) "
+                                     f"for {e.props[i][0]!r}")  # fmt: skip
+                if i == key and k != 3:
                     raise InputError(
                         f"{name}: face {row} has {k} vertices; only triangles are supported "
                         "(triangulating would renumber faces and break per-face field files)"
                     )
-                fields += [(f"p{i}c", dt), (f"p{i}", np.dtype(bo + TYPES[t]), (k,))]
-                lists.append((size, dt, k))
-                size += dt.itemsize + k * np.dtype(TYPES[t]).itemsize
-            w = min(e.count - row, window, (n - pos) // size)
+            if first_lengths is None:
+                first_fields, first_lengths = fields, lengths
+            elif lengths != first_lengths:
+                if not any(signed[idx:]):
+                    return layouts  # rows of varying size, none of them negative
+                uniform = False
+            # the following rows with these lengths, checked in one strided view
+            w = min(e.count - row, window, (n - pos) // size) if size else 0
             if w == 0:
-                return layouts
+                return {}
             same = np.ones(w, dtype=bool)
-            for off, dt, k in lists:
-                same &= np.ndarray((w,), dt, data, pos + off, (size,)) == k
+            off = 0
+            for (i, c), k in zip(lists, lengths, strict=True):
+                off = dict(fields_offsets(fields))[f"p{i}c"]
+                same &= np.ndarray((w,), np.dtype(bo + TYPES[c]), data, pos + off, (size,)) == k
             run = w if same.all() else max(int(np.argmin(same)), 1)
-            row_fields = row_fields or fields
-            changed |= run < w
             window = window * 2 if run == w else 16
             row += run
             pos += run * size
-        uniform &= not changed
         if uniform:
-            layouts[e.name] = (first, np.dtype(row_fields or []))
+            layouts[e.name] = (first, np.dtype(first_fields or []))
     return layouts
+
+
+def fields_offsets(fields: list[Any]) -> list[tuple[str, int]]:
+    """``(field name, byte offset in the row)`` of a packed row's fields."""
+    out, off = [], 0
+    for f in fields:
+        out.append((f[0], off))
+        off += np.dtype(f[1]).itemsize * (int(np.prod(f[2])) if len(f) > 2 else 1)
+    return out
 
 
 def read_uniform(
@@ -146,6 +190,5 @@ def read_uniform(
             V[:, j] = vrows[cols[axis]]
     if face.count == 0:
         return V, np.zeros((0, 3), dtype=np.int64)
-    key = next(i for i, p in enumerate(face.props) if p[0] in INDEX_NAMES and p[2])
-    F = rows("face")[f"p{key}"].astype(np.int64)
+    F = rows("face")[f"p{face_key(face)}"].astype(np.int64)
     return V, F
