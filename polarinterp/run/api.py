@@ -173,7 +173,8 @@ def interpolate_keyframes(
     from polarinterp.run.memory import check_run_memory
 
     check_run_memory(mesh.n_vertices, mesh.n_faces, 2 * mesh.genus, sum(ns) + 1,
-                     int(fields[0].N) if len(fields) else 1)  # the frames stay in memory
+                     int(fields[0].N) if len(fields) else 1,
+                     segments=ns)  # the frames stay in memory; eq. 9 per segment
     pm = pm or get_plugin_manager()
     backends = dict(backends or {})
     rebuild = "poisson" in backends

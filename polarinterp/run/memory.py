@@ -13,7 +13,7 @@ Model (bytes), with :math:`n` frames (``n + 1`` output frames), :math:`|V|`, :ma
 .. math::
 
     \\text{peak} \\approx B + c_F |F| + (n + 1)\\,(a_F |F| + a_V |V| + a_G\\, 2g)
-        + s\\,(n + 1)^2
+        + s \\sum_j (n_j + 1)^2
 
 - :math:`B` — fixed overhead of the solvers and plugins once loaded (measured);
 - :math:`c_F |F|` — the mesh, its operators and factorisations, the keyframes and the
@@ -35,9 +35,10 @@ Model (bytes), with :math:`n` frames (``n + 1`` output frames), :math:`|V|`, :ma
   eight of them: ~65 B per vertex and frame measured, streamed);
 - :math:`a_G\\, 2g` per frame — the generator chain of eq. 7 (negligible except on
   high-genus meshes with many frames);
-- :math:`s\\,(n + 1)^2` — the synchronisation problem's dense Hermitian ``C`` of eq. 9
-  (complex128, the stage interface's contract) and its transients: 1.6 GB measured at
-  8000 frames of a 20-face mesh, where nothing else is large.
+- :math:`s \\sum_j (n_j + 1)^2` — the synchronisation problem's dense Hermitian ``C`` of
+  eq. 9, one per keyframe segment of :math:`n_j` frame intervals (complex128, the stage
+  interface's contract), and its transients: 1.6 GB measured at 8000 frames of a 20-face
+  mesh, where nothing else is large. The linear pipeline has none.
 
 The coefficients were fitted to the peak RSS above the import baseline of real runs
 (``benchmarks/memory_model.py``; results in ``benchmarks/results/memory_model.md``) and
@@ -50,6 +51,7 @@ only through the integer index arrays' sizes and is not a term of its own.
 from __future__ import annotations
 
 import os
+from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import Any
 
@@ -97,17 +99,20 @@ class MemoryEstimate:
     ----------
     fixed, mesh, frames : int
         :math:`B`, :math:`c_F|F|`, and the per-frame part times ``n + 1``.
+    sync : int
+        :math:`s \\sum_j (n_j + 1)^2`: eq. 9's dense matrix of each keyframe segment.
     total : int
     """
 
     fixed: int
     mesh: int
     frames: int
+    sync: int = 0
 
     @property
     def total(self) -> int:
         """The estimate (bytes)."""
-        return self.fixed + self.mesh + self.frames
+        return self.fixed + self.mesh + self.frames + self.sync
 
 
 def estimate_run_memory(
@@ -119,6 +124,7 @@ def estimate_run_memory(
     *,
     streamed: bool = False,
     block: int | None = None,
+    segments: Sequence[int] | None = None,
 ) -> MemoryEstimate:
     """Estimate the peak memory of a run (see the module docstring).
 
@@ -137,6 +143,10 @@ def estimate_run_memory(
         :math:`a_F |F|` per frame, one block of frames instead.
     block : int, optional
         Frames per block (default :func:`~polarinterp.run.frame_pass.auto_block`).
+    segments : sequence of int, optional
+        Frame intervals of each keyframe segment, each synchronised on its own by eq. 9
+        (default: one segment of ``frames``; empty: no synchronisation, the linear
+        pipeline).
 
     Returns
     -------
@@ -149,10 +159,10 @@ def estimate_run_memory(
     per_frame = A_FRAME + a_face * n_faces + A_VERTEX * n_vertices + A_GEN * n_generators
     b = auto_block(n_faces) if block is None else max(1, int(block))
     working = BYTES_PER_FACE_FRAME * min(b, int(frames) + 1) * n_faces if streamed else 0
-    sync = A_SYNC * (int(frames) + 1) ** 2
+    seg = [int(frames)] if segments is None else [int(x) for x in segments]
     return MemoryEstimate(
-        fixed=B_FIXED, mesh=C_FACE * n_faces,
-        frames=(int(frames) + 1) * per_frame + working + sync,
+        fixed=B_FIXED, mesh=C_FACE * n_faces, frames=(int(frames) + 1) * per_frame + working,
+        sync=A_SYNC * sum((x + 1) ** 2 for x in seg),
     )  # fmt: skip
 
 
@@ -206,6 +216,7 @@ def check_run_memory(
     available: int | None = None,
     streamed: bool = False,
     block: int | None = None,
+    segments: Sequence[int] | None = None,
 ) -> MemoryEstimate:
     """Refuse a run whose estimated peak memory exceeds what the machine has available.
 
@@ -213,7 +224,7 @@ def check_run_memory(
     ----------
     n_vertices, n_faces, n_generators, frames, N : int
         As :func:`estimate_run_memory`.
-    streamed, block
+    streamed, block, segments
         As :func:`estimate_run_memory`.
     available : int, optional
         Bytes available (default: :func:`available_memory`); ``None`` there skips the check.
@@ -229,17 +240,24 @@ def check_run_memory(
         environment variable ``POLARINTERP_NO_MEMORY_CHECK=1`` is set.
     """
     est = estimate_run_memory(
-        n_vertices, n_faces, n_generators, frames, N, streamed=streamed, block=block
-    )
+        n_vertices, n_faces, n_generators, frames, N, streamed=streamed, block=block,
+        segments=segments,
+    )  # fmt: skip
     if os.environ.get(ENV_SKIP) == "1":
         return est
     avail = available_memory() if available is None else available
     if avail is not None and est.total * SAFETY > avail:
+        if est.sync > est.frames:
+            part = (f"{_gib(est.sync)} for eq. 9's dense synchronisation matrix, which grows "
+                    "with the square of a keyframe segment's frames")  # fmt: skip
+            advice = "use fewer frames per keyframe segment (or more keyframes)"
+        else:
+            part = f"{_gib(est.frames)} for the frames"
+            advice = "use fewer frames or a coarser mesh"
         raise ResourceError(
             f"this run needs about {_gib(est.total)} of memory ({frames} frames x "
-            f"{n_faces} faces: {_gib(est.frames)} for the frames) but the machine has "
-            f"{_gib(avail)} available; use fewer frames or a coarser mesh "
-            f"(set {ENV_SKIP}=1 to try anyway)"
+            f"{n_faces} faces: {part}) but the machine has {_gib(avail)} available; "
+            f"{advice} (set {ENV_SKIP}=1 to try anyway)"
         )
     return est
 

@@ -22,6 +22,7 @@ nothing.
 
 from __future__ import annotations
 
+import itertools
 from typing import Any
 
 from polarinterp.errors import InputError
@@ -59,9 +60,12 @@ def preflight_run(
             "boundary; the polar pipeline needs at least one interior vertex (its vertex "
             "potential and singularities live there) — use a finer mesh, or pipeline: linear"
         )
+    keys = [k.frame_index for k in resolved.keyframes]
+    polar = resolved.pipeline == "polar"
+    segments = [b - a for a, b in itertools.pairwise(keys)] if polar else []
     return check_run_memory(
         mesh.n_vertices, mesh.n_faces, 2 * mesh.genus, resolved.frames, resolved.N,
-        streamed=frames != "memory", block=block,
+        streamed=frames != "memory", block=block, segments=segments,
     )
 
 
