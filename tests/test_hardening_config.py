@@ -303,6 +303,8 @@ def test_config_size_limit(tmp_path: Path, monkeypatch) -> None:
         (["--smoothest", "--seed", "\u0664"], r"argument --seed: '\u0664' is not an integer"),
         (["--smoothest", "--align", "0:1_0"], r"--align must look like ID:ANGLE"),
         (["--smoothest", "--margin", "0.0_5"], r"argument --margin: '0.0_5' is not a number"),
+        (["--theta0", "3.14159265358979323846", "--singularity", "20:99999999999999999999999"],
+         r"index numerator .* out of range"),  # M_PI's 21 digits are a number
     ],
 )
 def test_design_values(tmp_path: Path, capsys, args: list[str], pattern: str) -> None:

@@ -82,6 +82,16 @@ OBJ_OTHERS = {  # the line parser's cases: relative indices, or errors it names 
     "underscore": lambda d: d.replace(b"\nv ", b"\nv 1_0 ", 1),
     "two coordinates": lambda d: d.replace(b"\nv ", b"\nv 1 2\nv ", 1),
     "float index": lambda d: d.replace(b"\nf 1 ", b"\nf 1.0 ", 1),
+    # the line parser reads these differently from loadtxt (a vertex, an error)
+    "bare v": lambda d: d + b"v\n",
+    "v and a comment": lambda d: d + b"v#x\n",
+    "bare f": lambda d: d + b"f\n",
+    "comment in a face": lambda d: d.replace(b"\nf 1 ", b"\nf 1/2#c ", 1),
+    "slash first": lambda d: d.replace(b"\nf 1 ", b"\nf /1 ", 1),
+    "no-break space": lambda d: d.replace(b"\nv ", b"\nv 1\xa0", 1),
+    "vertical tab": lambda d: d + b"v\x0b5 5 5\n",
+    "form feed first": lambda d: d + b"\x0cv 5 5 5\n",
+    "bare carriage return": lambda d: b"# c\rv 5 5 5\n" + d,
 }
 
 
@@ -99,7 +109,9 @@ OFF_OTHERS = {
     "fewer lines than declared": lambda d: d.rsplit(b"\n3 ", 1)[0] + b"\n",
     "index out of range": lambda d: d.replace(b"\n3  0 ", b"\n3  99999 ", 1),
     "float index": lambda d: d.replace(b"\n3  0 ", b"\n3  0.0 ", 1),
-    "inf": lambda d: d.replace(b"\n0", b"\ninf", 1) if b"\n0" in d else b"",
+    "inf": lambda d: d.replace(d.split(b"\n")[2], b"inf 0 0", 1),  # the first vertex
+    "no-break space": lambda d: d.replace(b"\n3  0 ", b"\n3\xa00 ", 1),
+    "bare carriage return": lambda d: d.replace(b"\n3  0 ", b"\r3  0 ", 1),
     "counts not integers": lambda d: d.replace(b"OFF\n", b"OFF\n1e3 ", 1),
 }
 

@@ -3,9 +3,10 @@
 ``argparse``'s ``type=int`` and ``type=float`` are Python's ``int`` and ``float``, which
 read ``1_0`` as 10, Arabic-Indic or full-width digits as ASCII ones, and ``int`` reads
 numbers of thousands of digits. A number on our command line is ASCII decimal: an
-integer of at most 30 digits, a float with an optional fraction and exponent (or
-``inf``/``nan``); no underscores. Ranges, finiteness included, are each option's own
-check, which names the option. So a slip is refused instead of read as something else.
+integer of at most 30 digits, a float of any number of digits with an optional fraction
+and exponent (or ``inf``/``nan``); no underscores. Ranges, finiteness included, are each
+option's own check, which names the option. So a slip is refused instead of read as
+something else.
 """
 
 from __future__ import annotations
@@ -16,9 +17,7 @@ import re
 __all__ = ["strict_float", "strict_int"]
 
 _INT = re.compile(r"[+-]?[0-9]{1,30}")
-_FLOAT = re.compile(
-    r"[+-]?(?:[0-9]{1,18}(?:\.[0-9]{0,18})?|\.[0-9]{1,18})(?:[eE][+-]?[0-9]{1,3})?"
-)
+_FLOAT = re.compile(r"[+-]?(?:[0-9]+(?:\.[0-9]*)?|\.[0-9]+)(?:[eE][+-]?[0-9]+)?")
 
 _SPECIAL = re.compile(r"[+-]?(?:inf|infinity|nan)", re.IGNORECASE)
 

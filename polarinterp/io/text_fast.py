@@ -3,13 +3,17 @@
 :mod:`polarinterp.io.mesh_io` parses text meshes line by line in Python: exact rules and
 messages naming the line, but 4.5 s and ~30× the file's size in memory for a million
 faces. Most files have a plain layout, which this module reads in whole blocks with
-``numpy.loadtxt`` (0.7 s for the same file):
+``numpy.loadtxt`` (1.0 s for the same file, its checks included):
 
-- **OBJ**: every line starting with ``v`` or ``f`` starts with ``"v "`` / ``"f "``
-  (no indentation, no tab after the keyword); face entries are positive indices,
-  optionally ``i/j/k``; no underscores anywhere in those lines.
-- **OFF**: after the header and counts, exactly ``nV + nF`` lines, no blank or comment
-  lines among them, no underscores; each face starts with ``3``.
+- **OBJ**: no line starts with whitespace or a control byte (empty lines aside); every
+  line whose keyword is ``v`` or ``f`` starts with ``"v "`` / ``"f "``; face entries are
+  positive indices, optionally ``i/j/k``, without comments; those lines hold ASCII only,
+  no control bytes but tabs, no underscores.
+- **OFF**: after the header and counts, exactly ``nV + nF`` lines (then only blank
+  ones), no comment lines among them, ASCII only, no underscores; each face starts with
+  ``3``.
+- Neither has a carriage return that does not end a line (``bytes.splitlines`` breaks
+  lines there).
 
 Each function returns ``None`` whenever the file is anything else *or* anything in it
 would be an error (a quad, a bad number, an index out of range, a non-finite
@@ -27,7 +31,26 @@ import numpy as np
 
 __all__ = ["fast_obj", "fast_off"]
 
-_SLASH = re.compile(rb"/[^\s]*")
+_SLASH = re.compile(rb"(?<=[0-9])/[^\s]*")  # "1/2/3" -> "1"; a token "/1" stays (an error)
+#: Bytes the line parser reads differently from ``loadtxt``: other whitespace (``\x0b``,
+#: ``\x0c``), control bytes, a carriage return that does not end a line (a line break
+#: to ``bytes.splitlines``), anything beyond ASCII (``\xa0`` is whitespace to
+#: ``loadtxt``).
+#: Bytes the line parser reads differently from ``loadtxt`` (:func:`_odd`).
+_TAB, _LF, _CR = 0x09, 0x0A, 0x0D
+
+
+def _odd(raw: bytes | np.ndarray) -> bool:
+    """Whether ``raw`` holds a byte the line parser reads differently from ``loadtxt``:
+    other whitespace (``\\x0b``, ``\\x0c``) or control bytes, anything beyond ASCII
+    (``\\xa0`` is whitespace to ``loadtxt``), or a carriage return that does not end a
+    line (a line break to ``bytes.splitlines``)."""
+    b = np.frombuffer(raw, dtype=np.uint8) if isinstance(raw, bytes) else raw
+    ctrl = (b < 0x20) & (b != _TAB) & (b != _LF) & (b != _CR)
+    if ctrl.any() or (b >= 0x7F).any():
+        return True
+    cr = np.flatnonzero(b == _CR)
+    return bool(cr.size) and bool((np.append(b, 0)[cr + 1] != _LF).any())
 
 
 def _line_starts(buf: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -65,7 +88,7 @@ def _gather(data: bytes, starts: np.ndarray, ends: np.ndarray, blank: int) -> by
 
 def _load(blob: bytes, dtype: type, cols: tuple[int, ...] | None) -> np.ndarray | None:
     """``loadtxt`` of ``blob`` (``#`` starts a comment), or ``None`` on any parse error."""
-    if b"_" in blob:  # Python's and numpy's readers take 1_0 for 10: not in these formats
+    if b"_" in blob or _odd(blob):  # 1_0 is 10 to Python and numpy: not here
         return None
     import warnings
 
@@ -81,14 +104,23 @@ def _load(blob: bytes, dtype: type, cols: tuple[int, ...] | None) -> np.ndarray 
 def fast_obj(data: bytes) -> tuple[np.ndarray, np.ndarray] | None:
     """``V (nV, 3)`` float64 and ``F (nF, 3)`` int64 of a plain OBJ file, else ``None``."""
     buf = np.frombuffer(data, dtype=np.uint8)
+    cr = np.flatnonzero(buf == _CR)  # a bare one breaks a line to the line parser
+    if cr.size and (np.append(buf, 0)[cr + 1] != _LF).any():
+        return None
     starts, ends = _line_starts(buf)
     if starts.size == 0:
         return None
     pad = np.concatenate((buf, np.zeros(2, dtype=np.uint8)))
     c0, c1 = pad[starts], pad[starts + 1]
-    if np.isin(c0, (0x20, 0x09)).any():  # indented lines: the line parser's case
+    # the line parser's cases: a line starting with whitespace or a control byte (but
+    # empty lines), and "v"/"f" followed by anything but a space, a letter or a digit
+    # ("v\t…", a bare "f", "v#…": a vertex or face to it, an error or not)
+    empty = (c0 == 0x0A) | ((c0 == 0x0D) & (c1 == 0x0A))
+    if ((c0 <= 0x20) & ~empty).any():
         return None
-    if ((np.isin(c0, (0x76, 0x66))) & (c1 == 0x09)).any():  # "v\t" / "f\t"
+    keyword = (c0 == 0x76) | (c0 == 0x66)
+    alnum = ((c1 | 0x20) >= 0x61) & ((c1 | 0x20) <= 0x7A) | ((c1 >= 0x30) & (c1 <= 0x39))
+    if (keyword & (c1 != 0x20) & ~alnum).any():
         return None
     is_v = (c0 == 0x76) & (c1 == 0x20)
     is_f = (c0 == 0x66) & (c1 == 0x20)
@@ -96,7 +128,7 @@ def fast_obj(data: bytes) -> tuple[np.ndarray, np.ndarray] | None:
     if V is None or V.shape[0] == 0 or not np.isfinite(V).all():
         return None
     fblob = _gather(data, starts[is_f], ends[is_f], 2)
-    if b"-" in fblob:  # relative indices: read in order by the line parser
+    if b"-" in fblob or b"#" in fblob:  # relative indices, comments: the line parser's
         return None
     if b"/" in fblob:
         fblob = _SLASH.sub(b"", fblob)
@@ -111,6 +143,8 @@ def fast_obj(data: bytes) -> tuple[np.ndarray, np.ndarray] | None:
 def fast_off(data: bytes) -> tuple[np.ndarray, np.ndarray] | None:
     """``V (nV, 3)`` float64 and ``F (nF, 3)`` int64 of a plain OFF file, else ``None``."""
     buf = np.frombuffer(data, dtype=np.uint8)
+    if _odd(buf[int(np.argmax(buf == _LF)) :]):  # the body (the header is checked below)
+        return None
     starts, ends = _line_starts(buf)
     lines = [data[a:b].split(b"#", 1)[0].split()
              for a, b in zip(starts[:2].tolist(), ends[:2].tolist(), strict=True)]  # fmt: skip
