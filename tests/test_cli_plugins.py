@@ -88,6 +88,11 @@ def test_plugins_table_names_what_a_stage_needs_of_its_backends(capsys) -> None:
     assert cells[("splatter", "geodesic")] == "geodesic(paths)"
     assert cells[("synchronizer", "sdp")] == "sdp(complex_hermitian,fixed)"
     assert cells[("reconstructor", "tree")] == "-"
+    from polarinterp.cli.plugins import _backends  # a run-wide kind is marked with "+"
+
+    assert _backends({"backend_kind": "lp", "required_capabilities": ["milp"],
+                      "uses": ["poisson"]}) == "lp(milp)+poisson"  # fmt: skip
+    assert _backends({"backend_kind": None, "uses": ["poisson", "sdp"]}) == "+poisson+sdp"
 
 
 def test_validate_exit_codes_and_one_error_per_line(tmp_path, capsys) -> None:

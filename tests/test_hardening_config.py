@@ -84,6 +84,9 @@ def _both(tmp_path: Path, cfg: Path, capsys, pattern: str) -> None:
         (GOOD.replace("{face: 0, angle: 0.5}", "{face: 3, angle: 0.5}, {face: 3, angle: 1.0}"),
          r"keyframes\[1\].design.constraints: face 3 is given twice$"),
         (GOOD.replace("N: 4", "N: " + "4" * 5000), r"invalid YAML: an integer of thousands"),
+        (GOOD.replace("frames: 4", "frames: 2024-02-30"), r"invalid YAML: day is out of range"),
+        (GOOD.replace("seed: 0", "seed: 0x" + "f" * 5000),
+         r"seed: input should be less than .* \(got \(an integer of about 6021 digits\)\)"),
         (GOOD.replace("frames: 4", "frames: 1" + "0" * 400),
          r"frames: input should be less than or equal to 100000000"),
         (GOOD.replace("{method: smoothest}", "{method: prescribed, singularities: "

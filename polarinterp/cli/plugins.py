@@ -46,8 +46,8 @@ def _backends(row: dict[str, Any]) -> str:
     if row.get("backend_kind"):
         need = ",".join(row.get("required_capabilities") or [])
         kinds.append(f"{row['backend_kind']}({need})" if need else row["backend_kind"])
-    kinds += list(row.get("uses") or [])
-    return "+".join(kinds) or "-"
+    text = "".join([*kinds, *(f"+{k}" for k in row.get("uses") or [])])
+    return text or "-"
 
 
 def table(rows: list[dict[str, Any]]) -> str:

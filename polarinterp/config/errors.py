@@ -240,6 +240,10 @@ def _fields_of(tp: Any) -> list[str]:
 
 
 def _short(value: Any, limit: int = 60) -> str:
+    from polarinterp.limits import shown
+
+    if isinstance(value, int) and not isinstance(value, bool) and value.bit_length() > 100:
+        return shown(value)  # repr() refuses integers of more than 4300 digits
     text = repr(value)
     return text if len(text) <= limit else text[: limit - 1] + "…"
 

@@ -150,8 +150,10 @@ def load_yaml_text(text: str, label: str) -> Any:
         raise _issue(label, f"invalid YAML: {problem}{where}") from None
     except RecursionError:
         raise _issue(label, "invalid YAML: nested too deeply") from None
-    except ValueError:  # int() of more digits than Python converts (4300)
-        raise _issue(label, "invalid YAML: an integer of thousands of digits") from None
+    except ValueError as err:  # int() of more digits than Python converts; a bad date
+        why = ("an integer of thousands of digits" if "digits" in str(err)
+               else " ".join(str(err).split())[:100])  # fmt: skip
+        raise _issue(label, f"invalid YAML: {why}") from None
     return data
 
 
