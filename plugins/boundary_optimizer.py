@@ -325,8 +325,16 @@ def potentials(
             def MT_apply(W: np.ndarray) -> np.ndarray:  # (|V|, k) -> (n_b, k)
                 return lap_pinv(mesh, W)[bverts]
 
-            # the boundary curvature follows the exact (unsnapped) positions when known
-            Z = None if sched.sub_edge is None else _smeared_curvature(mesh, N, sched, x_int)
+            # the boundary curvature follows the exact (unsnapped) positions when known,
+            # a loop's total the share of a unit entering or leaving it
+            smeared = None if sched.sub_edge is None else _smeared_curvature(
+                mesh, N, sched, x_int
+            )
+            Z, bshift = (None, None) if smeared is None else smeared
+            if bshift is not None and bshift.any():
+                c = c + C @ bshift[bverts]
+            else:
+                bshift = None
             if Z is None:
                 rhs = BoundaryRHS(
                     MT_apply, psi0, psi1, x_int[1:n].T,
@@ -335,6 +343,8 @@ def potentials(
             else:
                 rhs = BoundaryRHS(MT_apply, psi0, psi1, Z, partial(lap_pinv, mesh, Z))
             X, iters = solve_boundary(M_apply, MT_apply, C, c, rhs, n, bverts)
+            if bshift is not None:  # the snapped budgets: the unit's loop share back at b
+                X = X - bshift[bverts]
             if Z is None and rhs.potentials is not None:  # the snapped potentials, solved
                 psi[1:n] = (rhs.potentials + M_apply(X)).T
             else:
@@ -389,7 +399,9 @@ def _snapped_potentials(mesh: TriMesh, vertex_idx: np.ndarray, x_int: np.ndarray
     return lap_pinv(mesh, x_int[1 + first].T)[:, inverse]
 
 
-def _smeared_curvature(mesh: TriMesh, N: int, sched: Any, x_int: np.ndarray) -> np.ndarray | None:
+def _smeared_curvature(
+    mesh: TriMesh, N: int, sched: Any, x_int: np.ndarray
+) -> tuple[np.ndarray, np.ndarray] | None:
     r"""Interior curvature ``(|V|, n−1)`` (minus ``K̄``) of the exact (unsnapped) positions.
 
     The schedule's ``sub_edge`` flow ``W`` moves index along each edge from the snapped
@@ -408,11 +420,21 @@ def _smeared_curvature(mesh: TriMesh, N: int, sched: Any, x_int: np.ndarray) -> 
     x_int : (n+1, |V|) float
         Snapped interior curvature minus ``K̄`` (0 on the boundary).
 
+    A unit entering or leaving a boundary loop flows on an edge from a loop's vertex
+    ``b`` to an interior vertex: its share at the interior end is in the curvature, the
+    rest is the loop's, so the loop's total curvature follows it continuously
+    (``boundary_shift``, added to eq. 6's loop constraints); the potentials keep the
+    snapped budgets by taking that share back at ``b``.
+
     Returns
     -------
-    (|V|, n−1) float or None
-        0 on the boundary; ``None`` when no interior frame has a flow (the snapped
-        curvature is the exact one).
+    curvature : (|V|, n−1) float
+        0 on the boundary.
+    boundary_shift : (|V|, n−1) float
+        The flow's curvature at boundary vertices (0 elsewhere; all 0 without flow on
+        edges to loops).
+    None
+        When no interior frame has a flow (the snapped curvature is the exact one).
     """
     import scipy.sparse as sp
 
@@ -422,7 +444,8 @@ def _smeared_curvature(mesh: TriMesh, N: int, sched: Any, x_int: np.ndarray) -> 
         return None
     inner = mesh.interior_vertices
     shift = (TWO_PI / N) * np.asarray((W @ mesh.d0).todense())  # (n−1, |V|)
-    return np.where(inner[None, :], x_int[1:n] + shift, 0.0).T
+    bshift = np.where(inner[None, :], 0.0, shift).T
+    return np.where(inner[None, :], x_int[1:n] + shift, 0.0).T, bshift
 
 
 class BoundaryRHS:

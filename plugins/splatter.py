@@ -437,7 +437,7 @@ def _place(
         u = np.minimum(np.maximum((t[travel] - ta) / (tb - ta), 0.0), 1.0)
         where, edge, f = sub_edge_positions(mesh, path, s, u * length)
         site[kt] = where
-        rec = (edge >= 0) & (vloop[where] < 0)
+        rec = edge >= 0  # snapped to a loop's vertex too: the unit is entering or leaving
         flows.extend(
             zip(kt[rec].tolist(), edge[rec].tolist(), (amount * f[rec]).tolist(),
                 where[rec].tolist(), strict=True)

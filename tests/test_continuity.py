@@ -34,7 +34,7 @@ from polarinterp.numerics.connection import exact_connection
 from polarinterp.numerics.crossings import forced_changes, generator_crossings, step_chain
 from polarinterp.numerics.handle_pairs import conjugate_loop
 from polarinterp.numerics.legalize import interior_rotation, legalize_detail
-from polarinterp.numerics.subedge import legalize_with_offsets
+from polarinterp.numerics.subedge import legalize_with_offsets, sub_edge_positions
 from polarinterp.run import run_config
 from polarinterp.run.metrics import spike_ratio, temporal_metrics
 from polarinterp.stages import (
@@ -429,6 +429,46 @@ def test_sub_edge_motion_removes_the_snapping_stutter() -> None:
     assert old["forced_generator_changes"] == new["forced_generator_changes"] == []
     assert old["spike_ratio"] > 5.0 and new["spike_ratio"] <= 2.0
     assert new["singularities_match"]
+
+
+def _next_to_loop(mesh: TriMesh, loop: int) -> int:
+    """The first interior vertex joined to a vertex of boundary loop ``loop``."""
+    A, vl = mesh.vertex_adjacency, mesh.topology.vertex_loop
+    return next(int(v) for v in np.flatnonzero(mesh.interior_vertices)
+                if (vl[A.indices[A.indptr[v] : A.indptr[v + 1]]] == loop).any())  # fmt: skip
+
+
+def test_units_entering_and_leaving_loops_move_continuously() -> None:
+    """+1 next to one loop is absorbed into it; −1 leaves the other next to it: each unit
+    crosses one edge to a loop, which carried no sub-edge flow (a jump of 1.5× the median
+    step at each exchange, 3.6× on the real annulus)."""
+    m = TriMesh.builtin("annulus:8")
+    a, b = _next_to_loop(m, 0), _next_to_loop(m, 1)
+    keys = [{"design": {"method": "prescribed", "singularities": [{"vertex": a, "index": 1}]}},
+            {"design": {"method": "prescribed", "singularities": [{"vertex": b, "index": -1}]}}]
+    data = {"mesh": "annulus:8", "N": 4, "frames": 20, "keyframes": keys}
+    snapped = run(dict(data, stages=splatter(sub_edge=False)))
+    res = run(data)
+    assert snapped.metrics["spike_ratio"] > 1.4
+    assert res.metrics["spike_ratio"] < 1.1 and res.metrics["singularities_match"]
+    st = res.segments[0].statuses["boundary_optimizer"]
+    assert st["residual"] < 1e-10  # the potentials keep the snapped, integral budgets
+
+
+def test_flow_runs_on_edges_to_a_loop_not_along_one() -> None:
+    m = TriMesh.builtin("annulus:8")
+    v = _next_to_loop(m, 0)
+    A, vl = m.vertex_adjacency, m.topology.vertex_loop
+    ring = A.indices[A.indptr[v] : A.indptr[v + 1]]
+    b = int(ring[vl[ring] == 0][0])
+    path, arc = np.array([b, v]), np.array([0.0, 1.0])
+    vert, edge, flow = sub_edge_positions(m, path, arc, np.array([0.3, 0.7]))
+    assert vert.tolist() == [b, v] and (edge >= 0).all()
+    np.testing.assert_allclose(np.abs(flow), [0.3, 0.3])
+    ring_b = A.indices[A.indptr[b] : A.indptr[b + 1]]
+    along = int(ring_b[vl[ring_b] == 0][0])  # the next vertex of the same loop
+    _, e2, f2 = sub_edge_positions(m, np.array([b, along]), arc, np.array([0.3]))
+    assert e2[0] == -1 and f2[0] == 0.0  # in the loop's budget at both ends
 
 
 # ---------------------------------------------------------------- sub-edge offsets: plumbing

@@ -19,9 +19,15 @@ snapped vertex (the *sub-edge flow* ``w = μ a σ`` on ``e``) adds
 sequence is continuous where the snap changes vertex; the detail interpolators then keep
 every frame legal (:mod:`polarinterp.numerics.legalize`); a frame the legalisation
 cannot fix with its offsets is tried again without them (:func:`legalize_with_offsets`).
-Edges touching a boundary loop carry no flow (index there is in the loop's budget,
-spread by eq. 6). Eq. 6 itself chooses the boundary curvature for the exact positions
-too (``plugins/boundary_optimizer.py``, :func:`~polarinterp.plugins.boundary_optimizer.potentials`).
+An edge from a boundary loop to an interior vertex carries flow like any other: a unit
+entering or leaving a loop is, between the two, partly in the loop's budget and partly
+at the vertex (edges with both ends on loops carry none: the index is in a budget at
+both ends). Eq. 6 itself chooses the boundary curvature for the exact positions too
+(``plugins/boundary_optimizer.py``,
+:func:`~polarinterp.plugins.boundary_optimizer.potentials`), the loop's share of such a
+unit included; the potentials it returns keep the snapped, integral budgets, the
+remainder at the edge's boundary vertex, as an interior snap keeps it at the snapped
+vertex.
 
 The rotation a crossing of edge ``e`` causes, :math:`\tfrac{2π}{N} β_e`, depends on the
 mesh's connectivity, not on the edge's length: crossing a short edge turns the field as
@@ -110,7 +116,8 @@ def sub_edge_position(
         The path vertex nearest in arc length (the splatter's snap).
     edge : int
         The mesh edge the exact position lies on (``-1`` at a vertex, on a one-vertex
-        path, or when the edge touches a boundary loop).
+        path, or when both its ends are on boundary loops: index there is in a loop's
+        budget either way).
     flow : float
         ``μ σ``: the signed fraction of ``edge`` from ``vertex`` to the exact position,
         in the edge's canonical direction (``|μ| ≤ ½``; multiply by the index numerator
@@ -158,7 +165,7 @@ def sub_edge_positions(
     mu = np.where(snap == j, lam, lam - 1.0)  # from the snapped vertex towards the point
     p, q = path[j], path[j + 1]
     vloop = mesh.topology.vertex_loop
-    ok &= (mu != 0.0) & (p != q) & (vloop[p] < 0) & (vloop[q] < 0)
+    ok &= (mu != 0.0) & (p != q) & ((vloop[p] < 0) | (vloop[q] < 0))  # not along a loop
     if ok.any():
         p, q = p[ok], q[ok]
         edge[ok] = _edges_of(mesh, p, q)
