@@ -43,8 +43,8 @@ def _position_ref(mesh, path, arc, position):  # the scalar code the vector one 
     p, q = int(path[j]), int(path[j + 1])
     if mu == 0.0 or p == q:
         return vertex, -1, 0.0
-    if mesh.topology.vertex_loop[p] >= 0 or mesh.topology.vertex_loop[q] >= 0:
-        return vertex, -1, 0.0
+    if mesh.topology.vertex_loop[p] >= 0 and mesh.topology.vertex_loop[q] >= 0:
+        return vertex, -1, 0.0  # along a loop (an edge to a loop carries flow)
     return vertex, _edge_ref(mesh, p, q), mu * (1.0 if q > p else -1.0)
 
 
@@ -65,7 +65,7 @@ def _place_ref(mesh, times, a, b, amount, path, s, lt, vertex, budget, flows):
         else:
             u = min(max((t - ta) / (tb - ta), 0.0), 1.0)
             where, edge, f = _position_ref(mesh, path, s, u * length)
-            if edge >= 0 and vloop[where] < 0:
+            if edge >= 0:  # snapped to a loop's vertex too: entering or leaving it
                 flows.append((k, edge, amount * f, where))
         if isinstance(where, tuple):
             budget[k, where[1]] += amount
