@@ -227,6 +227,16 @@ def test_an_unset_environment_variable_in_a_path_is_named(tmp_path: Path, capsys
           r"\(environment variable POLARINTERP_TEST_UNSET is not set\)$")  # fmt: skip
 
 
+def test_a_missing_file_says_when_a_variables_default_was_used(tmp_path: Path, capsys,
+                                                                monkeypatch) -> None:  # fmt: skip
+    monkeypatch.delenv("POLARINTERP_TEST_UNSET", raising=False)
+    cfg = _cfg(tmp_path, GOOD.replace("icosphere:1", "${POLARINTERP_TEST_UNSET:-../x}/m.obj"))
+    line = _one_line(capsys, main(["validate", str(cfg)]),
+                     r"mesh file not found: \S*/x/m\.obj \(environment variable "
+                     r"POLARINTERP_TEST_UNSET is not set: its default was used\)$")  # fmt: skip
+    assert "/../" not in line  # the path as it is, not as the config spelled it
+
+
 def test_control_characters_never_reach_the_terminal(tmp_path: Path, capsys) -> None:
     """A key with a newline and an ESC, a file name with a colour code: one line each,
     the control characters escaped."""

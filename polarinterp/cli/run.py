@@ -233,9 +233,11 @@ def run(args: argparse.Namespace) -> int:
         sys.stderr.write(f"polarinterp: note: {note}\n")
     if not args.quiet:
         m = res.metrics
+        linear = res.resolved is not None and res.resolved.pipeline == "linear"
+        match = ("linear pipeline, nothing prescribed" if linear
+                 else f"singularities match: {m.get('singularities_match')}")  # fmt: skip
         sys.stderr.write(
             f"polarinterp: wrote {args.output} ({res.n_frames} frames, "
-            f"{res.wall_time:.2f} s after start-up; singularities match: "
-            f"{m.get('singularities_match')})\n"
+            f"{res.wall_time:.2f} s after start-up; {match})\n"
         )
     return 0

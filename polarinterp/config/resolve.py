@@ -13,6 +13,7 @@ path). All problems are collected and raised together as one
 
 from __future__ import annotations
 
+import os
 import re
 from collections.abc import Iterable, Mapping
 from pathlib import Path
@@ -353,7 +354,7 @@ def _missing(path: Path, what: str) -> str:
         return f"{what} {path} is a directory, not a regular file"
     if path.exists():
         return f"{what} {path} is not a regular file (a FIFO, device or socket)"
-    return f"{what} not found: {path}{unset_note(str(path))}"
+    return f"{what} not found: {os.path.normpath(path)}{unset_note(str(path))}"
 
 
 def _resolve_mesh(
@@ -364,7 +365,7 @@ def _resolve_mesh(
         from polarinterp.io.mesh_io import SUPPORTED_MESH_EXTENSIONS
 
         path = config.mesh.path
-        if unset_note(str(path)):
+        if "${" in str(path) and unset_note(str(path)):  # an unset variable, no default
             issues.add(("mesh",), f"mesh file not found: {path}{unset_note(str(path))}")
         elif path.suffix.lower() not in SUPPORTED_MESH_EXTENSIONS:
             issues.add(("mesh",), f"unsupported mesh format {path.suffix or '(none)'!r}",
