@@ -217,6 +217,15 @@ def test_a_malformed_rows_file_makes_its_cell_run_again(tmp_path, text):
     assert data["rows"][0]["fingerprint"] == cell.fingerprint
 
 
+def test_a_results_directory_whose_parent_is_missing_is_refused(tmp_path):
+    from polarinterp.errors import OutputError
+
+    path = write_study(tmp_path, axes={"N": [4]}, repeats=1)
+    with pytest.raises(OutputError, match=r"cannot write, directory .*nope does not exist"):
+        run_study(path, output=tmp_path / "nope" / "deeper", sync=True)
+    assert not (tmp_path / "nope").exists()  # as run and render refuse it
+
+
 def test_repeats_are_bounded(tmp_path):
     from polarinterp.config import ConfigValidationError
     from polarinterp.study.model import MAX_REPEATS

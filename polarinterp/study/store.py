@@ -29,7 +29,7 @@ import time
 from pathlib import Path
 from typing import Any
 
-from polarinterp.errors import InputError
+from polarinterp.errors import InputError, OutputError
 from polarinterp.io.atomic import atomic_output_dir, atomic_write_path
 from polarinterp.io.files import read_json_file
 from polarinterp.run.report import jsonable
@@ -116,6 +116,10 @@ class ResultStore:
         if self.dir.exists() and not self.dir.is_dir():
             raise InputError(f"{self.dir}: the results directory is a file")
         if not self.dir.is_dir():
+            if not self.dir.parent.is_dir():  # the rule of every command's output (a typo)
+                raise OutputError(
+                    f"{self.dir}: cannot write, directory {self.dir.parent} does not exist"
+                )
             return
         self._check_is_study_dir()
         self._acquire()
