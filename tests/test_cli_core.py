@@ -22,6 +22,21 @@ def run_json(capsys, *argv) -> dict:
     return json.loads(capsys.readouterr().out)
 
 
+def test_analyze_says_which_frame_of_a_run_it_read(tmp_path, capsys):
+    out = tmp_path / "run"
+    assert main(["run", "--example", "-o", str(out), "-q"]) == 0
+    capsys.readouterr()
+    field = str(out / "field.npz")
+    last = run_json(capsys, "analyze", "icosphere:2", field, "--json")
+    assert (last["frame"], last["frames"]) == (10, 11)
+    first = run_json(capsys, "analyze", "icosphere:2", field, "--frame", "0", "--json")
+    assert first["frame"] == 0 and first["singularities"] != last["singularities"]
+    assert main(["analyze", "icosphere:2", field, "--frame", "-11"]) == 0
+    assert capsys.readouterr().out.startswith(f"frame 0 of the 11 frames of {field}")
+    assert main(["analyze", "icosphere:2", field, "--frame", "11"]) == 2
+    assert "frame 11 out of range (11 frames)" in capsys.readouterr().err
+
+
 def test_design_then_analyze_round_trip(tmp_path, capsys):
     out = tmp_path / "k.rawfield"
     argv = ["design", "icosphere:3", "--N", "4", "-o", str(out), "--quiet"]

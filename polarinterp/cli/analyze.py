@@ -1,4 +1,4 @@
-"""``polarinterp analyze MESH FIELD [--json]``: topology and indices of a field."""
+"""``polarinterp analyze MESH FIELD [--frame K] [--json]``: topology and indices of a field."""
 
 from __future__ import annotations
 
@@ -6,6 +6,8 @@ import argparse
 import json
 import sys
 from typing import Any
+
+from polarinterp.cli.argtypes import strict_int
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -18,20 +20,24 @@ def register(sub: argparse._SubParsersAction) -> None:
     )
     p.add_argument("mesh", metavar="MESH")
     p.add_argument("field", metavar="FIELD", help=".rawfield or .npz")
+    p.add_argument("--frame", type=strict_int, default=None, metavar="K",
+                   help="for a run's field.npz: which frame (negative counts from the end; "
+                   "default: the last)")  # fmt: skip
     p.add_argument("--json", action="store_true", help="print one JSON object")
     p.set_defaults(func=run)
 
 
-def analyze(mesh_spec: str, field_path: str) -> dict:
-    """The ``analyze --json`` object for a mesh and a field file."""
+def analyze(mesh_spec: str, field_path: str, frame: int | None = None) -> dict:
+    """The ``analyze --json`` object for a mesh and a field file (``frame``: of a run's
+    ``field.npz``; the object's ``frame`` and ``frames`` say which was read)."""
     from polarinterp.field import field_indices
-    from polarinterp.io.fields import load_field
+    from polarinterp.io.fields import load_field_frame
     from polarinterp.mesh import TriMesh
 
     mesh = TriMesh.load(mesh_spec)
-    field = load_field(mesh, field_path)
+    field, which, count = load_field_frame(mesh, field_path, frame=frame)
     _, idx = field_indices(mesh, field)
-    return analyze_indices(mesh, idx)
+    return {**analyze_indices(mesh, idx), "frame": which, "frames": count}
 
 
 def analyze_indices(mesh: Any, idx: Any) -> dict:
@@ -49,11 +55,14 @@ def analyze_indices(mesh: Any, idx: Any) -> dict:
 
 def run(args: argparse.Namespace) -> int:
     """Run ``analyze``; exit 0 (even when the theorem fails: that is reported, not an error)."""
-    out = analyze(args.mesh, args.field)
+    out = analyze(args.mesh, args.field, args.frame)
     if args.json:
         sys.stdout.write(json.dumps(out) + "\n")
         return 0
     w = sys.stdout.write
+    if out["frame"] is not None:
+        w(f"frame {out['frame']} of the {out['frames']} frames of {args.field} "
+          "(--frame chooses)\n")  # fmt: skip
     w(
         f"N = {out['N']}   χ = {out['chi']}   genus = {out['genus']}   "
         f"boundary loops = {out['boundary_loops']}\n"

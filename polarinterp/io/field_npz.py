@@ -29,6 +29,7 @@ field's magnitude (the reader does not renormalise anything). Zero vectors are r
 
 from __future__ import annotations
 
+import dataclasses
 import os
 import re
 import struct
@@ -75,6 +76,11 @@ class FieldNPZ:
         ``(nV, 3)`` float64 mesh vertices, or ``None``.
     F : numpy.ndarray or None
         ``(nF, 3)`` int64 mesh faces, or ``None``.
+    frame : int or None
+        For one frame of a ``polarinterp run`` ``field.npz``: which (from 0); ``None``
+        for a one-field file.
+    frames : int
+        How many frames the file holds (1 for a one-field file).
     """
 
     N: int
@@ -82,6 +88,8 @@ class FieldNPZ:
     magnitudes: np.ndarray | None = None
     V: np.ndarray | None = None
     F: np.ndarray | None = None
+    frame: int | None = None
+    frames: int = 1
 
 
 def _check(
@@ -270,7 +278,10 @@ def read_field_npz(path: str | os.PathLike[str], *, frame: int | None = None) ->
         vec = vec[k]
     elif frame not in (None, 0, -1):
         raise InputError(f"{name}: frame {frame} out of range (the file holds one field)")
-    return _check(name, arrays["N"], vec, mags, arrays.get("V"), arrays.get("F"))
+    rec = _check(name, arrays["N"], vec, mags, arrays.get("V"), arrays.get("F"))
+    if per_frame:
+        rec = dataclasses.replace(rec, frame=k % n, frames=n)
+    return rec
 
 
 def write_field_npz(

@@ -47,7 +47,29 @@ def load_field(
     frame : int, optional
         For a ``polarinterp run`` ``field.npz``: which frame (default: the last).
     """
+    return load_field_frame(mesh, path, N, frame=frame)[0]
+
+
+def load_field_frame(
+    mesh: TriMesh,
+    path: str | os.PathLike[str],
+    N: int | None = None,
+    *,
+    frame: int | None = None,
+) -> tuple[NRoSyField, int | None, int]:
+    """:func:`load_field`, and which frame of how many the file held.
+
+    Returns
+    -------
+    field : NRoSyField
+    frame : int or None
+        The frame read from a ``polarinterp run`` ``field.npz`` (from 0); ``None`` for a
+        one-field file.
+    frames : int
+        The file's number of frames (1 for a one-field file).
+    """
     p = Path(path)
+    which, count = None, 1
     if _suffix(p) == ".rawfield":
         if frame is not None:
             raise InputError(f"{p}: 'frame' applies to .npz files only")
@@ -62,12 +84,13 @@ def load_field(
             )
         _check_stored_mesh(p, rec.V, rec.F, mesh)
         fN, vec, mag = rec.N, rec.vectors, rec.magnitudes
+        which, count = rec.frame, rec.frames
     if N is not None and fN != N:
         raise InputError(f"{p}: field has N={fN}, expected N={N}")
     field = NRoSyField.from_vectors(mesh, fN, vec, source=str(p))
     if mag is not None:
         field = NRoSyField(fN, field.angles, np.asarray(mag, dtype=float))
-    return field
+    return field, which, count
 
 
 def _check_stored_mesh(p: Path, V: np.ndarray | None, F: np.ndarray | None, mesh: TriMesh) -> None:
