@@ -94,7 +94,7 @@ def test_align_and_field_magnitudes(tmp_path: Path, capsys) -> None:
 def test_numpy_floating_point_failures_become_one_typed_line(monkeypatch, capsys) -> None:
     import polarinterp.cli.analyze as analyze_cli
 
-    def overflow(mesh_spec: str, field_path: str) -> dict:
+    def overflow(mesh_spec: str, field_path: str, frame: int | None = None) -> dict:
         return {"x": float(np.float64(1e308) * 10)}
 
     monkeypatch.setattr(analyze_cli, "analyze", overflow)
