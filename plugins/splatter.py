@@ -366,7 +366,11 @@ def _path_measures(
 
     ``field``: each edge weighs :func:`~polarinterp.numerics.subedge.crossing_rotation`
     (all distinct edges solved together), at least :data:`PACE_FLOOR` times its path's
-    mean; a path whose edges turn nothing (or that stays on a vertex) keeps arc length.
+    mean; an edge from a loop to an interior vertex, whose crossing turns the field
+    through eq. 6's boundary curvature rather than its ``β_e`` (0 when both its faces
+    are in the loop's face group: it was crossed in about a frame), weighs its length
+    times the rate of the path's other edges per unit length. A path whose edges turn
+    nothing, or that has only edges to loops (or stays on a vertex), keeps arc length.
     Over the budget of :data:`PACE_WORK` every path keeps arc length (``"arc"``).
     Without paths, ``pace`` itself.
     """
@@ -382,8 +386,18 @@ def _path_measures(
             used = "field"
             rot = np.zeros(mesh.n_edges)
             rot[distinct] = crossing_rotation(mesh, distinct)
-            for i, e in enumerate(edges):
+            vloop = mesh.topology.vertex_loop
+            for i, (p, e) in enumerate(zip(paths, edges, strict=True)):
                 w = np.where(e >= 0, rot[np.maximum(e, 0)], 0.0)
+                # an edge to a loop turns the field through eq. 6's boundary curvature, not
+                # its β_e (0 when both its faces are in the loop's face group): it goes at
+                # the rate of the path's other edges per unit length
+                to_loop = (vloop[p[:-1]] >= 0) != (vloop[p[1:]] >= 0)
+                if to_loop.any():
+                    rest, arc = ~to_loop, arcs[i]
+                    if not (w[rest].sum() > 0.0 and arc[rest].sum() > 0.0):
+                        continue  # nothing else to go by: arc length
+                    w[to_loop] = arc[to_loop] * (w[rest].sum() / arc[rest].sum())
                 if w.size and w.mean() > 0.0:
                     arcs[i] = np.maximum(w, PACE_FLOOR * w.mean())
     return [np.concatenate([[0.0], np.cumsum(seg)]) for seg in arcs], used

@@ -191,3 +191,39 @@ def test_crossing_rotation_on_a_mesh_with_boundary_is_the_offsets_deviation() ->
     off = detail_offsets(m, 1, W) / (2.0 * np.pi)
     expect = np.mean(np.abs(off - np.median(off, axis=1, keepdims=True)), axis=1)
     np.testing.assert_allclose(rot, expect, rtol=1e-9)
+
+
+def test_an_edge_to_a_loop_goes_at_its_paths_rate_per_unit_length() -> None:
+    """Its crossing turns the field through eq. 6, not its β_e (0 when both its faces are
+    in the loop's face group: the unit crossed it in about one frame)."""
+    from polarinterp.plugins.splatter import _path_measures
+
+    m = TriMesh.builtin("disk:12")
+    A, vl = m.vertex_adjacency, m.topology.vertex_loop
+    inner = m.interior_vertices
+
+    def ring(u: int) -> np.ndarray:
+        return A.indices[A.indptr[u] : A.indptr[u + 1]]
+
+    v = next(int(u) for u in np.flatnonzero(inner) if (vl[ring(u)] >= 0).any())
+    b = int(ring(v)[vl[ring(v)] >= 0][0])
+    w = int(next(u for u in ring(v) if inner[u] and not (vl[ring(u)] >= 0).any()))
+    path = np.array([b, v, w])
+    (s,), used = _path_measures(m, [path], "field", 10)
+    assert used == "field"
+    arc = np.linalg.norm(np.diff(m.V[path], axis=0), axis=1)
+    np.testing.assert_allclose(s[1] / (s[2] - s[1]), arc[0] / arc[1], rtol=1e-12)
+    (s_only,), _ = _path_measures(m, [path[:2]], "field", 10)  # only an edge to a loop
+    np.testing.assert_allclose(s_only, [0.0, arc[0]])  # arc length
+
+
+def test_a_unit_leaving_a_loop_over_an_edge_without_rotation_is_continuous() -> None:
+    data = {
+        "mesh": str(shared_file("flatmesh.off")), "N": 1, "frames": 60,
+        "keyframes": [
+            {"design": {"method": "prescribed", "singularities": [{"vertex": 1566, "index": 1}]}},
+            {"design": {"method": "prescribed", "singularities": [{"vertex": 511, "index": -1}]}},
+        ],
+    }  # fmt: skip
+    m = run_config(parse_config(data)).metrics
+    assert m["singularities_match"] and m["spike_ratio"] < 2.0  # 12.7 by β_e (arc: 1.39)
