@@ -328,11 +328,11 @@ def potentials(
             # the boundary curvature follows the exact (unsnapped) positions when known,
             # a loop's total the share of a unit entering or leaving it
             smeared = None if sched.sub_edge is None else _smeared_curvature(
-                mesh, N, sched, x_int
+                mesh, N, sched, x_int, bverts
             )
             Z, bshift = (None, None) if smeared is None else smeared
             if bshift is not None and bshift.any():
-                c = c + C @ bshift[bverts]
+                c = c + C @ bshift
             else:
                 bshift = None
             if Z is None:
@@ -344,7 +344,7 @@ def potentials(
                 rhs = BoundaryRHS(MT_apply, psi0, psi1, Z, partial(lap_pinv, mesh, Z))
             X, iters = solve_boundary(M_apply, MT_apply, C, c, rhs, n, bverts)
             if bshift is not None:  # the snapped budgets: the unit's loop share back at b
-                X = X - bshift[bverts]
+                X = X - bshift
             if Z is None and rhs.potentials is not None:  # the snapped potentials, solved
                 psi[1:n] = (rhs.potentials + M_apply(X)).T
             else:
@@ -400,7 +400,7 @@ def _snapped_potentials(mesh: TriMesh, vertex_idx: np.ndarray, x_int: np.ndarray
 
 
 def _smeared_curvature(
-    mesh: TriMesh, N: int, sched: Any, x_int: np.ndarray
+    mesh: TriMesh, N: int, sched: Any, x_int: np.ndarray, bverts: np.ndarray
 ) -> tuple[np.ndarray, np.ndarray] | None:
     r"""Interior curvature ``(|V|, n−1)`` (minus ``K̄``) of the exact (unsnapped) positions.
 
@@ -430,9 +430,9 @@ def _smeared_curvature(
     -------
     curvature : (|V|, n−1) float
         0 on the boundary.
-    boundary_shift : (|V|, n−1) float
-        The flow's curvature at boundary vertices (0 elsewhere; all 0 without flow on
-        edges to loops).
+    boundary_shift : (n_b, n−1) float
+        The flow's curvature at the boundary vertices ``bverts`` (all 0 without flow on
+        edges to loops; ears never have flow: their edges are all on their loop).
     None
         When no interior frame has a flow (the snapped curvature is the exact one).
     """
@@ -443,8 +443,10 @@ def _smeared_curvature(
     if W.nnz == 0:
         return None
     inner = mesh.interior_vertices
-    shift = (TWO_PI / N) * np.asarray((W @ mesh.d0).todense())  # (n−1, |V|)
-    bshift = np.where(inner[None, :], 0.0, shift).T
+    d0 = mesh.d0
+    shift = (TWO_PI / N) * np.asarray((W @ d0).todense())  # (n−1, |V|)
+    # only the boundary vertices' columns: no second (|V|, n−1) array
+    bshift = (TWO_PI / N) * np.asarray((W @ sp.csc_matrix(d0)[:, bverts]).todense()).T
     return np.where(inner[None, :], x_int[1:n] + shift, 0.0).T, bshift
 
 
