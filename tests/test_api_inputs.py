@@ -87,3 +87,9 @@ def test_run_config_takes_the_yamls_data_as_a_mapping() -> None:
     for bad in (3, [1, 2]):
         with pytest.raises(InputError, match="run_config takes a config file, a mapping"):
             run_config(bad)
+
+
+@pytest.mark.parametrize("N", ["4", None, 4.5, True, 0, 65])
+def test_the_symmetry_order_is_checked_by_type_and_range(case, N) -> None:
+    with pytest.raises(InputError, match="N must be an integer between 1 and 64"):
+        design_smoothest(case[0], N)  # 'x' and None were a raw ValueError / TypeError

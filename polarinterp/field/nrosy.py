@@ -15,9 +15,12 @@ MAX_N = 64
 
 def check_N(N: int) -> int:
     """Return ``N`` as int, or raise :class:`InputError` unless ``1 ≤ N ≤ MAX_N``."""
-    if isinstance(N, bool) or int(N) != N or not 1 <= int(N) <= MAX_N:
-        raise InputError(f"N must be an integer between 1 and {MAX_N}, got {N!r}")
-    return int(N)
+    from polarinterp.limits import is_integer, shown
+
+    whole = is_integer(N) or (isinstance(N, float) and N.is_integer())
+    if not whole or not 1 <= int(N) <= MAX_N:  # type: ignore[call-overload]
+        raise InputError(f"N must be an integer between 1 and {MAX_N}, got {shown(N)}")
+    return int(N)  # type: ignore[call-overload]
 
 
 def _polar(r: np.ndarray, phi: np.ndarray) -> np.ndarray:
