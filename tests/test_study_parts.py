@@ -147,7 +147,12 @@ def test_summary_pairs_cells_with_the_reference(tmp_path):
     flow = next(r for r in out if r["label"] == "flow")
     assert flow["speedup"] == pytest.approx(math.sqrt(2.0 * 4.0))  # geometric mean
     assert flow["pairs"] == 2 and not flow["keeps"]  # 5 % smoother-change loss on one mesh
+    assert flow["why"] == "mean angle change +5 %"  # the summary's cell says what was lost
     assert next(r for r in out if r["label"] == "lp")["keeps"]
+    from polarinterp.study.summary import _axis_section
+
+    text = "\n".join(_axis_section(study, table, "stages.matcher"))
+    assert "| no: mean angle change +5 % |" in text
 
 
 def test_cell_runs_do_not_carry_the_last_runs_mesh(monkeypatch):

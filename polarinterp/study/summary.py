@@ -98,20 +98,26 @@ def cell_table(study: Study, df: Any) -> Any:
 
 def _keeps(c: Any, r: Any) -> bool:
     """Whether cell ``c`` keeps every quality metric of reference cell ``r``."""
+    return _lost(c, r) is None
+
+
+def _lost(c: Any, r: Any) -> str | None:
+    """The first quality metric cell ``c`` loses against reference cell ``r``, or ``None``."""
     if c["status"] != "ok":
-        return False
+        return f"status {c['status']}"
     for k in ("singularities_match", "index_theorem"):
         if bool(r.get(k)) and not bool(c.get(k)):
-            return False
+            return k.replace("_", " ")
     if (c.get("n_mismatched_frames") or 0) > (r.get("n_mismatched_frames") or 0):
-        return False
+        return "more mismatched frames"
     if (c.get("keyframe_error") or 0.0) > (r.get("keyframe_error") or 0.0) + KEYFRAME_TOL:
-        return False
+        return "keyframe error"
     for k in ("mean_angle_change", "max_angle_change"):
         rv, cv = r.get(k), c.get(k)
         if rv is not None and cv is not None and cv > rv * (1 + SMOOTHNESS_RTOL) + 1e-12:
-            return False
-    return True
+            more = f" +{100 * (cv / rv - 1):.0f} %" if rv > 0 else ""
+            return f"{k.replace('_', ' ')}{more}"
+    return None
 
 
 def compare_axis(study: Study, table: Any, key: str) -> tuple[list[dict[str, Any]], str]:
@@ -137,13 +143,15 @@ def compare_axis(study: Study, table: Any, key: str) -> tuple[list[dict[str, Any
         col = axis.column(i)
         mine = table[table[key] == col]
         ok = mine[mine["status"] == "ok"]
-        ratios, keeps, dmean, pairs = [], True, [], 0
+        ratios, keeps, dmean, pairs, why = [], True, [], 0, None
         for _, c in mine.iterrows():
             r = refs.get(other_key(c))
             if r is None or r["status"] != "ok":
                 continue
             pairs += 1
-            keeps &= _keeps(c, r)
+            lost = _lost(c, r)
+            keeps &= lost is None
+            why = why or lost
             if c["status"] == "ok" and c["time"] > 0 and r["time"] > 0:
                 ratios.append(r["time"] / c["time"])
             if c.get("mean_angle_change") is not None and r.get("mean_angle_change") is not None:
@@ -167,6 +175,8 @@ def compare_axis(study: Study, table: Any, key: str) -> tuple[list[dict[str, Any
                             if "mean_angle_change" in ok and not ok.empty else math.nan),
             "dmean": (sum(dmean) / len(dmean)) if dmean else math.nan,
             "keeps": bool(keeps and pairs > 0 and len(ok) == len(mine)),
+            "why": why or ("failed cells" if len(ok) < len(mine) else
+                           "no paired cell" if pairs == 0 else None),
             "reference": label == ref,
         })
     return out, ref
@@ -189,7 +199,7 @@ def _axis_section(study: Study, table: Any, key: str) -> list[str]:
             f"| `{r['label']}` | {r['ok']}/{r['cells']} | {_f(r['time'])} | {_f(r['cold'])} "
             f"| {sp} | {r['sing']} | {_f(r['mismatched'])} | {_f(r['kerr'])} "
             f"| {_f(r['mean_change'])} | {'—' if r['reference'] else _f(r['dmean'])} "
-            f"| {'yes' if r['keeps'] else 'no'} |"
+            f"| {'yes' if r['keeps'] else 'no: ' + str(r['why'])} |"
         )
     keepers = [r for r in rows if r["keeps"] and math.isfinite(r["time"])]
     lines.append("")
@@ -199,7 +209,8 @@ def _axis_section(study: Study, table: Any, key: str) -> list[str]:
         lines.append(
             f"Fastest choice keeping every quality metric: **`{best['label']}`**"
             + ("" if best["reference"] or not math.isfinite(sp)
-               else f" ({sp:.2f}× the reference's speed, over {best['pairs']} paired cells)")
+               else f" ({sp:.2f}× the reference's speed, over {best['pairs']} paired cells"
+               + ("; less than 5 % apart: within timing noise" if sp < 1.05 else "") + ")")
             + "."
         )
     else:
