@@ -119,6 +119,16 @@ def test_missing_files_skip(tmp_path):
     assert "absent/mesh.obj is absent" in study.skipped[0][1]
 
 
+def test_validate_says_which_cells_a_study_will_skip(tmp_path, capsys):
+    from polarinterp.cli import main
+
+    path = write_study(tmp_path, missing_files="skip",
+                       axes={"mesh": ["icosphere:1", "absent/mesh.obj"]})
+    assert main(["validate", str(path)]) == 0
+    out = capsys.readouterr().out
+    assert out.startswith(f"{path}: ok (1 cells will be skipped: ") and "absent/mesh.obj" in out
+
+
 def _issues(path: Path) -> list:
     with pytest.raises(ConfigValidationError) as err:
         load_study(path)

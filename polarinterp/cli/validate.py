@@ -70,7 +70,11 @@ def run(args: argparse.Namespace) -> int:
             for line in issues:
                 sys.stderr.write(printable(line) + "\n")
             if not issues and not args.quiet:
-                sys.stdout.write(f"{path}: ok\n")
+                skipped = (resolved.get(path) or {}).get("skipped") or []  # a study's
+                note = "" if not skipped else (
+                    f" ({len(skipped)} cells will be skipped: {skipped[0]['why']}"
+                    + (", …" if len(skipped) > 1 else "") + "; --resolved lists them)")
+                sys.stdout.write(f"{path}: ok{note}\n")
                 sys.stdout.flush()
     if args.resolved and resolved and not args.json:
         json.dump(resolved, sys.stdout, indent=2)
