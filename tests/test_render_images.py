@@ -463,6 +463,18 @@ def test_single_field(ps, tmp_path, capsys) -> None:
     assert check_palette_pixels(img[:VIEW_H], cam, inp.mesh.V, inp.mesh.F, 4, sings, {}, r_px)
 
 
+def test_one_field_of_a_run_says_which_frame_it_draws(ps, example_run, tmp_path, capsys):
+    from polarinterp.render.inputs import load_single
+
+    out = tmp_path / "last.png"
+    rc, err = render(capsys, "icosphere:2", str(example_run / "field.npz"), "-o", str(out),
+                     "--size", f"{W}x{H}")  # fmt: skip
+    assert rc == 0, err
+    assert f"wrote {out} (frame 10 of 11, the last)" in err
+    assert load_single("icosphere:2", example_run / "field.npz").polar.label == (
+        "field.npz, frame 10 of 11")  # the caption's first words
+
+
 def test_plots_without_frames_need_no_renderer(example_run, tmp_path, capsys) -> None:
     out = tmp_path / "p"
     rc, err = render(capsys, str(example_run), "-o", str(out), "--plots", "--frames", "none")

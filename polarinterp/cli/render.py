@@ -284,7 +284,9 @@ def _field_mode(args: argparse.Namespace) -> int:
     polyscope_offscreen()
     render_field(inp, dest, opts)
     if not args.quiet:
-        sys.stderr.write(f"polarinterp: wrote {dest}\n")
+        what = inp.polar.label.partition(", ")[2]  # "frame K of N" of a run's field.npz
+        sys.stderr.write(f"polarinterp: wrote {dest}" + (f" ({what}, the last)" if what
+                                                          else "") + "\n")  # fmt: skip
     return 0
 
 

@@ -50,7 +50,8 @@ class FrameSeries:
     Attributes
     ----------
     label : str
-        ``"polar"``, ``"linear baseline"`` or the field file's name.
+        ``"polar"``, ``"linear baseline"`` or the field file's name (with ``", frame K of
+        N"`` for the last frame of a run's ``field.npz``).
     N : int
     times : (n+1,) float or None
         ``None`` for a single field.
@@ -315,14 +316,15 @@ def load_run(directory: str | Path, *, baseline: bool = False, report: bool = Fa
 
 def load_single(mesh_spec: str, field_path: str | Path) -> RenderInput:
     """One mesh (a file or a built-in name) and one field file (``.rawfield`` / ``.npz``)."""
-    from polarinterp.io.fields import load_field
+    from polarinterp.io.fields import load_field_frame
 
     mesh = TriMesh.load(mesh_spec)
-    f = load_field(mesh, field_path)
+    f, which, count = load_field_frame(mesh, field_path)
     from polarinterp.field import NRoSyField
 
     unit = NRoSyField(f.N, f.angles, np.ones(mesh.n_faces)).vectors(mesh)
-    series = FrameSeries(
-        Path(field_path).name, f.N, None, unit[None], np.asarray(f.magnitudes)[None]
-    )
+    label = Path(field_path).name
+    if which is not None:  # a run's field.npz: its last frame, said in the caption
+        label += f", frame {which} of {count}"
+    series = FrameSeries(label, f.N, None, unit[None], np.asarray(f.magnitudes)[None])
     return RenderInput(mesh, series)
