@@ -17,7 +17,7 @@ first checked to be a regular file of a sane size (:mod:`polarinterp.io.files`).
 
 Files of the common layout (no indented ``v``/``f`` lines, positive OBJ indices, an OFF
 body without blank or comment lines) are read in blocks by numpy's C parser
-(:mod:`polarinterp.io.text_fast`, 1.0 s instead of 4.5 s for a million faces, with the
+(:mod:`polarinterp.io.text_fast`, 0.8 s instead of 4.5 s for a million faces, with the
 same arrays); anything else, and every file with an error, line by line.
 
 OBJ lines other than ``v`` and ``f`` (``vt``, ``vn``, ``g``, ``o``, ``s``, ``usemtl``,

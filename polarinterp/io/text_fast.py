@@ -3,7 +3,7 @@
 :mod:`polarinterp.io.mesh_io` parses text meshes line by line in Python: exact rules and
 messages naming the line, but 4.5 s and ~30× the file's size in memory for a million
 faces. Most files have a plain layout, which this module reads in whole blocks with
-``numpy.loadtxt`` (1.0 s for the same file, its checks included):
+``numpy.loadtxt`` (0.8 s for the same file, its checks included; 1.0 s with CRLF lines):
 
 - **OBJ**: no line starts with whitespace or a control byte (empty lines aside); every
   line whose keyword is ``v`` or ``f`` starts with ``"v "`` / ``"f "``; face entries are
@@ -36,21 +36,20 @@ _SLASH = re.compile(rb"(?<=[0-9])/[^\s]*")  # "1/2/3" -> "1"; a token "/1" stays
 #: ``\x0c``), control bytes, a carriage return that does not end a line (a line break
 #: to ``bytes.splitlines``), anything beyond ASCII (``\xa0`` is whitespace to
 #: ``loadtxt``).
-#: Bytes the line parser reads differently from ``loadtxt`` (:func:`_odd`).
-_TAB, _LF, _CR = 0x09, 0x0A, 0x0D
+#: The bytes both parsers read alike: printable ASCII, tab, line feed, carriage return.
+_PLAIN = bytes([0x09, 0x0A, 0x0D, *range(0x20, 0x7F)])
+_BARE_CR = re.compile(rb"\r(?!\n)")
 
 
-def _odd(raw: bytes | np.ndarray) -> bool:
+def _odd(raw: bytes) -> bool:
     """Whether ``raw`` holds a byte the line parser reads differently from ``loadtxt``:
     other whitespace (``\\x0b``, ``\\x0c``) or control bytes, anything beyond ASCII
     (``\\xa0`` is whitespace to ``loadtxt``), or a carriage return that does not end a
-    line (a line break to ``bytes.splitlines``)."""
-    b = np.frombuffer(raw, dtype=np.uint8) if isinstance(raw, bytes) else raw
-    ctrl = (b < 0x20) & (b != _TAB) & (b != _LF) & (b != _CR)
-    if ctrl.any() or (b >= 0x7F).any():
+    line (a line break to ``bytes.splitlines``). ``bytes.translate`` deletes the plain
+    bytes at C speed: whatever is left is odd."""
+    if raw.translate(None, _PLAIN):
         return True
-    cr = np.flatnonzero(b == _CR)
-    return bool(cr.size) and bool((np.append(b, 0)[cr + 1] != _LF).any())
+    return b"\r" in raw and _BARE_CR.search(raw) is not None
 
 
 def _line_starts(buf: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -103,10 +102,9 @@ def _load(blob: bytes, dtype: type, cols: tuple[int, ...] | None) -> np.ndarray 
 
 def fast_obj(data: bytes) -> tuple[np.ndarray, np.ndarray] | None:
     """``V (nV, 3)`` float64 and ``F (nF, 3)`` int64 of a plain OBJ file, else ``None``."""
-    buf = np.frombuffer(data, dtype=np.uint8)
-    cr = np.flatnonzero(buf == _CR)  # a bare one breaks a line to the line parser
-    if cr.size and (np.append(buf, 0)[cr + 1] != _LF).any():
+    if b"\r" in data and _BARE_CR.search(data):  # a bare one breaks a line to the parser
         return None
+    buf = np.frombuffer(data, dtype=np.uint8)
     starts, ends = _line_starts(buf)
     if starts.size == 0:
         return None
@@ -142,9 +140,9 @@ def fast_obj(data: bytes) -> tuple[np.ndarray, np.ndarray] | None:
 
 def fast_off(data: bytes) -> tuple[np.ndarray, np.ndarray] | None:
     """``V (nV, 3)`` float64 and ``F (nF, 3)`` int64 of a plain OFF file, else ``None``."""
-    buf = np.frombuffer(data, dtype=np.uint8)
-    if _odd(buf[int(np.argmax(buf == _LF)) :]):  # the body (the header is checked below)
+    if _odd(data[data.find(b"\n") + 1 :]):  # the body (the header is checked below)
         return None
+    buf = np.frombuffer(data, dtype=np.uint8)
     starts, ends = _line_starts(buf)
     lines = [data[a:b].split(b"#", 1)[0].split()
              for a, b in zip(starts[:2].tolist(), ends[:2].tolist(), strict=True)]  # fmt: skip
