@@ -1,9 +1,10 @@
 """OBJ and OFF files of the common layout, read with numpy's C parser.
 
 :mod:`polarinterp.io.mesh_io` parses text meshes line by line in Python: exact rules and
-messages naming the line, but 4.5 s and ~30× the file's size in memory for a million
-faces. Most files have a plain layout, which this module reads in whole blocks with
-``numpy.loadtxt`` (0.8 s for the same file, its checks included; 1.0 s with CRLF lines):
+messages naming the line, but 4.5 s and 370 MB of peak memory for a million faces
+(a 54 MB file; ~30× a file of bare ``v 0 0 0`` lines). Most files have a plain layout,
+which this module reads in whole blocks with ``numpy.loadtxt`` (0.8 s and 230 MB for the
+same file, its checks included; 1.0 s with CRLF lines):
 
 - **OBJ**: no line starts with whitespace or a control byte (empty lines aside); every
   line whose keyword is ``v`` or ``f`` starts with ``"v "`` / ``"f "``; face entries are
