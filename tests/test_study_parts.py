@@ -153,6 +153,12 @@ def test_summary_pairs_cells_with_the_reference(tmp_path):
 
     text = "\n".join(_axis_section(study, table, "stages.matcher"))
     assert "| no: mean angle change +5 % |" in text
+    # a choice slower than the reference is never "the fastest" (the reference counts 1×)
+    slow = table.copy()
+    slow.loc[slow["stages.matcher"] == "flow", "mean_angle_change"] = 0.1
+    slow.loc[slow["stages.matcher"] == "flow", "time"] *= 10.0
+    text = "\n".join(_axis_section(study, slow, "stages.matcher"))
+    assert "Fastest choice keeping every quality metric: **`lp`**." in text
 
 
 def test_cell_runs_do_not_carry_the_last_runs_mesh(monkeypatch):

@@ -284,9 +284,8 @@ def _field_mode(args: argparse.Namespace) -> int:
     polyscope_offscreen()
     render_field(inp, dest, opts)
     if not args.quiet:
-        what = inp.polar.label.partition(", ")[2]  # "frame K of N" of a run's field.npz
-        sys.stderr.write(f"polarinterp: wrote {dest}" + (f" ({what}, the last)" if what
-                                                          else "") + "\n")  # fmt: skip
+        what = "" if inp.frame_note is None else f" ({inp.frame_note}, the last)"
+        sys.stderr.write(f"polarinterp: wrote {dest}{what}\n")
     return 0
 
 

@@ -106,6 +106,8 @@ class RenderInput:
         ``report.json``, when read.
     directory : Path or None
         The run's output directory (``None`` for a single field).
+    frame_note : str or None
+        For one frame of a run's ``field.npz`` read as a single field: ``"frame K of N"``.
     """
 
     mesh: TriMesh
@@ -113,6 +115,7 @@ class RenderInput:
     baseline: FrameSeries | None = None
     report: dict[str, Any] | None = None
     directory: Path | None = None
+    frame_note: str | None = None
 
 
 def read_frames_npz(path: Path) -> dict[str, np.ndarray]:
@@ -323,8 +326,7 @@ def load_single(mesh_spec: str, field_path: str | Path) -> RenderInput:
     from polarinterp.field import NRoSyField
 
     unit = NRoSyField(f.N, f.angles, np.ones(mesh.n_faces)).vectors(mesh)
-    label = Path(field_path).name
-    if which is not None:  # a run's field.npz: its last frame, said in the caption
-        label += f", frame {which} of {count}"
+    note = None if which is None else f"frame {which} of {count}"
+    label = Path(field_path).name + ("" if note is None else f", {note}")  # the caption
     series = FrameSeries(label, f.N, None, unit[None], np.asarray(f.magnitudes)[None])
-    return RenderInput(mesh, series)
+    return RenderInput(mesh, series, frame_note=note)

@@ -204,7 +204,8 @@ def _axis_section(study: Study, table: Any, key: str) -> list[str]:
     keepers = [r for r in rows if r["keeps"] and math.isfinite(r["time"])]
     lines.append("")
     if keepers:
-        best = max(keepers, key=lambda r: r["speedup"] if math.isfinite(r["speedup"]) else 0)
+        best = max(keepers, key=lambda r: 1.0 if r["reference"] else
+                   (r["speedup"] if math.isfinite(r["speedup"]) else 0.0))  # fmt: skip
         sp = best["speedup"]
         lines.append(
             f"Fastest choice keeping every quality metric: **`{best['label']}`**"
