@@ -93,3 +93,10 @@ def test_run_config_takes_the_yamls_data_as_a_mapping() -> None:
 def test_the_symmetry_order_is_checked_by_type_and_range(case, N) -> None:
     with pytest.raises(InputError, match="N must be an integer between 1 and 64"):
         design_smoothest(case[0], N)  # 'x' and None were a raw ValueError / TypeError
+
+
+def test_library_messages_name_the_argument_not_the_command_line_flag(case) -> None:
+    with pytest.raises(InputError, match=r"^align face 99999 (is )?out of range"):
+        design_smoothest(case[0], 4, {99999: 0.5})
+    with pytest.raises(InputError, match=r"^align angle of face 0 \(radians\)"):
+        design_smoothest(case[0], 4, {0: float("nan")})

@@ -160,7 +160,8 @@ def run(args: argparse.Namespace) -> int:
     extra: dict = {"output": str(args.output), "method": "smoothest" if args.smoothest else
                    "prescribed"}  # fmt: skip
     if args.smoothest:
-        field = design_smoothest(mesh, args.N, _mapping(args.align, "--align face"), seed=args.seed)
+        field = design_smoothest(mesh, args.N, _mapping(args.align, "--align face"), seed=args.seed,
+                                 label="--align")
         _, idx = field_indices(mesh, field)
     else:
         res = design_from_indices(

@@ -173,6 +173,7 @@ def design_smoothest(
     tol: float = 1e-10,
     max_iter: int = 500,
     eigensolver: Literal["lanczos", "arpack"] = "lanczos",
+    label: str = "align",
 ) -> NRoSyField:
     """Smoothest unit N-RoSy field (Knöppel et al. 2013, power form).
 
@@ -189,6 +190,8 @@ def design_smoothest(
     :data:`CAPACITANCE_MAX` faces are fixed, else (or should that not converge) by a
     factorisation of the free block.
 
+    ``label`` names ``align`` in messages (the command line passes ``"--align"``).
+
     Returns
     -------
     NRoSyField
@@ -200,9 +203,9 @@ def design_smoothest(
     seed = check_seed(seed)
     nF = mesh.n_faces
     if align:
-        fixed_ids = sorted(check_element_id(f, nF, "--align face", "faces") for f in align)
+        fixed_ids = sorted(check_element_id(f, nF, f"{label} face", "faces") for f in align)
         vals = np.array(
-            [check_finite(align[f], f"--align angle of face {f} (radians)") for f in fixed_ids]
+            [check_finite(align[f], f"{label} angle of face {f} (radians)") for f in fixed_ids]
         )
         fixed = np.array(fixed_ids, dtype=np.int64)
     if align:
