@@ -443,11 +443,9 @@ def _smeared_curvature(
     if W.nnz == 0:
         return None
     inner = mesh.interior_vertices
-    d0 = mesh.d0
-    shift = (TWO_PI / N) * np.asarray((W @ d0).todense())  # (n−1, |V|)
-    # only the boundary vertices' columns: no second (|V|, n−1) array
-    bshift = (TWO_PI / N) * np.asarray((W @ sp.csc_matrix(d0)[:, bverts]).todense()).T
-    return np.where(inner[None, :], x_int[1:n] + shift, 0.0).T, bshift
+    shift = (TWO_PI / N) * np.asarray((W @ mesh.d0).todense())  # (n−1, |V|)
+    # the boundary vertices' columns only: no second (|V|, n−1) array
+    return np.where(inner[None, :], x_int[1:n] + shift, 0.0).T, shift[:, bverts].T
 
 
 class BoundaryRHS:

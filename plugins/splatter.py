@@ -507,13 +507,13 @@ def stack_infeasible(
     out = (np.abs(I) > 1) & mesh.interior_vertices & (circ >= bound)
     if not held or not out.any():
         return out
-    A = mesh.vertex_adjacency
+    from polarinterp.numerics.patch_qp import grow
+
     I = np.asarray(I)
+    held = tuple(np.asarray(H) for H in held)
     for v in np.flatnonzero(out):
-        ring = A.indices[A.indptr[v] : A.indptr[v + 1]]
-        ring2 = np.unique(np.concatenate([A.indices[A.indptr[u] : A.indptr[u + 1]] for u in ring]))
+        ring2 = grow(mesh.vertex_adjacency, np.array([v]), 2)  # the closed two-ring
         for H in held:
-            H = np.asarray(H)
             if abs(TWO_PI * H[v] / N - K[v]) >= circ[v] and np.array_equal(I[ring2], H[ring2]):
                 out[v] = False  # as the keyframe holds it, in the same neighbourhood
                 break

@@ -20,6 +20,7 @@ from __future__ import annotations
 
 import math
 import numbers
+import re
 
 from polarinterp.errors import InputError
 
@@ -33,6 +34,7 @@ __all__ = [
     "check_index_numerator",
     "check_seed",
     "index_numerator_problem",
+    "is_decimal",
     "is_integer",
     "shown",
     "singularity_index_problem",
@@ -48,6 +50,15 @@ MAX_INDEX: int = 2**31 - 1
 MAX_FRAMES: int = 10**8
 """Largest accepted number of frame intervals ``n`` (the memory check refuses far fewer on
 any machine; this bound keeps the arithmetic on ``n`` exact)."""
+
+
+_DECIMAL = re.compile(r"[+-]?(?:[0-9]+(?:\.[0-9]*)?|\.[0-9]+)(?:[eE][+-]?[0-9]+)?")
+
+
+def is_decimal(text: str) -> bool:
+    """Whether ``text`` (blanks around it aside) is an ASCII decimal number: ``float``
+    also reads ``1_0`` as 10 and other scripts' digits, which no number here is."""
+    return _DECIMAL.fullmatch(text.strip()) is not None
 
 
 def shown(value: object) -> str:

@@ -14,10 +14,11 @@ from __future__ import annotations
 import argparse
 import re
 
+from polarinterp.limits import is_decimal
+
 __all__ = ["strict_float", "strict_int"]
 
 _INT = re.compile(r"[+-]?[0-9]{1,30}")
-_FLOAT = re.compile(r"[+-]?(?:[0-9]+(?:\.[0-9]*)?|\.[0-9]+)(?:[eE][+-]?[0-9]+)?")
 
 _SPECIAL = re.compile(r"[+-]?(?:inf|infinity|nan)", re.IGNORECASE)
 
@@ -34,7 +35,7 @@ def strict_int(text: str) -> int:
 def strict_float(text: str) -> float:
     """``text`` as a float in ASCII decimal notation (``0.5``, ``1e-3``, ``-2``, ``inf``)."""
     t = text.strip()
-    if not (_FLOAT.fullmatch(t) or _SPECIAL.fullmatch(t)):
+    if not (is_decimal(t) or _SPECIAL.fullmatch(t)):
         raise argparse.ArgumentTypeError(
             f"{text[:40]!r} is not a number (ASCII decimal, e.g. 0.5 or 1e-3)"
         )

@@ -7,6 +7,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from polarinterp.errors import InputError
+from polarinterp.limits import is_integer, shown
 from polarinterp.mesh import TriMesh
 
 #: Largest N accepted (indices are ``I/N``; the theory holds for any N ≥ 1).
@@ -15,8 +16,6 @@ MAX_N = 64
 
 def check_N(N: int) -> int:
     """Return ``N`` as int, or raise :class:`InputError` unless ``1 ≤ N ≤ MAX_N``."""
-    from polarinterp.limits import is_integer, shown
-
     whole = is_integer(N) or (isinstance(N, float) and N.is_integer())
     if not whole or not 1 <= int(N) <= MAX_N:  # type: ignore[call-overload]
         raise InputError(f"N must be an integer between 1 and {MAX_N}, got {shown(N)}")

@@ -35,8 +35,13 @@ import numpy as np
 
 from polarinterp.errors import InputError
 from polarinterp.io.ply_layout import INDEX_NAMES as _INDEX_NAMES
+from polarinterp.io.ply_layout import (
+    TRIANGLES_ONLY,
+    PlyElementSpec,
+    binary_layouts,
+    read_uniform,
+)
 from polarinterp.io.ply_layout import TYPES as _TYPES
-from polarinterp.io.ply_layout import PlyElementSpec, binary_layouts, read_uniform
 
 __all__ = ["PlyElementSpec", "parse_ply_header", "read_ply", "write_ply"]
 
@@ -246,10 +251,7 @@ def _read_plyfile(
         bad = np.flatnonzero(lens != 3)
         if bad.size:
             f = int(bad[0])
-            raise InputError(
-                f"{where(f)} has {int(lens[f])} vertices; only triangles are supported "
-                "(triangulating would renumber faces and break per-face field files)"
-            )
+            raise InputError(f"{where(f)} has {int(lens[f])} vertices; {TRIANGLES_ONLY}")
         F = np.array(list(lists), dtype=np.int64).reshape(n_f, 3)
     else:  # a fixed-length list (some plyfile versions)
         F = np.asarray(lists, dtype=np.int64).reshape(n_f, -1)

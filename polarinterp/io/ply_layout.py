@@ -18,7 +18,15 @@ import numpy as np
 
 from polarinterp.errors import InputError
 
-__all__ = ["INDEX_NAMES", "TYPES", "PlyElementSpec", "binary_layouts", "face_key", "read_uniform"]
+__all__ = [
+    "INDEX_NAMES",
+    "TRIANGLES_ONLY",
+    "TYPES",
+    "PlyElementSpec",
+    "binary_layouts",
+    "face_key",
+    "read_uniform",
+]
 
 TYPES = {
     "char": "i1", "int8": "i1", "uchar": "u1", "uint8": "u1",
@@ -27,6 +35,11 @@ TYPES = {
     "float": "f4", "float32": "f4", "double": "f8", "float64": "f8",
 }  # fmt: skip
 INDEX_NAMES = ("vertex_indices", "vertex_index")
+#: Why a face of another size is refused (here and by :mod:`polarinterp.io.ply`).
+TRIANGLES_ONLY = (
+    "only triangles are supported (triangulating would renumber faces and break per-face "
+    "field files)"
+)
 
 
 @dataclass
@@ -60,8 +73,9 @@ def face_key(face: PlyElementSpec) -> int:
 
 def _row(
     bo: str, e: PlyElementSpec, data: bytes, pos: int
-) -> tuple[list[tuple[str, Any] | tuple[str, Any, tuple[int]]], tuple[int, ...], int] | None:
-    """Fields, list lengths and size of the row of ``e`` at ``pos``; ``None`` past the end."""
+) -> tuple[np.dtype, tuple[int, ...]] | None:
+    """The packed dtype and the list lengths of the row of ``e`` at ``pos``; ``None`` past
+    the end of ``data``."""
     fields: list[Any] = []
     lengths: list[int] = []
     size = 0
@@ -74,10 +88,11 @@ def _row(
             size += dt.itemsize
             continue
         k = int(np.frombuffer(data, dt, 1, pos + size)[0])
-        fields += [(f"p{i}c", dt), (f"p{i}", np.dtype(bo + TYPES[t]), (max(k, 0),))]
+        item = np.dtype(bo + TYPES[t])
+        fields += [(f"p{i}c", dt), (f"p{i}", item, (max(k, 0),))]
         lengths.append(k)
-        size += dt.itemsize + max(k, 0) * np.dtype(TYPES[t]).itemsize
-    return fields, tuple(lengths), size
+        size += dt.itemsize + max(k, 0) * item.itemsize
+    return np.dtype(fields), tuple(lengths)
 
 
 def binary_layouts(
@@ -118,24 +133,22 @@ def binary_layouts(
             continue
         key = face_key(e) if e.name == "face" else None
         first, row, window = pos, 0, 16
-        first_fields: Any = None
+        first_dtype: np.dtype | None = None
         first_lengths: tuple[int, ...] | None = None
         while row < e.count:
             got = _row(bo, e, data, pos)
             if got is None:
                 return {}
-            fields, lengths, size = got
+            row_dtype, lengths = got
+            size = row_dtype.itemsize
             for (i, _), k in zip(lists, lengths, strict=True):
                 if k < 0:
                     raise InputError(f"{name}: {e.name} {row} has a negative list length ({k}) "
                                      f"for {e.props[i][0]!r}")  # fmt: skip
                 if i == key and k != 3:
-                    raise InputError(
-                        f"{name}: face {row} has {k} vertices; only triangles are supported "
-                        "(triangulating would renumber faces and break per-face field files)"
-                    )
+                    raise InputError(f"{name}: face {row} has {k} vertices; {TRIANGLES_ONLY}")
             if first_lengths is None:
-                first_fields, first_lengths = fields, lengths
+                first_dtype, first_lengths = row_dtype, lengths
             elif lengths != first_lengths:
                 if not any(signed[idx:]):
                     return layouts  # rows of varying size, none of them negative
@@ -145,26 +158,16 @@ def binary_layouts(
             if w == 0:
                 return {}
             same = np.ones(w, dtype=bool)
-            off = 0
-            for (i, c), k in zip(lists, lengths, strict=True):
-                off = dict(fields_offsets(fields))[f"p{i}c"]
-                same &= np.ndarray((w,), np.dtype(bo + TYPES[c]), data, pos + off, (size,)) == k
+            for (i, _), k in zip(lists, lengths, strict=True):
+                count_dtype, off = row_dtype.fields[f"p{i}c"][:2]
+                same &= np.ndarray((w,), count_dtype, data, pos + off, (size,)) == k
             run = w if same.all() else max(int(np.argmin(same)), 1)
             window = window * 2 if run == w else 16
             row += run
             pos += run * size
         if uniform:
-            layouts[e.name] = (first, np.dtype(first_fields or []))
+            layouts[e.name] = (first, first_dtype if first_dtype is not None else np.dtype([]))
     return layouts
-
-
-def fields_offsets(fields: list[Any]) -> list[tuple[str, int]]:
-    """``(field name, byte offset in the row)`` of a packed row's fields."""
-    out, off = [], 0
-    for f in fields:
-        out.append((f[0], off))
-        off += np.dtype(f[1]).itemsize * (int(np.prod(f[2])) if len(f) > 2 else 1)
-    return out
 
 
 def read_uniform(

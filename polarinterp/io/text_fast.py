@@ -141,9 +141,7 @@ def fast_obj(data: bytes) -> tuple[np.ndarray, np.ndarray] | None:
 
 def fast_off(data: bytes) -> tuple[np.ndarray, np.ndarray] | None:
     """``V (nV, 3)`` float64 and ``F (nF, 3)`` int64 of a plain OFF file, else ``None``."""
-    if _odd(data[data.find(b"\n") + 1 :]):  # the body (the header is checked below)
-        return None
-    buf = np.frombuffer(data, dtype=np.uint8)
+    buf = np.frombuffer(data, dtype=np.uint8)  # (odd bytes: :func:`_load` of each block)
     starts, ends = _line_starts(buf)
     lines = [data[a:b].split(b"#", 1)[0].split()
              for a, b in zip(starts[:2].tolist(), ends[:2].tolist(), strict=True)]  # fmt: skip

@@ -38,7 +38,6 @@ from __future__ import annotations
 
 import contextvars
 import os
-import re
 import threading
 import time
 from collections import OrderedDict
@@ -146,11 +145,9 @@ def budget_from_env() -> int:
     raw = os.environ.get(ENV_BUDGET)
     if raw is None or not raw.strip():
         return DEFAULT_BUDGET_BYTES
-    # ASCII decimal only: float() also reads 1_0 as 10 and other scripts' digits
-    if re.fullmatch(r"\s*(?:[0-9]+(?:\.[0-9]*)?|\.[0-9]+)(?:[eE][+-]?[0-9]+)?\s*", raw):
-        mib = float(raw)
-    else:
-        mib = float("nan")
+    from polarinterp.limits import is_decimal
+
+    mib = float(raw) if is_decimal(raw) else float("nan")  # no 1_0, no other scripts' digits
     if not (0.0 <= mib <= 2.0**40):  # NaN fails too
         raise InputError(
             f"environment variable {ENV_BUDGET}={raw!r} must be a number of MiB between 0 and "

@@ -24,6 +24,7 @@ from typing import Any
 import numpy as np
 
 from polarinterp.errors import InputError
+from polarinterp.io.files import read_json_file
 from polarinterp.mesh import TriMesh
 
 __all__ = [
@@ -178,12 +179,6 @@ def read_frames_npz(path: Path) -> dict[str, np.ndarray]:
     }
 
 
-def _read_json(path: Path) -> Any:
-    from polarinterp.io.files import read_json_file
-
-    return read_json_file(path)  # a regular file within the input limit, or one line
-
-
 def _is_int(x: object) -> bool:
     return isinstance(x, int) and not isinstance(x, bool)
 
@@ -192,7 +187,7 @@ def _read_singularities(
     path: Path, N: int, times: np.ndarray, mesh: TriMesh
 ) -> tuple[list[dict[int, int]], np.ndarray]:
     """Prescribed singular vertices and loop indices per frame of ``singularities.json``."""
-    d = _read_json(path)
+    d = read_json_file(path)
     if not isinstance(d, dict):
         raise InputError(f"{path}: expected a JSON object")
     if not _is_int(d.get("N")):
@@ -242,7 +237,7 @@ def _read_singularities(
 
 def _check_report(path: Path, N: int, n_frames: int, nV: int | None = None,
                   nF: int | None = None) -> dict[str, Any]:  # fmt: skip
-    rep = _read_json(path)
+    rep = read_json_file(path)
     if not isinstance(rep, dict):
         raise InputError(f"{path}: expected a JSON object")
     mesh = rep.get("mesh") if isinstance(rep.get("mesh"), dict) else {}

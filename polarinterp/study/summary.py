@@ -96,11 +96,6 @@ def cell_table(study: Study, df: Any) -> Any:
     return table
 
 
-def _keeps(c: Any, r: Any) -> bool:
-    """Whether cell ``c`` keeps every quality metric of reference cell ``r``."""
-    return _lost(c, r) is None
-
-
 def _lost(c: Any, r: Any) -> str | None:
     """The first quality metric cell ``c`` loses against reference cell ``r``, or ``None``."""
     if c["status"] != "ok":
