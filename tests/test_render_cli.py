@@ -230,6 +230,14 @@ def test_view_without_display(capsys, run_dir, monkeypatch) -> None:
     assert line == "polarinterp: error: no display — use polarinterp render"
 
 
+def test_view_frame_is_for_one_field(capsys, run_dir) -> None:
+    line = fails(capsys, ["view", str(run_dir), "--frame", "2"], match="--frame",
+                 nothing_in=run_dir)  # fmt: skip
+    assert line == (
+        "polarinterp: error: --frame K is for MESH FIELD; a run directory has the time slider"
+    )
+
+
 def test_render_without_egl_says_what_to_install(run_dir, tmp_path) -> None:
     """A machine whose EGL has no driver (glvnd finds no vendor library): one line, exit 2."""
     pytest.importorskip("polyscope")

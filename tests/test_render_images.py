@@ -475,6 +475,41 @@ def test_one_field_of_a_run_says_which_frame_it_draws(ps, example_run, tmp_path,
         "field.npz, frame 10 of 11")  # the caption's first words
 
 
+def test_one_field_of_a_run_at_a_chosen_frame(ps, example_run, tmp_path, capsys):
+    from polarinterp.render.inputs import load_single
+
+    out = tmp_path / "third.png"
+    rc, err = render(capsys, "icosphere:2", str(example_run / "field.npz"), "-o", str(out),
+                     "--frame", "3", "--size", f"{W}x{H}")  # fmt: skip
+    assert rc == 0, err
+    assert f"wrote {out} (frame 3 of 11)\n" in err
+    inp = load_single("icosphere:2", example_run / "field.npz", frame=-8)  # the same frame
+    assert inp.polar.label == "field.npz, frame 3 of 11"
+    run = json.loads((example_run / "singularities.json").read_text())
+    # the drawn singularities are frame 3's (principal matching), not the last frame's
+    got = sorted(inp.polar.singularities(inp.mesh, 0)[0])
+    last = sorted(load_single("icosphere:2", example_run / "field.npz").polar.singularities(
+        inp.mesh, 0)[0])  # fmt: skip
+    assert got != last
+    assert got == sorted(s["vertex"] for s in run["frames"][3]["singularities"])
+
+
+@pytest.mark.parametrize(
+    "argv, needle",
+    [
+        (["RUN", "--frame", "3"], "--frame K is for MESH FIELD; a run directory takes --frames K"),
+        (["icosphere:2", "RUN/field.npz", "--frame", "11"], "frame 11 out of range (11 frames)"),
+        (["icosphere:2", "RUN/field.npz", "--frame", "1.5"], "--frame"),
+    ],
+)
+def test_frame_option_errors(example_run, tmp_path, capsys, argv, needle) -> None:
+    argv = [a.replace("RUN", str(example_run)) for a in argv]
+    rc, err = render(capsys, *argv, "-o", str(tmp_path / "x.png"))
+    assert rc == 2
+    assert needle in err and "Traceback" not in err
+    assert not (tmp_path / "x.png").exists()
+
+
 def test_plots_without_frames_need_no_renderer(example_run, tmp_path, capsys) -> None:
     out = tmp_path / "p"
     rc, err = render(capsys, str(example_run), "-o", str(out), "--plots", "--frames", "none")
@@ -570,6 +605,8 @@ def test_view_command_wiring(ps, disk_run, tmp_path, monkeypatch) -> None:
     )
     assert main(["view", "icosphere:2", str(field)]) == 0  # one field: no slider
     assert len(ticks) == 6
+    assert main(["view", "icosphere:2", str(field), "--frame", "0"]) == 0  # its only frame
+    assert len(ticks) == 9
 
 
 def test_the_docs_quick_start_runs_in_order(ps, tmp_path, monkeypatch) -> None:

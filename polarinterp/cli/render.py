@@ -4,7 +4,7 @@
 [--fps F] [--size 1280x960] [--ssaa 2] [--camera auto|front|back|left|right|top|CAMERA.json]
 [--glyphs density|all|K] [--trajectories] [--baseline] [--sheet [K]] [--plots]
 [--overwrite] [--quiet]`` renders the frames of a ``polarinterp run`` output;
-``polarinterp render MESH FIELD [-o FIELD.png]`` one field. See ``docs/render.md``.
+``polarinterp render MESH FIELD [-o FIELD.png] [--frame K]`` one field. See ``docs/render.md``.
 
 Everything is checked before anything is drawn; the pictures go to a temporary
 directory renamed to ``DIR`` at the end (default ``OUTDIR/render``), so a bad input or a
@@ -38,7 +38,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser(
         "render",
         usage="polarinterp render OUTDIR [options]\n       polarinterp render MESH FIELD "
-        "[-o FIELD.png] [--size WxH] [--ssaa S] [--camera C] [--glyphs G] [-q]",
+        "[-o FIELD.png] [--frame K] [--size WxH] [--ssaa S] [--camera C] [--glyphs G] [-q]",
         help="render a run's frames (PNG, GIF, MP4, contact sheet, plots) or one field",
         description="Render the frames of a polarinterp run output directory OUTDIR "
         "(polyscope, offscreen EGL) into DIR (default OUTDIR/render): frame_NNNN.png per "
@@ -64,6 +64,14 @@ def register(sub: argparse._SubParsersAction) -> None:
         default="all",
         metavar="SPEC",
         help="frames to render: all (default), none, 0,10,20, ::5, 10:20, -1",
+    )
+    p.add_argument(
+        "--frame",
+        type=strict_int,
+        default=None,
+        metavar="K",
+        help="with MESH FIELD and a run's field.npz: which frame (negative counts from "
+        "the end; default the last)",
     )
     p.add_argument("--gif", action="store_true", help="also write animation.gif")
     p.add_argument(
@@ -203,6 +211,8 @@ def _run_mode(args: argparse.Namespace) -> int:
     from polarinterp.render.spec import parse_frames
 
     outdir = Path(args.inputs[0])
+    if args.frame is not None:
+        raise InputError("--frame K is for MESH FIELD; a run directory takes --frames K")
     opts = _options(args)
     if not MIN_FPS <= args.fps <= MAX_FPS:  # a GIF's frame delay is 0.01–655.35 s
         raise InputError(f"--fps must be between {MIN_FPS} and {MAX_FPS:g}, got {args.fps}")
@@ -280,11 +290,12 @@ def _field_mode(args: argparse.Namespace) -> int:
     if dest.suffix.lower() != ".png":
         raise InputError(f"{dest}: the picture of one field is a .png file")
     check_destination(dest, overwrite=args.overwrite)  # the one rule, as design -o
-    inp = load_single(mesh_spec, field)
+    inp = load_single(mesh_spec, field, frame=args.frame)
     polyscope_offscreen()
     render_field(inp, dest, opts)
     if not args.quiet:
-        what = "" if inp.frame_note is None else f" ({inp.frame_note}, the last)"
+        last = ", the last" if args.frame is None else ""
+        what = "" if inp.frame_note is None else f" ({inp.frame_note}{last})"
         sys.stderr.write(f"polarinterp: wrote {dest}{what}\n")
     return 0
 

@@ -11,6 +11,7 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
+from polarinterp.cli.argtypes import strict_int
 from polarinterp.errors import InputError
 
 
@@ -40,6 +41,14 @@ def register(sub: argparse._SubParsersAction) -> None:
         "--glyphs", default="density", metavar="density|all|K", help="glyph density (as render)"
     )
     p.add_argument(
+        "--frame",
+        type=strict_int,
+        default=None,
+        metavar="K",
+        help="with MESH FIELD and a run's field.npz: which frame (negative counts from "
+        "the end; default the last)",
+    )
+    p.add_argument(
         "--save-camera",
         default="camera.json",
         metavar="FILE",
@@ -59,6 +68,8 @@ def run(args: argparse.Namespace) -> int:
 
     if len(args.inputs) not in (1, 2):
         raise InputError("give OUTDIR (a run output directory) or MESH FIELD")
+    if args.frame is not None and len(args.inputs) == 1:
+        raise InputError("--frame K is for MESH FIELD; a run directory has the time slider")
     if not has_display():
         raise BackendUnavailableError(NO_DISPLAY)
     import_polyscope()
@@ -68,6 +79,6 @@ def run(args: argparse.Namespace) -> int:
         d = Path(args.inputs[0])
         inp = load_run(d, baseline=(d / "baseline.npz").is_file())
     else:
-        inp = load_single(*args.inputs)
+        inp = load_single(*args.inputs, frame=args.frame)
     open_viewer(inp, camera=camera, glyphs=glyphs, camera_path=args.save_camera)
     return 0

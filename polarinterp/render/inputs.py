@@ -312,12 +312,18 @@ def load_run(directory: str | Path, *, baseline: bool = False, report: bool = Fa
     return RenderInput(mesh, polar, base, rep, d)
 
 
-def load_single(mesh_spec: str, field_path: str | Path) -> RenderInput:
-    """One mesh (a file or a built-in name) and one field file (``.rawfield`` / ``.npz``)."""
+def load_single(
+    mesh_spec: str, field_path: str | Path, *, frame: int | None = None
+) -> RenderInput:
+    """One mesh (a file or a built-in name) and one field file (``.rawfield`` / ``.npz``).
+
+    ``frame``: which frame of a run's ``field.npz`` (negative counts from the end;
+    default the last), as ``polarinterp analyze --frame``.
+    """
     from polarinterp.io.fields import load_field_frame
 
     mesh = TriMesh.load(mesh_spec)
-    f, which, count = load_field_frame(mesh, field_path)
+    f, which, count = load_field_frame(mesh, field_path, frame=frame)
     from polarinterp.field import NRoSyField
 
     unit = NRoSyField(f.N, f.angles, np.ones(mesh.n_faces)).vectors(mesh)
