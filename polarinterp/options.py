@@ -81,10 +81,23 @@ def coerce_options(
         try:
             return model.model_validate(dict(options))
         except ValidationError as err:
-            raise error(f"{what}: bad options: {err}") from err
+            raise error(f"{what}: bad options: {options_problems(err, model)}") from err
     raise error(
         f"{what}: options must be {model.__name__}, a mapping or None, not {type(options).__name__}"
     )
+
+
+def options_problems(err: ValidationError, model: type[BaseModel]) -> str:
+    """pydantic's errors of an options model in one line, option by option
+    (``"scale: input should be greater than 0 (got -1.0)"``; no documentation links)."""
+    from polarinterp.config.errors import issues_from_validation_error
+
+    issues = issues_from_validation_error(err, file=None, model=model, unknown_key_label="option")
+    return "; ".join(
+        (f"{i.path}: " if i.path else "") + i.message + (f" — {i.suggestion}" if i.suggestion
+                                                         else "")
+        for i in issues
+    )  # fmt: skip
 
 
 def validate_config_options(model: type[BaseModel], options: Mapping[str, Any]) -> BaseModel:

@@ -119,18 +119,27 @@ def lazy(target: str) -> Callable[..., Any]:
     if not sep or not module_name or not attr:
         raise PluginError(f"lazy factory target {target!r} must look like 'package.module:attr'")
 
-    def factory(*args: Any, **kwargs: Any) -> Any:
+    def load() -> Any:
         try:
             obj: Any = importlib.import_module(module_name)
             for part in attr.split("."):
                 obj = getattr(obj, part)
         except (ImportError, AttributeError) as err:
-            raise PluginError(f"cannot load factory {target!r}: {err}") from err
-        return obj(*args, **kwargs)
+            raise FactoryLoadError(f"cannot load its factory {target!r}: {err}") from err
+        return obj
+
+    def factory(*args: Any, **kwargs: Any) -> Any:
+        return load()(*args, **kwargs)
 
     factory.target = target  # type: ignore[attr-defined]
+    factory.load = load  # type: ignore[attr-defined]
     factory.__name__ = f"lazy({target})"
     return factory
+
+
+class FactoryLoadError(PluginError):
+    """A :func:`lazy` factory's module or attribute cannot be loaded; a record's
+    ``create`` and ``load_factory`` re-raise it naming the record and its provider."""
 
 
 @dataclass(frozen=True)
@@ -292,6 +301,20 @@ def _check_options_model(what: str, model: Any) -> None:
             f"{what}: options model {model.__name__} must give every field a default "
             f"(without one{named})"
         ) from err
+    # the defaults themselves must pass the model's own constraints (pydantic does not
+    # check a default unless asked): a config naming none of the options uses them
+    checked = type(model.__name__, (model,), {
+        "model_config": {**model.model_config, "validate_default": True}, "__module__":
+        model.__module__})  # fmt: skip
+    try:
+        checked()
+    except ValidationError as err:
+        from polarinterp.options import options_problems
+
+        raise PluginError(
+            f"{what}: options model {model.__name__} has a default its own constraints "
+            f"refuse: {options_problems(err, model)}"
+        ) from err
 
 
 def _check_name(what: str, name: Any) -> None:
@@ -330,6 +353,34 @@ class _Available:
     def with_provider(self, provider: Provider) -> Any:
         """A copy with :attr:`provider` set (used by the registry)."""
         return replace(self, provider=provider)  # type: ignore[type-var]
+
+    def _named(self, err: FactoryLoadError) -> PluginError:
+        provider = getattr(self, "provider", None)
+        who = "" if provider is None or provider.builtin else f" ({provider})"
+        return PluginError(f"{self.label}{who}: {err}")
+
+    def load_factory(self) -> None:
+        """Import a :func:`lazy` factory's target now (``polarinterp validate`` does, for
+        the implementations a config chooses): its module and attribute must exist.
+
+        Raises
+        ------
+        PluginError
+            Naming the record, its provider and what cannot be imported.
+        """
+        load = getattr(getattr(self, "factory", None), "load", None)
+        if load is None:
+            return
+        try:
+            load()
+        except FactoryLoadError as err:
+            raise self._named(err) from err.__cause__
+
+    def _make(self, *args: Any) -> Any:
+        try:
+            return self.factory(*args)  # type: ignore[attr-defined]
+        except FactoryLoadError as err:
+            raise self._named(err) from err.__cause__
 
     requires: tuple[str, ...]
     extra: str | None
@@ -479,7 +530,7 @@ class BackendRecord(_Available):
             raise BackendUnavailableError(
                 f"{self.label} is unavailable: {self.unavailable_reason()}"
             )
-        return self.factory(self.validate_options(options))
+        return self._make(self.validate_options(options))
 
 
 
@@ -624,7 +675,7 @@ class StageRecord(_Available):
             raise PluginError(
                 f"{self.label} needs {' and '.join(f'a {k} backend' for k in absent)}"
             )
-        return self.factory(self.validate_options(options), backends)
+        return self._make(self.validate_options(options), backends)
 
 
 
@@ -672,7 +723,7 @@ class MeshRecord(_Available):
 
     def create(self, options: BaseModel | Mapping[str, Any] | None = None) -> Any:
         """Build the mesh."""
-        return self.factory(self.validate_options(options))
+        return self._make(self.validate_options(options))
 
 
 

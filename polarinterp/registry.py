@@ -46,7 +46,7 @@ from typing import Any, TypeVar
 import pluggy
 
 from polarinterp import __version__, hookspecs
-from polarinterp.errors import PluginError, PolarInterpWarning
+from polarinterp.errors import PluginError, PolarInterpError, PolarInterpWarning
 from polarinterp.options import options_schema, options_summary
 from polarinterp.plugin_validation import declared_api, refusal
 from polarinterp.records import (
@@ -170,6 +170,8 @@ class PolarInterpPluginManager(pluggy.PluginManager):
         self.disabled: dict[str, Provider] = {}
         #: Whether POLARINTERP_DISABLE_PLUGIN_AUTOLOAD kept every entry-point plugin out.
         self.autoload_off_by_env = False
+        #: distribution → entry-point name, for entry points declared by two distributions
+        self._conflicted: dict[str, str] = {}
         self._providers: dict[str, Provider] = {}
         self._order: dict[str, int] = {}
         self._api: dict[str, str] = {}
@@ -344,6 +346,9 @@ class PolarInterpPluginManager(pluggy.PluginManager):
             # checked before anything is imported: neither is loaded, the others are
             by = " and by ".join(str(p) for _, p in eps)
             last = eps[-1][1]
+            for _, p in eps:  # a config's plugins: may name any of them
+                if p.distribution:
+                    self._conflicted[p.distribution] = name
             self._fail(name, last, (
                 f"entry point '{name}' is declared twice: by {by}; uninstall one, or "
                 f"disable one with {DISABLE_ENV}={last.distribution or name}"
@@ -380,6 +385,8 @@ class PolarInterpPluginManager(pluggy.PluginManager):
         """The failed plugin whose entry-point (plugin) or distribution name is ``name``."""
         if name in self.failed:
             return self.failed[name]
+        if name in self._conflicted:  # one of the distributions of a clashing entry point
+            return self.failed.get(self._conflicted[name])
         return next((f for f in self.failed.values() if f.distribution == name), None)
 
     def api_of(self, plugin_name: str) -> str | None:
@@ -645,14 +652,35 @@ class PolarInterpPluginManager(pluggy.PluginManager):
         The after hook runs only if the block completes without an exception.
         """
         timing = StageTiming()
-        self.hook.polarinterp_before_stage(stage=stage, name=name, context=context)
+        self._observe("polarinterp_before_stage", stage=stage, name=name, context=context)
         t0 = time.perf_counter()
         yield timing
         timing.seconds = time.perf_counter() - t0
-        self.hook.polarinterp_after_stage(
-            stage=stage, name=name, context=context, result=timing.result,
-            seconds=timing.seconds,
+        self._observe(
+            "polarinterp_after_stage", stage=stage, name=name, context=context,
+            result=timing.result, seconds=timing.seconds,
         )
+
+    def _observe(self, hook_name: str, **kwargs: Any) -> None:
+        """Call an observer hook; a third-party observer that raises anything but
+        polarinterp's own errors is a :class:`PluginError` naming its plugin and the hook
+        (the original chained), whichever stage it observed."""
+        caller = getattr(self.hook, hook_name)
+        try:
+            caller(**kwargs)
+        except Exception as err:
+            if isinstance(err, PolarInterpError | MemoryError):
+                raise
+            impl = _raising_impl(caller.get_hookimpls(), err)
+            provider = None if impl is None else self.provider_of(impl.plugin_name)
+            if provider is None or provider.builtin:
+                raise
+            text = " ".join(str(err).split()) or "(no message)"
+            raise PluginError(
+                f"{hook_name} of {provider} raised {type(err).__name__}: {text}{_where(err)} "
+                f"(a bug of that plugin, which observes every run; disable it with "
+                f"{DISABLE_ENV}={provider.distribution or impl.plugin_name})"
+            ) from err
 
     def call_stage(
         self,
@@ -784,6 +812,23 @@ def _not_a_record(hook_name: str, item: Any, kind: type) -> str:
         return (f"{hook_name} yielded the class {item.__name__}, not a {kind.__name__}: "
                 f"yield {how}")
     return f"{hook_name} yielded {type(item).__name__}, expected {kind.__name__}"
+
+
+def _raising_impl(impls: Sequence[Any], err: BaseException) -> Any:
+    """The hook implementation among ``impls`` whose function is on ``err``'s traceback
+    (the outermost: the one pluggy called), or ``None``."""
+    codes = {}
+    for impl in impls:
+        fn = getattr(impl.function, "__func__", impl.function)
+        code = getattr(fn, "__code__", None)
+        if code is not None:
+            codes[code] = impl
+    tb = err.__traceback__
+    while tb is not None:
+        if tb.tb_frame.f_code in codes:
+            return codes[tb.tb_frame.f_code]
+        tb = tb.tb_next
+    return None
 
 
 def _where(err: BaseException) -> str:

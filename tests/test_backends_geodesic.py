@@ -205,3 +205,64 @@ def test_bad_inputs(geodesic_backend, grid):
         prep.path(0, len(V))
     with pytest.raises(InputError):
         prep.distance_matrix([], [1])
+
+
+class _Faulty(PreparedGeodesic):
+    """A third-party backend (this module is not polarinterp's) returning ``fault``."""
+
+    fault = ""
+
+    def _distances(self, sources):
+        from scipy.sparse.csgraph import dijkstra
+
+        d = dijkstra(self.graph, directed=False, indices=sources, min_only=True)
+        if self.fault == "shape":
+            return d[:3]
+        if self.fault == "nan":
+            d[5] = np.nan
+        if self.fault == "complex":
+            return d + 0j
+        return d
+
+    def _path(self, source, target):
+        from polarinterp.backend_kinds.geodesic import dijkstra_path
+
+        p = dijkstra_path(self.graph, source, target)
+        return {"none": None, "jump": np.array([source, target]),
+                "float": p.astype(float), "reversed": p[::-1],
+                "repeat": np.r_[p[:2], p[:1], p[1:]]}.get(self.fault, p)  # fmt: skip
+
+
+@pytest.mark.parametrize(
+    "fault, call, needle",
+    [
+        ("shape", "distances", "its distances returned shape (3,), expected shape (162,)"),
+        ("nan", "distances", "its distances returned nan at (5,)"),
+        ("complex", "distances", "its distances returned dtype complex128, expected real numbers"),
+        ("shape", "matrix", "its distance matrix returned shape (2, 3), expected shape (2, 2)"),
+        ("none", "path", "its path 0 -> 40 is None, expected vertex indices"),
+        ("jump", "path", "its path 0 -> 40 steps from 0 to 40, which share no edge"),
+        ("float", "path", "its path 0 -> 40 has dtype float64"),
+        ("reversed", "path", "its path 0 -> 40 runs from 40 to 0"),
+        ("repeat", "path", "its path 0 -> 40 visits a vertex twice"),
+    ],
+)
+def test_a_third_party_backends_results_are_checked(fault, call, needle) -> None:
+    from polarinterp.mesh import TriMesh
+
+    m = TriMesh.load("icosphere:2")
+    g = _Faulty(m.V, m.F, "faulty")
+    g.fault = fault
+    if fault == "shape" and call == "matrix":  # the default matrix from faulty fields
+        g.fault = ""
+        g._distance_matrix = lambda s, t: np.zeros((2, 3))
+    with pytest.raises(PluginError) as info:
+        if call == "distances":
+            g.distances([0])
+        elif call == "matrix":
+            g.distance_matrix([0, 1], [2, 3])
+        else:
+            g.path(0, 40)
+    assert f"geodesic backend 'faulty': {needle}" in str(info.value)
+    g.fault = ""
+    assert np.isfinite(g.distances([0])).all() and g.path(0, 40)[0] == 0  # sound otherwise

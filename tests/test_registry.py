@@ -6,9 +6,10 @@ import re
 import subprocess
 import sys
 import warnings
+from typing import Literal
 
 import pytest
-from pydantic import BaseModel
+from pydantic import BaseModel, ConfigDict, Field
 
 from polarinterp import __version__
 from polarinterp.errors import BackendUnavailableError, PluginError
@@ -203,6 +204,16 @@ def test_duplicate_entry_point_names_load_neither_and_name_both(tmp_path, monkey
     assert failure.phase == "conflict"
     msg = str(failure)
     assert "dist-a 1.0" in msg and "dist-b 2.0" in msg and "'same'" in msg
+    # a config asking for either distribution is told of the clash, not "not installed"
+    from polarinterp.config import ConfigValidationError, parse_config, resolve
+
+    for dist in ("dist-a", "dist-b"):
+        cfg = parse_config({"mesh": "icosphere", "N": 4, "frames": 2, "plugins": [dist],
+                            "keyframes": [{"design": {"method": "smoothest"}}] * 2},
+                           source="c.yaml")  # fmt: skip
+        with pytest.raises(ConfigValidationError) as err:
+            resolve(cfg, pm)
+        assert f"c.yaml: plugins[0]: {msg}\n" in str(err.value) + "\n"  # its own remedy
     # the way out the message gives: disable one distribution, the other loads
     monkeypatch.setenv(DISABLE_ENV, msg.rsplit("=", 1)[1].split(";")[0])
     pm = get_plugin_manager(autoload=True)
@@ -450,10 +461,34 @@ def test_lazy_factory_imports_on_call() -> None:
     f = lazy("polarinterp.testing.doubles:DoubleBackend")
     b = f("n", "lp", NoOptions())
     assert isinstance(b, DoubleBackend) and b.name == "n"
-    with pytest.raises(PluginError, match="cannot load factory"):
+    with pytest.raises(PluginError, match="cannot load its factory"):
         lazy("polarinterp.testing.doubles:Nope")()
     with pytest.raises(PluginError, match="must look like"):
         lazy("no_colon")
+
+
+def test_a_lazy_target_that_does_not_exist_is_named_by_create_and_validate() -> None:
+    """The message names the backend and its provider; validate finds it before a run."""
+    from polarinterp.config import resolve
+    from polarinterp.config.load import parse_config
+    from polarinterp.run.preflight import preflight_config
+
+    rec = BackendRecord(name="ghost", kind="geodesic", factory=lazy("polarinterp_nowhere.g:Geo"),
+                        capabilities=frozenset({"distances", "paths"}))  # fmt: skip
+    pm = get_plugin_manager(autoload=False, plugins=[("ghosts", _Plugin(rec))])
+    with pytest.raises(PluginError) as err:
+        pm.create_backend("geodesic", "ghost", None)
+    assert str(err.value) == ("geodesic backend 'ghost' (plugin 'ghosts'): cannot load its "
+                              "factory 'polarinterp_nowhere.g:Geo': No module named "
+                              "'polarinterp_nowhere'")  # fmt: skip
+    design = {"design": {"method": "smoothest"}}
+    cfg = parse_config({"mesh": "icosphere:1", "N": 4, "frames": 2, "keyframes": [design] * 2,
+                        "backends": {"geodesic": "ghost"}}, source="c.yaml")  # fmt: skip
+    issues = preflight_config(resolve(cfg, pm), pm)
+    assert [(i.path, i.message) for i in issues] == [("backends.geodesic", str(err.value))]
+    cfg = parse_config({"mesh": "icosphere:1", "N": 4, "frames": 2, "keyframes": [design] * 2},
+                       source="c.yaml")  # fmt: skip
+    assert preflight_config(resolve(cfg, pm), pm) == []  # the built-ins' factories load
 
 
 def test_create_validates_options_and_builds_stage_with_backends() -> None:
@@ -542,8 +577,8 @@ def test_a_disabled_or_not_autoloaded_plugin_is_named_as_such(tmp_path, monkeypa
         with pytest.raises(ConfigValidationError) as err:
             resolve(cfg, pm)
         text = str(err.value)
-        assert ("c.yaml: plugins[0]: plugin 'off-dist' (off-dist 1.0 (entry point 'offep')) is "
-                f"disabled by {DISABLE_ENV} — remove it from {DISABLE_ENV}") in text
+        assert ("c.yaml: plugins[0]: off-dist 1.0 (entry point 'offep') is disabled by "
+                f"{DISABLE_ENV} — remove 'off-dist' from {DISABLE_ENV}") in text
         assert "unknown lp backend 'off-lp'" in text and f"disabled by {DISABLE_ENV}: off-dist" \
             in text
     monkeypatch.delenv(DISABLE_ENV)
@@ -556,7 +591,6 @@ def test_a_disabled_or_not_autoloaded_plugin_is_named_as_such(tmp_path, monkeypa
 
 
 def test_registration_mistakes_say_how_to_fix_them() -> None:
-    from pydantic import ConfigDict
 
     from polarinterp.stages import Synchronizer
 
@@ -592,6 +626,19 @@ def test_registration_mistakes_say_how_to_fix_them() -> None:
     with pytest.raises(PluginError, match=r"must give every field a default \(without one: "
                                           r"iterations, damping\)"):
         BackendRecord(name="x", kind="lp", factory=dict, options_model=NoDefault)
+
+    class BadDefaults(BaseModel):  # pydantic itself never checks a default
+        model_config = ConfigDict(extra="forbid")
+        scale: float = Field(default=-1.0, gt=0)
+        spread: Literal["linear", "none"] = "diagonal"  # type: ignore[assignment]
+        ok: int = 3
+
+    with pytest.raises(PluginError) as err:
+        BackendRecord(name="x", kind="lp", factory=dict, options_model=BadDefaults)
+    assert str(err.value) == (
+        "lp backend 'x': options model BadDefaults has a default its own constraints refuse: "
+        "scale: input should be greater than 0 (got -1.0); spread: input should be 'linear' or "
+        "'none' (got 'diagonal')")
 
 
 def test_describe_lists_a_plugins_records_under_their_kind() -> None:

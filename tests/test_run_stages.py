@@ -308,6 +308,43 @@ def test_third_party_stage_from_yaml_is_called_and_observed() -> None:
     assert not prov.builtin
 
 
+class RaisingObserver:
+    """An observer with a bug: it breaks every run, whatever stages the run uses."""
+
+    def __init__(self, hook: str) -> None:
+        self.hook = hook
+
+    @hookimpl
+    def polarinterp_before_stage(self, stage, name, context) -> None:
+        if self.hook == "before" and stage == "splatter":
+            raise ValueError("observer exploded")
+
+    @hookimpl
+    def polarinterp_after_stage(self, stage, name, context, result, seconds) -> None:
+        if self.hook == "after":
+            {}["missing"]
+
+
+@pytest.mark.parametrize("hook, what", [("before", "ValueError: observer exploded"),
+                                        ("after", "KeyError: 'missing'")])  # fmt: skip
+def test_a_raising_observer_is_named(hook, what) -> None:
+    from polarinterp.errors import PluginError
+    from polarinterp.records import Provider
+    from polarinterp.registry import DISABLE_ENV
+
+    pm = get_plugin_manager(builtins=True, autoload=False)
+    pm.register_plugin(RaisingObserver(hook), name="spy",
+                       provider=Provider(plugin="spy", distribution="polarinterp-spy",
+                                         version="0.3", entry_point=True))  # fmt: skip
+    with pytest.raises(PluginError) as info:
+        run(ANNULUS, pm)
+    msg = str(info.value)
+    assert msg.startswith(f"polarinterp_{hook}_stage of polarinterp-spy 0.3 (entry point 'spy') "
+                          f"raised {what} (at tests/test_run_stages.py:")  # fmt: skip
+    assert f"{DISABLE_ENV}=polarinterp-spy" in msg and "\n" not in msg
+    assert isinstance(info.value.__cause__, ValueError | KeyError)
+
+
 def test_resolution_reports_missing_milp_capability(pm) -> None:
     from polarinterp.config import ConfigValidationError
 

@@ -70,6 +70,28 @@ class ShortSync(Synchronizer):
                                      status="feasible", solver="short")  # fmt: skip
 
 
+class OddSync(Synchronizer):
+    """Ones as ``z`` in the dtype of its option (or with a NaN)."""
+
+    name: ClassVar[str] = "odd-sync"
+    fault: ClassVar[str] = "real"
+
+    def synchronize(self, problem: SynchronizationProblem) -> Synchronization:
+        m = problem.C.shape[0]
+        z = {"real": np.ones(m), "int": np.ones(m, dtype=np.int64),
+             "nan": np.r_[np.ones(m - 1), np.nan] + 0j}[self.fault]  # fmt: skip
+        return Synchronization(z=z, objective=0.0, status="feasible", solver="odd")
+
+
+class NanMagnitudes(MagnitudeInterpolator):
+    name: ClassVar[str] = "nan-magnitudes"
+
+    def interpolate(self, mesh: Any, problem: MagnitudeProblem) -> MagnitudeSequence:
+        mags = np.ones((len(problem.times), mesh.n_faces))
+        mags[3, 17] = np.inf
+        return MagnitudeSequence(mags)
+
+
 class Raising(Synchronizer):
     name: ClassVar[str] = "raising"
 
@@ -87,7 +109,7 @@ class Refusing(Synchronizer):
 class BadStages:
     @hookimpl
     def polarinterp_register_stages(self):
-        for cls in (Short, Transposed, ShortSync, Raising, Refusing):
+        for cls in (Short, Transposed, ShortSync, OddSync, NanMagnitudes, Raising, Refusing):
             yield cls.record()
 
 
@@ -118,6 +140,24 @@ def test_a_wrongly_shaped_result_names_the_stage(pm, stage: str, name: str, mess
     f0, f1 = res.keyframes
     with pytest.raises(PluginError, match="expected"):
         interpolate(res.mesh, f0, f1, 6, stages={stage: name}, pm=pm)
+
+
+@pytest.mark.parametrize(("fault", "message"), [
+    ("real", "synchronizer 'odd-sync' (bad-stages) returned z of dtype float64, expected "
+     "complex numbers (complex128)"),
+    ("int", "returned z of dtype int64, expected complex numbers"),
+    ("nan", "synchronizer 'odd-sync' (bad-stages) returned z with (nan+0j) at (6,) (a bug of "
+     "that stage: its results are finite)"),
+])  # fmt: skip
+def test_a_wrong_dtype_or_a_non_finite_entry_names_the_stage(pm, monkeypatch, fault, message):
+    """Not a quiet wrong field (a real z ran to the end) nor the keyframe's fault (a NaN
+    was 'face 0: non-finite field', an InputError)."""
+    monkeypatch.setattr(OddSync, "fault", fault)
+    with pytest.raises(PluginError) as err:
+        _run(pm, synchronizer="odd-sync")
+    assert message in str(err.value)
+    with pytest.raises(PluginError, match=r"returned magnitudes with inf at \(3, 17\)"):
+        _run(pm, magnitude_interpolator="nan-magnitudes")
 
 
 def test_a_plugins_exception_is_a_plugin_error_with_its_cause(pm) -> None:
@@ -268,6 +308,45 @@ def test_a_third_party_backends_failures_name_the_backend() -> None:
     with pytest.raises(PluginError, match=rf"poisson backend 'flat': its factor's solve returned "
                                           rf"shape \({n_free},\) for right-hand sides of shape "
                                           rf"\({n_free}, 3\)"):  # fmt: skip
+        prepared.solve(case.B)
+
+
+@pytest.mark.parametrize(("fault", "message"), [
+    ("nan", r"poisson backend 'drifting': its factor's solve returned nan in row 4 \(of the "
+            r"free unknowns\), column 1"),
+    ("int", r"poisson backend 'drifting': its factor's solve returned dtype int64, expected "
+            r"float64"),
+])  # fmt: skip
+def test_a_third_party_factors_every_solution_is_numbers(fault, message) -> None:
+    """Its first solve is verified against the matrix; a later NaN or integer solution
+    (with status 'optimal') is named too, not blamed on the keyframes further on."""
+    import scipy.sparse.linalg as spla
+
+    from polarinterp.backend_kinds.poisson import PoissonSolver
+    from polarinterp.testing.problems import poisson_case
+
+    class _Drifting:
+        def __init__(self, A):
+            self.lu, self.calls = spla.splu(A.tocsc()), 0
+
+        def solve(self, B):
+            self.calls += 1
+            X = self.lu.solve(B)
+            if self.calls > 1:
+                X = X.astype(np.int64) if fault == "int" else np.where(X == X[4, 1], np.nan, X)
+            return X, _optimal(B, "drifting")
+
+    class Drifting(PoissonSolver):
+        name = "drifting"
+        capabilities = frozenset({"spd", "direct"})
+
+        def _factor(self, A, *, check_singular):
+            return _Drifting(A)
+
+    case = poisson_case(8, 3)
+    prepared = Drifting().prepare(case.A, pin=case.pin)
+    np.testing.assert_allclose(prepared.solve(case.B), case.X, atol=1e-10)
+    with pytest.raises(PluginError, match=message):
         prepared.solve(case.B)
 
 

@@ -42,8 +42,8 @@ from typing import TYPE_CHECKING, ClassVar
 import numpy as np
 import scipy.sparse as sp
 
-from polarinterp.backend_kinds.base import Backend, third_party_errors
-from polarinterp.errors import InputError
+from polarinterp.backend_kinds.base import Backend, is_builtin_code, third_party_errors
+from polarinterp.errors import InputError, PluginError
 from polarinterp.usage import note
 
 if TYPE_CHECKING:
@@ -264,7 +264,10 @@ class PreparedGeodesic(ABC):
         note("geodesic", self.solver, "distances")
         src = _as_index_array(sources, self.n_vertices, "sources")
         with third_party_errors(self, f"geodesic backend '{self.solver}'", "distances"):
-            return self._distances(src)
+            d = self._distances(src)
+        if not is_builtin_code(self):
+            d = self._checked(d, (self.n_vertices,), "distances")
+        return d
 
     def distance_matrix(
         self, sources: Sequence[int] | NDArray, targets: Sequence[int] | NDArray
@@ -274,7 +277,10 @@ class PreparedGeodesic(ABC):
         t = _as_index_array(targets, self.n_vertices, "targets")
         note("geodesic", self.solver, "distance_matrix")
         with third_party_errors(self, f"geodesic backend '{self.solver}'", "distance matrix"):
-            return self._distance_matrix(s, t)
+            D = self._distance_matrix(s, t)
+        if not is_builtin_code(self):
+            D = self._checked(D, (s.size, t.size), "distance matrix")
+        return D
 
     def path(self, source: int, target: int) -> NDArray[np.int64]:
         """Vertex path from ``source`` to ``target``.
@@ -291,7 +297,54 @@ class PreparedGeodesic(ABC):
         if s == t:
             return np.array([s], dtype=np.int64)
         with third_party_errors(self, f"geodesic backend '{self.solver}'", "path"):
-            return self._path(s, t)
+            p = self._path(s, t)
+        if not is_builtin_code(self):
+            p = self._checked_path(p, s, t)
+        return p
+
+    # -- what a third-party backend returns, checked (a built-in's is trusted) -----------
+    def _checked(self, d: object, shape: tuple[int, ...], what: str) -> NDArray[np.float64]:
+        """``d`` as float64 of ``shape`` with no NaN (``inf``: unreachable), or a
+        :class:`PluginError` naming the backend."""
+        label = f"geodesic backend '{self.solver}'"
+        a = np.asarray(d) if d is not None else None
+        if a is None or a.shape != shape:
+            got = "None" if a is None else f"shape {a.shape}"
+            raise PluginError(f"{label}: its {what} returned {got}, expected shape {shape}")
+        if not (np.issubdtype(a.dtype, np.floating) or np.issubdtype(a.dtype, np.integer)):
+            raise PluginError(f"{label}: its {what} returned dtype {a.dtype}, expected real "
+                              "numbers")  # fmt: skip
+        a = a.astype(np.float64, copy=False)
+        bad = np.isnan(a) | (a == -np.inf)
+        if bad.any():
+            at = np.unravel_index(int(np.argmax(bad)), shape)
+            raise PluginError(f"{label}: its {what} returned {a[at]} at {tuple(map(int, at))} "
+                              "(distances are numbers, inf where unreachable)")  # fmt: skip
+        return a
+
+    def _checked_path(self, p: object, source: int, target: int) -> NDArray[np.int64]:
+        """``p`` as an int64 vertex path ``source → target`` along mesh edges, or a
+        :class:`PluginError` naming the backend and what is wrong."""
+        label = f"geodesic backend '{self.solver}': its path {source} -> {target}"
+        a = np.asarray(p) if p is not None else None
+        if a is None or a.ndim != 1 or a.size < 2:
+            got = "None" if a is None else f"shape {a.shape}"
+            raise PluginError(f"{label} is {got}, expected vertex indices (k >= 2,)")
+        if not np.issubdtype(a.dtype, np.integer):
+            raise PluginError(f"{label} has dtype {a.dtype}, expected vertex indices")
+        a = a.astype(np.int64, copy=False)
+        if int(a[0]) != source or int(a[-1]) != target:
+            raise PluginError(f"{label} runs from {int(a[0])} to {int(a[-1])}")
+        if a.min() < 0 or a.max() >= self.n_vertices:
+            raise PluginError(f"{label} has a vertex out of range [0, {self.n_vertices})")
+        joined = np.asarray(self.graph[a[:-1], a[1:]]).ravel() > 0
+        if not joined.all():
+            k = int(np.argmin(joined))
+            raise PluginError(f"{label} steps from {int(a[k])} to {int(a[k + 1])}, which share "
+                              "no edge")  # fmt: skip
+        if np.unique(a).size != a.size:
+            raise PluginError(f"{label} visits a vertex twice")
+        return a
 
     @property
     def paths_from_fields(self) -> bool:

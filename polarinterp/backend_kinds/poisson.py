@@ -169,6 +169,20 @@ class _EmbeddedFactor:
         return self._unstack(X2, B.shape[1])
 
 
+def _check_plugin_solution(solver: str, X: NDArray) -> None:
+    """A third-party factor's solution is floating point (real or complex) and finite,
+    or a :class:`PluginError` naming the backend (an integer or NaN solution was blamed on
+    the keyframes or "the numerics" further on)."""
+    label = f"poisson backend '{solver}': its factor's solve returned"
+    if not np.issubdtype(X.dtype, np.inexact):
+        raise PluginError(f"{label} dtype {X.dtype}, expected float64 (or complex128)")
+    if not np.isfinite(X).all():
+        at = np.unravel_index(int(np.argmin(np.isfinite(X))), X.shape)
+        col = int(at[-1]) if X.ndim > 1 else 0
+        raise PluginError(f"{label} {X[at]} in row {int(at[0])} (of the free unknowns), "
+                          f"column {col}")  # fmt: skip
+
+
 class PreparedPoisson:
     """A system prepared by :meth:`PoissonSolver.prepare`; call :meth:`solve` many times.
 
@@ -203,6 +217,8 @@ class PreparedPoisson:
         #: the reduced matrix, kept until the first solve is checked against it (a
         #: third-party backend's: its claimed residuals are verified once)
         self._verify = verify
+        #: a third-party backend's factor: each solution is checked to be finite floats
+        self._plugin = not is_builtin_code(getattr(factor, "inner", factor))
         self.n = n
         self.dtype = dtype
         self.free = free
@@ -301,6 +317,8 @@ class PreparedPoisson:
                 f"poisson backend '{self.solver}': its factor's solve returned shape "
                 f"{np.shape(Xf)} for right-hand sides of shape {Bf.shape}"
             )
+        if self._plugin:  # a third-party factor's every solution: numbers, finite
+            _check_plugin_solution(self.solver, Xf)
         if self._verify is not None and info.status is SolveStatus.OPTIMAL:
             self._check_first(Xf, Bf, info)
         self.info = info

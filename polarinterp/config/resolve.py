@@ -336,10 +336,11 @@ def _check_plugins(issues: _Issues, pm: PolarInterpPluginManager, names: list[st
     for i, name in enumerate(names):
         failed = pm.failure(name)
         if failed is not None:
-            issues.add(("plugins", i), str(failed), "fix or reinstall it")
+            issues.add(("plugins", i), str(failed),
+                       None if failed.phase == "conflict" else "fix or reinstall it")
         elif name not in known and pm.disabled_as(name) is not None:
-            issues.add(("plugins", i), f"plugin '{name}' ({pm.disabled_as(name)}) is disabled by "
-                       f"{DISABLE_ENV}", f"remove it from {DISABLE_ENV}")  # fmt: skip
+            issues.add(("plugins", i), f"{pm.disabled_as(name)} is disabled by {DISABLE_ENV}",
+                       f"remove '{name}' from {DISABLE_ENV}")  # fmt: skip
         elif name not in known and pm.autoload_off_by_env:
             issues.add(("plugins", i), f"plugin '{name}' is not loaded: third-party plugins are "
                        f"off ({AUTOLOAD_ENV} is set)", f"unset {AUTOLOAD_ENV}")  # fmt: skip

@@ -2,8 +2,9 @@
 
 A stage may come from a plugin. The conformance kit (:mod:`polarinterp.testing`) checks
 one thoroughly, once; the runner checks every call cheaply — the arrays the glue reads
-have the shapes and dtype kinds the stage's interface promises (no pass over their
-entries) — so a wrong result is a :class:`~polarinterp.errors.PluginError` naming the
+have the shapes and dtype kinds the stage's interface promises, and a third-party
+stage's float and complex arrays are finite (one pass over them; a built-in stage's are
+not re-read) — so a wrong result is a :class:`~polarinterp.errors.PluginError` naming the
 stage, its implementation and its provider, instead of a traceback deep in the glue or,
 in the Python API, rows of uninitialised memory in the output.
 
@@ -29,7 +30,7 @@ generator_solver.solve      ``alpha``, integer ``indices (n1, 2g)``, ``n1`` of `
 detail_interpolator         ``psi_f (n1, |F|)`` (``interpolate``; ``n1`` the connection's
                             rows); a stream's ``frames(k0, k1)``: ``(k1 − k0, |F|)``
 reconstructor.reconstruct   ``vectors (n1, |F|)``, ``residual (n1,)``
-synchronizer.synchronize    ``z (m,)``, ``m`` the chain's size
+synchronizer.synchronize    complex ``z (m,)``, ``m`` the chain's size
 magnitude_interpolator      ``magnitudes (len(times), |F|)``
 ==========================  =================================================================
 """
@@ -45,12 +46,12 @@ from polarinterp.errors import PluginError, PolarInterpError
 
 __all__ = ["check_array", "check_result", "stage_failure"]
 
-#: ``(name, value, shape, kind)``: ``kind`` ``"i"`` integer, ``"f"`` numeric.
+#: ``(name, value, shape, kind)``: ``kind`` ``"i"`` integer, ``"f"`` numeric, ``"c"`` complex.
 _Item = tuple[str, Any, tuple[int, ...], str]
 
 
-def check_array(label: str, name: str, value: Any, shape: tuple[int, ...], kind: str = "f"
-                ) -> None:  # fmt: skip
+def check_array(label: str, name: str, value: Any, shape: tuple[int, ...], kind: str = "f",
+                finite: bool = False) -> None:  # fmt: skip
     """Raise :class:`PluginError` unless ``value`` is an array of ``shape`` and ``kind``.
 
     Parameters
@@ -61,8 +62,10 @@ def check_array(label: str, name: str, value: Any, shape: tuple[int, ...], kind:
         What it is (``"z"``, ``"frames(0, 8)"``).
     value : array_like
     shape : tuple of int
-    kind : {"f", "i"}
-        Numeric (any integer, real or complex dtype) or integer.
+    kind : {"f", "i", "c"}
+        Numeric (any integer, real or complex dtype), integer, or complex.
+    finite : bool
+        Also check every entry is finite (one pass; for a third-party stage's results).
     """
     a = np.asarray(value) if isinstance(value, np.ndarray) else _array(label, name, value)
     if a.shape != shape:
@@ -70,8 +73,15 @@ def check_array(label: str, name: str, value: Any, shape: tuple[int, ...], kind:
                           "(a bug of that stage; polarinterp.testing.check_plugin checks it)")
     if kind == "i" and a.size and not np.issubdtype(a.dtype, np.integer):
         raise PluginError(f"{label} returned {name} of dtype {a.dtype}, expected integers")
+    if kind == "c" and a.size and not np.issubdtype(a.dtype, np.complexfloating):
+        raise PluginError(f"{label} returned {name} of dtype {a.dtype}, expected complex "
+                          "numbers (complex128)")  # fmt: skip
     if a.size and not np.issubdtype(a.dtype, np.number):
         raise PluginError(f"{label} returned {name} of dtype {a.dtype}, expected numbers")
+    if finite and kind != "i" and a.size and not np.isfinite(a).all():
+        bad = np.unravel_index(int(np.argmin(np.isfinite(a))), a.shape)
+        raise PluginError(f"{label} returned {name} with {a[bad]} at {tuple(map(int, bad))} "
+                          "(a bug of that stage: its results are finite)")  # fmt: skip
 
 
 def _array(label: str, name: str, value: Any) -> np.ndarray:
@@ -141,7 +151,7 @@ def _reconstructor(args: tuple[Any, ...]) -> Iterator[tuple[str, tuple[int, ...]
 
 
 def _synchronizer(args: tuple[Any, ...]) -> Iterator[tuple[str, tuple[int, ...], str]]:
-    yield ("z", (int(args[0].C.shape[0]),), "f")
+    yield ("z", (int(args[0].C.shape[0]),), "c")
 
 
 def _magnitudes(args: tuple[Any, ...]) -> Iterator[tuple[str, tuple[int, ...], str]]:
@@ -162,9 +172,11 @@ _CONTRACTS: dict[tuple[str, str], Callable[[tuple[Any, ...]], Iterator[Any]]] = 
 }
 
 
-def check_result(label: str, kind: str, method: str, args: tuple[Any, ...], result: Any) -> None:
+def check_result(label: str, kind: str, method: str, args: tuple[Any, ...], result: Any,
+                 *, finite: bool = False) -> None:  # fmt: skip
     """Check a stage call's result against its interface (module table); other calls
-    (a stream's ``result()``, a plugin's own methods) pass unchecked.
+    (a stream's ``result()``, a plugin's own methods) pass unchecked. ``finite``: every
+    entry too (a third-party stage's; one pass over its arrays).
 
     Raises
     ------
@@ -177,7 +189,7 @@ def check_result(label: str, kind: str, method: str, args: tuple[Any, ...], resu
     if result is None:
         raise PluginError(f"{label} returned None from {method}()")
     for name, shape, dkind in contract(args):
-        check_array(label, name, _attr(label, result, name), shape, dkind)
+        check_array(label, name, _attr(label, result, name), shape, dkind, finite)
 
 
 def stage_failure(label: str, builtin: bool, err: BaseException) -> BaseException:

@@ -197,7 +197,8 @@ def frame_pass(
             else:
                 psi = call.run("detail_interpolator", stream.frames, k0, k1, segment=s)
                 check_array(call.label("detail_interpolator"), f"frames({k0}, {k1})", psi,
-                            (k1 - k0, nF))  # fmt: skip
+                            (k1 - k0, nF), finite=not call.builtin("detail_interpolator"),
+                            )  # fmt: skip
             rprob = ReconstructionProblem(N, g, psi, int(p0.anchor_face))
             rec = call("reconstructor", "reconstruct", mesh, rprob, segment=s, quiet=not whole)
             if whole:

@@ -127,6 +127,9 @@ def preflight_config(resolved: Any, pm: Any, meshes: dict[str, Any] | None = Non
         budget_from_env()  # as run_config does first
     except PolarInterpError as err:
         return [ConfigIssue(src, "", str(err))]
+    factories = _factory_issues(resolved, pm)
+    if factories:
+        return factories
     try:
         key = resolved.mesh.model_dump_json()
         mesh = meshes.get(key) if meshes is not None else None
@@ -153,4 +156,25 @@ def preflight_config(resolved: Any, pm: Any, meshes: dict[str, Any] | None = Non
                 issues.append(ConfigIssue(src, head, rest))
             else:
                 issues.append(ConfigIssue(src, key, msg))
+    return issues
+
+
+def _factory_issues(resolved: Any, pm: Any) -> list[Any]:
+    """The chosen stages' and their backends' factories, imported as ``run`` would build
+    them (a plugin's lazy target that does not exist fails here, not after the mesh)."""
+    from polarinterp.config.errors import ConfigIssue
+    from polarinterp.errors import PolarInterpError
+
+    wanted = {}
+    for kind, st in resolved.stages.items():
+        wanted[("stages", kind, st.name)] = None
+        for bk, b in resolved.stage_backends(kind).items():
+            wanted[("backends", bk, b.name)] = None
+    issues = []
+    for what, kind, name in wanted:
+        try:
+            rec = pm.stage(kind, name) if what == "stages" else pm.backend(kind, name)
+            rec.load_factory()
+        except PolarInterpError as err:
+            issues.append(ConfigIssue(resolved.source, f"{what}.{kind}", str(err)))
     return issues

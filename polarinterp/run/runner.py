@@ -104,11 +104,12 @@ class _Caller:
             with scope(kind):
                 result, seconds = self.pm.call_stage(kind, name, ctx, fn, *args)
         except BaseException as err:  # a plugin's bug is named; ours and interrupts pass
-            failure = stage_failure(label, self._builtin(kind), err)
+            failure = stage_failure(label, self.builtin(kind), err)
             if failure is err:
                 raise
             raise failure from err
-        check_result(label, kind, getattr(fn, "__name__", ""), args, result)
+        check_result(label, kind, getattr(fn, "__name__", ""), args, result,
+                     finite=not self.builtin(kind))  # fmt: skip
         rec = self.times.setdefault(kind, {"name": name, "seconds": 0.0, "calls": 0})
         rec["seconds"] += seconds
         rec["calls"] += 1
@@ -118,7 +119,8 @@ class _Caller:
             self.progress.stage_done(kind, name, segment, seconds)
         return result
 
-    def _builtin(self, kind: str) -> bool:
+    def builtin(self, kind: str) -> bool:
+        """Whether stage ``kind``'s implementation is polarinterp's own."""
         prov = self.providers.get(kind)
         return prov is None or bool(prov.builtin)
 
