@@ -90,14 +90,23 @@ def coerce_options(
 def options_problems(err: ValidationError, model: type[BaseModel]) -> str:
     """pydantic's errors of an options model in one line, option by option
     (``"scale: input should be greater than 0 (got -1.0)"``; no documentation links)."""
-    from polarinterp.config.errors import issues_from_validation_error
+    import difflib
 
-    issues = issues_from_validation_error(err, file=None, model=model, unknown_key_label="option")
-    return "; ".join(
-        (f"{i.path}: " if i.path else "") + i.message + (f" — {i.suggestion}" if i.suggestion
-                                                         else "")
-        for i in issues
-    )  # fmt: skip
+    parts = []
+    for e in err.errors(include_url=False):
+        where = ".".join(str(p) for p in e["loc"])
+        if e["type"] == "extra_forbidden":
+            key = str(e["loc"][-1]) if e["loc"] else "?"
+            close = difflib.get_close_matches(key, list(model.model_fields), n=1)
+            hint = f" (did you mean '{close[0]}'?)" if close else ""
+            parts.append(f"unknown option '{key}'{hint}; options: "
+                         f"{', '.join(model.model_fields) or 'none'}")  # fmt: skip
+            continue
+        msg = str(e["msg"]).removeprefix("Value error, ")
+        text = repr(e.get("input"))
+        got = f" (got {text if len(text) <= 60 else text[:59] + '…'})" if "input" in e else ""
+        parts.append(f"{where + ': ' if where else ''}{msg[:1].lower()}{msg[1:]}{got}")
+    return "; ".join(parts)
 
 
 def validate_config_options(model: type[BaseModel], options: Mapping[str, Any]) -> BaseModel:

@@ -700,3 +700,30 @@ def test_a_hook_argument_the_spec_lacks_is_said_plainly() -> None:
     assert pm.failed["r10"].error == (
         "hook polarinterp_before_stage takes argument(s) {'config'} its specification does not "
         "give (it gives: stage, name, context; see polarinterp.hookspecs)")
+
+
+def test_a_required_capability_no_backend_has_is_called_a_typo() -> None:
+    """Not "run-wide sdp backend 'scs' lacks 'complexx'", which blamed the built-in."""
+    from polarinterp.config import ConfigValidationError, parse_config, resolve
+    from polarinterp.testing.doubles import DoubleSync
+
+    rec = StageRecord(name="typo-sync", stage="synchronizer", factory=DoubleSync,
+                      backend_kind="sdp", required_capabilities={"complex_hermitan"})  # fmt: skip
+
+    class Typo:
+        @hookimpl
+        def polarinterp_register_stages(self):
+            return rec
+
+    pm = get_plugin_manager(autoload=False, plugins=[("typo", Typo())])
+    design = {"design": {"method": "smoothest"}}
+    for backends in ({}, {"sdp": "scs"}):
+        cfg = parse_config({"mesh": "icosphere", "N": 4, "frames": 2, "keyframes": [design] * 2,
+                            "stages": {"synchronizer": "typo-sync"}, "backends": backends},
+                           source="c.yaml")  # fmt: skip
+        with pytest.raises(ConfigValidationError) as err:
+            resolve(cfg, pm)
+        assert str(err.value).startswith("c.yaml: stages.synchronizer")  # (.backend if named)
+        assert (": synchronizer 'typo-sync' requires sdp capability "
+                "'complex_hermitan', which no registered sdp backend has (did you mean "
+                "'complex_hermitian'?): a typo in its required capabilities?") in str(err.value)

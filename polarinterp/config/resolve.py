@@ -114,6 +114,10 @@ def _resolve_backend(
         return None
     ok = True
     lacking = sorted(need - rec.capabilities)
+    unheard = _unheard_of(pm, kind, lacking, needed_by)
+    if unheard is not None:
+        issues.add(loc, unheard)
+        return None
     if lacking:
         capable = [
             r.name + ("" if r.available() else " (unavailable)")
@@ -171,8 +175,9 @@ def _default_backend(
             issues.add(loc, f"no available {what} (needed by {needed_by})",
                        f"install one — {hints}")
         else:
-            issues.add(loc, f"no registered {what} (needed by {needed_by})",
-                       "install a plugin that provides one" + _failed_note(pm))
+            unheard = _unheard_of(pm, kind, sorted(need), needed_by)
+            issues.add(loc, unheard or f"no registered {what} (needed by {needed_by})",
+                       None if unheard else "install a plugin that provides one" + _failed_note(pm))
         return None
     opts = issues.options((*loc, options_key), rec.options_model, options)
     return None if opts is None else _backend_out(rec, opts)
@@ -598,6 +603,10 @@ def _stage_backend(
     named = backends_cfg.choice(kind)
     if run_wide is not None and named is not None and named.name is not None:
         lacking = sorted(need - set(run_wide.capabilities))
+        unheard = _unheard_of(pm, kind, lacking, needed_by)
+        if unheard is not None:
+            issues.add(loc, unheard)
+            return None
         capable = [r.name for r in pm.backends(kind) if need <= r.capabilities]
         issues.add(
             loc,
@@ -609,6 +618,23 @@ def _stage_backend(
         return None
     return _default_backend(issues, pm, loc[:-1], kind, choice.backend_options,
                             options_key="backend_options", need=need, needed_by=needed_by)
+
+
+def _unheard_of(
+    pm: PolarInterpPluginManager, kind: str, lacking: list[str], needed_by: str
+) -> str | None:
+    """A required capability no registered backend of ``kind`` has at all: said as the
+    requiring stage's likely typo (not as the chosen backend's lack), or ``None``."""
+    known = sorted({c for r in pm.backends(kind) for c in r.capabilities})
+    unknown = [c for c in lacking if c not in known]
+    if not unknown:
+        return None
+    import difflib
+
+    close = difflib.get_close_matches(unknown[0], known, n=1)
+    hint = f" (did you mean '{close[0]}'?)" if close else ""
+    return (f"{needed_by} requires {kind} capability '{unknown[0]}', which no registered "
+            f"{kind} backend has{hint}: a typo in its required capabilities?")  # fmt: skip
 
 
 def load_resolved(
