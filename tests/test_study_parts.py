@@ -344,3 +344,71 @@ def test_a_server_that_never_answers_is_named_within_the_timeout(monkeypatch):
                                              r"scheduler within 2 s"):  # fmt: skip
             execute.open_client(f"tcp://127.0.0.1:{port}", None)
         assert time.perf_counter() - t0 < 20
+
+
+def _raised(exc: BaseException) -> BaseException:
+    try:
+        raise exc
+    except BaseException as err:
+        return err
+
+
+def test_a_failed_cells_detail_is_the_plugins_traceback() -> None:
+    """A plugin's exception named by polarinterp's error (its cause): the row shows the
+    plugin's frames, and the message points at error_detail, not at an environment
+    variable a study's workers never read."""
+    from polarinterp.errors import PluginError, SolverError
+    from polarinterp.run.contracts import stage_failure
+    from polarinterp.study.rows import failure_row
+
+    def plugin_code() -> None:
+        raise KeyError("config_path")
+
+    try:
+        plugin_code()
+    except KeyError as cause:
+        err = _raised(stage_failure("synchronizer 'x' (polarinterp-x 0.1)", False, cause))
+    assert isinstance(err, PluginError) and err.__cause__ is not None
+    row = failure_row(err)
+    assert row["error_type"] == "PluginError"
+    assert row["error_message"].endswith("(a bug of that plugin; error_detail shows where)")
+    assert "in plugin_code" in row["error_detail"] and "KeyError: 'config_path'" in row[
+        "error_detail"]  # fmt: skip
+    assert "error_detail" not in failure_row(_raised(SolverError("infeasible")))  # ours: no frames
+    row = failure_row(_raised(ZeroDivisionError("x")))  # not ours: its own frames
+    assert "ZeroDivisionError: x" in row["error_detail"]
+
+
+def test_a_runs_row_names_the_third_party_plugins_it_used() -> None:
+    from typing import ClassVar
+
+    import numpy as np
+
+    from polarinterp import hookimpl
+    from polarinterp.config.load import parse_config
+    from polarinterp.records import Provider
+    from polarinterp.registry import get_plugin_manager
+    from polarinterp.run import build_report, run_config
+    from polarinterp.stages import MagnitudeInterpolator, MagnitudeSequence
+    from polarinterp.study.rows import run_row
+
+    class Ones(MagnitudeInterpolator):
+        name: ClassVar[str] = "ones"
+
+        def interpolate(self, mesh, problem):
+            return MagnitudeSequence(np.ones((len(problem.times), mesh.n_faces)))
+
+    class Plugin:
+        @hookimpl
+        def polarinterp_register_stages(self):
+            yield Ones.record()
+
+    pm = get_plugin_manager(autoload=False)
+    pm.register_plugin(Plugin(), name="ones", provider=Provider(
+        plugin="ones", distribution="polarinterp-ones", version="0.2", entry_point="ones = x"))
+    design = {"design": {"method": "smoothest"}}
+    data = {"mesh": "icosphere:1", "N": 4, "frames": 2, "keyframes": [design] * 2}
+    for stages, want in (({}, ""), ({"magnitude_interpolator": "ones"}, "polarinterp-ones 0.2")):
+        cfg = parse_config(dict(data, stages=stages), source="t")
+        row = run_row(build_report(run_config(cfg, pm=pm, baseline=False)))
+        assert row["plugins"] == want

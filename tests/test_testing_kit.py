@@ -165,6 +165,27 @@ def test_catches_class_contract_violations(tmp_path, monkeypatch) -> None:
     with pytest.raises(ConformanceError, match="find_spec"):
         check_backend_class(Importing)
 
+    class Licensed(NoForbid):  # an override the registry would never consult
+        Options = _GoodOptions
+
+        @classmethod
+        def available(cls) -> bool:
+            return False
+
+    with pytest.raises(ConformanceError, match=r"an override of available\(\) is never consulted"):
+        check_backend_class(Licensed)
+
+    class ImportsMissing(Licensed):
+        @classmethod
+        def available(cls) -> bool:
+            import polarinterp_kit_absent  # noqa: F401
+
+            return True
+
+    with pytest.raises(ConformanceError, match=r"raised ModuleNotFoundError: No module named "
+                                               r"'polarinterp_kit_absent' \(they are inherited"):
+        check_backend_class(ImportsMissing)
+
 
 class _FractionalMatcher(Matcher):
     name = "fractional"

@@ -108,6 +108,17 @@ def _statuses(segments: list[dict[str, Any]]) -> dict[str, Any]:
     return out
 
 
+def _third_party(report: dict[str, Any]) -> str:
+    """``"polarinterp-probe 0.1.0"``: the third-party distributions (or plugin names) the
+    run used, with their versions, comma-separated ("" when only built-ins)."""
+    out = []
+    for p in (report.get("plugins") or {}).get("providers", []):
+        if not p.get("builtin"):
+            who = p.get("distribution") or p.get("plugin") or "?"
+            out.append(f"{who} {p['version']}" if p.get("version") else who)
+    return ", ".join(sorted(set(out)))
+
+
 def run_row(report: dict[str, Any]) -> dict[str, Any]:
     """The columns a successful run contributes, from :func:`polarinterp.run.build_report`.
 
@@ -131,6 +142,7 @@ def run_row(report: dict[str, Any]) -> dict[str, Any]:
         "run_id": report["run_id"],
         "fingerprint_run": report["fingerprint"],
         "pipeline": report["pipeline"],
+        "plugins": _third_party(report),
         "mesh_source": mesh["source"],
         "n_vertices": mesh["n_vertices"],
         "n_faces": mesh["n_faces"],
@@ -180,18 +192,28 @@ def run_row(report: dict[str, Any]) -> dict[str, Any]:
     return row
 
 
+#: What a plugin's error says to see its traceback on the command line, and what it
+#: says in a study's results instead.
+_TRACEBACK_HINT = ("POLARINTERP_TRACEBACK=1 shows where", "error_detail shows where")
+
+
 def failure_row(err: BaseException, status: str = "error") -> dict[str, Any]:
     """The columns of a failed run: ``status``, ``error_type``, ``error_message``
-    (and, for errors that are not polarinterp's own, the last frames of the traceback
-    in ``error_detail``)."""
+    and, for errors that are not polarinterp's own — or polarinterp's naming a plugin's
+    exception (its ``__cause__``) —, the last frames of that traceback in
+    ``error_detail``."""
     msg = str(err).strip() or type(err).__name__
     row: dict[str, Any] = {
         "status": status,
         "error_type": type(err).__name__,
-        "error_message": msg[:2000],
+        "error_message": msg.replace(*_TRACEBACK_HINT)[:2000],
     }
-    if not isinstance(err, PolarInterpError) and err.__traceback__ is not None:
-        tb = traceback.format_exception(type(err), err, err.__traceback__)
+    shown: BaseException | None = err
+    if isinstance(err, PolarInterpError):
+        cause = err.__cause__
+        shown = cause if cause is not None and not isinstance(cause, PolarInterpError) else None
+    if shown is not None and shown.__traceback__ is not None:
+        tb = traceback.format_exception(type(shown), shown, shown.__traceback__)
         row["error_detail"] = "".join(tb[-3:])[-2000:]
     return row
 

@@ -84,10 +84,19 @@ def check_backend_class(cls: type) -> None:
     _require(cls.extra is None or isinstance(cls.extra, str), f"{what}: extra must be str or None")
     _check_options_model(what, cls.Options)
     not_loaded = [m for m in cls.requires if m not in sys.modules]
-    available = cls.available()
-    missing = cls.missing_modules()
+    try:
+        available = cls.available()
+        missing = cls.missing_modules()
+    except Exception as err:  # e.g. an override importing a module that is not there
+        raise ConformanceError(
+            f"{what}: available() / missing_modules() raised {type(err).__name__}: {err} "
+            "(they are inherited: availability comes from requires, checked without "
+            "importing; do not override them)"
+        ) from err
     _require(isinstance(missing, tuple), f"{what}: missing_modules() must return a tuple")
-    _require(available == (not missing), f"{what}: available() disagrees with missing_modules()")
+    _require(available == (not missing),
+             f"{what}: available() disagrees with missing_modules() (availability comes from "
+             "requires alone; an override of available() is never consulted)")  # fmt: skip
     _require(set(missing) <= set(cls.requires),
              f"{what}: missing_modules() names modules outside requires")
     imported = [m for m in not_loaded if m in sys.modules]
