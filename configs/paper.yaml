@@ -13,7 +13,7 @@ keyframes:
   - design: {method: prescribed, singularities: [], boundary_indices: [0, 0]}
 stages:
   matcher: milp                    # lp backend with the "milp" capability (highs-milp)
-  splatter: {name: geodesic, options: {spread: false, sub_edge: false, pace: arc, loop_times: [0.25, 0.75]}}
+  splatter: {name: geodesic, options: {spread: false, sub_edge: false, pace: arc, lanes: false, loop_times: [0.25, 0.75]}}
   boundary_optimizer: {name: cg, options: {tol: 1.0e-16, precondition: true}}
   generator_solver: greedy
   detail_interpolator: {name: cg, options: {legalize: false}}

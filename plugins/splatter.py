@@ -106,6 +106,14 @@ class GeodesicSplatterOptions(BaseModel):
         ``±1`` pair per unit that travels once around the handle and annihilates, so the
         field stays continuous (more total variation, and on meshes crowded with
         singularities the legalisation may need long or fail).
+    lanes : bool, default True
+        A transfer to or from a boundary loop whose units could not stay together on its
+        path (:func:`stack_infeasible` at a path vertex) travels in lanes: one path per
+        unit, from (to) loop vertices :data:`LANE_SPACING` apart around the shortest
+        connection, so each unit moves on its own, between vertices too, instead of as a
+        stack spread anew every frame (which hopped: a ``−4/4`` leaving an annulus's loop
+        turned the field 30× the median step in one step at ``n = 40``). ``False``: one
+        path per plan entry (the paper).
     """
 
     model_config = ConfigDict(extra="forbid")
@@ -115,6 +123,7 @@ class GeodesicSplatterOptions(BaseModel):
     sub_edge: bool = True
     pace: Literal["field", "arc"] = "field"
     generator_changes: Literal["jump", "pair"] = "jump"
+    lanes: bool = True
 
     @model_validator(mode="after")
     def _order(self) -> GeodesicSplatterOptions:
@@ -171,6 +180,7 @@ class GeodesicSplatter(Splatter):
             generator_indices=_generator_ends(problem),
             generator_changes=self.options.generator_changes,
             N=int(problem.N),
+            lanes=self.options.lanes,
         )
         return CurvatureSchedule(
             times=times.copy(),
@@ -179,6 +189,7 @@ class GeodesicSplatter(Splatter):
             paths=out.paths,
             sub_edge=out.sub_edge,
             pace=out.pace,
+            plan_paths=out.plan_paths,
         )
 
 
@@ -212,6 +223,7 @@ def splat(
     generator_indices: tuple[np.ndarray, np.ndarray] | None = None,
     generator_changes: str = "jump",
     N: int | None = None,
+    lanes: bool = False,
 ) -> CurvatureSchedule:
     """Place the matched indices at every frame (§6.1–6.2).
 
@@ -256,7 +268,11 @@ def splat(
         generator change continuous (frames ``1..n−1``; their half-loops follow the
         transfers in ``paths``).
     N : int, optional
-        Symmetry order (``spread="auto"``).
+        Symmetry order (``spread="auto"``, ``lanes``).
+    lanes : bool
+        A transfer with a loop end whose units no vertex of its path could hold together
+        goes in lanes, one path per unit (:func:`_lanes`; needs ``N``). Off by default
+        (the paper).
 
     Returns
     -------
@@ -300,8 +316,11 @@ def splat(
             paths.append(np.zeros(0, dtype=np.int64))
             continue
         path = np.asarray(sg.path(a, b), dtype=np.int64)
-        paths.append(path)
-        moving.append((a, b, amount, path))
+        split = _lanes(mesh, sg, a, b, amount, path, N) if lanes and N is not None else None
+        for p, units in split or [(path, amount)]:
+            paths.append(p)
+            moving.append((a, b, units, p))
+    plan_paths = len(paths)
     measures, used = _path_measures(mesh, [m[3] for m in moving], pace, n)
     for (a, b, amount, path), s in zip(moving, measures, strict=True):
         _place(mesh, times, a, b, amount, path, s, lt, vertex, budget, flows)
@@ -345,7 +364,74 @@ def splat(
         paths=tuple(paths),
         sub_edge=flow,
         pace=used,
+        plan_paths=plan_paths,
     )
+
+
+#: Loop vertices between the ends of neighbouring lanes (:func:`_lanes`): their units'
+#: closed one-rings stay apart along parallel paths (a loop too short for every lane at
+#: this spacing shares its length evenly).
+LANE_SPACING = 4
+
+
+def _lanes(
+    mesh: TriMesh, sg: SiteGeodesics, a: Site, b: Site, amount: int, path: np.ndarray,
+    N: int,
+) -> list[tuple[np.ndarray, int]] | None:  # fmt: skip
+    """One path per unit for a transfer with a loop end that cannot travel as a stack.
+
+    ``None`` (one path) unless ``|amount| > 1``, ``a`` or ``b`` is a loop, and some
+    interior vertex of ``path`` could not hold the ``amount`` units together
+    (:func:`stack_infeasible`). Else the loop end's vertex on ``path`` is the middle of
+    ``L = min(|amount|, loop size)`` loop vertices :data:`LANE_SPACING` apart (a short loop
+    shares its length evenly), and lane ``j`` runs from (to) the ``j``-th of them — on
+    both loops of a loop → loop transfer, paired in the orientation whose paired ends are
+    nearer — carrying ``|amount| / L`` units (the first ``|amount| mod L`` lanes one
+    more).
+
+    Returns
+    -------
+    list of (path, units) or None
+        Vertex paths (as :meth:`SiteGeodesics.path`) and signed unit counts summing to
+        ``amount``.
+    """
+    k = abs(int(amount))
+    if k < 2 or (a[0] != "loop" and b[0] != "loop"):
+        return None
+    inner = path[mesh.interior_vertices[path]]
+    if inner.size == 0:
+        return None
+    I = np.zeros(mesh.n_vertices, dtype=np.int64)
+    I[inner] = amount
+    if not stack_infeasible(mesh, N, I).any():
+        return None  # the stack is legal all along: it travels as one singularity
+
+    def ends(site: Site, at: int, count: int) -> np.ndarray | None:
+        if site[0] != "loop":
+            return None
+        cycle = np.asarray(mesh.boundary_loops[site[1]], dtype=np.int64)
+        i0 = int(np.flatnonzero(cycle == at)[0])
+        step = max(1, min(LANE_SPACING, cycle.size // count))
+        offsets = np.floor((np.arange(count) - (count - 1) / 2) * step + 0.5).astype(np.int64)
+        return cycle[(i0 + offsets) % cycle.size]
+
+    sizes = [len(mesh.boundary_loops[x[1]]) for x in (a, b) if x[0] == "loop"]
+    lanes = min(k, *sizes)
+    ea, eb = ends(a, int(path[0]), lanes), ends(b, int(path[-1]), lanes)
+    if ea is not None and eb is not None:
+        V = mesh.V
+        if np.linalg.norm(V[ea] - V[eb[::-1]], axis=1).sum() < np.linalg.norm(
+            V[ea] - V[eb], axis=1
+        ).sum():
+            eb = eb[::-1]
+    sign = 1 if amount > 0 else -1
+    out = []
+    for j in range(lanes):
+        start = ("vertex", int(ea[j])) if ea is not None else a
+        end = ("vertex", int(eb[j])) if eb is not None else b
+        p = path if start == a and end == b else np.asarray(sg.path(start, end), dtype=np.int64)
+        out.append((p, sign * (k // lanes + (1 if j < k % lanes else 0))))
+    return out
 
 
 #: In ``pace: field``, no edge counts for less than this share of its path's mean

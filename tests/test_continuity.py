@@ -375,6 +375,22 @@ def test_temporal_metrics_of_known_sequences() -> None:
         "total_variation_lower_bound"
     ] == pytest.approx(1.2)
     assert spike_ratio([]) == (1.0, None) and spike_ratio([0.0, 0.0, 1.0])[0] == np.inf
+    assert spike_ratio([1e-16, 4e-15, 2e-16]) == (1.0, 1)  # rounding over rounding: constant
+
+
+@pytest.mark.parametrize("mesh", ["icosphere:3", "torus", "annulus"])
+def test_identical_keyframes_are_a_constant_sequence_without_a_warning(mesh) -> None:
+    """The same smoothest field twice: steps of 1e-16 to 1e-15 rad had given spike ratios
+    of ~2000 (and inf on the annulus) and the warning 'not continuous in time'."""
+    from polarinterp.run import build_report, run_config
+
+    design = {"design": {"method": "smoothest"}}
+    cfg = parse_config({"mesh": mesh, "N": 4, "frames": 8, "keyframes": [design] * 2},
+                       source="t")  # fmt: skip
+    rep = build_report(run_config(cfg, baseline=False))
+    m = rep["metrics"]
+    assert m["total_variation"] < 1e-11 and m["spike_ratio"] == 1.0
+    assert not any("continuous" in w for w in rep["warnings"])
 
 
 # ---------------------------------------------------------------- the reported cases
@@ -658,3 +674,88 @@ def test_field_of_a_frame_has_the_prescribed_generator_indices(torus) -> None:
         np.testing.assert_array_equal(got.generator, res.generator_indices[k])
     J = res.generator_indices - seg.stages["crossings"]
     assert np.count_nonzero(np.diff(J, axis=0)) == len(res.metrics["forced_generator_changes"])
+
+
+# ------------------------------------------------- index between loops: lanes, chords
+def _between_loops(mesh, N, b0, b1, n, **options):
+    from polarinterp.run import evaluate, interpolate
+
+    f0 = design_from_indices(mesh, N, {}, boundary=b0).field
+    f1 = design_from_indices(mesh, N, {}, boundary=b1).field
+    res = interpolate(mesh, f0, f1, n, stages={"splatter": {"name": "geodesic",
+                                                            "options": options}})  # fmt: skip
+    return res, evaluate(res)
+
+
+def test_a_stack_leaving_a_loop_travels_in_lanes() -> None:
+    """A −4/4 (index −1) from an annulus's inner loop to its outer one: no vertex holds
+    it, so it was spread anew every frame and hopped (spike ratio 26 at n = 20, 30 at 40,
+    55 at 80); in lanes each unit moves on its own path, between vertices too."""
+    from polarinterp.mesh.generate import annulus
+
+    mesh = TriMesh(*annulus())
+    runs = {n: _between_loops(mesh, 4, [4, -4], [0, 0], n) for n in (20, 40)}
+    for _, m in runs.values():
+        assert m["singularities_match"] and m["index_theorem"]
+    r20, r40 = runs[20][1], runs[40][1]
+    assert r40["spike_ratio"] < 1.1 * r20["spike_ratio"]  # bounded as n grows
+    assert abs(r40["total_variation"] - r20["total_variation"]) < 0.03 * r20["total_variation"]
+    # the 4 units go from 4 distinct vertices of one loop to 4 of the other
+    res = runs[40][0]
+    paths = [p for p in res.segments[0].stages["splatter"].paths if len(p)]
+    assert len(paths) == 4
+    loops = mesh.topology.vertex_loop
+    assert len({int(p[0]) for p in paths}) == 4 and len({int(p[-1]) for p in paths}) == 4
+    assert {int(loops[p[0]]) for p in paths} | {int(loops[p[-1]]) for p in paths} == {0, 1}
+    from polarinterp.run import build_report
+
+    splat = build_report(res)["statuses"][0]["splatter"]
+    assert (splat["paths"], splat["lane_paths"], splat["pair_paths"]) == (5, 3, 0)  # +1 empty:
+    # the loop keeping the rest of its index (a loop → same loop entry)
+    # the spike left is the paper's loop timing (the units wait in the budgets for a
+    # quarter of the time each way): travelling all the time, the pace is even
+    _, even = _between_loops(mesh, 4, [4, -4], [0, 0], 40, loop_times=None)
+    assert even["spike_ratio"] < 1.5
+    # one path per plan entry (the paper), the stack spread every frame: the hops
+    _, old = _between_loops(mesh, 4, [4, -4], [0, 0], 40, lanes=False)
+    assert old["spike_ratio"] > 3 * r40["spike_ratio"]
+
+
+def test_lanes_find_room_where_spreading_found_none() -> None:
+    """A two-ring annulus: every interior vertex touches a loop, so a spread −4/4 found no
+    free vertex and stayed a stack principal matching cannot see (frames mismatched)."""
+    from polarinterp.mesh.generate import annulus
+
+    mesh = TriMesh(*annulus(rings=2, segments=32))
+    assert not _between_loops(mesh, 4, [4, -4], [0, 0], 20, lanes=False)[1][
+        "singularities_match"]  # fmt: skip
+    assert _between_loops(mesh, 4, [4, -4], [0, 0], 20)[1]["singularities_match"]
+
+
+def _two_holes_one_edge_apart():
+    from polarinterp.testing.problems import flat_grid_mesh
+
+    V, F = flat_grid_mesh(11)
+    c = V[F].mean(axis=1) * 10
+    cell = np.floor(c[:, 0]).astype(int), np.floor(c[:, 1]).astype(int)
+    keep = ~(((cell[0] == 3) | (cell[0] == 5)) & (cell[1] == 5))
+    F = F[keep]
+    used = np.unique(F)
+    remap = np.full(len(V), -1)
+    remap[used] = np.arange(used.size)
+    return TriMesh(V[used], remap[F])
+
+
+def test_index_crossing_a_chord_between_two_loops_moves_continuously() -> None:
+    """Two holes one cell apart: edges joining them (chords) carry the unit's sub-edge
+    flow too, so eq. 6 moves the index between the two budgets continuously (it moved in
+    one frame: spike ratio 6 at n = 10, 24 at 40)."""
+    mesh = _two_holes_one_edge_apart()
+    loops = mesh.topology.vertex_loop
+    E = mesh.topology.edges
+    chord = (loops[E[:, 0]] >= 0) & (loops[E[:, 1]] >= 0) & (loops[E[:, 0]] != loops[E[:, 1]])
+    assert chord.any() and mesh.n_boundary_loops == 3
+    for n in (10, 40):
+        _, m = _between_loops(mesh, 1, {1: 1, 2: 0}, {1: 0, 2: 1}, n)
+        assert m["singularities_match"] and m["spike_ratio"] < 2.0, (n, m["spike_ratio"])
+        assert abs(m["total_variation"] - 0.57) < 0.03

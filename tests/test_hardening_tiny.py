@@ -109,6 +109,25 @@ def test_polar_run_without_interior_vertex_is_refused(tmp_path: Path, name: str,
     assert sorted(p.name for p in tmp_path.iterdir()) == sorted([mesh.name, cfg.name])
 
 
+@pytest.mark.parametrize("name", ["tri", "two", "strip", "annulus"])
+def test_the_python_api_refuses_them_too(tmp_path: Path, name: str) -> None:
+    """Not a LinAlgError from eq. 6 (a one-ring annulus), nor empty-mean warnings."""
+    from polarinterp.errors import InputError
+    from polarinterp.mesh.generate import annulus
+    from polarinterp.run import interpolate
+
+    if name == "annulus":  # every vertex on one of the two loops
+        m = TriMesh(*annulus(rings=1, segments=32))
+        f = design_from_indices(m, 1, {}, boundary=[1, -1]).field
+    else:
+        path = tmp_path / f"{name}.obj"
+        path.write_text(MESHES[name])
+        m = TriMesh.from_file(path)
+        f = design_smoothest(m, 1)
+    with pytest.raises(InputError, match="the polar pipeline needs at least one interior vertex"):
+        interpolate(m, f, f, 4)
+
+
 def test_linear_run_and_fan_run_work_on_tiny_meshes(tmp_path: Path) -> None:
     tri = tmp_path / "tri.obj"
     tri.write_text(TRI)

@@ -85,7 +85,7 @@ def interpolate(
     ConfigValidationError
         A stage/backend name or option that does not resolve.
     InputError
-        Different N, fields of another mesh, ``n < 1``.
+        Different N, fields of another mesh, ``n < 1``, a mesh without an interior vertex.
     TopologyError
         Keyframe indices that break the index theorem.
     """
@@ -171,7 +171,9 @@ def interpolate_keyframes(
         raise InputError(f"key times must be {nseg + 1} strictly increasing finite numbers, got "
                          f"{times!r}")  # fmt: skip
     from polarinterp.run.memory import check_run_memory
+    from polarinterp.run.preflight import check_interior
 
+    check_interior(mesh)  # as polarinterp run's preflight
     check_run_memory(mesh.n_vertices, mesh.n_faces, 2 * mesh.genus, sum(ns) + 1,
                      int(fields[0].N) if len(fields) else 1,
                      segments=ns)  # the frames stay in memory; eq. 9 per segment

@@ -158,20 +158,28 @@ def _temporal(
     }
 
 
-def spike_ratio(steps: Sequence[float] | np.ndarray) -> tuple[float, int | None]:
-    """``(max / median, argmax)`` of per-step changes ``s_k``.
+#: A step whose mean per-face change is below this (radians) changes nothing: the
+#: frames' rounding (angles read back by ``atan2``, ~1e-15 rad a face) is far below it,
+#: and no field is drawn, compared or exported finer (identical keyframes gave steps of
+#: 1e-16 – 1e-15 rad and spike ratios of ~2000 from rounding over rounding).
+CONSTANT_STEP = 1e-12
 
-    ``(1, None)`` without steps, ``(1, k)`` when no step changes anything, ``inf`` when
-    the median step is 0 but the largest is not.
+
+def spike_ratio(steps: Sequence[float] | np.ndarray) -> tuple[float, int | None]:
+    """``(max / median, argmax)`` of per-step changes ``s_k`` (radians).
+
+    ``(1, None)`` without steps, ``(1, k)`` when no step changes anything (every
+    ``s_k ≤`` :data:`CONSTANT_STEP`), ``inf`` when the median step changes nothing but the
+    largest does.
     """
     s = np.asarray(steps, dtype=float)
     if s.size == 0:
         return 1.0, None
     top, med = float(s.max()), float(np.median(s))
     k = int(np.argmax(s))
-    if top <= 1e-15:
+    if top <= CONSTANT_STEP:
         return 1.0, k
-    return (top / med if med > 0.0 else float("inf")), k
+    return (top / med if med > CONSTANT_STEP else float("inf")), k
 
 
 class FrameMetrics:

@@ -28,7 +28,7 @@ from typing import Any
 from polarinterp.errors import InputError
 from polarinterp.run.memory import MemoryEstimate, check_run_memory
 
-__all__ = ["preflight_config", "preflight_run"]
+__all__ = ["check_interior", "preflight_config", "preflight_run"]
 
 
 def preflight_run(
@@ -54,12 +54,8 @@ def preflight_run(
     ResourceError
         The estimated peak memory exceeds the available memory.
     """
-    if resolved.pipeline == "polar" and not bool(mesh.interior_vertices.any()):
-        raise InputError(
-            f"{mesh.source or 'mesh'}: every one of its {mesh.n_vertices} vertices is on the "
-            "boundary; the polar pipeline needs at least one interior vertex (its vertex "
-            "potential and singularities live there) — use a finer mesh, or pipeline: linear"
-        )
+    if resolved.pipeline == "polar":
+        check_interior(mesh)
     keys = [k.frame_index for k in resolved.keyframes]
     polar = resolved.pipeline == "polar"
     segments = [b - a for a, b in itertools.pairwise(keys)] if polar else []
@@ -67,6 +63,23 @@ def preflight_run(
         mesh.n_vertices, mesh.n_faces, 2 * mesh.genus, resolved.frames, resolved.N,
         streamed=frames != "memory", block=block, segments=segments,
     )
+
+
+def check_interior(mesh: Any) -> None:
+    """Refuse, for the polar pipeline, a mesh without an interior vertex (a run's
+    preflight and the Python API's :func:`~polarinterp.run.interpolate` alike).
+
+    Raises
+    ------
+    InputError
+        Every vertex is on the boundary.
+    """
+    if not bool(mesh.interior_vertices.any()):
+        raise InputError(
+            f"{mesh.source or 'mesh'}: every one of its {mesh.n_vertices} vertices is on the "
+            "boundary; the polar pipeline needs at least one interior vertex (its vertex "
+            "potential and singularities live there) — use a finer mesh, or pipeline: linear"
+        )
 
 
 def _check_design(mesh: Any, design: dict[str, Any], N: int, where: str) -> None:

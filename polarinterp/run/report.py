@@ -311,8 +311,10 @@ def stage_statuses(
         "splatter": {
             "paths": len(sched.paths),
             "path_vertices": int(sum(len(p) for p in sched.paths)),
-            # paths beyond one per plan entry: the handle pairs' half-loops
-            "pair_paths": max(len(sched.paths) - int(np.count_nonzero(mt.plan)), 0),
+            # paths beyond the plan entries' (one each, or one per lane): the handle
+            # pairs' half-loops; the plan entries' beyond one each: their lanes
+            "pair_paths": max(len(sched.paths) - _plan_paths(sched, mt), 0),
+            "lane_paths": max(_plan_paths(sched, mt) - int(np.count_nonzero(mt.plan)), 0),
             "pace": getattr(sched, "pace", None),  # what the units covered evenly
         },
         "boundary_optimizer": {
@@ -353,3 +355,9 @@ def stage_statuses(
                 first + int(k) for k in legal["sub_edge_dropped"]
             ]
     return out
+
+
+def _plan_paths(sched: Any, matching: Any) -> int:
+    """How many of the schedule's paths are the plan entries' (one each unless lanes)."""
+    k = getattr(sched, "plan_paths", None)
+    return int(np.count_nonzero(matching.plan)) if k is None else int(k)

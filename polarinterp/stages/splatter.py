@@ -78,15 +78,19 @@ class CurvatureSchedule:
     boundary_budget : ndarray of int64, shape (n+1, n_loops)
         :math:`I_b^{t_k}` with :math:`r_b^{t_k} = 2\pi I_b^{t_k}/N`.
     paths : tuple of ndarray of int64
-        The vertex path of each nonzero plan entry (row-major order), for viewers; then
-        the half-loops of any index the splatter added itself (the ``±1`` handle pairs
-        of ``generator_changes: pair``, two paths per pair).
+        The vertex path of each nonzero plan entry (row-major order; an entry whose
+        units travel in lanes, one path per lane), for viewers; then the half-loops of
+        any index the splatter added itself (the ``±1`` handle pairs of
+        ``generator_changes: pair``, two paths per pair).
     sub_edge : sparse matrix, shape (n+1, |E|), optional
         Where the travelling indices are between vertices: per frame and edge, index
         numerators times the signed fraction of the edge (canonical direction) from a
         unit's snapped vertex to its exact position (``|fraction| ≤ 1/2``). The runner
         turns it into detail offsets that move the field continuously between snaps
         (:func:`polarinterp.numerics.subedge.detail_offsets`); ``None``: snapped only.
+    plan_paths : int, optional
+        How many of ``paths`` are the plan entries' (the rest: index the splatter added);
+        ``None``: one per nonzero plan entry.
     pace : str, optional
         What the travelling units covered at constant speed, if the implementation says
         (``geodesic``: ``"field"``, ``"arc"``, or ``"mixed"`` when its handle pairs went
@@ -99,6 +103,7 @@ class CurvatureSchedule:
     paths: tuple[NDArray[np.int64], ...] = ()
     sub_edge: sp.csr_matrix | None = None
     pace: str | None = None
+    plan_paths: int | None = None
 
 
 class Splatter(Stage):

@@ -277,7 +277,7 @@ def check_splatter(stage: Any, *, heuristic: bool | None = None) -> None:
     ``boundary_budget (n+1, n_loops)``; frames 0 and n equal the keyframes' vertex and
     loop indices; every frame satisfies the index theorem ``Σ I_v + Σ I_b = Nχ``; no index
     on a boundary vertex; every path is a vertex path along mesh edges, at most one per
-    nonzero plan entry.
+    travelling unit (a plan entry's units may travel in lanes).
     """
     what = _what(stage, "splatter")
     for name in CASES:
@@ -303,8 +303,8 @@ def check_splatter(stage: Any, *, heuristic: bool | None = None) -> None:
         _require(not np.any(vi[:, ~mesh.interior_vertices]),
                  f"{what}: an index sits on a boundary vertex ({where})")
         edges = _edges(mesh)
-        _require(len(res.paths) <= int(np.count_nonzero(prob.plan)),
-                 f"{what}: more paths than nonzero plan entries ({where})")
+        _require(len(res.paths) <= int(np.abs(prob.plan).sum()),
+                 f"{what}: more paths than travelling units ({where})")
         for p in res.paths:
             p = np.asarray(p)
             _require(p.ndim == 1 and (p.size == 0 or np.issubdtype(p.dtype, np.integer)),

@@ -16,6 +16,8 @@ from polarinterp_template.stage import TemplateMatcher
 def test_plugin_conforms() -> None:
     """Every record the plugin registers, and the numerical checks of each."""
     counts = check_plugin(plugin)
+    # what the plugin registers today: a record added (another backend, stage or mesh)
+    # raises these counts ("numerical": one numerical check per backend and stage)
     assert counts == {"backends": 1, "stages": 1, "meshes": 0, "numerical": 2}
 
 
