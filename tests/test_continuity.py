@@ -759,3 +759,34 @@ def test_index_crossing_a_chord_between_two_loops_moves_continuously() -> None:
         _, m = _between_loops(mesh, 1, {1: 1, 2: 0}, {1: 0, 2: 1}, n)
         assert m["singularities_match"] and m["spike_ratio"] < 2.0, (n, m["spike_ratio"])
         assert abs(m["total_variation"] - 0.57) < 0.03
+
+
+def test_eq9_leaves_the_forced_step_out_so_the_total_variation_converges() -> None:
+    """A genus-1 surface with two holes, N = 2, keyframes whose generator indices differ
+    by more than the crossings explain: the chain synchroniser spread the rotation the
+    forced jump leaves over every other step, more of it the more frames (total
+    variation 1.56, 1.69, 1.88, 2.29 at n = 10, 40, 160, 640). Cut at the forced step,
+    it converges (1.57, 1.69, 1.72, 1.73)."""
+    from polarinterp.mesh.generate import torus
+    from polarinterp.run import evaluate, interpolate
+
+    V, F = torus(nu=32, nv=16)
+    drop = np.zeros(len(F), dtype=bool)
+    for i, j in ((0, 0), (16, 8)):  # one quad (two triangles) each
+        drop[[i * 16 + j, 32 * 16 + i * 16 + j]] = True
+    F = F[~drop]
+    used = np.unique(F)
+    remap = np.full(len(V), -1)
+    remap[used] = np.arange(used.size)
+    mesh = TriMesh(V[used], remap[F])
+    assert mesh.genus == 1 and mesh.n_boundary_loops == 2
+    f0 = design_from_indices(mesh, 2, {436: 1, 305: 1, 223: 1, 110: 1}).field
+    f1 = design_from_indices(mesh, 2, {399: 1, 491: -1, 126: 1, 104: 1}).field
+    tv = {}
+    for n in (40, 160, 640):
+        m = evaluate(interpolate(mesh, f0, f1, n))
+        assert m["singularities_match"] and m["forced_generator_changes"]
+        tv[n] = m["total_variation"]
+    # the differences shrink (they grew: +0.19, +0.41) and the last is under 1 %
+    assert abs(tv[640] - tv[160]) < 0.5 * abs(tv[160] - tv[40]), tv
+    assert abs(tv[640] - tv[160]) < 0.01 * tv[160], tv

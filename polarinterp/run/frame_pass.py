@@ -29,6 +29,7 @@ one-block run to rounding.
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import Any
@@ -114,6 +115,7 @@ def frame_pass(
     plan: FramePlan,
     sinks: list[Any],
     clock: Clock,
+    cut: Sequence[int] = (),
 ) -> dict[str, Any]:
     """Frames ``first .. first + n`` of segment ``s`` into ``sinks`` (see the module notes).
 
@@ -136,6 +138,12 @@ def frame_pass(
     plan : FramePlan
     sinks : list of FrameSink
     clock : Clock
+    cut : sequence of int
+        Steps ``k → k+1`` (segment frames) whose link eq. 9 leaves out: the steps of
+        forced generator changes, where the field jumps anyway (the runner's
+        :func:`forced_steps`). Linked, the chain spread the rotation that jump leaves
+        over every other step, and more of it the more frames there are (the total
+        variation grew with ``n``); cut, it stays in that one step.
 
     Returns
     -------
@@ -236,6 +244,9 @@ def frame_pass(
         # eq. 9 on the chain
         with clock("runner.power_forms"):
             c = np.concatenate(links) if len(links) > 1 else links[0]
+            if len(cut):
+                c = c.copy()
+                c[np.asarray(cut, dtype=np.int64)] = 0.0
             sprob = SynchronizationProblem(
                 chain_matrix(c),
                 np.array([0, n], dtype=np.int64),

@@ -63,6 +63,17 @@ from polarinterp.usage import recording, scope
 __all__ = ["run_config", "run_stages"]
 
 
+def forced_steps(indices: np.ndarray, crossings: np.ndarray | None) -> list[int]:
+    """Steps ``k → k+1`` of a segment where a generator index changes more than the
+    crossings explain (:func:`polarinterp.numerics.crossings.forced_changes`): eq. 9's
+    chain is cut there (:func:`polarinterp.run.frame_pass.frame_pass`)."""
+    if crossings is None:
+        return []
+    from polarinterp.numerics.crossings import forced_changes
+
+    return sorted({int(fc["frame"]) - 1 for fc in forced_changes(indices, crossings)})
+
+
 class _Caller:
     """Calls stages through the plugin manager, accumulating wall time per stage kind."""
 
@@ -272,7 +283,8 @@ def _segment(
             )  # fmt: skip
     dprob = DetailProblem(times, p0.psi_f, p1.psi_f, conn, N, offsets)
     # §9: reconstruction, eq. 9, magnitudes; the frames go to the sinks
-    out = frame_pass(call, mesh, s, f0, f1, p0, first, conn, dprob, plan, sinks, clock)
+    cut = forced_steps(gen_indices, crossings) if mesh.genus else []
+    out = frame_pass(call, mesh, s, f0, f1, p0, first, conn, dprob, plan, sinks, clock, cut)
     det, rec, sync, mag = (out[k] for k in ("detail_interpolator", "reconstructor",
                                             "synchronizer", "magnitude_interpolator"))  # fmt: skip
     del conn, dprob, offsets
