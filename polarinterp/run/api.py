@@ -38,7 +38,7 @@ PAPER: dict[str, dict[str, Any]] = {
         "matcher": "milp",
         "splatter": {
             "name": "geodesic",
-            "options": {"spread": False, "sub_edge": False, "pace": "arc",
+            "options": {"spread": False, "sub_edge": False, "pace": "arc", "lanes": False,
                         "loop_times": [0.25, 0.75]},
         },
         "boundary_optimizer": {"name": "cg", "options": {"tol": 1.0e-16, "precondition": True}},
