@@ -44,7 +44,7 @@ class EdgeFlipOptions(BaseModel):
 
     model_config = ConfigDict(extra="forbid", frozen=True)
 
-    max_iterations: int | None = Field(None, ge=1)
+    max_iterations: int | None = Field(None, ge=1, le=2**31 - 1)  # a C int
     max_relative_length_decrease: float | None = Field(None, gt=0, le=1)
 
 

@@ -38,7 +38,7 @@ class HeatOptions(BaseModel):
 
     model_config = ConfigDict(extra="forbid", frozen=True)
 
-    t_coef: float = Field(1.0, gt=0)
+    t_coef: float = Field(1.0, gt=0, le=1e6, allow_inf_nan=False)
     use_robust: bool = True
 
 
@@ -53,7 +53,7 @@ class HeatIGLOptions(BaseModel):
 
     model_config = ConfigDict(extra="forbid", frozen=True)
 
-    t: float | None = Field(None, gt=0)
+    t: float | None = Field(None, gt=0, allow_inf_nan=False)
 
 
 class _PreparedPP3D(PreparedGeodesic):

@@ -125,7 +125,7 @@ class HeatNativeOptions(BaseModel):
 
     model_config = ConfigDict(extra="forbid", frozen=True)
 
-    t_coef: float = Field(1.0, gt=0)
+    t_coef: float = Field(1.0, gt=0, le=1e6, allow_inf_nan=False)
     boundary: Literal["average", "neumann"] = "average"
     poisson: str | None = None
     columns: int | None = Field(None, ge=1)

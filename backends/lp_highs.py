@@ -46,7 +46,7 @@ class HighsLPOptions(BaseModel):
     time_limit: float | None = Field(None, gt=0)
     primal_feasibility_tolerance: float = Field(1e-7, gt=0)
     dual_feasibility_tolerance: float = Field(1e-7, gt=0)
-    threads: int = Field(0, ge=0)
+    threads: int = Field(0, ge=0, le=4096)
 
 
 class HighsIPMOptions(HighsLPOptions):

@@ -63,7 +63,7 @@ class CvxpySDPOptions(BaseModel):
 
     solver: str = "SCS"
     eps: float = Field(1e-5, gt=0)
-    max_iters: int = Field(100000, ge=1)
+    max_iters: int = Field(100000, ge=1, le=2**31 - 1)  # the solvers' C int
     time_limit: float | None = Field(None, gt=0)
     solver_options: dict[str, Any] = Field(default_factory=dict)
 
@@ -79,7 +79,7 @@ class ClarabelOptions(CvxpySDPOptions):
 
     solver: str = Field("CLARABEL", pattern="^CLARABEL$")
     eps: float = Field(1e-8, gt=0)
-    max_iters: int = Field(200, ge=1)
+    max_iters: int = Field(200, ge=1, le=2**31 - 1)
 
 
 def _limit_status(

@@ -39,7 +39,7 @@ of iterations on these chains (0.9–22 s on the Fig. 16 meshes) where this take
 
 from __future__ import annotations
 
-from typing import ClassVar
+from typing import Any, ClassVar
 
 import numpy as np
 from numpy.typing import NDArray
@@ -206,25 +206,17 @@ class IPMSDP(SemidefiniteProgram):
             if np.linalg.norm(rp) / nb < tol and np.linalg.norm(Rd) / nC < tol and gap < tol:
                 status, raw = SolveStatus.OPTIMAL, f"converged in {it - 1} iterations"
                 break
-            Zi = np.linalg.inv(Z)
-            Zi = 0.5 * (Zi + Zi.conj().T)
-            # M_ij = Re Σ_{e∈i} Σ_{f∈j} val_e val_f X[col_e, row_f] Zi[col_f, row_e]
-            E = np.real(val[:, None] * val[None, :] * X[np.ix_(col, row)] * Zi[np.ix_(col, row)].T)
-            M = S @ E @ S.T
-            M = 0.5 * (M + M.T)  # positive definite; near the optimum ill-conditioned: LU
-
-            state = (X, Z, Zi, Rd, rp, M, A_of, A_adj)
-            dXa, _, dZa = _direction(state, 0.0, None)
-            ap, ad = max_step(X, dXa), max_step(Z, dZa)
-            mu_aff = float(np.real(np.trace((X + ap * dXa) @ (Z + ad * dZa)))) / s
-            sigma = (mu_aff / mu) ** 3 if mu > 0 else 0.0
-            dX, dy, dZ = _direction(state, sigma * mu, dXa @ dZa)
-            ap, ad = 0.98 * max_step(X, dX), 0.98 * max_step(Z, dZ)
-            X = X + ap * dX
-            X = 0.5 * (X + X.conj().T)
-            y = y + ad * dy
-            Z = Z + ad * dZ
-            Z = 0.5 * (Z + Z.conj().T)
+            try:
+                X, y, Z = _ipm_step(X, y, Z, Rd, rp, mu, (val, col, row, S), A_of, A_adj,
+                                    max_step)  # fmt: skip
+            except np.linalg.LinAlgError as err:  # a tol float64 cannot reach: the last
+                # iterate (its residuals above) is what there is
+                worst = max(np.linalg.norm(rp) / nb, np.linalg.norm(Rd) / nC, gap)
+                status = (SolveStatus.OPTIMAL_INACCURATE if worst < 1e-6
+                          else SolveStatus.ERROR)  # fmt: skip
+                raw = (f"stopped at iteration {it}: {err} (tol {tol:g} is below what float64 "
+                       f"reaches here; worst relative residual {worst:.2g})")
+                break
         if T is not None:
             X = T @ X @ T.conj().T
             X = 0.5 * (X + X.conj().T)
@@ -237,3 +229,30 @@ class IPMSDP(SemidefiniteProgram):
             rounded=round_solution(prob, X, bordered),
             solver=self.name,
         )
+
+
+def _ipm_step(
+    X: NDArray, y: NDArray, Z: NDArray, Rd: NDArray, rp: NDArray, mu: float,
+    M_parts: tuple[NDArray, NDArray, NDArray, Any], A_of: Any, A_adj: Any, max_step: Any,
+) -> tuple[NDArray, NDArray, NDArray]:  # fmt: skip
+    """One predictor–corrector step from ``(X, y, Z)``; ``LinAlgError`` when an iterate is
+    no longer numerically positive definite (a ``tol`` below what float64 reaches)."""
+    val, col, row, S = M_parts
+    s = X.shape[0]
+    Zi = np.linalg.inv(Z)
+    Zi = 0.5 * (Zi + Zi.conj().T)
+    # M_ij = Re Σ_{e∈i} Σ_{f∈j} val_e val_f X[col_e, row_f] Zi[col_f, row_e]
+    E = np.real(val[:, None] * val[None, :] * X[np.ix_(col, row)] * Zi[np.ix_(col, row)].T)
+    M = S @ E @ S.T
+    M = 0.5 * (M + M.T)  # positive definite; near the optimum ill-conditioned: LU
+    state = (X, Z, Zi, Rd, rp, M, A_of, A_adj)
+    dXa, _, dZa = _direction(state, 0.0, None)
+    ap, ad = max_step(X, dXa), max_step(Z, dZa)
+    mu_aff = float(np.real(np.trace((X + ap * dXa) @ (Z + ad * dZa)))) / s
+    sigma = (mu_aff / mu) ** 3 if mu > 0 else 0.0
+    dX, dy, dZ = _direction(state, sigma * mu, dXa @ dZa)
+    ap, ad = 0.98 * max_step(X, dX), 0.98 * max_step(Z, dZ)
+    X = X + ap * dX
+    X = 0.5 * (X + X.conj().T)
+    Z = Z + ad * dZ
+    return X, y + ad * dy, 0.5 * (Z + Z.conj().T)

@@ -185,6 +185,23 @@ def test_ipm_matches_scs_on_a_long_chain():
         assert ipm.rounded_objective >= scs.rounded_objective - 1e-6 * abs(scs.rounded_objective)
 
 
+@pytest.mark.parametrize("tol", [1e-11, 1e-14, 1e-300])
+def test_ipm_below_float64s_reach_stops_with_its_last_iterate(tol):
+    """A tol the iterates cannot reach lost their definiteness and raised LinAlgError
+    (a traceback from polarinterp run); now the last iterate, 'optimal_inaccurate'."""
+    from polarinterp.backends.sdp_ipm import IPMSDP
+
+    C, zs, _ = chain_problem(21, seed=1, noise=0.05)
+    fixed = {0: zs[0], 20: zs[-1]}
+    res = IPMSDP({"tol": tol, "max_iter": 200}).solve(C, fixed=fixed)
+    assert res.status in (SolveStatus.OPTIMAL_INACCURATE, SolveStatus.OPTIMAL), res.raw_status
+    if res.status is SolveStatus.OPTIMAL_INACCURATE:
+        assert "below what float64 reaches" in res.raw_status
+    good = IPMSDP().solve(C, fixed=fixed)
+    assert res.objective == pytest.approx(good.objective, rel=1e-6)
+    np.testing.assert_allclose(np.abs(res.rounded), 1.0)
+
+
 def test_ipm_converges_where_the_bordered_constraints_stalled():
     """eq. 9 of lion at n = 50 (paper choices, CHOLMOD Poisson solves; ``data/``): with the
     fixed ends as equality constraints on the bordered matrix the interior point stalled

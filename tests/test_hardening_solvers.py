@@ -103,3 +103,49 @@ def test_optimal_runs_have_no_warnings(tmp_path: Path, capsys) -> None:
     assert main(["run", "--example", "-o", str(tmp_path / "o"), "-q"]) == 0
     assert capsys.readouterr().err == ""
     assert json.loads((tmp_path / "o" / "report.json").read_text())["warnings"] == []
+
+
+BIG = 10**30
+
+
+@pytest.mark.parametrize("options, key", [
+    ({"stages": {"synchronizer": {"name": "sdp", "backend": "scs",
+                                  "backend_options": {"max_iters": BIG}}}}, "max_iters"),
+    ({"stages": {"synchronizer": {"name": "sdp", "backend": "clarabel",
+                                  "backend_options": {"max_iters": 2**63 - 1}}}}, "max_iters"),
+    ({"backends": {"geodesic": {"name": "edge-flip", "options": {"max_iterations": BIG}}}},
+     "max_iterations"),
+    ({"backends": {"geodesic": {"name": "heat", "options": {"t_coef": float("inf")}}}}, "t_coef"),
+    ({"backends": {"geodesic": {"name": "heat-native", "options": {"t_coef": 1e300}}}},
+     "t_coef"),
+    ({"backends": {"lp": {"name": "highs-lp", "options": {"threads": BIG}}}}, "threads"),
+])  # fmt: skip
+def test_option_values_a_solver_library_cannot_take_are_refused(tmp_path, capsys, options,
+                                                                key) -> None:  # fmt: skip
+    """They passed validate and then crashed in native code (OverflowError, TypeError,
+    'checkFinite() failure') with a traceback."""
+    import yaml
+
+    cfg = {"mesh": "icosphere:1", "N": 4, "frames": 2,
+           "keyframes": [{"design": {"method": "smoothest"}},
+                         {"design": {"method": "smoothest",
+                                     "constraints": [{"face": 0, "angle": 1.0}]}}],
+           **options}  # fmt: skip
+    path = tmp_path / "c.yaml"
+    path.write_text(yaml.safe_dump(cfg))
+    assert main(["validate", str(path)]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and key in err and "Traceback" not in err
+
+
+def test_a_study_timeout_select_cannot_take_is_refused(tmp_path, capsys) -> None:
+    import yaml
+
+    base = {"mesh": "icosphere:1", "N": 4, "frames": 2,
+            "keyframes": [{"design": {"method": "smoothest"}}] * 2}  # fmt: skip
+    path = tmp_path / "s.yaml"
+    path.write_text(yaml.safe_dump({"base": base, "axes": {"frames": [2]},
+                                    "timeout_s": float("inf")}))  # fmt: skip
+    assert main(["validate", str(path)]) == 2
+    err = capsys.readouterr().err
+    assert "timeout_s" in err and "Traceback" not in err

@@ -29,6 +29,10 @@ def test_keys_parse_check_and_set():
     set_key(data, parse_key("mesh.options"), {"subdivisions": 1})
     assert data["stages"]["matcher"] == {"name": "lp", "options": {"zero_sites": "never"}}
     assert data["mesh"] == {"name": "icosphere:2", "options": {"subdivisions": 1}}
+    for huge in ("keyframes." + "9" * 5000 + ".design", "keyframes[" + "9" * 5000 + "].design"):
+        with pytest.raises(KeyPathError, match=r"list index .* is out of range") as err:
+            parse_key(huge)  # int() refused more than 4300 digits: a ValueError traceback
+        assert len(str(err.value)) < 300
 
 
 def test_product_zip_exclude_seeds(tmp_path):

@@ -68,7 +68,13 @@ def parse_key(key: str) -> tuple[str | int, ...]:
         if m is None:
             raise KeyPathError(f"cannot parse key {key!r}", "write keys like stages.matcher")
         name, index = m.groups()
-        parts.append(int(index) if index is not None else (int(name) if name.isdigit() else name))
+        digits = index if index is not None else (name if name.isdigit() else None)
+        if digits is not None and len(digits) > 9:  # no list in a config is that long
+            from polarinterp.limits import shown
+
+            raise KeyPathError(f"key {shown(key)}: list index {shown(digits)} is out of range",
+                               "write keys like keyframes[1].design")  # fmt: skip
+        parts.append(int(digits) if digits is not None else name)
         pos = m.end()
     if not parts or isinstance(parts[0], int):
         raise KeyPathError(f"cannot parse key {key!r}", "write keys like stages.matcher")

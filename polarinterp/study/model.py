@@ -82,7 +82,8 @@ class StudyModel(_Strict):
         keyed by mesh content and Poisson backend; ``0``: every run builds its mesh
         (timings include preparation).
     timeout_s : float or None
-        Wall-time limit per cell (all its runs); the cell's process is killed.
+        Wall-time limit per cell (all its runs), at most 1e7 s; the cell's process is
+        killed.
     reference : dict
         Per axis the value (or label) speed-ups and quality deltas are reported against
         (default: each axis's first value).
@@ -107,7 +108,7 @@ class StudyModel(_Strict):
     repeats: Annotated[int, Field(ge=1, le=MAX_REPEATS)] = 3
     warmup: Literal["mesh", "cell", "none"] = "mesh"
     cache_meshes: Annotated[int, Field(ge=0)] = 4
-    timeout_s: Annotated[float, Field(gt=0)] | None = None
+    timeout_s: Annotated[float, Field(gt=0, le=1e7)] | None = None  # a timeout select() takes
     reference: dict[str, Any] = Field(default_factory=dict)
     compare: list[str] | None = None
     keep_outputs: bool = False
