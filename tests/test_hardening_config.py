@@ -430,3 +430,18 @@ def test_the_current_directory_is_never_the_output(tmp_path: Path, capsys, monke
     assert here.is_dir() and list(here.iterdir()) == []
     rc = main(["run", "--example", "-o", str(tmp_path), "-q", "--overwrite"])  # holds it
     _one_line(capsys, rc, r"current directory or holds it")
+
+
+def test_a_huge_user_string_in_a_message_is_cut(tmp_path: Path, capsys) -> None:
+    """A 100 000-character mesh path was echoed whole (10 MB lines for a 10 MB string)."""
+    from polarinterp.cli import MAX_LINE
+
+    path = tmp_path / "c.yaml"
+    name = "m" * 100_000
+    path.write_text(f"mesh: {name}.obj\nN: 4\nframes: 2\nkeyframes:\n"
+                    "  - design: {method: smoothest}\n  - design: {method: smoothest}\n")
+    assert main(["validate", str(path)]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and len(err) <= MAX_LINE + 30
+    assert err.startswith("polarinterp: error: ") and "characters left out" in err
+    assert str(tmp_path) in err  # the start still names the file

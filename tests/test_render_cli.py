@@ -285,3 +285,11 @@ def test_a_report_of_another_mesh_is_refused(capsys, run_dir, tmp_path) -> None:
     fails(capsys, ["render", str(run), "--frames", "none", "--plots"],
           match="report.json: its mesh has n_faces = ", nothing_in=run)  # fmt: skip
 
+
+
+def test_a_sheet_larger_than_an_image_viewer_opens_is_refused(capsys, run_dir) -> None:
+    """--sheet 200 of 1280x960 pictures made a 178392-pixel-wide PNG (1.75 GB while
+    drawing); refused before anything is drawn, naming how many fit."""
+    line = fails(capsys, ["render", str(run_dir), "--sheet", "200", "--size", "4000x3000"],
+                 match="--sheet 200", nothing_in=run_dir)  # fmt: skip
+    assert "at most 7 at this size" in line and "lower --sheet or --size" in line

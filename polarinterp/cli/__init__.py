@@ -64,7 +64,7 @@ class _Parser(argparse.ArgumentParser):
     """argparse with usage errors reported on one line, exit status 2."""
 
     def error(self, message: str) -> None:  # type: ignore[override]
-        sys.stderr.write(f"polarinterp: error: {message}\n")
+        sys.stderr.write(f"polarinterp: error: {printable(message)}\n")
         raise SystemExit(2)
 
 
@@ -181,13 +181,24 @@ def _signals_as_exceptions(deferred: bool = False) -> Iterator[None]:
             waiter.unblock()
 
 
+#: Longest message line the command line prints: a user's string of megabytes (a mesh
+#: path, a name) echoed in it is cut in the middle (the start names the file or key,
+#: the end says what is wrong).
+MAX_LINE = 2000
+
+
 def printable(text: str) -> str:
     """``text`` on one terminal line: whitespace runs (newlines too) as one space, other
-    control characters (ESC of a colour code in a file name, a NUL) as escapes ``\\x1b``."""
+    control characters (ESC of a colour code in a file name, a NUL) as escapes ``\\x1b``,
+    and at most :data:`MAX_LINE` characters (the middle of a longer one left out, said)."""
     flat = " ".join(str(text).split())
-    if flat.isprintable():
-        return flat
-    return "".join(c if c.isprintable() else repr(c)[1:-1] for c in flat)
+    if not flat.isprintable():
+        flat = "".join(c if c.isprintable() else repr(c)[1:-1] for c in flat)
+    if len(flat) > MAX_LINE:
+        cut = len(flat) - MAX_LINE + 40
+        head = (MAX_LINE - 40) * 2 // 3
+        flat = f"{flat[:head]} …[{cut} characters left out]… {flat[head + cut:]}"
+    return flat
 
 
 def _show_warning(message, category, filename, lineno, file=None, line=None) -> None:
@@ -321,7 +332,7 @@ def _report(exc: BaseException) -> int:
         sys.stderr.write(f"polarinterp: error: {msg}\n")
         return ResourceError.exit_code
     if isinstance(exc, OSError):
-        sys.stderr.write(f"polarinterp: error: {_os_line(exc)}\n")
+        sys.stderr.write(f"polarinterp: error: {printable(_os_line(exc))}\n")
         return 2
     raise exc
 

@@ -26,6 +26,9 @@ from polarinterp.errors import InputError
 #: Largest side of the offscreen buffer (``--size`` × ``--ssaa``): Mesa's and most
 #: drivers' maximum viewport; a larger one failed inside OpenGL.
 MAX_RENDER_SIDE = 8192
+#: Largest contact sheet (pixels, before cropping to the content): Pillow's
+#: ``MAX_IMAGE_PIXELS``, above which opening the image warns of a decompression bomb.
+MAX_SHEET_PIXELS = 89_478_485
 #: Animation frame rates a GIF can hold (its frame delay is in hundredths of a second,
 #: at most 655.35 s) and a sane top.
 MIN_FPS, MAX_FPS = 0.01, 1000.0
@@ -229,6 +232,8 @@ def _run_mode(args: argparse.Namespace) -> int:
                 raise InputError(f"--{flag} needs frames (--frames none was given)")
         if args.sheet:
             raise InputError("--sheet needs frames (--frames none was given)")
+    if args.sheet and frames:
+        _check_sheet(args, min(args.sheet, len(frames)))
     if args.mp4:
         check_mp4()
     if frames:
@@ -270,6 +275,24 @@ def _run_mode(args: argparse.Namespace) -> int:
             + f", {time.perf_counter() - t0:.1f} s)\n"
         )
     return 0
+
+
+def _check_sheet(args: argparse.Namespace, k: int) -> None:
+    """Refuse a contact sheet larger than :data:`MAX_SHEET_PIXELS` (its ``k`` views, a
+    row per series, are held in memory and written as one image)."""
+    from polarinterp.render.spec import parse_size
+
+    w, h = parse_size(args.size)
+    rows = 2 if args.baseline else 1
+    per = w * h * rows
+    if k * per > MAX_SHEET_PIXELS:
+        most = max(1, MAX_SHEET_PIXELS // per)
+        raise InputError(
+            f"--sheet {args.sheet}: {k} pictures of {w}x{h}{' in two rows' if rows > 1 else ''} "
+            f"make a sheet of {k * per / 1e6:.0f} megapixels; at most {most} at this size "
+            f"({MAX_SHEET_PIXELS / 1e6:.0f} megapixels, what image viewers and Pillow open "
+            "without a decompression-bomb warning): lower --sheet or --size"
+        )
 
 
 def _field_mode(args: argparse.Namespace) -> int:
