@@ -293,3 +293,21 @@ def test_a_sheet_larger_than_an_image_viewer_opens_is_refused(capsys, run_dir) -
     line = fails(capsys, ["render", str(run_dir), "--sheet", "200", "--size", "4000x3000"],
                  match="--sheet 200", nothing_in=run_dir)  # fmt: skip
     assert "at most 7 at this size" in line and "lower --sheet or --size" in line
+
+
+@pytest.mark.parametrize("edit, needle", [
+    (lambda d: d["frames"][0]["singularities"][0].update(index=10**400), "|index| <= 2147483647"),
+    (lambda d: d["frames"][0]["singularities"][0].update(vertex=10**400),
+     "(an integer of about 401 digits) is not a mesh vertex"),
+    (lambda d: d["frames"][0].update(t=10**400), "frames[0].t = (an integer of about 401"),
+    (lambda d: d["frames"][0].update(boundary_indices=[2**70]), "must list 0 integers"),
+])  # fmt: skip
+def test_huge_numbers_in_singularities_json_are_one_line(capsys, run_dir, tmp_path, edit,
+                                                         needle) -> None:  # fmt: skip
+    """They overflowed numpy's arrays, float() or the palette: tracebacks, exit 1."""
+    d = copy_run(run_dir, tmp_path)
+    path = d / "singularities.json"
+    data = json.loads(path.read_text())
+    edit(data)
+    path.write_text(json.dumps(data))
+    fails(capsys, ["render", str(d), "-o", str(tmp_path / "r")], match=needle)

@@ -25,6 +25,7 @@ import numpy as np
 
 from polarinterp.errors import InputError
 from polarinterp.io.files import read_json_file
+from polarinterp.limits import shown
 from polarinterp.mesh import TriMesh
 
 __all__ = [
@@ -183,6 +184,15 @@ def _is_int(x: object) -> bool:
     return isinstance(x, int) and not isinstance(x, bool)
 
 
+#: Largest index numerator a singularities.json entry may hold (an int32: a run's are a
+#: few units; larger ones overflowed numpy's arrays and the palette's arithmetic).
+MAX_INDEX = 2**31 - 1
+
+
+def _index(x: object) -> bool:
+    return _is_int(x) and abs(x) <= MAX_INDEX  # type: ignore[arg-type]
+
+
 def _read_singularities(
     path: Path, N: int, times: np.ndarray, mesh: TriMesh
 ) -> tuple[list[dict[int, int]], np.ndarray]:
@@ -208,28 +218,36 @@ def _read_singularities(
         if not isinstance(fr, dict):
             raise InputError(f"{where} must be an object")
         t = fr.get("t")
-        if not isinstance(t, (int, float)) or abs(float(t) - times[k]) > 1e-9:
-            raise InputError(f"{where}.t = {t!r} but field.npz has t = {times[k]:.6g}")
+        try:  # float() of an integer of 400 digits overflows
+            near = (isinstance(t, int | float) and not isinstance(t, bool)
+                    and abs(float(t) - times[k]) <= 1e-9)  # fmt: skip
+        except OverflowError:
+            near = False
+        if not near:
+            raise InputError(f"{where}.t = {shown(t)} but field.npz has t = {times[k]:.6g}")
         sv = fr.get("singularities")
         if not isinstance(sv, list):
             raise InputError(f"{where}.singularities must be a list")
         s: dict[int, int] = {}
         for j, item in enumerate(sv):
             ok = isinstance(item, dict) and _is_int(item.get("vertex"))
-            if not (ok and _is_int(item.get("index"))):
+            if not (ok and _index(item.get("index"))):
                 raise InputError(
-                    f"{where}.singularities[{j}] must be {{'vertex': int, 'index': int}}"
+                    f"{where}.singularities[{j}] must be {{'vertex': int, 'index': int}} "
+                    f"(|index| <= {MAX_INDEX})"
                 )
             v = item["vertex"]
             if not 0 <= v < nV:
-                raise InputError(f"{where}.singularities[{j}]: vertex {v} is not a mesh vertex")
+                raise InputError(f"{where}.singularities[{j}]: vertex {shown(v)} is not a mesh "
+                                 "vertex")  # fmt: skip
             if item["index"] != 0:
                 s[v] = item["index"]
         sings.append(s)
         bi = fr.get("boundary_indices", [])
-        if not (isinstance(bi, list) and len(bi) == nB and all(_is_int(x) for x in bi)):
+        if not (isinstance(bi, list) and len(bi) == nB and all(_index(x) for x in bi)):
             raise InputError(
-                f"{where}.boundary_indices must list {nB} integers (one per boundary loop)"
+                f"{where}.boundary_indices must list {nB} integers (one per boundary loop, "
+                f"|index| <= {MAX_INDEX})"
             )
         loops[k] = bi
     return sings, loops
