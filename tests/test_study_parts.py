@@ -228,6 +228,28 @@ def test_a_malformed_rows_file_makes_its_cell_run_again(tmp_path, text):
     assert data["rows"][0]["fingerprint"] == cell.fingerprint
 
 
+@pytest.mark.parametrize("edit", [
+    lambda r: {"status": "ok", "fingerprint": r["fingerprint"], "timed": True},
+    lambda r: {**r, "seconds.pipeline": "abc"},
+    lambda r: {**r, "n_faces": None},
+    lambda r: {**r, "timed": 1},
+])  # fmt: skip
+def test_a_rows_file_of_this_cells_rows_missing_their_columns_runs_again(tmp_path, edit):
+    """Rows that name the cell but lost what the summary reads (hand-edited): the summary
+    crashed (NaN to integer, 'abc' to numeric) after rewriting the tables; now the cell
+    runs again."""
+    path = write_study(tmp_path, axes={"N": [4]}, repeats=1)
+    out = tmp_path / "out"
+    run_study(path, output=out, sync=True)
+    (cell,) = load_study(path).cells
+    rows_file = out / "rows" / f"{cell.fingerprint}.json"
+    data = json.loads(rows_file.read_text())
+    data["rows"] = [edit(r) for r in data["rows"]]
+    rows_file.write_text(json.dumps(data))
+    df = run_study(path, output=out, sync=True)
+    assert df.attrs["study"]["ran"] == 1 and (df["status"] == "ok").all()
+
+
 def test_a_results_directory_whose_parent_is_missing_is_refused(tmp_path):
     from polarinterp.errors import OutputError
 

@@ -76,7 +76,31 @@ def _rows_of(data: Any, fingerprint: str) -> list[dict[str, Any]] | None:
         if not (isinstance(r, dict) and isinstance(r.get("status"), str)
                 and r.get("fingerprint") == fingerprint):  # fmt: skip
             return None
+        if r["status"] == "ok" and not _complete_ok_row(r):
+            return None
     return rows
+
+
+#: What every successful run's row holds, and the type the summary reads it as.
+_OK_COLUMNS: dict[str, tuple[type, ...]] = {
+    "repeat": (int,), "timed": (bool,), "phase": (str,), "seconds.total": (int, float),
+    "seconds.pipeline": (int, float), "n_faces": (int,), "n_vertices": (int,), "N": (int,),
+}  # fmt: skip
+
+
+def _complete_ok_row(row: dict[str, Any]) -> bool:
+    """A successful run's row with its columns present, of their types, and finite: a
+    row file that lost one (hand-edited) makes its cell run again instead of breaking
+    the summary."""
+    import math
+
+    for key, types in _OK_COLUMNS.items():
+        v = row.get(key)
+        if not isinstance(v, types) or (isinstance(v, bool) and bool not in types):
+            return False
+        if isinstance(v, float) and not math.isfinite(v):
+            return False
+    return True
 
 
 def _write_json(path: Path, data: Any) -> None:
