@@ -135,3 +135,22 @@ def test_atomic_writers_clean_the_parent_first(tmp_path: Path) -> None:
     with atomic_write_path(tmp_path / "f.npz") as tmp:
         tmp.write_bytes(b"y")
     assert sorted(p.name for p in tmp_path.iterdir()) == ["f.npz", "run"]
+
+
+def test_a_name_too_long_for_its_temporary_sibling_says_how_long_it_may_be(tmp_path, capsys):
+    """A legal 250-byte name failed with the OS's 'File name too long' (of the hidden
+    temporary name, ~40 bytes longer): now the message gives the longest that works."""
+    import re
+
+    from polarinterp.cli import main
+
+    long = tmp_path / ("b" * 250)
+    assert main(["run", "--example", "-o", str(long), "-q"]) == 2
+    err = capsys.readouterr().err
+    m = re.search(r"use a name of at most (\d+) bytes", err)
+    assert m is not None and err.count("\n") == 1, err
+    assert not long.exists() and list(tmp_path.iterdir()) == []
+    fits = tmp_path / ("b" * int(m.group(1)))
+    assert main(["run", "--example", "-o", str(fits), "-q"]) == 0
+    assert (fits / "field.npz").is_file()
+    assert main(["run", "--example", "-o", str(fits), "-q", "--overwrite"]) == 0  # its .old

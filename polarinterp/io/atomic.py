@@ -48,6 +48,23 @@ __all__ = [
 ]
 
 
+#: Longest file name most file systems take (``NAME_MAX``, bytes).
+NAME_MAX = 255
+
+
+def _check_room(dest: Path, prefix: str, suffix: str) -> None:
+    """Refuse a name too long for its temporary sibling (``prefix`` + 8 random characters
+    + ``suffix``): the OS said only "File name too long" of a name it would have taken."""
+    own = len(os.fsencode(dest.name))
+    need = len(os.fsencode(prefix)) + 8 + len(os.fsencode(suffix))
+    if need > NAME_MAX:
+        raise OutputError(
+            f"{dest}: its name is {own} bytes; polarinterp writes it through a temporary "
+            f"name beside it, {need - own} bytes longer and at most {NAME_MAX}: use a name of "
+            f"at most {max(own - (need - NAME_MAX), 1)} bytes"
+        )
+
+
 def _umask_mode(base: int) -> int:
     """``base`` masked by the process umask (what :func:`open` would have produced)."""
     mask = os.umask(0)
@@ -165,6 +182,7 @@ def atomic_write_path(
     clean_stale(dest.parent, dest.stem)
     try:
         prefix = owner_prefix(dest.stem)
+        _check_room(dest, prefix, f".tmp{dest.suffix}")
         fd, tmp_name = tempfile.mkstemp(prefix=prefix, suffix=f".tmp{dest.suffix}", dir=dest.parent)
         os.close(fd)
     except OSError as exc:
@@ -318,6 +336,7 @@ def atomic_output_dir(
         check_replaceable(dest, inputs=inputs, marker=command is not None)
     clean_stale(dest.parent, dest.name)
     prefix = owner_prefix(dest.name)
+    _check_room(dest, prefix, ".old")  # the longer of its temporary names
     try:
         tmp = Path(tempfile.mkdtemp(prefix=prefix, suffix=".tmp", dir=dest.parent))
     except OSError as exc:
