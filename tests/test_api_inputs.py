@@ -100,3 +100,29 @@ def test_library_messages_name_the_argument_not_the_command_line_flag(case) -> N
         design_smoothest(case[0], 4, {99999: 0.5})
     with pytest.raises(InputError, match=r"^align angle of face 0 \(radians\)"):
         design_smoothest(case[0], 4, {0: float("nan")})
+
+
+def test_field_functions_refuse_a_field_of_another_mesh_or_another_type() -> None:
+    """decompose / field_indices indexed out of bounds (IndexError), None and a string
+    were AttributeErrors, angle_error a broadcast ValueError."""
+    import pytest
+
+    from polarinterp.errors import InputError
+    from polarinterp.field.design import design_smoothest
+    from polarinterp.field.matching import field_indices
+    from polarinterp.field.polar import decompose, reconstruct
+    from polarinterp.mesh import TriMesh
+
+    m1, m2 = TriMesh.load("icosphere:1"), TriMesh.load("icosphere:2")
+    f1, f2 = design_smoothest(m1, 4), design_smoothest(m2, 4)
+    for call, needle in [
+        (lambda: decompose(m2, f1), "80 face angles but the mesh has 320 faces"),
+        (lambda: field_indices(m2, f1), "80 face angles but the mesh has 320 faces"),
+        (lambda: decompose(m2, None), "must be an NRoSyField"),
+        (lambda: reconstruct(m2, "x"), "needs a PolarField"),
+        (lambda: reconstruct(m2, decompose(m1, f1)), "a field of another mesh"),
+        (lambda: f2.angle_error(f1), "320 faces with one of 80"),
+    ]:
+        with pytest.raises(InputError, match=needle):
+            call()
+    assert reconstruct(m2, decompose(m2, f2)).angle_error(f2).max() < 1e-12  # sound inputs

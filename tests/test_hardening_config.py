@@ -116,7 +116,7 @@ def test_bad_values_are_refused_by_validate_and_run(
                 f"{c}: &{c} [{','.join(['*' + p] * 10)}]\n".encode()
                 for p, c in zip("abcdefgh", "bcdefghi", strict=True)
             ),
-            r"expands to more than 1000000 values",
+            r"holds more than 1000000 values, counting those its YAML aliases repeat",
         ),
         (b"a: !!python/object:os.system {}\n", r"invalid YAML: could not determine a constructor"),
         (b"? [1, 2]\n: x\n", r"mapping key must be a scalar|invalid YAML"),

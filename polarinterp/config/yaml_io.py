@@ -112,7 +112,9 @@ def _count(data: Any, limit: int) -> None:
         n += 1
         if n > limit:
             raise _RefusedError(
-                f"the document expands to more than {limit} values (through YAML aliases?)"
+                f"the document holds more than {limit} values, counting those its YAML "
+                "aliases repeat (a run or study config holds far fewer; put large data in "
+                "a keyframe file)"
             )
         if isinstance(x, dict):
             stack.extend(x.keys())

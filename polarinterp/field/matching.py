@@ -16,7 +16,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from polarinterp.errors import TopologyError
+from polarinterp.errors import InputError, TopologyError
 from polarinterp.field.nrosy import NRoSyField
 from polarinterp.mesh import TriMesh
 from polarinterp.mesh.geometry import wrap_angle
@@ -31,6 +31,7 @@ def principal_matching(mesh: TriMesh, field: NRoSyField) -> np.ndarray:
     Returns the smallest rotation (modulo ``2π/N``) between the field in ``L(e)``
     transported to ``R(e)`` and the field in ``R(e)``; ``0`` on boundary edges.
     """
+    check_field_of(mesh, field)
     it, L, R, rho = interior_matching_data(mesh)
     a = field.angles
     x = a[R]
@@ -39,6 +40,23 @@ def principal_matching(mesh: TriMesh, field: NRoSyField) -> np.ndarray:
     theta = np.zeros(mesh.n_edges)
     theta[it] = wrap_angle(x, 2 * np.pi / field.N)
     return theta
+
+
+def check_field_of(mesh: TriMesh, field: object, what: str = "field") -> None:
+    """Refuse anything but an :class:`NRoSyField` with one angle per face of ``mesh``.
+
+    Raises
+    ------
+    InputError
+        Another type, or a field of another mesh (its face count).
+    """
+    if not isinstance(field, NRoSyField):
+        raise InputError(f"{what} must be an NRoSyField (e.g. design_smoothest(mesh, N) or "
+                         f"load_field(mesh, path)), not {type(field).__name__}")  # fmt: skip
+    n = int(np.shape(field.angles)[0]) if np.ndim(field.angles) == 1 else -1
+    if n != mesh.n_faces:
+        raise InputError(f"{what} has {n if n >= 0 else 'no'} face angles but the mesh has "
+                         f"{mesh.n_faces} faces (a field of another mesh?)")  # fmt: skip
 
 
 def interior_matching_data(

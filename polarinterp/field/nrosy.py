@@ -137,7 +137,12 @@ class NRoSyField:
 
     def angle_error(self, other: NRoSyField) -> np.ndarray:
         """Per-face angle between two N-RoSy fields up to N-symmetry, in ``[0, π/N]``."""
+        if not isinstance(other, NRoSyField):
+            raise InputError(f"angle_error compares two NRoSyFields, not {type(other).__name__}")
         if other.N != self.N:
             raise InputError(f"cannot compare an N={self.N} field with an N={other.N} field")
+        if np.shape(other.angles) != np.shape(self.angles):
+            raise InputError(f"cannot compare a field of {np.shape(self.angles)[0]} faces with "
+                             f"one of {np.shape(other.angles)[0]} (fields of two meshes?)")
         d = np.angle(np.exp(1j * self.N * (self.angles - other.angles))) / self.N
         return np.abs(d)

@@ -25,6 +25,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from polarinterp.errors import InputError
 from polarinterp.field.matching import Indices, connection_indices, principal_matching
 from polarinterp.field.nrosy import NRoSyField
 from polarinterp.mesh import TriMesh
@@ -126,5 +127,12 @@ def polar_to_angles(
 
 def reconstruct(mesh: TriMesh, polar: PolarField) -> NRoSyField:
     """The N-RoSy field of a polar representation (inverse of :func:`decompose`)."""
+    if not isinstance(polar, PolarField):
+        raise InputError(f"reconstruct needs a PolarField (from decompose), not "
+                         f"{type(polar).__name__}")  # fmt: skip
+    if np.shape(polar.psi_f) != (mesh.n_faces,) or np.shape(polar.psi_v) != (mesh.n_vertices,):
+        raise InputError(f"the PolarField has psi_v {np.shape(polar.psi_v)} and psi_f "
+                         f"{np.shape(polar.psi_f)}; the mesh has {mesh.n_vertices} vertices "
+                         f"and {mesh.n_faces} faces (a field of another mesh?)")  # fmt: skip
     phi = polar_to_angles(mesh, polar.psi_v, polar.alpha, polar.psi_f, polar.theta0)
     return NRoSyField(polar.N, phi, polar.magnitudes.copy())
