@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import re
 from pathlib import Path
 
 import numpy as np
@@ -59,7 +60,7 @@ def test_round_trip(tmp_path: Path) -> None:
     [
         ("", r"s\.sings: empty file"),
         ("4\n", r"line 1: expected the header 'N numSings'"),
-        ("0 1\n3 1\n", r"line 1: header needs N >= 1"),
+        ("0 1\n3 1\n", r"line 1: header needs 1 <= N <= 64"),
         ("4 2\n3 1\n\n5 a\n", r"line 4: expected 'vertex index'.*'5 a'"),
         ("4 1\n51\n", r"line 2: expected 'vertex index'"),
         ("4 1\n3 1 7\n", r"line 2: expected 'vertex index'"),
@@ -111,3 +112,16 @@ def test_write_refuses_bad_input(
     with pytest.raises(InputError, match=pattern):
         write_sings(p, N, np.array(v), np.array(i))
     assert not p.exists()
+
+
+@pytest.mark.parametrize("text, needle", [
+    ("4 1\n" + "9" * 5000 + " 1\n", "line 2: '99999"),
+    ("4 1\n3 99999999999999999999999\n", "line 2: '99999999999999999999999' has more than 18"),
+    ("99999999999999999999 0\n", "line 1: '99999999999999999999' has more than 18 digits"),
+    ("100 0\n", "header needs 1 <= N <= 64"),
+])  # fmt: skip
+def test_numbers_beyond_int64_or_n_beyond_the_limit_are_refused(tmp_path, text, needle) -> None:
+    """int() refused 5000 digits (ValueError), numpy 23 (OverflowError); N = 10^20 was
+    accepted though every other reader caps N at 64."""
+    with pytest.raises(InputError, match=re.escape(needle)):
+        read_sings(_write(tmp_path, text))

@@ -118,6 +118,7 @@ def test_bad_options(capsys, run_dir, flag, value, match) -> None:
         ({"N": np.int64(100000)}, "key 'N' must be one integer in [1, 64]"),  # segfaulted
         ({"times": "reversed"}, "key 'times' must increase"),
         ({"magnitudes": "negated"}, "key 'magnitudes' is negative at frame 0, face 0"),
+        ({"vectors": "complex"}, "key 'vectors' has dtype complex128, expected real floating"),
     ],
 )
 def test_field_npz_is_checked_as_a_field(capsys, run_dir, tmp_path, change, match) -> None:
@@ -125,7 +126,8 @@ def test_field_npz_is_checked_as_a_field(capsys, run_dir, tmp_path, change, matc
     a = dict(np.load(d / "field.npz"))
     for key, value in change.items():
         if isinstance(value, str):
-            value = a[key][::-1] if value == "reversed" else -a[key] - 1.0
+            value = {"reversed": lambda x: x[::-1], "negated": lambda x: -x - 1.0,
+                     "complex": lambda x: x + 0j}[value](a[key])  # fmt: skip
         a[key] = value
     np.savez(d / "field.npz", **a)
     fails(capsys, ["render", str(d)], match=match, nothing_in=d)
@@ -311,3 +313,44 @@ def test_huge_numbers_in_singularities_json_are_one_line(capsys, run_dir, tmp_pa
     edit(data)
     path.write_text(json.dumps(data))
     fails(capsys, ["render", str(d), "-o", str(tmp_path / "r")], match=needle)
+
+
+@pytest.mark.parametrize("edit, needle", [
+    (lambda r: r["metrics"].update(per_step_mean=["a", None, {}]),
+     "metrics.per_step_mean holds 'a'; expected finite numbers"),
+    (lambda r: r["metrics"].update(per_step_mean=[0.1, 0.2, 0.3]),
+     "metrics.per_step_mean has 3 entries for the run's 10"),
+    (lambda r: r["timings"].update(setup=[1, 2]), "timings.setup must be an object"),
+    (lambda r: r["timings"].update(stages={f"s{i}": {"seconds": 1.0} for i in range(20000)}),
+     "timings.stages must be an object of at most 256 entries"),
+    (lambda r: r["baseline"][0].update(n_singularities=[10**400] * 11),
+     "baseline[0].n_singularities holds (an integer of about 401 digits)"),
+])  # fmt: skip
+def test_a_damaged_report_is_one_line_before_the_plots(capsys, run_dir, tmp_path, edit,
+                                                       needle) -> None:  # fmt: skip
+    """The plots read report.json: damaged entries were tracebacks from matplotlib and
+    numpy, and 20000 stages ran past two minutes."""
+    d = copy_run(run_dir, tmp_path)
+    path = d / "report.json"
+    rep = json.loads(path.read_text())
+    edit(rep)
+    path.write_text(json.dumps(rep))
+    fails(capsys, ["render", str(d), "-o", str(tmp_path / "r"), "--plots", "--frames", "none"],
+          match=needle)  # fmt: skip
+
+
+@pytest.mark.parametrize("eye, needle", [
+    ([0, 0, 1e40], "at most 1e+30 in absolute value"),
+    ([0, 0, 10**400], "eye"),
+])  # fmt: skip
+def test_a_camera_beyond_the_gpus_float32_is_named(capsys, run_dir, tmp_path, eye,
+                                                   needle) -> None:  # fmt: skip
+    """An eye at 1e40 overflowed in the float32 cast ('floating-point failure', no file
+    named); one of 401 digits was an OverflowError traceback."""
+    cam = tmp_path / "cam.json"
+    cam.write_text(json.dumps({"format": "polarinterp-camera", "version": 1, "eye": eye,
+                               "target": [0, 0, 0],
+                               "up": [0, 1, 0]}))
+    line = fails(capsys, ["render", str(run_dir), "-o", str(tmp_path / "r"), "--camera", str(cam)],
+                 match=needle)  # fmt: skip
+    assert str(cam) in line

@@ -30,6 +30,19 @@ __all__ = ["Singularities", "read_sings", "write_sings"]
 
 # two integers separated by whitespace, or glued where the second one starts with a sign
 _PAIR = re.compile(r"\s*([+-]?[0-9]+)(?:\s+|(?=[+-]))([+-]?[0-9]+)\s*")
+#: Digits a number of a ``.sings`` file may have (vertex ids and index numerators fit
+#: int64; longer ones were int() errors or overflowed numpy's arrays).
+_MAX_DIGITS = 18
+
+
+def _pair(name: str, ln: int, m: re.Match[str]) -> tuple[int, int]:
+    for g in (1, 2):
+        if len(m.group(g).lstrip("+-")) > _MAX_DIGITS:
+            from polarinterp.limits import shown
+
+            raise InputError(f"{name}: line {ln}: {shown(m.group(g))} has more than "
+                             f"{_MAX_DIGITS} digits")  # fmt: skip
+    return int(m.group(1)), int(m.group(2))
 
 
 @dataclass(frozen=True)
@@ -96,10 +109,13 @@ def read_sings(path: str | os.PathLike[str], *, n_vertices: int | None = None) -
             f"{name}: line {hline}: expected the header 'N numSings' (two integers), "
             f"got {head.strip()[:60]!r}"
         )
-    N, count = int(m.group(1)), int(m.group(2))
-    if N < 1 or count < 0:
+    N, count = _pair(name, hline, m)
+    from polarinterp.field.nrosy import MAX_N
+
+    if not 1 <= N <= MAX_N or count < 0:
         raise InputError(
-            f"{name}: line {hline}: header needs N >= 1 and numSings >= 0, got {N} {count}"
+            f"{name}: line {hline}: header needs 1 <= N <= {MAX_N} and numSings >= 0, got "
+            f"{N} {count}"
         )
     body = numbered[1:]
     verts: list[int] = []
@@ -116,7 +132,7 @@ def read_sings(path: str | os.PathLike[str], *, n_vertices: int | None = None) -
                 f"{name}: line {ln}: expected 'vertex index' (two integers), "
                 f"got {text_line.strip()[:60]!r}"
             )
-        v, i = int(m.group(1)), int(m.group(2))
+        v, i = _pair(name, ln, m)
         if v < 0:
             raise InputError(f"{name}: line {ln}: vertex id {v} is negative")
         if n_vertices is not None and v >= n_vertices:

@@ -60,6 +60,11 @@ def _unit(v: np.ndarray) -> np.ndarray:
     return v / np.linalg.norm(v)
 
 
+#: Largest camera coordinate: the view matrices reach the GPU as float32 (a 1e40 eye
+#: overflowed in the cast, a message that named no file).
+MAX_COORDINATE = 1e30
+
+
 @dataclass(frozen=True)
 class Camera:
     """A perspective camera.
@@ -84,9 +89,10 @@ class Camera:
             raise InputError("camera: eye, target and up must be 3 numbers each")
         if not (np.all(np.isfinite(e)) and np.all(np.isfinite(t)) and np.all(np.isfinite(u))):
             raise InputError("camera: eye, target and up must be finite")
-        if max(np.abs(e).max(), np.abs(t).max(), np.abs(u).max()) > 1e50:
-            # as for mesh coordinates: the view matrices multiply lengths and would overflow
-            raise InputError("camera: eye, target and up must be at most 1e50 in absolute value")
+        if max(np.abs(e).max(), np.abs(t).max(), np.abs(u).max()) > MAX_COORDINATE:
+            # the view matrices reach the GPU as float32 (at most 3.4e38)
+            raise InputError(f"camera: eye, target and up must be at most {MAX_COORDINATE:g} in "
+                             "absolute value (the GPU's float32)")  # fmt: skip
         d = t - e
         if np.linalg.norm(d) == 0:
             raise InputError("camera: eye and target coincide")
@@ -226,7 +232,12 @@ class Camera:
 
 
 def _is_num(x: object) -> bool:
-    return isinstance(x, (int, float)) and not isinstance(x, bool) and math.isfinite(x)
+    if not isinstance(x, (int, float)) or isinstance(x, bool):
+        return False
+    try:
+        return math.isfinite(x)
+    except OverflowError:  # an integer of hundreds of digits
+        return False
 
 
 def load_camera(path: str | os.PathLike[str]) -> Camera:

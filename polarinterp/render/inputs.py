@@ -27,6 +27,7 @@ from polarinterp.errors import InputError
 from polarinterp.io.files import read_json_file
 from polarinterp.limits import shown
 from polarinterp.mesh import TriMesh
+from polarinterp.render.report_checks import check_plot_fields, check_report
 
 __all__ = [
     "BASELINE_HINT",
@@ -158,13 +159,17 @@ def read_frames_npz(path: Path) -> dict[str, np.ndarray]:
         )
     nf, nF = len(times), len(F)
     vec, mag = np.asarray(a["vectors"]), np.asarray(a["magnitudes"])
-    if vec.shape != (nf, nF, 3) or vec.dtype.kind != "f":
+    if vec.shape != (nf, nF, 3):
         raise InputError(
             f"{path}: key 'vectors' has shape {vec.shape}, expected ({nf}, {nF}, 3) "
             "(frames × faces × 3)"
         )
-    if mag.shape != (nf, nF) or mag.dtype.kind != "f":
+    if mag.shape != (nf, nF):
         raise InputError(f"{path}: key 'magnitudes' has shape {mag.shape}, expected ({nf}, {nF})")
+    for key, arr in (("vectors", vec), ("magnitudes", mag)):
+        if arr.dtype.kind != "f":
+            raise InputError(f"{path}: key {key!r} has dtype {arr.dtype}, expected real "
+                             "floating point (float64 or float32)")  # fmt: skip
     if not (np.isfinite(vec).all() and np.isfinite(mag).all()):
         raise InputError(f"{path}: keys 'vectors'/'magnitudes' hold non-finite values")
     if (mag < 0).any():
@@ -253,25 +258,6 @@ def _read_singularities(
     return sings, loops
 
 
-def _check_report(path: Path, N: int, n_frames: int, nV: int | None = None,
-                  nF: int | None = None) -> dict[str, Any]:  # fmt: skip
-    rep = read_json_file(path)
-    if not isinstance(rep, dict):
-        raise InputError(f"{path}: expected a JSON object")
-    mesh = rep.get("mesh") if isinstance(rep.get("mesh"), dict) else {}
-    for key, have in (("n_vertices", nV), ("n_faces", nF)):
-        if have is not None and key in mesh and mesh[key] != have:
-            raise InputError(f"{path}: its mesh has {key} = {mesh[key]} but field.npz's has "
-                             f"{have} (the report of another run?)")  # fmt: skip
-    if "N" in rep and rep["N"] != N:
-        raise InputError(f"{path}: N = {rep['N']} but field.npz has N = {N} (N mismatch)")
-    if "frames" in rep and rep["frames"] != n_frames - 1:
-        raise InputError(
-            f"{path}: frames = {rep['frames']} but field.npz has {n_frames - 1} (n + 1 frames)"
-        )
-    return rep
-
-
 def load_run(directory: str | Path, *, baseline: bool = False, report: bool = False) -> RenderInput:
     """Read a ``polarinterp run`` output directory.
 
@@ -308,8 +294,10 @@ def load_run(directory: str | Path, *, baseline: bool = False, report: bool = Fa
     rep = None
     rpath = d / "report.json"
     if report or rpath.is_file():
-        rep = _check_report(rpath, a["N"], polar.n_frames, int(a["V"].shape[0]),
-                            int(a["F"].shape[0]))  # fmt: skip
+        rep = check_report(rpath, a["N"], polar.n_frames, int(a["V"].shape[0]),
+                           int(a["F"].shape[0]))  # fmt: skip
+        if report:  # what the plots read, before anything is drawn
+            check_plot_fields(rpath, rep, polar.n_frames, int(a["V"].shape[0]))
     base = None
     if baseline:
         bpath = d / "baseline.npz"
