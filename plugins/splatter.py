@@ -295,6 +295,8 @@ def splat(
         raise InputError(f"spread must be true, false or 'auto', got {spread!r}")
     if spread == "auto" and N is None:
         raise InputError("spread='auto' needs the symmetry order N")
+    if lanes and N is None:
+        raise InputError("lanes needs the symmetry order N")
     if pace not in ("arc", "field"):
         raise InputError(f"unknown pace {pace!r} (choose field, arc)")
     if generator_changes not in ("jump", "pair"):

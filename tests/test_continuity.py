@@ -790,3 +790,35 @@ def test_eq9_leaves_the_forced_step_out_so_the_total_variation_converges() -> No
     # the differences shrink (they grew: +0.19, +0.41) and the last is under 1 %
     assert abs(tv[640] - tv[160]) < 0.5 * abs(tv[160] - tv[40]), tv
     assert abs(tv[640] - tv[160]) < 0.01 * tv[160], tv
+
+
+def test_forced_changes_at_two_steps_cut_one_link_so_every_synchroniser_agrees(tmp_path) -> None:
+    """With changes: free the forced changes land in two steps (5 and 9); cutting both
+    links left frames 6..9 without a fixed end: eigen flipped them by π (total variation
+    12.8, spike ratio 31), each SDP backend gave them another rotation, and a streamed run
+    differed from the in-memory one by up to 2.8 rad. One cut (the weakest link) anchors
+    every piece."""
+    from polarinterp.run import evaluate, run_config
+    from polarinterp.testing.keyframes import random_keyframe
+
+    mesh = TriMesh.load("genus2")
+    rng = np.random.default_rng(7)
+    kf = [random_keyframe(mesh, 1, "smoothest", rng) for _ in range(2)]
+    tv, frames = {}, {}
+    for name, sync, backends in (("chain", "chain", {}), ("eigen", "eigen", {}),
+                                 ("ipm", "sdp", {"sdp": "ipm"})):  # fmt: skip
+        data = {"mesh": "genus2", "N": 1, "frames": 20, "keyframes": kf, "backends": backends,
+                "stages": {"generator_solver": {"name": "dp", "options": {"changes": "free"}},
+                           "synchronizer": sync}}  # fmt: skip
+        res = run_config(parse_config(data, source="t"), baseline=False, keep_frames=True)
+        m = evaluate(res)
+        assert len({f["frame"] for f in m["forced_generator_changes"]}) == 2
+        tv[name], frames[name] = m["total_variation"], res.angles
+    assert max(tv.values()) - min(tv.values()) < 1e-6, tv
+    for name in ("eigen", "ipm"):
+        d = np.angle(np.exp(1j * (frames[name] - frames["chain"])))
+        assert np.abs(d).max() < 1e-6, name
+    streamed = run_config(parse_config(data, source="t"), baseline=False, output=tmp_path,
+                          frame_block=3)  # fmt: skip
+    d = np.angle(np.exp(1j * (streamed.angles - frames["ipm"])))
+    assert np.abs(d).max() < 1e-6

@@ -139,11 +139,14 @@ def frame_pass(
     sinks : list of FrameSink
     clock : Clock
     cut : sequence of int
-        Steps ``k → k+1`` (segment frames) whose link eq. 9 leaves out: the steps of
-        forced generator changes, where the field jumps anyway (the runner's
-        :func:`forced_steps`). Linked, the chain spread the rotation that jump leaves
-        over every other step, and more of it the more frames there are (the total
-        variation grew with ``n``); cut, it stays in that one step.
+        Steps ``k → k+1`` (segment frames) of forced generator changes, where the field
+        jumps anyway (the runner's :func:`forced_steps`). Eq. 9 leaves out the link of
+        one of them, the weakest (``|c_k|`` smallest: the largest jump; the first on
+        ties): linked, the chain spread the rotation the jump leaves over every other
+        step, and more of it the more frames there are (the total variation grew with
+        ``n``); with one link out, every other step keeps its own link's rotation and
+        that one takes the rest. One only: two would leave the frames between them
+        without a fixed end, their rotation arbitrary.
 
     Returns
     -------
@@ -244,9 +247,10 @@ def frame_pass(
         # eq. 9 on the chain
         with clock("runner.power_forms"):
             c = np.concatenate(links) if len(links) > 1 else links[0]
-            if len(cut):
+            if len(cut):  # one link: every piece of the chain keeps a fixed end
+                k = int(min(cut, key=lambda j: (abs(c[j]), j)))
                 c = c.copy()
-                c[np.asarray(cut, dtype=np.int64)] = 0.0
+                c[k] = 0.0
             sprob = SynchronizationProblem(
                 chain_matrix(c),
                 np.array([0, n], dtype=np.int64),

@@ -66,7 +66,7 @@ __all__ = ["run_config", "run_stages"]
 def forced_steps(indices: np.ndarray, crossings: np.ndarray | None) -> list[int]:
     """Steps ``k → k+1`` of a segment where a generator index changes more than the
     crossings explain (:func:`polarinterp.numerics.crossings.forced_changes`): eq. 9's
-    chain is cut there (:func:`polarinterp.run.frame_pass.frame_pass`)."""
+    chain is cut at one of them (:func:`polarinterp.run.frame_pass.frame_pass`)."""
     if crossings is None:
         return []
     from polarinterp.numerics.crossings import forced_changes
