@@ -266,3 +266,18 @@ def test_a_third_party_backends_results_are_checked(fault, call, needle) -> None
     assert f"geodesic backend 'faulty': {needle}" in str(info.value)
     g.fault = ""
     assert np.isfinite(g.distances([0])).all() and g.path(0, 40)[0] == 0  # sound otherwise
+
+
+def test_a_third_party_backends_batched_fields_are_checked() -> None:
+    """``distance_fields`` (the batched form the matching's prefetch uses) of a plugin's
+    prepared backend: a wrong shape is named, not zipped silently."""
+    from polarinterp.mesh import TriMesh
+    from polarinterp.numerics.geodesics import SiteGeodesics
+
+    m = TriMesh.load("icosphere:2")
+    g = _Faulty(m.V, m.F, "faulty")
+    g.distance_fields = lambda sets: np.zeros((1, m.n_vertices))  # one row for two sites
+    sg = SiteGeodesics(m, g)
+    with pytest.raises(PluginError, match=r"geodesic backend 'faulty': its distance fields "
+                                          r"returned shape \(1, 162\), expected shape \(2, 162\)"):
+        sg.prefetch([("vertex", 0), ("vertex", 7)])

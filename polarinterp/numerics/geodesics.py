@@ -22,6 +22,7 @@ from typing import Any, Protocol
 
 import numpy as np
 
+from polarinterp.backend_kinds.base import is_builtin_code
 from polarinterp.errors import InputError
 from polarinterp.mesh import TriMesh
 
@@ -266,7 +267,11 @@ class SiteGeodesics:
         batched = getattr(self.oracle, "distance_fields", None)
         if batched is None:
             return
-        D = np.asarray(batched([self._vertices(s) for s in missing]), dtype=float)
+        D = batched([self._vertices(s) for s in missing])
+        checked = getattr(self.oracle, "_checked", None)
+        if checked is not None and not is_builtin_code(self.oracle):  # a plugin's: named
+            D = checked(D, (len(missing), self.mesh.n_vertices), "distance fields")
+        D = np.asarray(D, dtype=float)
         for s, row in zip(missing, D, strict=True):
             self._fields[s] = row
 
