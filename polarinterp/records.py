@@ -24,6 +24,7 @@ from __future__ import annotations
 
 import importlib
 import re
+import weakref
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field, replace
 from typing import Any
@@ -282,6 +283,10 @@ class FailedPlugin:
         }
 
 
+#: Options models whose defaults passed their own constraints (this process).
+_DEFAULTS_CHECKED: weakref.WeakSet[type] = weakref.WeakSet()
+
+
 def _check_options_model(what: str, model: Any) -> None:
     if not (isinstance(model, type) and issubclass(model, BaseModel)):
         raise PluginError(
@@ -302,7 +307,11 @@ def _check_options_model(what: str, model: Any) -> None:
             f"(without one{named})"
         ) from err
     # the defaults themselves must pass the model's own constraints (pydantic does not
-    # check a default unless asked): a config naming none of the options uses them
+    # check a default unless asked): a config naming none of the options uses them.
+    # Once per model and process: the check builds a model class (~1 ms), and every
+    # plugin manager makes every record anew.
+    if model in _DEFAULTS_CHECKED:
+        return
     checked = type(model.__name__, (model,), {
         "model_config": {**model.model_config, "validate_default": True}, "__module__":
         model.__module__})  # fmt: skip
@@ -315,6 +324,7 @@ def _check_options_model(what: str, model: Any) -> None:
             f"{what}: options model {model.__name__} has a default its own constraints "
             f"refuse: {options_problems(err, model)}"
         ) from err
+    _DEFAULTS_CHECKED.add(model)
 
 
 def _check_name(what: str, name: Any) -> None:
