@@ -123,6 +123,9 @@ def test_validate_json_and_resolved(tmp_path, capsys) -> None:
     assert run(["validate", "-q", "--resolved", str(good)]) == 0
     resolved = json.loads(capsys.readouterr().out)[str(good)]
     assert resolved["mesh"]["name"] == "disk" and resolved["mesh"]["options"] == {"rings": 10}
+    assert run(["validate", "--resolved", str(good)]) == 0  # without -q: stdout is the JSON
+    out = capsys.readouterr()
+    assert json.loads(out.out)[str(good)]["N"] == GOOD["N"] and f"{good}: ok" in out.err
 
 
 def test_validate_every_shipped_config(capsys) -> None:

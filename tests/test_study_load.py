@@ -260,3 +260,33 @@ def test_validate_checks_every_cell_as_run_would_before_solving(tmp_path, capsys
     assert len(lines) == 1 and lines[0].startswith(f"{path}: cell 1 (N=3): keyframes[0].design: "
                                                    "indices violate the index theorem"), lines
     assert main(["validate", "--no-files", str(path)]) == 0
+
+
+@pytest.mark.parametrize("child_first", [True, False])
+def test_a_child_axis_edits_its_parent_axis_value_in_either_order(tmp_path, child_first):
+    """stages.matcher.options.loops before stages.matcher was replaced by the matcher's
+    value silently (the results column still said nonzero), and an invalid child value
+    passed validate."""
+    child = ("stages.matcher.options.loops", ["nonzero"])
+    parent = ("stages.matcher", ["lp", {"name": "milp", "backend": "highs-milp"}])
+    axes = dict([child, parent] if child_first else [parent, child])
+    study = load_study(write_study(tmp_path, axes=axes))
+    for cell in study.cells:
+        assert cell.config["stages"]["matcher"]["options"]["loops"] == "nonzero"
+        assert cell.resolved.stages["matcher"].options["loops"] == "nonzero"
+    bad = dict([("stages.matcher.options.time_limit", ["fast"]), parent] if child_first
+               else [parent, ("stages.matcher.options.time_limit", ["fast"])])  # fmt: skip
+    assert any("time_limit" in i.message for i in _issues(write_study(tmp_path, axes=bad)))
+
+
+def test_duplicate_cells_name_each_other_and_a_bad_axis_key_is_one_issue(tmp_path):
+    path = write_study(tmp_path, axes={"backends.poisson": ["scipy-direct", "cholespy",
+                                                            "scipy-direct"]})  # fmt: skip
+    issues = [i for i in _issues(path) if "same run" in i.message]
+    assert len(issues) == 1 and issues[0].message.startswith(
+        "cell 0 (backends.poisson=scipy-direct) and the cell backends.poisson=scipy-direct")
+    typo = write_study(tmp_path, axes={"backends.poison": ["scipy-direct", "cholespy"],
+                                       "N": [1, 4]})  # fmt: skip
+    found = _issues(typo)
+    assert "did you mean 'poisson'" in str(found[0]) + str(found[0].suggestion)
+    assert not any("same run" in i.message for i in found)  # no cascade of coinciding cells

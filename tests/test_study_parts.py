@@ -434,3 +434,56 @@ def test_a_runs_row_names_the_third_party_plugins_it_used() -> None:
         cfg = parse_config(dict(data, stages=stages), source="t")
         row = run_row(build_report(run_config(cfg, pm=pm, baseline=False)))
         assert row["plugins"] == want
+
+
+def test_a_choice_is_judged_by_its_worst_pair_and_ties_between_optimal_plans_are_said(tmp_path):
+    """The summary named the first losing pair's excess (+3 %) when another lost +4.8 %,
+    and called an equally optimal matching (the same objective, a tie broken otherwise)
+    a quality loss without a word."""
+    study = load_study(write_study(tmp_path, axes={
+        "stages.matcher": ["lp", "flow"], "mesh": ["icosphere:1", "icosphere:2"]}))
+    rows = []
+    for c in study.cells:
+        flow = c.values["stages.matcher"] == "flow"
+        ico2 = c.values["mesh"] == "icosphere:2"
+        rows.append({"fingerprint": c.fingerprint, "cell": c.index, **c.values, "repeat": 0,
+                     "timed": True, "status": "ok", "cell_status": "ok", "phase": "warm",
+                     "seconds.pipeline": 1.0, "seconds.total": 2.0, "n_faces": 80,
+                     "peak_rss_mib": 1.0,
+                     "singularities_match": True, "index_theorem": True,
+                     "n_mismatched_frames": 0, "keyframe_error": 0.0,
+                     "mean_angle_change": 0.1 * ((1.08 if ico2 else 1.03) if flow else 1.0),
+                     "max_angle_change": 0.5, "matcher.objective": 11.25})  # fmt: skip
+    table = cell_table(study, pd.DataFrame(rows))
+    flow = next(r for r in compare_axis(study, table, "stages.matcher")[0]
+                if r["label"] == "flow")  # fmt: skip
+    assert flow["why"] == ("mean angle change +8 % (the same matching objective: a tie "
+                           "between optimal plans)")
+    table.loc[table["stages.matcher"] == "flow", "matcher.objective"] = 12.0
+    flow = next(r for r in compare_axis(study, table, "stages.matcher")[0]
+                if r["label"] == "flow")  # fmt: skip
+    assert flow["why"] == "mean angle change +8 %"
+
+
+def test_the_error_columns_are_there_when_nothing_failed(tmp_path):
+    """df['error_type'] raised KeyError on a study without failures (the columns table
+    lists them)."""
+    path = write_study(tmp_path, axes={"N": [4]}, repeats=1)
+    out = tmp_path / "out"
+    df = run_study(path, output=out, sync=True)
+    assert (df["status"] == "ok").all()
+    for col in ("error_type", "error_message", "error_detail"):
+        assert col in df and df[col].isna().all()
+        assert col in pd.read_parquet(out / "results.parquet")
+
+
+def test_the_summary_line_of_a_study_with_nothing_left_to_run() -> None:
+    """It said 'ran 0 in 0.0 s on 1 worker(s)' with --workers 2 (no cluster started)."""
+    from polarinterp.cli.study import _line
+
+    stats = {"name": "s", "cells": 8, "status": {"ok": 8}, "skipped_done": 8, "ran": 0,
+             "workers": 1, "wall_s": 0.0}  # fmt: skip
+    line = _line(stats, "out")
+    assert "nothing left to run (--rerun runs every cell)" in line and "worker" not in line
+    line = _line({**stats, "ran": 3, "workers": 2, "skipped_done": 5}, "out")
+    assert "ran 3 in 0.0 s on 2 worker(s)" in line

@@ -60,9 +60,10 @@ def _line(stats: dict[str, Any], out: str) -> str:
     return (
         f"polarinterp: study '{stats.get('name')}': {stats.get('cells')} cells — "
         + ", ".join(parts) + (f" ({'; '.join(extra)})" if extra else "")
-        + f"; ran {stats.get('ran', 0)} in {stats.get('wall_s', 0.0):.1f} s on "
-        f"{stats.get('workers', 1)} worker(s); mesh cache {hits} hits / {misses} misses; "
-        f"wrote {out}"
+        + (f"; ran {stats.get('ran', 0)} in {stats.get('wall_s', 0.0):.1f} s on "
+           f"{stats.get('workers', 1)} worker(s); mesh cache {hits} hits / {misses} misses"
+           if stats.get("ran") else "; nothing left to run (--rerun runs every cell)")
+        + f"; wrote {out}"
     )
 
 

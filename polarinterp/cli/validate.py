@@ -74,8 +74,10 @@ def run(args: argparse.Namespace) -> int:
                 note = "" if not skipped else (
                     f" ({len(skipped)} cells will be skipped: {skipped[0]['why']}"
                     + (", …" if len(skipped) > 1 else "") + "; --resolved lists them)")
-                sys.stdout.write(f"{path}: ok{note}\n")
-                sys.stdout.flush()
+                # with --resolved the JSON is stdout's alone (parseable as it is)
+                out = sys.stderr if args.resolved else sys.stdout
+                out.write(f"{path}: ok{note}\n")
+                out.flush()
     if args.resolved and resolved and not args.json:
         json.dump(resolved, sys.stdout, indent=2)
         sys.stdout.write("\n")

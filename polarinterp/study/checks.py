@@ -60,7 +60,8 @@ class Collector:
     def issues(self) -> list[ConfigIssue]:
         out = list(self.items)
         for (path, message, suggestion), cells in self._cells.items():
-            more = f" and {len(cells) - 1} more" if len(cells) > 1 else ""
+            n = len(cells) - 1
+            more = f"; and {n} more cell{'s' if n > 1 else ''}" if n else ""
             out.append(ConfigIssue(
                 self.source, path, f"{message} (cell {cells[0]}{more})", suggestion
             ))

@@ -27,11 +27,13 @@ import logging
 import math
 import os
 import re
+import signal
 import threading
 import time
 import uuid
 import warnings
 from collections import OrderedDict
+from collections.abc import Iterator
 from typing import Any
 
 from polarinterp.errors import InputError
@@ -152,7 +154,10 @@ def open_client(scheduler: str | None, workers: int | None) -> tuple[Any, Any]:
     if n > 4 * cores:  # each is a process running one cell at a time, one BLAS thread
         raise InputError(f"{n} workers on {cores} cores: a local cluster takes at most "
                          f"{4 * cores} (4 per core; more only wait for each other)")  # fmt: skip
-    with warnings.catch_warnings():  # the scheduler's HTTP server moving off a busy 8787
+    with warnings.catch_warnings(), _sigint_ignored():  # (the scheduler's HTTP server
+        # moving off a busy 8787) the worker processes start with SIGINT ignored, which
+        # they keep: a terminal's Ctrl-C reaches the whole process group, and each worker
+        # printed its traceback; the driver alone handles it and closes the cluster
         warnings.filterwarnings("ignore", message="Port .* is already in use")
         cluster = LocalCluster(
             n_workers=n,
@@ -164,6 +169,21 @@ def open_client(scheduler: str | None, workers: int | None) -> tuple[Any, Any]:
             env=dict(PINNED_THREADS),
         )
     return Client(cluster), cluster
+
+
+@contextlib.contextmanager
+def _sigint_ignored() -> Iterator[None]:
+    """SIGINT ignored while processes are started (they inherit it: Python installs its
+    KeyboardInterrupt handler only where SIGINT is not ignored at start-up); the main
+    thread only (elsewhere a no-op)."""
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+    before = signal.signal(signal.SIGINT, signal.SIG_IGN)
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGINT, before)
 
 
 def _failure(study: Study, cell: Cell, err: BaseException, where: str) -> dict[str, Any]:

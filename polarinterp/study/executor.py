@@ -208,6 +208,9 @@ def main(argv: list[str] | None = None) -> int:
     """The child's loop (``python -m polarinterp.study.executor WHERE``)."""
     argv = sys.argv[1:] if argv is None else argv
     where = argv[0] if argv else "local"
+    # a terminal's Ctrl-C reaches the process group: the driver stops the study and its
+    # executors (a traceback from each was noise); SIGTERM/SIGKILL from the worker as before
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
     out = os.dup(1)  # the protocol's channel; fd 1 itself goes to /dev/null
     devnull = os.open(os.devnull, os.O_WRONLY)
     os.dup2(devnull, 1)

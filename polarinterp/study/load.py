@@ -252,7 +252,12 @@ def parse_study(
         cfg = copy.deepcopy(base)
         applied: dict[str, tuple[str, str]] = {}  # normalised config key → (axis, where)
         ok = True
-        for key, i in combo.items():
+        # parents before children (shorter keys first, axis order otherwise): a child
+        # axis (stages.matcher.options.loops) then edits its parent axis's value
+        # (stages.matcher), whichever comes first in the file; applied after it, the
+        # parent's value replaced the child's silently
+        for key, i in sorted(combo.items(), key=lambda kv: len(parse_key(kv[0]))
+                             if kv[0] != "base" else 0):  # fmt: skip
             if key == "base" or key in bad:
                 continue
             where = f"axes.{key}[{i}]"
@@ -281,9 +286,10 @@ def parse_study(
             continue
         fp = resolved.fingerprint()
         if fp in first_of:
-            other = cells[first_of[fp]]
-            col.add("axes", f"cells {other.index} ({other.label()}) and {len(cells)} ({label}) "
-                    "resolve to the same run", "drop one of the values (or exclude the cell)")
+            if not bad:  # with a bad axis left out, many cells coincide: noise after it
+                other = cells[first_of[fp]]
+                col.add("axes", f"cell {other.index} ({other.label()}) and the cell {label} "
+                        "resolve to the same run", "drop one of the values (or exclude the cell)")
             continue
         first_of[fp] = len(cells)
         cells.append(Cell(

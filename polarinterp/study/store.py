@@ -280,6 +280,9 @@ class ResultStore:
         order = list(dict.fromkeys((*LEADING_COLUMNS, *axes, *_AFTER_AXES)))
         if df.empty:
             return pd.DataFrame(columns=order)
+        for col in ("error_type", "error_message", "error_detail"):  # documented columns,
+            if col not in df:  # there when nothing failed too (None)
+                df[col] = None
         lead = [c for c in order if c in df]
         df = df[lead + [c for c in df.columns if c not in lead]]
         return df.sort_values(["cell", "repeat"], kind="stable").reset_index(drop=True)

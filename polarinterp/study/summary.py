@@ -80,7 +80,7 @@ def cell_table(study: Study, df: Any) -> Any:
             for k in ("singularities_match", "index_theorem"):
                 rec[k] = bool(timed[k].astype(bool).all()) if k in timed else None
             for k in ("n_mismatched_frames", "keyframe_error", "mean_angle_change",
-                      "max_angle_change", "linear.mean_angle_change"):
+                      "max_angle_change", "linear.mean_angle_change", "matcher.objective"):
                 rec[k] = first.get(k)
         failed = rows[rows["status"] != "ok"]
         if not failed.empty:  # the failure's own message, even after some runs went fine
@@ -96,22 +96,36 @@ def cell_table(study: Study, df: Any) -> Any:
     return table
 
 
-def _lost(c: Any, r: Any) -> str | None:
-    """The first quality metric cell ``c`` loses against reference cell ``r``, or ``None``."""
+def _lost(c: Any, r: Any) -> tuple[str, float] | None:
+    """The first quality metric cell ``c`` loses against reference cell ``r`` and how
+    badly (``inf`` for a failure or a wrong singularity, else the relative excess), or
+    ``None``.
+
+    A smoothness loss between runs whose matchings have the same objective says so: an
+    equally optimal plan (symmetric keyframes have several) is broken differently by
+    another choice (other geodesics, another LP solver), and the metrics of the two
+    valid interpolations differ.
+    """
+    inf = math.inf
     if c["status"] != "ok":
-        return f"status {c['status']}"
+        return f"status {c['status']}", inf
     for k in ("singularities_match", "index_theorem"):
         if bool(r.get(k)) and not bool(c.get(k)):
-            return k.replace("_", " ")
+            return k.replace("_", " "), inf
     if (c.get("n_mismatched_frames") or 0) > (r.get("n_mismatched_frames") or 0):
-        return "more mismatched frames"
+        return "more mismatched frames", inf
     if (c.get("keyframe_error") or 0.0) > (r.get("keyframe_error") or 0.0) + KEYFRAME_TOL:
-        return "keyframe error"
+        return "keyframe error", inf
     for k in ("mean_angle_change", "max_angle_change"):
         rv, cv = r.get(k), c.get(k)
         if rv is not None and cv is not None and cv > rv * (1 + SMOOTHNESS_RTOL) + 1e-12:
-            more = f" +{100 * (cv / rv - 1):.0f} %" if rv > 0 else ""
-            return f"{k.replace('_', ' ')}{more}"
+            excess = cv / rv - 1 if rv > 0 else inf
+            more = f" +{100 * excess:.0f} %" if rv > 0 else ""
+            ro, co = r.get("matcher.objective"), c.get("matcher.objective")
+            tie = (isinstance(ro, float | int) and isinstance(co, float | int)
+                   and abs(co - ro) <= 1e-9 * max(abs(ro), 1.0))  # fmt: skip
+            note = " (the same matching objective: a tie between optimal plans)" if tie else ""
+            return f"{k.replace('_', ' ')}{more}{note}", excess
     return None
 
 
@@ -138,7 +152,7 @@ def compare_axis(study: Study, table: Any, key: str) -> tuple[list[dict[str, Any
         col = axis.column(i)
         mine = table[table[key] == col]
         ok = mine[mine["status"] == "ok"]
-        ratios, keeps, dmean, pairs, why = [], True, [], 0, None
+        ratios, keeps, dmean, pairs, worst = [], True, [], 0, None
         for _, c in mine.iterrows():
             r = refs.get(other_key(c))
             if r is None or r["status"] != "ok":
@@ -146,7 +160,8 @@ def compare_axis(study: Study, table: Any, key: str) -> tuple[list[dict[str, Any
             pairs += 1
             lost = _lost(c, r)
             keeps &= lost is None
-            why = why or lost
+            if lost is not None and (worst is None or lost[1] > worst[1]):
+                worst = lost  # the worst pair's loss (the first of equals)
             if c["status"] == "ok" and c["time"] > 0 and r["time"] > 0:
                 ratios.append(r["time"] / c["time"])
             if c.get("mean_angle_change") is not None and r.get("mean_angle_change") is not None:
@@ -170,7 +185,7 @@ def compare_axis(study: Study, table: Any, key: str) -> tuple[list[dict[str, Any
                             if "mean_angle_change" in ok and not ok.empty else math.nan),
             "dmean": (sum(dmean) / len(dmean)) if dmean else math.nan,
             "keeps": bool(keeps and pairs > 0 and len(ok) == len(mine)),
-            "why": why or ("failed cells" if len(ok) < len(mine) else
+            "why": (worst[0] if worst else None) or ("failed cells" if len(ok) < len(mine) else
                            "no paired cell" if pairs == 0 else None),
             "reference": label == ref,
         })
