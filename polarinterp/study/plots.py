@@ -53,9 +53,11 @@ def write_plots(study: Study, df: Any, table: Any, directory: Path) -> list[Path
         return []
     directory.mkdir(parents=True, exist_ok=True)
     written: list[Path] = []
-    mesh_key = "mesh_source"
+    axes = {a.key for a in study.axes}
     for key in _axes_to_plot(study):
         axis = study.axis(key)
+        # the study's labels name the meshes when it has a mesh axis (as in its tables)
+        mesh_key = "mesh" if "mesh" in axes and key != "mesh" and "mesh" in ok else "mesh_source"
         cols = [f"seconds.{k}" for k in STAGE_KINDS if f"seconds.{k}" in ok] + ["seconds.glue"]
         med = ok.groupby([key, mesh_key], sort=False)[cols].median()
         med = med.iloc[:MAX_BARS]
