@@ -40,3 +40,15 @@ def strict_float(text: str) -> float:
             f"{text[:40]!r} is not a number (ASCII decimal, e.g. 0.5 or 1e-3)"
         )
     return float(t)
+
+
+def add_frame_option(p: argparse.ArgumentParser) -> None:
+    """``--frame K`` of ``render`` / ``view`` ``MESH FIELD`` (as ``analyze --frame``)."""
+    p.add_argument(
+        "--frame",
+        type=strict_int,
+        default=None,
+        metavar="K",
+        help="with MESH FIELD and a run's field.npz: which frame (negative counts from "
+        "the end; default the last)",
+    )

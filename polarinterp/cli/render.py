@@ -20,7 +20,7 @@ import time
 from pathlib import Path
 from typing import Any
 
-from polarinterp.cli.argtypes import strict_float, strict_int
+from polarinterp.cli.argtypes import add_frame_option, strict_float, strict_int
 from polarinterp.errors import InputError
 
 #: Largest side of the offscreen buffer (``--size`` × ``--ssaa``): Mesa's and most
@@ -68,14 +68,7 @@ def register(sub: argparse._SubParsersAction) -> None:
         metavar="SPEC",
         help="frames to render: all (default), none, 0,10,20, ::5, 10:20, -1",
     )
-    p.add_argument(
-        "--frame",
-        type=strict_int,
-        default=None,
-        metavar="K",
-        help="with MESH FIELD and a run's field.npz: which frame (negative counts from "
-        "the end; default the last)",
-    )
+    add_frame_option(p)
     p.add_argument("--gif", action="store_true", help="also write animation.gif")
     p.add_argument(
         "--mp4",

@@ -11,7 +11,7 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-from polarinterp.cli.argtypes import strict_int
+from polarinterp.cli.argtypes import add_frame_option
 from polarinterp.errors import InputError
 
 
@@ -40,14 +40,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument(
         "--glyphs", default="density", metavar="density|all|K", help="glyph density (as render)"
     )
-    p.add_argument(
-        "--frame",
-        type=strict_int,
-        default=None,
-        metavar="K",
-        help="with MESH FIELD and a run's field.npz: which frame (negative counts from "
-        "the end; default the last)",
-    )
+    add_frame_option(p)
     p.add_argument(
         "--save-camera",
         default="camera.json",
