@@ -165,7 +165,9 @@ def sub_edge_positions(
     mu = np.where(snap == j, lam, lam - 1.0)  # from the snapped vertex towards the point
     p, q = path[j], path[j + 1]
     vloop = mesh.topology.vertex_loop
-    ok &= (mu != 0.0) & (p != q) & ((vloop[p] < 0) | (vloop[p] != vloop[q]))  # not along a loop
+    # not along one loop (a chord joining two loops carries flow: between its ends the
+    # unit is partly in each loop's budget, eq. 6's loop share moves it continuously)
+    ok &= (mu != 0.0) & (p != q) & ((vloop[p] < 0) | (vloop[p] != vloop[q]))
     if ok.any():
         p, q = p[ok], q[ok]
         edge[ok] = _edges_of(mesh, p, q)

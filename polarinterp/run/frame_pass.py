@@ -207,9 +207,9 @@ def frame_pass(
                 psi = np.asarray(det_whole.psi_f, dtype=float)
             else:
                 psi = call.run("detail_interpolator", stream.frames, k0, k1, segment=s)
+                plugin = not call.builtin("detail_interpolator")
                 check_array(call.label("detail_interpolator"), f"frames({k0}, {k1})", psi,
-                            (k1 - k0, nF), finite=not call.builtin("detail_interpolator"),
-                            )  # fmt: skip
+                            (k1 - k0, nF), finite=plugin)  # fmt: skip
             rprob = ReconstructionProblem(N, g, psi, int(p0.anchor_face))
             rec = call("reconstructor", "reconstruct", mesh, rprob, segment=s, quiet=not whole)
             if whole:
