@@ -19,7 +19,7 @@ def case():
 
 
 @pytest.mark.parametrize("times", [[0, np.nan], [0, np.inf], [-np.inf, 1], ["a", "b"], [1, 0],
-                                   [0, 0.5, 1]])  # fmt: skip
+                                   [0, 0.5, 1], [-1e308, 1e308], [0, 1e16]])  # fmt: skip
 def test_key_times_must_be_increasing_finite_numbers(case, times) -> None:
     m, f0, f1 = case
     with pytest.raises(InputError, match="key times must be 2 strictly increasing finite"):
@@ -59,7 +59,8 @@ def test_keyframe_values_and_choices_are_checked(case) -> None:
     m, f0, f1 = case
     flipped = NRoSyField(4, f0.angles, -f0.magnitudes)  # ran: vectors crossing zero mid-run
     with pytest.raises(InputError, match=r"keyframe 0, face 0: angle .* magnitude -1\.0 "
-                       r"\(angles finite, magnitudes finite and >= 0\)"):  # fmt: skip
+                       r"\(angles finite, at most 1e\+06 rad .*; magnitudes finite and "
+                       r">= 0\)"):  # fmt: skip
         interpolate(m, flipped, f1, 3)
     short = NRoSyField(4, f0.angles[:-1], f0.magnitudes[:-1])
     with pytest.raises(InputError, match=r"keyframe 1 has 319 faces but the mesh has 320"):
@@ -126,3 +127,14 @@ def test_field_functions_refuse_a_field_of_another_mesh_or_another_type() -> Non
         with pytest.raises(InputError, match=needle):
             call()
     assert reconstruct(m2, decompose(m2, f2)).angle_error(f2).max() < 1e-12  # sound inputs
+
+
+def test_keyframe_angles_beyond_a_configs_bound_are_refused(case) -> None:
+    """Angles of 1e300 ran (a config caps them at 1e6 rad: sin and cos of such angles are
+    rounding noise, and the frames with them)."""
+    from polarinterp.field import NRoSyField
+
+    m, f0, _ = case
+    g = NRoSyField(4, np.full(m.n_faces, 1e300), np.ones(m.n_faces))
+    with pytest.raises(InputError, match=r"keyframe 1, face 0: angle 1e\+300.*at most 1e\+06"):
+        interpolate(m, f0, g, 2)

@@ -22,10 +22,15 @@ import numpy as np
 
 from polarinterp.errors import InputError
 from polarinterp.field import NRoSyField
+from polarinterp.limits import MAX_ANGLE, shown
 from polarinterp.mesh import TriMesh
 from polarinterp.run.result import Result
 
 __all__ = ["PAPER", "interpolate", "interpolate_keyframes"]
+
+#: Largest key time (absolute value) of :func:`interpolate_keyframes`: frame times are
+#: key times' differences times frame fractions, which 1e308 overflowed (infinite times).
+MAX_KEY_TIME = 1e15
 
 #: The paper's choices (``configs/paper.yaml``'s ``stages`` and ``backends``), as keyword
 #: arguments of :func:`interpolate`: MILP matching, snapping at constant arc-length speed
@@ -143,12 +148,13 @@ def interpolate_keyframes(
             raise InputError(f"keyframe {i} has {ang.shape[0] if ang.ndim else 0} faces but "
                              f"the mesh has {mesh.n_faces} (angles {ang.shape}, magnitudes "
                              f"{mag.shape})")  # fmt: skip
-        bad = ~(np.isfinite(ang) & np.isfinite(mag) & (mag >= 0))
+        bad = ~(np.isfinite(ang) & np.isfinite(mag) & (mag >= 0) & (np.abs(ang) <= MAX_ANGLE))
         if bad.any():
             k = int(np.argmax(bad))
             a, g = float(ang[k]), float(mag[k])
             raise InputError(f"keyframe {i}, face {k}: angle {a!r}, magnitude {g!r} "
-                             "(angles finite, magnitudes finite and >= 0)")  # fmt: skip
+                             f"(angles finite, at most {MAX_ANGLE:g} rad in absolute value as "
+                             "in a config; magnitudes finite and >= 0)")  # fmt: skip
     if not isinstance(backends, (Mapping, type(None))):
         raise InputError(f"backends must be a mapping of backend kind to name, e.g. "
                          f"{{'poisson': 'cholespy'}}, not {type(backends).__name__}")  # fmt: skip
@@ -167,9 +173,12 @@ def interpolate_keyframes(
         kt = np.arange(nseg + 1, dtype=float) if times is None else np.asarray(times, dtype=float)
     except (TypeError, ValueError):
         kt = np.full(0, np.nan)
-    if kt.shape != (nseg + 1,) or not np.all(np.isfinite(kt)) or np.any(np.diff(kt) <= 0):
-        raise InputError(f"key times must be {nseg + 1} strictly increasing finite numbers, got "
-                         f"{times!r}")  # fmt: skip
+    bounded = (kt.shape == (nseg + 1,) and bool(np.all(np.isfinite(kt)))
+               and float(np.abs(kt).max(initial=0.0)) <= MAX_KEY_TIME)  # fmt: skip
+    if not bounded or np.any(np.diff(kt) <= 0):  # (the bound first: a diff overflowed)
+        raise InputError(f"key times must be {nseg + 1} strictly increasing finite numbers of "
+                         f"at most {MAX_KEY_TIME:g} in absolute value, got "
+                         f"{shown(times)}")  # fmt: skip
     from polarinterp.run.memory import check_run_memory
     from polarinterp.run.preflight import check_interior
 
