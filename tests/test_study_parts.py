@@ -269,7 +269,8 @@ def test_repeats_are_bounded(tmp_path):
 
 
 @pytest.mark.parametrize("address", ["notanaddress", "", "tcp://[::1", "tcp://host",
-                                     "http://127.0.0.1:8787"])
+                                     "http://127.0.0.1:8787", "tcp://127.0.0.1:99999",
+                                     "127.0.0.1:0"])  # the last two: 30 s to a timeout
 def test_a_scheduler_address_that_is_none_is_refused_at_once(address):
     from polarinterp.study.execute import open_client
 

@@ -138,8 +138,11 @@ def open_client(scheduler: str | None, workers: int | None) -> tuple[Any, Any]:
     from polarinterp.threads import PINNED_THREADS
 
     if scheduler is not None:
-        if not SCHEDULER_ADDRESS.fullmatch(scheduler):
-            raise InputError(f"--scheduler {scheduler!r} is not a scheduler address (give "
+        m = SCHEDULER_ADDRESS.fullmatch(scheduler)
+        port = int(scheduler.rstrip("/").rsplit(":", 1)[1]) if m else 0
+        if not m or not 1 <= port <= 65535:
+            why = "" if not m else f" (port {port} is not in 1 … 65535)"
+            raise InputError(f"--scheduler {scheduler!r} is not a scheduler address{why} (give "
                              "tcp://HOST:PORT, as 'dask scheduler' prints it)")  # fmt: skip
         client = _connect(Client, scheduler)
         try:
