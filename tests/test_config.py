@@ -433,6 +433,9 @@ def test_keyframe_time_rules(tmp_path, pm) -> None:
             dict(kf[0], t=0.0), dict(kf[1], t=0.25), dict(kf[0], t=1.0)],
         "keyframes[2].t: keyframe times must be strictly increasing (0.5 after 0.5)": [
             dict(kf[0], t=0.0), dict(kf[1], t=0.5), dict(kf[0], t=0.5), dict(kf[1], t=1.0)],
+        # validate said ok and run refused it without the file's name
+        "keyframes[1].t: keyframe time 1e-320 falls on frame 0, as keyframe 0's time 0.0 does": [
+            dict(kf[0], t=0.0), dict(kf[1], t=1e-320), dict(kf[0], t=1.0)],
     }
     from pydantic import ValidationError
 

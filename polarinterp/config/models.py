@@ -469,6 +469,15 @@ class RunConfig(_Strict):
                         f"keyframe time {t} does not fall on a frame (t * frames must be an "
                         f"integer; frames = {self.frames})",
                     )
+            frame_of = [round(t * self.frames) for t in times]
+            for i in range(1, len(times)):
+                if frame_of[i] <= frame_of[i - 1]:
+                    raise KeyedValueError(
+                        ("keyframes", i, "t"),
+                        f"keyframe time {times[i]} falls on frame {frame_of[i]}, as keyframe "
+                        f"{i - 1}'s time {times[i - 1]} does (frames = {self.frames}; each "
+                        "keyframe needs a frame of its own)",
+                    )
         elif len(self.keyframes) - 1 > self.frames:
             raise ValueError(
                 f"{len(self.keyframes)} keyframes need at least {len(self.keyframes) - 1} frames"
