@@ -154,3 +154,18 @@ def test_a_name_too_long_for_its_temporary_sibling_says_how_long_it_may_be(tmp_p
     assert main(["run", "--example", "-o", str(fits), "-q"]) == 0
     assert (fits / "field.npz").is_file()
     assert main(["run", "--example", "-o", str(fits), "-q", "--overwrite"]) == 0  # its .old
+
+
+def test_a_parent_that_is_a_file_or_a_link_loop_is_said_as_such(tmp_path, capsys):
+    """Both were reported as 'directory … does not exist'."""
+    from polarinterp.cli import main
+
+    (tmp_path / "afile").write_text("x")
+    (tmp_path / "loop").symlink_to(tmp_path / "loop")
+    for out, said in ((tmp_path / "afile" / "sub", f"{tmp_path / 'afile'} is a file, not a "
+                       "directory"), (tmp_path / "afile" / "a" / "b", "is a file, not a"),
+                      (tmp_path / "loop" / "x", "is a symbolic link loop"),
+                      (tmp_path / "none" / "x", "does not exist")):  # fmt: skip
+        assert main(["run", "--example", "-o", str(out), "-q"]) == 2
+        err = capsys.readouterr().err
+        assert said in err and err.count("\n") == 1, err

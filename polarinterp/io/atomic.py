@@ -31,6 +31,7 @@ import json
 import os
 import re
 import shutil
+import stat
 import tempfile
 from collections.abc import Iterator, Sequence
 from pathlib import Path
@@ -75,7 +76,25 @@ def _umask_mode(base: int) -> int:
 def _check_parent(path: Path) -> None:
     parent = path.parent
     if not parent.is_dir():
-        raise OutputError(f"{path}: cannot write, directory {parent} does not exist")
+        raise OutputError(f"{path}: cannot write, {parent_problem(parent)}")
+
+
+def parent_problem(parent: Path) -> str:
+    """Why ``parent`` (not a directory) cannot hold an output: it, or the nearest of its
+    ancestors that exists, is a file; a symbolic link loop; or it does not exist."""
+    import errno
+
+    for p in (parent, *parent.parents):
+        try:
+            st = os.stat(p)
+        except OSError as err:
+            if err.errno == errno.ELOOP:
+                return f"{p} is a symbolic link loop"
+            continue
+        if not stat.S_ISDIR(st.st_mode):
+            return f"{p} is a file, not a directory"
+        break
+    return f"directory {parent} does not exist"
 
 
 def _is_nonempty_dir(path: Path) -> bool:

@@ -30,7 +30,7 @@ from pathlib import Path
 from typing import Any
 
 from polarinterp.errors import InputError, OutputError
-from polarinterp.io.atomic import atomic_output_dir, atomic_write_path
+from polarinterp.io.atomic import atomic_output_dir, atomic_write_path, parent_problem
 from polarinterp.io.files import read_json_file
 from polarinterp.run.report import jsonable
 from polarinterp.study.load import Cell, Study
@@ -141,9 +141,7 @@ class ResultStore:
             raise InputError(f"{self.dir}: the results directory is a file")
         if not self.dir.is_dir():
             if not self.dir.parent.is_dir():  # the rule of every command's output (a typo)
-                raise OutputError(
-                    f"{self.dir}: cannot write, directory {self.dir.parent} does not exist"
-                )
+                raise OutputError(f"{self.dir}: cannot write, {parent_problem(self.dir.parent)}")
             return
         self._check_is_study_dir()
         self._acquire()
