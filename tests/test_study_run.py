@@ -213,8 +213,10 @@ def test_a_killed_executor_costs_only_that_attempt(client, tmp_path):
     runs the task again with a fresh executor and every cell completes."""
     import threading
 
-    path = write_study(tmp_path, axes={"frames": [30, 31, 32, 33]},
-                       base=base_config(mesh="icosphere:4"), warmup="none")
+    # three repeats of ~0.3 s: the kill lands inside the cell, not after its rows were
+    # sent (with one 0.2 s run the kill sometimes came after them, and no retry was due)
+    path = write_study(tmp_path, axes={"frames": [60, 61, 62, 63]},
+                       base=base_config(mesh="icosphere:4"), warmup="none", repeats=3)
     pids = client.run(os.getpid)
     killed: list[int] = []
 
@@ -228,7 +230,7 @@ def test_a_killed_executor_costs_only_that_attempt(client, tmp_path):
                 kids = [k for k in psutil.Process(pids[addr]).children()
                         if "polarinterp.study.executor" in " ".join(k.cmdline())]
                 if keys and kids:
-                    time.sleep(0.2)  # inside the cell's run
+                    time.sleep(0.1)  # inside the cell's runs
                     kids[0].kill()
                     killed.extend([int(keys[0].split("-")[2]), kids[0].pid])
                     return
@@ -239,7 +241,8 @@ def test_a_killed_executor_costs_only_that_attempt(client, tmp_path):
     df = run_study(path, client, output=tmp_path / "out")
     t.join()
     assert killed, "no executor was seen running a cell"
-    assert (df["cell_status"] == "ok").all() and sorted(df["frames"]) == [30, 31, 32, 33]
+    assert (df["cell_status"] == "ok").all()
+    assert sorted(set(df["frames"])) == [60, 61, 62, 63] and len(df) == 12
     cell, dead_pid = killed
     assert not psutil.pid_exists(dead_pid) or psutil.Process(dead_pid).status() == "zombie"
     assert dead_pid not in set(df.loc[df["cell"] == cell, "pid"])  # it ran in a new executor
