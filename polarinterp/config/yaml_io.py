@@ -8,7 +8,8 @@ file (and the line where there is one):
   (FIFOs, devices, directories refused before opening; :mod:`polarinterp.io.files`);
 - a NUL byte means a binary file (refused with its line); the text must be UTF-8 (a
   UTF-8 byte-order mark is allowed), a bad byte is reported with its line and column;
-- the YAML is parsed with PyYAML's safe loader (no Python objects) plus: **duplicate
+- the YAML is parsed with PyYAML's safe loader (no Python objects; its events from
+  libyaml's C scanner and parser where PyYAML has them, the nodes built in Python) plus: **duplicate
   keys** in one mapping are refused with both lines (YAML says keys are unique; PyYAML
   silently keeps the last); nesting deeper than :data:`MAX_DEPTH` is refused (instead of
   a ``RecursionError``), and so is a document that expands to more than
@@ -42,22 +43,20 @@ class _RefusedError(Exception):
     """Raised inside the loader; carries the message (and line) to report."""
 
 
-class _StrictLoader(yaml.SafeLoader):
-    """Safe loader that refuses duplicate keys and over-deep nesting."""
+class _Strict:
+    """What the strict loaders add (mixin): duplicate keys and over-deep nesting refused."""
 
-    def __init__(self, stream: str) -> None:
-        super().__init__(stream)
-        self._depth = 0
+    _depth = 0
 
     def compose_node(self, parent: Any, index: Any) -> Any:
         self._depth += 1
         try:
             if self._depth > MAX_DEPTH:
-                mark = self.peek_event().start_mark
+                mark = self.peek_event().start_mark  # type: ignore[attr-defined]
                 raise _RefusedError(
                     f"nesting deeper than {MAX_DEPTH} levels (line {mark.line + 1})"
                 )
-            return super().compose_node(parent, index)
+            return yaml.composer.Composer.compose_node(self, parent, index)  # type: ignore[arg-type]
         finally:
             self._depth -= 1
 
@@ -80,7 +79,32 @@ class _StrictLoader(yaml.SafeLoader):
                         f"duplicate key {key!r} (line {line}; first given on line {seen[key]})"
                     )
                 seen[key] = line
-        return super().construct_mapping(node, deep=deep)
+        return yaml.constructor.SafeConstructor.construct_mapping(self, node, deep=deep)  # type: ignore[arg-type]
+
+
+class _StrictLoader(_Strict, yaml.SafeLoader):
+    """PyYAML's safe loader, strict: pure Python."""
+
+
+if yaml.__with_libyaml__:
+    from yaml._yaml import CParser
+
+    class _FastStrictLoader(  # type: ignore[misc]
+        _Strict, yaml.composer.Composer, CParser, yaml.constructor.SafeConstructor,
+        yaml.resolver.Resolver,
+    ):
+        """The same, its events from libyaml's scanner and parser (C) and its nodes
+        composed, resolved and constructed in Python as the pure loader does (the depth
+        check and the implicit resolvers run there): a 4 MB config parses 2.8× faster
+        (17 → 6 s), the scanning in Python having been most of it."""
+
+        def __init__(self, stream: str) -> None:
+            CParser.__init__(self, stream)
+            yaml.composer.Composer.__init__(self)
+            yaml.constructor.SafeConstructor.__init__(self)
+            yaml.resolver.Resolver.__init__(self)
+else:  # pragma: no cover - PyYAML without libyaml
+    _FastStrictLoader = _StrictLoader
 
 
 # YAML 1.1 (PyYAML) reads 1e-3, 1E5 and 1.0e3 as strings: its floats need a dot and a
@@ -94,7 +118,8 @@ class _Dumper(yaml.SafeDumper):
     (``'1e3'``), so a dumped config reads back equal."""
 
 
-for _cls in (_StrictLoader, _Dumper):  # the loader reads them as floats, the dumper quotes
+# the loaders read them as floats, the dumper quotes them
+for _cls in (_StrictLoader, _FastStrictLoader, _Dumper):
     _cls.add_implicit_resolver("tag:yaml.org,2002:float", _EXPONENT_FLOAT, list("-+.0123456789"))
 
 
@@ -141,7 +166,7 @@ def load_yaml_text(text: str, label: str) -> Any:
     ConfigValidationError
     """
     try:
-        data = yaml.load(text, Loader=_StrictLoader)  # a SafeLoader subclass
+        data = yaml.load(text, Loader=_FastStrictLoader)  # safe: SafeConstructor's tags only
         _count(data, MAX_NODES)
     except _RefusedError as err:
         raise _issue(label, f"invalid YAML: {err}") from None
