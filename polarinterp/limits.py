@@ -79,6 +79,17 @@ def is_integer(value: object) -> bool:
     return isinstance(value, numbers.Integral) and not isinstance(value, bool)
 
 
+def is_finite_number(value: object) -> bool:
+    """A finite int or float, not a bool (a JSON number): an integer too large for a
+    float (hundreds of digits) is not one (``float()`` of it overflows)."""
+    if isinstance(value, bool) or not isinstance(value, int | float):
+        return False
+    try:
+        return math.isfinite(value)
+    except OverflowError:
+        return False
+
+
 def check_seed(seed: object, what: str = "seed") -> int:
     """``seed`` as an int, or :class:`InputError` unless it is an integer in ``[0, MAX_SEED]``."""
     if not is_integer(seed) or not 0 <= int(seed) <= MAX_SEED:  # type: ignore[call-overload]

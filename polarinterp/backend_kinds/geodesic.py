@@ -266,7 +266,7 @@ class PreparedGeodesic(ABC):
         with third_party_errors(self, f"geodesic backend '{self.solver}'", "distances"):
             d = self._distances(src)
         if not is_builtin_code(self):
-            d = self._checked(d, (self.n_vertices,), "distances")
+            d = self.checked_fields(d, (self.n_vertices,), "distances")
         return d
 
     def distance_matrix(
@@ -279,7 +279,7 @@ class PreparedGeodesic(ABC):
         with third_party_errors(self, f"geodesic backend '{self.solver}'", "distance matrix"):
             D = self._distance_matrix(s, t)
         if not is_builtin_code(self):
-            D = self._checked(D, (s.size, t.size), "distance matrix")
+            D = self.checked_fields(D, (s.size, t.size), "distance matrix")
         return D
 
     def path(self, source: int, target: int) -> NDArray[np.int64]:
@@ -303,9 +303,11 @@ class PreparedGeodesic(ABC):
         return p
 
     # -- what a third-party backend returns, checked (a built-in's is trusted) -----------
-    def _checked(self, d: object, shape: tuple[int, ...], what: str) -> NDArray[np.float64]:
+    def checked_fields(self, d: object, shape: tuple[int, ...], what: str) -> NDArray[np.float64]:
         """``d`` as float64 of ``shape`` with no NaN (``inf``: unreachable), or a
-        :class:`PluginError` naming the backend."""
+        :class:`PluginError` naming the backend (also for a plugin's batched
+        ``distance_fields``, which :class:`~polarinterp.numerics.geodesics.SiteGeodesics`
+        checks through it)."""
         label = f"geodesic backend '{self.solver}'"
         a = np.asarray(d) if d is not None else None
         if a is None or a.shape != shape:

@@ -226,7 +226,7 @@ def _run_mode(args: argparse.Namespace) -> int:
         if args.sheet:
             raise InputError("--sheet needs frames (--frames none was given)")
     if args.sheet and frames:
-        _check_sheet(args, min(args.sheet, len(frames)))
+        _check_sheet(args, opts.size, min(args.sheet, len(frames)))
     if args.mp4:
         check_mp4()
     if frames:
@@ -270,12 +270,10 @@ def _run_mode(args: argparse.Namespace) -> int:
     return 0
 
 
-def _check_sheet(args: argparse.Namespace, k: int) -> None:
-    """Refuse a contact sheet larger than :data:`MAX_SHEET_PIXELS` (its ``k`` views, a
-    row per series, are held in memory and written as one image)."""
-    from polarinterp.render.spec import parse_size
-
-    w, h = parse_size(args.size)
+def _check_sheet(args: argparse.Namespace, size: tuple[int, int], k: int) -> None:
+    """Refuse a contact sheet larger than :data:`MAX_SHEET_PIXELS` (its ``k`` views of
+    ``size``, a row per series, are held in memory and written as one image)."""
+    w, h = size
     rows = 2 if args.baseline else 1
     per = w * h * rows
     if k * per > MAX_SHEET_PIXELS:

@@ -268,7 +268,7 @@ class SiteGeodesics:
         if batched is None:
             return
         D = batched([self._vertices(s) for s in missing])
-        checked = getattr(self.oracle, "_checked", None)
+        checked = getattr(self.oracle, "checked_fields", None)
         if checked is not None and not is_builtin_code(self.oracle):  # a plugin's: named
             D = checked(D, (len(missing), self.mesh.n_vertices), "distance fields")
         D = np.asarray(D, dtype=float)

@@ -33,6 +33,7 @@ from pathlib import Path
 import numpy as np
 
 from polarinterp.errors import InputError
+from polarinterp.limits import is_finite_number
 
 __all__ = ["CAMERA_FORMAT", "PRESETS", "Camera", "fit_camera", "load_camera", "resolve_camera"]
 
@@ -192,11 +193,11 @@ class Camera:
         vals = {}
         for key in ("eye", "target", "up"):
             v = d.get(key)
-            if not (isinstance(v, list) and len(v) == 3 and all(_is_num(c) for c in v)):
+            if not (isinstance(v, list) and len(v) == 3 and all(is_finite_number(c) for c in v)):
                 raise InputError(f"{where}: key {key!r} must be a list of 3 numbers")
             vals[key] = tuple(float(c) for c in v)
         fov = d.get("fov_deg", DEFAULT_FOV)
-        if not _is_num(fov):
+        if not is_finite_number(fov):
             raise InputError(f"{where}: key 'fov_deg' must be a number")
         unknown = set(d) - {"format", "version", "eye", "target", "up", "fov_deg"}
         if unknown:
@@ -209,10 +210,10 @@ class Camera:
     @classmethod
     def _from_polyscope(cls, d: dict, where: str) -> Camera:
         m = d.get("viewMat")
-        if not (isinstance(m, list) and len(m) == 16 and all(_is_num(c) for c in m)):
+        if not (isinstance(m, list) and len(m) == 16 and all(is_finite_number(c) for c in m)):
             raise InputError(f"{where}: key 'viewMat' must be a list of 16 numbers")
         fov = d.get("fov", DEFAULT_FOV)
-        if not _is_num(fov):
+        if not is_finite_number(fov):
             raise InputError(f"{where}: key 'fov' must be a number")
         if str(d.get("projectionMode", "Perspective")).lower() != "perspective":
             raise InputError(f"{where}: only perspective cameras are supported")
@@ -223,21 +224,13 @@ class Camera:
         eye = -R.T @ mat[:3, 3]
         center = d.get("viewCenter")
         dist = 1.0
-        if isinstance(center, list) and len(center) == 3 and all(_is_num(c) for c in center):
+        if (isinstance(center, list) and len(center) == 3
+                and all(is_finite_number(c) for c in center)):  # fmt: skip
             dist = max(float(np.linalg.norm(np.asarray(center, dtype=float) - eye)), 1e-6)
         try:
             return cls(tuple(eye), tuple(eye - dist * R[2]), tuple(R[1]), float(fov))
         except InputError as err:
             raise InputError(f"{where}: {str(err).removeprefix('camera: ')}") from None
-
-
-def _is_num(x: object) -> bool:
-    if not isinstance(x, (int, float)) or isinstance(x, bool):
-        return False
-    try:
-        return math.isfinite(x)
-    except OverflowError:  # an integer of hundreds of digits
-        return False
 
 
 def load_camera(path: str | os.PathLike[str]) -> Camera:

@@ -25,7 +25,7 @@ import numpy as np
 
 from polarinterp.errors import InputError
 from polarinterp.io.files import read_json_file
-from polarinterp.limits import shown
+from polarinterp.limits import MAX_INDEX, is_finite_number, shown
 from polarinterp.mesh import TriMesh
 from polarinterp.render.report_checks import check_plot_fields, check_report
 
@@ -189,11 +189,6 @@ def _is_int(x: object) -> bool:
     return isinstance(x, int) and not isinstance(x, bool)
 
 
-#: Largest index numerator a singularities.json entry may hold (an int32: a run's are a
-#: few units; larger ones overflowed numpy's arrays and the palette's arithmetic).
-MAX_INDEX = 2**31 - 1
-
-
 def _index(x: object) -> bool:
     return _is_int(x) and abs(x) <= MAX_INDEX  # type: ignore[arg-type]
 
@@ -223,12 +218,7 @@ def _read_singularities(
         if not isinstance(fr, dict):
             raise InputError(f"{where} must be an object")
         t = fr.get("t")
-        try:  # float() of an integer of 400 digits overflows
-            near = (isinstance(t, int | float) and not isinstance(t, bool)
-                    and abs(float(t) - times[k]) <= 1e-9)  # fmt: skip
-        except OverflowError:
-            near = False
-        if not near:
+        if not (is_finite_number(t) and abs(t - times[k]) <= 1e-9):  # type: ignore[operator]
             raise InputError(f"{where}.t = {shown(t)} but field.npz has t = {times[k]:.6g}")
         sv = fr.get("singularities")
         if not isinstance(sv, list):

@@ -6,13 +6,12 @@ naming the key, not a traceback from matplotlib or numpy.
 
 from __future__ import annotations
 
-import math
 from pathlib import Path
 from typing import Any
 
 from polarinterp.errors import InputError
 from polarinterp.io.files import read_json_file
-from polarinterp.limits import shown
+from polarinterp.limits import is_finite_number, shown
 
 __all__ = ["MAX_TIMING_ENTRIES", "check_plot_fields", "check_report"]
 
@@ -30,20 +29,12 @@ def check_plot_fields(path: Path, rep: dict[str, Any], n_frames: int, nV: int) -
     InputError
         Naming the key and what it holds.
     """
-    def number(x: object) -> bool:
-        if isinstance(x, bool) or not isinstance(x, int | float):
-            return False
-        try:
-            return math.isfinite(float(x))
-        except OverflowError:  # an integer of hundreds of digits
-            return False
-
     def numbers(key: str, v: object, n: int | None, top: int | None = None) -> None:
         if v is None:
             return
         if not isinstance(v, list):
             raise InputError(f"{path}: {key} must be a list, not {type(v).__name__}")
-        bad = next((x for x in v if not number(x) or (top is not None and not (
+        bad = next((x for x in v if not is_finite_number(x) or (top is not None and not (
             isinstance(x, int) and 0 <= x <= top))), "-")  # fmt: skip
         if bad != "-":
             what = f"integers from 0 to {top}" if top is not None else "finite numbers"
@@ -64,11 +55,11 @@ def check_plot_fields(path: Path, rep: dict[str, Any], n_frames: int, nV: int) -
                                  f"{MAX_TIMING_ENTRIES} entries")  # fmt: skip
             for k, v in g.items():
                 sec = v.get("seconds") if group == "stages" and isinstance(v, dict) else v
-                if not number(sec) or len(str(k)) > 200:
+                if not is_finite_number(sec) or len(str(k)) > 200:
                     raise InputError(f"{path}: timings.{group}.{shown(k)} must hold seconds "
                                      "(a finite number) under a short name")  # fmt: skip
         for key in ("total", "unaccounted"):
-            if t.get(key) is not None and not number(t[key]):
+            if t.get(key) is not None and not is_finite_number(t[key]):
                 raise InputError(f"{path}: timings.{key} must be a finite number")
     m = rep.get("metrics")
     if m is not None and not isinstance(m, dict):
